@@ -1,0 +1,296 @@
+"""Graph conditions of Lemma 1 and the predictions that follow from them.
+
+Everything here works on the edge list with sparse linear algebra, so a 10^5-agent digraph is
+checked in seconds; dense eigenvalues of the Laplacian are added only for small networks.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+from .network import Network
+
+__all__ = [
+    "DENSE_EIGENVALUE_LIMIT",
+    "GraphCheck",
+    "LeaderCheck",
+    "Lemma1",
+    "SpanningTree",
+    "check_network",
+    "consensus_gamma",
+    "lemma1",
+    "spanning_tree",
+    "sigma",
+    "vbar",
+]
+
+#: Networks with at most this many agents also get their Laplacian eigenvalues densely.
+DENSE_EIGENVALUE_LIMIT = 2000
+
+
+@dataclass(frozen=True)
+class SpanningTree:
+    """Whether some vertex reaches every agent along received links, with a witness.
+
+    ``roots`` are the 0-based agents that reach all others (empty when there is no spanning
+    tree). ``source_groups`` are the strongly connected groups of agents that receive from nobody
+    outside themselves: exactly one group (the roots) when a spanning tree exists; two or more
+    when none does, and then no single vertex can reach every agent.
+    """
+
+    holds: bool
+    roots: tuple[int, ...]
+    source_groups: tuple[tuple[int, ...], ...]
+
+    def explanation(self) -> str:
+        """A sentence a user can act on, in 1-based agent labels."""
+        groups = [[i + 1 for i in g] for g in self.source_groups]
+        if self.holds:
+            return f"agents {groups[0]} reach every agent (the roots)"
+        listed = "; ".join(str(g) for g in groups)
+        return (f"no spanning tree: {len(groups)} groups of agents receive from nobody outside "
+                f"themselves ({listed}), so no single vertex reaches all")
+
+
+def spanning_tree(network: Network) -> SpanningTree:
+    """Spanning-tree check of Section II-A via the condensation of the digraph.
+
+    The information graph has an arc j -> i for every link (i receives from j). Its strongly
+    connected components with no arc entering from another component are the source groups; a
+    spanning tree exists iff there is exactly one, and its members are the roots.
+    """
+    n = network.n
+    info = sp.csr_matrix((np.ones(network.num_edges), (network.frm, network.to)), shape=(n, n))
+    count, comp = connected_components(info, directed=True, connection="strong")
+    entered = np.zeros(count, dtype=bool)
+    cross = comp[network.frm] != comp[network.to]
+    entered[comp[network.to[cross]]] = True
+    sources = np.flatnonzero(~entered)
+    groups = tuple(tuple(int(i) for i in np.flatnonzero(comp == c)) for c in sources)
+    holds = len(groups) == 1
+    return SpanningTree(holds=holds, roots=groups[0] if holds else (), source_groups=groups)
+
+
+def consensus_gamma(network: Network, which: str = "w", tree: SpanningTree | None = None) -> np.ndarray:
+    """gamma of Lemma 1 for L_w (``"w"``) or L_b (``"b"``): gamma >= 0, sum 1, gamma^T L = 0.
+
+    Computed, not assumed: the left null vector lives on the root group (roots receive only from
+    roots), where it solves a nonsingular bordered sparse system. Raises ``ValueError`` when
+    there is no spanning tree, where gamma is not unique.
+    """
+    tree = spanning_tree(network) if tree is None else tree
+    if not tree.holds:
+        raise ValueError("gamma is not unique without a spanning tree: " + tree.explanation())
+    roots = np.asarray(tree.roots)
+    gamma = np.zeros(network.n)
+    if roots.size == 1:
+        gamma[roots] = 1.0
+        return gamma
+    lap = network.laplacian(which, sparse=True)
+    lrr = lap[roots][:, roots]
+    # gamma_R^T L_RR = 0 with one equation traded for sum(gamma_R) = 1
+    system = sp.lil_matrix(lrr.T)
+    system[0, :] = np.ones(roots.size)
+    rhs = np.zeros(roots.size)
+    rhs[0] = 1.0
+    gamma_r = spla.spsolve(system.tocsc(), rhs)
+    gamma[roots] = gamma_r
+    return gamma
+
+
+@dataclass(frozen=True)
+class Lemma1:
+    """Lemma 1 verified item by item for one Laplacian; each field is a measured fact."""
+
+    which: str
+    simple_zero_eigenvalue: bool
+    other_eigenvalues_in_open_rhp: bool
+    ones_right_null_vector: bool
+    gamma_left_null_vector: bool
+    gamma_nonnegative_sums_to_one: bool
+    gamma_positive_exactly_at_roots: bool
+    residual_L1: float
+    residual_gammaL: float
+    tolerance: float
+    eigenvalue_method: str
+
+    @property
+    def holds(self) -> bool:
+        return all(self.as_dict().values())
+
+    def as_dict(self) -> dict[str, bool]:
+        return {
+            "simple_zero_eigenvalue": self.simple_zero_eigenvalue,
+            "other_eigenvalues_in_open_rhp": self.other_eigenvalues_in_open_rhp,
+            "ones_right_null_vector": self.ones_right_null_vector,
+            "gamma_left_null_vector": self.gamma_left_null_vector,
+            "gamma_nonnegative_sums_to_one": self.gamma_nonnegative_sums_to_one,
+            "gamma_positive_exactly_at_roots": self.gamma_positive_exactly_at_roots,
+        }
+
+
+def _tolerance(lap: sp.csr_matrix) -> float:
+    scale = max(float(abs(lap).sum(axis=1).max()), 1.0) if lap.nnz else 1.0
+    return 64.0 * lap.shape[0] ** 0.5 * np.finfo(float).eps * scale
+
+
+def lemma1(network: Network, which: str, tree: SpanningTree, gamma: np.ndarray | None,
+           eigenvalues: np.ndarray | None) -> Lemma1:
+    """Check the three items of Lemma 1 for L_w or L_b.
+
+    With ``eigenvalues`` (dense path) item 1 is read off the spectrum: exactly one eigenvalue
+    within tolerance of 0, the rest with real part above it. Without them (large sparse graphs)
+    item 1 uses two theorems instead of a spectrum: the zero eigenvalue of a Laplacian is
+    semisimple with multiplicity equal to the number of source groups, and Gershgorin's disks
+    (centre d_i, radius d_i) put every other eigenvalue in the open right half-plane.
+    """
+    lap = network.laplacian(which, sparse=True)
+    tol = _tolerance(lap)
+    res_1 = float(np.abs(lap @ np.ones(network.n)).max()) if network.n else 0.0
+    if eigenvalues is not None:
+        near_zero = np.abs(eigenvalues) <= max(tol, 1e-9 * max(1.0, np.abs(eigenvalues).max()))
+        simple = int(near_zero.sum()) == 1
+        others_rhp = bool(np.all(eigenvalues[~near_zero].real > tol))
+        method = "dense eigenvalues (numpy.linalg.eigvals)"
+    else:
+        simple = tree.holds
+        others_rhp = True  # Gershgorin: disks |z - d_i| <= d_i touch the imaginary axis only at 0
+        method = "source-group count and Gershgorin disks (sparse path)"
+    if gamma is None:
+        res_g = float("nan")
+        gamma_null = nonneg = at_roots = False
+    else:
+        res_g = float(np.abs(lap.T @ gamma).max())
+        gamma_null = res_g <= tol
+        nonneg = bool(np.all(gamma >= -tol) and abs(gamma.sum() - 1.0) <= tol)
+        positive = gamma > tol
+        is_root = np.zeros(network.n, dtype=bool)
+        is_root[list(tree.roots)] = True
+        at_roots = bool(np.array_equal(positive, is_root))
+    return Lemma1(which=which, simple_zero_eigenvalue=bool(simple),
+                  other_eigenvalues_in_open_rhp=bool(others_rhp), ones_right_null_vector=res_1 <= tol,
+                  gamma_left_null_vector=bool(gamma_null), gamma_nonnegative_sums_to_one=bool(nonneg),
+                  gamma_positive_exactly_at_roots=bool(at_roots), residual_L1=res_1,
+                  residual_gammaL=res_g, tolerance=tol, eigenvalue_method=method)
+
+
+def sigma(network: Network, gamma: np.ndarray, which: str) -> float:
+    """1 / (1 + sum_i sum_j gamma_i x_ij T_ij) with x = w (sigma_S, Theorem 1) or b (eq. 5)."""
+    return 1.0 / (1.0 + float(np.sum(gamma[network.to] * network.weights(which) * network.delay)))
+
+
+def vbar(network: Network, gamma_b: np.ndarray, qdot0: np.ndarray) -> np.ndarray:
+    """v̄ of eq. (5): sigma_v * sum_k gamma_k q̇_k(0), with gamma of L_b.
+
+    The observer (eq. 4) conserves sum_i gamma_i v_i(t) + sum_ij gamma_i b_ij int_{t-T_ij}^t v_j,
+    with gamma the left null vector of L_b: its time derivative is -gamma^T L_b v = 0. With zero
+    history the integral starts at 0, and at consensus it is v̄ sum gamma_i b_ij T_ij, which
+    gives eq. (5) with gamma = gamma_b (the paper's text names the gamma of L_w, which is the
+    same only when B is proportional to W on each root group).
+    """
+    qdot0 = np.asarray(qdot0, dtype=float)
+    return sigma(network, gamma_b, "b") * (gamma_b @ qdot0)
+
+
+@dataclass(frozen=True)
+class LeaderCheck:
+    """Corollaries 1-2: the augmented graph G* must have a spanning tree rooted at vertex 0."""
+
+    spanning_tree: bool
+    unreached: tuple[int, ...]
+    velocity: np.ndarray
+
+    def explanation(self) -> str:
+        if self.spanning_tree:
+            return "the leader (vertex 0) reaches every agent"
+        return f"the leader reaches no path to agents {[i + 1 for i in self.unreached]}"
+
+
+def leader_check(network: Network) -> LeaderCheck:
+    """Spanning tree of G* rooted at the leader (vertex 0), with the agents it misses."""
+    leader = network.leader
+    if leader is None:
+        raise ValueError("the network has no leader")
+    n = network.n
+    frm = np.concatenate([network.frm, np.full(leader.to.size, n)])
+    to = np.concatenate([network.to, leader.to])
+    info = sp.csr_matrix((np.ones(frm.size), (frm, to)), shape=(n + 1, n + 1))
+    reached = breadth_first_order(info, n, directed=True, return_predecessors=False)
+    mask = np.zeros(n + 1, dtype=bool)
+    mask[reached] = True
+    unreached = tuple(int(i) for i in np.flatnonzero(~mask[:n]))
+    return LeaderCheck(spanning_tree=not unreached, unreached=unreached,
+                       velocity=np.asarray(leader.velocity, dtype=float))
+
+
+@dataclass(frozen=True)
+class GraphCheck:
+    """Everything `delaycons check` reports, computed once.
+
+    gamma_w / gamma_b are None without a spanning tree. ``vbar`` is eq. (5) (gamma of L_b) for
+    the given initial velocities, None without them or without a spanning tree; with a leader
+    the predicted consensus velocity is the leader's (Corollary 1), in ``predicted_velocity``.
+    """
+
+    network: Network
+    tree: SpanningTree
+    gamma_w: np.ndarray | None
+    gamma_b: np.ndarray | None
+    eigenvalues_w: np.ndarray | None
+    eigenvalues_b: np.ndarray | None
+    lemma1_w: Lemma1
+    lemma1_b: Lemma1
+    sigma_S: float | None
+    sigma_v: float | None
+    vbar: np.ndarray | None
+    leader: LeaderCheck | None
+    qdot0: np.ndarray | None
+
+    @property
+    def conditions_hold(self) -> bool:
+        """Theorem 1's condition without a leader; Corollary 1-2's with one."""
+        if self.leader is not None:
+            return self.leader.spanning_tree
+        return self.tree.holds and self.lemma1_w.holds and self.lemma1_b.holds
+
+    @property
+    def predicted_velocity(self) -> np.ndarray | None:
+        if self.leader is not None:
+            return self.leader.velocity if self.leader.spanning_tree else None
+        return self.vbar
+
+
+def _eigenvalues(network: Network, which: str) -> np.ndarray | None:
+    if network.n > DENSE_EIGENVALUE_LIMIT:
+        return None
+    ev = np.linalg.eigvals(network.laplacian(which))
+    return ev[np.lexsort((ev.imag, ev.real))]
+
+
+def check_network(network: Network, qdot0=None) -> GraphCheck:
+    """Lemma 1 for L_w and L_b, gamma, sigma_S, sigma_v, v̄ and, with a leader, Corollary 1-2.
+
+    Parameters
+    ----------
+    network : Network
+    qdot0 : (n, m) array, optional
+        Initial velocities q̇_i(0) = v_i(0), for v̄ of eq. (5).
+    """
+    tree = spanning_tree(network)
+    gamma_w = consensus_gamma(network, "w", tree) if tree.holds else None
+    gamma_b = consensus_gamma(network, "b", tree) if tree.holds else None
+    ev_w, ev_b = _eigenvalues(network, "w"), _eigenvalues(network, "b")
+    l_w = lemma1(network, "w", tree, gamma_w, ev_w)
+    l_b = lemma1(network, "b", tree, gamma_b, ev_b)
+    sigma_s = sigma(network, gamma_w, "w") if gamma_w is not None else None
+    sigma_v = sigma(network, gamma_b, "b") if gamma_b is not None else None
+    qd = None if qdot0 is None else np.asarray(qdot0, dtype=float)
+    v = vbar(network, gamma_b, qd) if (gamma_b is not None and qd is not None) else None
+    lead = leader_check(network) if network.leader is not None else None
+    return GraphCheck(network=network, tree=tree, gamma_w=gamma_w, gamma_b=gamma_b,
+                      eigenvalues_w=ev_w, eigenvalues_b=ev_b, lemma1_w=l_w, lemma1_b=l_b,
+                      sigma_S=sigma_s, sigma_v=sigma_v, vbar=v, leader=lead, qdot0=qd)

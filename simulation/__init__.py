@@ -1,0 +1,5 @@
+"""Pure computation in time: agent models, observer, controller, delay buffers and the network
+integrator, plus the built-in scenarios (package data)."""
+from .scenario import AgentModel, ControllerSettings, Scenario, SimulationSettings
+
+__all__ = ["AgentModel", "ControllerSettings", "Scenario", "SimulationSettings"]
