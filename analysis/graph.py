@@ -165,14 +165,14 @@ def lemma1(network: Network, which: str, tree: SpanningTree, gamma: np.ndarray |
         gamma_null = nonneg = at_roots = False
     else:
         res_g = float(np.abs(lap.T @ gamma).max())
-        gamma_null = res_g <= tol
+        gamma_null = bool(res_g <= tol)
         nonneg = bool(np.all(gamma >= -tol) and abs(gamma.sum() - 1.0) <= tol)
         positive = gamma > tol
         is_root = np.zeros(network.n, dtype=bool)
         is_root[list(tree.roots)] = True
         at_roots = bool(np.array_equal(positive, is_root))
     return Lemma1(which=which, simple_zero_eigenvalue=bool(simple),
-                  other_eigenvalues_in_open_rhp=bool(others_rhp), ones_right_null_vector=res_1 <= tol,
+                  other_eigenvalues_in_open_rhp=bool(others_rhp), ones_right_null_vector=bool(res_1 <= tol),
                   gamma_left_null_vector=bool(gamma_null), gamma_nonnegative_sums_to_one=bool(nonneg),
                   gamma_positive_exactly_at_roots=bool(at_roots), residual_L1=res_1,
                   residual_gammaL=res_g, tolerance=tol, eigenvalue_method=method)

@@ -1,0 +1,315 @@
+"""Scenario files (YAML or JSON) in; validated ``Scenario`` objects out.
+
+Every malformed entry raises :class:`ScenarioError` whose message names it, e.g.
+``edges[3].delay must be a finite number > 0, got -0.1``. The format is in README.md.
+"""
+from __future__ import annotations
+
+import json
+import math
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from analysis.network import Network, NetworkError, make_leader
+from simulation.arm import LINK_KEYS, check_minimal_parameters, minimal_parameters
+from simulation.scenario import (HISTORIES, MODEL_KINDS, MODES, AgentModel, ControllerSettings,
+                                 Scenario, SimulationSettings)
+
+__all__ = ["BUILTIN_SCENARIOS", "ScenarioError", "builtin_path", "load_scenario", "parse_scenario"]
+
+#: name -> package-data file of the built-in scenarios
+BUILTIN_SCENARIOS = {
+    "paper-leaderless": "paper_leaderless.yaml",
+    "paper-leader": "paper_leader.yaml",
+}
+
+TOP_KEYS = {"name", "description", "agents", "dof", "edges", "W", "B", "T", "leader", "initial",
+            "model", "controller", "simulation"}
+EDGE_KEYS = {"to", "from", "w", "b", "delay"}
+LEADER_KEYS = {"position", "velocity", "edges"}
+LEADER_EDGE_KEYS = {"to", "w", "b", "delay"}
+AGENT_KEYS = {"model", "name"}
+MODEL_KEYS = {"kind", "links", "a", "gravity"}
+LINKS_KEYS = set(LINK_KEYS) | {"delta"}
+CONTROLLER_KEYS = {"K", "Gamma", "ahat0", "k"}
+SIMULATION_KEYS = {"duration", "sample_period", "mode", "history"}
+INITIAL_KEYS = {"q", "qdot"}
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used; the message names the offending entry."""
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses a mapping with the same key twice (PyYAML keeps the last silently)."""
+
+
+def _construct_mapping(loader, node, deep=False):
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise ScenarioError(f"duplicate key {key!r} (line {key_node.start_mark.line + 1})")
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def builtin_path(name: str) -> Path:
+    """Path of a built-in scenario file (see :data:`BUILTIN_SCENARIOS`)."""
+    if name not in BUILTIN_SCENARIOS:
+        raise ScenarioError(f"unknown built-in scenario {name!r}; known: {', '.join(BUILTIN_SCENARIOS)}")
+    return Path(str(resources.files("simulation") / "data" / BUILTIN_SCENARIOS[name]))
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario file (``.json`` as JSON, anything else as YAML)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc}") from None
+    try:
+        if path.suffix.lower() == ".json":
+            data = json.loads(text)
+        else:
+            data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except ScenarioError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
+    except (yaml.YAMLError, json.JSONDecodeError) as exc:
+        kind = "JSON" if path.suffix.lower() == ".json" else "YAML"
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ScenarioError(f"{path}: not a valid {kind} file ({first})") from None
+    try:
+        return parse_scenario(data, default_name=path.stem)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
+
+
+# ---------------------------------------------------------------------- small validators
+def _mapping(value, where: str, allowed: set[str]) -> dict:
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{where} must be a mapping, got {type(value).__name__}")
+    unknown = sorted(str(k) for k in value if k not in allowed)
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})")
+    return value
+
+
+def _number(value, where: str, *, positive=False, nonnegative=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{where} must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ScenarioError(f"{where} must be finite, got {value}")
+    if positive and value <= 0:
+        raise ScenarioError(f"{where} must be > 0, got {value}")
+    if nonnegative and value < 0:
+        raise ScenarioError(f"{where} must be >= 0, got {value}")
+    return value
+
+
+def _label(value, where: str, n: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ScenarioError(f"{where} must be an agent label (a whole number 1..{n}), got {value!r}")
+    if not 1 <= value <= n:
+        raise ScenarioError(f"{where} = {value} is not an agent (labels are 1..{n})")
+    return value
+
+
+def _array(value, where: str, shape: tuple[int, ...]) -> np.ndarray:
+    def check(v, path):
+        if isinstance(v, list):
+            for i, item in enumerate(v):
+                check(item, f"{path}[{i}]")
+        else:
+            _number(v, path)
+    if not isinstance(value, list):
+        raise ScenarioError(f"{where} must be a list of shape {shape}, got {value!r}")
+    check(value, where)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except ValueError:
+        raise ScenarioError(f"{where} must have shape {shape} (rows of unequal length)") from None
+    if arr.shape != shape:
+        raise ScenarioError(f"{where} must have shape {shape}, got {arr.shape}")
+    return arr
+
+
+def _whole(value, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ScenarioError(f"{where} must be a positive whole number, got {value!r}")
+    return value
+
+
+# ---------------------------------------------------------------------- the parser
+def parse_scenario(data, *, default_name: str = "scenario") -> Scenario:
+    """Validate a parsed scenario mapping and build the :class:`Scenario`."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"the file must hold a mapping with at least 'agents', got {type(data).__name__}")
+    _mapping(data, "top level", TOP_KEYS)
+    if "agents" not in data:
+        raise ScenarioError("missing key 'agents' (a count, or a list of agent objects)")
+    agents = data["agents"]
+    if isinstance(agents, list):
+        if not agents:
+            raise ScenarioError("agents must list at least one agent")
+        n = len(agents)
+        agent_specs = [_mapping(a, f"agents[{i}]", AGENT_KEYS) for i, a in enumerate(agents)]
+    else:
+        n = _whole(agents, "agents")
+        agent_specs = [{} for _ in range(n)]
+    name = data.get("name", default_name)
+    description = data.get("description", "")
+    for key, val in (("name", name), ("description", description)):
+        if not isinstance(val, str):
+            raise ScenarioError(f"{key} must be a string, got {val!r}")
+
+    base_model = _mapping(data.get("model", {}), "model", MODEL_KEYS)
+    models = tuple(_model(base_model, spec.get("model", {}), i) for i, spec in enumerate(agent_specs))
+    kinds = {m.kind for m in models}
+    dof_default = 2 if "planar2" in kinds else 1
+    dof = _whole(data.get("dof", dof_default), "dof")
+    if "planar2" in kinds and dof != 2:
+        raise ScenarioError(f"dof = {dof}, but planar2 arms have dof 2")
+
+    network = _network(data, n, dof, name)
+    initial = _mapping(data.get("initial", {}), "initial", INITIAL_KEYS)
+    q0 = _array(initial["q"], "initial.q", (n, dof)) if "q" in initial else np.zeros((n, dof))
+    qdot0 = _array(initial["qdot"], "initial.qdot", (n, dof)) if "qdot" in initial else np.zeros((n, dof))
+
+    ctrl = _mapping(data.get("controller", {}), "controller", CONTROLLER_KEYS)
+    defaults = ControllerSettings()
+    controller = ControllerSettings(
+        K=_number(ctrl.get("K", defaults.K), "controller.K", positive=True),
+        Gamma=_number(ctrl.get("Gamma", defaults.Gamma), "controller.Gamma", positive=True),
+        ahat0=_number(ctrl.get("ahat0", defaults.ahat0), "controller.ahat0"),
+        k=_number(ctrl.get("k", defaults.k), "controller.k", positive=True))
+
+    sim = _mapping(data.get("simulation", {}), "simulation", SIMULATION_KEYS)
+    sdef = SimulationSettings()
+    mode = sim.get("mode", sdef.mode)
+    if mode not in MODES:
+        raise ScenarioError(f"simulation.mode must be one of {', '.join(MODES)}, got {mode!r}")
+    history = sim.get("history", sdef.history)
+    if history not in HISTORIES:
+        raise ScenarioError(f"simulation.history must be one of {', '.join(HISTORIES)}, got {history!r}")
+    settings = SimulationSettings(
+        duration=_number(sim.get("duration", sdef.duration), "simulation.duration", positive=True),
+        sample_period=_number(sim.get("sample_period", sdef.sample_period), "simulation.sample_period",
+                              positive=True),
+        mode=mode, history=history)
+    if settings.sample_period > settings.duration:
+        raise ScenarioError(f"simulation.sample_period = {settings.sample_period} exceeds "
+                            f"simulation.duration = {settings.duration}")
+    return Scenario(network=network, models=models, q0=q0, qdot0=qdot0, controller=controller,
+                    simulation=settings, name=name, description=description,
+                    has_initial_q="q" in initial, has_initial_qdot="qdot" in initial)
+
+
+def _model(base: dict, override, index: int) -> AgentModel:
+    where = f"agents[{index}].model"
+    override = _mapping(override, where, MODEL_KEYS)
+    spec = {**base, **override}
+    kind = spec.get("kind", "planar2")
+    if kind not in MODEL_KINDS:
+        raise ScenarioError(f"{where}.kind must be one of {', '.join(MODEL_KINDS)}, got {kind!r}")
+    if kind == "double_integrator":
+        stray = sorted(set(spec) & {"links", "a"})
+        if stray:
+            raise ScenarioError(f"{where}.{stray[0]} does not apply to a double_integrator")
+        return AgentModel(kind=kind)
+    gravity = _number(spec.get("gravity", 0.0), f"{where}.gravity", nonnegative=True)
+    agent = f"agent {index + 1}"
+    if "links" in spec and "a" in spec:
+        raise ScenarioError(f"{where}: give either 'links' or 'a', not both")
+    if "links" in spec:
+        links = _mapping(spec["links"], f"{where}.links", LINKS_KEYS)
+        missing = [k for k in LINK_KEYS if k not in links]
+        if missing:
+            raise ScenarioError(f"{where}.links: missing {missing[0]!r} (needs {', '.join(LINK_KEYS)})")
+        values = {k: _number(links[k], f"{where}.links.{k}", positive=k != "delta")
+                  for k in links}
+        a = minimal_parameters(**values, gravity=gravity)
+        return AgentModel(kind=kind, a=a, links=dict(values))
+    if "a" in spec:
+        a = spec["a"]
+        if not isinstance(a, list):
+            raise ScenarioError(f"{where}.a must be a list of 4 numbers (6 with gravity), got {a!r}")
+        a = [_number(x, f"{where}.a[{k}]") for k, x in enumerate(a)]
+        if gravity and len(a) == 4:
+            raise ScenarioError(f"{where}: gravity = {gravity} needs a with 6 entries (a5, a6), got 4")
+        try:
+            return AgentModel(kind=kind, a=check_minimal_parameters(a))
+        except ValueError as exc:
+            raise ScenarioError(f"{agent}: {exc}") from None
+    raise ScenarioError(f"{where}: a planar2 arm needs 'links' (physical data) or 'a' (minimal parameters)")
+
+
+def _network(data: dict, n: int, dof: int, name: str) -> Network:
+    has_edges = "edges" in data
+    matrices = [k for k in ("W", "B", "T") if k in data]
+    if has_edges and matrices:
+        raise ScenarioError(f"give either 'edges' or the matrices W, B, T, not both ({matrices[0]} with edges)")
+    leader = _leader(data["leader"], n, dof) if "leader" in data else None
+    try:
+        if matrices:
+            missing = [k for k in ("W", "B", "T") if k not in data]
+            if missing:
+                raise ScenarioError(f"matrix form needs W, B and T; missing {missing[0]}")
+            mats = [_array(data[k], k, (n, n)) for k in ("W", "B", "T")]
+            return Network.from_matrices(*mats, dof=dof, leader=leader, name=name)
+        edges = data.get("edges", [])
+        if not isinstance(edges, list):
+            raise ScenarioError(f"edges must be a list of links, got {type(edges).__name__}")
+        rows = []
+        for k, edge in enumerate(edges):
+            where = f"edges[{k}]"
+            _mapping(edge, where, EDGE_KEYS)
+            for key in ("to", "from", "w", "delay"):
+                if key not in edge:
+                    raise ScenarioError(f"{where}: missing key {key!r}")
+            to = _label(edge["to"], f"{where}.to", n)
+            frm = _label(edge["from"], f"{where}.from", n)
+            w = _number(edge["w"], f"{where}.w", positive=True)
+            b = _number(edge.get("b", edge["w"]), f"{where}.b", positive=True)
+            delay = _number(edge["delay"], f"{where}.delay", positive=True)
+            rows.append((to, frm, w, b, delay))
+        return Network.from_edges(n, rows, dof=dof, leader=leader, name=name)
+    except NetworkError as exc:
+        raise ScenarioError(str(exc)) from None
+
+
+def _leader(spec, n: int, dof: int):
+    spec = _mapping(spec, "leader", LEADER_KEYS)
+    if "velocity" not in spec:
+        raise ScenarioError("leader: missing key 'velocity' (the paper's leader has a constant velocity)")
+    if "edges" not in spec:
+        raise ScenarioError("leader: missing key 'edges' (which agents receive from the leader)")
+    velocity = _array(spec["velocity"], "leader.velocity", (dof,))
+    position = _array(spec["position"], "leader.position", (dof,)) if "position" in spec else np.zeros(dof)
+    edges = spec["edges"]
+    if not isinstance(edges, list) or not edges:
+        raise ScenarioError("leader.edges must be a non-empty list of links")
+    to, w, b, delay = [], [], [], []
+    for k, edge in enumerate(edges):
+        where = f"leader.edges[{k}]"
+        _mapping(edge, where, LEADER_EDGE_KEYS)
+        for key in ("to", "w", "delay"):
+            if key not in edge:
+                raise ScenarioError(f"{where}: missing key {key!r}")
+        label = _label(edge["to"], f"{where}.to", n)
+        if label - 1 in to:
+            raise ScenarioError(f"{where} duplicates the leader link to agent {label}")
+        to.append(label - 1)
+        w.append(_number(edge["w"], f"{where}.w", positive=True))
+        b.append(_number(edge.get("b", edge["w"]), f"{where}.b", positive=True))
+        delay.append(_number(edge["delay"], f"{where}.delay", positive=True))
+    return make_leader(position, velocity, to, w, b, delay)
