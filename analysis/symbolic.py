@@ -1,0 +1,489 @@
+"""G(p) of eq. (15) in closed form, and Theorem 1's limit derived exactly rather than evaluated.
+
+The characteristic matrix of the position loop (eq. 15) and of the observer (eq. 4) is
+
+    M(p) = p I + D_x - X_T(p),   X_T(p) = [x_ij e^{-T_ij p}],   x = w (eq. 15) or b (eq. 4),
+
+and G(p) = M(p)^{-1} = adj M(p) / det M(p). With a virtual leader (Section IV, eq. 25) the
+grounded matrix adds diag(x_i0). Weights and delays enter either as exact rationals (the decimal
+form of the floats: 0.1 -> 1/10) or as symbols w_{i,j}, T_{i,j}.
+
+The limit lim_{p->0} p G(p) = sigma_S 1 gamma^T quoted in Theorem 1's proof is derived here for
+any n by a first-order expansion, every step an exact identity checked in sympy:
+
+    det M(p) = det M(0) + det'(0) p + O(p^2),   det M(0) = det L = 0,
+    det'(0)  = tr(adj(M(0)) M'(0))             (Jacobi's formula),   M'(0) = I + [x_ij T_ij],
+    adj(L)   = c 1 gamma^T,  c = tr adj L      (rank L = n - 1, L 1 = 0, gamma^T L = 0),
+    lim p G(p) = adj(M(0)) / det'(0) = 1 gamma^T / (1 + sum_ij gamma_i x_ij T_ij) = sigma 1 gamma^T.
+
+When the zero root is not simple (no spanning tree) adj(L) = 0 and det'(0) = 0, and the
+derivation says so instead of returning a limit.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+import sympy as sp
+from sympy.polys.matrices import DomainMatrix
+
+from .graph import check_network, consensus_gamma, sigma as graph_sigma, spanning_tree, vbar as graph_vbar
+from .network import Network
+
+__all__ = [
+    "LimitDerivation",
+    "ObserverLimit",
+    "SymbolicModel",
+    "derived_limit",
+    "observer_vbar_exact",
+    "symbolic_model",
+]
+
+#: The Laplace variable of every expression in this module.
+P = sp.Symbol("p")
+
+
+def _exact(x: float) -> sp.Rational:
+    """The rational a float's shortest decimal form denotes (0.1 -> 1/10, not 3602879701896397/2^55)."""
+    return sp.Rational(repr(float(x)))
+
+
+def _check_which(which: str) -> None:
+    if which not in ("w", "b"):
+        raise ValueError(f"which must be 'w' or 'b', got {which!r}")
+
+
+def _require_leader(network: Network) -> None:
+    if network.leader is None:
+        raise ValueError("leader=True needs a network with a leader (vertex 0)")
+
+
+@dataclass(frozen=True)
+class _Entries:
+    """Weights x_ij, delays T_ij and grounding x_i0 as sympy objects, plus symbol values."""
+
+    X: sp.Matrix
+    T: sp.Matrix
+    x0: sp.Matrix  # (n, 1); zero without leader grounding
+    values: Mapping[sp.Symbol, sp.Rational]
+
+
+def _entries(network: Network, which: str, leader: bool, exact: bool) -> _Entries:
+    n = network.n
+    weights = network.weights(which)
+    X, T = sp.zeros(n, n), sp.zeros(n, n)
+    x0 = sp.zeros(n, 1)
+    values: dict[sp.Symbol, sp.Rational] = {}
+    for i, j, x, t in zip(network.to.tolist(), network.frm.tolist(), weights.tolist(), network.delay.tolist()):
+        if exact:
+            X[i, j], T[i, j] = _exact(x), _exact(t)
+        else:
+            xs = sp.Symbol(f"{which}_{{{i + 1},{j + 1}}}", positive=True)
+            ts = sp.Symbol(f"T_{{{i + 1},{j + 1}}}", positive=True)
+            X[i, j], T[i, j] = xs, ts
+            values[xs], values[ts] = _exact(x), _exact(t)
+    if leader:
+        _require_leader(network)
+        lw = network.leader.w if which == "w" else network.leader.b
+        for i, x in zip(np.asarray(network.leader.to).tolist(), np.asarray(lw, dtype=float).tolist()):
+            if exact:
+                x0[i] = _exact(x)
+            else:
+                xs = sp.Symbol(f"{which}_{{{i + 1},0}}", positive=True)
+                x0[i] = xs
+                values[xs] = _exact(x)
+    return _Entries(X=X, T=T, x0=x0, values=MappingProxyType(values))
+
+
+def _matrix_M(e: _Entries) -> sp.Matrix:
+    n = e.X.shape[0]
+    degree = [sum(e.X.row(i)) + e.x0[i] for i in range(n)]
+    return sp.Matrix(n, n, lambda i, j: P + degree[i] if i == j
+                     else (-e.X[i, j] * sp.exp(-e.T[i, j] * P) if e.X[i, j] != 0 else sp.S.Zero))
+
+
+def _matrix_M0(e: _Entries) -> sp.Matrix:
+    """M(0) = L_x (+ diag x_i0): the Laplacian of eq. (1), grounded with a leader."""
+    n = e.X.shape[0]
+    return sp.Matrix(n, n, lambda i, j: sum(e.X.row(i)) + e.x0[i] if i == j else -e.X[i, j])
+
+
+def _matrix_M1(e: _Entries) -> sp.Matrix:
+    """M'(0) = I + [x_ij T_ij] (d/dp of -x_ij e^{-T_ij p} is x_ij T_ij e^{-T_ij p})."""
+    n = e.X.shape[0]
+    return sp.eye(n) + e.X.multiply_elementwise(e.T)
+
+
+def _adjugate(A: sp.Matrix) -> sp.Matrix:
+    """Exact adjugate through sympy's DomainMatrix (fraction-free over QQ or QQ(symbols))."""
+    return sp.Matrix(DomainMatrix.from_Matrix(A).adjugate().to_Matrix()).applyfunc(sp.cancel)
+
+
+def _is_zero(expr) -> bool:
+    return sp.simplify(sp.cancel(expr)) == 0
+
+
+def _matrix_is_zero(A: sp.Matrix) -> bool:
+    return all(_is_zero(a) for a in A)
+
+
+@dataclass(frozen=True)
+class SymbolicModel:
+    """M(p), det M(p) and, for small n, G(p) = adj M / det M of eq. (15) (or eq. 4 with ``which="b"``).
+
+    Attributes
+    ----------
+    network : Network
+    which : {"w", "b"}
+        X = W (position loop, eq. 15) or B (observer, eq. 4).
+    leader : bool
+        Grounded by the leader links: M(p) + diag(x_i0) (eq. 25).
+    exact : bool
+        True: entries are exact rationals from the floats' decimal form; False: symbols.
+    p : sympy.Symbol
+        The Laplace variable.
+    M : (n, n) sympy.Matrix
+    det : sympy.Expr
+        The characteristic quasi-polynomial det M(p).
+    G : (n, n) sympy.Matrix or None
+        adj M(p) / det M(p) for n <= ``max_full_inverse``; None above, see ``G_note``.
+    G_note : str
+    limit : (n, n) sympy.Matrix or None
+        lim_{p->0} p G(p) by :func:`derived_limit` (None when the zero root is not simple).
+    values : mapping Symbol -> Rational
+        The numbers the symbols stand for (empty when ``exact``).
+    latex : mapping str -> str
+        ``"G"`` (or ``"M"`` when G was not formed), ``"det"`` and ``"limit"``.
+    """
+
+    network: Network
+    which: str
+    leader: bool
+    exact: bool
+    max_full_inverse: int
+    p: sp.Symbol
+    M: sp.Matrix
+    det: sp.Expr
+    G: sp.Matrix | None
+    G_note: str
+    limit: sp.Matrix | None
+    limit_note: str
+    values: Mapping[sp.Symbol, sp.Rational]
+    latex: Mapping[str, str]
+
+
+def symbolic_model(network: Network, *, which: str = "w", leader: bool = False, exact: bool = True,
+                   max_full_inverse: int = 6) -> SymbolicModel:
+    """Build M(p), det M(p), G(p) and lim p G(p) in sympy (eq. 15; eq. 4 with ``which="b"``).
+
+    Parameters
+    ----------
+    network : Network
+    which : {"w", "b"}
+    leader : bool
+        Use the leader-grounded matrix pI + D_x + diag(x_i0) - X_T(p) (Corollary 1, eq. 25).
+    exact : bool
+        Exact rationals (True) or symbols w_{i,j}, T_{i,j} (False).
+    max_full_inverse : int
+        Form G(p) = adj M / det M only up to this many agents (the adjugate of a matrix of
+        exponentials grows combinatorially); above it G is None and the LaTeX shows M(p).
+    """
+    _check_which(which)
+    e = _entries(network, which, leader, exact)
+    M = _matrix_M(e)
+    det = sp.expand(M.det(method="berkowitz"))
+    if network.n <= max_full_inverse:
+        G = M.adjugate(method="berkowitz") / det
+        G_note = f"G(p) = adj M(p) / det M(p) formed (n = {network.n} <= {max_full_inverse})"
+    else:
+        G = None
+        G_note = (f"G(p) not formed: n = {network.n} > max_full_inverse = {max_full_inverse}; "
+                  "M(p) and det M(p) are given instead")
+    deriv = derived_limit(network, which=which, leader=leader, exact=exact, max_det_check=0)
+    latex = {"det": sp.latex(det), "limit": sp.latex(deriv.limit) if deriv.limit is not None else "",
+             "limit_note": deriv.note}
+    if G is not None:
+        latex["G"] = r"\frac{1}{\det M(p)}" + sp.latex(M.adjugate(method="berkowitz"))
+    else:
+        latex["M"] = sp.latex(M)
+    return SymbolicModel(network=network, which=which, leader=leader, exact=exact,
+                         max_full_inverse=max_full_inverse, p=P, M=M, det=det, G=G, G_note=G_note,
+                         limit=deriv.limit, limit_note=deriv.note, values=e.values,
+                         latex=MappingProxyType(latex))
+
+
+@dataclass(frozen=True)
+class LimitDerivation:
+    """Theorem 1's lim_{p->0} p G(p) derived step by step in exact arithmetic.
+
+    Attributes
+    ----------
+    network, which, leader, exact : the inputs (see :func:`symbolic_model`).
+    M0 : (n, n) sympy.Matrix
+        M(0) = L_x (grounded: L_x + diag x_i0).
+    det_M0 : sympy.Expr
+        det M(0); 0 without a leader, nonzero when the leader reaches every agent.
+    adj_M0 : (n, n) sympy.Matrix
+    c : sympy.Expr
+        tr adj M(0): the product of the nonzero eigenvalues of L when the zero root is simple.
+    gamma : (1, n) sympy.Matrix or None
+        A row of adj(L) divided by c: the gamma of Lemma 1 (None when c = 0).
+    M1 : (n, n) sympy.Matrix
+        M'(0) = I + [x_ij T_ij].
+    det_derivative : sympy.Expr
+        det'(0) = tr(adj M(0) M'(0)) (Jacobi's formula).
+    sigma : sympy.Expr or None
+        1 / (1 + sum_ij gamma_i x_ij T_ij) (sigma_S of Theorem 1, or sigma_v of eq. 5 with b).
+    limit : (n, n) sympy.Matrix or None
+        adj M(0) / det'(0); the zero matrix with a leader (no zero root); None when the zero
+        root is not simple.
+    zero_root_simple : bool
+        det M(0) = 0 and det'(0) != 0.
+    adj_is_rank_one_1_gammaT : bool
+        adj(L) == c 1 gamma^T exactly, with gamma^T L = 0 and sum gamma = 1.
+    det_derivative_matches : bool or None
+        det'(0) equals sympy's d/dp det M(p) at 0; None when skipped (``det_check_note``).
+    limit_matches_formula : bool
+        limit == sigma 1 gamma^T exactly (the closed form of Theorem 1's proof).
+    graph_difference : float
+        max |gamma - gamma_graph| + |sigma - sigma_graph| against analysis.graph's floats.
+    graph_agrees : bool
+        ``graph_difference <= graph_tolerance``.
+    graph_tolerance : float
+        256 n eps kappa, kappa the condition number of L + 1 gamma^T (gamma's float sensitivity).
+    note : str
+        What was found, in words (e.g. why there is no limit).
+    values : mapping Symbol -> Rational
+    latex : mapping str -> str
+    """
+
+    network: Network
+    which: str
+    leader: bool
+    exact: bool
+    M0: sp.Matrix
+    det_M0: sp.Expr
+    adj_M0: sp.Matrix
+    c: sp.Expr
+    gamma: sp.Matrix | None
+    M1: sp.Matrix
+    det_derivative: sp.Expr
+    sigma: sp.Expr | None
+    limit: sp.Matrix | None
+    zero_root_simple: bool
+    adj_is_rank_one_1_gammaT: bool
+    det_derivative_matches: bool | None
+    det_check_note: str
+    limit_matches_formula: bool
+    graph_difference: float
+    graph_agrees: bool
+    graph_tolerance: float
+    note: str
+    values: Mapping[sp.Symbol, sp.Rational]
+    latex: Mapping[str, str]
+
+
+def _numeric(expr, values) -> complex:
+    return complex(sp.N(sp.sympify(expr).subs(values), 30))
+
+
+def derived_limit(network: Network, *, which: str = "w", leader: bool = False, exact: bool = True,
+                  max_det_check: int = 8) -> LimitDerivation:
+    """Derive lim_{p->0} p G(p) = sigma 1 gamma^T (Theorem 1's proof) exactly, for any n.
+
+    Parameters
+    ----------
+    network : Network
+    which : {"w", "b"}
+        W (sigma_S, Theorem 1) or B (sigma_v, eq. 5).
+    leader : bool
+        Grounded matrix (eq. 25): det M(0) != 0 when the leader reaches every agent, hence
+        lim p G(p) = 0 * G(0) = 0.
+    exact : bool
+        Exact rationals or symbols (see :func:`symbolic_model`).
+    max_det_check : int
+        Compare det'(0) with sympy's derivative of the full det M(p) only up to this many agents
+        (expanding det M(p) costs ~3 s at n = 8); above it the check is skipped with a reason.
+    """
+    _check_which(which)
+    e = _entries(network, which, leader, exact)
+    n = network.n
+    M0, M1 = _matrix_M0(e), _matrix_M1(e)
+    adj = _adjugate(M0)
+    dm = DomainMatrix.from_Matrix(M0)
+    det0 = sp.cancel(dm.domain.to_sympy(dm.det()))
+    c = sp.cancel(adj.trace())
+    det1 = sp.cancel((adj * M1).trace())
+    if n <= max_det_check:
+        full = _matrix_M(e).det(method="berkowitz")
+        direct = sp.diff(full, P).subs(P, 0)
+        det_ok = _is_zero(sp.expand(direct) - det1)
+        det_note = f"det'(0) compared with sympy's d/dp det M(p) at p = 0 (n = {n} <= {max_det_check})"
+    else:
+        det_ok = None
+        det_note = (f"sympy's d/dp det M(p) not formed: n = {n} > max_det_check = {max_det_check} "
+                    "(det M(p) of a matrix of exponentials expands combinatorially)")
+    gamma = sig = limit = None
+    rank_one = formula = False
+    graph_diff, graph_tol, graph_ok = float("nan"), float("nan"), False
+    M0f = np.array(M0.subs(e.values).evalf(), dtype=float)
+    if leader:
+        zero_simple = False
+        if _is_zero(det0):
+            note = ("det M(0) = 0 with the leader links: the leader does not reach every agent, "
+                    "so the grounded G(p) keeps a zero root")
+        else:
+            limit = sp.zeros(n, n)
+            formula = True
+            note = (f"det M(0) = {det0} != 0: no zero root, so lim p G(p) = 0 * G(0) = 0 "
+                    "(Corollary 1, eq. 25)")
+    else:
+        zero_simple = _is_zero(det0) and not _is_zero(det1)
+        if _is_zero(c):
+            note = ("adj(L) = 0 and det'(0) = tr(adj(L) M'(0)) = 0: the zero root of det M(p) is not "
+                    "simple (rank L <= n - 2, no spanning tree), so lim p G(p) is not sigma 1 gamma^T")
+        else:
+            gamma = adj.row(0) / c
+            gamma = gamma.applyfunc(sp.cancel)
+            ones_gamma = sp.ones(n, 1) * gamma
+            rank_one = (_matrix_is_zero(adj - c * ones_gamma) and _matrix_is_zero(gamma * M0)
+                        and _is_zero(sum(gamma) - 1))
+            sig = sp.cancel(1 / (1 + sum(gamma[i] * e.X[i, j] * e.T[i, j]
+                                         for i in range(n) for j in range(n) if e.X[i, j] != 0)))
+            limit = (adj / det1).applyfunc(sp.cancel)
+            formula = _matrix_is_zero(limit - sig * ones_gamma)
+            gamma_f = np.array([_numeric(g, e.values).real for g in gamma])
+            sig_f = _numeric(sig, e.values).real
+            tree = spanning_tree(network)
+            gamma_g = consensus_gamma(network, which, tree)
+            sig_g = graph_sigma(network, gamma_g, which)
+            graph_diff = float(np.max(np.abs(gamma_f - gamma_g)) + abs(sig_f - sig_g))
+            kappa = float(np.linalg.cond(M0f + np.outer(np.ones(n), gamma_f)))
+            graph_tol = 256.0 * n * np.finfo(float).eps * kappa
+            graph_ok = graph_diff <= graph_tol
+            note = (f"zero root simple (det'(0) = {'c (1 + sum gamma_i x_ij T_ij)' if not exact else det1}); "
+                    "lim p G(p) = adj(L) / det'(0) = sigma 1 gamma^T")
+    latex = {"adj_M0": sp.latex(adj), "det_derivative": sp.latex(det1),
+             "limit": sp.latex(limit) if limit is not None else r"\text{no simple zero root}"}
+    if sig is not None:
+        latex["sigma"] = sp.latex(sig)
+        latex["gamma"] = sp.latex(gamma)
+    return LimitDerivation(network=network, which=which, leader=leader, exact=exact, M0=M0,
+                           det_M0=det0, adj_M0=adj, c=c, gamma=gamma, M1=M1, det_derivative=det1,
+                           sigma=sig, limit=limit, zero_root_simple=bool(zero_simple),
+                           adj_is_rank_one_1_gammaT=bool(rank_one), det_derivative_matches=det_ok,
+                           det_check_note=det_note, limit_matches_formula=bool(formula),
+                           graph_difference=graph_diff, graph_agrees=bool(graph_ok),
+                           graph_tolerance=graph_tol, note=note, values=e.values,
+                           latex=MappingProxyType(latex))
+
+
+@dataclass(frozen=True)
+class ObserverLimit:
+    """The observer's final velocity lim_{t->oo} v(t) = lim_{p->0} p V(p), exact (eq. 4 / eq. 21).
+
+    Without a leader V(p) = G_b(p) v(0) (zero history), so lim p V(p) = lim p G_b(p) v(0)
+    = sigma_v 1 gamma_b^T v(0): eq. (5) with gamma of L_b. With the leader (eq. 21, input
+    b_i0 q̇_L e^{-T_i0 p} / p) V(p) = G_g(p) [v(0) + diag(b_i0) 1 q̇_L^T e^{-T_i0 p} / p] and
+    lim p V(p) = 0 + G_g(0) diag(b_i0) 1 q̇_L^T = 1 q̇_L^T, since (L_b + diag b_i0) 1 = b_0
+    (Corollary 1). The final value theorem applies because p V(p) has no pole in Re p >= 0
+    (Gershgorin; the only candidate, p = 0, is simple without leader and absent with one).
+
+    Attributes
+    ----------
+    network : Network
+    leader : bool
+    qdot0 : (n, m) float array
+        v(0) = q̇(0).
+    final_velocity : (n, m) sympy.Matrix
+        lim p V(p), exact.
+    vbar : (1, m) sympy.Matrix
+        Its first row (all rows equal when ``consensus``).
+    consensus : bool
+        Every row of ``final_velocity`` is the same, exactly.
+    reference_exact : (1, m) sympy.Matrix
+        Eq. (5) with the exact gamma_b and sigma_v of the derivation, or the exact q̇_L.
+    matches_exact : bool
+        ``vbar == reference_exact`` exactly.
+    reference : (m,) float array
+        analysis.graph.vbar (eq. 5), or the leader velocity.
+    difference : float
+        max |vbar - reference| in floats.
+    tolerance : float
+        16 eps (1 + max|q̇(0)|) times the graph tolerance of the derivation (floats of reference).
+    agrees : bool
+    derivation : LimitDerivation or None
+        The ``which="b"`` derivation (without leader).
+    """
+
+    network: Network
+    leader: bool
+    qdot0: np.ndarray
+    final_velocity: sp.Matrix
+    vbar: sp.Matrix
+    consensus: bool
+    reference_exact: sp.Matrix
+    matches_exact: bool
+    reference: np.ndarray
+    difference: float
+    tolerance: float
+    agrees: bool
+    derivation: LimitDerivation | None
+
+
+def _qdot0(network: Network, qdot0) -> np.ndarray:
+    q = np.asarray(qdot0, dtype=float)
+    if q.ndim == 1:
+        q = q.reshape(-1, 1)
+    if q.shape[0] != network.n or not np.all(np.isfinite(q)):
+        raise ValueError(f"qdot0 must be a finite ({network.n}, m) array, got shape {q.shape}")
+    return q
+
+
+def observer_vbar_exact(network: Network, qdot0, *, leader: bool = False) -> ObserverLimit:
+    """Exact v̄ = lim p G_b(p) v(0) compared with eq. (5); with ``leader`` the limit q̇_L (Corollary 1).
+
+    Parameters
+    ----------
+    network : Network
+    qdot0 : (n, m) array
+        Initial velocities, v(0) = q̇(0).
+    leader : bool
+        Use the leader-grounded observer of eq. (21).
+    """
+    q = _qdot0(network, qdot0)
+    n, m = q.shape
+    v0 = sp.Matrix(n, m, lambda i, j: _exact(q[i, j]))
+    if leader:
+        _require_leader(network)
+        e = _entries(network, "b", True, True)
+        M0 = _matrix_M0(e)
+        dm = DomainMatrix.from_Matrix(M0)
+        if dm.det() == dm.domain.zero:
+            raise ValueError("the leader does not reach every agent: the grounded observer keeps a "
+                             "zero root and v does not converge to the leader velocity")
+        qL = sp.Matrix(1, m, lambda _, j: _exact(network.leader.velocity[j]))
+        # p G_g(p) v(0) -> 0 (no zero root); p * G_g(p) diag(b0) 1 q̇_L^T e^{-T0 p}/p -> G_g(0) b0 q̇_L^T
+        final = (M0.LUsolve(e.x0) * qL).applyfunc(sp.cancel)
+        ref_exact = qL
+        reference = np.asarray(network.leader.velocity, dtype=float)
+        deriv = None
+        tol = 16.0 * np.finfo(float).eps * (1.0 + float(np.max(np.abs(reference))))
+    else:
+        deriv = derived_limit(network, which="b", exact=True, max_det_check=0)
+        if deriv.limit is None:
+            raise ValueError("no consensus velocity: " + deriv.note)
+        final = (deriv.limit * v0).applyfunc(sp.cancel)
+        ref_exact = (deriv.sigma * deriv.gamma * v0).applyfunc(sp.cancel)
+        reference = np.asarray(check_network(network, q).vbar, dtype=float).reshape(m)
+        tol = (1.0 + float(np.max(np.abs(q)))) * max(deriv.graph_tolerance, 16.0 * np.finfo(float).eps)
+    row = final.row(0)
+    consensus = all(final.row(i) == row for i in range(n))
+    matches = row == ref_exact
+    diff = float(np.max(np.abs(np.array(row.evalf(30), dtype=float).reshape(m) - reference)))
+    return ObserverLimit(network=network, leader=leader, qdot0=q, final_velocity=final, vbar=row,
+                         consensus=bool(consensus), reference_exact=ref_exact, matches_exact=bool(matches),
+                         reference=reference, difference=diff, tolerance=tol, agrees=diff <= tol,
+                         derivation=deriv)
