@@ -195,7 +195,8 @@ def symbolic_model(network: Network, *, which: str = "w", leader: bool = False, 
     M = _matrix_M(e)
     det = sp.expand(M.det(method="berkowitz"))
     if network.n <= max_full_inverse:
-        G = M.adjugate(method="berkowitz") / det
+        adjM = M.adjugate(method="berkowitz")
+        G = adjM / det
         G_note = f"G(p) = adj M(p) / det M(p) formed (n = {network.n} <= {max_full_inverse})"
     else:
         G = None
@@ -205,7 +206,7 @@ def symbolic_model(network: Network, *, which: str = "w", leader: bool = False, 
     latex = {"det": sp.latex(det), "limit": sp.latex(deriv.limit) if deriv.limit is not None else "",
              "limit_note": deriv.note}
     if G is not None:
-        latex["G"] = r"\frac{1}{\det M(p)}" + sp.latex(M.adjugate(method="berkowitz"))
+        latex["G"] = r"\frac{1}{\det M(p)}" + sp.latex(adjM)
     else:
         latex["M"] = sp.latex(M)
     return SymbolicModel(network=network, which=which, leader=leader, exact=exact,

@@ -1,0 +1,153 @@
+"""analysis.frequency against closed forms (ring), exact sympy limits and the Lambert-W ring roots."""
+import numpy as np
+import pytest
+import sympy as sp
+from scipy.special import lambertw
+
+from analysis.graph import check_network
+from analysis.network import Network, make_leader
+from analysis.frequency import (frequency_response, limit_sweep, pade_crosscheck,
+                                vbar_from_frequency)
+from analysis.symbolic import P, derived_limit, observer_vbar_exact, symbolic_model
+
+
+def ring(n, w, b, T, *, leader=None):
+    """Directed ring: agent i receives from agent i-1 (labels mod n)."""
+    return Network.from_edges(n, [(i % n + 1, (i - 1) % n + 1, w, b, T) for i in range(1, n + 1)],
+                              dof=2, leader=leader)
+
+
+def rooted_digraph(seed, n=6, roots=3):
+    """Random digraph, strongly connected root group {1..roots}, distinct delays (as in test_symbolic)."""
+    rng = np.random.default_rng(seed)
+    links = {(i % roots + 1, (i - 1) % roots + 1) for i in range(1, roots + 1)}
+    for i in range(1, roots + 1):
+        for j in range(1, roots + 1):
+            if i != j and rng.random() < 0.4:
+                links.add((i, j))
+    for i in range(roots + 1, n + 1):
+        links.add((i, int(rng.integers(1, i))))
+        for j in range(1, n + 1):
+            if j != i and rng.random() < 0.25 and not (j > roots and j > i):
+                links.add((i, j))
+    links = sorted(links)
+    delays = rng.permutation(np.arange(1, len(links) + 1)) * 0.07
+    edges = [(i, j, round(float(rng.uniform(0.5, 2.0)), 2), round(float(rng.uniform(0.5, 2.0)), 2),
+              round(float(t), 2)) for (i, j), t in zip(links, delays)]
+    return Network.from_edges(n, edges, dof=2)
+
+
+def lambert_ring_roots(n, w, T, *, ground=0.0, branches=range(-3, 3)):
+    """Roots of det M(p) for a uniform directed ring, each agent grounded by `ground`:
+    (p + w + g) e^{Tp} = w zeta_k, zeta_k = e^{2 pi i k/n}, so p = W_l(w T zeta_k e^{(w+g)T})/T - w - g."""
+    roots = [lambertw(w * T * np.exp(2j * np.pi * k / n) * np.exp((w + ground) * T), l) / T - w - ground
+             for l in branches for k in range(n)]
+    return np.array(roots)
+
+
+def test_frequency_response_matches_ring_closed_form():
+    # circulant: G_11(p) = (p + w)^{n-1} / ((p + w)^n - w^n e^{-nTp}) for the ring
+    n, w, T = 4, 1.0, 0.5
+    omega = np.logspace(-3, 2, 50)
+    frd = frequency_response(ring(n, w, 1.5, T), omega=omega)
+    assert (frd.noutputs, frd.ninputs) == (n, n)
+    p = 1j * omega
+    g11 = (p + w) ** (n - 1) / ((p + w) ** n - w ** n * np.exp(-n * T * p))
+    # rounding of an n x n inverse: a few eps times the condition number ~ 1/(sigma w) at low w
+    assert np.max(np.abs(frd.frdata[0, 0] - g11) / np.abs(g11)) <= 1e3 * np.finfo(float).eps / omega[0]
+
+
+def test_frequency_response_matches_sympy_G():
+    net = rooted_digraph(7, n=3, roots=2)
+    m = symbolic_model(net)
+    G = sp.lambdify(P, m.G, "numpy")
+    omega = np.array([0.01, 0.3, 2.0, 40.0])
+    frd = frequency_response(net, omega=omega)
+    for k, wk in enumerate(omega):
+        ref = np.array(G(1j * wk), dtype=complex)
+        assert np.max(np.abs(frd.frdata[:, :, k] - ref)) <= 1e-12 * max(1.0, np.max(np.abs(ref)))
+
+
+def test_ring_limit_sweep():
+    n, w, T = 5, 0.8, 0.3
+    s = limit_sweep(ring(n, w, 1.5, T))
+    sigma = 1.0 / (1.0 + w * T)  # closed form, gamma = 1/n
+    assert s.sigma == pytest.approx(sigma, rel=1e-14)
+    assert np.allclose(s.gamma, 1.0 / n, rtol=0, atol=1e-15)
+    # O(w) error: the slope over the lowest decade is 1 up to the relative size of the next term
+    assert abs(s.slope - 1.0) <= 10 * s.slope_omega[1]
+    assert s.error_extrapolated <= 1e-8
+    assert s.extrapolation_estimate <= 1e-12 * max(1.0, np.abs(s.limit_extrapolated).max())
+    assert np.max(np.abs(s.limit_extrapolated - sigma / n)) <= 1e-8
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("which", ["w", "b"])
+def test_random_digraph_sweep_vs_exact(seed, which):
+    net = rooted_digraph(seed)
+    s = limit_sweep(net, which=which)
+    exact = np.array(derived_limit(net, which=which, max_det_check=0).limit.evalf(20), dtype=float)
+    assert np.max(np.abs(s.limit_extrapolated - exact)) <= 1e-8
+    assert s.error_extrapolated <= 1e-8
+    assert abs(s.slope - 1.0) <= 10 * s.slope_omega[1]
+    assert s.error_smallest < s.error[-1]
+
+
+def test_vbar_from_frequency_paper_and_random():
+    from reports.load import load_scenario
+    sc = load_scenario("simulation/data/paper_leaderless.yaml")
+    v = vbar_from_frequency(sc.network, sc.qdot0)
+    assert np.max(np.abs(v.final_velocity - np.array([3 / 7, -2 / 7]))) <= 1e-8  # eq. (5), paper scenario
+    assert v.agrees and v.spread <= 1e-8
+    for seed in (3, 4):
+        net = rooted_digraph(seed)
+        q = np.round(np.random.default_rng(seed).uniform(-2, 2, (6, 2)), 2)
+        v = vbar_from_frequency(net, q)
+        exact = np.array(observer_vbar_exact(net, q).vbar.evalf(20), dtype=float).ravel()
+        assert v.agrees
+        assert np.max(np.abs(v.vbar - exact)) <= 1e-8
+        assert np.max(np.abs(v.reference - check_network(net, q).vbar)) == 0
+
+
+def test_leader_limit_and_velocity():
+    leader = make_leader([0.5, 0.5], [1.5, 2.0], [0, 2], [1.0, 0.5], [1.5, 0.25], [0.5, 0.3])
+    net = ring(4, 1.0, 1.5, 0.5, leader=leader)
+    s = limit_sweep(net, leader=True)
+    assert s.sigma is None and np.all(s.reference == 0)
+    assert s.error_extrapolated <= 1e-12  # grounded G(0) is finite: p G(p) = O(p), limit 0 exactly
+    assert abs(s.slope - 1.0) <= 1e-2
+    v = vbar_from_frequency(net, np.arange(8.0).reshape(4, 2), leader=True)
+    assert v.agrees and np.max(np.abs(v.final_velocity - np.array([1.5, 2.0]))) <= 1e-8  # Corollary 1
+
+
+def test_no_spanning_tree_is_refused():
+    net = Network.from_edges(3, [(3, 1, 1.0, 1.0, 0.5), (3, 2, 1.0, 1.0, 0.2)])
+    with pytest.raises(ValueError, match="spanning tree"):
+        limit_sweep(net)
+
+
+def test_pade_converges_to_lambert_roots():
+    n, w, T = 4, 1.0, 0.5
+    ref = lambert_ring_roots(n, w, T)
+    ref = ref[np.abs(ref) > 1e-9]
+    ref = ref[np.argsort(-ref.real)][:6]  # the six rightmost nonzero roots
+    pc = pade_crosscheck(ring(n, w, 1.5, T), reference_roots=ref)
+    assert np.all(np.diff(pc.errors[:6]) < 0)  # orders 1..6 improve monotonically
+    # Padé [N/N] of e^{-x} errs by ~ (N!)^2 / ((2N)! (2N+1)!) |x|^{2N+1}; at N = 10, |x| = T|p| <= 3.3
+    # that is ~1e-14, so order 10 must put every reference root within 1e-8
+    assert pc.errors[-1] <= 1e-8 and pc.best_order >= 8
+    assert np.all(pc.max_real_nonzero < 0)
+    assert list(pc.num_states) == [n + n * k for k in pc.orders]
+
+
+def test_pade_leader_grounded_ring():
+    # every agent grounded by g: the grounded ring's roots shift by -g inside the Lambert-W form
+    n, w, T, g = 3, 1.0, 0.4, 0.5
+    leader = make_leader([0.0, 0.0], [1.0, 0.0], [0, 1, 2], [g] * 3, [g] * 3, [0.2] * 3)
+    net = ring(n, w, 1.0, T, leader=leader)
+    ref = lambert_ring_roots(n, w, T, ground=g)
+    ref = ref[np.argsort(-ref.real)][:4]
+    pc = pade_crosscheck(net, reference_roots=ref, leader=True, orders=(1, 2, 3, 4, 6))
+    assert np.all(np.diff(pc.errors) < 0) and pc.errors[-1] <= 1e-6
+    # no zero root with the leader: every pole of every model is strictly stable
+    assert all(np.max(poles.real) < 0 for poles in pc.poles)
