@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["arm_coriolis", "arm_forward_dynamics", "arm_gravity", "arm_inertia", "arm_regressor",
+__all__ = ["ArmBatch", "arm_coriolis", "arm_forward_dynamics", "arm_gravity", "arm_inertia", "arm_regressor",
            "double_integrator_forward_dynamics"]
 
 
@@ -153,3 +153,43 @@ def arm_forward_dynamics(q, qdot, tau, a) -> np.ndarray:
 def double_integrator_forward_dynamics(tau) -> np.ndarray:
     """q̈ = τ (Remark 3: M = I, C = 0, g = 0)."""
     return np.asarray(tau, dtype=float)
+
+
+class ArmBatch:
+    """Precomputed constants of N arms for the integrator's inner loop (same model as above).
+
+    :meth:`plant_rate` evaluates (q̇, q̈) for the packed state y = [q1, q2, q̇1, q̇2] with few
+    array operations, since numpy's per-call overhead dominates for small networks.
+
+    Parameters
+    ----------
+    a : (N, 4|6) array of minimal parameters (rows with zero a5, a6 have no gravity).
+    """
+
+    def __init__(self, a):
+        a = np.asarray(a, dtype=float)
+        self.a1, self.a2 = a[:, 0].copy(), a[:, 1].copy()
+        self.a34 = a[:, 2] - 1j * a[:, 3]
+        self.det0 = self.a1 * self.a2 - self.a2 * self.a2  # det M = det0 - A^2
+        self.gravity = a.shape[1] == 6 and bool(np.any(a[:, 4:] != 0.0))
+        if self.gravity:
+            self.a5, self.a6 = a[:, 4].copy(), a[:, 5].copy()
+
+    def plant_rate(self, y: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """(N, 4) time derivative [q̇1, q̇2, q̈1, q̈2] of y = [q1, q2, q̇1, q̇2] under torque τ (N, 2)."""
+        z = self.a34 * np.exp(1j * y[:, 1])
+        big_a, e = z.real, z.imag
+        qd1, qd2 = y[:, 2], y[:, 3]
+        r1 = tau[:, 0] + e * (qd1 + qd1 + qd2) * qd2
+        r2 = tau[:, 1] - e * qd1 * qd1
+        if self.gravity:
+            g12 = self.a6 * np.cos(y[:, 0] + y[:, 1])
+            r1 = r1 - self.a5 * np.cos(y[:, 0]) - g12
+            r2 = r2 - g12
+        m12 = self.a2 + big_a
+        inv = 1.0 / (self.det0 - big_a * big_a)
+        out = np.empty_like(y)
+        out[:, :2] = y[:, 2:]
+        out[:, 2] = (self.a2 * r1 - m12 * r2) * inv
+        out[:, 3] = ((self.a1 + 2.0 * big_a) * r2 - m12 * r1) * inv
+        return out

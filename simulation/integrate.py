@@ -30,7 +30,7 @@ import numpy as np
 from analysis.graph import check_network
 from .controller import (adaptation_rate, double_integrator_torque, observer_rate,
                          reference_acceleration, reference_velocity, slotine_li_torque)
-from .dynamics import arm_forward_dynamics, arm_regressor
+from .dynamics import ArmBatch, arm_regressor
 from .links import DelayLines
 from .results import FLOOR_EPS_MULTIPLE, SimulationResult, consensus_error, fit_decay_rate
 from .scenario import HISTORIES, MODES, Scenario
@@ -159,6 +159,7 @@ class _Batch:
         self.step = step
         self.switch_offset = self.lines.switch_offset
         self.ybuf = np.zeros((self.arm_idx.size, 2, self.p)) if self.p else None
+        self.arms = ArmBatch(self.a) if self.p else None
 
     # ------------------------------------------------------------------ pieces of a step
     def leader_terms(self, k: int, t: float) -> np.ndarray:
@@ -198,15 +199,17 @@ class _Batch:
             tau[idi] = double_integrator_torque(qr_dd[idi], s[idi], self.kgain[idi])
         return vdot, tau, ahat_dot
 
-    def accel(self, q, qd, tau) -> np.ndarray:
-        """q̈ for all agents under torque τ (eq. 2 for arms, q̈ = τ for double integrators)."""
+    def plant_rate(self, y: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """d/dt [q, q̇] for y = [q, q̇] (N, 2m) under torque τ: eq. (2) for arms, q̈ = τ otherwise."""
         if self.arm_idx.size == self.n:
-            return arm_forward_dynamics(q, qd, tau, self.a)
-        if self.arm_idx.size == 0:
-            return tau
-        out = tau.copy()
-        ia = self.arm_idx
-        out[ia] = arm_forward_dynamics(q[ia], qd[ia], tau[ia], self.a)
+            return self.arms.plant_rate(y, tau)
+        m = self.m
+        out = np.empty_like(y)
+        out[:, :m] = y[:, m:]
+        out[:, m:] = tau
+        if self.arm_idx.size:
+            ia = self.arm_idx
+            out[ia] = self.arms.plant_rate(y[ia], tau[ia])
         return out
 
     def link_sums(self, k: int, c: float) -> np.ndarray:
@@ -362,22 +365,18 @@ def _run_sampled(batch: _Batch, steps, h, rec_k, rec_x, rec_tau, substeps, bound
 
 
 def _rk4_plant(batch: _Batch, y: np.ndarray, tau: np.ndarray, h: float, m: int) -> np.ndarray:
-    """One RK4 step of (q, q̇)' = (q̇, q̈(q, q̇, τ)) with τ constant."""
-    def f(z):
-        out = np.empty_like(z)
-        out[:, :m] = z[:, m:]
-        out[:, m:] = batch.accel(z[:, :m], z[:, m:], tau)
-        return out
-
+    """One classical RK4 step of y = (q, q̇) with τ held constant."""
     if batch.arm_idx.size == 0:  # q̈ = τ constant: the exact update
         out = y.copy()
         out[:, :m] += h * y[:, m:] + 0.5 * h * h * tau
         out[:, m:] += h * tau
         return out
-    k1 = f(y)
-    k2 = f(y + (0.5 * h) * k1)
-    k3 = f(y + (0.5 * h) * k2)
-    k4 = f(y + h * k3)
+    f = batch.plant_rate
+    half = 0.5 * h
+    k1 = f(y, tau)
+    k2 = f(y + half * k1, tau)
+    k3 = f(y + half * k2, tau)
+    k4 = f(y + h * k3, tau)
     return y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
 
@@ -392,8 +391,7 @@ def _run_continuous(batch: _Batch, steps, h, rec_k, rec_x, rec_tau, substeps, bo
     def rhs(z, agg):
         vdot, tau, ahat_dot = batch.controls(z, agg)
         dz = np.empty_like(z)
-        dz[:, :m] = z[:, m:2 * m]
-        dz[:, m:2 * m] = batch.accel(z[:, :m], z[:, m:2 * m], tau)
+        dz[:, :2 * m] = batch.plant_rate(z[:, :2 * m], tau)
         dz[:, 2 * m:3 * m] = vdot
         if batch.p:
             if ahat_dot is None:
