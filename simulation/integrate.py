@@ -407,7 +407,11 @@ def _run_continuous(batch: _Batch, steps, h, rec_k, rec_x, rec_tau, substeps, bo
     for k in range(steps + 1):
         agg0 = cached if (cached is not None and k > early) else batch.link_sums(k, 0.0)
         k1, tau = rhs(x, agg0)
-        lines.push(k, x[:, :3 * m], k1[:, :3 * m])
+        k1_left = None
+        if cached is not None and k <= early:
+            # left-limit derivative at t_k: the inputs of the previous step (zero history may switch here)
+            k1_left = rhs(x, cached)[0][:, :3 * m]
+        lines.push(k, x[:, :3 * m], k1[:, :3 * m], k1_left)
         t = k * h
         _check(x, tau, batch, t, bound)
         if k == rec_k[next_rec]:

@@ -100,7 +100,10 @@ class DelayLines:
             fill[self.frm] = self.history
         self.values = np.tile(fill, (self.slots, 1))
         self.values[: self.n] = init
+        # derivatives at grid points: right limits (left end of an interval) and left limits (right
+        # end); they differ only where the zero history switches on (t = T_ij), where q̈ and v̇ jump
         self.derivs = np.zeros((self.slots * self.n, cols)) if self.hermite else None
+        self.derivs_left = np.zeros((self.slots * self.n, cols)) if self.hermite else None
         e = self.to.size
         if self.n * max(e, 1) <= DENSE_LIMIT:
             mat = np.zeros((self.n, e))
@@ -134,12 +137,15 @@ class DelayLines:
         self._plans[c] = plan
         return plan
 
-    def push(self, k: int, values: np.ndarray, derivs: np.ndarray | None = None) -> None:
-        """Store z(t_k) (and its derivative, Hermite mode) at grid point k."""
+    def push(self, k: int, values: np.ndarray, derivs: np.ndarray | None = None,
+             derivs_left: np.ndarray | None = None) -> None:
+        """Store z(t_k) and, in Hermite mode, its derivative at grid point k (right limit
+        ``derivs`` and left limit ``derivs_left``, default equal)."""
         start = (k % self.slots) * self.n
         self.values[start: start + self.n] = values
         if self.hermite:
             self.derivs[start: start + self.n] = derivs
+            self.derivs_left[start: start + self.n] = derivs if derivs_left is None else derivs_left
 
     def delayed(self, k: int, c: float = 0.0) -> np.ndarray:
         """(E, c) delayed signals z_frm(t_k + c h - T) of every link."""
@@ -155,9 +161,8 @@ class DelayLines:
             if kind == "linear":
                 out = wts[0] * np.take(vals, il, axis=0) + wts[1] * np.take(vals, ir, axis=0)
             else:
-                der = self.derivs
-                out = (wts[0] * np.take(vals, il, axis=0) + wts[1] * np.take(der, il, axis=0)
-                       + wts[2] * np.take(vals, ir, axis=0) + wts[3] * np.take(der, ir, axis=0))
+                out = (wts[0] * np.take(vals, il, axis=0) + wts[1] * np.take(self.derivs, il, axis=0)
+                       + wts[2] * np.take(vals, ir, axis=0) + wts[3] * np.take(self.derivs_left, ir, axis=0))
         if k <= self.history_steps:
             early = (k + self.switch_offset) < self.ratio
             if early.any():
