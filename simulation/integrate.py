@@ -27,7 +27,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from analysis.graph import check_network
+from analysis.graph import consensus_gamma, leader_check, sigma, spanning_tree, vbar as eq5_vbar
 from .controller import (adaptation_rate, double_integrator_torque, observer_rate,
                          reference_acceleration, reference_velocity, slotine_li_torque)
 from .dynamics import ArmBatch, arm_regressor
@@ -437,20 +437,20 @@ def _predicted_velocity(sc: Scenario):
     net = sc.network
     qd0 = np.asarray(sc.qdot0, dtype=float)
     if net.leader is not None:
-        from analysis.graph import leader_check
         ok = leader_check(net).spanning_tree
         return (np.asarray(net.leader.velocity, dtype=float) if ok else None,
                 "leader velocity (Corollary 1)")
-    check = check_network(net, qd0)
-    if check.vbar is None:
+    # the pieces of analysis.graph.check_network that eq. (5) needs, without its dense eigenvalues
+    tree = spanning_tree(net)
+    if not tree.holds:
         return None, "none (no spanning tree)"
+    g = consensus_gamma(net, "b", tree)
     if sc.simulation.history == "zero":
-        return np.asarray(check.vbar), "eq. (5), gamma of L_b (zero history)"
+        return np.asarray(eq5_vbar(net, g, qd0)), "eq. (5), gamma of L_b (zero history)"
     # constant history: the conserved sum gamma_i v_i + sum gamma_i b_ij int_{t-T}^t v_j starts
     # with the history's integral T_ij v_j(0)
-    g = check.gamma_b
     start = g @ qd0 + np.sum((g[net.to] * net.b * net.delay)[:, None] * qd0[net.frm], axis=0)
-    return check.sigma_v * start, "eq. (5) conserved quantity with constant history"
+    return sigma(net, g, "b") * start, "eq. (5) conserved quantity with constant history"
 
 
 def _result(batch: _Batch, s: int, t, rec_x, rec_tau, *, mode, step, substeps, duration, record_every, bound):

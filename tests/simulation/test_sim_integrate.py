@@ -190,3 +190,16 @@ def test_non_multiple_delays_are_interpolated_and_recorded():
     sc = _di_ring_scenario(delays=(0.213, 0.407, 0.2, 0.4), mode="sampled", h=0.01, duration=1.0)
     assert simulate(sc).interpolation == "linear"
     assert simulate(sc, mode="continuous").interpolation == "cubic Hermite"
+
+
+def test_constant_history_vbar_and_progress_bar(capsys):
+    """With history="constant" the observer conserves eq. (5)'s quantity including the history's
+    integral sum gamma_i b_ij T_ij v_j(0); the run lands on that value (roots, to roundoff)."""
+    sc = _di_ring_scenario(mode="sampled", h=0.01, duration=40.0)
+    sc = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation, history="constant"))
+    r = simulate(sc, progress=True)
+    assert r.history == "constant"
+    assert np.abs(r.v[-1] - r.vbar_predicted).max() < 1e-9
+    zero = simulate(dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation, history="zero")))
+    assert np.abs(zero.vbar_predicted - r.vbar_predicted).max() > 1e-2  # the option changes the answer
+    assert "simulate" in capsys.readouterr().err
