@@ -91,15 +91,45 @@ def consensus_gamma(network: Network, which: str = "w", tree: SpanningTree | Non
         gamma[roots] = 1.0
         return gamma
     lap = network.laplacian(which, sparse=True)
-    lrr = lap[roots][:, roots]
-    # gamma_R^T L_RR = 0 with one equation traded for sum(gamma_R) = 1
-    system = sp.lil_matrix(lrr.T)
-    system[0, :] = np.ones(roots.size)
-    rhs = np.zeros(roots.size)
-    rhs[0] = 1.0
-    gamma_r = spla.spsolve(system.tocsc(), rhs)
+    gamma_r = _root_group_gamma(lap[roots][:, roots].tocsr())
     gamma[roots] = gamma_r
     return gamma
+
+
+#: Root groups up to this size get gamma by a sparse direct solve; larger ones first try the
+#: power iteration below, since LU fill-in on random sparse digraphs grows far faster than the
+#: number of links.
+DIRECT_SOLVE_LIMIT = 500
+
+
+def _root_group_gamma(lrr: sp.csr_matrix, *, max_iterations: int = 5000) -> np.ndarray:
+    """Left null vector, summing to 1, of the Laplacian of a strongly connected group.
+
+    gamma^T L = 0 is gamma^T D = gamma^T W, i.e. pi = D gamma is the stationary distribution of
+    the random walk P = D^-1 W (rows sum to 1 on a source group). Large groups: power iteration
+    on the lazy walk (I + P) / 2, which converges geometrically at the walk's spectral gap (fast
+    on well-mixed graphs), stopped when |L^T gamma| is at roundoff level. Small groups, or a walk
+    that mixes too slowly: fix gamma_0 = 1 and solve the nonsingular grounded system directly.
+    """
+    r = lrr.shape[0]
+    d = lrr.diagonal()
+    if r > DIRECT_SOLVE_LIMIT:
+        lt = lrr.T.tocsr()
+        walk_t = (sp.diags(d) - lrr).T.tocsr() @ sp.diags(1.0 / d)   # P^T acting on pi
+        pi = np.full(r, 1.0 / r)
+        target = 8.0 * np.finfo(float).eps * float(d.max()) / r
+        for it in range(max_iterations):
+            pi = 0.5 * (pi + walk_t @ pi)
+            if it % 10 == 9:
+                gamma = pi / d
+                gamma /= gamma.sum()
+                if np.abs(lt @ gamma).max() <= target:
+                    return gamma
+    lt = lrr.T.tocsr()
+    a = lt[1:, 1:].tocsc()
+    rhs = -np.asarray(lt[1:, 0].todense()).ravel()
+    gamma = np.concatenate([[1.0], spla.spsolve(a, rhs)])
+    return gamma / gamma.sum()
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,51 @@
+"""Benchmark: the graph check of `delaycons check` on a 100,000-agent random sparse digraph.
+
+Target (issue 2): under 5 s on the 2-core reference machine, with about 5 in-links per agent.
+Prints the time of each stage and the total.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from analysis.graph import check_network
+from analysis.network import Network
+
+
+def random_digraph(n: int, links_per_agent: int, rng: np.random.Generator) -> Network:
+    """Each agent receives from ``links_per_agent`` random other agents (repeats dropped);
+    weights w, b in [0.5, 2], delays in [0.1, 2] s."""
+    to = np.repeat(np.arange(n), links_per_agent)
+    frm = (to + rng.integers(1, n, size=to.size)) % n      # never a self-loop
+    _, first = np.unique(to * n + frm, return_index=True)
+    to, frm = to[first], frm[first]
+    e = to.size
+    return Network.from_arrays(n, to, frm, rng.uniform(0.5, 2.0, e), rng.uniform(0.5, 2.0, e),
+                               rng.uniform(0.1, 2.0, e), dof=2)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--agents", type=int, default=100_000)
+    parser.add_argument("--links", type=int, default=5)
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    rng = np.random.default_rng(args.seed)
+    t0 = time.perf_counter()
+    net = random_digraph(args.agents, args.links, rng)
+    t1 = time.perf_counter()
+    qdot0 = rng.normal(size=(args.agents, 2))
+    result = check_network(net, qdot0)
+    t2 = time.perf_counter()
+    print(f"agents: {net.n}, links: {net.num_edges}")
+    print(f"build network (incl. validation): {t1 - t0:.2f} s")
+    print(f"check_network (spanning tree, gamma_w, gamma_b, Lemma 1, sigma, vbar): {t2 - t1:.2f} s "
+          f"(target < 5 s)")
+    print(f"spanning tree: {result.tree.holds}, roots: {len(result.tree.roots)}, "
+          f"Lemma 1 (L_w) holds: {result.lemma1_w.holds}, residual |gamma^T L_w|: {result.lemma1_w.residual_gammaL:.2e}")
+
+
+if __name__ == "__main__":
+    main()
