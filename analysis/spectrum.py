@@ -359,9 +359,11 @@ class ArgumentCount:
     Attributes
     ----------
     count : int
-        round(winding) + poles: the number of roots (with multiplicity) enclosed.
+        round(winding) + poles (+ deflated known roots inside): the number of roots (with
+        multiplicity) enclosed.
     winding : float
-        Raw winding number of f(p) = det M(p) / prod_i (p + c_i) along the counterclockwise
+        Raw winding number of f(p) = det M(p) / prod_i (p + c_i) (divided by prod (p - r) over
+        known roots r when validating :func:`rightmost_roots`) along the counterclockwise
         contour (total phase change / 2 pi); an integer up to the phase-tracking error.
     poles : int
         Zeros of prod_i (p + c_i) inside the contour (added back; 0 for nonnegative diagonals
@@ -372,7 +374,8 @@ class ArgumentCount:
         Radius of the half circle around p = 0 into the RHP (only when the zero root exists and
         line = 0), which keeps p = 0 outside.
     points : int
-        Evaluations of det M(p) after adaptive refinement (phase steps <= ``max_step``).
+        Evaluations of det M(p) after adaptive refinement (phase steps <= ``max_step`` and
+        log-modulus steps <= 2 ``max_step``).
     line : float
     max_step : float
     which, leader : the system it belongs to.
@@ -429,12 +432,32 @@ def _normalised_det(sys_: _System, p: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def _argument_count(sys_: _System, line: float, indent: float | None, *, which: str, leader: bool,
-                    max_step: float = MAX_PHASE_STEP, max_points: int = 400_000) -> ArgumentCount:
+                    deflate: np.ndarray | None = None, max_step: float = MAX_PHASE_STEP,
+                    max_points: int = 400_000) -> ArgumentCount:
+    """Count zeros of det M in {Re p > line, |p - line| < R}, minus an indentation at 0.
+
+    ``deflate`` lists known roots (with repetition for multiplicity): the phase is tracked for
+    f(p) / prod (p - r), which is smooth near them, so the sampling need only resolve roots
+    that are *not* known; those inside are added back to the count.
+    """
+    deflate = np.empty(0, dtype=complex) if deflate is None else np.asarray(deflate, dtype=complex)
+
+    def evaluate(p):
+        sign, logabs = _normalised_det(sys_, p)
+        if deflate.size:
+            # divide by prod (p - r) / (p - far): the poles at ``far`` lie outside the contour,
+            # and each factor tends to 1 on the arc, so |.| stays O(1) there
+            ratio = (p[:, None] - deflate[None, :]) / (p[:, None] - far)
+            sign = sign * np.prod(np.abs(ratio) / ratio, axis=1)
+            logabs = logabs - np.sum(np.log(np.abs(ratio)), axis=1)
+        return sign, logabs
+
     # Gershgorin on Re p >= line: |e^{-T p}| <= e^{-line T}, so a root satisfies, for some i,
     # |p + c_i| <= r_i(line) = sum_j |x_ij| e^{-line T_ij}, hence |p - line| <= |line + c_i| + r_i.
     r = np.bincount(sys_.to, weights=np.abs(sys_.x) * np.exp(-line * sys_.delay), minlength=sys_.n)
     bound = float(np.max(np.abs(line + sys_.c) + r)) if sys_.n else 1.0
     radius = 1.5 * max(bound, 1.0)
+    far = line - 2.0 * radius
     pieces = [lambda t: line + radius * np.exp(1j * np.pi * (t - 0.5))]          # arc, -pi/2 -> pi/2
     if indent is None:
         pieces.append(lambda t: line + 1j * radius * (1.0 - 2.0 * t))              # down the line
@@ -444,21 +467,21 @@ def _argument_count(sys_: _System, line: float, indent: float | None, *, which: 
         pieces.append(lambda t: line - 1j * (indent + (radius - indent) * t))
     total, points = 0.0, 0
     for piece in pieces:
-        t = np.linspace(0.0, 1.0, 129)
-        sign, logabs = _normalised_det(sys_, piece(t))
+        t = np.linspace(0.0, 1.0, 257)
+        sign, logabs = evaluate(piece(t))
         while True:
             if np.any(logabs < np.log(ON_ROOT_THRESHOLD)):
                 k = int(np.argmin(logabs))
                 raise ArgumentCountError(f"contour point p = {complex(piece(t[k])):.6g} lies on a root "
                                          f"(|det M / prod(p + c)| = {np.exp(logabs[k]):.3g})")
             steps = np.angle(sign[1:] / sign[:-1])
-            bad = np.flatnonzero(np.abs(steps) > max_step)
+            bad = np.flatnonzero((np.abs(steps) > max_step) | (np.abs(np.diff(logabs)) > 2 * max_step))
             if bad.size == 0:
                 break
             if t.size + bad.size > max_points:
                 raise ArgumentCountError(f"phase not resolved with {max_points} points per piece")
             mid = 0.5 * (t[bad] + t[bad + 1])
-            s_mid, l_mid = _normalised_det(sys_, piece(mid))
+            s_mid, l_mid = evaluate(piece(mid))
             order = np.argsort(np.concatenate([t, mid]), kind="stable")
             t = np.concatenate([t, mid])[order]
             sign = np.concatenate([sign, s_mid])[order]
@@ -471,7 +494,10 @@ def _argument_count(sys_: _System, line: float, indent: float | None, *, which: 
     if indent is not None:
         inside &= np.abs(centre) > indent
     poles = int(np.sum(inside))
-    return ArgumentCount(count=int(round(winding)) + poles, winding=winding, poles=poles,
+    if abs(winding - round(winding)) > 0.1:
+        raise ArgumentCountError(f"winding number {winding:.4f} is not close to an integer")
+    known = int(np.sum((deflate.real > line) & (np.abs(deflate - line) < radius)))
+    return ArgumentCount(count=int(round(winding)) + poles + known, winding=winding, poles=poles,
                          radius=radius, indentation=indent, points=points, line=float(line),
                          max_step=max_step, which=which, leader=leader)
 
@@ -737,17 +763,21 @@ def _dense_spectrum(sys_: _System, nodes: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _sparse_spectrum(sys_: _System, nodes: int, shifts, nev: int) -> tuple[np.ndarray, np.ndarray]:
-    a = _igd_matrix(sys_, nodes, sparse=True).astype(complex)
+    a = _igd_matrix(sys_, nodes, sparse=True)
     size = a.shape[0]
-    eye = sp.identity(size, dtype=complex, format="csc")
     lams, vecs = np.empty(0, dtype=complex), np.empty((sys_.n, 0), dtype=complex)
     for sigma in shifts:
-        lu = spla.splu(sp.csc_matrix(a - sigma * eye))
-        inv = spla.LinearOperator((size, size), matvec=lu.solve, dtype=complex)
-        mu, vec = spla.eigs(inv, k=min(nev, size - 2), which="LM", tol=1e-12)
+        sigma = complex(sigma)
+        real = sigma.imag == 0.0          # real shift: real LU and real ARPACK, twice as fast
+        dtype = float if real else complex
+        shifted = a - (sigma.real if real else sigma) * sp.identity(size, dtype=dtype, format="csc")
+        lu = spla.splu(sp.csc_matrix(shifted, dtype=dtype), permc_spec="MMD_AT_PLUS_A")
+        inv = spla.LinearOperator((size, size), matvec=lu.solve, dtype=dtype)
+        mu, vec = spla.eigs(inv, k=min(nev, size - 2), which="LM", tol=1e-10)
         lam = sigma + 1.0 / mu
+        sets = [(lam, vec[:sys_.n])] if real else [(lam, vec[:sys_.n]), (lam.conj(), vec[:sys_.n].conj())]
         # the real problem's conjugates; a set found again from another shift is dropped
-        for new_l, new_v in ((lam, vec[:sys_.n]), (lam.conj(), vec[:sys_.n].conj())):
+        for new_l, new_v in sets:
             if lams.size:
                 scale = np.maximum(1.0, np.abs(new_l))
                 dist = np.min(np.abs(new_l[:, None] - lams[None, :]), axis=1)
@@ -758,12 +788,21 @@ def _sparse_spectrum(sys_: _System, nodes: int, shifts, nev: int) -> tuple[np.nd
     return lams, vecs
 
 
-def _default_shifts(sys_: _System, k: int) -> tuple[complex, ...]:
-    # rightmost roots of these DDEs sit in |Im p| <~ 2 d_max (Gershgorin near Re p = 0); shifts
-    # just right of the imaginary axis along that segment
-    d_max = max(float(np.max(sys_.c)), 1e-3)
-    count = 1 + int(np.ceil(k / 10))
-    return tuple(0.25 * d_max + 1j * w for w in np.linspace(0.0, d_max, count))
+def _default_shifts(sys_: _System, attempt: int, found: np.ndarray) -> tuple[complex, ...]:
+    """Shift-invert targets: one real shift just right of the imaginary axis; on a retry, also
+    shifts up the imaginary axis to beyond the largest |Im| found so far."""
+    sigma0 = 0.1 * max(float(np.median(sys_.c)), 1e-3)
+    if attempt == 0:
+        return (complex(sigma0),)
+    top = max(float(np.max(np.abs(found.imag))) if found.size else 0.0, float(np.max(sys_.c)))
+    return (complex(sigma0),) + tuple(complex(sigma0, w)
+                                      for w in np.linspace(0.0, top, 2 + attempt)[1:])
+
+
+def _first_modulus(sys_: _System, k: int) -> float:
+    # one Lambert-W branch (|Im| ~ 2 pi / tau_max) per n wanted roots; the rule is corrected
+    # upwards from the eigenvalues actually found
+    return 2.0 * np.pi * np.ceil(k / sys_.n) / sys_.tau_max
 
 
 def rightmost_roots(network: Network, *, which: str = "w", leader: bool = False, k: int = 10,
@@ -775,14 +814,22 @@ def rightmost_roots(network: Network, *, which: str = "w", leader: bool = False,
     Method: Chebyshev collocation of the infinitesimal generator of
     x'(t) = -(D_x + G) x(t) + sum_links x_ij e_i e_j^T x(t - T_ij) on [-tau_max, 0]
     (Breda-Maset-Vermiglio), then bordered Newton refinement of each eigenvalue on
-    M(lambda) v = 0, then an argument-principle count right of the line between the last
-    returned root and the next candidate, which must equal the IGD eigenvalues found there.
+    M(lambda) v = 0, then (``validate``) an argument-principle count of the roots right of the
+    line midway between the last returned root and the next IGD candidate, which must equal the
+    number of IGD eigenvalues there. Known roots are divided out of det M for that count, so
+    the contour sampling only has to resolve roots the collocation missed.
 
     Node rule (``nodes=None``): N = :func:`nodes_for` (modulus, tau_max), the fewest Chebyshev
-    nodes that interpolate exp(lambda theta) to SPECTRAL_TARGET for |lambda| <= modulus. The first
-    pass takes modulus = 2 max_i c_i (the Gershgorin bound on RHP roots) + 2 pi ceil(k / n) / tau_max
-    (one Lambert-W branch per n roots); the pass is repeated with modulus = 1.25 max |lambda| over
-    the wanted roots and the next candidate whenever that asks for more nodes.
+    nodes that interpolate exp(lambda theta) on [-tau_max, 0] to SPECTRAL_TARGET for
+    |lambda| <= modulus. The first pass takes modulus = 2 pi ceil(k / n) / tau_max (one
+    Lambert-W branch, |Im| ~ 2 pi / tau, per n roots); the pass is repeated with
+    modulus = 1.25 max |lambda| over the wanted roots and the next candidate whenever that asks
+    for more nodes.
+
+    Large problems (n (N + 1) > DENSE_IGD_LIMIT) use the sparse IGD matrix with shift-invert
+    ARPACK (sparse LU, minimum-degree ordering) at a real shift 0.1 median(c_i) right of the
+    imaginary axis; if the argument count shows a miss, the number of eigenvalues per shift is
+    doubled and shifts up the imaginary axis are added (up to two retries).
 
     Parameters
     ----------
@@ -796,114 +843,156 @@ def rightmost_roots(network: Network, *, which: str = "w", leader: bool = False,
     nodes : int, optional
         Fix N instead of the rule.
     newton : bool
-        Refine with Newton (else the IGD eigenvalues are returned, residuals still computed).
+        Refine with Newton (else the IGD eigenvalues are returned; residuals still computed).
     tol : float
         Newton stops when |delta lambda| <= tol max(1, |lambda|).
     validate : bool
         Run the argument-principle check (a contour of det M evaluations).
     method : {"dense", "sparse"}, optional
-        Default: dense eig when n (N + 1) <= DENSE_IGD_LIMIT, else shift-invert ARPACK.
+        Default: dense eig when n (N + 1) <= DENSE_IGD_LIMIT, else sparse shift-invert.
     shifts : sequence of complex, optional
-        Shift-invert targets for the sparse path (default: 1 + ceil(k / 10) points
-        0.25 d_max + j w, w in [0, d_max]).
+        Shift-invert targets for the sparse path (default above).
 
     Raises
     ------
-    RootRefinementError, SpectrumIncompleteError
+    RootRefinementError
+        Newton did not converge from an IGD eigenvalue.
+    SpectrumIncompleteError
+        The argument principle counts roots right of the line that the collocation missed.
     """
     if isinstance(k, bool) or int(k) != k or k < 1:
         raise ValueError(f"k must be a positive whole number, got {k!r}")
+    if method not in (None, "dense", "sparse"):
+        raise ValueError(f"method must be 'dense' or 'sparse', got {method!r}")
     network.weights(which)
     sys_ = _system(network, which, leader)
     zr = zero_root(network, which=which, leader=leader)
-    n = sys_.n
     if sys_.tau_max <= 0.0:
         raise ValueError("the network has no delayed links; its roots are -c_i")
     scale = max(1.0, float(np.max(sys_.c)))
-    modulus = 2.0 * float(np.max(sys_.c)) + 2.0 * np.pi * np.ceil(k / n) / sys_.tau_max
-    N = int(nodes) if nodes is not None else nodes_for(modulus, sys_.tau_max)
-    shift_list: tuple = ()
-    for _ in range(6):
-        use_dense = (method == "dense") or (method is None and n * (N + 1) <= DENSE_IGD_LIMIT)
-        if use_dense:
-            lam, vec = _dense_spectrum(sys_, N)
-            shift_list = ()
-        else:
-            shift_list = tuple(shifts) if shifts is not None else _default_shifts(sys_, k)
-            lam, vec = _sparse_spectrum(sys_, N, shift_list, nev=max(2 * k + 10, 24))
-        clusters = _clusters(lam, vec, scale)
-        if zr.present:
-            zero_tol = 1e-6 * scale
-            near = [cl for cl in clusters if abs(cl.centre) <= zero_tol]
-            mult = sum(cl.multiplicity for cl in near) or zr.geometric_multiplicity
-            clusters = [_Cluster(0j, mult, near[0].vector if near else np.ones(n))] + \
-                [cl for cl in clusters if abs(cl.centre) > zero_tol]
-            clusters.sort(key=lambda cl: (-cl.centre.real, -cl.centre.imag))
-        m = _wanted(clusters, k)
-        if nodes is not None:
-            break
-        extra = clusters[:m + 1]
-        need = nodes_for(1.25 * max(abs(cl.centre) for cl in extra), sys_.tau_max)
-        if need <= N:
-            break
-        N = need
-    wanted, nxt = clusters[:m], clusters[m] if m < len(clusters) else None
-
-    roots, spectral, refined, vectors = [], [], [], []
-    dense_newton = n <= 400
-    for cl in wanted:
-        spectral.append(cl.centre)
-        if zr.present and cl.centre == 0:
-            roots.append(0j)
-            refined.append(False)
-            vectors.append(np.ones(n, dtype=complex))
-            continue
-        if newton and cl.multiplicity == 1:
-            lam_r, v_r, _ = _newton(sys_, cl.centre, cl.vector, tol, dense=dense_newton)
-            if abs(lam_r.imag) <= 1e-12 * max(1.0, abs(lam_r)):
-                lam_r = complex(lam_r.real, 0.0)
-            roots.append(lam_r)
-            refined.append(True)
-            vectors.append(v_r)
-        else:
-            roots.append(cl.centre)
-            refined.append(False)
-            vectors.append(cl.vector)
-    # distinct after Newton: two starts that converged to one root keep the first
-    keep = []
-    for i, r in enumerate(roots):
-        if all(abs(r - roots[j]) > 1e-8 * max(1.0, abs(r)) for j in keep):
-            keep.append(i)
-    mults = [wanted[i].multiplicity for i in keep]
-    out = []
-    for i in keep:
-        out.append((roots[i], spectral[i], refined[i], vectors[i], wanted[i].multiplicity))
-        if roots[i].imag > 0:
-            out.append((roots[i].conjugate(), spectral[i].conjugate(), refined[i],
-                        vectors[i].conj(), wanted[i].multiplicity))
-    out.sort(key=lambda t: (-round(t[0].real, 12), -t[0].imag))
-    r_arr = np.array([t[0] for t in out], dtype=complex)
-    kind = ("relative smallest singular value" if n <= DENSE_SVD_LIMIT
-            else "relative backward error")
-    residuals = np.array([0.0 if (zr.present and t[0] == 0) else _residual(sys_, t[0], t[3])
-                          for t in out])
-    validation = None
-    if validate and nxt is not None:
-        last = min(t[0].real for t in out)
-        line = 0.5 * (last + nxt.centre.real)
-        validation = _argument_count(sys_, line, None, which=which, leader=leader)
-        found = sum(cl.multiplicity * (2 if cl.centre.imag > 0 else 1)
-                    for cl in clusters if cl.centre.real > line)
-        if validation.count != found:
-            raise SpectrumIncompleteError(line, validation.count, found)
-    nonzero = r_arr[~((r_arr == 0) & zr.present)]
+    N = int(nodes) if nodes is not None else nodes_for(_first_modulus(sys_, k), sys_.tau_max)
+    attempts = 1 if shifts is not None else 3
+    found = np.empty(0, dtype=complex)
+    for attempt in range(attempts):
+        nev = max(3 * k + 20, 50) * 2 ** attempt
+        for _ in range(6):
+            use_dense = method == "dense" or (method is None and sys_.n * (N + 1) <= DENSE_IGD_LIMIT)
+            if use_dense:
+                lam, vec = _dense_spectrum(sys_, N)
+                shift_list: tuple = ()
+            else:
+                shift_list = (tuple(complex(z) for z in shifts) if shifts is not None
+                              else _default_shifts(sys_, attempt, found))
+                lam, vec = _sparse_spectrum(sys_, N, shift_list, nev=nev)
+            found = lam
+            clusters = _snap_zero(_clusters(lam, vec, scale), zr, scale, sys_.n)
+            m = _wanted(clusters, k)
+            if nodes is not None:
+                break
+            need = nodes_for(1.25 * max(abs(cl.centre) for cl in clusters[:m + 1]), sys_.tau_max)
+            if need <= N:
+                break
+            N = need
+        result = _refine(sys_, clusters, m, zr, newton=newton, tol=tol)
+        validation = None
+        if validate and m < len(clusters):
+            roots = result[0]
+            line = 0.5 * (float(np.min(roots.real)) + clusters[m].centre.real)
+            deflate = _known_roots(sys_, clusters, result, line, tol)
+            validation = _argument_count(sys_, line, None, which=which, leader=leader,
+                                         deflate=deflate)
+            igd = sum(cl.multiplicity * (2 if cl.centre.imag > 0 else 1)
+                      for cl in clusters if cl.centre.real > line)
+            if validation.count != igd:
+                if use_dense or attempt == attempts - 1:
+                    raise SpectrumIncompleteError(line, validation.count, igd)
+                continue
+        break
+    roots, spectral, refined, mults, residuals = result
+    nonzero = roots[~((roots == 0) & zr.present)]
     abscissa = float(nonzero.real.max()) if nonzero.size else float("-inf")
-    del mults
     label = "igd-dense" if use_dense else "igd-sparse-shift-invert"
-    return RootsResult(roots=r_arr, spectral_roots=np.array([t[1] for t in out], dtype=complex),
-                       residuals=residuals, residual_kind=kind,
-                       multiplicities=np.array([t[4] for t in out], dtype=int),
-                       refined=np.array([t[2] for t in out], dtype=bool), zero_root=zr,
+    kind = ("relative smallest singular value" if sys_.n <= DENSE_SVD_LIMIT
+            else "relative backward error")
+    return RootsResult(roots=roots, spectral_roots=spectral, residuals=residuals, residual_kind=kind,
+                       multiplicities=mults, refined=refined, zero_root=zr,
                        spectral_abscissa=abscissa, method=label + ("+newton" if newton else ""),
                        nodes=N, shifts=shift_list, validation=validation, which=which,
                        leader=leader, k=int(k), tol=float(tol))
+
+
+def _snap_zero(clusters: list[_Cluster], zr: ZeroRoot, scale: float, n: int) -> list[_Cluster]:
+    """Identify the near-zero IGD eigenvalues with the structural zero root (exactly 0)."""
+    if not zr.present:
+        return clusters
+    zero_tol = 1e-6 * scale
+    near = [cl for cl in clusters if abs(cl.centre) <= zero_tol]
+    mult = sum(cl.multiplicity for cl in near) or zr.geometric_multiplicity
+    out = [_Cluster(0j, mult, near[0].vector if near else np.ones(n, dtype=complex))]
+    out += [cl for cl in clusters if abs(cl.centre) > zero_tol]
+    out.sort(key=lambda cl: (-cl.centre.real, -cl.centre.imag))
+    return out
+
+
+def _refine(sys_: _System, clusters: list[_Cluster], m: int, zr: ZeroRoot, *, newton: bool,
+            tol: float):
+    """Newton on the m wanted clusters (upper half plane), dedupe, add conjugates, residuals."""
+    dense = sys_.n <= 400
+    rows = []
+    for cl in clusters[:m]:
+        if zr.present and cl.centre == 0:
+            rows.append((0j, 0j, False, None, cl.multiplicity))
+        elif newton and cl.multiplicity == 1:
+            lam, v, _ = _newton(sys_, cl.centre, cl.vector, tol, dense=dense)
+            if abs(lam.imag) <= 1e-12 * max(1.0, abs(lam)):
+                lam = complex(lam.real, 0.0)
+            rows.append((lam, cl.centre, True, v, 1))
+        else:
+            rows.append((cl.centre, cl.centre, False, cl.vector, cl.multiplicity))
+    distinct = []
+    for row in rows:
+        if all(abs(row[0] - other[0]) > 1e-8 * max(1.0, abs(row[0])) for other in distinct):
+            distinct.append(row)
+    full = []
+    for lam, spec, ref, v, mult in distinct:
+        full.append((lam, spec, ref, v, mult))
+        if lam.imag > 0:
+            full.append((lam.conjugate(), spec.conjugate(), ref, None if v is None else v.conj(), mult))
+    full.sort(key=lambda t: (-round(t[0].real, 12), -t[0].imag))
+    roots = np.array([t[0] for t in full], dtype=complex)
+    residuals = np.array([0.0 if (zr.present and t[0] == 0) else
+                          _residual(sys_, t[0], t[3] if t[3] is not None else np.ones(sys_.n))
+                          for t in full])
+    return (roots, np.array([t[1] for t in full], dtype=complex),
+            np.array([t[2] for t in full], dtype=bool), np.array([t[4] for t in full], dtype=int),
+            residuals)
+
+
+def _known_roots(sys_: _System, clusters: list[_Cluster], result, line: float,
+                 tol: float) -> np.ndarray:
+    """Roots to divide out for the validation contour: the returned ones (repeated by
+    multiplicity) and, Newton-refined, every IGD candidate within a band around the line, so that
+    only roots the collocation missed make the sampled phase vary quickly."""
+    roots, mults = result[0], result[3]
+    known = [np.repeat(roots, mults)]
+    band = max(0.5, 0.5 * abs(line))
+    dense = sys_.n <= 400
+    for cl in clusters:
+        if abs(cl.centre.real - line) > band or cl.centre.real > line and \
+                np.any(np.abs(roots - cl.centre) <= 1e-6 * max(1.0, abs(cl.centre))):
+            continue
+        if np.any(np.abs(roots - cl.centre) <= 1e-6 * max(1.0, abs(cl.centre))):
+            continue
+        value = cl.centre
+        if cl.multiplicity == 1:
+            try:
+                value, _, _ = _newton(sys_, cl.centre, cl.vector, tol, dense=dense)
+            except RootRefinementError:
+                continue
+            if abs(value - cl.centre) > 1e-4 * max(1.0, abs(cl.centre)):
+                continue     # converged elsewhere: not a trustworthy deflation point
+            if cl.centre.imag == 0 or abs(value.imag) <= 1e-12 * max(1.0, abs(value)):
+                value = complex(value.real, 0.0)
+        vals = [value] if value.imag == 0 else [value, value.conjugate()]
+        known.append(np.repeat(vals, cl.multiplicity))
+    return np.concatenate(known)
