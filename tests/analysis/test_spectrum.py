@@ -1,0 +1,241 @@
+"""Characteristic roots of det M(p) = 0 (analysis.spectrum), checked against closed forms and
+against each other: Lambert-W roots of a delayed ring, spectral vs Newton-refined roots, dense vs
+sparse collocation, the argument principle, the structural zero root and Gershgorin."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.special import lambertw
+
+from analysis.graph import consensus_gamma
+from analysis.network import Network, make_leader
+from analysis.spectrum import (SPECTRAL_TARGET, ArgumentCountError, _argument_count, _system,
+                               delay_independent_certificate, nodes_for, rhp_count,
+                               rightmost_roots, zero_root)
+
+
+def ring(n: int, w: float, T: float, b: float = 1.5) -> Network:
+    """Directed ring: agent i receives from agent i - 1 (agent 1 from agent n)."""
+    return Network.from_edges(n, [(i, i - 1 if i > 1 else n, w, b, T) for i in range(1, n + 1)])
+
+
+def ring_roots(n: int, w: float, T: float, branches: int = 6) -> np.ndarray:
+    """Closed form: det M(p) = prod_k (p + w - w zeta_k e^{-Tp}), zeta_k = e^{2 pi i k / n}, so
+    p = W_l(w T zeta_k e^{w T}) / T - w over all Lambert-W branches l."""
+    zeta = np.exp(2j * np.pi * np.arange(n) / n)
+    z = w * T * zeta * np.exp(w * T)
+    roots = np.concatenate([lambertw(z, l) / T - w for l in range(-branches, branches + 1)])
+    return roots[np.lexsort((-roots.imag, -roots.real))]
+
+
+def random_digraph(n: int, extra: int, seed: int) -> Network:
+    """A ring backbone (so a spanning tree exists) plus random links; one delay per link."""
+    rng = np.random.default_rng(seed)
+    pairs = {(i, (i - 1) % n) for i in range(n)}
+    while len(pairs) < n + extra:
+        i, j = rng.integers(0, n, 2)
+        if i != j:
+            pairs.add((int(i), int(j)))
+    to, frm = np.array(sorted(pairs)).T
+    e = to.size
+    return Network.from_arrays(n, to, frm, rng.uniform(0.5, 2.0, e), rng.uniform(0.5, 2.0, e),
+                               rng.uniform(0.1, 2.0, e))
+
+
+def det_m(net: Network, p: complex, which: str = "w") -> complex:
+    return complex(np.linalg.det(_system(net, which, False).dense(p)))
+
+
+# ------------------------------------------------------------------------------ ring closed form
+@pytest.mark.parametrize("n", [5, 6, 7, 8])
+def test_ring_matches_lambert_w(n):
+    w, T = 1.3, 0.7
+    res = rightmost_roots(ring(n, w, T), k=10)
+    ref = ring_roots(n, w, T)
+    assert len(res.roots) in (10, 11)
+    # every computed root is a Lambert-W root ...
+    dist = np.min(np.abs(res.roots[:, None] - ref[None, :]), axis=1)
+    assert np.all(dist <= 1e-10 * np.maximum(1.0, np.abs(res.roots)))
+    # ... and no Lambert-W root to the right of the last one was skipped
+    right = ref[ref.real > res.roots.real.min() + 1e-9]
+    assert np.all(np.min(np.abs(right[:, None] - res.roots[None, :]), axis=1) <= 1e-10)
+    assert res.roots[0] == 0 and res.zero_root.simple
+    assert len(np.unique(np.round(res.roots, 8))) == len(res.roots)          # distinct
+    assert np.all(np.diff(res.roots.real) <= 1e-12)                          # real part descending
+    assert res.validation is not None and res.validation.line < res.roots.real.min()
+
+
+def test_ring_observer_matrix_uses_b():
+    n, T = 6, 0.4
+    res = rightmost_roots(ring(n, 1.0, T, b=2.5), which="b", k=8)
+    ref = ring_roots(n, 2.5, T)
+    assert np.all(np.min(np.abs(res.roots[:, None] - ref[None, :]), axis=1) <= 1e-10)
+
+
+def test_spectral_roots_agree_with_newton_to_spectral_accuracy():
+    n, w, T = 6, 1.3, 0.7
+    net = ring(n, w, T)
+    refined = rightmost_roots(net, k=10)
+    raw = rightmost_roots(net, k=10, newton=False)
+    assert not raw.refined.any() and refined.refined[1:].all()
+    np.testing.assert_array_equal(raw.nodes, refined.nodes)
+    # the node rule interpolates exp(lambda theta) to SPECTRAL_TARGET; eigenvalue errors of a
+    # well-conditioned (simple, |lambda| ~ 1) root are of that order
+    err = np.abs(raw.roots - refined.roots)
+    assert np.all(err <= SPECTRAL_TARGET * np.maximum(1.0, np.abs(refined.roots)))
+    # and the collocation converges spectrally: each 2 more nodes gain at least a factor 3
+    errs = []
+    for nodes in (4, 6, 8, 10):
+        r = rightmost_roots(net, k=10, nodes=nodes, newton=False, validate=False)
+        errs.append(np.max(np.abs(r.roots - refined.roots)))
+    assert all(b < a / 3 for a, b in zip(errs, errs[1:])), errs
+
+
+def test_node_rule_grows_with_delay_times_modulus():
+    assert nodes_for(1.0, 1.0) < nodes_for(20.0, 1.0) == nodes_for(10.0, 2.0)
+
+
+# -------------------------------------------------------------------------- dense vs sparse paths
+def test_sparse_shift_invert_matches_dense_eig():
+    net = random_digraph(12, 14, seed=3)
+    dense = rightmost_roots(net, k=10, method="dense")
+    sparse = rightmost_roots(net, k=10, method="sparse")
+    assert dense.method.startswith("igd-dense") and sparse.method.startswith("igd-sparse")
+    assert len(dense.roots) == len(sparse.roots)
+    np.testing.assert_allclose(sparse.roots, dense.roots, rtol=0, atol=1e-10)
+    assert np.all(dense.residuals < 1e-13)
+
+
+# ----------------------------------------------------------------------------- argument counts
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("which", ["w", "b"])
+def test_no_rhp_roots_for_spanning_tree_digraphs(seed, which):
+    net = random_digraph(7 + seed, 6, seed)
+    count = rhp_count(net, which=which)
+    assert count.count == 0 and abs(count.winding) < 1e-6
+    assert count.indentation is not None and count.poles == 0
+    res = rightmost_roots(net, which=which, k=6)
+    assert res.spectral_abscissa < 0
+
+
+@pytest.mark.parametrize("n", [5, 7])
+def test_argument_count_matches_negative_weight_ring(n):
+    # Counted construction: the validated Network forbids w < 0, so the weights are replaced
+    # with dataclasses.replace. D_w sums the (negative) weights, the ring's closed form still
+    # holds with w < 0, and the Lambert-W roots with Re p > 0 are the reference count. The
+    # diagonal c_i = w < 0 also puts n poles of det M / prod(p + c_i) inside the contour.
+    w, T = -0.8, 0.7
+    net = dataclasses.replace(ring(n, 1.0, T), w=np.full(n, w))
+    ref = ring_roots(n, w, T, branches=8)
+    expected = int(np.sum((ref.real > 0) & (np.abs(ref) > 1e-9)))
+    assert expected > 0
+    count = rhp_count(net)
+    assert count.poles == n
+    assert count.count == expected
+    assert abs(count.winding - round(count.winding)) < 1e-6
+    res = rightmost_roots(net, k=expected + 1)
+    assert int(np.sum((res.roots.real > 0))) == expected
+    assert res.spectral_abscissa > 0
+
+
+def test_contour_through_a_root_raises():
+    n, w, T = 5, 1.3, 0.7
+    net = ring(n, w, T)
+    ref = ring_roots(n, w, T)
+    line = float(ref[1].real)          # the line Re p = Re(root) passes through that root
+    with pytest.raises(ArgumentCountError):
+        _argument_count(_system(net, "w", False), line, None, which="w", leader=False)
+
+
+# --------------------------------------------------------------------------------- zero root
+def test_zero_root_simple_and_det_derivative():
+    net = random_digraph(6, 5, seed=7)
+    z = zero_root(net)
+    assert z.present and z.simple and z.geometric_multiplicity == 1
+    gamma = consensus_gamma(net, "w")
+    bracket = 1.0 + np.sum(gamma[net.to] * net.w * net.delay)
+    assert z.gammaT_Mprime_1 == pytest.approx(bracket, rel=1e-13)
+    ev = np.linalg.eigvals(net.laplacian("w"))
+    c = np.prod(ev[np.argsort(np.abs(ev))][1:]).real      # product of nonzero eigenvalues
+    assert z.laplacian_product == pytest.approx(c, rel=1e-10)
+    assert z.det_derivative == pytest.approx(c * bracket, rel=1e-10)
+    # central difference of det M(p) at 0: error O(h^2 det'''/6), relative ~1e-8 at h = 1e-4
+    h = 1e-4
+    fd = (det_m(net, h) - det_m(net, -h)) / (2 * h)
+    assert fd.real == pytest.approx(z.det_derivative, rel=1e-6)
+
+
+def test_zero_root_not_simple_without_spanning_tree():
+    # two disjoint rings: two source groups, dim null L = 2
+    edges = [(1, 3, 1.0, 1.0, 0.5), (2, 1, 1.0, 1.0, 0.7), (3, 2, 1.0, 1.0, 0.3),
+             (4, 5, 1.0, 1.0, 0.4), (5, 4, 2.0, 1.0, 0.9)]
+    net = Network.from_edges(5, edges)
+    z = zero_root(net)
+    assert z.present and not z.simple and z.geometric_multiplicity == 2
+    res = rightmost_roots(net, k=6)
+    assert res.roots[0] == 0 and res.multiplicities[0] == 2
+    assert np.sum(res.roots == 0) == 1
+    assert res.spectral_abscissa < 0
+
+
+def test_large_laplacian_product_reported_in_log10():
+    net = random_digraph(60, 120, seed=11)
+    z = zero_root(net)
+    ev = np.linalg.eigvals(net.laplacian("w"))
+    log10_c = np.sum(np.log10(np.abs(ev[np.argsort(np.abs(ev))][1:])))
+    assert z.log10_laplacian_product == pytest.approx(log10_c, rel=1e-10)
+
+
+# ------------------------------------------------------------------------------ leader grounded
+def leader_network() -> Network:
+    edges = [(2, 1, 1.0, 1.5, 0.5), (3, 2, 1.0, 1.5, 0.5), (4, 3, 1.0, 1.5, 0.5),
+             (1, 4, 1.0, 1.5, 0.5), (5, 4, 1.0, 1.5, 0.5), (6, 5, 1.0, 1.5, 0.5),
+             (4, 6, 1.0, 1.5, 0.5), (1, 6, 1.0, 1.5, 0.5)]
+    lead = make_leader([0.5, 0.5], [1.5, 2.0], [0, 4], [1.0, 1.0], [1.5, 1.5], [0.5, 0.5])
+    return Network.from_edges(6, edges, dof=2, leader=lead)
+
+
+@pytest.mark.parametrize("which", ["w", "b"])
+def test_leader_grounded_roots_in_open_lhp(which):
+    net = leader_network()
+    res = rightmost_roots(net, which=which, leader=True, k=8)
+    assert not res.zero_root.present
+    assert np.all(res.roots.real < 0) and res.spectral_abscissa == res.roots.real.max()
+    count = rhp_count(net, which=which, leader=True)
+    assert count.count == 0 and count.indentation is None
+    cert = delay_independent_certificate(net, which=which, leader=True)
+    assert cert.holds and cert.zero_excluded
+    assert cert.margin_at_zero == (1.0 if which == "w" else 1.5)      # min grounding x_i0
+
+
+def test_leaderless_matrix_of_leader_network_keeps_zero_root():
+    assert zero_root(leader_network()).present
+
+
+# ------------------------------------------------------------------------------- certificate
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_certificate_holds_and_bounds_dominance(seed):
+    net = random_digraph(8, 8, seed)
+    cert = delay_independent_certificate(net)
+    assert cert.holds and cert.offending is None and not cert.zero_excluded
+    d = net.in_degree_weights("w")
+    assert cert.margin == pytest.approx(np.min(np.sqrt(d ** 2 + 1) - d), rel=1e-14)
+    # the stated gap really bounds |M_ii(p)| - sum_j |M_ij(p)| at random points of Re p >= 0
+    rng = np.random.default_rng(seed)
+    sys_ = _system(net, "w", False)
+    for p in rng.uniform(0, 3, 20) + 1j * rng.uniform(-5, 5, 20):
+        m = sys_.dense(p)
+        gap = np.abs(np.diag(m)) - (np.abs(m).sum(axis=1) - np.abs(np.diag(m)))
+        assert gap.min() >= cert.gap(abs(p)) - 1e-12 > 0
+    # gap(r) = r^2 / (sqrt(d^2 + r^2) + d) >= r^2 / (sqrt(d_max^2 + 1) + d_max) on r <= 1, with
+    # equality at r = 1 for the d_max row (hence the rounding allowance)
+    r = np.linspace(1e-3, 1.0, 50)
+    assert np.all(cert.gap(r) >= cert.low_frequency_coefficient * r ** 2 * (1 - 1e-12))
+
+
+def test_certificate_fails_for_negative_weight_and_names_link():
+    net = dataclasses.replace(ring(5, 1.0, 0.5), w=np.array([1.0, -0.5, 1.0, 1.0, 1.0]))
+    cert = delay_independent_certificate(net)
+    assert not cert.holds and "< 0" in cert.offending and np.isnan(cert.margin)
