@@ -23,6 +23,7 @@ Four independent views are offered:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import lgamma
 
 import numpy as np
 import scipy.linalg as sla
@@ -41,13 +42,14 @@ __all__ = [
     "SpectrumIncompleteError",
     "ZeroRoot",
     "delay_independent_certificate",
+    "nodes_for",
     "rhp_count",
     "rightmost_roots",
     "zero_root",
 ]
 
 #: Above this many IGD unknowns n (N + 1) the sparse shift-invert path is used.
-DENSE_IGD_LIMIT = 1600
+DENSE_IGD_LIMIT = 800
 #: Above this many agents residuals are backward errors of the Newton pair, not SVD ratios.
 DENSE_SVD_LIMIT = 600
 #: Largest admissible phase step (rad) between consecutive contour points.
@@ -608,7 +610,6 @@ def nodes_for(modulus: float, tau_max: float, *, target: float = SPECTRAL_TARGET
     z = 0.5 * modulus * tau_max
     log_t = np.log(target / 2.0)
     nodes = NODES_MIN
-    from math import lgamma
     while nodes < NODES_MAX and (nodes + 1) * np.log(max(z / 2.0, 1e-300)) - lgamma(nodes + 2) > log_t:
         nodes += 1
     return nodes

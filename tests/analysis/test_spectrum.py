@@ -239,3 +239,22 @@ def test_certificate_fails_for_negative_weight_and_names_link():
     net = dataclasses.replace(ring(5, 1.0, 0.5), w=np.array([1.0, -0.5, 1.0, 1.0, 1.0]))
     cert = delay_independent_certificate(net)
     assert not cert.holds and "< 0" in cert.offending and np.isnan(cert.margin)
+
+
+def test_partially_grounded_zero_root_derivative_matches_finite_difference():
+    # the leader reaches only the first of two source groups: one ungrounded group remains,
+    # so M(0) = L + G has a simple zero; det'(0) = c l^T M'(0) r / (l^T r) against a central
+    # difference (O(h^2) error, h = 1e-5)
+    edges = [(1, 3, 1.0, 1.0, 0.5), (2, 1, 1.0, 1.0, 0.7), (3, 2, 1.0, 1.0, 0.3),
+             (4, 5, 1.0, 1.0, 0.4), (5, 4, 2.0, 1.0, 0.9)]
+    lead = make_leader([0.0], [1.0], [0], [1.0], [1.0], [0.2])
+    net = Network.from_edges(5, edges, dof=1, leader=lead)
+    z = zero_root(net, leader=True)
+    assert z.present and z.simple and z.geometric_multiplicity == 1
+    sys_ = _system(net, "w", True)
+    h = 1e-5
+    fd = (np.linalg.det(sys_.dense(h)) - np.linalg.det(sys_.dense(-h))) / (2 * h)
+    assert fd.real == pytest.approx(z.det_derivative, rel=1e-8)
+    res = rightmost_roots(net, leader=True, k=5)
+    assert res.roots[0] == 0 and np.all(res.roots[1:].real < 0)
+    assert rhp_count(net, leader=True).count == 0
