@@ -790,14 +790,14 @@ def _sparse_spectrum(sys_: _System, nodes: int, shifts, nev: int) -> tuple[np.nd
 
 
 def _default_shifts(sys_: _System, attempt: int, found: np.ndarray) -> tuple[complex, ...]:
-    """Shift-invert targets: one real shift just right of the imaginary axis; on a retry, also
-    shifts up the imaginary axis to beyond the largest |Im| found so far."""
+    """Shift-invert targets: one real shift just right of the imaginary axis (real arithmetic);
+    on the second retry, also shifts up the imaginary axis to the largest |Im| found so far."""
     sigma0 = 0.1 * max(float(np.median(sys_.c)), 1e-3)
-    if attempt == 0:
+    if attempt <= 1:
         return (complex(sigma0),)
     top = max(float(np.max(np.abs(found.imag))) if found.size else 0.0, float(np.max(sys_.c)))
     return (complex(sigma0),) + tuple(complex(sigma0, w)
-                                      for w in np.linspace(0.0, top, 2 + attempt)[1:])
+                                      for w in np.linspace(0.0, top, 1 + attempt)[1:])
 
 
 def _first_modulus(sys_: _System, k: int) -> float:
@@ -830,7 +830,7 @@ def rightmost_roots(network: Network, *, which: str = "w", leader: bool = False,
     Large problems (n (N + 1) > DENSE_IGD_LIMIT) use the sparse IGD matrix with shift-invert
     ARPACK (sparse LU, minimum-degree ordering) at a real shift 0.1 median(c_i) right of the
     imaginary axis; if the argument count shows a miss, the number of eigenvalues per shift is
-    doubled and shifts up the imaginary axis are added (up to two retries).
+    doubled (first retry), then doubled again with shifts up the imaginary axis added.
 
     Parameters
     ----------
