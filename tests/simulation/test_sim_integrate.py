@@ -7,13 +7,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from analysis.network import Network, make_leader
-from reports.load import load_scenario
+from reports.load import builtin_path, load_scenario
 from simulation.arm import minimal_parameters
 from simulation.controller import double_integrator_torque, reference_acceleration, reference_velocity
 from simulation.integrate import SimulationDiverged, simulate
 from simulation.scenario import AgentModel, ControllerSettings, Scenario, SimulationSettings
 
-DATA = "simulation/data/"
 VBAR_PAPER = np.array([3.0, -2.0]) / 7.0  # eq. (5) for the reconstructed graph = the paper's [0.4286, -0.2857]
 
 
@@ -119,49 +118,53 @@ def test_continuous_mode_agrees_with_dop853_method_of_steps():
 
 def test_sampled_observer_keeps_vbar_exactly_and_double_integrators_reach_consensus():
     """Forward Euler at the samples conserves the discrete analogue of eq. (5)'s quantity."""
-    sc = load_scenario(DATA + "paper_leaderless.yaml")
+    sc = load_scenario(builtin_path("paper-leaderless"))
     di = dataclasses.replace(sc, models=tuple(AgentModel("double_integrator") for _ in range(6)))
     r = simulate(di)
     np.testing.assert_allclose(r.vbar_predicted, VBAR_PAPER, rtol=1e-12)
-    # the roots (agents 1-3) hold v̄ to roundoff: no O(h) bias from the 5 ms Euler steps
-    assert np.abs(r.v[-1, :3] - VBAR_PAPER).max() < 1e-10
+    # the roots (agents 1-2) hold v̄ to roundoff: no O(h) bias from the 5 ms Euler steps
+    assert np.abs(r.v[-1, :2] - VBAR_PAPER).max() < 1e-10
     assert np.abs(r.v[-1] - VBAR_PAPER).max() < 1e-5
     assert r.velocity_error < 1e-3 and r.position_spread < 1e-2
     assert r.interpolation == "exact" and r.mode == "sampled" and r.history == "zero"
 
 
-def test_shipped_paper_arms_diverge_at_5ms():
-    """The reconstructed link data are too light for K = 40 under a 5 ms zero-order hold:
-    h K must stay below 2 lambda_min(M) (about 0.026 for arm 3), here it is 0.2."""
-    sc = load_scenario(DATA + "paper_leaderless.yaml")
+def _light_arms():
+    """Arms of about a tenth of the shipped inertia (lambda_min(M) ~ 0.013 kg m^2)."""
+    return tuple(AgentModel("planar2", minimal_parameters(m1=1.0 * f, m2=0.8 * f, l1=0.45, lc1=0.22, lc2=0.2,
+                                                           I1=0.025 * f, I2=0.015 * f))
+                 for f in (1.0, 1.2, 0.9, 1.4, 1.1, 1.3))
+
+
+def test_too_light_arms_diverge_at_5ms():
+    """K = 40 under a 5 ms zero-order hold needs h K < 2 lambda_min(M); here h K = 0.2 > 0.026."""
+    sc = dataclasses.replace(load_scenario(builtin_path("paper-leaderless")), models=_light_arms())
     with pytest.raises(SimulationDiverged) as info:
         simulate(sc, duration=2.0)
     assert info.value.t < 1.0 and 1 <= info.value.agent <= 6
     assert info.value.quantity in ("q", "qdot", "v", "ahat", "tau")
 
 
-@pytest.mark.parametrize("name", ["paper_leaderless", "paper_leader"])
-def test_paper_scenarios_with_standard_arms(name):
-    """40 s, 5 ms sampled, K = 40 I, Gamma = 2 I, â(0) = 0 (Section V) with heavier arms."""
-    sc = dataclasses.replace(load_scenario(DATA + name + ".yaml"), models=_standard_arms())
+@pytest.mark.parametrize("name", ["paper-leaderless", "paper-leader"])
+def test_paper_scenarios(name):
+    """Section V as shipped: 40 s, 5 ms sampled, K = 40 I, Gamma = 2 I, â(0) = 0, six arms."""
+    sc = load_scenario(builtin_path(name))
     r = simulate(sc)
     assert r.t[-1] == pytest.approx(40.0) and r.ahat is not None and r.ahat.shape[2] == 4
-    if name == "paper_leaderless":
+    if name == "paper-leaderless":
         np.testing.assert_allclose(r.vbar_predicted, VBAR_PAPER, rtol=1e-12)
         assert np.abs(r.v[-1] - VBAR_PAPER).max() < 1e-5  # observer (eq. 4) at v̄ of eq. (5)
-        # at 40 s: within 2e-3 of v̄ and 2e-2 in position (the 1e-3 / 1e-2 targets need longer)
-        assert r.velocity_error < 2e-3 and r.position_spread < 2e-2
+        # issue 4's targets at the end of the run
+        assert r.velocity_error < 1e-3 and r.position_spread < 1e-2
+        assert r.leader_tracking_error is None
     else:
         np.testing.assert_allclose(r.vbar_predicted, [1.5, 2.0])
-        # with the leader 40 s leaves |q_i - q_L| ~ 0.08; the run reaches 1e-2 by about 60 s
-        assert r.leader_tracking_error < 0.1
-        r60 = simulate(sc, duration=60.0)
-        assert r60.leader_tracking_error < 1e-2 and r60.velocity_error < 1e-3
+        assert r.leader_tracking_error < 1e-2
 
 
 def test_batch_equals_separate_runs():
     a = _di_ring_scenario(mode="sampled", h=0.01, duration=2.0)
-    b = load_scenario(DATA + "paper_leader.yaml")
+    b = load_scenario(builtin_path("paper-leader"))
     b = dataclasses.replace(b, models=tuple(AgentModel("double_integrator") for _ in range(6)))
     b = dataclasses.replace(b, simulation=dataclasses.replace(b.simulation, duration=2.0, sample_period=0.01))
     ra, rb = simulate([a, b])
