@@ -1,0 +1,173 @@
+"""Everything `delaycons analyze` claims about one network, computed once by independent paths.
+
+The result records which path produced each number so the report can put them side by side:
+the graph formulas (Lemma 1, eq. 5), the spectral roots with Newton refinement, the
+argument-principle count, the Gershgorin certificate, the exact sympy derivation and the
+frequency sweep with the exact delays.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .frequency import LimitSweep, PadeCrossCheck, VbarFromFrequency, limit_sweep, pade_crosscheck, vbar_from_frequency
+from .graph import GraphCheck, check_network
+from .network import Network
+from .spectrum import (ArgumentCount, Certificate, RootsResult, ZeroRoot, delay_independent_certificate,
+                       rhp_count, rightmost_roots, zero_root)
+from .symbolic import LimitDerivation, derived_limit
+
+__all__ = ["AnalysisSummary", "Claim", "analyze_network", "SYMBOLIC_LIMIT", "PADE_LIMIT"]
+
+#: Networks up to this many agents also get the exact sympy derivation of the limit.
+SYMBOLIC_LIMIT = 30
+#: ... and up to this many links the Padé cross-check (its state count grows with links x order).
+PADE_LIMIT = 40
+#: Agreement asked of the frequency-domain limit and v̄ (issue 3).
+FREQUENCY_TOLERANCE = 1e-8
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One checked statement: what, by which method, the measured value, the tolerance, the verdict."""
+
+    claim: str
+    method: str
+    measured: str
+    tolerance: str
+    passed: bool
+
+
+@dataclass(frozen=True)
+class AnalysisSummary:
+    """The analysis of one network; ``leader`` selects the grounded system of Corollary 1.
+
+    ``roots[which]``, ``rhp[which]``, ``certificates[which]``, ``zero_roots[which]``, ``sweeps[which]``
+    and ``derivations[which]`` are keyed by ``"w"`` (positions, G(p) of eq. 15) and ``"b"``
+    (the observer, eq. 4). Symbolic and Padé parts are None above their size limits.
+    """
+
+    network: Network
+    leader: bool
+    k: int
+    check: GraphCheck
+    roots: dict[str, RootsResult]
+    rhp: dict[str, ArgumentCount]
+    certificates: dict[str, Certificate]
+    zero_roots: dict[str, ZeroRoot]
+    sweeps: dict[str, LimitSweep | None]
+    derivations: dict[str, LimitDerivation | None]
+    vbar_frequency: VbarFromFrequency | None
+    pade: PadeCrossCheck | None
+    claims: tuple[Claim, ...]
+    notes: tuple[str, ...]
+
+    @property
+    def all_pass(self) -> bool:
+        return all(c.passed for c in self.claims)
+
+    @property
+    def vbar_formula(self) -> np.ndarray | None:
+        return self.check.predicted_velocity
+
+    @property
+    def decay_rate_predicted(self) -> float | None:
+        """The slowest exponential rate of the linear subsystems: max of the two spectral abscissae."""
+        values = [r.spectral_abscissa for r in self.roots.values() if np.isfinite(r.spectral_abscissa)]
+        return max(values) if values else None
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.3g}"
+
+
+def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool | None = None,
+                    pade: bool | None = None) -> AnalysisSummary:
+    """Run every analysis path on ``network`` and list the claims they check.
+
+    Parameters
+    ----------
+    network : Network
+    qdot0 : (n, m) array, optional
+        Initial velocities, for v̄ (eq. 5) and its frequency-domain recovery.
+    k : int
+        Number of rightmost roots per subsystem.
+    symbolic, pade : bool, optional
+        Force the exact derivation / Padé cross-check on or off; by default they run up to
+        :data:`SYMBOLIC_LIMIT` agents / :data:`PADE_LIMIT` links.
+    """
+    leader = network.leader is not None
+    check = check_network(network, qdot0)
+    notes: list[str] = []
+    claims: list[Claim] = []
+    symbolic = network.n <= SYMBOLIC_LIMIT if symbolic is None else symbolic
+    pade = network.num_edges <= PADE_LIMIT if pade is None else pade
+    if not symbolic:
+        notes.append(f"exact sympy derivation skipped: more than {SYMBOLIC_LIMIT} agents")
+
+    if leader:
+        claims.append(Claim("Corollaries 1-2: G* has a spanning tree rooted at the leader (vertex 0)",
+                            "breadth-first search from vertex 0", str(check.leader.spanning_tree), "true",
+                            check.leader.spanning_tree))
+    else:
+        claims.append(Claim("Lemma 1 holds for L_w and L_b (spanning tree)", check.lemma1_w.eigenvalue_method,
+                            f"roots {[i + 1 for i in check.tree.roots]}" if check.tree.holds
+                            else check.tree.explanation(), "all six items", check.lemma1_w.holds and check.lemma1_b.holds))
+
+    roots, rhp, certs, zeros, sweeps, derivs = {}, {}, {}, {}, {}, {}
+    for which, name in (("w", "G(p), positions"), ("b", "observer")):
+        zeros[which] = zero_root(network, which=which, leader=leader)
+        certs[which] = delay_independent_certificate(network, which=which, leader=leader)
+        roots[which] = rightmost_roots(network, which=which, leader=leader, k=k)
+        rhp[which] = rhp_count(network, which=which, leader=leader)
+        r = roots[which]
+        claims.append(Claim(f"delay-independent certificate ({name})", "Gershgorin: M(p) strictly diagonally "
+                            "dominant on Re p >= 0, p != 0", f"margin {_fmt(certs[which].margin)} at |p| = 1",
+                            "> 0", bool(certs[which].holds)))
+        if leader:
+            claims.append(Claim(f"no zero root with the leader ({name})", "det M(0) != 0 (grounded)",
+                                str(not zeros[which].present), "true", not zeros[which].present))
+        else:
+            claims.append(Claim(f"zero root simple ({name})", "gamma^T M'(0) 1 != 0, null(L) of dimension 1",
+                                f"det'(0) = {_fmt(zeros[which].det_derivative)}", "!= 0", bool(zeros[which].simple)))
+        claims.append(Claim(f"no roots in Re p >= 0 besides 0 ({name})",
+                            f"argument principle, |p| <= {_fmt(rhp[which].radius)}", str(rhp[which].count), "0",
+                            rhp[which].count == 0))
+        claims.append(Claim(f"rightmost roots in the open LHP ({name})",
+                            f"{r.method} ({r.nodes} nodes), max residual {_fmt(float(np.max(r.residuals)))}",
+                            f"spectral abscissa {r.spectral_abscissa:.6g}", "< 0", bool(r.spectral_abscissa < 0)))
+        has_limit = check.tree.holds or leader
+        if has_limit and (leader or zeros[which].simple):
+            sweeps[which] = limit_sweep(network, which=which, leader=leader)
+            sw = sweeps[which]
+            target = "0 (grounded)" if leader else f"sigma 1 gamma_{which}^T"
+            claims.append(Claim(f"lim jw G(jw) = {target} ({name})", "frequency sweep, exact delays, "
+                                "Neville extrapolation to w = 0", f"error {sw.error_extrapolated:.2e} "
+                                f"(at w = {sw.omega[0]:.0e}: {sw.error_smallest:.2e}, slope {sw.slope:.2f})",
+                                f"<= {FREQUENCY_TOLERANCE:g}", bool(sw.error_extrapolated <= FREQUENCY_TOLERANCE)))
+        else:
+            sweeps[which] = None
+        if symbolic and (has_limit or not leader):
+            derivs[which] = derived_limit(network, which=which, leader=leader)
+            d = derivs[which]
+            if has_limit:
+                claims.append(Claim(f"lim p G(p) derived exactly ({name})", "sympy: det'(0) = tr(adj M(0) M'(0)), "
+                                    "adj L = c 1 gamma^T", "matches" if d.limit_matches_formula else "differs",
+                                    "exact", bool(d.limit_matches_formula)))
+        else:
+            derivs[which] = None
+
+    vf = None
+    if qdot0 is not None and (check.tree.holds or leader) and check.predicted_velocity is not None:
+        vf = vbar_from_frequency(network, qdot0, leader=leader)
+        what = "v -> q̇_L (Corollary 1)" if leader else "v̄ of eq. (5)"
+        claims.append(Claim(what, "final value theorem on the observer's frequency response",
+                            f"difference {vf.difference:.2e}", f"<= {vf.tolerance:.1e}", bool(vf.agrees)))
+
+    pc = None
+    if pade:
+        pc = pade_crosscheck(network, which="w", leader=leader, reference_roots=roots["w"].roots[roots["w"].roots != 0][:4])
+    return AnalysisSummary(network=network, leader=leader, k=k, check=check, roots=roots, rhp=rhp,
+                           certificates=certs, zero_roots=zeros, sweeps=sweeps, derivations=derivs,
+                           vbar_frequency=vf, pade=pc, claims=tuple(claims), notes=tuple(notes))

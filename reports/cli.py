@@ -1,0 +1,397 @@
+"""The `delaycons` command line.
+
+Exit status (DESIGN.md): 0 when every condition/check holds, 1 when one fails, 2 for bad input or
+usage. Bad input is reported as one line naming the offending entry, never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from analysis.frequency import ExtrapolationFailed
+from analysis.graph import GraphCheck, check_network
+from analysis.network import NetworkError
+from analysis.spectrum import ArgumentCountError, RootRefinementError, SpectrumIncompleteError
+from simulation.integrate import SimulationDiverged
+from simulation.scenario import MODES
+
+from .jsonout import complex_pairs, dumps, plain
+from .load import BUILTIN_SCENARIOS, ScenarioError, builtin_path, load_scenario
+
+__all__ = ["main"]
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+NUMERICAL_ERRORS = (SpectrumIncompleteError, RootRefinementError, ArgumentCountError, ExtrapolationFailed,
+                    SimulationDiverged, np.linalg.LinAlgError)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse already exits 2 on usage errors; keep its one-line style for ours too."""
+
+
+def _labels(indices) -> list[int]:
+    return [int(i) + 1 for i in indices]
+
+
+def _vec(x) -> list | None:
+    return None if x is None else plain(np.asarray(x, dtype=float))
+
+
+# ---------------------------------------------------------------------- check
+def check_json(result: GraphCheck) -> dict:
+    """The JSON object of `delaycons check --json` (keys listed in issue 2)."""
+    net = result.network
+    out = {
+        "scenario": net.name,
+        "agents": net.n,
+        "links": net.num_edges,
+        "dof": net.dof,
+        "spanning_tree": result.tree.holds,
+        "roots": _labels(result.tree.roots),
+        "root_groups": [_labels(g) for g in result.tree.source_groups],
+        "explanation": result.tree.explanation(),
+        "gamma_w": _vec(result.gamma_w),
+        "gamma_b": _vec(result.gamma_b),
+        "laplacian_eigenvalues_w": None if result.eigenvalues_w is None else complex_pairs(result.eigenvalues_w),
+        "laplacian_eigenvalues_b": None if result.eigenvalues_b is None else complex_pairs(result.eigenvalues_b),
+        "lemma1": result.lemma1_w.as_dict(),
+        "lemma1_b": result.lemma1_b.as_dict(),
+        "lemma1_method": result.lemma1_w.eigenvalue_method,
+        "sigma_S": result.sigma_S,
+        "sigma_S_uses": "gamma_w (left null vector of L_w), w_ij, T_ij: Theorem 1's proof",
+        "sigma_v": result.sigma_v,
+        "vbar": _vec(result.vbar),
+        "vbar_uses": "gamma_b (left null vector of L_b), b_ij, T_ij: eq. (5), derived from the observer (4)",
+        "conditions_hold": result.conditions_hold,
+    }
+    if result.leader is not None:
+        out["leader_spanning_tree"] = result.leader.spanning_tree
+        out["leader_unreached"] = _labels(result.leader.unreached)
+        out["leader_velocity"] = _vec(result.leader.velocity)
+        out["predicted_velocity"] = _vec(result.predicted_velocity)
+    else:
+        out["predicted_velocity"] = _vec(result.vbar)
+    return out
+
+
+def _fmt_vec(x) -> str:
+    return "[" + ", ".join(f"{v:.4f}" for v in np.asarray(x, dtype=float)) + "]"
+
+
+def check_text(result: GraphCheck) -> str:
+    net = result.network
+    ok = lambda b: "yes" if b else "NO"  # noqa: E731
+    lines = [f"{net.name}: {net.n} agents, {net.num_edges} links, dof {net.dof}"]
+    lines.append(f"spanning tree: {ok(result.tree.holds)} - {result.tree.explanation()}")
+    for lem, lap in ((result.lemma1_w, "L_w"), (result.lemma1_b, "L_b")):
+        items = ", ".join(f"{k.replace('_', ' ')} {ok(v)}" for k, v in lem.as_dict().items())
+        lines.append(f"Lemma 1 ({lap}): {items}")
+    if net.n <= 20:
+        if result.gamma_w is not None:
+            lines.append(f"gamma_w = {_fmt_vec(result.gamma_w)}")
+            lines.append(f"gamma_b = {_fmt_vec(result.gamma_b)}")
+    if result.sigma_S is not None:
+        lines.append(f"sigma_S = {result.sigma_S:.6g}   (gamma of L_w, w_ij T_ij; Theorem 1)")
+        lines.append(f"sigma_v = {result.sigma_v:.6g}   (gamma of L_b, b_ij T_ij; eq. 5)")
+    if result.vbar is not None:
+        lines.append(f"vbar    = {_fmt_vec(result.vbar)}   (eq. 5 with gamma of L_b and the file's initial velocities)")
+    elif result.tree.holds and result.leader is None:
+        lines.append("vbar: needs initial velocities (initial.qdot)")
+    if result.leader is not None:
+        lines.append(f"leader: spanning tree rooted at vertex 0: {ok(result.leader.spanning_tree)} - "
+                     f"{result.leader.explanation()}")
+        if result.leader.spanning_tree:
+            lines.append(f"predicted consensus velocity = leader velocity {_fmt_vec(result.leader.velocity)} (Corollary 1)")
+    lines.append(f"conditions hold: {ok(result.conditions_hold)}")
+    return "\n".join(lines)
+
+
+def cmd_check(args) -> int:
+    sc = load_scenario(args.file)
+    result = check_network(sc.network, sc.qdot0 if sc.has_initial_qdot else None)
+    print(dumps(check_json(result)) if args.json else check_text(result))
+    return EXIT_OK if result.conditions_hold else EXIT_FAIL
+
+
+# ---------------------------------------------------------------------- analyze
+def analyze_json(summary) -> dict:
+    """The JSON object of `delaycons analyze --json` (keys listed in issue 3)."""
+    def roots(which):
+        r = summary.roots[which]
+        return [[float(z.real), float(z.imag), float(res)] for z, res in zip(r.roots, r.residuals)]
+
+    certs = summary.certificates
+    zr = summary.zero_roots
+    sweeps = summary.sweeps
+    out = {
+        "scenario": summary.network.name,
+        "leader": summary.leader,
+        "certificate": {"holds": bool(certs["w"].holds and certs["b"].holds),
+                        "margin": min(certs["w"].margin, certs["b"].margin),
+                        "margin_w": certs["w"].margin, "margin_b": certs["b"].margin,
+                        "definition": "min_i (sqrt((d_i + g_i)^2 + 1) - d_i): Gershgorin gap at |p| = 1"},
+        "zero_root": {"present": zr["w"].present, "simple": bool(zr["w"].simple),
+                      "det_derivative": zr["w"].det_derivative,
+                      "log10_det_derivative": zr["w"].log10_det_derivative,
+                      "observer_simple": bool(zr["b"].simple),
+                      "observer_det_derivative": zr["b"].det_derivative},
+        "roots_w": roots("w"),
+        "roots_b": roots("b"),
+        "roots_format": "[re, im, residual]; residual " + summary.roots["w"].residual_kind,
+        "spectral_abscissa_w": summary.roots["w"].spectral_abscissa,
+        "spectral_abscissa_b": summary.roots["b"].spectral_abscissa,
+        "rhp_count_w": summary.rhp["w"].count,
+        "rhp_count_b": summary.rhp["b"].count,
+        "sigma_S": summary.check.sigma_S,
+        "sigma_v": summary.check.sigma_v,
+        "limit_error": None if sweeps["w"] is None else {
+            "omega_smallest": float(sweeps["w"].omega[0]),
+            "at_smallest_omega": sweeps["w"].error_smallest,
+            "extrapolated": sweeps["w"].error_extrapolated,
+            "slope": sweeps["w"].slope},
+        "vbar_formula": _vec(summary.vbar_formula),
+        "vbar_frequency": None if summary.vbar_frequency is None else _vec(summary.vbar_frequency.vbar),
+        "vbar_difference": None if summary.vbar_frequency is None else summary.vbar_frequency.difference,
+        "decay_rate_predicted": summary.decay_rate_predicted,
+        "symbolic_limit_matches": None if summary.derivations.get("w") is None
+        else bool(summary.derivations["w"].limit_matches_formula),
+        "pade": None if summary.pade is None else {
+            "orders": plain(summary.pade.orders), "errors": plain(summary.pade.errors),
+            "best_order": summary.pade.best_order},
+        "claims": [dataclasses.asdict(c) for c in summary.claims],
+        "notes": list(summary.notes),
+        "all_pass": summary.all_pass,
+    }
+    return out
+
+
+def analyze_text(summary) -> str:
+    lines = [f"{summary.network.name}: {summary.network.n} agents, {summary.network.num_edges} links"
+             + (" (leader-grounded system, Corollary 1)" if summary.leader else "")]
+    for which, name in (("w", "G(p) positions"), ("b", "observer")):
+        r = summary.roots[which]
+        shown = ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" for z in r.roots[:6])
+        lines.append(f"rightmost roots, {name}: {shown}{' ...' if r.roots.size > 6 else ''}")
+    width = max(len(c.claim) for c in summary.claims)
+    lines.append("")
+    for c in summary.claims:
+        lines.append(f"{'PASS' if c.passed else 'FAIL'}  {c.claim:<{width}}  {c.measured}  ({c.method}; want {c.tolerance})")
+    lines.extend(f"note: {n}" for n in summary.notes)
+    lines.append(f"every claim checks: {'yes' if summary.all_pass else 'NO'}")
+    return "\n".join(lines)
+
+
+def cmd_analyze(args) -> int:
+    from analysis.summary import analyze_network
+    sc = load_scenario(args.file)
+    summary = analyze_network(sc.network, sc.qdot0 if sc.has_initial_qdot else None, k=args.roots)
+    print(dumps(analyze_json(summary)) if args.json else analyze_text(summary))
+    return EXIT_OK if summary.all_pass else EXIT_FAIL
+
+
+# ---------------------------------------------------------------------- simulate
+def simulate_json(result, check: GraphCheck) -> dict:
+    """The JSON object of `delaycons simulate --json` (keys listed in issue 4)."""
+    return {
+        "scenario": result.scenario_name if hasattr(result, "scenario_name") else check.network.name,
+        "mode": result.mode, "step": result.step, "duration": float(result.t[-1]),
+        "interpolation": result.interpolation, "history": result.history,
+        "final_velocity": plain(result.final_velocity),
+        "vbar_predicted": _vec(result.vbar_predicted),
+        "velocity_error": result.velocity_error,
+        "position_spread": result.position_spread,
+        "leader_tracking_error": result.leader_tracking_error,
+        "decay_rate_simulated": result.decay_rate_simulated,
+        "decay_rate_predicted": result.decay_rate_predicted,
+        "conditions_hold": check.conditions_hold,
+    }
+
+
+def _write_trajectories(result, out: Path) -> list[Path]:
+    """Write trajectories.npz, trajectories.csv and summary.json atomically into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    n, m = result.q.shape[1], result.q.shape[2]
+    arrays = {"t": result.t, "q": result.q, "qdot": result.qdot, "v": result.v, "tau": result.tau}
+    if result.ahat is not None:
+        arrays["ahat"] = result.ahat
+    header = ["t"] + [f"{name}_{i + 1}_{k + 1}" for name in ("q", "qdot", "v", "tau")
+                      for i in range(n) for k in range(m)]
+    table = np.column_stack([result.t] + [arrays[name].reshape(len(result.t), -1)
+                                          for name in ("q", "qdot", "v", "tau")])
+    written = []
+
+    def atomic(name, writer):
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.")
+        os.close(fd)
+        try:
+            writer(tmp)
+            os.replace(tmp, out / name)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        written.append(out / name)
+
+    def npz(tmp):
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+
+    atomic("trajectories.npz", npz)
+    atomic("trajectories.csv", lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header),
+                                                       comments="", fmt="%.10g"))
+    return written
+
+
+def cmd_simulate(args) -> int:
+    from analysis.spectrum import rightmost_roots
+    from simulation.integrate import simulate
+    sc = load_scenario(args.file)
+    check = check_network(sc.network, sc.qdot0)
+    if not check.conditions_hold:
+        print(f"delaycons: {sc.name}: the graph conditions do not hold "
+              f"({check.tree.explanation() if check.leader is None else check.leader.explanation()}); "
+              "simulating anyway", file=sys.stderr)
+    kwargs = {}
+    if args.mode is not None:
+        kwargs["mode"] = args.mode
+    if args.duration is not None:
+        kwargs["duration"] = args.duration
+    if args.sample_period is not None:
+        kwargs["sample_period"] = args.sample_period
+    result = simulate(sc, progress=not args.quiet, **kwargs)
+    leader = sc.network.leader is not None
+    predicted = None
+    if check.conditions_hold:
+        rates = [rightmost_roots(sc.network, which=w, leader=leader, k=4).spectral_abscissa for w in ("w", "b")]
+        predicted = max(rates)
+    result = dataclasses.replace(result, decay_rate_predicted=predicted)
+    written = []
+    if args.out is not None:
+        written = _write_trajectories(result, Path(args.out))
+        summary = simulate_json(result, check)
+        (Path(args.out) / "summary.json").write_text(dumps(summary) + "\n")
+        written.append(Path(args.out) / "summary.json")
+    if args.json:
+        print(dumps(simulate_json(result, check)))
+    else:
+        print(f"{sc.name}: {result.mode} mode, step {result.step} s, {result.t[-1]:.6g} s simulated")
+        print(f"predicted consensus velocity: {_fmt_vec(result.vbar_predicted)}")
+        print(f"final velocities:\n{np.array2string(result.final_velocity, precision=5)}")
+        print(f"velocity error max|qdot_i(t_end) - vbar| = {result.velocity_error:.3e}")
+        print(f"position spread max|q_i - q_j| at t_end = {result.position_spread:.3e}")
+        if result.leader_tracking_error is not None:
+            print(f"leader tracking error max|q_i - q_L| at t_end = {result.leader_tracking_error:.3e}")
+        print(f"decay rate: simulated {result.decay_rate_simulated:.4g} /s, predicted (spectral abscissa) "
+              f"{'n/a' if predicted is None else f'{predicted:.4g}'} /s")
+        for path in written:
+            print(f"wrote {path}")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------- report, scenarios
+def cmd_report(args) -> int:
+    from .report import run_report
+    return run_report(args.files, Path(args.out), progress=True)
+
+
+def cmd_scenarios(args) -> int:
+    if args.name is None:
+        if args.out is not None:
+            raise ScenarioError("--out needs a scenario NAME to export")
+        for name in BUILTIN_SCENARIOS:
+            sc = load_scenario(builtin_path(name))
+            print(f"{name:<18} {sc.description}  [{builtin_path(name)}]")
+        print("export one with: delaycons scenarios NAME --out FILE")
+        return EXIT_OK
+    text = builtin_path(args.name).read_text(encoding="utf-8")
+    if args.out is None:
+        sys.stdout.write(text)
+        return EXIT_OK
+    dest = Path(args.out)
+    if dest.exists() and not args.force:
+        raise ScenarioError(f"{dest} exists; pass --force to replace it")
+    dest.write_text(text, encoding="utf-8")
+    print(f"wrote {dest}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="delaycons", description="Second-order consensus of networked mechanical systems "
+                     "with communication delays: check, analyse, simulate and report (Wang & Cheng).")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p = sub.add_parser("check", help="graph conditions (Lemma 1), gamma, sigma, vbar prediction")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(run=cmd_check)
+    p = sub.add_parser("analyze", help="symbolic G(p), characteristic roots, certificates, sweeps")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--roots", type=_positive_int, default=10, metavar="K", help="rightmost roots per subsystem (default 10)")
+    p.set_defaults(run=cmd_analyze)
+    p = sub.add_parser("simulate", help="time-domain run, trajectory files, predicted vs simulated")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--out", metavar="DIR", help="write trajectories.npz, trajectories.csv, summary.json here")
+    p.add_argument("--mode", choices=MODES, help="override simulation.mode")
+    p.add_argument("--duration", type=_positive_float, metavar="S", help="override simulation.duration (s)")
+    p.add_argument("--sample-period", type=_positive_float, metavar="S", help="override simulation.sample_period (s)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(run=cmd_simulate)
+    p = sub.add_parser("report", help="the verification report; no FILE = the paper's scenarios")
+    p.add_argument("files", nargs="*", metavar="FILE")
+    p.add_argument("--out", default="delaycons-report", metavar="DIR", help="output folder (default delaycons-report)")
+    p.set_defaults(run=cmd_report)
+    p = sub.add_parser("scenarios", help="list / export the built-in scenarios as templates")
+    p.add_argument("name", nargs="?", metavar="NAME", choices=list(BUILTIN_SCENARIOS) + [None])
+    p.add_argument("--out", metavar="FILE", help="write the scenario file here instead of stdout")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+    p.set_defaults(run=cmd_scenarios)
+    return parser
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not np.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except (ScenarioError, NetworkError) as exc:
+        print(f"delaycons: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except NUMERICAL_ERRORS as exc:
+        print(f"delaycons: numerical failure ({type(exc).__name__}): {exc}", file=sys.stderr)
+        return EXIT_FAIL
+    except ValueError as exc:
+        # options that the simulator or analysis refuse (e.g. a step above the smallest delay)
+        print(f"delaycons: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:
+        return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
