@@ -218,7 +218,8 @@ def _model(base: dict, override, index: int) -> AgentModel:
     where = f"agents[{index}].model"
     override = _mapping(override, where, MODEL_KEYS)
     spec = {**base, **override}
-    kind = spec.get("kind", "planar2")
+    # a graph-only file is valid: without arm data the agents default to double integrators (Remark 3)
+    kind = spec.get("kind", "planar2" if ("links" in spec or "a" in spec) else "double_integrator")
     if kind not in MODEL_KINDS:
         raise ScenarioError(f"{where}.kind must be one of {', '.join(MODEL_KINDS)}, got {kind!r}")
     if kind == "double_integrator":

@@ -1,0 +1,162 @@
+"""Lemma 1 on random digraphs (hypothesis), spanning-tree witnesses, sigma and v̄ of eq. (5)."""
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from analysis.graph import DENSE_EIGENVALUE_LIMIT, check_network, consensus_gamma, spanning_tree, vbar
+from analysis.network import Network, make_leader
+
+
+@st.composite
+def digraphs(draw, max_n=9):
+    """Random weighted digraphs: any edge set (so with or without spanning trees, strongly
+    connected or not), independent W and B weights and delays."""
+    n = draw(st.integers(2, max_n))
+    pairs = [(i, j) for i in range(n) for j in range(n) if i != j]
+    chosen = draw(st.lists(st.sampled_from(pairs), unique=True, max_size=len(pairs)))
+    pos = st.floats(0.1, 5.0)
+    w = [draw(pos) for _ in chosen]
+    b = [draw(pos) for _ in chosen]
+    T = [draw(st.floats(0.01, 3.0)) for _ in chosen]
+    to = [i for i, _ in chosen]
+    frm = [j for _, j in chosen]
+    return Network.from_arrays(n, to, frm, w, b, T)
+
+
+def _nx_roots(net: Network) -> set[int]:
+    """Independent reference: vertices from which every agent is reachable (networkx BFS)."""
+    g = nx.DiGraph()
+    g.add_nodes_from(range(net.n))
+    g.add_edges_from(zip(net.frm.tolist(), net.to.tolist()))  # information flows j -> i
+    return {v for v in g.nodes if len(nx.descendants(g, v)) == net.n - 1}
+
+
+@settings(max_examples=150, deadline=None)
+@given(digraphs())
+def test_spanning_tree_and_roots_match_networkx(net):
+    tree = spanning_tree(net)
+    roots = _nx_roots(net)
+    assert tree.holds == bool(roots)
+    assert set(tree.roots) == roots
+    # the source groups partition no agent twice and each receives from nobody outside itself
+    seen = [i for g in tree.source_groups for i in g]
+    assert len(seen) == len(set(seen))
+    for group in tree.source_groups:
+        inside = set(group)
+        senders = {int(j) for i, j in zip(net.to, net.frm) if int(i) in inside}
+        assert senders <= inside
+
+
+@settings(max_examples=150, deadline=None)
+@given(digraphs())
+def test_gamma_properties_of_lemma1(net):
+    tree = spanning_tree(net)
+    if not tree.holds:
+        with pytest.raises(ValueError, match="no spanning tree"):
+            consensus_gamma(net, "w", tree)
+        result = check_network(net)
+        assert not result.lemma1_w.simple_zero_eigenvalue and not result.conditions_hold
+        # the null space of L has one dimension per source group (semisimple zero eigenvalue)
+        ev = np.linalg.eigvals(net.laplacian("w"))
+        assert np.sum(np.abs(ev) < 1e-9) == len(tree.source_groups)
+        return
+    for which in ("w", "b"):
+        gamma = consensus_gamma(net, which, tree)
+        lap = net.laplacian(which)
+        scale = np.abs(lap).sum(axis=1).max()
+        assert np.all(gamma >= 0)
+        assert gamma.sum() == pytest.approx(1.0, abs=1e-12)
+        assert np.abs(gamma @ lap).max() <= 1e-12 * max(scale, 1.0)
+        # gamma_i > 0 exactly at the roots (Lemma 1, item 3)
+        assert set(np.flatnonzero(gamma > 1e-12)) == set(tree.roots)
+    result = check_network(net)
+    assert result.lemma1_w.holds and result.lemma1_b.holds and result.conditions_hold
+
+
+def test_root_group_of_several_agents_not_strongly_connected():
+    """Agents 1, 2, 3 form a ring (roots); 4 and 5 only receive. gamma of a uniform ring is 1/3."""
+    edges = [(1, 3, 1.0, 2.0, 0.5), (2, 1, 1.0, 2.0, 0.5), (3, 2, 1.0, 2.0, 0.5),
+             (4, 1, 2.0, 1.0, 0.2), (5, 4, 1.0, 1.0, 0.3), (4, 5, 1.0, 1.0, 0.3)]
+    net = Network.from_edges(5, edges)
+    result = check_network(net, np.array([[1.0], [2.0], [3.0], [9.0], [9.0]]))
+    assert result.tree.roots == (0, 1, 2)
+    np.testing.assert_allclose(result.gamma_w, [1 / 3, 1 / 3, 1 / 3, 0, 0], atol=1e-15)
+    # sigma_S = 1 / (1 + sum_roots gamma w T) = 1 / (1 + 3 * 1/3 * 1.0 * 0.5) (Theorem 1's proof)
+    assert result.sigma_S == pytest.approx(1 / 1.5, rel=1e-14)
+    # eq. (5) with gamma_b: sigma_v = 1 / (1 + 2.0 * 0.5) = 1/2, vbar = 1/2 * mean(1, 2, 3) = 1
+    assert result.sigma_v == pytest.approx(0.5, rel=1e-14)
+    np.testing.assert_allclose(result.vbar, [1.0], rtol=1e-14)
+
+
+def test_no_spanning_tree_explains_the_groups():
+    """Two rings that do not hear each other: two source groups, no single vertex reaches all."""
+    edges = [(1, 2, 1, 1, 1), (2, 1, 1, 1, 1), (3, 4, 1, 1, 1), (4, 3, 1, 1, 1), (5, 1, 1, 1, 1), (5, 3, 1, 1, 1)]
+    net = Network.from_edges(5, edges)
+    tree = spanning_tree(net)
+    assert not tree.holds and tree.roots == ()
+    assert sorted(tree.source_groups) == [(0, 1), (2, 3)]
+    assert "[1, 2]" in tree.explanation() and "[3, 4]" in tree.explanation()
+    result = check_network(net, np.ones((5, 1)))
+    assert result.gamma_w is None and result.vbar is None and not result.conditions_hold
+
+
+def test_gamma_w_and_gamma_b_differ_when_weights_are_not_proportional():
+    """A 2-agent root pair: gamma is proportional to the weight each receives from the other
+    reversed (gamma_1 w_12 = gamma_2 w_21), so W and B give different gammas."""
+    net = Network.from_edges(3, [(1, 2, 1.0, 3.0, 0.4), (2, 1, 2.0, 1.0, 0.4), (3, 1, 1.0, 1.0, 0.4)])
+    result = check_network(net)
+    np.testing.assert_allclose(result.gamma_w, [2 / 3, 1 / 3, 0], atol=1e-15)
+    np.testing.assert_allclose(result.gamma_b, [1 / 4, 3 / 4, 0], atol=1e-15)
+
+
+def test_vbar_uses_gamma_b_by_the_conserved_quantity():
+    """Integrate the observer (eq. 4) by the method of steps: its limit is eq. (5) with gamma_b."""
+    from scipy.integrate import solve_ivp
+    net = Network.from_edges(2, [(1, 2, 1.0, 3.0, 0.5), (2, 1, 2.0, 1.0, 0.5)])
+    v0 = np.array([1.0, -2.0])
+    B, T = net.B, 0.5
+    sol_prev = None
+    t0 = 0.0
+    y = v0.copy()
+    for _ in range(60):  # 30 s in intervals of one delay; v(t - T) = 0 before t = T
+        def rhs(t, v, prev=sol_prev):
+            delayed = np.zeros(2) if prev is None else prev(t - T)
+            return -B.sum(1) * v + B @ delayed
+        sol = solve_ivp(rhs, (t0, t0 + T), y, method="DOP853", rtol=1e-12, atol=1e-14, dense_output=True)
+        sol_prev, t0, y = sol.sol, t0 + T, sol.y[:, -1]
+    gamma_b = consensus_gamma(net, "b")
+    predicted = vbar(net, gamma_b, v0[:, None])
+    np.testing.assert_allclose(y, predicted[0], atol=1e-8)
+    gamma_w = consensus_gamma(net, "w")
+    wrong = 1 / (1 + np.sum(gamma_w[net.to] * net.b * net.delay)) * gamma_w @ v0
+    assert abs(y[0] - wrong) > 1e-2  # gamma of L_w would predict another value here
+
+
+def test_leader_spanning_tree():
+    net = Network.from_edges(3, [(2, 1, 1, 1, 1), (3, 2, 1, 1, 1)],
+                             leader=make_leader([0.0], [1.0], [0], [1.0], [1.0], [0.5]))
+    assert check_network(net).leader.spanning_tree
+    net2 = Network.from_edges(3, [(2, 1, 1, 1, 1), (1, 3, 1, 1, 1)],
+                              leader=make_leader([0.0], [1.0], [1], [1.0], [1.0], [0.5]))
+    lead = check_network(net2).leader
+    assert not lead.spanning_tree and lead.unreached == (0, 2)
+
+
+def test_power_iteration_and_direct_gamma_agree(monkeypatch):
+    """Large root groups use the lazy-walk power iteration; it must match the direct solve."""
+    import analysis.graph as graph
+    rng = np.random.default_rng(3)
+    n = 900
+    to = np.repeat(np.arange(n), 3)
+    frm = (to + rng.integers(1, n, to.size)) % n
+    _, first = np.unique(to * n + frm, return_index=True)
+    net = Network.from_arrays(n, to[first], frm[first], rng.uniform(0.5, 2, first.size),
+                              rng.uniform(0.5, 2, first.size), rng.uniform(0.1, 1, first.size))
+    assert n > graph.DIRECT_SOLVE_LIMIT
+    iterative = consensus_gamma(net, "w")
+    monkeypatch.setattr(graph, "DIRECT_SOLVE_LIMIT", 10 * n)
+    direct = consensus_gamma(net, "w")
+    np.testing.assert_allclose(iterative, direct, rtol=1e-9, atol=1e-15)
+    assert check_network(net).lemma1_w.holds

@@ -1,0 +1,118 @@
+"""The command line's exit codes and JSON keys, run in-process and once as a real console script."""
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from reports.cli import main
+from reports.load import builtin_path
+
+CHECK_KEYS = {"agents", "spanning_tree", "roots", "gamma_w", "gamma_b", "laplacian_eigenvalues_w", "lemma1",
+              "sigma_S", "sigma_v", "vbar"}
+
+
+def _run_json(capsys, argv):
+    code = main(argv)
+    out = capsys.readouterr().out
+    return code, json.loads(out)
+
+
+def test_check_paper_json(capsys):
+    code, data = _run_json(capsys, ["check", str(builtin_path("paper-leaderless")), "--json"])
+    assert code == 0 and CHECK_KEYS <= set(data)
+    assert data["agents"] == 6 and data["spanning_tree"] and data["roots"] == [1, 2]
+    # the paper's v̄ = [0.4286, -0.2857] (Section V-A) from eq. (5)
+    np.testing.assert_allclose(data["vbar"], [0.4286, -0.2857], atol=5e-5)
+    assert all(data["lemma1"].values()) and len(data["laplacian_eigenvalues_w"]) == 6
+    assert "leader_spanning_tree" not in data
+
+
+def test_check_leader_json(capsys):
+    code, data = _run_json(capsys, ["check", str(builtin_path("paper-leader")), "--json"])
+    assert code == 0 and data["leader_spanning_tree"] is True
+    assert data["predicted_velocity"] == [1.5, 2.0]
+
+
+def test_check_exit_1_without_spanning_tree(tmp_path, capsys):
+    path = tmp_path / "split.yaml"
+    path.write_text("agents: 4\nedges:\n  - {to: 1, from: 2, w: 1, delay: 0.1}\n  - {to: 3, from: 4, w: 1, delay: 0.1}\n")
+    code, data = _run_json(capsys, ["check", str(path), "--json"])
+    assert code == 1 and data["spanning_tree"] is False and data["gamma_w"] is None
+    assert data["root_groups"] == [[2], [4]] and data["vbar"] is None
+
+
+def test_leader_that_misses_agents_fails(tmp_path, capsys):
+    path = tmp_path / "lead.yaml"
+    path.write_text("agents: 3\ndof: 1\nedges:\n  - {to: 2, from: 1, w: 1, delay: 0.1}\n"
+                    "leader: {velocity: [1.0], edges: [{to: 1, w: 1, delay: 0.2}]}\n")
+    code, data = _run_json(capsys, ["check", str(path), "--json"])
+    assert code == 1 and data["leader_spanning_tree"] is False and data["leader_unreached"] == [3]
+
+
+def test_usage_errors_exit_2(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["check"])
+    assert info.value.code == 2
+    with pytest.raises(SystemExit) as info:
+        main(["frobnicate"])
+    assert info.value.code == 2
+    with pytest.raises(SystemExit) as info:
+        main(["analyze", str(builtin_path("paper-leader")), "--roots", "0"])
+    assert info.value.code == 2
+    assert main(["check", "/no/such/file.yaml"]) == 2
+
+
+def test_scenarios_list_and_export(tmp_path, capsys):
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    assert "paper-leaderless" in out and "paper-leader" in out
+    dest = tmp_path / "mine.yaml"
+    assert main(["scenarios", "paper-leader", "--out", str(dest)]) == 0
+    assert dest.read_text() == builtin_path("paper-leader").read_text()
+    dest.write_text("keep me")
+    assert main(["scenarios", "paper-leader", "--out", str(dest)]) == 2  # never a lost file
+    assert dest.read_text() == "keep me"
+    capsys.readouterr()
+    assert main(["check", str(tmp_path / "nothing.yaml")]) == 2
+
+
+def test_simulate_json_and_files(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["simulate", str(builtin_path("paper-leaderless")), "--json", "--quiet", "--duration", "2",
+                 "--out", str(out)])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0
+    for key in ("final_velocity", "vbar_predicted", "velocity_error", "position_spread", "leader_tracking_error",
+                "decay_rate_simulated", "decay_rate_predicted"):
+        assert key in data
+    assert np.shape(data["final_velocity"]) == (6, 2) and data["leader_tracking_error"] is None
+    npz = np.load(out / "trajectories.npz")
+    assert npz["q"].shape[1:] == (6, 2) and npz["t"][-1] == pytest.approx(2.0)
+    csv = np.loadtxt(out / "trajectories.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(csv[:, 0], npz["t"])
+    np.testing.assert_allclose(csv[-1, 1:3], npz["q"][-1, 0], rtol=1e-9)
+    assert json.loads((out / "summary.json").read_text())["velocity_error"] == data["velocity_error"]
+
+
+def test_simulate_bad_step_exit_2(capsys):
+    assert main(["simulate", str(builtin_path("paper-leaderless")), "--quiet", "--mode", "continuous",
+                 "--sample-period", "1.0", "--duration", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.startswith("delaycons: error:")
+
+
+@pytest.mark.skipif(shutil.which("delaycons") is None, reason="console script not installed")
+def test_console_script_json_is_the_only_stdout():
+    proc = subprocess.run(["delaycons", "check", str(builtin_path("paper-leader")), "--json"],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0
+    assert json.loads(proc.stdout)["agents"] == 6
+
+
+def test_module_entry_point_bad_file():
+    proc = subprocess.run([sys.executable, "-m", "reports.cli", "check", "/no/such.yaml"], capture_output=True,
+                          text=True, check=False)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr and "no such file" in proc.stderr
