@@ -14,11 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.frequency import ExtrapolationFailed
 from analysis.graph import GraphCheck, check_network
 from analysis.network import NetworkError
-from analysis.spectrum import ArgumentCountError, RootRefinementError, SpectrumIncompleteError
-from simulation.integrate import SimulationDiverged
 from simulation.scenario import MODES
 
 from .jsonout import complex_pairs, dumps, plain
@@ -27,8 +24,10 @@ from .load import BUILTIN_SCENARIOS, ScenarioError, builtin_path, load_scenario
 __all__ = ["main"]
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
-NUMERICAL_ERRORS = (SpectrumIncompleteError, RootRefinementError, ArgumentCountError, ExtrapolationFailed,
-                    SimulationDiverged, np.linalg.LinAlgError)
+# every named numerical failure of the toolkit (SimulationDiverged, SpectrumIncompleteError,
+# RootRefinementError, ArgumentCountError, ExtrapolationFailed) is an ArithmeticError; catching the
+# base keeps `check` from importing sympy and python-control just to name them
+NUMERICAL_ERRORS = (ArithmeticError, np.linalg.LinAlgError)
 
 
 class _Parser(argparse.ArgumentParser):
