@@ -1,0 +1,69 @@
+"""`delaycons analyze`: JSON keys, agreement of the independent paths, exit codes."""
+import json
+
+import numpy as np
+import pytest
+from scipy.special import lambertw
+
+from reports.cli import main
+
+RING = """agents: 4
+dof: 1
+edges:
+  - {to: 1, from: 4, w: 1.0, b: 2.0, delay: 0.5}
+  - {to: 2, from: 1, w: 1.0, b: 2.0, delay: 0.5}
+  - {to: 3, from: 2, w: 1.0, b: 2.0, delay: 0.5}
+  - {to: 4, from: 3, w: 1.0, b: 2.0, delay: 0.5}
+initial: {qdot: [[1.0], [2.0], [-1.0], [0.5]]}
+"""
+
+
+def _ring_roots(n, w, T, branches=range(-3, 3)):
+    """Closed form for the directed ring: p = W_l(w T zeta e^{w T}) / T - w (Lambert W)."""
+    zeta = np.exp(2j * np.pi * np.arange(n) / n)
+    roots = [lambertw(w * T * z * np.exp(w * T), k) / T - w for z in zeta for k in branches]
+    return np.array(roots)
+
+
+def test_analyze_ring_json(tmp_path, capsys):
+    path = tmp_path / "ring.yaml"
+    path.write_text(RING)
+    code = main(["analyze", str(path), "--json", "--roots", "6"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["all_pass"]
+    for key in ("certificate", "zero_root", "roots_w", "roots_b", "spectral_abscissa_w", "spectral_abscissa_b",
+                "rhp_count_w", "rhp_count_b", "sigma_S", "limit_error", "vbar_formula", "vbar_frequency"):
+        assert key in data
+    assert data["certificate"]["holds"] and data["certificate"]["margin"] > 0
+    assert data["zero_root"]["simple"] and data["rhp_count_w"] == 0 and data["rhp_count_b"] == 0
+    reference = _ring_roots(4, 1.0, 0.5)
+    for re, im, residual in data["roots_w"]:
+        assert np.min(np.abs(reference - complex(re, im))) < 1e-10
+        assert residual < 1e-10
+    reals = [r[0] for r in data["roots_w"]]
+    assert reals == sorted(reals, reverse=True)
+    ref_b = _ring_roots(4, 2.0, 0.5)
+    assert data["spectral_abscissa_b"] == pytest.approx(np.sort(ref_b.real)[-2], abs=1e-10)
+    # uniform ring: gamma = 1/4, sigma_S = 1/(1 + 0.5), v̄ = mean(qdot) / (1 + 2 * 0.5) (eq. 5)
+    assert data["sigma_S"] == pytest.approx(1 / 1.5, rel=1e-14)
+    np.testing.assert_allclose(data["vbar_formula"], [0.625 / 2.0], rtol=1e-14)
+    np.testing.assert_allclose(data["vbar_frequency"], data["vbar_formula"], atol=1e-8)
+    assert data["limit_error"]["extrapolated"] <= 1e-8 < data["limit_error"]["at_smallest_omega"]
+
+
+def test_analyze_without_spanning_tree_fails(tmp_path, capsys):
+    path = tmp_path / "split.yaml"
+    path.write_text("agents: 4\nedges:\n  - {to: 1, from: 2, w: 1, delay: 0.3}\n  - {to: 2, from: 1, w: 1, delay: 0.3}\n"
+                    "  - {to: 3, from: 4, w: 1, delay: 0.7}\n  - {to: 4, from: 3, w: 2, delay: 0.7}\n")
+    code = main(["analyze", str(path), "--json", "--roots", "4"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 1 and not data["all_pass"]
+    assert data["zero_root"]["simple"] is False
+
+
+def test_analyze_text_lists_claims(tmp_path, capsys):
+    path = tmp_path / "ring.yaml"
+    path.write_text(RING)
+    assert main(["analyze", str(path), "--roots", "4"]) == 0
+    out = capsys.readouterr().out
+    assert "PASS" in out and "FAIL" not in out and "every claim checks: yes" in out
