@@ -89,7 +89,7 @@ def network_figure(v: Verification):
 def spectrum_figure(v: Verification):
     """Rightmost roots of both subsystems in the complex plane, the zero root and the certificate."""
     a = v.analysis
-    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    fig, ax = plt.subplots(figsize=(6.4, 5.0))
     styles = {"w": dict(marker="o", color="#1f77b4", label="roots of det M(p), eq. (15) (W)"),
               "b": dict(marker="x", color="#d62728", label="roots of the observer, eq. (4) (B)")}
     xs = [0.0]
@@ -111,15 +111,15 @@ def spectrum_figure(v: Verification):
         ax.scatter([0], [0], marker="*", s=160, color="#2ca02c", zorder=4,
                    label="zero root (simple)" if all(z.simple for z in a.zero_roots.values() if z.present)
                    else "zero root")
-    xmin = min(xs) * 1.15 - 0.2
+    xmin = min(xs) * 1.1 - 0.2
     ymax = max(1.0, max(abs(np.array(ys)))) * 1.15
     xmax = max(0.25 * abs(xmin), 0.5)
     holds = all(c.holds for c in a.certificates.values())
-    ax.axvspan(0, xmax, color="#2ca02c" if holds else "#d62728", alpha=0.08)
     margins = ", ".join(f"{w}: {c.margin:.3g}" for w, c in a.certificates.items())
-    ax.text(0.02 * xmax, -0.92 * ymax, ("Gershgorin certificate: no root in Re p >= 0\nexcept 0, for any delays"
-                                        if holds else "certificate does not hold") + f"\n(margin at |p|=1  {margins})",
-            fontsize=7, va="bottom")
+    ax.axvspan(0, xmax, color="#2ca02c" if holds else "#d62728", alpha=0.10,
+               label=("Re p >= 0: Gershgorin certificate, no root but 0 for any delays"
+                      if holds else "Re p >= 0: Gershgorin certificate does NOT hold")
+               + f" (margin at |p| = 1: {margins})")
     ax.axvline(0, color="k", lw=0.8)
     ax.axhline(0, color="k", lw=0.5)
     ax.set_xlim(xmin, xmax)
@@ -129,14 +129,14 @@ def spectrum_figure(v: Verification):
     sa = ", ".join(f"{w}: {r.spectral_abscissa:.4g}" for w, r in a.roots.items())
     ax.set_title(f"{v.name}: {a.k} rightmost characteristic roots per subsystem"
                  f"{' (grounded by the leader)' if a.leader else ''}\nspectral abscissa (dotted) {sa}")
-    ax.legend(loc="upper left")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1, frameon=False)
     return fig
 
 
 def sweep_figure(v: Verification):
     """Log-log ||jw G(jw) - sigma 1 gamma^T|| for W and B, and the observer's v̄ recovery error."""
     a = v.analysis
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
     colors = {"w": "#1f77b4", "b": "#d62728"}
     for which, sw in a.sweeps.items():
         if sw is None:
@@ -150,13 +150,12 @@ def sweep_figure(v: Verification):
         ax.loglog(ob.omega, ob.error, color="#2ca02c", ls="--",
                   label=f"observer: max |jωV(jω) − {target}|, V = G_b v(0) (final value theorem)")
     if a.vbar_frequency is not None:
-        ax.scatter(a.vbar_frequency.extrapolation_omega, np.full(a.vbar_frequency.extrapolation_omega.size,
-                   max(a.vbar_frequency.difference, 1e-16)), marker="v", color="#2ca02c", s=18,
-                   label=f"v̄ extrapolated to ω = 0 from these nodes: difference {a.vbar_frequency.difference:.1e}")
+        ax.plot([], [], " ", label=f"v̄ by Neville extrapolation to ω = 0: differs from eq. (5) by "
+                f"{a.vbar_frequency.difference:.1e}")
     ax.set_xlabel("ω (rad/s)")
     ax.set_ylabel("error")
     ax.set_title(f"{v.name}: frequency-domain limits with the exact delays (error ∝ ω as ω → 0)")
-    ax.legend(loc="lower right")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=1, frameon=False)
     return fig
 
 
