@@ -1,0 +1,215 @@
+"""The verification report (issue 5): builds, parses, carries its images, fails honestly,
+leaves the output folder alone on bad input, and shows its figures in a real browser."""
+from __future__ import annotations
+
+import base64
+import io
+import json
+import shutil
+import struct
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reports.load import ScenarioError
+from reports.report import run_report
+from reports.verify import Expectations
+
+# A 4-agent strongly connected digraph with distinct weights and delays (no repeated roots),
+# double integrators: 30 s at 10 ms simulate in well under a second. The slowest linear mode
+# (spectral abscissa ~ -0.73 1/s) leaves ~e^-22 of the initial error at t_end, far inside the
+# issue-4 tolerances the checks use.
+SMALL = """\
+# A small test scenario.
+# RECONSTRUCTED: nothing; written for the report test.
+name: small
+agents: 4
+dof: 2
+edges:
+  - {to: 1, from: 4, w: 1.0, b: 1.5, delay: 0.3}
+  - {to: 2, from: 1, w: 2.0, b: 1.0, delay: 0.2}
+  - {to: 3, from: 2, w: 1.5, b: 2.0, delay: 0.4}
+  - {to: 4, from: 3, w: 0.7, b: 1.2, delay: 0.5}
+  - {to: 3, from: 1, w: 0.5, b: 0.8, delay: 0.25}
+initial:
+  q: [[0.8, -0.4], [-0.6, 0.9], [0.3, 0.5], [-1.0, -0.7]]
+  qdot: [[1.0, -0.3], [0.4, -0.6], [-0.5, 0.8], [0.3, 0.4]]
+model: {kind: double_integrator}
+controller: {K: 5.0, Gamma: 2.0, ahat0: 0.0, k: 1.0}
+simulation: {duration: 30.0, sample_period: 0.01, mode: sampled}
+"""
+
+GENERATED = "Generated for the test."
+
+
+class _Page(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.imgs, self.tables, self.cells, self.scripts_src = [], 0, [], []
+        self._in_td = False
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "img":
+            self.imgs.append(a)
+        elif tag == "table":
+            self.tables += 1
+        elif tag == "td":
+            self._in_td = True
+            self.cells.append("")
+        elif tag == "script" and "src" in a:
+            self.scripts_src.append(a["src"])
+        elif tag == "link":
+            self.scripts_src.append(a.get("href", ""))
+
+    def handle_endtag(self, tag):
+        if tag == "td":
+            self._in_td = False
+
+    def handle_data(self, data):
+        if self._in_td:
+            self.cells[-1] += data
+
+
+@pytest.fixture(scope="module")
+def small_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("scen") / "small.yaml"
+    path.write_text(SMALL, encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def built(small_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("rep") / "report"
+    text = io.StringIO()
+    status = run_report([small_file], out, progress=False, generated=GENERATED, stdout=text)
+    return out, status, text.getvalue()
+
+
+def test_report_builds_and_every_check_passes(built):
+    out, status, printed = built
+    assert status == 0
+    for name in ("report.md", "report.html", "checks.json"):
+        assert (out / name).is_file()
+    doc = json.loads((out / "checks.json").read_text())
+    (sc,) = doc["scenarios"]
+    groups = {c["group"] for c in sc["checks"]}
+    # every claim of the paper that applies without a leader is in the table
+    assert {"Lemma 1", "Lemma 2", "Theorem 1", "Remark 3"} <= groups
+    assert all(c["passed"] for c in sc["checks"]) and doc["passed"] is True
+    # eq. (5) with gamma_b against the simulated final velocities (the independent time path)
+    np.testing.assert_allclose(np.asarray(sc["simulated"]["final_velocity"]),
+                               np.tile(sc["predictions"]["consensus_velocity"], (4, 1)), atol=1e-3)
+    assert "PASS" in printed and "FAIL" not in printed
+    md = (out / "report.md").read_text()
+    assert "gamma of L_w" in md                       # the eq. (5) ambiguity is stated
+    assert "RECONSTRUCTED" in md                      # the file's header is shown
+    for fig in ("network", "spectrum", "sweeps", "positions_first", "velocities_first", "all_coordinates",
+                "observer", "decay", "remark3"):
+        for ext in ("png", "svg"):
+            assert (out / "figures" / f"small-{fig}.{ext}").stat().st_size > 1000
+        assert f"figures/small-{fig}.png" in md
+
+
+def test_html_parses_and_carries_its_images(built):
+    out, _, _ = built
+    page = _Page()
+    page.feed((out / "report.html").read_text(encoding="utf-8"))
+    page.close()
+    assert len(page.imgs) == 9
+    for img in page.imgs:
+        src = img["src"]
+        assert src.startswith("data:image/png;base64,")
+        png = base64.b64decode(src.split(",", 1)[1])
+        assert png[:8] == b"\x89PNG\r\n\x1a\n"
+        width, height = struct.unpack(">II", png[16:24])
+        assert width > 300 and height > 200
+    assert page.scripts_src == []                     # nothing fetched from the network
+    assert page.tables >= 3
+    assert page.cells.count("PASS") >= 2 * 20         # both check tables (summary + scenario)
+    assert "\\det M(p)" in (out / "report.html").read_text()
+
+
+def test_same_inputs_same_report(built, small_file, tmp_path):
+    out, _, _ = built
+    again = tmp_path / "again"
+    assert run_report([small_file], again, progress=False, generated=GENERATED, stdout=io.StringIO()) == 0
+    files = sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(again) for p in again.rglob("*") if p.is_file())
+    for rel in files:
+        assert (out / rel).read_bytes() == (again / rel).read_bytes(), rel
+
+
+def test_injected_wrong_expectation_fails_with_status_1(small_file, tmp_path):
+    out = tmp_path / "wrong"
+    text = io.StringIO()
+    wrong = Expectations(paper_vbar={"small": (9.0, 9.0)})
+    assert run_report([small_file], out, progress=False, expectations=wrong, stdout=text) == 1
+    doc = json.loads((out / "checks.json").read_text())
+    failed = [c for c in doc["scenarios"][0]["checks"] if not c["passed"]]
+    assert [c["group"] for c in failed] == ["Paper", "Paper"]
+    assert "FAIL" in text.getvalue()
+    assert '<td class="FAIL">FAIL</td>' in (out / "report.html").read_text()
+
+
+def test_bad_file_raises_before_anything_is_written(small_file, tmp_path):
+    out = tmp_path / "keep"
+    out.mkdir()
+    (out / "old.txt").write_text("previous report")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(SMALL.replace("delay: 0.3", "delay: -0.3"))
+    before = sorted(p.name for p in tmp_path.iterdir())
+    # the good file first: loading all files precedes any computation or writing
+    with pytest.raises(ScenarioError, match="delay"):
+        run_report([small_file, bad], out, progress=False, stdout=io.StringIO())
+    assert sorted(p.name for p in out.iterdir()) == ["old.txt"]
+    assert (out / "old.txt").read_text() == "previous report"
+    assert sorted(p.name for p in tmp_path.iterdir()) == before      # no temporary folder left
+
+
+def test_existing_report_is_replaced_as_a_whole(built, small_file, tmp_path):
+    out = tmp_path / "replace"
+    out.mkdir()
+    (out / "stale.txt").write_text("old")
+    assert run_report([small_file], out, progress=False, stdout=io.StringIO()) == 0
+    assert not (out / "stale.txt").exists() and (out / "report.html").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["replace"]
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _chromium(tmp_path, *args):
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             f"--user-data-dir={tmp_path / 'profile'}"]
+    return subprocess.run([CHROMIUM, *flags, *args], capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed")
+def test_page_shows_its_figures_and_checks_in_chromium(built, tmp_path):
+    out, _, _ = built
+    url = (out / "report.html").resolve().as_uri()
+    # the page's own load handler records how many <img> decoded to a non-zero naturalWidth
+    dom = _chromium(tmp_path, "--virtual-time-budget=10000", "--dump-dom", url)
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    page = dom.stdout
+    assert 'data-images-total="9"' in page and 'data-images-decoded="9"' in page
+    assert '<td class="PASS">PASS</td>' in page and "<table class=\"checks\">" in page
+    # and what it paints is not blank: the first screen shows the checks table in colour
+    shot = tmp_path / "shot.png"
+    res = _chromium(tmp_path, "--window-size=1200,2400", f"--screenshot={shot}", url)
+    assert res.returncode == 0 and shot.is_file(), res.stderr[-2000:]
+    import matplotlib.image as mpimg
+    rgb = mpimg.imread(shot)[..., :3]
+    assert rgb.shape[0] == 2400 and rgb.shape[1] == 1200
+    # pale green of PASS cells (#d9f2d9) is present, and the page is not one flat colour
+    def count(hex_colour):
+        target = np.array([int(hex_colour[i:i + 2], 16) for i in (1, 3, 5)]) / 255
+        return int((np.abs(rgb - target).max(axis=2) < 0.02).sum())
+    assert count("#d9f2d9") > 500          # PASS cells of the checks table
+    assert count("#cfe2f3") > 500          # the agents' discs of the network figure (drawn in the PNG)
+    assert rgb.std() > 0.05
