@@ -38,16 +38,19 @@ def network_figure(v: Verification):
     n = net.n
     g = nx.DiGraph()
     g.add_nodes_from(range(1, n + 1))
-    pos = nx.circular_layout(list(range(1, n + 1)))
-    pos = {k: np.array([-p[1], p[0]]) if n > 1 else np.zeros(2) for k, p in pos.items()}   # agent 1 on top
     edges = [(int(j) + 1, int(i) + 1) for i, j in zip(net.to, net.frm)]
     g.add_edges_from(edges)
     lead_edges = []
     if net.leader is not None:
         g.add_node(0)
-        pos[0] = np.array([-1.75, 0.0])
         lead_edges = [(0, int(i) + 1) for i in net.leader.to]
         g.add_edges_from(lead_edges)
+    if n <= 200:
+        # Kamada-Kawai on the undirected graph: deterministic (circular start), few crossings
+        pos = nx.kamada_kawai_layout(g.to_undirected())
+    else:
+        pos = nx.circular_layout(g)
+    pos = {k: np.asarray(p, dtype=float) for k, p in pos.items()}
     fig, ax = plt.subplots(figsize=(6.4, 5.2))
     small = n <= _MAX_LABELLED_AGENTS
     size = 520 if small else 60
@@ -64,19 +67,24 @@ def network_figure(v: Verification):
     if lead_edges:
         nx.draw_networkx_edges(g, pos, edgelist=lead_edges, connectionstyle=f"arc3,rad={rad}", arrowstyle="-|>",
                                arrowsize=12, node_size=size * 1.3, edge_color="#990000", style="dashed", ax=ax)
-    if small and net.num_edges <= 60:
-        labels = [((j, i), (net.w[e], net.b[e], net.delay[e])) for e, (j, i) in enumerate(edges)]
-        if net.leader is not None:
-            labels += [((0, int(i) + 1), (w, b, d)) for i, w, b, d in
-                       zip(net.leader.to, net.leader.w, net.leader.b, net.leader.delay)]
+    labels = [((j, i), (net.w[e], net.b[e], net.delay[e])) for e, (j, i) in enumerate(edges)]
+    if net.leader is not None:
+        labels += [((0, int(i) + 1), (w, b, d)) for i, w, b, d in
+                   zip(net.leader.to, net.leader.w, net.leader.b, net.leader.delay)]
+    values = {lab for _, lab in labels}
+    uniform = len(values) == 1
+    if small and net.num_edges <= 60 and not uniform:
         for (a, b_), (w, b, d) in labels:
             p1, p2 = pos[a], pos[b_]
             dx, dy = p2 - p1
             mid = 0.5 * (p1 + p2) + 0.5 * rad * np.array([dy, -dx])   # midpoint of matplotlib's arc3 curve
-            ax.text(mid[0], mid[1], f"w={w:g}\nb={b:g}\nT={d:g}", fontsize=6, ha="center", va="center",
+            ax.text(mid[0], mid[1], f"w={w:g}, b={b:g}\nT={d:g}", fontsize=6, ha="center", va="center",
                     color="#990000" if a == 0 else "#222222",
                     bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
     title = f"{v.name}: {n} agents, {net.num_edges} links (arrow j -> i: agent i receives from j)"
+    if uniform:
+        w, b, d = values.pop()
+        title += f"\nevery link: w = {w:g}, b = {b:g}, T = {d:g} s"
     if net.leader is not None:
         title += "\nleader = vertex 0 (square), dashed links"
     ax.set_title(title)
