@@ -23,7 +23,7 @@ Four independent views are offered:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import lgamma
+from math import comb, lgamma
 
 import numpy as np
 import scipy.linalg as sla
@@ -670,20 +670,28 @@ class RootsResult:
     Attributes
     ----------
     roots : (K,) complex array
-        Distinct roots, real part descending (ties: nonnegative imaginary part first). K = k,
+        Distinct roots (a multiple root appears once, see ``multiplicities``), real part descending (ties: nonnegative imaginary part first). K = k,
         or k + 1 when the k-th root's complex conjugate would otherwise be cut off. The zero root,
         when present, is exactly 0 and counts towards k.
     spectral_roots : (K,) complex array
-        The same roots as the IGD eigenvalues before Newton refinement (cluster means).
+        The same roots as IGD eigenvalues before refinement (cluster means for multiple roots,
+        which split by ~ error^(1/m) when defective).
     residuals : (K,) array
         ``residual_kind`` of M(root): "relative smallest singular value" sigma_min / sigma_max
         (n <= DENSE_SVD_LIMIT) or "relative backward error" ||M v||_1 / (||M||_1 ||v||_1).
     residual_kind : str
     multiplicities : (K,) int array
-        Algebraic multiplicity, read from the number of IGD eigenvalues in each cluster.
+        Algebraic multiplicity (order of vanishing of det M). 1 for a Newton-refined root; for a
+        cluster of IGD eigenvalues, the argument-principle count of zeros of det M in a small
+        circle around it (the snapped zero root: the number of IGD eigenvalues at 0).
+        ``validation.count`` is compared with the SUM of these (conjugates listed separately).
     refined : (K,) bool array
-        Newton-refined (False for the snapped zero root, clusters of multiple roots, or
-        ``newton=False``).
+        Refined beyond the IGD eigenvalue: ``refinement`` is "newton" or "contour".
+    refinement : (K,) str array
+        "newton" (bordered Newton, quadratic: simple roots), "contour" (a multiple root placed at
+        the mean of the zeros in its circle, sum z = (1 / 2 pi i) oint p f'/f dp from the FFT of
+        log det M; Newton's bordered system is singular there), "zero" (the structural zero
+        root, exactly 0) or "none" (``newton=False``, or neither method applied: the IGD value).
     zero_root : ZeroRoot
     spectral_abscissa : float
         Largest real part among the roots other than the zero root (-inf if there are none).
@@ -706,6 +714,7 @@ class RootsResult:
     residual_kind: str
     multiplicities: np.ndarray
     refined: np.ndarray
+    refinement: np.ndarray
     zero_root: ZeroRoot
     spectral_abscissa: float
     method: str
@@ -718,32 +727,68 @@ class RootsResult:
     tol: float
 
 
+#: IGD eigenvalues closer than this (relative to max(1, |lambda|)) are grouped into one cluster;
+#: a defective m-fold root splits them by ~ (discretisation error)^(1/m). Each cluster of two or
+#: more is then resolved by the argument principle on a circle around it (:func:`_disc_moments`).
+CLUSTER_TOL = 1e-3
+#: Points on the circle of a cluster's contour integral (doubled until the phase is resolved).
+DISC_POINTS = 64
+#: Central moments |sum (z - zbar)^k| below this times m rho^k mean one root of multiplicity m.
+DISC_SPREAD_TOL = 1e-10
+
+
 @dataclass(frozen=True)
 class _Cluster:
     centre: complex
-    multiplicity: int   # eigenvalues in the cluster, conjugates included for real clusters
-    vector: np.ndarray  # value of the eigenfunction at theta = 0 (an eigenvector of M)
+    members: np.ndarray  # its IGD eigenvalues (both half planes for a real cluster)
+    vectors: np.ndarray  # (n, size) eigenfunction values at theta = 0 (eigenvectors of M)
+    gap: float           # distance from the centre to the nearest IGD eigenvalue outside it
+
+    @property
+    def multiplicity(self) -> int:
+        """IGD eigenvalues in the cluster (for a complex one: those in the upper half plane)."""
+        return int(self.members.size)
+
+    @property
+    def spread(self) -> float:
+        return float(np.max(np.abs(self.members - self.centre))) if self.members.size else 0.0
 
 
-def _clusters(lam: np.ndarray, vecs: np.ndarray, scale: float) -> list[_Cluster]:
-    """Group IGD eigenvalues (upper half plane and real axis) closer than 1e-6 relative."""
-    imag_tol = 1e-9 * scale
-    keep = lam.imag >= -imag_tol
-    lam, vecs = lam[keep], vecs[:, keep]
-    order = np.lexsort((-lam.imag, -lam.real))
-    lam, vecs = lam[order], vecs[:, order]
-    used = np.zeros(lam.size, dtype=bool)
+def _clusters(lam: np.ndarray, vecs: np.ndarray, scale: float, zr: ZeroRoot) -> list[_Cluster]:
+    """Group IGD eigenvalues by single linkage within CLUSTER_TOL; keep the real and upper ones.
+
+    Eigenvalues within 1e-6 scale of 0 form the structural zero root's cluster (exactly 0).
+    Clustering is done on the whole (conjugate-symmetric) set, so a real multiple root whose
+    eigenvalues split into a conjugate pair forms one real cluster.
+    """
+    n = vecs.shape[0]
     out = []
-    for i in range(lam.size):
-        if used[i]:
-            continue
-        near = np.flatnonzero(~used & (np.abs(lam - lam[i]) <= 1e-6 * max(scale, abs(lam[i]))))
-        used[near] = True
-        centre = complex(lam[near].mean())
-        if abs(centre.imag) <= 1e-6 * max(scale, abs(centre)):
-            # a real cluster: its conjugates were kept on both sides of the axis
-            centre = complex(centre.real, 0.0)
-        out.append(_Cluster(centre, int(near.size), vecs[:, near[0]]))
+    rest = np.ones(lam.size, dtype=bool)
+    if zr.present:
+        near = np.abs(lam) <= 1e-6 * scale
+        rest = ~near
+        members = np.zeros(int(near.sum()) or zr.geometric_multiplicity, dtype=complex)
+        vec = vecs[:, near][:, :1] if near.any() else np.ones((n, 1), dtype=complex)
+        gap = float(np.min(np.abs(lam[rest]))) if rest.any() else np.inf
+        out.append(_Cluster(0j, members, vec, gap))
+    lam_r, vec_r = lam[rest], vecs[:, rest]
+    if lam_r.size:
+        mag = np.maximum(1.0, np.abs(lam_r))
+        dist = np.abs(lam_r[:, None] - lam_r[None, :])
+        close = dist <= CLUSTER_TOL * np.maximum(mag[:, None], mag[None, :])
+        ncomp, label = sp.csgraph.connected_components(sp.csr_matrix(close), directed=False)
+        for c in range(ncomp):
+            idx = np.flatnonzero(label == c)
+            centre = complex(lam_r[idx].mean())
+            if abs(centre.imag) <= 1e-6 * max(scale, abs(centre)):
+                centre = complex(centre.real, 0.0)       # closed under conjugation: a real root
+            elif centre.imag < 0:
+                continue                                  # mirror of an upper cluster
+            others = np.ones(lam.size, dtype=bool)
+            others[np.flatnonzero(rest)[idx]] = False
+            gap = float(np.min(np.abs(lam[others] - centre))) if others.any() else np.inf
+            out.append(_Cluster(centre, lam_r[idx], vec_r[:, idx], gap))
+    out.sort(key=lambda cl: (-cl.centre.real, -cl.centre.imag))
     return out
 
 
@@ -755,6 +800,121 @@ def _wanted(clusters: list[_Cluster], k: int) -> int:
         if total >= k:
             return idx + 1
     return len(clusters)
+
+
+@dataclass(frozen=True)
+class _Disc:
+    count: int                 # zeros of det M in |p - centre| < radius
+    power_sums: np.ndarray     # (count + 1,) sum over those zeros of (z - centre)^j, j = 0..count
+    centre: complex
+    radius: float
+
+    @property
+    def mean(self) -> complex:
+        return self.centre + self.power_sums[1] / self.count
+
+    def single(self) -> bool:
+        """All zeros coincide: the central moments sum (z - zbar)^j vanish for j = 2..count."""
+        d = self.centre - self.mean
+        for j in range(2, self.count + 1):
+            mu = sum(comb(j, i) * self.power_sums[i] * d ** (j - i) for i in range(j + 1))
+            if abs(mu) > DISC_SPREAD_TOL * self.count * self.radius ** j:
+                return False
+        return True
+
+
+def _disc_moments(sys_: _System, centre: complex, radius: float, *,
+                  max_points: int = 4096) -> _Disc:
+    """Argument principle and power sums of the zeros of det M in a small disc.
+
+    On p = centre + rho e^{i theta}, log f(p) (f = det M / prod_i (p + c_i), poles q = -c_i) is
+    sum_z log(p - z) - sum_q log(p - q) + h(p) with h analytic in the disc, and
+    log(p - z) = log rho + i theta - sum_j ((z - centre) / rho)^j e^{-i j theta} / j. So, after
+    removing (Z - P)(log rho + i theta), the Fourier coefficient a_{-j} of the unwrapped log f
+    gives sum_z (z - centre)^j = -j rho^j a_{-j} + sum_q (q - centre)^j (trapezoidal rule on
+    equispaced points: exponentially accurate while the zeros and poles stay off the circle).
+    These symmetric functions of a cluster are well conditioned even when its roots are not.
+    """
+    points = DISC_POINTS
+    while True:
+        theta = 2.0 * np.pi * np.arange(points) / points
+        p = centre + radius * np.exp(1j * theta)
+        sign, logabs = _normalised_det(sys_, p)
+        if np.any(logabs < np.log(ON_ROOT_THRESHOLD)):
+            raise ArgumentCountError(f"circle |p - {centre:.6g}| = {radius:.3g} passes through a root")
+        steps = np.angle(np.roll(sign, -1) / sign)
+        jumps = np.abs(np.roll(logabs, -1) - logabs)
+        if np.max(np.abs(steps)) <= MAX_PHASE_STEP and np.max(jumps) <= 2 * MAX_PHASE_STEP:
+            break
+        if 2 * points > max_points:
+            raise ArgumentCountError(f"phase on |p - {centre:.6g}| = {radius:.3g} not resolved "
+                                     f"with {max_points} points")
+        points *= 2
+    winding = float(np.sum(steps)) / (2.0 * np.pi)
+    if abs(winding - round(winding)) > 0.1:
+        raise ArgumentCountError(f"winding number {winding:.4f} is not close to an integer")
+    q = -sys_.c[np.abs(-sys_.c - centre) < radius].astype(complex)
+    turns = int(round(winding))
+    count = turns + q.size
+    arg = np.angle(sign[0]) + np.concatenate([[0.0], np.cumsum(steps[:-1])])
+    g = logabs + 1j * arg - turns * (np.log(radius) + 1j * theta)
+    j = np.arange(count + 1)
+    coeff = np.mean(g[None, :] * np.exp(1j * np.outer(j, theta)), axis=1)     # a_{-j}
+    sums = -j * radius ** j * coeff + np.array([np.sum((q - centre) ** i) for i in j])
+    sums[0] = count
+    return _Disc(count=count, power_sums=sums, centre=complex(centre), radius=float(radius))
+
+
+def _resolve_cluster(sys_: _System, cl: _Cluster, *, newton: bool, tol: float, dense: bool) -> list:
+    """Rows (root, spectral, refinement, vector, multiplicity) for one IGD cluster (upper half).
+
+    A single IGD eigenvalue is Newton-refined. A cluster of several (or one where Newton fails)
+    is examined by :func:`_disc_moments` on a circle of radius min(gap / 4, |centre| / 4) around
+    it: if its zeros coincide it is one root of that multiplicity, placed at their mean (the
+    contour integral, accurate where Newton is singular or linear); otherwise each member is
+    Newton-refined as a simple root. When neither works the cluster mean is returned unrefined.
+    """
+    real = cl.centre.imag == 0.0
+    if cl.multiplicity == 1:
+        if not newton:
+            return [(cl.centre, cl.centre, "none", cl.vectors[:, 0], 1)]
+        try:
+            lam, v, _ = _newton(sys_, cl.centre, cl.vectors[:, 0], tol, dense=dense)
+            if abs(lam - cl.centre) <= 0.5 * cl.gap:
+                return [(_realify(lam, real), cl.centre, "newton", v, 1)]
+        except RootRefinementError:
+            pass
+    radius = min(0.25 * cl.gap, 0.25 * max(1.0, abs(cl.centre)))
+    disc = None
+    if cl.spread <= 0.25 * radius:
+        try:
+            disc = _disc_moments(sys_, cl.centre, radius)
+        except ArgumentCountError:
+            disc = None
+    if disc is not None and disc.count >= 1 and disc.single():
+        lam = _realify(disc.mean, real) if newton else cl.centre
+        return [(lam, cl.centre, "contour" if newton else "none", cl.vectors[:, 0], disc.count)]
+    rows = []
+    for i, start in enumerate(cl.members):
+        if real and start.imag < 0:
+            continue
+        row = (complex(start), complex(start), "none", cl.vectors[:, i], 1)
+        if newton:
+            try:
+                lam, v, _ = _newton(sys_, start, cl.vectors[:, i], tol, dense=dense)
+                row = (_realify(lam, abs(start.imag) <= 1e-12 * max(1.0, abs(start))), complex(start),
+                       "newton", v, 1)
+            except RootRefinementError:
+                pass
+        rows.append(row)
+    return rows
+
+
+def _realify(lam: complex, real: bool) -> complex:
+    lam = complex(lam)
+    if real or abs(lam.imag) <= 1e-12 * max(1.0, abs(lam)):
+        return complex(lam.real, 0.0)
+    return lam
 
 
 def _dense_spectrum(sys_: _System, nodes: int) -> tuple[np.ndarray, np.ndarray]:
@@ -814,10 +974,15 @@ def rightmost_roots(network: Network, *, which: str = "w", leader: bool = False,
 
     Method: Chebyshev collocation of the infinitesimal generator of
     x'(t) = -(D_x + G) x(t) + sum_links x_ij e_i e_j^T x(t - T_ij) on [-tau_max, 0]
-    (Breda-Maset-Vermiglio), then bordered Newton refinement of each eigenvalue on
-    M(lambda) v = 0, then (``validate``) an argument-principle count of the roots right of the
-    line midway between the last returned root and the next IGD candidate, which must equal the
-    number of IGD eigenvalues there. Known roots are divided out of det M for that count, so
+    (Breda-Maset-Vermiglio); eigenvalues within CLUSTER_TOL (relative) are grouped. A lone
+    eigenvalue gets bordered Newton refinement on M(lambda) v = 0. A group (a multiple root:
+    repeated in-degree weights of agents alone in their strongly connected components make
+    det M contain (p + c)^m) is resolved by the argument principle on a circle around it:
+    the count of zeros inside is the multiplicity, and, when the power sums show they coincide,
+    their mean is the root; otherwise its members are Newton-refined as distinct roots. Then
+    (``validate``) an argument-principle count of the roots right of the line midway between
+    the last returned root and the next candidate must equal the sum of the multiplicities
+    there. Known roots are divided out of det M for that count, so
     the contour sampling only has to resolve roots the collocation missed.
 
     Node rule (``nodes=None``): N = :func:`nodes_for` (modulus, tau_max), the fewest Chebyshev
@@ -840,7 +1005,8 @@ def rightmost_roots(network: Network, *, which: str = "w", leader: bool = False,
     leader : bool
         Ground with diag(x_i0) (Corollary 1, eq. 25).
     k : int
-        Number of distinct roots wanted (the zero root counts; a conjugate pair is not split).
+        Number of DISTINCT roots wanted: a multiple root counts once whatever its multiplicity
+        (the zero root counts; a conjugate pair is not split).
     nodes : int, optional
         Fix N instead of the rule.
     newton : bool
@@ -856,8 +1022,6 @@ def rightmost_roots(network: Network, *, which: str = "w", leader: bool = False,
 
     Raises
     ------
-    RootRefinementError
-        Newton did not converge from an IGD eigenvalue.
     SpectrumIncompleteError
         The argument principle counts roots right of the line that the collocation missed.
     """
@@ -886,7 +1050,7 @@ def rightmost_roots(network: Network, *, which: str = "w", leader: bool = False,
                               else _default_shifts(sys_, attempt, found))
                 lam, vec = _sparse_spectrum(sys_, N, shift_list, nev=nev)
             found = lam
-            clusters = _snap_zero(_clusters(lam, vec, scale), zr, scale, sys_.n)
+            clusters = _clusters(lam, vec, scale, zr)
             m = _wanted(clusters, k)
             if nodes is not None:
                 break
@@ -894,106 +1058,95 @@ def rightmost_roots(network: Network, *, which: str = "w", leader: bool = False,
             if need <= N:
                 break
             N = need
-        result = _refine(sys_, clusters, m, zr, newton=newton, tol=tol)
+        result, cut = _refine(sys_, clusters, m, k, zr, newton=newton, tol=tol)
+        roots, mults = result[0], result[3]
         validation = None
-        if validate and m < len(clusters):
-            roots = result[0]
-            line = 0.5 * (float(np.min(roots.real)) + clusters[m].centre.real)
-            deflate = _known_roots(sys_, clusters, result, line, tol)
+        following = [c[0].real for c in cut] + [cl.centre.real for cl in clusters[m:m + 1]]
+        if validate and following:
+            line = 0.5 * (float(np.min(roots.real)) + max(following))
+            deflate = _known_roots(sys_, clusters[m:], roots, mults, cut, line, tol)
             validation = _argument_count(sys_, line, None, which=which, leader=leader,
                                          deflate=deflate)
-            igd = sum(cl.multiplicity * (2 if cl.centre.imag > 0 else 1)
-                      for cl in clusters if cl.centre.real > line)
-            if validation.count != igd:
+            # the sum of multiplicities of every root and candidate right of the line
+            expected = (int(np.sum(mults[roots.real > line]))
+                        + sum(c[1] for c in cut if c[0].real > line)
+                        + sum(cl.multiplicity * (2 if cl.centre.imag > 0 else 1)
+                              for cl in clusters[m:] if cl.centre.real > line))
+            if validation.count != expected:
                 if use_dense or attempt == attempts - 1:
-                    raise SpectrumIncompleteError(line, validation.count, igd)
+                    raise SpectrumIncompleteError(line, validation.count, expected)
                 continue
         break
-    roots, spectral, refined, mults, residuals = result
+    roots, spectral, refinement, mults, residuals = result
+    refined = np.isin(refinement, ("newton", "contour"))
     nonzero = roots[~((roots == 0) & zr.present)]
     abscissa = float(nonzero.real.max()) if nonzero.size else float("-inf")
     label = "igd-dense" if use_dense else "igd-sparse-shift-invert"
     kind = ("relative smallest singular value" if sys_.n <= DENSE_SVD_LIMIT
             else "relative backward error")
     return RootsResult(roots=roots, spectral_roots=spectral, residuals=residuals, residual_kind=kind,
-                       multiplicities=mults, refined=refined, zero_root=zr,
+                       multiplicities=mults, refined=refined, refinement=refinement, zero_root=zr,
                        spectral_abscissa=abscissa, method=label + ("+newton" if newton else ""),
                        nodes=N, shifts=shift_list, validation=validation, which=which,
                        leader=leader, k=int(k), tol=float(tol))
 
 
-def _snap_zero(clusters: list[_Cluster], zr: ZeroRoot, scale: float, n: int) -> list[_Cluster]:
-    """Identify the near-zero IGD eigenvalues with the structural zero root (exactly 0)."""
-    if not zr.present:
-        return clusters
-    zero_tol = 1e-6 * scale
-    near = [cl for cl in clusters if abs(cl.centre) <= zero_tol]
-    mult = sum(cl.multiplicity for cl in near) or zr.geometric_multiplicity
-    out = [_Cluster(0j, mult, near[0].vector if near else np.ones(n, dtype=complex))]
-    out += [cl for cl in clusters if abs(cl.centre) > zero_tol]
-    out.sort(key=lambda cl: (-cl.centre.real, -cl.centre.imag))
-    return out
+def _refine(sys_: _System, clusters: list[_Cluster], m: int, k: int, zr: ZeroRoot, *,
+            newton: bool, tol: float):
+    """Resolve the m wanted clusters, dedupe, add conjugates, keep the k rightmost distinct roots.
 
-
-def _refine(sys_: _System, clusters: list[_Cluster], m: int, zr: ZeroRoot, *, newton: bool,
-            tol: float):
-    """Newton on the m wanted clusters (upper half plane), dedupe, add conjugates, residuals."""
+    Returns (roots, spectral, refinement, multiplicities, residuals) for the kept roots and the
+    (root, multiplicity) pairs cut off beyond k (a cluster may resolve into several roots).
+    """
     dense = sys_.n <= 400
     rows = []
     for cl in clusters[:m]:
         if zr.present and cl.centre == 0:
-            rows.append((0j, 0j, False, None, cl.multiplicity))
-        elif newton and cl.multiplicity == 1:
-            lam, v, _ = _newton(sys_, cl.centre, cl.vector, tol, dense=dense)
-            if abs(lam.imag) <= 1e-12 * max(1.0, abs(lam)):
-                lam = complex(lam.real, 0.0)
-            rows.append((lam, cl.centre, True, v, 1))
+            rows.append((0j, 0j, "zero", None, cl.multiplicity))
         else:
-            rows.append((cl.centre, cl.centre, False, cl.vector, cl.multiplicity))
+            rows.extend(_resolve_cluster(sys_, cl, newton=newton, tol=tol, dense=dense))
     distinct = []
     for row in rows:
         if all(abs(row[0] - other[0]) > 1e-8 * max(1.0, abs(row[0])) for other in distinct):
             distinct.append(row)
     full = []
-    for lam, spec, ref, v, mult in distinct:
-        full.append((lam, spec, ref, v, mult))
+    for lam, spec, how, v, mult in distinct:
+        full.append((lam, spec, how, v, mult))
         if lam.imag > 0:
-            full.append((lam.conjugate(), spec.conjugate(), ref, None if v is None else v.conj(), mult))
+            full.append((lam.conjugate(), spec.conjugate(), how, None if v is None else v.conj(), mult))
     full.sort(key=lambda t: (-round(t[0].real, 12), -t[0].imag))
+    keep = min(k, len(full))
+    if keep < len(full) and full[keep - 1][0].imag > 0:
+        keep += 1                                   # do not split a conjugate pair
+    full, cut = full[:keep], [(t[0], t[4]) for t in full[keep:]]
     roots = np.array([t[0] for t in full], dtype=complex)
     residuals = np.array([0.0 if (zr.present and t[0] == 0) else
                           _residual(sys_, t[0], t[3] if t[3] is not None else np.ones(sys_.n))
                           for t in full])
-    return (roots, np.array([t[1] for t in full], dtype=complex),
-            np.array([t[2] for t in full], dtype=bool), np.array([t[4] for t in full], dtype=int),
-            residuals)
+    return (roots, np.array([t[1] for t in full], dtype=complex), np.array([t[2] for t in full]),
+            np.array([t[4] for t in full], dtype=int), residuals), cut
 
 
-def _known_roots(sys_: _System, clusters: list[_Cluster], result, line: float,
-                 tol: float) -> np.ndarray:
-    """Roots to divide out for the validation contour: the returned ones (repeated by
-    multiplicity) and, Newton-refined, every IGD candidate within a band around the line, so that
-    only roots the collocation missed make the sampled phase vary quickly."""
-    roots, mults = result[0], result[3]
-    known = [np.repeat(roots, mults)]
+def _known_roots(sys_: _System, rest: list[_Cluster], roots: np.ndarray, mults: np.ndarray,
+                 cut: list, line: float, tol: float) -> np.ndarray:
+    """Roots to divide out for the validation contour: the returned and cut-off ones (repeated by
+    multiplicity) and, Newton-refined, every remaining IGD candidate within a band around the
+    line, so that only roots the collocation missed make the sampled phase vary quickly."""
+    known = [np.repeat(roots, mults), np.repeat([c[0] for c in cut], [c[1] for c in cut])]
     band = max(0.5, 0.5 * abs(line))
     dense = sys_.n <= 400
-    for cl in clusters:
-        if abs(cl.centre.real - line) > band or cl.centre.real > line and \
-                np.any(np.abs(roots - cl.centre) <= 1e-6 * max(1.0, abs(cl.centre))):
-            continue
-        if np.any(np.abs(roots - cl.centre) <= 1e-6 * max(1.0, abs(cl.centre))):
+    for cl in rest:
+        if abs(cl.centre.real - line) > band:
             continue
         value = cl.centre
         if cl.multiplicity == 1:
             try:
-                value, _, _ = _newton(sys_, cl.centre, cl.vector, tol, dense=dense)
+                value, _, _ = _newton(sys_, cl.centre, cl.vectors[:, 0], tol, dense=dense)
             except RootRefinementError:
                 continue
             if abs(value - cl.centre) > 1e-4 * max(1.0, abs(cl.centre)):
                 continue     # converged elsewhere: not a trustworthy deflation point
-            if cl.centre.imag == 0 or abs(value.imag) <= 1e-12 * max(1.0, abs(value)):
-                value = complex(value.real, 0.0)
+            value = _realify(value, cl.centre.imag == 0)
         vals = [value] if value.imag == 0 else [value, value.conjugate()]
         known.append(np.repeat(vals, cl.multiplicity))
-    return np.concatenate(known)
+    return np.concatenate(known).astype(complex)

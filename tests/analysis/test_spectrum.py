@@ -258,3 +258,166 @@ def test_partially_grounded_zero_root_derivative_matches_finite_difference():
     res = rightmost_roots(net, leader=True, k=5)
     assert res.roots[0] == 0 and np.all(res.roots[1:].real < 0)
     assert rhp_count(net, leader=True).count == 0
+
+
+# ------------------------------------------------------------------- repeated roots (paper net)
+def paper_network() -> Network:
+    """simulation/data/paper_leaderless.yaml / paper_leader.yaml: links 1<-2, 2<-1, 3<-1, 3<-2,
+    4<-2, 5<-3, 6<-4, 6<-5, w = 1, b = 1.5, T = 0.5; leader links to agents 1 and 5."""
+    pairs = [(1, 2), (2, 1), (3, 1), (3, 2), (4, 2), (5, 3), (6, 4), (6, 5)]
+    lead = make_leader([0.5, 0.5], [1.5, 2.0], [0, 4], [1.0, 1.0], [1.5, 1.5], [0.5, 0.5])
+    return Network.from_edges(6, [(i, j, 1.0, 1.5, 0.5) for i, j in pairs], dof=2, leader=lead)
+
+
+def paper_det(p, x: float, T: float, leader: bool):
+    """Closed form of det M(p): M is block triangular over the strongly connected components
+    {1, 2}, {3}, ..., {6}. In-degree weights c = x (2x, 2x, x, x, 2x) for agents 1..6 (3 and 6
+    hear two agents); the leader adds x to agents 1 and 5."""
+    e = x * x * np.exp(-2 * T * p)
+    if leader:
+        return ((p + 2 * x) * (p + x) - e) * (p + 2 * x) ** 3 * (p + x)
+    return ((p + x) ** 2 - e) * (p + 2 * x) ** 2 * (p + x) ** 2
+
+
+def test_paper_det_closed_form_matches_matrix():
+    # the reference factorisation itself, against LAPACK's determinant at random points
+    rng = np.random.default_rng(5)
+    net = paper_network()
+    for leader in (False, True):
+        for which, x in (("w", 1.0), ("b", 1.5)):
+            sys_ = _system(net, which, leader)
+            for p in rng.uniform(-3, 1, 5) + 1j * rng.uniform(-4, 4, 5):
+                assert np.linalg.det(sys_.dense(p)) == pytest.approx(paper_det(p, x, 0.5, leader),
+                                                                     rel=1e-12)
+
+
+@pytest.mark.parametrize("which, x", [("w", 1.0), ("b", 1.5)])
+def test_paper_leaderless_repeated_roots(which, x):
+    # (p + x)^2 = x^2 e^{-2Tp} <=> p + x = +-x e^{-Tp} <=> T(p + x) e^{T(p + x)} = +-x T e^{xT},
+    # so p = W_l(+-x T e^{x T}) / T - x (the n = 2 ring formula); W_0 of the + sign gives p = 0.
+    # The diagonal factors give p = -x and p = -2x, each of multiplicity 2.
+    T = 0.5
+    net = paper_network()
+    z = x * T * np.exp(x * T)
+    scalar = np.array([lambertw(s * z, l) / T - x for s in (1, -1) for l in range(-6, 7)])
+    assert abs(scalar[6]) < 1e-15                                   # W_0(+): the zero root
+    res = rightmost_roots(net, which=which, k=10)
+    assert len(res.roots) in (10, 11) and len(np.unique(np.round(res.roots, 8))) == len(res.roots)
+    mult = dict(zip(np.round(res.roots, 10), res.multiplicities))
+    assert mult[-x] == 2 and mult[-2 * x] == 2
+    poly = np.isin(np.round(res.roots, 10), (-x, -2 * x))
+    # the delay-free roots are exact up to the contour integral's rounding (measured 0)
+    assert np.all(np.abs(res.roots[poly] + np.array([x, 2 * x])) <= 1e-12 * x)
+    assert np.all(res.refinement[poly] == "contour")
+    # every other root is a Lambert-W root, simple and Newton-refined ...
+    other = res.roots[~poly]
+    assert np.all(np.min(np.abs(other[:, None] - scalar[None, :]), axis=1) <= 1e-10)
+    assert np.all(res.multiplicities[~poly] == 1)
+    assert np.all(res.refinement[~poly][1:] == "newton") and res.roots[0] == 0
+    # ... none right of the last returned root is missing ...
+    right = scalar[scalar.real > res.roots.real.min() + 1e-9]
+    assert np.all(np.min(np.abs(right[:, None] - res.roots[None, :]), axis=1) <= 1e-10)
+    # ... and the argument principle counts the sum of multiplicities right of its line
+    line = res.validation.line
+    assert res.validation.count == np.sum(res.multiplicities[res.roots.real > line])
+    assert res.validation.count == np.sum(scalar.real > line) + 4
+    assert np.all(res.residuals <= 1e-14)
+
+
+def test_paper_multiple_roots_semisimple_and_defective():
+    # what makes Newton's bordered system singular: M(-1) has a 2-dimensional null space
+    # (agents 4 and 5 both hear a single agent: a semisimple double root), M(-2) a 1-dimensional
+    # one (3 -> 5 -> 6 chains the agents with c = 2: a defective root); the grounded matrix at
+    # -2 is defective too (agents 3, 5, 6 and the grounded 1: triple). Ranks by SVD.
+    net = paper_network()
+    def nullity(leader, p):
+        s = np.linalg.svd(_system(net, "w", leader).dense(p), compute_uv=False)
+        return int(np.sum(s <= 1e-12 * s[0]))
+    assert nullity(False, -1.0) == 2 and nullity(False, -2.0) == 1 and nullity(True, -2.0) == 1
+
+
+def scalar_zero_count(h, line: float, half_width: float, right: float, points: int = 40000) -> int:
+    """Zeros of the analytic h in the rectangle line < Re p < right, |Im p| < half_width: the
+    winding of h along its boundary, sampled finely enough that every phase step is < 0.5 rad."""
+    t = np.linspace(0.0, 1.0, points, endpoint=False)
+    corners = [complex(line, -half_width), complex(right, -half_width),
+               complex(right, half_width), complex(line, half_width)]
+    path = np.concatenate([a + (b - a) * t for a, b in zip(corners, corners[1:] + corners[:1])])
+    val = h(path)
+    steps = np.angle(np.roll(val, -1) / val)
+    assert np.max(np.abs(steps)) < 0.5
+    return int(round(np.sum(steps) / (2 * np.pi)))
+
+
+@pytest.mark.parametrize("which, x", [("w", 1.0), ("b", 1.5)])
+def test_paper_leader_grounded_repeated_roots(which, x):
+    # det = [(p + 2x)(p + x) - x^2 e^{-p}] (p + 2x)^3 (p + x): -2x triple (defective), -x simple
+    T = 0.5
+    net = paper_network()
+    res = rightmost_roots(net, which=which, leader=True, k=10)
+    assert not res.zero_root.present and np.all(res.roots.real < 0)
+    mult = dict(zip(np.round(res.roots, 10), res.multiplicities))
+    assert mult[-2 * x] == 3 and mult[-x] == 1
+    i2 = int(np.flatnonzero(np.round(res.roots, 10) == -2 * x)[0])
+    assert abs(res.roots[i2] + 2 * x) <= 1e-12 * x and res.refinement[i2] == "contour"
+    # the others are roots of the scalar factor (relative to its terms' size) ...
+    h = lambda p: (p + 2 * x) * (p + x) - x * x * np.exp(-2 * T * p)
+    other = res.roots[~np.isin(np.round(res.roots, 10), (-x, -2 * x))]
+    scale = np.abs((other + 2 * x) * (other + x)) + np.abs(x * x * np.exp(-2 * T * other))
+    assert np.all(np.abs(h(other)) <= 1e-13 * scale)
+    assert np.all(res.multiplicities[res.refinement == "newton"] == 1)
+    # ... and all of them right of the validation line: an independent winding count of h on a
+    # box holding every such zero (|(p + 2x)(p + x)| = x^2 e^{-2T Re p} <= x^2 e^{-2T line}, so
+    # |p + 1.5x| <= sqrt(x^2 e^{-2T line} + x^2 / 4))
+    line = res.validation.line
+    bound = np.sqrt(x * x * np.exp(-2 * T * line) + x * x / 4) + 1.5 * x + 1.0
+    assert scalar_zero_count(h, line, bound, bound) == len(other)
+    assert res.validation.count == np.sum(res.multiplicities) == len(other) + 4
+
+
+def test_paper_networks_counts_zero_root_and_certificate():
+    net = paper_network()
+    for which, x in (("w", 1.0), ("b", 1.5)):
+        assert rhp_count(net, which=which).count == 0
+        assert rhp_count(net, which=which, leader=True).count == 0
+        z = zero_root(net, which=which)
+        # gamma = (1/2, 1/2, 0, 0, 0, 0); agents 1 and 2 each hear one link of weight x, T = 0.5
+        assert z.simple and z.gammaT_Mprime_1 == pytest.approx(1 + 0.5 * x, rel=1e-14)
+        # d/dp of the closed form at 0: (2x + 2T x^2) (2x)^2 x^2
+        assert z.det_derivative == pytest.approx((2 * x + x * x) * 4 * x ** 4, rel=1e-12)
+        assert not zero_root(net, which=which, leader=True).present
+        cert = delay_independent_certificate(net, which=which)
+        assert cert.holds and not cert.zero_excluded
+        grounded = delay_independent_certificate(net, which=which, leader=True)
+        assert grounded.holds and grounded.zero_excluded and grounded.margin_at_zero == x
+
+
+def test_close_distinct_roots_are_not_merged():
+    # agents 3 and 4 hear one agent each with weights 1 and 1 + 5e-4: two simple delay-free roots
+    # -1 and -1.0005, within one IGD cluster (CLUSTER_TOL); the contour's power sums separate them
+    edges = [(1, 2, 1.0, 1.0, 0.5), (2, 1, 1.0, 1.0, 0.5), (3, 1, 1.0, 1.0, 0.5),
+             (4, 2, 1.0005, 1.0, 0.5)]
+    res = rightmost_roots(Network.from_edges(4, edges), k=6)
+    for r in (-1.0, -1.0005):
+        i = int(np.argmin(np.abs(res.roots - r)))
+        assert abs(res.roots[i] - r) <= 1e-12 and res.multiplicities[i] == 1
+        assert res.refinement[i] == "newton"
+    assert res.validation.count == np.sum(res.multiplicities[res.roots.real > res.validation.line])
+
+
+def test_complex_double_roots_of_repeated_blocks():
+    # two identical mutual pairs {3, 4} and {5, 6}, each hearing the root pair {1, 2} the same
+    # way: det M = [(p + 1)^2 - e^{-p}] [(p + 2)^2 - e^{-p}]^2 (block triangular), so the roots
+    # p = 2 W_l(+-e / 2) - 2 of p + 2 = +-e^{-p/2} are double, mostly complex
+    e = [(1, 2), (2, 1), (3, 4), (4, 3), (3, 1), (4, 2), (5, 6), (6, 5), (5, 1), (6, 2)]
+    res = rightmost_roots(Network.from_edges(6, [(i, j, 1.0, 1.0, 0.5) for i, j in e]), k=10)
+    double = np.array([2 * lambertw(s * np.e / 2, l) - 2 for s in (1, -1) for l in range(-4, 5)])
+    single = np.array([2 * lambertw(s * np.sqrt(np.e) / 2, l) - 1 for s in (1, -1)
+                       for l in range(-4, 5)])
+    d_double = np.min(np.abs(res.roots[:, None] - double[None, :]), axis=1)
+    d_single = np.min(np.abs(res.roots[:, None] - single[None, :]), axis=1)
+    is_double = d_double <= 1e-10
+    assert np.all(is_double | (d_single <= 1e-10))
+    assert np.sum(is_double & (res.roots.imag != 0)) >= 4
+    np.testing.assert_array_equal(res.multiplicities, np.where(is_double, 2, 1))
+    assert res.validation.count == np.sum(res.multiplicities[res.roots.real > res.validation.line])
