@@ -175,8 +175,9 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
     fig("spectrum")
     rows = []
     for which, r in a.roots.items():
-        shown = r.roots[:6]
-        rows.append((which, r.method, ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" for z in shown),
+        shown = [f"{z.real:.4f}{z.imag:+.4f}j" + (f" (x{int(mult)})" if mult > 1 else "")
+                 for z, mult in zip(r.roots[:6], r.multiplicities[:6])]
+        rows.append((which, r.method, ", ".join(shown),
                      f"{float(np.max(r.residuals)):.1e}", f"{r.spectral_abscissa:.6g}",
                      f"{a.rhp[which].count} (|p| <= {a.rhp[which].radius:.3g})",
                      "holds" if a.certificates[which].holds else "fails"))
