@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .figures import FIGURES, draw_figures, encode
-from .verify import Check, Verification
+from .verify import Verification
 
 __all__ = ["CHECKS_JSON", "REPORT_HTML", "REPORT_MD", "checks_table_text", "render_report"]
 
