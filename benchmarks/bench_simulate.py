@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from analysis.network import Network
-from reports.load import load_scenario
+from reports.load import builtin_path, load_scenario
 from simulation.arm import minimal_parameters
 from simulation.scenario import AgentModel, Scenario, SimulationSettings
 from simulation.integrate import simulate
@@ -100,8 +100,7 @@ def timed(fn, repeat=3):
 
 
 def main():
-    paper = load_scenario("simulation/data/paper_leaderless.yaml")
-    paper = dataclasses.replace(paper, models=tuple(standard_arm(f) for f in (1.0, 1.2, 0.9, 1.4, 1.1, 1.3)))
+    paper = load_scenario(builtin_path("paper-leaderless"))  # the shipped scenario, as is
     t_paper, r = timed(lambda: simulate(paper))
     steps = int(round(40.0 / 0.005))
     print(f"paper scenario (6 arms, 8 links), 40 s at 5 ms sampled: {t_paper:.3f} s "
@@ -112,6 +111,11 @@ def main():
     agree = np.abs(r_short.q[-1] - q_loop).max()  # (q after `short` steps)
     print(f"  per-agent Python loop: {t_loop * steps / short:.2f} s scaled to 40 s "
           f"(ratio {t_loop * steps / short / t_paper:.1f}x); max |q| difference after {short} steps {agree:.1e}")
+
+    batch = [paper] * 16
+    t_batch, _ = timed(lambda: simulate(batch), repeat=1)
+    print(f"  a batch of 16 paper scenarios in one vectorised call: {t_batch:.2f} s "
+          f"({t_batch / 16:.3f} s per scenario)")
 
     rng = np.random.default_rng(0)
     n, h = 1000, 0.005
