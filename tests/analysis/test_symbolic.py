@@ -9,32 +9,7 @@ from analysis.network import Network, make_leader
 from analysis.symbolic import P, derived_limit, observer_vbar_exact, symbolic_model
 
 
-def ring(n, w, b, T, *, leader=None):
-    """Directed ring: agent i receives from agent i-1 (labels mod n)."""
-    return Network.from_edges(n, [(i % n + 1, (i - 1) % n + 1, w, b, T) for i in range(1, n + 1)],
-                              dof=2, leader=leader)
-
-
-def rooted_digraph(seed, n=6, roots=3):
-    """Random digraph whose root group {1..roots} is strongly connected (a cycle plus chords);
-    every other agent receives from an earlier agent, and none feeds back into the roots.
-    Weights have two decimals and delays are distinct, so the exact rationals stay small."""
-    rng = np.random.default_rng(seed)
-    links = {(i % roots + 1, (i - 1) % roots + 1) for i in range(1, roots + 1)}
-    for i in range(1, roots + 1):
-        for j in range(1, roots + 1):
-            if i != j and rng.random() < 0.4:
-                links.add((i, j))
-    for i in range(roots + 1, n + 1):
-        links.add((i, int(rng.integers(1, i))))
-        for j in range(1, n + 1):
-            if j != i and rng.random() < 0.25 and not (j > roots and j > i):
-                links.add((i, j))
-    links = sorted(links)
-    delays = rng.permutation(np.arange(1, len(links) + 1)) * 0.07
-    edges = [(i, j, round(float(rng.uniform(0.5, 2.0)), 2), round(float(rng.uniform(0.5, 2.0)), 2),
-              round(float(t), 2)) for (i, j), t in zip(links, delays)]
-    return Network.from_edges(n, edges, dof=2)
+from _networks import ring, rooted_digraph
 
 
 def test_ring_limit_is_closed_form():
