@@ -30,10 +30,6 @@ EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 NUMERICAL_ERRORS = (ArithmeticError, np.linalg.LinAlgError)
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse already exits 2 on usage errors; keep its one-line style for ours too."""
-
-
 def _labels(indices) -> list[int]:
     return [int(i) + 1 for i in indices]
 
@@ -198,7 +194,7 @@ def cmd_analyze(args) -> int:
 def simulate_json(result, check: GraphCheck) -> dict:
     """The JSON object of `delaycons simulate --json` (keys listed in issue 4)."""
     return {
-        "scenario": result.scenario_name if hasattr(result, "scenario_name") else check.network.name,
+        "scenario": check.network.name,
         "mode": result.mode, "step": result.step, "duration": float(result.t[-1]),
         "interpolation": result.interpolation, "history": result.history,
         "final_velocity": plain(result.final_velocity),
@@ -320,7 +316,7 @@ def cmd_scenarios(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="delaycons", description="Second-order consensus of networked mechanical systems "
+    parser = argparse.ArgumentParser(prog="delaycons", description="Second-order consensus of networked mechanical systems "
                      "with communication delays: check, analyse, simulate and report (Wang & Cheng).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser("check", help="graph conditions (Lemma 1), gamma, sigma, vbar prediction")

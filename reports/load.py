@@ -238,7 +238,10 @@ def _model(base: dict, override, index: int) -> AgentModel:
             raise ScenarioError(f"{where}.links: missing {missing[0]!r} (needs {', '.join(LINK_KEYS)})")
         values = {k: _number(links[k], f"{where}.links.{k}", positive=k != "delta")
                   for k in links}
-        a = minimal_parameters(**values, gravity=gravity)
+        try:
+            a = minimal_parameters(**values, gravity=gravity)
+        except ValueError as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
         return AgentModel(kind=kind, a=a, links=dict(values))
     if "a" in spec:
         a = spec["a"]

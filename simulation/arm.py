@@ -36,6 +36,9 @@ def minimal_parameters(*, m1: float, m2: float, l1: float, lc1: float, lc2: floa
     for key, val in (("delta", delta), ("gravity", gravity)):
         if not math.isfinite(val):
             raise ValueError(f"{key} must be finite, got {val}")
+    if gravity and delta:
+        # g2 = m2 lc2 g cos(q1 + q2 - delta) needs two more parameters than a5, a6 carry
+        raise ValueError(f"gravity with a centre-of-mass offset delta = {delta} is not supported; use delta = 0")
     a = [I1 + m1 * lc1**2 + I2 + m2 * (l1**2 + lc2**2), I2 + m2 * lc2**2,
          m2 * l1 * lc2 * math.cos(delta), m2 * l1 * lc2 * math.sin(delta)]
     if gravity:

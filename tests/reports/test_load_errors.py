@@ -174,3 +174,10 @@ def test_builtin_scenarios_load_and_match_the_paper_text():
     lead = load_scenario(builtin_path("paper-leader")).network.leader
     assert sorted(lead.to.tolist()) == [0, 4]  # edges (1, 0) and (5, 0)
     assert lead.velocity.tolist() == [1.5, 2.0] and lead.position.tolist() == [0.5, 0.5]
+
+
+def test_gravity_with_offset_angle_is_refused():
+    links = {"m1": 1, "m2": 1, "l1": 1, "lc1": 0.5, "lc2": 0.5, "I1": 0.1, "I2": 0.1, "delta": 0.3}
+    data = {**BASE, "model": {"kind": "planar2", "links": links, "gravity": 9.81}}
+    with pytest.raises(ScenarioError, match=r"agents\[0\].model: gravity with a centre-of-mass offset"):
+        parse_scenario(data)
