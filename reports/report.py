@@ -18,7 +18,29 @@ from .load import builtin_path, load_scenario
 from .render import checks_table_text, render_report
 from .verify import Expectations, read_header, verify
 
-__all__ = ["DEFAULT_SCENARIOS", "generated_line", "run_report"]
+__all__ = ["DEFAULT_SCENARIOS", "OutputDirError", "generated_line", "run_report"]
+
+#: What a report folder holds; an existing DIR with anything else in it is never replaced.
+REPORT_ENTRIES = frozenset({"report.md", "report.html", "checks.json", "figures"})
+
+
+class OutputDirError(ValueError):
+    """--out names a folder the report must not replace (a file, the working folder, or a
+    folder holding files that are not a delaycons report)."""
+
+
+def _check_output_dir(out_dir: Path) -> None:
+    if not out_dir.exists():
+        return
+    if not out_dir.is_dir():
+        raise OutputDirError(f"{out_dir} exists and is not a directory")
+    resolved, cwd = out_dir.resolve(), Path.cwd().resolve()
+    if resolved == cwd or resolved in cwd.parents:
+        raise OutputDirError(f"{out_dir} is the working folder or contains it; name a report folder inside it")
+    foreign = sorted(p.name for p in out_dir.iterdir() if p.name not in REPORT_ENTRIES)
+    if foreign:
+        raise OutputDirError(f"{out_dir} holds {foreign[0]!r}, which is not part of a delaycons report; "
+                             "the report replaces its folder as a whole, so choose a new or empty folder")
 
 #: The scenarios of a report without FILE arguments: the paper's Section V, both cases.
 DEFAULT_SCENARIOS = ("paper-leaderless", "paper-leader")
@@ -62,7 +84,8 @@ def run_report(files: Sequence, out_dir, *, progress: bool = True, expectations:
     out_dir : path
         Receives report.md, report.html, checks.json and figures/ as a whole set: the set is
         built in a temporary sibling directory and swapped in; on failure ``out_dir`` is untouched.
-        An existing ``out_dir`` is replaced entirely (anything else in it is removed).
+        An existing ``out_dir`` is replaced entirely, so it must hold nothing but an earlier
+        report (else :class:`OutputDirError`, before any work).
     progress : bool
         Step lines and tqdm bars on stderr.
     expectations : Expectations, optional
@@ -89,8 +112,7 @@ def run_report(files: Sequence, out_dir, *, progress: bool = True, expectations:
     paths = [Path(f) for f in files] if files else [builtin_path(name) for name in DEFAULT_SCENARIOS]
     loaded = [(load_scenario(p), read_header(p)) for p in paths]     # every file first
     out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise NotADirectoryError(f"{out_dir} exists and is not a directory")
+    _check_output_dir(out_dir)
     verifications = []
     for i, (scenario, header) in enumerate(loaded, 1):
         if progress:

@@ -171,10 +171,12 @@ def test_bad_file_raises_before_anything_is_written(small_file, tmp_path):
 
 def test_existing_report_is_replaced_as_a_whole(built, small_file, tmp_path):
     out = tmp_path / "replace"
-    out.mkdir()
-    (out / "stale.txt").write_text("old")
+    (out / "figures").mkdir(parents=True)
+    (out / "figures" / "stale.png").write_text("old")   # a figure of an earlier report
+    (out / "report.md").write_text("old")
     assert run_report([small_file], out, progress=False, stdout=io.StringIO()) == 0
-    assert not (out / "stale.txt").exists() and (out / "report.html").is_file()
+    assert not (out / "figures" / "stale.png").exists() and (out / "report.html").is_file()
+    assert (out / "report.md").read_text() != "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["replace"]
 
 
@@ -212,3 +214,20 @@ def test_page_shows_its_figures_and_checks_in_chromium(built, tmp_path):
     assert count("#d9f2d9") > 500          # PASS cells of the checks table
     assert count("#cfe2f3") > 500          # the agents' discs of the network figure (drawn in the PNG)
     assert rgb.std() > 0.05
+
+
+def test_folder_with_other_files_is_never_replaced(small_file, tmp_path, monkeypatch, capsys):
+    """The report replaces its folder as a whole, so a folder holding anything else is refused
+    up front (exit 2 through the CLI) and keeps its files."""
+    from reports.cli import main
+    from reports.report import OutputDirError
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    with pytest.raises(OutputDirError, match="'notes.txt', which is not part of a delaycons report"):
+        run_report([small_file], mine, progress=False)
+    assert (mine / "notes.txt").read_text() == "keep me"
+    monkeypatch.chdir(mine)
+    assert main(["report", str(small_file), "--out", "."]) == 2
+    assert "working folder" in capsys.readouterr().err
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
