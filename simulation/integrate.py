@@ -343,12 +343,7 @@ def _run_sampled(batch: _Batch, steps, h, rec_k, rec_x, rec_tau, substeps, bound
         lines.push(k, x[:, :3 * m])
         agg = batch.link_sums(k, 0.0)
         vdot, tau, ahat_dot = batch.controls(x, agg)
-        t = k * h
-        _check(x, tau, batch, t, bound)
-        if k == rec_k[next_rec]:
-            rec_x[next_rec] = x
-            rec_tau[next_rec] = tau
-            next_rec += 1
+        next_rec = _check_and_record(k, k * h, x, tau, batch, bound, rec_k, rec_x, rec_tau, next_rec)
         if k == steps:
             break
         # observer and adaptation: forward Euler at the sample instant
@@ -363,6 +358,17 @@ def _run_sampled(batch: _Batch, steps, h, rec_k, rec_x, rec_tau, substeps, bound
     if bar is not None:
         bar.update(steps - bar.n)
 
+
+
+def _check_and_record(k, t, x, tau, batch, bound, rec_k, rec_x, rec_tau, next_rec) -> int:
+    """Stop on divergence at step k (time t), store the state when k is a recorded step; return
+    the index of the next recorded step."""
+    _check(x, tau, batch, t, bound)
+    if k == rec_k[next_rec]:
+        rec_x[next_rec] = x
+        rec_tau[next_rec] = tau
+        next_rec += 1
+    return next_rec
 
 def _rk4_plant(batch: _Batch, y: np.ndarray, tau: np.ndarray, h: float, m: int) -> np.ndarray:
     """One classical RK4 step of y = (q, q̇) with τ held constant."""
@@ -412,12 +418,7 @@ def _run_continuous(batch: _Batch, steps, h, rec_k, rec_x, rec_tau, substeps, bo
             # left-limit derivative at t_k: the inputs of the previous step (zero history may switch here)
             k1_left = rhs(x, cached)[0][:, :3 * m]
         lines.push(k, x[:, :3 * m], k1[:, :3 * m], k1_left)
-        t = k * h
-        _check(x, tau, batch, t, bound)
-        if k == rec_k[next_rec]:
-            rec_x[next_rec] = x
-            rec_tau[next_rec] = tau
-            next_rec += 1
+        next_rec = _check_and_record(k, k * h, x, tau, batch, bound, rec_k, rec_x, rec_tau, next_rec)
         if k == steps:
             break
         agg_half = batch.link_sums(k, 0.5)
