@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import control
 import numpy as np
-import scipy.linalg as sla
 
 from .graph import consensus_gamma, sigma as graph_sigma, spanning_tree, vbar as graph_vbar
 from .network import Network

@@ -29,7 +29,7 @@ import numpy as np
 import sympy as sp
 from sympy.polys.matrices import DomainMatrix
 
-from .graph import check_network, consensus_gamma, sigma as graph_sigma, spanning_tree, vbar as graph_vbar
+from .graph import check_network, consensus_gamma, sigma as graph_sigma, spanning_tree
 from .network import Network
 
 __all__ = [

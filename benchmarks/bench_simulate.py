@@ -5,7 +5,6 @@ Run: python benchmarks/bench_simulate.py
 """
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import numpy as np

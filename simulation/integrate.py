@@ -23,7 +23,6 @@ Modes
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
 
 import numpy as np
 
@@ -328,7 +327,7 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
 
 # ---------------------------------------------------------------------- the two runners
 def _run_sampled(batch: _Batch, steps, h, rec_k, rec_x, rec_tau, substeps, bound, bar):
-    m, ncol = batch.m, batch.ncol
+    m = batch.m
     x = batch.x0.copy()
     lines = batch.lines
     plant = x[:, :2 * m]  # view: (q, q̇)
