@@ -10,8 +10,8 @@ import time
 
 import numpy as np
 
-from analysis.graph import check_network
-from analysis.network import Network
+from delaycons.analysis.graph import check_network
+from delaycons.analysis.network import Network
 
 
 def random_digraph(n: int, links_per_agent: int, rng: np.random.Generator) -> Network:

@@ -9,16 +9,13 @@ Run: python benchmarks/bench_roots.py
 """
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis.network import Network  # noqa: E402
-from analysis.spectrum import rightmost_roots  # noqa: E402
+from delaycons.analysis.network import Network
+from delaycons.analysis.spectrum import rightmost_roots
 
 
 def random_network(n: int = 200, indeg: int = 3, seed: int = 2024) -> Network:

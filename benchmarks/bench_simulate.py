@@ -9,11 +9,11 @@ import time
 
 import numpy as np
 
-from analysis.network import Network
-from reports.load import builtin_path, load_scenario
-from simulation.arm import minimal_parameters
-from simulation.scenario import AgentModel, Scenario, SimulationSettings
-from simulation.integrate import simulate
+from delaycons.analysis.network import Network
+from delaycons.reports.load import builtin_path, load_scenario
+from delaycons.simulation.arm import minimal_parameters
+from delaycons.simulation.scenario import AgentModel, Scenario, SimulationSettings
+from delaycons.simulation.integrate import simulate
 
 
 def standard_arm(f: float) -> AgentModel:

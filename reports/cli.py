@@ -14,9 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.graph import GraphCheck, check_network
-from analysis.network import NetworkError
-from simulation.scenario import MODES
+from delaycons.analysis.graph import GraphCheck, check_network
+from delaycons.analysis.network import NetworkError
+from delaycons.simulation.scenario import MODES
+
+from delaycons import __version__
 
 from .jsonout import complex_pairs, dumps, plain
 from .load import BUILTIN_SCENARIOS, ScenarioError, builtin_path, load_scenario
@@ -183,7 +185,7 @@ def analyze_text(summary) -> str:
 
 
 def cmd_analyze(args) -> int:
-    from analysis.summary import analyze_network
+    from delaycons.analysis.summary import analyze_network
     sc = load_scenario(args.file)
     summary = analyze_network(sc.network, sc.qdot0 if sc.has_initial_qdot else None, k=args.roots)
     print(dumps(analyze_json(summary)) if args.json else analyze_text(summary))
@@ -243,8 +245,8 @@ def _write_trajectories(result, out: Path) -> list[Path]:
 
 
 def cmd_simulate(args) -> int:
-    from analysis.spectrum import rightmost_roots
-    from simulation.integrate import simulate
+    from delaycons.analysis.spectrum import rightmost_roots
+    from delaycons.simulation.integrate import simulate
     sc = load_scenario(args.file)
     check = check_network(sc.network, sc.qdot0)
     if not check.conditions_hold:
@@ -318,6 +320,7 @@ def cmd_scenarios(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="delaycons", description="Second-order consensus of networked mechanical systems "
                      "with communication delays: check, analyse, simulate and report (Wang & Cheng).")
+    parser.add_argument("--version", action="version", version=f"delaycons {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser("check", help="graph conditions (Lemma 1), gamma, sigma, vbar prediction")
     p.add_argument("file", metavar="FILE")

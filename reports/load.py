@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from analysis.network import Network, NetworkError, make_leader
-from simulation.arm import LINK_KEYS, check_minimal_parameters, minimal_parameters
-from simulation.scenario import (HISTORIES, MODEL_KINDS, MODES, AgentModel, ControllerSettings,
+from delaycons.analysis.network import Network, NetworkError, make_leader
+from delaycons.simulation.arm import LINK_KEYS, check_minimal_parameters, minimal_parameters
+from delaycons.simulation.scenario import (HISTORIES, MODEL_KINDS, MODES, AgentModel, ControllerSettings,
                                  Scenario, SimulationSettings)
 
 __all__ = ["BUILTIN_SCENARIOS", "ScenarioError", "builtin_path", "load_scenario", "parse_scenario"]
@@ -64,7 +64,7 @@ def builtin_path(name: str) -> Path:
     """Path of a built-in scenario file (see :data:`BUILTIN_SCENARIOS`)."""
     if name not in BUILTIN_SCENARIOS:
         raise ScenarioError(f"unknown built-in scenario {name!r}; known: {', '.join(BUILTIN_SCENARIOS)}")
-    return Path(str(resources.files("simulation") / "data" / BUILTIN_SCENARIOS[name]))
+    return Path(str(resources.files("delaycons.simulation") / "data" / BUILTIN_SCENARIOS[name]))
 
 
 def load_scenario(path) -> Scenario:

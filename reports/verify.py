@@ -32,10 +32,10 @@ from types import MappingProxyType
 
 import numpy as np
 
-from analysis.frequency import frequency_response
-from analysis.summary import AnalysisSummary, Claim, analyze_network
-from analysis.symbolic import SymbolicModel, symbolic_model
-from simulation import AgentModel, Scenario, SimulationResult, SimulationSettings, simulate
+from delaycons.analysis.frequency import frequency_response
+from delaycons.analysis.summary import AnalysisSummary, Claim, analyze_network
+from delaycons.analysis.symbolic import SymbolicModel, symbolic_model
+from delaycons.simulation import AgentModel, Scenario, SimulationResult, SimulationSettings, simulate
 
 __all__ = ["Check", "Expectations", "DEFAULT_EXPECTATIONS", "ObserverSweep", "Verification",
            "read_header", "verify"]

@@ -26,7 +26,7 @@ import sys
 
 import numpy as np
 
-from analysis.graph import consensus_gamma, leader_check, sigma, spanning_tree, vbar as eq5_vbar
+from delaycons.analysis.graph import consensus_gamma, leader_check, sigma, spanning_tree, vbar as eq5_vbar
 from .controller import (adaptation_rate, double_integrator_torque, observer_rate,
                          reference_acceleration, reference_velocity, slotine_li_torque)
 from .dynamics import ArmBatch, arm_regressor

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from analysis.network import Network
+from delaycons.analysis.network import Network
 
 __all__ = ["AgentModel", "ControllerSettings", "Scenario", "SimulationSettings",
            "MODEL_KINDS", "MODES", "HISTORIES"]

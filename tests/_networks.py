@@ -2,7 +2,7 @@
 import numpy as np
 from scipy.special import lambertw
 
-from analysis.network import Network
+from delaycons.analysis.network import Network
 
 
 def ring(n, w, b, T, *, leader=None):

@@ -3,11 +3,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from analysis.graph import check_network
-from analysis.network import Network, make_leader
-from analysis.frequency import (frequency_response, limit_sweep, pade_crosscheck,
+from delaycons.analysis.graph import check_network
+from delaycons.analysis.network import Network, make_leader
+from delaycons.analysis.frequency import (frequency_response, limit_sweep, pade_crosscheck,
                                 vbar_from_frequency)
-from analysis.symbolic import P, derived_limit, observer_vbar_exact, symbolic_model
+from delaycons.analysis.symbolic import P, derived_limit, observer_vbar_exact, symbolic_model
 
 
 from _networks import lambert_ring_roots, ring, rooted_digraph
@@ -62,7 +62,7 @@ def test_random_digraph_sweep_vs_exact(seed, which):
 
 
 def test_vbar_from_frequency_paper_and_random():
-    from reports.load import load_scenario
+    from delaycons.reports.load import load_scenario
     sc = load_scenario("simulation/data/paper_leaderless.yaml")
     v = vbar_from_frequency(sc.network, sc.qdot0)
     assert np.max(np.abs(v.final_velocity - np.array([3 / 7, -2 / 7]))) <= 1e-8  # eq. (5), paper scenario

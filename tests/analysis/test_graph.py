@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.graph import DENSE_EIGENVALUE_LIMIT, check_network, consensus_gamma, spanning_tree, vbar
-from analysis.network import Network, make_leader
+from delaycons.analysis.graph import DENSE_EIGENVALUE_LIMIT, check_network, consensus_gamma, spanning_tree, vbar
+from delaycons.analysis.network import Network, make_leader
 
 
 @st.composite
@@ -146,7 +146,7 @@ def test_leader_spanning_tree():
 
 def test_power_iteration_and_direct_gamma_agree(monkeypatch):
     """Large root groups use the lazy-walk power iteration; it must match the direct solve."""
-    import analysis.graph as graph
+    import delaycons.analysis.graph as graph
     rng = np.random.default_rng(3)
     n = 900
     to = np.repeat(np.arange(n), 3)

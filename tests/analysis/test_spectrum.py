@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy.special import lambertw
 
-from analysis.graph import consensus_gamma
-from analysis.network import Network, make_leader
-from analysis.spectrum import (SPECTRAL_TARGET, ArgumentCountError, _argument_count, _system,
+from delaycons.analysis.graph import consensus_gamma
+from delaycons.analysis.network import Network, make_leader
+from delaycons.analysis.spectrum import (SPECTRAL_TARGET, ArgumentCountError, _argument_count, _system,
                                delay_independent_certificate, nodes_for, rhp_count,
                                rightmost_roots, zero_root)
 

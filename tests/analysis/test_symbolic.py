@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from analysis.frequency import limit_sweep
-from analysis.graph import check_network
-from analysis.network import Network, make_leader
-from analysis.symbolic import P, derived_limit, observer_vbar_exact, symbolic_model
+from delaycons.analysis.frequency import limit_sweep
+from delaycons.analysis.graph import check_network
+from delaycons.analysis.network import Network, make_leader
+from delaycons.analysis.symbolic import P, derived_limit, observer_vbar_exact, symbolic_model
 
 
 from _networks import ring, rooted_digraph
@@ -102,7 +102,7 @@ def test_no_spanning_tree_reports_nonsimple_zero_root():
 
 
 def test_observer_vbar_paper_scenario():
-    from reports.load import load_scenario
+    from delaycons.reports.load import load_scenario
     sc = load_scenario("simulation/data/paper_leaderless.yaml")
     o = observer_vbar_exact(sc.network, sc.qdot0)
     # the reconstructed scenario's eq. (5) value, v̄ = [3/7, -2/7] (paper Section V)

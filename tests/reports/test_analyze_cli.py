@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from _networks import lambert_ring_roots
 
-from reports.cli import main
+from delaycons.reports.cli import main
 
 RING = """agents: 4
 dof: 1

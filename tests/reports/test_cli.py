@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from reports.cli import main
-from reports.load import builtin_path
+from delaycons.reports.cli import main
+from delaycons.reports.load import builtin_path
 
 CHECK_KEYS = {"agents", "spanning_tree", "roots", "gamma_w", "gamma_b", "laplacian_eigenvalues_w", "lemma1",
               "sigma_S", "sigma_v", "vbar"}

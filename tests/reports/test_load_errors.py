@@ -5,8 +5,8 @@ import json
 import pytest
 import yaml
 
-from reports.cli import main
-from reports.load import ScenarioError, builtin_path, load_scenario, parse_scenario
+from delaycons.reports.cli import main
+from delaycons.reports.load import ScenarioError, builtin_path, load_scenario, parse_scenario
 
 BASE = {
     "agents": 3, "dof": 2,

@@ -13,9 +13,9 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from reports.load import ScenarioError
-from reports.report import run_report
-from reports.verify import Expectations
+from delaycons.reports.load import ScenarioError
+from delaycons.reports.report import run_report
+from delaycons.reports.verify import Expectations
 
 # A 4-agent strongly connected digraph with distinct weights and delays (no repeated roots),
 # double integrators: 30 s at 10 ms simulate in well under a second. The slowest linear mode
@@ -219,8 +219,8 @@ def test_page_shows_its_figures_and_checks_in_chromium(built, tmp_path):
 def test_folder_with_other_files_is_never_replaced(small_file, tmp_path, monkeypatch, capsys):
     """The report replaces its folder as a whole, so a folder holding anything else is refused
     up front (exit 2 through the CLI) and keeps its files."""
-    from reports.cli import main
-    from reports.report import OutputDirError
+    from delaycons.reports.cli import main
+    from delaycons.reports.report import OutputDirError
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("keep me")

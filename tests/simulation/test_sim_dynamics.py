@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from simulation.arm import minimal_parameters
-from simulation.dynamics import (ArmBatch, arm_coriolis, arm_forward_dynamics, arm_gravity,
+from delaycons.simulation.arm import minimal_parameters
+from delaycons.simulation.dynamics import (ArmBatch, arm_coriolis, arm_forward_dynamics, arm_gravity,
                                  arm_inertia, arm_regressor)
 
 RTOL = 1e-12  # float64 evaluation of the same closed forms: agreement to roundoff

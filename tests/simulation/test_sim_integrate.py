@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from analysis.network import Network, make_leader
-from reports.load import builtin_path, load_scenario
-from simulation.arm import minimal_parameters
-from simulation.controller import double_integrator_torque, reference_acceleration, reference_velocity
-from simulation.integrate import SimulationDiverged, simulate
-from simulation.scenario import AgentModel, ControllerSettings, Scenario, SimulationSettings
+from delaycons.analysis.network import Network, make_leader
+from delaycons.reports.load import builtin_path, load_scenario
+from delaycons.simulation.arm import minimal_parameters
+from delaycons.simulation.controller import double_integrator_torque, reference_acceleration, reference_velocity
+from delaycons.simulation.integrate import SimulationDiverged, simulate
+from delaycons.simulation.scenario import AgentModel, ControllerSettings, Scenario, SimulationSettings
 
 VBAR_PAPER = np.array([3.0, -2.0]) / 7.0  # eq. (5) for the reconstructed graph = the paper's [0.4286, -0.2857]
 
