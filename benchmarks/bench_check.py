@@ -22,7 +22,7 @@ def random_digraph(n: int, links_per_agent: int, rng: np.random.Generator) -> Ne
     _, first = np.unique(to * n + frm, return_index=True)
     to, frm = to[first], frm[first]
     e = to.size
-    return Network.from_arrays(n, to, frm, rng.uniform(0.5, 2.0, e), rng.uniform(0.5, 2.0, e),
+    return Network.from_arrays(n, np.asarray(to) + 1, np.asarray(frm) + 1, rng.uniform(0.5, 2.0, e), rng.uniform(0.5, 2.0, e),
                                rng.uniform(0.1, 2.0, e), dof=2)
 
 

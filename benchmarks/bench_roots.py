@@ -26,7 +26,7 @@ def random_network(n: int = 200, indeg: int = 3, seed: int = 2024) -> Network:
         to.extend([i] * indeg)
         frm.extend(others.tolist())
     e = len(to)
-    return Network.from_arrays(n, to, frm, rng.uniform(0.5, 2.0, e), rng.uniform(0.5, 2.0, e),
+    return Network.from_arrays(n, np.asarray(to) + 1, np.asarray(frm) + 1, rng.uniform(0.5, 2.0, e), rng.uniform(0.5, 2.0, e),
                                rng.uniform(0.1, 2.0, e), name=f"random-{n}")
 
 

@@ -34,7 +34,7 @@ def random_network(n: int, extra: int, rng: np.random.Generator, h: float) -> Ne
     to, frm = key // n, key % n
     e = to.size
     delay = h * rng.integers(20, 100, e)
-    return Network.from_arrays(n, to, frm, rng.uniform(0.1, 0.4, e), rng.uniform(0.2, 0.6, e), delay, dof=2)
+    return Network.from_arrays(n, np.asarray(to) + 1, np.asarray(frm) + 1, rng.uniform(0.1, 0.4, e), rng.uniform(0.2, 0.6, e), delay, dof=2)
 
 
 def loop_reference(sc: Scenario, steps: int) -> np.ndarray:

@@ -310,9 +310,9 @@ def _leader(spec, n: int, dof: int):
             if key not in edge:
                 raise ScenarioError(f"{where}: missing key {key!r}")
         label = _label(edge["to"], f"{where}.to", n)
-        if label - 1 in to:
+        if label in to:
             raise ScenarioError(f"{where} duplicates the leader link to agent {label}")
-        to.append(label - 1)
+        to.append(label)
         w.append(_number(edge["w"], f"{where}.w", positive=True))
         b.append(_number(edge.get("b", edge["w"]), f"{where}.b", positive=True))
         delay.append(_number(edge["delay"], f"{where}.delay", positive=True))

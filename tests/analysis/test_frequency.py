@@ -78,7 +78,7 @@ def test_vbar_from_frequency_paper_and_random():
 
 
 def test_leader_limit_and_velocity():
-    leader = make_leader([0.5, 0.5], [1.5, 2.0], [0, 2], [1.0, 0.5], [1.5, 0.25], [0.5, 0.3])
+    leader = make_leader([0.5, 0.5], [1.5, 2.0], [1, 3], [1.0, 0.5], [1.5, 0.25], [0.5, 0.3])
     net = ring(4, 1.0, 1.5, 0.5, leader=leader)
     s = limit_sweep(net, leader=True)
     assert s.sigma is None and np.all(s.reference == 0)
@@ -111,7 +111,7 @@ def test_pade_converges_to_lambert_roots():
 def test_pade_leader_grounded_ring():
     # every agent grounded by g: the grounded ring's roots shift by -g inside the Lambert-W form
     n, w, T, g = 3, 1.0, 0.4, 0.5
-    leader = make_leader([0.0, 0.0], [1.0, 0.0], [0, 1, 2], [g] * 3, [g] * 3, [0.2] * 3)
+    leader = make_leader([0.0, 0.0], [1.0, 0.0], [1, 2, 3], [g] * 3, [g] * 3, [0.2] * 3)
     net = ring(n, w, 1.0, T, leader=leader)
     ref = lambert_ring_roots(n, w, T, ground=g)
     ref = ref[np.argsort(-ref.real)][:4]

@@ -22,7 +22,7 @@ def digraphs(draw, max_n=9):
     T = [draw(st.floats(0.01, 3.0)) for _ in chosen]
     to = [i for i, _ in chosen]
     frm = [j for _, j in chosen]
-    return Network.from_arrays(n, to, frm, w, b, T)
+    return Network.from_arrays(n, np.add(to, 1), np.add(frm, 1), w, b, T)
 
 
 def _nx_roots(net: Network) -> set[int]:
@@ -136,10 +136,10 @@ def test_vbar_uses_gamma_b_by_the_conserved_quantity():
 
 def test_leader_spanning_tree():
     net = Network.from_edges(3, [(2, 1, 1, 1, 1), (3, 2, 1, 1, 1)],
-                             leader=make_leader([0.0], [1.0], [0], [1.0], [1.0], [0.5]))
+                             leader=make_leader([0.0], [1.0], [1], [1.0], [1.0], [0.5]))
     assert check_network(net).leader.spanning_tree
     net2 = Network.from_edges(3, [(2, 1, 1, 1, 1), (1, 3, 1, 1, 1)],
-                              leader=make_leader([0.0], [1.0], [1], [1.0], [1.0], [0.5]))
+                              leader=make_leader([0.0], [1.0], [2], [1.0], [1.0], [0.5]))
     lead = check_network(net2).leader
     assert not lead.spanning_tree and lead.unreached == (0, 2)
 
@@ -152,7 +152,7 @@ def test_power_iteration_and_direct_gamma_agree(monkeypatch):
     to = np.repeat(np.arange(n), 3)
     frm = (to + rng.integers(1, n, to.size)) % n
     _, first = np.unique(to * n + frm, return_index=True)
-    net = Network.from_arrays(n, to[first], frm[first], rng.uniform(0.5, 2, first.size),
+    net = Network.from_arrays(n, to[first] + 1, frm[first] + 1, rng.uniform(0.5, 2, first.size),
                               rng.uniform(0.5, 2, first.size), rng.uniform(0.1, 1, first.size))
     assert n > graph.DIRECT_SOLVE_LIMIT
     iterative = consensus_gamma(net, "w")

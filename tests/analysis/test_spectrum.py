@@ -40,7 +40,7 @@ def random_digraph(n: int, extra: int, seed: int) -> Network:
             pairs.add((int(i), int(j)))
     to, frm = np.array(sorted(pairs)).T
     e = to.size
-    return Network.from_arrays(n, to, frm, rng.uniform(0.5, 2.0, e), rng.uniform(0.5, 2.0, e),
+    return Network.from_arrays(n, np.asarray(to) + 1, np.asarray(frm) + 1, rng.uniform(0.5, 2.0, e), rng.uniform(0.5, 2.0, e),
                                rng.uniform(0.1, 2.0, e))
 
 
@@ -193,7 +193,7 @@ def leader_network() -> Network:
     edges = [(2, 1, 1.0, 1.5, 0.5), (3, 2, 1.0, 1.5, 0.5), (4, 3, 1.0, 1.5, 0.5),
              (1, 4, 1.0, 1.5, 0.5), (5, 4, 1.0, 1.5, 0.5), (6, 5, 1.0, 1.5, 0.5),
              (4, 6, 1.0, 1.5, 0.5), (1, 6, 1.0, 1.5, 0.5)]
-    lead = make_leader([0.5, 0.5], [1.5, 2.0], [0, 4], [1.0, 1.0], [1.5, 1.5], [0.5, 0.5])
+    lead = make_leader([0.5, 0.5], [1.5, 2.0], [1, 5], [1.0, 1.0], [1.5, 1.5], [0.5, 0.5])
     return Network.from_edges(6, edges, dof=2, leader=lead)
 
 
@@ -247,7 +247,7 @@ def test_partially_grounded_zero_root_derivative_matches_finite_difference():
     # difference (O(h^2) error, h = 1e-5)
     edges = [(1, 3, 1.0, 1.0, 0.5), (2, 1, 1.0, 1.0, 0.7), (3, 2, 1.0, 1.0, 0.3),
              (4, 5, 1.0, 1.0, 0.4), (5, 4, 2.0, 1.0, 0.9)]
-    lead = make_leader([0.0], [1.0], [0], [1.0], [1.0], [0.2])
+    lead = make_leader([0.0], [1.0], [1], [1.0], [1.0], [0.2])
     net = Network.from_edges(5, edges, dof=1, leader=lead)
     z = zero_root(net, leader=True)
     assert z.present and z.simple and z.geometric_multiplicity == 1
@@ -265,7 +265,7 @@ def paper_network() -> Network:
     """simulation/data/paper_leaderless.yaml / paper_leader.yaml: links 1<-2, 2<-1, 3<-1, 3<-2,
     4<-2, 5<-3, 6<-4, 6<-5, w = 1, b = 1.5, T = 0.5; leader links to agents 1 and 5."""
     pairs = [(1, 2), (2, 1), (3, 1), (3, 2), (4, 2), (5, 3), (6, 4), (6, 5)]
-    lead = make_leader([0.5, 0.5], [1.5, 2.0], [0, 4], [1.0, 1.0], [1.5, 1.5], [0.5, 0.5])
+    lead = make_leader([0.5, 0.5], [1.5, 2.0], [1, 5], [1.0, 1.0], [1.5, 1.5], [0.5, 0.5])
     return Network.from_edges(6, [(i, j, 1.0, 1.5, 0.5) for i, j in pairs], dof=2, leader=lead)
 
 

@@ -121,7 +121,7 @@ def test_observer_vbar_random(seed):
 
 
 def test_leader_limit_is_zero_and_v_goes_to_leader_velocity():
-    leader = make_leader([0.5, 0.5], [1.5, 2.0], [0, 2], [1.0, 0.5], [1.5, 0.25], [0.5, 0.3])
+    leader = make_leader([0.5, 0.5], [1.5, 2.0], [1, 3], [1.0, 0.5], [1.5, 0.25], [0.5, 0.3])
     net = ring(4, 1.0, 1.5, 0.5, leader=leader)
     d = derived_limit(net, leader=True)
     assert d.det_M0 != 0 and d.limit == sp.zeros(4, 4) and d.limit_matches_formula
@@ -133,7 +133,7 @@ def test_leader_limit_is_zero_and_v_goes_to_leader_velocity():
 
 def test_leader_not_reaching_everyone():
     # leader reaches agent 1 only, and agent 1 receives from 2 but nobody receives from 1
-    leader = make_leader([0.0], [1.0], [0], [1.0], [1.0], [0.5])
+    leader = make_leader([0.0], [1.0], [1], [1.0], [1.0], [0.5])
     net = Network.from_edges(2, [(1, 2, 1.0, 1.0, 0.5)], leader=leader)
     d = derived_limit(net, leader=True)
     assert d.det_M0 == 0 and d.limit is None
