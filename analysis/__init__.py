@@ -3,8 +3,12 @@
 Modules, one concept each:
 
 - ``analysis.network``: the validated :class:`Network` (edges, weights W and B, delays T, leader).
+- ``analysis.system``: :class:`DelaySystem`, the one owner of a delay system's characteristic
+  matrix M(p) (the network's position and observer systems, grounded or not, and any other
+  x' = A_0 x + sum A_k x(t - tau_k)).
+- ``analysis.claims``: checked claims as structured records with PASS / FAIL / INCONCLUSIVE.
 - ``analysis.graph``: Lemma 1 (spanning tree, gamma, Laplacian spectrum), sigma_S, sigma_v, v̄ (eq. 5).
-- ``analysis.spectrum``: rightmost roots of det M(p) (Chebyshev collocation + Newton), the zero
+- ``analysis.spectrum`` (a subpackage): rightmost roots of det M(p) (Chebyshev collocation + Newton), the zero
   root, argument-principle counts and the delay-independent Gershgorin certificate.
 - ``analysis.symbolic``: exact sympy M(p), det M(p), G(p) and the derived limit of p G(p).
 - ``analysis.frequency``: G(jw) with the exact delays as python-control FRD objects, the limit
@@ -17,7 +21,9 @@ imported from their own names so that ``import analysis`` stays fast.
 from .graph import (GraphCheck, LeaderCheck, Lemma1, SpanningTree, check_network,
                     consensus_gamma, leader_check, lemma1, sigma, spanning_tree, vbar)
 from .network import Leader, Network, NetworkError, make_leader
+from .system import DelaySystem, DelaySystemError
+from .claims import Claim, Verdict
 
-__all__ = ["GraphCheck", "Leader", "LeaderCheck", "Lemma1", "Network", "NetworkError",
-           "SpanningTree", "check_network", "consensus_gamma", "leader_check", "lemma1",
-           "make_leader", "sigma", "spanning_tree", "vbar"]
+__all__ = ["Claim", "DelaySystem", "DelaySystemError", "GraphCheck", "Leader", "LeaderCheck", "Lemma1",
+           "Network", "NetworkError", "SpanningTree", "Verdict", "check_network", "consensus_gamma",
+           "leader_check", "lemma1", "make_leader", "sigma", "spanning_tree", "vbar"]

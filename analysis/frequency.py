@@ -14,8 +14,9 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from .graph import consensus_gamma, sigma as graph_sigma, spanning_tree, vbar as graph_vbar
+from .graph import vbar as graph_vbar
 from .network import Network
+from .system import DelaySystem, as_system
 
 __all__ = [
     "ExtrapolationFailed",
@@ -41,35 +42,9 @@ class ExtrapolationFailed(ArithmeticError):
         self.estimate, self.tolerance, self.omega0 = estimate, tolerance, omega0
 
 
-def _check_which(which: str) -> None:
-    if which not in ("w", "b"):
-        raise ValueError(f"which must be 'w' or 'b', got {which!r}")
-
-
-def _grounding(network: Network, which: str, leader: bool) -> np.ndarray:
-    if not leader:
-        return np.zeros(network.n)
-    if network.leader is None:
-        raise ValueError("leader=True needs a network with a leader (vertex 0)")
-    w0, b0, _ = network.leader.dense(network.n)
-    return w0 if which == "w" else b0
-
-
-def _matrix_stack(network: Network, which: str, leader: bool, s: np.ndarray) -> np.ndarray:
-    """(N, n, n) stack of M(s_k) = s_k I + D_x (+ diag x_i0) - [x_ij e^{-T_ij s_k}]."""
-    n = network.n
-    x = network.weights(which)
-    d = network.in_degree_weights(which) + _grounding(network, which, leader)
-    stack = np.zeros((s.size, n, n), dtype=complex)
-    stack[:, network.to, network.frm] = -x[None, :] * np.exp(-np.outer(s, network.delay))
-    idx = np.arange(n)
-    stack[:, idx, idx] += s[:, None] + d[None, :]
-    return stack
-
-
-def _inverse_stack(network: Network, which: str, leader: bool, s: np.ndarray) -> np.ndarray:
+def _inverse_stack(system: DelaySystem, s: np.ndarray) -> np.ndarray:
     try:
-        return np.linalg.inv(_matrix_stack(network, which, leader, s))
+        return np.linalg.inv(system.matrix_stack(s))
     except np.linalg.LinAlgError as exc:  # only at a characteristic root, e.g. p = 0 without leader
         raise np.linalg.LinAlgError(f"M(p) is singular on the requested frequencies: {exc}") from exc
 
@@ -81,17 +56,17 @@ def _omega(omega) -> np.ndarray:
     return np.sort(w)
 
 
-def frequency_response(network: Network, *, which: str = "w", leader: bool = False,
+def frequency_response(system, *, which: str | None = None, leader: bool | None = None,
                        omega=None) -> control.FRD:
     """G(jw) = M(jw)^{-1} of eq. (15) with the exact delays, as a python-control FRD.
 
     Parameters
     ----------
-    network : Network
-    which : {"w", "b"}
-        W (eq. 15) or B (observer, eq. 4).
-    leader : bool
-        Leader-grounded matrix (eq. 25).
+    system : DelaySystem or Network
+    which : {"w", "b"}, optional
+        For a Network: W (eq. 15, default) or B (observer, eq. 4).
+    leader : bool, optional
+        For a Network: leader-grounded matrix (eq. 25).
     omega : (N,) array, optional
         Frequencies in rad/s, > 0; default :data:`DEFAULT_OMEGA`.
 
@@ -100,10 +75,11 @@ def frequency_response(network: Network, *, which: str = "w", leader: bool = Fal
     control.FRD
         n outputs x n inputs; ``frdata[i, j, k]`` = G_ij(j omega_k).
     """
-    _check_which(which)
+    system = as_system(system, which, leader)
     w = _omega(omega)
-    G = _inverse_stack(network, which, leader, 1j * w)
-    return control.FRD(np.transpose(G, (1, 2, 0)), w, name=f"G_{which}" + ("_grounded" if leader else ""))
+    G = _inverse_stack(system, 1j * w)
+    name = f"G_{system.which}" + ("_grounded" if system.leader else "") if system.is_network else "G"
+    return control.FRD(np.transpose(G, (1, 2, 0)), w, name=name)
 
 
 def _neville_at_zero(nodes: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, float]:
@@ -120,22 +96,22 @@ def _neville_at_zero(nodes: np.ndarray, values: np.ndarray) -> tuple[np.ndarray,
     return table[0], float(np.max(np.abs(table[0] - prev)))
 
 
-def _radius_scale(network: Network, which: str, leader: bool) -> float:
+def _radius_scale(system: DelaySystem) -> float:
     """A frequency below which p G(p) is close to its Taylor polynomial: the smallest nonzero
-    |eigenvalue| of M(0), shrunk by the delay compensation 1 + max_i sum_j x_ij T_ij."""
-    M0 = _matrix_stack(network, which, leader, np.zeros(1))[0].real
+    |eigenvalue| of M(0), shrunk by the delay compensation 1 + max_i sum_j |x_ij| T_ij."""
+    M0 = system.matrix(0.0).real
     ev = np.abs(np.linalg.eigvals(M0))
     scale = max(float(np.max(ev)), 1e-300)
     nonzero = ev[ev > 1e-9 * scale]
     lam = float(np.min(nonzero)) if nonzero.size else scale
-    comp = 1.0 + float(np.max(np.bincount(network.to, weights=network.weights(which) * network.delay,
-                                          minlength=network.n))) if network.num_edges else 1.0
+    comp = 1.0 + (float(np.max(np.bincount(system.rows, weights=np.abs(system.values) * system.delays,
+                                            minlength=system.size))) if system.num_entries else 0.0)
     return lam / comp
 
 
-def _extrapolate(fun, network: Network, which: str, leader: bool, *, nodes: int, rtol: float):
+def _extrapolate(fun, system: DelaySystem, *, nodes: int, rtol: float):
     """lim_{p->0} fun(p) by Neville on p_k = j w0 2^{-k}, halving w0 until the estimate is small."""
-    w0 = 0.25 * _radius_scale(network, which, leader)
+    w0 = 0.25 * _radius_scale(system)
     for _ in range(12):
         w = w0 * 2.0 ** -np.arange(nodes)
         p = 1j * w
@@ -202,27 +178,26 @@ class LimitSweep:
     reference: np.ndarray
 
 
-def _reference_limit(network: Network, which: str, leader: bool):
-    if leader:
-        return None, None, np.zeros((network.n, network.n))
-    tree = spanning_tree(network)
+def _reference_limit(system: DelaySystem):
+    if system.leader:
+        return None, None, np.zeros((system.size, system.size))
+    tree = system.spanning_tree
     if not tree.holds:
         raise ValueError("lim p G(p) is not sigma 1 gamma^T without a spanning tree: " + tree.explanation())
-    gamma = consensus_gamma(network, which, tree)
-    sig = graph_sigma(network, gamma, which)
-    return sig, gamma, sig * np.outer(np.ones(network.n), gamma)
+    gamma, sig = system.gamma, system.sigma
+    return sig, gamma, sig * np.outer(np.ones(system.size), gamma)
 
 
-def limit_sweep(network: Network, *, which: str = "w", leader: bool = False, omega=None,
+def limit_sweep(system, *, which: str | None = None, leader: bool | None = None, omega=None,
                 nodes: int = 6, rtol: float = 1e-12) -> LimitSweep:
     """Theorem 1's lim p G(p) = sigma 1 gamma^T seen on the frequency axis.
 
     Parameters
     ----------
-    network : Network
-    which : {"w", "b"}
-    leader : bool
-        Grounded matrix; the limit is then 0.
+    system : DelaySystem or Network
+        A network system (the limit's reference needs its gamma and sigma).
+    which, leader : optional
+        Select a Network's system; grounded: the limit is then 0.
     omega : (N,) array, optional
         Sweep frequencies (rad/s), default :data:`DEFAULT_OMEGA`.
     nodes : int
@@ -230,11 +205,12 @@ def limit_sweep(network: Network, *, which: str = "w", leader: bool = False, ome
     rtol : float
         Target of the extrapolation's error estimate, relative to max |limit| (at least 1).
     """
-    _check_which(which)
+    system = as_system(system, which, leader)
+    network = system._network()
     w = _omega(omega)
-    sig, gamma, ref = _reference_limit(network, which, leader)
+    sig, gamma, ref = _reference_limit(system)
     s = 1j * w
-    pG = s[:, None, None] * _inverse_stack(network, which, leader, s)
+    pG = s[:, None, None] * _inverse_stack(system, s)
     err = np.linalg.norm(pG - ref[None], axis=(1, 2))
     low = w <= w[0] * 10.0
     if np.count_nonzero(low) < 3:
@@ -242,10 +218,10 @@ def limit_sweep(network: Network, *, which: str = "w", leader: bool = False, ome
         low[: min(3, w.size)] = True
     fit = low & (err > 0)
     slope = float(np.polyfit(np.log(w[fit]), np.log(err[fit]), 1)[0]) if np.count_nonzero(fit) >= 2 else float("nan")
-    value, est, wx = _extrapolate(lambda p: p[:, None, None] * _inverse_stack(network, which, leader, p),
-                                  network, which, leader, nodes=nodes, rtol=rtol)
-    return LimitSweep(network=network, which=which, leader=leader, omega=w, error=err, slope=slope,
-                      slope_omega=np.array([w[low][0], w[low][-1]]), error_smallest=float(err[0]),
+    value, est, wx = _extrapolate(lambda p: p[:, None, None] * _inverse_stack(system, p), system,
+                                  nodes=nodes, rtol=rtol)
+    return LimitSweep(network=network, which=system.which, leader=system.leader, omega=w, error=err,
+                      slope=slope, slope_omega=np.array([w[low][0], w[low][-1]]), error_smallest=float(err[0]),
                       limit_extrapolated=value, extrapolation_estimate=est, extrapolation_omega=wx,
                       error_extrapolated=float(np.max(np.abs(value - ref))), sigma=sig, gamma=gamma,
                       reference=ref)
@@ -311,28 +287,27 @@ def vbar_from_frequency(network: Network, qdot0, *, leader: bool = False, nodes:
     q = q.reshape(-1, 1) if q.ndim == 1 else q
     if q.shape[0] != network.n or not np.all(np.isfinite(q)):
         raise ValueError(f"qdot0 must be a finite ({network.n}, m) array, got shape {q.shape}")
+    system = network.system("b", leader=leader)
     if leader:
-        if network.leader is None:
-            raise ValueError("leader=True needs a network with a leader (vertex 0)")
         _, b0, t0 = network.leader.dense(network.n)
         qL = np.asarray(network.leader.velocity, dtype=float)
 
         def pV(p):
-            G = _inverse_stack(network, "b", True, p)
+            G = _inverse_stack(system, p)
             drive = b0[None, :] * np.exp(-np.outer(p, t0))  # p * b_i0 e^{-T_i0 p} / p
             return p[:, None, None] * (G @ q) + (G @ drive[:, :, None]) * qL[None, None, :]
 
         reference = qL
     else:
-        tree = spanning_tree(network)
+        tree = network.spanning_tree
         if not tree.holds:
             raise ValueError("no consensus velocity without a spanning tree: " + tree.explanation())
-        reference = np.asarray(graph_vbar(network, consensus_gamma(network, "b", tree), q)).reshape(-1)
+        reference = np.asarray(graph_vbar(network, network.gamma("b"), q)).reshape(-1)
 
         def pV(p):
-            return p[:, None, None] * (_inverse_stack(network, "b", False, p) @ q)
+            return p[:, None, None] * (_inverse_stack(system, p) @ q)
 
-    value, est, wx = _extrapolate(pV, network, "b", leader, nodes=nodes, rtol=rtol)
+    value, est, wx = _extrapolate(pV, system, nodes=nodes, rtol=rtol)
     final = value.real
     vbar = final.mean(axis=0)
     tol = 1e-8 * (1.0 + float(np.max(np.abs(reference))))
@@ -353,9 +328,7 @@ class PadeCrossCheck:
 
     Attributes
     ----------
-    network : Network
-    which : {"w", "b"}
-    leader : bool
+    system : DelaySystem
     orders : (K,) int array
     reference_roots : (R,) complex array
     errors : (K,) array
@@ -375,9 +348,7 @@ class PadeCrossCheck:
     flat_factor : float
     """
 
-    network: Network
-    which: str
-    leader: bool
+    system: DelaySystem
     orders: np.ndarray
     reference_roots: np.ndarray
     errors: np.ndarray
@@ -390,60 +361,35 @@ class PadeCrossCheck:
     flat_factor: float
 
 
-def _static(gain: np.ndarray) -> control.StateSpace:
-    rows, cols = gain.shape
-    return control.ss(np.zeros((0, 0)), np.zeros((0, cols)), np.zeros((rows, 0)), gain)
-
-
-def _pade_model(network: Network, which: str, leader: bool, order: int) -> control.StateSpace:
-    n, e = network.n, network.num_edges
-    d = network.in_degree_weights(which) + _grounding(network, which, leader)
-    plant = control.ss(-np.diag(d), np.eye(n), np.eye(n), np.zeros((n, n)))
-    if e == 0:
-        return plant
-    links = []
-    for t in network.delay.tolist():
-        num, den = control.pade(t, order)
-        links.append(control.ss(control.tf(num, den)))
-    delays = control.append(*links)
-    select = np.zeros((e, n))
-    select[np.arange(e), network.frm] = 1.0  # link k reads x_frm
-    weigh = np.zeros((n, e))
-    weigh[network.to, np.arange(e)] = network.weights(which)  # and feeds x_ij into agent to
-    loop = control.series(_static(select), delays, _static(weigh))
-    return control.feedback(plant, loop, sign=1)
-
-
-def pade_crosscheck(network: Network, *, reference_roots, which: str = "w", leader: bool = False,
+def pade_crosscheck(system, *, reference_roots, which: str | None = None, leader: bool | None = None,
                     orders=(1, 2, 3, 4, 5, 6, 8, 10), flat_factor: float = 2.0) -> PadeCrossCheck:
-    """Compare the poles of Padé-rational models of eq. (15) with given characteristic roots.
+    """Compare the poles of Padé-rational models (:meth:`DelaySystem.pade`) with given roots.
 
     Parameters
     ----------
-    network : Network
+    system : DelaySystem or Network
     reference_roots : (R,) complex array
         Nonzero roots of det M(p) to match (e.g. the Lambert-W roots of a ring, or
         analysis.spectrum's), ideally the rightmost ones.
-    which : {"w", "b"}
-    leader : bool
-        Leader-grounded plant (eq. 25).
+    which, leader : optional
+        Select a Network's system (leader: the grounded plant of eq. 25).
     orders : sequence of int
         Padé orders (numerator = denominator degree).
     flat_factor : float
         See :attr:`PadeCrossCheck.best_order`.
     """
-    _check_which(which)
+    system = as_system(system, which, leader)
     ref = np.asarray(reference_roots, dtype=complex).reshape(-1)
     if ref.size == 0:
         raise ValueError("reference_roots must list at least one root")
     orders = np.asarray(orders, dtype=int).reshape(-1)
     if orders.size == 0 or np.any(orders < 1):
         raise ValueError("orders must be positive integers")
-    scale = max(1.0, float(np.max(network.in_degree_weights(which) + _grounding(network, which, leader))))
+    scale = max(1.0, float(np.max(np.abs(system.diagonal))))
     zero_tol = 1e-7 * scale
     poles, dist, nstates, rightmost = [], [], [], []
     for order in orders.tolist():
-        sys = _pade_model(network, which, leader, order)
+        sys = system.pade(order)
         pl = np.asarray(control.poles(sys), dtype=complex)
         nonzero = pl[np.abs(pl) > zero_tol]
         poles.append(pl)
@@ -454,7 +400,7 @@ def pade_crosscheck(network: Network, *, reference_roots, which: str = "w", lead
     dist = np.array(dist)
     errors = dist.max(axis=1)
     best = int(orders[np.flatnonzero(errors <= flat_factor * errors.min())[0]])
-    return PadeCrossCheck(network=network, which=which, leader=leader, orders=orders, reference_roots=ref,
+    return PadeCrossCheck(system=system, orders=orders, reference_roots=ref,
                           errors=errors, distances=dist, poles=tuple(poles), num_states=np.array(nstates),
                           max_real_nonzero=np.array(rightmost), zero_tol=zero_tol, best_order=best,
                           flat_factor=flat_factor)

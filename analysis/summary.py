@@ -11,11 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .claims import Claim
 from .frequency import LimitSweep, PadeCrossCheck, VbarFromFrequency, limit_sweep, pade_crosscheck, vbar_from_frequency
 from .graph import GraphCheck, check_network
 from .network import Network
-from .spectrum import (ArgumentCount, Certificate, RootsResult, ZeroRoot, delay_independent_certificate,
-                       rhp_count, rightmost_roots, zero_root)
+from .spectrum import ArgumentCount, Certificate, RootsResult, ZeroRoot, rhp_count, rightmost_roots
 from .symbolic import LimitDerivation, derived_limit
 
 __all__ = ["AnalysisSummary", "Claim", "analyze_network", "SYMBOLIC_LIMIT", "PADE_LIMIT"]
@@ -24,19 +24,8 @@ __all__ = ["AnalysisSummary", "Claim", "analyze_network", "SYMBOLIC_LIMIT", "PAD
 SYMBOLIC_LIMIT = 30
 #: ... and up to this many links the Padé cross-check (its state count grows with links x order).
 PADE_LIMIT = 40
-#: Agreement asked of the frequency-domain limit and v̄ (issue 3).
+#: Agreement asked of the frequency-domain limit and of v̄ recovered in frequency.
 FREQUENCY_TOLERANCE = 1e-8
-
-
-@dataclass(frozen=True)
-class Claim:
-    """One checked statement: what, by which method, the measured value, the tolerance, the verdict."""
-
-    claim: str
-    method: str
-    measured: str
-    tolerance: str
-    passed: bool
 
 
 @dataclass(frozen=True)
@@ -107,54 +96,68 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
         notes.append(f"exact sympy derivation skipped: more than {SYMBOLIC_LIMIT} agents")
 
     if leader:
-        claims.append(Claim("Corollaries 1-2: G* has a spanning tree rooted at the leader (vertex 0)",
-                            "breadth-first search from vertex 0", str(check.leader.spanning_tree), "true",
-                            check.leader.spanning_tree))
+        ok = check.leader.spanning_tree
+        claims.append(Claim.judged("Corollary 1", "Corollaries 1-2: G* has a spanning tree rooted at the leader (vertex 0)",
+                                   "graph", "breadth-first search from vertex 0", float(ok), "==", 1.0,
+                                   detail=check.leader.explanation()))
     else:
-        claims.append(Claim("Lemma 1 holds for L_w and L_b (spanning tree)", check.lemma1_w.eigenvalue_method,
-                            f"roots {[i + 1 for i in check.tree.roots]}" if check.tree.holds
-                            else check.tree.explanation(), "all six items", check.lemma1_w.holds and check.lemma1_b.holds))
+        ok = check.lemma1_w.holds and check.lemma1_b.holds
+        claims.append(Claim.judged("Lemma 1", "Lemma 1 holds for L_w and L_b (spanning tree)", "graph",
+                                   check.lemma1_w.eigenvalue_method, float(ok), "==", 1.0,
+                                   detail=(f"roots {[i + 1 for i in check.tree.roots]}" if check.tree.holds
+                                           else check.tree.explanation())))
 
     roots, rhp, certs, zeros, sweeps, derivs = {}, {}, {}, {}, {}, {}
     for which, name in (("w", "G(p), positions"), ("b", "observer")):
-        zeros[which] = zero_root(network, which=which, leader=leader)
-        certs[which] = delay_independent_certificate(network, which=which, leader=leader)
-        roots[which] = rightmost_roots(network, which=which, leader=leader, k=k)
-        rhp[which] = rhp_count(network, which=which, leader=leader)
+        system = network.system(which, leader=leader)
+        # the paper's statement each subsystem's claims belong to
+        statement = {("w", False): "Theorem 1", ("b", False): "Lemma 2",
+                     ("w", True): "Corollary 2", ("b", True): "Corollary 1"}[which, leader]
+        zeros[which] = system.zero_root
+        certs[which] = system.certificate
+        roots[which] = rightmost_roots(system, k=k)
+        rhp[which] = rhp_count(system)
         r = roots[which]
-        claims.append(Claim(f"delay-independent certificate ({name})", "Gershgorin: M(p) strictly diagonally "
-                            "dominant on Re p >= 0, p != 0", f"margin {_fmt(certs[which].margin)} at |p| = 1",
-                            "> 0", bool(certs[which].holds)))
+        claims.append(Claim.judged(statement, f"delay-independent certificate ({name})", "spectrum",
+                                   "Gershgorin: M(p) strictly diagonally dominant on Re p >= 0, p != 0",
+                                   certs[which].margin, ">", 0.0,
+                                   detail=f"margin {_fmt(certs[which].margin)} at |p| = 1"))
         if leader:
-            claims.append(Claim(f"no zero root with the leader ({name})", "det M(0) != 0 (grounded)",
-                                str(not zeros[which].present), "true", not zeros[which].present))
+            claims.append(Claim.judged(statement, f"no zero root with the leader ({name})", "spectrum",
+                                       "det M(0) != 0 (grounded)", float(not zeros[which].present), "==", 1.0,
+                                       detail=str(not zeros[which].present)))
         else:
-            claims.append(Claim(f"zero root simple ({name})", "gamma^T M'(0) 1 != 0, null(L) of dimension 1",
-                                f"det'(0) = {_fmt(zeros[which].det_derivative)}", "!= 0", bool(zeros[which].simple)))
-        claims.append(Claim(f"no roots in Re p >= 0 besides 0 ({name})",
-                            f"argument principle, |p| <= {_fmt(rhp[which].radius)}", str(rhp[which].count), "0",
-                            rhp[which].count == 0))
-        claims.append(Claim(f"rightmost roots in the open LHP ({name})",
-                            f"{r.method} ({r.nodes} nodes), max residual {_fmt(float(np.max(r.residuals)))}",
-                            f"spectral abscissa {r.spectral_abscissa:.6g}", "< 0", bool(r.spectral_abscissa < 0)))
+            claims.append(Claim.judged(statement, f"zero root simple ({name})", "spectrum",
+                                       "gamma^T M'(0) 1 != 0, null(L) of dimension 1",
+                                       float(zeros[which].simple), "==", 1.0,
+                                       detail=f"det'(0) = {_fmt(zeros[which].det_derivative)}"))
+        claims.append(Claim.judged(statement, f"no roots in Re p >= 0 besides 0 ({name})", "spectrum",
+                                   f"argument principle, |p| <= {_fmt(rhp[which].radius)}", rhp[which].count,
+                                   "==", 0.0, detail=str(rhp[which].count)))
+        claims.append(Claim.judged(statement, f"rightmost roots in the open LHP ({name})", "spectrum",
+                                   f"{r.method} ({r.nodes} nodes), max residual {_fmt(float(np.max(r.residuals)))}",
+                                   r.spectral_abscissa, "<", 0.0,
+                                   detail=f"spectral abscissa {r.spectral_abscissa:.6g}"))
         has_limit = check.tree.holds or leader
         if has_limit and (leader or zeros[which].simple):
-            sweeps[which] = limit_sweep(network, which=which, leader=leader)
+            sweeps[which] = limit_sweep(system)
             sw = sweeps[which]
             target = "0 (grounded)" if leader else f"sigma 1 gamma_{which}^T"
-            claims.append(Claim(f"lim jw G(jw) = {target} ({name})", "frequency sweep, exact delays, "
-                                "Neville extrapolation to w = 0", f"error {sw.error_extrapolated:.2e} "
-                                f"(at w = {sw.omega[0]:.0e}: {sw.error_smallest:.2e}, slope {sw.slope:.2f})",
-                                f"<= {FREQUENCY_TOLERANCE:g}", bool(sw.error_extrapolated <= FREQUENCY_TOLERANCE)))
+            claims.append(Claim.judged(statement, f"lim jw G(jw) = {target} ({name})", "frequency",
+                                       "frequency sweep, exact delays, Neville extrapolation to w = 0",
+                                       sw.error_extrapolated, "<=", FREQUENCY_TOLERANCE,
+                                       detail=(f"error {sw.error_extrapolated:.2e} (at w = {sw.omega[0]:.0e}: "
+                                               f"{sw.error_smallest:.2e}, slope {sw.slope:.2f})")))
         else:
             sweeps[which] = None
         if symbolic and (has_limit or not leader):
-            derivs[which] = derived_limit(network, which=which, leader=leader)
+            derivs[which] = derived_limit(system)
             d = derivs[which]
             if has_limit:
-                claims.append(Claim(f"lim p G(p) derived exactly ({name})", "sympy: det'(0) = tr(adj M(0) M'(0)), "
-                                    "adj L = c 1 gamma^T", "matches" if d.limit_matches_formula else "differs",
-                                    "exact", bool(d.limit_matches_formula)))
+                claims.append(Claim.judged(statement, f"lim p G(p) derived exactly ({name})", "symbolic",
+                                           "sympy: det'(0) = tr(adj M(0) M'(0)), adj L = c 1 gamma^T",
+                                           float(d.limit_matches_formula), "==", 1.0,
+                                           detail="matches" if d.limit_matches_formula else "differs"))
         else:
             derivs[which] = None
 
@@ -162,12 +165,14 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
     if qdot0 is not None and (check.tree.holds or leader) and check.predicted_velocity is not None:
         vf = vbar_from_frequency(network, qdot0, leader=leader)
         what = "v -> q̇_L (Corollary 1)" if leader else "v̄ of eq. (5)"
-        claims.append(Claim(what, "final value theorem on the observer's frequency response",
-                            f"difference {vf.difference:.2e}", f"<= {vf.tolerance:.1e}", bool(vf.agrees)))
+        claims.append(Claim.judged("Corollary 1" if leader else "Lemma 2", what, "frequency",
+                                   "final value theorem on the observer's frequency response",
+                                   vf.difference, "<=", vf.tolerance, detail=f"difference {vf.difference:.2e}"))
 
     pc = None
     if pade:
-        pc = pade_crosscheck(network, which="w", leader=leader, reference_roots=roots["w"].roots[roots["w"].roots != 0][:4])
+        w_roots = roots["w"].roots
+        pc = pade_crosscheck(network.system("w", leader=leader), reference_roots=w_roots[w_roots != 0][:4])
     return AnalysisSummary(network=network, leader=leader, k=k, check=check, roots=roots, rhp=rhp,
                            certificates=certs, zero_roots=zeros, sweeps=sweeps, derivations=derivs,
                            vbar_frequency=vf, pade=pc, claims=tuple(claims), notes=tuple(notes))

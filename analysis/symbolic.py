@@ -29,10 +29,12 @@ import numpy as np
 import sympy as sp
 from sympy.polys.matrices import DomainMatrix
 
-from .graph import check_network, consensus_gamma, sigma as graph_sigma, spanning_tree
+from .graph import check_network
 from .network import Network
+from .system import DelaySystem, as_system
 
 __all__ = [
+    "delay_system_sympy",
     "LimitDerivation",
     "ObserverLimit",
     "SymbolicModel",
@@ -50,16 +52,6 @@ def _exact(x: float) -> sp.Rational:
     return sp.Rational(repr(float(x)))
 
 
-def _check_which(which: str) -> None:
-    if which not in ("w", "b"):
-        raise ValueError(f"which must be 'w' or 'b', got {which!r}")
-
-
-def _require_leader(network: Network) -> None:
-    if network.leader is None:
-        raise ValueError("leader=True needs a network with a leader (vertex 0)")
-
-
 @dataclass(frozen=True)
 class _Entries:
     """Weights x_ij, delays T_ij and grounding x_i0 as sympy objects, plus symbol values."""
@@ -70,13 +62,14 @@ class _Entries:
     values: Mapping[sp.Symbol, sp.Rational]
 
 
-def _entries(network: Network, which: str, leader: bool, exact: bool) -> _Entries:
+def _entries(system: DelaySystem, exact: bool) -> _Entries:
+    """The link weights x_ij, delays T_ij and grounding x_i0 of a network system."""
+    network, which = system._network(), system.which
     n = network.n
-    weights = network.weights(which)
     X, T = sp.zeros(n, n), sp.zeros(n, n)
     x0 = sp.zeros(n, 1)
     values: dict[sp.Symbol, sp.Rational] = {}
-    for i, j, x, t in zip(network.to.tolist(), network.frm.tolist(), weights.tolist(), network.delay.tolist()):
+    for i, j, x, t in zip(system.rows.tolist(), system.cols.tolist(), system.values.tolist(), system.delays.tolist()):
         if exact:
             X[i, j], T[i, j] = _exact(x), _exact(t)
         else:
@@ -84,10 +77,9 @@ def _entries(network: Network, which: str, leader: bool, exact: bool) -> _Entrie
             ts = sp.Symbol(f"T_{{{i + 1},{j + 1}}}", positive=True)
             X[i, j], T[i, j] = xs, ts
             values[xs], values[ts] = _exact(x), _exact(t)
-    if leader:
-        _require_leader(network)
-        lw = network.leader.w if which == "w" else network.leader.b
-        for i, x in zip(np.asarray(network.leader.to).tolist(), np.asarray(lw, dtype=float).tolist()):
+    if system.leader:
+        for i in np.flatnonzero(system.grounding > 0).tolist():
+            x = float(system.grounding[i])
             if exact:
                 x0[i] = _exact(x)
             else:
@@ -95,6 +87,29 @@ def _entries(network: Network, which: str, leader: bool, exact: bool) -> _Entrie
                 x0[i] = xs
                 values[xs] = _exact(x)
     return _Entries(X=X, T=T, x0=x0, values=MappingProxyType(values))
+
+
+def delay_system_sympy(system: DelaySystem, *, exact: bool = True):
+    """(M, values, p): the sympy M(p) of any :class:`DelaySystem` (see :meth:`DelaySystem.sympy_matrix`)."""
+    if system.is_network:
+        e = _entries(system, exact)
+        return _matrix_M(e), e.values, P
+    n = system.size
+    M = sp.diag(*[P - _exact(d) for d in system.diagonal.tolist()])
+    values: dict[sp.Symbol, sp.Rational] = {}
+    for r, c, a, t in zip(system.rows.tolist(), system.cols.tolist(), system.values.tolist(),
+                          system.delays.tolist()):
+        if exact:
+            aval, tval = _exact(a), _exact(t)
+        else:
+            aval = sp.Symbol(f"a_{{{r + 1},{c + 1}}}" + (f"^{{({t:g})}}" if t else ""), real=True)
+            values[aval] = _exact(a)
+            tval = sp.S.Zero
+            if t:
+                tval = sp.Symbol(f"tau_{{{r + 1},{c + 1}}}", positive=True)
+                values[tval] = _exact(t)
+        M[r, c] -= aval * sp.exp(-tval * P) if t else aval
+    return M, MappingProxyType(values), P
 
 
 def _matrix_M(e: _Entries) -> sp.Matrix:
@@ -135,11 +150,9 @@ class SymbolicModel:
 
     Attributes
     ----------
-    network : Network
-    which : {"w", "b"}
-        X = W (position loop, eq. 15) or B (observer, eq. 4).
-    leader : bool
-        Grounded by the leader links: M(p) + diag(x_i0) (eq. 25).
+    system : DelaySystem
+        For a network system X = W (position loop, eq. 15) or B (observer, eq. 4), grounded by
+        the leader links (M(p) + diag(x_i0), eq. 25) when ``system.leader``.
     exact : bool
         True: entries are exact rationals from the floats' decimal form; False: symbols.
     p : sympy.Symbol
@@ -158,9 +171,7 @@ class SymbolicModel:
         ``"G"`` (or ``"M"`` when G was not formed), ``"det"`` and ``"limit"``.
     """
 
-    network: Network
-    which: str
-    leader: bool
+    system: DelaySystem
     exact: bool
     max_full_inverse: int
     p: sp.Symbol
@@ -174,44 +185,47 @@ class SymbolicModel:
     latex: Mapping[str, str]
 
 
-def symbolic_model(network: Network, *, which: str = "w", leader: bool = False, exact: bool = True,
+def symbolic_model(system, *, which: str | None = None, leader: bool | None = None, exact: bool = True,
                    max_full_inverse: int = 6) -> SymbolicModel:
     """Build M(p), det M(p), G(p) and lim p G(p) in sympy (eq. 15; eq. 4 with ``which="b"``).
 
     Parameters
     ----------
-    network : Network
-    which : {"w", "b"}
-    leader : bool
-        Use the leader-grounded matrix pI + D_x + diag(x_i0) - X_T(p) (Corollary 1, eq. 25).
+    system : DelaySystem or Network
+        Any delay system; the limit of p G(p) is derived for network systems only.
+    which, leader : optional
+        Select a Network's system (leader: pI + D_x + diag(x_i0) - X_T(p), Corollary 1, eq. 25).
     exact : bool
         Exact rationals (True) or symbols w_{i,j}, T_{i,j} (False).
     max_full_inverse : int
         Form G(p) = adj M / det M only up to this many agents (the adjugate of a matrix of
         exponentials grows combinatorially); above it G is None and the LaTeX shows M(p).
     """
-    _check_which(which)
-    e = _entries(network, which, leader, exact)
-    M = _matrix_M(e)
+    system = as_system(system, which, leader)
+    M, values, _ = delay_system_sympy(system, exact=exact)
+    n = system.size
     det = sp.expand(M.det(method="berkowitz"))
-    if network.n <= max_full_inverse:
+    if n <= max_full_inverse:
         adjM = M.adjugate(method="berkowitz")
         G = adjM / det
-        G_note = f"G(p) = adj M(p) / det M(p) formed (n = {network.n} <= {max_full_inverse})"
+        G_note = f"G(p) = adj M(p) / det M(p) formed (n = {n} <= {max_full_inverse})"
     else:
         G = None
-        G_note = (f"G(p) not formed: n = {network.n} > max_full_inverse = {max_full_inverse}; "
+        G_note = (f"G(p) not formed: n = {n} > max_full_inverse = {max_full_inverse}; "
                   "M(p) and det M(p) are given instead")
-    deriv = derived_limit(network, which=which, leader=leader, exact=exact, max_det_check=0)
-    latex = {"det": sp.latex(det), "limit": sp.latex(deriv.limit) if deriv.limit is not None else "",
-             "limit_note": deriv.note}
+    if system.is_network:
+        deriv = derived_limit(system, exact=exact, max_det_check=0)
+        limit, limit_note = deriv.limit, deriv.note
+    else:
+        limit, limit_note = None, "lim p G(p) is derived for network systems only"
+    latex = {"det": sp.latex(det), "limit": sp.latex(limit) if limit is not None else "",
+             "limit_note": limit_note}
     if G is not None:
         latex["G"] = r"\frac{1}{\det M(p)}" + sp.latex(adjM)
     else:
         latex["M"] = sp.latex(M)
-    return SymbolicModel(network=network, which=which, leader=leader, exact=exact,
-                         max_full_inverse=max_full_inverse, p=P, M=M, det=det, G=G, G_note=G_note,
-                         limit=deriv.limit, limit_note=deriv.note, values=e.values,
+    return SymbolicModel(system=system, exact=exact, max_full_inverse=max_full_inverse, p=P, M=M, det=det,
+                         G=G, G_note=G_note, limit=limit, limit_note=limit_note, values=values,
                          latex=MappingProxyType(latex))
 
 
@@ -290,26 +304,26 @@ def _numeric(expr, values) -> complex:
     return complex(sp.N(sp.sympify(expr).subs(values), 30))
 
 
-def derived_limit(network: Network, *, which: str = "w", leader: bool = False, exact: bool = True,
+def derived_limit(system, *, which: str | None = None, leader: bool | None = None, exact: bool = True,
                   max_det_check: int = 8) -> LimitDerivation:
     """Derive lim_{p->0} p G(p) = sigma 1 gamma^T (Theorem 1's proof) exactly, for any n.
 
     Parameters
     ----------
-    network : Network
-    which : {"w", "b"}
-        W (sigma_S, Theorem 1) or B (sigma_v, eq. 5).
-    leader : bool
-        Grounded matrix (eq. 25): det M(0) != 0 when the leader reaches every agent, hence
-        lim p G(p) = 0 * G(0) = 0.
+    system : DelaySystem or Network
+        A network system: W (sigma_S, Theorem 1) or B (sigma_v, eq. 5); grounded (eq. 25):
+        det M(0) != 0 when the leader reaches every agent, hence lim p G(p) = 0 * G(0) = 0.
+    which, leader : optional
+        Select a Network's system.
     exact : bool
         Exact rationals or symbols (see :func:`symbolic_model`).
     max_det_check : int
         Compare det'(0) with sympy's derivative of the full det M(p) only up to this many agents
         (expanding det M(p) costs ~3 s at n = 8); above it the check is skipped with a reason.
     """
-    _check_which(which)
-    e = _entries(network, which, leader, exact)
+    system = as_system(system, which, leader)
+    network, which, leader = system._network(), system.which, system.leader
+    e = _entries(system, exact)
     n = network.n
     M0, M1 = _matrix_M0(e), _matrix_M1(e)
     adj = _adjugate(M0)
@@ -357,9 +371,7 @@ def derived_limit(network: Network, *, which: str = "w", leader: bool = False, e
             formula = _matrix_is_zero(limit - sig * ones_gamma)
             gamma_f = np.array([_numeric(g, e.values).real for g in gamma])
             sig_f = _numeric(sig, e.values).real
-            tree = spanning_tree(network)
-            gamma_g = consensus_gamma(network, which, tree)
-            sig_g = graph_sigma(network, gamma_g, which)
+            gamma_g, sig_g = system.gamma, system.sigma
             graph_diff = float(np.max(np.abs(gamma_f - gamma_g)) + abs(sig_f - sig_g))
             kappa = float(np.linalg.cond(M0f + np.outer(np.ones(n), gamma_f)))
             graph_tol = 256.0 * n * np.finfo(float).eps * kappa
@@ -458,8 +470,7 @@ def observer_vbar_exact(network: Network, qdot0, *, leader: bool = False) -> Obs
     n, m = q.shape
     v0 = sp.Matrix(n, m, lambda i, j: _exact(q[i, j]))
     if leader:
-        _require_leader(network)
-        e = _entries(network, "b", True, True)
+        e = _entries(network.system("b", leader=True), True)
         M0 = _matrix_M0(e)
         dm = DomainMatrix.from_Matrix(M0)
         if dm.det() == dm.domain.zero:
@@ -473,7 +484,7 @@ def observer_vbar_exact(network: Network, qdot0, *, leader: bool = False) -> Obs
         deriv = None
         tol = 16.0 * np.finfo(float).eps * (1.0 + float(np.max(np.abs(reference))))
     else:
-        deriv = derived_limit(network, which="b", exact=True, max_det_check=0)
+        deriv = derived_limit(network.system("b"), exact=True, max_det_check=0)
         if deriv.limit is None:
             raise ValueError("no consensus velocity: " + deriv.note)
         final = (deriv.limit * v0).applyfunc(sp.cancel)

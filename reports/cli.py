@@ -161,7 +161,7 @@ def analyze_json(summary) -> dict:
         "pade": None if summary.pade is None else {
             "orders": plain(summary.pade.orders), "errors": plain(summary.pade.errors),
             "best_order": summary.pade.best_order},
-        "claims": [dataclasses.asdict(c) for c in summary.claims],
+        "claims": [c.as_dict() for c in summary.claims],
         "notes": list(summary.notes),
         "all_pass": summary.all_pass,
     }
@@ -178,7 +178,7 @@ def analyze_text(summary) -> str:
     width = max(len(c.claim) for c in summary.claims)
     lines.append("")
     for c in summary.claims:
-        lines.append(f"{'PASS' if c.passed else 'FAIL'}  {c.claim:<{width}}  {c.measured}  ({c.method}; want {c.tolerance})")
+        lines.append(f"{c.verdict.value:<4}  {c.claim:<{width}}  {c.detail}  ({c.method}; want {c.requirement})")
     lines.extend(f"note: {n}" for n in summary.notes)
     lines.append(f"every claim checks: {'yes' if summary.all_pass else 'NO'}")
     return "\n".join(lines)

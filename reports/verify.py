@@ -185,28 +185,6 @@ def _vec(x) -> str:
     return "[" + ", ".join(f"{v:.6g}" for v in np.asarray(x, dtype=float).ravel()) + "]"
 
 
-def _group_of(claim: Claim, leader: bool) -> tuple[str, str]:
-    """(paper statement, path) of an analysis claim, from its wording in analysis.summary."""
-    text = claim.claim
-    if "Lemma 1" in text:
-        return "Lemma 1", "graph"
-    if "Corollaries 1-2" in text:
-        return "Corollary 1", "graph"
-    if "v̄ of eq. (5)" in text:
-        return "Lemma 2", "frequency"
-    if "q̇_L" in text:
-        return "Corollary 1", "frequency"
-    observer = "(observer)" in text
-    group = ("Corollary 1" if observer else "Corollary 2") if leader else ("Lemma 2" if observer else "Theorem 1")
-    if "certificate" in text or "zero root" in text or "roots" in text:
-        path = "spectrum"
-    elif "derived exactly" in text:
-        path = "symbolic"
-    else:
-        path = "frequency"
-    return group, path
-
-
 def _observer_sweep(scenario: Scenario, reference: np.ndarray) -> ObserverSweep:
     net = scenario.network
     leader = net.leader is not None
@@ -294,8 +272,7 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
 
     checks: list[Check] = []
     for c in summary.claims:
-        group, path = _group_of(c, leader)
-        checks.append(Check(group, c.claim, path, c.method, c.measured, c.tolerance, bool(c.passed)))
+        checks.append(Check(c.statement, c.claim, c.path, c.method, c.detail, c.requirement, bool(c.passed)))
 
     t_end = float(sim.t[-1])
     if expected is not None:

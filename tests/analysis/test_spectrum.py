@@ -3,17 +3,16 @@ against each other: Lambert-W roots of a delayed ring, spectral vs Newton-refine
 sparse collocation, the argument principle, the structural zero root and Gershgorin."""
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 from scipy.special import lambertw
 
 from delaycons.analysis.graph import consensus_gamma
 from delaycons.analysis.network import Network, make_leader
-from delaycons.analysis.spectrum import (SPECTRAL_TARGET, ArgumentCountError, _argument_count, _system,
-                               delay_independent_certificate, nodes_for, rhp_count,
-                               rightmost_roots, zero_root)
+from delaycons.analysis.spectrum import (ArgumentCountError, argument_count, delay_independent_certificate,
+                                         nodes_for, rhp_count, rightmost_roots, zero_root)
+from delaycons.analysis.spectrum.collocation import SPECTRAL_TARGET
+from delaycons.analysis.system import DelaySystem
 
 
 def ring(n: int, w: float, T: float, b: float = 1.5) -> Network:
@@ -45,7 +44,7 @@ def random_digraph(n: int, extra: int, seed: int) -> Network:
 
 
 def det_m(net: Network, p: complex, which: str = "w") -> complex:
-    return complex(np.linalg.det(_system(net, which, False).dense(p)))
+    return complex(np.linalg.det(net.system(which, leader=False).matrix(p)))
 
 
 # ------------------------------------------------------------------------------ ring closed form
@@ -122,12 +121,15 @@ def test_no_rhp_roots_for_spanning_tree_digraphs(seed, which):
 
 @pytest.mark.parametrize("n", [5, 7])
 def test_argument_count_matches_negative_weight_ring(n):
-    # Counted construction: the validated Network forbids w < 0, so the weights are replaced
-    # with dataclasses.replace. D_w sums the (negative) weights, the ring's closed form still
-    # holds with w < 0, and the Lambert-W roots with Re p > 0 are the reference count. The
-    # diagonal c_i = w < 0 also puts n poles of det M / prod(p + c_i) inside the contour.
+    # A ring with w < 0 is no consensus network (the validated Network forbids it) but a valid
+    # DelaySystem: M(p) = pI + w I - w e^{-Tp} P, the ring's closed form still holds with w < 0,
+    # and the Lambert-W roots with Re p > 0 are the reference count. The diagonal d_i = -w > 0
+    # also puts n poles of det M / prod(p - d_i) inside the contour.
     w, T = -0.8, 0.7
-    net = dataclasses.replace(ring(n, 1.0, T), w=np.full(n, w))
+    i = np.arange(n)
+    net = DelaySystem.from_entries(n, np.concatenate([i, i]), np.concatenate([i, (i - 1) % n]),
+                                   np.concatenate([np.full(n, -w), np.full(n, w)]),
+                                   np.concatenate([np.zeros(n), np.full(n, T)]))
     ref = ring_roots(n, w, T, branches=8)
     expected = int(np.sum((ref.real > 0) & (np.abs(ref) > 1e-9)))
     assert expected > 0
@@ -146,7 +148,7 @@ def test_contour_through_a_root_raises():
     ref = ring_roots(n, w, T)
     line = float(ref[1].real)          # the line Re p = Re(root) passes through that root
     with pytest.raises(ArgumentCountError):
-        _argument_count(_system(net, "w", False), line, None, which="w", leader=False)
+        argument_count(net.system("w"), line, None)
 
 
 # --------------------------------------------------------------------------------- zero root
@@ -224,9 +226,9 @@ def test_certificate_holds_and_bounds_dominance(seed):
     assert cert.margin == pytest.approx(np.min(np.sqrt(d ** 2 + 1) - d), rel=1e-14)
     # the stated gap really bounds |M_ii(p)| - sum_j |M_ij(p)| at random points of Re p >= 0
     rng = np.random.default_rng(seed)
-    sys_ = _system(net, "w", False)
+    sys_ = net.system("w", leader=False)
     for p in rng.uniform(0, 3, 20) + 1j * rng.uniform(-5, 5, 20):
-        m = sys_.dense(p)
+        m = sys_.matrix(p)
         gap = np.abs(np.diag(m)) - (np.abs(m).sum(axis=1) - np.abs(np.diag(m)))
         assert gap.min() >= cert.gap(abs(p)) - 1e-12 > 0
     # gap(r) = r^2 / (sqrt(d^2 + r^2) + d) >= r^2 / (sqrt(d_max^2 + 1) + d_max) on r <= 1, with
@@ -235,10 +237,15 @@ def test_certificate_holds_and_bounds_dominance(seed):
     assert np.all(cert.gap(r) >= cert.low_frequency_coefficient * r ** 2 * (1 - 1e-12))
 
 
-def test_certificate_fails_for_negative_weight_and_names_link():
-    net = dataclasses.replace(ring(5, 1.0, 0.5), w=np.array([1.0, -0.5, 1.0, 1.0, 1.0]))
-    cert = delay_independent_certificate(net)
-    assert not cert.holds and "< 0" in cert.offending and np.isnan(cert.margin)
+def test_certificate_fails_for_negative_weight_and_names_the_entry():
+    # the ring's position system with the second link's weight made negative (d_i = -sum_j w_ij)
+    base = ring(5, 1.0, 0.5).system("w")
+    values = np.array([1.0, -0.5, 1.0, 1.0, 1.0])
+    diagonal = -np.bincount(base.rows, weights=values, minlength=5)
+    sys_ = DelaySystem(diagonal=diagonal, rows=base.rows, cols=base.cols, values=values, delays=base.delays)
+    cert = delay_independent_certificate(sys_)
+    assert not cert.holds and "= -0.5 < 0" in cert.offending and "(2, 1)" in cert.offending
+    assert np.isnan(cert.margin)
 
 
 def test_partially_grounded_zero_root_derivative_matches_finite_difference():
@@ -251,9 +258,9 @@ def test_partially_grounded_zero_root_derivative_matches_finite_difference():
     net = Network.from_edges(5, edges, dof=1, leader=lead)
     z = zero_root(net, leader=True)
     assert z.present and z.simple and z.geometric_multiplicity == 1
-    sys_ = _system(net, "w", True)
+    sys_ = net.system("w", leader=True)
     h = 1e-5
-    fd = (np.linalg.det(sys_.dense(h)) - np.linalg.det(sys_.dense(-h))) / (2 * h)
+    fd = (np.linalg.det(sys_.matrix(h)) - np.linalg.det(sys_.matrix(-h))) / (2 * h)
     assert fd.real == pytest.approx(z.det_derivative, rel=1e-8)
     res = rightmost_roots(net, leader=True, k=5)
     assert res.roots[0] == 0 and np.all(res.roots[1:].real < 0)
@@ -285,9 +292,9 @@ def test_paper_det_closed_form_matches_matrix():
     net = paper_network()
     for leader in (False, True):
         for which, x in (("w", 1.0), ("b", 1.5)):
-            sys_ = _system(net, which, leader)
+            sys_ = net.system(which, leader=leader)
             for p in rng.uniform(-3, 1, 5) + 1j * rng.uniform(-4, 4, 5):
-                assert np.linalg.det(sys_.dense(p)) == pytest.approx(paper_det(p, x, 0.5, leader),
+                assert np.linalg.det(sys_.matrix(p)) == pytest.approx(paper_det(p, x, 0.5, leader),
                                                                      rel=1e-12)
 
 
@@ -331,7 +338,7 @@ def test_paper_multiple_roots_semisimple_and_defective():
     # -2 is defective too (agents 3, 5, 6 and the grounded 1: triple). Ranks by SVD.
     net = paper_network()
     def nullity(leader, p):
-        s = np.linalg.svd(_system(net, "w", leader).dense(p), compute_uv=False)
+        s = np.linalg.svd(net.system("w", leader=leader).matrix(p), compute_uv=False)
         return int(np.sum(s <= 1e-12 * s[0]))
     assert nullity(False, -1.0) == 2 and nullity(False, -2.0) == 1 and nullity(True, -2.0) == 1
 
