@@ -36,19 +36,33 @@ DENSE_EIGENVALUE_LIMIT = 2000
 class SpanningTree:
     """Whether some vertex reaches every agent along received links, with a witness.
 
-    ``roots`` are the 0-based agents that reach all others (empty when there is no spanning
-    tree). ``source_groups`` are the strongly connected groups of agents that receive from nobody
-    outside themselves: exactly one group (the roots) when a spanning tree exists; two or more
-    when none does, and then no single vertex can reach every agent.
+    ``roots`` are the 0-based positions of the agents that reach all others (empty when there
+    is no spanning tree); ``root_agents`` are their labels. ``source_groups`` are the strongly
+    connected groups of agents (positions) that receive from nobody outside themselves: exactly
+    one group (the roots) when a spanning tree exists; two or more when none does, and then no
+    single vertex can reach every agent. ``root_groups`` are those groups as labels.
     """
 
     holds: bool
     roots: tuple[int, ...]
     source_groups: tuple[tuple[int, ...], ...]
 
+    @property
+    def root_agents(self) -> tuple[int, ...]:
+        """Labels (1..n) of the root agents."""
+        return tuple(i + 1 for i in self.roots)
+
+    @property
+    def root_groups(self) -> tuple[tuple[int, ...], ...]:
+        """Labels (1..n) of each source group."""
+        return tuple(tuple(i + 1 for i in g) for g in self.source_groups)
+
+    def __repr__(self) -> str:
+        return f"SpanningTree(holds={self.holds}, root_agents={list(self.root_agents)}, root_groups={[list(g) for g in self.root_groups]})"
+
     def explanation(self) -> str:
         """A sentence a user can act on, in 1-based agent labels."""
-        groups = [[i + 1 for i in g] for g in self.source_groups]
+        groups = [list(g) for g in self.root_groups]
         if self.holds:
             return f"agents {groups[0]} reach every agent (the roots)"
         listed = "; ".join(str(g) for g in groups)
@@ -234,10 +248,15 @@ class LeaderCheck:
     unreached: tuple[int, ...]
     velocity: np.ndarray
 
+    @property
+    def unreached_agents(self) -> tuple[int, ...]:
+        """Labels (1..n) of the agents the leader does not reach (``unreached`` are positions)."""
+        return tuple(i + 1 for i in self.unreached)
+
     def explanation(self) -> str:
         if self.spanning_tree:
             return "the leader (vertex 0) reaches every agent"
-        return f"the leader reaches no path to agents {[i + 1 for i in self.unreached]}"
+        return f"the leader has no path to agents {list(self.unreached_agents)}"
 
 
 def leader_check(network: Network) -> LeaderCheck:
@@ -262,16 +281,20 @@ class GraphCheck:
     """Everything `delaycons check` reports, computed once.
 
     gamma_w / gamma_b are None without a spanning tree. ``vbar`` is eq. (5) (gamma of L_b) for
-    the given initial velocities, None without them or without a spanning tree; with a leader
-    the predicted consensus velocity is the leader's (Corollary 1), in ``predicted_velocity``.
+    the given initial velocities, None without them or without a spanning tree. With a leader
+    the agents reach the leader's velocity instead (Corollary 1): ``consensus_velocity`` is the
+    velocity the agents are predicted to agree on in either case.
+
+    Every key of :meth:`to_dict` (the JSON of `delaycons check --json`) is an attribute or a
+    property of this object with the same name; agents appear there as labels 1..n.
     """
 
     network: Network
     tree: SpanningTree
     gamma_w: np.ndarray | None
     gamma_b: np.ndarray | None
-    eigenvalues_w: np.ndarray | None
-    eigenvalues_b: np.ndarray | None
+    laplacian_eigenvalues_w: np.ndarray | None
+    laplacian_eigenvalues_b: np.ndarray | None
     lemma1_w: Lemma1
     lemma1_b: Lemma1
     sigma_S: float | None
@@ -281,6 +304,19 @@ class GraphCheck:
     qdot0: np.ndarray | None
 
     @property
+    def spanning_tree(self) -> bool:
+        """The follower graph has a spanning tree (Lemma 1's condition)."""
+        return self.tree.holds
+
+    @property
+    def root_agents(self) -> tuple[int, ...]:
+        return self.tree.root_agents
+
+    @property
+    def root_groups(self) -> tuple[tuple[int, ...], ...]:
+        return self.tree.root_groups
+
+    @property
     def conditions_hold(self) -> bool:
         """Theorem 1's condition without a leader; Corollary 1-2's with one."""
         if self.leader is not None:
@@ -288,10 +324,63 @@ class GraphCheck:
         return self.tree.holds and self.lemma1_w.holds and self.lemma1_b.holds
 
     @property
-    def predicted_velocity(self) -> np.ndarray | None:
+    def consensus_velocity(self) -> np.ndarray | None:
+        """The predicted common velocity: q̇_L with a leader that reaches everyone, else v̄."""
         if self.leader is not None:
             return self.leader.velocity if self.leader.spanning_tree else None
         return self.vbar
+
+    @property
+    def predicted_velocity(self) -> np.ndarray | None:
+        """Alias of :attr:`consensus_velocity`."""
+        return self.consensus_velocity
+
+    @property
+    def leader_spanning_tree(self) -> bool | None:
+        return None if self.leader is None else self.leader.spanning_tree
+
+    @property
+    def leader_unreached(self) -> tuple[int, ...] | None:
+        return None if self.leader is None else self.leader.unreached_agents
+
+    @property
+    def leader_velocity(self) -> np.ndarray | None:
+        return None if self.leader is None else self.leader.velocity
+
+    def to_dict(self) -> dict:
+        """Plain values for JSON (keys are this object's attribute names; agents are labels)."""
+        net = self.network
+
+        def vec(x):
+            return None if x is None else np.asarray(x, dtype=float).tolist()
+
+        def pairs(ev):
+            return None if ev is None else [[float(z.real), float(z.imag)] for z in ev]
+
+        out = {
+            "scenario": net.name, "agents": net.n, "links": net.num_edges, "dof": net.dof,
+            "spanning_tree": self.spanning_tree,
+            "root_agents": list(self.root_agents),
+            "root_groups": [list(g) for g in self.root_groups],
+            "explanation": self.tree.explanation(),
+            "gamma_w": vec(self.gamma_w), "gamma_b": vec(self.gamma_b),
+            "laplacian_eigenvalues_w": pairs(self.laplacian_eigenvalues_w),
+            "laplacian_eigenvalues_b": pairs(self.laplacian_eigenvalues_b),
+            "lemma1_w": self.lemma1_w.as_dict(), "lemma1_b": self.lemma1_b.as_dict(),
+            "lemma1_method": self.lemma1_w.eigenvalue_method,
+            "sigma_S": self.sigma_S,
+            "sigma_S_uses": "gamma_w (left null vector of L_w), w_ij, T_ij: Theorem 1's proof",
+            "sigma_v": self.sigma_v,
+            "vbar": vec(self.vbar),
+            "vbar_uses": "gamma_b (left null vector of L_b), b_ij, T_ij: eq. (5), derived from the observer (4)",
+            "consensus_velocity": vec(self.consensus_velocity),
+            "conditions_hold": self.conditions_hold,
+        }
+        if self.leader is not None:
+            out["leader_spanning_tree"] = self.leader_spanning_tree
+            out["leader_unreached"] = list(self.leader_unreached)
+            out["leader_velocity"] = vec(self.leader_velocity)
+        return out
 
 
 def _eigenvalues(network: Network, which: str) -> np.ndarray | None:
@@ -310,9 +399,9 @@ def check_network(network: Network, qdot0=None) -> GraphCheck:
     qdot0 : (n, m) array, optional
         Initial velocities q̇_i(0) = v_i(0), for v̄ of eq. (5).
     """
-    tree = spanning_tree(network)
-    gamma_w = consensus_gamma(network, "w", tree) if tree.holds else None
-    gamma_b = consensus_gamma(network, "b", tree) if tree.holds else None
+    tree = network.spanning_tree
+    gamma_w = network.gamma("w") if tree.holds else None
+    gamma_b = network.gamma("b") if tree.holds else None
     ev_w, ev_b = _eigenvalues(network, "w"), _eigenvalues(network, "b")
     l_w = lemma1(network, "w", tree, gamma_w, ev_w)
     l_b = lemma1(network, "b", tree, gamma_b, ev_b)
@@ -322,5 +411,5 @@ def check_network(network: Network, qdot0=None) -> GraphCheck:
     v = vbar(network, gamma_b, qd) if (gamma_b is not None and qd is not None) else None
     lead = leader_check(network) if network.leader is not None else None
     return GraphCheck(network=network, tree=tree, gamma_w=gamma_w, gamma_b=gamma_b,
-                      eigenvalues_w=ev_w, eigenvalues_b=ev_b, lemma1_w=l_w, lemma1_b=l_b,
+                      laplacian_eigenvalues_w=ev_w, laplacian_eigenvalues_b=ev_b, lemma1_w=l_w, lemma1_b=l_b,
                       sigma_S=sigma_s, sigma_v=sigma_v, vbar=v, leader=lead, qdot0=qd)

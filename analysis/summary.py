@@ -58,13 +58,116 @@ class AnalysisSummary:
 
     @property
     def vbar_formula(self) -> np.ndarray | None:
-        return self.check.predicted_velocity
+        """The consensus velocity the graph formulas predict (eq. 5, or q̇_L with a leader)."""
+        return self.check.consensus_velocity
 
     @property
     def decay_rate_predicted(self) -> float | None:
         """The slowest exponential rate of the linear subsystems: max of the two spectral abscissae."""
         values = [r.spectral_abscissa for r in self.roots.values() if np.isfinite(r.spectral_abscissa)]
         return max(values) if values else None
+
+    # the per-subsystem numbers under the names the JSON uses
+    @property
+    def roots_w(self) -> list[list[float]]:
+        """[re, im, residual] of the rightmost roots of the position system."""
+        return _root_rows(self.roots["w"])
+
+    @property
+    def roots_b(self) -> list[list[float]]:
+        """[re, im, residual] of the rightmost roots of the observer."""
+        return _root_rows(self.roots["b"])
+
+    @property
+    def spectral_abscissa_w(self) -> float:
+        return self.roots["w"].spectral_abscissa
+
+    @property
+    def spectral_abscissa_b(self) -> float:
+        return self.roots["b"].spectral_abscissa
+
+    @property
+    def rhp_count_w(self) -> int:
+        return self.rhp["w"].count
+
+    @property
+    def rhp_count_b(self) -> int:
+        return self.rhp["b"].count
+
+    @property
+    def sigma_S(self) -> float | None:
+        return self.check.sigma_S
+
+    @property
+    def sigma_v(self) -> float | None:
+        return self.check.sigma_v
+
+    @property
+    def certificate(self) -> dict:
+        certs = self.certificates
+        return {"holds": bool(certs["w"].holds and certs["b"].holds),
+                "margin": min(certs["w"].margin, certs["b"].margin),
+                "margin_w": certs["w"].margin, "margin_b": certs["b"].margin,
+                "definition": "min_i (sqrt(|d_i|^2 + 1) - r_i): Gershgorin gap at |p| = 1"}
+
+    @property
+    def zero_root(self) -> dict:
+        zr = self.zero_roots
+        return {"present": zr["w"].present, "simple": bool(zr["w"].simple),
+                "det_derivative": zr["w"].det_derivative, "log10_det_derivative": zr["w"].log10_det_derivative,
+                "observer_simple": bool(zr["b"].simple), "observer_det_derivative": zr["b"].det_derivative}
+
+    @property
+    def limit_error(self) -> dict | None:
+        sw = self.sweeps["w"]
+        if sw is None:
+            return None
+        return {"omega_smallest": float(sw.omega[0]), "at_smallest_omega": sw.error_smallest,
+                "extrapolated": sw.error_extrapolated, "slope": sw.slope}
+
+    @property
+    def vbar_difference(self) -> float | None:
+        return None if self.vbar_frequency is None else self.vbar_frequency.difference
+
+    @property
+    def symbolic_limit_matches(self) -> bool | None:
+        d = self.derivations.get("w")
+        return None if d is None else bool(d.limit_matches_formula)
+
+    def to_dict(self) -> dict:
+        """Plain values for JSON (`delaycons analyze --json`); keys are attribute names."""
+        vf = self.vbar_frequency
+        return {
+            "scenario": self.network.name,
+            "leader": self.leader,
+            "certificate": self.certificate,
+            "zero_root": self.zero_root,
+            "roots_w": self.roots_w,
+            "roots_b": self.roots_b,
+            "roots_format": "[re, im, residual]; residual " + self.roots["w"].residual_kind,
+            "spectral_abscissa_w": self.spectral_abscissa_w,
+            "spectral_abscissa_b": self.spectral_abscissa_b,
+            "rhp_count_w": self.rhp_count_w,
+            "rhp_count_b": self.rhp_count_b,
+            "sigma_S": self.sigma_S,
+            "sigma_v": self.sigma_v,
+            "limit_error": self.limit_error,
+            "vbar_formula": None if self.vbar_formula is None else np.asarray(self.vbar_formula).tolist(),
+            "vbar_frequency": None if vf is None else np.asarray(vf.vbar).tolist(),
+            "vbar_difference": self.vbar_difference,
+            "decay_rate_predicted": self.decay_rate_predicted,
+            "symbolic_limit_matches": self.symbolic_limit_matches,
+            "pade": None if self.pade is None else {
+                "orders": self.pade.orders.tolist(), "errors": self.pade.errors.tolist(),
+                "best_order": self.pade.best_order},
+            "claims": [c.as_dict() for c in self.claims],
+            "notes": list(self.notes),
+            "all_pass": self.all_pass,
+        }
+
+
+def _root_rows(r: RootsResult) -> list[list[float]]:
+    return [[float(z.real), float(z.imag), float(res)] for z, res in zip(r.roots, r.residuals)]
 
 
 def _fmt(x: float) -> str:

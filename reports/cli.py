@@ -20,7 +20,7 @@ from delaycons.simulation.scenario import MODES
 
 from delaycons import __version__
 
-from .jsonout import complex_pairs, dumps, plain
+from .jsonout import dumps, plain
 from .load import BUILTIN_SCENARIOS, ScenarioError, builtin_path, load_scenario
 
 __all__ = ["main"]
@@ -42,39 +42,9 @@ def _vec(x) -> list | None:
 
 # ---------------------------------------------------------------------- check
 def check_json(result: GraphCheck) -> dict:
-    """The JSON object of `delaycons check --json` (keys listed in issue 2)."""
-    net = result.network
-    out = {
-        "scenario": net.name,
-        "agents": net.n,
-        "links": net.num_edges,
-        "dof": net.dof,
-        "spanning_tree": result.tree.holds,
-        "roots": _labels(result.tree.roots),
-        "root_groups": [_labels(g) for g in result.tree.source_groups],
-        "explanation": result.tree.explanation(),
-        "gamma_w": _vec(result.gamma_w),
-        "gamma_b": _vec(result.gamma_b),
-        "laplacian_eigenvalues_w": None if result.eigenvalues_w is None else complex_pairs(result.eigenvalues_w),
-        "laplacian_eigenvalues_b": None if result.eigenvalues_b is None else complex_pairs(result.eigenvalues_b),
-        "lemma1": result.lemma1_w.as_dict(),
-        "lemma1_b": result.lemma1_b.as_dict(),
-        "lemma1_method": result.lemma1_w.eigenvalue_method,
-        "sigma_S": result.sigma_S,
-        "sigma_S_uses": "gamma_w (left null vector of L_w), w_ij, T_ij: Theorem 1's proof",
-        "sigma_v": result.sigma_v,
-        "vbar": _vec(result.vbar),
-        "vbar_uses": "gamma_b (left null vector of L_b), b_ij, T_ij: eq. (5), derived from the observer (4)",
-        "conditions_hold": result.conditions_hold,
-    }
-    if result.leader is not None:
-        out["leader_spanning_tree"] = result.leader.spanning_tree
-        out["leader_unreached"] = _labels(result.leader.unreached)
-        out["leader_velocity"] = _vec(result.leader.velocity)
-        out["predicted_velocity"] = _vec(result.predicted_velocity)
-    else:
-        out["predicted_velocity"] = _vec(result.vbar)
-    return out
+    """The JSON object of `delaycons check --json`: :meth:`GraphCheck.to_dict` (its keys are the
+    result's attribute names; agents are labels 1..n)."""
+    return result.to_dict()
 
 
 def _fmt_vec(x) -> str:
@@ -89,6 +59,8 @@ def check_text(result: GraphCheck) -> str:
     for lem, lap in ((result.lemma1_w, "L_w"), (result.lemma1_b, "L_b")):
         items = ", ".join(f"{k.replace('_', ' ')} {ok(v)}" for k, v in lem.as_dict().items())
         lines.append(f"Lemma 1 ({lap}): {items}")
+    if result.tree.holds:
+        lines.append(f"root agents: {list(result.root_agents)}")
     if net.n <= 20:
         if result.gamma_w is not None:
             lines.append(f"gamma_w = {_fmt_vec(result.gamma_w)}")
@@ -118,54 +90,8 @@ def cmd_check(args) -> int:
 
 # ---------------------------------------------------------------------- analyze
 def analyze_json(summary) -> dict:
-    """The JSON object of `delaycons analyze --json` (keys listed in issue 3)."""
-    def roots(which):
-        r = summary.roots[which]
-        return [[float(z.real), float(z.imag), float(res)] for z, res in zip(r.roots, r.residuals)]
-
-    certs = summary.certificates
-    zr = summary.zero_roots
-    sweeps = summary.sweeps
-    out = {
-        "scenario": summary.network.name,
-        "leader": summary.leader,
-        "certificate": {"holds": bool(certs["w"].holds and certs["b"].holds),
-                        "margin": min(certs["w"].margin, certs["b"].margin),
-                        "margin_w": certs["w"].margin, "margin_b": certs["b"].margin,
-                        "definition": "min_i (sqrt((d_i + g_i)^2 + 1) - d_i): Gershgorin gap at |p| = 1"},
-        "zero_root": {"present": zr["w"].present, "simple": bool(zr["w"].simple),
-                      "det_derivative": zr["w"].det_derivative,
-                      "log10_det_derivative": zr["w"].log10_det_derivative,
-                      "observer_simple": bool(zr["b"].simple),
-                      "observer_det_derivative": zr["b"].det_derivative},
-        "roots_w": roots("w"),
-        "roots_b": roots("b"),
-        "roots_format": "[re, im, residual]; residual " + summary.roots["w"].residual_kind,
-        "spectral_abscissa_w": summary.roots["w"].spectral_abscissa,
-        "spectral_abscissa_b": summary.roots["b"].spectral_abscissa,
-        "rhp_count_w": summary.rhp["w"].count,
-        "rhp_count_b": summary.rhp["b"].count,
-        "sigma_S": summary.check.sigma_S,
-        "sigma_v": summary.check.sigma_v,
-        "limit_error": None if sweeps["w"] is None else {
-            "omega_smallest": float(sweeps["w"].omega[0]),
-            "at_smallest_omega": sweeps["w"].error_smallest,
-            "extrapolated": sweeps["w"].error_extrapolated,
-            "slope": sweeps["w"].slope},
-        "vbar_formula": _vec(summary.vbar_formula),
-        "vbar_frequency": None if summary.vbar_frequency is None else _vec(summary.vbar_frequency.vbar),
-        "vbar_difference": None if summary.vbar_frequency is None else summary.vbar_frequency.difference,
-        "decay_rate_predicted": summary.decay_rate_predicted,
-        "symbolic_limit_matches": None if summary.derivations.get("w") is None
-        else bool(summary.derivations["w"].limit_matches_formula),
-        "pade": None if summary.pade is None else {
-            "orders": plain(summary.pade.orders), "errors": plain(summary.pade.errors),
-            "best_order": summary.pade.best_order},
-        "claims": [c.as_dict() for c in summary.claims],
-        "notes": list(summary.notes),
-        "all_pass": summary.all_pass,
-    }
-    return out
+    """The JSON object of `delaycons analyze --json`: :meth:`AnalysisSummary.to_dict`."""
+    return summary.to_dict()
 
 
 def analyze_text(summary) -> str:

@@ -81,7 +81,7 @@ def test_root_group_of_several_agents_not_strongly_connected():
              (4, 1, 2.0, 1.0, 0.2), (5, 4, 1.0, 1.0, 0.3), (4, 5, 1.0, 1.0, 0.3)]
     net = Network.from_edges(5, edges)
     result = check_network(net, np.array([[1.0], [2.0], [3.0], [9.0], [9.0]]))
-    assert result.tree.roots == (0, 1, 2)
+    assert result.tree.roots == (0, 1, 2) and result.root_agents == (1, 2, 3)
     np.testing.assert_allclose(result.gamma_w, [1 / 3, 1 / 3, 1 / 3, 0, 0], atol=1e-15)
     # sigma_S = 1 / (1 + sum_roots gamma w T) = 1 / (1 + 3 * 1/3 * 1.0 * 0.5) (Theorem 1's proof)
     assert result.sigma_S == pytest.approx(1 / 1.5, rel=1e-14)

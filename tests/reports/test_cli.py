@@ -10,8 +10,8 @@ import pytest
 from delaycons.reports.cli import main
 from delaycons.reports.load import builtin_path
 
-CHECK_KEYS = {"agents", "spanning_tree", "roots", "gamma_w", "gamma_b", "laplacian_eigenvalues_w", "lemma1",
-              "sigma_S", "sigma_v", "vbar"}
+CHECK_KEYS = {"agents", "spanning_tree", "root_agents", "gamma_w", "gamma_b", "laplacian_eigenvalues_w",
+              "lemma1_w", "lemma1_b", "sigma_S", "sigma_v", "vbar", "consensus_velocity"}
 
 
 def _run_json(capsys, argv):
@@ -23,17 +23,34 @@ def _run_json(capsys, argv):
 def test_check_paper_json(capsys):
     code, data = _run_json(capsys, ["check", str(builtin_path("paper-leaderless")), "--json"])
     assert code == 0 and CHECK_KEYS <= set(data)
-    assert data["agents"] == 6 and data["spanning_tree"] and data["roots"] == [1, 2]
+    assert data["agents"] == 6 and data["spanning_tree"] and data["root_agents"] == [1, 2]
+    assert "roots" not in data        # "roots" means characteristic roots, in `analyze`
     # the paper's v̄ = [0.4286, -0.2857] (Section V-A) from eq. (5)
     np.testing.assert_allclose(data["vbar"], [0.4286, -0.2857], atol=5e-5)
-    assert all(data["lemma1"].values()) and len(data["laplacian_eigenvalues_w"]) == 6
+    assert all(data["lemma1_w"].values()) and len(data["laplacian_eigenvalues_w"]) == 6
+    assert data["consensus_velocity"] == data["vbar"]
     assert "leader_spanning_tree" not in data
 
 
 def test_check_leader_json(capsys):
     code, data = _run_json(capsys, ["check", str(builtin_path("paper-leader")), "--json"])
     assert code == 0 and data["leader_spanning_tree"] is True
-    assert data["predicted_velocity"] == [1.5, 2.0]
+    assert data["consensus_velocity"] == [1.5, 2.0]
+    # eq. (5) of the follower graph is reported beside the leader's velocity
+    assert data["vbar"] is not None and data["vbar"] != data["consensus_velocity"]
+
+
+def test_check_json_keys_are_attribute_names(capsys):
+    from delaycons.analysis.graph import check_network
+    from delaycons.reports.load import load_scenario
+    for name in ("paper-leaderless", "paper-leader"):
+        sc = load_scenario(builtin_path(name))
+        result = check_network(sc.network, sc.qdot0)
+        data = result.to_dict()
+        missing = [k for k in data if k not in ("scenario", "agents", "links", "dof", "explanation",
+                                                 "sigma_S_uses", "vbar_uses", "lemma1_method")
+                   and not hasattr(result, k)]
+        assert not missing
 
 
 def test_check_exit_1_without_spanning_tree(tmp_path, capsys):
