@@ -10,20 +10,8 @@ import time
 
 import numpy as np
 
+from delaycons.analysis.generators import random_digraph
 from delaycons.analysis.graph import check_network
-from delaycons.analysis.network import Network
-
-
-def random_digraph(n: int, links_per_agent: int, rng: np.random.Generator) -> Network:
-    """Each agent receives from ``links_per_agent`` random other agents (repeats dropped);
-    weights w, b in [0.5, 2], delays in [0.1, 2] s."""
-    to = np.repeat(np.arange(n), links_per_agent)
-    frm = (to + rng.integers(1, n, size=to.size)) % n      # never a self-loop
-    _, first = np.unique(to * n + frm, return_index=True)
-    to, frm = to[first], frm[first]
-    e = to.size
-    return Network.from_arrays(n, np.asarray(to) + 1, np.asarray(frm) + 1, rng.uniform(0.5, 2.0, e), rng.uniform(0.5, 2.0, e),
-                               rng.uniform(0.1, 2.0, e), dof=2)
 
 
 def main() -> None:
@@ -34,7 +22,9 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
-    net = random_digraph(args.agents, args.links, rng)
+    # each agent receives from ~links random others (no ring backbone: the roots are whatever
+    # source group the random graph has); weights w, b in [0.5, 2], delays in [0.1, 2] s
+    net = random_digraph(args.agents, degree=args.links, backbone=False, dof=2, rng=rng)
     t1 = time.perf_counter()
     qdot0 = rng.normal(size=(args.agents, 2))
     result = check_network(net, qdot0)

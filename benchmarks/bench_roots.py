@@ -14,24 +14,12 @@ import time
 import numpy as np
 
 
-from delaycons.analysis.network import Network
+from delaycons.analysis.generators import random_digraph
 from delaycons.analysis.spectrum import rightmost_roots
 
 
-def random_network(n: int = 200, indeg: int = 3, seed: int = 2024) -> Network:
-    rng = np.random.default_rng(seed)
-    to, frm = [], []
-    for i in range(n):
-        others = rng.choice(np.delete(np.arange(n), i), size=indeg, replace=False)
-        to.extend([i] * indeg)
-        frm.extend(others.tolist())
-    e = len(to)
-    return Network.from_arrays(n, np.asarray(to) + 1, np.asarray(frm) + 1, rng.uniform(0.5, 2.0, e), rng.uniform(0.5, 2.0, e),
-                               rng.uniform(0.1, 2.0, e), name=f"random-{n}")
-
-
 def main() -> None:
-    net = random_network()
+    net = random_digraph(200, degree=3, backbone=False, rng=np.random.default_rng(2024), name="random-200")
     t0 = time.perf_counter()
     res = rightmost_roots(net, which="w", k=10, validate=False)
     t_roots = time.perf_counter() - t0

@@ -32,9 +32,6 @@ EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 NUMERICAL_ERRORS = (ArithmeticError, np.linalg.LinAlgError)
 
 
-def _labels(indices) -> list[int]:
-    return [int(i) + 1 for i in indices]
-
 
 def _vec(x) -> list | None:
     return None if x is None else plain(np.asarray(x, dtype=float))

@@ -10,14 +10,14 @@ from delaycons.analysis.frequency import (frequency_response, limit_sweep, pade_
 from delaycons.analysis.symbolic import P, derived_limit, observer_vbar_exact, symbolic_model
 
 
-from _networks import lambert_ring_roots, ring, rooted_digraph
+from delaycons.analysis.generators import ring, ring_roots, rooted_digraph
 
 
 def test_frequency_response_matches_ring_closed_form():
     # circulant: G_11(p) = (p + w)^{n-1} / ((p + w)^n - w^n e^{-nTp}) for the ring
     n, w, T = 4, 1.0, 0.5
     omega = np.logspace(-3, 2, 50)
-    frd = frequency_response(ring(n, w, 1.5, T), omega=omega)
+    frd = frequency_response(ring(n, w=w, b=1.5, delay=T, dof=2), omega=omega)
     assert (frd.noutputs, frd.ninputs) == (n, n)
     p = 1j * omega
     g11 = (p + w) ** (n - 1) / ((p + w) ** n - w ** n * np.exp(-n * T * p))
@@ -38,7 +38,7 @@ def test_frequency_response_matches_sympy_G():
 
 def test_ring_limit_sweep():
     n, w, T = 5, 0.8, 0.3
-    s = limit_sweep(ring(n, w, 1.5, T))
+    s = limit_sweep(ring(n, w=w, b=1.5, delay=T, dof=2))
     sigma = 1.0 / (1.0 + w * T)  # closed form, gamma = 1/n
     assert s.sigma == pytest.approx(sigma, rel=1e-14)
     assert np.allclose(s.gamma, 1.0 / n, rtol=0, atol=1e-15)
@@ -79,7 +79,7 @@ def test_vbar_from_frequency_paper_and_random():
 
 def test_leader_limit_and_velocity():
     leader = make_leader([0.5, 0.5], [1.5, 2.0], [1, 3], [1.0, 0.5], [1.5, 0.25], [0.5, 0.3])
-    net = ring(4, 1.0, 1.5, 0.5, leader=leader)
+    net = ring(4, w=1.0, b=1.5, delay=0.5, dof=2, leader=leader)
     s = limit_sweep(net, leader=True)
     assert s.sigma is None and np.all(s.reference == 0)
     assert s.error_extrapolated <= 1e-12  # grounded G(0) is finite: p G(p) = O(p), limit 0 exactly
@@ -96,10 +96,10 @@ def test_no_spanning_tree_is_refused():
 
 def test_pade_converges_to_lambert_roots():
     n, w, T = 4, 1.0, 0.5
-    ref = lambert_ring_roots(n, w, T)
+    ref = ring_roots(n, w, T, branches=range(-3, 3))
     ref = ref[np.abs(ref) > 1e-9]
     ref = ref[np.argsort(-ref.real)][:6]  # the six rightmost nonzero roots
-    pc = pade_crosscheck(ring(n, w, 1.5, T), reference_roots=ref)
+    pc = pade_crosscheck(ring(n, w=w, b=1.5, delay=T, dof=2), reference_roots=ref)
     assert np.all(np.diff(pc.errors[:6]) < 0)  # orders 1..6 improve monotonically
     # Padé [N/N] of e^{-x} errs by ~ (N!)^2 / ((2N)! (2N+1)!) |x|^{2N+1}; at N = 10, |x| = T|p| <= 3.3
     # that is ~1e-14, so order 10 must put every reference root within 1e-8
@@ -112,8 +112,8 @@ def test_pade_leader_grounded_ring():
     # every agent grounded by g: the grounded ring's roots shift by -g inside the Lambert-W form
     n, w, T, g = 3, 1.0, 0.4, 0.5
     leader = make_leader([0.0, 0.0], [1.0, 0.0], [1, 2, 3], [g] * 3, [g] * 3, [0.2] * 3)
-    net = ring(n, w, 1.0, T, leader=leader)
-    ref = lambert_ring_roots(n, w, T, ground=g)
+    net = ring(n, w=w, b=1.0, delay=T, dof=2, leader=leader)
+    ref = ring_roots(n, w, T, ground=g, branches=range(-3, 3))
     ref = ref[np.argsort(-ref.real)][:4]
     pc = pade_crosscheck(net, reference_roots=ref, leader=True, orders=(1, 2, 3, 4, 6))
     assert np.all(np.diff(pc.errors) < 0) and pc.errors[-1] <= 1e-6

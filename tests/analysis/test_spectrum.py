@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from scipy.special import lambertw
 
+from delaycons.analysis import generators
 from delaycons.analysis.graph import consensus_gamma
 from delaycons.analysis.network import Network, make_leader
 from delaycons.analysis.spectrum import (ArgumentCountError, argument_count, delay_independent_certificate,
@@ -17,30 +18,17 @@ from delaycons.analysis.system import DelaySystem
 
 def ring(n: int, w: float, T: float, b: float = 1.5) -> Network:
     """Directed ring: agent i receives from agent i - 1 (agent 1 from agent n)."""
-    return Network.from_edges(n, [(i, i - 1 if i > 1 else n, w, b, T) for i in range(1, n + 1)])
+    return generators.ring(n, w=w, b=b, delay=T)
 
 
 def ring_roots(n: int, w: float, T: float, branches: int = 6) -> np.ndarray:
-    """Closed form: det M(p) = prod_k (p + w - w zeta_k e^{-Tp}), zeta_k = e^{2 pi i k / n}, so
-    p = W_l(w T zeta_k e^{w T}) / T - w over all Lambert-W branches l."""
-    zeta = np.exp(2j * np.pi * np.arange(n) / n)
-    z = w * T * zeta * np.exp(w * T)
-    roots = np.concatenate([lambertw(z, l) / T - w for l in range(-branches, branches + 1)])
-    return roots[np.lexsort((-roots.imag, -roots.real))]
+    """Lambert-W closed form of the ring's roots over branches -branches..branches."""
+    return generators.ring_roots(n, w, T, branches=range(-branches, branches + 1))
 
 
 def random_digraph(n: int, extra: int, seed: int) -> Network:
-    """A ring backbone (so a spanning tree exists) plus random links; one delay per link."""
-    rng = np.random.default_rng(seed)
-    pairs = {(i, (i - 1) % n) for i in range(n)}
-    while len(pairs) < n + extra:
-        i, j = rng.integers(0, n, 2)
-        if i != j:
-            pairs.add((int(i), int(j)))
-    to, frm = np.array(sorted(pairs)).T
-    e = to.size
-    return Network.from_arrays(n, np.asarray(to) + 1, np.asarray(frm) + 1, rng.uniform(0.5, 2.0, e), rng.uniform(0.5, 2.0, e),
-                               rng.uniform(0.1, 2.0, e))
+    """A ring backbone (so a spanning tree exists) plus about ``extra`` random links."""
+    return generators.random_digraph(n, degree=max(1, round(extra / n)), rng=np.random.default_rng(seed))
 
 
 def det_m(net: Network, p: complex, which: str = "w") -> complex:

@@ -9,12 +9,12 @@ from delaycons.analysis.network import Network, make_leader
 from delaycons.analysis.symbolic import P, derived_limit, observer_vbar_exact, symbolic_model
 
 
-from _networks import ring, rooted_digraph
+from delaycons.analysis.generators import ring, rooted_digraph
 
 
 def test_ring_limit_is_closed_form():
     # directed ring: gamma = 1/n, sigma_S = 1/(1 + n (1/n) w T) = 1/(1 + w T); w = 0.8, T = 0.3 -> 25/31
-    net = ring(5, 0.8, 1.5, 0.3)
+    net = ring(5, w=0.8, b=1.5, delay=0.3, dof=2)
     d = derived_limit(net)
     sigma = sp.Rational(25, 31)
     assert d.sigma == sigma
@@ -28,7 +28,7 @@ def test_ring_limit_is_closed_form():
 
 def test_ring_det_is_closed_form():
     # det((p + w) I - w e^{-Tp} S) for the cyclic shift S: (p + w)^n - w^n e^{-nTp}
-    m = symbolic_model(ring(4, 1.0, 1.5, 0.5))
+    m = symbolic_model(ring(4, w=1.0, b=1.5, delay=0.5, dof=2))
     assert sp.simplify(m.det - ((P + 1) ** 4 - sp.exp(-2 * P))) == 0
 
 
@@ -84,7 +84,7 @@ def test_G_times_M_is_identity():
 
 
 def test_large_network_skips_full_inverse_and_det_check():
-    net = ring(9, 1.0, 1.0, 0.25)
+    net = ring(9, w=1.0, b=1.0, delay=0.25, dof=2)
     m = symbolic_model(net, max_full_inverse=6)
     assert m.G is None and "max_full_inverse" in m.G_note and "M" in m.latex and "G" not in m.latex
     d = derived_limit(net)
@@ -122,7 +122,7 @@ def test_observer_vbar_random(seed):
 
 def test_leader_limit_is_zero_and_v_goes_to_leader_velocity():
     leader = make_leader([0.5, 0.5], [1.5, 2.0], [1, 3], [1.0, 0.5], [1.5, 0.25], [0.5, 0.3])
-    net = ring(4, 1.0, 1.5, 0.5, leader=leader)
+    net = ring(4, w=1.0, b=1.5, delay=0.5, dof=2, leader=leader)
     d = derived_limit(net, leader=True)
     assert d.det_M0 != 0 and d.limit == sp.zeros(4, 4) and d.limit_matches_formula
     o = observer_vbar_exact(net, np.arange(8.0).reshape(4, 2), leader=True)

@@ -3,7 +3,7 @@ import json
 
 import numpy as np
 import pytest
-from _networks import lambert_ring_roots
+from delaycons.analysis.generators import ring_roots
 
 from delaycons.reports.cli import main
 
@@ -29,13 +29,13 @@ def test_analyze_ring_json(tmp_path, capsys):
         assert key in data
     assert data["certificate"]["holds"] and data["certificate"]["margin"] > 0
     assert data["zero_root"]["simple"] and data["rhp_count_w"] == 0 and data["rhp_count_b"] == 0
-    reference = lambert_ring_roots(4, 1.0, 0.5)
+    reference = ring_roots(4, 1.0, 0.5, branches=range(-3, 3))
     for re, im, residual in data["roots_w"]:
         assert np.min(np.abs(reference - complex(re, im))) < 1e-10
         assert residual < 1e-10
     reals = [r[0] for r in data["roots_w"]]
     assert reals == sorted(reals, reverse=True)
-    ref_b = lambert_ring_roots(4, 2.0, 0.5)
+    ref_b = ring_roots(4, 2.0, 0.5, branches=range(-3, 3))
     assert data["spectral_abscissa_b"] == pytest.approx(np.sort(ref_b.real)[-2], abs=1e-10)
     # uniform ring: gamma = 1/4, sigma_S = 1/(1 + 0.5), v̄ = mean(qdot) / (1 + 2 * 0.5) (eq. 5)
     assert data["sigma_S"] == pytest.approx(1 / 1.5, rel=1e-14)

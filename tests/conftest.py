@@ -1,5 +1,0 @@
-"""Make the shared test helpers (tests/_networks.py) importable under --import-mode=importlib."""
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
