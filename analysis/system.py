@@ -271,6 +271,96 @@ class DelaySystem:
         """A proven bound: every root with Re p >= line has |p - line| <= this."""
         return float(np.max(np.abs(line - self.diagonal) + self.gershgorin_radii(line)))
 
+    def right_bound(self) -> float:
+        """A proven bound b with Re p <= b for every root p.
+
+        A root p with Re p = x satisfies |p - d_i| <= r_i(x) for some row i (Gershgorin, with
+        |e^{-tau p}| = e^{-tau x}), hence x <= d_i + r_i(x). Each r_i(x) = sum |a_e| e^{-tau_e x}
+        is convex and non-increasing, so x - d_i - r_i(x) is increasing and its zero b_i is
+        unique; b = max_i b_i (0 for a consensus network without grounding: b_i = 0 exactly when
+        row i's weights sum to c_i).
+        """
+        if not self.num_entries:
+            return float(np.max(self.diagonal))
+        rowsum = self.gershgorin_radii(0.0)
+        lo = self.diagonal.copy()                               # x - d - r(x) < 0 at x = d when r > 0
+        hi = self.diagonal + rowsum                             # r(x) <= r(0) for x >= 0 ...
+        hi = np.where(hi >= 0.0, hi, 0.0)                       # ... so the zero lies below max(0, d + r(0))
+        hi = np.maximum(hi, lo)
+        for _ in range(200):                                    # bisection, vectorised over rows
+            mid = 0.5 * (lo + hi)
+            r = np.bincount(self.rows, weights=np.abs(self.values) * np.exp(-mid[self.rows] * self.delays),
+                            minlength=self.size)
+            positive = mid - self.diagonal - r > 0.0
+            hi = np.where(positive, mid, hi)
+            lo = np.where(positive, lo, mid)
+            if np.all(hi - lo <= 4 * np.finfo(float).eps * np.maximum(1.0, np.abs(hi))):
+                break
+        return float(np.max(hi))
+
+    # ------------------------------------------------------------------ structure
+    @cached_property
+    def components(self) -> tuple[np.ndarray, ...]:
+        """The strongly connected components of the coupling graph, in topological order.
+
+        The coupling graph has an arc col -> row for every coupling entry (row i reads state
+        col). Ordered so that a component reads only from itself and from components before it,
+        M(p) is block lower triangular and det M(p) is the product of the components' principal
+        blocks' determinants. Each entry is a sorted (N_c,) array of 0-based states.
+        """
+        from scipy.sparse.csgraph import connected_components
+        n = self.size
+        graph = sp.csr_matrix((np.ones(self.num_entries), (self.cols, self.rows)), shape=(n, n))
+        count, label = connected_components(graph, directed=True, connection="strong")
+        between = label[self.rows] != label[self.cols]
+        # Kahn's algorithm on the condensation (arcs label[col] -> label[row])
+        src, dst = label[self.cols][between], label[self.rows][between]
+        arcs = np.unique(src * count + dst) if src.size else np.empty(0, dtype=np.int64)
+        src, dst = arcs // count, arcs % count
+        indegree = np.bincount(dst, minlength=count)
+        succ = sp.csr_matrix((np.ones(src.size), (src, dst)), shape=(count, count))
+        order, ready = [], list(np.flatnonzero(indegree == 0)[::-1])
+        while ready:
+            c = ready.pop()
+            order.append(c)
+            for nxt in succ.indices[succ.indptr[c]:succ.indptr[c + 1]]:
+                indegree[nxt] -= 1
+                if indegree[nxt] == 0:
+                    ready.append(nxt)
+        members = np.argsort(label, kind="stable")
+        starts = np.concatenate([[0], np.cumsum(np.bincount(label, minlength=count))])
+        out = []
+        for c in order:
+            states = members[starts[c]:starts[c + 1]].copy()
+            states.setflags(write=False)
+            out.append(states)
+        return tuple(out)
+
+    def subsystem(self, states, *, zero_multiplicity: int | None = None) -> "DelaySystem":
+        """The principal block of M(p) on ``states`` (0-based), as a system of its own.
+
+        Coupling entries with both ends in ``states`` are kept; entries reading other states are
+        dropped (for a component of :attr:`components` they sit below the block diagonal and do
+        not change det M). The diagonal keeps d_i (for a network: the full in-degree weight,
+        links from outside included).
+        """
+        states = np.unique(np.asarray(states, dtype=np.int64).reshape(-1))
+        where = np.full(self.size, -1, dtype=np.int64)
+        where[states] = np.arange(states.size)
+        keep = (where[self.rows] >= 0) & (where[self.cols] >= 0)
+        labels = tuple(self.labels[i] for i in states.tolist())
+        shown = ", ".join(labels[:4]) + (", ..." if len(labels) > 4 else "")
+        return DelaySystem(diagonal=self.diagonal[states], rows=where[self.rows[keep]], cols=where[self.cols[keep]],
+                           values=self.values[keep], delays=self.delays[keep], name=f"{self.name} [{shown}]",
+                           labels=labels, zero_multiplicity=zero_multiplicity)
+
+    @cached_property
+    def spectral_components(self):
+        """The components of :attr:`components` classified by what their determinant allows
+        (:func:`~delaycons.analysis.spectrum.structure.decompose`, computed once)."""
+        from .spectrum.structure import decompose
+        return decompose(self)
+
     # ------------------------------------------------------------------ M(p) and M'(p)
     def _coupling(self, p) -> np.ndarray:
         """(K, E) values a_e exp(-tau_e p_k) for a vector of p."""

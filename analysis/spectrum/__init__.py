@@ -26,11 +26,13 @@ concern into ``structure`` (zero root, certificate), ``contour`` (argument-princ
 """
 from __future__ import annotations
 
-from .collocation import DENSE_IGD_LIMIT, nodes_for
+from .collocation import DENSE_IGD_LIMIT, IterativeSolveError, nodes_for
 from .contour import ArgumentCount, ArgumentCountError, argument_count, normalised_det, rhp_count
+from .krylov import CoverError, KrylovCover
 from .refine import DENSE_SVD_LIMIT, RootRefinementError
-from .roots import RootsResult, SpectrumIncompleteError, rightmost_roots
-from .structure import Certificate, ZeroRoot, delay_independent_certificate, zero_root
+from .roots import ComponentCheck, Completeness, RootsResult, SpectrumIncompleteError, rightmost_roots
+from .structure import (Certificate, Component, ZeroMultiplicityError, ZeroRoot, decompose,
+                        delay_independent_certificate, vertical_bound, zero_root)
 
 __all__ = [
     "DENSE_IGD_LIMIT",
@@ -38,15 +40,24 @@ __all__ = [
     "ArgumentCount",
     "ArgumentCountError",
     "Certificate",
+    "Component",
+    "ComponentCheck",
+    "Completeness",
+    "CoverError",
+    "IterativeSolveError",
+    "KrylovCover",
     "RootRefinementError",
     "RootsResult",
     "SpectrumIncompleteError",
+    "ZeroMultiplicityError",
     "ZeroRoot",
     "argument_count",
+    "decompose",
     "delay_independent_certificate",
     "nodes_for",
     "normalised_det",
     "rhp_count",
     "rightmost_roots",
+    "vertical_bound",
     "zero_root",
 ]

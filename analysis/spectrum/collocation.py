@@ -12,8 +12,8 @@ import scipy.sparse.linalg as spla
 
 from ..system import DelaySystem
 
-__all__ = ["DENSE_IGD_LIMIT", "NODES_MAX", "NODES_MIN", "SPECTRAL_TARGET", "dense_spectrum",
-           "default_shifts", "first_modulus", "igd_matrix", "nodes_for", "sparse_spectrum"]
+__all__ = ["DENSE_IGD_LIMIT", "NODES_MAX", "NODES_MIN", "SPECTRAL_TARGET", "IterativeSolveError", "ShiftInvert",
+           "dense_spectrum", "first_modulus", "igd_matrix", "nodes_for", "shift_invert_spectrum"]
 
 #: Above this many IGD unknowns n (N + 1) the sparse shift-invert path is used.
 DENSE_IGD_LIMIT = 800
@@ -98,46 +98,143 @@ def nodes_for(modulus: float, tau_max: float, *, target: float = SPECTRAL_TARGET
 
 
 def dense_spectrum(system: DelaySystem, nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every eigenvalue of the dense IGD matrix, and the eigenvectors' values at theta = 0."""
     a = igd_matrix(system, nodes, sparse=False)
     lam, vec = sla.eig(a, check_finite=False, overwrite_a=True)
     return lam, vec[:system.size]
 
 
-def sparse_spectrum(system: DelaySystem, nodes: int, shifts, nev: int) -> tuple[np.ndarray, np.ndarray]:
-    a = igd_matrix(system, nodes, sparse=True)
-    size = a.shape[0]
-    lams, vecs = np.empty(0, dtype=complex), np.empty((system.size, 0), dtype=complex)
-    for sigma in shifts:
+#: Above this many states the collocated characteristic matrix M_N(sigma) is factorised sparse.
+DENSE_LU_LIMIT = 400
+#: Above this many states M_N(sigma) is solved by GMRES (Jacobi-preconditioned) when it is
+#: diagonally dominant at the shift, instead of a sparse LU whose fill grows like N_c^2 on
+#: expander-like graphs (a 10,000-agent random digraph: 24 million entries, 80 s).
+ITERATIVE_LIMIT = 3000
+#: GMRES relative tolerance: shift-invert Arnoldi needs the operator to about this accuracy.
+GMRES_RTOL = 1e-13
+
+
+class ShiftInvert:
+    """(A_N - sigma I)^{-1} for the Chebyshev IGD matrix A_N, through an N_c x N_c solve.
+
+    Write a nodal vector as u_k = phi(theta_k), k = 0..N. The rows k >= 1 of (A_N - sigma I) u = f
+    read (D_rr - sigma I) U_r + D_r0 u_0 = F_r (D = (2 / tau_max) x the Chebyshev matrix), so
+    U_r = S F_r + g_r u_0^T with S = (D_rr - sigma I)^{-1}, g_r = -S D_r0, g_0 = 1: the
+    collocation of phi' = sigma phi + f with phi(0) = u_0. Row 0 then becomes
+
+        -M_N(sigma) u_0 = f_0 - sum_e a_e (ell_e . h[:, col_e]) e_{row_e},     h = [0; S F_r],
+
+    where M_N(sigma) = diag(sigma - d) - sum_e a_e eta_e E_e and eta_e = ell_e . g is the
+    collocated e^{-tau_e sigma} (ell_e: the Lagrange basis at theta = -tau_e). So one solve costs
+    an N x N product per state, a gather over the coupling entries and one solve with M_N(sigma),
+    which has M's sparsity: dense LU for small blocks, sparse LU for medium ones, and GMRES for
+    large ones when M_N(sigma) is row diagonally dominant (then Jacobi-preconditioned GMRES
+    converges geometrically).
+
+    Real shifts use real arithmetic throughout.
+    """
+
+    def __init__(self, system: DelaySystem, nodes: int, sigma: complex):
+        self.system, self.nodes = system, int(nodes)
         sigma = complex(sigma)
-        real = sigma.imag == 0.0          # real shift: real LU and real ARPACK, twice as fast
-        dtype = float if real else complex
-        shifted = a - (sigma.real if real else sigma) * sp.identity(size, dtype=dtype, format="csc")
-        lu = spla.splu(sp.csc_matrix(shifted, dtype=dtype), permc_spec="MMD_AT_PLUS_A")
-        inv = spla.LinearOperator((size, size), matvec=lu.solve, dtype=dtype)
-        mu, vec = spla.eigs(inv, k=min(nev, size - 2), which="LM", tol=1e-10)
-        lam = sigma + 1.0 / mu
-        sets = [(lam, vec[:system.size])] if real else [(lam, vec[:system.size]), (lam.conj(), vec[:system.size].conj())]
-        # the real problem's conjugates; a set found again from another shift is dropped
-        for new_l, new_v in sets:
-            if lams.size:
-                scale = np.maximum(1.0, np.abs(new_l))
-                dist = np.min(np.abs(new_l[:, None] - lams[None, :]), axis=1)
-                fresh = dist > 1e-8 * scale
-                new_l, new_v = new_l[fresh], new_v[:, fresh]
-            lams = np.concatenate([lams, new_l])
-            vecs = np.concatenate([vecs, new_v], axis=1)
-    return lams, vecs
+        self.real = sigma.imag == 0.0
+        self.sigma = sigma.real if self.real else sigma
+        dtype = float if self.real else complex
+        tau = system.tau_max
+        x, dmat = _cheb(self.nodes)
+        dmat = dmat * (2.0 / tau)
+        self.ell = _lagrange_at(x, 1.0 - 2.0 * system.delays / tau)              # (E, N+1)
+        drr = dmat[1:, 1:] - self.sigma * np.eye(self.nodes)
+        self.S = np.linalg.inv(drr.astype(dtype))
+        self.g = np.concatenate([[1.0], -self.S @ dmat[1:, 0]]).astype(dtype)
+        eta = self.ell @ self.g
+        n = system.size
+        self.coef = system.values * eta                                             # (E,)
+        diag = self.sigma - system.diagonal
+        m = sp.csr_matrix((-self.coef, (system.rows, system.cols)), shape=(n, n), dtype=dtype)
+        m = (m + sp.diags(diag.astype(dtype))).tocsr()
+        self.matrix = m
+        self.solver = _linear_solver(m, diag.astype(dtype), np.bincount(system.rows, weights=np.abs(self.coef),
+                                                                         minlength=n))
+        self.dtype = dtype
+        self.solves = 0
+
+    def solve(self, f: np.ndarray) -> np.ndarray:
+        sysm = self.system
+        n, nodes = sysm.size, self.nodes
+        F = np.asarray(f).reshape(nodes + 1, n)
+        hr = self.S @ F[1:]                                                          # (N, n)
+        coup = np.einsum("ek,ke->e", self.ell[:, 1:], hr[:, sysm.cols])
+        load = sysm.values * coup
+        if self.real:
+            rhs_c = np.bincount(sysm.rows, weights=load, minlength=n)
+        else:
+            rhs_c = (np.bincount(sysm.rows, weights=load.real, minlength=n)
+                     + 1j * np.bincount(sysm.rows, weights=load.imag, minlength=n))
+        u0 = -self.solver(F[0] - rhs_c)
+        out = np.empty((nodes + 1, n), dtype=np.result_type(self.dtype, F.dtype))
+        out[0] = u0
+        out[1:] = hr + self.g[1:, None] * u0[None, :]
+        self.solves += 1
+        return out.reshape(-1)
 
 
-def default_shifts(system: DelaySystem, attempt: int, found: np.ndarray) -> tuple[complex, ...]:
-    """Shift-invert targets: one real shift just right of the imaginary axis (real arithmetic);
-    on the second retry, also shifts up the imaginary axis to the largest |Im| found so far."""
-    sigma0 = 0.1 * max(float(np.median(np.abs(system.diagonal))), 1e-3)
-    if attempt <= 1:
-        return (complex(sigma0),)
-    top = max(float(np.max(np.abs(found.imag))) if found.size else 0.0, float(np.max(np.abs(system.diagonal))))
-    return (complex(sigma0),) + tuple(complex(sigma0, w)
-                                      for w in np.linspace(0.0, top, 1 + attempt)[1:])
+def _linear_solver(m: sp.csr_matrix, diag: np.ndarray, offsum: np.ndarray):
+    """A solve x = m^{-1} b for the collocated characteristic matrix (see :class:`ShiftInvert`)."""
+    n = m.shape[0]
+    if n <= DENSE_LU_LIMIT:
+        lu = sla.lu_factor(m.toarray(), check_finite=False)
+        return lambda b: sla.lu_solve(lu, b, check_finite=False)
+    dominance = float(np.max(offsum / np.maximum(np.abs(diag), np.finfo(float).tiny)))
+    if n > ITERATIVE_LIMIT and dominance < 0.999:
+        inv_diag = 1.0 / diag
+        pre = spla.LinearOperator((n, n), matvec=lambda v: inv_diag * v, dtype=m.dtype)
+
+        def solve(b):
+            x, info = spla.gmres(m, b, M=pre, rtol=GMRES_RTOL, atol=0.0, restart=60, maxiter=50)
+            if info != 0:
+                raise IterativeSolveError(f"GMRES on the collocated M(sigma) stopped with info = {info} "
+                                          f"(dominance ratio {dominance:.3f})")
+            return x
+        return solve
+    lu = spla.splu(sp.csc_matrix(m), permc_spec="MMD_AT_PLUS_A")
+    return lu.solve
+
+
+class IterativeSolveError(ArithmeticError):
+    """GMRES did not reach its tolerance on the collocated characteristic matrix."""
+
+
+def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: int, *,
+                          rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, float]:
+    """The ``nev`` IGD eigenvalues nearest ``sigma`` by ARPACK on :class:`ShiftInvert`.
+
+    Returns the eigenvalues, their eigenvectors' values at theta = 0 ((N_c, nev)) and the
+    radius of the disc around sigma that they fill: every IGD eigenvalue closer to sigma than
+    that radius is among them (the nev of largest |1 / (lambda - sigma)|). The start vector is
+    drawn from ``rng``, so the same input gives the same eigenvalues.
+    """
+    op = ShiftInvert(system, nodes, sigma)
+    size = system.size * (nodes + 1)
+    nev = int(min(nev, size - 2))
+    lin = spla.LinearOperator((size, size), matvec=op.solve, dtype=op.dtype)
+    v0 = rng.standard_normal(size)
+    if op.dtype is complex:
+        v0 = v0 + 1j * rng.standard_normal(size)
+    ncv = min(size - 1, max(2 * nev + 1, nev + 20))
+    mu, vec = spla.eigs(lin, k=nev, which="LM", tol=1e-12, v0=v0, ncv=ncv, maxiter=50 * size)
+    lam = complex(sigma) + 1.0 / mu
+    vec = vec[:system.size]
+    # every eigenvalue strictly closer to sigma than the farthest one returned was returned
+    radius = float(np.max(np.abs(lam - complex(sigma)))) * (1.0 - 1e-9)
+    if op.real:
+        # a real operator's eigenvalues pair up; ARPACK may return one of the farthest pair
+        scale = np.maximum(1.0, np.abs(lam))
+        missing = [i for i in range(lam.size) if abs(lam[i].imag) > 1e-10 * scale[i]
+                   and np.min(np.abs(lam - lam[i].conjugate())) > 1e-8 * scale[i]]
+        lam = np.concatenate([lam, lam[missing].conj()])
+        vec = np.concatenate([vec, vec[:, missing].conj()], axis=1)
+    return lam, vec, radius
 
 
 def first_modulus(system: DelaySystem, k: int) -> float:

@@ -1,9 +1,18 @@
-"""Argument-principle counts of the roots of det M(p): on a right half-plane bounded by a proven
-radius, and on small circles (power sums of a cluster of roots).
+"""Argument-principle counts of the roots of det M(p): on a right half-plane cut to a box by proven
+bounds, and on small circles (power sums of a cluster of roots).
 
-Every count follows the phase of f(p) = det M(p) / prod_i (p - d_i) (M(p) = diag(p - d) - C(p)),
-which has the same zeros in the regions counted, poles at the known points d_i, and tends to 1
-far out in the right half-plane, so its phase turns only near roots.
+The counted region right of a line x0 is the box x0 < Re p < X, |Im p| < Y: every root with
+Re p > x0 lies inside it, because X exceeds the proven right bound of
+:meth:`DelaySystem.right_bound` and Y the proven vertical bound of
+:func:`~.structure.vertical_bound` (both from the structure of M, with no numerics). The data
+are real, so det M(conj p) = conj det M(p) and the phase is followed on the upper half of the
+boundary only (the lower half turns by the same amount).
+
+The phase followed is that of g(p) = det M(p) / (p - f)^N / prod_r ((p - r) / (p - f)) over the
+known roots r (with multiplicity), f a point far left of the box: no poles, the same zeros as
+det M apart from the known ones, and smooth wherever the known roots lie, so the sampling only
+has to resolve roots that are not known. Whether a sample lies on a root is decided on M(p)
+itself, relative to its size (sigma_min(M) / sigma_max(M)), never on the deflated g.
 """
 from __future__ import annotations
 
@@ -15,14 +24,22 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..system import DelaySystem, as_system
+from .structure import delay_independent_certificate, vertical_bound
 
 __all__ = ["ArgumentCount", "ArgumentCountError", "argument_count", "disc_moments", "indentation",
            "normalised_det", "rhp_count"]
 
 #: Largest admissible phase step (rad) between consecutive contour points.
 MAX_PHASE_STEP = 0.5
-#: |normalised det| below this at a contour point means the contour passes through a root.
+#: A contour point lies on a root when sigma_min(M(p)) <= this times sigma_max(M(p)): there the
+#: rounding of det M (relative error ~ N eps sigma_max / sigma_min) could hide its phase.
 ON_ROOT_THRESHOLD = 1e-9
+#: Up to this many states det M(p) is evaluated by batched dense LU, above by sparse LU.
+ARG_DENSE_LIMIT = 400
+#: Above this many states a component's count costs a sparse LU per contour point; rhp_count
+#: then accepts the Gershgorin certificate when it holds (proven, no sampling).
+ARG_SPARSE_LIMIT = 3000
+
 
 class ArgumentCountError(ArithmeticError):
     """A contour point lies (numerically) on a root, or the phase could not be resolved."""
@@ -30,31 +47,39 @@ class ArgumentCountError(ArithmeticError):
 
 @dataclass(frozen=True)
 class ArgumentCount:
-    """Roots of det M(p) in Re p > line (other than an indented zero root), by the argument principle.
+    """Roots of det M(p) with Re p > line (other than known ones divided out), by the argument principle.
 
     Attributes
     ----------
     count : int
-        round(winding) + poles (+ deflated known roots inside): the number of roots (with
-        multiplicity) enclosed.
+        The number of roots (with multiplicity) with Re p > line: round(winding) plus the known
+        roots inside that were divided out. For :func:`rhp_count`, the zero root is not counted.
     winding : float
-        Raw winding number of f(p) = det M(p) / prod_i (p - d_i) (divided by prod (p - r) over
-        known roots r when validating :func:`rightmost_roots`) along the counterclockwise
-        contour (total phase change / 2 pi); an integer up to the phase-tracking error.
+        Winding number of g(p) (module docstring) along the box's boundary; an integer up to
+        the phase-tracking error.
     poles : int
-        Zeros of prod_i (p - d_i) inside the contour (added back; 0 for nonnegative diagonals
-        when line = 0 and the zero root is indented).
+        Diagonal entries d_i inside the box (informational: g has no poles, its normalisation
+        by (p - f)^N removes them).
     radius : float
-        R: the contour is the arc |p - line| = R, Re p >= line, closed by the line Re p = line.
+        The largest |p - line| over the box: every counted root satisfies |p - line| < radius.
     indentation : float or None
-        Radius of the half circle around p = 0 into the RHP (only when the zero root exists and
-        line = 0), which keeps p = 0 outside.
+        Radius of the quarter circles around p = 0 into the RHP (only when line = 0 and the zero
+        root's multiplicity is not known, so it cannot be divided out).
     points : int
         Evaluations of det M(p) after adaptive refinement (phase steps <= ``max_step`` and
         log-modulus steps <= 2 ``max_step``).
     line : float
     max_step : float
     which, leader : the network system it belongs to (None, False for other systems).
+    right, height : float
+        The box: line < Re p < right, |Im p| < height.
+    deflated : int
+        Known roots divided out (with multiplicity; the zero root included).
+    method : str
+        "argument-principle", or "gershgorin" (a component too large to sample whose
+        delay-independent certificate proves there is no root in Re p >= 0 other than 0), or
+        "structure" (a component whose roots are exact), summed over components for
+        :func:`rhp_count` ("+"-joined).
     """
 
     count: int
@@ -67,6 +92,10 @@ class ArgumentCount:
     max_step: float
     which: str | None
     leader: bool
+    right: float = float("nan")
+    height: float = float("nan")
+    deflated: int = 0
+    method: str = "argument-principle"
 
 
 def _perm_parity(perm: np.ndarray) -> int:
@@ -77,126 +106,222 @@ def _perm_parity(perm: np.ndarray) -> int:
 
 
 def normalised_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """sign (unit complex) and log|.| of f(p) = det(I - diag(p - d)^{-1} C(p)) for each p.
+    """sign (unit complex) and log|.| of f(p) = det(I - diag(p - d)^{-1} C(p)) for each p."""
+    p = np.asarray(p, dtype=complex).reshape(-1)
+    sign, logabs, _ = log_det(system, p)
+    shift = np.sum(np.log(p[:, None] - system.diagonal[None, :]), axis=1)
+    return sign * np.exp(-1j * shift.imag), logabs - shift.real
 
-    Dense batched slogdet up to 400 states, one sparse LU per point above.
+
+def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """sign (unit complex) and log|det M(p)| for each p, and whether M(p) is numerically singular.
+
+    Dense batched LU up to ARG_DENSE_LIMIT states (a Hadamard-ratio screen, then an SVD of the
+    suspects decides singularity: sigma_min <= ON_ROOT_THRESHOLD sigma_max), one sparse LU per
+    point above (pivot ratio).
     """
     p = np.asarray(p, dtype=complex).reshape(-1)
     n = system.size
     sign = np.empty(p.size, dtype=complex)
     logabs = np.empty(p.size)
-    if n <= 400:
+    singular = np.zeros(p.size, dtype=bool)
+    if n <= ARG_DENSE_LIMIT:
         chunk = max(1, int(2e6 // max(n * n, 1)))
-        eye = np.eye(n, dtype=complex)
         for s in range(0, p.size, chunk):
-            pc = p[s:s + chunk]
-            mats = np.broadcast_to(eye, (pc.size, n, n)).copy()
-            system.subtract_coupling(mats, system.normalised_coupling(pc))
-            sign[s:s + chunk], logabs[s:s + chunk] = np.linalg.slogdet(mats)
-        return sign, logabs
+            mats = system.matrix_stack(p[s:s + chunk])
+            sg, la = np.linalg.slogdet(mats)
+            sign[s:s + chunk], logabs[s:s + chunk] = sg, la
+            # |det| <= prod of row norms (Hadamard); a small ratio flags a candidate
+            ratio = la - np.sum(np.log(np.maximum(np.linalg.norm(mats, axis=2), np.finfo(float).tiny)), axis=1)
+            suspects = np.flatnonzero(~np.isfinite(la) | (ratio < np.log(ON_ROOT_THRESHOLD)))
+            for i in suspects:
+                sv = np.linalg.svd(mats[i], compute_uv=False)
+                singular[s + i] = not (sv[-1] > ON_ROOT_THRESHOLD * sv[0])
+        return sign, logabs, singular
     idx = np.arange(n)
     rows, cols = np.concatenate([idx, system.rows]), np.concatenate([idx, system.cols])
     for b, pb in enumerate(p):
-        vals = np.concatenate([np.ones(n, dtype=complex), -system.normalised_coupling(pb)[0]])
-        lu = spla.splu(sp.csc_matrix((vals, (rows, cols)), shape=(n, n)), permc_spec="COLAMD")
+        vals = np.concatenate([pb - system.diagonal, -system._coupling(pb)[0]])
+        try:
+            lu = spla.splu(sp.csc_matrix((vals, (rows, cols)), shape=(n, n)), permc_spec="MMD_AT_PLUS_A")
+        except RuntimeError:                           # exactly singular
+            sign[b], logabs[b], singular[b] = 1.0, -np.inf, True
+            continue
         u = lu.U.diagonal()
+        au = np.abs(u)
         parity = _perm_parity(lu.perm_r) ^ _perm_parity(lu.perm_c)
-        phase = np.prod(u / np.abs(u))
+        phase = np.prod(u / au)
         sign[b] = -phase if parity else phase
-        logabs[b] = np.sum(np.log(np.abs(u)))
-    return sign, logabs
+        logabs[b] = np.sum(np.log(au))
+        singular[b] = bool(np.min(au) <= ON_ROOT_THRESHOLD * np.max(au))
+    return sign, logabs, singular
+
+
+def _box(system: DelaySystem, line: float) -> tuple[float, float, float]:
+    """(right, height, margin) of the box that holds every root with Re p > line."""
+    from .refine import system_scale
+    b = system.right_bound()
+    y = vertical_bound(system, line)
+    margin = 0.25 * max(b - line, y, 1e-3 * system_scale(system))
+    return b + margin, y + margin, margin
 
 
 def argument_count(system: DelaySystem, line: float, indent: float | None = None, *,
-                    deflate: np.ndarray | None = None, max_step: float = MAX_PHASE_STEP,
-                    max_points: int = 400_000) -> ArgumentCount:
-    """Count zeros of det M in {Re p > line, |p - line| < R}, minus an indentation at 0.
+                   deflate: np.ndarray | None = None, max_step: float = MAX_PHASE_STEP,
+                   max_points: int = 400_000) -> ArgumentCount:
+    """Count the zeros of det M with Re p > line, on the box of proven bounds (module docstring).
 
-    R = 1.5 max(1, bound) with the proven Gershgorin bound of :meth:`DelaySystem.root_bound`.
+    Parameters
+    ----------
+    system : DelaySystem
+    line : float
+        The count is of roots with Re p > line; a root on the line makes it fail.
+    indent : float, optional
+        Only with line = 0: keep p = 0 out with quarter circles of this radius into Re p > 0
+        (for a zero root whose multiplicity is not known; otherwise divide it out).
+    deflate : (K,) complex array, optional
+        Known roots, repeated by multiplicity and closed under conjugation (the zero root
+        included, as 0 repeated). Those inside the box are added back to the count, and the
+        sampling need only resolve roots that are not known.
+    max_step : float
+        Largest phase step (rad) between consecutive samples.
+    max_points : int
+        Refinement budget; exceeding it raises ArgumentCountError.
 
-    ``deflate`` lists known roots (with repetition for multiplicity): the phase is tracked for
-    f(p) / prod (p - r), which is smooth near them, so the sampling need only resolve roots
-    that are *not* known; those inside are added back to the count.
+    Raises
+    ------
+    ArgumentCountError
+        A contour point lies on a root (sigma_min(M) <= ON_ROOT_THRESHOLD sigma_max(M)), the
+        phase could not be resolved, or the winding is not an integer.
     """
-    deflate = np.empty(0, dtype=complex) if deflate is None else np.asarray(deflate, dtype=complex)
+    deflate = np.empty(0, dtype=complex) if deflate is None else np.asarray(deflate, dtype=complex).reshape(-1)
+    line = float(line)
+    if indent is not None and line != 0.0:
+        raise ValueError("an indentation around p = 0 needs line = 0")
+    right, height, margin = _box(system, line)
+    common = dict(line=line, max_step=max_step, which=system.which, leader=system.leader, right=right,
+                  height=height, deflated=int(deflate.size))
+    if right - margin <= line:
+        # the proven right bound lies left of the line: no root to count, nothing to sample
+        return ArgumentCount(count=0, winding=0.0, poles=0, radius=0.0, indentation=indent, points=0, **common)
+    n = system.size
+    far = line - 4.0 * max(right - line, height)
 
     def evaluate(p):
-        sign, logabs = normalised_det(system, p)
+        sign, logabs, singular = log_det(system, p)
+        if np.any(singular):
+            k = int(np.flatnonzero(singular)[0])
+            raise ArgumentCountError(f"contour point p = {complex(p[k]):.6g} lies on a root of det M "
+                                     f"(sigma_min(M) <= {ON_ROOT_THRESHOLD:g} sigma_max(M))")
+        # normalise by (p - far)^N and divide the known roots: log g = log det M - sum log(p - r)
+        # - (N - K) log(p - far)
+        lg = logabs + 1j * np.angle(sign) - (n - deflate.size) * np.log(p - far)
         if deflate.size:
-            # divide by prod (p - r) / (p - far): the poles at ``far`` lie outside the contour,
-            # and each factor tends to 1 on the arc, so |.| stays O(1) there
-            ratio = (p[:, None] - deflate[None, :]) / (p[:, None] - far)
-            sign = sign * np.prod(np.abs(ratio) / ratio, axis=1)
-            logabs = logabs - np.sum(np.log(np.abs(ratio)), axis=1)
-        return sign, logabs
+            lg = lg - np.sum(np.log(p[:, None] - deflate[None, :]), axis=1)
+        return lg
 
-    # Gershgorin on Re p >= line: |e^{-T p}| <= e^{-line T}, so a root satisfies, for some i,
-    # |p - d_i| <= r_i(line), hence |p - line| <= |line - d_i| + r_i(line)
-    bound = system.root_bound(line)
-    radius = 1.5 * max(bound, 1.0)
-    far = line - 2.0 * radius
-    pieces = [lambda t: line + radius * np.exp(1j * np.pi * (t - 0.5))]          # arc, -pi/2 -> pi/2
+    corner = complex(right, height)
+    pieces = [(complex(right, 0.0), corner), (corner, complex(line, height))]
     if indent is None:
-        pieces.append(lambda t: line + 1j * radius * (1.0 - 2.0 * t))              # down the line
+        pieces.append((complex(line, height), complex(line, 0.0)))
     else:
-        pieces.append(lambda t: line + 1j * (radius - (radius - indent) * t))
-        pieces.append(lambda t: indent * np.exp(1j * np.pi * (0.5 - t)))          # into the RHP
-        pieces.append(lambda t: line - 1j * (indent + (radius - indent) * t))
+        pieces.append((complex(0.0, height), complex(0.0, indent)))
     total, points = 0.0, 0
-    for piece in pieces:
-        t = np.linspace(0.0, 1.0, 257)
-        sign, logabs = evaluate(piece(t))
-        while True:
-            if np.any(logabs < np.log(ON_ROOT_THRESHOLD)):
-                k = int(np.argmin(logabs))
-                raise ArgumentCountError(f"contour point p = {complex(piece(t[k])):.6g} lies on a root "
-                                         f"(|det M / prod(p + c)| = {np.exp(logabs[k]):.3g})")
-            steps = np.angle(sign[1:] / sign[:-1])
-            bad = np.flatnonzero((np.abs(steps) > max_step) | (np.abs(np.diff(logabs)) > 2 * max_step))
-            if bad.size == 0:
-                break
-            if t.size + bad.size > max_points:
-                raise ArgumentCountError(f"phase not resolved with {max_points} points per piece")
-            mid = 0.5 * (t[bad] + t[bad + 1])
-            s_mid, l_mid = evaluate(piece(mid))
-            order = np.argsort(np.concatenate([t, mid]), kind="stable")
-            t = np.concatenate([t, mid])[order]
-            sign = np.concatenate([sign, s_mid])[order]
-            logabs = np.concatenate([logabs, l_mid])[order]
+    tau = system.tau_max
+    first_value = last_value = None
+    for a, b in pieces:
+        length = abs(b - a)
+        start = max(33, int(np.ceil(length * tau * 2.0 / np.pi)) + 33)
+        t = np.linspace(0.0, 1.0, start)
+        path = lambda s, a=a, b=b: a + (b - a) * s          # noqa: E731
+        lg = _evaluate_path(evaluate, path, t, deflate)
+        steps, t, lg = _refine(evaluate, path, t, lg, max_step, max_points, deflate)
         total += float(np.sum(steps))
         points += t.size
-    winding = total / (2.0 * np.pi)
-    centre = system.diagonal
-    inside = (centre > line) & (np.abs(centre - line) < radius)
+        first_value = lg[0] if first_value is None else first_value
+        last_value = lg[-1]
     if indent is not None:
-        inside &= np.abs(centre) > indent
-    poles = int(np.sum(inside))
+        path = lambda s: indent * np.exp(0.5j * np.pi * (1.0 - s))        # noqa: E731  (i indent -> indent)
+        t = np.linspace(0.0, 1.0, 65)
+        lg = evaluate(path(t))
+        steps, t, lg = _refine(evaluate, path, t, lg, max_step, max_points, deflate)
+        total += float(np.sum(steps))
+        points += t.size
+        last_value = lg[-1]
+    # g is real at both real-axis ends, so the upper half turns by a multiple of pi; the lower
+    # half (the mirror image) turns by the same amount
+    winding = total / np.pi
     if abs(winding - round(winding)) > 0.1:
-        raise ArgumentCountError(f"winding number {winding:.4f} is not close to an integer")
-    known = int(np.sum((deflate.real > line) & (np.abs(deflate - line) < radius)))
-    return ArgumentCount(count=int(round(winding)) + poles + known, winding=winding, poles=poles,
-                         radius=radius, indentation=indent, points=points, line=float(line),
-                         max_step=max_step, which=system.which, leader=system.leader)
+        hint = ""
+        if line == 0.0 and np.any(deflate == 0):
+            hint = f"; is p = 0 a root of order {int(np.sum(deflate == 0))}, as divided out?"
+        raise ArgumentCountError(f"winding number {winding:.4f} is not close to an integer (phase at the "
+                                 f"real-axis ends {np.angle(np.exp(1j * first_value.imag)):.3g}, "
+                                 f"{np.angle(np.exp(1j * last_value.imag)):.3g}){hint}")
+    inside = (system.diagonal > line) & (system.diagonal < right)
+    if indent is not None:
+        inside &= system.diagonal > indent
+    known = int(np.sum((deflate.real > line) & (deflate.real < right) & (np.abs(deflate.imag) < height)))
+    radius = float(abs(complex(right, height) - line))
+    return ArgumentCount(count=int(round(winding)) + known, winding=float(winding), poles=int(np.sum(inside)),
+                         radius=radius, indentation=indent, points=points, **common)
+
+
+def _evaluate_path(evaluate, path, t, deflate):
+    """log g on the path. A known root exactly on a sample (the zero root where the line Re p = 0
+    meets the real axis) is approached along the path: g is analytic and nonzero there and real
+    on the real axis, so its phase there is the multiple of pi nearest the phase a hundredth of a
+    sample spacing away."""
+    p = path(t)
+    hit = np.zeros(t.size, dtype=bool)
+    if deflate.size:
+        hit = np.min(np.abs(p[:, None] - deflate[None, :]), axis=1) == 0.0
+    if not hit.any():
+        return evaluate(p)
+    out = np.empty(t.size, dtype=complex)
+    if (~hit).any():
+        out[~hit] = evaluate(p[~hit])
+    for i in np.flatnonzero(hit):
+        j = i - 1 if i > 0 else i + 1
+        near = evaluate(np.array([path(t[i] + 1e-2 * (t[j] - t[i]))]))[0]
+        out[i] = complex(near.real, np.pi * np.round(near.imag / np.pi)) if p[i].imag == 0.0 else near
+    return out
+
+
+def _refine(evaluate, path, t, lg, max_step, max_points, deflate):
+    """Bisect until consecutive samples differ by <= max_step in phase and 2 max_step in log|g|."""
+    while True:
+        steps = np.angle(np.exp(1j * np.diff(lg.imag)))
+        jumps = np.abs(np.diff(lg.real))
+        bad = np.flatnonzero((np.abs(steps) > max_step) | (jumps > 2 * max_step))
+        if bad.size == 0:
+            return steps, t, lg
+        if t.size + bad.size > max_points:
+            raise ArgumentCountError(f"phase not resolved with {max_points} points on one side of the box")
+        mid = 0.5 * (t[bad] + t[bad + 1])
+        new = _evaluate_path(evaluate, path, mid, deflate)
+        order = np.argsort(np.concatenate([t, mid]), kind="stable")
+        t = np.concatenate([t, mid])[order]
+        lg = np.concatenate([lg, new])[order]
 
 
 def indentation(system: DelaySystem) -> float:
-    """Radius of the half circle that keeps p = 0 outside the right-half-plane contour."""
-    # far below the distance to any nonzero root: near 0, det M(p) ~ det'(0) p, and the nonzero
-    # roots of the Gershgorin region stay away from 0 on the scale 1 / (d_max T_max)
-    scale = max(1.0, float(np.max(np.abs(system.diagonal)))) * max(1.0, system.tau_max)
-    return 1e-4 / scale
+    """Radius of the quarter circles that keep p = 0 outside the right-half-plane count when the
+    zero root's multiplicity is not known (far below the distance to any nonzero root)."""
+    from .refine import system_scale
+    return 1e-4 * min(system_scale(system), 1.0 / max(system.tau_max, np.finfo(float).tiny))
 
 
 def rhp_count(system, *, which: str | None = None, leader: bool | None = None) -> ArgumentCount:
     """Number of roots of det M(p) with Re p >= 0 other than p = 0, by the argument principle.
 
-    The counterclockwise contour is the arc |p| = R in the RHP from -jR to jR, then down the
-    imaginary axis back to -jR, with a half circle of radius :func:`indentation` around p = 0
-    bulging into the RHP when the zero root exists (:func:`~.structure.zero_root`), so p = 0 is
-    outside. R is a proven bound: by Gershgorin, a root p with Re p >= 0 has |p - d_i| <= r_i
-    for some row i (|e^{-T p}| <= 1 there); R is 1.5 times max_i (|d_i| + r_i). The phase of
-    f(p) = det M(p) / prod_i (p - d_i) (complex LU via slogdet; same zeros, fewer turns) is
-    tracked with adaptive bisection until every step is below 0.5 rad.
+    det M(p) = prod_c det M_c(p) over the strongly connected components
+    (:func:`~.structure.decompose`), so the count is summed over the blocks: an exact block
+    (p - d_i) has its root at d_i; every other block is counted on the box of proven bounds
+    right of the imaginary axis (module docstring), with its zero root divided out when its
+    multiplicity is known from the structure (p^m: the line passes through p = 0 without an
+    indentation) and indented otherwise. A block too large to sample (ARG_SPARSE_LIMIT states)
+    whose delay-independent Gershgorin certificate holds has none (method "gershgorin").
 
     Parameters
     ----------
@@ -209,8 +334,42 @@ def rhp_count(system, *, which: str | None = None, leader: bool | None = None) -
         A contour point lies on a root (e.g. a root on the imaginary axis).
     """
     system = as_system(system, which, leader)
-    indent = indentation(system) if system.zero_root.present else None
-    return argument_count(system, 0.0, indent)
+    from .roots import _quiet_blas
+    with _quiet_blas():
+        return _rhp_count(system)
+
+
+def _rhp_count(system: DelaySystem) -> ArgumentCount:
+    parts = []
+    for comp in system.spectral_components:
+        if comp.kind == "exact":
+            parts.append(ArgumentCount(count=int(comp.diagonal > 0), winding=0.0, poles=int(comp.diagonal > 0),
+                                       radius=0.0, indentation=None, points=0, line=0.0,
+                                       max_step=MAX_PHASE_STEP, which=system.which, leader=system.leader,
+                                       method="structure"))
+            continue
+        sub = comp.system
+        if sub.size > ARG_SPARSE_LIMIT:
+            cert = delay_independent_certificate(sub)
+            if cert.holds:
+                parts.append(ArgumentCount(count=0, winding=0.0, poles=0, radius=0.0, indentation=None, points=0,
+                                           line=0.0, max_step=MAX_PHASE_STEP, which=system.which,
+                                           leader=system.leader, method="gershgorin"))
+                continue
+        m = comp.zero_multiplicity
+        if m is None:
+            parts.append(argument_count(sub, 0.0, indentation(sub)))
+        else:
+            parts.append(argument_count(sub, 0.0, None, deflate=np.zeros(m, dtype=complex)))
+    methods = "+".join(sorted({p.method for p in parts}))
+    indents = [p.indentation for p in parts if p.indentation is not None]
+    return ArgumentCount(count=sum(p.count for p in parts), winding=float(sum(p.winding for p in parts)),
+                         poles=sum(p.poles for p in parts), radius=max(p.radius for p in parts),
+                         indentation=min(indents) if indents else None, points=sum(p.points for p in parts),
+                         line=0.0, max_step=MAX_PHASE_STEP, which=system.which, leader=system.leader,
+                         right=max((p.right for p in parts if np.isfinite(p.right)), default=float("nan")),
+                         height=max((p.height for p in parts if np.isfinite(p.height)), default=float("nan")),
+                         deflated=sum(p.deflated for p in parts), method=methods)
 
 
 #: Points on the circle of a cluster's contour integral (doubled until the phase is resolved).
@@ -256,9 +415,12 @@ def disc_moments(system: DelaySystem, centre: complex, radius: float, *,
     while True:
         theta = 2.0 * np.pi * np.arange(points) / points
         p = centre + radius * np.exp(1j * theta)
-        sign, logabs = normalised_det(system, p)
-        if np.any(logabs < np.log(ON_ROOT_THRESHOLD)):
+        sign, logabs, singular = log_det(system, p)
+        if np.any(singular):
             raise ArgumentCountError(f"circle |p - {centre:.6g}| = {radius:.3g} passes through a root")
+        # f = det M / prod (p - d_i): the poles q = d_i inside are accounted below
+        shift = np.sum(np.log(p[:, None] - system.diagonal[None, :]), axis=1)
+        sign, logabs = sign * np.exp(-1j * shift.imag), logabs - shift.real
         steps = np.angle(np.roll(sign, -1) / sign)
         jumps = np.abs(np.roll(logabs, -1) - logabs)
         if np.max(np.abs(steps)) <= MAX_PHASE_STEP and np.max(jumps) <= 2 * MAX_PHASE_STEP:

@@ -10,10 +10,9 @@ import scipy.sparse.linalg as spla
 
 from ..system import DelaySystem
 from .contour import ArgumentCountError, disc_moments
-from .structure import ZeroRoot
 
 __all__ = ["CLUSTER_TOL", "DENSE_SVD_LIMIT", "Cluster", "RootRefinementError", "clusters", "newton_refine",
-           "realify", "residual", "resolve_cluster", "term_scale", "wanted"]
+           "realify", "residual", "resolve_cluster", "system_scale", "term_scale", "wanted"]
 
 #: Above this many agents residuals are backward errors of the Newton pair, not SVD ratios.
 DENSE_SVD_LIMIT = 600
@@ -28,8 +27,13 @@ class RootRefinementError(ArithmeticError):
 
 
 def newton_refine(system: DelaySystem, lam0: complex, v0: np.ndarray, tol: float, *, dense: bool,
-            max_iter: int = 30) -> tuple[complex, np.ndarray, int]:
-    """Bordered Newton on [M(l) v; c^H v - 1] = 0 with Jacobian [[M(l), M'(l) v], [c^H, 0]]."""
+                  floor: float = 0.0, max_iter: int = 30) -> tuple[complex, np.ndarray, int]:
+    """Bordered Newton on [M(l) v; c^H v - 1] = 0 with Jacobian [[M(l), M'(l) v], [c^H, 0]].
+
+    Stops when |delta lambda| <= tol max(|lambda|, floor); ``floor`` (a fraction of the
+    system's own scale) keeps the test relative for roots near 0 without demanding digits
+    below rounding.
+    """
     n = system.size
     v = np.asarray(v0, dtype=complex)
     v = v / np.linalg.norm(v)
@@ -57,10 +61,11 @@ def newton_refine(system: DelaySystem, lam0: complex, v0: np.ndarray, tol: float
             break
         v = v + step[:n]
         lam = lam + step[n]
-        if abs(step[n]) <= tol * max(1.0, abs(lam)):
+        if abs(step[n]) <= tol * max(abs(lam), floor):
             return lam, v, it
-    m = system.matrix(lam) if dense else system.sparse(lam)
-    res = float(np.linalg.norm(m @ v) / max(np.linalg.norm(v), 1e-300))
+    with np.errstate(all="ignore"):
+        m = system.matrix(lam) if dense else system.sparse(lam)
+        res = float(np.linalg.norm(m @ v) / max(np.linalg.norm(v), 1e-300))
     raise RootRefinementError(complex(lam0), lam, res, max_iter)
 
 
@@ -87,9 +92,20 @@ def residual(system: DelaySystem, lam: complex, v: np.ndarray | None) -> float:
     return float(np.linalg.norm(m @ v, 1) / (scale * np.linalg.norm(v, 1)))
 
 
-#: IGD eigenvalues closer than this (relative to max(1, |lambda|)) are grouped into one cluster;
-#: a defective m-fold root splits them by ~ (discretisation error)^(1/m).
+#: IGD eigenvalues closer than this (relative to their modulus, or to CLUSTER_FLOOR times the
+#: system's scale near 0) are grouped into one cluster; a defective m-fold root splits them by
+#: ~ (discretisation error)^(1/m).
 CLUSTER_TOL = 1e-3
+CLUSTER_FLOOR = 1e-3
+#: The zero root's IGD eigenvalues must lie this much closer to 0 than the next eigenvalue,
+#: else the structural multiplicity is checked by a contour count around 0.
+ZERO_SEPARATION = 0.1
+
+
+def system_scale(system: DelaySystem) -> float:
+    """max_i (|d_i| + sum_e |a_e|): the size of M(0)'s terms, the system's own frequency scale."""
+    return float(max(np.max(np.abs(system.diagonal) + system.gershgorin_radii(0.0)), np.finfo(float).tiny))
+
 
 @dataclass(frozen=True)
 class Cluster:
@@ -97,10 +113,16 @@ class Cluster:
     members: np.ndarray  # its IGD eigenvalues (both half planes for a real cluster)
     vectors: np.ndarray  # (n, size) eigenfunction values at theta = 0 (eigenvectors of M)
     gap: float           # distance from the centre to the nearest IGD eigenvalue outside it
+    zero: bool = False   # the structural zero root (exactly 0)
+    declared: int | None = None   # its multiplicity when the structure states it
+    separated: bool = True        # its members are clearly closer to 0 than any other eigenvalue
 
     @property
     def multiplicity(self) -> int:
-        """IGD eigenvalues in the cluster (for a complex one: those in the upper half plane)."""
+        """The declared zero multiplicity, or the IGD eigenvalues in the cluster (for a complex
+        one: those in the upper half plane)."""
+        if self.zero and self.declared is not None:
+            return int(self.declared)
         return int(self.members.size)
 
     @property
@@ -108,42 +130,59 @@ class Cluster:
         return float(np.max(np.abs(self.members - self.centre))) if self.members.size else 0.0
 
 
-def clusters(lam: np.ndarray, vecs: np.ndarray, scale: float, zr: ZeroRoot) -> list[Cluster]:
-    """Group IGD eigenvalues by single linkage within CLUSTER_TOL; keep the real and upper ones.
+def clusters(lam: np.ndarray, vecs: np.ndarray, zero_multiplicity: int | None, scale: float) -> list[Cluster]:
+    """Group IGD eigenvalues into clusters; keep the real and upper half-plane ones.
 
-    Eigenvalues within 1e-6 scale of 0 form the structural zero root's cluster (exactly 0).
-    Clustering is done on the whole (conjugate-symmetric) set, so a real multiple root whose
-    eigenvalues split into a conjugate pair forms one real cluster.
+    The zero root is set apart first. With a structural multiplicity m (``zero_multiplicity``)
+    exactly the m eigenvalues nearest 0 form it, whatever their size, and every other eigenvalue
+    is an ordinary root: a slow root next to 0 is never absorbed into it. Without one,
+    eigenvalues within 1e-6 ``scale`` of 0 form it (its multiplicity is then counted by the
+    argument principle). The rest are grouped by single linkage within CLUSTER_TOL of their
+    modulus (CLUSTER_FLOOR ``scale`` near 0); a cluster closed under conjugation is real.
     """
     n = vecs.shape[0]
     out = []
     rest = np.ones(lam.size, dtype=bool)
-    if zr.present:
-        near = np.abs(lam) <= 1e-6 * scale
-        rest = ~near
-        members = np.zeros(int(near.sum()) or (zr.multiplicity or zr.geometric_multiplicity or 1), dtype=complex)
-        vec = vecs[:, near][:, :1] if near.any() else np.ones((n, 1), dtype=complex)
-        gap = float(np.min(np.abs(lam[rest]))) if rest.any() else np.inf
-        out.append(Cluster(0j, members, vec, gap))
+    mag = np.abs(lam)
+    if zero_multiplicity is None or zero_multiplicity > 0:
+        if zero_multiplicity:
+            near = np.zeros(lam.size, dtype=bool)
+            near[np.argsort(mag, kind="stable")[:zero_multiplicity]] = True
+        else:
+            near = mag <= 1e-6 * scale
+        if near.any():
+            rest = ~near
+            nxt = float(np.min(mag[rest])) if rest.any() else np.inf
+            separated = bool(np.max(mag[near]) <= ZERO_SEPARATION * nxt)
+            out.append(Cluster(0j, lam[near], vecs[:, near], nxt, zero=True, declared=zero_multiplicity,
+                               separated=separated))
+        elif zero_multiplicity:
+            out.append(Cluster(0j, np.zeros(0, dtype=complex), np.ones((n, 1), dtype=complex), np.inf,
+                               zero=True, declared=zero_multiplicity, separated=False))
+    idx_rest = np.flatnonzero(rest)
     lam_r, vec_r = lam[rest], vecs[:, rest]
-    if lam_r.size:
-        mag = np.maximum(1.0, np.abs(lam_r))
-        dist = np.abs(lam_r[:, None] - lam_r[None, :])
-        close = dist <= CLUSTER_TOL * np.maximum(mag[:, None], mag[None, :])
-        ncomp, label = sp.csgraph.connected_components(sp.csr_matrix(close), directed=False)
-        for c in range(ncomp):
-            idx = np.flatnonzero(label == c)
-            centre = complex(lam_r[idx].mean())
-            if abs(centre.imag) <= 1e-6 * max(scale, abs(centre)):
-                centre = complex(centre.real, 0.0)       # closed under conjugation: a real root
-            elif centre.imag < 0:
-                continue                                  # mirror of an upper cluster
-            others = np.ones(lam.size, dtype=bool)
-            others[np.flatnonzero(rest)[idx]] = False
-            gap = float(np.min(np.abs(lam[others] - centre))) if others.any() else np.inf
-            out.append(Cluster(centre, lam_r[idx], vec_r[:, idx], gap))
+    floor = CLUSTER_FLOOR * scale
+    for g in _single_linkage_floor(lam_r, CLUSTER_TOL, floor):
+        centre = complex(lam_r[g].mean())
+        if abs(centre.imag) <= 1e-6 * max(abs(centre), floor):
+            centre = complex(centre.real, 0.0)       # closed under conjugation: a real root
+        elif centre.imag < 0:
+            continue                                  # mirror of an upper cluster
+        others = np.ones(lam.size, dtype=bool)
+        others[idx_rest[g]] = False
+        gap = float(np.min(np.abs(lam[others] - centre))) if others.any() else np.inf
+        out.append(Cluster(centre, lam_r[g], vec_r[:, g], gap))
     out.sort(key=lambda cl: (-cl.centre.real, -cl.centre.imag))
     return out
+
+
+def _single_linkage_floor(z: np.ndarray, tol: float, floor: float) -> list[np.ndarray]:
+    """Single-linkage groups of z with distance <= tol max(|z_i|, |z_j|, floor)."""
+    from .structure import _single_linkage
+    if z.size == 0:
+        return []
+    # _single_linkage's relative mode measures against max(1, |z|): rescale so that 1 <-> floor
+    return _single_linkage(z / floor, tol, relative=True)
 
 
 def wanted(clusters: list[Cluster], k: int) -> int:
@@ -156,8 +195,8 @@ def wanted(clusters: list[Cluster], k: int) -> int:
     return len(clusters)
 
 
-
-def resolve_cluster(system: DelaySystem, cl: Cluster, *, newton: bool, tol: float, dense: bool) -> list:
+def resolve_cluster(system: DelaySystem, cl: Cluster, *, newton: bool, tol: float, dense: bool,
+                    scale: float) -> list:
     """Rows (root, spectral, refinement, vector, multiplicity) for one IGD cluster (upper half).
 
     A single IGD eigenvalue is Newton-refined. A cluster of several (or one where Newton fails)
@@ -167,16 +206,17 @@ def resolve_cluster(system: DelaySystem, cl: Cluster, *, newton: bool, tol: floa
     Newton-refined as a simple root. When neither works the cluster mean is returned unrefined.
     """
     real = cl.centre.imag == 0.0
+    floor = 1e-8 * scale
     if cl.multiplicity == 1:
         if not newton:
             return [(cl.centre, cl.centre, "none", cl.vectors[:, 0], 1)]
         try:
-            lam, v, _ = newton_refine(system, cl.centre, cl.vectors[:, 0], tol, dense=dense)
+            lam, v, _ = newton_refine(system, cl.centre, cl.vectors[:, 0], tol, dense=dense, floor=floor)
             if abs(lam - cl.centre) <= 0.5 * cl.gap:
                 return [(realify(lam, real), cl.centre, "newton", v, 1)]
         except RootRefinementError:
             pass
-    radius = min(0.25 * cl.gap, 0.25 * max(1.0, abs(cl.centre)))
+    radius = min(0.25 * cl.gap, 0.25 * max(abs(cl.centre), CLUSTER_FLOOR * scale))
     disc = None
     if cl.spread <= 0.25 * radius:
         try:
@@ -193,8 +233,8 @@ def resolve_cluster(system: DelaySystem, cl: Cluster, *, newton: bool, tol: floa
         row = (complex(start), complex(start), "none", cl.vectors[:, i], 1)
         if newton:
             try:
-                lam, v, _ = newton_refine(system, start, cl.vectors[:, i], tol, dense=dense)
-                row = (realify(lam, abs(start.imag) <= 1e-12 * max(1.0, abs(start))), complex(start),
+                lam, v, _ = newton_refine(system, start, cl.vectors[:, i], tol, dense=dense, floor=floor)
+                row = (realify(lam, abs(start.imag) <= 1e-12 * max(abs(start), floor)), complex(start),
                        "newton", v, 1)
             except RootRefinementError:
                 pass
@@ -204,9 +244,6 @@ def resolve_cluster(system: DelaySystem, cl: Cluster, *, newton: bool, tol: floa
 
 def realify(lam: complex, real: bool) -> complex:
     lam = complex(lam)
-    if real or abs(lam.imag) <= 1e-12 * max(1.0, abs(lam)):
+    if real or abs(lam.imag) <= 1e-12 * abs(lam):
         return complex(lam.real, 0.0)
     return lam
-
-
-

@@ -1,28 +1,121 @@
-"""The k rightmost characteristic roots of a delay system, validated by the argument principle."""
+"""The k rightmost characteristic roots of a delay system, complete right of a certified line.
+
+Structure first: det M(p) is the product of the determinants of the strongly connected
+components' blocks (:func:`~.structure.decompose`), so the roots are the union of the blocks'
+roots, multiplicities added. Each block is solved by the cheapest method its determinant allows:
+
+* "structure": a block p - d_i (one state, no self-coupling) has the exact root d_i;
+* "lambert-w": a block with one delay and a uniform diagonal, (p - d) I - e^{-tau p} A, has the
+  Lambert-W roots of its scalar factors (:mod:`.closedform`), complete right of a branch bound;
+* "igd-dense" / "igd-sparse-shift-invert": every other block gets a Chebyshev collocation of its
+  own infinitesimal generator (its own tau_max, nodes sized to the roots it must resolve), dense
+  LAPACK when small, shift-invert Arnoldi through an N_c x N_c solve when large
+  (:mod:`.collocation`), then Newton or contour refinement (:mod:`.refine`).
+
+Completeness: the k rightmost roots over all blocks fix a line between the k-th and the next
+root. Every root right of it is accounted for, block by block: exact blocks and Lambert-W
+enumerations by construction, collocated blocks by an argument-principle count of their own
+determinant on the box of proven bounds (:func:`~.contour.argument_count`) or, for blocks too
+large to sample, by shift-invert discs covering the strip up to the proven vertical bound
+(:mod:`.krylov`).
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass
+import contextlib
+import sys
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..system import DelaySystem, as_system
-from .collocation import (DENSE_IGD_LIMIT, default_shifts, dense_spectrum, first_modulus, nodes_for,
-                          sparse_spectrum)
-from .contour import ArgumentCount, argument_count
-from .refine import (DENSE_SVD_LIMIT, Cluster, RootRefinementError, clusters as make_clusters,
-                     newton_refine, realify, residual, resolve_cluster, wanted)
-from .structure import ZeroRoot
+from .closedform import lambert_component_roots
+from .collocation import DENSE_IGD_LIMIT, SPECTRAL_TARGET, dense_spectrum, nodes_for
+from .contour import ARG_DENSE_LIMIT, ARG_SPARSE_LIMIT, ArgumentCount, ArgumentCountError, argument_count, disc_moments
+from .krylov import KrylovCover, krylov_candidates
+from .refine import (DENSE_SVD_LIMIT, Cluster, RootRefinementError, clusters as make_clusters, newton_refine,
+                     realify, residual, resolve_cluster, system_scale, wanted)
+from .structure import Component, ZeroMultiplicityError, ZeroRoot
 
-__all__ = ["RootsResult", "SpectrumIncompleteError", "rightmost_roots"]
+__all__ = ["ComponentCheck", "Completeness", "RootsResult", "SpectrumIncompleteError", "rightmost_roots"]
+
+#: Two roots closer than this (relative to max(1, |p|)) are one root: below the accuracy of any
+#: root reported (residual <= 1e-10), so two blocks' copies of one value cannot be told apart.
+MERGE_TOL = 1e-10
+#: Above this many states a block's roots are not Newton-refined (each step would need a sparse LU
+#: of M(lambda)); its generator is collocated to KRYLOV_TARGET instead.
+NEWTON_LIMIT = 3000
+KRYLOV_TARGET = 1e-13
+#: Attempts per collocated block before SpectrumIncompleteError.
+ATTEMPTS = 4
 
 
 class SpectrumIncompleteError(ArithmeticError):
     """The argument principle counts more roots right of a line than the discretisation found."""
 
-    def __init__(self, line: float, counted: int, found: int):
+    def __init__(self, line: float, counted: int, found: int, where: str = ""):
         self.line, self.counted, self.found = line, counted, found
         super().__init__(f"{counted} roots lie right of Re p = {line:.6g} by the argument principle "
-                         f"but the collocation found {found}")
+                         f"but the collocation found {found}" + (f" ({where})" if where else ""))
+
+
+@dataclass(frozen=True)
+class ComponentCheck:
+    """How the roots of one block right of the validation line were accounted for.
+
+    Attributes
+    ----------
+    component : int
+        Its position in topological order (``system.spectral_components``).
+    states : int
+        Its size.
+    kind : str
+        "exact", "lambert" or "general" (:data:`~.structure.COMPONENT_KINDS`).
+    method : str
+        "exact" (the block's single root), "enumeration" (every Lambert-W branch right of the
+        branch bound), "argument-principle" (a count of the block's det on the box of proven
+        bounds), "krylov-cover" (shift-invert discs covering the strip up to the proven
+        vertical bound) or "none" (``validate=False``).
+    count : int
+        Roots of the block right of the line, with multiplicity.
+    detail : ArgumentCount or KrylovCover or None
+    """
+
+    component: int
+    states: int
+    kind: str
+    method: str
+    count: int
+    detail: object = None
+
+
+@dataclass(frozen=True)
+class Completeness:
+    """Every root right of ``line`` is listed: the count per block and how it was established.
+
+    Attributes
+    ----------
+    line : float
+        Between the last root returned and the next one.
+    count : int
+        Roots right of the line over all blocks, with multiplicity (the returned ones plus any
+        cut-off conjugate-free remainder: equal to the sum of the multiplicities right of it).
+    parts : tuple of ComponentCheck
+        Only blocks with a root right of the line, or whose check sampled anything.
+    """
+
+    line: float
+    count: int
+    parts: tuple = ()
+
+    @property
+    def methods(self) -> tuple[str, ...]:
+        return tuple(sorted({p.method for p in self.parts}))
+
+    @property
+    def points(self) -> int:
+        """det M evaluations of the argument-principle counts."""
+        return sum(p.detail.points for p in self.parts if isinstance(p.detail, ArgumentCount))
 
 
 @dataclass(frozen=True)
@@ -32,44 +125,49 @@ class RootsResult:
     Attributes
     ----------
     roots : (K,) complex array
-        Distinct roots (a multiple root appears once, see ``multiplicities``), real part descending (ties: nonnegative imaginary part first). K = k,
-        or k + 1 when the k-th root's complex conjugate would otherwise be cut off. The zero root,
-        when present, is exactly 0 and counts towards k.
+        Distinct roots (a multiple root appears once, see ``multiplicities``), real part
+        descending (ties: nonnegative imaginary part first). K = k, or k + 1 when the k-th
+        root's complex conjugate would otherwise be cut off (more when roots tie in real part).
+        The zero root, when present, is exactly 0 and counts towards k.
     spectral_roots : (K,) complex array
-        The same roots as IGD eigenvalues before refinement (cluster means for multiple roots,
-        which split by ~ error^(1/m) when defective).
+        The same roots before refinement: the IGD eigenvalues (cluster means for multiple roots,
+        which split by ~ error^(1/m) when defective), or the exact / closed-form values.
     residuals : (K,) array
-        ``residual_kind`` of M(root): sigma_min(M) divided by the size of M's terms
-        (|lambda| + max_i (|d_i| + sum_e |a_e e^{-tau_e lambda}|), see
-        :func:`~.refine.term_scale`) up to DENSE_SVD_LIMIT states, or the backward error
-        ||M v||_1 / (term scale ||v||_1) above.
+        ``residual_kind`` of M(root): sigma_min(M_c) divided by the size of M_c's terms (see
+        :func:`~.refine.term_scale`) for the block M_c the root belongs to, up to
+        DENSE_SVD_LIMIT states, or the backward error ||M_c v||_1 / (term scale ||v||_1) above.
+        It bounds the same quantity for the whole M (block triangular: a null vector of M_c
+        extends to an approximate null vector of M with the same residual, and M's terms are at
+        least M_c's). 0 for exact roots and the structural zero root.
     residual_kind : str
     multiplicities : (K,) int array
-        Algebraic multiplicity (order of vanishing of det M). 1 for a Newton-refined root; for a
-        cluster of IGD eigenvalues, the argument-principle count of zeros of det M in a small
-        circle around it (the snapped zero root: the number of IGD eigenvalues at 0).
-        ``validation.count`` is compared with the SUM of these (conjugates listed separately).
+        Algebraic multiplicity (order of vanishing of det M), summed over blocks.
     refined : (K,) bool array
-        Refined beyond the IGD eigenvalue: ``refinement`` is "newton" or "contour".
+        ``refinement`` is not "none".
     refinement : (K,) str array
-        "newton" (bordered Newton, quadratic: simple roots), "contour" (a multiple root placed at
-        the mean of the zeros in its circle, sum z = (1 / 2 pi i) oint p f'/f dp from the FFT of
-        log det M; Newton's bordered system is singular there), "zero" (the structural zero
-        root, exactly 0) or "none" (``newton=False``, or neither method applied: the IGD value).
+        "exact" (a block's exact or closed-form root), "newton" (bordered Newton, quadratic:
+        simple roots), "contour" (a multiple root placed at the mean of the zeros in its circle,
+        from the FFT of log det M), "zero" (the structural zero root, exactly 0) or "none"
+        (``newton=False``, large blocks or neither method applied: the IGD value).
+    methods : (K,) str array
+        How each root was found: "structure", "lambert-w", "igd-dense" or
+        "igd-sparse-shift-invert" ("+"-joined when blocks share a root).
     zero_root : ZeroRoot
     spectral_abscissa : float
         Largest real part among the roots other than the zero root (-inf if there are none).
     method : str
-        "igd-dense" (numpy/LAPACK eig) or "igd-sparse-shift-invert" (ARPACK), "+newton".
+        The methods used, "+"-joined, with "+newton" when any root was Newton-refined.
     nodes : int
-        Chebyshev nodes N (N + 1 collocation points on [-tau_max, 0]).
+        The largest Chebyshev node count N of the collocated blocks (0 if none).
     shifts : tuple of complex
-        Shift-invert targets of the sparse path (empty for the dense path).
-    validation : ArgumentCount or None
-        Argument-principle count of the roots right of the line between the last returned root
-        and the next one; equal to the number of IGD eigenvalues there (else
-        SpectrumIncompleteError was raised).
+        Shift-invert targets used (empty without the sparse path).
+    validation : Completeness or None
+        None when ``validate`` is False.
     which, leader, k, tol : inputs.
+    components : int
+        Strongly connected components of the coupling graph (blocks of M).
+    seconds : float
+        Wall time of the computation.
     """
 
     roots: np.ndarray
@@ -84,48 +182,325 @@ class RootsResult:
     method: str
     nodes: int
     shifts: tuple
-    validation: ArgumentCount | None
-    which: str
+    validation: Completeness | None
+    which: str | None
     leader: bool
     k: int
     tol: float
+    methods: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=str))
+    components: int = 1
+    seconds: float = 0.0
 
 
-#: IGD eigenvalues closer than this (relative to max(1, |lambda|)) are grouped into one cluster;
-#: a defective m-fold root splits them by ~ (discretisation error)^(1/m). Each cluster of two or
-#: more is then resolved by the argument principle on a circle around it (:func:`_disc_moments`).
+# ------------------------------------------------------------------------------ thread policy
+_CONTROLLER = None
 
+
+@contextlib.contextmanager
+def _quiet_blas():
+    """One BLAS thread while the spectrum is computed: its matrices are small (blocks, Chebyshev
+    nodes, stacks of contour matrices), where threading costs more than it gives; on a busy
+    2-core machine a stack of 128 complex 100 x 100 determinants took 1.9 s with OpenBLAS's
+    default threads and 0.03 s with one (benchmarks/bench_roots.py measures both)."""
+    global _CONTROLLER
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:                                  # pragma: no cover - a declared dependency
+        yield
+        return
+    if _CONTROLLER is None:
+        _CONTROLLER = ThreadpoolController()
+    with _CONTROLLER.limit(limits=1, user_api="blas"):
+        yield
+
+
+class _Progress:
+    """A tqdm counter on stderr that appears only when the work lasts more than 2 s."""
+
+    def __init__(self, enabled: bool, desc: str):
+        self.bar = None
+        if enabled:
+            try:
+                from tqdm import tqdm
+                self.bar = tqdm(desc=desc, unit=" step", delay=2.0, file=sys.stderr, leave=False)
+            except ImportError:                          # pragma: no cover - a declared dependency
+                self.bar = None
+
+    def tick(self, note: str | None = None):
+        if self.bar is not None:
+            if note:
+                self.bar.set_postfix_str(note, refresh=False)
+            self.bar.update(1)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+# ------------------------------------------------------------------------------ root records
+@dataclass
+class _Root:
+    value: complex
+    multiplicity: int
+    spectral: complex
+    refinement: str
+    method: str
+    vector: np.ndarray | None
+    component: int
+    residual: float | None = None
+    parts: tuple = ()           # every block holding this root, when blocks share it
+
+    def __post_init__(self):
+        if not self.parts:
+            self.parts = (self.component,)
+
+
+def _conjugates(rows: list) -> list:
+    out = []
+    for r in rows:
+        out.append(r)
+        if r.value.imag > 0:
+            out.append(_Root(r.value.conjugate(), r.multiplicity, r.spectral.conjugate(), r.refinement, r.method,
+                             None if r.vector is None else r.vector.conj(), r.component, r.residual))
+    return out
+
+
+def _sort_key(r):
+    return (-r.value.real, -r.value.imag)
+
+
+# ------------------------------------------------------------------------------ the blocks
+class _Block:
+    """One component's roots, computed on demand and complete right of ``bound``."""
+
+    def __init__(self, comp: Component):
+        self.comp = comp
+        self.rows: list[_Root] = []        # roots found (both half planes), refined
+        self.extra: list[_Root] = []       # further candidates (unrefined, both half planes)
+        self.bound = np.inf                # every root not in rows/extra has Re <= bound (if known)
+        self.nodes = 0
+        self.shifts: tuple = ()
+        self.cover: KrylovCover | None = None
+        self.wanted = 0
+
+    def values(self):
+        return self.rows
+
+
+class _Exact(_Block):
+    def solve(self, k: int, ctx) -> None:
+        c = self.comp
+        d = complex(c.diagonal)
+        zero = c.zero_multiplicity == 1
+        self.rows = [_Root(0j if zero else d, 1, d, "zero" if zero else "exact", "structure", None, c.index, 0.0)]
+        self.bound = -np.inf
+        self.wanted = k
+
+
+class _Lambert(_Block):
+    def solve(self, k: int, ctx, line: float | None = None) -> None:
+        c = self.comp
+        roots, mults, bound = lambert_component_roots(c, k=k, line=line, merge_tol=MERGE_TOL)
+        zero = c.zero_multiplicity
+        if zero is None:
+            # no structural order: the closed form is exact to rounding, so a root that small is 0
+            near = np.flatnonzero(np.abs(roots) <= 1e-8 * system_scale(c.system))
+            zero = int(mults[near[0]]) if near.size else 0
+        rows = []
+        snapped = False
+        if zero:
+            i = int(np.argmin(np.abs(roots)))
+            if mults[i] != zero or abs(roots[i]) > 1e-8 * system_scale(c.system):
+                raise ZeroMultiplicityError(
+                    f"{c.system.name}: the structure gives a zero root of order {zero}, but the nearest "
+                    f"Lambert-W root is {roots[i]:.3g} of multiplicity {mults[i]}")
+            snapped = i
+        for i, (r, m) in enumerate(zip(roots.tolist(), mults.tolist())):
+            if zero and i == snapped:
+                rows.append(_Root(0j, m, r, "zero", "lambert-w", None, c.index, 0.0))
+            else:
+                rows.append(_Root(r, m, r, "exact", "lambert-w", None, c.index))
+        rows.sort(key=_sort_key)
+        self.rows, self.bound, self.wanted = rows, bound, k
+
+
+class _General(_Block):
+    """A block for the collocated generator: dense IGD, or shift-invert Arnoldi when large."""
+
+    def __init__(self, comp: Component, opts: dict, seed: int):
+        super().__init__(comp)
+        self.opts, self.seed = opts, seed
+        self.attempt = 0
+        sub = comp.system
+        self.sub = sub
+        self.scale = system_scale(sub)
+        self.large = sub.size > NEWTON_LIMIT
+        self.dense_newton = sub.size <= ARG_DENSE_LIMIT
+        self.certify = "argument-principle" if sub.size <= ARG_SPARSE_LIMIT else "krylov-cover"
+        self.method_label = ""
+
+    def solve(self, k: int, ctx) -> None:
+        sub, opts = self.sub, self.opts
+        if sub.tau_max <= 0.0:
+            raise ValueError(f"{sub.name} has no delayed entries; its roots are the eigenvalues of A_0")
+        self.wanted = k
+        zero = self.comp.zero_multiplicity
+        method = opts["method"]
+        nodes = opts["nodes"]
+        grow = 2 ** self.attempt
+        rng = np.random.default_rng([self.seed, self.comp.index, self.attempt])
+        target = KRYLOV_TARGET if self.large else SPECTRAL_TARGET
+        first = 2.0 * np.pi * np.ceil(k / sub.size) / sub.tau_max
+        N = int(nodes) if nodes is not None else nodes_for(first, sub.tau_max)
+        use_dense = method == "dense" or (method is None and opts["shifts"] is None
+                                         and sub.size * (N + 1) <= DENSE_IGD_LIMIT)
+        if use_dense:
+            for _ in range(8):
+                lam, vec = dense_spectrum(sub, N)
+                ctx.tick("dense IGD")
+                cls = make_clusters(lam, vec, zero, self.scale)
+                m = wanted(cls, k)
+                if nodes is not None or not cls:
+                    break
+                need = nodes_for(1.25 * max(abs(cl.centre) for cl in cls[:m + 1]), sub.tau_max)
+                if need <= N:
+                    break
+                N = need
+                if method is None and sub.size * (N + 1) > DENSE_IGD_LIMIT:
+                    use_dense = False
+                    break
+        if not use_dense:
+            cover = self.certify == "krylov-cover" or self.attempt >= 1
+            lam, vec, N, used, cov = krylov_candidates(
+                sub, k, nodes=nodes, zero=zero or 0, rng=rng, cover=cover and opts["shifts"] is None,
+                shifts=opts["shifts"], nev=max(3 * k + 20, 50) * grow, target=target,
+                tick=lambda: ctx.tick("shift-invert"))
+            self.shifts, self.cover = used, cov
+            cls = make_clusters(lam, vec, zero, self.scale)
+            m = wanted(cls, k)
+        self.nodes = N
+        self.method_label = "igd-dense" if use_dense else "igd-sparse-shift-invert"
+        rows = self._resolve(cls[:m], ctx)
+        rest = []
+        for cl in cls[m:]:
+            mult = cl.multiplicity
+            rest.append(_Root(cl.centre, mult, cl.centre, "none", self.method_label,
+                              cl.vectors[:, 0] if cl.vectors.shape[1] else None, self.comp.index))
+        self.rows = sorted(_conjugates(rows), key=_sort_key)
+        self.extra = sorted(_conjugates(rest), key=_sort_key)
+        self.bound = np.inf        # known only after the validation at a line
+
+    def _resolve(self, cls: list[Cluster], ctx) -> list[_Root]:
+        sub, opts = self.sub, self.opts
+        newton = opts["newton"] and not self.large
+        out = []
+        for cl in cls:
+            if cl.zero:
+                out.append(self._zero_row(cl))
+                continue
+            for lam, spec, how, v, mult in resolve_cluster(sub, cl, newton=newton, tol=opts["tol"],
+                                                           dense=self.dense_newton, scale=self.scale):
+                out.append(_Root(complex(lam), int(mult), complex(spec), how, self.method_label, v, self.comp.index))
+        # Newton from two clusters may reach one root: keep it once
+        distinct = []
+        for r in out:
+            if all(abs(r.value - o.value) > 1e-8 * max(abs(r.value), 1e-8 * self.scale) or r.refinement == "zero"
+                   for o in distinct):
+                distinct.append(r)
+        return distinct
+
+    def _zero_row(self, cl: Cluster) -> _Root:
+        """The zero root: the declared order, checked by a contour count around 0 when the
+        eigenvalues taken for it are not clearly apart from the rest; counted when undeclared."""
+        sub = self.sub
+        mult = cl.declared
+        if mult is None or not cl.separated:
+            radius = 0.5 * min(cl.gap, max(np.max(np.abs(cl.members)) * 1e3 if cl.members.size else 0.0,
+                                           1e-6 * self.scale)) if np.isfinite(cl.gap) else 1e-3 * self.scale
+            if mult is not None:
+                radius = 0.5 * cl.gap if np.isfinite(cl.gap) else 1e-3 * self.scale
+            try:
+                disc = disc_moments(sub, 0j, radius)
+            except ArgumentCountError as exc:
+                raise ZeroMultiplicityError(f"{sub.name}: the order of the zero root could not be counted "
+                                            f"({exc})") from None
+            if mult is not None and disc.count != mult:
+                raise ZeroMultiplicityError(
+                    f"{sub.name}: the structure gives a zero root of order {mult}, but "
+                    f"{disc.count} roots lie within {radius:.3g} of 0 by the argument principle")
+            mult = disc.count
+        vec = cl.vectors[:, 0] if cl.vectors.shape[1] else None
+        return _Root(0j, int(mult), 0j, "zero", self.method_label, vec, self.comp.index, 0.0)
+
+    # -------------------------------------------------------------- validation
+    def validate(self, line: float, ctx) -> ComponentCheck:
+        """Count this block's roots right of ``line`` and compare with those found."""
+        found = [r for r in self.rows + self.extra if r.value.real > line]
+        expected = sum(r.multiplicity for r in found)
+        if self.certify == "krylov-cover" and self.cover is not None:
+            if self.cover.line > line:
+                raise SpectrumIncompleteError(line, -1, expected, f"{self.sub.name}: the shift-invert cover "
+                                              f"reaches only Re p = {self.cover.line:.6g}")
+            self.bound = line
+            return ComponentCheck(self.comp.index, self.sub.size, "general", "krylov-cover", expected, self.cover)
+        known = self._deflation(line)
+        count = argument_count(self.sub, line, None, deflate=known)
+        ctx.tick("argument principle")
+        if count.count != expected:
+            raise SpectrumIncompleteError(line, count.count, expected, self.sub.name)
+        self.bound = line
+        return ComponentCheck(self.comp.index, self.sub.size, "general", "argument-principle", count.count, count)
+
+    def _deflation(self, line: float) -> np.ndarray:
+        """Roots to divide out for the count: every root and candidate found (repeated by
+        multiplicity), the candidates near the line Newton-refined, so that only roots the
+        collocation missed make the sampled phase turn quickly."""
+        known = [np.repeat([r.value for r in self.rows], [r.multiplicity for r in self.rows])]
+        band = max(0.5 * abs(line), 0.5 * self.scale * 1e-3, 0.5)
+        for r in self.extra:
+            value = r.value
+            if (abs(value.real - line) <= band and r.multiplicity == 1 and r.vector is not None
+                    and value.imag >= 0 and not self.large):
+                try:
+                    new, _, _ = newton_refine(self.sub, value, r.vector, self.opts["tol"], dense=self.dense_newton,
+                                              floor=1e-8 * self.scale)
+                    if abs(new - value) <= 1e-4 * max(1.0, abs(value)):
+                        value = realify(new, value.imag == 0)
+                except RootRefinementError:
+                    pass
+            if r.value.imag > 0:
+                known.append(np.repeat([value, value.conjugate()], r.multiplicity))
+            elif r.value.imag == 0:
+                known.append(np.repeat([value], r.multiplicity))
+        return np.concatenate(known).astype(complex)
+
+
+# ------------------------------------------------------------------------------ the entry point
 def rightmost_roots(system, *, which: str | None = None, leader: bool | None = None, k: int = 10,
                     nodes: int | None = None, newton: bool = True, tol: float = 1e-12,
-                    validate: bool = True, method: str | None = None,
-                    shifts=None) -> RootsResult:
+                    validate: bool = True, method: str | None = None, shifts=None,
+                    structure: bool = True, progress: bool = True,
+                    rng: np.random.Generator | None = None) -> RootsResult:
     """The k rightmost roots of det M(p) = 0 (M(p) = pI + D_x + G - X_T(p) of eq. 15 / 4 / 25 for
     a network system, pI - A_0 - sum A_k e^{-tau_k p} for any :class:`DelaySystem`).
 
-    Method: Chebyshev collocation of the infinitesimal generator of
-    x'(t) = -(D_x + G) x(t) + sum_links x_ij e_i e_j^T x(t - T_ij) on [-tau_max, 0]
-    (Breda-Maset-Vermiglio); eigenvalues within CLUSTER_TOL (relative) are grouped. A lone
-    eigenvalue gets bordered Newton refinement on M(lambda) v = 0. A group (a multiple root:
-    repeated in-degree weights of agents alone in their strongly connected components make
-    det M contain (p + c)^m) is resolved by the argument principle on a circle around it:
-    the count of zeros inside is the multiplicity, and, when the power sums show they coincide,
-    their mean is the root; otherwise its members are Newton-refined as distinct roots. Then
-    (``validate``) an argument-principle count of the roots right of the line midway between
-    the last returned root and the next candidate must equal the sum of the multiplicities
-    there. Known roots are divided out of det M for that count, so
-    the contour sampling only has to resolve roots the collocation missed.
+    Method (module docstring): split det M over the strongly connected components; exact roots
+    and Lambert-W closed forms where a block allows, Chebyshev collocation of the block's
+    infinitesimal generator on [-tau_c, 0] (Breda-Maset-Vermiglio) otherwise. IGD eigenvalues
+    within CLUSTER_TOL are grouped; the structural zero root takes exactly as many eigenvalues
+    nearest 0 as its order; a lone eigenvalue gets bordered Newton refinement on
+    M(lambda) v = 0; a group (a multiple root) is resolved by the argument principle on a circle
+    around it (its count is the multiplicity and, when the power sums show the zeros coincide,
+    their mean is the root). Then (``validate``) every root right of the line between the last
+    returned root and the next one is accounted for, block by block (:class:`Completeness`).
 
-    Node rule (``nodes=None``): N = :func:`nodes_for` (modulus, tau_max), the fewest Chebyshev
-    nodes that interpolate exp(lambda theta) on [-tau_max, 0] to SPECTRAL_TARGET for
-    |lambda| <= modulus. The first pass takes modulus = 2 pi ceil(k / n) / tau_max (one
-    Lambert-W branch, |Im| ~ 2 pi / tau, per n roots); the pass is repeated with
-    modulus = 1.25 max |lambda| over the wanted roots and the next candidate whenever that asks
-    for more nodes.
-
-    Large problems (n (N + 1) > DENSE_IGD_LIMIT) use the sparse IGD matrix with shift-invert
-    ARPACK (sparse LU, minimum-degree ordering) at a real shift 0.1 median(c_i) right of the
-    imaginary axis; if the argument count shows a miss, the number of eigenvalues per shift is
-    doubled (first retry), then doubled again with shifts up the imaginary axis added.
+    Node rule (``nodes=None``): N = :func:`~.collocation.nodes_for` (modulus, tau_c), the fewest
+    Chebyshev nodes that interpolate exp(lambda theta) on [-tau_c, 0] to SPECTRAL_TARGET for
+    |lambda| <= modulus; first modulus = 2 pi ceil(k / N_c) / tau_c (one Lambert-W branch per
+    N_c roots), raised to 1.25 max |lambda| over the wanted roots and the next candidate when
+    that asks for more nodes. Blocks with N_c (N + 1) > DENSE_IGD_LIMIT use shift-invert Arnoldi
+    (:class:`~.collocation.ShiftInvert`); blocks above NEWTON_LIMIT states are collocated to
+    KRYLOV_TARGET instead of Newton-refined.
 
     Parameters
     ----------
@@ -138,146 +513,221 @@ def rightmost_roots(system, *, which: str | None = None, leader: bool | None = N
         Number of DISTINCT roots wanted: a multiple root counts once whatever its multiplicity
         (the zero root counts; a conjugate pair is not split).
     nodes : int, optional
-        Fix N instead of the rule.
+        Fix N for every collocated block instead of the rule.
     newton : bool
         Refine with Newton (else the IGD eigenvalues are returned; residuals still computed).
     tol : float
-        Newton stops when |delta lambda| <= tol max(1, |lambda|).
+        Newton stops when |delta lambda| <= tol |lambda| (or tol times a small fraction of the
+        block's scale near 0).
     validate : bool
-        Run the argument-principle check (a contour of det M evaluations).
+        Account for every root right of the line (:class:`Completeness`).
     method : {"dense", "sparse"}, optional
-        Default: dense eig when n (N + 1) <= DENSE_IGD_LIMIT, else sparse shift-invert.
+        Force the collocated blocks' eigenvalue method; default by size.
     shifts : sequence of complex, optional
-        Shift-invert targets for the sparse path (default above).
+        Shift-invert targets for the sparse path (default: placed by the method).
+    structure : bool
+        Split det M over the strongly connected components (default). False treats the whole
+        system as one collocated block (the plain approach; for cross-checks).
+    progress : bool
+        Show a progress counter on stderr when the work lasts more than 2 s.
+    rng : numpy.random.Generator, optional
+        Seeds the Arnoldi start vectors (default: a fixed seed, so the same input gives the
+        same bytes).
 
     Raises
     ------
     SpectrumIncompleteError
-        The argument principle counts roots right of the line that the collocation missed.
+        A block's roots right of the line could not all be found.
+    ZeroMultiplicityError
+        The zero root's order found numerically contradicts its structural order.
     """
     if isinstance(k, bool) or int(k) != k or k < 1:
         raise ValueError(f"k must be a positive whole number, got {k!r}")
     if method not in (None, "dense", "sparse"):
         raise ValueError(f"method must be 'dense' or 'sparse', got {method!r}")
     system = as_system(system, which, leader)
-    which, leader = system.which, system.leader
-    zr = system.zero_root
     if system.tau_max <= 0.0:
         raise ValueError(f"{system.name} has no delayed entries; its roots are the eigenvalues of A_0")
-    scale = max(1.0, float(np.max(np.abs(system.diagonal))))
-    N = int(nodes) if nodes is not None else nodes_for(first_modulus(system, k), system.tau_max)
-    attempts = 1 if shifts is not None else 3
-    found = np.empty(0, dtype=complex)
-    for attempt in range(attempts):
-        nev = max(3 * k + 20, 50) * 2 ** attempt
-        for _ in range(6):
-            use_dense = method == "dense" or (method is None and system.size * (N + 1) <= DENSE_IGD_LIMIT)
-            if use_dense:
-                lam, vec = dense_spectrum(system, N)
-                shift_list: tuple = ()
-            else:
-                shift_list = (tuple(complex(z) for z in shifts) if shifts is not None
-                              else default_shifts(system, attempt, found))
-                lam, vec = sparse_spectrum(system, N, shift_list, nev=nev)
-            found = lam
-            clusters = make_clusters(lam, vec, scale, zr)
-            m = wanted(clusters, k)
-            if nodes is not None:
-                break
-            need = nodes_for(1.25 * max(abs(cl.centre) for cl in clusters[:m + 1]), system.tau_max)
-            if need <= N:
-                break
-            N = need
-        result, cut = _refine(system, clusters, m, k, zr, newton=newton, tol=tol)
-        roots, mults = result[0], result[3]
-        validation = None
-        following = [c[0].real for c in cut] + [cl.centre.real for cl in clusters[m:m + 1]]
-        if validate and following:
-            line = 0.5 * (float(np.min(roots.real)) + max(following))
-            deflate = _known_roots(system, clusters[m:], roots, mults, cut, line, tol)
-            validation = argument_count(system, line, None, deflate=deflate)
-            # the sum of multiplicities of every root and candidate right of the line
-            expected = (int(np.sum(mults[roots.real > line]))
-                        + sum(c[1] for c in cut if c[0].real > line)
-                        + sum(cl.multiplicity * (2 if cl.centre.imag > 0 else 1)
-                              for cl in clusters[m:] if cl.centre.real > line))
-            if validation.count != expected:
-                if use_dense or attempt == attempts - 1:
-                    raise SpectrumIncompleteError(line, validation.count, expected)
-                continue
+    seed = int((rng if rng is not None else np.random.default_rng(0)).integers(2 ** 62))
+    opts = dict(nodes=nodes, newton=newton, tol=float(tol), method=method,
+                shifts=None if shifts is None else tuple(complex(z) for z in shifts))
+    t0 = time.perf_counter()
+    ctx = _Progress(progress, f"roots of {system.name}")
+    try:
+        with _quiet_blas():
+            return _rightmost(system, int(k), opts, seed, validate, ctx, t0, structure)
+    finally:
+        ctx.close()
+
+
+def _rightmost(system: DelaySystem, k: int, opts: dict, seed: int, validate: bool, ctx, t0: float,
+               structure: bool) -> RootsResult:
+    zr = system.zero_root
+    blocks = []
+    comps = system.spectral_components if structure else (
+        Component(index=0, states=np.arange(system.size), kind="general", zero_multiplicity=zr.multiplicity,
+                  system=system),)
+    for comp in comps:
+        if comp.kind == "exact":
+            blocks.append(_Exact(comp))
+        elif comp.kind == "lambert" and opts["method"] is None and opts["nodes"] is None:
+            blocks.append(_Lambert(comp))
+        else:
+            blocks.append(_General(comp, opts, seed))
+    for b in blocks:
+        b.solve(k, ctx)
+    checks = None
+    for _ in range(ATTEMPTS * max(1, len(blocks))):
+        kept, line, rest_max = _select(blocks, k)
+        # a closed form must be complete right of the line
+        short = [b for b in blocks if isinstance(b, _Lambert) and b.bound >= line]
+        if short:
+            for b in short:
+                b.solve(k, ctx, line=line - (kept[-1].value.real - line))
+            continue
+        if not validate:
+            break
+        try:
+            checks = _validate(blocks, kept, line, ctx)
+            break
+        except (SpectrumIncompleteError, ArgumentCountError) as exc:
+            failed = getattr(exc, "block", None)
+            retry = [b for b in blocks if isinstance(b, _General) and (failed is None or b is failed)]
+            retry = [b for b in retry if b.attempt + 1 < ATTEMPTS]
+            if not retry:
+                raise
+            for b in retry:
+                b.attempt += 1
+                b.solve(2 * b.wanted, ctx)
+    else:
+        raise SpectrumIncompleteError(line, -1, -1, "no line with every block complete was found")
+    return _result(system, blocks, kept, line, checks, zr, k, opts, t0)
+
+
+def _select(blocks, k: int):
+    """The k rightmost distinct roots over the blocks (merged across blocks), and the line
+    midway between the last of them and the next root or candidate."""
+    merged = _merge([r for b in blocks for r in b.rows])
+    candidates = [r for b in blocks for r in b.extra]
+    keep = min(k, len(merged))
+    while keep < len(merged) and merged[keep - 1].value.imag > 0:
+        keep += 1                                              # do not split a conjugate pair
+    def next_real(start):
+        others = [r.value.real for r in merged[start:]] + [r.value.real for r in candidates]
+        others += [b.bound for b in blocks if isinstance(b, _Lambert) and np.isfinite(b.bound)]
+        return max(others) if others else -np.inf
+    while True:
+        last = min(r.value.real for r in merged[:keep])
+        rest = next_real(keep)
+        tie = 1e-8 * max(abs(last), 1e-6)
+        if keep < len(merged) and rest >= last - tie and merged[keep].value.real >= last - tie:
+            keep += 1                                          # roots that tie in real part go together
+            while keep < len(merged) and merged[keep - 1].value.imag > 0:
+                keep += 1
+            continue
         break
-    roots, spectral, refinement, mults, residuals = result
-    refined = np.isin(refinement, ("newton", "contour"))
+    if np.isfinite(rest):
+        line = 0.5 * (last + rest)
+    else:
+        line = last - max(1.0, abs(last))
+    return merged[:keep], line, rest
+
+
+def _merge(rows: list) -> list:
+    """One record per distinct root over the blocks, multiplicities added, sorted."""
+    rows = sorted(rows, key=_sort_key)
+    out: list = []
+    for r in rows:
+        for o in out[-8:]:
+            if abs(o.value - r.value) <= MERGE_TOL * max(1.0, abs(r.value)):
+                o.multiplicity += r.multiplicity
+                if r.method not in o.method.split("+"):
+                    o.method = o.method + "+" + r.method
+                o.residual = None if (o.residual is None or r.residual is None) else max(o.residual, r.residual)
+                o.parts = o.parts + (r.component,)
+                break
+        else:
+            out.append(_Root(r.value, r.multiplicity, r.spectral, r.refinement, r.method, r.vector, r.component,
+                             r.residual))
+    out.sort(key=_sort_key)
+    return out
+
+
+def _validate(blocks, kept, line: float, ctx) -> Completeness:
+    parts = []
+    total = 0
+    for b in blocks:
+        if isinstance(b, _Exact):
+            count = sum(r.multiplicity for r in b.rows if r.value.real > line)
+            if count:
+                parts.append(ComponentCheck(b.comp.index, 1, "exact", "exact", count))
+            total += count
+        elif isinstance(b, _Lambert):
+            count = sum(r.multiplicity for r in b.rows if r.value.real > line)
+            if count:
+                parts.append(ComponentCheck(b.comp.index, b.comp.size, "lambert", "enumeration", count))
+            total += count
+        else:
+            try:
+                check = b.validate(line, ctx)
+            except (SpectrumIncompleteError, ArgumentCountError) as exc:
+                exc.block = b
+                raise
+            parts.append(check)
+            total += check.count
+    return Completeness(line=float(line), count=int(total), parts=tuple(parts))
+
+
+def _result(system, blocks, kept, line, checks, zr, k, opts, t0) -> RootsResult:
+    by_index = {b.comp.index: b for b in blocks}
+    residuals = []
+    for r in kept:
+        if r.residual is None:
+            values = []
+            for c in r.parts:
+                sub = by_index[c].comp.system
+                values.append(0.0 if sub is None else _residual(sub, r.value, r.vector))
+            r.residual = max(values)
+        residuals.append(r.residual)
+    roots = np.array([r.value for r in kept], dtype=complex)
+    refinement = np.array([r.refinement for r in kept])
+    methods = np.array([r.method for r in kept])
     nonzero = roots[~((roots == 0) & zr.present)]
     abscissa = float(nonzero.real.max()) if nonzero.size else float("-inf")
-    label = "igd-dense" if use_dense else "igd-sparse-shift-invert"
-    kind = ("sigma_min(M) / term scale" if system.size <= DENSE_SVD_LIMIT
-            else "backward error ||M v|| / (term scale ||v||)")
-    return RootsResult(roots=roots, spectral_roots=spectral, residuals=residuals, residual_kind=kind,
-                       multiplicities=mults, refined=refined, refinement=refinement, zero_root=zr,
-                       spectral_abscissa=abscissa, method=label + ("+newton" if newton else ""),
-                       nodes=N, shifts=shift_list, validation=validation, which=which,
-                       leader=leader, k=int(k), tol=float(tol))
+    order = ["structure", "lambert-w", "igd-dense", "igd-sparse-shift-invert"]
+    used = {m for r in kept for m in r.method.split("+")}
+    label = "+".join(m for m in order if m in used)
+    if any(r.refinement == "newton" for r in kept):
+        label += "+newton"
+    general = [b for b in blocks if isinstance(b, _General)]
+    large = any(b.comp.system.size > DENSE_SVD_LIMIT for b in general)
+    kind = ("sigma_min(M_c) / term scale" if not large
+            else "sigma_min(M_c) / term scale up to 600 states, backward error ||M_c v|| / (term scale ||v||) above")
+    shifts = tuple(z for b in general for z in b.shifts)
+    for a in (roots,):
+        a.setflags(write=False)
+    out = dict(roots=roots, spectral_roots=np.array([r.spectral for r in kept], dtype=complex),
+               residuals=np.array(residuals, dtype=float), residual_kind=kind,
+               multiplicities=np.array([r.multiplicity for r in kept], dtype=int),
+               refined=refinement != "none", refinement=refinement, zero_root=zr, spectral_abscissa=abscissa,
+               method=label, nodes=max((b.nodes for b in general), default=0), shifts=shifts,
+               validation=checks, which=system.which, leader=system.leader, k=int(k), tol=float(opts["tol"]),
+               methods=methods, components=len(blocks), seconds=time.perf_counter() - t0)
+    for key in ("spectral_roots", "residuals", "multiplicities", "refined", "refinement", "methods"):
+        out[key].setflags(write=False)
+    return RootsResult(**out)
 
 
-def _refine(system: DelaySystem, clusters: list[Cluster], m: int, k: int, zr: ZeroRoot, *,
-            newton: bool, tol: float):
-    """Resolve the m wanted clusters, dedupe, add conjugates, keep the k rightmost distinct roots.
-
-    Returns (roots, spectral, refinement, multiplicities, residuals) for the kept roots and the
-    (root, multiplicity) pairs cut off beyond k (a cluster may resolve into several roots).
-    """
-    dense = system.size <= 400
-    rows = []
-    for cl in clusters[:m]:
-        if zr.present and cl.centre == 0:
-            rows.append((0j, 0j, "zero", None, cl.multiplicity))
-        else:
-            rows.extend(resolve_cluster(system, cl, newton=newton, tol=tol, dense=dense))
-    distinct = []
-    for row in rows:
-        if all(abs(row[0] - other[0]) > 1e-8 * max(1.0, abs(row[0])) for other in distinct):
-            distinct.append(row)
-    full = []
-    for lam, spec, how, v, mult in distinct:
-        full.append((lam, spec, how, v, mult))
-        if lam.imag > 0:
-            full.append((lam.conjugate(), spec.conjugate(), how, None if v is None else v.conj(), mult))
-    full.sort(key=lambda t: (-round(t[0].real, 12), -t[0].imag))
-    keep = min(k, len(full))
-    if keep < len(full) and full[keep - 1][0].imag > 0:
-        keep += 1                                   # do not split a conjugate pair
-    full, cut = full[:keep], [(t[0], t[4]) for t in full[keep:]]
-    roots = np.array([t[0] for t in full], dtype=complex)
-    residuals = np.array([0.0 if (zr.present and t[0] == 0) else
-                          residual(system, t[0], t[3] if t[3] is not None else np.ones(system.size))
-                          for t in full])
-    return (roots, np.array([t[1] for t in full], dtype=complex), np.array([t[2] for t in full]),
-            np.array([t[4] for t in full], dtype=int), residuals), cut
-
-
-def _known_roots(system: DelaySystem, rest: list[Cluster], roots: np.ndarray, mults: np.ndarray,
-                 cut: list, line: float, tol: float) -> np.ndarray:
-    """Roots to divide out for the validation contour: the returned and cut-off ones (repeated by
-    multiplicity) and, Newton-refined, every remaining IGD candidate within a band around the
-    line, so that only roots the collocation missed make the sampled phase vary quickly."""
-    known = [np.repeat(roots, mults), np.repeat([c[0] for c in cut], [c[1] for c in cut])]
-    band = max(0.5, 0.5 * abs(line))
-    dense = system.size <= 400
-    for cl in rest:
-        if abs(cl.centre.real - line) > band:
-            continue
-        value = cl.centre
-        if cl.multiplicity == 1:
-            try:
-                value, _, _ = newton_refine(system, cl.centre, cl.vectors[:, 0], tol, dense=dense)
-            except RootRefinementError:
-                continue
-            if abs(value - cl.centre) > 1e-4 * max(1.0, abs(cl.centre)):
-                continue     # converged elsewhere: not a trustworthy deflation point
-            value = realify(value, cl.centre.imag == 0)
-        vals = [value] if value.imag == 0 else [value, value.conjugate()]
-        known.append(np.repeat(vals, cl.multiplicity))
-    return np.concatenate(known).astype(complex)
-
-
+def _residual(sub: DelaySystem, lam: complex, v) -> float:
+    """Relative residual of a root of a block (an approximate null vector is found by one
+    inverse-iteration step when a large block's root came without one)."""
+    if sub.size <= DENSE_SVD_LIMIT or v is not None:
+        return residual(sub, lam, v)
+    import scipy.sparse.linalg as spla
+    m = sub.sparse(lam)
+    try:
+        lu = spla.splu(m.tocsc())
+        x = lu.solve(np.random.default_rng(0).standard_normal(sub.size).astype(complex))
+    except RuntimeError:
+        return 0.0                    # exactly singular at lam
+    return residual(sub, lam, x)

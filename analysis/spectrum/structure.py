@@ -1,5 +1,7 @@
-"""What the structure of M(p) tells before any numerics: the zero root and the Gershgorin
-certificate of delay-independent stability."""
+"""What the structure of M(p) tells before any numerics: the block-triangular split of det M(p)
+over the strongly connected components, what each component's determinant allows (an exact
+root, a Lambert-W closed form, or a spectral method), the zero root, proven bounds on where roots
+can lie, and the Gershgorin certificate of delay-independent stability."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -10,7 +12,8 @@ import scipy.sparse.linalg as spla
 
 from ..system import DelaySystem, as_system
 
-__all__ = ["Certificate", "ZeroRoot", "delay_independent_certificate", "zero_root"]
+__all__ = ["COMPONENT_KINDS", "Certificate", "Component", "ZeroRoot", "decompose", "delay_independent_certificate",
+           "vertical_bound", "zero_root"]
 
 
 @dataclass(frozen=True)
@@ -40,9 +43,13 @@ class ZeroRoot:
         log10 of det'(0), always finite when det'(0) > 0.
     which, leader : the network system it belongs to (None, False for other systems).
     multiplicity : int or None
-        Algebraic multiplicity of p = 0 (order of vanishing of det M): 0, 1 when simple, the
-        declared value of a general system; None when it is not known from the structure (a
-        network without a spanning tree: at least ``geometric_multiplicity``).
+        Algebraic multiplicity of p = 0 (order of vanishing of det M). For a network system it is
+        the number of ungrounded source groups: det M(p) is the product of the determinants of
+        the strongly connected components' blocks (:func:`decompose`), the block of an ungrounded
+        source group is the Laplacian of a strongly connected digraph with its delays, whose zero
+        root is simple (det'(0) = c (1 + sum gamma x T) > 0), and every other block is
+        nonsingular at 0 (irreducibly diagonally dominant: some row hears a link from outside or
+        the leader). A general system reports its declared value; None when it declared none.
     """
 
     present: bool
@@ -69,7 +76,8 @@ def zero_root(system, *, which: str | None = None, leader: bool | None = None) -
         det'(0) = tr(adj(M(0)) M'(0)) = c gamma^T M'(0) 1 = c (1 + sum_ij gamma_i x_ij T_ij),
 
     with M'(0) = I + [x_ij T_ij]; since c > 0 and the bracket is >= 1 the zero root is then
-    algebraically simple. Without a spanning tree (two or more source groups) it is not simple.
+    algebraically simple. Without a spanning tree (two or more source groups) it is not simple;
+    its multiplicity is then the number of ungrounded source groups (see ``multiplicity``).
 
     Any other :class:`DelaySystem` states its zero root's multiplicity when it is built
     (``zero_multiplicity``, e.g. the double zero of a second-order consensus protocol); this
@@ -99,7 +107,7 @@ def zero_root(system, *, which: str | None = None, leader: bool | None = None) -
     if mult > 1:
         return ZeroRoot(present=True, simple=False, geometric_multiplicity=mult, gammaT_Mprime_1=None,
                         laplacian_product=None, log10_laplacian_product=None, det_derivative=0.0,
-                        log10_det_derivative=-np.inf, which=which, leader=leader, multiplicity=None)
+                        log10_det_derivative=-np.inf, which=which, leader=leader, multiplicity=mult)
     if leader:
         return _zero_root_grounded(system, which)
     gamma = system.gamma
@@ -277,3 +285,274 @@ def delay_independent_certificate(system, *, which: str | None = None,
                        zero_excluded=zero_ok,
                        margin_at_zero=float(np.min((centres - radii)[strict])) if np.any(strict) else 0.0,
                        offending=None, **common)
+
+
+# ------------------------------------------------------------------------------ components
+#: What a component's determinant allows, from the cheapest to the most expensive:
+#: "exact" (one state, no self-coupling: det = p - d, root d), "lambert" (one common delay
+#: tau > 0 on every coupling and a uniform diagonal d: det = prod_j (p - d - mu_j e^{-tau p}) over
+#: the eigenvalues mu_j of the coupling matrix, so every root is a Lambert-W value) and
+#: "general" (a spectral method).
+COMPONENT_KINDS = ("exact", "lambert", "general")
+
+#: Largest component whose coupling matrix gets a dense eigenvalue decomposition for the
+#: Lambert-W form (a single weighted cycle has closed-form eigenvalues at any size).
+LAMBERT_EIG_LIMIT = 1500
+#: Eigenvalues of the coupling matrix within this (relative to its norm) are one repeated
+#: eigenvalue; a cluster wider than this but within LAMBERT_CLUSTER_LOOSE may be a defective one
+#: (split by eps^(1/m)), whose Lambert-W roots would inherit that error: a "general" component.
+LAMBERT_CLUSTER_TIGHT = 1e-12
+LAMBERT_CLUSTER_LOOSE = 1e-5
+
+
+@dataclass(frozen=True, eq=False)
+class Component:
+    """One diagonal block of M(p) in the block-triangular order of :attr:`DelaySystem.components`.
+
+    Attributes
+    ----------
+    index : int
+        Position in topological order.
+    states : (N_c,) int array
+        0-based states of the parent system.
+    kind : str
+        One of :data:`COMPONENT_KINDS`.
+    zero_multiplicity : int or None
+        Order of the zero root of this block's determinant (None: to be found numerically).
+    system : DelaySystem or None
+        The block as a system of its own (None for an "exact" component).
+    diagonal : float
+        d of an "exact" or "lambert" component (NaN otherwise).
+    delay : float
+        tau of a "lambert" component (NaN otherwise).
+    mu : (N_c,) complex array or None
+        Distinct eigenvalues of a "lambert" component's coupling matrix A (M_c(p) =
+        (p - d) I - e^{-tau p} A), and ``mu_multiplicity`` their algebraic multiplicities.
+    mu_method : str
+        "cycle" (a weighted cycle: mu^N = product of its weights) or "eig" (LAPACK).
+    """
+
+    index: int
+    states: np.ndarray
+    kind: str
+    zero_multiplicity: int | None
+    system: DelaySystem | None
+    diagonal: float = float("nan")
+    delay: float = float("nan")
+    mu: np.ndarray | None = None
+    mu_multiplicity: np.ndarray | None = None
+    mu_method: str = ""
+
+    @property
+    def size(self) -> int:
+        return int(self.states.size)
+
+
+def decompose(system: DelaySystem) -> tuple[Component, ...]:
+    """Split det M(p) over the strongly connected components and classify each block.
+
+    det M(p) = prod_c det M_c(p) for the principal blocks M_c of the components (M is block
+    triangular in their topological order), so the roots of det M are the union of the blocks'
+    roots, multiplicities added. Prefer :attr:`DelaySystem.spectral_components` (cached).
+    """
+    comps = system.components
+    n = system.size
+    label = np.empty(n, dtype=np.int64)
+    for c, states in enumerate(comps):
+        label[states] = c
+    inside = label[system.rows] == label[system.cols]
+    count = len(comps)
+    sizes = np.array([s.size for s in comps])
+    self_coupled = np.zeros(n, dtype=bool)
+    self_coupled[system.rows[system.rows == system.cols]] = True
+    # zero multiplicities, structural where the system allows
+    zero = _zero_multiplicities(system, comps, label, inside, sizes, self_coupled)
+    out = []
+    for c, states in enumerate(comps):
+        if sizes[c] == 1 and not self_coupled[states[0]]:
+            out.append(Component(index=c, states=states, kind="exact", zero_multiplicity=zero[c], system=None,
+                                 diagonal=float(system.diagonal[states[0]])))
+            continue
+        sub = system.subsystem(states, zero_multiplicity=zero[c])
+        out.append(_classify(c, states, sub, zero[c]))
+    return tuple(out)
+
+
+def _classify(c: int, states: np.ndarray, sub: DelaySystem, zero: int | None) -> Component:
+    general = Component(index=c, states=states, kind="general", zero_multiplicity=zero, system=sub)
+    d = sub.diagonal
+    if sub.delays.size == 0 or np.any(sub.delays != sub.delays[0]) or sub.delays[0] <= 0:
+        return general
+    if np.max(np.abs(d - d[0])) > 4 * np.finfo(float).eps * max(1.0, float(np.max(np.abs(d)))):
+        return general
+    tau = float(sub.delays[0])
+    size = sub.size
+    counts_r = np.bincount(sub.rows, minlength=size)
+    counts_c = np.bincount(sub.cols, minlength=size)
+    if np.all(counts_r == 1) and np.all(counts_c == 1):
+        # a weighted cycle (a strongly connected permutation pattern): A^N = (prod a) I, so the
+        # eigenvalues are the N-th roots of the product, each simple
+        prod_abs = float(np.exp(np.sum(np.log(np.abs(sub.values))) / size))
+        phase = (np.pi if np.sum(sub.values < 0) % 2 else 0.0)
+        mu = prod_abs * np.exp(1j * (phase + 2.0 * np.pi * np.arange(size)) / size)
+        return Component(index=c, states=states, kind="lambert", zero_multiplicity=zero, system=sub,
+                         diagonal=float(np.mean(d)), delay=tau, mu=_ro_c(mu),
+                         mu_multiplicity=_ro_i(np.ones(size, dtype=int)), mu_method="cycle")
+    if size > LAMBERT_EIG_LIMIT:
+        return general
+    a = np.zeros((size, size))
+    np.add.at(a, (sub.rows, sub.cols), sub.values)
+    ev = np.linalg.eigvals(a)
+    scale = max(float(np.max(np.abs(ev))), np.finfo(float).tiny)
+    groups = _single_linkage(ev, LAMBERT_CLUSTER_LOOSE * scale)
+    mu, mult = [], []
+    for g in groups:
+        if g.size > 1 and np.max(np.abs(ev[g] - ev[g].mean())) > LAMBERT_CLUSTER_TIGHT * scale:
+            return general               # possibly defective: leave it to the spectral method
+        mu.append(ev[g].mean())
+        mult.append(g.size)
+    return Component(index=c, states=states, kind="lambert", zero_multiplicity=zero, system=sub,
+                     diagonal=float(np.mean(d)), delay=tau, mu=_ro_c(np.array(mu)),
+                     mu_multiplicity=_ro_i(np.array(mult)), mu_method="eig")
+
+
+def _ro_c(a) -> np.ndarray:
+    a = np.asarray(a, dtype=complex).copy()
+    a.setflags(write=False)
+    return a
+
+
+def _ro_i(a) -> np.ndarray:
+    a = np.asarray(a, dtype=np.int64).copy()
+    a.setflags(write=False)
+    return a
+
+
+def _single_linkage(z: np.ndarray, tol: float, *, relative: bool = False) -> list[np.ndarray]:
+    """Groups of the complex points z chained by distances <= tol (times max(1, |z_i|, |z_j|)
+    when ``relative``); sorted by real part, so only neighbours that close in Re are compared."""
+    if z.size == 0:
+        return []
+    order = np.argsort(z.real, kind="stable")
+    zs = z[order]
+    mag = np.maximum(1.0, np.abs(zs)) if relative else np.ones(zs.size)
+    close_r, close_c = [], []
+    for i in range(zs.size):
+        j = i + 1
+        while j < zs.size and zs[j].real - zs[i].real <= tol * max(mag[i], mag[j]):
+            if abs(zs[j] - zs[i]) <= tol * max(mag[i], mag[j]):
+                close_r.append(i)
+                close_c.append(j)
+            j += 1
+    graph = sp.csr_matrix((np.ones(len(close_r)), (close_r, close_c)), shape=(zs.size, zs.size))
+    count, lab = sp.csgraph.connected_components(graph, directed=False)
+    return [order[np.flatnonzero(lab == g)] for g in range(count)]
+
+
+def _zero_multiplicities(system: DelaySystem, comps, label, inside, sizes, self_coupled) -> list:
+    """Order of the zero root of each block's determinant, from the structure where it tells.
+
+    An "exact" block p - d has a zero root iff d = 0. A network system's block of an
+    ungrounded source group (no link from outside, no leader link) is a delayed Laplacian: a
+    simple zero root; every other block is irreducibly diagonally dominant at p = 0: none. A
+    general system's declared total is given to its only block singular at 0 (after the exact
+    ones); with several singular blocks, or none declared, those blocks are left to a numerical
+    count (None).
+    """
+    count = len(comps)
+    exact = [(sizes[c] == 1 and not self_coupled[comps[c][0]]) for c in range(count)]
+    out: list = [None] * count
+    for c in range(count):
+        if exact[c]:
+            out[c] = int(system.diagonal[comps[c][0]] == 0.0)
+    if system.is_network:
+        external = np.zeros(count, dtype=bool)
+        external[label[system.rows[~inside]]] = True
+        grounded = np.bincount(label, weights=system.grounding, minlength=count) > 0
+        for c in range(count):
+            if not exact[c]:
+                out[c] = int(not external[c] and not grounded[c])
+        return out
+    singular = [c for c in range(count) if not exact[c] and _singular_at_zero(system.subsystem(comps[c]))]
+    for c in range(count):
+        if not exact[c] and c not in singular:
+            out[c] = 0
+    declared = system.zero_multiplicity
+    if declared is not None:
+        rest = int(declared) - sum(out[c] for c in range(count) if exact[c])
+        if len(singular) == 1 and rest >= 1:
+            out[singular[0]] = rest
+        elif not singular and rest != 0:
+            raise ZeroMultiplicityError(f"{system.name}: zero_multiplicity = {declared} is declared but "
+                                        f"det M has a zero root of order {declared - rest} by its structure")
+    return out
+
+
+def _singular_at_zero(sub: DelaySystem) -> bool:
+    """M_c(0) is singular to working precision (dense SVD; sparse LU pivots for large blocks)."""
+    m0 = sub.sparse(0.0).real
+    if sub.size <= 2000:
+        s = np.linalg.svd(m0.toarray(), compute_uv=False)
+        return bool(s[-1] <= 1e3 * sub.size * np.finfo(float).eps * max(float(s[0]), 1e-300))
+    try:
+        lu = spla.splu(sp.csc_matrix(m0))
+    except RuntimeError:                       # exactly singular
+        return True
+    u = np.abs(lu.U.diagonal())
+    return bool(np.min(u) <= 1e3 * sub.size * np.finfo(float).eps * max(float(np.max(u)), 1e-300))
+
+
+class ZeroMultiplicityError(ArithmeticError):
+    """The zero root's order found numerically contradicts the one the structure states."""
+
+
+# ------------------------------------------------------------------------------ proven bounds
+def vertical_bound(system: DelaySystem, line: float, *, steps: int = 48) -> float:
+    """Y such that every root p with Re p >= line has |Im p| < Y (proven).
+
+    For a root p = x + iy, x >= line, with eigenvector v: |p - d_i| |v_i| <= sum_e |a_e|
+    e^{-tau_e x} |v_col| <= (R |v|)_i with R = [|a_e| e^{-tau_e line}] >= 0, and |p - d_i| >=
+    sqrt(m_i^2 + y^2), m_i = max(0, line - d_i). So u = |v| >= 0, u != 0, satisfies u <= B(y) u
+    for B(y) = diag(1 / sqrt(m^2 + y^2)) R, which forces rho(B(y)) >= 1. A positive z with
+    B(y) z < z proves rho(B(y)) < 1 (Collatz-Wielandt), hence no root at that |Im p| or above
+    (B decreases in y). Y is the smallest such y found by bisection (z from the Neumann series
+    z = 1 + B z), never above the Gershgorin value where z = 1 already works.
+    """
+    if not system.num_entries:
+        return 0.0
+    n = system.size
+    with np.errstate(over="ignore"):
+        weights = np.abs(system.values) * np.exp(-line * system.delays)
+    if not np.all(np.isfinite(weights)):
+        return float("inf")
+    r = sp.csr_matrix((weights, (system.rows, system.cols)), shape=(n, n))
+    m = np.maximum(0.0, line - system.diagonal)
+    rowsum = np.asarray(r.sum(axis=1)).ravel()
+    top = float(np.sqrt(np.max(np.maximum(rowsum ** 2 - m ** 2, 0.0))))
+    hi = top * (1.0 + 1e-9) + np.finfo(float).tiny
+    if top == 0.0:
+        return hi
+
+    def proven(y: float) -> bool:
+        scale = 1.0 / np.sqrt(m ** 2 + y ** 2)
+        z = np.ones(n)
+        for it in range(400):
+            bz = scale * (r @ z)
+            if it % 4 == 0 and np.all(bz < (1.0 - 1e-12) * z):
+                return True
+            znew = 1.0 + bz
+            if np.max(znew) > 1e12:                 # the Neumann series diverges: rho >= 1 likely
+                return False
+            z = znew
+        return False
+
+    lo = 0.0
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        if proven(mid):
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo <= 1e-3 * hi:
+            break
+    return float(hi)

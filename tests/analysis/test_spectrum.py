@@ -62,11 +62,14 @@ def test_ring_observer_matrix_uses_b():
 
 
 def test_spectral_roots_agree_with_newton_to_spectral_accuracy():
+    # the ring's block has a Lambert-W closed form; method="dense" forces the collocation
     n, w, T = 6, 1.3, 0.7
     net = ring(n, w, T)
-    refined = rightmost_roots(net, k=10)
-    raw = rightmost_roots(net, k=10, newton=False)
-    assert not raw.refined.any() and refined.refined[1:].all()
+    refined = rightmost_roots(net, k=10, method="dense")
+    raw = rightmost_roots(net, k=10, newton=False, method="dense")
+    assert set(refined.methods) == {"igd-dense"}
+    assert not raw.refined[1:].any() and refined.refined[1:].all()
+    assert raw.refinement[0] == refined.refinement[0] == "zero"
     np.testing.assert_array_equal(raw.nodes, refined.nodes)
     # the node rule interpolates exp(lambda theta) to SPECTRAL_TARGET; eigenvalue errors of a
     # well-conditioned (simple, |lambda| ~ 1) root are of that order
@@ -102,7 +105,8 @@ def test_no_rhp_roots_for_spanning_tree_digraphs(seed, which):
     net = random_digraph(7 + seed, 6, seed)
     count = rhp_count(net, which=which)
     assert count.count == 0 and abs(count.winding) < 1e-6
-    assert count.indentation is not None and count.poles == 0
+    # the simple zero root is divided out (no indentation around p = 0)
+    assert count.indentation is None and count.deflated == 1 and count.poles == 0
     res = rightmost_roots(net, which=which, k=6)
     assert res.spectral_abscissa < 0
 
@@ -286,8 +290,9 @@ def test_paper_det_closed_form_matches_matrix():
                                                                      rel=1e-12)
 
 
+@pytest.mark.parametrize("structure", [True, False])
 @pytest.mark.parametrize("which, x", [("w", 1.0), ("b", 1.5)])
-def test_paper_leaderless_repeated_roots(which, x):
+def test_paper_leaderless_repeated_roots(which, x, structure):
     # (p + x)^2 = x^2 e^{-2Tp} <=> p + x = +-x e^{-Tp} <=> T(p + x) e^{T(p + x)} = +-x T e^{xT},
     # so p = W_l(+-x T e^{x T}) / T - x (the n = 2 ring formula); W_0 of the + sign gives p = 0.
     # The diagonal factors give p = -x and p = -2x, each of multiplicity 2.
@@ -296,19 +301,23 @@ def test_paper_leaderless_repeated_roots(which, x):
     z = x * T * np.exp(x * T)
     scalar = np.array([lambertw(s * z, l) / T - x for s in (1, -1) for l in range(-6, 7)])
     assert abs(scalar[6]) < 1e-15                                   # W_0(+): the zero root
-    res = rightmost_roots(net, which=which, k=10)
+    # with structure the blocks {3}, ..., {6} give the delay-free roots exactly and the pair {1, 2}
+    # has a Lambert-W closed form; without, one collocation of the whole network must resolve the
+    # clusters of IGD eigenvalues at -x and -2x by contour integrals
+    res = rightmost_roots(net, which=which, k=10, structure=structure)
     assert len(res.roots) in (10, 11) and len(np.unique(np.round(res.roots, 8))) == len(res.roots)
     mult = dict(zip(np.round(res.roots, 10), res.multiplicities))
     assert mult[-x] == 2 and mult[-2 * x] == 2
     poly = np.isin(np.round(res.roots, 10), (-x, -2 * x))
     # the delay-free roots are exact up to the contour integral's rounding (measured 0)
     assert np.all(np.abs(res.roots[poly] + np.array([x, 2 * x])) <= 1e-12 * x)
-    assert np.all(res.refinement[poly] == "contour")
-    # every other root is a Lambert-W root, simple and Newton-refined ...
+    assert np.all(res.refinement[poly] == ("exact" if structure else "contour"))
+    assert np.all(res.methods[poly] == ("structure" if structure else "igd-dense"))
+    # every other root is a Lambert-W root, simple and Newton-refined (or closed form) ...
     other = res.roots[~poly]
     assert np.all(np.min(np.abs(other[:, None] - scalar[None, :]), axis=1) <= 1e-10)
     assert np.all(res.multiplicities[~poly] == 1)
-    assert np.all(res.refinement[~poly][1:] == "newton") and res.roots[0] == 0
+    assert np.all(res.refinement[~poly][1:] == ("exact" if structure else "newton")) and res.roots[0] == 0
     # ... none right of the last returned root is missing ...
     right = scalar[scalar.real > res.roots.real.min() + 1e-9]
     assert np.all(np.min(np.abs(right[:, None] - res.roots[None, :]), axis=1) <= 1e-10)
@@ -344,23 +353,26 @@ def scalar_zero_count(h, line: float, half_width: float, right: float, points: i
     return int(round(np.sum(steps) / (2 * np.pi)))
 
 
+@pytest.mark.parametrize("structure", [True, False])
 @pytest.mark.parametrize("which, x", [("w", 1.0), ("b", 1.5)])
-def test_paper_leader_grounded_repeated_roots(which, x):
+def test_paper_leader_grounded_repeated_roots(which, x, structure):
     # det = [(p + 2x)(p + x) - x^2 e^{-p}] (p + 2x)^3 (p + x): -2x triple (defective), -x simple
     T = 0.5
     net = paper_network()
-    res = rightmost_roots(net, which=which, leader=True, k=10)
+    res = rightmost_roots(net, which=which, leader=True, k=10, structure=structure)
     assert not res.zero_root.present and np.all(res.roots.real < 0)
     mult = dict(zip(np.round(res.roots, 10), res.multiplicities))
     assert mult[-2 * x] == 3 and mult[-x] == 1
     i2 = int(np.flatnonzero(np.round(res.roots, 10) == -2 * x)[0])
-    assert abs(res.roots[i2] + 2 * x) <= 1e-12 * x and res.refinement[i2] == "contour"
+    assert abs(res.roots[i2] + 2 * x) <= 1e-12 * x
+    assert res.refinement[i2] == ("exact" if structure else "contour")
     # the others are roots of the scalar factor (relative to its terms' size) ...
     h = lambda p: (p + 2 * x) * (p + x) - x * x * np.exp(-2 * T * p)
     other = res.roots[~np.isin(np.round(res.roots, 10), (-x, -2 * x))]
     scale = np.abs((other + 2 * x) * (other + x)) + np.abs(x * x * np.exp(-2 * T * other))
     assert np.all(np.abs(h(other)) <= 1e-13 * scale)
-    assert np.all(res.multiplicities[res.refinement == "newton"] == 1)
+    assert np.all(res.multiplicities[np.isin(res.refinement, ("newton", "exact"))][~np.isin(
+        np.round(res.roots[np.isin(res.refinement, ("newton", "exact"))], 10), (-2 * x,))] == 1)
     # ... and all of them right of the validation line: an independent winding count of h on a
     # box holding every such zero (|(p + 2x)(p + x)| = x^2 e^{-2T Re p} <= x^2 e^{-2T line}, so
     # |p + 1.5x| <= sqrt(x^2 e^{-2T line} + x^2 / 4))
@@ -387,25 +399,29 @@ def test_paper_networks_counts_zero_root_and_certificate():
         assert grounded.holds and grounded.zero_excluded and grounded.margin_at_zero == x
 
 
-def test_close_distinct_roots_are_not_merged():
+@pytest.mark.parametrize("structure", [True, False])
+def test_close_distinct_roots_are_not_merged(structure):
     # agents 3 and 4 hear one agent each with weights 1 and 1 + 5e-4: two simple delay-free roots
-    # -1 and -1.0005, within one IGD cluster (CLUSTER_TOL); the contour's power sums separate them
+    # -1 and -1.0005 (exact blocks); in one collocation of the whole network they fall within one
+    # IGD cluster (CLUSTER_TOL) and the contour's power sums must separate them
     edges = [(1, 2, 1.0, 1.0, 0.5), (2, 1, 1.0, 1.0, 0.5), (3, 1, 1.0, 1.0, 0.5),
              (4, 2, 1.0005, 1.0, 0.5)]
-    res = rightmost_roots(Network.from_edges(4, edges), k=6)
+    res = rightmost_roots(Network.from_edges(4, edges), k=6, structure=structure)
     for r in (-1.0, -1.0005):
         i = int(np.argmin(np.abs(res.roots - r)))
         assert abs(res.roots[i] - r) <= 1e-12 and res.multiplicities[i] == 1
-        assert res.refinement[i] == "newton"
+        assert res.refinement[i] == ("exact" if structure else "newton")
     assert res.validation.count == np.sum(res.multiplicities[res.roots.real > res.validation.line])
 
 
-def test_complex_double_roots_of_repeated_blocks():
+@pytest.mark.parametrize("structure", [True, False])
+def test_complex_double_roots_of_repeated_blocks(structure):
     # two identical mutual pairs {3, 4} and {5, 6}, each hearing the root pair {1, 2} the same
     # way: det M = [(p + 1)^2 - e^{-p}] [(p + 2)^2 - e^{-p}]^2 (block triangular), so the roots
     # p = 2 W_l(+-e / 2) - 2 of p + 2 = +-e^{-p/2} are double, mostly complex
     e = [(1, 2), (2, 1), (3, 4), (4, 3), (3, 1), (4, 2), (5, 6), (6, 5), (5, 1), (6, 2)]
-    res = rightmost_roots(Network.from_edges(6, [(i, j, 1.0, 1.0, 0.5) for i, j in e]), k=10)
+    res = rightmost_roots(Network.from_edges(6, [(i, j, 1.0, 1.0, 0.5) for i, j in e]), k=10,
+                          structure=structure)
     double = np.array([2 * lambertw(s * np.e / 2, l) - 2 for s in (1, -1) for l in range(-4, 5)])
     single = np.array([2 * lambertw(s * np.sqrt(np.e) / 2, l) - 1 for s in (1, -1)
                        for l in range(-4, 5)])

@@ -1,0 +1,100 @@
+"""Closed-form roots of the blocks whose determinant is a product of scalar delay equations.
+
+A "lambert" component (:mod:`.structure`) has M_c(p) = (p - d) I - e^{-tau p} A, one delay tau > 0
+and a uniform diagonal d. Triangularising A (Schur) gives det M_c(p) = prod_j (p - d - mu_j
+e^{-tau p}) over the eigenvalues mu_j of A with their algebraic multiplicities, and each factor's
+roots are, for mu_j != 0,
+
+    p = d + W_l(tau mu_j e^{-d tau}) / tau,        l in Z,
+
+(Lambert W: tau (p - d) e^{tau (p - d)} = tau mu_j e^{-d tau}). The directed ring and every
+circulant network with one delay are the textbook cases; a scalar DDE x' = d x + a x(t - tau) is
+the case N_c = 1.
+
+Completeness right of a line is a bound on the branch index: a root with Re p >= x has
+|W| = tau |p - d| = tau |mu| e^{-tau Re p} <= tau |mu| e^{-tau x}, while the branch W_l has
+|Im W_l| > (2 |l| - 2) pi for |l| >= 1 (its range lies in the strip (2l - 2) pi < Im W < (2l + 1)
+pi for l >= 1, mirrored for l <= -1; Corless et al., Adv. Comput. Math. 5 (1996) 329-359). So
+every root of branch |l| >= l0 >= 2 has Re p <= -log((2 l0 - 2) pi / (tau |mu|)) / tau.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import lambertw
+
+from .structure import Component, _single_linkage
+
+__all__ = ["branch_bound", "lambert_component_roots"]
+
+
+def branch_bound(mu_abs: np.ndarray, tau: float, l0: int) -> np.ndarray:
+    """Upper bound on Re p over the branches |l| >= l0 (>= 2) of p - d - mu e^{-tau p} = 0,
+    relative to d (add d)."""
+    return -np.log((2.0 * l0 - 2.0) * np.pi / (tau * np.maximum(mu_abs, np.finfo(float).tiny))) / tau
+
+
+def lambert_component_roots(comp: Component, *, k: int | None = None, line: float | None = None,
+                            merge_tol: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Roots of a "lambert" component, complete right of a bound, with multiplicities.
+
+    Parameters
+    ----------
+    comp : Component
+        kind "lambert".
+    k : int, optional
+        Enumerate branches until at least ``k`` distinct roots lie right of the bound.
+    line : float, optional
+        ... or until the bound lies left of ``line`` (both may be given).
+    merge_tol : float
+        Roots closer than merge_tol max(1, |p|) are one root (a repeated mu_j, or the double
+        root at tau mu e^{-d tau} = -1/e where W_0 = W_{-1}); their multiplicities add.
+
+    Returns
+    -------
+    roots : (K,) complex array
+        Every enumerated root, conjugate-closed, sorted by real part descending (then
+        imaginary part descending).
+    multiplicities : (K,) int array
+    bound : float
+        Every root of the component not listed has Re p <= bound.
+    """
+    d, tau = comp.diagonal, comp.delay
+    mu, mult = np.asarray(comp.mu), np.asarray(comp.mu_multiplicity)
+    zero_mu = np.abs(mu) <= np.finfo(float).tiny
+    extra_d = int(np.sum(mult[zero_mu]))                  # factors p - d of mu_j = 0
+    mu, mult = mu[~zero_mu], mult[~zero_mu]
+    if mu.size == 0:
+        return np.array([complex(d)]), np.array([extra_d]), -np.inf
+    z = tau * mu * np.exp(-d * tau)
+    mu_abs = np.abs(mu)
+    l0 = 2
+    while True:
+        branches = range(-l0 + 1, l0)
+        roots = d + np.concatenate([lambertw(z, b) for b in branches]) / tau
+        mults = np.tile(mult, len(branches))
+        if extra_d:
+            roots, mults = np.concatenate([roots, [complex(d)]]), np.concatenate([mults, [extra_d]])
+        roots, mults = _conjugate_closed(roots, mults, merge_tol)
+        bound = d + float(np.max(branch_bound(mu_abs, tau, l0)))
+        enough = (k is None or np.count_nonzero(roots.real > bound) >= k) and (line is None or bound < line)
+        if enough:
+            return roots, mults, bound
+        l0 *= 2
+
+
+def _conjugate_closed(roots: np.ndarray, mults: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Merge roots within tol max(1, |p|) (multiplicities added), make real ones exactly real,
+    and mirror the upper half-plane (the data are real, so the set is closed under conjugation;
+    this removes the last-digit asymmetry of separately computed branches)."""
+    real = np.abs(roots.imag) <= tol * np.maximum(1.0, np.abs(roots))
+    roots = np.where(real, roots.real + 0j, roots)
+    keep = real | (roots.imag > 0)
+    roots, mults = roots[keep], mults[keep]
+    groups = _single_linkage(roots, tol, relative=True)
+    r = np.array([roots[g].mean() if g.size > 1 else roots[g[0]] for g in groups], dtype=complex)
+    m = np.array([int(mults[g].sum()) for g in groups], dtype=np.int64)
+    upper = r.imag > 0
+    r = np.concatenate([r, r[upper].conj()])
+    m = np.concatenate([m, m[upper]])
+    order = np.lexsort((-r.imag, -r.real))
+    return r[order], m[order]

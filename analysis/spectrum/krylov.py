@@ -1,0 +1,217 @@
+"""Shift-invert Krylov eigenvalues of a large component's collocated generator, and the discs
+they fill: a cover of the strip right of a line up to the proven vertical bound.
+
+ARPACK on (A_N - sigma I)^{-1} (:class:`~.collocation.ShiftInvert`) returns the nev eigenvalues of
+A_N nearest sigma, so every eigenvalue of A_N in the open disc |lambda - sigma| < rho (rho: the
+farthest returned) is known. With shifts sigma_j = s + i y_j on one vertical line right of the
+proven right bound b, the disc j holds the whole strip line <= Re p <= b at the heights
+|y - y_j| <= h_j = sqrt(rho_j^2 - (s - line)^2); when those intervals cover [0, Y] (Y: the proven
+vertical bound of :func:`~.structure.vertical_bound`, the lower half is the mirror image), no
+eigenvalue of A_N right of the line is missing. It is a statement about the discretised
+generator (with a random start vector, ARPACK misses an eigenvalue only with probability zero),
+not the argument principle's proof about det M; it is used for blocks too large to sample det M.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..system import DelaySystem
+from .collocation import nodes_for, shift_invert_spectrum
+from .structure import vertical_bound
+
+__all__ = ["KrylovCover", "krylov_candidates"]
+
+#: Eigenvalues requested per shift at most (the count doubles when a disc is too small).
+NEV_MAX = 320
+#: Shifts per cover at most.
+MAX_SHIFTS = 200
+
+
+@dataclass(frozen=True)
+class KrylovCover:
+    """Discs of shift-invert Arnoldi that together hold every IGD eigenvalue right of ``line``.
+
+    Attributes
+    ----------
+    line : float
+        Every eigenvalue of the collocated generator with Re > line lies in the discs.
+    right : float
+        The proven right bound b (:meth:`DelaySystem.right_bound`).
+    height : float
+        The proven vertical bound Y(line).
+    shifts : tuple of complex
+        Shift points sigma_j (upper half plane; real ones cover both halves).
+    radii : tuple of float
+        rho_j: every eigenvalue with |lambda - sigma_j| < rho_j was returned.
+    nodes : int
+        Chebyshev nodes of the generator.
+    covered : bool
+        The intervals [y_j - h_j, y_j + h_j] cover [0, height].
+    """
+
+    line: float
+    right: float
+    height: float
+    shifts: tuple
+    radii: tuple
+    nodes: int
+    covered: bool
+
+
+def _dedupe(lams: list, vecs: list) -> tuple[np.ndarray, np.ndarray]:
+    """Union of the shifts' eigenvalues; one found again from another shift is dropped (within
+    one shift, repeats are kept: a repeated eigenvalue)."""
+    out_l, out_v = np.empty(0, dtype=complex), None
+    for lam, vec in zip(lams, vecs):
+        if out_l.size:
+            scale = np.maximum(1.0, np.abs(lam))
+            fresh = np.min(np.abs(lam[:, None] - out_l[None, :]), axis=1) > 1e-8 * scale
+            lam, vec = lam[fresh], vec[:, fresh]
+        out_l = np.concatenate([out_l, lam])
+        out_v = vec if out_v is None else np.concatenate([out_v, vec], axis=1)
+    return out_l, out_v
+
+
+def _line(lam: np.ndarray, k: int, zero: int) -> float:
+    """Midway between the k-th and the next eigenvalue by real part (distinct values,
+    conjugates counted; the zero root's copies count once)."""
+    vals = np.sort(lam.real)[::-1]
+    # a zero root of multiplicity m appears m times: it counts once towards k
+    skip = max(zero - 1, 0)
+    idx = min(k - 1 + skip, vals.size - 1)
+    if idx + 1 >= vals.size:
+        return float(vals[-1]) - 1.0
+    return 0.5 * float(vals[idx] + vals[idx + 1])
+
+
+def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: int,
+                      rng: np.random.Generator, cover: bool, shifts=None, nev: int | None = None,
+                      target: float, tick=lambda: None):
+    """IGD eigenvalues near the right of the spectrum by shift-invert Arnoldi.
+
+    Parameters
+    ----------
+    system : DelaySystem
+        One component.
+    k : int
+        Distinct roots wanted.
+    nodes : int, optional
+        Fixed N; by default from the region the shifts cover (``target`` accuracy).
+    zero : int
+        Order of the zero root (its copies count once towards k).
+    rng : numpy.random.Generator
+        Start vectors (seeded by the caller: the same input gives the same eigenvalues).
+    cover : bool
+        Place shifts until their discs cover the strip right of the k-th eigenvalue's line up to
+        the proven vertical bound (:class:`KrylovCover`); otherwise one real shift.
+    shifts : sequence of complex, optional
+        Explicit shift points (no cover).
+    nev : int, optional
+        Eigenvalues per shift (default max(3 k + 20, 50)).
+    target : float
+        Accuracy of the node rule.
+    tick : callable
+        Called after each shift (progress).
+
+    Returns
+    -------
+    lam : (K,) complex array
+    vecs : (N_c, K) complex array
+        Eigenvectors' values at theta = 0.
+    nodes : int
+    used : tuple of complex
+        The shifts.
+    cover : KrylovCover or None
+    """
+    b = system.right_bound()
+    diag = np.abs(system.diagonal)
+    spread = max(float(np.median(diag)), 1e-3 * float(np.max(diag + system.gershgorin_radii(0.0))),
+                 1.0 / system.tau_max)
+    s = b + 0.1 * spread
+    nev = int(nev) if nev is not None else max(3 * k + 20, 50)
+    size = system.size
+    if shifts is not None:
+        n_nodes = int(nodes) if nodes is not None else nodes_for(2.0 * np.pi * np.ceil(k / size) / system.tau_max
+                                                                  + max(abs(complex(z)) for z in shifts),
+                                                                  system.tau_max, target=target)
+        lams, vecs = [], []
+        for z in shifts:
+            lam, vec, _ = shift_invert_spectrum(system, n_nodes, z, nev, rng=rng)
+            lams.append(lam)
+            vecs.append(vec)
+            tick()
+        lam, vec = _dedupe(lams, vecs)
+        return lam, vec, n_nodes, tuple(complex(z) for z in shifts), None
+
+    n_nodes = int(nodes) if nodes is not None else nodes_for(max(2.0 * np.pi * np.ceil(k / size) / system.tau_max,
+                                                                 4.0 * abs(s)), system.tau_max, target=target)
+    for _ in range(4):
+        lam0, vec0, rho0 = shift_invert_spectrum(system, n_nodes, s, nev, rng=rng)
+        tick()
+        line = _line(lam0, k, zero)
+        height = vertical_bound(system, line) if cover else 0.0
+        modulus = float(np.max(np.abs(lam0))) if not cover else max(float(np.hypot(s - line, height)),
+                                                                     float(np.max(np.abs(lam0))))
+        need = nodes_for(1.1 * modulus, system.tau_max, target=target)
+        if nodes is not None or need <= n_nodes:
+            break
+        n_nodes = need
+    if not cover:
+        return lam0, vec0, n_nodes, (complex(s),), None
+
+    used, radii, lams, vecs = [complex(s)], [rho0], [lam0], [vec0]
+    covered_to = 0.0
+    per_shift = nev
+    while True:
+        lam_all, _ = _dedupe(lams, vecs)
+        line = max(line, _line(lam_all, k, zero))            # more eigenvalues only move it right
+        height = vertical_bound(system, line)
+        width = s - line
+        spans = [(z.imag, np.sqrt(max(r * r - width * width, 0.0))) for z, r in zip(used, radii)]
+        covered_to = _covered(spans)
+        if covered_to >= height:
+            break
+        last = next((h for _, h in reversed(spans) if h > 0), 0.5 * width)
+        y = covered_to + 0.9 * last
+        lam, vec, rho = shift_invert_spectrum(system, n_nodes, complex(s, y), per_shift, rng=rng)
+        tick()
+        h = np.sqrt(max(rho * rho - width * width, 0.0))
+        if y - h > covered_to:
+            # the disc missed the lowest uncovered height: more eigenvalues per shift, or closer
+            if h <= 0.25 * last and per_shift < NEV_MAX:
+                per_shift = min(2 * per_shift, NEV_MAX)
+            elif per_shift >= NEV_MAX and h <= 0.0:
+                raise CoverError(line, covered_to, height, per_shift)
+        used.append(complex(s, y))
+        radii.append(rho)
+        if len(used) > MAX_SHIFTS:
+            raise CoverError(line, covered_to, height, per_shift)
+        # the shift's eigenvalues and the mirror images of the nonreal ones (real data)
+        mirror = np.abs(lam.imag) > 1e-10 * np.maximum(1.0, np.abs(lam))
+        lams.append(np.concatenate([lam, lam[mirror].conj()]))
+        vecs.append(np.concatenate([vec, vec[:, mirror].conj()], axis=1))
+    lam_all, vec_all = _dedupe(lams, vecs)
+    return lam_all, vec_all, n_nodes, tuple(used), KrylovCover(
+        line=float(line), right=float(b), height=float(height), shifts=tuple(used), radii=tuple(radii),
+        nodes=int(n_nodes), covered=True)
+
+
+def _covered(spans) -> float:
+    """Largest Y with [0, Y] inside the union of the intervals [y - h, y + h]."""
+    top = 0.0
+    for y, h in sorted(spans, key=lambda t: t[0] - t[1]):
+        if h <= 0:
+            continue
+        if y - h <= top:
+            top = max(top, y + h)
+    return top
+
+
+class CoverError(ArithmeticError):
+    """Shift-invert discs could not cover the strip right of the line up to the vertical bound."""
+
+    def __init__(self, line: float, covered: float, height: float, nev: int):
+        super().__init__(f"shift-invert discs ({nev} eigenvalues each) cover the strip right of Re p = {line:.6g} "
+                         f"only up to |Im p| = {covered:.6g} of the proven bound {height:.6g}")
