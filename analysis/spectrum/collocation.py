@@ -221,7 +221,7 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     v0 = rng.standard_normal(size)
     if op.dtype is complex:
         v0 = v0 + 1j * rng.standard_normal(size)
-    ncv = min(size - 1, max(2 * nev + 1, nev + 20))
+    ncv = min(size, max(2 * nev + 1, nev + 20))
     mu, vec = spla.eigs(lin, k=nev, which="LM", tol=1e-12, v0=v0, ncv=ncv, maxiter=50 * size)
     lam = complex(sigma) + 1.0 / mu
     vec = vec[:system.size]

@@ -26,14 +26,15 @@ import scipy.sparse.linalg as spla
 from ..system import DelaySystem, as_system
 from .structure import delay_independent_certificate, vertical_bound
 
-__all__ = ["ArgumentCount", "ArgumentCountError", "argument_count", "disc_moments", "indentation",
-           "normalised_det", "rhp_count"]
+__all__ = ["ArgumentCount", "ArgumentCountError", "OnRootError", "argument_count", "disc_moments", "indentation",
+           "log_det", "log_g", "normalised_det", "rhp_count", "trace"]
 
 #: Largest admissible phase step (rad) between consecutive contour points.
 MAX_PHASE_STEP = 0.5
-#: A contour point lies on a root when sigma_min(M(p)) <= this times sigma_max(M(p)): there the
-#: rounding of det M (relative error ~ N eps sigma_max / sigma_min) could hide its phase.
-ON_ROOT_THRESHOLD = 1e-9
+#: A contour point lies on a root when sigma_min <= this times sigma_max of M(p) with its rows
+#: scaled to unit length: there LU's rounding of det M (relative error ~ N eps sigma_max /
+#: sigma_min, N <= ARG_DENSE_LIMIT) could move its phase by more than ~1e-2 rad.
+ON_ROOT_THRESHOLD = 1e-11
 #: Up to this many states det M(p) is evaluated by batched dense LU, above by sparse LU.
 ARG_DENSE_LIMIT = 400
 #: Above this many states a component's count costs a sparse LU per contour point; rhp_count
@@ -116,9 +117,13 @@ def normalised_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.n
 def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """sign (unit complex) and log|det M(p)| for each p, and whether M(p) is numerically singular.
 
-    Dense batched LU up to ARG_DENSE_LIMIT states (a Hadamard-ratio screen, then an SVD of the
-    suspects decides singularity: sigma_min <= ON_ROOT_THRESHOLD sigma_max), one sparse LU per
-    point above (pivot ratio).
+    Rows are scaled to unit length first: a positive row scaling changes |det| by a known factor
+    and not its phase, and it keeps the LU (and the singularity test) independent of the rows'
+    sizes (e^{-tau p} grows without bound left of the imaginary axis). M(p) counts as singular
+    when sigma_min <= ON_ROOT_THRESHOLD sigma_max of the scaled matrix, the level at which LU's
+    rounding (relative error ~ N eps sigma_max / sigma_min) could hide the phase. Dense batched
+    LU up to ARG_DENSE_LIMIT states (a Hadamard-ratio screen, then an SVD of the suspects), one
+    sparse LU per point above (pivot ratio).
     """
     p = np.asarray(p, dtype=complex).reshape(-1)
     n = system.size
@@ -129,11 +134,18 @@ def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray,
         chunk = max(1, int(2e6 // max(n * n, 1)))
         for s in range(0, p.size, chunk):
             mats = system.matrix_stack(p[s:s + chunk])
+            norms = np.linalg.norm(mats, axis=2)
+            if not np.all(np.isfinite(norms)):
+                k = int(np.flatnonzero(~np.all(np.isfinite(norms), axis=1))[0])
+                raise ArgumentCountError(f"M(p) overflows at p = {complex(p[s + k]):.6g}: the line lies too far "
+                                         "left for these delays")
+            norms = np.maximum(norms, np.finfo(float).tiny)
+            mats /= norms[:, :, None]
             sg, la = np.linalg.slogdet(mats)
-            sign[s:s + chunk], logabs[s:s + chunk] = sg, la
-            # |det| <= prod of row norms (Hadamard); a small ratio flags a candidate
-            ratio = la - np.sum(np.log(np.maximum(np.linalg.norm(mats, axis=2), np.finfo(float).tiny)), axis=1)
-            suspects = np.flatnonzero(~np.isfinite(la) | (ratio < np.log(ON_ROOT_THRESHOLD)))
+            sign[s:s + chunk] = sg
+            logabs[s:s + chunk] = la + np.sum(np.log(norms), axis=1)
+            # |det| of unit rows is at most 1 (Hadamard); a small value flags a candidate
+            suspects = np.flatnonzero(~np.isfinite(la) | (la < np.log(ON_ROOT_THRESHOLD)))
             for i in suspects:
                 sv = np.linalg.svd(mats[i], compute_uv=False)
                 singular[s + i] = not (sv[-1] > ON_ROOT_THRESHOLD * sv[0])
@@ -142,8 +154,15 @@ def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     rows, cols = np.concatenate([idx, system.rows]), np.concatenate([idx, system.cols])
     for b, pb in enumerate(p):
         vals = np.concatenate([pb - system.diagonal, -system._coupling(pb)[0]])
+        m = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+        norms = np.sqrt(np.asarray(abs(m).power(2).sum(axis=1)).ravel())
+        if not np.all(np.isfinite(norms)):
+            raise ArgumentCountError(f"M(p) overflows at p = {complex(pb):.6g}: the line lies too far left "
+                                     "for these delays")
+        norms = np.maximum(norms, np.finfo(float).tiny)
+        m = sp.diags(1.0 / norms) @ m
         try:
-            lu = spla.splu(sp.csc_matrix((vals, (rows, cols)), shape=(n, n)), permc_spec="MMD_AT_PLUS_A")
+            lu = spla.splu(sp.csc_matrix(m), permc_spec="MMD_AT_PLUS_A")
         except RuntimeError:                           # exactly singular
             sign[b], logabs[b], singular[b] = 1.0, -np.inf, True
             continue
@@ -152,7 +171,7 @@ def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray,
         parity = _perm_parity(lu.perm_r) ^ _perm_parity(lu.perm_c)
         phase = np.prod(u / au)
         sign[b] = -phase if parity else phase
-        logabs[b] = np.sum(np.log(au))
+        logabs[b] = np.sum(np.log(au)) + np.sum(np.log(norms))
         singular[b] = bool(np.min(au) <= ON_ROOT_THRESHOLD * np.max(au))
     return sign, logabs, singular
 
@@ -201,45 +220,17 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
     right, height, margin = _box(system, line)
     common = dict(line=line, max_step=max_step, which=system.which, leader=system.leader, right=right,
                   height=height, deflated=int(deflate.size))
-    if right - margin <= line:
+    if right - margin < line:
         # the proven right bound lies left of the line: no root to count, nothing to sample
         return ArgumentCount(count=0, winding=0.0, poles=0, radius=0.0, indentation=indent, points=0, **common)
-    n = system.size
     far = line - 4.0 * max(right - line, height)
-
-    def evaluate(p):
-        sign, logabs, singular = log_det(system, p)
-        if np.any(singular):
-            k = int(np.flatnonzero(singular)[0])
-            raise ArgumentCountError(f"contour point p = {complex(p[k]):.6g} lies on a root of det M "
-                                     f"(sigma_min(M) <= {ON_ROOT_THRESHOLD:g} sigma_max(M))")
-        # normalise by (p - far)^N and divide the known roots: log g = log det M - sum log(p - r)
-        # - (N - K) log(p - far)
-        lg = logabs + 1j * np.angle(sign) - (n - deflate.size) * np.log(p - far)
-        if deflate.size:
-            lg = lg - np.sum(np.log(p[:, None] - deflate[None, :]), axis=1)
-        return lg
-
-    corner = complex(right, height)
-    pieces = [(complex(right, 0.0), corner), (corner, complex(line, height))]
+    evaluate = log_g(system, deflate, far)
     if indent is None:
-        pieces.append((complex(line, height), complex(line, 0.0)))
+        vertices = [complex(right, 0.0), complex(right, height), complex(line, height), complex(line, 0.0)]
     else:
-        pieces.append((complex(0.0, height), complex(0.0, indent)))
-    total, points = 0.0, 0
-    tau = system.tau_max
-    first_value = last_value = None
-    for a, b in pieces:
-        length = abs(b - a)
-        start = max(33, int(np.ceil(length * tau * 2.0 / np.pi)) + 33)
-        t = np.linspace(0.0, 1.0, start)
-        path = lambda s, a=a, b=b: a + (b - a) * s          # noqa: E731
-        lg = _evaluate_path(evaluate, path, t, deflate)
-        steps, t, lg = _refine(evaluate, path, t, lg, max_step, max_points, deflate)
-        total += float(np.sum(steps))
-        points += t.size
-        first_value = lg[0] if first_value is None else first_value
-        last_value = lg[-1]
+        vertices = [complex(right, 0.0), complex(right, height), complex(0.0, height), complex(0.0, indent)]
+    total, points, first_value, last_value = trace(evaluate, vertices, deflate, system.tau_max, max_step,
+                                                   max_points)
     if indent is not None:
         path = lambda s: indent * np.exp(0.5j * np.pi * (1.0 - s))        # noqa: E731  (i indent -> indent)
         t = np.linspace(0.0, 1.0, 65)
@@ -265,6 +256,58 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
     radius = float(abs(complex(right, height) - line))
     return ArgumentCount(count=int(round(winding)) + known, winding=float(winding), poles=int(np.sum(inside)),
                          radius=radius, indentation=indent, points=points, **common)
+
+
+class OnRootError(ArgumentCountError):
+    """A contour point lies on a root of det M (the contour must move)."""
+
+    def __init__(self, p: complex):
+        self.p = complex(p)
+        super().__init__(f"contour point p = {self.p:.6g} lies on a root of det M "
+                         f"(sigma_min(M) <= {ON_ROOT_THRESHOLD:g} sigma_max(M))")
+
+
+def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
+    """p -> log g(p) = log det M(p) - sum_r log(p - r) - (N - K) log(p - far) (module docstring),
+    raising OnRootError where M(p) is numerically singular."""
+    n = system.size
+
+    def evaluate(p):
+        sign, logabs, singular = log_det(system, p)
+        if np.any(singular):
+            raise OnRootError(p[int(np.flatnonzero(singular)[0])])
+        lg = logabs + 1j * np.angle(sign) - (n - deflate.size) * np.log(p - far)
+        if deflate.size:
+            lg = lg - np.sum(np.log(p[:, None] - deflate[None, :]), axis=1)
+        return lg
+    return evaluate
+
+
+def trace(evaluate, vertices, deflate: np.ndarray, tau: float, max_step: float, max_points: int):
+    """Total phase change of g along the polyline through ``vertices``, sampled adaptively.
+
+    Each segment starts with 33 points plus 4 per period 2 pi / tau of the delay terms, and is
+    bisected where a phase step exceeds ``max_step`` or a log-modulus step 2 ``max_step``.
+    Returns (total phase, points, log g at the first vertex, log g at the last).
+    """
+    total, points = 0.0, 0
+    first_value = last_value = None
+    for a, b in zip(vertices[:-1], vertices[1:]):
+        length = abs(b - a)
+        wanted_points = length * tau * 2.0 / np.pi
+        if not np.isfinite(wanted_points) or wanted_points > max_points:
+            raise ArgumentCountError(f"a side of length {length:.3g} would need about {wanted_points:.3g} samples "
+                                     f"(budget {max_points}): the line lies too far left for these delays")
+        start = max(33, int(np.ceil(wanted_points)) + 33)
+        t = np.linspace(0.0, 1.0, start)
+        path = lambda s, a=a, b=b: a + (b - a) * s          # noqa: E731
+        lg = _evaluate_path(evaluate, path, t, deflate)
+        steps, t, lg = _refine(evaluate, path, t, lg, max_step, max_points, deflate)
+        total += float(np.sum(steps))
+        points += t.size
+        first_value = lg[0] if first_value is None else first_value
+        last_value = lg[-1]
+    return total, points, first_value, last_value
 
 
 def _evaluate_path(evaluate, path, t, deflate):

@@ -234,8 +234,10 @@ def resolve_cluster(system: DelaySystem, cl: Cluster, *, newton: bool, tol: floa
         if newton:
             try:
                 lam, v, _ = newton_refine(system, start, cl.vectors[:, i], tol, dense=dense, floor=floor)
-                row = (realify(lam, abs(start.imag) <= 1e-12 * max(abs(start), floor)), complex(start),
-                       "newton", v, 1)
+                # a step that leaves the cluster's neighbourhood found some other root
+                if abs(lam - start) <= 0.5 * cl.gap + cl.spread:
+                    row = (realify(lam, abs(start.imag) <= 1e-12 * max(abs(start), floor)), complex(start),
+                           "newton", v, 1)
             except RootRefinementError:
                 pass
         rows.append(row)

@@ -31,11 +31,13 @@ import numpy as np
 from ..system import DelaySystem, as_system
 from .closedform import lambert_component_roots
 from .collocation import DENSE_IGD_LIMIT, SPECTRAL_TARGET, dense_spectrum, nodes_for
-from .contour import ARG_DENSE_LIMIT, ARG_SPARSE_LIMIT, ArgumentCount, ArgumentCountError, argument_count, disc_moments
+from .contour import (ARG_DENSE_LIMIT, ARG_SPARSE_LIMIT, ArgumentCount, ArgumentCountError, OnRootError,
+                      argument_count, disc_moments)
 from .krylov import KrylovCover, krylov_candidates
+from .locate import LOCATE_LIMIT, LOCATE_MAX_ROOTS, TooManyRoots, count_right_of, locate_roots
 from .refine import (DENSE_SVD_LIMIT, Cluster, RootRefinementError, clusters as make_clusters, newton_refine,
                      realify, residual, resolve_cluster, system_scale, wanted)
-from .structure import Component, ZeroMultiplicityError, ZeroRoot
+from .structure import Component, ZeroMultiplicityError, ZeroRoot, vertical_bound
 
 __all__ = ["ComponentCheck", "Completeness", "RootsResult", "SpectrumIncompleteError", "rightmost_roots"]
 
@@ -48,6 +50,10 @@ NEWTON_LIMIT = 3000
 KRYLOV_TARGET = 1e-13
 #: Attempts per collocated block before SpectrumIncompleteError.
 ATTEMPTS = 4
+
+
+class _Relocated(Exception):
+    """A block replaced its roots by located ones: select the k rightmost again."""
 
 
 class SpectrumIncompleteError(ArithmeticError):
@@ -150,8 +156,10 @@ class RootsResult:
         from the FFT of log det M), "zero" (the structural zero root, exactly 0) or "none"
         (``newton=False``, large blocks or neither method applied: the IGD value).
     methods : (K,) str array
-        How each root was found: "structure", "lambert-w", "igd-dense" or
-        "igd-sparse-shift-invert" ("+"-joined when blocks share a root).
+        How each root was found: "structure", "lambert-w", "igd-dense",
+        "igd-sparse-shift-invert" or "argument-principle" (a small block whose roots the
+        collocation could not resolve, located by recursive counts, :mod:`.locate`);
+        "+"-joined when blocks share a root.
     zero_root : ZeroRoot
     spectral_abscissa : float
         Largest real part among the roots other than the zero root (-inf if there are none).
@@ -249,6 +257,7 @@ class _Root:
     component: int
     residual: float | None = None
     parts: tuple = ()           # every block holding this root, when blocks share it
+    uncertain: bool = False     # an IGD eigenvalue Newton could not confirm (possibly spurious)
 
     def __post_init__(self):
         if not self.parts:
@@ -261,7 +270,8 @@ def _conjugates(rows: list) -> list:
         out.append(r)
         if r.value.imag > 0:
             out.append(_Root(r.value.conjugate(), r.multiplicity, r.spectral.conjugate(), r.refinement, r.method,
-                             None if r.vector is None else r.vector.conj(), r.component, r.residual))
+                             None if r.vector is None else r.vector.conj(), r.component, r.residual,
+                             uncertain=r.uncertain))
     return out
 
 
@@ -338,6 +348,8 @@ class _General(_Block):
         self.dense_newton = sub.size <= ARG_DENSE_LIMIT
         self.certify = "argument-principle" if sub.size <= ARG_SPARSE_LIMIT else "krylov-cover"
         self.method_label = ""
+        self.located: float | None = None     # every root right of this line was located by counts
+        self.located_count = None
 
     def solve(self, k: int, ctx) -> None:
         sub, opts = self.sub, self.opts
@@ -354,21 +366,28 @@ class _General(_Block):
         N = int(nodes) if nodes is not None else nodes_for(first, sub.tau_max)
         use_dense = method == "dense" or (method is None and opts["shifts"] is None
                                          and sub.size * (N + 1) <= DENSE_IGD_LIMIT)
+        self.underresolved = False
         if use_dense:
             for _ in range(8):
                 lam, vec = dense_spectrum(sub, N)
                 ctx.tick("dense IGD")
-                cls = make_clusters(lam, vec, zero, self.scale)
+                cls = self._plausible(make_clusters(lam, vec, zero, self.scale), k)
                 m = wanted(cls, k)
                 if nodes is not None or not cls:
                     break
                 need = nodes_for(1.25 * max(abs(cl.centre) for cl in cls[:m + 1]), sub.tau_max)
                 if need <= N:
                     break
-                N = need
-                if method is None and sub.size * (N + 1) > DENSE_IGD_LIMIT:
+                if method is None and sub.size * (need + 1) > DENSE_IGD_LIMIT:
+                    if sub.size <= LOCATE_LIMIT:
+                        # the roots wanted need more nodes than a dense collocation of this
+                        # block affords: its det is cheap, so they are located by counts instead
+                        self.underresolved = True
+                        break
+                    N = need
                     use_dense = False
                     break
+                N = need
         if not use_dense:
             cover = self.certify == "krylov-cover" or self.attempt >= 1
             lam, vec, N, used, cov = krylov_candidates(
@@ -376,38 +395,70 @@ class _General(_Block):
                 shifts=opts["shifts"], nev=max(3 * k + 20, 50) * grow, target=target,
                 tick=lambda: ctx.tick("shift-invert"))
             self.shifts, self.cover = used, cov
-            cls = make_clusters(lam, vec, zero, self.scale)
-            m = wanted(cls, k)
+            cls = self._plausible(make_clusters(lam, vec, zero, self.scale), k)
         self.nodes = N
         self.method_label = "igd-dense" if use_dense else "igd-sparse-shift-invert"
-        rows = self._resolve(cls[:m], ctx)
-        rest = []
-        for cl in cls[m:]:
-            mult = cl.multiplicity
-            rest.append(_Root(cl.centre, mult, cl.centre, "none", self.method_label,
-                              cl.vectors[:, 0] if cl.vectors.shape[1] else None, self.comp.index))
+        rows, rest = self._resolve(cls, k)
         self.rows = sorted(_conjugates(rows), key=_sort_key)
         self.extra = sorted(_conjugates(rest), key=_sort_key)
         self.bound = np.inf        # known only after the validation at a line
 
-    def _resolve(self, cls: list[Cluster], ctx) -> list[_Root]:
-        sub, opts = self.sub, self.opts
-        newton = opts["newton"] and not self.large
-        out = []
+    def _plausible(self, cls: list[Cluster], k: int) -> list[Cluster]:
+        """Drop IGD clusters that cannot be roots: right of the proven right bound, or above the
+        proven vertical bound Y(x0) with Re >= x0 (x0: the lowest real part among the clusters
+        that could make up the k rightmost). Under-resolved collocations put spurious
+        eigenvalues there (large |Im|, real parts right of the true roots at that height)."""
+        sub = self.sub
+        if not cls:
+            return cls
+        b = sub.right_bound()
+        slack = 1e-9 * max(abs(b), self.scale)
+        head = [cl for cl in cls if not cl.zero][: 3 * k + 10]
+        x0 = min((cl.centre.real for cl in head), default=0.0)
+        y0 = vertical_bound(sub, x0) if head else np.inf
+        keep = []
         for cl in cls:
             if cl.zero:
-                out.append(self._zero_row(cl))
+                keep.append(cl)
+            elif cl.centre.real > b + slack:
                 continue
-            for lam, spec, how, v, mult in resolve_cluster(sub, cl, newton=newton, tol=opts["tol"],
-                                                           dense=self.dense_newton, scale=self.scale):
-                out.append(_Root(complex(lam), int(mult), complex(spec), how, self.method_label, v, self.comp.index))
-        # Newton from two clusters may reach one root: keep it once
-        distinct = []
-        for r in out:
-            if all(abs(r.value - o.value) > 1e-8 * max(abs(r.value), 1e-8 * self.scale) or r.refinement == "zero"
-                   for o in distinct):
-                distinct.append(r)
-        return distinct
+            elif cl.centre.real >= x0 and abs(cl.centre.imag) >= y0 * (1.0 + 1e-9):
+                continue
+            else:
+                keep.append(cl)
+        return keep
+
+    def _resolve(self, cls: list[Cluster], k: int) -> tuple[list[_Root], list[_Root]]:
+        """Refine clusters in order until k distinct roots are confirmed; the remaining clusters
+        are candidates, and eigenvalues Newton could not confirm are kept as uncertain (the
+        argument-principle count decides whether they are roots)."""
+        sub, opts = self.sub, self.opts
+        newton = opts["newton"] and not self.large
+        rows, rest = [], []
+        have = 0
+        for cl in cls:
+            if have >= k:
+                rest.append(_Root(cl.centre, cl.multiplicity, cl.centre, "none", self.method_label,
+                                  cl.vectors[:, 0] if cl.vectors.shape[1] else None, self.comp.index))
+                continue
+            if cl.zero:
+                found = [self._zero_row(cl)]
+            else:
+                found = []
+                for lam, spec, how, v, mult in resolve_cluster(sub, cl, newton=newton, tol=opts["tol"],
+                                                               dense=self.dense_newton, scale=self.scale):
+                    found.append(_Root(complex(lam), int(mult), complex(spec), how, self.method_label, v,
+                                       self.comp.index, uncertain=newton and how == "none"))
+            for r in found:
+                if r.uncertain:
+                    rest.append(r)
+                    continue
+                # Newton from two clusters may reach one root: keep it once
+                if any(abs(r.value - o.value) <= 1e-8 * max(abs(r.value), 1e-8 * self.scale) for o in rows):
+                    continue
+                rows.append(r)
+                have += 2 if r.value.imag > 0 else 1
+        return rows, rest
 
     def _zero_row(self, cl: Cluster) -> _Root:
         """The zero root: the declared order, checked by a contour count around 0 when the
@@ -434,22 +485,94 @@ class _General(_Block):
 
     # -------------------------------------------------------------- validation
     def validate(self, line: float, ctx) -> ComponentCheck:
-        """Count this block's roots right of ``line`` and compare with those found."""
-        found = [r for r in self.rows + self.extra if r.value.real > line]
-        expected = sum(r.multiplicity for r in found)
+        """Count this block's roots right of ``line`` and compare with those found.
+
+        The count must equal the confirmed roots and candidates right of the line; uncertain
+        eigenvalues there are then not roots (dropped). Any other count raises
+        SpectrumIncompleteError (the caller retries with more nodes and eigenvalues).
+        """
+        if self.underresolved and self.located is None and self.opts["newton"]:
+            self._locate(line, ctx)
+            raise _Relocated()
+        if self.located is not None and line >= self.located:
+            count = sum(r.multiplicity for r in self.rows if r.value.real > line)
+            return ComponentCheck(self.comp.index, self.sub.size, "general", "argument-principle", count,
+                                  self.located_count)
+        trusted = sum(r.multiplicity for r in self.rows if r.value.real > line)
+        cands = sum(r.multiplicity for r in self.extra if r.value.real > line and not r.uncertain)
+        expected = trusted + cands
         if self.certify == "krylov-cover" and self.cover is not None:
             if self.cover.line > line:
                 raise SpectrumIncompleteError(line, -1, expected, f"{self.sub.name}: the shift-invert cover "
                                               f"reaches only Re p = {self.cover.line:.6g}")
+            self._drop_uncertain(line)
             self.bound = line
             return ComponentCheck(self.comp.index, self.sub.size, "general", "krylov-cover", expected, self.cover)
         known = self._deflation(line)
-        count = argument_count(self.sub, line, None, deflate=known)
+        try:
+            count = argument_count(self.sub, line, None, deflate=known)
+        except ArgumentCountError:
+            if self.sub.size > LOCATE_LIMIT:
+                raise
+            count = None
         ctx.tick("argument principle")
-        if count.count != expected:
+        if count is None or count.count != expected:
+            if self.sub.size <= LOCATE_LIMIT:
+                self._locate(line, ctx)
+                raise _Relocated()
             raise SpectrumIncompleteError(line, count.count, expected, self.sub.name)
+        self._drop_uncertain(line)
         self.bound = line
         return ComponentCheck(self.comp.index, self.sub.size, "general", "argument-principle", count.count, count)
+
+    def _locate(self, line: float, ctx) -> None:
+        """The collocation missed roots (or found spurious ones): find every root right of a line
+        by recursive counts instead (:mod:`.locate`). The line starts at the one given; it moves
+        right while too many roots lie beyond it, and left until at least the k wanted distinct
+        roots do (so no other block's root can be taken before this block's unseen ones)."""
+        sub, zero = self.sub, self.comp.zero_multiplicity or 0
+        b = sub.right_bound()
+        need = self.wanted
+        for _ in range(60):
+            try:
+                roots, mults, how, total, points = locate_roots(sub, line, zero, tol=self.opts["tol"])
+            except TooManyRoots:
+                lo, hi = line, b
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    c = count_right_of(sub, mid, zero)
+                    if c > LOCATE_MAX_ROOTS // 2:
+                        lo = mid
+                    elif c < need:
+                        hi = mid
+                    else:
+                        break
+                line = mid
+                continue
+            except OnRootError:
+                line -= 1e-6 * max(abs(line), 1e-3 * self.scale)
+                continue
+            distinct = int(np.sum(np.where(roots.imag > 0, 2, 1)))
+            if distinct >= need:
+                break
+            line -= max(0.5 * (b - line), 1e-3 * self.scale)
+        else:
+            raise SpectrumIncompleteError(line, -1, -1, f"{sub.name}: no line with between {need} and "
+                                          f"{LOCATE_MAX_ROOTS} roots right of it was found")
+        ctx.tick("located")
+        rows = [_Root(complex(z), int(m), complex(z), str(h), "argument-principle", None, self.comp.index,
+                      0.0 if h == "zero" else None) for z, m, h in zip(roots, mults, how)]
+        self.rows = sorted(_conjugates(rows), key=_sort_key)
+        self.extra = []
+        self.located, self.bound = float(line), float(line)
+        self.located_count = ArgumentCount(count=int(total), winding=float(total), poles=0, radius=0.0,
+                                           indentation=None, points=int(points), line=float(line),
+                                           max_step=0.5, which=sub.which, leader=sub.leader,
+                                           deflated=int(zero), method="argument-principle")
+
+    def _drop_uncertain(self, line: float) -> None:
+        """Right of a validated line the count leaves no room for unconfirmed eigenvalues."""
+        self.extra = [r for r in self.extra if not (r.uncertain and r.value.real > line)]
 
     def _deflation(self, line: float) -> np.ndarray:
         """Roots to divide out for the count: every root and candidate found (repeated by
@@ -457,10 +580,12 @@ class _General(_Block):
         collocation missed make the sampled phase turn quickly."""
         known = [np.repeat([r.value for r in self.rows], [r.multiplicity for r in self.rows])]
         band = max(0.5 * abs(line), 0.5 * self.scale * 1e-3, 0.5)
+        # dividing out a value that is no root adds a pole that the count adds back: the count of
+        # zeros stays exact whatever is divided out, so every candidate helps the sampling
         for r in self.extra:
             value = r.value
             if (abs(value.real - line) <= band and r.multiplicity == 1 and r.vector is not None
-                    and value.imag >= 0 and not self.large):
+                    and value.imag >= 0 and not self.large and not r.uncertain):
                 try:
                     new, _, _ = newton_refine(self.sub, value, r.vector, self.opts["tol"], dense=self.dense_newton,
                                               floor=1e-8 * self.scale)
@@ -588,8 +713,10 @@ def _rightmost(system: DelaySystem, k: int, opts: dict, seed: int, validate: boo
         if not validate:
             break
         try:
-            checks = _validate(blocks, kept, line, ctx)
+            checks = _validate_moving(blocks, kept, line, ctx)
             break
+        except _Relocated:
+            continue
         except (SpectrumIncompleteError, ArgumentCountError) as exc:
             failed = getattr(exc, "block", None)
             retry = [b for b in blocks if isinstance(b, _General) and (failed is None or b is failed)]
@@ -608,18 +735,21 @@ def _select(blocks, k: int):
     """The k rightmost distinct roots over the blocks (merged across blocks), and the line
     midway between the last of them and the next root or candidate."""
     merged = _merge([r for b in blocks for r in b.rows])
-    candidates = [r for b in blocks for r in b.extra]
+    candidates = [r for b in blocks for r in b.extra if not r.uncertain]
     keep = min(k, len(merged))
     while keep < len(merged) and merged[keep - 1].value.imag > 0:
         keep += 1                                              # do not split a conjugate pair
     def next_real(start):
         others = [r.value.real for r in merged[start:]] + [r.value.real for r in candidates]
+        # blocks complete only right of a bound may hide roots just left of it
         others += [b.bound for b in blocks if isinstance(b, _Lambert) and np.isfinite(b.bound)]
+        others += [b.located for b in blocks if isinstance(b, _General) and b.located is not None]
         return max(others) if others else -np.inf
     while True:
         last = min(r.value.real for r in merged[:keep])
         rest = next_real(keep)
-        tie = 1e-8 * max(abs(last), 1e-6)
+        # a line squeezed between roots closer than this would pass within rounding of both
+        tie = 1e-6 * max(abs(last), 1e-6)
         if keep < len(merged) and rest >= last - tie and merged[keep].value.real >= last - tie:
             keep += 1                                          # roots that tie in real part go together
             while keep < len(merged) and merged[keep - 1].value.imag > 0:
@@ -653,6 +783,18 @@ def _merge(rows: list) -> list:
     return out
 
 
+def _validate_moving(blocks, kept, line: float, ctx) -> Completeness:
+    """:func:`_validate`, moving the line towards the last kept root when it passes through an
+    unknown root (any line strictly between the kept roots and the next one is as good)."""
+    last = min(r.value.real for r in kept)
+    for frac in (0.0, 0.25, 0.5, 0.75):
+        try:
+            return _validate(blocks, kept, line + frac * (last - line), ctx)
+        except OnRootError:
+            continue
+    raise SpectrumIncompleteError(line, -1, -1, "every line tried passes through a root")
+
+
 def _validate(blocks, kept, line: float, ctx) -> Completeness:
     parts = []
     total = 0
@@ -672,6 +814,8 @@ def _validate(blocks, kept, line: float, ctx) -> Completeness:
                 check = b.validate(line, ctx)
             except (SpectrumIncompleteError, ArgumentCountError) as exc:
                 exc.block = b
+                raise
+            except _Relocated:
                 raise
             parts.append(check)
             total += check.count
@@ -694,7 +838,7 @@ def _result(system, blocks, kept, line, checks, zr, k, opts, t0) -> RootsResult:
     methods = np.array([r.method for r in kept])
     nonzero = roots[~((roots == 0) & zr.present)]
     abscissa = float(nonzero.real.max()) if nonzero.size else float("-inf")
-    order = ["structure", "lambert-w", "igd-dense", "igd-sparse-shift-invert"]
+    order = ["structure", "lambert-w", "igd-dense", "igd-sparse-shift-invert", "argument-principle"]
     used = {m for r in kept for m in r.method.split("+")}
     label = "+".join(m for m in order if m in used)
     if any(r.refinement == "newton" for r in kept):

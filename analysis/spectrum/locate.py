@@ -1,0 +1,267 @@
+"""Every root of a small block right of a line, by recursive argument-principle counts.
+
+For blocks whose det M(p) is cheap to evaluate this needs no discretisation at all, and it
+keeps working where a collocation cannot resolve the roots (long delays on large weights put
+thousands of roots next to the imaginary axis, up to |Im p| ~ the weights). The box of proven
+bounds (:mod:`.contour`) holding every root right of the line is split recursively, each part
+counted by the argument principle, until every part holds one root (then Newton from its centre,
+or bisection of det M(x) on the real axis for a real one) or is so small that its roots form one
+cluster (then the power sums of :func:`~.contour.disc_moments`). The data are real: a box on the
+real axis is counted on its upper half (its roots are real or come in conjugate pairs), boxes
+above it stand for their mirror images too.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..system import DelaySystem
+from .contour import (MAX_PHASE_STEP, ArgumentCountError, OnRootError, _box, disc_moments, log_g, trace)
+from .refine import RootRefinementError, newton_refine, system_scale
+
+__all__ = ["LOCATE_LIMIT", "LOCATE_MAX_ROOTS", "TooManyRoots", "count_right_of", "locate_roots"]
+
+#: Blocks up to this many states may be located without collocation.
+LOCATE_LIMIT = 40
+#: A region right of the line holding more roots than this is not located (move the line right).
+LOCATE_MAX_ROOTS = 400
+#: A region smaller than this (relative to its distance from 0, or to the block's scale near 0)
+#: holds one cluster of roots.
+TINY = 1e-7
+
+
+class TooManyRoots(ArithmeticError):
+    """More roots lie right of the line than a location would be worth."""
+
+    def __init__(self, line: float, count: int):
+        self.line, self.count = line, count
+        super().__init__(f"{count} roots lie right of Re p = {line:.6g}")
+
+
+@dataclass
+class _Region:
+    x1: float
+    x2: float
+    y1: float          # -y2 for a region symmetric about the real axis
+    y2: float
+    count: int
+    sym: bool
+    depth: int = 0
+
+    @property
+    def centre(self) -> complex:
+        return complex(0.5 * (self.x1 + self.x2), 0.0 if self.sym else 0.5 * (self.y1 + self.y2))
+
+    @property
+    def size(self) -> float:
+        return max(self.x2 - self.x1, self.y2 - self.y1)
+
+
+class _Counter:
+    def __init__(self, system: DelaySystem, line: float, zero: int, max_points: int):
+        self.system = system
+        right, height, _ = _box(system, line)
+        self.right, self.height = right, height
+        self.deflate = np.zeros(zero, dtype=complex)
+        self.evaluate = log_g(system, self.deflate, line - 4.0 * max(right - line, height))
+        self.max_points = max_points
+        self.points = 0
+
+    def count(self, x1, x2, y1, y2, sym: bool) -> int:
+        if sym:
+            verts = [complex(x2, 0.0), complex(x2, y2), complex(x1, y2), complex(x1, 0.0)]
+        else:
+            verts = [complex(x2, y1), complex(x2, y2), complex(x1, y2), complex(x1, y1), complex(x2, y1)]
+        total, points, _, _ = trace(self.evaluate, verts, self.deflate, self.system.tau_max, MAX_PHASE_STEP,
+                                    self.max_points)
+        self.points += points
+        winding = total / (np.pi if sym else 2.0 * np.pi)
+        if abs(winding - round(winding)) > 0.1:
+            raise ArgumentCountError(f"winding number {winding:.4f} on [{x1:.6g}, {x2:.6g}] x [{y1:.6g}, "
+                                     f"{y2:.6g}] is not close to an integer")
+        # the zero root is divided out of g: the winding counts every other root inside
+        return int(round(winding))
+
+
+def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: int = 400_000) -> int:
+    """Roots with Re p > line, the zero root's ``zero`` copies included when line < 0."""
+    c = _Counter(system, line, zero, max_points)
+    return c.count(line, c.right, -c.height, c.height, True) + (zero if line < 0.0 else 0)
+
+
+def locate_roots(system: DelaySystem, line: float, zero: int, *, tol: float = 1e-12,
+                 max_roots: int = LOCATE_MAX_ROOTS, max_points: int = 400_000):
+    """Every root of det M with Re p > line, with multiplicities.
+
+    Parameters
+    ----------
+    system : DelaySystem
+        A block small enough to sample densely (LOCATE_LIMIT states).
+    line : float
+    zero : int
+        The zero root's order (divided out of every count; reported as exactly 0).
+    tol : float
+        Newton's relative step tolerance.
+    max_roots : int
+        Raise TooManyRoots above this count.
+
+    Returns
+    -------
+    roots : (K,) complex array
+        Real ones and the upper half plane's (mirror images not listed), the zero root first.
+    multiplicities : (K,) int array
+    refinement : (K,) str array
+        "zero", "newton" or "contour" (a cluster's mean from its power sums).
+    total : int
+        Roots right of the line with multiplicity, both half planes.
+    points : int
+        det M evaluations.
+    """
+    counter = _Counter(system, line, zero, max_points)
+    scale = system_scale(system)
+    other = counter.count(line, counter.right, -counter.height, counter.height, True)
+    if other > max_roots:
+        raise TooManyRoots(line, other)
+    queue = [_Region(line, counter.right, -counter.height, counter.height, other, True)]
+    found: list[tuple[complex, int, str]] = []
+    total = other
+    if zero and line < 0.0:
+        found.append((0j, zero, "zero"))
+        total += zero
+    while queue:
+        reg = queue.pop()
+        if reg.count <= 0:
+            if reg.count < 0:
+                raise ArgumentCountError(f"negative root count {reg.count} in a region (contour sampling)")
+            continue
+        if reg.depth > 200:
+            raise ArgumentCountError("root location did not converge (region depth > 200)")
+        tiny = TINY * max(abs(reg.centre), 1e-3 * scale)
+        if reg.size <= tiny:
+            found.extend(_cluster(system, reg, tol, scale))
+            continue
+        if reg.count == 1:
+            root = _single(system, reg, tol, scale)
+            if root is not None:
+                found.append(root)
+                continue
+        queue.extend(_split(counter, reg))
+    roots = np.array([f[0] for f in found], dtype=complex)
+    mults = np.array([f[1] for f in found], dtype=int)
+    how = np.array([f[2] for f in found])
+    return roots, mults, how, total, counter.points
+
+
+def _split(counter: _Counter, reg: _Region) -> list[_Region]:
+    """Two (or, on the real axis, a symmetric and an upper) children whose counts add up."""
+    w, h = reg.x2 - reg.x1, reg.y2 - reg.y1
+    for attempt in range(7):
+        # off-centre a little more on each retry, so that a new edge through a root moves away
+        frac = 0.5 + (0.0 if attempt == 0 else 0.07 * attempt * (-1) ** attempt)
+        try:
+            if reg.sym and reg.y2 > w:
+                cut = reg.y2 * frac
+                up = counter.count(reg.x1, reg.x2, cut, reg.y2, False)
+                low = counter.count(reg.x1, reg.x2, -cut, cut, True)
+                children = [_Region(reg.x1, reg.x2, -cut, cut, low, True, reg.depth + 1),
+                            _Region(reg.x1, reg.x2, cut, reg.y2, up, False, reg.depth + 1)]
+                if low + 2 * up != reg.count:
+                    raise ArgumentCountError(f"counts {low} + 2 x {up} do not add up to {reg.count}")
+            elif reg.sym or w >= h:
+                cut = reg.x1 + w * frac
+                a = counter.count(reg.x1, cut, reg.y1, reg.y2, reg.sym)
+                b = counter.count(cut, reg.x2, reg.y1, reg.y2, reg.sym)
+                children = [_Region(reg.x1, cut, reg.y1, reg.y2, a, reg.sym, reg.depth + 1),
+                            _Region(cut, reg.x2, reg.y1, reg.y2, b, reg.sym, reg.depth + 1)]
+                if a + b != reg.count:
+                    raise ArgumentCountError(f"counts {a} + {b} do not add up to {reg.count}")
+            else:
+                cut = reg.y1 + h * frac
+                a = counter.count(reg.x1, reg.x2, reg.y1, cut, False)
+                b = counter.count(reg.x1, reg.x2, cut, reg.y2, False)
+                children = [_Region(reg.x1, reg.x2, reg.y1, cut, a, False, reg.depth + 1),
+                            _Region(reg.x1, reg.x2, cut, reg.y2, b, False, reg.depth + 1)]
+                if a + b != reg.count:
+                    raise ArgumentCountError(f"counts {a} + {b} do not add up to {reg.count}")
+            return children
+        except OnRootError:
+            continue
+    raise ArgumentCountError(f"every cut of [{reg.x1:.6g}, {reg.x2:.6g}] x [{reg.y1:.6g}, {reg.y2:.6g}] "
+                             "passes through a root")
+
+
+def _inside(reg: _Region, z: complex, slack: float) -> bool:
+    if reg.sym:
+        return reg.x1 - slack <= z.real <= reg.x2 + slack and abs(z.imag) <= reg.y2 + slack
+    return (reg.x1 - slack <= z.real <= reg.x2 + slack) and (reg.y1 - slack <= z.imag <= reg.y2 + slack)
+
+
+def _single(system: DelaySystem, reg: _Region, tol: float, scale: float):
+    """The one root of a region: on the real axis by bisection of det M(x) then Newton; above it
+    by Newton from the centre. None when Newton does not land inside (split further)."""
+    if reg.sym:
+        # an odd count in a region symmetric about the axis: the root is real
+        lo, hi = reg.x1, reg.x2
+        s_lo = np.linalg.slogdet(system.matrix(lo).real)[0]
+        s_hi = np.linalg.slogdet(system.matrix(hi).real)[0]
+        if s_lo * s_hi < 0:
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                s_mid = np.linalg.slogdet(system.matrix(mid).real)[0]
+                if s_mid == 0:
+                    lo = hi = mid
+                    break
+                if s_mid * s_lo < 0:
+                    hi = mid
+                else:
+                    lo, s_lo = mid, s_mid
+                if hi - lo <= 1e-6 * max(abs(mid), 1e-3 * scale):
+                    break
+            start = complex(0.5 * (lo + hi))
+        else:
+            start = reg.centre
+    else:
+        start = reg.centre
+    _, _, vh = np.linalg.svd(system.matrix(start))
+    try:
+        lam, _, _ = newton_refine(system, start, vh[-1].conj(), tol, dense=True, floor=1e-8 * scale)
+    except RootRefinementError:
+        return None
+    if reg.sym:
+        lam = complex(lam.real, 0.0) if abs(lam.imag) <= 1e-9 * max(abs(lam), 1e-3 * scale) else lam
+    if not _inside(reg, lam, 1e-9 * max(abs(lam), reg.size)):
+        return None
+    if reg.sym and lam.imag != 0.0:
+        return None
+    return (lam, 1, "newton")
+
+
+def _cluster(system: DelaySystem, reg: _Region, tol: float, scale: float) -> list:
+    """Roots of a tiny region: one multiple root at the mean of its power sums when they
+    coincide; otherwise the zeros of the polynomial those power sums define."""
+    radius = max(reg.size, np.finfo(float).eps * max(abs(reg.centre), scale))
+    disc = disc_moments(system, reg.centre, radius)
+    if disc.count == 0:
+        raise ArgumentCountError(f"a region counted {reg.count} roots but its disc holds none")
+    if disc.single():
+        mean = disc.mean
+        if reg.sym:
+            mean = complex(mean.real, 0.0)
+        return [(mean, int(disc.count), "contour")]
+    # Newton's identities: power sums -> monic polynomial coefficients
+    c = disc.count
+    e = [1.0 + 0j]
+    for j in range(1, c + 1):
+        e.append(sum((-1) ** (i - 1) * e[j - i] * disc.power_sums[i] for i in range(1, j + 1)) / j)
+    coeffs = [(-1) ** j * e[j] for j in range(c + 1)]
+    zs = disc.centre + np.roots(coeffs)
+    out = []
+    for z in zs:
+        if reg.sym and z.imag < -1e-12 * max(abs(z), 1.0):
+            continue
+        if not reg.sym and not _inside(reg, z, reg.size):
+            continue
+        out.append((complex(z.real, 0.0) if reg.sym and abs(z.imag) <= 1e-12 * max(abs(z), 1.0) else complex(z),
+                    1, "contour"))
+    return out
