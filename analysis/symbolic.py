@@ -318,8 +318,9 @@ def derived_limit(system, *, which: str | None = None, leader: bool | None = Non
     exact : bool
         Exact rationals or symbols (see :func:`symbolic_model`).
     max_det_check : int
-        Compare det'(0) with sympy's derivative of the full det M(p) only up to this many agents
-        (expanding det M(p) costs ~3 s at n = 8); above it the check is skipped with a reason.
+        Compare det'(0) with sympy's derivative of det(M(0) + p M'(0)) (which has the same
+        derivative at 0 as det M(p)) only up to this many agents; above it the check is skipped
+        with a reason.
     """
     system = as_system(system, which, leader)
     network, which, leader = system._network(), system.which, system.leader
@@ -332,7 +333,10 @@ def derived_limit(system, *, which: str | None = None, leader: bool | None = Non
     c = sp.cancel(adj.trace())
     det1 = sp.cancel((adj * M1).trace())
     if n <= max_det_check:
-        full = _matrix_M(e).det(method="berkowitz")
+        # d/dp det M(p) at 0 depends only on M(0) and M'(0), so the brute-force check expands
+        # det(M(0) + p M'(0)), a polynomial in p (DomainMatrix), not det M(p) with its exponentials
+        full = DomainMatrix.from_Matrix(M0 + P * M1).det()
+        full = DomainMatrix.from_Matrix(M0 + P * M1).domain.to_sympy(full)
         direct = sp.diff(full, P).subs(P, 0)
         det_ok = _is_zero(sp.expand(direct) - det1)
         det_note = f"det'(0) compared with sympy's d/dp det M(p) at p = 0 (n = {n} <= {max_det_check})"

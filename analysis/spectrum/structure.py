@@ -507,7 +507,7 @@ class ZeroMultiplicityError(ArithmeticError):
 
 
 # ------------------------------------------------------------------------------ proven bounds
-def vertical_bound(system: DelaySystem, line: float, *, steps: int = 48) -> float:
+def vertical_bound(system: DelaySystem, line: float, *, steps: int = 40) -> float:
     """Y such that every root p with Re p >= line has |Im p| < Y (proven).
 
     For a root p = x + iy, x >= line, with eigenvector v: |p - d_i| |v_i| <= sum_e |a_e|
@@ -515,8 +515,9 @@ def vertical_bound(system: DelaySystem, line: float, *, steps: int = 48) -> floa
     sqrt(m_i^2 + y^2), m_i = max(0, line - d_i). So u = |v| >= 0, u != 0, satisfies u <= B(y) u
     for B(y) = diag(1 / sqrt(m^2 + y^2)) R, which forces rho(B(y)) >= 1. A positive z with
     B(y) z < z proves rho(B(y)) < 1 (Collatz-Wielandt), hence no root at that |Im p| or above
-    (B decreases in y). Y is the smallest such y found by bisection (z from the Neumann series
-    z = 1 + B z), never above the Gershgorin value where z = 1 already works.
+    (B decreases in y). Y is within 1 % of the smallest such y found by bisection (z from the
+    Neumann series z = 1 + B z, warm-started), never above the Gershgorin value where z = 1
+    already works.
     """
     if not system.num_entries:
         return 0.0
@@ -526,24 +527,29 @@ def vertical_bound(system: DelaySystem, line: float, *, steps: int = 48) -> floa
     if not np.all(np.isfinite(weights)):
         return float("inf")
     r = sp.csr_matrix((weights, (system.rows, system.cols)), shape=(n, n))
+    if n <= 256:
+        r = r.toarray()                 # small: dense products are far cheaper than sparse calls
     m = np.maximum(0.0, line - system.diagonal)
     rowsum = np.asarray(r.sum(axis=1)).ravel()
     top = float(np.sqrt(np.max(np.maximum(rowsum ** 2 - m ** 2, 0.0))))
     hi = top * (1.0 + 1e-9) + np.finfo(float).tiny
     if top == 0.0:
         return hi
+    z_warm = np.ones(n)
 
     def proven(y: float) -> bool:
+        nonlocal z_warm
         scale = 1.0 / np.sqrt(m ** 2 + y ** 2)
-        z = np.ones(n)
-        for it in range(400):
+        z = z_warm.copy()
+        for it in range(240):
             bz = scale * (r @ z)
-            if it % 4 == 0 and np.all(bz < (1.0 - 1e-12) * z):
-                return True
-            znew = 1.0 + bz
-            if np.max(znew) > 1e12:                 # the Neumann series diverges: rho >= 1 likely
-                return False
-            z = znew
+            if it % 8 == 0:
+                if np.all(bz < (1.0 - 1e-12) * z):
+                    z_warm = z / z.max()
+                    return True
+                if bz.max() > 1e12:                 # the Neumann series diverges: rho >= 1 likely
+                    return False
+            z = 1.0 + bz
         return False
 
     lo = 0.0
@@ -553,6 +559,6 @@ def vertical_bound(system: DelaySystem, line: float, *, steps: int = 48) -> floa
             hi = mid
         else:
             lo = mid
-        if hi - lo <= 1e-3 * hi:
+        if hi - lo <= 1e-2 * hi:
             break
     return float(hi)
