@@ -16,6 +16,7 @@ import numpy as np
 
 from .graph import vbar as graph_vbar
 from .network import Network
+from .spectrum.threads import single_blas_thread
 from .system import DelaySystem, as_system
 
 __all__ = [
@@ -34,7 +35,7 @@ DEFAULT_OMEGA = np.logspace(-4.0, 2.0, 121)
 
 
 class ExtrapolationFailed(ArithmeticError):
-    """The Neville extrapolation to p = 0 did not reach its tolerance (error estimate given)."""
+    """The Neville extrapolation to p = 0 cannot meet the required tolerance (best estimate given)."""
 
     def __init__(self, estimate: float, tolerance: float, omega0: float):
         super().__init__(f"extrapolation of p G(p) to p = 0 stalled at error estimate {estimate:.3g} "
@@ -109,19 +110,34 @@ def _radius_scale(system: DelaySystem) -> float:
     return lam / comp
 
 
-def _extrapolate(fun, system: DelaySystem, *, nodes: int, rtol: float):
-    """lim_{p->0} fun(p) by Neville on p_k = j w0 2^{-k}, halving w0 until the estimate is small."""
+def _extrapolate(fun, system: DelaySystem, *, nodes: int, rtol: float, require: float):
+    """lim_{p->0} fun(p) by Neville on p_k = j w0 2^{-k}, halving w0 while the estimate improves.
+
+    Halving w0 shrinks the truncation error (the polynomial fits p G(p) better near 0) but
+    grows the rounding error (M(jw) is nearly singular there, cond ~ 1/w): the estimate falls to
+    a floor, ~1e-12 relative on ordinary graphs, and rises again. So the halving stops at
+    ``rtol`` or as soon as the estimate has grown past twice its best, and the best estimate is
+    returned with its error; ExtrapolationFailed only when that best misses ``require`` (the
+    tolerance of the claim the limit serves), both relative to max(1, max |limit|).
+    """
     w0 = 0.25 * _radius_scale(system)
-    for _ in range(12):
+    best = None
+    for _ in range(16):
         w = w0 * 2.0 ** -np.arange(nodes)
         p = 1j * w
-        vals = fun(p)
-        value, est = _neville_at_zero(p, vals)
-        tol = rtol * max(1.0, float(np.max(np.abs(value))))
-        if est <= tol:
-            return value, est, w
+        value, est = _neville_at_zero(p, fun(p))
+        size = max(1.0, float(np.max(np.abs(value))))
+        if best is None or est < best[1]:
+            best = (value, est, w, size)
+        if est <= rtol * size:
+            break
+        if est > 2.0 * best[1]:
+            break                       # rounding dominates: smaller w only makes it worse
         w0 *= 0.5
-    raise ExtrapolationFailed(est, tol, float(w[-1]))
+    value, est, w, size = best
+    if est > require * size:
+        raise ExtrapolationFailed(est, require * size, float(w[-1]))
+    return value, est, w
 
 
 @dataclass(frozen=True)
@@ -189,7 +205,7 @@ def _reference_limit(system: DelaySystem):
 
 
 def limit_sweep(system, *, which: str | None = None, leader: bool | None = None, omega=None,
-                nodes: int = 6, rtol: float = 1e-12) -> LimitSweep:
+                nodes: int = 6, rtol: float = 1e-12, require: float = 1e-8) -> LimitSweep:
     """Theorem 1's lim p G(p) = sigma 1 gamma^T seen on the frequency axis.
 
     Parameters
@@ -203,7 +219,11 @@ def limit_sweep(system, *, which: str | None = None, leader: bool | None = None,
     nodes : int
         Number of Neville nodes for the extrapolation.
     rtol : float
-        Target of the extrapolation's error estimate, relative to max |limit| (at least 1).
+        Target of the extrapolation's error estimate, relative to max |limit| (at least 1); the
+        halving of the nodes stops there or where rounding makes the estimate grow again.
+    require : float
+        The largest estimate accepted (relative, as ``rtol``): the claims compare the limit at
+        1e-8, so a best estimate above that raises ExtrapolationFailed.
     """
     system = as_system(system, which, leader)
     network = system._network()
@@ -219,7 +239,7 @@ def limit_sweep(system, *, which: str | None = None, leader: bool | None = None,
     fit = low & (err > 0)
     slope = float(np.polyfit(np.log(w[fit]), np.log(err[fit]), 1)[0]) if np.count_nonzero(fit) >= 2 else float("nan")
     value, est, wx = _extrapolate(lambda p: p[:, None, None] * _inverse_stack(system, p), system,
-                                  nodes=nodes, rtol=rtol)
+                                  nodes=nodes, rtol=rtol, require=require)
     return LimitSweep(network=network, which=system.which, leader=system.leader, omega=w, error=err,
                       slope=slope, slope_omega=np.array([w[low][0], w[low][-1]]), error_smallest=float(err[0]),
                       limit_extrapolated=value, extrapolation_estimate=est, extrapolation_omega=wx,
@@ -271,7 +291,7 @@ class VbarFromFrequency:
 
 
 def vbar_from_frequency(network: Network, qdot0, *, leader: bool = False, nodes: int = 6,
-                        rtol: float = 1e-12) -> VbarFromFrequency:
+                        rtol: float = 1e-12, require: float = 1e-8) -> VbarFromFrequency:
     """v̄ = lim jw G_b(jw) v(0), extrapolated to w = 0 and compared with eq. (5).
 
     Parameters
@@ -281,7 +301,7 @@ def vbar_from_frequency(network: Network, qdot0, *, leader: bool = False, nodes:
         v(0) = q̇(0).
     leader : bool
         Leader-grounded observer of eq. (21); the reference is then q̇_L (Corollary 1).
-    nodes, rtol : see :func:`limit_sweep`.
+    nodes, rtol, require : see :func:`limit_sweep`.
     """
     q = np.asarray(qdot0, dtype=float)
     q = q.reshape(-1, 1) if q.ndim == 1 else q
@@ -307,7 +327,7 @@ def vbar_from_frequency(network: Network, qdot0, *, leader: bool = False, nodes:
         def pV(p):
             return p[:, None, None] * (_inverse_stack(system, p) @ q)
 
-    value, est, wx = _extrapolate(pV, system, nodes=nodes, rtol=rtol)
+    value, est, wx = _extrapolate(pV, system, nodes=nodes, rtol=rtol, require=require)
     final = value.real
     vbar = final.mean(axis=0)
     tol = 1e-8 * (1.0 + float(np.max(np.abs(reference))))
@@ -390,7 +410,8 @@ def pade_crosscheck(system, *, reference_roots, which: str | None = None, leader
     poles, dist, nstates, rightmost = [], [], [], []
     for order in orders.tolist():
         sys = system.pade(order)
-        pl = np.asarray(control.poles(sys), dtype=complex)
+        with single_blas_thread():                  # a few hundred states: one thread is faster
+            pl = np.asarray(control.poles(sys), dtype=complex)
         nonzero = pl[np.abs(pl) > zero_tol]
         poles.append(pl)
         nstates.append(sys.nstates)

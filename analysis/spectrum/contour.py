@@ -25,6 +25,7 @@ import scipy.sparse.linalg as spla
 
 from ..system import DelaySystem, as_system
 from .structure import delay_independent_certificate, vertical_bound
+from .threads import single_blas_thread
 
 __all__ = ["ArgumentCount", "ArgumentCountError", "OnRootError", "argument_count", "disc_moments", "indentation",
            "log_det", "log_g", "normalised_det", "rhp_count", "trace"]
@@ -377,8 +378,7 @@ def rhp_count(system, *, which: str | None = None, leader: bool | None = None) -
         A contour point lies on a root (e.g. a root on the imaginary axis).
     """
     system = as_system(system, which, leader)
-    from .roots import _quiet_blas
-    with _quiet_blas():
+    with single_blas_thread():
         return _rhp_count(system)
 
 

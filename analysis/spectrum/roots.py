@@ -21,7 +21,6 @@ large to sample, by shift-invert discs covering the strip up to the proven verti
 """
 from __future__ import annotations
 
-import contextlib
 import sys
 import time
 from dataclasses import dataclass, field
@@ -38,6 +37,7 @@ from .locate import LOCATE_LIMIT, LOCATE_MAX_ROOTS, TooManyRoots, count_right_of
 from .refine import (DENSE_SVD_LIMIT, Cluster, RootRefinementError, clusters as make_clusters, newton_refine,
                      realify, residual, resolve_cluster, system_scale, wanted)
 from .structure import Component, ZeroMultiplicityError, ZeroRoot, vertical_bound
+from .threads import single_blas_thread
 
 __all__ = ["ComponentCheck", "Completeness", "RootsResult", "SpectrumIncompleteError", "rightmost_roots"]
 
@@ -198,28 +198,6 @@ class RootsResult:
     methods: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=str))
     components: int = 1
     seconds: float = 0.0
-
-
-# ------------------------------------------------------------------------------ thread policy
-_CONTROLLER = None
-
-
-@contextlib.contextmanager
-def _quiet_blas():
-    """One BLAS thread while the spectrum is computed: its matrices are small (blocks, Chebyshev
-    nodes, stacks of contour matrices), where threading costs more than it gives; on a busy
-    2-core machine a stack of 128 complex 100 x 100 determinants took 1.9 s with OpenBLAS's
-    default threads and 0.03 s with one (benchmarks/bench_roots.py measures both)."""
-    global _CONTROLLER
-    try:
-        from threadpoolctl import ThreadpoolController
-    except ImportError:                                  # pragma: no cover - a declared dependency
-        yield
-        return
-    if _CONTROLLER is None:
-        _CONTROLLER = ThreadpoolController()
-    with _CONTROLLER.limit(limits=1, user_api="blas"):
-        yield
 
 
 class _Progress:
@@ -679,7 +657,7 @@ def rightmost_roots(system, *, which: str | None = None, leader: bool | None = N
     t0 = time.perf_counter()
     ctx = _Progress(progress, f"roots of {system.name}")
     try:
-        with _quiet_blas():
+        with single_blas_thread():
             return _rightmost(system, int(k), opts, seed, validate, ctx, t0, structure)
     finally:
         ctx.close()
