@@ -289,8 +289,9 @@ class DelaySystem:
         hi = np.maximum(hi, lo)
         for _ in range(200):                                    # bisection, vectorised over rows
             mid = 0.5 * (lo + hi)
-            r = np.bincount(self.rows, weights=np.abs(self.values) * np.exp(-mid[self.rows] * self.delays),
-                            minlength=self.size)
+            with np.errstate(over="ignore"):                    # inf far left: x - d - r < 0 there
+                r = np.bincount(self.rows, weights=np.abs(self.values) * np.exp(-mid[self.rows] * self.delays),
+                                minlength=self.size)
             positive = mid - self.diagonal - r > 0.0
             hi = np.where(positive, mid, hi)
             lo = np.where(positive, lo, mid)

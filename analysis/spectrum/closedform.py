@@ -24,12 +24,15 @@ from scipy.special import lambertw
 
 from .structure import Component, _single_linkage
 
-__all__ = ["branch_bound", "lambert_component_roots"]
+__all__ = ["branch_bound", "lambert_component_roots", "ode_component_roots"]
 
 
 def branch_bound(mu_abs: np.ndarray, tau: float, l0: int) -> np.ndarray:
-    """Upper bound on Re p over the branches |l| >= l0 (>= 2) of p - d - mu e^{-tau p} = 0,
-    relative to d (add d)."""
+    """Upper bound on Re p over the branches |l| >= l0 (>= 2) of p - d - mu e^{-tau p} = 0.
+
+    Such a root has |p - d| >= |Im p| > (2 l0 - 2) pi / tau and |p - d| = |mu| e^{-tau Re p}
+    (the exponent carries p, not p - d), so Re p < -log((2 l0 - 2) pi / (tau |mu|)) / tau.
+    """
     return -np.log((2.0 * l0 - 2.0) * np.pi / (tau * np.maximum(mu_abs, np.finfo(float).tiny))) / tau
 
 
@@ -75,7 +78,7 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
         if extra_d:
             roots, mults = np.concatenate([roots, [complex(d)]]), np.concatenate([mults, [extra_d]])
         roots, mults = _conjugate_closed(roots, mults, merge_tol)
-        bound = d + float(np.max(branch_bound(mu_abs, tau, l0)))
+        bound = float(np.max(branch_bound(mu_abs, tau, l0)))
         enough = (k is None or np.count_nonzero(roots.real > bound) >= k) and (line is None or bound < line)
         if enough:
             return roots, mults, bound
@@ -98,3 +101,48 @@ def _conjugate_closed(roots: np.ndarray, mults: np.ndarray, tol: float) -> tuple
     m = np.concatenate([m, m[upper]])
     order = np.lexsort((-r.imag, -r.real))
     return r[order], m[order]
+
+
+def ode_component_roots(comp: Component, *, merge_tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roots of a block without delays: the eigenvalues of its A_0 (LAPACK), with multiplicities.
+
+    Eigenvalues within ``merge_tol`` (relative to the matrix norm) are one repeated eigenvalue. A
+    defective one splits by ~ eps^(1/m); a group within LAMBERT_CLUSTER_LOOSE whose zeros the
+    power sums of :func:`~.contour.disc_moments` show to coincide is one root at their mean.
+
+    Returns (roots, multiplicities, refinement) with roots conjugate-closed and sorted by real
+    part descending; refinement "exact" (an eigenvalue) or "contour" (a cluster's mean).
+    """
+    from .contour import ArgumentCountError, disc_moments
+    from .structure import LAMBERT_CLUSTER_LOOSE
+    sub = comp.system
+    ev = np.linalg.eigvals(sub.a0.toarray())
+    scale = max(float(np.max(np.abs(ev))), np.finfo(float).tiny)
+    roots, mults, how = [], [], []
+    for g in _single_linkage(ev, LAMBERT_CLUSTER_LOOSE * scale):
+        mean = complex(ev[g].mean())
+        if g.size > 1 and np.max(np.abs(ev[g] - mean)) > merge_tol * scale:
+            radius = 4.0 * float(np.max(np.abs(ev[g] - mean))) + merge_tol * scale
+            try:
+                disc = disc_moments(sub, mean, radius)
+            except ArgumentCountError:
+                disc = None
+            if disc is None or disc.count != g.size or not disc.single():
+                for z in ev[g]:
+                    roots.append(complex(z))
+                    mults.append(1)
+                    how.append("exact")
+                continue
+            mean = disc.mean
+            roots.append(mean)
+            mults.append(int(g.size))
+            how.append("contour")
+            continue
+        roots.append(mean)
+        mults.append(int(g.size))
+        how.append("exact")
+    r = np.array(roots, dtype=complex)
+    real = np.abs(r.imag) <= 1e-12 * np.maximum(1.0, np.abs(r))
+    r = np.where(real, r.real + 0j, r)
+    order = np.lexsort((-r.imag, -r.real))
+    return r[order], np.array(mults, dtype=np.int64)[order], np.array(how)[order]

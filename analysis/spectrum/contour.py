@@ -12,7 +12,7 @@ The phase followed is that of g(p) = det M(p) / (p - f)^N / prod_r ((p - r) / (p
 known roots r (with multiplicity), f a point far left of the box: no poles, the same zeros as
 det M apart from the known ones, and smooth wherever the known roots lie, so the sampling only
 has to resolve roots that are not known. Whether a sample lies on a root is decided on M(p)
-itself, relative to its size (sigma_min(M) / sigma_max(M)), never on the deflated g.
+itself (a cancelled LU pivot of M with its rows scaled to unit length), never on the deflated g.
 """
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from math import comb
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -32,9 +33,9 @@ __all__ = ["ArgumentCount", "ArgumentCountError", "OnRootError", "argument_count
 
 #: Largest admissible phase step (rad) between consecutive contour points.
 MAX_PHASE_STEP = 0.5
-#: A contour point lies on a root when sigma_min <= this times sigma_max of M(p) with its rows
-#: scaled to unit length: there LU's rounding of det M (relative error ~ N eps sigma_max /
-#: sigma_min, N <= ARG_DENSE_LIMIT) could move its phase by more than ~1e-2 rad.
+#: A contour point lies on a root when an LU pivot of M(p) (rows scaled to unit length) falls
+#: below this times the largest: the pivot then carries a relative rounding error of ~ N eps /
+#: this (N <= ARG_DENSE_LIMIT), which could move the phase of det M by more than ~1e-2 rad.
 ON_ROOT_THRESHOLD = 1e-11
 #: Up to this many states det M(p) is evaluated by batched dense LU, above by sparse LU.
 ARG_DENSE_LIMIT = 400
@@ -121,10 +122,10 @@ def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     Rows are scaled to unit length first: a positive row scaling changes |det| by a known factor
     and not its phase, and it keeps the LU (and the singularity test) independent of the rows'
     sizes (e^{-tau p} grows without bound left of the imaginary axis). M(p) counts as singular
-    when sigma_min <= ON_ROOT_THRESHOLD sigma_max of the scaled matrix, the level at which LU's
-    rounding (relative error ~ N eps sigma_max / sigma_min) could hide the phase. Dense batched
-    LU up to ARG_DENSE_LIMIT states (a Hadamard-ratio screen, then an SVD of the suspects), one
-    sparse LU per point above (pivot ratio).
+    when the LU of the scaled matrix has cancelled to a pivot at which LU's
+    rounding could hide the phase: a pivot of its LU below ON_ROOT_THRESHOLD times the largest.
+    Dense batched LU up to ARG_DENSE_LIMIT states (a Hadamard-ratio screen, then the pivots of
+    the suspects), one sparse LU per point above.
     """
     p = np.asarray(p, dtype=complex).reshape(-1)
     n = system.size
@@ -134,8 +135,9 @@ def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     if n <= ARG_DENSE_LIMIT:
         chunk = max(1, int(2e6 // max(n * n, 1)))
         for s in range(0, p.size, chunk):
-            mats = system.matrix_stack(p[s:s + chunk])
-            norms = np.linalg.norm(mats, axis=2)
+            with np.errstate(over="ignore", invalid="ignore"):      # checked just below
+                mats = system.matrix_stack(p[s:s + chunk])
+                norms = np.linalg.norm(mats, axis=2)
             if not np.all(np.isfinite(norms)):
                 k = int(np.flatnonzero(~np.all(np.isfinite(norms), axis=1))[0])
                 raise ArgumentCountError(f"M(p) overflows at p = {complex(p[s + k]):.6g}: the line lies too far "
@@ -145,18 +147,23 @@ def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray,
             sg, la = np.linalg.slogdet(mats)
             sign[s:s + chunk] = sg
             logabs[s:s + chunk] = la + np.sum(np.log(norms), axis=1)
-            # |det| of unit rows is at most 1 (Hadamard); a small value flags a candidate
+            # |det| of unit rows is at most 1 (Hadamard); a small value flags a candidate, and
+            # its LU pivots decide: a pivot tiny against the largest means cancellation, where
+            # the rounding could hide the phase (a non-normal but regular matrix, a triangular
+            # one say, has a tiny |det| and no tiny pivot: its det is accurate)
             suspects = np.flatnonzero(~np.isfinite(la) | (la < np.log(ON_ROOT_THRESHOLD)))
             for i in suspects:
-                sv = np.linalg.svd(mats[i], compute_uv=False)
-                singular[s + i] = not (sv[-1] > ON_ROOT_THRESHOLD * sv[0])
+                lu, _ = sla.lu_factor(mats[i], check_finite=False)
+                u = np.abs(np.diag(lu))
+                singular[s + i] = not (np.min(u) > ON_ROOT_THRESHOLD * np.max(u))
         return sign, logabs, singular
     idx = np.arange(n)
     rows, cols = np.concatenate([idx, system.rows]), np.concatenate([idx, system.cols])
     for b, pb in enumerate(p):
-        vals = np.concatenate([pb - system.diagonal, -system._coupling(pb)[0]])
-        m = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
-        norms = np.sqrt(np.asarray(abs(m).power(2).sum(axis=1)).ravel())
+        with np.errstate(over="ignore", invalid="ignore"):          # checked just below
+            vals = np.concatenate([pb - system.diagonal, -system._coupling(pb)[0]])
+            m = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+            norms = np.sqrt(np.asarray(abs(m).power(2).sum(axis=1)).ravel())
         if not np.all(np.isfinite(norms)):
             raise ArgumentCountError(f"M(p) overflows at p = {complex(pb):.6g}: the line lies too far left "
                                      "for these delays")
@@ -211,7 +218,7 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
     Raises
     ------
     ArgumentCountError
-        A contour point lies on a root (sigma_min(M) <= ON_ROOT_THRESHOLD sigma_max(M)), the
+        A contour point lies on a root (an LU pivot below ON_ROOT_THRESHOLD times the largest), the
         phase could not be resolved, or the winding is not an integer.
     """
     deflate = np.empty(0, dtype=complex) if deflate is None else np.asarray(deflate, dtype=complex).reshape(-1)
@@ -265,7 +272,7 @@ class OnRootError(ArgumentCountError):
     def __init__(self, p: complex):
         self.p = complex(p)
         super().__init__(f"contour point p = {self.p:.6g} lies on a root of det M "
-                         f"(sigma_min(M) <= {ON_ROOT_THRESHOLD:g} sigma_max(M))")
+                         f"(an LU pivot of M(p) below {ON_ROOT_THRESHOLD:g} times the largest)")
 
 
 def log_g(system: DelaySystem, deflate: np.ndarray, far: float):

@@ -40,8 +40,13 @@ def newton_refine(system: DelaySystem, lam0: complex, v0: np.ndarray, tol: float
     c = v.copy()
     lam = complex(lam0)
     for it in range(1, max_iter + 1):
+        if not np.isfinite(lam):
+            break
         if dense:
-            m, md = system.matrix(lam), system.derivative(lam)
+            with np.errstate(over="ignore", invalid="ignore"):       # a step far left: checked below
+                m, md = system.matrix(lam), system.derivative(lam)
+            if not (np.all(np.isfinite(m)) and np.all(np.isfinite(md))):
+                break
             jac = np.zeros((n + 1, n + 1), dtype=complex)
             jac[:n, :n] = m
             jac[:n, n] = md @ v

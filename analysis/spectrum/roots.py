@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..system import DelaySystem, as_system
-from .closedform import lambert_component_roots
+from .closedform import lambert_component_roots, ode_component_roots
 from .collocation import DENSE_IGD_LIMIT, SPECTRAL_TARGET, dense_spectrum, nodes_for
 from .contour import (ARG_DENSE_LIMIT, ARG_SPARSE_LIMIT, ArgumentCount, ArgumentCountError, OnRootError,
                       argument_count, disc_moments)
@@ -79,7 +79,7 @@ class ComponentCheck:
         "exact", "lambert" or "general" (:data:`~.structure.COMPONENT_KINDS`).
     method : str
         "exact" (the block's single root), "enumeration" (every Lambert-W branch right of the
-        branch bound), "argument-principle" (a count of the block's det on the box of proven
+        branch bound, or every eigenvalue of a block without delays), "argument-principle" (a count of the block's det on the box of proven
         bounds), "krylov-cover" (shift-invert discs covering the strip up to the proven
         vertical bound) or "none" (``validate=False``).
     count : int
@@ -133,7 +133,8 @@ class RootsResult:
     roots : (K,) complex array
         Distinct roots (a multiple root appears once, see ``multiplicities``), real part
         descending (ties: nonnegative imaginary part first). K = k, or k + 1 when the k-th
-        root's complex conjugate would otherwise be cut off (more when roots tie in real part).
+        root's complex conjugate would otherwise be cut off (more when roots tie in real part,
+        fewer when det M has fewer distinct roots: a network whose blocks are all single agents).
         The zero root, when present, is exactly 0 and counts towards k.
     spectral_roots : (K,) complex array
         The same roots before refinement: the IGD eigenvalues (cluster means for multiple roots,
@@ -156,7 +157,7 @@ class RootsResult:
         from the FFT of log det M), "zero" (the structural zero root, exactly 0) or "none"
         (``newton=False``, large blocks or neither method applied: the IGD value).
     methods : (K,) str array
-        How each root was found: "structure", "lambert-w", "igd-dense",
+        How each root was found: "structure", "eig" (a block without delays), "lambert-w", "igd-dense",
         "igd-sparse-shift-invert" or "argument-principle" (a small block whose roots the
         collocation could not resolve, located by recursive counts, :mod:`.locate`);
         "+"-joined when blocks share a root.
@@ -310,6 +311,27 @@ class _Lambert(_Block):
                 rows.append(_Root(r, m, r, "exact", "lambert-w", None, c.index))
         rows.sort(key=_sort_key)
         self.rows, self.bound, self.wanted = rows, bound, k
+
+
+class _Ode(_Block):
+    """A block without delays: the eigenvalues of its A_0 are all of its roots."""
+
+    def solve(self, k: int, ctx) -> None:
+        c = self.comp
+        roots, mults, how = ode_component_roots(c, merge_tol=MERGE_TOL)
+        zero = c.zero_multiplicity
+        scale = system_scale(c.system)
+        near = np.flatnonzero(np.abs(roots) <= 1e-8 * scale)
+        if zero is not None and zero > 0 and (near.size == 0 or mults[near[0]] != zero):
+            raise ZeroMultiplicityError(f"{c.system.name}: the structure gives a zero root of order {zero}, but "
+                                        f"the eigenvalues of A_0 do not")
+        rows = []
+        for i, (r, m, h) in enumerate(zip(roots.tolist(), mults.tolist(), how.tolist())):
+            if near.size and i == near[0]:
+                rows.append(_Root(0j, m, r, "zero", "eig", None, c.index, 0.0))
+            else:
+                rows.append(_Root(r, m, r, h, "eig", None, c.index))
+        self.rows, self.bound, self.wanted = sorted(rows, key=_sort_key), -np.inf, k
 
 
 class _General(_Block):
@@ -673,6 +695,8 @@ def _rightmost(system: DelaySystem, k: int, opts: dict, seed: int, validate: boo
     for comp in comps:
         if comp.kind == "exact":
             blocks.append(_Exact(comp))
+        elif comp.kind == "ode":
+            blocks.append(_Ode(comp))
         elif comp.kind == "lambert" and opts["method"] is None and opts["nodes"] is None:
             blocks.append(_Lambert(comp))
         else:
@@ -782,10 +806,10 @@ def _validate(blocks, kept, line: float, ctx) -> Completeness:
             if count:
                 parts.append(ComponentCheck(b.comp.index, 1, "exact", "exact", count))
             total += count
-        elif isinstance(b, _Lambert):
+        elif isinstance(b, (_Lambert, _Ode)):
             count = sum(r.multiplicity for r in b.rows if r.value.real > line)
             if count:
-                parts.append(ComponentCheck(b.comp.index, b.comp.size, "lambert", "enumeration", count))
+                parts.append(ComponentCheck(b.comp.index, b.comp.size, b.comp.kind, "enumeration", count))
             total += count
         else:
             try:
@@ -816,7 +840,7 @@ def _result(system, blocks, kept, line, checks, zr, k, opts, t0) -> RootsResult:
     methods = np.array([r.method for r in kept])
     nonzero = roots[~((roots == 0) & zr.present)]
     abscissa = float(nonzero.real.max()) if nonzero.size else float("-inf")
-    order = ["structure", "lambert-w", "igd-dense", "igd-sparse-shift-invert", "argument-principle"]
+    order = ["structure", "eig", "lambert-w", "igd-dense", "igd-sparse-shift-invert", "argument-principle"]
     used = {m for r in kept for m in r.method.split("+")}
     label = "+".join(m for m in order if m in used)
     if any(r.refinement == "newton" for r in kept):

@@ -289,11 +289,12 @@ def delay_independent_certificate(system, *, which: str | None = None,
 
 # ------------------------------------------------------------------------------ components
 #: What a component's determinant allows, from the cheapest to the most expensive:
-#: "exact" (one state, no self-coupling: det = p - d, root d), "lambert" (one common delay
-#: tau > 0 on every coupling and a uniform diagonal d: det = prod_j (p - d - mu_j e^{-tau p}) over
-#: the eigenvalues mu_j of the coupling matrix, so every root is a Lambert-W value) and
+#: "exact" (one state, no self-coupling: det = p - d, root d), "ode" (no delay inside the block:
+#: det = det(p I - A_0c), its roots the eigenvalues of the block's A_0), "lambert" (one common
+#: delay tau > 0 on every coupling and a uniform diagonal d: det = prod_j (p - d - mu_j e^{-tau p})
+#: over the eigenvalues mu_j of the coupling matrix, so every root is a Lambert-W value) and
 #: "general" (a spectral method).
-COMPONENT_KINDS = ("exact", "lambert", "general")
+COMPONENT_KINDS = ("exact", "ode", "lambert", "general")
 
 #: Largest component whose coupling matrix gets a dense eigenvalue decomposition for the
 #: Lambert-W form (a single weighted cycle has closed-form eigenvalues at any size).
@@ -380,6 +381,8 @@ def decompose(system: DelaySystem) -> tuple[Component, ...]:
 
 def _classify(c: int, states: np.ndarray, sub: DelaySystem, zero: int | None) -> Component:
     general = Component(index=c, states=states, kind="general", zero_multiplicity=zero, system=sub)
+    if np.all(sub.delays == 0) and sub.size <= LAMBERT_EIG_LIMIT:
+        return Component(index=c, states=states, kind="ode", zero_multiplicity=zero, system=sub)
     d = sub.diagonal
     if sub.delays.size == 0 or np.any(sub.delays != sub.delays[0]) or sub.delays[0] <= 0:
         return general
@@ -531,7 +534,10 @@ def vertical_bound(system: DelaySystem, line: float, *, steps: int = 40) -> floa
         r = r.toarray()                 # small: dense products are far cheaper than sparse calls
     m = np.maximum(0.0, line - system.diagonal)
     rowsum = np.asarray(r.sum(axis=1)).ravel()
-    top = float(np.sqrt(np.max(np.maximum(rowsum ** 2 - m ** 2, 0.0))))
+    with np.errstate(over="ignore"):           # far left the bound is infinite: say so
+        top = float(np.sqrt(np.max(np.maximum(rowsum - m, 0.0)) * np.max(rowsum + m)))
+    if not np.isfinite(top):
+        return float("inf")
     hi = top * (1.0 + 1e-9) + np.finfo(float).tiny
     if top == 0.0:
         return hi

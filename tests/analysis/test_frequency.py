@@ -119,3 +119,36 @@ def test_pade_leader_grounded_ring():
     assert np.all(np.diff(pc.errors) < 0) and pc.errors[-1] <= 1e-6
     # no zero root with the leader: every pole of every model is strictly stable
     assert all(np.max(poles.real) < 0 for poles in pc.poles)
+
+
+def eight_agent_network() -> Network:
+    """Edges (to <- from: w, b, T) of a digraph whose W limit sat just above the old Neville
+    target (1e-12) at its rounding floor (~2e-12)."""
+    edges = [(1, 2, 1.0, 0.4, 0.3), (2, 3, 0.6, 1.3, 0.75), (3, 1, 1.4, 0.9, 1.2), (4, 3, 0.8, 1.0, 0.45),
+             (4, 5, 1.1, 0.6, 0.2), (5, 4, 0.9, 0.2, 2.5), (6, 5, 0.5, 1.7, 0.6), (6, 8, 1.0, 1.0, 0.35),
+             (7, 6, 2.0, 0.5, 1.0), (8, 7, 0.3, 0.8, 3.0), (7, 1, 0.7, 1.2, 0.15)]
+    return Network.from_edges(8, edges, dof=2)
+
+
+@pytest.mark.parametrize("which", ["w", "b"])
+def test_extrapolation_stops_at_the_rounding_floor(which):
+    # halving w0 below the floor makes the estimate grow (M(jw) has cond ~ 1/w); the best estimate
+    # is kept and compared with the claim's tolerance, against the exact sympy limit
+    net = eight_agent_network()
+    s = limit_sweep(net, which=which)
+    exact = np.array(derived_limit(net, which=which, max_det_check=0).limit.evalf(20), dtype=float)
+    assert np.max(np.abs(s.limit_extrapolated - exact)) <= 1e-10
+    assert s.error_extrapolated <= 1e-8
+    # the error estimate is honest: within a factor 10 of the true error or below 1e-11
+    true_err = np.max(np.abs(s.limit_extrapolated - exact))
+    assert true_err <= max(10 * s.extrapolation_estimate, 1e-11)
+
+
+def test_extrapolation_fails_only_below_the_achievable_floor():
+    from delaycons.analysis.frequency import ExtrapolationFailed
+    net = eight_agent_network()
+    s = limit_sweep(net, which="w")
+    with pytest.raises(ExtrapolationFailed):
+        limit_sweep(net, which="w", rtol=1e-16, require=0.1 * s.extrapolation_estimate)
+    v = vbar_from_frequency(net, np.arange(16.0).reshape(8, 2))
+    assert v.agrees

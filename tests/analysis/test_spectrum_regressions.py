@@ -1,0 +1,153 @@
+"""Regression cases of the root computations, each against an independent reference: Lambert-W
+closed forms, exact in-degree weights of single-agent blocks, and argument-principle counts."""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.special import lambertw
+
+from delaycons.analysis import generators
+from delaycons.analysis.network import Network, make_leader
+from delaycons.analysis.spectrum import (ZeroMultiplicityError, argument_count, rhp_count, rightmost_roots,
+                                         zero_root)
+from delaycons.analysis.spectrum.refine import clusters
+from delaycons.analysis.summary import analyze_network
+from delaycons.analysis.system import DelaySystem
+
+
+# ------------------------------------------------- a contour far from any root is not "on a root"
+def test_three_ring_analyze_end_to_end():
+    # directed 3-ring, w = b = 0.5, T = 0.1 (links 1 <- 3, 2 <- 1, 3 <- 2): analyze used to stop
+    # with "contour point on a root" at p = -53.75 - 241.78j, 11.9 away from the nearest root
+    net = Network.from_edges(3, [(1, 3, 0.5, 0.5, 0.1), (2, 1, 0.5, 0.5, 0.1), (3, 2, 0.5, 0.5, 0.1)])
+    summary = analyze_network(net)
+    assert summary.all_pass
+    ref = generators.ring_roots(3, 0.5, 0.1, branches=range(-30, 30))
+    roots = summary.roots["w"].roots
+    assert np.all(np.min(np.abs(roots[:, None] - ref[None, :]), axis=1) <= 1e-10 * np.maximum(1, np.abs(roots)))
+
+
+def test_deflated_count_decides_on_root_on_the_undeflated_matrix():
+    # dividing out hundreds of known roots makes |g| tiny along the whole contour (1e-10 ... 1e-60
+    # in the old test of "on a root"); the decision must be taken on M(p) itself. The ring's
+    # block through the collocation (method="dense"), counted right of a line with every
+    # Lambert-W root there divided out: the count is still the Lambert-W count
+    n, w, T = 3, 0.5, 0.1
+    sys_ = generators.ring(n, w=w, delay=T).system("w")
+    ref = generators.ring_roots(n, w, T, branches=range(-80, 80))
+    line = -60.0
+    known = ref[(ref.real > line - 40.0) & (np.abs(ref) > 1e-12)]
+    count = argument_count(sys_, line, deflate=np.concatenate([known, [0j]]))
+    assert count.count == int(np.sum(ref.real > line))
+
+
+@pytest.mark.parametrize("n, T, w", list(itertools.product([2, 3, 4, 5, 6], [0.05, 0.1, 0.5, 1.0], [0.5, 1.0])))
+def test_ring_sweep_counts_and_roots(n, T, w):
+    # the sweep in which 15 of 192 ring computations failed (n 2-6, T 0.05-1, k 5-20), through
+    # the closed form and through one collocation of the whole ring
+    ref = generators.ring_roots(n, w, T, branches=range(-40, 40))
+    for structure in (True, False):
+        res = rightmost_roots(generators.ring(n, w=w, b=w, delay=T), k=20, structure=structure)
+        dist = np.min(np.abs(res.roots[:, None] - ref[None, :]), axis=1)
+        assert np.all(dist <= 1e-10 * np.maximum(1.0, np.abs(res.roots)))
+        assert res.validation.count == int(np.sum(ref.real > res.validation.line))
+    assert rhp_count(generators.ring(n, w=w, b=w, delay=T)).count == 0
+
+
+# ------------------------------------------------------------ repeated and defective roots
+def leader_chain(n: int, weights) -> Network:
+    """A leader feeding agent 1 of the chain 1 -> 2 -> ... -> n; agent i hears one link of
+    weight weights[i - 1] (the leader's for agent 1), T = 1."""
+    lead = make_leader([0.0], [1.0], [1], [weights[0]], [weights[0]], [1.0])
+    edges = [(i + 1, i, weights[i], weights[i], 1.0) for i in range(1, n)]
+    return Network.from_edges(n, edges, dof=1, leader=lead)
+
+
+def test_leader_chain_has_one_defective_root():
+    # det M = (p + 1)^8: every agent is a block of its own with in-degree weight 1 (exact)
+    net = leader_chain(8, [1.0] * 8)
+    for which in ("w", "b"):
+        res = rightmost_roots(net, which=which, leader=True, k=4)
+        assert res.roots.tolist() == [-1.0] and res.multiplicities.tolist() == [8]
+        assert res.spectral_abscissa == -1.0 and res.residuals.tolist() == [0.0]
+        assert res.validation.count == 8
+        assert rhp_count(net, which=which, leader=True).count == 0
+
+
+@pytest.mark.parametrize("n", [10, 20])
+def test_leader_chain_with_distinct_weights(n):
+    # distinct in-degree weights 1.2, 1.23, 1.26, ...: the roots are exactly -c_i; the old code
+    # raised at 20 agents and dropped -1.29 of the 10-agent chain's observer asked for 4 roots
+    weights = 1.2 + 0.03 * np.arange(n)
+    res = rightmost_roots(leader_chain(n, weights), which="b", leader=True, k=4)
+    np.testing.assert_array_equal(res.roots, -weights[:4])
+    assert np.all(res.multiplicities == 1) and np.all(res.methods == "structure")
+    assert res.validation.count == 4 and np.all(res.residuals == 0)
+    # (one collocation of the whole chain is no reference: M(p) is so far from normal there that
+    # its IGD eigenvalues split by ~ eps^(1/n) and Newton stalls at points where M is singular to
+    # working precision though det M = prod (p + c_i) is not; the structure makes them exact)
+
+
+# ---------------------------------------------------------- a slow root next to the zero root
+def slow_pair() -> Network:
+    """A 2-cycle with w = 1e-3, T = 50 and a follower hearing agent 1 with w = 5000."""
+    return Network.from_edges(3, [(1, 2, 1e-3, 1e-3, 50.0), (2, 1, 1e-3, 1e-3, 50.0), (3, 1, 5000.0, 5000.0, 50.0)])
+
+
+def pair_roots(w: float, T: float) -> np.ndarray:
+    """(p + w)^2 = w^2 e^{-2Tp}: p + w = +-w e^{-Tp}, p = W_l(+-w T e^{wT}) / T - w (Lambert W)."""
+    z = w * T * np.exp(w * T)
+    out = np.array([lambertw(s * z, l) / T - w for s in (1, -1) for l in range(-8, 8)])
+    return out[np.lexsort((-out.imag, -out.real))]
+
+
+@pytest.mark.parametrize("structure, method", [(True, None), (True, "dense"), (False, None)])
+def test_slow_root_is_not_merged_into_the_zero_root(structure, method):
+    # Lambert W: 0 (simple), -0.002111, -0.0897, ...; the old cluster rule took every eigenvalue
+    # within 1e-6 max(1, in-degree) = 5e-3 of 0 as the zero root (reported double) and the
+    # spectral abscissa came out 42x too fast
+    ref = pair_roots(1e-3, 50.0)
+    assert ref[0] == 0 and abs(ref[1] + 0.002111) < 1e-6
+    res = rightmost_roots(slow_pair(), k=4, structure=structure, method=method)
+    assert res.roots[0] == 0 and res.multiplicities[0] == 1 == zero_root(slow_pair()).multiplicity
+    assert abs(res.roots[1] - ref[1]) <= 1e-12 and res.multiplicities[1] == 1
+    assert res.spectral_abscissa == pytest.approx(ref[1].real, rel=1e-10)
+    assert np.all(res.residuals <= 1e-10)
+
+
+def test_zero_cluster_takes_exactly_the_structural_order():
+    # IGD eigenvalues 1e-9 (the zero root, rounded) and 2e-3 (a true slow root): with order 1 the
+    # second is an ordinary root however small; both near 0 with no clear gap are flagged
+    lam = np.array([1e-9, -2e-3, -0.5 + 1j, -0.5 - 1j])
+    vec = np.ones((2, lam.size), dtype=complex)
+    cls = clusters(lam, vec, 1, scale=1.0)
+    zero = [c for c in cls if c.zero]
+    assert len(zero) == 1 and zero[0].members.size == 1 and zero[0].separated
+    assert any(abs(c.centre + 2e-3) < 1e-15 for c in cls if not c.zero)
+    ambiguous = clusters(np.array([-1e-3, -2e-3, -1.0]), vec[:, :3], 1, scale=1.0)
+    assert not [c for c in ambiguous if c.zero][0].separated
+
+
+def test_declared_zero_order_that_the_roots_contradict_is_flagged():
+    # x' = -x + x(t - 1): p + 1 - e^{-p} has a simple zero (derivative 2 at 0); declaring a
+    # double zero must raise, not report one
+    dde = DelaySystem.from_matrices([[-1.0]], [(1.0, [[1.0]])], zero_multiplicity=2)
+    with pytest.raises(ZeroMultiplicityError):
+        rightmost_roots(dde, k=3)
+    # the same through the collocation: two coupled copies declared with a triple zero
+    pair = DelaySystem.from_entries(2, [0, 1, 0, 1], [1, 0, 0, 1], [0.5, 0.5, 0.5, 0.5], [1.0, 1.0, 1.0, 1.0],
+                                    zero_multiplicity=3)
+    pair = DelaySystem(diagonal=[-1.0, -1.0], rows=pair.rows, cols=pair.cols, values=pair.values,
+                       delays=pair.delays, zero_multiplicity=3)
+    with pytest.raises(ZeroMultiplicityError):
+        rightmost_roots(pair, k=3, method="dense")
+
+
+def test_same_input_same_roots():
+    # every iterative method is seeded: two runs give the same bytes (shift-invert path forced)
+    net = generators.random_digraph(40, degree=3, rng=np.random.default_rng(5))
+    a = rightmost_roots(net, k=10, method="sparse")
+    b = rightmost_roots(net, k=10, method="sparse")
+    assert a.roots.tobytes() == b.roots.tobytes() and a.residuals.tobytes() == b.residuals.tobytes()

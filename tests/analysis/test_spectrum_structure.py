@@ -1,0 +1,254 @@
+"""Structure before numerics: the block-triangular split of det M(p), exact and Lambert-W roots of
+blocks, proven bounds, the located roots of small blocks, and completeness against independent
+references (Lambert-W closed forms, a dense collocation of the whole network at a high node count,
+and an argument-principle count written here with numpy alone)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.special import lambertw
+
+from delaycons.analysis import generators
+from delaycons.analysis.network import Network, make_leader
+from delaycons.analysis.spectrum import decompose, rhp_count, rightmost_roots, vertical_bound
+from delaycons.analysis.system import DelaySystem
+
+
+def independent_count(system: DelaySystem, line: float) -> int:
+    """Zeros of det M(p) with Re p > line, by the winding of numpy's det along a rectangle.
+
+    The rectangle is bounded here from the data alone (Gershgorin: a root with Re p >= line has
+    |p - d_i| <= sum_e |a_e| e^{-tau_e line} for some row i), so it holds every such root. The
+    sampling starts uniform (16 points per period 2 pi / tau_max of the delay terms, at least
+    20,000 per side) and is bisected until every phase step is below 0.5 rad.
+    """
+    radii = np.bincount(system.rows, weights=np.abs(system.values) * np.exp(-line * system.delays),
+                        minlength=system.size)
+    reach = float(np.max(np.abs(system.diagonal - line) + radii)) + 1.0
+    right, top = line + reach, reach
+    corners = [complex(right, -top), complex(right, top), complex(line, top), complex(line, -top)]
+    points = max(20000, int(16 * 2 * top * system.tau_max / (2 * np.pi)))
+    t = np.linspace(0.0, 4.0, 4 * points, endpoint=False)
+
+    def on_path(s):
+        side = np.minimum(s.astype(int), 3)
+        a, b = np.array(corners)[side], np.array(corners[1:] + corners[:1])[side]
+        return a + (b - a) * (s - side)
+
+    def g(s):
+        # det M / (p - far)^N: the same zeros, no poles, and no growth of |p|^N along the sides
+        p = on_path(s)
+        return np.linalg.det(system.matrix_stack(p)) / (p - (line - 4.0 * reach)) ** system.size
+
+    vals = g(t)
+    for _ in range(40):
+        steps = np.angle(np.roll(vals, -1) / vals)
+        bad = np.flatnonzero(np.abs(steps) >= 0.5)
+        if bad.size == 0:
+            break
+        nxt = np.where(bad + 1 < t.size, t[(bad + 1) % t.size], 4.0)
+        mid = 0.5 * (t[bad] + nxt)
+        t = np.concatenate([t, mid])
+        vals = np.concatenate([vals, g(mid)])
+        order = np.argsort(t)
+        t, vals = t[order], vals[order]
+    steps = np.angle(np.roll(vals, -1) / vals)
+    assert np.max(np.abs(steps)) < 0.5, "the reference count is under-sampled"
+    return int(round(np.sum(steps) / (2 * np.pi)))
+
+
+def check_complete_by_independent_count(system: DelaySystem, res) -> None:
+    """The roots returned are all there are right of a line in their widest gap (a line at least
+    as far right as the validation line, so inside the region the result claims complete, and
+    far enough from every root for uniform sampling): an independent count there must equal the
+    multiplicities right of it."""
+    reals = np.unique(np.concatenate([res.roots.real, [res.validation.line]]))[::-1]
+    gaps = reals[:-1] - reals[1:]
+    i = int(np.argmax(gaps))
+    line = 0.5 * (reals[i] + reals[i + 1])
+    assert independent_count(system, line) == int(np.sum(res.multiplicities[res.roots.real > line]))
+
+
+def lambert_union(parts, branches=range(-30, 30)) -> np.ndarray:
+    """Roots of each (n, w, T, ground) directed ring block, concatenated (closed form)."""
+    return np.concatenate([generators.ring_roots(n, w, T, ground=g, branches=branches) for n, w, T, g in parts])
+
+
+def assert_is_rightmost(res, reference: np.ndarray, tol: float = 1e-10):
+    """Every root returned is a reference root, and no reference root right of the validation
+    line is missing (multiplicities counted by repetition in ``reference``)."""
+    dist = np.min(np.abs(res.roots[:, None] - reference[None, :]), axis=1)
+    assert np.all(dist <= tol * np.maximum(1.0, np.abs(res.roots))), dist
+    line = res.validation.line
+    right = reference[reference.real > line]
+    assert len(right) == res.validation.count == int(np.sum(res.multiplicities[res.roots.real > line]))
+
+
+# ------------------------------------------------------------------------------- the split
+def block_network() -> Network:
+    """Three rings A (agents 1-3), B (4-7), C (8-9), B hearing A and C hearing B, each agent of
+    B and C hearing exactly one agent of the ring before: uniform diagonals (ring weight + g)."""
+    edges = []
+    for ring, w, T in (((1, 2, 3), 1.0, 0.5), ((4, 5, 6, 7), 2.0, 1.3), ((8, 9), 0.7, 3.0)):
+        for i, j in zip(ring, ring[-1:] + ring[:-1]):
+            edges.append((i, j, w, w, T))
+    edges += [(4, 1, 0.5, 0.5, 0.2), (5, 2, 0.5, 0.5, 0.9), (6, 3, 0.5, 0.5, 0.4), (7, 1, 0.5, 0.5, 1.1),
+              (8, 4, 0.3, 0.3, 2.0), (9, 6, 0.3, 0.3, 0.1)]
+    return Network.from_edges(9, edges)
+
+
+def test_components_are_in_topological_order_and_factor_det():
+    sys_ = block_network().system("w")
+    comps = sys_.components
+    assert [c.tolist() for c in comps] == [[0, 1, 2], [3, 4, 5, 6], [7, 8]]
+    label = np.empty(sys_.size, dtype=int)
+    for c, states in enumerate(comps):
+        label[states] = c
+    assert np.all(label[sys_.cols] <= label[sys_.rows])            # a block reads only earlier blocks
+    rng = np.random.default_rng(1)
+    for p in rng.uniform(-2, 1, 4) + 1j * rng.uniform(-3, 3, 4):
+        whole = np.linalg.det(sys_.matrix(p))
+        parts = np.prod([np.linalg.det(sys_.subsystem(s).matrix(p)) for s in comps])
+        assert whole == pytest.approx(parts, rel=1e-12)
+    kinds = [c.kind for c in decompose(sys_)]
+    assert kinds == ["lambert", "lambert", "lambert"]
+    assert [c.zero_multiplicity for c in decompose(sys_)] == [1, 0, 0]
+
+
+def test_block_triangular_rings_give_the_union_of_their_lambert_roots():
+    # reference: each block is a ring with its own delay; B and C are grounded by the one link
+    # each agent hears from the ring before (ground = 0.5, 0.3)
+    ref = lambert_union([(3, 1.0, 0.5, 0.0), (4, 2.0, 1.3, 0.5), (2, 0.7, 3.0, 0.3)])
+    res = rightmost_roots(block_network(), k=25)
+    assert set(res.methods) == {"lambert-w"} and res.components == 3
+    assert_is_rightmost(res, ref)
+    assert res.roots[0] == 0 and res.multiplicities[0] == 1
+    assert np.all(res.residuals <= 1e-13)
+    # the plain approach, one collocation of the whole network, agrees
+    plain = rightmost_roots(block_network(), k=25, structure=False)
+    assert set(plain.methods) == {"igd-dense"}
+    np.testing.assert_allclose(plain.roots, res.roots, rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("n, T", [(2, 0.1), (3, 20.0), (7, 1.0), (20, 0.4), (200, 2.0)])
+def test_directed_rings_match_lambert_w(n, T):
+    w = 1.3
+    res = rightmost_roots(generators.ring(n, w=w, delay=T), k=12)
+    ref = generators.ring_roots(n, w, T, branches=range(-40, 40))
+    assert_is_rightmost(res, ref)
+    assert set(res.methods) == {"lambert-w"}
+    assert np.all(res.residuals <= 1e-10)
+
+
+@pytest.mark.parametrize("n, k, T", [(6, 2, 0.1), (9, 3, 1.5), (12, 4, 20.0)])
+def test_circulant_ring_lattices_match_lambert_w(n, k, T):
+    w = 0.8
+    res = rightmost_roots(generators.ring_lattice(n, k, w=w, delay=T), k=14)
+    ref = generators.circulant_roots(n, [w] * k, T, branches=range(-40, 40))
+    assert_is_rightmost(res, ref)
+    assert set(res.methods) == {"lambert-w"}
+
+
+def test_large_ring_is_a_weighted_cycle():
+    # 2,000 agents: the cycle's eigenvalues are the N-th roots of the product of its weights, no
+    # dense eigenvalue problem at all
+    n, w, T = 2000, 1.0, 0.5
+    res = rightmost_roots(generators.ring(n, w=w, delay=T), k=10)
+    comp = generators.ring(n, w=w, delay=T).system("w").spectral_components[0]
+    assert comp.mu_method == "cycle"
+    assert_is_rightmost(res, generators.ring_roots(n, w, T, branches=range(-3, 3)))
+    assert res.seconds < 30
+
+
+def test_identical_blocks_give_double_roots():
+    # rings B = {4, 5, 6} and C = {7, 8, 9} hear ring A = {1, 2, 3} the same way: every root of
+    # B's closed form is a root of C's too, so det M has it twice
+    edges = [(1, 3, 1.0, 1.0, 0.5), (2, 1, 1.0, 1.0, 0.5), (3, 2, 1.0, 1.0, 0.5)]
+    for ring in ((4, 5, 6), (7, 8, 9)):
+        for i, j in zip(ring, ring[-1:] + ring[:-1]):
+            edges.append((i, j, 2.0, 2.0, 0.8))
+        edges += [(ring[0], 1, 0.5, 0.5, 0.3), (ring[1], 2, 0.5, 0.5, 0.3), (ring[2], 3, 0.5, 0.5, 0.3)]
+    res = rightmost_roots(Network.from_edges(9, edges), k=16)
+    b = generators.ring_roots(3, 2.0, 0.8, ground=0.5, branches=range(-20, 20))
+    a = generators.ring_roots(3, 1.0, 0.5, branches=range(-20, 20))
+    assert_is_rightmost(res, np.concatenate([a, b, b]))
+    from_b = np.min(np.abs(res.roots[:, None] - b[None, :]), axis=1) <= 1e-10
+    assert np.all(res.multiplicities[from_b] == 2) and np.all(res.multiplicities[~from_b] == 1)
+
+
+def test_complete_graph_repeated_eigenvalue():
+    # A = w (J - I) has eigenvalues (n - 1) w once and -w (n - 1) times, so every Lambert-W
+    # root of p + (n - 1) w + w e^{-Tp} = 0 has multiplicity n - 1
+    n, w, T = 5, 1.0, 0.7
+    res = rightmost_roots(generators.complete(n, w=w, delay=T), k=8)
+    d = (n - 1) * w
+    simple = np.array([lambertw(T * d * w / w * np.exp(d * T), l) / T - d for l in range(-10, 10)])
+    repeated = np.array([lambertw(-T * w * np.exp(d * T), l) / T - d for l in range(-10, 10)])
+    assert_is_rightmost(res, np.concatenate([simple] + [repeated] * (n - 1)))
+    rep = np.min(np.abs(res.roots[:, None] - repeated[None, :]), axis=1) <= 1e-10
+    assert rep.any() and np.all(res.multiplicities[rep] == n - 1)
+
+
+# ----------------------------------------------------------------------- proven bounds
+@pytest.mark.parametrize("seed", [0, 1])
+def test_right_and_vertical_bounds_hold_for_the_roots(seed):
+    net = generators.random_digraph(7, degree=2, rng=np.random.default_rng(seed))
+    sys_ = net.system("b")
+    res = rightmost_roots(sys_, k=30)
+    assert sys_.right_bound() == 0.0 and np.all(res.roots.real <= 0.0)
+    for line in (-0.5, -1.0, -2.0):
+        y = vertical_bound(sys_, line)
+        right = res.roots[res.roots.real >= line]
+        assert np.all(np.abs(right.imag) < y)
+    # a scalar DDE with a positive root: p = 0.5 + W(0.3 e^{-0.5}) is right of the bound's zero
+    dde = DelaySystem.from_matrices([[0.5]], [(1.0, [[0.3]])])
+    top = float(np.real(0.5 + lambertw(0.3 * np.exp(-0.5))))
+    assert dde.right_bound() >= top > 0
+
+
+# ------------------------------------------------------------ random digraphs vs references
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_digraph_against_dense_generator_and_independent_count(seed):
+    rng = np.random.default_rng(seed)
+    net = generators.random_digraph(6, degree=2, delay=(0.1, 2.0), backbone=False, rng=rng)
+    res = rightmost_roots(net, k=10)
+    # DDE-BIFTOOL's approach: one dense Chebyshev generator of the whole network at a high node
+    # count (60 nodes resolve exp(lambda theta) on [-2, 0] far beyond these roots)
+    plain = rightmost_roots(net, k=len(res.roots), structure=False, nodes=60, newton=False, validate=False)
+    dist = np.min(np.abs(res.roots[:, None] - plain.roots[None, :]), axis=1)
+    assert np.all(dist <= 1e-8 * np.maximum(1.0, np.abs(res.roots)))
+    assert independent_count(net.system("w"), res.validation.line) == res.validation.count
+    assert np.all(res.residuals <= 1e-12)
+
+
+def test_near_neutral_block_is_located_by_counts():
+    # large weights on long delays put thousands of roots next to the imaginary axis (up to
+    # |Im p| ~ the weights): the collocation cannot resolve the ones right of the k-th, so the
+    # block's roots are located by recursive argument-principle counts
+    edges = [(1, 2, 308.25, 309.9, 0.1013), (1, 3, 6.18, 9.48, 44.637), (2, 3, 769.35, 636.66, 0.278),
+             (3, 1, 233.52, 199.64, 10.93)]
+    net = Network.from_edges(3, edges)
+    res = rightmost_roots(net, k=10)
+    assert "argument-principle" in set(res.methods)
+    assert np.all(res.residuals <= 1e-10)
+    check_complete_by_independent_count(net.system("w"), res)
+    assert rhp_count(net).count == 0
+
+
+def test_block_without_delays_gives_its_eigenvalues():
+    # agent 1 (d = -1) feeds an undelayed mutual pair {2, 3}: the pair's block is x' = A0 x with
+    # A0 = [[-2, 1], [1, -2]], eigenvalues -2 +- 1 (closed form); with agent 1's own root, -1 is
+    # double
+    sys_ = DelaySystem.from_entries(3, [1, 2, 1], [2, 1, 0], [1.0, 1.0, 0.5], [0.0, 0.0, 1.0])
+    sys_ = DelaySystem(diagonal=[-1.0, -2.0, -2.0], rows=sys_.rows, cols=sys_.cols, values=sys_.values,
+                       delays=sys_.delays)
+    res = rightmost_roots(sys_, k=3)
+    np.testing.assert_allclose(res.roots, [-1.0, -3.0], atol=1e-14)
+    assert res.multiplicities.tolist() == [2, 1] and res.methods.tolist() == ["structure+eig", "eig"]
+
+
+def test_grounded_chain_with_leader_is_exact():
+    lead = make_leader([0.0], [1.0], [1], [1.0], [1.0], [1.0])
+    res = rightmost_roots(generators.path(8, w=1.0, b=1.0, delay=1.0, leader=lead), leader=True, k=4)
+    assert res.roots.tolist() == [-1.0] and res.multiplicities.tolist() == [8]
+    assert res.methods.tolist() == ["structure"] and res.refinement.tolist() == ["exact"]
