@@ -38,8 +38,9 @@ class ExtrapolationFailed(ArithmeticError):
     """The Neville extrapolation to p = 0 cannot meet the required tolerance (best estimate given)."""
 
     def __init__(self, estimate: float, tolerance: float, omega0: float):
-        super().__init__(f"extrapolation of p G(p) to p = 0 stalled at error estimate {estimate:.3g} "
-                         f"> tolerance {tolerance:.3g} (smallest node w = {omega0:.3g} rad/s)")
+        super().__init__(f"extrapolation of p G(p) to p = 0 reaches error estimate {estimate:.3g} at best, "
+                         f"> tolerance {tolerance:.3g} (smallest node w = {omega0:.3g} rad/s; a root of "
+                         "det M this near 0 is below the frequency axis' rounding floor)")
         self.estimate, self.tolerance, self.omega0 = estimate, tolerance, omega0
 
 
@@ -97,9 +98,22 @@ def _neville_at_zero(nodes: np.ndarray, values: np.ndarray) -> tuple[np.ndarray,
     return table[0], float(np.max(np.abs(table[0] - prev)))
 
 
+#: Up to this many states the analytic radius of p G(p) is certified by a contour count.
+RADIUS_CHECK_LIMIT = 400
+
+
 def _radius_scale(system: DelaySystem) -> float:
-    """A frequency below which p G(p) is close to its Taylor polynomial: the smallest nonzero
-    |eigenvalue| of M(0), shrunk by the delay compensation 1 + max_i sum_j |x_ij| T_ij."""
+    """A radius within which p G(p) is analytic, so that its polynomial extrapolation from
+    p = j w, w below it, converges to the value at 0.
+
+    p G(p) = p adj M(p) / det M(p) has poles at the nonzero roots of det M, so the radius is the
+    distance to the nearest one. The first guess is the smallest nonzero |eigenvalue| of M(0),
+    shrunk by the delay compensation 1 + max_i sum_j |x_ij| T_ij; slow roots (weak links on long
+    delays) can lie much nearer, and then the extrapolation converges to a wrong value with a
+    small error estimate. So the guess is checked by the argument principle on the circle
+    |p| = radius (:func:`~.spectrum.contour.disc_moments`): it must hold only the zero root
+    (simple without a leader, absent with one), else the radius is quartered.
+    """
     M0 = system.matrix(0.0).real
     ev = np.abs(np.linalg.eigvals(M0))
     scale = max(float(np.max(ev)), 1e-300)
@@ -107,7 +121,28 @@ def _radius_scale(system: DelaySystem) -> float:
     lam = float(np.min(nonzero)) if nonzero.size else scale
     comp = 1.0 + (float(np.max(np.bincount(system.rows, weights=np.abs(system.values) * system.delays,
                                             minlength=system.size))) if system.num_entries else 0.0)
-    return lam / comp
+    radius = lam / comp
+    if system.size > RADIUS_CHECK_LIMIT:
+        return radius
+    from .spectrum.contour import ArgumentCountError, disc_moments
+    expected = 0 if system.leader else 1
+    floor = _rounding_floor(system, 1.0)
+    while radius > floor:
+        try:
+            if disc_moments(system, 0j, radius).count == expected:
+                return radius
+        except ArgumentCountError:
+            pass                        # the circle passes through a root: a smaller one
+        radius *= 0.25
+    return radius
+
+
+def _rounding_floor(system: DelaySystem, require: float) -> float:
+    """The smallest frequency at which p G(p) is still computed to ``require`` (relative): the
+    inverse of M(jw) carries a relative rounding error of ~ eps ||M(0)|| / w near the zero root,
+    so w must stay above 10 eps ||M(0)|| / require."""
+    scale = float(np.max(np.abs(system.diagonal) + system.gershgorin_radii(0.0)))
+    return 10.0 * np.finfo(float).eps * max(scale, np.finfo(float).tiny) / require
 
 
 def _extrapolate(fun, system: DelaySystem, *, nodes: int, rtol: float, require: float):
@@ -116,14 +151,21 @@ def _extrapolate(fun, system: DelaySystem, *, nodes: int, rtol: float, require: 
     Halving w0 shrinks the truncation error (the polynomial fits p G(p) better near 0) but
     grows the rounding error (M(jw) is nearly singular there, cond ~ 1/w): the estimate falls to
     a floor, ~1e-12 relative on ordinary graphs, and rises again. So the halving stops at
-    ``rtol`` or as soon as the estimate has grown past twice its best, and the best estimate is
-    returned with its error; ExtrapolationFailed only when that best misses ``require`` (the
-    tolerance of the claim the limit serves), both relative to max(1, max |limit|).
+    ``rtol``, or once the estimate has grown past twice a best that meets ``require`` (the
+    tolerance of the claim the limit serves), and the best estimate is returned with its error;
+    a slow root near 0 (a small analytic radius) keeps the halving going, but never below the
+    rounding floor (:func:`_rounding_floor`), where M(jw) is singular to working precision and
+    the corrections look small around a wrong value. ExtrapolationFailed when no estimate meets
+    ``require`` (a slow root nearer 0 than the floor: the frequency axis cannot resolve the
+    limit to the claim's tolerance); both relative to max(1, max |limit|).
     """
     w0 = 0.25 * _radius_scale(system)
+    floor = _rounding_floor(system, require)
     best = None
-    for _ in range(16):
+    for _ in range(60):
         w = w0 * 2.0 ** -np.arange(nodes)
+        if best is not None and w[-1] < floor:
+            break                       # below it rounding, not the extrapolation, sets the error
         p = 1j * w
         value, est = _neville_at_zero(p, fun(p))
         size = max(1.0, float(np.max(np.abs(value))))
@@ -131,7 +173,7 @@ def _extrapolate(fun, system: DelaySystem, *, nodes: int, rtol: float, require: 
             best = (value, est, w, size)
         if est <= rtol * size:
             break
-        if est > 2.0 * best[1]:
+        if est > 2.0 * best[1] and best[1] <= require * best[3]:
             break                       # rounding dominates: smaller w only makes it worse
         w0 *= 0.5
     value, est, w, size = best

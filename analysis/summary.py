@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .claims import Claim
-from .frequency import LimitSweep, PadeCrossCheck, VbarFromFrequency, limit_sweep, pade_crosscheck, vbar_from_frequency
+from .claims import Claim, Verdict
+from .frequency import (ExtrapolationFailed, LimitSweep, PadeCrossCheck, VbarFromFrequency, limit_sweep,
+                        pade_crosscheck, vbar_from_frequency)
 from .graph import GraphCheck, check_network
 from .network import Network
 from .spectrum import ArgumentCount, Certificate, RootsResult, ZeroRoot, rhp_count, rightmost_roots
@@ -243,14 +244,23 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
                                    detail=f"spectral abscissa {r.spectral_abscissa:.6g}"))
         has_limit = check.tree.holds or leader
         if has_limit and (leader or zeros[which].simple):
-            sweeps[which] = limit_sweep(system)
-            sw = sweeps[which]
             target = "0 (grounded)" if leader else f"sigma 1 gamma_{which}^T"
-            claims.append(Claim.judged(statement, f"lim jw G(jw) = {target} ({name})", "frequency",
-                                       "frequency sweep, exact delays, Neville extrapolation to w = 0",
-                                       sw.error_extrapolated, "<=", FREQUENCY_TOLERANCE,
-                                       detail=(f"error {sw.error_extrapolated:.2e} (at w = {sw.omega[0]:.0e}: "
-                                               f"{sw.error_smallest:.2e}, slope {sw.slope:.2f})")))
+            method = "frequency sweep, exact delays, Neville extrapolation to w = 0"
+            try:
+                sweeps[which] = limit_sweep(system, require=FREQUENCY_TOLERANCE)
+            except ExtrapolationFailed as exc:
+                # a root of det M nearer 0 than the frequency axis resolves: undecided here
+                sweeps[which] = None
+                claims.append(Claim(statement, f"lim jw G(jw) = {target} ({name})", "frequency", method,
+                                    exc.estimate, "<=", FREQUENCY_TOLERANCE, Verdict.INCONCLUSIVE,
+                                    detail=str(exc), decide="the exact derivation (symbolic path)"))
+                sw = None
+            else:
+                sw = sweeps[which]
+                claims.append(Claim.judged(statement, f"lim jw G(jw) = {target} ({name})", "frequency", method,
+                                           sw.error_extrapolated, "<=", FREQUENCY_TOLERANCE,
+                                           detail=(f"error {sw.error_extrapolated:.2e} (at w = {sw.omega[0]:.0e}: "
+                                                   f"{sw.error_smallest:.2e}, slope {sw.slope:.2f})")))
         else:
             sweeps[which] = None
         if symbolic and (has_limit or not leader):
@@ -266,11 +276,17 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
 
     vf = None
     if qdot0 is not None and (check.tree.holds or leader) and check.predicted_velocity is not None:
-        vf = vbar_from_frequency(network, qdot0, leader=leader)
         what = "v -> q̇_L (Corollary 1)" if leader else "v̄ of eq. (5)"
-        claims.append(Claim.judged("Corollary 1" if leader else "Lemma 2", what, "frequency",
-                                   "final value theorem on the observer's frequency response",
-                                   vf.difference, "<=", vf.tolerance, detail=f"difference {vf.difference:.2e}"))
+        method = "final value theorem on the observer's frequency response"
+        try:
+            vf = vbar_from_frequency(network, qdot0, leader=leader)
+        except ExtrapolationFailed as exc:
+            claims.append(Claim("Corollary 1" if leader else "Lemma 2", what, "frequency", method, exc.estimate,
+                                "<=", exc.tolerance, Verdict.INCONCLUSIVE, detail=str(exc),
+                                decide="the exact derivation (symbolic path) or a simulation"))
+        else:
+            claims.append(Claim.judged("Corollary 1" if leader else "Lemma 2", what, "frequency", method,
+                                       vf.difference, "<=", vf.tolerance, detail=f"difference {vf.difference:.2e}"))
 
     pc = None
     if pade:

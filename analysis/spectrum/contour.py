@@ -28,7 +28,7 @@ from ..system import DelaySystem, as_system
 from .structure import delay_independent_certificate, vertical_bound
 from .threads import single_blas_thread
 
-__all__ = ["ArgumentCount", "ArgumentCountError", "OnRootError", "argument_count", "disc_moments", "indentation",
+__all__ = ["ArgumentCount", "ArgumentCountError", "BoxTooLarge", "OnRootError", "argument_count", "disc_moments", "indentation",
            "log_det", "log_g", "normalised_det", "rhp_count", "trace"]
 
 #: Largest admissible phase step (rad) between consecutive contour points.
@@ -140,8 +140,8 @@ def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray,
                 norms = np.linalg.norm(mats, axis=2)
             if not np.all(np.isfinite(norms)):
                 k = int(np.flatnonzero(~np.all(np.isfinite(norms), axis=1))[0])
-                raise ArgumentCountError(f"M(p) overflows at p = {complex(p[s + k]):.6g}: the line lies too far "
-                                         "left for these delays")
+                raise BoxTooLarge(f"M(p) overflows at p = {complex(p[s + k]):.6g}: the line lies too far "
+                                  "left for these delays")
             norms = np.maximum(norms, np.finfo(float).tiny)
             mats /= norms[:, :, None]
             sg, la = np.linalg.slogdet(mats)
@@ -165,8 +165,8 @@ def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray,
             m = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
             norms = np.sqrt(np.asarray(abs(m).power(2).sum(axis=1)).ravel())
         if not np.all(np.isfinite(norms)):
-            raise ArgumentCountError(f"M(p) overflows at p = {complex(pb):.6g}: the line lies too far left "
-                                     "for these delays")
+            raise BoxTooLarge(f"M(p) overflows at p = {complex(pb):.6g}: the line lies too far left "
+                              "for these delays")
         norms = np.maximum(norms, np.finfo(float).tiny)
         m = sp.diags(1.0 / norms) @ m
         try:
@@ -266,6 +266,11 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
                          radius=radius, indentation=indent, points=points, **common)
 
 
+class BoxTooLarge(ArgumentCountError):
+    """The box of proven bounds right of the line is too large to sample (far left of the
+    imaginary axis e^{-tau p} grows without bound, and the vertical bound with it)."""
+
+
 class OnRootError(ArgumentCountError):
     """A contour point lies on a root of det M (the contour must move)."""
 
@@ -304,8 +309,8 @@ def trace(evaluate, vertices, deflate: np.ndarray, tau: float, max_step: float, 
         length = abs(b - a)
         wanted_points = length * tau * 2.0 / np.pi
         if not np.isfinite(wanted_points) or wanted_points > max_points:
-            raise ArgumentCountError(f"a side of length {length:.3g} would need about {wanted_points:.3g} samples "
-                                     f"(budget {max_points}): the line lies too far left for these delays")
+            raise BoxTooLarge(f"a side of length {length:.3g} would need about {wanted_points:.3g} samples "
+                              f"(budget {max_points}): the line lies too far left for these delays")
         start = max(33, int(np.ceil(wanted_points)) + 33)
         t = np.linspace(0.0, 1.0, start)
         path = lambda s, a=a, b=b: a + (b - a) * s          # noqa: E731

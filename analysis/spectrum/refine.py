@@ -49,9 +49,12 @@ def newton_refine(system: DelaySystem, lam0: complex, v0: np.ndarray, tol: float
                 break
             jac = np.zeros((n + 1, n + 1), dtype=complex)
             jac[:n, :n] = m
-            jac[:n, n] = md @ v
+            with np.errstate(over="ignore", invalid="ignore"):       # a diverging iterate: checked below
+                jac[:n, n] = md @ v
+                rhs = -np.concatenate([m @ v, [c.conj() @ v - 1.0]])
             jac[n, :n] = c.conj()
-            rhs = -np.concatenate([m @ v, [c.conj() @ v - 1.0]])
+            if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(rhs))):
+                break
             try:
                 step = np.linalg.solve(jac, rhs)
             except np.linalg.LinAlgError:

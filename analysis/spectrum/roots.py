@@ -30,8 +30,8 @@ import numpy as np
 from ..system import DelaySystem, as_system
 from .closedform import lambert_component_roots, ode_component_roots
 from .collocation import DENSE_IGD_LIMIT, SPECTRAL_TARGET, dense_spectrum, nodes_for
-from .contour import (ARG_DENSE_LIMIT, ARG_SPARSE_LIMIT, ArgumentCount, ArgumentCountError, OnRootError,
-                      argument_count, disc_moments)
+from .contour import (ARG_DENSE_LIMIT, ARG_SPARSE_LIMIT, ArgumentCount, ArgumentCountError, BoxTooLarge,
+                      OnRootError, argument_count, disc_moments)
 from .krylov import KrylovCover, krylov_candidates
 from .locate import LOCATE_LIMIT, LOCATE_MAX_ROOTS, TooManyRoots, count_right_of, locate_roots
 from .refine import (DENSE_SVD_LIMIT, Cluster, RootRefinementError, clusters as make_clusters, newton_refine,
@@ -533,29 +533,50 @@ class _General(_Block):
         sub, zero = self.sub, self.comp.zero_multiplicity or 0
         b = sub.right_bound()
         need = self.wanted
+        good = None              # the deepest line located so far (too few roots right of it)
+        failed = None            # the shallowest line that could not be located
         for _ in range(60):
             try:
                 roots, mults, how, total, points = locate_roots(sub, line, zero, tol=self.opts["tol"])
-            except TooManyRoots:
-                lo, hi = line, b
-                for _ in range(60):
-                    mid = 0.5 * (lo + hi)
-                    c = count_right_of(sub, mid, zero)
-                    if c > LOCATE_MAX_ROOTS // 2:
-                        lo = mid
-                    elif c < need:
-                        hi = mid
-                    else:
-                        break
-                line = mid
-                continue
             except OnRootError:
                 line -= 1e-6 * max(abs(line), 1e-3 * self.scale)
+                continue
+            except (TooManyRoots, BoxTooLarge, ArgumentCountError) as exc:
+                if good is None and isinstance(exc, (TooManyRoots, BoxTooLarge)):
+                    # from the start too many roots beyond the line (or a box too large to
+                    # sample): bisect for one with between ``need`` and LOCATE_MAX_ROOTS / 2
+                    lo, hi = line, b
+                    for _ in range(60):
+                        mid = 0.5 * (lo + hi)
+                        try:
+                            c = count_right_of(sub, mid, zero)
+                        except BoxTooLarge:
+                            c = LOCATE_MAX_ROOTS
+                        if c > LOCATE_MAX_ROOTS // 2:
+                            lo = mid
+                        elif c < need:
+                            hi = mid
+                        else:
+                            break
+                    line = mid
+                    continue
+                if good is None:
+                    raise
+                # deeper than this cannot be located: retreat halfway towards the last good line
+                failed = line
+                line = 0.5 * (good[0] + failed)
+                if abs(failed - good[0]) <= 1e-6 * max(abs(good[0]), self.scale):
+                    raise SpectrumIncompleteError(good[0], -1, -1, f"{sub.name}: only {good[1]} roots could be "
+                                                  f"located, {need} are wanted ({exc})") from None
                 continue
             distinct = int(np.sum(np.where(roots.imag > 0, 2, 1)))
             if distinct >= need:
                 break
-            line -= max(0.5 * (b - line), 1e-3 * self.scale)
+            good = (line, distinct)
+            # lower the line by the depth covered so far (never past a line that failed)
+            top = float(np.max(roots.real)) if roots.size else b
+            step = max(top - line, 1e-3 * self.scale)
+            line = line - step if failed is None else 0.5 * (line + failed)
         else:
             raise SpectrumIncompleteError(line, -1, -1, f"{sub.name}: no line with between {need} and "
                                           f"{LOCATE_MAX_ROOTS} roots right of it was found")
