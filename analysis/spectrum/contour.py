@@ -116,6 +116,28 @@ def normalised_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.n
     return sign * np.exp(-1j * shift.imag), logabs - shift.real
 
 
+def _conjugate_closed(values: np.ndarray) -> np.ndarray:
+    """The multiset with the conjugate of every unmatched nonreal value added: the phase is
+    followed on the upper half only, which needs g real on the real axis. (Dividing out a value
+    that is no root is harmless to the count, see :func:`argument_count`.)"""
+    if values.size == 0:
+        return values
+    out = list(values)
+    pool = list(values.conj())
+    missing = []
+    for v in values:
+        if v.imag == 0.0:
+            continue
+        # match v with a distinct conjugate copy in the multiset
+        d = np.abs(np.array(pool) - v)
+        i = int(np.argmin(d))
+        if d[i] <= 1e-14 * max(1.0, abs(v)):
+            pool.pop(i)
+        else:
+            missing.append(v.conjugate())
+    return np.array(out + missing, dtype=complex)
+
+
 def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """sign (unit complex) and log|det M(p)| for each p, and whether M(p) is numerically singular.
 
@@ -221,7 +243,8 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
         A contour point lies on a root (an LU pivot below ON_ROOT_THRESHOLD times the largest), the
         phase could not be resolved, or the winding is not an integer.
     """
-    deflate = np.empty(0, dtype=complex) if deflate is None else np.asarray(deflate, dtype=complex).reshape(-1)
+    deflate = _conjugate_closed(np.empty(0, dtype=complex) if deflate is None
+                                else np.asarray(deflate, dtype=complex).reshape(-1))
     line = float(line)
     if indent is not None and line != 0.0:
         raise ValueError("an indentation around p = 0 needs line = 0")
@@ -242,8 +265,8 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
     if indent is not None:
         path = lambda s: indent * np.exp(0.5j * np.pi * (1.0 - s))        # noqa: E731  (i indent -> indent)
         t = np.linspace(0.0, 1.0, 65)
-        lg = evaluate(path(t))
-        steps, t, lg = _refine(evaluate, path, t, lg, max_step, max_points, deflate)
+        lg, rate = _evaluate_path(evaluate, path, t, deflate)
+        steps, t, lg = _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate)
         total += float(np.sum(steps))
         points += t.size
         last_value = lg[-1]
@@ -281,11 +304,19 @@ class OnRootError(ArgumentCountError):
 
 
 def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
-    """p -> log g(p) = log det M(p) - sum_r log(p - r) - (N - K) log(p - far) (module docstring),
-    raising OnRootError where M(p) is numerically singular."""
-    n = system.size
+    """(p, u) -> (log g(p), |d log g / ds|) with log g = log det M(p) - sum_r log(p - r)
+    - (N - K) log(p - far) (module docstring) and s the arc length along the unit direction u,
+    raising OnRootError where M(p) is numerically singular.
 
-    def evaluate(p):
+    The rate is a difference quotient over a step eps far below any sampling step: near a root
+    at distance delta it is ~ 1 / max(delta, eps), so a sampling step h with h rate <= 1 cannot
+    step across a turn of the phase. (One more LU per point; the exact rate tr(M^{-1} M') would
+    cost N solves.)"""
+    n = system.size
+    from .refine import system_scale
+    eps = 1e-7 * system_scale(system)
+
+    def one(p):
         sign, logabs, singular = log_det(system, p)
         if np.any(singular):
             raise OnRootError(p[int(np.flatnonzero(singular)[0])])
@@ -293,6 +324,13 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
         if deflate.size:
             lg = lg - np.sum(np.log(p[:, None] - deflate[None, :]), axis=1)
         return lg
+
+    def evaluate(p, u):
+        h = eps * np.maximum(1.0, np.abs(p) / max(system_scale(system), np.finfo(float).tiny))
+        both = one(np.concatenate([p, p + h * u]))
+        lg, ahead = both[:p.size], both[p.size:]
+        diff = (ahead.real - lg.real) + 1j * np.angle(np.exp(1j * (ahead.imag - lg.imag)))
+        return lg, np.abs(diff) / h
     return evaluate
 
 
@@ -300,7 +338,9 @@ def trace(evaluate, vertices, deflate: np.ndarray, tau: float, max_step: float, 
     """Total phase change of g along the polyline through ``vertices``, sampled adaptively.
 
     Each segment starts with 33 points plus 4 per period 2 pi / tau of the delay terms, and is
-    bisected where a phase step exceeds ``max_step`` or a log-modulus step 2 ``max_step``.
+    bisected where a phase step exceeds ``max_step``, a log-modulus step 2 ``max_step``, or the
+    step length times the larger rate |d log g / ds| at its ends 2 ``max_step`` (a root near the
+    segment makes that rate ~ 1 / distance, so the phase cannot turn unseen between samples).
     Returns (total phase, points, log g at the first vertex, log g at the last).
     """
     total, points = 0.0, 0
@@ -314,8 +354,8 @@ def trace(evaluate, vertices, deflate: np.ndarray, tau: float, max_step: float, 
         start = max(33, int(np.ceil(wanted_points)) + 33)
         t = np.linspace(0.0, 1.0, start)
         path = lambda s, a=a, b=b: a + (b - a) * s          # noqa: E731
-        lg = _evaluate_path(evaluate, path, t, deflate)
-        steps, t, lg = _refine(evaluate, path, t, lg, max_step, max_points, deflate)
+        lg, rate = _evaluate_path(evaluate, path, t, deflate)
+        steps, t, lg = _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate)
         total += float(np.sum(steps))
         points += t.size
         first_value = lg[0] if first_value is None else first_value
@@ -323,42 +363,57 @@ def trace(evaluate, vertices, deflate: np.ndarray, tau: float, max_step: float, 
     return total, points, first_value, last_value
 
 
+def _direction(path, t):
+    """Unit tangent of the path at t."""
+    d = path(np.minimum(t + 1e-7, 1.0)) - path(np.maximum(t - 1e-7, 0.0))
+    return d / np.maximum(np.abs(d), np.finfo(float).tiny)
+
+
 def _evaluate_path(evaluate, path, t, deflate):
-    """log g on the path. A known root exactly on a sample (the zero root where the line Re p = 0
-    meets the real axis) is approached along the path: g is analytic and nonzero there and real
-    on the real axis, so its phase there is the multiple of pi nearest the phase a hundredth of a
-    sample spacing away."""
+    """(log g, rate) on the path. A known root exactly on a sample (the zero root where the line
+    Re p = 0 meets the real axis) is approached along the path: g is analytic and nonzero there
+    and real on the real axis, so its phase there is the multiple of pi nearest the phase a
+    hundredth of a sample spacing away."""
     p = path(t)
+    u = _direction(path, t)
     hit = np.zeros(t.size, dtype=bool)
     if deflate.size:
         hit = np.min(np.abs(p[:, None] - deflate[None, :]), axis=1) == 0.0
     if not hit.any():
-        return evaluate(p)
+        return evaluate(p, u)
     out = np.empty(t.size, dtype=complex)
+    rate = np.empty(t.size)
     if (~hit).any():
-        out[~hit] = evaluate(p[~hit])
+        out[~hit], rate[~hit] = evaluate(p[~hit], u[~hit])
     for i in np.flatnonzero(hit):
         j = i - 1 if i > 0 else i + 1
-        near = evaluate(np.array([path(t[i] + 1e-2 * (t[j] - t[i]))]))[0]
+        s_near = t[i] + 1e-2 * (t[j] - t[i])
+        near, r = evaluate(np.array([path(s_near)]), _direction(path, np.array([s_near])))
+        near = near[0]
         out[i] = complex(near.real, np.pi * np.round(near.imag / np.pi)) if p[i].imag == 0.0 else near
-    return out
+        rate[i] = r[0]
+    return out, rate
 
 
-def _refine(evaluate, path, t, lg, max_step, max_points, deflate):
-    """Bisect until consecutive samples differ by <= max_step in phase and 2 max_step in log|g|."""
+def _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate):
+    """Bisect until consecutive samples differ by <= max_step in phase and 2 max_step in log|g|,
+    and step length times the rate is <= 2 max_step."""
     while True:
         steps = np.angle(np.exp(1j * np.diff(lg.imag)))
         jumps = np.abs(np.diff(lg.real))
-        bad = np.flatnonzero((np.abs(steps) > max_step) | (jumps > 2 * max_step))
+        h = np.abs(np.diff(path(t)))
+        fast = h * np.fmax(rate[:-1], rate[1:]) > 2 * max_step
+        bad = np.flatnonzero((np.abs(steps) > max_step) | (jumps > 2 * max_step) | fast)
         if bad.size == 0:
             return steps, t, lg
         if t.size + bad.size > max_points:
             raise ArgumentCountError(f"phase not resolved with {max_points} points on one side of the box")
         mid = 0.5 * (t[bad] + t[bad + 1])
-        new = _evaluate_path(evaluate, path, mid, deflate)
+        new, new_rate = _evaluate_path(evaluate, path, mid, deflate)
         order = np.argsort(np.concatenate([t, mid]), kind="stable")
         t = np.concatenate([t, mid])[order]
         lg = np.concatenate([lg, new])[order]
+        rate = np.concatenate([rate, new_rate])[order]
 
 
 def indentation(system: DelaySystem) -> float:

@@ -389,10 +389,13 @@ class _General(_Block):
                     break
                 N = need
         if not use_dense:
-            cover = self.certify == "krylov-cover" or self.attempt >= 1
+            # the discs cover the strip up to the proven vertical bound from the first pass: one
+            # real shift misses the roots high up the wall of a large random network
+            cover = True
+            # a retry covers the strip with more shifts rather than asking more of each one
             lam, vec, N, used, cov = krylov_candidates(
                 sub, k, nodes=nodes, zero=zero or 0, rng=rng, cover=cover and opts["shifts"] is None,
-                shifts=opts["shifts"], nev=max(3 * k + 20, 50) * grow, target=target,
+                shifts=opts["shifts"], nev=max(3 * k + 20, 50) * (1 if cover else grow), target=target,
                 tick=lambda: ctx.tick("shift-invert"))
             self.shifts, self.cover = used, cov
             cls = self._plausible(make_clusters(lam, vec, zero, self.scale), k)
@@ -450,6 +453,11 @@ class _General(_Block):
                     found.append(_Root(complex(lam), int(mult), complex(spec), how, self.method_label, v,
                                        self.comp.index, uncertain=newton and how == "none"))
             for r in found:
+                if r.value.imag < 0:
+                    # Newton from an upper eigenvalue reached the lower half: the data are real, so
+                    # the mirror image is a root too (and the list stays closed under conjugation)
+                    r.value, r.spectral = r.value.conjugate(), r.spectral.conjugate()
+                    r.vector = None if r.vector is None else r.vector.conj()
                 if r.uncertain:
                     rest.append(r)
                     continue
@@ -596,28 +604,27 @@ class _General(_Block):
         self.extra = [r for r in self.extra if not (r.uncertain and r.value.real > line)]
 
     def _deflation(self, line: float) -> np.ndarray:
-        """Roots to divide out for the count: every root and candidate found (repeated by
-        multiplicity), the candidates near the line Newton-refined, so that only roots the
-        collocation missed make the sampled phase turn quickly."""
+        """Roots to divide out for the count: the confirmed roots (repeated by multiplicity) and
+        the candidates near the line that Newton confirms, so that only roots the collocation
+        missed make the sampled phase turn quickly. Unconfirmed eigenvalues are not divided out:
+        one that is no root puts a pole into g, and a pole just outside the box beside a root
+        just inside turns the phase by 2 pi over a stretch the sampling may step across."""
         known = [np.repeat([r.value for r in self.rows], [r.multiplicity for r in self.rows])]
         band = max(0.5 * abs(line), 0.5 * self.scale * 1e-3, 0.5)
-        # dividing out a value that is no root adds a pole that the count adds back: the count of
-        # zeros stays exact whatever is divided out, so every candidate helps the sampling
         for r in self.extra:
             value = r.value
-            if (abs(value.real - line) <= band and r.multiplicity == 1 and r.vector is not None
-                    and value.imag >= 0 and not self.large and not r.uncertain):
-                try:
-                    new, _, _ = newton_refine(self.sub, value, r.vector, self.opts["tol"], dense=self.dense_newton,
-                                              floor=1e-8 * self.scale)
-                    if abs(new - value) <= 1e-4 * max(1.0, abs(value)):
-                        value = realify(new, value.imag == 0)
-                except RootRefinementError:
-                    pass
-            if r.value.imag > 0:
-                known.append(np.repeat([value, value.conjugate()], r.multiplicity))
-            elif r.value.imag == 0:
-                known.append(np.repeat([value], r.multiplicity))
+            if (abs(value.real - line) > band or r.multiplicity != 1 or r.vector is None or value.imag < 0
+                    or self.large or r.uncertain):
+                continue
+            try:
+                new, _, _ = newton_refine(self.sub, value, r.vector, self.opts["tol"], dense=self.dense_newton,
+                                          floor=1e-8 * self.scale)
+            except RootRefinementError:
+                continue
+            if abs(new - value) > 1e-4 * max(1.0, abs(value)):
+                continue     # converged elsewhere: not a trustworthy deflation point
+            value = realify(new, value.imag == 0)
+            known.append(np.array([value, value.conjugate()]) if value.imag > 0 else np.array([value]))
         return np.concatenate(known).astype(complex)
 
 
