@@ -209,10 +209,10 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
                           rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, float]:
     """The ``nev`` IGD eigenvalues nearest ``sigma`` by ARPACK on :class:`ShiftInvert`.
 
-    Returns the eigenvalues, their eigenvectors' values at theta = 0 ((N_c, nev)) and the
-    radius of the disc around sigma that they fill: every IGD eigenvalue closer to sigma than
-    that radius is among them (the nev of largest |1 / (lambda - sigma)|). The start vector is
-    drawn from ``rng``, so the same input gives the same eigenvalues.
+    Returns the eigenvalues, their eigenvectors' values at theta = 0 ((N_c, K)) and the radius of
+    the disc around sigma that they fill: every IGD eigenvalue closer to sigma than that radius
+    is among them (the nev of largest |1 / (lambda - sigma)|). The start vector is drawn from
+    ``rng``, so the same input gives the same eigenvalues.
     """
     op = ShiftInvert(system, nodes, sigma)
     size = system.size * (nodes + 1)

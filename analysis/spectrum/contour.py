@@ -138,7 +138,7 @@ def _conjugate_closed(values: np.ndarray) -> np.ndarray:
     return np.array(out + missing, dtype=complex)
 
 
-def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """sign (unit complex) and log|det M(p)| for each p, and whether M(p) is numerically singular.
 
     Rows are scaled to unit length first: a positive row scaling changes |det| by a known factor
@@ -147,7 +147,9 @@ def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     when the LU of the scaled matrix has cancelled to a pivot at which LU's
     rounding could hide the phase: a pivot of its LU below ON_ROOT_THRESHOLD times the largest.
     Dense batched LU up to ARG_DENSE_LIMIT states (a Hadamard-ratio screen, then the pivots of
-    the suspects), one sparse LU per point above.
+    the suspects), one sparse LU per point above. ``check=False`` skips the pivot test (the
+    caller screens the points itself, see :func:`log_g`); ``singular`` then flags only
+    non-finite values.
     """
     p = np.asarray(p, dtype=complex).reshape(-1)
     n = system.size
@@ -173,7 +175,7 @@ def log_det(system: DelaySystem, p: np.ndarray) -> tuple[np.ndarray, np.ndarray,
             # its LU pivots decide: a pivot tiny against the largest means cancellation, where
             # the rounding could hide the phase (a non-normal but regular matrix, a triangular
             # one say, has a tiny |det| and no tiny pivot: its det is accurate)
-            suspects = np.flatnonzero(~np.isfinite(la) | (la < np.log(ON_ROOT_THRESHOLD)))
+            suspects = np.flatnonzero(~np.isfinite(la) | ((la < np.log(ON_ROOT_THRESHOLD)) & check))
             for i in suspects:
                 lu, _ = sla.lu_factor(mats[i], check_finite=False)
                 u = np.abs(np.diag(lu))
@@ -316,8 +318,10 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
     from .refine import system_scale
     eps = 1e-7 * system_scale(system)
 
-    def one(p):
-        sign, logabs, singular = log_det(system, p)
+    scale = max(system_scale(system), np.finfo(float).tiny)
+
+    def one(p, check):
+        sign, logabs, singular = log_det(system, p, check=check)
         if np.any(singular):
             raise OnRootError(p[int(np.flatnonzero(singular)[0])])
         lg = logabs + 1j * np.angle(sign) - (n - deflate.size) * np.log(p - far)
@@ -326,11 +330,19 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
         return lg
 
     def evaluate(p, u):
-        h = eps * np.maximum(1.0, np.abs(p) / max(system_scale(system), np.finfo(float).tiny))
-        both = one(np.concatenate([p, p + h * u]))
+        h = eps * np.maximum(1.0, np.abs(p) / scale)
+        both = one(np.concatenate([p, p + h * u]), check=n > ARG_DENSE_LIMIT)
         lg, ahead = both[:p.size], both[p.size:]
         diff = (ahead.real - lg.real) + 1j * np.angle(np.exp(1j * (ahead.imag - lg.imag)))
-        return lg, np.abs(diff) / h
+        rate = np.abs(diff) / h
+        # only a point within ~1e-6 of the scale from a zero of det M can be on a root: the
+        # pivot test runs there alone (det M of the deflated roots' own zeros cancels in g, so
+        # the undeflated rate would be the one to look at: it is rate + sum 1 / |p - r|)
+        raw = rate + (np.sum(1.0 / np.abs(p[:, None] - deflate[None, :]), axis=1) if deflate.size else 0.0)
+        near = np.flatnonzero(raw * scale > 1e6)
+        if near.size and n <= ARG_DENSE_LIMIT:
+            one(p[near], check=True)
+        return lg, rate
     return evaluate
 
 

@@ -3,11 +3,13 @@ they fill: a cover of the strip right of a line up to the proven vertical bound.
 
 ARPACK on (A_N - sigma I)^{-1} (:class:`~.collocation.ShiftInvert`) returns the nev eigenvalues of
 A_N nearest sigma, so every eigenvalue of A_N in the open disc |lambda - sigma| < rho (rho: the
-farthest returned) is known. With shifts sigma_j = s + i y_j on one vertical line right of the
-proven right bound b, the disc j holds the whole strip line <= Re p <= b at the heights
-|y - y_j| <= h_j = sqrt(rho_j^2 - (s - line)^2); when those intervals cover [0, Y] (Y: the proven
+farthest returned) is known. With shifts sigma_j = s_j + i y_j, the disc j holds the whole strip
+line <= Re p <= b (b: the proven right bound) at the heights |y - y_j| <= h_j =
+sqrt(rho_j^2 - max(s_j - line, b - s_j)^2); when those intervals cover [0, Y] (Y: the proven
 vertical bound of :func:`~.structure.vertical_bound`, the lower half is the mirror image), no
-eigenvalue of A_N right of the line is missing. It is a statement about the discretised
+eigenvalue of A_N right of the line is missing. The shifts sit on the strip's middle line when
+M_N(sigma) is factorised (small discs then reach across), right of b when GMRES solves it
+(diagonal dominance there). It is a statement about the discretised
 generator (with a random start vector, ARPACK misses an eigenvalue only with probability zero),
 not the argument principle's proof about det M; it is used for blocks too large to sample det M.
 """
@@ -18,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..system import DelaySystem
-from .collocation import nodes_for, shift_invert_spectrum
+from .collocation import ITERATIVE_LIMIT, nodes_for, shift_invert_spectrum
 from .structure import vertical_bound
 
 __all__ = ["KrylovCover", "krylov_candidates"]
@@ -75,15 +77,16 @@ def _dedupe(lams: list, vecs: list) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _line(lam: np.ndarray, k: int, zero: int) -> float:
-    """Midway between the k-th and the next eigenvalue by real part (distinct values,
-    conjugates counted; the zero root's copies count once)."""
+    """A line just left of the (k+1)-th eigenvalue by real part (conjugates counted, the zero
+    root's copies once): the cover then reaches past the next candidate, so the validation line
+    the caller places between the k-th root and the next lies inside it."""
     vals = np.sort(lam.real)[::-1]
     # a zero root of multiplicity m appears m times: it counts once towards k
     skip = max(zero - 1, 0)
     idx = min(k - 1 + skip, vals.size - 1)
     if idx + 1 >= vals.size:
         return float(vals[-1]) - 1.0
-    return 0.5 * float(vals[idx] + vals[idx + 1])
+    return float(vals[idx + 1]) - 0.5 * float(vals[idx] - vals[idx + 1])
 
 
 def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: int,
@@ -162,29 +165,35 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         return lam0, vec0, n_nodes, (complex(s),), None
 
     used, radii, lams, vecs = [complex(s)], [rho0], [lam0], [vec0]
-    covered_to = 0.0
-    per_shift = nev
+    # with a direct solver the cover's shifts sit on the strip's middle line, where small discs
+    # reach across it; GMRES needs the shifts right of the spectrum (diagonal dominance there)
+    direct = system.size <= ITERATIVE_LIMIT
+    per_shift = max(k, 16) if direct else nev
+    last = 0.0
     while True:
         lam_all, _ = _dedupe(lams, vecs)
         line = max(line, _line(lam_all, k, zero))            # more eigenvalues only move it right
         height = vertical_bound(system, line)
-        width = s - line
-        spans = [(z.imag, np.sqrt(max(r * r - width * width, 0.0))) for z, r in zip(used, radii)]
+        centre = 0.5 * (line + b) if direct else s
+        spans = [(z.imag, np.sqrt(max(r * r - max(z.real - line, b - z.real) ** 2, 0.0))) for z, r in zip(used, radii)]
         covered_to = _covered(spans)
         if covered_to >= height:
             break
-        last = next((h for _, h in reversed(spans) if h > 0), 0.5 * width)
-        y = covered_to + 0.9 * last
-        lam, vec, rho = shift_invert_spectrum(system, n_nodes, complex(s, y), per_shift, rng=rng)
+        reach = max(centre - line, b - centre)
+        step = last if last > 0 else 0.5 * reach
+        y = covered_to + 0.9 * step
+        lam, vec, rho = shift_invert_spectrum(system, n_nodes, complex(centre, y), per_shift, rng=rng)
         tick()
-        h = np.sqrt(max(rho * rho - width * width, 0.0))
+        h = np.sqrt(max(rho * rho - reach * reach, 0.0))
         if y - h > covered_to:
             # the disc missed the lowest uncovered height: more eigenvalues per shift, or closer
-            if h <= 0.25 * last and per_shift < NEV_MAX:
+            if h <= 0.25 * step and per_shift < NEV_MAX:
                 per_shift = min(2 * per_shift, NEV_MAX)
             elif per_shift >= NEV_MAX and h <= 0.0:
                 raise CoverError(line, covered_to, height, per_shift)
-        used.append(complex(s, y))
+        if h > 0:
+            last = h
+        used.append(complex(centre, y))
         radii.append(rho)
         if len(used) > MAX_SHIFTS:
             raise CoverError(line, covered_to, height, per_shift)

@@ -30,7 +30,7 @@ import numpy as np
 from ..system import DelaySystem, as_system
 from .closedform import lambert_component_roots, ode_component_roots
 from .collocation import DENSE_IGD_LIMIT, SPECTRAL_TARGET, dense_spectrum, nodes_for
-from .contour import (ARG_DENSE_LIMIT, ARG_SPARSE_LIMIT, ArgumentCount, ArgumentCountError, BoxTooLarge,
+from .contour import (ARG_DENSE_LIMIT, ArgumentCount, ArgumentCountError, BoxTooLarge,
                       OnRootError, argument_count, disc_moments)
 from .krylov import KrylovCover, krylov_candidates
 from .locate import LOCATE_LIMIT, LOCATE_MAX_ROOTS, TooManyRoots, count_right_of, locate_roots
@@ -45,9 +45,12 @@ __all__ = ["ComponentCheck", "Completeness", "RootsResult", "SpectrumIncompleteE
 #: root reported (residual <= 1e-10), so two blocks' copies of one value cannot be told apart.
 MERGE_TOL = 1e-10
 #: Above this many states a block's roots are not Newton-refined (each step would need a sparse LU
-#: of M(lambda)); its generator is collocated to KRYLOV_TARGET instead.
+#: of M(lambda), 80 s on a 10,000-agent random digraph); its generator is collocated to
+#: KRYLOV_TARGET instead, so that the eigenvalues themselves meet the residual target.
 NEWTON_LIMIT = 3000
-KRYLOV_TARGET = 1e-13
+KRYLOV_TARGET = 1e-11
+#: Shift-invert candidates that Newton refines need only this accuracy.
+CANDIDATE_TARGET = 1e-6
 #: Attempts per collocated block before SpectrumIncompleteError.
 ATTEMPTS = 4
 
@@ -346,7 +349,9 @@ class _General(_Block):
         self.scale = system_scale(sub)
         self.large = sub.size > NEWTON_LIMIT
         self.dense_newton = sub.size <= ARG_DENSE_LIMIT
-        self.certify = "argument-principle" if sub.size <= ARG_SPARSE_LIMIT else "krylov-cover"
+        # the count costs two LUs of the block per contour point: dense and cheap up to
+        # ARG_DENSE_LIMIT states, above it the shift-invert cover is the cheaper evidence
+        self.certify = "argument-principle" if sub.size <= ARG_DENSE_LIMIT else "krylov-cover"
         self.method_label = ""
         self.located: float | None = None     # every root right of this line was located by counts
         self.located_count = None
@@ -362,6 +367,7 @@ class _General(_Block):
         grow = 2 ** self.attempt
         rng = np.random.default_rng([self.seed, self.comp.index, self.attempt])
         target = KRYLOV_TARGET if self.large else SPECTRAL_TARGET
+        krylov_target = KRYLOV_TARGET if self.large else (CANDIDATE_TARGET if opts["newton"] else SPECTRAL_TARGET)
         first = 2.0 * np.pi * np.ceil(k / sub.size) / sub.tau_max
         N = int(nodes) if nodes is not None else nodes_for(first, sub.tau_max)
         use_dense = method == "dense" or (method is None and opts["shifts"] is None
@@ -395,7 +401,7 @@ class _General(_Block):
             # a retry covers the strip with more shifts rather than asking more of each one
             lam, vec, N, used, cov = krylov_candidates(
                 sub, k, nodes=nodes, zero=zero or 0, rng=rng, cover=cover and opts["shifts"] is None,
-                shifts=opts["shifts"], nev=max(3 * k + 20, 50) * (1 if cover else grow), target=target,
+                shifts=opts["shifts"], nev=max(2 * k + 10, 30) * (1 if cover else grow), target=krylov_target,
                 tick=lambda: ctx.tick("shift-invert"))
             self.shifts, self.cover = used, cov
             cls = self._plausible(make_clusters(lam, vec, zero, self.scale), k)
