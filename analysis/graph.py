@@ -12,7 +12,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
-from .network import Network
+from .network import Network, NetworkError
 
 __all__ = [
     "DENSE_EIGENVALUE_LIMIT",
@@ -28,8 +28,22 @@ __all__ = [
     "vbar",
 ]
 
-#: Networks with at most this many agents also get their Laplacian eigenvalues densely.
-DENSE_EIGENVALUE_LIMIT = 2000
+#: Networks with at most this many agents also get their Laplacian eigenvalues densely (a dense
+#: nonsymmetric eigensolve costs O(n^3): seconds at 500 agents on a busy 2-core machine, tens of
+#: seconds at 2000); above it Lemma 1's first item follows from the graph's structure.
+DENSE_EIGENVALUE_LIMIT = 500
+
+
+#: How many source groups an explanation lists (a 10^6-agent graph without links has 10^6).
+EXPLAIN_GROUPS = 5
+
+
+def _short(labels, limit: int = 12) -> str:
+    """A list of agent labels, cut after ``limit`` entries."""
+    labels = list(labels)
+    if len(labels) <= limit:
+        return str(labels)
+    return "[" + ", ".join(map(str, labels[:limit])) + f", ... ({len(labels):,} agents)]"
 
 
 @dataclass(frozen=True)
@@ -62,11 +76,13 @@ class SpanningTree:
 
     def explanation(self) -> str:
         """A sentence a user can act on, in 1-based agent labels."""
-        groups = [list(g) for g in self.root_groups]
+        groups = [_short(g) for g in self.root_groups[:EXPLAIN_GROUPS]]
         if self.holds:
             return f"agents {groups[0]} reach every agent (the roots)"
-        listed = "; ".join(str(g) for g in groups)
-        return (f"no spanning tree: {len(groups)} groups of agents receive from nobody outside "
+        listed = "; ".join(groups)
+        if len(self.root_groups) > EXPLAIN_GROUPS:
+            listed += f"; and {len(self.root_groups) - EXPLAIN_GROUPS:,} more"
+        return (f"no spanning tree: {len(self.root_groups):,} groups of agents receive from nobody outside "
                 f"themselves ({listed}), so no single vertex reaches all")
 
 
@@ -84,7 +100,11 @@ def spanning_tree(network: Network) -> SpanningTree:
     cross = comp[network.frm] != comp[network.to]
     entered[comp[network.to[cross]]] = True
     sources = np.flatnonzero(~entered)
-    groups = tuple(tuple(int(i) for i in np.flatnonzero(comp == c)) for c in sources)
+    # members of every component at once (a per-component scan would be quadratic)
+    order = np.argsort(comp, kind="stable")
+    starts = np.searchsorted(comp[order], sources)
+    ends = np.searchsorted(comp[order], sources, side="right")
+    groups = tuple(tuple(order[a:b].tolist()) for a, b in zip(starts, ends))
     holds = len(groups) == 1
     return SpanningTree(holds=holds, roots=groups[0] if holds else (), source_groups=groups)
 
@@ -178,8 +198,15 @@ class Lemma1:
 
 
 def _tolerance(lap: sp.csr_matrix) -> float:
-    scale = max(float(abs(lap).sum(axis=1).max()), 1.0) if lap.nnz else 1.0
+    """Roundoff level of a residual of L: 64 sqrt(n) eps ||L||_inf (scales with the weights)."""
+    scale = float(abs(lap).sum(axis=1).max()) if lap.nnz else 0.0
     return 64.0 * lap.shape[0] ** 0.5 * np.finfo(float).eps * scale
+
+
+def _gamma_tolerance(n: int) -> float:
+    """Roundoff level of gamma's entries: dimensionless (gamma sums to 1), so it must not scale
+    with the weights; 64 sqrt(n) eps."""
+    return 64.0 * max(n, 1) ** 0.5 * np.finfo(float).eps
 
 
 def lemma1(network: Network, which: str, tree: SpanningTree, gamma: np.ndarray | None,
@@ -187,16 +214,21 @@ def lemma1(network: Network, which: str, tree: SpanningTree, gamma: np.ndarray |
     """Check the three items of Lemma 1 for L_w or L_b.
 
     With ``eigenvalues`` (dense path) item 1 is read off the spectrum: exactly one eigenvalue
-    within tolerance of 0, the rest with real part above it. Without them (large sparse graphs)
-    item 1 uses two theorems instead of a spectrum: the zero eigenvalue of a Laplacian is
-    semisimple with multiplicity equal to the number of source groups, and Gershgorin's disks
-    (centre d_i, radius d_i) put every other eigenvalue in the open right half-plane.
+    within roundoff of 0 relative to the largest, the rest with real part above it. Without
+    them (large sparse graphs) item 1 uses two theorems instead of a spectrum: the zero
+    eigenvalue of a Laplacian is semisimple with multiplicity equal to the number of source
+    groups, and Gershgorin's disks (centre d_i, radius d_i) put every other eigenvalue in the
+    open right half-plane. Every tolerance is relative to the weights' scale (or dimensionless
+    for gamma), so scaling all weights by 10^k changes no verdict.
     """
     lap = network.laplacian(which, sparse=True)
     tol = _tolerance(lap)
+    gtol = _gamma_tolerance(network.n)
     res_1 = float(np.abs(lap @ np.ones(network.n)).max()) if network.n else 0.0
     if eigenvalues is not None:
-        near_zero = np.abs(eigenvalues) <= max(tol, 1e-9 * max(1.0, np.abs(eigenvalues).max()))
+        top = float(np.abs(eigenvalues).max()) if eigenvalues.size else 0.0
+        zero_tol = max(tol, 1e-9 * top)
+        near_zero = np.abs(eigenvalues) <= zero_tol
         simple = int(near_zero.sum()) == 1
         others_rhp = bool(np.all(eigenvalues[~near_zero].real > tol))
         method = "dense eigenvalues (numpy.linalg.eigvals)"
@@ -210,8 +242,8 @@ def lemma1(network: Network, which: str, tree: SpanningTree, gamma: np.ndarray |
     else:
         res_g = float(np.abs(lap.T @ gamma).max())
         gamma_null = bool(res_g <= tol)
-        nonneg = bool(np.all(gamma >= -tol) and abs(gamma.sum() - 1.0) <= tol)
-        positive = gamma > tol
+        nonneg = bool(np.all(gamma >= -gtol) and abs(gamma.sum() - 1.0) <= gtol)
+        positive = gamma > gtol
         is_root = np.zeros(network.n, dtype=bool)
         is_root[list(tree.roots)] = True
         at_roots = bool(np.array_equal(positive, is_root))
@@ -390,6 +422,24 @@ def _eigenvalues(network: Network, which: str) -> np.ndarray | None:
     return ev[np.lexsort((ev.imag, ev.real))]
 
 
+def _initial_velocities(network: Network, qdot0) -> np.ndarray:
+    """q̇(0) as a finite (n, m) float array, or NetworkError naming what is wrong."""
+    try:
+        qd = np.asarray(qdot0, dtype=float)
+    except (TypeError, ValueError):
+        raise NetworkError("qdot0 must be an (n, m) array of numbers") from None
+    if qd.ndim == 1:
+        qd = qd[:, None]
+    if qd.ndim != 2 or qd.shape[0] != network.n:
+        raise NetworkError(f"qdot0 must have shape ({network.n}, m), got {qd.shape}")
+    bad = np.argwhere(~np.isfinite(qd))
+    if bad.size:
+        i, k = bad[0]
+        raise NetworkError(f"qdot0 of agent {i + 1}, coordinate {k + 1} must be finite, got {qd[i, k]}")
+    qd.setflags(write=False)
+    return qd
+
+
 def check_network(network: Network, qdot0=None) -> GraphCheck:
     """Lemma 1 for L_w and L_b, gamma, sigma_S, sigma_v, v̄ and, with a leader, Corollary 1-2.
 
@@ -407,9 +457,12 @@ def check_network(network: Network, qdot0=None) -> GraphCheck:
     l_b = lemma1(network, "b", tree, gamma_b, ev_b)
     sigma_s = sigma(network, gamma_w, "w") if gamma_w is not None else None
     sigma_v = sigma(network, gamma_b, "b") if gamma_b is not None else None
-    qd = None if qdot0 is None else np.asarray(qdot0, dtype=float)
+    qd = None if qdot0 is None else _initial_velocities(network, qdot0)
     v = vbar(network, gamma_b, qd) if (gamma_b is not None and qd is not None) else None
     lead = leader_check(network) if network.leader is not None else None
+    for arr in (v, ev_w, ev_b):
+        if arr is not None:
+            arr.setflags(write=False)
     return GraphCheck(network=network, tree=tree, gamma_w=gamma_w, gamma_b=gamma_b,
                       laplacian_eigenvalues_w=ev_w, laplacian_eigenvalues_b=ev_b, lemma1_w=l_w, lemma1_b=l_b,
                       sigma_S=sigma_s, sigma_v=sigma_v, vbar=v, leader=lead, qdot0=qd)

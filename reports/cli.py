@@ -14,12 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
+from delaycons import __version__
 from delaycons.analysis.graph import GraphCheck, check_network
 from delaycons.analysis.network import NetworkError
+from delaycons.files import OutputFolderError
 from delaycons.simulation.scenario import MODES
 
-from delaycons import __version__
-
+from .documents import DocumentError
 from .jsonout import dumps, plain
 from .load import BUILTIN_SCENARIOS, ScenarioError, builtin_path, load_scenario
 
@@ -233,11 +234,33 @@ def cmd_scenarios(args) -> int:
         sys.stdout.write(text)
         return EXIT_OK
     dest = Path(args.out)
-    if dest.exists() and not args.force:
-        raise ScenarioError(f"{dest} exists; pass --force to replace it")
-    dest.write_text(text, encoding="utf-8")
+    _write_text_file(dest, text, force=args.force)
     print(f"wrote {dest}")
     return EXIT_OK
+
+
+def _write_text_file(dest: Path, text: str, *, force: bool) -> None:
+    """Write ``text`` to ``dest`` atomically (temporary file + rename); never through a symlink."""
+    if dest.is_symlink():
+        raise ScenarioError(f"{dest} is a symbolic link; name a real file (links are never followed)")
+    if dest.is_dir():
+        raise ScenarioError(f"{dest} is a folder; name a file")
+    if dest.exists() and not force:
+        raise ScenarioError(f"{dest} exists; pass --force to replace it")
+    parent = dest.absolute().parent
+    if not parent.is_dir():
+        raise ScenarioError(f"{parent} does not exist; create it first")
+    fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{dest.name}.")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, dest)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -295,23 +318,65 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= 600 else text[:597] + "..."
+
+
+def _fail(code: int, kind: str, exc: BaseException, as_json: bool) -> int:
+    """One line on stderr and, under --json, one JSON object on stdout, then the exit status."""
+    message = _one_line(exc) or type(exc).__name__
+    print(f"delaycons: {kind}: {message}", file=sys.stderr)
+    if as_json:
+        try:
+            print(dumps({"error": {"type": type(exc).__name__, "kind": kind, "message": message}}))
+            sys.stdout.flush()
+        except OSError:
+            _silence_stdout()
+    return code
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's last flush of a dead pipe or a full disk
+    cannot print a second error after ours."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+
+
 def main(argv=None) -> int:
+    """Run one command; return the exit status (0 holds, 1 fails, 2 bad input or usage)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    as_json = bool(getattr(args, "json", False))
     try:
-        return args.run(args)
-    except (ScenarioError, NetworkError) as exc:
-        print(f"delaycons: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        code = args.run(args)
+        sys.stdout.flush()
+        return code
+    except (ScenarioError, NetworkError, OutputFolderError, DocumentError) as exc:
+        return _fail(EXIT_USAGE, "error", exc, as_json)
     except NUMERICAL_ERRORS as exc:
-        print(f"delaycons: numerical failure ({type(exc).__name__}): {exc}", file=sys.stderr)
-        return EXIT_FAIL
+        return _fail(EXIT_FAIL, f"numerical failure ({type(exc).__name__})", exc, as_json)
     except ValueError as exc:
         # options that the simulator or analysis refuse (e.g. a step above the smallest delay)
-        print(f"delaycons: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return _fail(EXIT_USAGE, "error", exc, as_json)
     except BrokenPipeError:
+        _silence_stdout()           # the reader went away (e.g. `| head`): not an error of ours
         return EXIT_OK
+    except OSError as exc:
+        if exc.filename is None:    # writing stdout failed (a full disk, /dev/full)
+            _silence_stdout()
+        where = f"{exc.filename}: " if exc.filename else ""
+        return _fail(EXIT_USAGE, "error", OSError(f"{where}{exc.strerror or exc}"), as_json)
+    except MemoryError:
+        return _fail(EXIT_USAGE, "error", MemoryError("out of memory; try a smaller network, a shorter run or a "
+                                                      "larger sample period"), as_json)
+    except KeyboardInterrupt:
+        print("delaycons: interrupted", file=sys.stderr)
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":

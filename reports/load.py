@@ -5,16 +5,16 @@ Every malformed entry raises :class:`ScenarioError` whose message names it, e.g.
 """
 from __future__ import annotations
 
-import json
 import math
+import os
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from delaycons.analysis.network import Network, NetworkError, make_leader
 from delaycons.simulation.arm import LINK_KEYS, check_minimal_parameters, minimal_parameters
+from .documents import DocumentError, read_document
 from delaycons.simulation.scenario import (HISTORIES, MODEL_KINDS, MODES, AgentModel, ControllerSettings,
                                  Scenario, SimulationSettings)
 
@@ -43,23 +43,6 @@ class ScenarioError(ValueError):
     """A scenario file that cannot be used; the message names the offending entry."""
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that refuses a mapping with the same key twice (PyYAML keeps the last silently)."""
-
-
-def _construct_mapping(loader, node, deep=False):
-    seen = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            raise ScenarioError(f"duplicate key {key!r} (line {key_node.start_mark.line + 1})")
-        seen.add(key)
-    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-
-
 def builtin_path(name: str) -> Path:
     """Path of a built-in scenario file (see :data:`BUILTIN_SCENARIOS`)."""
     if name not in BUILTIN_SCENARIOS:
@@ -71,22 +54,9 @@ def load_scenario(path) -> Scenario:
     """Read and validate a scenario file (``.json`` as JSON, anything else as YAML)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read: {exc}") from None
-    try:
-        if path.suffix.lower() == ".json":
-            data = json.loads(text)
-        else:
-            data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
-    except ScenarioError as exc:
-        raise ScenarioError(f"{path}: {exc}") from None
-    except (yaml.YAMLError, json.JSONDecodeError) as exc:
-        kind = "JSON" if path.suffix.lower() == ".json" else "YAML"
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ScenarioError(f"{path}: not a valid {kind} file ({first})") from None
+        data = read_document(path)
+    except DocumentError as exc:
+        raise ScenarioError(str(exc)) from None
     try:
         return parse_scenario(data, default_name=path.stem)
     except ScenarioError as exc:
@@ -94,6 +64,42 @@ def load_scenario(path) -> Scenario:
 
 
 # ---------------------------------------------------------------------- small validators
+def memory_budget() -> int:
+    """Bytes a single computation may allocate: ``DELAYCONS_MEMORY_LIMIT`` (bytes, or with a
+    suffix K, M, G) when set, else half of this machine's physical memory."""
+    text = os.environ.get("DELAYCONS_MEMORY_LIMIT", "").strip()
+    if text:
+        scale = {"K": 2**10, "M": 2**20, "G": 2**30}.get(text[-1].upper(), 1)
+        try:
+            return int(float(text[:-1] if scale > 1 else text) * scale)
+        except ValueError:
+            raise ScenarioError(f"DELAYCONS_MEMORY_LIMIT must be a number of bytes (e.g. 8G), got {text!r}") from None
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2)
+    except (ValueError, OSError, AttributeError):
+        return 8 * 2**30
+
+
+def require_memory(needed: float, what: str) -> None:
+    """Refuse, with the number, a computation whose arrays would not fit :func:`memory_budget`."""
+    budget = memory_budget()
+    if needed > budget:
+        raise ScenarioError(f"{what} need {needed / 2**30:.3g} GiB, more than the {budget / 2**30:.3g} GiB "
+                            "allowed (half the machine's memory; set DELAYCONS_MEMORY_LIMIT to change it)")
+
+
+#: Bytes per agent and per link that loading and checking a network take (arrays, sparse
+#: Laplacians, the spanning-tree search), measured on 10^5..10^6-agent networks with margin.
+BYTES_PER_AGENT, BYTES_PER_LINK = 400, 300
+
+
+def _shown(value) -> str:
+    """A value for an error message, cut to one short line."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+
 def _mapping(value, where: str, allowed: set[str]) -> dict:
     if not isinstance(value, dict):
         raise ScenarioError(f"{where} must be a mapping, got {type(value).__name__}")
@@ -103,12 +109,22 @@ def _mapping(value, where: str, allowed: set[str]) -> dict:
     return value
 
 
+#: Largest magnitude of any number in a scenario: far beyond any physical value, far enough
+#: below the float range that the computations built from it cannot overflow.
+MAX_MAGNITUDE = 1e100
+
+
 def _number(value, where: str, *, positive=False, nonnegative=False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where} must be a number, got {value!r}")
-    value = float(value)
+        raise ScenarioError(f"{where} must be a number, got {_shown(value)}")
+    try:
+        value = float(value)
+    except OverflowError:
+        value = math.copysign(math.inf, value)
     if not math.isfinite(value):
         raise ScenarioError(f"{where} must be finite, got {value}")
+    if abs(value) > MAX_MAGNITUDE:
+        raise ScenarioError(f"{where} = {value:.6g} is too large (at most {MAX_MAGNITUDE:g} in magnitude)")
     if positive and value <= 0:
         raise ScenarioError(f"{where} must be > 0, got {value}")
     if nonnegative and value < 0:
@@ -118,7 +134,7 @@ def _number(value, where: str, *, positive=False, nonnegative=False) -> float:
 
 def _label(value, where: str, n: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise ScenarioError(f"{where} must be an agent label (a whole number 1..{n}), got {value!r}")
+        raise ScenarioError(f"{where} must be an agent label (a whole number 1..{n}), got {_shown(value)}")
     if not 1 <= value <= n:
         raise ScenarioError(f"{where} = {value} is not an agent (labels are 1..{n})")
     return value
@@ -132,7 +148,7 @@ def _array(value, where: str, shape: tuple[int, ...]) -> np.ndarray:
         else:
             _number(v, path)
     if not isinstance(value, list):
-        raise ScenarioError(f"{where} must be a list of shape {shape}, got {value!r}")
+        raise ScenarioError(f"{where} must be a list of shape {shape}, got {_shown(value)}")
     check(value, where)
     try:
         arr = np.asarray(value, dtype=float)
@@ -143,9 +159,11 @@ def _array(value, where: str, shape: tuple[int, ...]) -> np.ndarray:
     return arr
 
 
-def _whole(value, where: str) -> int:
+def _whole(value, where: str, *, limit: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ScenarioError(f"{where} must be a positive whole number, got {value!r}")
+        raise ScenarioError(f"{where} must be a positive whole number, got {_shown(value)}")
+    if limit is not None and value > limit:
+        raise ScenarioError(f"{where} = {value} is more than the {limit:,} this toolkit handles")
     return value
 
 
@@ -165,18 +183,28 @@ def parse_scenario(data, *, default_name: str = "scenario") -> Scenario:
         agent_specs = [_mapping(a, f"agents[{i}]", AGENT_KEYS) for i, a in enumerate(agents)]
     else:
         n = _whole(agents, "agents")
-        agent_specs = [{} for _ in range(n)]
+        agent_specs = []          # every agent takes the top-level model
+    edges_given = data.get("edges", [])
+    links = len(edges_given) if isinstance(edges_given, list) else 0
+    require_memory(BYTES_PER_AGENT * n + BYTES_PER_LINK * links, f"the network's {n:,} agents and {links:,} links")
     name = data.get("name", default_name)
     description = data.get("description", "")
     for key, val in (("name", name), ("description", description)):
         if not isinstance(val, str):
-            raise ScenarioError(f"{key} must be a string, got {val!r}")
+            raise ScenarioError(f"{key} must be a string, got {_shown(val)}")
+    for i, spec in enumerate(agent_specs):
+        if "name" in spec and not isinstance(spec["name"], str):
+            raise ScenarioError(f"agents[{i}].name must be a string, got {_shown(spec['name'])}")
 
     base_model = _mapping(data.get("model", {}), "model", MODEL_KEYS)
-    models = tuple(_model(base_model, spec.get("model", {}), i) for i, spec in enumerate(agent_specs))
+    if agent_specs:
+        models = tuple(_model(base_model, spec.get("model", {}), i) for i, spec in enumerate(agent_specs))
+    else:
+        models = (_model(base_model, {}, 0),) * n
     kinds = {m.kind for m in models}
     dof_default = 2 if "planar2" in kinds else 1
     dof = _whole(data.get("dof", dof_default), "dof")
+    require_memory(8 * 8 * n * dof, f"the initial states of {n:,} agents with {dof:,} coordinates each")
     if "planar2" in kinds and dof != 2:
         raise ScenarioError(f"dof = {dof}, but planar2 arms have dof 2")
 

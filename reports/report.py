@@ -7,12 +7,11 @@ of DIR, then swap it into place. On any failure DIR is left as it was.
 from __future__ import annotations
 
 import datetime
-import os
-import shutil
 import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+
+from delaycons.files import OutputFolder, OutputFolderError
 
 from .load import builtin_path, load_scenario
 from .render import checks_table_text, render_report
@@ -20,27 +19,9 @@ from .verify import Expectations, read_header, verify
 
 __all__ = ["DEFAULT_SCENARIOS", "OutputDirError", "generated_line", "run_report"]
 
-#: What a report folder holds; an existing DIR with anything else in it is never replaced.
-REPORT_ENTRIES = frozenset({"report.md", "report.html", "checks.json", "figures"})
-
-
-class OutputDirError(ValueError):
-    """--out names a folder the report must not replace (a file, the working folder, or a
-    folder holding files that are not a delaycons report)."""
-
-
-def _check_output_dir(out_dir: Path) -> None:
-    if not out_dir.exists():
-        return
-    if not out_dir.is_dir():
-        raise OutputDirError(f"{out_dir} exists and is not a directory")
-    resolved, cwd = out_dir.resolve(), Path.cwd().resolve()
-    if resolved == cwd or resolved in cwd.parents:
-        raise OutputDirError(f"{out_dir} is the working folder or contains it; name a report folder inside it")
-    foreign = sorted(p.name for p in out_dir.iterdir() if p.name not in REPORT_ENTRIES)
-    if foreign:
-        raise OutputDirError(f"{out_dir} holds {foreign[0]!r}, which is not part of a delaycons report; "
-                             "the report replaces its folder as a whole, so choose a new or empty folder")
+#: --out names a folder the report must not replace (a file, the working folder, a folder
+#: holding anything an earlier report did not write, or one that cannot be written).
+OutputDirError = OutputFolderError
 
 #: The scenarios of a report without FILE arguments: the paper's Section V, both cases.
 DEFAULT_SCENARIOS = ("paper-leaderless", "paper-leader")
@@ -57,22 +38,6 @@ def generated_line(today: datetime.date | None = None) -> str:
     return f"Generated on {today.isoformat()} by delaycons {ver}."
 
 
-def _swap_into_place(built: Path, target: Path) -> None:
-    """Replace ``target`` by ``built`` (both in one parent directory) as a whole."""
-    if not target.exists():
-        os.replace(built, target)
-        return
-    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
-    old.rmdir()
-    os.replace(target, old)
-    try:
-        os.replace(built, target)
-    except BaseException:
-        os.replace(old, target)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
-
-
 def run_report(files: Sequence, out_dir, *, progress: bool = True, expectations: Expectations | None = None,
                k: int = 10, generated: str | None = None, stdout=None) -> int:
     """Build the verification report of ``files`` (default: the paper's scenarios) into ``out_dir``.
@@ -82,10 +47,11 @@ def run_report(files: Sequence, out_dir, *, progress: bool = True, expectations:
     files : sequence of path
         Scenario files (YAML or JSON); empty for :data:`DEFAULT_SCENARIOS`.
     out_dir : path
-        Receives report.md, report.html, checks.json and figures/ as a whole set: the set is
-        built in a temporary sibling directory and swapped in; on failure ``out_dir`` is untouched.
-        An existing ``out_dir`` is replaced entirely, so it must hold nothing but an earlier
-        report (else :class:`OutputDirError`, before any work).
+        Receives report.md, report.html, checks.json, figures/ and manifest.json as a whole set:
+        the set is built in a hidden sibling folder and swapped in; on failure ``out_dir`` is
+        untouched. An existing ``out_dir`` is replaced entirely, so it must hold exactly an
+        earlier report, as its manifest lists it (else :class:`OutputDirError`, before any work,
+        and again just before the swap).
     progress : bool
         Step lines and tqdm bars on stderr.
     expectations : Expectations, optional
@@ -112,26 +78,20 @@ def run_report(files: Sequence, out_dir, *, progress: bool = True, expectations:
     paths = [Path(f) for f in files] if files else [builtin_path(name) for name in DEFAULT_SCENARIOS]
     loaded = [(load_scenario(p), read_header(p)) for p in paths]     # every file first
     out_dir = Path(out_dir)
-    _check_output_dir(out_dir)
-    verifications = []
-    for i, (scenario, header) in enumerate(loaded, 1):
-        if progress:
-            print(f"[delaycons report] scenario {i}/{len(loaded)}: {scenario.name}", file=sys.stderr, flush=True)
-        verifications.append(verify(scenario, header=header, expectations=expectations, k=k, progress=progress))
-
-    parent = out_dir.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    building = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.building-", dir=parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(building, 0o777 & ~umask)      # mkdtemp makes it 0700; the report is an ordinary folder
+    folder = OutputFolder(out_dir, kind="report")       # refuses a folder it must not replace
+    building = folder.open()                            # a write problem shows before the work
     try:
+        verifications = []
+        for i, (scenario, header) in enumerate(loaded, 1):
+            if progress:
+                print(f"[delaycons report] scenario {i}/{len(loaded)}: {scenario.name}", file=sys.stderr, flush=True)
+            verifications.append(verify(scenario, header=header, expectations=expectations, k=k, progress=progress))
         if progress:
             print(f"[delaycons report] rendering figures and pages into {out_dir}", file=sys.stderr, flush=True)
         render_report(verifications, building, generated=generated_line() if generated is None else generated)
-        _swap_into_place(building, out_dir.resolve())
+        folder.commit()
     except BaseException:
-        shutil.rmtree(building, ignore_errors=True)
+        folder.discard()
         raise
     out = sys.stdout if stdout is None else stdout
     out.write(checks_table_text(verifications))

@@ -133,3 +133,33 @@ def test_module_entry_point_bad_file():
     proc = subprocess.run([sys.executable, "-m", "reports.cli", "check", "/no/such.yaml"], capture_output=True,
                           text=True, check=False)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr and "no such file" in proc.stderr
+
+
+def test_json_failure_is_one_object_on_stdout(tmp_path, capsys):
+    missing = tmp_path / "absent.yaml"
+    assert main(["check", str(missing), "--json"]) == 2
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert data["error"]["type"] == "ScenarioError" and "no such file" in data["error"]["message"]
+    assert captured.err.count("\n") == 1 and "absent.yaml" in captured.err
+
+
+def test_check_json_into_a_full_device_is_one_line_and_status_2():
+    proc = subprocess.run([sys.executable, "-m", "delaycons", "check", str(builtin_path("paper-leader")), "--json"],
+                          stdout=open("/dev/full", "w"), stderr=subprocess.PIPE, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "No space left" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_scenarios_out_never_follows_a_symlink_and_needs_a_parent(tmp_path, capsys):
+    target = tmp_path / "elsewhere.yaml"
+    link = tmp_path / "link.yaml"
+    link.symlink_to(target)
+    assert main(["scenarios", "paper-leader", "--out", str(link), "--force"]) == 2
+    assert not target.exists() and "symbolic link" in capsys.readouterr().err
+    assert main(["scenarios", "paper-leader", "--out", str(tmp_path / "no" / "such" / "x.yaml")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    out = tmp_path / "t.yaml"
+    assert main(["scenarios", "paper-leader", "--out", str(out)]) == 0
+    assert out.read_text() == builtin_path("paper-leader").read_text()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []   # no temporary left

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from delaycons.reports.load import ScenarioError
-from delaycons.reports.report import run_report
+from delaycons.reports.report import OutputDirError, run_report
 from delaycons.reports.verify import Expectations
 
 # A 4-agent strongly connected digraph with distinct weights and delays (no repeated roots),
@@ -171,13 +171,48 @@ def test_bad_file_raises_before_anything_is_written(small_file, tmp_path):
 
 def test_existing_report_is_replaced_as_a_whole(built, small_file, tmp_path):
     out = tmp_path / "replace"
-    (out / "figures").mkdir(parents=True)
-    (out / "figures" / "stale.png").write_text("old")   # a figure of an earlier report
-    (out / "report.md").write_text("old")
     assert run_report([small_file], out, progress=False, stdout=io.StringIO()) == 0
-    assert not (out / "figures" / "stale.png").exists() and (out / "report.html").is_file()
-    assert (out / "report.md").read_text() != "old"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["replace"]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["kind"] == "report" and "report.html" in manifest["files"]
+    (out / "report.md").unlink()                 # an earlier report, one of its files removed: still refused
+    with pytest.raises(OutputDirError, match="'report.md' of the earlier report is missing"):
+        run_report([small_file], out, progress=False, stdout=io.StringIO())
+    (out / "report.md").write_text("hand-edited")
+    with pytest.raises(OutputDirError, match="'report.md' was changed"):
+        run_report([small_file], out, progress=False, stdout=io.StringIO())
+    assert (out / "report.md").read_text() == "hand-edited"
+    shutil.rmtree(out)
+    assert run_report([small_file], out, progress=False, stdout=io.StringIO()) == 0
+    assert run_report([small_file], out, progress=False, stdout=io.StringIO()) == 0   # a clean earlier report
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["replace"]             # nothing hidden left
+
+
+def test_a_folder_that_looks_like_a_report_is_not_replaced(small_file, tmp_path):
+    # the names of a report, but made by the user: no manifest, so refused, files kept
+    out = tmp_path / "mine"
+    (out / "figures").mkdir(parents=True)
+    (out / "figures" / "fig1.png").write_text("my figure")
+    (out / "report.md").write_text("my notes")
+    with pytest.raises(OutputDirError, match="no manifest.json of an earlier report"):
+        run_report([small_file], out, progress=False, stdout=io.StringIO())
+    assert (out / "figures" / "fig1.png").read_text() == "my figure"
+
+
+def test_a_file_saved_during_the_work_stops_the_swap(small_file, tmp_path, monkeypatch):
+    import delaycons.reports.report as report_mod
+    out = tmp_path / "busy"
+    assert run_report([small_file], out, progress=False, stdout=io.StringIO()) == 0
+    real = report_mod.render_report
+
+    def render_and_meanwhile(verifications, directory, **kw):
+        (out / "saved-meanwhile.txt").write_text("the user's")
+        return real(verifications, directory, **kw)
+
+    monkeypatch.setattr(report_mod, "render_report", render_and_meanwhile)
+    with pytest.raises(OutputDirError, match="saved-meanwhile.txt"):
+        run_report([small_file], out, progress=False, stdout=io.StringIO())
+    assert (out / "saved-meanwhile.txt").read_text() == "the user's"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["busy"]
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -224,7 +259,7 @@ def test_folder_with_other_files_is_never_replaced(small_file, tmp_path, monkeyp
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("keep me")
-    with pytest.raises(OutputDirError, match="'notes.txt', which is not part of a delaycons report"):
+    with pytest.raises(OutputDirError, match="holds 'notes.txt' but no manifest.json"):
         run_report([small_file], mine, progress=False)
     assert (mine / "notes.txt").read_text() == "keep me"
     monkeypatch.chdir(mine)
