@@ -43,6 +43,12 @@ def _draw(spec, size: int, rng: np.random.Generator, *, step: float | None = Non
     return out
 
 
+def _sorted_unique(keys: np.ndarray) -> np.ndarray:
+    """np.unique by sorting (numpy's hash-based unique is several times slower on 10^6+ keys)."""
+    keys = np.sort(keys)
+    return keys[np.concatenate([[True], keys[1:] != keys[:-1]])] if keys.size else keys
+
+
 def _build(n, to, frm, w, b, delay, rng, *, dof, leader, name, delay_step=None) -> Network:
     """A Network from 1-based endpoints; ``b=None`` copies the drawn w."""
     rng = _rng(rng)
@@ -127,7 +133,7 @@ def random_digraph(n: int, *, degree: int = 3, w=(0.5, 2.0), b=(0.5, 2.0), delay
     if backbone:
         ring_to = np.arange(n, dtype=np.int64)
         to, frm = np.concatenate([ring_to, to]), np.concatenate([(ring_to - 1) % n, frm])
-    keys = np.unique(to * n + frm)
+    keys = _sorted_unique(to * n + frm)
     return _build(n, keys // n + 1, keys % n + 1, w, b, delay, rng, dof=dof, leader=leader,
                   name=name or f"random-{n}", delay_step=delay_step)
 

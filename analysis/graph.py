@@ -141,7 +141,9 @@ def _root_group_gamma(lrr: sp.csr_matrix, *, max_iterations: int = 5000) -> np.n
 
     gamma^T L = 0 is gamma^T D = gamma^T W, i.e. pi = D gamma is the stationary distribution of
     the random walk P = D^-1 W (rows sum to 1 on a source group). Large groups: power iteration
-    on the lazy walk (I + P) / 2, which converges geometrically at the walk's spectral gap (fast
+    on the lazy walk (1 - a) I + a P with a = 0.9 (laziness only to break periodicity: an
+    eigenvalue lambda of P becomes 0.1 + 0.9 lambda, below 1 in modulus unless lambda = 1), which
+    converges geometrically at the walk's spectral gap (fast
     on well-mixed graphs), stopped when |L^T gamma| is at roundoff level. Small groups, or a walk
     that mixes too slowly: fix gamma_0 = 1 and solve the nonsingular grounded system directly.
     """
@@ -153,7 +155,7 @@ def _root_group_gamma(lrr: sp.csr_matrix, *, max_iterations: int = 5000) -> np.n
         pi = np.full(r, 1.0 / r)
         target = 8.0 * np.finfo(float).eps * float(d.max()) / r
         for it in range(max_iterations):
-            pi = 0.5 * (pi + walk_t @ pi)
+            pi = 0.1 * pi + 0.9 * (walk_t @ pi)
             if it % 10 == 9:
                 gamma = pi / d
                 gamma /= gamma.sum()

@@ -226,7 +226,7 @@ class Network:
             raise NetworkError(f"edges[{k}] is a self-loop on agent {to[k] + 1}")
         for label, vals in (("w", w), ("b", b), ("delay", delay)):
             _positive_finite(f"edges[{{k}}].{label}", vals)
-        order = np.lexsort((frm, to))
+        order = np.argsort(to * n + frm, kind="stable")       # by (receiver, sender)
         to, frm, w, b, delay = to[order], frm[order], w[order], b[order], delay[order]
         dup = np.flatnonzero((np.diff(to) == 0) & (np.diff(frm) == 0))
         if dup.size:

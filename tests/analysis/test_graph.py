@@ -160,3 +160,22 @@ def test_power_iteration_and_direct_gamma_agree(monkeypatch):
     direct = consensus_gamma(net, "w")
     np.testing.assert_allclose(iterative, direct, rtol=1e-9, atol=1e-15)
     assert check_network(net).lemma1_w.holds
+
+
+@pytest.mark.parametrize("exponent", [-10, -6, -3, 0, 3, 7, 11])
+def test_graph_verdicts_are_scale_invariant(exponent):
+    """Scaling every weight by 10^k changes no verdict of Lemma 1 (the tolerances follow the
+    weights' scale; gamma's are dimensionless)."""
+    from delaycons.analysis import generators
+    scale = 10.0 ** exponent
+    rng = np.random.default_rng(4)
+    nets = [generators.ring(2, w=1.0, delay=0.5), generators.ring(100, w=1.0, delay=0.5),
+            generators.rooted_digraph(3), generators.random_digraph(30, degree=2, backbone=False, rng=rng)]
+    for net in nets:
+        scaled = Network.from_arrays(net.n, net.to + 1, net.frm + 1, net.w * scale, net.b * scale, net.delay)
+        base, big = check_network(net), check_network(scaled)
+        assert base.lemma1_w.as_dict() == big.lemma1_w.as_dict(), (net.name, exponent)
+        assert base.lemma1_b.as_dict() == big.lemma1_b.as_dict(), (net.name, exponent)
+        assert base.conditions_hold == big.conditions_hold
+        if base.gamma_w is not None:
+            np.testing.assert_allclose(big.gamma_w, base.gamma_w, rtol=1e-9, atol=1e-15)
