@@ -1,0 +1,68 @@
+"""Formulas for a reader: quasi-polynomials in readable factored form, as MathML and LaTeX.
+
+A characteristic quasi-polynomial such as det M(p) expands into sums of products of p and
+exponentials that sympy's ``simplify`` turns into ``exp(p)`` clutter. :func:`readable` first
+replaces every delay factor e^{-tau p} by a symbol z_tau, factors the rational function of p and
+the z's, and puts the exponentials back unevaluated, so det M(p) of the paper's network prints
+as (p + 1)^2 (p + 2)^2 ((p + 1)^2 - e^{-p}). The HTML report shows MathML (native in browsers,
+no script, no network request); the Markdown report and the ``.tex`` file carry the LaTeX.
+"""
+from __future__ import annotations
+
+import sympy as sp
+from sympy.printing.mathml import mathml
+
+__all__ = ["Formula", "formula", "readable"]
+
+
+def _delay_symbols(expr, p):
+    """{exp(a p): (z_tau, power)} for each exponential of p in expr, tau = |a| (z_tau = e^{-tau p})."""
+    mapping, symbols = {}, {}
+    for atom in expr.atoms(sp.exp):
+        arg = sp.expand(atom.args[0])
+        coeff = arg.coeff(p)
+        if coeff == 0 or sp.simplify(arg - coeff * p) != 0:
+            continue
+        tau = sp.nsimplify(-coeff)
+        key = abs(tau)
+        if key not in symbols:
+            symbols[key] = sp.Symbol(f"_z{len(symbols)}", positive=True)
+        mapping[atom] = symbols[key] ** (1 if tau > 0 else -1)
+    return mapping, symbols
+
+
+def readable(expr, p):
+    """``expr`` factored over p and its delay factors e^{-tau p}, exponentials left unevaluated."""
+    expr = sp.sympify(expr)
+    mapping, symbols = _delay_symbols(expr, p)
+    if not mapping:
+        return sp.factor(sp.together(expr))
+    z_expr = sp.factor(sp.together(expr.xreplace(mapping)))
+    back = {z: sp.exp(-tau * p, evaluate=False) for tau, z in symbols.items()}
+    return z_expr.xreplace(back)
+
+
+class Formula:
+    """One displayed formula: its LaTeX (for Markdown and .tex) and presentation MathML (for HTML)."""
+
+    def __init__(self, lhs: str, rhs, *, lhs_latex: str | None = None):
+        self.lhs = lhs
+        self.rhs = rhs
+        self.lhs_latex = lhs_latex if lhs_latex is not None else lhs
+
+    @property
+    def latex(self) -> str:
+        return f"{self.lhs_latex} = {sp.latex(self.rhs)}"
+
+    @property
+    def mathml(self) -> str:
+        lhs = self.lhs
+        body = mathml(self.rhs, printer="presentation")
+        return (f'<math xmlns="http://www.w3.org/1998/Math/MathML" display="block">'
+                f"<mrow><mtext>{lhs}</mtext><mo>=</mo>{body}</mrow></math>")
+
+
+def formula(lhs: str, expr, p=None, *, lhs_latex: str | None = None, simplify: bool = True) -> Formula:
+    """A :class:`Formula` of ``expr``, made :func:`readable` in ``p`` when given."""
+    rhs = readable(expr, p) if (simplify and p is not None) else sp.sympify(expr)
+    return Formula(lhs, rhs, lhs_latex=lhs_latex)
