@@ -9,17 +9,11 @@ import time
 
 import numpy as np
 
+from delaycons.analysis.graph import check_network
 from delaycons.analysis.network import Network
 from delaycons.reports.load import builtin_path, load_scenario
-from delaycons.simulation.arm import minimal_parameters
-from delaycons.simulation.scenario import AgentModel, Scenario, SimulationSettings
-from delaycons.simulation.integrate import simulate
-
-
-def standard_arm(f: float) -> AgentModel:
-    """Slotine & Li's textbook arm with masses and inertias scaled by f (heavy enough for 5 ms ZOH)."""
-    return AgentModel("planar2", minimal_parameters(m1=f, m2=2.0 * f, l1=1.0, lc1=0.5, lc2=0.6,
-                                                    I1=0.12 * f, I2=0.25 * f, delta=np.pi / 6))
+from delaycons.reports.verify import compare
+from delaycons.simulation import Scenario, SimulationSettings, simulate, standard_arms
 
 
 def random_network(n: int, extra: int, rng: np.random.Generator, h: float) -> Network:
@@ -102,8 +96,9 @@ def main():
     paper = load_scenario(builtin_path("paper-leaderless"))  # the shipped scenario, as is
     t_paper, r = timed(lambda: simulate(paper))
     steps = int(round(40.0 / 0.005))
+    error = compare(r, paper, check_network(paper.network, paper.qdot0)).velocity_error
     print(f"paper scenario (6 arms, 8 links), 40 s at 5 ms sampled: {t_paper:.3f} s "
-          f"({1e6 * t_paper / steps:.1f} us/step); velocity error {r.velocity_error:.2e}")
+          f"({1e6 * t_paper / steps:.1f} us/step); velocity error {error:.2e}")
     short = 400
     t_loop, q_loop = timed(lambda: loop_reference(paper, short), repeat=1)
     r_short = simulate(paper, duration=short * 0.005)
@@ -119,10 +114,10 @@ def main():
     rng = np.random.default_rng(0)
     n, h = 1000, 0.005
     net = random_network(n, 4, rng, h)
-    big = Scenario(network=net, models=tuple(standard_arm(f) for f in rng.uniform(1.5, 2.5, n)),
+    big = Scenario(network=net, models=standard_arms(rng.uniform(1.5, 2.5, n)),
                    q0=rng.uniform(-1, 1, (n, 2)), qdot0=rng.uniform(-1, 1, (n, 2)),
                    simulation=SimulationSettings(duration=10.0, sample_period=h), name="random-1000")
-    t_big, rb = timed(lambda: simulate(big, record_every=100), repeat=1)
+    t_big, _ = timed(lambda: simulate(big, record_every=100), repeat=1)
     print(f"1,000 arms, {net.num_edges} links ({net.num_edges / n:.1f} in-links each), 10 s at 5 ms: "
           f"{t_big:.2f} s ({1e3 * t_big / 2000:.2f} ms/step)")
     short = 20

@@ -7,9 +7,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -117,61 +115,36 @@ def cmd_analyze(args) -> int:
 
 
 # ---------------------------------------------------------------------- simulate
-def simulate_json(result, check: GraphCheck) -> dict:
-    """The JSON object of `delaycons simulate --json` (keys listed in issue 4)."""
-    return {
-        "scenario": check.network.name,
-        "mode": result.mode, "step": result.step, "duration": float(result.t[-1]),
-        "interpolation": result.interpolation, "history": result.history,
-        "final_velocity": plain(result.final_velocity),
-        "vbar_predicted": _vec(result.vbar_predicted),
-        "velocity_error": result.velocity_error,
-        "position_spread": result.position_spread,
-        "leader_tracking_error": result.leader_tracking_error,
-        "decay_rate_simulated": result.decay_rate_simulated,
-        "decay_rate_predicted": result.decay_rate_predicted,
-        "conditions_hold": check.conditions_hold,
-    }
+def simulate_json(result, check: GraphCheck, comparison) -> dict:
+    """The JSON object of `delaycons simulate --json`: the run's settings and statistics, and the
+    comparison with the predictions (``reports.verify.compare``)."""
+    st = result.settings
+    out = {"scenario": check.network.name, "mode": st.mode, "step": st.step, "duration": float(result.t[-1]),
+           "interpolation": st.interpolation, "history": st.history}
+    out.update(comparison.as_json())
+    out["conditions_hold"] = check.conditions_hold
+    out["settings"] = dataclasses.asdict(st)
+    out["statistics"] = dataclasses.asdict(result.statistics)
+    return out
 
 
-def _write_trajectories(result, out: Path) -> list[Path]:
-    """Write trajectories.npz, trajectories.csv and summary.json atomically into ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
-    n, m = result.q.shape[1], result.q.shape[2]
-    arrays = {"t": result.t, "q": result.q, "qdot": result.qdot, "v": result.v, "tau": result.tau}
-    if result.ahat is not None:
-        arrays["ahat"] = result.ahat
-    header = ["t"] + [f"{name}_{i + 1}_{k + 1}" for name in ("q", "qdot", "v", "tau")
-                      for i in range(n) for k in range(m)]
-    table = np.column_stack([result.t] + [arrays[name].reshape(len(result.t), -1)
-                                          for name in ("q", "qdot", "v", "tau")])
-    written = []
-
-    def atomic(name, writer):
-        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.")
-        os.close(fd)
-        try:
-            writer(tmp)
-            os.replace(tmp, out / name)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        written.append(out / name)
-
-    def npz(tmp):
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
-
-    atomic("trajectories.npz", npz)
-    atomic("trajectories.csv", lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header),
-                                                       comments="", fmt="%.10g"))
-    return written
+def _rate(x) -> str:
+    return "n/a" if x is None else f"{x:.4g}"
 
 
 def cmd_simulate(args) -> int:
     from delaycons.analysis.spectrum import rightmost_roots
-    from delaycons.simulation.integrate import simulate
+    from delaycons.simulation import simulate
+    from delaycons.simulation.results import RunExistsError, check_run_folder
+
+    from .verify import compare
     sc = load_scenario(args.file)
+    out = None if args.out is None else Path(args.out)
+    if out is not None:
+        try:                                   # refused before the work, and again by save
+            check_run_folder(out, force=args.force)
+        except (RunExistsError, NotADirectoryError) as exc:
+            raise ScenarioError(str(exc)) from None
     check = check_network(sc.network, sc.qdot0)
     if not check.conditions_hold:
         print(f"delaycons: {sc.name}: the graph conditions do not hold "
@@ -185,30 +158,36 @@ def cmd_simulate(args) -> int:
     if args.sample_period is not None:
         kwargs["sample_period"] = args.sample_period
     result = simulate(sc, progress=not args.quiet, **kwargs)
-    leader = sc.network.leader is not None
-    predicted = None
+    roots = None
     if check.conditions_hold:
-        rates = [rightmost_roots(sc.network, which=w, leader=leader, k=4).spectral_abscissa for w in ("w", "b")]
-        predicted = max(rates)
-    result = dataclasses.replace(result, decay_rate_predicted=predicted)
+        leader = sc.network.leader is not None
+        roots = {w: rightmost_roots(sc.network, which=w, leader=leader, k=4) for w in ("w", "b")}
+    ran = sc if args.mode is None else dataclasses.replace(
+        sc, simulation=dataclasses.replace(sc.simulation, mode=args.mode))
+    comparison = compare(result, ran, check, roots)
+    summary = simulate_json(result, check, comparison)
     written = []
-    if args.out is not None:
-        written = _write_trajectories(result, Path(args.out))
-        summary = simulate_json(result, check)
-        (Path(args.out) / "summary.json").write_text(dumps(summary) + "\n")
-        written.append(Path(args.out) / "summary.json")
+    if out is not None:
+        try:
+            written = result.save(out, force=args.force, summary=summary)
+        except (RunExistsError, NotADirectoryError) as exc:
+            raise ScenarioError(str(exc)) from None
     if args.json:
-        print(dumps(simulate_json(result, check)))
+        print(dumps(summary))
     else:
-        print(f"{sc.name}: {result.mode} mode, step {result.step} s, {result.t[-1]:.6g} s simulated")
-        print(f"predicted consensus velocity: {_fmt_vec(result.vbar_predicted)}")
+        st = result.settings
+        print(f"{sc.name}: {st.mode} mode, step {st.step} s, {result.t[-1]:.6g} s simulated")
+        print(f"predicted consensus velocity: {_fmt_vec(comparison.vbar_predicted)}")
         print(f"final velocities:\n{np.array2string(result.final_velocity, precision=5)}")
-        print(f"velocity error max|qdot_i(t_end) - vbar| = {result.velocity_error:.3e}")
-        print(f"position spread max|q_i - q_j| at t_end = {result.position_spread:.3e}")
-        if result.leader_tracking_error is not None:
-            print(f"leader tracking error max|q_i - q_L| at t_end = {result.leader_tracking_error:.3e}")
-        print(f"decay rate: simulated {result.decay_rate_simulated:.4g} /s, predicted (spectral abscissa) "
-              f"{'n/a' if predicted is None else f'{predicted:.4g}'} /s")
+        if comparison.velocity_error is not None:
+            print(f"velocity error max|qdot_i(t_end) - vbar| = {comparison.velocity_error:.3e}")
+        print(f"position spread max|q_i - q_j| at t_end = {comparison.position_spread:.3e}")
+        if comparison.leader_tracking_error is not None:
+            print(f"leader tracking error max|q_i - q_L| at t_end = {comparison.leader_tracking_error:.3e}")
+        print(f"decay rate: simulated {_rate(comparison.decay_rate_simulated)} /s, predicted (slowest linear mode) "
+              f"{_rate(comparison.decay_rate_predicted)} /s")
+        if comparison.decay_note:
+            print(f"note: {comparison.decay_note}")
         for path in written:
             print(f"wrote {path}")
     return EXIT_OK
@@ -281,6 +260,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", metavar="FILE")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--out", metavar="DIR", help="write trajectories.npz, trajectories.csv, summary.json here")
+    p.add_argument("--force", action="store_true", help="replace an earlier run in --out DIR")
     p.add_argument("--mode", choices=MODES, help="override simulation.mode")
     p.add_argument("--duration", type=_positive_float, metavar="S", help="override simulation.duration (s)")
     p.add_argument("--sample-period", type=_positive_float, metavar="S", help="override simulation.sample_period (s)")

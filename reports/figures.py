@@ -235,11 +235,12 @@ def _all_coordinates(v: Verification, s, title):
 
 
 def all_coordinates_figure(v: Verification):
-    return _all_coordinates(v, v.simulation, f"{v.name}: all coordinates ({v.simulation.mode} run)")
+    return _all_coordinates(v, v.simulation, f"{v.name}: all coordinates ({v.simulation.settings.mode} run)")
 
 
 def remark3_figure(v: Verification):
-    return _all_coordinates(v, v.remark3, f"{v.name}: Remark 3 run, double integrators ({v.remark3.mode} mode)")
+    return _all_coordinates(v, v.remark3,
+                            f"{v.name}: Remark 3 run, double integrators ({v.remark3.settings.mode} mode)")
 
 
 def observer_figure(v: Verification):
@@ -266,10 +267,10 @@ def decay_figure(v: Verification):
     if v.predicted_velocity is None:
         ax.text(0.5, 0.5, "no predicted velocity (no spanning tree)", ha="center", transform=ax.transAxes)
         return fig
-    for s, label, color in ((v.simulation, f"{v.simulation.mode} run", "#1f77b4"),
-                            (v.remark3, "Remark 3 (double integrators)", "#ff7f0e")):
+    for s, cmp, label, color in ((v.simulation, v.simulation_comparison, f"{v.simulation.settings.mode} run", "#1f77b4"),
+                                 (v.remark3, v.remark3_comparison, "Remark 3 (double integrators)", "#ff7f0e")):
         e = np.abs(s.qdot - v.predicted_velocity[None, None, :]).max(axis=(1, 2))
-        rate = "" if s.decay_rate_simulated is None else f", fitted rate {s.decay_rate_simulated:.3g} 1/s"
+        rate = "" if cmp.decay_rate_simulated is None else f", fitted rate {cmp.decay_rate_simulated:.3g} 1/s"
         ax.semilogy(s.t, np.maximum(e, 1e-300), color=color, lw=1.1, label=label + rate)
     alpha = v.analysis.decay_rate_predicted
     s = v.simulation

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from delaycons.analysis.network import Network, NetworkError, make_leader
-from delaycons.simulation.arm import LINK_KEYS, check_minimal_parameters, minimal_parameters
+from delaycons.simulation.models import MODELS, AgentModel, ModelSpecError, default_kind
+from delaycons.simulation.scenario import HISTORIES, MODES, ControllerSettings, Scenario, SimulationSettings
+
 from .documents import DocumentError, read_document
-from delaycons.simulation.scenario import (HISTORIES, MODEL_KINDS, MODES, AgentModel, ControllerSettings,
-                                 Scenario, SimulationSettings)
 
 __all__ = ["BUILTIN_SCENARIOS", "ScenarioError", "builtin_path", "load_scenario", "parse_scenario"]
 
@@ -32,8 +32,7 @@ EDGE_KEYS = {"to", "from", "w", "b", "delay"}
 LEADER_KEYS = {"position", "velocity", "edges"}
 LEADER_EDGE_KEYS = {"to", "w", "b", "delay"}
 AGENT_KEYS = {"model", "name"}
-MODEL_KEYS = {"kind", "links", "a", "gravity"}
-LINKS_KEYS = set(LINK_KEYS) | {"delta"}
+MODEL_KEYS = {"kind"}.union(*(cls.spec_keys for cls in MODELS.values()))
 CONTROLLER_KEYS = {"K", "Gamma", "ahat0", "k"}
 SIMULATION_KEYS = {"duration", "sample_period", "mode", "history"}
 INITIAL_KEYS = {"q", "qdot"}
@@ -201,12 +200,16 @@ def parse_scenario(data, *, default_name: str = "scenario") -> Scenario:
         models = tuple(_model(base_model, spec.get("model", {}), i) for i, spec in enumerate(agent_specs))
     else:
         models = (_model(base_model, {}, 0),) * n
-    kinds = {m.kind for m in models}
-    dof_default = 2 if "planar2" in kinds else 1
-    dof = _whole(data.get("dof", dof_default), "dof")
+    # the dof a kind fixes (the arm's 2) is the default; otherwise 1
+    kinds = {type(m) for m in models}
+    fixed = sorted({cls.fixed_dof for cls in kinds} - {None})
+    dof = _whole(data.get("dof", fixed[0] if fixed else 1), "dof")
     require_memory(8 * 8 * n * dof, f"the initial states of {n:,} agents with {dof:,} coordinates each")
-    if "planar2" in kinds and dof != 2:
-        raise ScenarioError(f"dof = {dof}, but planar2 arms have dof 2")
+    for cls in kinds:
+        try:
+            cls.check_dof(dof)
+        except ModelSpecError as exc:
+            raise ScenarioError(str(exc)) from None
 
     network = _network(data, n, dof, name)
     initial = _mapping(data.get("initial", {}), "initial", INITIAL_KEYS)
@@ -243,46 +246,23 @@ def parse_scenario(data, *, default_name: str = "scenario") -> Scenario:
 
 
 def _model(base: dict, override, index: int) -> AgentModel:
+    """Agent ``index``'s model: the shared ``model:`` entry updated by its own, read by the
+    registered class of its kind (``simulation.models.MODELS``), which validates it."""
     where = f"agents[{index}].model"
     override = _mapping(override, where, MODEL_KEYS)
     spec = {**base, **override}
-    # a graph-only file is valid: without arm data the agents default to double integrators (Remark 3)
-    kind = spec.get("kind", "planar2" if ("links" in spec or "a" in spec) else "double_integrator")
-    if kind not in MODEL_KINDS:
-        raise ScenarioError(f"{where}.kind must be one of {', '.join(MODEL_KINDS)}, got {kind!r}")
-    if kind == "double_integrator":
-        stray = sorted(set(spec) & {"links", "a"})
-        if stray:
-            raise ScenarioError(f"{where}.{stray[0]} does not apply to a double_integrator")
-        return AgentModel(kind=kind)
-    gravity = _number(spec.get("gravity", 0.0), f"{where}.gravity", nonnegative=True)
-    agent = f"agent {index + 1}"
-    if "links" in spec and "a" in spec:
-        raise ScenarioError(f"{where}: give either 'links' or 'a', not both")
-    if "links" in spec:
-        links = _mapping(spec["links"], f"{where}.links", LINKS_KEYS)
-        missing = [k for k in LINK_KEYS if k not in links]
-        if missing:
-            raise ScenarioError(f"{where}.links: missing {missing[0]!r} (needs {', '.join(LINK_KEYS)})")
-        values = {k: _number(links[k], f"{where}.links.{k}", positive=k != "delta")
-                  for k in links}
-        try:
-            a = minimal_parameters(**values, gravity=gravity)
-        except ValueError as exc:
-            raise ScenarioError(f"{where}: {exc}") from None
-        return AgentModel(kind=kind, a=a, links=dict(values))
-    if "a" in spec:
-        a = spec["a"]
-        if not isinstance(a, list):
-            raise ScenarioError(f"{where}.a must be a list of 4 numbers (6 with gravity), got {a!r}")
-        a = [_number(x, f"{where}.a[{k}]") for k, x in enumerate(a)]
-        if gravity and len(a) == 4:
-            raise ScenarioError(f"{where}: gravity = {gravity} needs a with 6 entries (a5, a6), got 4")
-        try:
-            return AgentModel(kind=kind, a=check_minimal_parameters(a))
-        except ValueError as exc:
-            raise ScenarioError(f"{agent}: {exc}") from None
-    raise ScenarioError(f"{where}: a planar2 arm needs 'links' (physical data) or 'a' (minimal parameters)")
+    kind = spec.get("kind", default_kind(spec))
+    if kind not in MODELS:
+        raise ScenarioError(f"{where}.kind must be one of {', '.join(MODELS)}, got {kind!r}")
+    cls = MODELS[kind]
+    stray = sorted(set(spec) - {"kind"} - cls.spec_keys)
+    if stray:
+        raise ScenarioError(f"{where}.{stray[0]} does not apply to a {kind}")
+    try:
+        return cls.from_spec({k: v for k, v in spec.items() if k != "kind"}, where=where, agent=index + 1,
+                             number=_number)
+    except ModelSpecError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 def _network(data: dict, n: int, dof: int, name: str) -> Network:

@@ -196,6 +196,7 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
 
     out.append(_H(3, "Predicted against simulated"))
     s, r3 = v.simulation, v.remark3
+    sc_cmp, r3_cmp = v.simulation_comparison, v.remark3_comparison
     target = "q̇_L" if v.leader else "v̄"
     rows = [(f"consensus velocity {target}", _vec(v.predicted_velocity),
              _vec(s.final_velocity.mean(axis=0)), _vec(r3.final_velocity.mean(axis=0)),
@@ -211,17 +212,21 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
         rows.append((f"{target} by the final value theorem", _vec(a.vbar_frequency.reference),
                      _vec(a.vbar_frequency.vbar), "", "frequency path, extrapolated to ω = 0"))
     if v.leader:
-        rows.append(("max |q_i - q_L| at t_end", "0", _num(s.leader_tracking_error, ".2e"),
-                     _num(r3.leader_tracking_error, ".2e"), ""))
+        rows.append(("max |q_i - q_L| at t_end", "0", _num(sc_cmp.leader_tracking_error, ".2e"),
+                     _num(r3_cmp.leader_tracking_error, ".2e"), ""))
     else:
-        rows.append(("position spread at t_end", "0", f"{s.position_spread:.2e}", f"{r3.position_spread:.2e}", ""))
-    rows.append(("decay rate (1/s)", _num(a.decay_rate_predicted), _num(s.decay_rate_simulated),
-                 _num(r3.decay_rate_simulated), "spectral abscissa vs log-linear fit of the tail"))
-    out.append(_Table(("quantity", "predicted", f"simulated ({s.mode})", f"Remark 3 ({r3.mode})", "note"),
-                      tuple(rows)))
-    out.append(_P("The predicted decay rate is the spectral abscissa of the linear subsystems. With the adaptive "
-                  "controller (arms) the tail of q̇_i - v̄ is governed by the adaptation transient of the parameter "
-                  "estimates, not only by these linear modes, so the fitted rate of the scenario's run can differ "
+        rows.append(("position spread at t_end", "0", f"{sc_cmp.position_spread:.2e}",
+                     f"{r3_cmp.position_spread:.2e}", ""))
+    rows.append(("decay rate (1/s), scenario run", _num(sc_cmp.decay_rate_predicted), _num(sc_cmp.decay_rate_simulated),
+                 "", "slowest linear mode vs log-linear fit of the tail above the run's floor"))
+    rows.append(("decay rate (1/s), Remark 3 run", _num(r3_cmp.decay_rate_predicted), "",
+                 _num(r3_cmp.decay_rate_simulated), "the same, with the sliding loop s' = -k s"))
+    out.append(_Table(("quantity", "predicted", f"simulated ({s.settings.mode})",
+                       f"Remark 3 ({r3.settings.mode})", "note"), tuple(rows)))
+    out.append(_P("The predicted decay rate is the slowest linear mode of the simulated loop: the spectral abscissa "
+                  "of the linear subsystems and, for Remark 3's controller, the sliding loop s' = -k s. With the "
+                  "adaptive controller (arms) the tail of q̇_i - v̄ is governed by the adaptation transient of the "
+                  "parameter estimates, which is not predicted, so the fitted rate of the scenario's run can differ "
                   "from it; the Remark 3 run (double integrators, a linear loop) is the fair comparison."))
 
     out.append(_H(3, "Checks"))
@@ -351,7 +356,7 @@ def _json_float(x):
 def _checks_json(verifications, generated: str) -> str:
     scen = []
     for v in verifications:
-        a, s = v.analysis, v.simulation
+        a, s, cmp3 = v.analysis, v.simulation_comparison, v.remark3_comparison
         scen.append({
             "name": v.name,
             "passed": v.passed,
@@ -366,13 +371,14 @@ def _checks_json(verifications, generated: str) -> str:
             },
             "simulated": {
                 "final_velocity": s.final_velocity.tolist(),
-                "observer_final": s.v[-1].tolist(),
+                "observer_final": v.simulation.v[-1].tolist(),
                 "velocity_error": _json_float(s.velocity_error),
                 "position_spread": _json_float(s.position_spread),
                 "leader_tracking_error": _json_float(s.leader_tracking_error),
                 "decay_rate": _json_float(s.decay_rate_simulated),
-                "remark3_velocity_error": _json_float(v.remark3.velocity_error),
-                "remark3_decay_rate": _json_float(v.remark3.decay_rate_simulated),
+                "remark3_velocity_error": _json_float(cmp3.velocity_error),
+                "remark3_decay_rate": _json_float(cmp3.decay_rate_simulated),
+                "remark3_decay_rate_predicted": _json_float(cmp3.decay_rate_predicted),
             },
             "checks": [c.as_dict() for c in v.checks],
         })

@@ -33,12 +33,14 @@ from types import MappingProxyType
 import numpy as np
 
 from delaycons.analysis.frequency import frequency_response
+from delaycons.analysis.graph import GraphCheck
 from delaycons.analysis.summary import AnalysisSummary, Claim, analyze_network
 from delaycons.analysis.symbolic import SymbolicModel, symbolic_model
-from delaycons.simulation import AgentModel, Scenario, SimulationResult, SimulationSettings, simulate
+from delaycons.simulation import (MODELS, DoubleIntegrator, Scenario, SimulationResult, SimulationSettings,
+                                  simulate)
 
-__all__ = ["Check", "Expectations", "DEFAULT_EXPECTATIONS", "ObserverSweep", "Verification",
-           "read_header", "verify"]
+__all__ = ["Check", "Comparison", "Expectations", "DEFAULT_EXPECTATIONS", "ObserverSweep", "Verification",
+           "compare", "consensus_error", "fit_decay_rate", "predicted_velocity", "read_header", "verify"]
 
 #: Agents up to this many get the symbolic G(p) (above: only M(p) and det M(p) in LaTeX).
 SYMBOLIC_G_LIMIT = 6
@@ -129,10 +131,12 @@ class Verification:
     symbolic : dict "w"/"b" -> SymbolicModel, or empty above :data:`SYMBOLIC_LIMIT` agents.
     observer_sweep : ObserverSweep or None (None without a predicted velocity).
     simulation : SimulationResult
-        The scenario as given (``decay_rate_predicted`` filled from the analysis).
+        The scenario as given.
     remark3 : SimulationResult
         The same network and initial state with double integrators (Remark 3's controller,
         gain ``controller.k``), continuous mode, the scenario's step and duration.
+    simulation_comparison, remark3_comparison : Comparison
+        Each run against the predictions (:func:`compare`).
     predicted_velocity : (m,) array or None
         The consensus velocity the simulated checks compare with (eq. 5 with gamma_b, q̇_L with
         a leader, or the expectation's override).
@@ -149,6 +153,8 @@ class Verification:
     observer_sweep: ObserverSweep | None
     simulation: SimulationResult
     remark3: SimulationResult
+    simulation_comparison: Comparison
+    remark3_comparison: Comparison
     predicted_velocity: np.ndarray | None
     expectations: Expectations
     checks: tuple[Check, ...]
@@ -185,6 +191,222 @@ def _vec(x) -> str:
     return "[" + ", ".join(f"{v:.6g}" for v in np.asarray(x, dtype=float).ravel()) + "]"
 
 
+# ---------------------------------------------------------------------- predictions meet simulations
+#: The decay fit ignores errors below this multiple of eps * max(1, max |q̇|) (roundoff floor).
+FLOOR_EPS_MULTIPLE = 1e4
+#: "Clearly above the floor": the fit uses errors above this multiple of the run's floor.
+FLOOR_MARGIN = 10.0
+#: A decay fit needs at least this many recorded points.
+MIN_FIT_POINTS = 8
+#: A final segment of the log-error is flat when its slope is within this fraction of the decay's,
+PLATEAU_SLOPE_RATIO = 0.1
+#: ... e changes along it by less than this factor,
+PLATEAU_CHANGE = 2.0
+#: ... it covers at least this fraction of the run,
+PLATEAU_SPAN = 0.1
+#: ... and e fell by at least this factor before it (a floor is reached after a long decay).
+PLATEAU_DROP = 1e3
+
+
+def consensus_error(qdot: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """e(t) = max_i,k |q̇_i,k(t) - v̄_k| for (T, n, m) velocities and (m,) v̄; returns (T,)."""
+    return np.abs(qdot - np.asarray(reference)[None, None, :]).max(axis=(1, 2))
+
+
+def _plateau(t: np.ndarray, log_err: np.ndarray) -> float | None:
+    """Start time of a final flat segment of log e(t), or None.
+
+    A continuous two-slope line (decay slope a1 until t_b, slope a2 after) is fitted by least
+    squares for every candidate t_b. The best fit has a plateau when the error first decays
+    (a1 < 0) by at least PLATEAU_DROP, then stays flat: |a2| <= PLATEAU_SLOPE_RATIO |a1|, e
+    changes by less than PLATEAU_CHANGE along the flat part, which covers at least PLATEAU_SPAN
+    of the run. A slow mode after a fast one still decays along the run and is not a floor.
+    """
+    count = t.size
+    if count < 2 * MIN_FIT_POINTS:
+        return None
+    candidates = np.unique(np.linspace(MIN_FIT_POINTS, count - MIN_FIT_POINTS, min(200, count)).astype(int))
+    best, best_sse = None, np.inf
+    for b in candidates:
+        tb = t[b]
+        basis = np.stack([np.ones(count), np.minimum(t - tb, 0.0), np.maximum(t - tb, 0.0)], axis=1)
+        coef, *_ = np.linalg.lstsq(basis, log_err, rcond=None)
+        sse = float(np.sum((basis @ coef - log_err) ** 2))
+        if sse < best_sse:
+            best, best_sse = (tb, coef[1], coef[2]), sse
+    tb, a1, a2 = best
+    flat = abs(a2) <= PLATEAU_SLOPE_RATIO * abs(a1) and abs(a2) * (t[-1] - tb) <= np.log(PLATEAU_CHANGE)
+    long_decay = a1 < 0 and -a1 * (tb - t[0]) >= np.log(PLATEAU_DROP)
+    if flat and long_decay and (t[-1] - tb) >= PLATEAU_SPAN * (t[-1] - t[0]):
+        return float(tb)
+    return None
+
+
+def fit_decay_rate(t: np.ndarray, err: np.ndarray, floor: float) -> tuple[float | None, tuple | None, float]:
+    """The exponential rate alpha of e ~ C exp(alpha t), fitted only where e is clearly above
+    the run's floor.
+
+    The run's floor is the larger of ``floor`` (roundoff) and the level of a final plateau of
+    e (:func:`_plateau`: where a discretisation or roundoff floor stops the decay). With t_stop
+    the first time e falls to FLOOR_MARGIN times that floor (or the end of the run), the fit is a
+    least-squares line through log e over [t_stop / 2, t_stop]: the later half of the decay,
+    past the initial transient.
+
+    Returns
+    -------
+    (alpha, (t_start, t_stop), floor) : alpha in 1/s (negative when converging, the sign
+    convention of a spectral abscissa); (None, None, floor) with fewer than MIN_FIT_POINTS points.
+    """
+    t, err = np.asarray(t, dtype=float), np.asarray(err, dtype=float)
+    above = np.flatnonzero(err <= floor)
+    usable = above[0] if above.size else err.size            # the decay before the roundoff floor
+    run_floor = floor
+    if usable >= 2 * MIN_FIT_POINTS:
+        start = _plateau(t[:usable], np.log(err[:usable]))
+        if start is not None:
+            run_floor = max(floor, float(np.median(err[:usable][t[:usable] >= start])))
+    low = np.flatnonzero(err <= FLOOR_MARGIN * run_floor)
+    stop = low[0] if low.size else err.size
+    t_stop = t[stop - 1] if stop > 0 else t[0]
+    sel = np.flatnonzero((t[:stop] >= 0.5 * t_stop) & (err[:stop] > FLOOR_MARGIN * run_floor))
+    if sel.size < MIN_FIT_POINTS:
+        return None, None, run_floor
+    slope = np.polyfit(t[sel], np.log(err[sel]), 1)[0]
+    return float(slope), (float(t[sel[0]]), float(t[sel[-1]])), run_floor
+
+
+def predicted_velocity(scenario: Scenario, check: GraphCheck) -> tuple[np.ndarray | None, str]:
+    """The consensus velocity the run should reach, and what it is.
+
+    Eq. (5) with gamma of L_b (``check.vbar``); with ``history="constant"`` the observer's
+    conserved quantity sum_i gamma_i v_i + sum_ij gamma_i b_ij int_{t-T_ij}^t v_j starts with the
+    history's integral T_ij v_j(0), so v̄ = sigma_v (sum_i gamma_i q̇_i(0) + sum_ij gamma_i b_ij
+    T_ij q̇_j(0)); the leader's velocity with a leader (Corollary 1); None without a spanning tree.
+    """
+    net = scenario.network
+    if net.leader is not None:
+        ok = check.leader is not None and check.leader.spanning_tree
+        return (np.asarray(net.leader.velocity, dtype=float) if ok else None), "leader velocity (Corollary 1)"
+    if check.gamma_b is None:
+        return None, "none (no spanning tree)"
+    qd0 = np.asarray(scenario.qdot0, dtype=float)
+    if scenario.simulation.history == "zero":
+        return np.asarray(check.vbar, dtype=float), "eq. (5), gamma of L_b (zero history)"
+    g = check.gamma_b
+    start = g @ qd0 + np.sum((g[net.to] * net.b * net.delay)[:, None] * qd0[net.frm], axis=0)
+    return check.sigma_v * start, "eq. (5) conserved quantity with constant history"
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """One simulation against the predictions for its scenario: where the two paths meet.
+
+    Attributes
+    ----------
+    final_velocity : (n, m) q̇_i(t_end).
+    vbar_predicted : (m,) or None
+        :func:`predicted_velocity`.
+    velocity_reference : str
+        What ``vbar_predicted`` is.
+    velocity_error, observer_error : float or None
+        max_i,k |q̇_i,k(t_end) - v̄_k| and max_i,k |v_i,k(t_end) - v̄_k|.
+    position_spread : float
+        max_k (max_i q_i,k - min_i q_i,k) at t_end.
+    leader_tracking_error : float or None
+        max_i,k |q_i,k(t_end) - q_L,k(t_end)| with a leader.
+    decay_rate_simulated : float or None
+        :func:`fit_decay_rate` of e(t) = max_i,k |q̇_i,k(t) - v̄_k| (1/s, negative when converging).
+    decay_fit_window : (t_start, t_stop) or None
+    decay_floor : float
+        The run's floor the fit stayed clearly above.
+    decay_rate_predicted : float or None
+        The slowest simulated linear mode: the larger spectral abscissa of the W and B systems
+        and, with Remark 3's controller, the sliding loop ṡ = -k s (rate -k); None without roots.
+    decay_modes : dict
+        Each of those rates by name.
+    decay_note : str
+        What the prediction leaves out (the adaptation transient of eq. (11) with arms).
+    """
+
+    final_velocity: np.ndarray
+    vbar_predicted: np.ndarray | None
+    velocity_reference: str
+    velocity_error: float | None
+    observer_error: float | None
+    position_spread: float
+    leader_tracking_error: float | None
+    decay_rate_simulated: float | None
+    decay_fit_window: tuple[float, float] | None
+    decay_floor: float
+    decay_rate_predicted: float | None
+    decay_modes: Mapping[str, float]
+    decay_note: str
+
+    def as_json(self) -> dict:
+        """The keys `delaycons simulate --json` prints (plain values)."""
+        return {"final_velocity": self.final_velocity.tolist(),
+                "vbar_predicted": None if self.vbar_predicted is None else self.vbar_predicted.tolist(),
+                "velocity_reference": self.velocity_reference,
+                "velocity_error": self.velocity_error, "observer_error": self.observer_error,
+                "position_spread": self.position_spread, "leader_tracking_error": self.leader_tracking_error,
+                "decay_rate_simulated": self.decay_rate_simulated,
+                "decay_fit_window": None if self.decay_fit_window is None else list(self.decay_fit_window),
+                "decay_floor": self.decay_floor,
+                "decay_rate_predicted": self.decay_rate_predicted, "decay_modes": dict(self.decay_modes),
+                "decay_note": self.decay_note}
+
+
+def compare(result: SimulationResult, scenario: Scenario, check: GraphCheck, roots: Mapping | None = None
+            ) -> Comparison:
+    """Compare a run with the predictions for its scenario.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        ``simulate(scenario)`` (or a run of the same network and initial state).
+    scenario : Scenario
+        What was simulated: its network, initial velocities, history and agents' controllers.
+    check : GraphCheck
+        ``analysis.graph.check_network(scenario.network, scenario.qdot0)``: gamma, sigma, v̄.
+    roots : mapping "w"/"b" -> RootsResult, optional
+        Rightmost roots of the positions and observer systems (grounded with a leader); without
+        them no decay rate is predicted.
+    """
+    vbar, reference = predicted_velocity(scenario, check)
+    qd, t = result.qdot, result.t
+    final = np.array(result.final_velocity)
+    vel_err = obs_err = None
+    rate, window, floor = None, None, float("nan")
+    if vbar is not None:
+        vel_err = float(np.abs(final - vbar[None, :]).max())
+        obs_err = float(np.abs(result.v[-1] - vbar[None, :]).max())
+        floor = FLOOR_EPS_MULTIPLE * np.finfo(float).eps * max(1.0, float(np.abs(qd).max()))
+        rate, window, floor = fit_decay_rate(t, consensus_error(qd, vbar), floor)
+    spread = float((result.q[-1].max(axis=0) - result.q[-1].min(axis=0)).max())
+    lead_err = None
+    if result.leader_q is not None:
+        lead_err = float(np.abs(result.q[-1] - result.leader_q[-1][None, :]).max())
+    controllers = {MODELS[m.kind].controller for m in scenario.models}
+    modes: dict[str, float] = {}
+    if roots is not None:
+        for which, label in (("w", "spectral abscissa, positions (W)"), ("b", "spectral abscissa, observer (B)")):
+            r = roots.get(which)
+            if r is not None and np.isfinite(r.spectral_abscissa):
+                modes[label] = float(r.spectral_abscissa)
+        if modes and "remark3" in controllers:
+            modes["sliding loop of Remark 3, s' = -k s"] = -float(scenario.controller.k)
+    predicted = max(modes.values()) if modes else None
+    note = ""
+    if "slotine-li" in controllers:
+        note = ("the adaptation transient of the parameter estimates (eq. 11) is not a linear mode and is not "
+                "predicted; the simulated rate of an adaptive run can differ from the linear modes")
+    return Comparison(final_velocity=final, vbar_predicted=vbar, velocity_reference=reference,
+                      velocity_error=vel_err, observer_error=obs_err, position_spread=spread,
+                      leader_tracking_error=lead_err, decay_rate_simulated=rate, decay_fit_window=window,
+                      decay_floor=floor, decay_rate_predicted=predicted, decay_modes=MappingProxyType(modes),
+                      decay_note=note)
+
+
 def _observer_sweep(scenario: Scenario, reference: np.ndarray) -> ObserverSweep:
     net = scenario.network
     leader = net.leader is not None
@@ -206,7 +428,7 @@ def _remark3_scenario(scenario: Scenario) -> Scenario:
     sim = scenario.simulation
     return dataclasses.replace(
         scenario, name=scenario.name + " (Remark 3)",
-        models=tuple(AgentModel("double_integrator") for _ in range(n)),
+        models=tuple(DoubleIntegrator() for _ in range(n)),
         simulation=SimulationSettings(duration=sim.duration, sample_period=sim.sample_period,
                                       mode="continuous", history=sim.history))
 
@@ -265,10 +487,11 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
 
     _say(progress, f"{name}: simulating {scenario.simulation.duration:g} s ({scenario.simulation.mode})")
     sim = simulate(scenario, progress=progress)
-    sim = dataclasses.replace(sim, decay_rate_predicted=summary.decay_rate_predicted)
     _say(progress, f"{name}: Remark 3 run (double integrators, continuous mode)")
-    r3 = simulate(_remark3_scenario(scenario), progress=progress)
-    r3 = dataclasses.replace(r3, decay_rate_predicted=summary.decay_rate_predicted)
+    r3_scenario = _remark3_scenario(scenario)
+    r3 = simulate(r3_scenario, progress=progress)
+    sim_cmp = compare(sim, scenario, summary.check, summary.roots)
+    r3_cmp = compare(r3, r3_scenario, summary.check, summary.roots)
 
     checks: list[Check] = []
     for c in summary.claims:
@@ -277,12 +500,13 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
     t_end = float(sim.t[-1])
     if expected is not None:
         vel_tol, pos_tol, obs_tol = ex.velocity_tolerance, ex.position_tolerance, ex.observer_tolerance
-        for run, group_v, group_q, label in ((sim, "Corollary 1" if leader else "Lemma 2",
-                                               "Corollary 2" if leader else "Theorem 1", "the scenario's agents"),
-                                              (r3, "Remark 3", "Remark 3", "double integrators, Remark 3")):
+        for run, cmp, group_v, group_q, label in (
+                (sim, sim_cmp, "Corollary 1" if leader else "Lemma 2", "Corollary 2" if leader else "Theorem 1",
+                 "the scenario's agents"),
+                (r3, r3_cmp, "Remark 3", "Remark 3", "double integrators, Remark 3")):
             v_err = float(np.abs(run.v[-1] - expected[None, :]).max())
             qd_err = float(np.abs(run.final_velocity - expected[None, :]).max())
-            where = f"{run.mode} run, {label}, t_end = {float(run.t[-1]):g} s"
+            where = f"{run.settings.mode} run, {label}, t_end = {float(run.t[-1]):g} s"
             target = "q̇_L" if leader else "v̄"
             checks.append(Check(group_v, f"observer v_i -> {target}", "simulation", where,
                                 f"max |v_i(t_end) - {target}| = {v_err:.2e} ({expected_what} {_vec(expected)})",
@@ -290,12 +514,12 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
             checks.append(Check(group_q, f"q̇_i -> {target}", "simulation", where,
                                 f"max |q̇_i(t_end) - {target}| = {qd_err:.2e}", f"<= {vel_tol:g}", qd_err <= vel_tol))
             if leader:
-                q_err = run.leader_tracking_error
+                q_err = cmp.leader_tracking_error
                 checks.append(Check(group_q, "q_i - q_L -> 0", "simulation", where,
                                     f"max |q_i(t_end) - q_L(t_end)| = {q_err:.2e}", f"<= {pos_tol:g}",
                                     q_err <= pos_tol))
             else:
-                spread = run.position_spread
+                spread = cmp.position_spread
                 checks.append(Check(group_q, "q_i - q_j -> 0", "simulation", where,
                                     f"max_k (max_i q_i,k - min_i q_i,k) = {spread:.2e}", f"<= {pos_tol:g}",
                                     spread <= pos_tol))
@@ -327,10 +551,12 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
         "sum_i gamma_b,i v_i + sum_ij gamma_b,i b_ij int_{t-T_ij}^t v_j, so its limit needs the left null "
         "vector of L_b. The paper's text names gamma of L_w; the two differ when W and B are not "
         "proportional. sigma_S (Theorem 1's proof) uses gamma of L_w and w_ij; sigma_v uses gamma of L_b and b_ij.",
-        "The predicted decay rate is the larger spectral abscissa of the two linear subsystems (eq. 15 "
-        "and eq. 4). With the adaptive controller the tail of q̇_i - v̄ is governed also by the adaptation "
-        "transient of the parameter estimates (eq. 11), which is not a linear mode, so the simulated rate "
-        "need not match it; for double integrators (Remark 3) the loop is linear.",
+        "The predicted decay rate is the slowest linear mode of the simulated loop: the larger spectral "
+        "abscissa of the two linear subsystems (eq. 15 and eq. 4) and, with Remark 3's controller, the "
+        "sliding loop s' = -k s (rate -k). With the adaptive controller the tail of q̇_i - v̄ is governed also "
+        "by the adaptation transient of the parameter estimates (eq. 11), which is not a linear mode and is "
+        "not predicted, so the simulated rate need not match; for double integrators (Remark 3) the loop is "
+        "linear.",
         "Remark 3's run keeps the network and the initial state, replaces every agent by a double "
         "integrator with Remark 3's controller (gain k = "
         f"{scenario.controller.k:g}) and integrates the delay equation in continuous mode (RK4, "
@@ -338,5 +564,6 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
     ]
     notes.extend(summary.notes)
     return Verification(scenario=scenario, header=header, analysis=summary, symbolic=MappingProxyType(sym),
-                        observer_sweep=sweep, simulation=sim, remark3=r3,
+                        observer_sweep=sweep, simulation=sim, remark3=r3, simulation_comparison=sim_cmp,
+                        remark3_comparison=r3_cmp,
                         predicted_velocity=expected, expectations=ex, checks=tuple(checks), notes=tuple(notes))

@@ -1,8 +1,31 @@
-"""Pure computation in time: agent models, observer, controller, delay buffers and the network
-integrator, plus the built-in scenarios (package data)."""
-from .integrate import SimulationDiverged, simulate
-from .results import SimulationResult
-from .scenario import AgentModel, ControllerSettings, Scenario, SimulationSettings
+"""Pure computation in time: agent models, the consensus protocol, tracking controllers, delay
+lines, steppers and the network simulator, plus the built-in scenarios (package data).
 
-__all__ = ["AgentModel", "ControllerSettings", "Scenario", "SimulationDiverged", "SimulationResult",
-           "SimulationSettings", "simulate"]
+Modules, one concept each:
+
+- ``simulation.arm``: the 2-DOF planar arm's maths (minimal parameters, M, C, g, regressor).
+- ``simulation.models``: agent models as a registry (:data:`MODELS`), each with a batched plant.
+- ``simulation.protocol``: consensus protocols (:data:`PROTOCOLS`): the paper's observer and
+  reference velocity (eqs. 4, 6; 21, 23).
+- ``simulation.controllers``: tracking controllers (:data:`CONTROLLERS`): Slotine-Li
+  (eqs. 10-11) and Remark 3's.
+- ``simulation.links``: delay lines (constant delays, history, one-sided interpolation).
+- ``simulation.layout``: the named layout of the packed state.
+- ``simulation.closed_loop``: a batch of scenarios as one flattened closed loop.
+- ``simulation.steppers``: steppers (:data:`STEPPERS`): sampled zero-order hold, continuous RK4.
+- ``simulation.integrate``: :func:`simulate`.
+- ``simulation.results``: :class:`SimulationResult` and its outputs.
+- ``simulation.scenario``: :class:`Scenario` and its settings.
+"""
+from .controllers import CONTROLLERS, Remark3, SlotineLi, TrackingController
+from .integrate import SimulationDiverged, simulate
+from .models import MODELS, AgentModel, DoubleIntegrator, ModelSpecError, Planar2Arm, standard_arms
+from .protocol import PROTOCOLS, PaperProtocol, Protocol
+from .results import RunExistsError, RunSettings, RunStatistics, SimulationResult
+from .scenario import ControllerSettings, Scenario, SimulationSettings
+from .steppers import STEPPERS
+
+__all__ = ["AgentModel", "CONTROLLERS", "ControllerSettings", "DoubleIntegrator", "MODELS", "ModelSpecError",
+           "PROTOCOLS", "PaperProtocol", "Planar2Arm", "Protocol", "Remark3", "RunExistsError", "RunSettings",
+           "RunStatistics", "STEPPERS", "Scenario", "SimulationDiverged", "SimulationResult",
+           "SimulationSettings", "SlotineLi", "TrackingController", "simulate", "standard_arms"]

@@ -1,176 +1,657 @@
-"""Per-link delay buffers: the delayed signals q_j(t - T_ij), q̇_j(t - T_ij), v_j(t - T_ij).
+"""Delay lines: the delayed signals s_j(t - T_ij) every receiver sums over its links.
 
-Every agent's transmitted signals z_j = [q_j, q̇_j, v_j] (and, for Hermite interpolation,
-their time derivatives) are stored once per grid point in a ring buffer of
-``ceil(max T / h) + 3`` slots. A link reads its sender's row at its own delay; all links are read
-with one ``np.take`` and summed into their receivers with one (sparse or dense) matrix
-product, so no Python loop over agents or links runs inside a time step.
+A protocol declares the signals an agent transmits (e.g. q, q̇, v) and the link sums it needs
+(e.g. sum_j w_ij q_j(t - T_ij)); a :class:`DelayLines` object stores what was transmitted and
+returns those sums at the times a stepper asks for. :class:`DelayLines` is the interface;
+:class:`ConstantDelayLines` implements the paper's links: constant, exactly known delays
+T_ij > 0, and a known history before t = T_ij.
 
-Delays that are not whole multiples of the step are read between grid points:
+Conventions kept exactly, for any delays (multiples of the step or not):
 
-* ``"linear"`` (sampled mode): linear interpolation between the two neighbouring samples;
-* ``"hermite"`` (continuous mode): cubic Hermite interpolation from values and derivatives at
-  the two neighbouring grid points (local error O(h^4), matching RK4).
+* **History.** A link delivers its history for t - T_ij < 0: ``"zero"`` (the paper's
+  convention, Section III-A) or ``"constant"`` (the sender's value at t = 0). At t = T_ij the
+  delivered signal jumps; a stepper asks for the value on one side of that instant
+  (``side="left"``: the limit from below, ``"right"``: from above), so no stage mixes the two.
+* **Interpolation between stored points is one-sided**: a delayed value is interpolated only
+  from points of the sender's trajectory at or after t = 0, on the piece of that trajectory
+  that contains it. ``"linear"`` (sampled mode) interpolates between samples; ``"hermite"``
+  (continuous mode) uses cubic Hermite interpolation from values and one-sided derivatives
+  (local error O(h^4), matching RK4).
+* **Breakpoints.** The closed loop's solution is not smooth where an input jumps (t = T_ij)
+  and where such a jump arrives again through further links (t = T_ij + T_jk, ...). A
+  continuous stepper asks for these instants (:meth:`DelayLines.breakpoints`), ends its steps
+  there and stores the trajectory there as extra points (:meth:`ConstantDelayLines.plan_nodes`),
+  so interpolation never runs across a kink.
 
-When every delay is a multiple of the step the reads are exact grid values and the result
-records ``"exact"``.
-
-History (t - T_ij < 0): ``"zero"`` (the paper's convention, Section III-A) or ``"constant"``
-(z_j(0)); its derivative is zero in both cases. A step uses the history for the whole step when
-``t_k + offset h < T_ij`` (offset 0 in sampled mode, 1/2 in continuous mode), so that each
-RK4 step sees a smooth input when the delays are multiples of the step.
+The network enters only through sums over received links: all links are read with a few
+``np.take`` calls and summed into their receivers with one (dense or sparse) matrix product,
+so no Python loop over agents or links runs inside a time step.
 """
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["DelayLines", "hermite_weights"]
+__all__ = ["DelayLines", "ConstantDelayLines", "HISTORIES", "INTERPOLATIONS", "LinkSet", "SumSpec",
+           "hermite_weights"]
 
-#: Relative tolerance for calling T / h a whole number.
+#: What a link delivers before t = T_ij.
+HISTORIES = ("zero", "constant")
+#: How delayed values between stored points are read.
+INTERPOLATIONS = ("linear", "hermite")
+#: Relative tolerance for calling T / h a whole number (and two breakpoints equal).
 WHOLE_STEP_TOL = 1e-9
 #: Receivers x links products up to this size use a dense matrix (faster for small networks).
 DENSE_LIMIT = 65536
 
 
-def hermite_weights(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def hermite_weights(s):
     """Cubic Hermite basis h00, h10, h01, h11 at local coordinate s in [0, 1]."""
-    s2, s3 = s * s, s * s * s
+    s2 = s * s
+    s3 = s2 * s
     return 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
 
 
-class DelayLines:
-    """Ring buffer of transmitted signals and the weighted sums over received links.
+@dataclass(frozen=True, eq=False)
+class LinkSet:
+    """The links of a (flattened) network: follower links and leader links.
+
+    Attributes
+    ----------
+    n : int
+        Number of agents.
+    to, frm : (E,) int arrays
+        0-based receiver and sender of each link.
+    w, b, delay : (E,) arrays
+        w_ij, b_ij and T_ij (s).
+    leader_to : (E0,) int array
+        Receivers of leader links (at most one per agent).
+    leader_w, leader_b, leader_delay : (E0,) arrays
+        w_i0, b_i0, T_i0 (s).
+    leader_position, leader_velocity : (E0, m) arrays
+        q_L(0) and q̇_L of the leader each leader link comes from.
+    """
+
+    n: int
+    to: np.ndarray
+    frm: np.ndarray
+    w: np.ndarray
+    b: np.ndarray
+    delay: np.ndarray
+    leader_to: np.ndarray
+    leader_w: np.ndarray
+    leader_b: np.ndarray
+    leader_delay: np.ndarray
+    leader_position: np.ndarray
+    leader_velocity: np.ndarray
+
+    @classmethod
+    def union(cls, networks: Sequence, positions: Sequence[np.ndarray]) -> "LinkSet":
+        """The disjoint union of ``networks``; ``positions[s][i]`` is where agent i (0-based)
+        of network s sits in the union."""
+        m = networks[0].dof
+        n = int(sum(net.n for net in networks))
+        parts = {k: [] for k in ("to", "frm", "w", "b", "delay", "lto", "lw", "lb", "ld", "lp", "lv")}
+        for net, r in zip(networks, positions):
+            r = np.asarray(r, dtype=np.int64)
+            parts["to"].append(r[net.to])
+            parts["frm"].append(r[net.frm])
+            for key, arr in (("w", net.w), ("b", net.b), ("delay", net.delay)):
+                parts[key].append(np.asarray(arr, dtype=float))
+            lead = net.leader
+            if lead is not None:
+                e0 = lead.to.size
+                parts["lto"].append(r[lead.to])
+                for key, arr in (("lw", lead.w), ("lb", lead.b), ("ld", lead.delay)):
+                    parts[key].append(np.asarray(arr, dtype=float))
+                parts["lp"].append(np.tile(np.asarray(lead.position, dtype=float), (e0, 1)))
+                parts["lv"].append(np.tile(np.asarray(lead.velocity, dtype=float), (e0, 1)))
+
+        def cat(key, dtype=float, shape=(0,)):
+            return np.concatenate(parts[key]).astype(dtype) if parts[key] else np.zeros(shape, dtype=dtype)
+
+        return cls(n=n, to=cat("to", np.int64), frm=cat("frm", np.int64), w=cat("w"), b=cat("b"),
+                   delay=cat("delay"), leader_to=cat("lto", np.int64), leader_w=cat("lw"), leader_b=cat("lb"),
+                   leader_delay=cat("ld"), leader_position=cat("lp", shape=(0, m)),
+                   leader_velocity=cat("lv", shape=(0, m)))
+
+    def weights(self, which: str, *, leader: bool = False) -> np.ndarray:
+        """w (``"w"``) or b (``"b"``) of the follower links, or of the leader links."""
+        if which not in ("w", "b"):
+            raise ValueError(f"which must be 'w' or 'b', got {which!r}")
+        if leader:
+            return self.leader_w if which == "w" else self.leader_b
+        return self.w if which == "w" else self.b
+
+    def in_degree(self, which: str) -> np.ndarray:
+        """(n,) sum_j x_ij + x_i0 with x = w or b (the diagonal of D_w or D_b, leader included)."""
+        return (np.bincount(self.to, weights=self.weights(which), minlength=self.n)
+                + np.bincount(self.leader_to, weights=self.weights(which, leader=True), minlength=self.n))
+
+
+@dataclass(frozen=True)
+class SumSpec:
+    """One link sum, resolved for the delay lines: sum_j x_ij s(t - T_ij) over received links.
+
+    ``signal_rows`` selects the signal s within the transmitted rows; ``weight`` is ``"w"`` or
+    ``"b"``; ``source`` is ``"sender"`` (s_j, the neighbour's signal) or ``"receiver"`` (s_i,
+    the agent's own signal delayed by the link's delay); ``leader_c0``, ``leader_c1`` (m, E0)
+    give the leader's signal s_0(t) = c0 + c1 t on leader links.
+    """
+
+    signal_rows: slice
+    weight: str
+    source: str
+    leader_c0: np.ndarray
+    leader_c1: np.ndarray
+
+
+class DelayLines(ABC):
+    """What a stepper needs from the links; one implementation per link model.
+
+    Times are given in steps: grid point k is t_k = k h, a stage time is t_k + c h. Arrays are
+    coordinate-major like the simulator's state: the transmitted signals z are (c, N), one row
+    per signal component, one column per agent. A stepper calls :meth:`record` with z at each
+    grid point, then asks for the link sums at stage times (:meth:`sums`) or, for some
+    receivers, at arbitrary times (:meth:`sums_at`).
+
+    Attributes
+    ----------
+    interpolation : str
+        What delayed reads needed: ``"exact"`` (every read on a stored point), ``"linear"``
+        or ``"cubic Hermite"``.
+    """
+
+    interpolation: str
+
+    @abstractmethod
+    def record(self, k: int, z: np.ndarray, dz_right: np.ndarray | None = None,
+               dz_left: np.ndarray | None = None) -> None:
+        """Store the transmitted signals z(t_k) (c, N) and, for Hermite reads, their one-sided
+        time derivatives at t_k (from above and from below; default equal)."""
+
+    @abstractmethod
+    def sums(self, k: int, c: float, *, side: str = "right") -> np.ndarray:
+        """(sum rows, N) every receiver's link sums at t_k + c h (c in {0, 1/2, 1})."""
+
+    @abstractmethod
+    def sums_at(self, agents: np.ndarray, tau: np.ndarray, *, side: str) -> np.ndarray:
+        """(sum rows, R) the link sums of the receivers ``agents`` (sorted columns) at times
+        ``tau`` (steps, (R,))."""
+
+    @abstractmethod
+    def breakpoints(self, max_order: int, horizon: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Instants (in steps, < ``horizon``) where a receiver's inputs are not smooth.
+
+        Returns (agents, tau, order): order 0 where an input jumps, order d where its d-th
+        derivative first may jump, up to ``max_order``.
+        """
+
+    @property
+    @abstractmethod
+    def shortest_delay(self) -> float:
+        """The smallest delay (s), leader links included (inf without links)."""
+
+
+class ConstantDelayLines(DelayLines):
+    """Constant, exactly known delays (the paper's links), in a ring buffer of grid points.
 
     Parameters
     ----------
-    n : int
-        Number of (flattened) agents N.
-    to, frm : (E,) int arrays
-        Receiver and sender of each link.
-    delay : (E,) array
-        T_ij (s); each must be >= ``step`` when ``interpolation="hermite"``.
-    column_weights : (E, c) array
-        Weight of each link for each signal column (w_ij for q and q̇ columns, b_ij for v).
-    history : (E, c) array
-        Value a link delivers while t - T_ij < 0.
+    links : LinkSet
+    sums : sequence of SumSpec
+        The link sums the protocol needs, in the order it reads them.
     step : float
         Grid spacing h (s).
     interpolation : "linear" or "hermite"
-    switch_offset : float
-        Grid offset of the history switch (0 sampled, 0.5 continuous).
-    initial : (N, c) array
-        z(0), written at grid point 0; older slots hold the history.
+    history : "zero" or "constant", or (N,) of them
+        What each sender's links deliver before t = T_ij (per agent: batches mix scenarios).
+    initial : (c, N) array
+        The transmitted signals at t = 0 (the constant history, and grid point 0).
     """
 
-    def __init__(self, n: int, to, frm, delay, column_weights, history, step: float, *,
-                 interpolation: str, switch_offset: float, initial: np.ndarray):
-        self.n = int(n)
+    def __init__(self, links: LinkSet, sums: Sequence[SumSpec], step: float, *, interpolation: str,
+                 history, initial: np.ndarray):
+        if interpolation not in INTERPOLATIONS:
+            raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}")
+        kinds = np.broadcast_to(np.asarray(history, dtype=object), (links.n,))
+        bad = [h for h in set(kinds.tolist()) if h not in HISTORIES]
+        if bad:
+            raise ValueError(f"history must be one of {HISTORIES}, got {bad[0]!r}")
+        self.links = links
+        self.n = links.n
+        self._constant = kinds == "constant"
         self.step = float(step)
-        self.to = np.asarray(to, dtype=np.int64)
-        self.frm = np.asarray(frm, dtype=np.int64)
-        ratio = np.asarray(delay, dtype=float) / self.step
-        whole = np.floor(ratio + WHOLE_STEP_TOL * np.maximum(1.0, ratio))
-        theta = ratio - whole
-        theta[np.abs(theta) <= WHOLE_STEP_TOL * np.maximum(1.0, ratio)] = 0.0
-        self.whole = whole.astype(np.int64)
-        self.theta = theta
-        self.ratio = whole + theta
-        self.exact = bool(np.all(theta == 0.0))
-        if interpolation not in ("linear", "hermite"):
-            raise ValueError(f"interpolation must be 'linear' or 'hermite', got {interpolation!r}")
         self.hermite = interpolation == "hermite"
-        if self.to.size and self.hermite and np.any(self.ratio < 1.0):
-            raise ValueError(f"the step {self.step} s must not exceed the smallest delay "
-                             f"{float(np.min(delay))} s in continuous mode")
-        self.interpolation = "exact" if self.exact else ("cubic Hermite" if self.hermite else "linear")
-        self.weights = np.asarray(column_weights, dtype=float)
-        self.history = np.asarray(history, dtype=float)
-        self.switch_offset = float(switch_offset)
-        self.history_steps = int(math.ceil(float(self.ratio.max()))) + 1 if self.to.size else 0
-        self.slots = (int(self.whole.max()) if self.to.size else 0) + 3
-        cols = self.weights.shape[1]
-        self.ncols = cols
         init = np.asarray(initial, dtype=float)
-        # prefill: history rows of the senders in every slot (finite values with zero weight at most)
-        fill = np.zeros((self.n, cols))
-        if self.to.size:
-            fill[self.frm] = self.history
-        self.values = np.tile(fill, (self.slots, 1))
-        self.values[: self.n] = init
-        # derivatives at grid points: right limits (left end of an interval) and left limits (right
-        # end); they differ only where the zero history switches on (t = T_ij), where q̈ and v̇ jump
-        self.derivs = np.zeros((self.slots * self.n, cols)) if self.hermite else None
-        self.derivs_left = np.zeros((self.slots * self.n, cols)) if self.hermite else None
-        e = self.to.size
-        if self.n * max(e, 1) <= DENSE_LIMIT:
-            mat = np.zeros((self.n, e))
-            mat[self.to, np.arange(e)] = 1.0
-            self.sum_matrix = mat
-        else:
-            self.sum_matrix = sp.csr_matrix((np.ones(e), (self.to, np.arange(e))), shape=(self.n, e))
-        self._plans = {}
+        self.ncols = init.shape[0]
+        self.specs = tuple(sums)
+        self.m = self.specs[0].signal_rows.stop - self.specs[0].signal_rows.start if self.specs else 0
+        self.width = self.m * len(self.specs)
+        self.lag = self._lags(links.delay)
+        self.leader_lag = self._lags(links.leader_delay)
+        self.max_lag = float(max(self.lag.max(initial=0.0), self.leader_lag.max(initial=0.0)))
+        self.slots = int(np.floor(self.lag.max(initial=0.0))) + 3
+        self._reads = [g for g in (self._read_group(src, init) for src in ("sender", "receiver")) if g is not None]
+        # one group whose sums are every row in order: its product is the output as is
+        self._direct = len(self._reads) == 1 and self._reads[0].out_index == list(range(len(self.specs)))
+        exact = all(bool(np.all(g.theta == 0.0)) for g in self._reads)
+        self.interpolation = "exact" if exact else ("cubic Hermite" if self.hermite else "linear")
+        # ring buffer of the transmitted signals (and one-sided derivatives) at grid points,
+        # slot (k mod slots) holding columns [slot N, (slot + 1) N); slots not yet written hold
+        # z(0), a finite value every read multiplies by zero weight
+        self.values = np.tile(init, (1, self.slots))
+        self.dright = np.zeros_like(self.values) if self.hermite else None
+        self.dleft = np.zeros_like(self.values) if self.hermite else None
+        self._leader = self._leader_terms()
+        self._nodes = None           # extra stored points (continuous mode), see plan_nodes
+        self._node_phase_end = -1
+        self._plans: dict = {}
 
-    # ------------------------------------------------------------------ grid bookkeeping
-    def _plan(self, c: float):
-        """Per-link read plan for stage time t_k + c h: (left offset, s, weights or None)."""
-        plan = self._plans.get(c)
+    # ------------------------------------------------------------------ construction
+    def _lags(self, delay: np.ndarray) -> np.ndarray:
+        """T / h, snapped to the nearest whole number when within the tolerance."""
+        ratio = np.asarray(delay, dtype=float) / self.step
+        near = np.rint(ratio)
+        return np.where(np.abs(ratio - near) <= WHOLE_STEP_TOL * np.maximum(1.0, ratio), near, ratio)
+
+    def _read_group(self, source: str, init: np.ndarray):
+        """Everything to read the sums of one source (the senders' or the receivers' signals)."""
+        links = self.links
+        specs = [s for s in self.specs if s.source == source]
+        if not specs or links.to.size == 0:
+            return None
+        idx = [k for k, s in enumerate(self.specs) if s.source == source]
+        agents = links.frm if source == "sender" else links.to
+        rows = np.concatenate([np.arange(s.signal_rows.start, s.signal_rows.stop) for s in specs])
+        weights = np.concatenate([np.tile(links.weights(s.weight), (s.signal_rows.stop - s.signal_rows.start, 1))
+                                  for s in specs])
+        hist = np.where(self._constant[agents][None, :], init[rows][:, agents], 0.0)
+        whole = np.floor(self.lag).astype(np.int64)
+        e = links.to.size
+        if self.n * e <= DENSE_LIMIT:
+            gather = np.zeros((e, self.n))
+            gather[np.arange(e), links.to] = 1.0
+        else:
+            gather = sp.csr_matrix((np.ones(e), (links.to, np.arange(e))), shape=(self.n, e))
+        identity = bool(np.array_equal(rows, np.arange(self.ncols)))
+        return _ReadGroup(source=source, out_index=idx, agents=agents, rows=None if identity else rows,
+                          weights=weights, history=hist, whole=whole, theta=self.lag - whole, lag=self.lag,
+                          gather=gather, by_receiver=np.argsort(links.to, kind="stable"),
+                          indptr=np.concatenate([[0], np.cumsum(np.bincount(links.to, minlength=self.n))]))
+
+    def _leader_terms(self):
+        """Leader links: s_0(t - T_i0) = c0 + c1 (t - T_i0) after T_i0, the history before."""
+        links = self.links
+        if links.leader_to.size == 0 or not self.specs:
+            return None
+        e0, m = links.leader_to.size, self.m
+        after0, after1, before = (np.zeros((self.width, e0)) for _ in range(3))
+        constant = self._constant[links.leader_to][None, :]
+        for k, spec in enumerate(self.specs):
+            rows = slice(k * m, (k + 1) * m)
+            wts = links.weights(spec.weight, leader=True)[None, :]
+            if spec.source != "sender":
+                raise NotImplementedError("sums of the receiver's own delayed signal over leader links")
+            # x_i0 (c0 + c1 (t - T_i0)) = x_i0 (c0 - c1 T_i0) + x_i0 c1 t
+            after0[rows] = wts * (spec.leader_c0 - spec.leader_c1 * links.leader_delay[None, :])
+            after1[rows] = wts * spec.leader_c1
+            before[rows] = np.where(constant, wts * spec.leader_c0, 0.0)
+        return _LeaderTerms(to=links.leader_to, lag=self.leader_lag, after0=after0, after1=after1, before=before,
+                            n=self.n)
+
+    @property
+    def shortest_delay(self) -> float:
+        lags = np.concatenate([self.lag, self.leader_lag])
+        return float(lags.min()) * self.step if lags.size else math.inf
+
+    # ------------------------------------------------------------------ storing
+    def record(self, k, z, dz_right=None, dz_left=None):
+        cols = slice((k % self.slots) * self.n, (k % self.slots + 1) * self.n)
+        self.values[:, cols] = z
+        if self.hermite:
+            self.dright[:, cols] = dz_right
+            self.dleft[:, cols] = dz_right if dz_left is None else dz_left
+
+    def plan_nodes(self, agents: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Declare extra stored points of the senders' trajectories (continuous mode): agent
+        ``agents[i]`` at time ``tau[i]`` (steps, off the grid). Returns their ids for
+        :meth:`record_nodes`. A read between two grid points with such points between them
+        interpolates on the piece of the trajectory that holds it."""
+        agents = np.asarray(agents, dtype=np.int64)
+        tau = np.asarray(tau, dtype=float)
+        count = agents.size
+        if count == 0:
+            self._nodes, self._node_phase_end = None, -1
+            return np.zeros(0, dtype=np.int64)
+        interval = np.floor(tau).astype(np.int64)
+        frac = tau - interval
+        order = np.lexsort((frac, interval, agents))
+        key_agent, key_int = agents[order], interval[order]
+        new = np.ones(count, dtype=bool)
+        new[1:] = (key_agent[1:] != key_agent[:-1]) | (key_int[1:] != key_int[:-1])
+        key_of = np.cumsum(new) - 1                    # (agent, interval) key of each sorted point
+        starts = np.flatnonzero(new)
+        counts = np.diff(np.append(starts, count))
+        pad_frac = np.full((starts.size, int(counts.max())), np.inf)
+        pad_id = np.full(pad_frac.shape, -1, dtype=np.int64)
+        slot = np.arange(count) - starts[key_of]
+        pad_frac[key_of, slot] = frac[order]
+        pad_id[key_of, slot] = order
+        horizon = int(key_int.max()) + 1
+        table = np.full((self.n, horizon), -1, dtype=np.int64)
+        table[key_agent[new], key_int[new]] = np.arange(starts.size)
+        # reads can land in an interval with points until the longest lag has passed the last one
+        self._node_phase_end = horizon + int(np.ceil(self.max_lag)) + 1
+        self._nodes = _Nodes(table=table, frac=pad_frac, ids=pad_id, counts=counts,
+                             values=np.zeros((self.ncols, count)), dleft=np.zeros((self.ncols, count)),
+                             dright=np.zeros((self.ncols, count)), last_interval=horizon - 1)
+        return np.arange(count, dtype=np.int64)
+
+    def record_nodes(self, ids: np.ndarray, z: np.ndarray, dz_left: np.ndarray, dz_right: np.ndarray) -> None:
+        """Store extra points declared by :meth:`plan_nodes`: values and one-sided derivatives (c, R)."""
+        nodes = self._nodes
+        nodes.values[:, ids] = z
+        nodes.dleft[:, ids] = dz_left
+        nodes.dright[:, ids] = dz_right
+
+    # ------------------------------------------------------------------ reading at stage times
+    def _stage_plan(self, group, c: float):
+        """Per-link read plan at stage t_k + c h: grid columns and interpolation weights."""
+        key = (group.source, c)
+        plan = self._plans.get(key)
         if plan is not None:
             return plan
-        x = c - self.theta
-        pos = x > 0
-        left = np.where(pos, -self.whole, -self.whole - 1)
-        s = np.where(pos, x, 1.0 + x)
+        x = c - group.theta
+        inside = x > 0
+        left = np.where(inside, -group.whole, -group.whole - 1)   # left grid point, relative to k
+        s = np.where(inside, x, 1.0 + x)                           # local coordinate in (0, 1]
         size = self.slots * self.n
-        base_left = (left * self.n + self.frm) % size
-        base_right = ((left + 1) * self.n + self.frm) % size
+        base_left = (left * self.n + group.agents) % size
+        base_right = ((left + 1) * self.n + group.agents) % size
         if np.all(s == 1.0):
-            plan = ("node", base_right, None)
+            wts = None                                   # every read is a stored point
         elif self.hermite:
             h00, h10, h01, h11 = hermite_weights(s)
-            plan = ("hermite", (base_left, base_right),
-                    (h00[:, None], self.step * h10[:, None], h01[:, None], self.step * h11[:, None]))
+            wts = (h00, self.step * h10, h01, self.step * h11)
         else:
-            plan = ("linear", (base_left, base_right), ((1.0 - s)[:, None], s[:, None]))
-        self._plans[c] = plan
+            wts = (1.0 - s, s)
+        plan = (base_left, base_right, wts, left)
+        self._plans[key] = plan
         return plan
 
-    def push(self, k: int, values: np.ndarray, derivs: np.ndarray | None = None,
-             derivs_left: np.ndarray | None = None) -> None:
-        """Store z(t_k) and, in Hermite mode, its derivative at grid point k (right limit
-        ``derivs`` and left limit ``derivs_left``, default equal)."""
-        start = (k % self.slots) * self.n
-        self.values[start: start + self.n] = values
-        if self.hermite:
-            self.derivs[start: start + self.n] = derivs
-            self.derivs_left[start: start + self.n] = derivs if derivs_left is None else derivs_left
-
-    def delayed(self, k: int, c: float = 0.0) -> np.ndarray:
-        """(E, c) delayed signals z_frm(t_k + c h - T) of every link."""
-        kind, idx, wts = self._plan(c)
+    def _delayed(self, group, k: int, c: float, left_side: bool) -> np.ndarray:
+        """(signal rows, E) the signals every link delivers at t_k + c h."""
+        base_left, base_right, wts, left = self._stage_plan(group, c)
         size = self.slots * self.n
         shift = (k % self.slots) * self.n
-        if kind == "node":
-            out = np.take(self.values, (idx + shift) % size, axis=0)
+        ir = base_right + shift
+        ir %= size
+        vals = self.values
+        if wts is None:
+            out = np.take(vals, ir, axis=1)
         else:
-            il = (idx[0] + shift) % size
-            ir = (idx[1] + shift) % size
-            vals = self.values
-            if kind == "linear":
-                out = wts[0] * np.take(vals, il, axis=0) + wts[1] * np.take(vals, ir, axis=0)
+            il = base_left + shift
+            il %= size
+            out = np.take(vals, il, axis=1)
+            out *= wts[0]
+            if self.hermite:
+                out += wts[1] * np.take(self.dright, il, axis=1)
+                out += wts[2] * np.take(vals, ir, axis=1)
+                out += wts[3] * np.take(self.dleft, ir, axis=1)
             else:
-                out = (wts[0] * np.take(vals, il, axis=0) + wts[1] * np.take(self.derivs, il, axis=0)
-                       + wts[2] * np.take(vals, ir, axis=0) + wts[3] * np.take(self.derivs_left, ir, axis=0))
-        if k <= self.history_steps:
-            early = (k + self.switch_offset) < self.ratio
+                out += wts[1] * np.take(vals, ir, axis=1)
+        if group.rows is not None:
+            out = out[group.rows]
+        t = k + c
+        early = None
+        if t <= self.max_lag:
+            # before t = T_ij a link delivers its history; exactly at T_ij, the side asked for
+            early = (t < group.lag) | ((t == group.lag) & left_side)
             if early.any():
-                out = np.where(early[:, None], self.history, out)
+                out = np.where(early, group.history, out)
+        if k <= self._node_phase_end:
+            # reads between two grid points with an extra point of the sender between them
+            interval = left + k
+            nodes = self._nodes
+            check = (interval >= 0) & (interval <= nodes.last_interval)
+            if early is not None:
+                check &= ~early
+            e = np.flatnonzero(check)
+            if e.size:
+                e = e[nodes.table[group.agents[e], interval[e]] >= 0]
+                if e.size:
+                    out[:, e] = self._general(group, e, t - group.lag[e], left_side)
         return out
 
-    def aggregate(self, k: int, c: float = 0.0) -> np.ndarray:
-        """(N, c) weighted sums over received links of the delayed signals at t_k + c h."""
-        if not self.to.size:
-            return np.zeros((self.n, self.ncols))
-        return self.sum_matrix @ (self.weights * self.delayed(k, c))
+    def sums(self, k, c, *, side="right"):
+        left_side = side == "left"
+        if self._direct:
+            group = self._reads[0]
+            out = _gather_sum(group, group.weights * self._delayed(group, k, c, left_side))
+        else:
+            out = np.zeros((self.width, self.n))
+            for group in self._reads:
+                group.scatter(out, _gather_sum(group, group.weights * self._delayed(group, k, c, left_side)), self.m)
+        if self._leader is not None:
+            self._leader.add(out, k + c, self.step, left_side)
+        return out
+
+    # ------------------------------------------------------------------ reading at any time
+    def _general(self, group, e: np.ndarray, s: np.ndarray, left_side: bool) -> np.ndarray:
+        """(signal rows, len(e)) delayed values of links ``e`` at sender times ``s`` (steps, >= 0):
+        one-sided Hermite (or linear) interpolation on the piece of the sender's trajectory
+        holding each point (grid points and extra stored points)."""
+        agents = group.agents[e]
+        size = self.slots * self.n
+        interval = np.floor(s).astype(np.int64)
+        frac = s - interval
+        lo_frac, hi_frac = np.zeros(e.size), np.ones(e.size)
+        lo_col = ((interval % self.slots) * self.n + agents) % size
+        hi_col = (((interval + 1) % self.slots) * self.n + agents) % size
+        lo_val, hi_val = self.values[:, lo_col], self.values[:, hi_col]
+        lo_der = self.dright[:, lo_col] if self.hermite else None
+        hi_der = self.dleft[:, hi_col] if self.hermite else None
+        nodes = self._nodes
+        if nodes is not None:
+            inside = (interval >= 0) & (interval <= nodes.last_interval)
+            key = np.full(e.size, -1, dtype=np.int64)
+            key[inside] = nodes.table[agents[inside], interval[inside]]
+            has = np.flatnonzero(key >= 0)
+            if has.size:
+                kk = key[has]
+                f = nodes.frac[kk]                                       # (H, width), inf-padded
+                fr = frac[has][:, None]
+                # points strictly before the read (at the read: before it when reading from above)
+                count = ((f < fr) | ((f == fr) & (not left_side))).sum(axis=1)
+                use_lo = count > 0
+                if use_lo.any():
+                    sel, kl, cl = has[use_lo], kk[use_lo], count[use_lo] - 1
+                    ids = nodes.ids[kl, cl]
+                    lo_frac[sel] = nodes.frac[kl, cl]
+                    lo_val[:, sel] = nodes.values[:, ids]
+                    if self.hermite:
+                        lo_der[:, sel] = nodes.dright[:, ids]
+                use_hi = count < nodes.counts[kk]
+                if use_hi.any():
+                    sel, kh, ch = has[use_hi], kk[use_hi], count[use_hi]
+                    ids = nodes.ids[kh, ch]
+                    hi_frac[sel] = nodes.frac[kh, ch]
+                    hi_val[:, sel] = nodes.values[:, ids]
+                    if self.hermite:
+                        hi_der[:, sel] = nodes.dleft[:, ids]
+        length = hi_frac - lo_frac
+        u = (frac - lo_frac) / length
+        if self.hermite:
+            h00, h10, h01, h11 = hermite_weights(u)
+            hl = self.step * length
+            out = h00 * lo_val + (h10 * hl) * lo_der + h01 * hi_val + (h11 * hl) * hi_der
+        else:
+            out = (1.0 - u) * lo_val + u * hi_val
+        if group.rows is not None:
+            out = out[group.rows]
+        return out
+
+    def sums_at(self, agents, tau, *, side):
+        agents = np.asarray(agents, dtype=np.int64)
+        tau = np.asarray(tau, dtype=float)
+        left_side = side == "left"
+        out = np.zeros((self.width, agents.size))
+        for group in self._reads:
+            counts = group.indptr[agents + 1] - group.indptr[agents]
+            if counts.sum() == 0:
+                continue
+            pos = np.repeat(np.arange(agents.size), counts)
+            offs = np.arange(pos.size) - np.repeat(np.cumsum(counts) - counts, counts)
+            e = group.by_receiver[np.repeat(group.indptr[agents], counts) + offs]
+            s = tau[pos] - group.lag[e]
+            early = (s < 0) | ((s == 0) & left_side)
+            vals = np.where(early, group.history[:, e], 0.0)
+            late = np.flatnonzero(~early)
+            if late.size:
+                vals[:, late] = self._general(group, e[late], s[late], left_side)
+            part = np.zeros((vals.shape[0], agents.size))
+            np.add.at(part.T, pos, (group.weights[:, e] * vals).T)
+            group.scatter(out, part, self.m)
+        if self._leader is not None:
+            self._leader.add_at(out, agents, tau, self.step, left_side)
+        return out
+
+    # ------------------------------------------------------------------ breakpoints
+    def breakpoints(self, max_order, horizon):
+        links = self.links
+        tol = WHOLE_STEP_TOL
+        # order 0: the jump of each link's input at t = T_ij (leader links included)
+        agents = np.concatenate([links.to, links.leader_to])
+        tau = np.concatenate([self.lag, self.leader_lag])
+        level_agents, level_tau = _unique_times(agents, tau, horizon, tol)
+        found = [(level_agents, level_tau, np.zeros(level_agents.size, dtype=np.int64))]
+        # the agents whose signals a receiver reads over each link: the sender, and the receiver
+        # itself when a sum reads its own delayed signal
+        read_from = np.concatenate([g.agents for g in self._reads]) if self._reads else np.zeros(0, np.int64)
+        read_to = np.concatenate([links.to for _ in self._reads]) if self._reads else read_from
+        read_lag = np.concatenate([self.lag for _ in self._reads]) if self._reads else np.zeros(0)
+        for order in range(1, max_order + 1):
+            if level_agents.size == 0 or read_from.size == 0:
+                break
+            # a breakpoint of agent j at tau reaches its reader i at tau + T_ij, one derivative smoother
+            srt = np.argsort(level_agents, kind="stable")
+            la, lt = level_agents[srt], level_tau[srt]
+            ptr = np.concatenate([[0], np.cumsum(np.bincount(la, minlength=self.n))])
+            counts = ptr[read_from + 1] - ptr[read_from]
+            e = np.repeat(np.arange(read_from.size), counts)
+            offs = np.arange(e.size) - np.repeat(np.cumsum(counts) - counts, counts)
+            level_agents, level_tau = _unique_times(read_to[e], lt[ptr[read_from[e]] + offs] + read_lag[e], horizon, tol)
+            found.append((level_agents, level_tau, np.full(level_agents.size, order, dtype=np.int64)))
+        agents, tau, order = (np.concatenate(parts) for parts in zip(*found))
+        # one entry per (agent, instant): the lowest order wins
+        srt = np.lexsort((order, tau, agents))
+        agents, tau, order = agents[srt], tau[srt], order[srt]
+        keep = np.ones(agents.size, dtype=bool)
+        keep[1:] = (agents[1:] != agents[:-1]) | (np.abs(tau[1:] - tau[:-1]) > tol * np.maximum(1.0, tau[1:]))
+        return agents[keep], tau[keep], order[keep]
+
+
+def _gather_sum(group, contrib: np.ndarray) -> np.ndarray:
+    """(rows, N) sum over each receiver's links of ``contrib`` (rows, E)."""
+    if isinstance(group.gather, np.ndarray):
+        return contrib @ group.gather
+    return np.ascontiguousarray((group.gather @ contrib.T).T)
+
+
+def _unique_times(agents: np.ndarray, tau: np.ndarray, horizon: float, tol: float):
+    """Distinct (agent, tau) pairs with 0 < tau < horizon, tau within ``tol`` merged."""
+    sel = (tau > 0) & (tau < horizon)
+    agents, tau = agents[sel].astype(np.int64), tau[sel]
+    if agents.size == 0:
+        return agents, tau
+    srt = np.lexsort((tau, agents))
+    agents, tau = agents[srt], tau[srt]
+    keep = np.ones(agents.size, dtype=bool)
+    keep[1:] = (agents[1:] != agents[:-1]) | (np.abs(tau[1:] - tau[:-1]) > tol * np.maximum(1.0, tau[1:]))
+    return agents[keep], tau[keep]
+
+
+@dataclass
+class _ReadGroup:
+    """The links read for the sums of one source, with their constant read data (E links)."""
+
+    source: str
+    out_index: list               # which of the protocol's sums these are
+    agents: np.ndarray            # (E,) the agent whose signal each link reads
+    rows: np.ndarray | None       # transmitted rows the sums read (None: all, in order)
+    weights: np.ndarray           # (rows, E) x_ij of each sum row
+    history: np.ndarray           # (rows, E) what a link delivers before T_ij
+    whole: np.ndarray             # (E,) floor(T / h)
+    theta: np.ndarray             # (E,) T / h - floor(T / h)
+    lag: np.ndarray               # (E,) T / h
+    gather: object                # (E, N) dense or (N, E) sparse: link -> receiver
+    by_receiver: np.ndarray       # links sorted by receiver
+    indptr: np.ndarray            # (N + 1,) each receiver's range in by_receiver
+
+    def scatter(self, out: np.ndarray, part: np.ndarray, m: int) -> None:
+        """Add this group's sums (its specs' rows, in order) into the full sums array."""
+        for j, k in enumerate(self.out_index):
+            out[k * m:(k + 1) * m] += part[j * m:(j + 1) * m]
+
+
+@dataclass
+class _LeaderTerms:
+    """Leader links, evaluated exactly: the leader's signals are polynomials in t. Arrays are
+    (sum rows, E0); each agent has at most one leader link."""
+
+    to: np.ndarray
+    lag: np.ndarray
+    after0: np.ndarray
+    after1: np.ndarray
+    before: np.ndarray
+
+    n: int
+
+    def __post_init__(self):
+        self.lag_max = float(self.lag.max())
+        # after every switch-on, the terms of all receivers are dense0 + dense1 t
+        self.dense0 = np.zeros((self.after0.shape[0], self.n))
+        self.dense1 = np.zeros_like(self.dense0)
+        self.dense0[:, self.to] = self.after0
+        self.dense1[:, self.to] = self.after1
+
+    def add(self, out, tau: float, step: float, left_side: bool) -> None:
+        """Add every leader link's terms at time tau (steps) to its receiver's column of ``out``."""
+        if tau > self.lag_max:
+            out += self.dense0
+            out += self.dense1 * (tau * step)
+            return
+        terms = self.after0 + self.after1 * (tau * step)
+        early = (tau < self.lag) | ((tau == self.lag) & left_side)
+        out[:, self.to] += np.where(early, self.before, terms)
+
+    def add_at(self, out, agents, tau, step, left_side) -> None:
+        """Add the leader terms of the receivers ``agents`` (sorted) at their times ``tau`` (steps)."""
+        pos = np.minimum(np.searchsorted(agents, self.to), agents.size - 1)
+        link = np.flatnonzero(agents[pos] == self.to)
+        if link.size:
+            at = pos[link]
+            t = tau[at]
+            early = (t < self.lag[link]) | ((t == self.lag[link]) & left_side)
+            terms = self.after0[:, link] + self.after1[:, link] * (t * step)
+            out[:, at] += np.where(early, self.before[:, link], terms)
+
+
+@dataclass
+class _Nodes:
+    """Extra stored points of the senders' trajectories, keyed by (agent, grid interval)."""
+
+    table: np.ndarray             # (N, intervals) key index, -1 without points
+    frac: np.ndarray              # (keys, width) positions in the interval, sorted, inf-padded
+    ids: np.ndarray               # (keys, width) point ids, -1 padding
+    counts: np.ndarray            # (keys,) points per key
+    values: np.ndarray            # (c, points)
+    dleft: np.ndarray
+    dright: np.ndarray
+    last_interval: int

@@ -1,78 +1,119 @@
-"""The frozen result of a simulation run and the summary figures computed from it."""
+"""The frozen result of a simulation run: trajectories, the settings that produced them and run
+statistics, with python-control, pandas and file outputs.
+
+A result holds only what the run computed. Predictions (v̄ of eq. (5), decay rates) and the
+comparison of the two live in the verification layer (``reports.verify``).
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+import math
+import os
+import shutil
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SimulationResult", "consensus_error", "fit_decay_rate"]
+__all__ = ["RUN_FILES", "RunExistsError", "RunSettings", "RunStatistics", "SimulationResult", "check_run_folder"]
 
-#: The decay fit ignores errors below this multiple of eps * max(1, max |q̇|) (roundoff floor).
-FLOOR_EPS_MULTIPLE = 1e4
-#: A decay fit needs at least this many recorded points above the floor.
-MIN_FIT_POINTS = 8
+#: The files :meth:`SimulationResult.save` writes, as one set.
+RUN_FILES = frozenset({"trajectories.npz", "trajectories.csv", "summary.json"})
+
+
+class RunExistsError(FileExistsError):
+    """``save`` would replace a folder it must not: an earlier run without ``force``, or a
+    folder holding files that are not a run's."""
 
 
 @dataclass(frozen=True)
-class SimulationResult:
-    """One scenario's trajectories, the settings that produced them, and the summary.
+class RunSettings:
+    """How a run was computed.
 
-    Trajectories (recorded every ``record_every`` steps and at ``t[-1]``):
+    Attributes
+    ----------
+    mode : str
+        The stepper ("sampled" or "continuous").
+    step : float
+        h (s): the sample period, or the RK4 step.
+    substeps : int
+        Plant RK4 steps per sample (1 in continuous mode).
+    duration : float
+        Simulated time (s), a whole number of steps.
+    history : str
+        What links delivered before t = T_ij ("zero" or "constant").
+    interpolation : str
+        How delayed values were read: "exact" (on stored points), "linear" or "cubic Hermite".
+    record_every : int
+        Steps between recorded points (the last step is always recorded).
+    divergence_bound : float
+        |state| or |τ| above it stopped the run.
+    protocol : str
+        The consensus protocol ("paper").
+    """
+
+    mode: str
+    step: float
+    substeps: int
+    duration: float
+    history: str
+    interpolation: str
+    record_every: int
+    divergence_bound: float
+    protocol: str = "paper"
+
+
+@dataclass(frozen=True)
+class RunStatistics:
+    """What a run cost: ``steps`` taken, ``wall_time`` (s, the whole batch), right-hand-side
+    evaluations (``rhs_evaluations``, the batch) and ``split_steps`` (continuous mode: steps cut
+    at breakpoints)."""
+
+    steps: int
+    wall_time: float
+    rhs_evaluations: int
+    split_steps: int = 0
+
+
+def _readonly(a):
+    if a is None:
+        return None
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """One scenario's trajectories, the settings that produced them and the run's statistics.
+
+    Trajectories, recorded every ``settings.record_every`` steps and at the end (read-only):
 
     t : (T,) times (s).
-    q, qdot, v : (T, n, m) positions, velocities, observer states (eq. 4/21).
+    q, qdot : (T, n, m) positions and velocities of agents 1..n (row i - 1 is agent i).
+    v : (T, n, m) observer states (eq. 4/21), or None for a protocol without an observer.
     tau : (T, n, m) control torques (eq. 10 / Remark 3); in sampled mode the value held on
         [t, t + h).
-    ahat : (T, n, p) parameter estimates (eq. 11), or None when no agent is an arm (rows of
-        double-integrator agents are zero).
-
-    Settings: ``mode`` ("sampled" | "continuous"), ``step`` (s), ``substeps`` (RK4 substeps of
-    the plant per sample, sampled mode), ``interpolation`` of delayed signals ("exact",
-    "linear", "cubic Hermite"), ``history`` ("zero" | "constant"), ``duration`` (s),
-    ``record_every``, ``divergence_bound``.
-
-    Summary (at t_end = t[-1]):
-
-    final_velocity : (n, m) q̇_i(t_end).
-    vbar_predicted : (m,) eq. (5) with gamma of L_b (analysis.graph.check_network); with
-        ``history="constant"`` the same conserved quantity with the history's integral added;
-        the leader's velocity with a leader (Corollary 1); None without a spanning tree.
-    velocity_reference : what ``vbar_predicted`` is.
-    velocity_error : max_i,k |q̇_i,k(t_end) - v̄_k| (None without v̄).
-    position_spread : max_k (max_i q_i,k - min_i q_i,k) at t_end.
-    leader_tracking_error : max_i,k |q_i,k(t_end) - q_L,k(t_end)|, None without a leader.
-    decay_rate_simulated : slope alpha (1/s) of a least-squares fit of log e(t) over the tail
-        window, e(t) = max_i,k |q̇_i,k(t) - v̄_k|, so e ~ C exp(alpha t) (negative when
-        converging, the sign convention of a spectral abscissa). The window is the second half
-        of the run cut where e falls to the roundoff floor; None when fewer than 8 points remain.
-    decay_fit_window : (t_start, t_stop) of that fit, or None.
-    decay_rate_predicted : left None for the analysis layer to fill (spectral abscissa).
+    ahat : (T, n, p) parameter estimates (eq. 11), or None when no agent adapts (rows of agents
+        that do not adapt are zero).
+    leader_q : (T, m) the leader's q_L(t) = q_L(0) + q̇_L t, or None without a leader.
     """
 
     scenario_name: str
     t: np.ndarray
     q: np.ndarray
     qdot: np.ndarray
-    v: np.ndarray
+    v: np.ndarray | None
     tau: np.ndarray
     ahat: np.ndarray | None
-    mode: str
-    step: float
-    substeps: int
-    interpolation: str
-    history: str
-    duration: float
-    record_every: int
-    divergence_bound: float
-    final_velocity: np.ndarray
-    vbar_predicted: np.ndarray | None
-    velocity_reference: str
-    velocity_error: float | None
-    position_spread: float
-    leader_tracking_error: float | None
-    decay_rate_simulated: float | None
-    decay_fit_window: tuple[float, float] | None
-    decay_rate_predicted: float | None = None
+    leader_q: np.ndarray | None
+    settings: RunSettings
+    statistics: RunStatistics
+
+    def __post_init__(self):
+        for name in ("t", "q", "qdot", "v", "tau", "ahat", "leader_q"):
+            object.__setattr__(self, name, _readonly(getattr(self, name)))
 
     @property
     def n(self) -> int:
@@ -82,27 +123,218 @@ class SimulationResult:
     def dof(self) -> int:
         return int(self.q.shape[2])
 
+    @property
+    def final_velocity(self) -> np.ndarray:
+        """(n, m) q̇_i at the last recorded time."""
+        return self.qdot[-1]
 
-def consensus_error(qdot: np.ndarray, vbar: np.ndarray) -> np.ndarray:
-    """e(t) = max_i,k |q̇_i,k(t) - v̄_k| for (T, n, m) velocities; returns (T,)."""
-    return np.abs(qdot - vbar[None, None, :]).max(axis=(1, 2))
+    # ------------------------------------------------------------------ interop
+    def _columns(self) -> list[tuple[str, str, np.ndarray]]:
+        """(csv name, python-control label, (T,) values) of every recorded signal."""
+        cols = []
+        blocks = [("q", self.q), ("qdot", self.qdot), ("v", self.v), ("tau", self.tau), ("ahat", self.ahat)]
+        blocks = [(name, arr) for name, arr in blocks if arr is not None]
+        for name, arr in blocks:
+            for i in range(arr.shape[1]):
+                for k in range(arr.shape[2]):
+                    cols.append((f"{name}_{i + 1}_{k + 1}", f"{name}[{i + 1},{k + 1}]", arr[:, i, k]))
+        if self.leader_q is not None:
+            for k in range(self.leader_q.shape[1]):
+                cols.append((f"qL_{k + 1}", f"qL[{k + 1}]", self.leader_q[:, k]))
+        return cols
+
+    def to_timeresponse(self):
+        """The run as a python-control ``TimeResponseData`` (time last, as python-control has it).
+
+        Outputs are the positions and velocities ``q[i,k]``, ``qdot[i,k]`` (agent label i,
+        coordinate k) and, with a leader, ``qL[k]``; states are q, q̇, v and â; inputs the
+        torques ``tau[i,k]``. Shapes: outputs (n_outputs, T), states (n_states, T), inputs
+        (n m, T).
+        """
+        import control
+
+        def stack(arr):
+            return arr.reshape(arr.shape[0], -1).T
+
+        def labels(name, arr):
+            return [f"{name}[{i + 1},{k + 1}]" for i in range(arr.shape[1]) for k in range(arr.shape[2])]
+
+        outputs = [stack(self.q), stack(self.qdot)]
+        out_labels = labels("q", self.q) + labels("qdot", self.qdot)
+        if self.leader_q is not None:
+            outputs.append(self.leader_q.T)
+            out_labels += [f"qL[{k + 1}]" for k in range(self.leader_q.shape[1])]
+        states, st_labels = [], []
+        for name, arr in (("q", self.q), ("qdot", self.qdot), ("v", self.v), ("ahat", self.ahat)):
+            if arr is not None:
+                states.append(stack(arr))
+                st_labels += labels(name, arr)
+        return control.TimeResponseData(
+            np.array(self.t), np.vstack(outputs), states=np.vstack(states), inputs=stack(self.tau),
+            output_labels=out_labels, state_labels=st_labels, input_labels=labels("tau", self.tau),
+            sysname=self.scenario_name, title=f"{self.scenario_name} ({self.settings.mode} run)")
+
+    def to_dataframe(self):
+        """The trajectories as a pandas DataFrame, one row per recorded time, the columns of
+        ``trajectories.csv`` (``t``, ``q_i_k``, ``qdot_i_k``, ``v_i_k``, ``tau_i_k``, ``ahat_i_k``,
+        ``qL_k``). Needs pandas: ``pip install 'delaycons[tables]'``."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("SimulationResult.to_dataframe needs pandas; install it with "
+                              "pip install 'delaycons[tables]'") from None
+        data = {"t": np.array(self.t)}
+        data.update({name: np.array(values) for name, _, values in self._columns()})
+        return pd.DataFrame(data)
+
+    def summary(self) -> dict:
+        """What produced the run and where it ended, as plain JSON values."""
+        return {"scenario": self.scenario_name, "agents": self.n, "dof": self.dof,
+                "settings": asdict(self.settings), "statistics": asdict(self.statistics),
+                "t_end": float(self.t[-1]), "recorded_points": int(self.t.size),
+                "final_velocity": self.final_velocity.tolist(),
+                "final_observer": None if self.v is None else self.v[-1].tolist()}
+
+    def save(self, directory, *, force: bool = False, summary: dict | None = None) -> list[Path]:
+        """Write ``trajectories.npz``, ``trajectories.csv`` and ``summary.json`` into ``directory``
+        as one set.
+
+        The set is written into a temporary sibling folder and swapped in by renaming, so an
+        interrupted save (even kill -9) leaves either the earlier set or the new one, never a
+        mix. The files get the user's umask.
+
+        Parameters
+        ----------
+        directory : path
+            A new or empty folder, or (with ``force``) one holding exactly an earlier run's files.
+        force : bool
+            Replace an earlier run.
+        summary : dict, optional
+            Extra JSON-able entries for summary.json (e.g. the verification's comparison of the
+            run with the predictions); they are added to :meth:`summary`'s.
+
+        Returns
+        -------
+        list of Path: the files written.
+
+        Raises
+        ------
+        RunExistsError
+            ``directory`` holds an earlier run and ``force`` is false, or holds anything else.
+        NotADirectoryError
+            ``directory`` names a file.
+        """
+        target = Path(directory)
+        _clean_stale(target)
+        check_run_folder(target, force=force)
+        parent = target.absolute().parent
+        parent.mkdir(parents=True, exist_ok=True)
+        building = Path(tempfile.mkdtemp(prefix=f".{target.name}.building-{os.getpid()}-", dir=parent))
+        umask = os.umask(0)
+        os.umask(umask)
+        try:
+            os.chmod(building, 0o777 & ~umask)      # mkdtemp makes it 0700; a run is an ordinary folder
+            self._write_set(building, summary)
+            check_run_folder(target, force=force)    # re-checked right before the swap
+            _swap_into_place(building, target.absolute())
+        except BaseException:
+            shutil.rmtree(building, ignore_errors=True)
+            raise
+        return [target / name for name in ("trajectories.npz", "trajectories.csv", "summary.json")]
+
+    def _write_set(self, folder: Path, extra: dict | None) -> None:
+        arrays = {name: arr for name, arr in (("t", self.t), ("q", self.q), ("qdot", self.qdot), ("v", self.v),
+                                               ("tau", self.tau), ("ahat", self.ahat), ("leader_q", self.leader_q))
+                  if arr is not None}
+        with open(folder / "trajectories.npz", "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+        cols = self._columns()
+        header = ",".join(["t"] + [name for name, _, _ in cols])
+        table = np.column_stack([self.t] + [values for _, _, values in cols])
+        np.savetxt(folder / "trajectories.csv", table, delimiter=",", header=header, comments="", fmt="%.10g")
+        doc = self.summary()
+        if extra:
+            doc.update(extra)
+        (folder / "summary.json").write_text(json.dumps(_plain(doc), indent=2, allow_nan=False) + "\n",
+                                             encoding="utf-8")
 
 
-def fit_decay_rate(t: np.ndarray, err: np.ndarray, floor: float) -> tuple[float | None, tuple | None]:
-    """Least-squares slope of log err over the second half of the run, above ``floor``.
+def _plain(value):
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    return value
 
-    Returns (alpha, (t_start, t_stop)) or (None, None) when too few points qualify.
-    """
-    half = t >= 0.5 * t[-1]
-    above = err > floor
-    idx = np.flatnonzero(half)
-    if idx.size == 0:
-        return None, None
-    # stop at the first point of the tail that reached the floor: below it only roundoff is left
-    below = np.flatnonzero(~above[idx])
-    stop = idx[below[0]] if below.size else idx[-1] + 1
-    sel = np.arange(idx[0], stop)
-    if sel.size < MIN_FIT_POINTS:
-        return None, None
-    slope = np.polyfit(t[sel], np.log(err[sel]), 1)[0]
-    return float(slope), (float(t[sel[0]]), float(t[sel[-1]]))
+
+def check_run_folder(directory, *, force: bool = False) -> None:
+    """Raise unless :meth:`SimulationResult.save` may write into ``directory``: a new or empty
+    folder, or (with ``force``) one holding exactly an earlier run's files. Lets a caller refuse
+    before the work."""
+    target = Path(directory)
+    if not target.exists() and not target.is_symlink():
+        return
+    if not target.is_dir() or target.is_symlink():
+        raise NotADirectoryError(f"{target} exists and is not a run folder")
+    names = {p.name for p in target.iterdir()}
+    if not names:
+        return
+    if names != RUN_FILES or any(not (target / n).is_file() for n in names):
+        other = sorted(names - RUN_FILES) or sorted(names)
+        raise RunExistsError(f"{target} holds {other[0]!r}, which is not part of a simulation run; "
+                             "save replaces its folder as a whole, so choose a new or empty folder")
+    if not force:
+        raise RunExistsError(f"{target} holds an earlier run; pass force=True (--force) to replace it")
+
+
+def _swap_into_place(built: Path, target: Path) -> None:
+    """Replace ``target`` by ``built`` (siblings) as a whole: rename the old set aside, rename the
+    new one in, then delete the old."""
+    if not target.exists():
+        os.replace(built, target)
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-{os.getpid()}-", dir=target.parent))
+    old.rmdir()
+    os.replace(target, old)
+    try:
+        os.replace(built, target)
+    except BaseException:
+        os.replace(old, target)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _clean_stale(target: Path) -> None:
+    """Remove the temporary folders an interrupted save of ``target`` left behind (their process
+    is gone); an earlier run caught between the two renames of a swap is put back."""
+    parent = target.absolute().parent
+    if not parent.is_dir():
+        return
+    for kind in ("building", "old"):
+        for path in parent.glob(f".{target.name}.{kind}-*"):
+            parts = path.name[len(target.name) + 2 + len(kind) + 1:].split("-", 1)
+            if not parts[0].isdigit() or _pid_alive(int(parts[0])) or not path.is_dir():
+                continue
+            if kind == "old" and not target.exists():
+                os.replace(path, target)
+            else:
+                shutil.rmtree(path, ignore_errors=True)

@@ -1,45 +1,26 @@
-"""A complete scenario: the network, the robots, the initial state and the run settings.
+"""A complete scenario: the network, the agents' models, the initial state and the run settings.
 
 ``reports.load`` builds it from a file; the simulator takes it (or a batch of them) as given.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from delaycons.analysis.network import Network
 
-__all__ = ["AgentModel", "ControllerSettings", "Scenario", "SimulationSettings",
-           "MODEL_KINDS", "MODES", "HISTORIES"]
+from .links import HISTORIES
+from .models import AgentModel
+from .steppers import MODES
 
-MODEL_KINDS = ("planar2", "double_integrator")
-MODES = ("sampled", "continuous")
-HISTORIES = ("zero", "constant")
-
-
-@dataclass(frozen=True)
-class AgentModel:
-    """One agent's dynamics.
-
-    ``kind`` is ``"planar2"`` (eq. 2, m = 2) with its minimal parameter vector ``a`` (4 entries,
-    6 with gravity; see :mod:`simulation.arm`), or ``"double_integrator"`` (Remark 3, any m,
-    ``a`` is None).
-    """
-
-    kind: str
-    a: np.ndarray | None = None
-    links: dict | None = field(default=None, compare=False)
-
-    @property
-    def gravity(self) -> bool:
-        return self.a is not None and self.a.shape[0] == 6
+__all__ = ["ControllerSettings", "HISTORIES", "MODES", "Scenario", "SimulationSettings"]
 
 
 @dataclass(frozen=True)
 class ControllerSettings:
-    """Gains of eqs. (10)-(11) and Remark 3: K_i = K I, Gamma_i = Gamma I, â_i(0) = ahat0,
-    and the double integrators' gain k (Remark 3)."""
+    """Gains of eqs. (10)-(11) and Remark 3: K_i = K I, Gamma_i = Gamma I, â_i(0) = ahat0 (every
+    entry), and the double integrators' gain k (Remark 3)."""
 
     K: float = 40.0
     Gamma: float = 2.0
@@ -49,8 +30,9 @@ class ControllerSettings:
 
 @dataclass(frozen=True)
 class SimulationSettings:
-    """duration (s), sample_period (s), mode ("sampled" or "continuous"), history for t < T_ij
-    ("zero": the paper's convention; "constant": the signal's value at t = 0)."""
+    """duration (s), sample_period (s), mode (a key of ``steppers.STEPPERS``: "sampled" or
+    "continuous"), history for t < T_ij ("zero": the paper's convention; "constant": the
+    signal's value at t = 0)."""
 
     duration: float = 40.0
     sample_period: float = 0.005
@@ -60,7 +42,20 @@ class SimulationSettings:
 
 @dataclass(frozen=True)
 class Scenario:
-    """Network + per-agent models + initial state (q0, qdot0: (n, m)) + settings."""
+    """Network + per-agent models + initial state + settings.
+
+    Parameters
+    ----------
+    network : Network
+    models : tuple of AgentModel
+        One per agent, in label order (agent i is ``models[i - 1]``).
+    q0, qdot0 : (n, m) arrays
+        q_i(0) and q̇_i(0); the observer starts at v_i(0) = q̇_i(0) (eq. 4). Stored read-only.
+    controller, simulation : settings
+    name, description : str
+    has_initial_q, has_initial_qdot : bool
+        Whether the file gave them (v̄ needs the initial velocities).
+    """
 
     network: Network
     models: tuple[AgentModel, ...]
@@ -72,3 +67,16 @@ class Scenario:
     description: str = ""
     has_initial_q: bool = True
     has_initial_qdot: bool = True
+
+    def __post_init__(self):
+        shape = (self.network.n, self.network.dof)
+        for label in ("q0", "qdot0"):
+            arr = np.array(getattr(self, label), dtype=float)
+            if arr.shape != shape:
+                raise ValueError(f"{label} must have shape {shape}, got {arr.shape}")
+            arr.setflags(write=False)
+            object.__setattr__(self, label, arr)
+        models = tuple(self.models)
+        if len(models) != self.network.n or not all(isinstance(mod, AgentModel) for mod in models):
+            raise ValueError(f"models must hold one AgentModel per agent ({self.network.n}), got {len(models)}")
+        object.__setattr__(self, "models", models)

@@ -105,6 +105,7 @@ def test_simulate_json_and_files(tmp_path, capsys):
     for key in ("final_velocity", "vbar_predicted", "velocity_error", "position_spread", "leader_tracking_error",
                 "decay_rate_simulated", "decay_rate_predicted"):
         assert key in data
+    assert data["settings"]["mode"] == "sampled" and data["statistics"]["steps"] == 400
     assert np.shape(data["final_velocity"]) == (6, 2) and data["leader_tracking_error"] is None
     npz = np.load(out / "trajectories.npz")
     assert npz["q"].shape[1:] == (6, 2) and npz["t"][-1] == pytest.approx(2.0)
@@ -112,6 +113,25 @@ def test_simulate_json_and_files(tmp_path, capsys):
     np.testing.assert_allclose(csv[:, 0], npz["t"])
     np.testing.assert_allclose(csv[-1, 1:3], npz["q"][-1, 0], rtol=1e-9)
     assert json.loads((out / "summary.json").read_text())["velocity_error"] == data["velocity_error"]
+
+
+def test_simulate_out_never_replaces_without_force(tmp_path, capsys):
+    """An earlier run is replaced only with --force; a folder holding anything else never (exit 2,
+    before the simulation, nothing touched)."""
+    out = tmp_path / "run"
+    args = ["simulate", str(builtin_path("paper-leaderless")), "--quiet", "--duration", "0.5", "--out", str(out)]
+    assert main(args) == 0
+    first = (out / "trajectories.npz").read_bytes()
+    capsys.readouterr()
+    assert main(args) == 2
+    assert "earlier run" in capsys.readouterr().err and (out / "trajectories.npz").read_bytes() == first
+    assert main(args[:-2] + ["--duration", "0.25", "--out", str(out), "--force"]) == 0
+    assert np.load(out / "trajectories.npz")["t"][-1] == pytest.approx(0.25)
+    (out / "mine.txt").write_text("keep")
+    capsys.readouterr()
+    assert main(args + ["--force"]) == 2
+    assert "not part of a simulation run" in capsys.readouterr().err and (out / "mine.txt").read_text() == "keep"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
 def test_simulate_bad_step_exit_2(capsys):

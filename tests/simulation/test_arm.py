@@ -1,11 +1,14 @@
-"""Arm model (eq. 2) against an independent Lagrangian derivation, and Properties 1-3."""
+"""The planar arm's maths (simulation.arm, eq. 2) against an independent Lagrangian derivation,
+Properties 1-3, and the smallest inertia eigenvalue against dense eigenvalues."""
 import numpy as np
 import pytest
 import sympy as sp
 
-from delaycons.simulation.arm import minimal_parameters
-from delaycons.simulation.dynamics import (ArmBatch, arm_coriolis, arm_forward_dynamics, arm_gravity,
-                                 arm_inertia, arm_regressor)
+from delaycons.simulation.arm import (check_minimal_parameters, coriolis as arm_coriolis,
+                                      forward_dynamics as arm_forward_dynamics, gravity as arm_gravity,
+                                      inertia as arm_inertia, minimal_parameters, regressor as arm_regressor,
+                                      smallest_inertia_eigenvalue)
+from delaycons.simulation.models import Planar2Arm
 
 RTOL = 1e-12  # float64 evaluation of the same closed forms: agreement to roundoff
 
@@ -84,18 +87,38 @@ def test_property3_regressor_linear_in_a():
     np.testing.assert_allclose(arm_regressor(q, qd, z, zd, p=4) @ a[:4], lhs4, rtol=1e-13, atol=1e-12)
 
 
-def test_forward_dynamics_inverts_eq2_and_armbatch_agrees():
+def test_forward_dynamics_inverts_eq2_and_batched_plant_agrees():
     _, a, (q, qd, _, _, tau) = _states(4)
     qdd = arm_forward_dynamics(q, qd, tau, a)
     lhs = (np.einsum("nij,nj->ni", arm_inertia(q, a), qdd) + np.einsum("nij,nj->ni", arm_coriolis(q, qd, a), qd)
            + arm_gravity(q, a))
     np.testing.assert_allclose(lhs, tau, atol=1e-11)
-    packed = ArmBatch(np.tile(a, (q.shape[0], 1))).plant_rate(np.c_[q, qd], tau)
-    np.testing.assert_allclose(packed[:, 2:], qdd, rtol=1e-12, atol=1e-12)
-    np.testing.assert_array_equal(packed[:, :2], qd)
+    # the simulator's batched plant (coordinate-major) is the same model
+    plant = Planar2Arm.plant([Planar2Arm(a)] * q.shape[0], 2)
+    packed = np.empty((4, q.shape[0]))
+    plant.rate(np.r_[q.T, qd.T], tau.T, packed)
+    np.testing.assert_allclose(packed[2:].T, qdd, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(packed[:2].T, qd)
 
 
 def test_property1_inertia_positive_definite_for_valid_parameters():
     a = minimal_parameters(m1=1.0, m2=0.8, l1=0.45, lc1=0.22, lc2=0.2, I1=0.025, I2=0.015)
     q = np.c_[np.zeros(361), np.linspace(-np.pi, np.pi, 361)]
     assert np.linalg.eigvalsh(arm_inertia(q, a)).min() > 0
+
+
+@pytest.mark.parametrize("delta", [0.0, 0.5, -1.2])
+def test_smallest_inertia_eigenvalue_matches_dense_eigenvalues_over_q2(delta):
+    """min over q of lambda_min(M(q)) in closed form (an end of A's range) against numpy's
+    eigvalsh on 3601 angles: equal to the grid's resolution (the minimum is at a grid angle)."""
+    a = minimal_parameters(m1=1.1, m2=0.7, l1=0.5, lc1=0.25, lc2=0.3, I1=0.04, I2=0.03, delta=delta)
+    q2 = np.linspace(-np.pi, np.pi, 3601)
+    dense = np.linalg.eigvalsh(arm_inertia(np.c_[np.zeros_like(q2), q2], a)).min()
+    closed = smallest_inertia_eigenvalue(a)
+    assert closed <= dense + 1e-15                     # a true lower bound
+    assert dense - closed < 1e-6 * dense               # and attained (grid step 1.7e-3 rad, quadratic)
+
+
+def test_indefinite_parameters_name_the_inequality():
+    with pytest.raises(ValueError, match=r"a1\*a2 - a2\^2 = 0.04 <= a3\^2 \+ a4\^2 = 0.13"):
+        check_minimal_parameters([0.5, 0.4, 0.3, 0.2])

@@ -1,0 +1,490 @@
+"""Agent models: one class per kind of mechanical agent (eq. 2), registered in :data:`MODELS`.
+
+A model class knows its file name (``kind``), its dof rule, how to read and validate its
+entry of a scenario file, its parameter vector (Property 3) and the tracking controller it is
+driven by, and it builds a **batched plant**: the dynamics of every agent of that kind at once,
+vectorised over agents. The loader (``reports.load``) and the simulator both go through this
+registry, so adding a kind is one class here and one line in :data:`MODELS`.
+
+Kinds
+-----
+``planar2``
+    The 2-DOF planar arm of Slotine & Li (:mod:`simulation.arm`), dof 2, minimal parameters
+    a (4 entries, 6 with gravity), Slotine-Li adaptive control (eqs. 10-11).
+``double_integrator``
+    q̈ = τ (Remark 3), any dof, Remark 3's controller.
+"""
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from . import arm
+
+__all__ = ["AgentModel", "DoubleIntegrator", "MODELS", "ModelSpecError", "Planar2Arm", "Plant",
+           "default_kind", "standard_arms"]
+
+
+class ModelSpecError(ValueError):
+    """A model entry of a scenario file that cannot be used; the message names the entry."""
+
+
+# ---------------------------------------------------------------------- batched plants
+class Plant(ABC):
+    """The dynamics of N agents of one kind, vectorised over the agents (eq. 2).
+
+    Arrays are coordinate-major, like the simulator's state: one row per coordinate, one column
+    per agent, so q is (m, N) and the packed plant state y = [q; q̇] is (2m, N).
+
+    Attributes
+    ----------
+    n : int
+        Number of agents.
+    m : int
+        Degrees of freedom per agent.
+    p : int
+        Length of the parameter vector a_i (Property 3).
+    """
+
+    n: int
+    m: int
+    p: int
+
+    @abstractmethod
+    def acceleration(self, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """q̈ = M(q)^-1 (τ - C(q, q̇) q̇ - g(q)); (m, N) arrays in and out."""
+
+    def rate(self, y: np.ndarray, tau: np.ndarray, out: np.ndarray) -> None:
+        """d/dt of y = [q; q̇] (2m, N) under torque τ (m, N), written into ``out`` (2m, N)."""
+        m = self.m
+        out[:m] = y[m:]
+        out[m:] = self.acceleration(y[:m], y[m:], tau)
+
+    def held_step(self, y: np.ndarray, tau: np.ndarray, h: float, substeps: int) -> None:
+        """Advance y = [q; q̇] (2m, N) in place over h seconds under the held torque τ, by
+        ``substeps`` classical RK4 steps (the sampled controller's zero-order hold)."""
+        hs = h / substeps
+        k1, k2, k3, k4 = (np.empty(y.shape) for _ in range(4))
+        for _ in range(substeps):
+            self.rate(y, tau, k1)
+            self.rate(y + (0.5 * hs) * k1, tau, k2)
+            self.rate(y + (0.5 * hs) * k2, tau, k3)
+            self.rate(y + hs * k3, tau, k4)
+            y += (hs / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+    @abstractmethod
+    def regressor(self, q, qdot, zeta, zeta_dot) -> np.ndarray:
+        """Y(q, q̇, ζ, ζ̇) of eq. (3) as an (m, p, N) array: M(q) ζ̇ + C(q, q̇) ζ + g(q) = Y a."""
+
+    def regressor_products(self, q, qdot, zeta, zeta_dot, ahat, s) -> tuple[np.ndarray, np.ndarray]:
+        """(Y â, Y^T s) with Y = Y(q, q̇, ζ, ζ̇): (m, N) and (p, N), for â (p, N) and s (m, N).
+
+        What the adaptive law (eqs. 10-11) needs; a kind may compute them without forming Y."""
+        y = self.regressor(q, qdot, zeta, zeta_dot)
+        return np.einsum("ijn,jn->in", y, ahat), np.einsum("ijn,in->jn", y, s)
+
+    @abstractmethod
+    def smallest_inertia(self) -> np.ndarray:
+        """(N,) min over q of λ_min(M(q)) (kg m^2): the sampled-step condition h K < 2 λ_min(M)."""
+
+    @abstractmethod
+    def subset(self, idx: np.ndarray) -> "Plant":
+        """The plant of the agents at positions ``idx`` (0-based, within this plant)."""
+
+
+class _Planar2Plant(Plant):
+    """N planar arms sharing one parameter count (4, or 6 with gravity).
+
+    Written on contiguous coordinate rows with few array operations, since numpy's per-call
+    overhead dominates for small networks. With A = a3 cos q2 + a4 sin q2 and
+    E = a3 sin q2 - a4 cos q2 (see :mod:`simulation.arm`):
+
+        M q̈ = τ - C q̇ - g,   -C q̇ = E [(2 q̇1 + q̇2) q̇2, -q̇1^2],
+        M^-1 = [[a2, -(a2 + A)], [-(a2 + A), a1 + 2A]] / (a1 a2 - a2^2 - A^2).
+    """
+
+    def __init__(self, a: np.ndarray):
+        a = np.ascontiguousarray(a, dtype=float)
+        self.a = a
+        self.n, self.m, self.p = a.shape[0], 2, a.shape[1]
+        self.a1, self.a2, self.a3, self.a4 = (a[:, i].copy() for i in range(4))
+        self.offset = bool(np.any(self.a4 != 0.0))      # centre of mass off link 2's axis
+        self.det0 = self.a1 * self.a2 - self.a2 * self.a2  # det M = det0 - A^2
+        self.gravity = self.p == 6
+        if self.gravity:
+            self.a5, self.a6 = a[:, 4].copy(), a[:, 5].copy()
+        self._work = None
+
+    def _accel(self, q1, q2, u1, u2, t1, t2, out1, out2) -> None:
+        """q̈ of every arm from contiguous rows q1, q2, q̇1 = u1, q̇2 = u2, τ1, τ2 into out1, out2."""
+        c, sn = np.cos(q2), np.sin(q2)
+        if self.offset:
+            big_a = self.a3 * c + self.a4 * sn
+            e = self.a3 * sn - self.a4 * c
+        else:
+            big_a = c
+            big_a *= self.a3
+            e = sn
+            e *= self.a3
+        r1 = u1 + u1
+        r1 += u2
+        r1 *= u2
+        r1 *= e
+        r1 += t1                                   # τ1 - (C q̇)_1
+        r2 = u1 * u1
+        r2 *= e
+        np.subtract(t2, r2, out=r2)                # τ2 - (C q̇)_2
+        if self.gravity:
+            g12 = self.a6 * np.cos(q1 + q2)
+            r1 -= self.a5 * np.cos(q1) + g12
+            r2 -= g12
+        m12 = big_a + self.a2
+        inv = big_a * big_a
+        np.subtract(self.det0, inv, out=inv)       # det M
+        n1 = self.a2 * r1
+        n1 -= m12 * r2
+        np.divide(n1, inv, out=out1)
+        big_a += big_a
+        big_a += self.a1                           # M11
+        big_a *= r2
+        big_a -= m12 * r1
+        np.divide(big_a, inv, out=out2)
+
+    def acceleration(self, q, qdot, tau):
+        out = np.empty((2, q.shape[1]))
+        self._accel(q[0], q[1], qdot[0], qdot[1], tau[0], tau[1], out[0], out[1])
+        return out
+
+    def rate(self, y, tau, out):
+        out[:2] = y[2:]
+        self._accel(y[0], y[1], y[2], y[3], tau[0], tau[1], out[2], out[3])
+
+    def held_step(self, y, tau, h, substeps):
+        # classical RK4 on the packed (4, N) state, in preallocated buffers; a strided view of
+        # the network state is copied first so that every row operation is one contiguous array
+        hs = h / substeps
+        z = y if y.flags.c_contiguous else np.array(y)
+        t = tau if tau.flags.c_contiguous else np.array(tau)
+        if self._work is None or self._work.shape[1:] != z.shape:
+            self._work = np.empty((5,) + z.shape)
+        k1, k2, k3, k4, st = self._work
+        for _ in range(substeps):
+            self.rate(z, t, k1)
+            np.multiply(k1, 0.5 * hs, out=st)
+            st += z
+            self.rate(st, t, k2)
+            np.multiply(k2, 0.5 * hs, out=st)
+            st += z
+            self.rate(st, t, k3)
+            np.multiply(k3, hs, out=st)
+            st += z
+            self.rate(st, t, k4)
+            k2 += k3
+            k2 *= 2.0
+            k2 += k1
+            k2 += k4
+            k2 *= hs / 6.0
+            z += k2
+        if z is not y:
+            y[...] = z
+
+    def regressor(self, q, qdot, zeta, zeta_dot):
+        return np.transpose(arm.regressor(q.T, qdot.T, zeta.T, zeta_dot.T, p=self.p), (1, 2, 0))
+
+    def regressor_products(self, q, qdot, zeta, zeta_dot, ahat, s):
+        # Y's columns (eq. 3, arm.regressor): row 1 [ζ̇1, ζ̇2, Re w1, Im w1 (, cos q1, cos q12)],
+        # row 2 [0, ζ̇1 + ζ̇2, Re w2, Im w2 (, 0, cos q12)], with w = (x + i y) e^{i q2} for
+        # x = [2 ζ̇1 + ζ̇2, ζ̇1] and y = [q̇2 ζ1 + (q̇1 + q̇2) ζ2, -q̇1 ζ1]: both rows at once
+        n = q.shape[1]
+        c, sn = np.cos(q[1]), np.sin(q[1])
+        zd1, zd2 = zeta_dot[0], zeta_dot[1]
+        xy = np.empty((2, 2, n))
+        x, y = xy
+        np.add(zd1, zd1, out=x[0])
+        x[0] += zd2
+        x[1] = zd1
+        np.add(qdot[0], qdot[1], out=y[0])
+        y[0] *= zeta[1]
+        y[0] += qdot[1] * zeta[0]
+        np.multiply(qdot[0], zeta[0], out=y[1])
+        np.negative(y[1], out=y[1])
+        wr = c * x
+        wr -= sn * y                                # [Re w1, Re w2]
+        wi = sn * x
+        wi += c * y                                 # [Im w1, Im w2]
+        zsum = zd1 + zd2
+        ya = ahat[2] * wr
+        ya += ahat[3] * wi
+        ya[0] += ahat[0] * zd1
+        ya[0] += ahat[1] * zd2
+        ya[1] += ahat[1] * zsum
+        s1, s2 = s[0], s[1]
+        yts = np.empty((self.p, n))
+        np.multiply(s1, zd1, out=yts[0])
+        np.multiply(s1, zd2, out=yts[1])
+        yts[1] += s2 * zsum
+        np.multiply(s1, wr[0], out=yts[2])
+        yts[2] += s2 * wr[1]
+        np.multiply(s1, wi[0], out=yts[3])
+        yts[3] += s2 * wi[1]
+        if self.gravity:
+            c1, c12 = np.cos(q[0]), np.cos(q[0] + q[1])
+            ya[0] += ahat[4] * c1 + ahat[5] * c12
+            ya[1] += ahat[5] * c12
+            np.multiply(s1, c1, out=yts[4])
+            np.multiply(s1 + s2, c12, out=yts[5])
+        return ya, yts
+
+    def smallest_inertia(self):
+        return arm.smallest_inertia_eigenvalue(self.a)
+
+    def subset(self, idx):
+        return _Planar2Plant(self.a[idx])
+
+
+class _DoubleIntegratorPlant(Plant):
+    """N unit-mass double integrators q̈ = τ (Remark 3): M = I, C = 0, g = 0, a = [1]."""
+
+    def __init__(self, n: int, m: int):
+        self.n, self.m, self.p = n, m, 1
+
+    def acceleration(self, q, qdot, tau):
+        return tau
+
+    def held_step(self, y, tau, h, substeps):
+        # q̈ = τ constant over the sample: the exact update (RK4 gives the same polynomial)
+        m = self.m
+        y[:m] += h * y[m:] + (0.5 * h * h) * tau
+        y[m:] += h * tau
+
+    def regressor(self, q, qdot, zeta, zeta_dot):
+        return np.asarray(zeta_dot, dtype=float)[:, None, :]
+
+    def smallest_inertia(self):
+        return np.ones(self.n)
+
+    def subset(self, idx):
+        return _DoubleIntegratorPlant(int(np.size(idx)), self.m)
+
+
+# ---------------------------------------------------------------------- model classes
+class AgentModel(ABC):
+    """One agent's dynamics; one subclass per kind (see :data:`MODELS`).
+
+    Class attributes
+    ----------------
+    kind : str
+        The name in scenario files (``model.kind``).
+    fixed_dof : int or None
+        The dof the kind requires (None: any dof).
+    spec_keys : frozenset of str
+        Keys its file entry may hold besides ``kind``.
+    identifying_keys : frozenset of str
+        Keys that only this kind uses: an entry without ``kind`` holding one is of this kind.
+    controller : str
+        The tracking controller that drives it (a key of ``controllers.CONTROLLERS``).
+    """
+
+    kind: ClassVar[str]
+    fixed_dof: ClassVar[int | None] = None
+    spec_keys: ClassVar[frozenset[str]] = frozenset()
+    identifying_keys: ClassVar[frozenset[str]] = frozenset()
+    controller: ClassVar[str]
+
+    @classmethod
+    def check_dof(cls, dof: int) -> None:
+        """Raise :class:`ModelSpecError` when the kind cannot have ``dof`` degrees of freedom."""
+        if cls.fixed_dof is not None and dof != cls.fixed_dof:
+            raise ModelSpecError(f"dof = {dof}, but {cls.kind} agents have dof {cls.fixed_dof}")
+
+    @classmethod
+    @abstractmethod
+    def from_spec(cls, spec: Mapping, *, where: str, agent: int, number=None) -> "AgentModel":
+        """Build the model from its file entry ``spec`` (without ``kind``).
+
+        ``where`` names the entry in messages (``agents[3].model``); ``agent`` is its label;
+        ``number(value, where, positive=..., nonnegative=...)`` reads one number (the loader
+        passes its own, so that every number of a file is read by the same rules; default a
+        plain finite-float check). Raises :class:`ModelSpecError` naming the entry.
+        """
+
+    @property
+    @abstractmethod
+    def parameters(self) -> np.ndarray:
+        """The parameter vector a of Property 3 (read-only)."""
+
+    @property
+    def group_key(self) -> tuple:
+        """Agents with equal keys share one batched plant."""
+        return (self.kind, self.parameters.shape[0])
+
+    @classmethod
+    @abstractmethod
+    def plant(cls, models: Sequence["AgentModel"], dof: int) -> Plant:
+        """The batched plant of ``models`` (all of this kind and of one :attr:`group_key`)."""
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _spec_number(value, where: str, *, positive: bool = False, nonnegative: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ModelSpecError(f"{where} must be a number, got {value!r}")
+    try:
+        value = float(value)
+    except OverflowError:
+        raise ModelSpecError(f"{where} is too large for a float") from None
+    if not math.isfinite(value):
+        raise ModelSpecError(f"{where} must be finite, got {value}")
+    if positive and value <= 0:
+        raise ModelSpecError(f"{where} must be > 0, got {value}")
+    if nonnegative and value < 0:
+        raise ModelSpecError(f"{where} must be >= 0, got {value}")
+    return value
+
+
+@dataclass(frozen=True, eq=False)
+class Planar2Arm(AgentModel):
+    """The 2-DOF planar arm (eq. 2) with minimal parameters ``a`` (4 entries, 6 with gravity).
+
+    Build with :meth:`from_links` (physical data) or :meth:`from_parameters`; both check
+    Property 1 (M(q) positive definite for every q). ``links`` keeps the physical data it came
+    from, when it did.
+    """
+
+    a: np.ndarray
+    links: Mapping | None = field(default=None, compare=False)
+
+    kind: ClassVar[str] = "planar2"
+    fixed_dof: ClassVar[int | None] = 2
+    spec_keys: ClassVar[frozenset[str]] = frozenset({"links", "a", "gravity"})
+    identifying_keys: ClassVar[frozenset[str]] = frozenset({"links", "a"})
+    controller: ClassVar[str] = "slotine-li"
+    #: keys of ``links`` in a file: the physical data and the centre-of-mass offset angle
+    LINK_SPEC_KEYS: ClassVar[frozenset[str]] = frozenset(arm.LINK_KEYS) | {"delta"}
+
+    def __post_init__(self):
+        object.__setattr__(self, "a", _frozen(arm.check_minimal_parameters(self.a)))
+
+    @classmethod
+    def from_links(cls, *, gravity: float = 0.0, **links) -> "Planar2Arm":
+        """From masses (kg), lengths (m), inertias (kg m^2), ``delta`` (rad) and ``gravity`` (m/s^2)."""
+        return cls(arm.minimal_parameters(**links, gravity=gravity), links=dict(links))
+
+    @classmethod
+    def from_parameters(cls, a) -> "Planar2Arm":
+        """From the minimal vector a (4 entries, or 6 with gravity)."""
+        return cls(np.asarray(a, dtype=float))
+
+    @classmethod
+    def from_spec(cls, spec, *, where, agent, number=None):
+        number = _spec_number if number is None else number
+        gravity = number(spec.get("gravity", 0.0), f"{where}.gravity", nonnegative=True)
+        if "links" in spec and "a" in spec:
+            raise ModelSpecError(f"{where}: give either 'links' or 'a', not both")
+        if "links" in spec:
+            links = spec["links"]
+            if not isinstance(links, Mapping):
+                raise ModelSpecError(f"{where}.links must be a mapping, got {type(links).__name__}")
+            unknown = sorted(str(k) for k in links if k not in cls.LINK_SPEC_KEYS)
+            if unknown:
+                raise ModelSpecError(f"{where}.links: unknown key {unknown[0]!r} "
+                                     f"(allowed: {', '.join(sorted(cls.LINK_SPEC_KEYS))})")
+            missing = [k for k in arm.LINK_KEYS if k not in links]
+            if missing:
+                raise ModelSpecError(f"{where}.links: missing {missing[0]!r} (needs {', '.join(arm.LINK_KEYS)})")
+            values = {k: number(links[k], f"{where}.links.{k}", positive=k != "delta") for k in links}
+            try:
+                return cls.from_links(**values, gravity=gravity)
+            except ValueError as exc:
+                raise ModelSpecError(f"{where}: {exc}") from None
+        if "a" in spec:
+            a = spec["a"]
+            if not isinstance(a, list):
+                raise ModelSpecError(f"{where}.a must be a list of 4 numbers (6 with gravity), got {a!r}")
+            a = [number(x, f"{where}.a[{k}]") for k, x in enumerate(a)]
+            if gravity and len(a) == 4:
+                raise ModelSpecError(f"{where}: gravity = {gravity} needs a with 6 entries (a5, a6), got 4")
+            try:
+                return cls.from_parameters(a)
+            except ValueError as exc:
+                raise ModelSpecError(f"agent {agent}: {exc}") from None
+        raise ModelSpecError(f"{where}: a planar2 arm needs 'links' (physical data) or 'a' (minimal parameters)")
+
+    @property
+    def parameters(self) -> np.ndarray:
+        return self.a
+
+    @property
+    def gravity(self) -> bool:
+        """Whether a carries the gravity parameters a5, a6."""
+        return self.a.shape[0] == 6
+
+    @classmethod
+    def plant(cls, models, dof):
+        return _Planar2Plant(np.stack([mod.a for mod in models]))
+
+    def __eq__(self, other):
+        if not isinstance(other, Planar2Arm):
+            return NotImplemented
+        return self.a.shape == other.a.shape and bool(np.array_equal(self.a, other.a))
+
+    def __hash__(self):
+        return hash((self.kind, self.a.tobytes()))
+
+    def __repr__(self):
+        return f"Planar2Arm(a={self.a.tolist()})"
+
+
+@dataclass(frozen=True)
+class DoubleIntegrator(AgentModel):
+    """q̈ = τ in every coordinate (Remark 3): unit mass, so a = [1] and Y(ζ̇) = ζ̇."""
+
+    kind: ClassVar[str] = "double_integrator"
+    spec_keys: ClassVar[frozenset[str]] = frozenset({"gravity"})
+    controller: ClassVar[str] = "remark3"
+
+    @classmethod
+    def from_spec(cls, spec, *, where, agent, number=None):
+        number = _spec_number if number is None else number
+        # a shared `model:` entry may set gravity for the arms; a double integrator has none
+        if "gravity" in spec and number(spec["gravity"], f"{where}.gravity") != 0.0:
+            raise ModelSpecError(f"{where}.gravity must be 0 for a double_integrator (it has no gravity term)")
+        return cls()
+
+    @property
+    def parameters(self) -> np.ndarray:
+        return _UNIT_MASS
+
+    @classmethod
+    def plant(cls, models, dof):
+        return _DoubleIntegratorPlant(len(models), dof)
+
+
+_UNIT_MASS = _frozen([1.0])
+
+#: kind -> model class: the one registry the loader and the simulator use
+MODELS: Mapping[str, type[AgentModel]] = {cls.kind: cls for cls in (Planar2Arm, DoubleIntegrator)}
+
+
+def default_kind(spec: Mapping) -> str:
+    """The kind of a file entry without ``kind``: the one kind whose own keys it uses, else
+    ``double_integrator`` (a graph-only file is valid: its agents are Remark 3's)."""
+    users = [kind for kind, cls in MODELS.items() if set(spec) & cls.identifying_keys]
+    return users[0] if len(users) == 1 else DoubleIntegrator.kind
+
+
+def standard_arms(factors: Sequence[float] = (1.0, 1.2, 0.9, 1.4, 1.1, 1.3)) -> tuple[Planar2Arm, ...]:
+    """Slotine & Li's textbook arm (m1 = 1, m2 = 2 kg, l1 = 1, lc1 = 0.5, lc2 = 0.6 m,
+    I1 = 0.12, I2 = 0.25 kg m^2, delta = 30 deg) with masses and inertias scaled by each factor:
+    non-identical "standard two-DOF planar robots", heavy enough for K = 40 at a 5 ms hold."""
+    return tuple(Planar2Arm.from_links(m1=f, m2=2.0 * f, l1=1.0, lc1=0.5, lc2=0.6, I1=0.12 * f, I2=0.25 * f,
+                                       delta=math.pi / 6) for f in factors)

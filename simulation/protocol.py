@@ -1,0 +1,164 @@
+"""Consensus protocols: what agents transmit, which link sums they form, and the reference they
+hand the tracking controller.
+
+A :class:`Protocol` declares
+
+* ``transmits``: the state blocks every agent sends over its links (e.g. q, q̇, v);
+* ``link_sums``: the sums over received links it needs, each a :class:`LinkSum`
+  sum_j x_ij s(t - T_ij) of one transmitted signal s with weights x = w or b, of the
+  neighbour's signal (``source="sender"``) or of the agent's own signal delayed by the link's
+  delay (``source="receiver"``, as the classical laws x'_i = sum_j a_ij (x_j(t - T) - x_i(t - T))
+  need);
+* ``states``: its own states (m columns each), with their initial values;
+* what the leader transmits (:meth:`Protocol.leader_signal`);
+* :meth:`Protocol.evaluate`: its states' rates and a :class:`Reference` (q̇_r, q̈_r) for the
+  tracking controller, from the state and the link sums.
+
+The delay lines and the steppers only see these declarations, so a protocol is one class here
+and one entry in :data:`PROTOCOLS`.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+
+from .layout import StateLayout
+from .links import LinkSet
+
+__all__ = ["LinkSum", "PROTOCOLS", "PaperProtocol", "Protocol", "Reference"]
+
+
+@dataclass(frozen=True)
+class LinkSum:
+    """sum_j x_ij s(t - T_ij) over the received links (leader links included).
+
+    Attributes
+    ----------
+    signal : str
+        A transmitted state block (``"q"``, ``"qdot"``, ``"v"``, ...).
+    weight : "w" or "b"
+    source : "sender" or "receiver"
+        s_j (the neighbour's signal) or s_i (the receiver's own, delayed by T_ij).
+    """
+
+    signal: str
+    weight: str
+    source: str = "sender"
+
+
+class Reference(NamedTuple):
+    """What a protocol hands the tracking controller: the reference velocity q̇_r and
+    acceleration q̈_r, (m, N) each (coordinate-major, like the state)."""
+
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+class Protocol(ABC):
+    """A consensus protocol bound to a flattened network (see the module docstring).
+
+    Parameters
+    ----------
+    links : LinkSet
+    layout : StateLayout
+        Holds the protocol's ``states`` blocks.
+    """
+
+    name: ClassVar[str]
+    transmits: ClassVar[tuple[str, ...]]
+    states: ClassVar[tuple[str, ...]] = ()
+    link_sums: ClassVar[tuple[LinkSum, ...]]
+
+    def __init__(self, links: LinkSet, layout: StateLayout):
+        self.links = links
+        self.layout = layout
+        self.m = layout.dof
+
+    @abstractmethod
+    def initial_states(self, q0: np.ndarray, qdot0: np.ndarray) -> dict[str, np.ndarray]:
+        """Initial values (m, N) of the protocol's states, from q(0) and q̇(0) (m, N)."""
+
+    @abstractmethod
+    def leader_signal(self, signal: str, position: np.ndarray, velocity: np.ndarray):
+        """(c0, c1): the constant-velocity leader transmits c0 + c1 t for ``signal``; arrays
+        (m, E0) for the leader links' q_L(0) and q̇_L, (m, E0) each."""
+
+    @abstractmethod
+    def evaluate(self, x: np.ndarray, sums: np.ndarray, rates: np.ndarray) -> Reference:
+        """Write the rates of the protocol's states into ``rates`` (width, N) and return the
+        reference for the tracking controllers; ``sums`` (len(link_sums) m, N) in declared order."""
+
+    @abstractmethod
+    def local_rates(self) -> dict[str, np.ndarray]:
+        """Magnitudes (N,) of the undelayed self-feedback rates it creates, by name (for the
+        stability limit of a step)."""
+
+    @abstractmethod
+    def subset(self, rows: np.ndarray) -> "Protocol":
+        """The protocol restricted to the agents at internal rows ``rows``."""
+
+
+class PaperProtocol(Protocol):
+    """The paper's protocol: the distributed observer and the delay-compensated reference.
+
+    Observer (eq. 4; eq. 21 with the leader):
+        v̇_i = -sum_j b_ij (v_i - v_j(t - T_ij)) - b_i0 (v_i - q̇_L(t - T_i0)),   v_i(0) = q̇_i(0).
+    Reference velocity (eq. 6; eq. 23 with the leader) and its time derivative:
+        q̇_r,i = D_T,i v_i - sum_j w_ij (q_i - q_j(t - T_ij)) - w_i0 (q_i - q_L(t - T_i0)),
+        q̈_r,i = D_T,i v̇_i - sum_j w_ij (q̇_i - q̇_j(t - T_ij)) - w_i0 (q̇_i - q̇_L(t - T_i0)),
+    with D_T,i = 1 + sum_j w_ij T_ij + w_i0 T_i0. Agents transmit q, q̇ and v; the leader
+    transmits q_L(t) = q_L(0) + q̇_L t, q̇_L and, as its observer signal, q̇_L.
+    """
+
+    name: ClassVar[str] = "paper"
+    transmits: ClassVar[tuple[str, ...]] = ("q", "qdot", "v")
+    states: ClassVar[tuple[str, ...]] = ("v",)
+    link_sums: ClassVar[tuple[LinkSum, ...]] = (LinkSum("q", "w"), LinkSum("qdot", "w"), LinkSum("v", "b"))
+
+    def __init__(self, links, layout):
+        super().__init__(links, layout)
+        w_t = (np.bincount(links.to, weights=links.w * links.delay, minlength=links.n)
+               + np.bincount(links.leader_to, weights=links.leader_w * links.leader_delay, minlength=links.n))
+        self._set(d_w=links.in_degree("w"), d_b=links.in_degree("b"), d_t=1.0 + w_t)
+
+    def _set(self, *, d_w, d_b, d_t):
+        m, lay = self.m, self.layout
+        self.d_w, self.d_b, self.d_t = d_w, d_b, d_t
+        self._q, self._qd, self._v = lay.q, lay.qdot, lay["v"]
+        self._sq, self._sqd, self._sv = slice(0, m), slice(m, 2 * m), slice(2 * m, 3 * m)
+
+    def initial_states(self, q0, qdot0):
+        return {"v": np.array(qdot0, dtype=float)}           # v_i(0) = q̇_i(0) (eq. 4); (m, N)
+
+    def leader_signal(self, signal, position, velocity):
+        zero = np.zeros_like(velocity)
+        return {"q": (position, velocity), "qdot": (velocity, zero), "v": (velocity, zero)}[signal]
+
+    def evaluate(self, x, sums, rates):
+        v = x[self._v]
+        vdot = rates[self._v]
+        np.multiply(self.d_b, v, out=vdot)
+        np.subtract(sums[self._sv], vdot, out=vdot)           # eq. (4)/(21)
+        qr_d = self.d_t * v
+        qr_d -= self.d_w * x[self._q]
+        qr_d += sums[self._sq]                                 # eq. (6)/(23)
+        qr_dd = self.d_t * vdot
+        qr_dd -= self.d_w * x[self._qd]
+        qr_dd += sums[self._sqd]                               # d/dt of eq. (6)/(23)
+        return Reference(qr_d, qr_dd)
+
+    def local_rates(self):
+        return {"d_w": self.d_w, "d_b": self.d_b}
+
+    def subset(self, rows):
+        out = object.__new__(type(self))
+        out.links, out.layout, out.m = self.links, self.layout, self.m
+        out._set(d_w=self.d_w[rows], d_b=self.d_b[rows], d_t=self.d_t[rows])
+        return out
+
+
+#: name -> protocol class
+PROTOCOLS = {cls.name: cls for cls in (PaperProtocol,)}

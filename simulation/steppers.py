@@ -1,0 +1,287 @@
+"""Steppers: how the closed loop advances from one grid point t_k = k h to the next.
+
+Every stepper has the same two-call interface, which the simulator drives::
+
+    tau = stepper.evaluate(k, x)   # at t_k: record what agents transmit, return the torques τ(t_k)
+    stepper.advance(k, x)          # x(t_k) -> x(t_k + h), in place
+
+``"sampled"`` (:class:`SampledStepper`, the paper's 5 ms digital controller)
+    At each sample t_k the protocol (observer, reference velocity), the sliding vector and
+    the torque are evaluated from the sampled states and the delayed samples; the observer
+    and the parameter estimates advance by forward Euler; τ is held (zero-order hold) and the
+    plant is integrated over [t_k, t_k + h] by ``substeps`` classical RK4 steps. With delays
+    that are multiples of h, forward Euler conserves sum_i gamma_i v_i + h sum gamma_i b_ij
+    sum_{l=k-D_ij}^{k-1} v_j,l exactly, so v settles on v̄ of eq. (5). Other delays: linear
+    interpolation between samples.
+``"continuous"`` (:class:`ContinuousStepper`)
+    The closed loop as a delay differential equation, classical RK4 with step h (h must not
+    exceed the smallest delay, so a step only reads the past) and cubic-Hermite history.
+    Fourth order for any delays: every step that contains a breakpoint of an agent's inputs
+    (an input switching on at t = T_ij, or such a jump arriving through up to
+    :attr:`ContinuousStepper.breakpoint_order` further links) is split there for that agent,
+    with one-sided inputs on each piece, and the piece ends are stored as extra history points.
+"""
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+__all__ = ["ContinuousStepper", "MODES", "RK4_REAL_STABILITY", "STEPPERS", "SampledStepper", "Stepper"]
+
+#: |h λ| limit of classical RK4 on the negative real axis: the root of |1 + z + z²/2 + z³/6 + z⁴/24| = 1.
+RK4_REAL_STABILITY = 2.785293563405282
+#: |h λ| limit of forward Euler on the negative real axis: |1 + z| <= 1.
+EULER_REAL_STABILITY = 2.0
+
+
+class Stepper(ABC):
+    """Advances the closed loop on the grid t_k = k h (see the module docstring).
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+    lines : DelayLines
+        Built with the stepper's :attr:`interpolation`.
+    step : float
+        h (s).
+    steps : int
+        Grid points after t = 0 the run will take.
+    substeps : int
+        Plant RK4 steps per sample (sampled mode).
+
+    Class attributes
+    ----------------
+    name : str
+    interpolation : str
+        What its delay lines interpolate with ("linear" or "hermite").
+    stability : float
+        |h λ| limit of its explicit update on the negative real axis.
+    method : str
+        The update whose limit that is (for messages).
+    """
+
+    name: ClassVar[str]
+    interpolation: ClassVar[str]
+    stability: ClassVar[float]
+    method: ClassVar[str]
+
+    def __init__(self, loop, lines, step: float, steps: int, *, substeps: int = 1):
+        self.loop, self.lines, self.h, self.steps, self.substeps = loop, lines, float(step), int(steps), int(substeps)
+        self.statistics = {"rhs_evaluations": 0}
+
+    @abstractmethod
+    def evaluate(self, k: int, x: np.ndarray) -> np.ndarray:
+        """At t_k: record the transmitted signals of x (width, N); return τ(t_k) (m, N)."""
+
+    @abstractmethod
+    def advance(self, k: int, x: np.ndarray) -> None:
+        """Move x from t_k to t_{k+1} in place (after :meth:`evaluate` at the same k)."""
+
+    def stable_step(self) -> tuple[float, int, str, float]:
+        """The largest step that keeps the update stable on the closed loop's undelayed part.
+
+        Returns (h_max, col, label, rate): h_max = :attr:`stability` / max_i r_i with r_i the
+        largest undelayed closed-loop rate of agent i (the protocol's d_w,i and d_b,i, the
+        controller's k or K / λ_min(M_i); see the subclass docstrings), the state column of the
+        agent attaining it, which rate it is and its value (1/s). A necessary condition: the
+        delayed couplings are left out.
+        """
+        values, labels = self.loop.local_rates()
+        flat = int(np.argmax(values))
+        which, col = np.unravel_index(flat, values.shape)
+        rate = float(values[which, col])
+        h_max = self.stability / rate if rate > 0 else math.inf
+        return h_max, int(col), str(labels[which, col]), rate
+
+
+class SampledStepper(Stepper):
+    """Zero-order hold at the sample instants (the paper's digital controller).
+
+    Stability of the step: at a sample, forward Euler on v̇_i = -d_b,i v_i + (delayed) needs
+    h d_b,i < 2; the held reference q̇_r = ... - d_w,i q_i gives q_i the factor 1 - h d_w,i per
+    sample (h d_w,i < 2); a held torque -K s_i on M_i ṡ_i needs h K < 2 λ_min(M_i), and -k s_i
+    on a double integrator h k < 2.
+    """
+
+    name: ClassVar[str] = "sampled"
+    interpolation: ClassVar[str] = "linear"
+    stability: ClassVar[float] = EULER_REAL_STABILITY
+    method: ClassVar[str] = "zero-order hold with forward-Euler observer"
+
+    def __init__(self, loop, lines, step, steps, *, substeps=1):
+        super().__init__(loop, lines, step, steps, substeps=substeps)
+        self.rates = np.zeros((loop.layout.width, loop.n))
+        self.tau = np.zeros((loop.m, loop.n))
+
+    def evaluate(self, k, x):
+        self.lines.record(k, x[self.loop.transmitted])
+        self.loop.controls(x, self.lines.sums(k, 0.0), self.rates, self.tau)
+        self.statistics["rhs_evaluations"] += 1
+        return self.tau
+
+    def advance(self, k, x):
+        internal = self.loop.layout.internal
+        # observer and adaptation: forward Euler at the sample instant
+        x[internal] += self.h * self.rates[internal]
+        # the plant under the held torque
+        self.loop.held_plant_step(x, self.tau, self.h, self.substeps)
+
+
+@dataclass
+class _Split:
+    """The agents whose step k holds breakpoints, and the pieces their step is cut into.
+
+    cols : (R,) sorted state columns of those agents; pieces : (R, P + 1) piece ends in steps
+    (padded with the step's end); count : (R,) pieces per agent; node : (R, P - 1) ids of the
+    stored points at the inner piece ends (-1 padding).
+    """
+
+    cols: np.ndarray
+    pieces: np.ndarray
+    count: np.ndarray
+    node: np.ndarray
+
+
+class ContinuousStepper(Stepper):
+    """Classical RK4 on the closed-loop delay equation, fourth order for any constant delays.
+
+    Stability of the step: the undelayed part of agent i's loop has the real eigenvalues
+    -d_b,i (observer), -d_w,i (positions, through q̇_r) and -k (Remark 3's ṡ = -k s) or about
+    -K / λ(M_i) (Slotine-Li's M ṡ = -K s); RK4 is stable on -λ h only for λ h < 2.785.
+
+    Breakpoints. With zero history the input w_ij q_j(t - T_ij) jumps at t = T_ij, so the
+    receiver's q̈ jumps there; that kink reaches the next receiver at T_ij + T_jk as a jump of
+    its input's derivative, and so on, one derivative smoother per link. A step across a
+    breakpoint of order d (jump in the d-th derivative of an input) has a local error
+    O(h^(d+1)), so orders 0, 1 and 2 are split at (order 3 already gives O(h^4)).
+    """
+
+    name: ClassVar[str] = "continuous"
+    interpolation: ClassVar[str] = "hermite"
+    stability: ClassVar[float] = RK4_REAL_STABILITY
+    method: ClassVar[str] = "classical RK4"
+    #: highest order of input breakpoints the steps are split at
+    breakpoint_order: ClassVar[int] = 2
+
+    def __init__(self, loop, lines, step, steps, *, substeps=1):
+        super().__init__(loop, lines, step, steps, substeps=substeps)
+        shortest = lines.shortest_delay
+        if self.h > shortest * (1.0 + 1e-12):
+            raise ValueError(f"the step {self.h} s must not exceed the smallest delay {shortest} s in continuous mode")
+        self.tau = np.zeros((loop.m, loop.n))
+        self._cached = None
+        self._k1 = None
+        self._plan_breakpoints()
+        self.statistics["split_steps"] = len(self._splits)
+
+    # ------------------------------------------------------------------ breakpoints
+    def _plan_breakpoints(self):
+        rows, tau, order = self.lines.breakpoints(self.breakpoint_order, float(self.steps))
+        near = np.rint(tau)
+        aligned = np.abs(tau - near) <= 1e-9 * np.maximum(1.0, tau)
+        # on the grid: only a jump of an input needs care (one-sided derivatives at that point)
+        self._jumps = {int(k) for k in near[aligned & (order == 0)]}
+        rows, tau = rows[~aligned], tau[~aligned]
+        ids = self.lines.plan_nodes(rows, tau) if rows.size else np.zeros(0, dtype=np.int64)
+        self._splits: dict[int, _Split] = {}
+        if rows.size == 0:
+            return
+        step = np.floor(tau).astype(np.int64)
+        srt = np.lexsort((tau, rows, step))
+        rows, tau, step, ids = rows[srt], tau[srt], step[srt], ids[srt]
+        bounds = np.flatnonzero(np.diff(step)) + 1
+        for chunk in np.split(np.arange(rows.size), bounds):
+            k = int(step[chunk[0]])
+            r, t, i = rows[chunk], tau[chunk], ids[chunk]
+            uniq, first, count = np.unique(r, return_index=True, return_counts=True)
+            width = int(count.max())
+            pieces = np.full((uniq.size, width + 2), float(k + 1))
+            pieces[:, 0] = k
+            node = np.full((uniq.size, width), -1, dtype=np.int64)
+            pos = np.arange(r.size) - np.repeat(first, count)
+            owner = np.repeat(np.arange(uniq.size), count)
+            pieces[owner, pos + 1] = t
+            node[owner, pos] = i
+            self._splits[k] = _Split(cols=uniq, pieces=pieces, count=count + 1, node=node)
+
+    # ------------------------------------------------------------------ the step
+    def _rate(self, loop, x, sums):
+        self.statistics["rhs_evaluations"] += 1
+        tau = np.empty((self.loop.m, x.shape[1]))
+        return loop.rate(x, sums, tau), tau
+
+    def evaluate(self, k, x):
+        lines, trans = self.lines, self.loop.transmitted
+        jump = k in self._jumps
+        sums = self._cached if (self._cached is not None and not jump) else lines.sums(k, 0.0, side="right")
+        self._k1, self.tau = self._rate(self.loop, x, sums)
+        left = None
+        if jump and self._cached is not None:
+            # an input switches on exactly at t_k: the derivative from below uses the inputs before it
+            left = self._rate(self.loop, x, self._cached)[0][trans]
+        lines.record(k, x[trans], self._k1[trans], left)
+        return self.tau
+
+    def advance(self, k, x):
+        h, lines, loop = self.h, self.lines, self.loop
+        k1 = self._k1
+        half = lines.sums(k, 0.5)
+        k2, _ = self._rate(loop, x + (0.5 * h) * k1, half)
+        k3, _ = self._rate(loop, x + (0.5 * h) * k2, half)
+        end = lines.sums(k, 1.0, side="left")
+        k4, _ = self._rate(loop, x + h * k3, end)
+        split = self._splits.get(k)
+        if split is not None:
+            y0, k1_cols = x[:, split.cols], k1[:, split.cols]
+        k2 += k3
+        k2 *= 2.0
+        k2 += k1
+        k2 += k4
+        x += (h / 6.0) * k2
+        if split is not None:
+            x[:, split.cols] = self._split_step(split, y0, k1_cols)
+        self._cached = end
+
+    def _split_step(self, split: _Split, y: np.ndarray, k1_first: np.ndarray) -> np.ndarray:
+        """RK4 over each piece of the split agents' step, inputs one-sided at the piece ends.
+
+        ``y`` (width, R) is their state at t_k and ``k1_first`` its derivative there (valid for
+        the first piece); returns their state at t_{k+1}."""
+        lines, trans, h = self.lines, self.loop.transmitted, self.h
+        y = y.copy()
+        node_left = np.zeros((trans.stop - trans.start, split.cols.size))   # derivatives from below
+        for piece in range(int(split.count.max())):
+            act = np.flatnonzero(split.count > piece)
+            cols = split.cols[act]
+            sub = self.loop.restricted(cols)
+            a, b = split.pieces[act, piece], split.pieces[act, piece + 1]
+            delta = (b - a) * h
+            ya = y[:, act]
+            if piece == 0:
+                k1 = k1_first[:, act]
+            else:
+                k1, _ = self._rate(sub, ya, lines.sums_at(cols, a, side="right"))
+                lines.record_nodes(split.node[act, piece - 1], ya[trans], node_left[:, act], k1[trans])
+            mid = lines.sums_at(cols, 0.5 * (a + b), side="right")
+            k2, _ = self._rate(sub, ya + (0.5 * delta) * k1, mid)
+            k3, _ = self._rate(sub, ya + (0.5 * delta) * k2, mid)
+            end = lines.sums_at(cols, b, side="left")
+            k4, _ = self._rate(sub, ya + delta * k3, end)
+            yb = ya + (delta / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+            y[:, act] = yb
+            inner = split.count[act] > piece + 1
+            if inner.any():
+                # the derivative from below at the piece end, for the stored point there
+                node_left[:, act[inner]] = self._rate(self.loop.restricted(cols[inner]), yb[:, inner],
+                                                      end[:, inner])[0][trans]
+        return y
+
+
+#: mode name -> stepper class
+STEPPERS = {cls.name: cls for cls in (SampledStepper, ContinuousStepper)}
+#: the simulation modes (scenario files' ``simulation.mode``)
+MODES = tuple(STEPPERS)

@@ -1,0 +1,105 @@
+"""Independent references for delay equations: scipy's DOP853 by the method of steps (a module,
+not a test file: pytest does not collect it).
+
+Written from the equations, agent by agent and link by link, sharing no code with
+delaycons.simulation. The time axis is cut at every breakpoint t = T_i1j1 + T_j1j2 + ... (sums
+of delays along walks of up to ``depth`` links, where an input or one of its first derivatives
+jumps) and into pieces no longer than the shortest delay, so each piece is an ODE driven by the
+dense output of earlier pieces. Which side of a switch-on a piece reads is decided by its
+midpoint, so no piece mixes the history with the signal.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+
+def breakpoints(network, t_end: float, depth: int = 4, *, own: bool = False) -> np.ndarray:
+    """Sums of delays along walks of 1..depth received links (ending at any agent), below t_end.
+
+    ``own``: the law also reads each receiver's own signal delayed by its links' delays, so a
+    walk may also step from agent i to itself with the delay of any link into i."""
+    links = list(zip(network.to.tolist(), network.frm.tolist(), network.delay.tolist()))
+    if own:
+        links += [(i, i, T) for i, _, T in links]
+    level = {(i, T) for i, _, T in links}                  # (receiver, time) of a one-link walk
+    found = {T for _, T in level}
+    for _ in range(depth - 1):
+        nxt = set()
+        for sender, t in level:
+            for i, j, T in links:
+                if j == sender and t + T < t_end:
+                    nxt.add((i, round(t + T, 12)))
+        level = nxt
+        found |= {t for _, t in level}
+    return np.array(sorted(t for t in found if 0 < t < t_end))
+
+
+def solve_by_steps(rhs, y0: np.ndarray, network, t_end: float, *, rtol: float = 1e-12, atol: float = 1e-14,
+                   depth: int = 4, own: bool = False) -> np.ndarray:
+    """y(t_end) of the delay equation y' = rhs(t, y, past, mid) with y(0) = y0.
+
+    ``past(s)`` is the solution at an earlier time s; ``mid`` the midpoint of the current piece,
+    so that ``mid - T < 0`` tells the right-hand side a link with delay T still delivers its
+    (zero) history on the whole piece. ``own`` adds the receivers' own delayed signals'
+    breakpoints (:func:`breakpoints`).
+    """
+    shortest = float(np.min(network.delay))
+    cuts = set(breakpoints(network, t_end, depth, own=own).tolist()) | {0.0, t_end}
+    grid = sorted(cuts)
+    edges = [grid[0]]
+    for a, b in zip(grid[:-1], grid[1:]):
+        pieces = int(np.ceil((b - a) / shortest - 1e-12))
+        edges.extend(np.linspace(a, b, pieces + 1)[1:].tolist())
+    starts, sols = [], []
+
+    def past(s: float) -> np.ndarray:
+        piece = int(np.searchsorted(starts, s, side="right")) - 1
+        return sols[piece](s)
+
+    y = np.asarray(y0, dtype=float)
+    for a, b in zip(edges[:-1], edges[1:]):
+        mid = 0.5 * (a + b)
+        sol = solve_ivp(lambda t, yy: rhs(t, yy, past, mid), (a, b), y, method="DOP853", rtol=rtol, atol=atol,
+                        dense_output=True)
+        assert sol.success, sol.message
+        starts.append(a)
+        sols.append(sol.sol)
+        y = sol.y[:, -1]
+    return y
+
+
+def remark3_reference(scenario, t_end: float, **options) -> np.ndarray:
+    """(q, q̇, v) at t_end, (3, n, m), for double integrators under Remark 3's law:
+
+        v̇_i = sum_j b_ij v_j(t - T_ij) - d_b,i v_i                                  (eq. 4)
+        q̈_i = -sum_j w_ij (q̇_i - q̇_j(t - T_ij)) - k sum_j w_ij (q_i - q_j(t - T_ij))
+              + D_T,i (v̇_i + k v_i) - k q̇_i                                         (Remark 3)
+
+    with every delayed signal zero for t < T_ij (Section III-A).
+    """
+    net = scenario.network
+    n, m, k = net.n, net.dof, scenario.controller.k
+    links = list(zip(net.to.tolist(), net.frm.tolist(), net.w.tolist(), net.b.tolist(), net.delay.tolist()))
+    d_w, d_b, d_t = np.zeros(n), np.zeros(n), np.ones(n)
+    for i, _, w, b, T in links:
+        d_w[i] += w
+        d_b[i] += b
+        d_t[i] += w * T
+
+    def rhs(t, yy, past, mid):
+        q, qd, v = yy.reshape(3, n, m)
+        sq, sqd, sv = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, m))
+        for i, j, w, b, T in links:
+            if mid - T < 0:
+                continue                                   # zero history
+            zq, zqd, zv = past(t - T).reshape(3, n, m)[:, j]
+            sq[i] += w * zq
+            sqd[i] += w * zqd
+            sv[i] += b * zv
+        vdot = sv - d_b[:, None] * v
+        qdd = -(d_w[:, None] * qd - sqd) - k * (d_w[:, None] * q - sq) + d_t[:, None] * (vdot + k * v) - k * qd
+        return np.concatenate([qd.ravel(), qdd.ravel(), vdot.ravel()])
+
+    y0 = np.concatenate([np.ravel(scenario.q0), np.ravel(scenario.qdot0), np.ravel(scenario.qdot0)])
+    return solve_by_steps(rhs, y0, net, t_end, **options).reshape(3, n, m)

@@ -1,0 +1,95 @@
+"""Where predictions meet simulations (reports.verify.compare): the consensus velocity, the decay
+rate fitted only above the run's floor, and the predicted rate including every simulated linear
+mode (Remark 3's sliding loop)."""
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from _scenarios import di_ring_scenario  # noqa: E402
+from delaycons.analysis.graph import check_network  # noqa: E402
+from delaycons.analysis.spectrum import rightmost_roots  # noqa: E402
+from delaycons.reports.load import builtin_path, load_scenario  # noqa: E402
+from delaycons.reports.verify import compare, consensus_error, fit_decay_rate  # noqa: E402
+from delaycons.simulation import simulate  # noqa: E402
+
+
+def _roots(sc):
+    lead = sc.network.leader is not None
+    return {w: rightmost_roots(sc.network, which=w, leader=lead, k=4) for w in ("w", "b")}
+
+
+def test_fit_ignores_a_plateau_and_keeps_a_slow_mode():
+    """Synthetic errors (closed forms): e^{-0.7 t} reaching a floor of 1e-11 is fitted at -0.7,
+    not at the floor's slope 0 (to 1%: the fit stops where the floor is a tenth of e, and that
+    tenth bends log e by < 0.1 over the window); a fast mode followed by a slow one is fitted at
+    the slow rate, which is not a floor."""
+    t = np.linspace(0, 60, 2001)
+    rng = np.random.default_rng(0)
+    plateau = np.exp(-0.7 * t) + 1e-11 * (1 + 0.3 * rng.standard_normal(t.size) ** 2)
+    rate, window, floor = fit_decay_rate(t, plateau, 2.2e-12)
+    assert rate == pytest.approx(-0.7, rel=1e-2) and window[1] < np.log(1e-10) / -0.7 + 1
+    assert 1e-11 <= floor < 2e-11
+    two = np.exp(-0.8 * t) + 0.01 * np.exp(-0.05 * t)
+    rate, window, _ = fit_decay_rate(t, two, 2.2e-12)
+    assert rate == pytest.approx(-0.05, rel=1e-3) and window == (30.0, 60.0)
+    assert fit_decay_rate(t[:5], two[:5], 2.2e-12)[0] is None          # too few points
+
+
+def test_decay_fit_stops_above_the_discretisation_floor():
+    """Continuous RK4 at h = 10 ms reaches a consensus velocity O(h^4) ~ 7e-11 off v̄, so
+    e(t) = max |q̇_i - v̄| plateaus there after ~30 s; the fit must measure the decay before it.
+    Reference: the spectral abscissa of the W system, -0.822 (rightmost roots); the next modes
+    (-1.0) bias the fitted slope by their weight, about e^{-0.18 t}, a few percent in the window."""
+    sc = di_ring_scenario(mode="continuous", h=0.01, duration=60.0)
+    r = simulate(sc)
+    cmp = compare(r, sc, check_network(sc.network, sc.qdot0), _roots(sc))
+    e = consensus_error(r.qdot, cmp.vbar_predicted)
+    assert e[-1] > 1e-11                                                # the plateau is there
+    assert cmp.decay_rate_predicted == pytest.approx(-0.8219, abs=1e-4)
+    assert abs(cmp.decay_rate_simulated - cmp.decay_rate_predicted) < 0.05 * abs(cmp.decay_rate_predicted)
+    assert cmp.decay_floor == pytest.approx(e[-1], rel=0.01) and cmp.decay_fit_window[1] < 30.0
+
+
+def test_remark3_sliding_loop_is_a_predicted_mode():
+    """With Remark 3's law ṡ = -k s: k = 0.05 is slower than every root (-0.82), so the predicted
+    rate is -k (closed form) and the run decays at it."""
+    sc = di_ring_scenario(mode="continuous", h=0.01, duration=60.0, k=0.05)
+    r = simulate(sc)
+    cmp = compare(r, sc, check_network(sc.network, sc.qdot0), _roots(sc))
+    assert cmp.decay_rate_predicted == -0.05
+    assert cmp.decay_modes["sliding loop of Remark 3, s' = -k s"] == -0.05
+    assert cmp.decay_rate_simulated == pytest.approx(-0.05, rel=1e-3)
+    assert cmp.decay_note == ""
+
+
+def test_arms_say_the_adaptation_transient_is_not_predicted():
+    sc = load_scenario(builtin_path("paper-leader"))
+    r = simulate(sc, duration=2.0)
+    cmp = compare(r, sc, check_network(sc.network, sc.qdot0), _roots(sc))
+    assert "adaptation transient" in cmp.decay_note and "not predicted" in cmp.decay_note
+    assert set(cmp.decay_modes) == {"spectral abscissa, positions (W)", "spectral abscissa, observer (B)"}
+    assert cmp.decay_rate_predicted == pytest.approx(max(cmp.decay_modes.values()))
+    np.testing.assert_allclose(cmp.vbar_predicted, [1.5, 2.0])           # q̇_L (Corollary 1)
+    expected = np.abs(r.q[-1] - (np.array([0.5, 0.5]) + 2.0 * np.array([1.5, 2.0]))).max()
+    assert cmp.leader_tracking_error == pytest.approx(expected, rel=1e-12)
+
+
+def test_comparison_json_keys_and_no_roots():
+    sc = di_ring_scenario(mode="sampled", h=0.01, duration=1.0)
+    r = simulate(sc)
+    cmp = compare(r, sc, check_network(sc.network, sc.qdot0))
+    data = cmp.as_json()
+    for key in ("final_velocity", "vbar_predicted", "velocity_error", "position_spread", "leader_tracking_error",
+                "decay_rate_simulated", "decay_rate_predicted", "observer_error"):
+        assert key in data
+    assert data["decay_rate_predicted"] is None and data["leader_tracking_error"] is None
+    assert data["velocity_error"] == pytest.approx(np.abs(r.qdot[-1] - cmp.vbar_predicted).max())
+    spread = (r.q[-1].max(axis=0) - r.q[-1].min(axis=0)).max()
+    assert data["position_spread"] == pytest.approx(spread)
+    no_tree = dataclasses.replace(sc, network=type(sc.network).from_edges(4, [(1, 2, 1.0, 1.0, 0.2)], dof=2))
+    cmp2 = compare(simulate(no_tree), no_tree, check_network(no_tree.network, no_tree.qdot0))
+    assert cmp2.vbar_predicted is None and cmp2.velocity_error is None and cmp2.decay_rate_simulated is None

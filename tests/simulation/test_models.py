@@ -1,0 +1,151 @@
+"""Agent models as a registry (simulation.models): file entries, dof rules, parameters, and the
+batched plants against simulation.arm's closed forms and an independent integrator."""
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from delaycons.simulation import arm
+from delaycons.simulation.models import (MODELS, AgentModel, DoubleIntegrator, ModelSpecError, Planar2Arm,
+                                         default_kind, standard_arms)
+
+LINKS = {"m1": 1.5, "m2": 0.8, "l1": 0.6, "lc1": 0.3, "lc2": 0.3, "I1": 0.3, "I2": 0.25}
+
+
+def test_registry_holds_one_class_per_kind():
+    assert set(MODELS) == {"planar2", "double_integrator"}
+    for kind, cls in MODELS.items():
+        assert issubclass(cls, AgentModel) and cls.kind == kind
+    assert Planar2Arm.fixed_dof == 2 and DoubleIntegrator.fixed_dof is None
+    assert (Planar2Arm.controller, DoubleIntegrator.controller) == ("slotine-li", "remark3")
+
+
+def test_from_spec_reads_links_and_parameters():
+    arm_ = Planar2Arm.from_spec({"links": LINKS}, where="agents[0].model", agent=1)
+    np.testing.assert_array_equal(arm_.a, arm.minimal_parameters(**LINKS))
+    assert arm_.links == LINKS and not arm_.gravity and arm_.parameters.shape == (4,)
+    assert not arm_.a.flags.writeable
+    with_g = Planar2Arm.from_spec({"links": LINKS, "gravity": 9.81}, where="model", agent=1)
+    assert with_g.gravity and with_g.group_key == ("planar2", 6)
+    direct = Planar2Arm.from_spec({"a": arm_.a.tolist()}, where="model", agent=1)
+    assert direct == arm_ and hash(direct) == hash(arm_)
+    assert DoubleIntegrator.from_spec({}, where="model", agent=1) == DoubleIntegrator()
+    np.testing.assert_array_equal(DoubleIntegrator().parameters, [1.0])
+
+
+@pytest.mark.parametrize("spec, message", [
+    ({"links": {**LINKS, "m1": -1.0}}, "agents[3].model.links.m1 must be > 0, got -1.0"),
+    ({"links": {**LINKS, "m2": "heavy"}}, "agents[3].model.links.m2 must be a number"),
+    ({"links": {k: v for k, v in LINKS.items() if k != "I2"}}, "agents[3].model.links: missing 'I2'"),
+    ({"links": {**LINKS, "mass": 1.0}}, "agents[3].model.links: unknown key 'mass'"),
+    ({"links": LINKS, "a": [1, 1, 0, 0]}, "give either 'links' or 'a', not both"),
+    ({"a": [1.0, 0.5, 0.2]}, "agent 4: the minimal parameter vector a must have 4 entries"),
+    ({"a": [1.0, 0.5, 0.2, 0.1], "gravity": 9.81}, "needs a with 6 entries"),
+    ({"gravity": -1.0, "links": LINKS}, "agents[3].model.gravity must be >= 0"),
+    ({}, "needs 'links' (physical data) or 'a'"),
+])
+def test_bad_arm_entries_name_the_entry(spec, message):
+    with pytest.raises(ModelSpecError) as info:
+        Planar2Arm.from_spec(spec, where="agents[3].model", agent=4)
+    assert message in str(info.value)
+
+
+def test_double_integrator_refuses_gravity_and_dof_rules_are_per_kind():
+    DoubleIntegrator.from_spec({"gravity": 0.0}, where="model", agent=1)
+    with pytest.raises(ModelSpecError, match=r"model.gravity must be 0 for a double_integrator"):
+        DoubleIntegrator.from_spec({"gravity": 9.81}, where="model", agent=1)
+    with pytest.raises(ModelSpecError, match="dof = 3, but planar2 agents have dof 2"):
+        Planar2Arm.check_dof(3)
+    DoubleIntegrator.check_dof(7)
+
+
+def test_default_kind_follows_the_keys_a_kind_owns():
+    assert default_kind({"links": LINKS}) == "planar2"
+    assert default_kind({"a": [1, 1, 0, 0]}) == "planar2"
+    assert default_kind({}) == default_kind({"gravity": 0.0}) == "double_integrator"
+
+
+def test_standard_arms_are_slotine_and_li_scaled():
+    """Slotine & Li's textbook arm (m1 = 1, m2 = 2, l1 = 1, lc1 = 0.5, lc2 = 0.6, I1 = 0.12,
+    I2 = 0.25, delta = 30 deg): a1 = I1 + m1 lc1^2 + I2 + m2 (l1^2 + lc2^2) = 3.34 at f = 1."""
+    arms = standard_arms()
+    assert len(arms) == 6 and len({a.a.tobytes() for a in arms}) == 6
+    np.testing.assert_allclose(arms[0].a, [3.34, 0.97, 1.2 * math.cos(math.pi / 6), 1.2 * math.sin(math.pi / 6)],
+                               rtol=1e-14)
+    np.testing.assert_allclose(standard_arms((2.0,))[0].a[:2], 2 * np.array([3.34, 0.97]), rtol=1e-14)
+
+
+def _arms_and_states(seed, gravity=False):
+    rng = np.random.default_rng(seed)
+    models = [Planar2Arm.from_links(m1=1.0 + f, m2=0.5 + f, l1=0.7, lc1=0.3, lc2=0.35, I1=0.05 * (1 + f),
+                                    I2=0.03 * (1 + f), delta=0.0 if gravity else 0.4 * f,
+                                    gravity=9.81 if gravity else 0.0)
+              for f in rng.uniform(0, 1, 7)]
+    a = np.stack([mod.a for mod in models])
+    q, qd, z, zd, tau, s = (rng.normal(size=(7, 2)) for _ in range(6))
+    ahat = rng.normal(size=(7, a.shape[1]))
+    return models, a, q, qd, z, zd, tau, ahat, s
+
+
+@pytest.mark.parametrize("gravity", [False, True])
+def test_batched_arm_plant_matches_the_closed_forms(gravity):
+    """Coordinate-major kernels against simulation.arm (agent-major, written separately)."""
+    models, a, q, qd, z, zd, tau, ahat, s = _arms_and_states(3, gravity)
+    plant = Planar2Arm.plant(models, 2)
+    np.testing.assert_allclose(plant.acceleration(q.T, qd.T, tau.T).T, arm.forward_dynamics(q, qd, tau, a),
+                               rtol=1e-12, atol=1e-12)
+    y = arm.regressor(q, qd, z, zd, p=a.shape[1])                 # (N, 2, p)
+    ya, yts = plant.regressor_products(q.T, qd.T, z.T, zd.T, ahat.T, s.T)
+    np.testing.assert_allclose(ya.T, np.einsum("nij,nj->ni", y, ahat), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(yts.T, np.einsum("nij,ni->nj", y, s), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(plant.regressor(q.T, qd.T, z.T, zd.T), np.transpose(y, (1, 2, 0)), rtol=0, atol=0)
+    np.testing.assert_allclose(plant.smallest_inertia(), arm.smallest_inertia_eigenvalue(a), rtol=0)
+    sub = plant.subset(np.array([4, 1]))
+    np.testing.assert_allclose(sub.acceleration(q[[4, 1]].T, qd[[4, 1]].T, tau[[4, 1]].T).T,
+                               arm.forward_dynamics(q[[4, 1]], qd[[4, 1]], tau[[4, 1]], a[[4, 1]]), rtol=1e-12)
+
+
+def test_held_step_is_classical_rk4_against_dop853():
+    """One sample of the zero-order hold: RK4 with `substeps` steps has error O(h^5) per step.
+    Against DOP853 (rtol 1e-13) the error of 1 and of 2 substeps must fall by about 2^4."""
+    models, a, q, qd, _, _, tau, _, _ = _arms_and_states(5)
+    plant = Planar2Arm.plant(models, 2)
+    h = 0.05
+
+    def f(_, y):
+        yy = y.reshape(4, -1)
+        return np.r_[yy[2:], plant.acceleration(yy[:2], yy[2:], tau.T)].ravel()
+
+    y0 = np.r_[q.T, qd.T]
+    exact = solve_ivp(f, (0, h), y0.ravel(), method="DOP853", rtol=1e-13, atol=1e-15).y[:, -1].reshape(4, -1)
+    errs = []
+    for substeps in (1, 2):
+        y = y0.copy()
+        plant.held_step(y, tau.T, h, substeps)
+        errs.append(np.abs(y - exact).max())
+    # local error of RK4 over h: C h^5 for one step, 2 C (h/2)^5 = C h^5 / 16 for two
+    assert 10 < errs[0] / errs[1] < 40, errs
+    # a strided view into a larger state (one group of a mixed batch) is advanced in place
+    big = np.zeros((6, 9))
+    big[:4, 1:8] = y0
+    view = big[:4, 1:8]
+    assert not view.flags.c_contiguous
+    plant.held_step(view, tau.T, h, 1)
+    y1 = y0.copy()
+    plant.held_step(y1, tau.T, h, 1)
+    np.testing.assert_array_equal(big[:4, 1:8], y1)
+    assert not big[:, [0, 8]].any()
+
+
+def test_double_integrator_held_step_is_exact():
+    """q̈ = τ constant: q(h) = q + h q̇ + h^2 τ / 2, q̇(h) = q̇ + h τ (closed form)."""
+    plant = DoubleIntegrator.plant([DoubleIntegrator()] * 3, 2)
+    rng = np.random.default_rng(2)
+    q, qd, tau = (rng.normal(size=(2, 3)) for _ in range(3))
+    y = np.r_[q, qd]
+    plant.held_step(y, tau, 0.3, 4)
+    np.testing.assert_allclose(y, np.r_[q + 0.3 * qd + 0.045 * tau, qd + 0.3 * tau], rtol=1e-15)
+    ya, yts = plant.regressor_products(q, qd, q, tau, np.ones((1, 3)), qd)
+    np.testing.assert_allclose(ya, tau)                              # Y(ζ̇) a = ζ̇ with a = [1]
+    np.testing.assert_allclose(yts, (tau * qd).sum(axis=0)[None, :])

@@ -1,0 +1,160 @@
+"""simulation.simulate end to end: the paper scenarios, batches (also of mixed agent kinds),
+histories, divergence detection relative to the run's own scale, and option validation."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from _scenarios import VBAR_PAPER, di_ring_scenario
+from delaycons.analysis.graph import check_network
+from delaycons.analysis.network import Network, make_leader
+from delaycons.reports.load import builtin_path, load_scenario
+from delaycons.reports.verify import compare
+from delaycons.simulation import (ControllerSettings, DoubleIntegrator, Planar2Arm, Scenario, SimulationDiverged,
+                                  simulate, standard_arms)
+from delaycons.simulation.integrate import DIVERGENCE_FACTOR, default_divergence_bound
+
+
+@pytest.mark.parametrize("name", ["paper-leaderless", "paper-leader"])
+def test_paper_scenarios(name):
+    """Section V as shipped: 40 s, 5 ms sampled, K = 40 I, Gamma = 2 I, â(0) = 0, six arms."""
+    sc = load_scenario(builtin_path(name))
+    r = simulate(sc)
+    cmp = compare(r, sc, check_network(sc.network, sc.qdot0))
+    assert r.t[-1] == pytest.approx(40.0) and r.ahat is not None and r.ahat.shape[2] == 4
+    if name == "paper-leaderless":
+        np.testing.assert_allclose(cmp.vbar_predicted, VBAR_PAPER, rtol=1e-12)
+        assert np.abs(r.v[-1] - VBAR_PAPER).max() < 1e-5  # observer (eq. 4) at v̄ of eq. (5)
+        # issue 4's targets at the end of the run
+        assert cmp.velocity_error < 1e-3 and cmp.position_spread < 1e-2
+        assert cmp.leader_tracking_error is None and r.leader_q is None
+    else:
+        np.testing.assert_allclose(cmp.vbar_predicted, [1.5, 2.0])
+        assert cmp.leader_tracking_error < 1e-2
+        np.testing.assert_allclose(r.leader_q[-1], [0.5 + 1.5 * 40.0, 0.5 + 2.0 * 40.0], rtol=1e-15)
+
+
+def test_batch_equals_separate_runs():
+    a = di_ring_scenario(mode="sampled", h=0.01, duration=2.0)
+    b = load_scenario(builtin_path("paper-leader"))
+    b = dataclasses.replace(b, models=tuple(DoubleIntegrator() for _ in range(6)))
+    b = dataclasses.replace(b, simulation=dataclasses.replace(b.simulation, duration=2.0, sample_period=0.01))
+    ra, rb = simulate([a, b])
+    sa, sb = simulate(a), simulate(b)
+    np.testing.assert_array_equal(ra.q, sa.q)
+    np.testing.assert_allclose(rb.q, sb.q, rtol=0, atol=1e-14)  # product order may differ
+    assert rb.leader_q is not None and ra.leader_q is None
+
+
+def _relabelled(sc, perm):
+    """The same scenario with agent i renamed perm[i] (0-based positions)."""
+    net = sc.network
+    inv = np.argsort(perm)
+    lead = net.leader
+    if lead is not None:
+        lead = make_leader(lead.position, lead.velocity, perm[lead.to] + 1, lead.w, lead.b, lead.delay)
+    relabelled = Network.from_arrays(net.n, perm[net.to] + 1, perm[net.frm] + 1, net.w, net.b, net.delay,
+                                     dof=net.dof, leader=lead)
+    return dataclasses.replace(sc, network=relabelled, models=tuple(sc.models[i] for i in inv),
+                               q0=sc.q0[inv], qdot0=sc.qdot0[inv])
+
+
+@pytest.mark.parametrize("mode", ["sampled", "continuous"])
+def test_mixed_kinds_run_as_groups_whatever_the_labels(mode):
+    """Arms and double integrators interleaved in one network with a leader: the simulator stores
+    each kind as one contiguous group, so the run must not depend on how agents are labelled
+    (relabelled so the kinds alternate differently, or batched behind another scenario); the
+    double integrators follow q̈ = τ and adapt nothing, the arms adapt."""
+    base = load_scenario(builtin_path("paper-leader"))
+    base = dataclasses.replace(base, simulation=dataclasses.replace(base.simulation, duration=3.0, mode=mode))
+    arms = standard_arms()
+    mixed = dataclasses.replace(base, models=tuple(arms[i] if i % 2 else DoubleIntegrator() for i in range(6)))
+    r = simulate(mixed)
+    perm = np.array([3, 0, 5, 1, 4, 2])
+    rp = simulate(_relabelled(mixed, perm))
+    np.testing.assert_allclose(rp.q[:, perm], r.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rp.tau[:, perm], r.tau, rtol=0, atol=1e-9)
+    _, r2 = simulate([dataclasses.replace(base, models=arms), mixed])
+    np.testing.assert_allclose(r2.q, r.q, rtol=0, atol=1e-13)
+    assert r.ahat.shape[2] == 4 and not r.ahat[:, ::2].any() and r.ahat[-1, 1::2].any()
+    if mode == "sampled":
+        # a double integrator under a held torque: q(t + h) = q + h q̇ + h^2 τ / 2 (closed form)
+        h = r.settings.step
+        di = slice(0, None, 2)
+        np.testing.assert_allclose(r.q[1, di], r.q[0, di] + h * r.qdot[0, di] + 0.5 * h * h * r.tau[0, di],
+                                   rtol=1e-14, atol=1e-15)
+
+
+def test_divergence_named_for_negative_gain():
+    sc = dataclasses.replace(di_ring_scenario(mode="sampled", h=0.01, duration=20.0),
+                             controller=ControllerSettings(k=-5.0))
+    with pytest.raises(SimulationDiverged) as info:
+        simulate(sc)
+    err = info.value
+    assert err.quantity in ("q", "qdot", "v", "tau") and 1 <= err.agent <= 4 and 0 < err.t <= 20.0
+    assert "agent" in str(err) and "negative rate k = -5" in str(err)
+
+
+def test_divergence_bound_is_relative_to_the_run():
+    """Initial states of 1e9 are valid: the bound scales with them (and with the distance the
+    agents travel), so the run does not stop at t = 0; the same run scaled down matches."""
+    sc = di_ring_scenario(mode="sampled", h=0.01, duration=2.0)
+    big = dataclasses.replace(sc, q0=sc.q0 * 1e9, qdot0=sc.qdot0 * 1e9)
+    r_big, r = simulate(big), simulate(sc)
+    np.testing.assert_allclose(r_big.q / 1e9, r.q, rtol=1e-12, atol=1e-12)   # the loop is linear
+    bound = r_big.settings.divergence_bound
+    assert bound == default_divergence_bound([big], 2.0) >= DIVERGENCE_FACTOR * 1e9 * np.abs(sc.qdot0).max() * 2
+    assert simulate(sc, divergence_bound=1e3).settings.divergence_bound == 1e3
+    with pytest.raises(SimulationDiverged):
+        simulate(sc, divergence_bound=0.5)                               # |q0| = 1.0 > 0.5 at t = 0
+    with pytest.raises(ValueError, match="divergence_bound"):
+        simulate(sc, divergence_bound=float("nan"))
+
+
+def test_constant_history_vbar_and_progress_bar(capsys):
+    """With history="constant" the observer conserves eq. (5)'s quantity including the history's
+    integral sum gamma_i b_ij T_ij v_j(0); the run lands on that value (roots, to roundoff)."""
+    sc = di_ring_scenario(mode="sampled", h=0.01, duration=40.0)
+    sc = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation, history="constant"))
+    r = simulate(sc, progress=True)
+    check = check_network(sc.network, sc.qdot0)
+    cmp = compare(r, sc, check)
+    assert r.settings.history == "constant"
+    assert np.abs(r.v[-1] - cmp.vbar_predicted).max() < 1e-9
+    zero_sc = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation, history="zero"))
+    zero = compare(simulate(zero_sc), zero_sc, check)
+    assert np.abs(zero.vbar_predicted - cmp.vbar_predicted).max() > 1e-2  # the option changes the answer
+    assert "simulate" in capsys.readouterr().err
+
+
+def test_options_are_validated():
+    sc = di_ring_scenario(mode="sampled", h=0.01, duration=1.0)
+    for kwargs, message in (({"mode": "fast"}, "mode must be one of"), ({"sample_period": -1.0}, "sample_period"),
+                            ({"duration": float("inf")}, "duration"), ({"substeps": 0}, "substeps"),
+                            ({"record_every": 1.5}, "record_every"), ({"protocol": "olfati"}, "protocol")):
+        with pytest.raises(ValueError, match=message):
+            simulate(sc, **kwargs)
+    with pytest.raises(TypeError):
+        simulate([])
+    with pytest.raises(ValueError, match="different mode"):
+        simulate([sc, dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation, mode="continuous"))])
+    with pytest.raises(ValueError, match="one AgentModel per agent"):
+        Scenario(network=sc.network, models=(DoubleIntegrator(),), q0=sc.q0, qdot0=sc.qdot0)
+    net = sc.network
+    dof1 = Network.from_arrays(net.n, net.to + 1, net.frm + 1, net.w, net.b, net.delay, dof=1)
+    arm_on_a_line = dataclasses.replace(sc, network=dof1, q0=sc.q0[:, :1], qdot0=sc.qdot0[:, :1],
+                                        models=(Planar2Arm.from_parameters([3.0, 1.0, 0.5, 0.0]),) + sc.models[1:])
+    with pytest.raises(ValueError, match="dof = 1, but planar2 agents have dof 2"):
+        simulate(arm_on_a_line)
+
+
+def test_recording_and_frozen_outputs():
+    sc = di_ring_scenario(mode="sampled", h=0.01, duration=1.0)
+    r = simulate(sc, record_every=7)
+    np.testing.assert_allclose(r.t, np.r_[np.arange(0, 101, 7), 100] * 0.01, rtol=1e-15)
+    assert r.settings.record_every == 7 and r.statistics.steps == 100 and r.statistics.rhs_evaluations == 101
+    for arr in (r.t, r.q, r.qdot, r.v, r.tau):
+        assert not arr.flags.writeable
+    np.testing.assert_array_equal(r.q[0], sc.q0)
+    np.testing.assert_array_equal(r.v[0], sc.qdot0)                       # v_i(0) = q̇_i(0) (eq. 4)
+    assert not sc.q0.flags.writeable
