@@ -243,9 +243,10 @@ class ConstantDelayLines(DelayLines):
         exact = all(bool(np.all(g.theta == 0.0)) for g in self._reads)
         self.interpolation = "exact" if exact else ("cubic Hermite" if self.hermite else "linear")
         # ring buffer of the transmitted signals (and one-sided derivatives) at grid points,
-        # slot (k mod slots) holding columns [slot N, (slot + 1) N); slots not yet written hold
-        # z(0), a finite value every read multiplies by zero weight
-        self.values = np.tile(init, (1, self.slots))
+        # agent-major so that a link's read is one contiguous row: slot (k mod slots) holds rows
+        # [slot N, (slot + 1) N); slots not yet written hold z(0), a finite value every read
+        # multiplies by zero weight
+        self.values = np.tile(init.T, (self.slots, 1))
         self.dright = np.zeros_like(self.values) if self.hermite else None
         self.dleft = np.zeros_like(self.values) if self.hermite else None
         self._leader = self._leader_terms()
@@ -270,19 +271,32 @@ class ConstantDelayLines(DelayLines):
         agents = links.frm if source == "sender" else links.to
         rows = np.concatenate([np.arange(s.signal_rows.start, s.signal_rows.stop) for s in specs])
         weights = np.concatenate([np.tile(links.weights(s.weight), (s.signal_rows.stop - s.signal_rows.start, 1))
-                                  for s in specs])
-        hist = np.where(self._constant[agents][None, :], init[rows][:, agents], 0.0)
+                                  for s in specs]).T
+        hist = np.where(self._constant[agents][:, None], init[rows][:, agents].T, 0.0)
         whole = np.floor(self.lag).astype(np.int64)
         e = links.to.size
+        # link -> receiver sums with the weights folded in: one product per run of sums that
+        # share a weight (the paper's: w for q and q̇, b for v)
+        blocks, start = [], 0
+        for s in specs:
+            width = s.signal_rows.stop - s.signal_rows.start
+            if blocks and blocks[-1][0] == s.weight:
+                blocks[-1][1] = slice(blocks[-1][1].start, start + width)
+            else:
+                blocks.append([s.weight, slice(start, start + width)])
+            start += width
         if self.n * e <= DENSE_LIMIT:
-            gather = np.zeros((e, self.n))
-            gather[np.arange(e), links.to] = 1.0
+            # small networks: numpy's per-call cost dominates, so one weighting and one product
+            g = np.zeros((e, self.n))
+            g[np.arange(e), links.to] = 1.0
+            gathers = [(None, g)]
         else:
-            gather = sp.csr_matrix((np.ones(e), (links.to, np.arange(e))), shape=(self.n, e))
+            gathers = [(cols, sp.csr_matrix((links.weights(weight), (links.to, np.arange(e))), shape=(self.n, e)))
+                       for weight, cols in blocks]
         identity = bool(np.array_equal(rows, np.arange(self.ncols)))
         return _ReadGroup(source=source, out_index=idx, agents=agents, rows=None if identity else rows,
                           weights=weights, history=hist, whole=whole, theta=self.lag - whole, lag=self.lag,
-                          gather=gather, by_receiver=np.argsort(links.to, kind="stable"),
+                          gathers=gathers, by_receiver=np.argsort(links.to, kind="stable"),
                           indptr=np.concatenate([[0], np.cumsum(np.bincount(links.to, minlength=self.n))]))
 
     def _leader_terms(self):
@@ -312,11 +326,11 @@ class ConstantDelayLines(DelayLines):
 
     # ------------------------------------------------------------------ storing
     def record(self, k, z, dz_right=None, dz_left=None):
-        cols = slice((k % self.slots) * self.n, (k % self.slots + 1) * self.n)
-        self.values[:, cols] = z
+        rows = slice((k % self.slots) * self.n, (k % self.slots + 1) * self.n)
+        self.values[rows] = z.T
         if self.hermite:
-            self.dright[:, cols] = dz_right
-            self.dleft[:, cols] = dz_right if dz_left is None else dz_left
+            self.dright[rows] = dz_right.T
+            self.dleft[rows] = (dz_right if dz_left is None else dz_left).T
 
     def plan_nodes(self, agents: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Declare extra stored points of the senders' trajectories (continuous mode): agent
@@ -349,16 +363,16 @@ class ConstantDelayLines(DelayLines):
         # reads can land in an interval with points until the longest lag has passed the last one
         self._node_phase_end = horizon + int(np.ceil(self.max_lag)) + 1
         self._nodes = _Nodes(table=table, frac=pad_frac, ids=pad_id, counts=counts,
-                             values=np.zeros((self.ncols, count)), dleft=np.zeros((self.ncols, count)),
-                             dright=np.zeros((self.ncols, count)), last_interval=horizon - 1)
+                             values=np.zeros((count, self.ncols)), dleft=np.zeros((count, self.ncols)),
+                             dright=np.zeros((count, self.ncols)), last_interval=horizon - 1)
         return np.arange(count, dtype=np.int64)
 
     def record_nodes(self, ids: np.ndarray, z: np.ndarray, dz_left: np.ndarray, dz_right: np.ndarray) -> None:
         """Store extra points declared by :meth:`plan_nodes`: values and one-sided derivatives (c, R)."""
         nodes = self._nodes
-        nodes.values[:, ids] = z
-        nodes.dleft[:, ids] = dz_left
-        nodes.dright[:, ids] = dz_right
+        nodes.values[ids] = z.T
+        nodes.dleft[ids] = dz_left.T
+        nodes.dright[ids] = dz_right.T
 
     # ------------------------------------------------------------------ reading at stage times
     def _stage_plan(self, group, c: float):
@@ -377,44 +391,41 @@ class ConstantDelayLines(DelayLines):
         if np.all(s == 1.0):
             wts = None                                   # every read is a stored point
         elif self.hermite:
-            h00, h10, h01, h11 = hermite_weights(s)
+            h00, h10, h01, h11 = hermite_weights(s[:, None])
             wts = (h00, self.step * h10, h01, self.step * h11)
         else:
-            wts = (1.0 - s, s)
+            wts = (1.0 - s[:, None], s[:, None])
         plan = (base_left, base_right, wts, left)
         self._plans[key] = plan
         return plan
 
     def _delayed(self, group, k: int, c: float, left_side: bool) -> np.ndarray:
-        """(signal rows, E) the signals every link delivers at t_k + c h."""
+        """(E, signal rows) the signals every link delivers at t_k + c h (agent-major)."""
         base_left, base_right, wts, left = self._stage_plan(group, c)
-        size = self.slots * self.n
         shift = (k % self.slots) * self.n
-        ir = base_right + shift
-        ir %= size
+        ir = base_right + shift                     # take(mode="wrap") does the ring's modulo
         vals = self.values
         if wts is None:
-            out = np.take(vals, ir, axis=1)
+            out = np.take(vals, ir, axis=0, mode="wrap")
         else:
             il = base_left + shift
-            il %= size
-            out = np.take(vals, il, axis=1)
+            out = np.take(vals, il, axis=0, mode="wrap")
             out *= wts[0]
             if self.hermite:
-                out += wts[1] * np.take(self.dright, il, axis=1)
-                out += wts[2] * np.take(vals, ir, axis=1)
-                out += wts[3] * np.take(self.dleft, ir, axis=1)
+                out += wts[1] * np.take(self.dright, il, axis=0, mode="wrap")
+                out += wts[2] * np.take(vals, ir, axis=0, mode="wrap")
+                out += wts[3] * np.take(self.dleft, ir, axis=0, mode="wrap")
             else:
-                out += wts[1] * np.take(vals, ir, axis=1)
+                out += wts[1] * np.take(vals, ir, axis=0, mode="wrap")
         if group.rows is not None:
-            out = out[group.rows]
+            out = out[:, group.rows]
         t = k + c
         early = None
         if t <= self.max_lag:
             # before t = T_ij a link delivers its history; exactly at T_ij, the side asked for
             early = (t < group.lag) | ((t == group.lag) & left_side)
             if early.any():
-                out = np.where(early, group.history, out)
+                out = np.where(early[:, None], group.history, out)
         if k <= self._node_phase_end:
             # reads between two grid points with an extra point of the sender between them
             interval = left + k
@@ -426,25 +437,25 @@ class ConstantDelayLines(DelayLines):
             if e.size:
                 e = e[nodes.table[group.agents[e], interval[e]] >= 0]
                 if e.size:
-                    out[:, e] = self._general(group, e, t - group.lag[e], left_side)
+                    out[e] = self._general(group, e, t - group.lag[e], left_side)
         return out
 
     def sums(self, k, c, *, side="right"):
         left_side = side == "left"
         if self._direct:
             group = self._reads[0]
-            out = _gather_sum(group, group.weights * self._delayed(group, k, c, left_side))
+            out = _gather_sum(group, self._delayed(group, k, c, left_side))
         else:
             out = np.zeros((self.width, self.n))
             for group in self._reads:
-                group.scatter(out, _gather_sum(group, group.weights * self._delayed(group, k, c, left_side)), self.m)
+                group.scatter(out, _gather_sum(group, self._delayed(group, k, c, left_side)), self.m)
         if self._leader is not None:
             self._leader.add(out, k + c, self.step, left_side)
         return out
 
     # ------------------------------------------------------------------ reading at any time
     def _general(self, group, e: np.ndarray, s: np.ndarray, left_side: bool) -> np.ndarray:
-        """(signal rows, len(e)) delayed values of links ``e`` at sender times ``s`` (steps, >= 0):
+        """(len(e), signal rows) delayed values of links ``e`` at sender times ``s`` (steps, >= 0):
         one-sided Hermite (or linear) interpolation on the piece of the sender's trajectory
         holding each point (grid points and extra stored points)."""
         agents = group.agents[e]
@@ -454,9 +465,9 @@ class ConstantDelayLines(DelayLines):
         lo_frac, hi_frac = np.zeros(e.size), np.ones(e.size)
         lo_col = ((interval % self.slots) * self.n + agents) % size
         hi_col = (((interval + 1) % self.slots) * self.n + agents) % size
-        lo_val, hi_val = self.values[:, lo_col], self.values[:, hi_col]
-        lo_der = self.dright[:, lo_col] if self.hermite else None
-        hi_der = self.dleft[:, hi_col] if self.hermite else None
+        lo_val, hi_val = self.values[lo_col], self.values[hi_col]
+        lo_der = self.dright[lo_col] if self.hermite else None
+        hi_der = self.dleft[hi_col] if self.hermite else None
         nodes = self._nodes
         if nodes is not None:
             inside = (interval >= 0) & (interval <= nodes.last_interval)
@@ -474,19 +485,19 @@ class ConstantDelayLines(DelayLines):
                     sel, kl, cl = has[use_lo], kk[use_lo], count[use_lo] - 1
                     ids = nodes.ids[kl, cl]
                     lo_frac[sel] = nodes.frac[kl, cl]
-                    lo_val[:, sel] = nodes.values[:, ids]
+                    lo_val[sel] = nodes.values[ids]
                     if self.hermite:
-                        lo_der[:, sel] = nodes.dright[:, ids]
+                        lo_der[sel] = nodes.dright[ids]
                 use_hi = count < nodes.counts[kk]
                 if use_hi.any():
                     sel, kh, ch = has[use_hi], kk[use_hi], count[use_hi]
                     ids = nodes.ids[kh, ch]
                     hi_frac[sel] = nodes.frac[kh, ch]
-                    hi_val[:, sel] = nodes.values[:, ids]
+                    hi_val[sel] = nodes.values[ids]
                     if self.hermite:
-                        hi_der[:, sel] = nodes.dleft[:, ids]
-        length = hi_frac - lo_frac
-        u = (frac - lo_frac) / length
+                        hi_der[sel] = nodes.dleft[ids]
+        length = (hi_frac - lo_frac)[:, None]
+        u = (frac[:, None] - lo_frac[:, None]) / length
         if self.hermite:
             h00, h10, h01, h11 = hermite_weights(u)
             hl = self.step * length
@@ -494,7 +505,7 @@ class ConstantDelayLines(DelayLines):
         else:
             out = (1.0 - u) * lo_val + u * hi_val
         if group.rows is not None:
-            out = out[group.rows]
+            out = out[:, group.rows]
         return out
 
     def sums_at(self, agents, tau, *, side):
@@ -511,13 +522,13 @@ class ConstantDelayLines(DelayLines):
             e = group.by_receiver[np.repeat(group.indptr[agents], counts) + offs]
             s = tau[pos] - group.lag[e]
             early = (s < 0) | ((s == 0) & left_side)
-            vals = np.where(early, group.history[:, e], 0.0)
+            vals = np.where(early[:, None], group.history[e], 0.0)
             late = np.flatnonzero(~early)
             if late.size:
-                vals[:, late] = self._general(group, e[late], s[late], left_side)
-            part = np.zeros((vals.shape[0], agents.size))
-            np.add.at(part.T, pos, (group.weights[:, e] * vals).T)
-            group.scatter(out, part, self.m)
+                vals[late] = self._general(group, e[late], s[late], left_side)
+            part = np.zeros((agents.size, vals.shape[1]))
+            np.add.at(part, pos, group.weights[e] * vals)
+            group.scatter(out, part.T, self.m)
         if self._leader is not None:
             self._leader.add_at(out, agents, tau, self.step, left_side)
         return out
@@ -557,11 +568,17 @@ class ConstantDelayLines(DelayLines):
         return agents[keep], tau[keep], order[keep]
 
 
-def _gather_sum(group, contrib: np.ndarray) -> np.ndarray:
-    """(rows, N) sum over each receiver's links of ``contrib`` (rows, E)."""
-    if isinstance(group.gather, np.ndarray):
-        return contrib @ group.gather
-    return np.ascontiguousarray((group.gather @ contrib.T).T)
+def _gather_sum(group, delayed: np.ndarray) -> np.ndarray:
+    """(rows, N) every receiver's weighted sum over its links of ``delayed`` (E, rows)."""
+    if len(group.gathers) == 1:
+        (cols, g), = group.gathers
+        if cols is None:                          # dense: weights not folded in
+            return (group.weights * delayed).T @ g
+        return np.ascontiguousarray((g @ delayed).T)
+    out = np.empty((delayed.shape[1], group.indptr.size - 1))
+    for cols, g in group.gathers:
+        out[cols] = delayed[:, cols].T @ g if isinstance(g, np.ndarray) else (g @ delayed[:, cols]).T
+    return out
 
 
 def _unique_times(agents: np.ndarray, tau: np.ndarray, horizon: float, tol: float):
@@ -585,12 +602,13 @@ class _ReadGroup:
     out_index: list               # which of the protocol's sums these are
     agents: np.ndarray            # (E,) the agent whose signal each link reads
     rows: np.ndarray | None       # transmitted rows the sums read (None: all, in order)
-    weights: np.ndarray           # (rows, E) x_ij of each sum row
-    history: np.ndarray           # (rows, E) what a link delivers before T_ij
+    weights: np.ndarray           # (E, rows) x_ij of each sum row
+    history: np.ndarray           # (E, rows) what a link delivers before T_ij
     whole: np.ndarray             # (E,) floor(T / h)
     theta: np.ndarray             # (E,) T / h - floor(T / h)
     lag: np.ndarray               # (E,) T / h
-    gather: object                # (E, N) dense or (N, E) sparse: link -> receiver
+    gathers: list                 # (rows, link -> receiver matrix): dense (E, N) unweighted (rows None), or
+                                  # sparse (N, E) with the weights folded in, one per run of sums
     by_receiver: np.ndarray       # links sorted by receiver
     indptr: np.ndarray            # (N + 1,) each receiver's range in by_receiver
 
@@ -651,7 +669,7 @@ class _Nodes:
     frac: np.ndarray              # (keys, width) positions in the interval, sorted, inf-padded
     ids: np.ndarray               # (keys, width) point ids, -1 padding
     counts: np.ndarray            # (keys,) points per key
-    values: np.ndarray            # (c, points)
+    values: np.ndarray            # (points, c)
     dleft: np.ndarray
     dright: np.ndarray
     last_interval: int

@@ -118,42 +118,48 @@ class _Planar2Plant(Plant):
         self.gravity = self.p == 6
         if self.gravity:
             self.a5, self.a6 = a[:, 4].copy(), a[:, 5].copy()
+        # scratch rows reused by every evaluation (no allocation in the inner loop); their row
+        # views are made once, as a view costs about a quarter of a small array operation
+        self._scratch = tuple(np.empty((8, self.n)))
         self._work = None
+        self._reg = None
 
     def _accel(self, q1, q2, u1, u2, t1, t2, out1, out2) -> None:
         """q̈ of every arm from contiguous rows q1, q2, q̇1 = u1, q̇2 = u2, τ1, τ2 into out1, out2."""
-        c, sn = np.cos(q2), np.sin(q2)
+        big_a, e, r1, r2, m12, det, tmp, c = self._scratch
+        np.cos(q2, out=c)
+        np.sin(q2, out=e)
         if self.offset:
-            big_a = self.a3 * c + self.a4 * sn
-            e = self.a3 * sn - self.a4 * c
+            np.multiply(self.a3, c, out=big_a)
+            big_a += np.multiply(self.a4, e, out=tmp)
+            np.multiply(self.a3, e, out=e)
+            e -= np.multiply(self.a4, c, out=tmp)
         else:
-            big_a = c
-            big_a *= self.a3
-            e = sn
+            np.multiply(self.a3, c, out=big_a)
             e *= self.a3
-        r1 = u1 + u1
+        np.add(u1, u1, out=r1)
         r1 += u2
         r1 *= u2
         r1 *= e
         r1 += t1                                   # τ1 - (C q̇)_1
-        r2 = u1 * u1
+        np.multiply(u1, u1, out=r2)
         r2 *= e
         np.subtract(t2, r2, out=r2)                # τ2 - (C q̇)_2
         if self.gravity:
             g12 = self.a6 * np.cos(q1 + q2)
             r1 -= self.a5 * np.cos(q1) + g12
             r2 -= g12
-        m12 = big_a + self.a2
-        inv = big_a * big_a
-        np.subtract(self.det0, inv, out=inv)       # det M
-        n1 = self.a2 * r1
-        n1 -= m12 * r2
-        np.divide(n1, inv, out=out1)
+        np.add(big_a, self.a2, out=m12)
+        np.multiply(big_a, big_a, out=det)
+        np.subtract(self.det0, det, out=det)       # det M
+        np.multiply(self.a2, r1, out=tmp)
+        tmp -= np.multiply(m12, r2, out=c)
+        np.divide(tmp, det, out=out1)
         big_a += big_a
         big_a += self.a1                           # M11
         big_a *= r2
-        big_a -= m12 * r1
-        np.divide(big_a, inv, out=out2)
+        big_a -= np.multiply(m12, r1, out=c)
+        np.divide(big_a, det, out=out2)
 
     def acceleration(self, q, qdot, tau):
         out = np.empty((2, q.shape[1]))
@@ -170,20 +176,18 @@ class _Planar2Plant(Plant):
         hs = h / substeps
         z = y if y.flags.c_contiguous else np.array(y)
         t = tau if tau.flags.c_contiguous else np.array(tau)
-        if self._work is None or self._work.shape[1:] != z.shape:
-            self._work = np.empty((5,) + z.shape)
+        if self._work is None:
+            self._work = np.empty((5, 4, self.n))
         k1, k2, k3, k4, st = self._work
+        t1, t2 = t[0], t[1]
+        accel = self._accel
         for _ in range(substeps):
-            self.rate(z, t, k1)
-            np.multiply(k1, 0.5 * hs, out=st)
-            st += z
-            self.rate(st, t, k2)
-            np.multiply(k2, 0.5 * hs, out=st)
-            st += z
-            self.rate(st, t, k3)
-            np.multiply(k3, hs, out=st)
-            st += z
-            self.rate(st, t, k4)
+            for src, dst, scale in ((z, k1, 0.5 * hs), (st, k2, 0.5 * hs), (st, k3, hs), (st, k4, None)):
+                dst[:2] = src[2:]
+                accel(src[0], src[1], src[2], src[3], t1, t2, dst[2], dst[3])
+                if scale is not None:
+                    np.multiply(dst, scale, out=st)
+                    st += z
             k2 += k3
             k2 *= 2.0
             k2 += k1
@@ -200,38 +204,43 @@ class _Planar2Plant(Plant):
         # Y's columns (eq. 3, arm.regressor): row 1 [ζ̇1, ζ̇2, Re w1, Im w1 (, cos q1, cos q12)],
         # row 2 [0, ζ̇1 + ζ̇2, Re w2, Im w2 (, 0, cos q12)], with w = (x + i y) e^{i q2} for
         # x = [2 ζ̇1 + ζ̇2, ζ̇1] and y = [q̇2 ζ1 + (q̇1 + q̇2) ζ2, -q̇1 ζ1]: both rows at once
-        n = q.shape[1]
-        c, sn = np.cos(q[1]), np.sin(q[1])
+        if self._reg is None:
+            n = self.n
+            self._reg = (np.empty((2, 2, n)), np.empty((2, n)), np.empty((2, n)), np.empty((2, n)),
+                         np.empty((3, n)))
+        xy, wr, wi, tmp2, rows = self._reg
+        c, sn, zsum = rows
+        np.cos(q[1], out=c)
+        np.sin(q[1], out=sn)
         zd1, zd2 = zeta_dot[0], zeta_dot[1]
-        xy = np.empty((2, 2, n))
         x, y = xy
         np.add(zd1, zd1, out=x[0])
         x[0] += zd2
         x[1] = zd1
         np.add(qdot[0], qdot[1], out=y[0])
         y[0] *= zeta[1]
-        y[0] += qdot[1] * zeta[0]
+        y[0] += np.multiply(qdot[1], zeta[0], out=zsum)
         np.multiply(qdot[0], zeta[0], out=y[1])
         np.negative(y[1], out=y[1])
-        wr = c * x
-        wr -= sn * y                                # [Re w1, Re w2]
-        wi = sn * x
-        wi += c * y                                 # [Im w1, Im w2]
-        zsum = zd1 + zd2
+        np.multiply(c, x, out=wr)
+        wr -= np.multiply(sn, y, out=tmp2)            # [Re w1, Re w2]
+        np.multiply(sn, x, out=wi)
+        wi += np.multiply(c, y, out=tmp2)             # [Im w1, Im w2]
+        np.add(zd1, zd2, out=zsum)
         ya = ahat[2] * wr
-        ya += ahat[3] * wi
-        ya[0] += ahat[0] * zd1
-        ya[0] += ahat[1] * zd2
-        ya[1] += ahat[1] * zsum
+        ya += np.multiply(ahat[3], wi, out=tmp2)
+        ya[0] += np.multiply(ahat[0], zd1, out=c)
+        ya[0] += np.multiply(ahat[1], zd2, out=c)
+        ya[1] += np.multiply(ahat[1], zsum, out=c)
         s1, s2 = s[0], s[1]
-        yts = np.empty((self.p, n))
+        yts = np.empty((self.p, q.shape[1]))
         np.multiply(s1, zd1, out=yts[0])
         np.multiply(s1, zd2, out=yts[1])
-        yts[1] += s2 * zsum
+        yts[1] += np.multiply(s2, zsum, out=c)
         np.multiply(s1, wr[0], out=yts[2])
-        yts[2] += s2 * wr[1]
+        yts[2] += np.multiply(s2, wr[1], out=c)
         np.multiply(s1, wi[0], out=yts[3])
-        yts[3] += s2 * wi[1]
+        yts[3] += np.multiply(s2, wi[1], out=c)
         if self.gravity:
             c1, c12 = np.cos(q[0]), np.cos(q[0] + q[1])
             ya[0] += ahat[4] * c1 + ahat[5] * c12

@@ -167,3 +167,28 @@ def test_hermite_basis():
     h00, h10, h01, h11 = hermite_weights(s)
     np.testing.assert_allclose(h00 + h01, 1.0)
     assert (h00[0], h01[-1], h10[0], h11[-1]) == (1.0, 1.0, 0.0, 0.0)
+
+
+def test_sparse_and_dense_sums_agree(monkeypatch):
+    """Large networks sum with sparse matrices (weights folded in), small ones with a dense
+    product: the same run both ways, to roundoff."""
+    import delaycons.simulation.links as links_mod
+    from delaycons.simulation import DoubleIntegrator, Scenario, SimulationSettings, simulate
+    rng = np.random.default_rng(4)
+    n = 300
+    to = np.r_[np.arange(n), np.arange(n)]
+    frm = np.r_[(np.arange(n) - 1) % n, (np.arange(n) + rng.integers(2, n - 1, n)) % n]
+    net = Network.from_arrays(n, to + 1, frm + 1, rng.uniform(0.2, 1, 2 * n), rng.uniform(0.2, 1, 2 * n),
+                              rng.uniform(0.2, 0.6, 2 * n), dof=2)
+    assert n * net.num_edges > links_mod.DENSE_LIMIT
+    sc = Scenario(network=net, models=(DoubleIntegrator(),) * n, q0=rng.normal(size=(n, 2)),
+                  qdot0=rng.normal(size=(n, 2)), simulation=SimulationSettings(duration=1.0, sample_period=0.01))
+    runs = {}
+    for mode in ("sampled", "continuous"):
+        sparse = simulate(sc, mode=mode)
+        monkeypatch.setattr(links_mod, "DENSE_LIMIT", 10**12)
+        dense = simulate(sc, mode=mode)
+        monkeypatch.undo()
+        np.testing.assert_allclose(sparse.q, dense.q, rtol=0, atol=1e-12)
+        runs[mode] = sparse
+    assert runs["continuous"].statistics.split_steps > 0
