@@ -15,7 +15,8 @@ from scipy.integrate import solve_ivp
 
 
 def breakpoints(network, t_end: float, depth: int = 4, *, own: bool = False) -> np.ndarray:
-    """Sums of delays along walks of 1..depth received links (ending at any agent), below t_end.
+    """Sums of delays along walks of 1..depth received links (ending at any agent), below t_end;
+    a walk may start on a leader link.
 
     ``own``: the law also reads each receiver's own signal delayed by its links' delays, so a
     walk may also step from agent i to itself with the delay of any link into i."""
@@ -23,6 +24,8 @@ def breakpoints(network, t_end: float, depth: int = 4, *, own: bool = False) -> 
     if own:
         links += [(i, i, T) for i, _, T in links]
     level = {(i, T) for i, _, T in links}                  # (receiver, time) of a one-link walk
+    if network.leader is not None:
+        level |= {(i, T) for i, T in zip(network.leader.to.tolist(), network.leader.delay.tolist())}
     found = {T for _, T in level}
     for _ in range(depth - 1):
         nxt = set()
@@ -36,7 +39,7 @@ def breakpoints(network, t_end: float, depth: int = 4, *, own: bool = False) -> 
 
 
 def solve_by_steps(rhs, y0: np.ndarray, network, t_end: float, *, rtol: float = 1e-12, atol: float = 1e-14,
-                   depth: int = 4, own: bool = False) -> np.ndarray:
+                   depth: int = 4, own: bool = False, extra=()) -> np.ndarray:
     """y(t_end) of the delay equation y' = rhs(t, y, past, mid) with y(0) = y0.
 
     ``past(s)`` is the solution at an earlier time s; ``mid`` the midpoint of the current piece,
@@ -44,7 +47,7 @@ def solve_by_steps(rhs, y0: np.ndarray, network, t_end: float, *, rtol: float = 
     (zero) history on the whole piece. ``own`` adds the receivers' own delayed signals'
     breakpoints (:func:`breakpoints`).
     """
-    shortest = float(np.min(network.delay))
+    shortest = float(min(np.min(network.delay), *extra)) if len(extra) else float(np.min(network.delay))
     cuts = set(breakpoints(network, t_end, depth, own=own).tolist()) | {0.0, t_end}
     grid = sorted(cuts)
     edges = [grid[0]]
@@ -72,17 +75,22 @@ def solve_by_steps(rhs, y0: np.ndarray, network, t_end: float, *, rtol: float = 
 def remark3_reference(scenario, t_end: float, **options) -> np.ndarray:
     """(q, q̇, v) at t_end, (3, n, m), for double integrators under Remark 3's law:
 
-        v̇_i = sum_j b_ij v_j(t - T_ij) - d_b,i v_i                                  (eq. 4)
-        q̈_i = -sum_j w_ij (q̇_i - q̇_j(t - T_ij)) - k sum_j w_ij (q_i - q_j(t - T_ij))
-              + D_T,i (v̇_i + k v_i) - k q̇_i                                         (Remark 3)
+        v̇_i = sum_j b_ij v_j(t - T_ij) + b_i0 q̇_L(t - T_i0) - d_b,i v_i               (eqs. 4, 21)
+        q̇_r,i = D_T,i v_i - d_w,i q_i + sum_j w_ij q_j(t - T_ij) + w_i0 q_L(t - T_i0)     (eqs. 6, 23)
+        q̈_i = q̈_r,i - k (q̇_i - q̇_r,i),  q̈_r,i = D_T,i v̇_i - d_w,i q̇_i + sum_j w_ij q̇_j(t - T_ij)
+              + w_i0 q̇_L(t - T_i0)                                                   (Remark 3)
 
-    with every delayed signal zero for t < T_ij (Section III-A).
+    with d_w, d_b, D_T including the leader's w_i0, b_i0, w_i0 T_i0, and every delayed signal
+    (the leader's q_L(t) = q_L(0) + q̇_L t included) zero for t < T_ij (Section III-A).
     """
     net = scenario.network
     n, m, k = net.n, net.dof, scenario.controller.k
     links = list(zip(net.to.tolist(), net.frm.tolist(), net.w.tolist(), net.b.tolist(), net.delay.tolist()))
+    lead = net.leader
+    lead_links = [] if lead is None else list(zip(lead.to.tolist(), lead.w.tolist(), lead.b.tolist(),
+                                                  lead.delay.tolist()))
     d_w, d_b, d_t = np.zeros(n), np.zeros(n), np.ones(n)
-    for i, _, w, b, T in links:
+    for i, _, w, b, T in links + [(i, None, w, b, T) for i, w, b, T in lead_links]:
         d_w[i] += w
         d_b[i] += b
         d_t[i] += w * T
@@ -97,9 +105,17 @@ def remark3_reference(scenario, t_end: float, **options) -> np.ndarray:
             sq[i] += w * zq
             sqd[i] += w * zqd
             sv[i] += b * zv
+        for i, w, b, T in lead_links:
+            if mid - T < 0:
+                continue
+            sq[i] += w * (lead.position + lead.velocity * (t - T))
+            sqd[i] += w * lead.velocity
+            sv[i] += b * lead.velocity
         vdot = sv - d_b[:, None] * v
-        qdd = -(d_w[:, None] * qd - sqd) - k * (d_w[:, None] * q - sq) + d_t[:, None] * (vdot + k * v) - k * qd
+        qr_d = d_t[:, None] * v - d_w[:, None] * q + sq
+        qr_dd = d_t[:, None] * vdot - d_w[:, None] * qd + sqd
+        qdd = qr_dd - k * (qd - qr_d)
         return np.concatenate([qd.ravel(), qdd.ravel(), vdot.ravel()])
 
     y0 = np.concatenate([np.ravel(scenario.q0), np.ravel(scenario.qdot0), np.ravel(scenario.qdot0)])
-    return solve_by_steps(rhs, y0, net, t_end, **options).reshape(3, n, m)
+    return solve_by_steps(rhs, y0, net, t_end, extra=[T for *_, T in lead_links], **options).reshape(3, n, m)

@@ -9,7 +9,7 @@ import pytest
 from _dde import remark3_reference
 from _scenarios import VBAR_PAPER, di_ring_scenario, light_arms, off_grid_scenario
 from delaycons.analysis.graph import check_network
-from delaycons.analysis.network import Network
+from delaycons.analysis.network import Network, make_leader
 from delaycons.reports.load import builtin_path, load_scenario
 from delaycons.reports.verify import compare
 from delaycons.simulation import DoubleIntegrator, SimulationDiverged, simulate
@@ -85,6 +85,21 @@ def test_off_grid_delays_keep_fourth_order():
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all((orders > 3.5) & (orders < 4.6)), (errs, orders)
     assert errs[-1] > 1e-11
+
+
+def test_off_grid_leader_links_keep_fourth_order():
+    """A constant-velocity leader (eqs. 21, 23) on agents 1 and 4 with delays 0.41237 and
+    0.63331 s: its switch-on and the jumps it sends through the network are breakpoints too.
+    Against DOP853 with the leader's exact q_L(t): order in [3.5, 4.6]."""
+    base = off_grid_scenario(duration=8.0)
+    lead = make_leader([0.5, -0.5], [1.5, 2.0], [1, 4], [0.8, 1.1], [1.3, 0.9], [0.41237, 0.63331])
+    net = base.network
+    sc = dataclasses.replace(base, network=Network.from_arrays(net.n, net.to + 1, net.frm + 1, net.w, net.b,
+                                                               net.delay, dof=2, leader=lead))
+    exact = remark3_reference(sc, 8.0)
+    errs = [np.abs(_final(simulate(sc, sample_period=h)) - exact).max() for h in (0.02, 0.01)]
+    order = np.log2(errs[0] / errs[1])
+    assert 3.5 < order < 4.6 and errs[1] < 1e-8, errs
 
 
 def test_breakpoints_of_orders_up_to_two_are_what_fourth_order_needs():
