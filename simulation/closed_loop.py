@@ -17,7 +17,7 @@ import numpy as np
 from .controllers import CONTROLLERS, TrackingController
 from .layout import StateLayout
 from .links import LinkSet, SumSpec
-from .models import MODELS, Plant
+from .models import Plant
 from .protocol import PaperProtocol, Protocol
 
 __all__ = ["ClosedLoop"]

@@ -139,7 +139,7 @@ def test_a_baseline_protocol_runs_through_the_same_steppers(mode):
     links = list(zip(net.to.tolist(), net.frm.tolist(), net.w.tolist(), net.delay.tolist()))
 
     def rhs(t, y, past, mid):
-        x, xd = y[:3], y[3:]
+        xd = y[3:]
         acc = np.zeros(3)
         for i, j, a, T in links:
             if mid - T < 0:

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from _scenarios import VBAR_PAPER, di_ring_scenario
+from _scenarios import VBAR_PAPER, di_ring_scenario, off_grid_scenario
 from delaycons.analysis.graph import check_network
 from delaycons.analysis.network import Network, make_leader
 from delaycons.reports.load import builtin_path, load_scenario
@@ -59,22 +59,29 @@ def _relabelled(sc, perm):
                                q0=sc.q0[inv], qdot0=sc.qdot0[inv])
 
 
-@pytest.mark.parametrize("mode", ["sampled", "continuous"])
-def test_mixed_kinds_run_as_groups_whatever_the_labels(mode):
-    """Arms and double integrators interleaved in one network with a leader: the simulator stores
-    each kind as one contiguous group, so the run must not depend on how agents are labelled
-    (relabelled so the kinds alternate differently, or batched behind another scenario); the
-    double integrators follow q̈ = τ and adapt nothing, the arms adapt."""
-    base = load_scenario(builtin_path("paper-leader"))
-    base = dataclasses.replace(base, simulation=dataclasses.replace(base.simulation, duration=3.0, mode=mode))
+@pytest.mark.parametrize("mode, base_name", [("sampled", "paper-leader"), ("continuous", "paper-leader"),
+                                             ("continuous", "off-grid")])
+def test_mixed_kinds_run_as_groups_whatever_the_labels(mode, base_name):
+    """Arms and double integrators interleaved in one network: the simulator stores each kind as
+    one contiguous group, so the run must not depend on how agents are labelled (relabelled so
+    the kinds alternate differently, or batched behind another scenario); the double integrators
+    follow q̈ = τ and adapt nothing, the arms adapt. The off-grid network also splits steps at
+    breakpoints for agents of both groups at once."""
+    if base_name == "off-grid":
+        base = off_grid_scenario(duration=3.0)
+    else:
+        base = load_scenario(builtin_path(base_name))
+        base = dataclasses.replace(base, simulation=dataclasses.replace(base.simulation, duration=3.0, mode=mode))
+    n = base.network.n
     arms = standard_arms()
-    mixed = dataclasses.replace(base, models=tuple(arms[i] if i % 2 else DoubleIntegrator() for i in range(6)))
+    mixed = dataclasses.replace(base, models=tuple(arms[i] if i % 2 else DoubleIntegrator() for i in range(n)))
     r = simulate(mixed)
-    perm = np.array([3, 0, 5, 1, 4, 2])
+    assert (r.statistics.split_steps > 0) == (base_name == "off-grid")
+    perm = np.array([3, 0, 5, 1, 4, 2])[:n] if n == 6 else np.array([3, 0, 4, 1, 2])
     rp = simulate(_relabelled(mixed, perm))
     np.testing.assert_allclose(rp.q[:, perm], r.q, rtol=0, atol=1e-12)
     np.testing.assert_allclose(rp.tau[:, perm], r.tau, rtol=0, atol=1e-9)
-    _, r2 = simulate([dataclasses.replace(base, models=arms), mixed])
+    _, r2 = simulate([dataclasses.replace(base, models=arms[:n]), mixed])
     np.testing.assert_allclose(r2.q, r.q, rtol=0, atol=1e-13)
     assert r.ahat.shape[2] == 4 and not r.ahat[:, ::2].any() and r.ahat[-1, 1::2].any()
     if mode == "sampled":
