@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -135,16 +137,13 @@ def _rate(x) -> str:
 def cmd_simulate(args) -> int:
     from delaycons.analysis.spectrum import rightmost_roots
     from delaycons.simulation import simulate
-    from delaycons.simulation.results import RunExistsError, check_run_folder
+    from delaycons.simulation.results import check_run_folder
 
     from .verify import compare
     sc = load_scenario(args.file)
     out = None if args.out is None else Path(args.out)
     if out is not None:
-        try:                                   # refused before the work, and again by save
-            check_run_folder(out, force=args.force)
-        except (RunExistsError, NotADirectoryError) as exc:
-            raise ScenarioError(str(exc)) from None
+        check_run_folder(out, force=args.force)    # refused before the work, and again by save
     check = check_network(sc.network, sc.qdot0)
     if not check.conditions_hold:
         print(f"delaycons: {sc.name}: the graph conditions do not hold "
@@ -168,10 +167,7 @@ def cmd_simulate(args) -> int:
     summary = simulate_json(result, check, comparison)
     written = []
     if out is not None:
-        try:
-            written = result.save(out, force=args.force, summary=summary)
-        except (RunExistsError, NotADirectoryError) as exc:
-            raise ScenarioError(str(exc)) from None
+        written = result.save(out, force=args.force, summary=summary)
     if args.json:
         print(dumps(summary))
     else:

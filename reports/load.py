@@ -252,8 +252,8 @@ def _model(base: dict, override, index: int) -> AgentModel:
     override = _mapping(override, where, MODEL_KEYS)
     spec = {**base, **override}
     kind = spec.get("kind", default_kind(spec))
-    if kind not in MODELS:
-        raise ScenarioError(f"{where}.kind must be one of {', '.join(MODELS)}, got {kind!r}")
+    if not isinstance(kind, str) or kind not in MODELS:
+        raise ScenarioError(f"{where}.kind must be one of {', '.join(MODELS)}, got {_shown(kind)}")
     cls = MODELS[kind]
     stray = sorted(set(spec) - {"kind"} - cls.spec_keys)
     if stray:

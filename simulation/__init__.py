@@ -21,11 +21,11 @@ from .controllers import CONTROLLERS, Remark3, SlotineLi, TrackingController
 from .integrate import SimulationDiverged, simulate
 from .models import MODELS, AgentModel, DoubleIntegrator, ModelSpecError, Planar2Arm, standard_arms
 from .protocol import PROTOCOLS, PaperProtocol, Protocol
-from .results import RunExistsError, RunSettings, RunStatistics, SimulationResult
+from .results import RunSettings, RunStatistics, SimulationResult
 from .scenario import ControllerSettings, Scenario, SimulationSettings
 from .steppers import STEPPERS
 
 __all__ = ["AgentModel", "CONTROLLERS", "ControllerSettings", "DoubleIntegrator", "MODELS", "ModelSpecError",
-           "PROTOCOLS", "PaperProtocol", "Planar2Arm", "Protocol", "Remark3", "RunExistsError", "RunSettings",
+           "PROTOCOLS", "PaperProtocol", "Planar2Arm", "Protocol", "Remark3", "RunSettings",
            "RunStatistics", "STEPPERS", "Scenario", "SimulationDiverged", "SimulationResult",
            "SimulationSettings", "SlotineLi", "TrackingController", "simulate", "standard_arms"]

@@ -17,6 +17,7 @@ Kinds
 from __future__ import annotations
 
 import math
+import reprlib
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -346,7 +347,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 def _spec_number(value, where: str, *, positive: bool = False, nonnegative: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ModelSpecError(f"{where} must be a number, got {value!r}")
+        raise ModelSpecError(f"{where} must be a number, got {reprlib.repr(value)}")
     try:
         value = float(value)
     except OverflowError:
@@ -418,7 +419,7 @@ class Planar2Arm(AgentModel):
         if "a" in spec:
             a = spec["a"]
             if not isinstance(a, list):
-                raise ModelSpecError(f"{where}.a must be a list of 4 numbers (6 with gravity), got {a!r}")
+                raise ModelSpecError(f"{where}.a must be a list of 4 numbers (6 with gravity), got {reprlib.repr(a)}")
             a = [number(x, f"{where}.a[{k}]") for k, x in enumerate(a)]
             if gravity and len(a) == 4:
                 raise ModelSpecError(f"{where}: gravity = {gravity} needs a with 6 entries (a5, a6), got 4")

@@ -8,23 +8,19 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RUN_FILES", "RunExistsError", "RunSettings", "RunStatistics", "SimulationResult", "check_run_folder"]
+from delaycons.files import OutputFolder
 
-#: The files :meth:`SimulationResult.save` writes, as one set.
+__all__ = ["RUN_FILES", "RUN_KIND", "RunSettings", "RunStatistics", "SimulationResult", "check_run_folder"]
+
+#: The files :meth:`SimulationResult.save` writes, as one set (with delaycons.files' manifest.json).
 RUN_FILES = frozenset({"trajectories.npz", "trajectories.csv", "summary.json"})
-
-
-class RunExistsError(FileExistsError):
-    """``save`` would replace a folder it must not: an earlier run without ``force``, or a
-    folder holding files that are not a run's."""
+#: What a saved run folder is, in its manifest.
+RUN_KIND = "simulation run"
 
 
 @dataclass(frozen=True)
@@ -196,17 +192,18 @@ class SimulationResult:
                 "final_observer": None if self.v is None else self.v[-1].tolist()}
 
     def save(self, directory, *, force: bool = False, summary: dict | None = None) -> list[Path]:
-        """Write ``trajectories.npz``, ``trajectories.csv`` and ``summary.json`` into ``directory``
-        as one set.
+        """Write ``trajectories.npz``, ``trajectories.csv`` and ``summary.json`` (and the
+        ``manifest.json`` of :mod:`delaycons.files`) into ``directory`` as one set.
 
-        The set is written into a temporary sibling folder and swapped in by renaming, so an
+        The set is written into a hidden sibling folder and swapped in by renaming, so an
         interrupted save (even kill -9) leaves either the earlier set or the new one, never a
-        mix. The files get the user's umask.
+        mix; the files get the user's umask (:class:`delaycons.files.OutputFolder`).
 
         Parameters
         ----------
         directory : path
-            A new or empty folder, or (with ``force``) one holding exactly an earlier run's files.
+            A new or empty folder, or (with ``force``) one holding exactly an earlier run's files
+            as its manifest lists them.
         force : bool
             Replace an earlier run.
         summary : dict, optional
@@ -215,32 +212,24 @@ class SimulationResult:
 
         Returns
         -------
-        list of Path: the files written.
+        list of Path: the three files written.
 
         Raises
         ------
-        RunExistsError
-            ``directory`` holds an earlier run and ``force`` is false, or holds anything else.
-        NotADirectoryError
-            ``directory`` names a file.
+        delaycons.files.OutputFolderError
+            ``directory`` holds an earlier run and ``force`` is false, holds anything else, is a
+            file or a link, or cannot be written.
         """
         target = Path(directory)
-        _clean_stale(target)
-        check_run_folder(target, force=force)
-        parent = target.absolute().parent
-        parent.mkdir(parents=True, exist_ok=True)
-        building = Path(tempfile.mkdtemp(prefix=f".{target.name}.building-{os.getpid()}-", dir=parent))
-        umask = os.umask(0)
-        os.umask(umask)
+        out = check_run_folder(target, force=force)
+        building = out.open()
         try:
-            os.chmod(building, 0o777 & ~umask)      # mkdtemp makes it 0700; a run is an ordinary folder
             self._write_set(building, summary)
-            check_run_folder(target, force=force)    # re-checked right before the swap
-            _swap_into_place(building, target.absolute())
+            out.commit()                              # re-checks the target right before the swap
         except BaseException:
-            shutil.rmtree(building, ignore_errors=True)
+            out.discard()
             raise
-        return [target / name for name in ("trajectories.npz", "trajectories.csv", "summary.json")]
+        return [target / name for name in sorted(RUN_FILES)]
 
     def _write_set(self, folder: Path, extra: dict | None) -> None:
         arrays = {name: arr for name, arr in (("t", self.t), ("q", self.q), ("qdot", self.qdot), ("v", self.v),
@@ -276,65 +265,8 @@ def _plain(value):
     return value
 
 
-def check_run_folder(directory, *, force: bool = False) -> None:
-    """Raise unless :meth:`SimulationResult.save` may write into ``directory``: a new or empty
-    folder, or (with ``force``) one holding exactly an earlier run's files. Lets a caller refuse
-    before the work."""
-    target = Path(directory)
-    if not target.exists() and not target.is_symlink():
-        return
-    if not target.is_dir() or target.is_symlink():
-        raise NotADirectoryError(f"{target} exists and is not a run folder")
-    names = {p.name for p in target.iterdir()}
-    if not names:
-        return
-    if names != RUN_FILES or any(not (target / n).is_file() for n in names):
-        other = sorted(names - RUN_FILES) or sorted(names)
-        raise RunExistsError(f"{target} holds {other[0]!r}, which is not part of a simulation run; "
-                             "save replaces its folder as a whole, so choose a new or empty folder")
-    if not force:
-        raise RunExistsError(f"{target} holds an earlier run; pass force=True (--force) to replace it")
-
-
-def _swap_into_place(built: Path, target: Path) -> None:
-    """Replace ``target`` by ``built`` (siblings) as a whole: rename the old set aside, rename the
-    new one in, then delete the old."""
-    if not target.exists():
-        os.replace(built, target)
-        return
-    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-{os.getpid()}-", dir=target.parent))
-    old.rmdir()
-    os.replace(target, old)
-    try:
-        os.replace(built, target)
-    except BaseException:
-        os.replace(old, target)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def _clean_stale(target: Path) -> None:
-    """Remove the temporary folders an interrupted save of ``target`` left behind (their process
-    is gone); an earlier run caught between the two renames of a swap is put back."""
-    parent = target.absolute().parent
-    if not parent.is_dir():
-        return
-    for kind in ("building", "old"):
-        for path in parent.glob(f".{target.name}.{kind}-*"):
-            parts = path.name[len(target.name) + 2 + len(kind) + 1:].split("-", 1)
-            if not parts[0].isdigit() or _pid_alive(int(parts[0])) or not path.is_dir():
-                continue
-            if kind == "old" and not target.exists():
-                os.replace(path, target)
-            else:
-                shutil.rmtree(path, ignore_errors=True)
+def check_run_folder(directory, *, force: bool = False) -> OutputFolder:
+    """The output folder :meth:`SimulationResult.save` writes, checked now: a new or empty folder,
+    or (with ``force``) one holding exactly an earlier run (by its manifest). Lets a caller
+    refuse before the work; raises :class:`delaycons.files.OutputFolderError`."""
+    return OutputFolder(directory, kind=RUN_KIND, force=force, replace_existing=False)

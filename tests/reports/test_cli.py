@@ -124,13 +124,13 @@ def test_simulate_out_never_replaces_without_force(tmp_path, capsys):
     first = (out / "trajectories.npz").read_bytes()
     capsys.readouterr()
     assert main(args) == 2
-    assert "earlier run" in capsys.readouterr().err and (out / "trajectories.npz").read_bytes() == first
+    assert "earlier simulation run" in capsys.readouterr().err and (out / "trajectories.npz").read_bytes() == first
     assert main(args[:-2] + ["--duration", "0.25", "--out", str(out), "--force"]) == 0
     assert np.load(out / "trajectories.npz")["t"][-1] == pytest.approx(0.25)
     (out / "mine.txt").write_text("keep")
     capsys.readouterr()
     assert main(args + ["--force"]) == 2
-    assert "not part of a simulation run" in capsys.readouterr().err and (out / "mine.txt").read_text() == "keep"
+    assert "did not write" in capsys.readouterr().err and (out / "mine.txt").read_text() == "keep"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 

@@ -2,19 +2,16 @@
 rate fitted only above the run's floor, and the predicted rate including every simulated linear
 mode (Remark 3's sliding loop)."""
 import dataclasses
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from _scenarios import di_ring_scenario  # noqa: E402
-from delaycons.analysis.graph import check_network  # noqa: E402
-from delaycons.analysis.spectrum import rightmost_roots  # noqa: E402
-from delaycons.reports.load import builtin_path, load_scenario  # noqa: E402
-from delaycons.reports.verify import compare, consensus_error, fit_decay_rate  # noqa: E402
-from delaycons.simulation import simulate  # noqa: E402
+from _scenarios import di_ring_scenario
+from delaycons.analysis.graph import check_network
+from delaycons.analysis.spectrum import rightmost_roots
+from delaycons.reports.load import builtin_path, load_scenario
+from delaycons.reports.verify import compare, consensus_error, fit_decay_rate
+from delaycons.simulation import simulate
 
 
 def _roots(sc):

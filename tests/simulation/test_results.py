@@ -13,7 +13,8 @@ import pytest
 
 from _scenarios import di_ring_scenario
 from delaycons.reports.load import builtin_path, load_scenario
-from delaycons.simulation import RunExistsError, simulate
+from delaycons.files import MANIFEST, OutputFolderError
+from delaycons.simulation import simulate
 from delaycons.simulation.results import RUN_FILES, check_run_folder
 
 
@@ -65,7 +66,7 @@ def test_to_dataframe_without_pandas_says_what_to_install(run, monkeypatch):
 def test_save_writes_the_set(run, tmp_path):
     out = tmp_path / "run"
     written = run.save(out, summary={"velocity_error": 1.5})
-    assert {p.name for p in written} == RUN_FILES == {p.name for p in out.iterdir()}
+    assert {p.name for p in written} == RUN_FILES and {p.name for p in out.iterdir()} == RUN_FILES | {MANIFEST}
     npz = np.load(out / "trajectories.npz")
     for name in ("t", "q", "qdot", "v", "tau", "ahat", "leader_q"):
         np.testing.assert_array_equal(npz[name], getattr(run, name))
@@ -90,19 +91,23 @@ def test_save_writes_the_set(run, tmp_path):
 def test_save_refuses_what_it_must_not_replace(run, tmp_path):
     out = tmp_path / "run"
     run.save(out)
-    with pytest.raises(RunExistsError, match="earlier run; pass force=True"):
+    with pytest.raises(OutputFolderError, match="earlier simulation run; pass --force"):
         run.save(out)
     before = (out / "trajectories.npz").read_bytes()
     other = simulate(di_ring_scenario(mode="sampled", h=0.01, duration=0.5))
     other.save(out, force=True)
     assert (out / "trajectories.npz").read_bytes() != before
     (out / "notes.txt").write_text("mine")
-    with pytest.raises(RunExistsError, match="'notes.txt', which is not part of a simulation run"):
+    with pytest.raises(OutputFolderError, match="'notes.txt', which the earlier simulation run did not write"):
         run.save(out, force=True)
     assert (out / "notes.txt").read_text() == "mine"
+    (out / "notes.txt").unlink()
+    (out / "summary.json").write_text("{}")                  # an edited file is the user's now
+    with pytest.raises(OutputFolderError, match="'summary.json' was changed"):
+        run.save(out, force=True)
     file = tmp_path / "file"
     file.write_text("x")
-    with pytest.raises(NotADirectoryError):
+    with pytest.raises(OutputFolderError, match="not a folder"):
         check_run_folder(file, force=True)
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -146,7 +151,7 @@ def test_kill_during_save_leaves_the_earlier_set_whole(run, tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert {name: (out / name).read_bytes() for name in RUN_FILES} == before
-    assert {p.name for p in out.iterdir()} == RUN_FILES
+    assert {p.name for p in out.iterdir()} == RUN_FILES | {MANIFEST}
     stale = [p for p in tmp_path.iterdir() if p.name.startswith(".run.building-")]
     assert stale                                            # the dead child's half-written set
     run.save(out, force=True)
