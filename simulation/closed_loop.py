@@ -3,9 +3,8 @@
 A batch runs as the disjoint union of its networks. Agents are grouped once by model
 (:attr:`AgentModel.group_key`) and stored group after group, so every group is a contiguous
 range of the state's columns (agents) and each group's batched plant and controller work on
-views, not copies. The
-steppers see three operations: the controls (protocol + controllers) from the state and the
-link sums, the plant's rates, and the plant's step under a held torque.
+views, not copies. The steppers see three operations: the controls (protocol + controllers)
+from the state and the link sums, the plant's rates, and the plant's step under a held torque.
 """
 from __future__ import annotations
 
@@ -49,7 +48,7 @@ class ClosedLoop:
         Agents in the batch, dof.
     layout : StateLayout
     links : LinkSet
-        The disjoint union of the networks, in internal row order.
+        The disjoint union of the networks, agents numbered by their state column.
     order : (n,) int array
         ``order[col]`` is the batch position (scenario offset + agent position) of the agent in
         state column ``col``.
@@ -64,9 +63,8 @@ class ClosedLoop:
         if len(dofs) != 1:
             raise ValueError(f"a batch must share one dof, got {sorted(dofs)}")
         self.m = m = dofs.pop()
-        for sc in scenarios:
-            for i, mod in enumerate(sc.models):
-                type(mod).check_dof(m)
+        for cls in {type(mod) for sc in scenarios for mod in sc.models}:
+            cls.check_dof(m)
         sizes = [sc.network.n for sc in scenarios]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         self.n = n = int(self.offsets[-1])
@@ -80,7 +78,7 @@ class ClosedLoop:
         self.links = LinkSet.union([sc.network for sc in scenarios],
                                    [col_of[lo:hi] for lo, hi in zip(self.offsets[:-1], self.offsets[1:])])
 
-        # per-agent gains, in row order
+        # per-agent gains, in column order
         scen_of = np.repeat(np.arange(len(scenarios)), sizes)[self.order]
         gains = {key: np.array([getattr(sc.controller, key) for sc in scenarios], dtype=float)[scen_of]
                  for key in ("K", "Gamma", "k", "ahat0")}

@@ -63,12 +63,14 @@ class SimulationDiverged(ArithmeticError):
 def default_divergence_bound(scenarios: Sequence[Scenario], duration: float) -> float:
     """The default bound: :data:`DIVERGENCE_FACTOR` times the run's own scale.
 
-    The scale is the largest of 1, the initial states, the distance the agents can travel at
-    their initial speeds (max |q̇_i(0)| x duration: q grows like v̄ t and |v̄| <= max |q̇_i(0)|)
-    and the leader's |q_L(0)| + |q̇_L| x duration, so that large but valid states never count
-    as divergence.
+    The state scale is the largest of 1, the initial states, the distance the agents can travel
+    at their initial speeds (max |q̇_i(0)| x duration: q grows like v̄ t and |v̄| <= max |q̇_i(0)|)
+    and the leader's |q_L(0)| + |q̇_L| x duration. Torques and estimates scale with it times the
+    largest gain or model parameter (τ = Y â - K s), so the bound is the product: large but valid
+    states, heavy robots or stiff gains never count as divergence, while a divergence (growing
+    exponentially) still crosses it within a few time constants.
     """
-    scale = 1.0
+    scale, gains = 1.0, 1.0
     for sc in scenarios:
         q0, qd0 = np.abs(sc.q0), np.abs(sc.qdot0)
         scale = max(scale, float(q0.max(initial=0.0)), float(qd0.max(initial=0.0)) * max(1.0, duration),
@@ -76,7 +78,9 @@ def default_divergence_bound(scenarios: Sequence[Scenario], duration: float) -> 
         lead = sc.network.leader
         if lead is not None:
             scale = max(scale, float(np.abs(lead.position).max() + np.abs(lead.velocity).max() * max(1.0, duration)))
-    return DIVERGENCE_FACTOR * scale
+        params = max((float(np.abs(mod.parameters).max()) for mod in set(sc.models)), default=1.0)
+        gains = max(gains, abs(sc.controller.K), abs(sc.controller.k), params)
+    return DIVERGENCE_FACTOR * scale * gains
 
 
 def _positive_whole(name: str, value) -> int:

@@ -111,6 +111,14 @@ def test_divergence_bound_is_relative_to_the_run():
     np.testing.assert_allclose(r_big.q / 1e9, r.q, rtol=1e-12, atol=1e-12)   # the loop is linear
     bound = r_big.settings.divergence_bound
     assert bound == default_divergence_bound([big], 2.0) >= DIVERGENCE_FACTOR * 1e9 * np.abs(sc.qdot0).max() * 2
+    # heavy robots: torques scale with the parameters (τ = Y â - K s), so does the bound
+    heavy = load_scenario(builtin_path("paper-leaderless"))
+    scaled = dataclasses.replace(heavy, models=tuple(Planar2Arm.from_parameters(m.a * 1e8) for m in heavy.models),
+                                 controller=ControllerSettings(K=40.0 * 1e8, Gamma=2.0 * 1e8))
+    r_heavy = simulate(scaled, duration=1.0)
+    r_light = simulate(heavy, duration=1.0)
+    # M, K and Gamma scaled together leave s, q and q̇ unchanged (M s' + C s = -K s + Y (â - a), â' = -Γ Y^T s)
+    np.testing.assert_allclose(r_heavy.q, r_light.q, rtol=1e-9, atol=1e-12)
     assert simulate(sc, divergence_bound=1e3).settings.divergence_bound == 1e3
     with pytest.raises(SimulationDiverged):
         simulate(sc, divergence_bound=0.5)                               # |q0| = 1.0 > 0.5 at t = 0
