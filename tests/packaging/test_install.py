@@ -70,16 +70,34 @@ def test_user_analysis_folder_does_not_shadow_the_package(fresh_env, tmp_path):
     script = textwrap.dedent("""
         import analysis, reports
         import delaycons
+        import importlib, pkgutil
         import delaycons.analysis, delaycons.reports.load
         from delaycons.analysis import Network
+        installed = []
+        for pkg in ("delaycons.analysis", "delaycons.simulation", "delaycons.reports"):
+            installed.append(pkg)
+            for info in pkgutil.walk_packages(importlib.import_module(pkg).__path__, pkg + "."):
+                importlib.import_module(info.name)
+                installed.append(info.name)
         assert analysis.MINE == 'the user package' and reports.MINE == 'also the user package'
         assert 'site-packages' in delaycons.analysis.__file__, delaycons.analysis.__file__
         net = Network.from_edges(2, [(1, 2, 1.0, 1.0, 0.5), (2, 1, 1.0, 1.0, 0.5)])
         print(delaycons.__version__, net.n, delaycons.reports.load.builtin_path('paper-leader').is_file())
+        print(" ".join(installed))
     """)
     out = subprocess.run([str(python), "-c", script], cwd=work, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
-    version, n, builtin = out.stdout.split()
+    first, second = out.stdout.splitlines()
+    version, n, builtin = first.split()
     assert n == "2" and builtin == "True"
+    # every module of the source tree is in the wheel (a subpackage missing from the packages
+    # list shows only here)
+    source = set()
+    for folder in ("analysis", "simulation", "reports"):
+        for path in (REPO / folder).rglob("*.py"):
+            rel = path.relative_to(REPO).with_suffix("")
+            parts = list(rel.parts[:-1]) if rel.name == "__init__" else list(rel.parts)
+            source.add(".".join(["delaycons"] + parts))
+    assert source <= set(second.split()), source - set(second.split())
     cli = subprocess.run([str(python), "-m", "delaycons", "--version"], cwd=work, capture_output=True, text=True)
     assert cli.returncode == 0 and cli.stdout.strip() == f"delaycons {version}"
