@@ -63,9 +63,10 @@ class AnalysisSummary:
 
     @property
     def decay_rate_predicted(self) -> float | None:
-        """The slowest exponential rate of the linear subsystems: max of the two spectral abscissae."""
+        """The slowest rate of the two linear subsystems, r = -max(spectral abscissae) (1/s): their
+        errors decay like e^{-r t}; positive when stable."""
         values = [r.spectral_abscissa for r in self.roots.values() if np.isfinite(r.spectral_abscissa)]
-        return max(values) if values else None
+        return -max(values) if values else None
 
     # the per-subsystem numbers under the names the JSON uses
     @property

@@ -130,6 +130,13 @@ def simulate_json(result, check: GraphCheck, comparison) -> dict:
     return out
 
 
+class _RatesOnly:
+    """What :func:`reports.verify.resolve_duration` reads of an analysis: the rightmost roots."""
+
+    def __init__(self, roots):
+        self.roots = roots
+
+
 def _rate(x) -> str:
     return "n/a" if x is None else f"{x:.4g}"
 
@@ -156,15 +163,36 @@ def cmd_simulate(args) -> int:
         kwargs["duration"] = args.duration
     if args.sample_period is not None:
         kwargs["sample_period"] = args.sample_period
-    result = simulate(sc, progress=not args.quiet, **kwargs)
-    roots = None
+    roots, warning = None, ""
+    step = kwargs.get("sample_period", sc.simulation.sample_period)
+    shortest = float(sc.network.delay.min()) if sc.network.num_edges else np.inf
+    if kwargs.get("mode", sc.simulation.mode) == "sampled" and step > shortest:
+        print(f"delaycons: warning: the sample period {step:g} s exceeds the shortest delay {shortest:g} s: "
+              "the links are read from samples up to a period older than the delay, and the compensated "
+              "reference (eq. 6) no longer matches them", file=sys.stderr)
     if check.conditions_hold:
-        leader = sc.network.leader is not None
-        roots = {w: rightmost_roots(sc.network, which=w, leader=leader, k=4) for w in ("w", "b")}
-    ran = sc if args.mode is None else dataclasses.replace(
-        sc, simulation=dataclasses.replace(sc.simulation, mode=args.mode))
+        try:
+            leader = sc.network.leader is not None
+            roots = {w: rightmost_roots(sc.network, which=w, leader=leader, k=4) for w in ("w", "b")}
+        except ArithmeticError as exc:   # an optional prediction must not sink the run
+            warning = f"no decay rate predicted ({type(exc).__name__}: {exc})"
+    if kwargs.get("duration", sc.simulation.duration) in (None, "auto"):
+        from .verify import resolve_duration
+        if roots is None:
+            kwargs["duration"] = 40.0
+            reason = "auto: no decay rate is predicted, so 40 s"
+        else:
+            kwargs["duration"], reason = resolve_duration(sc, _RatesOnly(roots), override="auto")
+        if not args.quiet:
+            print(f"delaycons: duration {kwargs['duration']:g} s ({reason})", file=sys.stderr)
+    result = simulate(sc, progress=not (args.quiet or args.json), **kwargs)
+    ran = dataclasses.replace(sc, simulation=dataclasses.replace(
+        sc.simulation, mode=args.mode or sc.simulation.mode, duration=float(result.t[-1])))
     comparison = compare(result, ran, check, roots)
     summary = simulate_json(result, check, comparison)
+    if warning:
+        summary["warnings"] = [warning]
+        print(f"delaycons: warning: {warning}", file=sys.stderr)
     written = []
     if out is not None:
         written = result.save(out, force=args.force, summary=summary)
@@ -192,7 +220,7 @@ def cmd_simulate(args) -> int:
 # ---------------------------------------------------------------------- report, scenarios
 def cmd_report(args) -> int:
     from .report import run_report
-    return run_report(args.files, Path(args.out), progress=True)
+    return run_report(args.files, Path(args.out), progress=not args.quiet, duration=args.duration)
 
 
 def cmd_scenarios(args) -> int:
@@ -258,13 +286,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="write trajectories.npz, trajectories.csv, summary.json here")
     p.add_argument("--force", action="store_true", help="replace an earlier run in --out DIR")
     p.add_argument("--mode", choices=MODES, help="override simulation.mode")
-    p.add_argument("--duration", type=_positive_float, metavar="S", help="override simulation.duration (s)")
+    p.add_argument("--duration", type=_duration, metavar="S|auto",
+                   help="override simulation.duration (s), or auto: long enough for the predicted rates to decide")
     p.add_argument("--sample-period", type=_positive_float, metavar="S", help="override simulation.sample_period (s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     p.set_defaults(run=cmd_simulate)
     p = sub.add_parser("report", help="the verification report; no FILE = the paper's scenarios")
     p.add_argument("files", nargs="*", metavar="FILE")
     p.add_argument("--out", default="delaycons-report", metavar="DIR", help="output folder (default delaycons-report)")
+    p.add_argument("--duration", type=_duration, metavar="S|auto",
+                   help="simulate every scenario this long (s), or auto (the default when a file gives none)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(run=cmd_report)
     p = sub.add_parser("scenarios", help="list / export the built-in scenarios as templates")
     p.add_argument("name", nargs="?", metavar="NAME", choices=list(BUILTIN_SCENARIOS) + [None])
@@ -281,6 +313,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _duration(text: str):
+    """A duration in seconds, or "auto"."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    value = _positive_float(text)
+    if value > 1e7:
+        raise argparse.ArgumentTypeError(f"must be at most 1e7 s (about four months), got {text}")
     return value
 
 

@@ -21,7 +21,7 @@ from .verify import Verification  # noqa: E402
 __all__ = ["FIGURES", "draw_figures", "encode", "RC"]
 
 #: rcParams used for every figure (deterministic SVG ids, readable sizes).
-RC = {"svg.hashsalt": "delaycons", "figure.dpi": 100, "savefig.dpi": 110, "font.size": 9,
+RC = {"svg.hashsalt": "delaycons", "figure.dpi": 100, "savefig.dpi": 160, "font.size": 9,
       "axes.grid": True, "grid.alpha": 0.3, "axes.titlesize": 10, "legend.fontsize": 7}
 
 _MAX_LABELLED_AGENTS = 30
@@ -51,7 +51,7 @@ def network_figure(v: Verification):
     else:
         pos = nx.circular_layout(g)
     pos = {k: np.asarray(p, dtype=float) for k, p in pos.items()}
-    fig, ax = plt.subplots(figsize=(6.4, 5.2))
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
     small = n <= _MAX_LABELLED_AGENTS
     size = 520 if small else 60
     nx.draw_networkx_nodes(g, pos, nodelist=list(range(1, n + 1)), node_color="#cfe2f3", edgecolors="#1f4e79",
@@ -167,6 +167,18 @@ def sweep_figure(v: Verification):
     return fig
 
 
+def _diverged(v: Verification, run_index: int = 0):
+    """A figure that says the run diverged (and why), or None when the run has a result."""
+    run = v.runs[run_index]
+    if run.result is not None:
+        return None
+    fig, ax = plt.subplots(figsize=(6.4, 1.6))
+    ax.set_axis_off()
+    ax.text(0.5, 0.5, f"{run.label} run diverged:\n{run.diverged}", ha="center", va="center", wrap=True,
+            fontsize=8, color="#8a1010", transform=ax.transAxes)
+    return fig
+
+
 def _time_axes(ax, title, ylabel):
     ax.set_title(title)
     ax.set_xlabel("t (s)")
@@ -188,6 +200,8 @@ def _agent_lines(ax, t, x, idx):
 
 def positions_first_figure(v: Verification):
     """Like the paper's Fig. 2 (leaderless) / Fig. 4 (leader): q_i1(t)."""
+    if (fig := _diverged(v)) is not None:
+        return fig
     s = v.simulation
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     _agent_lines(ax, s.t, s.q[:, :, 0], _agents_to_plot(s.n))
@@ -201,6 +215,8 @@ def positions_first_figure(v: Verification):
 
 def velocities_first_figure(v: Verification):
     """Like the paper's Fig. 3 (leaderless) / Fig. 5 (leader): q̇_i1(t) and the predicted value."""
+    if (fig := _diverged(v)) is not None:
+        return fig
     s = v.simulation
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     _agent_lines(ax, s.t, s.qdot[:, :, 0], _agents_to_plot(s.n))
@@ -235,16 +251,22 @@ def _all_coordinates(v: Verification, s, title):
 
 
 def all_coordinates_figure(v: Verification):
+    if (fig := _diverged(v)) is not None:
+        return fig
     return _all_coordinates(v, v.simulation, f"{v.name}: all coordinates ({v.simulation.settings.mode} run)")
 
 
 def remark3_figure(v: Verification):
+    if (fig := _diverged(v, 1)) is not None:
+        return fig
     return _all_coordinates(v, v.remark3,
                             f"{v.name}: Remark 3 run, double integrators ({v.remark3.settings.mode} mode)")
 
 
 def observer_figure(v: Verification):
     """The observer states v_i,k(t) (eq. 4 / 21) with the predicted limit."""
+    if (fig := _diverged(v)) is not None:
+        return fig
     s = v.simulation
     m = s.dof
     fig, axes = plt.subplots(1, m, figsize=(6.4 if m <= 2 else 3.2 * m, 3.4), squeeze=False)
@@ -261,27 +283,151 @@ def observer_figure(v: Verification):
     return fig
 
 
-def decay_figure(v: Verification):
-    """e(t) = max |q̇_i - predicted| for both runs, with the predicted exp(alpha t) slope."""
-    fig, ax = plt.subplots(figsize=(6.4, 3.8))
-    if v.predicted_velocity is None:
-        ax.text(0.5, 0.5, "no predicted velocity (no spanning tree)", ha="center", transform=ax.transAxes)
+_CLAIM_STYLE = {"observer": ("observer max |v_i − target|", "#2ca02c"),
+                "velocity": ("velocities max |q̇_i − target|", "#1f77b4"),
+                "position": ("positions: disagreement", "#9467bd")}
+
+
+def convergence_figure(v: Verification):
+    """Each judged error of both runs, its decision level (dashed) and, for a linear loop, the
+    predicted rate's envelope (dotted): what the verdicts were read from."""
+    fig, axes = plt.subplots(1, 2, figsize=(9.6, 3.9), sharey=True)
+    for ax, run in zip(axes, v.runs):
+        title = f"{run.label} run ({run.scenario.simulation.mode})"
+        if run.result is None or not run.errors:
+            ax.set_axis_off()
+            ax.text(0.5, 0.5, f"{title}:\n" + (f"diverged: {run.diverged}" if run.result is None
+                                               else "no predicted velocity"),
+                    ha="center", va="center", fontsize=8, wrap=True, transform=ax.transAxes)
+            continue
+        t = run.result.t
+        for key, (label, color) in _CLAIM_STYLE.items():
+            e = run.errors[key]
+            c = run.convergence[key]
+            if key == "position" and v.leader:
+                label = "positions max |q_i − q_L|"
+            ax.semilogy(t, np.maximum(e, 1e-300), color=color, lw=1.1, label=f"{label}: {c.verdict.value}")
+            ax.axhline(c.level, color=color, ls="--", lw=0.8)
+            if c.rate_predicted is not None and np.isfinite(c.rate_predicted):
+                t0 = 0.25 * t[-1]
+                i0 = int(np.searchsorted(t, t0))
+                ax.semilogy(t[i0:], e[i0] * np.exp(-c.rate_predicted * (t[i0:] - t[i0])), color=color, ls=":", lw=1.0)
+        ax.set_ylim(bottom=max(np.finfo(float).eps, ax.get_ylim()[0]))
+        _time_axes(ax, title, "error")
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=1, frameon=False)
+    fig.suptitle(f"{v.name}: errors against their decision levels (dashed) and predicted rates (dotted)",
+                 fontsize=10)
+    return fig
+
+
+def disagreement_figure(v: Verification):
+    """The position disagreement max_k (max_i q_i,k - min_i q_i,k) (or |q_i - q_L|) over time, both runs."""
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    any_line = False
+    for run, color in zip(v.runs, ("#1f77b4", "#ff7f0e")):
+        if run.result is None:
+            continue
+        r = run.result
+        if r.leader_q is not None:
+            e = np.abs(r.q - r.leader_q[:, None, :]).max(axis=(1, 2))
+        else:
+            e = (r.q.max(axis=1) - r.q.min(axis=1)).max(axis=1)
+        ax.semilogy(r.t, np.maximum(e, 1e-300), color=color, lw=1.1, label=f"{run.label} run")
+        any_line = True
+    what = "max_i,k |q_i,k − q_L,k|" if v.leader else "max_k (max_i q_i,k − min_i q_i,k)"
+    _time_axes(ax, f"{v.name}: position disagreement {what}", "rad")
+    if any_line:
+        ax.legend(loc="best")
+    return fig
+
+
+def torques_figure(v: Verification):
+    """The control torques τ_i,k(t) (eq. 10 / Remark 3) and the parameter estimates â_i(t) (eq. 11)."""
+    if (fig := _diverged(v)) is not None:
         return fig
-    for s, cmp, label, color in ((v.simulation, v.simulation_comparison, f"{v.simulation.settings.mode} run", "#1f77b4"),
-                                 (v.remark3, v.remark3_comparison, "Remark 3 (double integrators)", "#ff7f0e")):
-        e = np.abs(s.qdot - v.predicted_velocity[None, None, :]).max(axis=(1, 2))
-        rate = "" if cmp.decay_rate_simulated is None else f", fitted rate {cmp.decay_rate_simulated:.3g} 1/s"
-        ax.semilogy(s.t, np.maximum(e, 1e-300), color=color, lw=1.1, label=label + rate)
-    alpha = v.analysis.decay_rate_predicted
     s = v.simulation
-    if alpha is not None and np.isfinite(alpha):
-        e0 = np.abs(s.qdot[0] - v.predicted_velocity[None, :]).max()
-        ax.semilogy(s.t, e0 * np.exp(alpha * s.t), "k:", lw=1.0,
-                    label=f"exp(α t), α = spectral abscissa {alpha:.3g} 1/s")
-    floor = np.finfo(float).eps
-    ax.set_ylim(bottom=max(floor, ax.get_ylim()[0]))
-    _time_axes(ax, f"{v.name}: velocity consensus error max |q̇_i − {'q̇_L' if v.leader else 'v̄'}|", "error")
-    ax.legend(loc="best")
+    has_a = s.ahat is not None
+    fig, axes = plt.subplots(1, 2 if has_a else 1, figsize=(9.6 if has_a else 6.4, 3.6), squeeze=False)
+    idx = _agents_to_plot(s.n)
+    cmap = plt.get_cmap("tab10")
+    for c, i in enumerate(idx):
+        for k in range(s.dof):
+            axes[0, 0].plot(s.t, s.tau[:, i, k], lw=0.9, color=cmap(c % 10), ls="-" if k == 0 else "--",
+                            label=f"agent {i + 1}" if k == 0 else None)
+    _time_axes(axes[0, 0], "torques τ_i (solid: first joint, dashed: second)", "N m")
+    axes[0, 0].legend(ncol=2, fontsize=6)
+    if has_a:
+        ax = axes[0, 1]
+        for c, i in enumerate(idx):
+            for j in range(s.ahat.shape[2]):
+                ax.plot(s.t, s.ahat[:, i, j], lw=0.9, color=cmap(j % 10), alpha=0.8,
+                        label=f"â_{j + 1}" if c == 0 else None)
+            true = getattr(v.scenario.models[i], "parameters", None)
+            if true is not None:
+                for j, a in enumerate(np.asarray(true, dtype=float).ravel()[: s.ahat.shape[2]]):
+                    ax.axhline(a, color=cmap(j % 10), lw=0.5, ls=":")
+        _time_axes(ax, "parameter estimates â_i (dotted: the true a_i)", "")
+        ax.legend(ncol=3, fontsize=6)
+    fig.suptitle(f"{v.name}: controls of the {s.settings.mode} run", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def velocity_comparison_figure(v: Verification):
+    """Predicted against simulated consensus velocity, coordinate by coordinate, side by side."""
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    target = v.predicted_velocity
+    if target is None:
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, "no predicted consensus velocity (the graph conditions fail)", ha="center",
+                transform=ax.transAxes)
+        return fig
+    m = target.size
+    series = [("predicted (" + ("q̇_L" if v.leader else "eq. 5") + ")", target, "#444444")]
+    vf = v.analysis.vbar_frequency
+    if vf is not None:
+        series.append(("final value theorem (frequency)", np.asarray(vf.vbar), "#8c564b"))
+    for run, color in zip(v.runs, ("#1f77b4", "#ff7f0e")):
+        if run.result is not None:
+            series.append((f"mean q̇_i(t_end), {run.label} run", run.result.final_velocity.mean(axis=0), color))
+            series.append((f"mean v_i(t_end), {run.label} run", run.result.v[-1].mean(axis=0), color))
+    width = 0.8 / len(series)
+    x = np.arange(m)
+    for j, (label, values, color) in enumerate(series):
+        hatch = "//" if label.startswith("mean v_i") else None
+        ax.bar(x - 0.4 + (j + 0.5) * width, values, width, color=color, alpha=0.85, hatch=hatch, label=label,
+               edgecolor="white")
+    ax.set_xticks(x, [f"coordinate {k + 1}" for k in range(m)])
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_ylabel("velocity (rad/s)")
+    ax.set_title(f"{v.name}: consensus velocity, predicted and simulated")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, frameon=False, fontsize=6)
+    return fig
+
+
+def bode_figure(v: Verification):
+    """Bode magnitude and phase of chosen entries of G(jω) = M(jω)^{-1} (eq. 15) with the exact
+    delays, and the largest singular value σ̄(G(jω))."""
+    fd = v.frequency
+    fig, (ax_m, ax_p) = plt.subplots(2, 1, figsize=(6.4, 5.4), sharex=True)
+    if fd is None:
+        ax_m.set_axis_off()
+        ax_p.set_axis_off()
+        ax_m.text(0.5, 0.5, "no frequency response (the graph conditions fail)", ha="center", transform=ax_m.transAxes)
+        return fig
+    colors = plt.get_cmap("tab10")
+    for c, (label, g) in enumerate(fd.entries.items()):
+        ax_m.semilogx(fd.omega, 20 * np.log10(np.maximum(np.abs(g), 1e-300)), color=colors(c), label=f"|{label}(jω)|")
+        ax_p.semilogx(fd.omega, np.degrees(np.unwrap(np.angle(g))), color=colors(c), label=f"∠{label}(jω)")
+    if fd.sigma_max is not None:
+        ax_m.semilogx(fd.omega, 20 * np.log10(fd.sigma_max), color="k", lw=1.4, ls="--", label="σ̄(G(jω))")
+    ax_m.set_ylabel("magnitude (dB)")
+    ax_p.set_ylabel("phase (deg)")
+    ax_p.set_xlabel("ω (rad/s)")
+    grounded = " (grounded by the leader)" if v.leader else " (the 1/p of the zero root shows at low ω)"
+    ax_m.set_title(f"{v.name}: G(jω) of eq. (15) with the exact delays{grounded}")
+    ax_m.legend(loc="best", fontsize=7)
+    ax_p.legend(loc="best", fontsize=7)
     return fig
 
 
@@ -289,12 +435,16 @@ def decay_figure(v: Verification):
 FIGURES = {
     "network": (network_figure, "The network: agents, links with w/b/T, the leader (vertex 0)."),
     "spectrum": (spectrum_figure, "Rightmost characteristic roots, the zero root and the delay-independent certificate."),
+    "bode": (bode_figure, "Bode magnitude and phase of G(jω) entries with the exact delays, and σ̄(G(jω))."),
     "sweeps": (sweep_figure, "Frequency sweeps: jωG(jω) against its limit, and the observer's v̄ recovery."),
     "positions_first": (positions_first_figure, "First coordinate of the positions (paper Fig. 2 / 4)."),
     "velocities_first": (velocities_first_figure, "First coordinate of the velocities (paper Fig. 3 / 5)."),
     "all_coordinates": (all_coordinates_figure, "All coordinates of positions and velocities."),
     "observer": (observer_figure, "Observer signals v_i."),
-    "decay": (decay_figure, "Velocity consensus error against the predicted exponential rate."),
+    "velocity_comparison": (velocity_comparison_figure, "Consensus velocity: predicted and simulated, side by side."),
+    "convergence": (convergence_figure, "The judged errors, their decision levels and the predicted rates."),
+    "disagreement": (disagreement_figure, "Position disagreement over time."),
+    "torques": (torques_figure, "Control torques τ and parameter estimates â over time."),
     "remark3": (remark3_figure, "Remark 3: the same network with double integrators, continuous mode."),
 }
 

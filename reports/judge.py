@@ -11,8 +11,8 @@ short of deciding. The rules, for a recorded e(t) on [0, t_end]:
 * the **decision level** L = max(10 f, RELATIVE_LEVEL e_0): the error has fallen three orders of
   magnitude below its initial size, or to the floor.
 * **FAIL** only when the run contradicts the claim: it diverged; the error grew tenfold over the
-  run; the signals settled (they stopped changing) and agree with each other while the error
-  stays far above L (they reached consensus on a value other than the predicted one); or, for a
+  run; the signals settled (over the run's last quarter they changed by less than L) while the
+  error stays far above L (they reached a value other than the predicted one); or, for a
   linear loop with a predicted rate r, the error left the predicted envelope
   A e^{-r t} (1 + r t)^{m-1} + f (A measured on the first half of the tail, m the multiplicity of
   the rightmost root) by more than ENVELOPE_SLACK while above L.
@@ -41,6 +41,9 @@ FLOOR_EPS = 1e3
 ENVELOPE_SLACK = 10.0
 #: Growth of the error over the run (end against start) that contradicts convergence.
 GROWTH_LIMIT = 10.0
+#: An INCONCLUSIVE verdict names a duration only up to this many times the run's (a tail rate
+#: measured on one run says little about a hundred times longer).
+MAX_EXTRAPOLATION = 20.0
 
 
 def numerical_floor(scale: float, steps: int, *, mode: str, step: float, fastest: float | None,
@@ -127,7 +130,7 @@ def _fit_rate(t: np.ndarray, e: np.ndarray, floor: float) -> float | None:
 
 
 def judge_convergence(t, error, *, floor: float, rate: float | None = None, multiplicity: int = 1,
-                      spread=None, settled_scale: float | None = None, diverged: str | None = None,
+                      settled_scale: float | None = None, diverged: str | None = None,
                       relative_level: float = RELATIVE_LEVEL) -> Convergence:
     """The verdict on "error(t) -> 0" from a run (rules in the module docstring).
 
@@ -143,12 +146,10 @@ def judge_convergence(t, error, *, floor: float, rate: float | None = None, mult
         Predicted decay rate r > 0 of a linear loop (error ~ e^{-r t}); None for the adaptive loop.
     multiplicity : int
         Multiplicity of the rightmost root (a defective m-fold root decays like t^{m-1} e^{-rt}).
-    spread : (T,) array, optional
-        How much the agents disagree among themselves over time (for the wrong-limit test); None
-        when the error itself is a disagreement (positions).
     settled_scale : float, optional
         Size of the change of the signals over the run's last quarter; the signals count as
-        settled when it is below the decision level.
+        settled when it is below the decision level (then an error far above it is a limit other
+        than the predicted one).
     diverged : str, optional
         The run stopped with a divergence (its message): FAIL.
     """
@@ -172,11 +173,9 @@ def judge_convergence(t, error, *, floor: float, rate: float | None = None, mult
 
     if e_end > GROWTH_LIMIT * max(e0, level):
         return result(Verdict.FAIL, f"the error grew from {e0:.2e} to {e_end:.2e} over the run")
-    if spread is not None and settled_scale is not None:
-        spread_end = float(np.abs(np.asarray(spread, dtype=float))[-1])
-        if settled_scale <= level and spread_end <= level and e_end > 10.0 * level:
-            return result(Verdict.FAIL, f"the agents settled and agree (spread {spread_end:.2e}) on a value "
-                                        f"{e_end:.2e} away from the prediction")
+    if settled_scale is not None and settled_scale <= level and e_end > 10.0 * level:
+        return result(Verdict.FAIL, f"the signals settled (they changed by {settled_scale:.1e} over the last "
+                                    f"quarter of the run) {e_end:.2e} away from the prediction")
     if rate is not None and rate > 0 and e_end > level:
         t_a = 0.25 * t_end
         t_b = 0.5 * (t_a + t_end)
@@ -195,7 +194,7 @@ def judge_convergence(t, error, *, floor: float, rate: float | None = None, mult
         return result(Verdict.PASS, f"the error fell from {e0:.2e} to {e_end:.2e} <= {level:.2e}")
     estimate = rate if rate is not None else fitted
     needed = needed_duration(t_end, e_end, level, estimate)
-    if needed is not None:
+    if needed is not None and needed <= MAX_EXTRAPOLATION * t_end:
         return result(Verdict.INCONCLUSIVE, f"still decaying ({e_end:.2e} > {level:.2e} at t_end = {t_end:g} s)",
                       f"run about {needed:g} s", needed)
     return result(Verdict.INCONCLUSIVE, f"{e_end:.2e} > {level:.2e} at t_end = {t_end:g} s and not yet decaying "

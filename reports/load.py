@@ -6,13 +6,13 @@ Every malformed entry raises :class:`ScenarioError` whose message names it, e.g.
 from __future__ import annotations
 
 import math
-import os
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from delaycons.analysis.network import Network, NetworkError, make_leader
+from delaycons.limits import LimitError, memory_budget
 from delaycons.simulation.models import MODELS, AgentModel, ModelSpecError, default_kind
 from delaycons.simulation.scenario import HISTORIES, MODES, ControllerSettings, Scenario, SimulationSettings
 
@@ -63,25 +63,12 @@ def load_scenario(path) -> Scenario:
 
 
 # ---------------------------------------------------------------------- small validators
-def memory_budget() -> int:
-    """Bytes a single computation may allocate: ``DELAYCONS_MEMORY_LIMIT`` (bytes, or with a
-    suffix K, M, G) when set, else half of this machine's physical memory."""
-    text = os.environ.get("DELAYCONS_MEMORY_LIMIT", "").strip()
-    if text:
-        scale = {"K": 2**10, "M": 2**20, "G": 2**30}.get(text[-1].upper(), 1)
-        try:
-            return int(float(text[:-1] if scale > 1 else text) * scale)
-        except ValueError:
-            raise ScenarioError(f"DELAYCONS_MEMORY_LIMIT must be a number of bytes (e.g. 8G), got {text!r}") from None
-    try:
-        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2)
-    except (ValueError, OSError, AttributeError):
-        return 8 * 2**30
-
-
 def require_memory(needed: float, what: str) -> None:
     """Refuse, with the number, a computation whose arrays would not fit :func:`memory_budget`."""
-    budget = memory_budget()
+    try:
+        budget = memory_budget()
+    except LimitError as exc:
+        raise ScenarioError(str(exc)) from None
     if needed > budget:
         raise ScenarioError(f"{what} need {needed / 2**30:.3g} GiB, more than the {budget / 2**30:.3g} GiB "
                             "allowed (half the machine's memory; set DELAYCONS_MEMORY_LIMIT to change it)")
@@ -232,12 +219,14 @@ def parse_scenario(data, *, default_name: str = "scenario") -> Scenario:
     history = sim.get("history", sdef.history)
     if history not in HISTORIES:
         raise ScenarioError(f"simulation.history must be one of {', '.join(HISTORIES)}, got {history!r}")
+    duration = sim.get("duration", "auto")
     settings = SimulationSettings(
-        duration=_number(sim.get("duration", sdef.duration), "simulation.duration", positive=True),
+        duration=None if duration == "auto" else _number(duration, "simulation.duration (a number of seconds "
+                                                                   "or auto)", positive=True),
         sample_period=_number(sim.get("sample_period", sdef.sample_period), "simulation.sample_period",
                               positive=True),
         mode=mode, history=history)
-    if settings.sample_period > settings.duration:
+    if settings.duration is not None and settings.sample_period > settings.duration:
         raise ScenarioError(f"simulation.sample_period = {settings.sample_period} exceeds "
                             f"simulation.duration = {settings.duration}")
     return Scenario(network=network, models=models, q0=q0, qdot0=qdot0, controller=controller,

@@ -1,9 +1,12 @@
 """Render verifications into a report directory: report.md, report.html, checks.json, figures.
 
-The page is built once as a list of blocks (headings, paragraphs, tables, figures, LaTeX) and
-written twice, as Markdown (figures linked as files) and as a self-contained HTML page (figures
-embedded as base64 PNG, LaTeX in ``<pre>``; no network access needed to open it). Apart from the
-``generated`` line, the same verifications give byte-identical files.
+The page is built once as a list of blocks (headings, paragraphs, tables, figures, formulas) and
+written twice: as Markdown (figures linked as files, formulas as ``$$ LaTeX $$``, which GitHub
+and most Markdown viewers typeset) and as a self-contained HTML page (figures embedded as base64
+PNG, formulas as MathML, which browsers typeset natively: no script library, no network
+request). The raw LaTeX of every formula stays available, collapsed in the page and in one
+``.tex`` file per scenario, to paste into a paper. Apart from the ``generated`` line, the same
+verifications give byte-identical files.
 """
 from __future__ import annotations
 
@@ -15,8 +18,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import sympy as sp
+
+from delaycons.analysis.claims import STATEMENTS, Verdict
 
 from .figures import FIGURES, draw_figures, encode
+from .maths import Formula, formula, readable
 from .verify import Verification
 
 __all__ = ["CHECKS_JSON", "REPORT_HTML", "REPORT_MD", "checks_table_text", "render_report"]
@@ -31,6 +38,9 @@ _LEMMA1_ITEMS = {
     "gamma_nonnegative_sums_to_one": "3) gamma >= 0, sum gamma = 1",
     "gamma_positive_exactly_at_roots": "3) gamma_i > 0 exactly at the roots",
 }
+
+#: Agents up to this many get the entries of G(p) as formulas.
+G_ENTRIES_LIMIT = 6
 
 
 # ------------------------------------------------------------------ blocks
@@ -52,6 +62,7 @@ class _Table:
     rows: tuple[tuple[str, ...], ...]
     verdict_column: int | None = None
     cls: str = ""
+    group_rows: tuple[int, ...] = ()      # rows that are group headings (one cell spanning the table)
 
 
 @dataclass(frozen=True)
@@ -66,6 +77,21 @@ class _Fig:
 class _Pre:
     label: str
     text: str
+
+
+@dataclass(frozen=True)
+class _Math:
+    formulas: tuple[Formula, ...]
+    caption: str = ""
+
+
+@dataclass(frozen=True)
+class _Latex:
+    """The raw LaTeX of some formulas, collapsed in HTML, in a code block in Markdown."""
+
+    label: str
+    text: str
+    file: str = ""
 
 
 def _slug(name: str, taken: set[str]) -> str:
@@ -87,39 +113,117 @@ def _num(x, fmt=".4g") -> str:
     return "—" if x is None or (isinstance(x, float) and not np.isfinite(x)) else format(x, fmt)
 
 
-def _verdict(ok: bool) -> str:
+def _yes(ok: bool) -> str:
     return "PASS" if ok else "FAIL"
 
 
-def _check_rows(checks, with_scenario: str | None = None):
-    rows = []
-    for c in checks:
-        row = (c.group, c.claim, c.path, c.method, c.measured, c.tolerance, _verdict(c.passed))
-        rows.append(((with_scenario,) + row) if with_scenario is not None else row)
-    return rows
+_CHECK_HEADER = ("scenario", "claim", "path", "method", "measured", "required", "verdict", "what would decide")
 
 
-_CHECK_HEADER = ("claim of the paper", "statement", "path", "method", "measured", "tolerance", "result")
+def _summary_line(checks) -> str:
+    counts = {v: sum(c.verdict is v for c in checks) for v in Verdict}
+    parts = [f"{n} {v.value}" for v, n in counts.items() if n]
+    return ", ".join(parts) if parts else "no checks"
 
 
-def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes, bytes]]) -> list:
+def _checks_blocks(verifications) -> list:
+    """The one checks table of the report, grouped by the paper's statement, with a summary line
+    per statement above it."""
+    out: list = []
+    by_statement = {s: [(v, c) for v in verifications for c in v.checks if c.statement == s] for s in STATEMENTS}
+    lines = []
+    for statement, items in by_statement.items():
+        if items:
+            decide = sorted({c.decide for _, c in items if c.decide})
+            extra = f" (to decide: {'; '.join(decide)})" if decide else ""
+            lines.append(f"{statement}: {_summary_line([c for _, c in items])}{extra}.")
+    out.append(_H(2, "Summary by statement of the paper", "summary"))
+    for line in lines:
+        out.append(_P(line))
+    rows, groups = [], []
+    for statement, items in by_statement.items():
+        if not items:
+            continue
+        groups.append(len(rows))
+        rows.append((f"{statement} — {_summary_line([c for _, c in items])}",) + ("",) * (len(_CHECK_HEADER) - 1))
+        for v, c in items:
+            rows.append((v.name, c.claim, c.path, c.method, c.detail, c.requirement, c.verdict.value, c.decide))
+    out.append(_H(2, "Checks", "checks"))
+    out.append(_Table(_CHECK_HEADER, tuple(rows), verdict_column=6, cls="checks", group_rows=tuple(groups)))
+    return out
+
+
+def _distinct_entries(G, p) -> list[tuple[str, object]]:
+    """Distinct readable entries of G(p) with the positions that share them ("G_11 = G_22")."""
+    seen: dict = {}
+    order = []
+    n = G.shape[0]
+    for i in range(n):
+        for j in range(n):
+            expr = readable(G[i, j], p)
+            key = sp.srepr(expr)
+            if key not in seen:
+                seen[key] = (expr, [])
+                order.append(key)
+            seen[key][1].append(f"G_{i + 1}{j + 1}")
+    return [(" = ".join(seen[k][1]), seen[k][0]) for k in order]
+
+
+def _symbolic_blocks(v: Verification, slug: str) -> tuple[list, str]:
+    """Formulas of the symbolic model (MathML / $$) and the scenario's .tex file content."""
+    out: list = []
+    tex: list[str] = [f"% delaycons: formulas of scenario {v.name}", ""]
+    if not v.symbolic:
+        out.append(_P("Not formed: the network has too many agents for the symbolic model."))
+        return out, ""
+    for which, sm in v.symbolic.items():
+        what = "positions, G(p) = M(p)^{-1} of eq. (15)" if which == "w" else "observer, G_b(p) of eq. (4)"
+        if v.leader:
+            what += ", grounded by the leader (eq. 25)"
+        p = sm.p
+        sub = "w" if which == "w" else "b"
+        forms = [formula(f"det M_{sub}(p)", sm.det, p, lhs_latex=rf"\det M_{sub}(p)")]
+        deriv = v.analysis.derivations.get(which)
+        if sm.limit is not None:
+            forms.append(Formula(f"lim p→0 p G_{sub}(p)", sm.limit, lhs_latex=rf"\lim_{{p \to 0}} p\,G_{sub}(p)"))
+        if deriv is not None and deriv.sigma is not None:
+            name = "σ_S" if which == "w" else "σ_v"
+            forms.append(Formula(name, deriv.sigma, lhs_latex=r"\sigma_S" if which == "w" else r"\sigma_v"))
+            forms.append(Formula(f"γ_{sub}ᵀ", deriv.gamma, lhs_latex=rf"\gamma_{sub}^T"))
+        out.append(_H(4, what))
+        out.append(_Math(tuple(forms)))
+        if sm.G is not None and v.scenario.network.n <= G_ENTRIES_LIMIT:
+            entries = [Formula(label, expr, lhs_latex=label.replace("G_", "G_{").replace(" = ", "} = ") + "}")
+                       for label, expr in _distinct_entries(sm.G, p)]
+            out.append(_Math(tuple(entries), caption=f"The distinct entries of G_{sub}(p), factored over p and "
+                                                     "its delay factors e^{-T p}."))
+            forms += entries
+        elif sm.G is None:
+            out.append(_P(sm.G_note + "."))
+        out.append(_P(sm.latex.get("limit_note", sm.limit_note)))
+        tex.append(f"% {what}")
+        tex.extend(rf"\[ {f.latex} \]" for f in forms)
+        tex.append("")
+    tex_text = "\n".join(tex) + "\n"
+    out.append(_Latex("LaTeX of these formulas", tex_text, f"{FIGURE_DIR}/{slug}-formulas.tex"))
+    return out, tex_text
+
+
+def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes, bytes]]) -> tuple[list, str]:
     a, chk, sc = v.analysis, v.analysis.check, v.scenario
     net = sc.network
     out: list = [_H(2, f"Scenario {v.name}", slug)]
     if sc.description:
         out.append(_P(sc.description))
-    passed = sum(c.passed for c in v.checks)
+    counts = _summary_line(v.checks)
     out.append(_P(f"{net.n} agents, {net.num_edges} links, dof {net.dof}, "
                   f"{'with' if v.leader else 'without'} a leader; models: "
                   + ", ".join(sorted({m.kind for m in sc.models})) +
-                  f"; simulated {sc.simulation.duration:g} s, {sc.simulation.mode}, step "
-                  f"{sc.simulation.sample_period:g} s, history {sc.simulation.history}. "
-                  f"Checks: {passed} of {len(v.checks)} pass."))
-    out.append(_H(3, "What was reconstructed"))
-    if v.header:
+                  f"; simulated {v.duration:g} s ({v.duration_reason}), {sc.simulation.mode}, step "
+                  f"{sc.simulation.sample_period:g} s, history {sc.simulation.history}. Checks: {counts}."))
+    if v.reconstructed:
+        out.append(_H(3, "What was reconstructed"))
         out.append(_Pre("scenario file header", v.header))
-    else:
-        out.append(_P("The scenario file states nothing as reconstructed (no header comment)."))
 
     def fig(name):
         png, _ = figures[name]
@@ -129,7 +233,7 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
     fig("network")
 
     out.append(_H(3, "Lemma 1"))
-    rows = [(label, _verdict(getattr(chk.lemma1_w, key)), _verdict(getattr(chk.lemma1_b, key)))
+    rows = [(label, _yes(getattr(chk.lemma1_w, key)), _yes(getattr(chk.lemma1_b, key)))
             for key, label in _LEMMA1_ITEMS.items()]
     rows.append(("residual |L 1|, |gamma^T L| (tolerance)",
                  f"{chk.lemma1_w.residual_L1:.1e}, {chk.lemma1_w.residual_gammaL:.1e} ({chk.lemma1_w.tolerance:.1e})",
@@ -138,15 +242,16 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
     out.append(_P(chk.tree.explanation() + f" (eigenvalues by {chk.lemma1_w.eigenvalue_method})."))
 
     out.append(_H(3, "Predictions"))
+    rate = a.decay_rate_predicted
     rows = [("gamma_w (left null vector of L_w)", _vec(chk.gamma_w), "Lemma 1"),
             ("gamma_b (left null vector of L_b)", _vec(chk.gamma_b), "Lemma 1"),
             ("sigma_S = 1 / (1 + sum gamma_w,i w_ij T_ij)", _num(chk.sigma_S, ".6g"), "Theorem 1's proof, gamma_w"),
             ("sigma_v = 1 / (1 + sum gamma_b,i b_ij T_ij)", _num(chk.sigma_v, ".6g"), "eq. (5), gamma_b")]
     if v.leader:
-        rows.append(("consensus velocity q̇_L", _vec(chk.predicted_velocity), "Corollaries 1-2"))
-    else:
-        rows.append(("v̄ = sigma_v sum gamma_b,i q̇_i(0)", _vec(chk.vbar), "eq. (5), gamma_b"))
-    rows.append(("decay rate (spectral abscissa)", _num(a.decay_rate_predicted), "rightmost non-zero root"))
+        rows.append(("consensus velocity q̇_L", _vec(chk.consensus_velocity), "Corollaries 1-2"))
+    rows.append(("v̄ = sigma_v sum gamma_b,i q̇_i(0)", _vec(chk.vbar), "eq. (5), gamma_b (follower graph)"))
+    rows.append(("decay rate r of the linear subsystems (error ∝ e^{-r t})", _num(rate),
+                 "minus the rightmost non-zero root's real part"))
     out.append(_Table(("quantity", "value", "source / gamma used"), tuple(rows)))
     out.append(_P("Ambiguity: the paper's text defines v̄ of eq. (5) with the gamma of L_w, but the observer "
                   "(eq. 4) runs on B, and what it conserves is sum_i gamma_b,i v_i + sum_ij gamma_b,i b_ij "
@@ -154,22 +259,9 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
                   "The two agree when W and B are proportional (as in the paper's Section V, where every "
                   "link has w = 1, b = 1.5), and differ otherwise."))
 
-    out.append(_H(3, "Symbolic model (LaTeX)"))
-    if v.symbolic:
-        for which, sm in v.symbolic.items():
-            what = "G(p) = M(p)^{-1}, eq. (15)" if which == "w" else "the observer's G_b(p), eq. (4)"
-            if v.leader:
-                what += ", grounded by the leader (eq. 25)"
-            out.append(_P(f"{what}: {sm.G_note}."))
-            if "G" in sm.latex:
-                out.append(_Pre(f"G_{which}(p)", "G(p) = " + sm.latex["G"]))
-            else:
-                out.append(_Pre(f"M_{which}(p)", "M(p) = " + sm.latex["M"]))
-            out.append(_Pre(f"det M_{which}(p)", r"\det M(p) = " + sm.latex["det"]))
-            out.append(_Pre(f"lim p G_{which}(p)", r"\lim_{p \to 0} p\,G(p) = " + sm.latex["limit"]))
-            out.append(_P(sm.latex.get("limit_note", sm.limit_note)))
-    else:
-        out.append(_P("Not formed: the network has too many agents for the symbolic model."))
+    out.append(_H(3, "Symbolic model"))
+    sym_blocks, tex = _symbolic_blocks(v, slug)
+    out.extend(sym_blocks)
 
     out.append(_H(3, "Spectrum"))
     fig("spectrum")
@@ -184,77 +276,70 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
     out.append(_Table(("subsystem", "method", "rightmost roots", "max residual", "spectral abscissa",
                        "roots in Re p >= 0 besides 0", "certificate"), tuple(rows)))
 
-    out.append(_H(3, "Frequency sweeps"))
+    out.append(_H(3, "Frequency domain"))
+    fig("bode")
     fig("sweeps")
     if a.pade is not None:
         out.append(_P(f"Padé cross-check (W): orders {list(int(o) for o in a.pade.orders)}, root errors "
                       + ", ".join(f"{e:.1e}" for e in a.pade.errors) + f"; best order {a.pade.best_order}."))
 
     out.append(_H(3, "Time domain"))
-    for name in ("positions_first", "velocities_first", "all_coordinates", "observer", "decay", "remark3"):
+    for name in ("positions_first", "velocities_first", "all_coordinates", "observer", "torques",
+                 "disagreement", "convergence", "velocity_comparison", "remark3"):
         fig(name)
 
     out.append(_H(3, "Predicted against simulated"))
-    s, r3 = v.simulation, v.remark3
-    sc_cmp, r3_cmp = v.simulation_comparison, v.remark3_comparison
     target = "q̇_L" if v.leader else "v̄"
+    cmps = [run.comparison for run in v.runs]
+
+    def per_run(fn):
+        return tuple(("diverged" if c is None else fn(c)) for c in cmps)
+
     rows = [(f"consensus velocity {target}", _vec(v.predicted_velocity),
-             _vec(s.final_velocity.mean(axis=0)), _vec(r3.final_velocity.mean(axis=0)),
-             "mean over agents of q̇_i(t_end)")]
+             *per_run(lambda c: _vec(c.final_velocity.mean(axis=0))), "mean over agents of q̇_i(t_end)")]
     if v.predicted_velocity is not None:
-        rows.append((f"max |q̇_i(t_end) - {target}|", "0",
-                     f"{np.abs(s.final_velocity - v.predicted_velocity).max():.2e}",
-                     f"{np.abs(r3.final_velocity - v.predicted_velocity).max():.2e}", ""))
+        rows.append((f"max |q̇_i(t_end) - {target}|", "0", *per_run(lambda c: _num(c.velocity_error, ".2e")), ""))
         rows.append((f"max |v_i(t_end) - {target}| (observer)", "0",
-                     f"{np.abs(s.v[-1] - v.predicted_velocity).max():.2e}",
-                     f"{np.abs(r3.v[-1] - v.predicted_velocity).max():.2e}", ""))
+                     *per_run(lambda c: _num(c.observer_error, ".2e")), ""))
     if a.vbar_frequency is not None:
         rows.append((f"{target} by the final value theorem", _vec(a.vbar_frequency.reference),
                      _vec(a.vbar_frequency.vbar), "", "frequency path, extrapolated to ω = 0"))
     if v.leader:
-        rows.append(("max |q_i - q_L| at t_end", "0", _num(sc_cmp.leader_tracking_error, ".2e"),
-                     _num(r3_cmp.leader_tracking_error, ".2e"), ""))
+        rows.append(("max |q_i - q_L| at t_end", "0", *per_run(lambda c: _num(c.leader_tracking_error, ".2e")), ""))
     else:
-        rows.append(("position spread at t_end", "0", f"{sc_cmp.position_spread:.2e}",
-                     f"{r3_cmp.position_spread:.2e}", ""))
-    rows.append(("decay rate (1/s), scenario run", _num(sc_cmp.decay_rate_predicted), _num(sc_cmp.decay_rate_simulated),
-                 "", "slowest linear mode vs log-linear fit of the tail above the run's floor"))
-    rows.append(("decay rate (1/s), Remark 3 run", _num(r3_cmp.decay_rate_predicted), "",
-                 _num(r3_cmp.decay_rate_simulated), "the same, with the sliding loop s' = -k s"))
-    out.append(_Table(("quantity", "predicted", f"simulated ({s.settings.mode})",
-                       f"Remark 3 ({r3.settings.mode})", "note"), tuple(rows)))
-    out.append(_P("The predicted decay rate is the slowest linear mode of the simulated loop: the spectral abscissa "
-                  "of the linear subsystems and, for Remark 3's controller, the sliding loop s' = -k s. With the "
-                  "adaptive controller (arms) the tail of q̇_i - v̄ is governed by the adaptation transient of the "
-                  "parameter estimates, which is not predicted, so the fitted rate of the scenario's run can differ "
-                  "from it; the Remark 3 run (double integrators, a linear loop) is the fair comparison."))
+        rows.append(("position spread at t_end", "0", *per_run(lambda c: f"{c.position_spread:.2e}"), ""))
+    rows.append(("decay rate r (1/s), error ∝ e^{-r t}", *per_run(lambda c: _num(c.decay_rate_predicted))[:1],
+                 *per_run(lambda c: _num(c.decay_rate_simulated)),
+                 "predicted: slowest linear mode of the scenario's loop; simulated: log-linear fit of the tail"))
+    header = ("quantity", "predicted", *(f"{run.label} run ({run.scenario.simulation.mode})" for run in v.runs),
+              "note")
+    out.append(_Table(header, tuple(tuple(r) + ("",) * (len(header) - len(r)) for r in rows)))
 
-    out.append(_H(3, "Checks"))
-    out.append(_Table(_CHECK_HEADER, tuple(_check_rows(v.checks)), verdict_column=6, cls="checks"))
     out.append(_H(3, "Notes"))
     for note in v.notes:
         out.append(_P(note))
-    return out
+    return out, tex
 
 
 def _all_blocks(verifications, generated: str, figures_by_slug):
-    ok = all(v.passed for v in verifications)
     total = sum(len(v.checks) for v in verifications)
-    failed = sum(not c.passed for v in verifications for c in v.checks)
+    all_checks = [c for v in verifications for c in v.checks]
+    ok = all(v.passed for v in verifications)
     blocks: list = [_H(1, "delaycons verification report"), _P(generated),
                     _P("Wang & Cheng, \"Second-Order Consensus of Networked Mechanical Systems With Communication "
                        "Delays\": each claim checked by the graph formulas, the characteristic roots, the frequency "
                        "response with the exact delays, an exact symbolic derivation and a time-domain simulation."),
-                    _P(f"Overall: {'ALL CHECKS PASS' if ok else f'{failed} CHECK(S) FAIL'} ({total} checks, "
-                       f"{len(verifications)} scenario(s))."),
-                    _H(2, "Checks, all scenarios", "checks")]
-    rows = []
-    for v in verifications:
-        rows += _check_rows(v.checks, with_scenario=v.name)
-    blocks.append(_Table(("scenario",) + _CHECK_HEADER, tuple(rows), verdict_column=7, cls="checks"))
+                    _P(f"Overall: {'ALL CHECKS PASS' if ok else 'NOT ALL CHECKS PASS'} — {_summary_line(all_checks)} "
+                       f"({total} checks, {len(verifications)} scenario(s)). A check is PASS when the claim holds, "
+                       "FAIL when the computation contradicts it, INCONCLUSIVE when this run cannot decide "
+                       "(the table says what would).")]
+    blocks += _checks_blocks(verifications)
+    texts = []
     for v, (slug, figs) in zip(verifications, figures_by_slug):
-        blocks += _scenario_blocks(v, slug, figs)
-    return blocks
+        scenario_blocks, tex = _scenario_blocks(v, slug, figs)
+        blocks += scenario_blocks
+        texts.append((slug, tex))
+    return blocks, texts
 
 
 # ------------------------------------------------------------------ writers
@@ -272,44 +357,67 @@ def _markdown(blocks) -> str:
         elif isinstance(b, _Table):
             out.append("| " + " | ".join(_md_cell(h) for h in b.header) + " |")
             out.append("|" + "---|" * len(b.header))
-            for r in b.rows:
+            for i, r in enumerate(b.rows):
                 cells = [_md_cell(c) for c in r]
-                if b.verdict_column is not None:
+                if i in b.group_rows:
+                    cells[0] = f"**{cells[0]}**"
+                elif b.verdict_column is not None:
                     cells[b.verdict_column] = f"**{cells[b.verdict_column]}**"
                 out.append("| " + " | ".join(cells) + " |")
         elif isinstance(b, _Fig):
             svg = b.file[:-4] + ".svg"
             out.append(f"![{b.alt}]({b.file})\n\n*{b.caption}* ([SVG]({svg}))")
+        elif isinstance(b, _Math):
+            for f in b.formulas:
+                out.append(f"$$\n{f.latex}\n$$\n")
+            if b.caption:
+                out.append(f"*{b.caption}*")
+        elif isinstance(b, _Latex):
+            link = f" (also in [{Path(b.file).name}]({b.file}))" if b.file else ""
+            out.append(f"<details><summary>{b.label}{link}</summary>\n\n```latex\n{b.text}```\n\n</details>")
         elif isinstance(b, _Pre):
-            out.append(f"{b.label}:\n\n```latex\n{b.text}\n```" if b.label.startswith(("G", "M", "det", "lim"))
-                       else f"```text\n{b.text}\n```")
+            out.append(f"```text\n{b.text}\n```")
         out.append("")
     return "\n".join(out)
 
 
 _CSS = """
-body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; max-width: 1100px; margin: 2em auto;
+body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; max-width: 1200px; margin: 2em auto;
        padding: 0 1em; color: #222; line-height: 1.4; }
 table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.82em; }
 th, td { border: 1px solid #bbb; padding: 3px 6px; vertical-align: top; text-align: left; }
 th { background: #eef2f7; }
 td.PASS { background: #d9f2d9; color: #135213; font-weight: bold; }
 td.FAIL { background: #f8d0d0; color: #8a1010; font-weight: bold; }
-figure { margin: 1em 0; }
-figure img { max-width: 100%; height: auto; border: 1px solid #ddd; }
+td.INCONCLUSIVE { background: #fdf0c8; color: #6b4e00; font-weight: bold; }
+tr.group td { background: #e4e9f0; font-weight: bold; }
+figure { margin: 1.2em 0; }
+figure img { width: 100%; height: auto; border: 1px solid #ddd; }
 figcaption { font-size: 0.85em; color: #555; }
+math[display="block"] { margin: 0.5em 0; font-size: 1.05em; }
+.formulas { margin: 0.6em 0 1em 1em; }
 pre { background: #f6f6f6; padding: 0.6em; white-space: pre-wrap; word-break: break-all; font-size: 0.78em; }
+details { margin: 0.5em 0; font-size: 0.85em; }
 .label { font-size: 0.8em; color: #555; margin-bottom: -0.6em; }
 """
 
-# The page's own check that its figures decoded: after the load event it records how many <img>
-# elements have a non-zero naturalWidth (a headless browser's --dump-dom then shows it).
+# The page's own checks, recorded as attributes of <body> after the load event, so a headless
+# browser's --dump-dom shows them: how many <img> decoded to a non-zero size, how many <math>
+# elements were laid out with a non-zero height, and whether raw LaTeX shows in the rendered text
+# (innerText leaves out the collapsed <details> that hold it on purpose).
 _ONLOAD = """
 window.addEventListener("load", function () {
   var imgs = document.images, ok = 0;
   for (var i = 0; i < imgs.length; i++) { if (imgs[i].complete && imgs[i].naturalWidth > 0) { ok++; } }
+  var maths = document.getElementsByTagName("math"), laid = 0;
+  for (var j = 0; j < maths.length; j++) { if (maths[j].getBoundingClientRect().height > 0) { laid++; } }
+  var text = document.body.innerText;
   document.body.setAttribute("data-images-total", String(imgs.length));
   document.body.setAttribute("data-images-decoded", String(ok));
+  document.body.setAttribute("data-math-total", String(maths.length));
+  document.body.setAttribute("data-math-rendered", String(laid));
+  document.body.setAttribute("data-raw-latex-visible",
+                             String(text.indexOf("\\\\frac") >= 0 || text.indexOf("\\\\left") >= 0));
 });
 """
 
@@ -329,17 +437,28 @@ def _html(blocks) -> str:
             cls = f' class="{b.cls}"' if b.cls else ""
             out.append(f"<table{cls}><thead><tr>" + "".join(f"<th>{e(h)}</th>" for h in b.header)
                        + "</tr></thead><tbody>")
-            for r in b.rows:
+            for i, r in enumerate(b.rows):
+                if i in b.group_rows:
+                    out.append(f'<tr class="group"><td colspan="{len(b.header)}">{e(str(r[0]))}</td></tr>')
+                    continue
                 cells = []
-                for i, c in enumerate(r):
-                    klass = f' class="{e(c)}"' if i == b.verdict_column else ""
+                for j, c in enumerate(r):
+                    klass = f' class="{e(c)}"' if j == b.verdict_column else ""
                     cells.append(f"<td{klass}>{e(str(c))}</td>")
                 out.append("<tr>" + "".join(cells) + "</tr>")
             out.append("</tbody></table>")
         elif isinstance(b, _Fig):
             data = base64.b64encode(b.png).decode("ascii")
+            svg = b.file[:-4] + ".svg"
             out.append(f'<figure><img src="data:image/png;base64,{data}" alt="{e(b.alt)}">'
-                       f"<figcaption>{e(b.caption)}</figcaption></figure>")
+                       f'<figcaption>{e(b.caption)} (<a href="{e(svg)}">SVG</a>)</figcaption></figure>')
+        elif isinstance(b, _Math):
+            out.append('<div class="formulas">' + "".join(f.mathml for f in b.formulas) + "</div>")
+            if b.caption:
+                out.append(f'<p class="label">{e(b.caption)}</p>')
+        elif isinstance(b, _Latex):
+            link = f' (also in <a href="{e(b.file)}">{e(Path(b.file).name)}</a>)' if b.file else ""
+            out.append(f"<details><summary>{e(b.label)}{link}</summary><pre>{e(b.text)}</pre></details>")
         elif isinstance(b, _Pre):
             out.append(f'<div class="label">{e(b.label)}</div><pre>{e(b.text)}</pre>')
     out += ["</body>", "</html>", ""]
@@ -356,11 +475,29 @@ def _json_float(x):
 def _checks_json(verifications, generated: str) -> str:
     scen = []
     for v in verifications:
-        a, s, cmp3 = v.analysis, v.simulation_comparison, v.remark3_comparison
+        a = v.analysis
+        runs = []
+        for run in v.runs:
+            c, r = run.comparison, run.result
+            runs.append({
+                "run": run.label, "mode": run.scenario.simulation.mode, "duration": v.duration,
+                "diverged": run.diverged or None,
+                "final_velocity": None if c is None else c.final_velocity.tolist(),
+                "observer_final": None if r is None else r.v[-1].tolist(),
+                "velocity_error": None if c is None else _json_float(c.velocity_error),
+                "position_spread": None if c is None else _json_float(c.position_spread),
+                "leader_tracking_error": None if c is None else _json_float(c.leader_tracking_error),
+                "decay_rate_simulated": None if c is None else _json_float(c.decay_rate_simulated),
+                "decay_rate_predicted": None if c is None else _json_float(c.decay_rate_predicted),
+                "decision_levels": {k: _json_float(cv.level) for k, cv in run.convergence.items()},
+            })
         scen.append({
             "name": v.name,
             "passed": v.passed,
+            "counts": v.counts,
             "leader": v.leader,
+            "duration": v.duration,
+            "duration_reason": v.duration_reason,
             "predictions": {
                 "sigma_S": _json_float(a.check.sigma_S), "sigma_v": _json_float(a.check.sigma_v),
                 "gamma_w": None if a.check.gamma_w is None else [float(x) for x in a.check.gamma_w],
@@ -368,31 +505,26 @@ def _checks_json(verifications, generated: str) -> str:
                 "consensus_velocity": None if v.predicted_velocity is None else [float(x) for x in v.predicted_velocity],
                 "vbar_gamma": "gamma_b (left null vector of L_b); the paper's text names gamma of L_w",
                 "decay_rate": _json_float(a.decay_rate_predicted),
+                "decay_rate_convention": "positive rates: an error decaying like e^{-r t} has rate r (1/s)",
             },
-            "simulated": {
-                "final_velocity": s.final_velocity.tolist(),
-                "observer_final": v.simulation.v[-1].tolist(),
-                "velocity_error": _json_float(s.velocity_error),
-                "position_spread": _json_float(s.position_spread),
-                "leader_tracking_error": _json_float(s.leader_tracking_error),
-                "decay_rate": _json_float(s.decay_rate_simulated),
-                "remark3_velocity_error": _json_float(cmp3.velocity_error),
-                "remark3_decay_rate": _json_float(cmp3.decay_rate_simulated),
-                "remark3_decay_rate_predicted": _json_float(cmp3.decay_rate_predicted),
-            },
+            "runs": runs,
             "checks": [c.as_dict() for c in v.checks],
         })
-    doc = {"generated": generated, "passed": all(v.passed for v in verifications), "scenarios": scen}
-    return json.dumps(doc, indent=2, ensure_ascii=False) + "\n"
+    all_checks = [c for v in verifications for c in v.checks]
+    counts = {x.value: sum(c.verdict is x for c in all_checks) for x in Verdict}
+    doc = {"generated": generated, "passed": all(v.passed for v in verifications), "counts": counts,
+           "scenarios": scen}
+    return json.dumps(doc, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
 
 
 def checks_table_text(verifications) -> str:
     """The checks table as plain text (what the command prints)."""
-    rows = [("scenario", "claim", "statement", "measured", "tolerance", "result")]
+    rows = [("scenario", "statement", "claim", "measured", "required", "verdict")]
     for v in verifications:
         for c in v.checks:
-            rows.append((v.name, c.group, c.claim, c.measured, c.tolerance, _verdict(c.passed)))
-    widths = [min(max(len(r[i]) for r in rows), cap) for i, cap in enumerate((22, 12, 48, 60, 24, 6))]
+            rows.append((v.name, c.statement, c.claim, c.detail, c.requirement,
+                         c.verdict.value + (f" ({c.decide})" if c.decide else "")))
+    widths = [min(max(len(r[i]) for r in rows), cap) for i, cap in enumerate((22, 12, 44, 56, 14, 40))]
 
     def cut(text, w):
         return text if len(text) <= w else text[:w - 1] + "…"
@@ -402,7 +534,7 @@ def checks_table_text(verifications) -> str:
 
 
 def render_report(verifications, directory, *, generated: str) -> list[Path]:
-    """Write report.md, report.html, checks.json and figures/*.png|svg into ``directory``.
+    """Write report.md, report.html, checks.json and figures/*.png|svg|tex into ``directory``.
 
     Parameters
     ----------
@@ -432,7 +564,12 @@ def render_report(verifications, directory, *, generated: str) -> list[Path]:
                 written.append(path)
             figs[name] = (png, svg)
         figures_by_slug.append((slug, figs))
-    blocks = _all_blocks(verifications, generated, figures_by_slug)
+    blocks, texts = _all_blocks(verifications, generated, figures_by_slug)
+    for slug, tex in texts:
+        if tex:
+            path = directory / FIGURE_DIR / f"{slug}-formulas.tex"
+            path.write_text(tex, encoding="utf-8")
+            written.append(path)
     for name, text in ((REPORT_MD, _markdown(blocks)), (REPORT_HTML, _html(blocks)),
                        (CHECKS_JSON, _checks_json(verifications, generated))):
         path = directory / name

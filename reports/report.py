@@ -11,6 +11,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from delaycons.analysis.claims import Verdict
 from delaycons.files import OutputFolder, OutputFolderError
 
 from .load import builtin_path, load_scenario
@@ -39,7 +40,7 @@ def generated_line(today: datetime.date | None = None) -> str:
 
 
 def run_report(files: Sequence, out_dir, *, progress: bool = True, expectations: Expectations | None = None,
-               k: int = 10, generated: str | None = None, stdout=None) -> int:
+               k: int = 10, generated: str | None = None, stdout=None, duration: float | str | None = None) -> int:
     """Build the verification report of ``files`` (default: the paper's scenarios) into ``out_dir``.
 
     Parameters
@@ -55,8 +56,10 @@ def run_report(files: Sequence, out_dir, *, progress: bool = True, expectations:
     progress : bool
         Step lines and tqdm bars on stderr.
     expectations : Expectations, optional
-        Tolerances and expected values of the checks (see :class:`reports.verify.Expectations`);
+        Decision level and expected values of the checks (see :class:`reports.verify.Expectations`);
         e.g. ``Expectations(paper_vbar={"small": (9.0, 9.0)})`` injects a wrong expectation.
+    duration : float or "auto", optional
+        Overrides every scenario's simulated time (:func:`reports.verify.resolve_duration`).
     k : int
         Rightmost characteristic roots per subsystem.
     generated : str, optional
@@ -67,7 +70,7 @@ def run_report(files: Sequence, out_dir, *, progress: bool = True, expectations:
     Returns
     -------
     int
-        0 when every check passes, 1 when any fails.
+        0 when every check passes, 1 when any is FAIL or INCONCLUSIVE.
 
     Raises
     ------
@@ -85,7 +88,8 @@ def run_report(files: Sequence, out_dir, *, progress: bool = True, expectations:
         for i, (scenario, header) in enumerate(loaded, 1):
             if progress:
                 print(f"[delaycons report] scenario {i}/{len(loaded)}: {scenario.name}", file=sys.stderr, flush=True)
-            verifications.append(verify(scenario, header=header, expectations=expectations, k=k, progress=progress))
+            verifications.append(verify(scenario, header=header, expectations=expectations, k=k, progress=progress,
+                                        duration=duration))
         if progress:
             print(f"[delaycons report] rendering figures and pages into {out_dir}", file=sys.stderr, flush=True)
         render_report(verifications, building, generated=generated_line() if generated is None else generated)
@@ -96,6 +100,7 @@ def run_report(files: Sequence, out_dir, *, progress: bool = True, expectations:
     out = sys.stdout if stdout is None else stdout
     out.write(checks_table_text(verifications))
     ok = all(v.passed for v in verifications)
-    failed = sum(not c.passed for v in verifications for c in v.checks)
-    out.write(f"{'all checks pass' if ok else f'{failed} check(s) FAIL'}; report in {out_dir}/report.html\n")
+    counts = {verdict: sum(c.verdict is verdict for v in verifications for c in v.checks) for verdict in Verdict}
+    summary = ", ".join(f"{n} {verdict.value}" for verdict, n in counts.items() if n)
+    out.write(f"{'all checks pass' if ok else 'not all checks pass'} ({summary}); report in {out_dir}/report.html\n")
     return 0 if ok else 1

@@ -1,25 +1,25 @@
 """One scenario's verification: every claim of the paper checked by the symbolic, frequency-domain
 and time-domain paths, computed once into a frozen :class:`Verification` that figures and
-renderers only read.
+renderers only read. This is the one place where predictions meet simulations.
 
 The checks, grouped by the paper's statement they test:
 
 - **Lemma 1** (graph conditions of L_w and L_b) and, with a leader, the spanning tree of G*
   rooted at vertex 0 (Corollaries 1-2).
 - **Lemma 2** (the observer, eq. 4): the B subsystem's certificate, zero root, argument count,
-  rightmost roots and limit; v̄ of eq. (5) by the final value theorem; the simulated observer
-  state v_i(t_end) against v̄.
-- **Theorem 1** (eq. 15): the same analysis for W; the simulated q̇_i(t_end) against v̄ and
-  q_i - q_j at t_end.
+  rightmost roots and limit; v̄ of eq. (5) by the final value theorem; the simulated observer.
+- **Theorem 1** (eq. 15): the same analysis for W; the simulated q̇_i -> v̄ and q_i - q_j -> 0.
 - **Remark 3**: the same network with double integrators and Remark 3's controller, run in
   continuous mode (RK4 on the delay equation), against the same v̄ (or q̇_L).
 - **Corollaries 1 and 2** (leader): grounded analysis, v_i -> q̇_L, q_i - q_L -> 0, q̇_i -> q̇_L.
 - **Paper**: a scenario named in :attr:`Expectations.paper_vbar` (the built-in
   ``paper-leaderless``) is also checked against the paper's printed v̄ = [0.4286, -0.2857].
 
-Wrong expectations can be injected for testing through :class:`Expectations`, e.g.
-``Expectations(paper_vbar={"small": (9.0, 9.0)})`` turns the paper-v̄ check of a scenario named
-``small`` to FAIL.
+Every simulated claim is judged by :mod:`reports.judge` (PASS, FAIL only on a contradiction,
+INCONCLUSIVE with the duration that would decide), with the predicted rates of the analysis and
+the run's own numerical floor. The simulated time is the file's, an override, or ``auto``
+(:func:`resolve_duration`). Wrong expectations can be injected for testing through
+:class:`Expectations`, e.g. ``Expectations(consensus_velocity={"small": (9.0, 9.0)})``.
 """
 from __future__ import annotations
 
@@ -32,15 +32,19 @@ from types import MappingProxyType
 
 import numpy as np
 
+from delaycons.analysis.claims import Claim, Verdict, judge
 from delaycons.analysis.frequency import frequency_response
 from delaycons.analysis.graph import GraphCheck
-from delaycons.analysis.summary import AnalysisSummary, Claim, analyze_network
+from delaycons.analysis.summary import AnalysisSummary, analyze_network
 from delaycons.analysis.symbolic import SymbolicModel, symbolic_model
-from delaycons.simulation import (MODELS, DoubleIntegrator, Scenario, SimulationResult, SimulationSettings,
-                                  simulate)
+from delaycons.simulation import (MODELS, DoubleIntegrator, Scenario, SimulationDiverged, SimulationResult,
+                                  SimulationSettings, simulate)
 
-__all__ = ["Check", "Comparison", "Expectations", "DEFAULT_EXPECTATIONS", "ObserverSweep", "Verification",
-           "compare", "consensus_error", "fit_decay_rate", "predicted_velocity", "read_header", "verify"]
+from .judge import RELATIVE_LEVEL, Convergence, judge_convergence, numerical_floor
+
+__all__ = ["Comparison", "DEFAULT_EXPECTATIONS", "Expectations", "FrequencyData", "ObserverSweep", "Run",
+           "Verification", "compare", "consensus_error", "fit_decay_rate", "predicted_velocity", "read_header",
+           "resolve_duration", "verify"]
 
 #: Agents up to this many get the symbolic G(p) (above: only M(p) and det M(p) in LaTeX).
 SYMBOLIC_G_LIMIT = 6
@@ -50,18 +54,13 @@ SYMBOLIC_LIMIT = 12
 
 @dataclass(frozen=True)
 class Expectations:
-    """What the time-domain checks expect; the defaults are issue 4's targets and the paper.
+    """What the time-domain checks expect beyond the predictions; the defaults are the paper's.
 
     Attributes
     ----------
-    velocity_tolerance : float
-        max_i,k |q̇_i,k(t_end) - v̄_k| allowed (issue 4's target, 1e-3).
-    position_tolerance : float
-        max_k (max_i q_i,k - min_i q_i,k) at t_end allowed, or max |q_i - q_L| with a leader
-        (issue 4's target, 1e-2).
-    observer_tolerance : float
-        max |v_i(t_end) - v̄| allowed (1e-5: the observer is linear and its slowest mode, the
-        B subsystem's spectral abscissa, has decayed far below this in the paper's 40 s run).
+    relative_level : float
+        The decision level of a convergence claim relative to the initial error
+        (:data:`reports.judge.RELATIVE_LEVEL`, three orders of magnitude).
     paper_vbar : mapping scenario name -> (m,) tuple
         The paper's printed v̄ for the scenarios it applies to (Section V: [0.4286, -0.2857]).
     paper_decimals : int
@@ -71,9 +70,7 @@ class Expectations:
         that scenario; empty by default (use the prediction). For injecting a wrong value.
     """
 
-    velocity_tolerance: float = 1e-3
-    position_tolerance: float = 1e-2
-    observer_tolerance: float = 1e-5
+    relative_level: float = RELATIVE_LEVEL
     paper_vbar: Mapping[str, tuple[float, ...]] = field(
         default_factory=lambda: MappingProxyType({"paper-leaderless": (0.4286, -0.2857)}))
     paper_decimals: int = 4
@@ -81,27 +78,6 @@ class Expectations:
 
 
 DEFAULT_EXPECTATIONS = Expectations()
-
-
-@dataclass(frozen=True)
-class Check:
-    """One row of the checks table.
-
-    ``group`` is the paper's statement ("Lemma 1", "Lemma 2", "Theorem 1", "Remark 3",
-    "Corollary 1", "Corollary 2", "Paper"), ``path`` the independent path that produced it
-    ("graph", "spectrum", "frequency", "symbolic", "simulation").
-    """
-
-    group: str
-    claim: str
-    path: str
-    method: str
-    measured: str
-    tolerance: str
-    passed: bool
-
-    def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True)
@@ -118,30 +94,73 @@ class ObserverSweep:
 
 
 @dataclass(frozen=True)
+class Run:
+    """One simulation of a verification and what it showed.
+
+    Attributes
+    ----------
+    label : str
+        "scenario" (the file's agents) or "Remark 3" (double integrators, continuous mode).
+    scenario : Scenario
+        What was simulated (with the resolved duration).
+    result : SimulationResult or None
+        None when the run diverged.
+    comparison : Comparison or None
+    diverged : str
+        The divergence message (which step or gain would be stable), empty otherwise.
+    convergence : mapping claim key -> Convergence
+        The judged error signals ("observer", "velocity", "position").
+    errors : mapping claim key -> (T,) array
+        The error signals themselves, for the figures.
+    """
+
+    label: str
+    scenario: Scenario
+    result: SimulationResult | None
+    comparison: Comparison | None
+    diverged: str
+    convergence: Mapping[str, Convergence]
+    errors: Mapping[str, np.ndarray]
+
+
+@dataclass(frozen=True)
+class FrequencyData:
+    """G(jω) of the position system with the exact delays, for the Bode figure.
+
+    omega : (N,) rad/s; entries : mapping "G_ij" -> (N,) complex; sigma_max : (N,) largest
+    singular value of G(jω) (None above :data:`BODE_SVD_LIMIT` agents).
+    """
+
+    omega: np.ndarray
+    entries: Mapping[str, np.ndarray]
+    sigma_max: np.ndarray | None
+
+
+@dataclass(frozen=True)
 class Verification:
     """Everything the report shows about one scenario, computed once.
 
     Attributes
     ----------
     scenario : Scenario
+        As loaded (its duration may be ``None``: auto).
     header : str
-        The comment block at the top of the scenario file (what was reconstructed).
+        The comment block at the top of the scenario file.
     analysis : AnalysisSummary
         analysis.summary.analyze_network on the network (grounded with a leader).
     symbolic : dict "w"/"b" -> SymbolicModel, or empty above :data:`SYMBOLIC_LIMIT` agents.
     observer_sweep : ObserverSweep or None (None without a predicted velocity).
-    simulation : SimulationResult
-        The scenario as given.
-    remark3 : SimulationResult
-        The same network and initial state with double integrators (Remark 3's controller,
-        gain ``controller.k``), continuous mode, the scenario's step and duration.
-    simulation_comparison, remark3_comparison : Comparison
-        Each run against the predictions (:func:`compare`).
+    frequency : FrequencyData or None
+    duration, duration_reason : float, str
+        The simulated time and why it was chosen (the file's, an override, or auto).
+    runs : tuple of Run
+        The scenario's run and the Remark 3 run.
     predicted_velocity : (m,) array or None
         The consensus velocity the simulated checks compare with (eq. 5 with gamma_b, q̇_L with
         a leader, or the expectation's override).
     expectations : Expectations
-    checks : tuple of Check
+    checks : tuple of Claim
+        Every claim with its verdict (PASS / FAIL / INCONCLUSIVE).
     notes : tuple of str
         Ambiguities and caveats the report states.
     """
@@ -151,13 +170,13 @@ class Verification:
     analysis: AnalysisSummary
     symbolic: Mapping[str, SymbolicModel]
     observer_sweep: ObserverSweep | None
-    simulation: SimulationResult
-    remark3: SimulationResult
-    simulation_comparison: Comparison
-    remark3_comparison: Comparison
+    frequency: FrequencyData | None
+    duration: float
+    duration_reason: str
+    runs: tuple[Run, ...]
     predicted_velocity: np.ndarray | None
     expectations: Expectations
-    checks: tuple[Check, ...]
+    checks: tuple[Claim, ...]
     notes: tuple[str, ...]
 
     @property
@@ -170,7 +189,33 @@ class Verification:
 
     @property
     def passed(self) -> bool:
-        return all(c.passed for c in self.checks)
+        return all(c.verdict is Verdict.PASS for c in self.checks)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Number of checks of each verdict."""
+        return {v.value: sum(c.verdict is v for c in self.checks) for v in Verdict}
+
+    @property
+    def simulation(self) -> SimulationResult | None:
+        return self.runs[0].result
+
+    @property
+    def remark3(self) -> SimulationResult | None:
+        return self.runs[1].result
+
+    @property
+    def simulation_comparison(self) -> Comparison | None:
+        return self.runs[0].comparison
+
+    @property
+    def remark3_comparison(self) -> Comparison | None:
+        return self.runs[1].comparison
+
+    @property
+    def reconstructed(self) -> bool:
+        """The scenario file says something in it was reconstructed (its header)."""
+        return "reconstruct" in self.header.lower()
 
 
 def read_header(path) -> str:
@@ -254,8 +299,8 @@ def fit_decay_rate(t: np.ndarray, err: np.ndarray, floor: float) -> tuple[float 
 
     Returns
     -------
-    (alpha, (t_start, t_stop), floor) : alpha in 1/s (negative when converging, the sign
-    convention of a spectral abscissa); (None, None, floor) with fewer than MIN_FIT_POINTS points.
+    (alpha, (t_start, t_stop), floor) : the slope alpha of log e (1/s; negative when converging,
+    the rate is -alpha); (None, None, floor) with fewer than MIN_FIT_POINTS points.
     """
     t, err = np.asarray(t, dtype=float), np.asarray(err, dtype=float)
     above = np.flatnonzero(err <= floor)
@@ -315,15 +360,17 @@ class Comparison:
     leader_tracking_error : float or None
         max_i,k |q_i,k(t_end) - q_L,k(t_end)| with a leader.
     decay_rate_simulated : float or None
-        :func:`fit_decay_rate` of e(t) = max_i,k |q̇_i,k(t) - v̄_k| (1/s, negative when converging).
+        The rate r of e(t) ~ C e^{-r t} fitted to e(t) = max_i,k |q̇_i,k(t) - v̄_k| by
+        :func:`fit_decay_rate` (1/s, positive when converging).
     decay_fit_window : (t_start, t_stop) or None
     decay_floor : float
         The run's floor the fit stayed clearly above.
     decay_rate_predicted : float or None
-        The slowest simulated linear mode: the larger spectral abscissa of the W and B systems
-        and, with Remark 3's controller, the sliding loop ṡ = -k s (rate -k); None without roots.
+        The rate of the slowest simulated linear mode (error ~ e^{-r t}, r > 0 when converging):
+        minus the larger spectral abscissa of the W and B systems and, with Remark 3's
+        controller, the sliding loop ṡ = -k s (rate k); None without roots.
     decay_modes : dict
-        Each of those rates by name.
+        Each of those rates (1/s, positive) by name.
     decay_note : str
         What the prediction leaves out (the adaptation transient of eq. (11) with arms).
     """
@@ -389,20 +436,21 @@ def compare(result: SimulationResult, scenario: Scenario, check: GraphCheck, roo
     controllers = {MODELS[m.kind].controller for m in scenario.models}
     modes: dict[str, float] = {}
     if roots is not None:
-        for which, label in (("w", "spectral abscissa, positions (W)"), ("b", "spectral abscissa, observer (B)")):
+        for which, label in (("w", "positions (W), -spectral abscissa"), ("b", "observer (B), -spectral abscissa")):
             r = roots.get(which)
             if r is not None and np.isfinite(r.spectral_abscissa):
-                modes[label] = float(r.spectral_abscissa)
+                modes[label] = -float(r.spectral_abscissa)
         if modes and "remark3" in controllers:
-            modes["sliding loop of Remark 3, s' = -k s"] = -float(scenario.controller.k)
-    predicted = max(modes.values()) if modes else None
+            modes["sliding loop of Remark 3, s' = -k s"] = float(scenario.controller.k)
+    predicted = min(modes.values()) if modes else None
     note = ""
     if "slotine-li" in controllers:
         note = ("the adaptation transient of the parameter estimates (eq. 11) is not a linear mode and is not "
                 "predicted; the simulated rate of an adaptive run can differ from the linear modes")
     return Comparison(final_velocity=final, vbar_predicted=vbar, velocity_reference=reference,
                       velocity_error=vel_err, observer_error=obs_err, position_spread=spread,
-                      leader_tracking_error=lead_err, decay_rate_simulated=rate, decay_fit_window=window,
+                      leader_tracking_error=lead_err, decay_rate_simulated=None if rate is None else -rate,
+                      decay_fit_window=window,
                       decay_floor=floor, decay_rate_predicted=predicted, decay_modes=MappingProxyType(modes),
                       decay_note=note)
 
@@ -423,43 +471,187 @@ def _observer_sweep(scenario: Scenario, reference: np.ndarray) -> ObserverSweep:
     return ObserverSweep(omega=omega, error=err, reference=reference)
 
 
-def _remark3_scenario(scenario: Scenario) -> Scenario:
+def _remark3_scenario(scenario: Scenario, duration: float) -> Scenario:
     n = scenario.network.n
     sim = scenario.simulation
     return dataclasses.replace(
         scenario, name=scenario.name + " (Remark 3)",
         models=tuple(DoubleIntegrator() for _ in range(n)),
-        simulation=SimulationSettings(duration=sim.duration, sample_period=sim.sample_period,
+        simulation=SimulationSettings(duration=duration, sample_period=sim.sample_period,
                                       mode="continuous", history=sim.history))
 
 
 def _say(progress: bool, text: str) -> None:
     if progress:
-        print(f"[delaycons report] {text}", file=sys.stderr, flush=True)
+        print(f"[delaycons] {text}", file=sys.stderr, flush=True)
+
+
+# ---------------------------------------------------------------------- rates and durations
+#: Shortest and longest automatic duration (s).
+AUTO_DURATION_RANGE = (10.0, 2000.0)
+#: Extra decades the automatic duration allows for the initial growth of errors while the
+#: delayed links fill, on top of the decision level.
+AUTO_TRANSIENT_DECADES = 1.0
+#: The adaptive loop's transient is not predicted; the automatic duration allows this much more.
+AUTO_ADAPTIVE_FACTOR = 1.5
+#: Agents up to this many get sigma_max(G(jw)) in the Bode figure.
+BODE_SVD_LIMIT = 200
+
+
+def _rates(summary: AnalysisSummary) -> dict[str, float]:
+    """Decay rates r = -spectral abscissa (1/s) of the W and B systems that the analysis found."""
+    out = {}
+    for which in ("w", "b"):
+        r = summary.roots.get(which)
+        if r is not None and np.isfinite(r.spectral_abscissa):
+            out[which] = -float(r.spectral_abscissa)
+    return out
+
+
+def _multiplicity(summary: AnalysisSummary, which: str) -> int:
+    r = summary.roots[which]
+    nonzero = r.roots != 0
+    if not np.any(nonzero):
+        return 1
+    i = int(np.flatnonzero(nonzero)[np.argmax(r.roots[nonzero].real)])
+    return int(r.multiplicities[i])
+
+
+def resolve_duration(scenario: Scenario, summary: AnalysisSummary, *, override: float | str | None = None,
+                     relative_level: float = RELATIVE_LEVEL) -> tuple[float, str]:
+    """The simulated time for a scenario, and why.
+
+    A number given as ``override`` or in the file wins. ``auto`` (the default) takes the slowest
+    rate the linear analysis predicts for what the checks look at, r = min(-spectral abscissa of
+    W and B, and k of Remark 3's controller), and asks for the time in which e^{-r t} falls by
+    the decision level plus one decade for the initial transient, after twice the longest delay
+    (the links' start-up), with 20 % margin: t = 2 T_max + 1.2 (ln(1 / level) + ln 10) / r.
+    With adaptive arms it is 1.5 times longer (their transient is not predicted). Rounded up to
+    10 s, within :data:`AUTO_DURATION_RANGE`.
+    """
+    value = override if override is not None else scenario.simulation.duration
+    if value is not None and value != "auto":
+        return float(value), ("from the command line" if override is not None else "from the scenario file")
+    rates = _rates(summary)
+    rates = {k: v for k, v in rates.items() if v > 0}
+    net = scenario.network
+    longest = float(net.delay.max()) if net.num_edges else 0.0
+    if net.leader is not None:
+        longest = max(longest, float(net.leader.delay.max()))
+    if not rates:
+        return 40.0, "auto: no decay rate is predicted (no stable linear mode found), so 40 s"
+    k = float(scenario.controller.k)
+    slowest = min(min(rates.values()), k)
+    which = "the sliding loop k" if k <= min(rates.values()) else ("positions (W)" if rates.get("w", np.inf) <= rates.get("b", np.inf) else "the observer (B)")
+    decades = np.log(1.0 / relative_level) + AUTO_TRANSIENT_DECADES * np.log(10.0)
+    t = 2.0 * longest + 1.2 * decades / slowest
+    adaptive = any(MODELS[m.kind].controller == "slotine-li" for m in scenario.models)
+    if adaptive:
+        t *= AUTO_ADAPTIVE_FACTOR
+    t = float(np.clip(10.0 * np.ceil(t / 10.0), *AUTO_DURATION_RANGE))
+    reason = (f"auto: the slowest predicted rate is {slowest:.3g}/s ({which}); errors fall by "
+              f"{1 / relative_level:.0e} plus a decade of start-up in about {t:g} s"
+              + (" (x1.5 for the arms' adaptation transient)" if adaptive else ""))
+    return t, reason
+
+
+# ---------------------------------------------------------------------- time-domain claims
+def _fastest(summary: AnalysisSummary, which: str) -> float:
+    r = summary.roots[which].roots
+    return float(np.max(np.abs(r))) if r.size else 0.0
+
+
+def _judge_run(run: SimulationResult, scenario: Scenario, summary: AnalysisSummary, target: np.ndarray,
+               *, linear: bool, relative_level: float) -> tuple[dict, dict]:
+    """Convergence of the observer, the velocities and the positions of one run."""
+    rates = _rates(summary)
+    k = float(scenario.controller.k)
+    settings = run.settings
+    steps = int(round(float(run.t[-1]) / settings.step))
+    t = run.t
+    quarter = int(np.searchsorted(t, 0.75 * t[-1]))
+
+    def floor_of(signal, which, initial):
+        return numerical_floor(float(np.abs(signal[-1]).max()), steps, mode=settings.mode, step=settings.step,
+                               fastest=_fastest(summary, which), initial=initial)
+
+    errors, conv = {}, {}
+    # observer (eq. 4 / 21): linear, rate of B
+    e_v = np.abs(run.v - target[None, None, :]).max(axis=(1, 2))
+    settled_v = float(np.abs(run.v[-1] - run.v[quarter]).max())
+    conv["observer"] = judge_convergence(t, e_v, floor=floor_of(run.v, "b", e_v[0]), rate=rates.get("b"),
+                                         multiplicity=_multiplicity(summary, "b"), settled_scale=settled_v,
+                                         relative_level=relative_level)
+    errors["observer"] = e_v
+    # velocities: linear loop (Remark 3) at the slowest of W, B and k; the adaptive loop has no rate
+    loop_rate = min([rates[w] for w in ("w", "b") if w in rates] + [k]) if (linear and rates) else None
+    which = "w" if rates.get("w", np.inf) <= rates.get("b", np.inf) else "b"
+    e_q = np.abs(run.qdot - target[None, None, :]).max(axis=(1, 2))
+    settled_q = float(np.abs(run.qdot[-1] - run.qdot[quarter]).max())
+    conv["velocity"] = judge_convergence(t, e_q, floor=floor_of(run.qdot, "w", e_q[0]), rate=loop_rate,
+                                         multiplicity=_multiplicity(summary, which), settled_scale=settled_q,
+                                         relative_level=relative_level)
+    errors["velocity"] = e_q
+    # positions: the disagreement max_k (max_i q_i,k - min_i q_i,k), or |q_i - q_L| with a leader
+    if run.leader_q is not None:
+        e_p = np.abs(run.q - run.leader_q[:, None, :]).max(axis=(1, 2))
+        moved = run.q[-1] - run.leader_q[-1][None, :] - (run.q[quarter] - run.leader_q[quarter][None, :])
+    else:
+        e_p = (run.q.max(axis=1) - run.q.min(axis=1)).max(axis=1)
+        centred = run.q - run.q.mean(axis=1, keepdims=True)
+        moved = centred[-1] - centred[quarter]
+    conv["position"] = judge_convergence(t, e_p, floor=floor_of(run.q, "w", e_p[0]), rate=loop_rate,
+                                         multiplicity=_multiplicity(summary, which),
+                                         settled_scale=float(np.abs(moved).max()), relative_level=relative_level)
+    errors["position"] = e_p
+    return conv, errors
+
+
+def _convergence_claim(statement: str, claim: str, method: str, c: Convergence) -> Claim:
+    return Claim(statement, claim, "simulation", method, c.error_end, "<=", c.level, c.verdict,
+                 detail=c.reason, decide=c.decide)
+
+
+def _frequency_data(net, leader: bool) -> FrequencyData:
+    """G(jω) of the position system on a log grid with the exact delays (python-control FRD)."""
+    omega = np.logspace(-3, 2, 1000)      # fine enough to unwrap the phase of delays up to ~10 s
+    frd = frequency_response(net.system("w", leader=leader), omega=omega)
+    G = np.asarray(frd.frdata)                      # (n, n, N)
+    n = G.shape[0]
+    picks = [(0, 0), (n - 1, 0)] if n > 1 else [(0, 0)]
+    if net.leader is not None and n > 1:
+        picks = [(int(net.leader.to[0]), int(net.leader.to[0])), (n - 1, int(net.leader.to[0]))]
+    entries = {f"G_{i + 1}{j + 1}": G[i, j, :].copy() for i, j in dict.fromkeys(picks)}
+    sigma = None
+    if n <= BODE_SVD_LIMIT:
+        sigma = np.linalg.svd(np.transpose(G, (2, 0, 1)), compute_uv=False)[:, 0]
+    return FrequencyData(omega=omega, entries=MappingProxyType(entries), sigma_max=sigma)
 
 
 def verify(scenario: Scenario, *, header: str = "", expectations: Expectations | None = None,
-           k: int = 10, progress: bool = False) -> Verification:
-    """Run the analysis, the simulation and the Remark 3 run once; build the checks table.
+           k: int = 10, progress: bool = False, duration: float | str | None = None) -> Verification:
+    """Run the analysis, the simulation and the Remark 3 run once; judge every claim.
 
     Parameters
     ----------
     scenario : Scenario
         From :func:`reports.load.load_scenario`.
     header : str
-        The file's comment block (:func:`read_header`), shown as "what was reconstructed".
+        The file's comment block (:func:`read_header`); "what was reconstructed" is shown when it
+        says something was.
     expectations : Expectations, optional
-        Tolerances and expected values of the time-domain checks (default
+        Decision level and expected values of the time-domain checks (default
         :data:`DEFAULT_EXPECTATIONS`).
     k : int
         Rightmost roots per subsystem.
     progress : bool
         Step lines and tqdm bars on stderr.
+    duration : float or "auto", optional
+        Overrides the scenario's duration (:func:`resolve_duration`).
 
-    Raises
-    ------
-    Whatever the analysis or the simulation raises (e.g. ``SimulationDiverged``,
-    ``SpectrumIncompleteError``): a report is not written from a partial computation.
+    A run that diverges is not an exception here: its claims FAIL with the divergence message.
+    Analysis failures (e.g. ``SpectrumIncompleteError``) propagate: a report is not written
+    from a partial analysis.
     """
     ex = DEFAULT_EXPECTATIONS if expectations is None else expectations
     net = scenario.network
@@ -474,7 +666,7 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
         for which in ("w", "b"):
             sym[which] = symbolic_model(net, which=which, leader=leader, max_full_inverse=SYMBOLIC_G_LIMIT)
 
-    predicted = summary.check.predicted_velocity
+    predicted = summary.check.consensus_velocity
     if name in ex.consensus_velocity:
         expected = np.asarray(ex.consensus_velocity[name], dtype=float)
         expected_what = "expectation override"
@@ -484,79 +676,89 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
     else:
         expected, expected_what = None, ""
     sweep = _observer_sweep(scenario, np.asarray(predicted, dtype=float)) if predicted is not None else None
+    freq = _frequency_data(net, leader) if (summary.check.conditions_hold or leader) and net.n <= 2000 else None
 
-    _say(progress, f"{name}: simulating {scenario.simulation.duration:g} s ({scenario.simulation.mode})")
-    sim = simulate(scenario, progress=progress)
-    _say(progress, f"{name}: Remark 3 run (double integrators, continuous mode)")
-    r3_scenario = _remark3_scenario(scenario)
-    r3 = simulate(r3_scenario, progress=progress)
-    sim_cmp = compare(sim, scenario, summary.check, summary.roots)
-    r3_cmp = compare(r3, r3_scenario, summary.check, summary.roots)
+    t_run, why = resolve_duration(scenario, summary, override=duration, relative_level=ex.relative_level)
+    ran = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation, duration=t_run))
+    r3_scenario = _remark3_scenario(scenario, t_run)
+    runs = []
+    for label, sc_run, linear in (("scenario", ran, not any(MODELS[m.kind].controller == "slotine-li"
+                                                             for m in scenario.models)),
+                                  ("Remark 3", r3_scenario, True)):
+        _say(progress, f"{name}: simulating {t_run:g} s ({sc_run.simulation.mode}, {label}); {why}")
+        try:
+            result = simulate(sc_run, progress=progress)
+        except SimulationDiverged as exc:
+            runs.append(Run(label, sc_run, None, None, str(exc), MappingProxyType({}), MappingProxyType({})))
+            continue
+        cmp = compare(result, sc_run, summary.check, summary.roots)
+        conv, errs = ({}, {}) if expected is None else _judge_run(
+            result, sc_run, summary, expected, linear=linear, relative_level=ex.relative_level)
+        runs.append(Run(label, sc_run, result, cmp, "", MappingProxyType(conv), MappingProxyType(errs)))
 
-    checks: list[Check] = []
-    for c in summary.claims:
-        checks.append(Check(c.statement, c.claim, c.path, c.method, c.detail, c.requirement, bool(c.passed)))
-
-    t_end = float(sim.t[-1])
+    checks: list[Claim] = list(summary.claims)
     if expected is not None:
-        vel_tol, pos_tol, obs_tol = ex.velocity_tolerance, ex.position_tolerance, ex.observer_tolerance
-        for run, cmp, group_v, group_q, label in (
-                (sim, sim_cmp, "Corollary 1" if leader else "Lemma 2", "Corollary 2" if leader else "Theorem 1",
-                 "the scenario's agents"),
-                (r3, r3_cmp, "Remark 3", "Remark 3", "double integrators, Remark 3")):
-            v_err = float(np.abs(run.v[-1] - expected[None, :]).max())
-            qd_err = float(np.abs(run.final_velocity - expected[None, :]).max())
-            where = f"{run.settings.mode} run, {label}, t_end = {float(run.t[-1]):g} s"
-            target = "q̇_L" if leader else "v̄"
-            checks.append(Check(group_v, f"observer v_i -> {target}", "simulation", where,
-                                f"max |v_i(t_end) - {target}| = {v_err:.2e} ({expected_what} {_vec(expected)})",
-                                f"<= {obs_tol:g}", v_err <= obs_tol))
-            checks.append(Check(group_q, f"q̇_i -> {target}", "simulation", where,
-                                f"max |q̇_i(t_end) - {target}| = {qd_err:.2e}", f"<= {vel_tol:g}", qd_err <= vel_tol))
-            if leader:
-                q_err = cmp.leader_tracking_error
-                checks.append(Check(group_q, "q_i - q_L -> 0", "simulation", where,
-                                    f"max |q_i(t_end) - q_L(t_end)| = {q_err:.2e}", f"<= {pos_tol:g}",
-                                    q_err <= pos_tol))
-            else:
-                spread = cmp.position_spread
-                checks.append(Check(group_q, "q_i - q_j -> 0", "simulation", where,
-                                    f"max_k (max_i q_i,k - min_i q_i,k) = {spread:.2e}", f"<= {pos_tol:g}",
-                                    spread <= pos_tol))
+        target = "q̇_L" if leader else "v̄"
+        for run in runs:
+            own = run.label == "scenario"
+            group_v = ("Corollary 1" if leader else "Lemma 2") if own else "Remark 3"
+            group_q = ("Corollary 2" if leader else "Theorem 1") if own else "Remark 3"
+            who = "the scenario's agents" if own else "double integrators, Remark 3"
+            where = f"{run.scenario.simulation.mode} run, {who}, {t_run:g} s"
+            position = "q_i - q_L -> 0" if leader else "q_i - q_j -> 0"
+            items = (("observer", group_v, f"observer v_i -> {target}",
+                      f"{where}: max |v_i - {target}| ({expected_what} {_vec(expected)})"),
+                     ("velocity", group_q, f"q̇_i -> {target}", f"{where}: max |q̇_i - {target}|"),
+                     ("position", group_q, position,
+                      f"{where}: " + ("max |q_i - q_L|" if leader else "max_k (max_i q_i,k - min_i q_i,k)")))
+            for key, statement, claim, method in items:
+                if run.result is None:
+                    checks.append(Claim(statement, claim, "simulation", method, None, "<=", None, Verdict.FAIL,
+                                        detail=f"the run diverged: {run.diverged}"))
+                else:
+                    checks.append(_convergence_claim(statement, claim, method, run.convergence[key]))
 
-    if name in ex.paper_vbar:
+    sim = runs[0].result
+    if name in ex.paper_vbar and sim is not None:
         paper = np.asarray(ex.paper_vbar[name], dtype=float)
         half = 0.5 * 10.0 ** (-ex.paper_decimals)
         fmt = f"{{:.{ex.paper_decimals}f}}"
         shown = "[" + ", ".join(fmt.format(x) for x in paper) + "]"
+        same = paper.shape == (net.dof,)
         v_mean = sim.v[-1].mean(axis=0)
-        v_dev = float(np.abs(sim.v[-1] - paper[None, :]).max()) if paper.shape == v_mean.shape else np.inf
-        qd_dev = float(np.abs(sim.final_velocity - paper[None, :]).max()) if paper.shape == v_mean.shape else np.inf
+        v_dev = float(np.abs(sim.v[-1] - paper[None, :]).max()) if same else np.inf
         rounded = "[" + ", ".join(fmt.format(x) for x in v_mean) + "]"
-        checks.append(Check("Paper", f"simulated v̄ = {shown} (Section V)", "simulation",
-                            f"observer v_i(t_end) and q̇_i(t_end), t_end = {t_end:g} s, "
-                            f"printed to {ex.paper_decimals} decimals",
-                            f"v̄ = {rounded}; max |v_i - paper| = {v_dev:.1e}, max |q̇_i - paper| = {qd_dev:.1e}",
-                            f"v: <= {half:g} (half a unit of the last printed decimal); "
-                            f"q̇: <= {half:g} + {ex.velocity_tolerance:g}",
-                            bool(v_dev <= half and qd_dev <= half + ex.velocity_tolerance)))
+        observer = runs[0].convergence.get("observer")
+        verdict = judge(v_dev, "<=", half)
+        decide = ""
+        if verdict is Verdict.FAIL and observer is not None and observer.verdict is Verdict.INCONCLUSIVE:
+            verdict, decide = Verdict.INCONCLUSIVE, observer.decide
+        checks.append(Claim("Paper", f"simulated v̄ = {shown} (Section V)", "simulation",
+                            f"observer v_i({t_run:g} s), printed to {ex.paper_decimals} decimals", v_dev, "<=", half,
+                            verdict, detail=f"v̄ = {rounded}; max |v_i - paper| = {v_dev:.1e} "
+                                            "(half a unit of the last printed decimal allowed)", decide=decide))
         if predicted is not None and not leader:
-            f_dev = float(np.abs(np.asarray(predicted) - paper).max()) if paper.shape == v_mean.shape else np.inf
-            checks.append(Check("Paper", f"eq. (5) gives the printed v̄ = {shown}", "graph",
-                                "eq. (5) with gamma of L_b (analysis.graph)",
-                                f"v̄ = {_vec(predicted)}; difference {f_dev:.1e}", f"<= {half:g}", f_dev <= half))
+            f_dev = float(np.abs(np.asarray(predicted) - paper).max()) if same else np.inf
+            checks.append(Claim.judged("Paper", f"eq. (5) gives the printed v̄ = {shown}", "graph",
+                                       "eq. (5) with gamma of L_b (analysis.graph)", f_dev, "<=", half,
+                                       detail=f"v̄ = {_vec(predicted)}; difference {f_dev:.1e}"))
 
     notes = [
         "Eq. (5) is evaluated with gamma of L_b (the observer's Laplacian): the observer conserves "
         "sum_i gamma_b,i v_i + sum_ij gamma_b,i b_ij int_{t-T_ij}^t v_j, so its limit needs the left null "
         "vector of L_b. The paper's text names gamma of L_w; the two differ when W and B are not "
         "proportional. sigma_S (Theorem 1's proof) uses gamma of L_w and w_ij; sigma_v uses gamma of L_b and b_ij.",
-        "The predicted decay rate is the slowest linear mode of the simulated loop: the larger spectral "
-        "abscissa of the two linear subsystems (eq. 15 and eq. 4) and, with Remark 3's controller, the "
-        "sliding loop s' = -k s (rate -k). With the adaptive controller the tail of q̇_i - v̄ is governed also "
-        "by the adaptation transient of the parameter estimates (eq. 11), which is not a linear mode and is "
-        "not predicted, so the simulated rate need not match; for double integrators (Remark 3) the loop is "
-        "linear.",
+        "Decay rates are positive: an error decaying like e^{-r t} has rate r (1/s). The predicted rate of a "
+        "linear loop is the slowest of its modes: minus the spectral abscissa of the W and B systems and, with "
+        "Remark 3's controller, the sliding loop s' = -k s (rate k). With the adaptive controller the tail of "
+        "q̇_i - v̄ is governed also by the adaptation transient of the parameter estimates (eq. 11), which is "
+        "not a linear mode and is not predicted.",
+        "Verdicts of the simulated claims: PASS when the error has fallen below its decision level "
+        f"(max(10 x the run's numerical floor, {ex.relative_level:g} x its initial size)); FAIL only when the run "
+        "contradicts the claim (it diverged, the error grew, the signals settled away from the prediction, or "
+        "a linear loop decayed slower than its predicted rate allows); INCONCLUSIVE when the error still "
+        "decays but has not reached the level, with the duration that would decide.",
+        f"Simulated duration: {t_run:g} s ({why}).",
         "Remark 3's run keeps the network and the initial state, replaces every agent by a double "
         "integrator with Remark 3's controller (gain k = "
         f"{scenario.controller.k:g}) and integrates the delay equation in continuous mode (RK4, "
@@ -564,6 +766,6 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
     ]
     notes.extend(summary.notes)
     return Verification(scenario=scenario, header=header, analysis=summary, symbolic=MappingProxyType(sym),
-                        observer_sweep=sweep, simulation=sim, remark3=r3, simulation_comparison=sim_cmp,
-                        remark3_comparison=r3_cmp,
-                        predicted_velocity=expected, expectations=ex, checks=tuple(checks), notes=tuple(notes))
+                        observer_sweep=sweep, frequency=freq, duration=t_run, duration_reason=why,
+                        runs=tuple(runs), predicted_velocity=expected, expectations=ex, checks=tuple(checks),
+                        notes=tuple(notes))

@@ -18,7 +18,7 @@ Modules, one concept each:
 - ``simulation.scenario``: :class:`Scenario` and its settings.
 """
 from .controllers import CONTROLLERS, Remark3, SlotineLi, TrackingController
-from .integrate import SimulationDiverged, simulate
+from .integrate import SimulationDiverged, SimulationTooLarge, simulate
 from .models import MODELS, AgentModel, DoubleIntegrator, ModelSpecError, Planar2Arm, standard_arms
 from .protocol import PROTOCOLS, PaperProtocol, Protocol
 from .results import RunSettings, RunStatistics, SimulationResult
@@ -28,4 +28,4 @@ from .steppers import STEPPERS
 __all__ = ["AgentModel", "CONTROLLERS", "ControllerSettings", "DoubleIntegrator", "MODELS", "ModelSpecError",
            "PROTOCOLS", "PaperProtocol", "Planar2Arm", "Protocol", "Remark3", "RunSettings",
            "RunStatistics", "STEPPERS", "Scenario", "SimulationDiverged", "SimulationResult",
-           "SimulationSettings", "SlotineLi", "TrackingController", "simulate", "standard_arms"]
+           "SimulationSettings", "SimulationTooLarge", "SlotineLi", "TrackingController", "simulate", "standard_arms"]

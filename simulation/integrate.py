@@ -14,6 +14,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from delaycons.limits import memory_budget
+
 from .closed_loop import ClosedLoop
 from .links import HISTORIES, ConstantDelayLines
 from .protocol import PROTOCOLS, Protocol
@@ -21,7 +23,8 @@ from .results import RunSettings, RunStatistics, SimulationResult
 from .scenario import Scenario
 from .steppers import STEPPERS
 
-__all__ = ["DEFAULT_RECORDS", "DIVERGENCE_FACTOR", "SimulationDiverged", "default_divergence_bound", "simulate"]
+__all__ = ["DEFAULT_RECORDS", "DIVERGENCE_FACTOR", "MAX_STEPS", "SimulationDiverged", "SimulationTooLarge",
+           "default_divergence_bound", "simulate"]
 
 #: A run diverges when |state| or |τ| exceeds this multiple of its own scale (see divergence_bound).
 DIVERGENCE_FACTOR = 1e8
@@ -58,6 +61,34 @@ class SimulationDiverged(ArithmeticError):
         where = f" in scenario {scenario!r}" if scenario else ""
         super().__init__(f"simulation diverged{where}: agent {agent}, {quantity} = {value:.6g} at t = {t:.6g} s"
                          + (f"; {hint}" if hint else ""))
+
+
+#: Most time steps one run may take (a 5 ms run of 14 hours; beyond, a user meant something else).
+MAX_STEPS = 1e7
+
+
+class SimulationTooLarge(ValueError):
+    """The run would take too many steps or more memory than allowed; the message gives the number."""
+
+
+def _check_memory(scenarios: Sequence[Scenario], step: float) -> None:
+    """Refuse, with the number, a run whose delay buffers would not fit the memory budget.
+
+    Each link's sender keeps its transmitted signals (q, q̇, v: 3 m numbers, values and two
+    derivatives) for ceil(T / h) + 3 steps.
+    """
+    need = 0.0
+    for sc in scenarios:
+        net = sc.network
+        longest = float(net.delay.max()) if net.num_edges else 0.0
+        if net.leader is not None:
+            longest = max(longest, float(net.leader.delay.max()))
+        need += (longest / step + 3.0) * net.n * 3 * net.dof * 3 * 8.0
+    budget = memory_budget()
+    if need > budget:
+        raise SimulationTooLarge(f"the delay buffers need {need / 2**30:.3g} GiB (the longest delay over a "
+                                 f"{step:g} s step), more than the {budget / 2**30:.3g} GiB allowed "
+                                 "(set DELAYCONS_MEMORY_LIMIT to change it)")
 
 
 def default_divergence_bound(scenarios: Sequence[Scenario], duration: float) -> float:
@@ -149,13 +180,21 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
     if mode not in STEPPERS:
         raise ValueError(f"mode must be one of {tuple(STEPPERS)}, got {mode!r}")
     step = float(common("sample_period", sample_period, lambda sc: sc.simulation.sample_period))
-    duration = float(common("duration", duration, lambda sc: sc.simulation.duration))
+    duration = common("duration", duration, lambda sc: sc.simulation.duration)
+    if duration is None:
+        raise ValueError("the duration is 'auto': choose one from the predicted rates first "
+                         "(delaycons.reports.verify.resolve_duration) or pass duration=")
+    duration = float(duration)
     if not (np.isfinite(step) and step > 0):
         raise ValueError(f"sample_period must be a finite number > 0, got {step}")
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a finite number > 0, got {duration}")
     substeps = _positive_whole("substeps", substeps)
+    if duration / step > MAX_STEPS:
+        raise SimulationTooLarge(f"{duration:g} s at a step of {step:g} s is {duration / step:.3g} steps, more than "
+                                 f"the {MAX_STEPS:.0e} a run may take; use a larger sample period or a shorter duration")
     steps = max(1, int(round(duration / step)))
+    _check_memory(scenarios, step)
     record_every = _positive_whole("record_every", max(1, -(-steps // DEFAULT_RECORDS)) if record_every is None
                                    else record_every)
     for sc in scenarios:

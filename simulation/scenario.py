@@ -30,11 +30,12 @@ class ControllerSettings:
 
 @dataclass(frozen=True)
 class SimulationSettings:
-    """duration (s), sample_period (s), mode (a key of ``steppers.STEPPERS``: "sampled" or
-    "continuous"), history for t < T_ij ("zero": the paper's convention; "constant": the
-    signal's value at t = 0)."""
+    """duration (s, or None for "auto": chosen by the verification layer from the predicted
+    rates, see ``reports.verify.resolve_duration``), sample_period (s), mode (a key of
+    ``steppers.STEPPERS``: "sampled" or "continuous"), history for t < T_ij ("zero": the paper's
+    convention; "constant": the signal's value at t = 0)."""
 
-    duration: float = 40.0
+    duration: float | None = None
     sample_period: float = 0.005
     mode: str = "sampled"
     history: str = "zero"

@@ -44,11 +44,10 @@ def test_oscillating_decay_with_a_defective_root_stays_within_the_envelope():
 
 
 def test_settling_on_a_different_value_fails():
-    # the agents agree (their spread decays) but sit 0.2 away from the predicted velocity
+    # the agents stopped moving but sit 0.2 away from the predicted velocity
     t = _t(60.0)
-    spread = np.exp(-0.8 * t)
-    e = 0.2 + spread
-    c = judge_convergence(t, e, floor=FLOOR, spread=spread, settled_scale=1e-12)
+    e = 0.2 + np.exp(-0.8 * t)
+    c = judge_convergence(t, e, floor=FLOOR, settled_scale=1e-12)
     assert c.verdict is Verdict.FAIL and "settled" in c.reason
 
 
@@ -67,6 +66,9 @@ def test_adaptive_loop_without_a_rate():
     stuck = np.exp(-t) + 10 * wobble                     # 5e-3, three orders not reached, not decaying
     c = judge_convergence(t, stuck, floor=FLOOR)
     assert c.verdict is Verdict.INCONCLUSIVE and "run longer" in c.decide
+    # still moving (settled_scale above the level): not a contradiction, however slow
+    c = judge_convergence(t, stuck, floor=FLOOR, settled_scale=1e-2)
+    assert c.verdict is Verdict.INCONCLUSIVE
 
 
 def test_floor_and_duration_helpers():

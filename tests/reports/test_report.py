@@ -1,5 +1,6 @@
-"""The verification report (issue 5): builds, parses, carries its images, fails honestly,
-leaves the output folder alone on bad input, and shows its figures in a real browser."""
+"""The verification report: builds, parses, carries its images and typeset formulas, judges
+honestly (PASS, FAIL, INCONCLUSIVE), leaves the output folder alone on bad input, and shows its
+figures and formulas in a real browser."""
 from __future__ import annotations
 
 import base64
@@ -19,8 +20,8 @@ from delaycons.reports.verify import Expectations
 
 # A 4-agent strongly connected digraph with distinct weights and delays (no repeated roots),
 # double integrators: 30 s at 10 ms simulate in well under a second. The slowest linear mode
-# (spectral abscissa ~ -0.73 1/s) leaves ~e^-22 of the initial error at t_end, far inside the
-# issue-4 tolerances the checks use.
+# (spectral abscissa ~ -0.73 1/s) leaves ~e^-22 of the initial error at t_end, far below the
+# decision levels (1e-3 of the initial errors).
 SMALL = """\
 # A small test scenario.
 # RECONSTRUCTED: nothing; written for the report test.
@@ -42,6 +43,8 @@ simulation: {duration: 30.0, sample_period: 0.01, mode: sampled}
 """
 
 GENERATED = "Generated for the test."
+FIGURE_NAMES = ("network", "spectrum", "bode", "sweeps", "positions_first", "velocities_first", "all_coordinates",
+                "observer", "torques", "disagreement", "convergence", "velocity_comparison", "remark3")
 
 
 class _Page(HTMLParser):
@@ -95,22 +98,24 @@ def test_report_builds_and_every_check_passes(built):
         assert (out / name).is_file()
     doc = json.loads((out / "checks.json").read_text())
     (sc,) = doc["scenarios"]
-    groups = {c["group"] for c in sc["checks"]}
+    groups = {c["statement"] for c in sc["checks"]}
     # every claim of the paper that applies without a leader is in the table
     assert {"Lemma 1", "Lemma 2", "Theorem 1", "Remark 3"} <= groups
-    assert all(c["passed"] for c in sc["checks"]) and doc["passed"] is True
+    assert all(c["verdict"] == "PASS" for c in sc["checks"]) and doc["passed"] is True
+    assert doc["counts"] == {"PASS": len(sc["checks"]), "FAIL": 0, "INCONCLUSIVE": 0}
     # eq. (5) with gamma_b against the simulated final velocities (the independent time path)
-    np.testing.assert_allclose(np.asarray(sc["simulated"]["final_velocity"]),
-                               np.tile(sc["predictions"]["consensus_velocity"], (4, 1)), atol=1e-3)
-    assert "PASS" in printed and "FAIL" not in printed
+    np.testing.assert_allclose(np.asarray(sc["runs"][0]["final_velocity"]),
+                               np.tile(sc["predictions"]["consensus_velocity"], (4, 1)), atol=1e-6)
+    assert "PASS" in printed and "FAIL" not in printed and "INCONCLUSIVE" not in printed
     md = (out / "report.md").read_text()
     assert "gamma of L_w" in md                       # the eq. (5) ambiguity is stated
-    assert "RECONSTRUCTED" in md                      # the file's header is shown
-    for fig in ("network", "spectrum", "sweeps", "positions_first", "velocities_first", "all_coordinates",
-                "observer", "decay", "remark3"):
+    assert "RECONSTRUCTED" in md                      # the file's header says so, so it is shown
+    assert "$$\n\\det M_w(p)" in md                 # formulas are typeset ($$ LaTeX $$)
+    for fig in FIGURE_NAMES:
         for ext in ("png", "svg"):
             assert (out / "figures" / f"small-{fig}.{ext}").stat().st_size > 1000
         assert f"figures/small-{fig}.png" in md
+    assert (out / "figures" / "small-formulas.tex").read_text().count("\\[") >= 4
 
 
 def test_html_parses_and_carries_its_images(built):
@@ -118,18 +123,26 @@ def test_html_parses_and_carries_its_images(built):
     page = _Page()
     page.feed((out / "report.html").read_text(encoding="utf-8"))
     page.close()
-    assert len(page.imgs) == 9
+    assert len(page.imgs) == len(FIGURE_NAMES)
     for img in page.imgs:
         src = img["src"]
         assert src.startswith("data:image/png;base64,")
         png = base64.b64decode(src.split(",", 1)[1])
         assert png[:8] == b"\x89PNG\r\n\x1a\n"
         width, height = struct.unpack(">II", png[16:24])
-        assert width > 300 and height > 200
+        assert width > 600 and height > 200
+        # print quality: the pHYs chunk states at least 150 dots per inch
+        at = png.index(b"pHYs")
+        per_metre_x, per_metre_y = struct.unpack(">II", png[at + 4:at + 12])
+        assert min(per_metre_x, per_metre_y) * 0.0254 >= 150
     assert page.scripts_src == []                     # nothing fetched from the network
     assert page.tables >= 3
-    assert page.cells.count("PASS") >= 2 * 20         # both check tables (summary + scenario)
-    assert "\\det M(p)" in (out / "report.html").read_text()
+    doc = json.loads((out / "checks.json").read_text())
+    text = (out / "report.html").read_text()
+    # the checks table appears once: one verdict cell per check
+    assert text.count('<td class="PASS">PASS</td>') == len(doc["scenarios"][0]["checks"])
+    assert text.count("<math ") >= 4 and "<mfrac>" in text
+    assert "\\det M_w(p)" in text                    # the raw LaTeX, inside the collapsed block
 
 
 def test_same_inputs_same_report(built, small_file, tmp_path):
@@ -149,7 +162,8 @@ def test_injected_wrong_expectation_fails_with_status_1(small_file, tmp_path):
     assert run_report([small_file], out, progress=False, expectations=wrong, stdout=text) == 1
     doc = json.loads((out / "checks.json").read_text())
     failed = [c for c in doc["scenarios"][0]["checks"] if not c["passed"]]
-    assert [c["group"] for c in failed] == ["Paper", "Paper"]
+    assert [c["statement"] for c in failed] == ["Paper", "Paper"]
+    assert all(c["verdict"] == "FAIL" for c in failed)
     assert "FAIL" in text.getvalue()
     assert '<td class="FAIL">FAIL</td>' in (out / "report.html").read_text()
 
@@ -233,7 +247,12 @@ def test_page_shows_its_figures_and_checks_in_chromium(built, tmp_path):
     dom = _chromium(tmp_path, "--virtual-time-budget=10000", "--dump-dom", url)
     assert dom.returncode == 0, dom.stderr[-2000:]
     page = dom.stdout
-    assert 'data-images-total="9"' in page and 'data-images-decoded="9"' in page
+    count = len(FIGURE_NAMES)
+    assert f'data-images-total="{count}"' in page and f'data-images-decoded="{count}"' in page
+    # the formulas are typeset: every <math> is laid out, and no raw LaTeX shows in the text
+    total = int(page.split('data-math-total="')[1].split('"')[0])
+    assert total >= 4 and f'data-math-rendered="{total}"' in page
+    assert 'data-raw-latex-visible="false"' in page
     assert '<td class="PASS">PASS</td>' in page and "<table class=\"checks\">" in page
     # and what it paints is not blank: the first screen shows the checks table in colour
     shot = tmp_path / "shot.png"

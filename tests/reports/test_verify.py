@@ -46,7 +46,7 @@ def test_decay_fit_stops_above_the_discretisation_floor():
     cmp = compare(r, sc, check_network(sc.network, sc.qdot0), _roots(sc))
     e = consensus_error(r.qdot, cmp.vbar_predicted)
     assert e[-1] > 1e-11                                                # the plateau is there
-    assert cmp.decay_rate_predicted == pytest.approx(-0.8219, abs=1e-4)
+    assert cmp.decay_rate_predicted == pytest.approx(0.8219, abs=1e-4)        # rates are positive
     assert abs(cmp.decay_rate_simulated - cmp.decay_rate_predicted) < 0.05 * abs(cmp.decay_rate_predicted)
     assert cmp.decay_floor == pytest.approx(e[-1], rel=0.01) and cmp.decay_fit_window[1] < 30.0
 
@@ -57,9 +57,9 @@ def test_remark3_sliding_loop_is_a_predicted_mode():
     sc = di_ring_scenario(mode="continuous", h=0.01, duration=60.0, k=0.05)
     r = simulate(sc)
     cmp = compare(r, sc, check_network(sc.network, sc.qdot0), _roots(sc))
-    assert cmp.decay_rate_predicted == -0.05
-    assert cmp.decay_modes["sliding loop of Remark 3, s' = -k s"] == -0.05
-    assert cmp.decay_rate_simulated == pytest.approx(-0.05, rel=1e-3)
+    assert cmp.decay_rate_predicted == 0.05
+    assert cmp.decay_modes["sliding loop of Remark 3, s' = -k s"] == 0.05
+    assert cmp.decay_rate_simulated == pytest.approx(0.05, rel=1e-3)
     assert cmp.decay_note == ""
 
 
@@ -68,8 +68,8 @@ def test_arms_say_the_adaptation_transient_is_not_predicted():
     r = simulate(sc, duration=2.0)
     cmp = compare(r, sc, check_network(sc.network, sc.qdot0), _roots(sc))
     assert "adaptation transient" in cmp.decay_note and "not predicted" in cmp.decay_note
-    assert set(cmp.decay_modes) == {"spectral abscissa, positions (W)", "spectral abscissa, observer (B)"}
-    assert cmp.decay_rate_predicted == pytest.approx(max(cmp.decay_modes.values()))
+    assert set(cmp.decay_modes) == {"positions (W), -spectral abscissa", "observer (B), -spectral abscissa"}
+    assert cmp.decay_rate_predicted == pytest.approx(min(cmp.decay_modes.values()))
     np.testing.assert_allclose(cmp.vbar_predicted, [1.5, 2.0])           # q̇_L (Corollary 1)
     expected = np.abs(r.q[-1] - (np.array([0.5, 0.5]) + 2.0 * np.array([1.5, 2.0]))).max()
     assert cmp.leader_tracking_error == pytest.approx(expected, rel=1e-12)

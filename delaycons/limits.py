@@ -1,0 +1,29 @@
+"""Resource limits every command shares: how much memory one computation may allocate."""
+from __future__ import annotations
+
+import os
+
+__all__ = ["LimitError", "memory_budget"]
+
+
+class LimitError(ValueError):
+    """A limit setting that cannot be read; the message names it."""
+
+
+def memory_budget() -> int:
+    """Bytes a single computation may allocate: ``DELAYCONS_MEMORY_LIMIT`` (bytes, or with a
+    suffix K, M, G) when set, else half of this machine's physical memory."""
+    text = os.environ.get("DELAYCONS_MEMORY_LIMIT", "").strip()
+    if text:
+        scale = {"K": 2**10, "M": 2**20, "G": 2**30}.get(text[-1].upper(), 1)
+        try:
+            value = int(float(text[:-1] if scale > 1 else text) * scale)
+        except ValueError:
+            raise LimitError(f"DELAYCONS_MEMORY_LIMIT must be a number of bytes (e.g. 8G), got {text!r}") from None
+        if value <= 0:
+            raise LimitError(f"DELAYCONS_MEMORY_LIMIT must be positive, got {text!r}")
+        return value
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2)
+    except (ValueError, OSError, AttributeError):
+        return 8 * 2**30
