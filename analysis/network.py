@@ -437,6 +437,23 @@ class Network:
         """(n,) diagonal of D_T = diag(1 + sum_j w_ij T_ij) of eq. (15)/(6), without the leader."""
         return 1.0 + np.bincount(self.to, weights=self.w * self.delay, minlength=self.n)
 
+    def scaled(self, *, gain: float = 1.0, delay_scale: float = 1.0, name: str | None = None) -> "Network":
+        """The same graph with every weight w_ij, b_ij (and the leader's w_i0, b_i0) multiplied by
+        ``gain`` and every delay T_ij (and T_i0) by ``delay_scale``; both must be finite and > 0.
+
+        The sweeps of a study and the delay-scale axis of a margin are this operation.
+        """
+        for label, factor in (("gain", gain), ("delay_scale", delay_scale)):
+            if isinstance(factor, (bool, np.bool_)) or not np.isfinite(factor) or factor <= 0:
+                raise NetworkError(f"{label} must be a finite number > 0, got {factor!r}")
+        gain, delay_scale = float(gain), float(delay_scale)
+        lead = self.leader
+        if lead is not None:
+            lead = Leader(position=lead.position, velocity=lead.velocity, to=lead.to, w=lead.w * gain,
+                          b=lead.b * gain, delay=lead.delay * delay_scale)
+        return Network(n=self.n, dof=self.dof, to=self.to, frm=self.frm, w=self.w * gain, b=self.b * gain,
+                       delay=self.delay * delay_scale, leader=lead, name=self.name if name is None else name)
+
     def without_leader(self) -> "Network":
         return Network(n=self.n, dof=self.dof, to=self.to, frm=self.frm, w=self.w, b=self.b,
                        delay=self.delay, leader=None, name=self.name)
