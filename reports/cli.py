@@ -242,6 +242,37 @@ def cmd_scenarios(args) -> int:
     return EXIT_OK
 
 
+# ---------------------------------------------------------------------- study
+def study_text(run) -> str:
+    """A few lines on the finished study: tasks, failures, where the tables are."""
+    data = run.to_dict()
+    lines = [f"{data['study']}: {data['tasks']} tasks, {data['failed']} failed "
+             f"({data['computed_this_run']} computed now, {data['resumed']} from an earlier run) "
+             f"in {data['wall_time']:.1f} s on {data['engine'].get('engine', '?')} "
+             f"with {data['engine'].get('workers', '?')} workers"]
+    for item in data["errors"]["first"][:3]:
+        lines.append(f"task {item['task']}: {item['error']}")
+    for q, st in list(data["quantities"].items())[:8]:
+        lines.append(f"{q:<24} median {st['median']:.4g}  [{st['q25']:.4g}, {st['q75']:.4g}]  ({st['count']} tasks)")
+    lines.extend(f"wrote {p}" for p in run.files)
+    return "\n".join(lines)
+
+
+def cmd_study(args) -> int:
+    from .study import EngineError, StudyError, open_executor, read_study, run_study
+    if args.scheduler and args.workers:
+        raise StudyError("--workers sizes the local process pool; a Dask cluster (--scheduler) has its own workers")
+    spec = read_study(args.file)
+    engine = ("dask", {"scheduler": args.scheduler}) if args.scheduler else ("local", {"workers": args.workers})
+    try:
+        with open_executor(engine[0], **engine[1]) as (executor, description):
+            run = run_study(spec, Path(args.out), executor=executor, engine=description, progress=not args.quiet)
+    except EngineError as exc:
+        raise StudyError(str(exc)) from None
+    print(dumps(run.to_dict()) if args.json else study_text(run))
+    return EXIT_FAIL if run.failed else EXIT_OK
+
+
 def _write_text_file(dest: Path, text: str, *, force: bool) -> None:
     """Write ``text`` to ``dest`` atomically (temporary file + rename); never through a symlink."""
     if dest.is_symlink():
@@ -291,6 +322,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sample-period", type=_positive_float, metavar="S", help="override simulation.sample_period (s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     p.set_defaults(run=cmd_simulate)
+    p = sub.add_parser("study", help="sweeps and Monte-Carlo runs over many networks (local processes or Dask)")
+    p.add_argument("file", metavar="STUDY", help="the study file (YAML or JSON)")
+    p.add_argument("--out", required=True, metavar="DIR", help="the study folder (rerun to resume)")
+    p.add_argument("--workers", type=_positive_int, metavar="N", help="local worker processes (default: the cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at ADDRESS (tcp://host:port)")
+    p.add_argument("--json", action="store_true", help="print the summary (study.json) on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(run=cmd_study)
     p = sub.add_parser("report", help="the verification report; no FILE = the paper's scenarios")
     p.add_argument("files", nargs="*", metavar="FILE")
     p.add_argument("--out", default="delaycons-report", metavar="DIR", help="output folder (default delaycons-report)")

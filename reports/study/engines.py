@@ -1,0 +1,98 @@
+"""Where a study's tasks run: any ``concurrent.futures.Executor``, opened by name.
+
+The study code only calls ``executor.submit(fn, *args)`` and waits on the futures it returns,
+so an engine is a function that opens an executor and a description of it. Two are built in:
+
+``local``
+    A process pool on this machine (``workers`` processes, default the number of cores), each
+    with one BLAS thread, started by ``spawn`` (no threads of the parent are inherited).
+``dask``
+    A Dask distributed cluster: ``distributed.Client(scheduler).get_executor()``; needs the
+    ``dask`` extra (``pip install 'delaycons[dask]'``).
+
+Another engine (an MPI pool, Ray) is one more entry of :data:`ENGINES`: a context manager
+taking keyword options and yielding ``(executor, description)``.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+from concurrent.futures import Executor, ProcessPoolExecutor
+from contextlib import contextmanager
+from typing import Callable, Iterator
+
+__all__ = ["BLAS_VARIABLES", "ENGINES", "EngineError", "dask_engine", "local_engine", "open_executor"]
+
+#: Environment variables that the common BLAS and OpenMP runtimes read for their thread count.
+BLAS_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
+                  "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
+
+
+class EngineError(RuntimeError):
+    """An engine that cannot be opened (a missing extra, an unreachable scheduler)."""
+
+
+def _one_blas_thread() -> None:
+    """Process-pool initializer: one BLAS/OpenMP thread in this worker process."""
+    for name in BLAS_VARIABLES:
+        os.environ[name] = "1"
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return
+    threadpool_limits(limits=1)
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+@contextmanager
+def local_engine(*, workers: int | None = None) -> Iterator[tuple[Executor, dict]]:
+    """A local process pool of ``workers`` processes (default: the cores this process may use)."""
+    count = _cores() if workers is None else int(workers)
+    if count < 1:
+        raise EngineError(f"workers must be >= 1, got {count}")
+    pool = ProcessPoolExecutor(max_workers=count, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_one_blas_thread)
+    try:
+        yield pool, {"engine": "local", "workers": count}
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+@contextmanager
+def dask_engine(*, scheduler: str, timeout: float = 30.0) -> Iterator[tuple[Executor, dict]]:
+    """The Dask distributed cluster whose scheduler listens at ``scheduler`` (e.g. tcp://host:8786)."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise EngineError("--scheduler needs Dask distributed: pip install 'delaycons[dask]'") from None
+    try:
+        client = Client(scheduler, timeout=timeout)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise EngineError(f"cannot reach the Dask scheduler at {scheduler}: {' '.join(str(exc).split())}") from None
+    try:
+        workers = len(client.scheduler_info().get("workers", {}))
+        executor = client.get_executor(pure=False)
+        try:
+            yield executor, {"engine": "dask", "scheduler": scheduler, "workers": workers}
+        finally:
+            executor.shutdown(wait=False)
+    finally:
+        client.close()
+
+
+#: Engine name -> context manager yielding (executor, description).
+ENGINES: dict[str, Callable[..., object]] = {"local": local_engine, "dask": dask_engine}
+
+
+def open_executor(engine: str = "local", **options):
+    """Open the engine ``engine`` of :data:`ENGINES` with its keyword ``options``; a context
+    manager yielding ``(executor, description)``."""
+    if engine not in ENGINES:
+        raise EngineError(f"unknown engine {engine!r} (known: {', '.join(ENGINES)})")
+    return ENGINES[engine](**options)

@@ -1,0 +1,43 @@
+"""Small study files shared by the study tests: a 4-agent base with random delays per task."""
+import textwrap
+
+import pytest
+
+NETWORK = """\
+agents: 4
+dof: 2
+edges:
+  - {to: 1, from: 2, w: 1.0, b: 1.5, delay: 0.5}
+  - {to: 2, from: 1, w: 1.0, b: 1.5, delay: 0.5}
+  - {to: 3, from: 1, w: 1.0, b: 1.5, delay: 0.3}
+  - {to: 4, from: 3, w: 1.0, b: 1.5, delay: 0.2}
+initial:
+  qdot: [[1.0, 0.0], [0.0, 1.0], [0.5, 0.5], [-1.0, 0.2]]
+simulation: {duration: 4.0}
+"""
+
+#: a 3 x 3 grid x 2 seeds, every delay drawn per task, everything computed
+GRID_STUDY = """\
+base: network.yaml
+randomize: {delay: [0.1, 0.6], delay_step: 0.005}
+axes:
+  delay_scale: [0.5, 1.0, 2.0]
+  gain: [0.5, 1.0, 2.0]
+seeds: 2
+seed: 7
+compute: all
+analyze: {roots: 4}
+"""
+
+
+@pytest.fixture
+def study_dir(tmp_path):
+    """A folder with network.yaml; ``write(name, text)`` adds a study file and returns its path."""
+    (tmp_path / "network.yaml").write_text(NETWORK)
+
+    def write(name, text):
+        path = tmp_path / name
+        path.write_text(textwrap.dedent(text))
+        return path
+    write.folder = tmp_path
+    return write

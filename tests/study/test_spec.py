@@ -1,0 +1,139 @@
+"""The study file: the smallest one as written, the design's order and seeds, and refusals by name."""
+import json
+
+import numpy as np
+import pytest
+
+from delaycons.reports.cli import main
+from delaycons.reports.study import StudyError, parse_study, read_study
+from delaycons.reports.study.spec import task_seed
+
+SMALLEST = """\
+base: network.yaml              # a scenario file, relative to the study file (or `family:`)
+axes:                           # a grid: every combination
+  delay_scale: [0.5, 1.0, 2.0]  # every delay multiplied
+  gain: [0.5, 1.0]              # every w and b multiplied
+seeds: 2                        # repetitions per point (random families, random delays)
+seed: 1                         # the study seed
+compute: [check, simulate]      # and/or analyze
+"""
+
+
+def test_smallest_study_file_as_written(study_dir):
+    spec = read_study(study_dir("study.yaml", SMALLEST))
+    assert spec.axis_names == ("delay_scale", "gain") and spec.seeds == 2 and spec.compute == ("check", "simulate")
+    tasks = spec.tasks()
+    assert len(tasks) == spec.num_tasks == 12
+    # the grid's first axis varies slowest, the repetitions fastest
+    assert [dict(t.values) for t in tasks[:4]] == [{"delay_scale": 0.5, "gain": 0.5}] * 2 + \
+        [{"delay_scale": 0.5, "gain": 1.0}] * 2
+    assert [(t.point, t.repeat) for t in tasks[:3]] == [(0, 0), (0, 1), (1, 0)]
+    assert spec.base_path == study_dir.folder / "network.yaml"
+
+
+def test_task_seeds_are_the_spawned_children_of_the_study_seed():
+    children = np.random.SeedSequence(1).spawn(5)
+    for i, child in enumerate(children):
+        assert task_seed(1, i) == int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
+    assert len({task_seed(1, i) for i in range(100)}) == 100
+    assert task_seed(2, 0) != task_seed(1, 0)
+
+
+def test_random_axes_are_drawn_together_and_reproducibly(study_dir):
+    text = """\
+    base: network.yaml
+    axes:
+      delay_scale: [1.0, 2.0]
+      gain: {uniform: [0.5, 2.0]}
+      K: {loguniform: [10.0, 100.0]}
+    samples: 5
+    seed: 3
+    compute: [check]
+    """
+    a = read_study(study_dir("a.yaml", text))
+    b = read_study(study_dir("b.yaml", text))
+    assert a.points == b.points and len(a.points) == 10
+    gains = [p["gain"] for p in a.points]
+    # the same five draws at every grid value (common random numbers across the grid)
+    assert gains[:5] == gains[5:] and len(set(gains[:5])) == 5
+    assert all(0.5 <= g <= 2.0 for g in gains) and all(10.0 <= p["K"] <= 100.0 for p in a.points)
+    other = read_study(study_dir("c.yaml", text.replace("seed: 3", "seed: 4")))
+    assert [p["gain"] for p in other.points] != gains
+
+
+def test_seed_axis_seeds_each_task_directly(study_dir):
+    spec = read_study(study_dir("s.yaml", """\
+    family: {graph: ring, agents: 3}
+    axes: {seed: [11, 12]}
+    compute: [check]
+    """))
+    assert [t.seed for t in spec.tasks()] == [11, 12]
+
+
+def test_fingerprint_follows_the_study_and_the_base(study_dir):
+    path = study_dir("study.yaml", SMALLEST)
+    first = read_study(path).fingerprint
+    assert read_study(path).fingerprint == first
+    assert read_study(study_dir("study.yaml", SMALLEST.replace("seed: 1", "seed: 2"))).fingerprint != first
+    net = study_dir.folder / "network.yaml"
+    net.write_text(net.read_text().replace("delay: 0.2", "delay: 0.25"))
+    assert read_study(study_dir("study.yaml", SMALLEST)).fingerprint != first
+
+
+BAD = [
+    ("axes: {dealy_scale: [1.0]}", "axes: unknown axis 'dealy_scale'"),
+    ("axes: {delay_scale: []}", "axes.delay_scale is an empty grid"),
+    ("axes: {gain: [1.0, -2.0]}", r"axes.gain\[1\] must be a finite number > 0, got -2.0"),
+    ("axes: {gain: {normal: [1.0, 0.1]}}\nsamples: 3", "axes.gain: unknown distribution 'normal'"),
+    ("axes: {gain: {uniform: [2.0, 1.0]}}\nsamples: 3", r"axes.gain.uniform = \[2, 1\] needs low <= high"),
+    ("axes: {gain: {loguniform: [0.0, 1.0]}}\nsamples: 3", r"axes.gain.loguniform\[0\] must be a finite number > 0"),
+    ("axes: {gain: {uniform: [1.0]}}\nsamples: 3", r"axes.gain.uniform must be \[low, high\]"),
+    ("axes: {gain: {uniform: [0.5, 1.0]}}", "samples: missing"),
+    ("axes: {beta: [0.5, 1.0]}", "axes.beta: beta is the second-order baseline protocol's velocity gain"),
+    ("axes: {receiver: [latest]}", "axes.receiver: receiver policies"),
+    ("axes: {protocol: [first-order]}", "axes.protocol: 'first-order' cannot be studied"),
+    ("axes: {sample_period: [0.005, 50.0]}", "sample_period = 50 exceeds the duration 4"),
+    ("compute: [check, simulation]", r"compute\[1\]: unknown 'simulation'"),
+    ("seeds: 0", "seeds must be a whole number"),
+    ("controller: {K: -1}", "controller.K must be > 0"),
+    ("simulation: {mode: rk45}", "simulation.mode must be one of"),
+]
+
+
+@pytest.mark.parametrize("extra, message", BAD)
+def test_bad_study_files_are_one_line_errors_with_exit_2(study_dir, capsys, extra, message):
+    path = study_dir("bad.yaml", "base: network.yaml\n" + extra + "\n")
+    code = main(["study", str(path), "--out", str(study_dir.folder / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "Traceback" not in err
+    import re
+    assert re.search(message, err), err
+    assert not (study_dir.folder / "out").exists()        # refused before any work
+
+
+@pytest.mark.parametrize("text, message", [
+    ("axes: {gain: [1.0]}", r"missing 'base' \(a scenario file\) or 'family'"),
+    ("base: nowhere.yaml", "base: .*nowhere.yaml: no such file"),
+    ("base: network.yaml\nfamily: {graph: ring, agents: 3}", "give either 'base' or 'family'"),
+    ("family: {graph: lattice, agents: 3}", "family.graph: unknown 'lattice'"),
+    ("family: {graph: erdos_renyi, agents: 5}", "family: missing 'p'"),
+    ("family: {graph: erdos_renyi, agents: 5, p: 1.5}", r"cannot be built.*p must be in \[0, 1\]"),
+    ("family: {graph: ring, agents: 5, w: [2.0, 1.0]}", r"family.w = \[2, 1\] needs low <= high"),
+    ("family: {graph: ring, agents: 5, model: {kind: planar2}}", "family.model: a planar2 family needs 'links'"),
+    ("family: {graph: ring, agents: 5, colour: red}", "family: unknown key 'colour'"),
+    ("base: network.yaml\nrandomize: {delay_step: 0.01}", "randomize.delay_step needs randomize.delay"),
+])
+def test_bad_bases_and_families(study_dir, capsys, text, message):
+    import re
+    path = study_dir("bad.yaml", text + "\n")
+    code = main(["study", str(path), "--out", str(study_dir.folder / "out"), "--json"])
+    captured = capsys.readouterr()
+    assert code == 2 and len(captured.err.strip().splitlines()) == 1
+    assert re.search(message, captured.err), captured.err
+    assert json.loads(captured.out)["error"]["kind"] == "error"
+
+
+def test_parse_study_names_the_top_level_key():
+    with pytest.raises(StudyError, match="top level: unknown key 'axis'"):
+        parse_study({"family": {"graph": "ring", "agents": 3}, "axis": {}})
