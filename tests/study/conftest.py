@@ -8,9 +8,11 @@ agents: 4
 dof: 2
 edges:
   - {to: 1, from: 2, w: 1.0, b: 1.5, delay: 0.5}
-  - {to: 2, from: 1, w: 1.0, b: 1.5, delay: 0.5}
-  - {to: 3, from: 1, w: 1.0, b: 1.5, delay: 0.3}
-  - {to: 4, from: 3, w: 1.0, b: 1.5, delay: 0.2}
+  - {to: 2, from: 1, w: 1.2, b: 1.0, delay: 0.5}
+  - {to: 3, from: 1, w: 0.8, b: 1.5, delay: 0.3}
+  - {to: 3, from: 4, w: 0.5, b: 0.7, delay: 0.3}
+  - {to: 4, from: 2, w: 1.0, b: 1.2, delay: 0.2}
+  - {to: 4, from: 3, w: 0.6, b: 0.9, delay: 0.2}
 initial:
   qdot: [[1.0, 0.0], [0.0, 1.0], [0.5, 0.5], [-1.0, 0.2]]
 simulation: {duration: 4.0}

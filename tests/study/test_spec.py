@@ -76,7 +76,7 @@ def test_fingerprint_follows_the_study_and_the_base(study_dir):
     assert read_study(path).fingerprint == first
     assert read_study(study_dir("study.yaml", SMALLEST.replace("seed: 1", "seed: 2"))).fingerprint != first
     net = study_dir.folder / "network.yaml"
-    net.write_text(net.read_text().replace("delay: 0.2", "delay: 0.25"))
+    net.write_text(net.read_text().replace("delay: 0.3", "delay: 0.35"))
     assert read_study(study_dir("study.yaml", SMALLEST)).fingerprint != first
 
 

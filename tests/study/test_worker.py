@@ -1,0 +1,127 @@
+"""What a worker computes: scenarios rebuilt from plain data, axes applied, quantities by their
+definitions, batches that equal separate runs, and failures that stay in their own rows."""
+import numpy as np
+import pytest
+
+from delaycons.analysis.graph import check_network
+from delaycons.analysis.spectrum import rightmost_roots
+from delaycons.reports.load import load_scenario
+from delaycons.reports.study import read_study, run_chunk
+from delaycons.reports.study.worker import WorkerStudy, build_scenario, simulated_quantities
+from delaycons.simulation.integrate import simulate
+
+
+def _rows(spec, tasks=None):
+    tasks = spec.tasks() if tasks is None else tasks
+    return run_chunk(spec.plain(), [t.plain() for t in tasks])
+
+
+def test_decay_rate_and_errors_of_a_known_signal():
+    # q̇_i(t) = v̄ + c_i exp(-0.5 t): e(t) = max |c_i| exp(-0.5 t), whose log has slope -0.5
+    t = np.linspace(0.0, 20.0, 401)
+    vbar = np.array([0.3, -0.2])
+    c = np.array([[1.0, -2.0], [0.5, 0.25], [-1.5, 0.0]])
+    qdot = vbar + c[None] * np.exp(-0.5 * t)[:, None, None]
+    q = vbar * t[:, None, None] + np.array([[0.0, 1.0], [2.0, 0.0], [1.0, -1.0]])[None]
+    out = simulated_quantities(t, q, qdot, qdot, vbar)
+    assert out["decay_rate_simulated"] == pytest.approx(-0.5, rel=1e-10)
+    assert out["velocity_error"] == pytest.approx(2.0 * np.exp(-10.0), rel=1e-12)
+    assert out["observer_error"] == out["velocity_error"]
+    assert out["position_spread"] == pytest.approx(2.0, rel=1e-12)      # max over k of (max - min)
+    assert (out["vbar_predicted_1"], out["vbar_predicted_2"]) == (0.3, -0.2)
+    assert "leader_tracking_error" not in out
+    # no prediction: no velocity error and no rate
+    bare = simulated_quantities(t, q, qdot, None, None)
+    assert "velocity_error" not in bare and "decay_rate_simulated" not in bare
+
+
+def test_axes_scale_the_base_and_set_the_gains(study_dir):
+    spec = read_study(study_dir("s.yaml", """\
+    base: network.yaml
+    axes: {delay_scale: [2.0], gain: [0.5], K: [12.0], sample_period: [0.01]}
+    compute: [check]
+    """))
+    sc = build_scenario(WorkerStudy.from_plain(spec.plain()), spec.tasks()[0].plain())
+    base = load_scenario(study_dir.folder / "network.yaml")
+    np.testing.assert_array_equal(sc.network.delay, base.network.delay * 2.0)
+    np.testing.assert_array_equal(sc.network.b, base.network.b * 0.5)
+    assert sc.controller.K == 12.0 and sc.simulation.sample_period == 0.01
+    row = _rows(spec)[0]
+    # sigma_v = 1 / (1 + sum gamma_i b_ij T_ij) scales by gain * delay_scale = 1 (eq. 5)
+    assert row["sigma_v"] == pytest.approx(check_network(base.network).sigma_v, rel=1e-14)
+    assert row["error"] == "" and row["spanning_tree"] is True
+
+
+def test_family_draws_follow_the_task_seed(study_dir):
+    spec = read_study(study_dir("f.yaml", """\
+    family:
+      graph: erdos_renyi
+      agents: 12
+      p: 0.1
+      delay: [0.1, 1.0]
+      model: {kind: planar2, links: {m1: [1.2, 2.0], m2: [0.6, 1.0], l1: 0.6, lc1: 0.3, lc2: 0.3,
+                                     I1: [0.2, 0.4], I2: 0.25}}
+      leader: {velocity: [1.0, -0.5], links: 2}
+    seeds: 3
+    compute: [check]
+    """))
+    ws = WorkerStudy.from_plain(spec.plain())
+    tasks = [t.plain() for t in spec.tasks()]
+    a, a2, b = build_scenario(ws, tasks[0]), build_scenario(ws, tasks[0]), build_scenario(ws, tasks[1])
+    assert a.network == a2.network and np.array_equal(a.q0, a2.q0)
+    assert a.network != b.network
+    # delays on the 5 ms grid (the default sample period), within the range
+    steps = a.network.delay / 0.005
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-9)
+    assert a.network.delay.min() >= 0.1 - 0.0025 and a.network.delay.max() <= 1.0 + 0.0025
+    # the leader's first link goes to a root, so it reaches everyone (Corollary 1)
+    assert len(a.network.leader.to) == 2
+    assert int(a.network.leader.to[0]) in a.network.spanning_tree.roots
+    assert check_network(a.network).leader.spanning_tree
+    # every arm drawn in its ranges
+    assert {m.kind for m in a.models} == {"planar2"} and len({tuple(m.a) for m in a.models}) == 12
+    rows = _rows(spec)
+    assert all(r["leader_spanning_tree"] and r["conditions_hold"] for r in rows)
+
+
+def test_batched_simulation_equals_separate_runs(study_dir, tmp_path):
+    spec = read_study(study_dir("b.yaml", """\
+    base: network.yaml
+    randomize: {delay: [0.1, 0.6], delay_step: 0.005, qdot: [-1.0, 1.0]}
+    seeds: 4
+    compute: [check, analyze, simulate]
+    analyze: {roots: 4}
+    """))
+    rows = _rows(spec)                       # one call: the four runs as one integration
+    ws = WorkerStudy.from_plain(spec.plain())
+    for task, row in zip(spec.tasks(), rows):
+        sc = build_scenario(ws, task.plain())
+        alone = simulate(sc)
+        check = check_network(sc.network, sc.qdot0)
+        ref = simulated_quantities(alone.t, alone.q, alone.qdot, alone.v, check.consensus_velocity)
+        # the disjoint union changes no agent's arithmetic beyond roundoff of the link sums
+        for key in ("velocity_error", "position_spread", "decay_rate_simulated"):
+            assert row[key] == pytest.approx(ref[key], rel=1e-9, abs=1e-13), key
+        roots = rightmost_roots(sc.network.system("w"), k=4)
+        assert row["spectral_abscissa_w"] == pytest.approx(roots.spectral_abscissa, rel=1e-12)
+        assert row["decay_rate_predicted"] == max(row["spectral_abscissa_w"], row["spectral_abscissa_b"])
+    assert len({r["velocity_error"] for r in rows}) == 4         # four different draws
+
+
+def test_a_diverging_task_is_a_row_with_its_error(study_dir):
+    # b_ij * gain = 1.5 * 400 puts h d_b far above 2: the sampled observer's forward Euler diverges
+    spec = read_study(study_dir("d.yaml", """\
+    base: network.yaml
+    axes: {gain: [1.0, 400.0, 2.0]}
+    compute: [check, simulate]
+    batch: 3
+    """))
+    rows = _rows(spec)
+    ok, bad, ok2 = rows
+    assert ok["error"] == "" and ok2["error"] == "" and ok["velocity_error"] is not None
+    assert bad["error"].startswith("simulate: SimulationDiverged: simulation diverged")
+    assert "velocity_error" not in bad and bad["sigma_v"] is not None     # the check still ran
+    # the others equal a batch without the diverging task
+    alone = _rows(spec, [spec.tasks()[0], spec.tasks()[2]])
+    for key in ("velocity_error", "position_spread"):
+        assert ok[key] == pytest.approx(alone[0][key], rel=1e-12) and ok2[key] == pytest.approx(alone[1][key], rel=1e-12)
