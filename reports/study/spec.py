@@ -358,7 +358,9 @@ class StudySpec:
         enough calls to balance the load while a call still runs a vectorised batch."""
         if self.batch is not None:
             return self.batch
-        return max(1, min(16, self.num_tasks // 64))
+        # at least 8 calls; at most 16 tasks a call, where a batched simulation of 20-agent arms
+        # already costs a seventh of separate runs per task (benchmarks/bench_study.py)
+        return max(1, min(16, self.num_tasks // 8))
 
     def tasks(self) -> list[Task]:
         """Every task, in row order."""

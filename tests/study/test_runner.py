@@ -76,9 +76,9 @@ def test_resume_after_a_cut_log_gives_the_same_table(reference, tmp_path):
 def test_killed_study_resumes_to_the_same_table(reference, tmp_path):
     path, csv, _ = reference
     out = tmp_path / "killed"
-    # one task per call on one worker, so that the log grows while the run is killed
+    # the same study in another folder, run on one worker so that the log grows while it is killed
     slow = tmp_path / "grid.yaml"
-    slow.write_text(GRID_STUDY + "batch: 1\n")
+    slow.write_text(GRID_STUDY)
     (tmp_path / "network.yaml").write_text((path.parent / "network.yaml").read_text())
     cmd = [sys.executable, "-m", "delaycons", "study", str(slow), "--out", str(out), "--workers", "1", "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
@@ -101,7 +101,6 @@ def test_killed_study_resumes_to_the_same_table(reference, tmp_path):
     assert 4 <= done < 18 and not (out / "results.csv").exists()
     code = main(["study", str(slow), "--out", str(out), "--workers", "2", "--quiet"])
     assert code == 0
-    # 18 tasks go one per call by default too (StudySpec.batch_size): the same grouping, the same rows
     assert (out / "results.csv").read_bytes() == csv
 
 
