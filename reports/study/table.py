@@ -106,7 +106,8 @@ def columns(rows: list[dict], axes: tuple[str, ...]) -> list[str]:
     in :data:`QUANTITIES` order (vector components in index order). Unknown keys go last, sorted."""
     present = set().union(*(row.keys() for row in rows)) if rows else set()
     present -= set(IDENTITY) | set(axes) | {"error"} | set(LOG_ONLY)
-    out = [c for c in IDENTITY] + list(axes) + ["error"]
+    # a seed axis is the identity column ``seed`` itself (the task's seed is the axis value)
+    out = list(IDENTITY) + [a for a in axes if a not in IDENTITY] + ["error"]
     placed = set()
     for name in QUANTITIES:
         if name in present:

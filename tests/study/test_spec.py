@@ -68,6 +68,11 @@ def test_seed_axis_seeds_each_task_directly(study_dir):
     compute: [check]
     """))
     assert [t.seed for t in spec.tasks()] == [11, 12]
+    from delaycons.reports.study import run_chunk
+    from delaycons.reports.study.table import columns
+    rows = run_chunk(spec.plain(), [t.plain() for t in spec.tasks()])
+    cols = columns(rows, spec.axis_names)
+    assert cols.count("seed") == 1 and [r["seed"] for r in rows] == [11, 12]
 
 
 def test_fingerprint_follows_the_study_and_the_base(study_dir):
