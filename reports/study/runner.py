@@ -176,8 +176,9 @@ def run_study(spec: StudySpec, out, *, executor: Executor, engine: dict | None =
         if bar is not None:
             bar.set_postfix_str(f"failed {failed}", refresh=False)
         computed = 0
+        futures = []
         try:
-            futures = {executor.submit(run_chunk, plain, [t.plain() for t in g]): g for g in pending}
+            futures = [executor.submit(run_chunk, plain, [t.plain() for t in g]) for g in pending]
             waiting = set(futures)
             while waiting:
                 finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
@@ -201,7 +202,7 @@ def run_study(spec: StudySpec, out, *, executor: Executor, engine: dict | None =
                         bar.update(len(new))
                         bar.set_postfix_str(f"failed {failed}", refresh=False)
         except BaseException:
-            for fut in futures if "futures" in locals() else ():
+            for fut in futures:        # queued calls; the running ones finish as the engine closes
                 fut.cancel()
             raise
         finally:
@@ -222,14 +223,14 @@ def _finish(spec: StudySpec, out: Path, rows: list[dict], computed: int, start: 
     if figures:
         from .figures import write_figures
         files += write_figures(summary, out / "figures")
+    files.append(out / "study.json")
     run = StudyRun(spec=spec, rows=tuple(table), columns=tuple(cols), summary=summary, computed=computed,
                    wall_time=time.perf_counter() - start, engine=engine, files=tuple(files))
     text = json.dumps(_plain(run.to_dict()), indent=2, allow_nan=False)
     tmp = out / ".study.json.tmp"
     tmp.write_text(text + "\n", encoding="utf-8")
     os.replace(tmp, out / "study.json")
-    return StudyRun(spec=spec, rows=run.rows, columns=run.columns, summary=summary, computed=computed,
-                    wall_time=run.wall_time, engine=engine, files=run.files + (out / "study.json",))
+    return run
 
 
 def _plain(value):

@@ -23,6 +23,8 @@ predicted velocity, by the definitions the ``simulate`` command's JSON uses:
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import time
 from contextlib import contextmanager
 
@@ -90,8 +92,6 @@ _CACHE: dict[str, WorkerStudy] = {}
 
 
 def _study(plain: dict) -> WorkerStudy:
-    import hashlib
-    import json
     key = hashlib.sha256(json.dumps(plain, sort_keys=True).encode()).hexdigest()
     if key not in _CACHE:
         _CACHE.clear()              # one study at a time per process

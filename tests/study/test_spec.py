@@ -142,3 +142,24 @@ def test_bad_bases_and_families(study_dir, capsys, text, message):
 def test_parse_study_names_the_top_level_key():
     with pytest.raises(StudyError, match="top level: unknown key 'axis'"):
         parse_study({"family": {"graph": "ring", "agents": 3}, "axis": {}})
+
+
+def test_distributions_draw_what_they_name(study_dir):
+    # 4000 draws: each fraction below has binomial standard deviation <= sqrt(0.25 / 4000) = 0.0079,
+    # so 5 standard deviations allow 0.04
+    spec = read_study(study_dir("d.yaml", """\
+    family: {graph: ring, agents: 3}
+    axes:
+      gain: {uniform: [1.0, 3.0]}
+      K: {loguniform: [0.5, 4.0]}
+      Gamma: {choice: [1.0, 2.0, 5.0]}
+    samples: 4000
+    compute: [check]
+    """))
+    gain = np.array([p["gain"] for p in spec.points])
+    K = np.array([p["K"] for p in spec.points])
+    gamma = np.array([p["Gamma"] for p in spec.points])
+    assert gain.min() >= 1.0 and gain.max() <= 3.0 and abs(np.mean(gain < 1.5) - 0.25) < 0.04
+    # log-uniform: P(K < 1) = log(1 / 0.5) / log(4 / 0.5) = 1/3
+    assert K.min() >= 0.5 and K.max() <= 4.0 and abs(np.mean(K < 1.0) - 1.0 / 3.0) < 0.04
+    assert set(gamma) == {1.0, 2.0, 5.0} and abs(np.mean(gamma == 5.0) - 1.0 / 3.0) < 0.04
