@@ -189,3 +189,13 @@ def test_cli_json_summary_figures_and_exit_1_on_a_failed_task(study_dir, capsys)
     assert main(["study", str(path), "--out", str(out), "--quiet"]) == 1
     assert "0 computed now, 4 from an earlier run" in capsys.readouterr().out
     assert (out / "results.csv").read_bytes() == before
+
+
+def test_local_workers_run_one_blas_thread():
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    with open_executor("local", workers=2) as (executor, engine):
+        infos = [f.result() for f in [executor.submit(threadpoolctl.threadpool_info) for _ in range(2)]]
+        env = executor.submit(os.getenv, "OPENBLAS_NUM_THREADS").result()
+    assert engine == {"engine": "local", "workers": 2} and env == "1"
+    blas = [lib for info in infos for lib in info if lib["user_api"] == "blas"]
+    assert blas and all(lib["num_threads"] == 1 for lib in blas)
