@@ -76,7 +76,7 @@ def main() -> None:
           f"batches of {run.spec.batch_size} tasks; load average before {load:.2f}")
     print(f"wall time: {total:.1f} s ({total / 60:.2f} min) [target < 10 min for 1,000], "
           f"{run.spec.num_tasks / total:.2f} tasks/s, {run.failed} failed")
-    print(f"per task (worker seconds): " + ", ".join(f"{k} {v:.3f}" for k, v in per_task.items())
+    print("per task (worker seconds): " + ", ".join(f"{k} {v:.3f}" for k, v in per_task.items())
           + f"; total {busy:.3f}")
     for stage, value in per_task.items():
         print(f"  {stage:<9} {100 * value / busy:5.1f} %")

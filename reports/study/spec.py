@@ -64,7 +64,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -670,7 +670,7 @@ def _capabilities(axes: tuple[Axis, ...]) -> None:
             raise StudyError("axes.receiver: receiver policies (latest, buffer) need the real-link models, "
                              "which this installation does not have")
         if axis.name == "protocol":
-            for i, value in enumerate(axis.values):
+            for value in axis.values:
                 if value not in STUDY_PROTOCOLS:
                     raise StudyError(f"axes.protocol: {value!r} cannot be studied (studies run: "
                                      f"{', '.join(STUDY_PROTOCOLS)}; {why})")
