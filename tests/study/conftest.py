@@ -3,6 +3,8 @@ import textwrap
 
 import pytest
 
+from delaycons.reports.study import open_executor, read_study, run_study
+
 NETWORK = """\
 agents: 4
 dof: 2
@@ -43,3 +45,25 @@ def study_dir(tmp_path):
         return path
     write.folder = tmp_path
     return write
+
+
+def _run_local(spec, out, workers=1):
+    with open_executor("local", workers=workers) as (executor, engine):
+        return run_study(spec, out, executor=executor, engine=engine, figures=False)
+
+
+@pytest.fixture
+def run_local():
+    """``run_local(spec, out, workers=1)``: run a study on a local pool, without figures."""
+    return _run_local
+
+
+@pytest.fixture(scope="session")
+def reference(tmp_path_factory):
+    """The grid study run once on one local worker: (study path, its results.csv bytes, the run)."""
+    folder = tmp_path_factory.mktemp("ref")
+    (folder / "network.yaml").write_text(NETWORK)
+    path = folder / "grid.yaml"
+    path.write_text(GRID_STUDY)
+    run = _run_local(read_study(path), folder / "one")
+    return path, (folder / "one" / "results.csv").read_bytes(), run

@@ -1,5 +1,5 @@
 """Running studies: identical tables on 1 and 2 local workers and on a real Dask cluster, resuming
-after a kill, the folder's guards, and the command's outputs."""
+after a kill, the folder's guards, and the command's outputs (``reference`` and ``run_local``: conftest)."""
 import json
 import os
 import signal
@@ -10,27 +10,9 @@ import time
 import pytest
 
 from delaycons.reports.cli import main
-from delaycons.reports.study import StudyError, open_executor, read_study, run_study
+from delaycons.reports.study import StudyError, open_executor, read_study
 from delaycons.reports.study.table import ResultsLog
 
-from .conftest import GRID_STUDY
-
-
-def _run(spec, out, workers=1, **kwargs):
-    with open_executor("local", workers=workers) as (executor, engine):
-        return run_study(spec, out, executor=executor, engine=engine, figures=False, **kwargs)
-
-
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    """The grid study run once on one local worker: (study path, its results.csv bytes, the run)."""
-    folder = tmp_path_factory.mktemp("ref")
-    from .conftest import NETWORK
-    (folder / "network.yaml").write_text(NETWORK)
-    path = folder / "grid.yaml"
-    path.write_text(GRID_STUDY)
-    run = _run(read_study(path), folder / "one")
-    return path, (folder / "one" / "results.csv").read_bytes(), run
 
 
 def test_reference_table(reference):
@@ -48,26 +30,26 @@ def test_reference_table(reference):
     assert all(r["spectral_abscissa_w"] < 0 and r["spectral_abscissa_b"] < 0 for r in run.rows)
 
 
-def test_two_workers_give_the_same_table(reference, tmp_path):
+def test_two_workers_give_the_same_table(reference, tmp_path, run_local):
     path, csv, _ = reference
-    _run(read_study(path), tmp_path / "two", workers=2)
+    run_local(read_study(path), tmp_path / "two", workers=2)
     assert (tmp_path / "two" / "results.csv").read_bytes() == csv
     import pyarrow.parquet as pq
     assert pq.read_table(tmp_path / "two" / "results.parquet").equals(
         pq.read_table(path.parent / "one" / "results.parquet"))
 
 
-def test_resume_after_a_cut_log_gives_the_same_table(reference, tmp_path):
+def test_resume_after_a_cut_log_gives_the_same_table(reference, tmp_path, run_local):
     path, csv, _ = reference
     spec = read_study(path)
     out = tmp_path / "cut"
-    _run(spec, out)
+    run_local(spec, out)
     log = out / "results.jsonl"
     lines = log.read_bytes().split(b"\n")
     # keep 7 rows and half of the 8th, as a kill inside a write leaves them
     log.write_bytes(b"\n".join(lines[:7]) + b"\n" + lines[7][: len(lines[7]) // 2])
     (out / "results.csv").unlink()
-    run = _run(spec, out)
+    run = run_local(spec, out)
     assert run.computed == 11 and (out / "results.csv").read_bytes() == csv
     assert len(ResultsLog(log).read()) == 18 and log.read_bytes().endswith(b"\n")
 
@@ -77,7 +59,7 @@ def test_killed_study_resumes_to_the_same_table(reference, tmp_path):
     out = tmp_path / "killed"
     # the same study in another folder, run on one worker so that the log grows while it is killed
     slow = tmp_path / "grid.yaml"
-    slow.write_text(GRID_STUDY)
+    slow.write_text(path.read_text())
     (tmp_path / "network.yaml").write_text((path.parent / "network.yaml").read_text())
     cmd = [sys.executable, "-m", "delaycons", "study", str(slow), "--out", str(out), "--workers", "1", "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
@@ -137,27 +119,27 @@ def test_unreachable_scheduler_and_usage_errors(reference, tmp_path, capsys):
     assert code == 2 and "--workers sizes the local process pool" in err and len(err.strip().splitlines()) == 1
 
 
-def test_folder_guards(reference, tmp_path):
+def test_folder_guards(reference, tmp_path, run_local):
     path, _, _ = reference
     spec = read_study(path)
     foreign = tmp_path / "foreign"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("mine")
     with pytest.raises(StudyError, match="holds files that are not a study's"):
-        _run(spec, foreign)
+        run_local(spec, foreign)
     other = read_study(path.parent / "grid.yaml")
     out = tmp_path / "s"
-    _run(other, out)
+    run_local(other, out)
     changed = path.parent / "grid2.yaml"
-    changed.write_text(GRID_STUDY.replace("seed: 7", "seed: 8"))
+    changed.write_text(path.read_text().replace("seed: 7", "seed: 8"))
     with pytest.raises(StudyError, match="holds the results of another study"):
-        _run(read_study(changed), out)
+        run_local(read_study(changed), out)
     # a second run into a folder in use is refused (the lock)
     import fcntl
     with open(out / ".lock", "a") as fh:
         fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
         with pytest.raises(StudyError, match="in use by another study run"):
-            _run(other, out)
+            run_local(other, out)
 
 
 def test_cli_json_summary_figures_and_exit_1_on_a_failed_task(study_dir, capsys):
