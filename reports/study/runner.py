@@ -13,7 +13,6 @@ group with any unfinished task is run whole and only its missing rows are writte
 """
 from __future__ import annotations
 
-import fcntl
 import json
 import os
 import sys
@@ -31,6 +30,11 @@ from .table import LogError, ResultsLog, columns, write_tables
 from .worker import run_chunk
 
 __all__ = ["DESIGN_FILE", "StudyRun", "run_study"]
+
+try:                      # POSIX; elsewhere a study folder is not locked
+    import fcntl
+except ImportError:       # pragma: no cover
+    fcntl = None
 
 DESIGN_FILE = "design.json"
 LOG_FILE = "results.jsonl"
@@ -110,7 +114,8 @@ class _Folder:
                 raise StudyError(f"cannot create {out}: {exc.strerror or exc}") from None
         self._lock = open(out / ".lock", "a")
         try:
-            fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            if fcntl is not None:
+                fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             self._lock.close()
             raise StudyError(f"{out} is in use by another study run") from None
