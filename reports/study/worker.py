@@ -10,15 +10,10 @@ simulations run as vectorised batches (one integration per group of tasks sharin
 step and duration). A task that raises becomes a row whose ``error`` says where and why; a
 diverging member of a batch is taken out and the rest of the batch run again.
 
-The simulate quantities are computed here from the trajectories and the graph check's
-predicted velocity, by the definitions the ``simulate`` command's JSON uses:
-
-* ``velocity_error`` = max_i,k |q̇_i,k(t_end) - v̄_k|, ``observer_error`` the same for v_i;
-* ``position_spread`` = max_k (max_i q_i,k - min_i q_i,k) at t_end;
-* ``leader_tracking_error`` = max_i,k |q_i,k(t_end) - q_L,k(t_end)| (with a leader);
-* ``decay_rate_simulated``: the least-squares slope of log e(t), e(t) = max_i,k |q̇_i,k(t) - v̄_k|,
-  over the run's second half, stopped where e reaches the roundoff floor (1e4 eps max(1, max |q̇|));
-  None with fewer than 8 points (negative when converging, like a spectral abscissa).
+The simulate quantities are those of ``delaycons simulate --json``: the verification layer's
+comparison of the run with the graph check's prediction (:func:`delaycons.reports.verify.compare`:
+``velocity_error``, ``observer_error``, ``position_spread``, ``leader_tracking_error``,
+``decay_rate_simulated``, ``vbar_predicted``), so a study's row and a single run agree.
 """
 from __future__ import annotations
 
@@ -33,15 +28,12 @@ import numpy as np
 from delaycons.analysis.graph import check_network
 from delaycons.analysis.network import Network, make_leader
 
-__all__ = ["STUDY_PROTOCOLS", "WorkerStudy", "build_scenario", "installed_protocols", "run_chunk",
-           "simulated_quantities"]
+__all__ = ["SIMULATED", "STUDY_PROTOCOLS", "WorkerStudy", "build_scenario", "installed_protocols", "run_chunk"]
 
-#: The decay fit ignores errors below this multiple of eps * max(1, max |q̇|) (roundoff floor).
-FLOOR_EPS_MULTIPLE = 1e4
-#: A decay fit needs at least this many recorded points above the floor.
-MIN_FIT_POINTS = 8
 #: Longest error message kept in a row.
 MAX_ERROR = 400
+#: The comparison's quantities a row keeps (each when the run has it).
+SIMULATED = ("velocity_error", "observer_error", "position_spread", "leader_tracking_error", "decay_rate_simulated")
 
 
 def installed_protocols() -> tuple[str, ...]:
@@ -236,50 +228,6 @@ def _analyze_columns(sc, k: int) -> dict:
     return row
 
 
-def simulated_quantities(t, q, qdot, v, reference, leader=None) -> dict:
-    """The simulate quantities of a run (module docstring).
-
-    Parameters
-    ----------
-    t : (T,) array
-        Recorded times (s).
-    q, qdot : (T, n, m) arrays
-        Positions and velocities.
-    v : (T, n, m) array or None
-        Observer states (eq. 4).
-    reference : (m,) array or None
-        The predicted consensus velocity (eq. 5, or the leader's velocity, Corollary 1).
-    leader : Leader or None
-        For the tracking error, q_L(t) = q_L(0) + q̇_L t.
-    """
-    out = {"duration": _number(t[-1]),
-           "position_spread": _number((q[-1].max(axis=0) - q[-1].min(axis=0)).max())}
-    _vector(out, "vbar_predicted", reference)
-    if reference is not None:
-        ref = np.asarray(reference, dtype=float)
-        err = np.abs(qdot - ref[None, None, :]).max(axis=(1, 2))
-        out["velocity_error"] = _number(err[-1])
-        out["observer_error"] = None if v is None else _number(np.abs(v[-1] - ref).max())
-        floor = FLOOR_EPS_MULTIPLE * np.finfo(float).eps * max(1.0, float(np.abs(qdot).max()))
-        out["decay_rate_simulated"] = _decay_rate(t, err, floor)
-    if leader is not None:
-        ql = np.asarray(leader.position, dtype=float) + np.asarray(leader.velocity, dtype=float) * t[-1]
-        out["leader_tracking_error"] = _number(np.abs(q[-1] - ql).max())
-    return out
-
-
-def _decay_rate(t: np.ndarray, err: np.ndarray, floor: float) -> float | None:
-    idx = np.flatnonzero(t >= 0.5 * t[-1])
-    if idx.size == 0:
-        return None
-    below = np.flatnonzero(err[idx] <= floor)
-    stop = idx[below[0]] if below.size else idx[-1] + 1
-    sel = np.arange(idx[0], stop)
-    if sel.size < MIN_FIT_POINTS:
-        return None
-    return _number(np.polyfit(t[sel], np.log(err[sel]), 1)[0])
-
-
 # ---------------------------------------------------------------------- one worker call
 def _message(stage: str, exc: BaseException) -> str:
     text = " ".join(str(exc).split()) or type(exc).__name__
@@ -361,9 +309,16 @@ def _one_by_one(entries: list[_Entry], simulate) -> list:
 
 
 def _simulate_columns(entry: _Entry, result) -> dict:
-    reference = None if entry.check is None else entry.check.consensus_velocity
-    return simulated_quantities(result.t, result.q, result.qdot, getattr(result, "v", None), reference,
-                                entry.scenario.network.leader)
+    """The run's quantities under ``simulate --json``'s names."""
+    from delaycons.reports.verify import compare
+    comparison = compare(result, entry.scenario, entry.check)
+    row = {"duration": _number(result.t[-1])}
+    _vector(row, "vbar_predicted", comparison.vbar_predicted)
+    for key in SIMULATED:
+        value = getattr(comparison, key)
+        if value is not None:
+            row[key] = _number(value)
+    return row
 
 
 def run_chunk(study: dict, tasks: list[dict]) -> list[dict]:

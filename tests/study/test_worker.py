@@ -1,13 +1,17 @@
 """What a worker computes: scenarios rebuilt from plain data, axes applied, quantities by their
 definitions, batches that equal separate runs, and failures that stay in their own rows."""
+import json
+
 import numpy as np
 import pytest
 
 from delaycons.analysis.graph import check_network
 from delaycons.analysis.spectrum import rightmost_roots
+from delaycons.reports.cli import main
 from delaycons.reports.load import load_scenario
 from delaycons.reports.study import read_study, run_chunk
-from delaycons.reports.study.worker import WorkerStudy, build_scenario, simulated_quantities
+from delaycons.reports.study.worker import WorkerStudy, build_scenario
+from delaycons.reports.verify import compare
 from delaycons.simulation.integrate import simulate
 
 
@@ -16,23 +20,17 @@ def _rows(spec, tasks=None):
     return run_chunk(spec.plain(), [t.plain() for t in tasks])
 
 
-def test_decay_rate_and_errors_of_a_known_signal():
-    # q̇_i(t) = v̄ + c_i exp(-0.5 t): e(t) = max |c_i| exp(-0.5 t), whose log has slope -0.5
-    t = np.linspace(0.0, 20.0, 401)
-    vbar = np.array([0.3, -0.2])
-    c = np.array([[1.0, -2.0], [0.5, 0.25], [-1.5, 0.0]])
-    qdot = vbar + c[None] * np.exp(-0.5 * t)[:, None, None]
-    q = vbar * t[:, None, None] + np.array([[0.0, 1.0], [2.0, 0.0], [1.0, -1.0]])[None]
-    out = simulated_quantities(t, q, qdot, qdot, vbar)
-    assert out["decay_rate_simulated"] == pytest.approx(-0.5, rel=1e-10)
-    assert out["velocity_error"] == pytest.approx(2.0 * np.exp(-10.0), rel=1e-12)
-    assert out["observer_error"] == out["velocity_error"]
-    assert out["position_spread"] == pytest.approx(2.0, rel=1e-12)      # max over k of (max - min)
-    assert (out["vbar_predicted_1"], out["vbar_predicted_2"]) == (0.3, -0.2)
-    assert "leader_tracking_error" not in out
-    # no prediction: no velocity error and no rate
-    bare = simulated_quantities(t, q, qdot, None, None)
-    assert "velocity_error" not in bare and "decay_rate_simulated" not in bare
+def test_a_row_equals_the_simulate_command(study_dir, capsys):
+    # the base file alone (no axes): its one task is the scenario `delaycons simulate` runs
+    spec = read_study(study_dir("one.yaml", "base: network.yaml\ncompute: [check, analyze, simulate]\n"))
+    row = _rows(spec)[0]
+    assert main(["simulate", str(study_dir.folder / "network.yaml"), "--json", "--quiet"]) == 0
+    single = json.loads(capsys.readouterr().out)
+    for key in ("velocity_error", "observer_error", "position_spread", "decay_rate_simulated"):
+        assert row[key] == pytest.approx(single[key], rel=1e-12), key
+    assert [row["vbar_predicted_1"], row["vbar_predicted_2"]] == pytest.approx(single["vbar_predicted"], rel=1e-15)
+    assert row["duration"] == single["duration"]
+    assert "leader_tracking_error" not in row           # no leader: no such quantity
 
 
 def test_axes_scale_the_base_and_set_the_gains(study_dir):
@@ -97,11 +95,10 @@ def test_batched_simulation_equals_separate_runs(study_dir, tmp_path):
     for task, row in zip(spec.tasks(), rows):
         sc = build_scenario(ws, task.plain())
         alone = simulate(sc)
-        check = check_network(sc.network, sc.qdot0)
-        ref = simulated_quantities(alone.t, alone.q, alone.qdot, alone.v, check.consensus_velocity)
+        ref = compare(alone, sc, check_network(sc.network, sc.qdot0))
         # the disjoint union changes no agent's arithmetic beyond roundoff of the link sums
         for key in ("velocity_error", "position_spread", "decay_rate_simulated"):
-            assert row[key] == pytest.approx(ref[key], rel=1e-9, abs=1e-13), key
+            assert row[key] == pytest.approx(getattr(ref, key), rel=1e-9, abs=1e-13), key
         roots = rightmost_roots(sc.network.system("w"), k=4)
         assert row["spectral_abscissa_w"] == pytest.approx(roots.spectral_abscissa, rel=1e-12)
         assert row["decay_rate_predicted"] == max(row["spectral_abscissa_w"], row["spectral_abscissa_b"])
