@@ -174,7 +174,7 @@ def build_scenario(study: WorkerStudy, task: dict):
     if "sample_period" in values:
         settings["sample_period"] = values["sample_period"]
     simulation = dataclasses.replace(sc.simulation, **settings)
-    if simulation.sample_period > simulation.duration:
+    if simulation.duration is not None and simulation.sample_period > simulation.duration:
         raise ValueError(f"sample_period = {simulation.sample_period:g} exceeds the duration {simulation.duration:g} s")
     return dataclasses.replace(sc, network=net, controller=dataclasses.replace(sc.controller, **gains),
                                simulation=simulation, name=name)
@@ -208,17 +208,23 @@ def _check_columns(check) -> dict:
     return row
 
 
-def _analyze_columns(sc, k: int) -> dict:
-    """The rightmost roots of the position (W) and observer (B) systems (eq. 15, eq. 4; grounded
-    with a leader, Corollary 1) and the Gershgorin certificate, under ``analyze --json``'s names."""
+def _roots(sc, k: int) -> dict:
+    """The k rightmost roots of the position (W) and observer (B) systems (eq. 15, eq. 4;
+    grounded with a leader, Corollary 1), keyed "w" and "b"."""
     from delaycons.analysis.spectrum import rightmost_roots
+    leader = sc.network.leader is not None
+    return {which: rightmost_roots(sc.network.system(which, leader=leader), k=k) for which in ("w", "b")}
+
+
+def _analyze_columns(sc, roots: dict) -> dict:
+    """The spectral abscissae of ``roots`` and the Gershgorin certificate, under ``analyze
+    --json``'s names."""
     net = sc.network
     leader = net.leader is not None
     row, rates, certs = {}, [], []
     for which in ("w", "b"):
-        system = net.system(which, leader=leader)
-        certs.append(system.certificate)
-        abscissa = rightmost_roots(system, k=k).spectral_abscissa
+        certs.append(net.system(which, leader=leader).certificate)
+        abscissa = roots[which].spectral_abscissa
         row[f"spectral_abscissa_{which}"] = _number(abscissa)
         if np.isfinite(abscissa):
             rates.append(abscissa)
@@ -245,6 +251,7 @@ class _Entry:
         self.timing: dict[str, float] = {}
         self.scenario = None
         self.check = None
+        self.roots = None
 
     def fail(self, stage: str, exc: BaseException) -> None:
         if not self.row["error"]:
@@ -264,6 +271,35 @@ def _timed(entry: _Entry, stage: str, fn):
         return None
     finally:
         entry.timing[stage] = entry.timing.get(stage, 0.0) + time.perf_counter() - start
+
+
+class _Rates:
+    """What ``reports.verify.resolve_duration`` reads of an analysis: the rightmost roots."""
+
+    def __init__(self, roots: dict):
+        self.roots = roots
+
+
+#: Roots per subsystem computed for an automatic duration when the task does not analyze
+#: (as many as ``delaycons simulate`` computes for it).
+AUTO_DURATION_ROOTS = 4
+#: The duration of a run whose rates cannot be predicted (no spanning tree, a failed root search).
+FALLBACK_DURATION = 40.0
+
+
+def _resolve_duration(entry: _Entry) -> None:
+    """Give an ``auto`` duration a value as ``delaycons simulate`` does: long enough for the
+    predicted rates to decide (:func:`reports.verify.resolve_duration`), 40 s without them."""
+    from delaycons.reports.verify import resolve_duration
+    sc = entry.scenario
+    roots = entry.roots
+    if roots is None and entry.check is not None and entry.check.conditions_hold:
+        try:
+            roots = _roots(sc, AUTO_DURATION_ROOTS)
+        except ArithmeticError:          # an optional prediction must not sink the run
+            roots = None
+    duration = FALLBACK_DURATION if roots is None else resolve_duration(sc, _Rates(roots), override="auto")[0]
+    entry.scenario = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation, duration=duration))
 
 
 def _simulate_batches(entries: list[_Entry]) -> None:
@@ -343,9 +379,11 @@ def run_chunk(study: dict, tasks: list[dict]) -> list[dict]:
                 if e.check is not None and "check" in compute:
                     e.row.update(_check_columns(e.check))
             if e.ok and "analyze" in compute:
-                cols = _timed(e, "analyze", lambda sc=sc: _analyze_columns(sc, study["roots"]))
-                if cols is not None:
-                    e.row.update(cols)
+                e.roots = _timed(e, "analyze", lambda sc=sc: _roots(sc, study["roots"]))
+                if e.roots is not None:
+                    e.row.update(_timed(e, "analyze", lambda e=e: _analyze_columns(e.scenario, e.roots)) or {})
+            if e.ok and "simulate" in compute and sc.simulation.duration is None:
+                _timed(e, "simulate", lambda e=e: _resolve_duration(e))
         if "simulate" in compute:
             _simulate_batches([e for e in entries if e.ok])
         rows = []

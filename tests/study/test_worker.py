@@ -122,3 +122,16 @@ def test_a_diverging_task_is_a_row_with_its_error(study_dir):
     alone = _rows(spec, [spec.tasks()[0], spec.tasks()[2]])
     for key in ("velocity_error", "position_spread"):
         assert ok[key] == pytest.approx(alone[0][key], rel=1e-12) and ok2[key] == pytest.approx(alone[1][key], rel=1e-12)
+
+
+def test_auto_duration_is_chosen_as_simulate_chooses_it(study_dir, capsys):
+    # no simulation.duration in the base: "auto", resolved from the predicted rates per task
+    base = study_dir.folder / "auto.yaml"
+    base.write_text((study_dir.folder / "network.yaml").read_text().replace("simulation: {duration: 4.0}\n", ""))
+    for compute in ("[check, simulate]", "all"):       # roots computed for the duration, or reused
+        spec = read_study(study_dir("auto_study.yaml", f"base: auto.yaml\ncompute: {compute}\n"))
+        row = _rows(spec)[0]
+        assert main(["simulate", str(base), "--json", "--quiet"]) == 0
+        single = json.loads(capsys.readouterr().out)
+        assert row["error"] == "" and row["duration"] == single["duration"] > 4.0
+        assert row["velocity_error"] == pytest.approx(single["velocity_error"], rel=1e-12)
