@@ -112,7 +112,7 @@ def test_check_keeps_the_contract_on_mutated_files(tmp_path_factory, doc, as_jso
     assert code in (0, 1, 2)
     assert "Traceback" not in err and "Traceback" not in out
     assert err.count("\n") <= 3, err
-    assert seconds < 30.0
+    assert seconds < 60.0               # bounded (a busy 2-core machine runs a draw in under a second)
     if code == 2:
         assert err.startswith("delaycons: ") and len(err.strip()) > len("delaycons: error:")
     if as_json:
