@@ -13,10 +13,12 @@ import numpy as np
 
 from delaycons.analysis.network import Network, NetworkError, make_leader
 from delaycons.limits import LimitError, memory_budget
+from delaycons.simulation.channels import DEFAULT_SEED, ChannelSpecError, LinkChannels
 from delaycons.simulation.models import MODELS, AgentModel, ModelSpecError, default_kind
 from delaycons.simulation.scenario import HISTORIES, MODES, ControllerSettings, Scenario, SimulationSettings
 
 from .documents import DocumentError, read_document
+from .load_links import LINK_KEYS, TOP_LINK_KEYS, read_channel, read_receiver, read_seed
 
 __all__ = ["BUILTIN_SCENARIOS", "ScenarioError", "builtin_path", "load_scenario", "parse_scenario"]
 
@@ -27,10 +29,10 @@ BUILTIN_SCENARIOS = {
 }
 
 TOP_KEYS = {"name", "description", "agents", "dof", "edges", "W", "B", "T", "leader", "initial",
-            "model", "controller", "simulation"}
-EDGE_KEYS = {"to", "from", "w", "b", "delay"}
+            "model", "controller", "simulation"} | TOP_LINK_KEYS
+EDGE_KEYS = {"to", "from", "w", "b"} | LINK_KEYS
 LEADER_KEYS = {"position", "velocity", "edges"}
-LEADER_EDGE_KEYS = {"to", "w", "b", "delay"}
+LEADER_EDGE_KEYS = {"to", "w", "b"} | LINK_KEYS
 AGENT_KEYS = {"model", "name"}
 MODEL_KEYS = {"kind"}.union(*(cls.spec_keys for cls in MODELS.values()))
 CONTROLLER_KEYS = {"K", "Gamma", "ahat0", "k"}
@@ -50,14 +52,15 @@ def builtin_path(name: str) -> Path:
 
 
 def load_scenario(path) -> Scenario:
-    """Read and validate a scenario file (``.json`` as JSON, anything else as YAML)."""
+    """Read and validate a scenario file (``.json`` as JSON, anything else as YAML); files it
+    names (delay traces) are relative to its folder."""
     path = Path(path)
     try:
         data = read_document(path)
     except DocumentError as exc:
         raise ScenarioError(str(exc)) from None
     try:
-        return parse_scenario(data, default_name=path.stem)
+        return parse_scenario(data, default_name=path.stem, base=path.parent)
     except ScenarioError as exc:
         raise ScenarioError(f"{path}: {exc}") from None
 
@@ -154,8 +157,9 @@ def _whole(value, where: str, *, limit: int | None = None) -> int:
 
 
 # ---------------------------------------------------------------------- the parser
-def parse_scenario(data, *, default_name: str = "scenario") -> Scenario:
-    """Validate a parsed scenario mapping and build the :class:`Scenario`."""
+def parse_scenario(data, *, default_name: str = "scenario", base: Path | None = None) -> Scenario:
+    """Validate a parsed scenario mapping and build the :class:`Scenario`; ``base`` is the folder
+    files it names are relative to (None: the working folder)."""
     if not isinstance(data, dict):
         raise ScenarioError(f"the file must hold a mapping with at least 'agents', got {type(data).__name__}")
     _mapping(data, "top level", TOP_KEYS)
@@ -198,7 +202,10 @@ def parse_scenario(data, *, default_name: str = "scenario") -> Scenario:
         except ModelSpecError as exc:
             raise ScenarioError(str(exc)) from None
 
-    network = _network(data, n, dof, name)
+    try:
+        network, channels = _network(data, n, dof, name, base)
+    except ChannelSpecError as exc:
+        raise ScenarioError(str(exc)) from None
     initial = _mapping(data.get("initial", {}), "initial", INITIAL_KEYS)
     q0 = _array(initial["q"], "initial.q", (n, dof)) if "q" in initial else np.zeros((n, dof))
     qdot0 = _array(initial["qdot"], "initial.qdot", (n, dof)) if "qdot" in initial else np.zeros((n, dof))
@@ -231,7 +238,7 @@ def parse_scenario(data, *, default_name: str = "scenario") -> Scenario:
                             f"simulation.duration = {settings.duration}")
     return Scenario(network=network, models=models, q0=q0, qdot0=qdot0, controller=controller,
                     simulation=settings, name=name, description=description,
-                    has_initial_q="q" in initial, has_initial_qdot="qdot" in initial)
+                    has_initial_q="q" in initial, has_initial_qdot="qdot" in initial, channels=channels)
 
 
 def _model(base: dict, override, index: int) -> AgentModel:
@@ -254,41 +261,58 @@ def _model(base: dict, override, index: int) -> AgentModel:
         raise ScenarioError(str(exc)) from None
 
 
-def _network(data: dict, n: int, dof: int, name: str) -> Network:
+def _network(data: dict, n: int, dof: int, name: str, base: Path | None) -> tuple[Network, LinkChannels | None]:
+    """The network (nominal constant delays) and, when the file has any link key beyond a
+    constant delay, every link's channel in the network's link order."""
     has_edges = "edges" in data
     matrices = [k for k in ("W", "B", "T") if k in data]
     if has_edges and matrices:
         raise ScenarioError(f"give either 'edges' or the matrices W, B, T, not both ({matrices[0]} with edges)")
-    leader = _leader(data["leader"], n, dof) if "leader" in data else None
+    receiver = (read_receiver(data["receiver"], "receiver", number=_number, mapping=_mapping)
+                if "receiver" in data else None)
+    seed = read_seed(data["seed"]) if "seed" in data else DEFAULT_SEED
+    leader, lead_channels = _leader(data["leader"], n, dof, receiver, base) if "leader" in data else (None, [])
     try:
         if matrices:
             missing = [k for k in ("W", "B", "T") if k not in data]
             if missing:
                 raise ScenarioError(f"matrix form needs W, B and T; missing {missing[0]}")
             mats = [_array(data[k], k, (n, n)) for k in ("W", "B", "T")]
-            return Network.from_matrices(*mats, dof=dof, leader=leader, name=name)
-        edges = data.get("edges", [])
-        if not isinstance(edges, list):
-            raise ScenarioError(f"edges must be a list of links, got {type(edges).__name__}")
-        rows = []
-        for k, edge in enumerate(edges):
-            where = f"edges[{k}]"
-            _mapping(edge, where, EDGE_KEYS)
-            for key in ("to", "from", "w", "delay"):
-                if key not in edge:
-                    raise ScenarioError(f"{where}: missing key {key!r}")
-            to = _label(edge["to"], f"{where}.to", n)
-            frm = _label(edge["from"], f"{where}.from", n)
-            w = _number(edge["w"], f"{where}.w", positive=True)
-            b = _number(edge.get("b", edge["w"]), f"{where}.b", positive=True)
-            delay = _number(edge["delay"], f"{where}.delay", positive=True)
-            rows.append((to, frm, w, b, delay))
-        return Network.from_edges(n, rows, dof=dof, leader=leader, name=name)
+            network = Network.from_matrices(*mats, dof=dof, leader=leader, name=name)
+            edge_channels = [read_channel({"delay": float(d)}, f"T[{i + 1}][{j + 1}]", receiver=receiver, base=base,
+                                          number=_number, mapping=_mapping)
+                             for i, j, d in zip(network.to, network.frm, network.delay)]
+        else:
+            edges = data.get("edges", [])
+            if not isinstance(edges, list):
+                raise ScenarioError(f"edges must be a list of links, got {type(edges).__name__}")
+            rows, read = [], []
+            for k, edge in enumerate(edges):
+                where = f"edges[{k}]"
+                _mapping(edge, where, EDGE_KEYS)
+                for key in ("to", "from", "w", "delay"):
+                    if key not in edge:
+                        raise ScenarioError(f"{where}: missing key {key!r}")
+                to = _label(edge["to"], f"{where}.to", n)
+                frm = _label(edge["from"], f"{where}.from", n)
+                w = _number(edge["w"], f"{where}.w", positive=True)
+                b = _number(edge.get("b", edge["w"]), f"{where}.b", positive=True)
+                channel = read_channel(edge, where, receiver=receiver, base=base, number=_number, mapping=_mapping)
+                rows.append((to, frm, w, b, channel.nominal_delay))
+                read.append(channel)
+            network = Network.from_edges(n, rows, dof=dof, leader=leader, name=name)
+            # the network orders its links by (receiver, sender); the channels follow
+            order = np.argsort([(to - 1) * n + (frm - 1) for to, frm, *_ in rows], kind="stable")
+            edge_channels = [read[i] for i in order]
     except NetworkError as exc:
         raise ScenarioError(str(exc)) from None
+    every = edge_channels + lead_channels
+    if all(c.ideal and c.assumed_given is None for c in every):
+        return network, None
+    return network, LinkChannels(edges=tuple(edge_channels), leader=tuple(lead_channels), seed=seed)
 
 
-def _leader(spec, n: int, dof: int):
+def _leader(spec, n: int, dof: int, receiver, base):
     spec = _mapping(spec, "leader", LEADER_KEYS)
     if "velocity" not in spec:
         raise ScenarioError("leader: missing key 'velocity' (the paper's leader has a constant velocity)")
@@ -299,7 +323,7 @@ def _leader(spec, n: int, dof: int):
     edges = spec["edges"]
     if not isinstance(edges, list) or not edges:
         raise ScenarioError("leader.edges must be a non-empty list of links")
-    to, w, b, delay = [], [], [], []
+    to, w, b, delay, channels = [], [], [], [], []
     for k, edge in enumerate(edges):
         where = f"leader.edges[{k}]"
         _mapping(edge, where, LEADER_EDGE_KEYS)
@@ -312,5 +336,7 @@ def _leader(spec, n: int, dof: int):
         to.append(label)
         w.append(_number(edge["w"], f"{where}.w", positive=True))
         b.append(_number(edge.get("b", edge["w"]), f"{where}.b", positive=True))
-        delay.append(_number(edge["delay"], f"{where}.delay", positive=True))
-    return make_leader(position, velocity, to, w, b, delay)
+        channel = read_channel(edge, where, receiver=receiver, base=base, number=_number, mapping=_mapping)
+        channels.append(channel)
+        delay.append(channel.nominal_delay)
+    return make_leader(position, velocity, to, w, b, delay), channels

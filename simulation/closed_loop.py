@@ -76,7 +76,8 @@ class ClosedLoop:
         col_of = np.empty(n, dtype=np.int64)
         col_of[self.order] = np.arange(n)
         self.links = LinkSet.union([sc.network for sc in scenarios],
-                                   [col_of[lo:hi] for lo, hi in zip(self.offsets[:-1], self.offsets[1:])])
+                                   [col_of[lo:hi] for lo, hi in zip(self.offsets[:-1], self.offsets[1:])],
+                                   assumed=[sc.assumed_delays for sc in scenarios])
 
         # per-agent gains, in column order
         scen_of = np.repeat(np.arange(len(scenarios)), sizes)[self.order]

@@ -3,8 +3,9 @@
 A batch of scenarios runs as the disjoint union of their networks (:class:`ClosedLoop`), so a
 time step is a fixed, small number of numpy operations whatever the number of agents, links
 or scenarios. The mode picks the stepper (:data:`steppers.STEPPERS`); the delay lines read the
-links (:class:`links.ConstantDelayLines`); this module drives the step loop, watches for
-divergence and records the trajectories.
+links (:class:`links.ConstantDelayLines`, or :class:`packets.PacketDelayLines` for links that
+deliver samples); this module drives the step loop, watches for divergence and records the
+trajectories.
 """
 from __future__ import annotations
 
@@ -17,7 +18,8 @@ import numpy as np
 from delaycons.limits import memory_budget
 
 from .closed_loop import ClosedLoop
-from .links import HISTORIES, ConstantDelayLines
+from .links import HISTORIES
+from .packets import link_statistics, make_delay_lines
 from .protocol import PROTOCOLS, Protocol
 from .results import RunSettings, RunStatistics, SimulationResult
 from .scenario import Scenario
@@ -122,7 +124,8 @@ def _positive_whole(name: str, value) -> int:
 
 def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: float | None = None,
              duration: float | None = None, record_every: int | None = None, progress: bool = False,
-             substeps: int = 1, divergence_bound: float | None = None, protocol: str | type = "paper"):
+             substeps: int = 1, divergence_bound: float | None = None, protocol: str | type = "paper",
+             seed: int | None = None):
     """Simulate the networked closed loop: the paper's protocol (eqs. 4, 6; 21, 23 with a leader)
     and each agent's tracking controller (eqs. 10-11, or Remark 3 for double integrators).
 
@@ -151,6 +154,18 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
     protocol : str or Protocol subclass
         The consensus protocol: a key of :data:`protocol.PROTOCOLS` (default ``"paper"``, eqs.
         4, 6) or a :class:`protocol.Protocol` subclass.
+    seed : int, optional
+        Seeds the links' random draws (delays, losses) of every scenario of the batch instead of
+        each scenario's own seed (:attr:`channels.LinkChannels.seed`, default 0).
+
+    Links. A scenario's :attr:`Scenario.channels` say what each link does
+    (:mod:`simulation.channels`). The paper's links (constant delays) run as before; in sampled
+    mode, links with time-varying delays, losses or receiver buffers deliver samples
+    (:mod:`simulation.packets`) and the result records what they delivered
+    (:attr:`SimulationResult.links`). Continuous mode integrates constant delays only: it runs
+    the paper's links and buffers that cover their delays without losses (exactly the constant
+    virtual delay, Remark 1), and refuses other links. The compensation term of eq. (6)/(23)
+    always uses the links' assumed delays.
 
     Returns
     -------
@@ -200,6 +215,8 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
     for sc in scenarios:
         if sc.simulation.history not in HISTORIES:
             raise ValueError(f"scenario {sc.name!r}: history must be one of {HISTORIES}, got {sc.simulation.history!r}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")
     if divergence_bound is None:
         bound = default_divergence_bound(scenarios, steps * step)
     else:
@@ -218,8 +235,8 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
     loop = ClosedLoop(scenarios, protocol=protocol)
     stepper_cls = STEPPERS[mode]
     histories = np.repeat([sc.simulation.history for sc in scenarios], [sc.network.n for sc in scenarios])
-    lines = ConstantDelayLines(loop.links, loop.sum_specs(), step, interpolation=stepper_cls.interpolation,
-                               history=histories[loop.order], initial=loop.x0[loop.transmitted])
+    lines = make_delay_lines(loop, scenarios, step, steps, packets=stepper_cls.packets,
+                             interpolation=stepper_cls.interpolation, history=histories[loop.order], seed=seed)
     stepper = stepper_cls(loop, lines, step, steps, substeps=substeps)
 
     rec_k = np.unique(np.concatenate([np.arange(0, steps + 1, record_every), [steps]]))
@@ -257,11 +274,14 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
     t = rec_k * step
     results = []
     for s, sc in enumerate(scenarios):
+        stats_links = link_statistics(lines, loop, scenarios, s)
+        drew = stats_links is not None and sc.channels.random
         settings = RunSettings(mode=mode, step=step, substeps=substeps if mode == "sampled" else 1,
                                duration=steps * step, history=sc.simulation.history,
                                interpolation=lines.interpolation, record_every=record_every,
-                               divergence_bound=bound, protocol=loop.protocol.name)
-        results.append(_result(loop, s, sc, t, rec_x, rec_tau, settings, stats))
+                               divergence_bound=bound, protocol=loop.protocol.name,
+                               seed=(sc.channels.seed if seed is None else int(seed)) if drew else None)
+        results.append(_result(loop, s, sc, t, rec_x, rec_tau, settings, stats, stats_links))
     return results[0] if single else results
 
 
@@ -272,7 +292,7 @@ def _columns_of(loop: ClosedLoop, s: int) -> np.ndarray:
     return col_of[loop.offsets[s]:loop.offsets[s + 1]]
 
 
-def _result(loop, s, sc, t, rec_x, rec_tau, settings, stats) -> SimulationResult:
+def _result(loop, s, sc, t, rec_x, rec_tau, settings, stats, links=None) -> SimulationResult:
     cols = _columns_of(loop, s)
     lay = loop.layout
     xs = np.transpose(rec_x[:, :, cols], (0, 2, 1))       # (T, n, width): agent-major for users
@@ -290,7 +310,7 @@ def _result(loop, s, sc, t, rec_x, rec_tau, settings, stats) -> SimulationResult
         leader_q = np.asarray(lead.position)[None, :] + t[:, None] * np.asarray(lead.velocity)[None, :]
     return SimulationResult(scenario_name=sc.name, t=t.copy(), q=xs[:, :, lay.q], qdot=xs[:, :, lay.qdot],
                             v=xs[:, :, lay["v"]] if "v" in lay else None, tau=np.transpose(rec_tau[:, :, cols], (0, 2, 1)), ahat=ahat,
-                            leader_q=leader_q, settings=settings, statistics=stats)
+                            leader_q=leader_q, settings=settings, statistics=stats, links=links)
 
 
 def _diverged(loop, stepper, scenarios, x, tau, t, bound) -> SimulationDiverged:

@@ -75,6 +75,9 @@ class LinkSet:
         w_i0, b_i0, T_i0 (s).
     leader_position, leader_velocity : (E0, m) arrays
         q_L(0) and q̇_L of the leader each leader link comes from.
+    assumed_delay, leader_assumed_delay : (E,), (E0,) arrays or None
+        T̂_ij and T̂_i0 (s): the delays eq. (6)/(23)'s compensation term uses (None: the links'
+        own delays, the paper's case).
     """
 
     n: int
@@ -89,15 +92,21 @@ class LinkSet:
     leader_delay: np.ndarray
     leader_position: np.ndarray
     leader_velocity: np.ndarray
+    assumed_delay: np.ndarray | None = None
+    leader_assumed_delay: np.ndarray | None = None
 
     @classmethod
-    def union(cls, networks: Sequence, positions: Sequence[np.ndarray]) -> "LinkSet":
+    def union(cls, networks: Sequence, positions: Sequence[np.ndarray], assumed: Sequence | None = None) -> "LinkSet":
         """The disjoint union of ``networks``; ``positions[s][i]`` is where agent i (0-based)
-        of network s sits in the union."""
+        of network s sits in the union. ``assumed[s]``, when given, is network s's pair
+        (T̂ (E_s,), T̂_0 (E0_s,)) of assumed delays, or None for its own delays."""
         m = networks[0].dof
         n = int(sum(net.n for net in networks))
-        parts = {k: [] for k in ("to", "frm", "w", "b", "delay", "lto", "lw", "lb", "ld", "lp", "lv")}
-        for net, r in zip(networks, positions):
+        parts = {k: [] for k in ("to", "frm", "w", "b", "delay", "lto", "lw", "lb", "ld", "lp", "lv", "ad", "lad")}
+        given = assumed is not None and any(a is not None for a in assumed)
+        for s, (net, r) in enumerate(zip(networks, positions)):
+            pair = assumed[s] if given else None
+            parts["ad"].append(np.asarray(net.delay if pair is None else pair[0], dtype=float))
             r = np.asarray(r, dtype=np.int64)
             parts["to"].append(r[net.to])
             parts["frm"].append(r[net.frm])
@@ -111,6 +120,7 @@ class LinkSet:
                     parts[key].append(np.asarray(arr, dtype=float))
                 parts["lp"].append(np.tile(np.asarray(lead.position, dtype=float), (e0, 1)))
                 parts["lv"].append(np.tile(np.asarray(lead.velocity, dtype=float), (e0, 1)))
+                parts["lad"].append(np.asarray(lead.delay if pair is None else pair[1], dtype=float))
 
         def cat(key, dtype=float, shape=(0,)):
             return np.concatenate(parts[key]).astype(dtype) if parts[key] else np.zeros(shape, dtype=dtype)
@@ -118,7 +128,26 @@ class LinkSet:
         return cls(n=n, to=cat("to", np.int64), frm=cat("frm", np.int64), w=cat("w"), b=cat("b"),
                    delay=cat("delay"), leader_to=cat("lto", np.int64), leader_w=cat("lw"), leader_b=cat("lb"),
                    leader_delay=cat("ld"), leader_position=cat("lp", shape=(0, m)),
-                   leader_velocity=cat("lv", shape=(0, m)))
+                   leader_velocity=cat("lv", shape=(0, m)),
+                   assumed_delay=cat("ad") if given else None, leader_assumed_delay=cat("lad") if given else None)
+
+    @property
+    def compensation_delay(self) -> tuple[np.ndarray, np.ndarray]:
+        """(T̂ (E,), T̂_0 (E0,)): the delays of eq. (6)/(23)'s term 1 + sum_j w_ij T_ij + w_i0 T_i0."""
+        if self.assumed_delay is None:
+            return self.delay, self.leader_delay
+        return self.assumed_delay, self.leader_assumed_delay
+
+    def select(self, edges: np.ndarray, leader: np.ndarray) -> "LinkSet":
+        """The links where the boolean masks ``edges`` (E,) and ``leader`` (E0,) hold (same agents)."""
+        def pick(arr, mask):
+            return None if arr is None else arr[mask]
+        return LinkSet(n=self.n, to=self.to[edges], frm=self.frm[edges], w=self.w[edges], b=self.b[edges],
+                       delay=self.delay[edges], leader_to=self.leader_to[leader], leader_w=self.leader_w[leader],
+                       leader_b=self.leader_b[leader], leader_delay=self.leader_delay[leader],
+                       leader_position=self.leader_position[leader], leader_velocity=self.leader_velocity[leader],
+                       assumed_delay=pick(self.assumed_delay, edges),
+                       leader_assumed_delay=pick(self.leader_assumed_delay, leader))
 
     def weights(self, which: str, *, leader: bool = False) -> np.ndarray:
         """w (``"w"``) or b (``"b"``) of the follower links, or of the leader links."""

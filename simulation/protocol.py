@@ -111,6 +111,10 @@ class PaperProtocol(Protocol):
         q̈_r,i = D_T,i v̇_i - sum_j w_ij (q̇_i - q̇_j(t - T_ij)) - w_i0 (q̇_i - q̇_L(t - T_i0)),
     with D_T,i = 1 + sum_j w_ij T_ij + w_i0 T_i0. Agents transmit q, q̇ and v; the leader
     transmits q_L(t) = q_L(0) + q̇_L t, q̇_L and, as its observer signal, q̇_L.
+
+    D_T is where the controller's knowledge of the delays enters: it is formed with the links'
+    assumed delays T̂ (:attr:`LinkSet.compensation_delay`), which are the true constant delays
+    in the paper and may differ from what the links do (delay mismatch, time-varying delays).
     """
 
     name: ClassVar[str] = "paper"
@@ -120,8 +124,9 @@ class PaperProtocol(Protocol):
 
     def __init__(self, links, layout):
         super().__init__(links, layout)
-        w_t = (np.bincount(links.to, weights=links.w * links.delay, minlength=links.n)
-               + np.bincount(links.leader_to, weights=links.leader_w * links.leader_delay, minlength=links.n))
+        t_hat, t0_hat = links.compensation_delay
+        w_t = (np.bincount(links.to, weights=links.w * t_hat, minlength=links.n)
+               + np.bincount(links.leader_to, weights=links.leader_w * t0_hat, minlength=links.n))
         self._set(d_w=links.in_degree("w"), d_b=links.in_degree("b"), d_t=1.0 + w_t)
 
     def _set(self, *, d_w, d_b, d_t):

@@ -15,7 +15,8 @@ import numpy as np
 
 from delaycons.files import OutputFolder
 
-__all__ = ["RUN_FILES", "RUN_KIND", "RunSettings", "RunStatistics", "SimulationResult", "check_run_folder"]
+__all__ = ["LinkStatistics", "RUN_FILES", "RUN_KIND", "RunSettings", "RunStatistics", "SimulationResult",
+           "check_run_folder"]
 
 #: The files :meth:`SimulationResult.save` writes, as one set (with delaycons.files' manifest.json).
 RUN_FILES = frozenset({"trajectories.npz", "trajectories.csv", "summary.json"})
@@ -47,6 +48,8 @@ class RunSettings:
         |state| or |τ| above it stopped the run.
     protocol : str
         The consensus protocol ("paper").
+    seed : int or None
+        The seed of the links' random draws (delays, losses), None when the run drew nothing.
     """
 
     mode: str
@@ -58,6 +61,7 @@ class RunSettings:
     record_every: int
     divergence_bound: float
     protocol: str = "paper"
+    seed: int | None = None
 
 
 @dataclass(frozen=True)
@@ -70,6 +74,81 @@ class RunStatistics:
     wall_time: float
     rhs_evaluations: int
     split_steps: int = 0
+
+
+@dataclass(frozen=True, eq=False)
+class LinkStatistics:
+    """What the links of one run delivered, per link: the follower links in the network's order,
+    then the leader links. Counts cover the samples sent at t_k = k h, k = 0 .. t_end / h.
+
+    Attributes
+    ----------
+    receiver, sender : (L,) int arrays
+        Agent labels (1..n; sender 0 is the leader).
+    entry : tuple of str
+        The scenario file's entry of each link (``edges[3]``, ``leader.edges[0]``).
+    policy : tuple of str
+        ``"ideal"`` (the paper's link: a constant delay read as is), ``"latest"`` or ``"buffer"``.
+    virtual_delay : (L,) array
+        The buffer's delay D (s), NaN without a buffer.
+    assumed_delay : (L,) array
+        T̂ the compensation term used (s).
+    sent, lost, late, discarded : (L,) int arrays
+        Samples sent; lost on the way; arrived after their buffer's playback time (so dropped);
+        arrived after a newer sample had been used (out of order, so dropped).
+    delay_min, delay_mean, delay_max : (L,) arrays
+        Transport delays of the samples not lost (s; NaN when every sample was lost).
+    age_mean, age_max : (L,) arrays
+        How old the sample in use was at the controller's instants, once one had arrived (s):
+        the delay the loop actually sees, holds through losses and late samples included.
+    first_use : (L,) array
+        When the receiver first had a sample (s; NaN if never).
+    """
+
+    receiver: np.ndarray
+    sender: np.ndarray
+    entry: tuple[str, ...]
+    policy: tuple[str, ...]
+    virtual_delay: np.ndarray
+    assumed_delay: np.ndarray
+    sent: np.ndarray
+    lost: np.ndarray
+    late: np.ndarray
+    discarded: np.ndarray
+    delay_min: np.ndarray
+    delay_mean: np.ndarray
+    delay_max: np.ndarray
+    age_mean: np.ndarray
+    age_max: np.ndarray
+    first_use: np.ndarray
+
+    def __post_init__(self):
+        for name in ("receiver", "sender", "virtual_delay", "assumed_delay", "sent", "lost", "late", "discarded",
+                     "delay_min", "delay_mean", "delay_max", "age_mean", "age_max", "first_use"):
+            object.__setattr__(self, name, _readonly(np.asarray(getattr(self, name))))
+
+    @property
+    def late_fraction(self) -> np.ndarray:
+        """(L,) late / (sent - lost): the fraction of arrived samples a buffer dropped."""
+        arrived = self.sent - self.lost
+        return np.where(arrived > 0, self.late / np.maximum(arrived, 1), 0.0)
+
+    def to_list(self) -> list[dict]:
+        """One plain dict per link (labels, counts, delays in s; NaN as None)."""
+        def num(x):
+            x = float(x)
+            return x if math.isfinite(x) else None
+        rows = []
+        for e in range(self.receiver.size):
+            rows.append({"entry": self.entry[e], "to": int(self.receiver[e]), "from": int(self.sender[e]),
+                         "policy": self.policy[e], "virtual_delay": num(self.virtual_delay[e]),
+                         "assumed_delay": num(self.assumed_delay[e]),
+                         "sent": int(self.sent[e]), "lost": int(self.lost[e]), "late": int(self.late[e]),
+                         "discarded_out_of_order": int(self.discarded[e]),
+                         "delay_min": num(self.delay_min[e]), "delay_mean": num(self.delay_mean[e]),
+                         "delay_max": num(self.delay_max[e]), "age_mean": num(self.age_mean[e]),
+                         "age_max": num(self.age_max[e]), "first_use": num(self.first_use[e])})
+        return rows
 
 
 def _readonly(a):
@@ -94,6 +173,9 @@ class SimulationResult:
     ahat : (T, n, p) parameter estimates (eq. 11), or None when no agent adapts (rows of agents
         that do not adapt are zero).
     leader_q : (T, m) the leader's q_L(t) = q_L(0) + q̇_L t, or None without a leader.
+    links : LinkStatistics or None
+        What the links delivered, for a run with packet links (time-varying delays, losses,
+        buffers; sampled mode); None when every link is the paper's.
     """
 
     scenario_name: str
@@ -106,6 +188,7 @@ class SimulationResult:
     leader_q: np.ndarray | None
     settings: RunSettings
     statistics: RunStatistics
+    links: LinkStatistics | None = None
 
     def __post_init__(self):
         for name in ("t", "q", "qdot", "v", "tau", "ahat", "leader_q"):
@@ -189,7 +272,8 @@ class SimulationResult:
                 "settings": asdict(self.settings), "statistics": asdict(self.statistics),
                 "t_end": float(self.t[-1]), "recorded_points": int(self.t.size),
                 "final_velocity": self.final_velocity.tolist(),
-                "final_observer": None if self.v is None else self.v[-1].tolist()}
+                "final_observer": None if self.v is None else self.v[-1].tolist(),
+                **({} if self.links is None else {"links": self.links.to_list()})}
 
     def save(self, directory, *, force: bool = False, summary: dict | None = None) -> list[Path]:
         """Write ``trajectories.npz``, ``trajectories.csv`` and ``summary.json`` (and the

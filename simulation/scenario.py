@@ -10,6 +10,7 @@ import numpy as np
 
 from delaycons.analysis.network import Network
 
+from .channels import LinkChannels
 from .links import HISTORIES
 from .models import AgentModel
 from .steppers import MODES
@@ -56,6 +57,10 @@ class Scenario:
     name, description : str
     has_initial_q, has_initial_qdot : bool
         Whether the file gave them (v̄ needs the initial velocities).
+    channels : LinkChannels or None
+        Each link's delay process, losses, receiver and assumed delay, and the scenario's seed
+        (:mod:`simulation.channels`); None for the paper's links (constant, exactly known
+        delays). Their nominal delays are the network's delays.
     """
 
     network: Network
@@ -68,6 +73,7 @@ class Scenario:
     description: str = ""
     has_initial_q: bool = True
     has_initial_qdot: bool = True
+    channels: LinkChannels | None = None
 
     def __post_init__(self):
         shape = (self.network.n, self.network.dof)
@@ -81,3 +87,28 @@ class Scenario:
         if len(models) != self.network.n or not all(isinstance(mod, AgentModel) for mod in models):
             raise ValueError(f"models must hold one AgentModel per agent ({self.network.n}), got {len(models)}")
         object.__setattr__(self, "models", models)
+        ch = self.channels
+        if ch is not None:
+            if not isinstance(ch, LinkChannels):
+                raise ValueError(f"channels must be a LinkChannels, got {type(ch).__name__}")
+            lead = self.network.leader
+            e0 = 0 if lead is None else lead.to.size
+            if len(ch.edges) != self.network.num_edges or len(ch.leader) != e0:
+                raise ValueError(f"channels must hold one channel per link ({self.network.num_edges} links, {e0} "
+                                 f"leader links), got {len(ch.edges)} and {len(ch.leader)}")
+            if not (np.array_equal(ch.nominal_delay, self.network.delay)
+                    and (lead is None or np.array_equal(ch.leader_nominal_delay, lead.delay))):
+                raise ValueError("the channels' nominal delays must be the network's delays")
+
+    @property
+    def assumed_delays(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(T̂ (E,), T̂_0 (E0,)): the delays eq. (6)/(23) compensates with, or None when they are
+        the network's own (the paper's case)."""
+        if self.channels is None or not self.channels.mismatched:
+            return None
+        return self.channels.assumed_delay, self.channels.leader_assumed_delay
+
+    @property
+    def ideal_links(self) -> bool:
+        """Every link is the paper's: a constant delay, nothing lost, no receiver buffer."""
+        return self.channels is None or self.channels.ideal

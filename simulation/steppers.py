@@ -62,9 +62,13 @@ class Stepper(ABC):
         |h λ| limit of its explicit update on the negative real axis.
     method : str
         The update whose limit that is (for messages).
+    packets : bool
+        Whether it reads the links only at the sample instants, so that links can deliver
+        samples (time-varying delays, losses, receiver buffers; :mod:`simulation.packets`).
     """
 
     name: ClassVar[str]
+    packets: ClassVar[bool] = False
     interpolation: ClassVar[str]
     stability: ClassVar[float]
     method: ClassVar[str]
@@ -111,6 +115,7 @@ class SampledStepper(Stepper):
     interpolation: ClassVar[str] = "linear"
     stability: ClassVar[float] = EULER_REAL_STABILITY
     method: ClassVar[str] = "zero-order hold with forward-Euler observer"
+    packets: ClassVar[bool] = True
 
     def __init__(self, loop, lines, step, steps, *, substeps=1):
         super().__init__(loop, lines, step, steps, substeps=substeps)
