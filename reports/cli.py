@@ -22,6 +22,7 @@ from delaycons.simulation.scenario import MODES
 
 from .documents import DocumentError
 from .jsonout import dumps, plain
+from . import real_links
 from .load import BUILTIN_SCENARIOS, ScenarioError, builtin_path, load_scenario
 
 __all__ = ["main"]
@@ -79,10 +80,20 @@ def check_text(result: GraphCheck) -> str:
     return "\n".join(lines)
 
 
+def _warn_links(sc, step=None) -> None:
+    """The links' warnings on stderr, one line each."""
+    for text in real_links.link_warnings(sc, step):
+        print(f"delaycons: warning: {text}", file=sys.stderr)
+
+
 def cmd_check(args) -> int:
     sc = load_scenario(args.file)
     result = check_network(sc.network, sc.qdot0 if sc.has_initial_qdot else None)
-    print(dumps(check_json(result)) if args.json else check_text(result))
+    _warn_links(sc, sc.simulation.sample_period)
+    if args.json:
+        print(dumps({**check_json(result), **real_links.check_entries(sc)}))
+    else:
+        print("\n".join([check_text(result)] + real_links.check_lines(sc)))
     return EXIT_OK if result.conditions_hold else EXIT_FAIL
 
 
@@ -112,7 +123,11 @@ def cmd_analyze(args) -> int:
     from delaycons.analysis.summary import analyze_network
     sc = load_scenario(args.file)
     summary = analyze_network(sc.network, sc.qdot0 if sc.has_initial_qdot else None, k=args.roots)
-    print(dumps(analyze_json(summary)) if args.json else analyze_text(summary))
+    _warn_links(sc, sc.simulation.sample_period)
+    if args.json:
+        print(dumps({**analyze_json(summary), **real_links.check_entries(sc)}))
+    else:
+        print("\n".join([analyze_text(summary)] + real_links.check_lines(sc)))
     return EXIT_OK if summary.all_pass else EXIT_FAIL
 
 
@@ -190,6 +205,8 @@ def cmd_simulate(args) -> int:
         sc.simulation, mode=args.mode or sc.simulation.mode, duration=float(result.t[-1])))
     comparison = compare(result, ran, check, roots)
     summary = simulate_json(result, check, comparison)
+    summary.update(real_links.run_entries(result, ran, check))
+    _warn_links(ran, real_links.sample_step(result))
     if warning:
         summary["warnings"] = [warning]
         print(f"delaycons: warning: {warning}", file=sys.stderr)
@@ -212,6 +229,8 @@ def cmd_simulate(args) -> int:
               f"{_rate(comparison.decay_rate_predicted)} /s")
         if comparison.decay_note:
             print(f"note: {comparison.decay_note}")
+        for line in real_links.run_lines(result, ran, check):
+            print(line)
         for path in written:
             print(f"wrote {path}")
     return EXIT_OK

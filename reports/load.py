@@ -26,6 +26,7 @@ __all__ = ["BUILTIN_SCENARIOS", "ScenarioError", "builtin_path", "load_scenario"
 BUILTIN_SCENARIOS = {
     "paper-leaderless": "paper_leaderless.yaml",
     "paper-leader": "paper_leader.yaml",
+    "real-links": "real_links.yaml",
 }
 
 TOP_KEYS = {"name", "description", "agents", "dof", "edges", "W", "B", "T", "leader", "initial",

@@ -22,6 +22,7 @@ import sympy as sp
 
 from delaycons.analysis.claims import STATEMENTS, Verdict
 
+from . import real_links
 from .figures import FIGURES, draw_figures, encode
 from .maths import Formula, formula, readable
 from .verify import Verification
@@ -315,6 +316,11 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
               "note")
     out.append(_Table(header, tuple(tuple(r) + ("",) * (len(header) - len(r)) for r in rows)))
 
+    if v.real_links is not None:
+        out += real_links.section_blocks(
+            v.real_links, heading=_H, paragraph=_P, table=lambda h, rows, vc: _Table(h, rows, verdict_column=vc),
+            figure=lambda name, cap: _Fig(f"{FIGURE_DIR}/{slug}-{name}.png", figures[name][0], cap, f"{v.name}: {name}"))
+
     out.append(_H(3, "Notes"))
     for note in v.notes:
         out.append(_P(note))
@@ -509,6 +515,7 @@ def _checks_json(verifications, generated: str) -> str:
             },
             "runs": runs,
             "checks": [c.as_dict() for c in v.checks],
+            **({} if v.real_links is None else {"real_links": v.real_links.as_json()}),
         })
     all_checks = [c for v in verifications for c in v.checks]
     counts = {x.value: sum(c.verdict is x for c in all_checks) for x in Verdict}
@@ -556,7 +563,10 @@ def render_report(verifications, directory, *, generated: str) -> list[Path]:
     for v in verifications:
         slug = _slug(v.name, taken)
         figs = {}
-        for name, fig in draw_figures(v).items():
+        drawn = dict(draw_figures(v))
+        if v.real_links is not None:
+            drawn.update(real_links.draw_figures(v.real_links))
+        for name, fig in drawn.items():
             png, svg = encode(fig)
             for ext, data in (("png", png), ("svg", svg)):
                 path = directory / FIGURE_DIR / f"{slug}-{name}.{ext}"

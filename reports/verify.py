@@ -40,6 +40,7 @@ from delaycons.analysis.symbolic import SymbolicModel, symbolic_model
 from delaycons.simulation import (MODELS, DoubleIntegrator, Scenario, SimulationDiverged, SimulationResult,
                                   SimulationSettings, simulate)
 
+from . import real_links
 from .judge import RELATIVE_LEVEL, Convergence, judge_convergence, numerical_floor
 
 __all__ = ["Comparison", "DEFAULT_EXPECTATIONS", "Expectations", "FrequencyData", "ObserverSweep", "Run",
@@ -178,6 +179,7 @@ class Verification:
     expectations: Expectations
     checks: tuple[Claim, ...]
     notes: tuple[str, ...]
+    real_links: real_links.RealLinksStudy | None = None
 
     @property
     def name(self) -> str:
@@ -478,7 +480,8 @@ def _remark3_scenario(scenario: Scenario, duration: float) -> Scenario:
         scenario, name=scenario.name + " (Remark 3)",
         models=tuple(DoubleIntegrator() for _ in range(n)),
         simulation=SimulationSettings(duration=duration, sample_period=sim.sample_period,
-                                      mode="continuous", history=sim.history))
+                                      mode="continuous", history=sim.history),
+        channels=real_links.remark3_channels(scenario))      # continuous mode: the nominal constant delays
 
 
 def _say(progress: bool, text: str) -> None:
@@ -696,6 +699,10 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
             result, sc_run, summary, expected, linear=linear, relative_level=ex.relative_level)
         runs.append(Run(label, sc_run, result, cmp, "", MappingProxyType(conv), MappingProxyType(errs)))
 
+    links_study = None
+    if runs[0].result is not None:
+        _say(progress, f"{name}: real links (the same draws buffered and unbuffered)")
+        links_study = real_links.study(ran, runs[0].result, summary.check, progress=progress)
     checks: list[Claim] = list(summary.claims)
     if expected is not None:
         target = "q̇_L" if leader else "v̄"
@@ -765,7 +772,9 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
         f"step {scenario.simulation.sample_period:g} s).",
     ]
     notes.extend(summary.notes)
+    if links_study is not None:
+        checks.extend(links_study.claims)
     return Verification(scenario=scenario, header=header, analysis=summary, symbolic=MappingProxyType(sym),
                         observer_sweep=sweep, frequency=freq, duration=t_run, duration_reason=why,
                         runs=tuple(runs), predicted_velocity=expected, expectations=ex, checks=tuple(checks),
-                        notes=tuple(notes))
+                        notes=tuple(notes), real_links=links_study)

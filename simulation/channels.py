@@ -574,10 +574,20 @@ class LinkChannels:
 
     def covering_buffers(self, step: float) -> "LinkChannels":
         """Every link buffered at the smallest whole number of sample periods ``step`` (s) that
-        covers the largest delay its process can produce: Remark 1's choice, every sample on time."""
-        def cover(c: Channel) -> Receiver:
-            return Receiver("buffer", max(1, math.ceil(c.process.bounds[1] / step * (1.0 - 1e-12))) * step)
-        return self.with_receiver(cover)
+        covers the largest delay its process can produce, and compensated with that virtual
+        delay: Remark 1's choice, every sample on time and every delay known."""
+        def cover(c: Channel) -> Channel:
+            virtual = max(1, math.ceil(c.process.bounds[1] / step * (1.0 - 1e-12))) * step
+            return replace(c, receiver=Receiver("buffer", virtual), assumed_given=None)
+        return replace(self, edges=tuple(map(cover, self.edges)), leader=tuple(map(cover, self.leader)))
+
+    def nominal(self) -> "LinkChannels":
+        """The paper's links at the nominal delays, compensated with the same assumed delays
+        (what continuous mode can integrate for any channels)."""
+        def constant(c: Channel) -> Channel:
+            return Channel(ConstantDelay(c.nominal_delay), assumed_given=c.assumed_delay if c.mismatched else None,
+                           where=c.where)
+        return replace(self, edges=tuple(map(constant, self.edges)), leader=tuple(map(constant, self.leader)))
 
     def unbuffered(self) -> "LinkChannels":
         """Every link with the ``latest`` receiver."""

@@ -4,7 +4,7 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -99,6 +99,19 @@ class Scenario:
             if not (np.array_equal(ch.nominal_delay, self.network.delay)
                     and (lead is None or np.array_equal(ch.leader_nominal_delay, lead.delay))):
                 raise ValueError("the channels' nominal delays must be the network's delays")
+
+    def with_channels(self, channels: LinkChannels | None, *, name: str | None = None) -> "Scenario":
+        """The same scenario on other channels of the same links: the network's delays become
+        the channels' nominal delays (None: the paper's links at the current delays)."""
+        net = self.network
+        if channels is None:
+            return replace(self, channels=None, name=self.name if name is None else name)
+        lead = net.leader
+        if lead is not None:
+            lead = replace(lead, delay=channels.leader_nominal_delay)
+        network = Network(n=net.n, dof=net.dof, to=net.to, frm=net.frm, w=net.w, b=net.b,
+                          delay=channels.nominal_delay, leader=lead, name=net.name)
+        return replace(self, network=network, channels=channels, name=self.name if name is None else name)
 
     @property
     def assumed_delays(self) -> tuple[np.ndarray, np.ndarray] | None:
