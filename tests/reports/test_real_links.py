@@ -1,0 +1,218 @@
+"""Real links at the interface: the scenario keys (delay processes, loss, receivers, assumed
+delays, seed), their one-line errors, the mismatch prediction in check/analyze, what simulate
+reports about the links, the built-in example and the report's section "Real links"."""
+import io
+import json
+import re
+
+import numpy as np
+import pytest
+
+from delaycons.analysis.mismatch import mismatch_prediction
+from delaycons.reports import real_links
+from delaycons.reports.cli import main
+from delaycons.reports.load import BUILTIN_SCENARIOS, builtin_path, load_scenario
+from delaycons.reports.report import run_report
+from delaycons.simulation import simulate
+from delaycons.simulation.channels import SinusoidDelay, TraceDelay, UniformDelay
+
+# Four double integrators on a strongly connected digraph with W != B (the report test's graph).
+BASE = """\
+name: {name}
+agents: 4
+dof: 2
+{top}
+edges:
+  - {{to: 1, from: 4, w: 1.0, b: 1.5, delay: {d0}}}
+  - {{to: 2, from: 1, w: 2.0, b: 1.0, delay: {d1}}}
+  - {{to: 3, from: 2, w: 1.5, b: 2.0, delay: {d2}}}
+  - {{to: 4, from: 3, w: 0.7, b: 1.2, delay: {d3}}}
+  - {{to: 3, from: 1, w: 0.5, b: 0.8, delay: {d4}}}
+initial:
+  q: [[0.8, -0.4], [-0.6, 0.9], [0.3, 0.5], [-1.0, -0.7]]
+  qdot: [[1.0, -0.3], [0.4, -0.6], [-0.5, 0.8], [0.3, 0.4]]
+model: {{kind: double_integrator}}
+controller: {{k: 1.0}}
+simulation: {{duration: {duration}, sample_period: 0.01, mode: sampled}}
+"""
+CONSTANT = dict(d0="0.3", d1="0.2", d2="0.4", d3="0.5", d4="0.25")
+
+
+def _write(tmp_path, *, name="links", top="", duration=30.0, **delays):
+    spec = {**CONSTANT, **delays}
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(BASE.format(name=name, top=top, duration=duration, **spec), encoding="utf-8")
+    return path
+
+
+# ---------------------------------------------------------------------- the file format
+def test_every_link_key_is_read_and_follows_the_networks_link_order(tmp_path):
+    (tmp_path / "traces").mkdir()
+    (tmp_path / "traces" / "d.csv").write_text("# measured\ndelay\n0.2\n0.35\n0.3\n", encoding="utf-8")
+    path = _write(tmp_path, top="seed: 42\nreceiver: {policy: buffer, delay: 0.8}",
+                  d0="{kind: uniform, min: 0.1, max: 0.6}, loss: 0.1",
+                  d1="{kind: sinusoid, mean: 0.4, amplitude: 0.2, period: 5.0}, receiver: {policy: latest}",
+                  d2="{kind: trace, file: traces/d.csv}, assumed_delay: 0.7",
+                  d3="0.5, assumed_delay: 0.55")
+    sc = load_scenario(path)
+    ch = sc.channels
+    assert ch.seed == 42
+    by_entry = {c.where: c for c in ch.edges}
+    # the network sorts its links by (receiver, sender): edges[0] (1 <- 4) first, edges[4] (3 <- 1) third
+    assert [c.where for c in ch.edges] == ["edges[0]", "edges[1]", "edges[4]", "edges[2]", "edges[3]"]
+    assert isinstance(by_entry["edges[0]"].process, UniformDelay) and by_entry["edges[0]"].loss == 0.1
+    assert by_entry["edges[0]"].receiver.delay == 0.8 and by_entry["edges[0]"].assumed_delay == 0.8
+    sin = by_entry["edges[1]"]
+    assert isinstance(sin.process, SinusoidDelay) and sin.receiver.policy == "latest"
+    assert sin.assumed_delay == sin.nominal_delay == 0.4                 # unbuffered: the process mean
+    trace = by_entry["edges[2]"].process
+    assert isinstance(trace, TraceDelay) and trace.values.tolist() == [0.2, 0.35, 0.3] and trace.source == "d.csv"
+    assert by_entry["edges[2]"].assumed_delay == 0.7 and by_entry["edges[2]"].nominal_delay == 0.8
+    assert by_entry["edges[3]"].nominal_delay == 0.8                    # buffered constant delay
+    # the analysis sees the nominal delays, in the network's order
+    np.testing.assert_array_equal(sc.network.delay, ch.nominal_delay)
+
+
+def test_files_without_link_keys_keep_their_meaning(tmp_path):
+    assert load_scenario(builtin_path("paper-leaderless")).channels is None
+    assert load_scenario(_write(tmp_path, top="seed: 3")).channels is None        # nothing random to seed
+    with_matrix = load_scenario(_write(tmp_path, name="m", top="receiver: {policy: buffer, delay: 0.6}"))
+    assert all(c.receiver.delay == 0.6 for c in with_matrix.channels.edges)
+
+
+BAD = [
+    (dict(d0="{kind: uniform, min: 0.6, max: 0.1}"), r"edges\[0\].delay: min = 0.6 exceeds max = 0.1"),
+    (dict(d0="{kind: uniform, min: 0.1}"), r"edges\[0\].delay: missing key 'max'"),
+    (dict(d0="0.3, loss: 1.0"), r"edges\[0\].loss must be in \[0, 1\)"),
+    (dict(d0="0.3, loss: -0.1"), r"edges\[0\].loss must be >= 0"),
+    (dict(d0="{kind: trace, file: missing.csv}"), r"edges\[0\].delay.file: the trace file .*missing.csv does not exist"),
+    (dict(d0="{kind: trace, file: bad.csv}"), r"bad.csv line 3: 'abc' is not a delay in seconds"),
+    (dict(d0="{kind: trace, file: negative.csv}"), r"negative.csv line 2: a delay must be a finite number >= 0"),
+    (dict(d0="{kind: trace, file: empty.csv}"), r"the trace file empty.csv holds no delays"),
+    (dict(d0="{kind: trace, file: wide.csv}"), r"wide.csv line 1: expected one delay \(s\) per line, got 2 columns"),
+    (dict(d0="0.3, receiver: {policy: buffer, delay: 0}"), r"edges\[0\].receiver.delay must be > 0"),
+    (dict(d0="0.3, receiver: {policy: buffer, delay: -1}"), r"edges\[0\].receiver.delay must be > 0"),
+    (dict(d0="0.3, receiver: {policy: buffer}"), r"edges\[0\].receiver: missing key 'delay'"),
+    (dict(d0="0.3, receiver: {policy: newest}"), r"edges\[0\].receiver.policy must be latest or buffer"),
+    (dict(d0="0.3, receiver: {policy: latest, delay: 0.5}"), r"receiver.delay does not apply to the latest policy"),
+    (dict(d0="{kind: sinusoid, mean: 0.2, amplitude: 0.3, period: 1.0}"), r"amplitude = 0.3 exceeds mean = 0.2"),
+    (dict(d0="{kind: gamma, shape: 2}"), r"edges\[0\].delay.kind must be one of uniform, sinusoid, trace"),
+    (dict(d0="{kind: uniform, min: 0.1, max: 0.2, mean: 0.15}"), r"edges\[0\].delay: unknown key 'mean'"),
+    (dict(d0="0.3, assumed_delay: 0"), r"edges\[0\].assumed_delay must be > 0"),
+    (dict(top="seed: -1"), r"seed must be a whole number in \[0, 2\^63\)"),
+    (dict(top="receiver: {policy: buffer, delay: 0.0}"), r"^delaycons: error: .*receiver.delay must be > 0"),
+]
+
+
+@pytest.mark.parametrize("spec, message", BAD, ids=[m.split(":")[0][:40] for _, m in BAD])
+def test_bad_link_specifications_are_one_line_errors_with_status_2(tmp_path, capsys, spec, message):
+    (tmp_path / "bad.csv").write_text("0.2\n0.3\nabc\n", encoding="utf-8")
+    (tmp_path / "negative.csv").write_text("0.2\n-0.3\n", encoding="utf-8")
+    (tmp_path / "empty.csv").write_text("# nothing\n\n", encoding="utf-8")
+    (tmp_path / "wide.csv").write_text("0.0,0.2\n", encoding="utf-8")
+    path = _write(tmp_path, **spec)
+    for command in ("check", "simulate"):
+        assert main([command, str(path), "--quiet"] if command == "simulate" else [command, str(path)]) == 2
+        err = capsys.readouterr().err
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and "Traceback" not in err, err
+        assert re.search(message, lines[0]), lines[0]
+
+
+# ---------------------------------------------------------------------- check, analyze, simulate
+def test_check_gives_the_mismatch_closed_form_whenever_a_file_assumes_delays(tmp_path, capsys):
+    plain = _write(tmp_path, name="plain")
+    assert main(["check", str(plain), "--json"]) == 0
+    assert "mismatch" not in json.loads(capsys.readouterr().out)
+    path = _write(tmp_path, d0="0.3, assumed_delay: 0.4", d2="0.4, assumed_delay: 0.3")
+    assert main(["check", str(path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)["mismatch"]
+    sc = load_scenario(path)
+    pred = mismatch_prediction(sc.network, sc.channels.assumed_delay, sc.qdot0)
+    np.testing.assert_allclose(data["consensus_velocity"], pred.consensus_velocity, rtol=1e-15)
+    np.testing.assert_allclose(data["offsets"], pred.offsets, rtol=1e-15)
+    assert data["position_disagreement"] == pytest.approx(pred.position_disagreement, rel=1e-15)
+    assert pred.position_disagreement > 0.01
+    assert data["position_consensus"] is False and len(data["links"]) == 5
+    assert {"entry": "edges[0]", "to": 1, "from": 4, "delay": 0.3, "assumed_delay": 0.4} in data["links"]
+    assert main(["check", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "mismatch (assumed delays in eq. 6): consensus velocity c = " in text and "consensus lost" in text
+    assert main(["analyze", str(path), "--json", "--roots", "2"]) in (0, 1)
+    assert json.loads(capsys.readouterr().out)["mismatch"]["consensus_velocity"] == data["consensus_velocity"]
+
+
+def test_simulate_reports_the_links_and_warns_of_a_short_buffer(tmp_path, capsys):
+    path = _write(tmp_path, duration=5.0, top="seed: 4",
+                  d0="{kind: uniform, min: 0.1, max: 0.6}, loss: 0.2, receiver: {policy: buffer, delay: 0.5}",
+                  d1="{kind: sinusoid, mean: 0.3, amplitude: 0.1, period: 2.0}")
+    assert main(["simulate", str(path), "--json", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert captured.err.count("delaycons: warning: edges[0]: the buffer delay 0.5 s is shorter") == 1
+    assert "about 20% of the samples arrive late" in captured.err
+    assert data["link_warnings"] and data["link_warnings"][0].startswith("edges[0]")
+    first = {row["entry"]: row for row in data["links"]}["edges[0]"]
+    assert first["policy"] == "buffer" and first["sent"] == 501 and first["lost"] > 0 and first["late"] > 0
+    assert 0.1 <= first["delay_min"] <= first["delay_mean"] <= first["delay_max"] <= 0.6
+    ideal = {row["entry"]: row for row in data["links"]}["edges[2]"]
+    assert ideal["policy"] == "ideal" and ideal["lost"] == 0 and ideal["delay_mean"] == 0.4
+    bias = data["link_bias"]
+    assert bias["prediction_source"] == "v̄ of eq. (5) with the nominal delays" and bias["seed"] == 4
+    np.testing.assert_allclose(np.asarray(bias["velocity_bias"]),
+                               np.asarray(bias["tail_velocity"]) - np.asarray(bias["prediction"]), rtol=1e-12)
+    # the same file and seed: the same run, bit for bit
+    assert main(["simulate", str(path), "--json", "--quiet"]) == 0
+    assert json.loads(capsys.readouterr().out)["final_velocity"] == data["final_velocity"]
+
+
+def test_continuous_mode_refuses_a_time_varying_link_with_status_2(tmp_path, capsys):
+    path = _write(tmp_path, d1="{kind: uniform, min: 0.1, max: 0.3}")
+    assert main(["simulate", str(path), "--mode", "continuous", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "edges[1] (uniform 0.1..0.3 s, latest sample) does not deliver a constant delay" in err[0]
+
+
+def test_the_built_in_example_has_time_varying_delays_and_losses():
+    assert "real-links" in BUILTIN_SCENARIOS
+    sc = load_scenario(builtin_path("real-links"))
+    kinds = {c.process.kind for c in sc.channels.edges}
+    assert {"uniform", "sinusoid"} <= kinds and any(c.loss > 0 for c in sc.channels.edges)
+    assert sc.channels.seed == 14 and not sc.channels.warnings(sc.simulation.sample_period)
+    assert main(["check", str(builtin_path("real-links"))]) == 0
+
+
+# ---------------------------------------------------------------------- the report's section
+def test_study_of_a_mismatch_meets_the_closed_form(tmp_path):
+    sc = load_scenario(_write(tmp_path, duration=40.0, d0="0.3, assumed_delay: 0.45", d3="0.5, assumed_delay: 0.35"))
+    s = real_links.study(sc, simulate(sc))
+    assert [r.label for r in s.runs] == ["as given"]            # constant links: no packet variants
+    assert s.mismatch is not None and s.offsets_measured is not None
+    assert [c.claim for c in s.claims] == ["q̇_i -> c of the mismatch closed form",
+                                           "steady offsets -> delta of the mismatch closed form"]
+    assert all(c.passed for c in s.claims) and s.conclusion.startswith("Compensating with the assumed delays moves")
+    figs = real_links.draw_figures(s)
+    assert set(figs) == {"real_links-velocities", "real_links-disagreement", "real_links-offsets"}
+    import matplotlib.pyplot as plt
+    for fig in figs.values():
+        plt.close(fig)
+
+
+def test_report_has_a_real_links_section_with_buffered_and_unbuffered_runs(tmp_path):
+    path = _write(tmp_path, duration=30.0, top="seed: 2\nreceiver: {policy: buffer, delay: 0.6}",
+                  d0="{kind: uniform, min: 0.1, max: 0.6}", d1="{kind: uniform, min: 0.05, max: 0.45}",
+                  d2="{kind: sinusoid, mean: 0.35, amplitude: 0.15, period: 3.0}")
+    out = tmp_path / "report"
+    status = run_report([path], out, progress=False, generated="test", stdout=io.StringIO())
+    md = (out / "report.md").read_text(encoding="utf-8")
+    section = md[md.index("### Real links"):md.index("### Checks")]
+    for label in ("as given", "unbuffered (latest sample)", "constant delays T̄, nothing lost (reference)"):
+        assert f"| {label} |" in section
+    assert "buffered links reach eq. (5)'s v̄ with the virtual delays" in section
+    for name in ("velocities", "disagreement", "delays"):
+        assert (out / "figures" / f"links-real_links-{name}.png").stat().st_size > 0
+    checks = json.loads((out / "checks.json").read_text(encoding="utf-8"))["scenarios"][0]
+    assert [c["group"] for c in checks["checks"]].count("Remark 1") == 3
+    assert checks["real_links"]["runs"][0]["label"] == "as given"
+    # the file's buffers (0.6 s) cover every delay, so the paper's checks hold too
+    assert status == 0, [c for c in checks["checks"] if not c["passed"]]
