@@ -1,5 +1,6 @@
 """Speed of simulation.simulate: the paper scenario (40 s) and 1,000 arms on a sparse digraph,
-against a straightforward per-agent Python loop of the same sampled scheme.
+against a straightforward per-agent Python loop of the same sampled scheme; then the same runs
+on packet links (per-sample delays and losses, simulation.packets).
 
 Run: python benchmarks/bench_simulate.py
 """
@@ -14,6 +15,7 @@ from delaycons.analysis.network import Network
 from delaycons.reports.load import builtin_path, load_scenario
 from delaycons.reports.verify import compare
 from delaycons.simulation import Scenario, SimulationSettings, simulate, standard_arms
+from delaycons.simulation.channels import Channel, LinkChannels, UniformDelay
 
 
 def random_network(n: int, extra: int, rng: np.random.Generator, h: float) -> Network:
@@ -124,6 +126,18 @@ def main():
     t_loop_b, _ = timed(lambda: loop_reference(big, short), repeat=1)
     print(f"  per-agent Python loop: {t_loop_b * 2000 / short:.0f} s scaled to 10 s "
           f"(ratio {t_loop_b * 2000 / short / t_big:.0f}x)")
+
+    # packet links: the built-in real-links scenario, and the 1,000 arms with every link drawing
+    # U(T/2, 3T/2) per sample and losing 10% of its samples (latest-sample receivers)
+    real = load_scenario(builtin_path("real-links"))
+    t_real, _ = timed(lambda: simulate(real))
+    print(f"real-links (6 arms, 8 packet links), 40 s at 5 ms: {t_real:.3f} s ({1e6 * t_real / steps:.1f} us/step, "
+          f"{t_real / t_paper:.2f}x the paper's links)")
+    lossy = big.with_channels(LinkChannels(edges=tuple(
+        Channel(UniformDelay(0.5 * d, 1.5 * d), loss=0.1, where=f"edges[{k}]") for k, d in enumerate(net.delay))))
+    t_lossy, _ = timed(lambda: simulate(lossy, record_every=100), repeat=1)
+    print(f"1,000 arms on {net.num_edges} packet links, 10 s at 5 ms: {t_lossy:.2f} s "
+          f"({1e3 * t_lossy / 2000:.2f} ms/step, {t_lossy / t_big:.2f}x the constant links)")
 
 
 if __name__ == "__main__":

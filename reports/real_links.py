@@ -400,6 +400,18 @@ def study(scenario: Scenario, result: SimulationResult, check: GraphCheck | None
             sc = scenario.with_channels(variant, name=f"{scenario.name} ({label})")
             runs.append(LinkRun.measure(label, sc, simulate(sc, progress=progress, mode=result.settings.mode,
                                                             sample_period=step, duration=result.settings.duration)))
+    for r in runs:
+        links = r.result.links
+        if links is None:
+            continue
+        latest = np.array([p == "latest" for p in links.policy]) & (links.sent > links.lost)
+        if latest.any():
+            notes.append(
+                f"{r.label}: a receiver that uses the newest sample sees that sample's age, not the mean transport "
+                f"delay: over its {int(latest.sum())} unbuffered links the mean age in use was "
+                f"{float(links.age_mean[latest].mean()):.3g} s, the samples' mean delay "
+                f"{float(links.delay_mean[latest].mean()):.3g} s and the compensation assumed "
+                f"{float(links.assumed_delay[latest].mean()):.3g} s.")
     pred, note = mismatch_of(scenario)
     closed_form_applies = pred is not None and all(c.constant_equivalent for c in ch.channels)
     offsets = _measured_offsets(scenario, result) if closed_form_applies else None

@@ -10,6 +10,9 @@ Modules, one concept each:
 - ``simulation.controllers``: tracking controllers (:data:`CONTROLLERS`): Slotine-Li
   (eqs. 10-11) and Remark 3's.
 - ``simulation.links``: delay lines (constant delays, history, one-sided interpolation).
+- ``simulation.channels``: real links: delay processes, losses, receivers (latest sample,
+  Remark 1's time-stamped buffer), assumed delays, the scenario's seed.
+- ``simulation.packets``: delay lines of links that deliver samples (sampled mode).
 - ``simulation.layout``: the named layout of the packed state.
 - ``simulation.closed_loop``: a batch of scenarios as one flattened closed loop.
 - ``simulation.steppers``: steppers (:data:`STEPPERS`): sampled zero-order hold, continuous RK4.
@@ -17,15 +20,19 @@ Modules, one concept each:
 - ``simulation.results``: :class:`SimulationResult` and its outputs.
 - ``simulation.scenario``: :class:`Scenario` and its settings.
 """
+from .channels import (DELAY_PROCESSES, Channel, ChannelSpecError, ConstantDelay, LinkChannels, Receiver,
+                       SinusoidDelay, TraceDelay, UniformDelay)
 from .controllers import CONTROLLERS, Remark3, SlotineLi, TrackingController
 from .integrate import SimulationDiverged, SimulationTooLarge, simulate
 from .models import MODELS, AgentModel, DoubleIntegrator, ModelSpecError, Planar2Arm, standard_arms
 from .protocol import PROTOCOLS, PaperProtocol, Protocol
-from .results import RunSettings, RunStatistics, SimulationResult
+from .results import LinkStatistics, RunSettings, RunStatistics, SimulationResult
 from .scenario import ControllerSettings, Scenario, SimulationSettings
 from .steppers import STEPPERS
 
-__all__ = ["AgentModel", "CONTROLLERS", "ControllerSettings", "DoubleIntegrator", "MODELS", "ModelSpecError",
-           "PROTOCOLS", "PaperProtocol", "Planar2Arm", "Protocol", "Remark3", "RunSettings",
+__all__ = ["AgentModel", "CONTROLLERS", "Channel", "ChannelSpecError", "ConstantDelay", "ControllerSettings",
+           "DELAY_PROCESSES", "DoubleIntegrator", "LinkChannels", "LinkStatistics", "MODELS", "ModelSpecError",
+           "PROTOCOLS", "PaperProtocol", "Planar2Arm", "Protocol", "Receiver", "Remark3", "RunSettings",
            "RunStatistics", "STEPPERS", "Scenario", "SimulationDiverged", "SimulationResult",
-           "SimulationSettings", "SimulationTooLarge", "SlotineLi", "TrackingController", "simulate", "standard_arms"]
+           "SimulationSettings", "SimulationTooLarge", "SinusoidDelay", "SlotineLi", "TraceDelay",
+           "TrackingController", "UniformDelay", "simulate", "standard_arms"]

@@ -4,7 +4,8 @@ A protocol declares the signals an agent transmits (e.g. q, q̇, v) and the link
 (e.g. sum_j w_ij q_j(t - T_ij)); a :class:`DelayLines` object stores what was transmitted and
 returns those sums at the times a stepper asks for. :class:`DelayLines` is the interface;
 :class:`ConstantDelayLines` implements the paper's links: constant, exactly known delays
-T_ij > 0, and a known history before t = T_ij.
+T_ij > 0, and a known history before t = T_ij. Links that deliver samples with their own
+delays, losses and receiver buffers are :class:`simulation.packets.PacketDelayLines`.
 
 Conventions kept exactly, for any delays (multiples of the step or not):
 

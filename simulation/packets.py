@@ -16,7 +16,7 @@ A buffer whose D is a whole number of samples and that receives every sample on 
 therefore exactly a constant delay D (the paper's link, read on the grid).
 
 Implementation, with no Python loop over links in a step: the delays and losses of the
-samples are drawn for blocks of :data:`BLOCK` sample instants at once (per scenario, two
+samples are drawn for blocks of up to :data:`BLOCK` sample instants at once (per scenario, two
 generators seeded from its seed: one for delays, one for losses, each drawing a (samples,
 links) array, so a link's k-th sample gets the same numbers whatever the block size). Each
 sample sent is written into a ring of "arrivals" indexed by the instant it becomes usable,
@@ -39,17 +39,21 @@ from .channels import DELAY_PROCESSES, ON_TIME_TOL, Channel, LinkChannels
 from .links import DENSE_LIMIT, HISTORIES, WHOLE_STEP_TOL, ConstantDelayLines, DelayLines, LinkSet, SumSpec
 from .results import LinkStatistics
 
-__all__ = ["BLOCK", "PacketDelayLines", "link_statistics", "make_delay_lines"]
+__all__ = ["BLOCK", "BLOCK_ELEMENTS", "PacketDelayLines", "link_statistics", "make_delay_lines"]
 
-#: Sample instants whose delays and losses are drawn at once.
+#: At most this many sample instants have their delays and losses drawn at once.
 BLOCK = 256
+#: ... and fewer on large networks, so that a block's (instants, links) arrays stay in cache.
+BLOCK_ELEMENTS = 1 << 17
 
 
 def _lags(delay: np.ndarray, step: float) -> np.ndarray:
     """The whole number of steps after which a delay (s) has passed: ceil(d / h), with d / h
-    within the grid tolerance of a whole number counted as that number (arrived on the instant)."""
-    ratio = np.asarray(delay, dtype=float) / step
-    return np.ceil(ratio - WHOLE_STEP_TOL * np.maximum(1.0, ratio)).astype(np.int64)
+    within the grid tolerance (relative, and absolute below one step) of a whole number counted
+    as that number (arrived on the instant)."""
+    ratio = np.multiply(delay, (1.0 - WHOLE_STEP_TOL) / step)
+    ratio -= WHOLE_STEP_TOL
+    return np.ceil(ratio, out=ratio).astype(np.int64)
 
 
 @dataclass
@@ -58,7 +62,7 @@ class _SumGroup:
 
     source: str                # "sender" or "receiver"
     weight: str                # "w" or "b"
-    rows: np.ndarray           # transmitted rows read
+    rows: np.ndarray | slice   # transmitted rows read
     out: slice                 # rows of the sums array written
     matrix: object             # (N, P) receiver x packet link, weights folded in (dense or CSR)
 
@@ -144,13 +148,21 @@ class PacketDelayLines(DelayLines):
             if idx.size:
                 self.samplers.append((idx, cls.sampler([ch[i].process for i in idx], self.step)))
 
-        # rings: transmitted samples (agent-major, like ConstantDelayLines) and arrivals
+        # rings: transmitted samples (agent-major, like ConstantDelayLines) and arrivals: row s of
+        # `best` holds, per link, the newest send index usable at the instants k = s (mod slots);
+        # one more row takes the samples that never become usable (lost, or late for a buffer)
         self.values = np.tile(init.T, (self.slots, 1))
-        self.best = np.full((self.slots, total), -1, dtype=np.int64)
-        self.arriving = np.zeros((self.slots, total), dtype=np.int64)
+        self.best = np.full((self.slots + 1, total), -1, dtype=np.int64)
+        self._best_flat = self.best.reshape(-1)
+        self._link = np.arange(total, dtype=np.int64)
         self.newest = np.full(total, -1, dtype=np.int64)
-        self._block_start, self._block_lag = 0, np.zeros((0, total), dtype=np.int64)
+        self._block_start, self._block_target = 0, np.zeros((0, total), dtype=np.int64)
         self._next = 0
+        self._read = 0
+        self.block = min(BLOCK, max(16, BLOCK_ELEMENTS // max(total, 1)))
+        # one scenario whose every link is a packet link draws exactly the columns it uses
+        self._identity_columns = (sum(g[2] for g in self.generators) == total
+                                  and np.array_equal(self.columns, self._link))
 
         # what each packet follower link delivers: the sender's (or receiver's) sample in use
         agents = {"sender": links.frm[pe], "receiver": links.to[pe]}
@@ -169,6 +181,9 @@ class PacketDelayLines(DelayLines):
                 self.groups.append(_SumGroup(source=s.source, weight=s.weight, rows=rows,
                                              out=slice(k * self.m, (k + 1) * self.m), matrix=None))
         for grp in self.groups:
+            # contiguous rows (the paper's q, q̇ then v) as a slice: a view, not a fancy-indexed copy
+            if np.array_equal(grp.rows, np.arange(grp.rows[0], grp.rows[-1] + 1)):
+                grp.rows = slice(int(grp.rows[0]), int(grp.rows[-1]) + 1)
             wts = links.weights(grp.weight)[pe]
             if self.n * max(self.P, 1) <= DENSE_LIMIT:
                 mat = np.zeros((self.n, self.P))
@@ -196,16 +211,17 @@ class PacketDelayLines(DelayLines):
         self.sent = np.zeros(total, dtype=np.int64)
         self.lost = np.zeros(total, dtype=np.int64)
         self.late = np.zeros(total, dtype=np.int64)
-        self.arrived = np.zeros(total, dtype=np.int64)
-        self.adopted = np.zeros(total, dtype=np.int64)
+        self.arrived = np.zeros(total, dtype=np.int64)            # usable by the end of the run
+        self.adopted = np.zeros(total, dtype=np.int64)            # became the sample in use
         self.delay_sum = np.zeros(total)
         self.delay_count = np.zeros(total, dtype=np.int64)
         self.delay_min = np.full(total, np.inf)
         self.delay_max = np.full(total, -np.inf)
-        self.age_sum = np.zeros(total, dtype=np.int64)
-        self.age_count = np.zeros(total, dtype=np.int64)
+        # ages of the sample in use: instants with one in use, the sum of the send indices in use
+        # (-1 before the first), and the largest age
+        self.in_use = np.zeros(total, dtype=np.int64)
+        self.newest_sum = np.zeros(total, dtype=np.int64)
         self.age_max = np.full(total, -1, dtype=np.int64)
-        self.first_use = np.full(total, -1, dtype=np.int64)
 
     # ------------------------------------------------------------------ the interface
     @property
@@ -229,69 +245,74 @@ class PacketDelayLines(DelayLines):
             self.ideal.record(k, z)
         slot = k % self.slots
         self.values[slot * self.n:(slot + 1) * self.n] = z.T
-        # the samples sent now: each goes into the arrival ring at the instant it becomes usable
+        # the samples sent now: each goes into the arrival ring at the instant it becomes usable;
+        # k is the newest sample sent so far, so it supersedes any earlier one usable then
         row = k - self._block_start
-        if row >= self._block_lag.shape[0]:
+        if row >= self._block_target.shape[0]:
             self._draw_block(k)
             row = 0
-        lag = self._block_lag[row]
-        ids = np.flatnonzero(lag >= 0)
-        if ids.size:
-            target = (k + lag[ids]) % self.slots
-            # k is the newest sample sent so far, so it supersedes any earlier one usable at that instant
-            self.best[target, ids] = k
-            self.arriving[target, ids] += 1
+        self._best_flat[self._block_target[row]] = k
+
+    def _uniforms(self, count: int, which: int) -> np.ndarray:
+        """(count, P) uniform numbers of the packet links: delay (which = 0) or loss (1) draws."""
+        parts = [gens[which].random((count, gens[2])) for gens in self.generators]
+        draws = parts[0] if len(parts) == 1 else np.hstack(parts)
+        return draws if self._identity_columns else draws[:, self.columns]
 
     def _draw_block(self, first: int) -> None:
-        """Draw the delays and losses of the samples first .. first + BLOCK - 1 (up to the run's end)."""
-        count = max(1, min(BLOCK, self.steps + 1 - first))
+        """Draw the delays and losses of the samples first .. first + BLOCK - 1 (up to the run's end)
+        and file each sample under the ring row of the instant it becomes usable."""
+        count = max(1, min(self.block, self.steps + 1 - first))
         total = self.P + self.P0
-        if self.generators:
-            u_delay = np.hstack([g.random((count, width)) for g, _, width in self.generators])[:, self.columns]
-            u_loss = np.hstack([g.random((count, width)) for _, g, width in self.generators])[:, self.columns]
-        else:
-            u_delay = u_loss = np.zeros((count, total))
+        u_delay = self._uniforms(count, 0) if self.generators else np.zeros((count, total))
         delay = np.empty((count, total))
         for idx, sampler in self.samplers:
             delay[:, idx] = sampler(first, count, u_delay[:, idx])
-        lost = u_loss < self.loss
-        on_time = delay <= self.virtual * (1.0 + ON_TIME_TOL)          # NaN (no buffer) compares False
-        lag = np.where(self.buffered, np.where(on_time, self.buffer_lag, -1), _lags(delay, self.step))
-        lag[lost] = -1
-        kept = ~lost
+        kept = (self._uniforms(count, 1) >= self.loss) if self.generators else np.ones((count, total), dtype=bool)
+        lag = _lags(delay, self.step)
+        usable = kept
+        if self.buffered.any():
+            on_time = delay <= self.virtual * (1.0 + ON_TIME_TOL)      # NaN (no buffer) compares False
+            late = self.buffered & ~on_time & kept
+            self.late += late.sum(axis=0)
+            lag = np.where(self.buffered, self.buffer_lag, lag)
+            usable = kept & ~late
+        due = np.arange(first, first + count)[:, None] + lag
+        self.arrived += (usable & (due <= self.steps)).sum(axis=0)    # later arrivals are never seen
+        target = np.where(usable, (due % self.slots) * total, self.slots * total)
+        target += self._link
+        self._block_start, self._block_target = first, target
+        # what the samples saw: the transport delays of those not lost (late ones arrived, too late)
+        n_kept = kept.sum(axis=0)
+        seen = delay * kept                    # delays are >= 0, so the zeros of lost samples never win a max
         self.sent += count
-        self.lost += lost.sum(axis=0)
-        self.late += (self.buffered & ~on_time & kept).sum(axis=0)
-        self.delay_sum += np.where(kept, delay, 0.0).sum(axis=0)
-        self.delay_count += kept.sum(axis=0)
-        self.delay_min = np.minimum(self.delay_min, np.where(kept, delay, np.inf).min(axis=0))
-        self.delay_max = np.maximum(self.delay_max, np.where(kept, delay, -np.inf).max(axis=0))
-        self._block_start, self._block_lag = first, lag
+        self.lost += count - n_kept
+        self.delay_sum += seen.sum(axis=0)
+        self.delay_count += n_kept
+        np.maximum(self.delay_max, seen.max(axis=0), out=self.delay_max)
+        np.minimum(self.delay_min, np.where(kept, delay, np.inf).min(axis=0), out=self.delay_min)
 
     def sums(self, k, c, *, side="right"):
         if c != 0.0:
             raise NotImplementedError("packet links are read at the sample instants only (sampled mode)")
+        self._read += 1
         slot = k % self.slots
         candidate = self.best[slot]
-        fresh = np.flatnonzero(candidate > self.newest)
-        self.arrived += self.arriving[slot]
-        if fresh.size:
-            newest = candidate[fresh]
-            self.newest[fresh] = newest
-            self.adopted[fresh] += 1
-            self.first_use[fresh] = np.where(self.first_use[fresh] < 0, k, self.first_use[fresh])
-            edge = fresh < self.P
-            if edge.any():
-                e, base = fresh[edge], (newest[edge] % self.slots) * self.n
+        fresh = candidate > self.newest
+        if fresh.any():
+            self.adopted += fresh
+            changed = np.flatnonzero(fresh[:self.P])
+            np.maximum(self.newest, candidate, out=self.newest)
+            if changed.size:
+                base = (self.newest[changed] % self.slots) * self.n
                 for src, agents in self.agents.items():
-                    self.held[src][e] = self.values[base + agents[e]]
-        self.best[slot] = -1
-        self.arriving[slot] = 0
+                    self.held[src][changed] = self.values[base + agents[changed]]
+        candidate.fill(-1)
+        # ages: count the instants with a sample in use and sum its send index (-1 before the first)
+        self.newest_sum += self.newest
         in_use = self.newest >= 0
-        age = np.where(in_use, k - self.newest, 0)
-        self.age_sum += age
-        self.age_count += in_use
-        np.maximum(self.age_max, np.where(in_use, age, -1), out=self.age_max)
+        self.in_use += in_use
+        np.maximum(self.age_max, np.where(in_use, k - self.newest, -1), out=self.age_max)
 
         out = self.ideal.sums(k, 0.0) if self.ideal is not None else np.zeros((self.width, self.n))
         for grp in self.groups:
@@ -322,13 +343,18 @@ class PacketDelayLines(DelayLines):
         def pick(values, ideal_value, dtype=float):
             return np.where(is_packet, values[p] if values.size else ideal_value, ideal_value).astype(dtype)
 
+        # a sample, once in use, stays in use: the instants read = first use .. the last one read
+        reads, used = self._read, self.in_use
+        first_step = reads - used
+        instants = (first_step + reads - 1) * used / 2.0               # sum of the instants with one in use
+        indices = self.newest_sum + (reads - used)                      # the -1 before the first use removed
         with np.errstate(invalid="ignore", divide="ignore"):
             mean = np.where(self.delay_count > 0, self.delay_sum / np.maximum(self.delay_count, 1), np.nan)
-            age_mean = np.where(self.age_count > 0, self.age_sum / np.maximum(self.age_count, 1), np.nan) * h
+            age_mean = np.where(used > 0, (instants - indices) / np.maximum(used, 1), np.nan) * h
         dmin = np.where(self.delay_count > 0, self.delay_min, np.nan)
         dmax = np.where(self.delay_count > 0, self.delay_max, np.nan)
         age_max = np.where(self.age_max >= 0, self.age_max * h, np.nan)
-        first = np.where(self.first_use >= 0, self.first_use * h, np.nan)
+        first = np.where(used > 0, first_step * h, np.nan)
         samples = self.steps + 1
         return LinkStatistics(
             receiver=np.asarray(receivers), sender=np.asarray(senders), entry=tuple(entries),

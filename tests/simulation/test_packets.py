@@ -89,22 +89,26 @@ def test_receivers_do_not_change_the_draws():
 
 
 def _replay_lines(trace, *, loss=0.0, loss_seed=0, receiver=LATEST, steps=60, h=0.1):
-    """One link 1 -> 2 (weight 1) carrying the signal z_1(t_k) = k: the delivered sum is the send
-    index of the sample in use. Losses come from numpy's generator seeded ``loss_seed``: sample k
-    is lost when the k-th number it draws is below ``loss`` (the lines draw (samples, links) arrays)."""
+    """One link 1 -> 2 (weight 1) carrying the signals z_1(t_k) = k and z_2(t_k) = 10 k: the
+    sender's sum is the send index of the sample in use, and a sum of the receiver's own delayed
+    signal (the classical laws' x_i(t - T_ij)) reads the receiver's sample of the same index.
+    Losses come from numpy's generator seeded ``loss_seed``: sample k is lost when the k-th number
+    it draws is below ``loss`` (the lines draw (samples, links) arrays)."""
     net = Network.from_edges(2, [(2, 1, 1.0, 1.0, 0.3)], dof=1)
     links = LinkSet.union([net], [np.arange(2)])
-    spec = SumSpec(signal_rows=slice(0, 1), weight="w", source="sender", leader_c0=np.zeros((1, 0)),
-                   leader_c1=np.zeros((1, 0)))
+    specs = [SumSpec(signal_rows=slice(0, 1), weight="w", source=source, leader_c0=np.zeros((1, 0)),
+                     leader_c1=np.zeros((1, 0))) for source in ("sender", "receiver")]
     channel = Channel(TraceDelay(np.asarray(trace, dtype=float)), loss=loss, receiver=receiver, where="edges[0]")
     generators = [(np.random.default_rng(99), np.random.default_rng(loss_seed), 1)]
-    lines = PacketDelayLines(links, [spec], h, steps, history="zero", initial=np.zeros((1, 2)),
+    lines = PacketDelayLines(links, specs, h, steps, history="zero", initial=np.zeros((1, 2)),
                              packet=np.array([True]), leader_packet=np.zeros(0, dtype=bool), channels=[channel],
                              columns=np.array([0]), generators=generators)
     delivered = []
     for k in range(steps + 1):
-        lines.record(k, np.array([[float(k), 0.0]]))
-        delivered.append(lines.sums(k, 0.0)[0, 1])
+        lines.record(k, np.array([[float(k), 10.0 * k]]))
+        sums = lines.sums(k, 0.0)
+        assert sums[1, 1] == 10.0 * sums[0, 1] and sums[:, 0].tolist() == [0.0, 0.0]
+        delivered.append(sums[0, 1])
     return np.array(delivered), lines
 
 
