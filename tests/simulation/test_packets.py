@@ -239,3 +239,15 @@ def test_assumed_and_nominal_delays_follow_their_defaults():
         Channel(uni, loss=1.0)
     with pytest.raises(ChannelSpecError, match="a buffer's delay must be a finite number > 0"):
         Receiver("buffer", 0.0)
+
+
+def test_a_buffer_between_two_samples_is_played_at_the_next_sample_instant():
+    """D = 0.5025 s is 100.5 samples of 5 ms: a sampled receiver can use a sample only at its
+    instants, so each is used from 0.505 s after it was sent, and the file is warned about it."""
+    make = lambda k: Channel(UniformDelay(0.1, 0.5), receiver=Receiver("buffer", 0.5025), where=f"edges[{k}]")  # noqa: E731
+    sc = _with(_paper_di(duration=2.0), make)
+    warnings = sc.channels.warnings(H)
+    assert len(warnings) == 8 and "uses each sample from 0.505 s after it was sent" in warnings[0]
+    links = simulate(sc).links
+    np.testing.assert_allclose(links.age_mean, 0.505, rtol=1e-12)
+    np.testing.assert_allclose(links.first_use, 0.505, rtol=1e-12)
