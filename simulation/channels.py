@@ -525,6 +525,12 @@ class LinkChannels:
         return np.array([c.nominal_delay for c in self.leader], dtype=float)
 
     @property
+    def longest_delay(self) -> float:
+        """The longest a sample can wait before it is used or dropped (s): the largest delay a
+        process can produce, or a buffer's delay (what packet delay lines must store)."""
+        return max((c.receiver.delay if c.buffered else c.process.bounds[1] for c in self.channels), default=0.0)
+
+    @property
     def ideal(self) -> bool:
         """Every link is the paper's (the assumed delays may still differ)."""
         return all(c.ideal for c in self.channels)

@@ -85,6 +85,10 @@ def _check_memory(scenarios: Sequence[Scenario], step: float) -> None:
         longest = float(net.delay.max()) if net.num_edges else 0.0
         if net.leader is not None:
             longest = max(longest, float(net.leader.delay.max()))
+        if not sc.ideal_links:
+            # packet links keep samples up to their longest possible delay, and one arrival slot per link
+            longest = max(longest, sc.channels.longest_delay)
+            need += (longest / step + 3.0) * len(sc.channels.channels) * 8.0
         need += (longest / step + 3.0) * net.n * 3 * net.dof * 3 * 8.0
     budget = memory_budget()
     if need > budget:

@@ -205,14 +205,14 @@ def test_report_has_a_real_links_section_with_buffered_and_unbuffered_runs(tmp_p
     out = tmp_path / "report"
     status = run_report([path], out, progress=False, generated="test", stdout=io.StringIO())
     md = (out / "report.md").read_text(encoding="utf-8")
-    section = md[md.index("### Real links"):md.index("### Checks")]
+    section = md[md.index("### Real links"):md.index("### Notes")]
     for label in ("as given", "unbuffered (latest sample)", "constant delays T̄, nothing lost (reference)"):
         assert f"| {label} |" in section
     assert "buffered links reach eq. (5)'s v̄ with the virtual delays" in section
     for name in ("velocities", "disagreement", "delays"):
         assert (out / "figures" / f"links-real_links-{name}.png").stat().st_size > 0
     checks = json.loads((out / "checks.json").read_text(encoding="utf-8"))["scenarios"][0]
-    assert [c["group"] for c in checks["checks"]].count("Remark 1") == 3
+    assert [c["statement"] for c in checks["checks"]].count("Remark 1") == 3
     assert checks["real_links"]["runs"][0]["label"] == "as given"
     # the file's buffers (0.6 s) cover every delay, so the paper's checks hold too
-    assert status == 0, [c for c in checks["checks"] if not c["passed"]]
+    assert status == 0, [c for c in checks["checks"] if c["verdict"] != "PASS"]
