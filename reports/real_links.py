@@ -30,7 +30,7 @@ import numpy as np
 from delaycons.analysis.claims import Claim
 from delaycons.analysis.graph import GraphCheck, check_network
 from delaycons.analysis.mismatch import MismatchPrediction, mismatch_prediction
-from delaycons.analysis.network import NetworkError
+from delaycons.analysis.network import Network, NetworkError
 from delaycons.simulation import Scenario, SimulationResult, simulate
 from delaycons.simulation.channels import LinkChannels
 from delaycons.simulation.steppers import STEPPERS
@@ -202,11 +202,18 @@ class LinkRun:
         tail_velocity - prediction.
     velocity_fluctuation : float
         max over the tail of |q̇_i,k - tail_velocity_k|.
+    observer_final : (m,) array or None
+        Mean over the agents of the observer state v_i(t_end) (eq. 4): where the observer's own
+        consensus settled (with time-varying delays its conserved quantity is lost).
     velocity_disagreement, position_disagreement : (T,) arrays
         :func:`_disagreement` along the run.
     settling_time : float or None
         The first time after which the velocity disagreement stays below :data:`SETTLED` times
         its largest value (None: not within the run).
+    age_observer, age_velocity : (m,) arrays or None
+        A heuristic, not a prediction: eq. (5)'s v̄ and the mismatch closed form's c evaluated as
+        if every link delayed by the mean age of the samples its receiver used (leaderless runs
+        with packet links only).
     """
 
     label: str
@@ -218,9 +225,12 @@ class LinkRun:
     velocity_error: float | None
     velocity_bias: np.ndarray | None
     velocity_fluctuation: float
+    observer_final: np.ndarray | None
     velocity_disagreement: np.ndarray
     position_disagreement: np.ndarray
     settling_time: float | None
+    age_observer: np.ndarray | None = None
+    age_velocity: np.ndarray | None = None
 
     @classmethod
     def measure(cls, label: str, scenario: Scenario, result: SimulationResult, check: GraphCheck | None = None
@@ -233,10 +243,20 @@ class LinkRun:
         above = np.flatnonzero(vel > SETTLED * vel.max()) if vel.max() > 0 else np.zeros(0, dtype=int)
         settle = float(t[0]) if above.size == 0 else (float(t[above[-1] + 1]) if above[-1] + 1 < t.size else None)
         err = None if pred is None else float(np.abs(result.final_velocity - pred[None, :]).max())
+        age_v = age_c = None
+        links, net = result.links, scenario.network
+        if links is not None and net.leader is None and net.spanning_tree.holds:
+            ages = links.age_mean[:net.num_edges]
+            if np.all(np.isfinite(ages) & (ages > 0)):
+                seen = Network(n=net.n, dof=net.dof, to=net.to, frm=net.frm, w=net.w, b=net.b, delay=ages)
+                at_ages = mismatch_prediction(seen, scenario.channels.assumed_delay, scenario.qdot0)
+                age_v, age_c = at_ages.observer_velocity, at_ages.consensus_velocity
         return cls(label=label, scenario=scenario, result=result, prediction=pred, prediction_source=source,
                    tail_velocity=tail_v, velocity_error=err, velocity_bias=None if pred is None else tail_v - pred,
                    velocity_fluctuation=float(np.abs(result.qdot[tail] - tail_v).max()),
-                   velocity_disagreement=vel, position_disagreement=pos, settling_time=settle)
+                   observer_final=None if result.v is None else result.v[-1].mean(axis=0),
+                   velocity_disagreement=vel, position_disagreement=pos, settling_time=settle,
+                   age_observer=age_v, age_velocity=age_c)
 
     def as_json(self) -> dict:
         links = self.result.links
@@ -245,9 +265,12 @@ class LinkRun:
                 "velocity_bias": _plain_list(self.velocity_bias),
                 "velocity_bias_max": None if self.velocity_bias is None else float(np.abs(self.velocity_bias).max()),
                 "velocity_error": self.velocity_error, "velocity_fluctuation": self.velocity_fluctuation,
+                "observer_final": _plain_list(self.observer_final),
                 "velocity_disagreement_end": float(self.velocity_disagreement[-1]),
                 "position_disagreement_end": float(self.position_disagreement[-1]),
                 "settling_time": self.settling_time, "seed": self.result.settings.seed,
+                "heuristic_at_mean_ages": None if self.age_velocity is None else {
+                    "observer_velocity": self.age_observer.tolist(), "consensus_velocity": self.age_velocity.tolist()},
                 "links": None if links is None else links.to_list()}
 
 
@@ -538,15 +561,27 @@ def section_blocks(s: RealLinksStudy, *, heading: Callable, paragraph: Callable,
     rows = []
     for r in s.runs:
         links = r.result.links
-        rows.append((r.label, _vec(r.prediction, 5), r.prediction_source, _vec(r.tail_velocity, 5),
+        rows.append((r.label, _vec(r.prediction, 5), r.prediction_source, _vec(r.observer_final, 5),
+                     _vec(r.tail_velocity, 5),
                      "—" if r.velocity_bias is None else f"{float(np.abs(r.velocity_bias).max()):.2e}",
                      f"{r.velocity_fluctuation:.2e}", f"{r.position_disagreement[-1]:.2e}",
                      "not within the run" if r.settling_time is None else f"{r.settling_time:.3g}",
                      "—" if links is None else f"{int(links.lost.sum())} / {int(links.late.sum())} / "
                                                f"{int(links.discarded.sum())}"))
-    out.append(table(("run", "constant-delay prediction", "source", f"mean q̇ over the last {TAIL:.0%}",
+    out.append(table(("run", "constant-delay prediction", "source", "observer v_i(t_end), mean",
+                      f"mean q̇ over the last {TAIL:.0%}",
                       "max |bias|", "fluctuation", "position disagreement at t_end", "settling time (s)",
                       "lost / late / out of order"), tuple(rows), None))
+    rows = [(r.label, _vec(r.age_observer, 5), _vec(r.observer_final, 5), _vec(r.age_velocity, 5),
+             _vec(r.tail_velocity, 5)) for r in s.runs if r.age_velocity is not None and r.result.links is not None
+            and any(p == "latest" for p in r.result.links.policy)]
+    if rows:
+        out.append(paragraph("Unbuffered links have no closed form. A heuristic that explains much of their bias: "
+                             "the constant-delay formulas (eq. 5 for the observer, the mismatch closed form for the "
+                             "velocities, with the assumed delays of eq. 6) evaluated at the mean age of the samples "
+                             "each receiver used, which the run measured."))
+        out.append(table(("run", "v̄ at the mean ages", "observer v_i(t_end), mean", "c at the mean ages",
+                          f"mean q̇ over the last {TAIL:.0%}"), tuple(rows), None))
     out.append(figure("real_links-velocities", FIGURES["real_links-velocities"]))
     out.append(figure("real_links-disagreement", FIGURES["real_links-disagreement"]))
     if any(r.result.links is not None for r in s.runs):

@@ -213,6 +213,11 @@ def test_report_has_a_real_links_section_with_buffered_and_unbuffered_runs(tmp_p
         assert (out / "figures" / f"links-real_links-{name}.png").stat().st_size > 0
     checks = json.loads((out / "checks.json").read_text(encoding="utf-8"))["scenarios"][0]
     assert [c["statement"] for c in checks["checks"]].count("Remark 1") == 3
-    assert checks["real_links"]["runs"][0]["label"] == "as given"
+    given = checks["real_links"]["runs"][0]
+    assert given["label"] == "as given"
+    # buffers covering every delay: every sample is used exactly 0.6 s old, so the heuristic at the
+    # mean ages is eq. (5) at the virtual delays, the run's own prediction
+    np.testing.assert_allclose(given["heuristic_at_mean_ages"]["observer_velocity"], given["prediction"], rtol=1e-12)
+    assert "v̄ at the mean ages" in section
     # the file's buffers (0.6 s) cover every delay, so the paper's checks hold too
     assert status == 0, [c for c in checks["checks"] if c["verdict"] != "PASS"]
