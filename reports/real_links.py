@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from delaycons.analysis.claims import Claim
+
+from .judge import judge_convergence, numerical_floor
 from delaycons.analysis.graph import GraphCheck, check_network
 from delaycons.analysis.mismatch import MismatchPrediction, mismatch_prediction
 from delaycons.analysis.network import Network, NetworkError
@@ -35,14 +37,10 @@ from delaycons.simulation import Scenario, SimulationResult, simulate
 from delaycons.simulation.channels import LinkChannels
 from delaycons.simulation.steppers import STEPPERS
 
-__all__ = ["FIGURES", "LinkRun", "POSITION_TOLERANCE", "RealLinksStudy", "TAIL", "VELOCITY_TOLERANCE", "applies",
+__all__ = ["FIGURES", "LinkRun", "RealLinksStudy", "TAIL", "applies",
            "check_entries", "check_lines", "constant_prediction", "draw_figures", "link_warnings", "mismatch_of",
            "remark3_channels", "run_entries", "run_lines", "sample_step", "section_blocks", "study"]
 
-#: max_i,k |q̇_i,k(t_end) - prediction_k| a run must reach (the verification's target for v̄).
-VELOCITY_TOLERANCE = 1e-3
-#: Position targets: max |offsets - delta| or the position spread (the verification's target).
-POSITION_TOLERANCE = 1e-2
 #: The final fraction of a run over which steady velocities are averaged.
 TAIL = 0.2
 #: A run has settled when its velocity disagreement stays below this fraction of its largest.
@@ -443,32 +441,31 @@ def study(scenario: Scenario, result: SimulationResult, check: GraphCheck | None
                      "samples, so it is shown as the constant-delay reference only.")
     claims = []
     given = runs[0]
-    if closed_form_applies:
-        err = float(np.abs(result.final_velocity - pred.consensus_velocity[None, :]).max())
-        claims.append(Claim.judged("Remark 1", "q̇_i -> c of the mismatch closed form", "simulation",
-                                   f"{result.settings.mode} run, t_end = {float(result.t[-1]):g} s",
-                                   err, "<=", VELOCITY_TOLERANCE,
-                                   f"max |q̇_i(t_end) - c| = {err:.2e}, c = {_vec(pred.consensus_velocity)}"))
-        off_err = float(np.abs(offsets - pred.offsets).max())
-        claims.append(Claim.judged("Remark 1", "steady offsets -> delta of the mismatch closed form", "simulation",
-                                   f"{result.settings.mode} run, t_end = {float(result.t[-1]):g} s",
-                                   off_err, "<=", POSITION_TOLERANCE,
-                                   f"max |offset_i - delta_i| = {off_err:.2e}, predicted disagreement "
-                                   f"{pred.position_disagreement:.3g}"))
+    # the mismatch closed form on the scenario's own run is judged with the paper's claims
+    # (reports.verify judges q̇_i -> c and the offsets -> delta when every delay is constant)
     buffered = next((r for r in runs if r.scenario.channels is not None and _covers(r.scenario.channels)), None)
     if buffered is not None and buffered.prediction is not None and not buffered.scenario.channels.mismatched:
         res = buffered.result
         lossy = any(c.loss > 0 for c in buffered.scenario.channels.channels)
         where = (f"{res.settings.mode} run with every link buffered at its largest delay"
                  + (" (losses held through)" if lossy else "") + f", t_end = {float(res.t[-1]):g} s")
-        claims.append(Claim.judged("Remark 1", "buffered links reach eq. (5)'s v̄ with the virtual delays",
-                                   "simulation", where, buffered.velocity_error, "<=", VELOCITY_TOLERANCE,
-                                   f"max |q̇_i(t_end) - v̄(T̄)| = {buffered.velocity_error:.2e}, v̄(T̄) = "
-                                   f"{_vec(buffered.prediction)}"))
-        pos = float(buffered.position_disagreement[-1])
-        claims.append(Claim.judged("Remark 1", "buffered links keep position consensus" if res.leader_q is None else
-                                   "buffered links track the leader", "simulation", where, pos, "<=",
-                                   POSITION_TOLERANCE, f"position disagreement at t_end = {pos:.2e}"))
+        steps = int(round(float(res.t[-1]) / res.settings.step))
+        quarter = int(np.searchsorted(res.t, 0.75 * res.t[-1]))
+        e_v = np.abs(res.qdot - buffered.prediction[None, None, :]).max(axis=(1, 2))
+        floor_v = numerical_floor(float(np.abs(res.qdot[-1]).max()), steps, mode=res.settings.mode,
+                                  step=res.settings.step, fastest=None, initial=float(e_v[0]))
+        conv = judge_convergence(res.t, e_v, floor=floor_v,
+                                 settled_scale=float(np.abs(res.qdot[-1] - res.qdot[quarter]).max()))
+        claims.append(Claim("Remark 1", "buffered links reach eq. (5)'s v̄ with the virtual delays", "simulation",
+                            where, conv.error_end, "<=", conv.level, conv.verdict,
+                            detail=f"{conv.reason}; v̄(T̄) = {_vec(buffered.prediction)}", decide=conv.decide))
+        e_p = buffered.position_disagreement
+        floor_p = numerical_floor(float(np.abs(res.q[-1]).max()), steps, mode=res.settings.mode,
+                                  step=res.settings.step, fastest=None, initial=float(e_p[0]))
+        conv = judge_convergence(res.t, e_p, floor=floor_p)
+        claims.append(Claim("Remark 1", "buffered links keep position consensus" if res.leader_q is None else
+                            "buffered links track the leader", "simulation", where, conv.error_end, "<=", conv.level,
+                            conv.verdict, detail=conv.reason, decide=conv.decide))
         if res.links is not None:
             late = int(res.links.late.sum())
             claims.append(Claim.judged("Remark 1", "every sample reached its buffer on time", "simulation", where,

@@ -113,6 +113,9 @@ class Run:
         The judged error signals ("observer", "velocity", "position").
     errors : mapping claim key -> (T,) array
         The error signals themselves, for the figures.
+    links : str
+        What its links were for the paper's claims: "paper", "mismatch" or "real"
+        (:func:`_link_regime`).
     """
 
     label: str
@@ -122,6 +125,7 @@ class Run:
     diverged: str
     convergence: Mapping[str, Convergence]
     errors: Mapping[str, np.ndarray]
+    links: str = "paper"
 
 
 @dataclass(frozen=True)
@@ -565,8 +569,12 @@ def _fastest(summary: AnalysisSummary, which: str) -> float:
 
 
 def _judge_run(run: SimulationResult, scenario: Scenario, summary: AnalysisSummary, target: np.ndarray,
-               *, linear: bool, relative_level: float) -> tuple[dict, dict]:
-    """Convergence of the observer, the velocities and the positions of one run."""
+               *, linear: bool, relative_level: float, velocity_target: np.ndarray | None = None,
+               offsets: np.ndarray | None = None) -> tuple[dict, dict]:
+    """Convergence of the observer (to ``target``), the velocities (to ``velocity_target``,
+    default ``target``) and the positions (to agreement, or to the steady ``offsets`` of a
+    delay mismatch) of one run."""
+    velocity_target = target if velocity_target is None else velocity_target
     rates = _rates(summary)
     k = float(scenario.controller.k)
     settings = run.settings
@@ -589,25 +597,47 @@ def _judge_run(run: SimulationResult, scenario: Scenario, summary: AnalysisSumma
     # velocities: linear loop (Remark 3) at the slowest of W, B and k; the adaptive loop has no rate
     loop_rate = min([rates[w] for w in ("w", "b") if w in rates] + [k]) if (linear and rates) else None
     which = "w" if rates.get("w", np.inf) <= rates.get("b", np.inf) else "b"
-    e_q = np.abs(run.qdot - target[None, None, :]).max(axis=(1, 2))
+    e_q = np.abs(run.qdot - velocity_target[None, None, :]).max(axis=(1, 2))
     settled_q = float(np.abs(run.qdot[-1] - run.qdot[quarter]).max())
     conv["velocity"] = judge_convergence(t, e_q, floor=floor_of(run.qdot, "w", e_q[0]), rate=loop_rate,
                                          multiplicity=_multiplicity(summary, which), settled_scale=settled_q,
                                          relative_level=relative_level)
     errors["velocity"] = e_q
     # positions: the disagreement max_k (max_i q_i,k - min_i q_i,k), or |q_i - q_L| with a leader
+    shift = np.zeros((1,) + run.q.shape[1:]) if offsets is None else np.asarray(offsets, dtype=float)[None]
     if run.leader_q is not None:
-        e_p = np.abs(run.q - run.leader_q[:, None, :]).max(axis=(1, 2))
-        moved = run.q[-1] - run.leader_q[-1][None, :] - (run.q[quarter] - run.leader_q[quarter][None, :])
+        rel = run.q - run.leader_q[:, None, :] - shift
+        e_p = np.abs(rel).max(axis=(1, 2))
+        moved = rel[-1] - rel[quarter]
     else:
-        e_p = (run.q.max(axis=1) - run.q.min(axis=1)).max(axis=1)
-        centred = run.q - run.q.mean(axis=1, keepdims=True)
+        q = run.q - shift
+        e_p = (q.max(axis=1) - q.min(axis=1)).max(axis=1)
+        centred = q - q.mean(axis=1, keepdims=True)
         moved = centred[-1] - centred[quarter]
     conv["position"] = judge_convergence(t, e_p, floor=floor_of(run.q, "w", e_p[0]), rate=loop_rate,
                                          multiplicity=_multiplicity(summary, which),
                                          settled_scale=float(np.abs(moved).max()), relative_level=relative_level)
     errors["position"] = e_p
     return conv, errors
+
+
+def _link_regime(scenario: Scenario) -> tuple[str, str]:
+    """What the paper's time-domain claims mean on a run's links.
+
+    "paper": every link delivers a constant, exactly compensated delay (the paper's links, or
+    Remark 1's lossless covering buffers); "mismatch": constant delays compensated with other
+    assumed delays (the claims hold for the mismatch closed form); "real": time-varying, lossy
+    or late links the theorem does not cover (judged in the report's Real links section).
+    """
+    ch = scenario.channels
+    if ch is None:
+        return "paper", ""
+    if all(c.constant_equivalent for c in ch.channels):
+        if ch.mismatched:
+            return "mismatch", "constant delays compensated with assumed ones: judged against the mismatch closed form"
+        return "paper", ""
+    return "real", ("its links have time-varying delays, losses or late samples, which the theorem does not cover; "
+                    "the Real links section judges them (Remark 1)")
 
 
 def _convergence_claim(statement: str, claim: str, method: str, c: Convergence) -> Claim:
@@ -685,6 +715,7 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
     ran = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation, duration=t_run))
     r3_scenario = _remark3_scenario(scenario, t_run)
     runs = []
+    link_notes: list[str] = []
     for label, sc_run, linear in (("scenario", ran, not any(MODELS[m.kind].controller == "slotine-li"
                                                              for m in scenario.models)),
                                   ("Remark 3", r3_scenario, True)):
@@ -695,9 +726,23 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
             runs.append(Run(label, sc_run, None, None, str(exc), MappingProxyType({}), MappingProxyType({})))
             continue
         cmp = compare(result, sc_run, summary.check, summary.roots)
-        conv, errs = ({}, {}) if expected is None else _judge_run(
-            result, sc_run, summary, expected, linear=linear, relative_level=ex.relative_level)
-        runs.append(Run(label, sc_run, result, cmp, "", MappingProxyType(conv), MappingProxyType(errs)))
+        regime, regime_note = _link_regime(sc_run)
+        conv, errs = {}, {}
+        if expected is not None and regime == "paper":
+            conv, errs = _judge_run(result, sc_run, summary, expected, linear=linear,
+                                    relative_level=ex.relative_level)
+        elif expected is not None and regime == "mismatch":
+            pred, why_not = real_links.mismatch_of(sc_run)
+            if pred is not None:
+                conv, errs = _judge_run(result, sc_run, summary, expected, linear=linear,
+                                        relative_level=ex.relative_level,
+                                        velocity_target=np.asarray(pred.consensus_velocity, dtype=float),
+                                        offsets=pred.offsets)
+            else:
+                regime, regime_note = "real", f"the mismatch closed form is not available ({why_not})"
+        if regime_note and f"{label} run: {regime_note}" not in link_notes:
+            link_notes.append(f"{label} run: {regime_note}.")
+        runs.append(Run(label, sc_run, result, cmp, "", MappingProxyType(conv), MappingProxyType(errs), regime))
 
     links_study = None
     if runs[0].result is not None:
@@ -713,11 +758,17 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
             who = "the scenario's agents" if own else "double integrators, Remark 3"
             where = f"{run.scenario.simulation.mode} run, {who}, {t_run:g} s"
             position = "q_i - q_L -> 0" if leader else "q_i - q_j -> 0"
+            velocity = f"q̇_i -> {target}"
+            if run.links == "mismatch":
+                position = "q_i - q_L -> delta_i (mismatch)" if leader else "q_i - q_j -> delta_i - delta_j (mismatch)"
+                velocity = "q̇_i -> c (mismatch closed form)"
             items = (("observer", group_v, f"observer v_i -> {target}",
                       f"{where}: max |v_i - {target}| ({expected_what} {_vec(expected)})"),
-                     ("velocity", group_q, f"q̇_i -> {target}", f"{where}: max |q̇_i - {target}|"),
+                     ("velocity", group_q, velocity, f"{where}: max |q̇_i - target|"),
                      ("position", group_q, position,
                       f"{where}: " + ("max |q_i - q_L|" if leader else "max_k (max_i q_i,k - min_i q_i,k)")))
+            if run.result is not None and not run.convergence:
+                continue                  # the links are not the theorem's (a note says why)
             for key, statement, claim, method in items:
                 if run.result is None:
                     checks.append(Claim(statement, claim, "simulation", method, None, "<=", None, Verdict.FAIL,
@@ -771,6 +822,7 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
         f"{scenario.controller.k:g}) and integrates the delay equation in continuous mode (RK4, "
         f"step {scenario.simulation.sample_period:g} s).",
     ]
+    notes.extend(link_notes)
     notes.extend(summary.notes)
     if links_study is not None:
         checks.extend(links_study.claims)

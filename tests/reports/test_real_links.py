@@ -188,9 +188,13 @@ def test_study_of_a_mismatch_meets_the_closed_form(tmp_path):
     s = real_links.study(sc, simulate(sc))
     assert [r.label for r in s.runs] == ["as given"]            # constant links: no packet variants
     assert s.mismatch is not None and s.offsets_measured is not None
-    assert [c.claim for c in s.claims] == ["q̇_i -> c of the mismatch closed form",
-                                           "steady offsets -> delta of the mismatch closed form"]
-    assert all(c.passed for c in s.claims) and s.conclusion.startswith("Compensating with the assumed delays moves")
+    assert s.conclusion.startswith("Compensating with the assumed delays moves")
+    # the scenario's own run is judged against the closed form with the paper's claims
+    from delaycons.reports.verify import verify
+    v = verify(sc)
+    judged = {c.claim: c for c in v.checks if c.path == "simulation" and "mismatch" in c.claim}
+    assert set(judged) == {"q̇_i -> c (mismatch closed form)", "q_i - q_j -> delta_i - delta_j (mismatch)"}
+    assert all(c.passed for c in judged.values()), [c.detail for c in judged.values()]
     figs = real_links.draw_figures(s)
     assert set(figs) == {"real_links-velocities", "real_links-disagreement", "real_links-offsets"}
     import matplotlib.pyplot as plt
