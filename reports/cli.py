@@ -47,7 +47,9 @@ def check_json(result: GraphCheck) -> dict:
 
 
 def _fmt_vec(x) -> str:
-    return "[" + ", ".join(f"{v:.4f}" for v in np.asarray(x, dtype=float)) + "]"
+    if x is None:
+        return "none"
+    return "[" + ", ".join(f"{v:.4f}" for v in np.asarray(x, dtype=float).ravel()) + "]"
 
 
 def check_text(result: GraphCheck) -> str:
@@ -218,7 +220,8 @@ def cmd_simulate(args) -> int:
     else:
         st = result.settings
         print(f"{sc.name}: {st.mode} mode, step {st.step} s, {result.t[-1]:.6g} s simulated")
-        print(f"predicted consensus velocity: {_fmt_vec(comparison.vbar_predicted)}")
+        print("predicted consensus velocity: " + (comparison.velocity_reference if comparison.vbar_predicted is None
+                                                  else _fmt_vec(comparison.vbar_predicted)))
         print(f"final velocities:\n{np.array2string(result.final_velocity, precision=5)}")
         if comparison.velocity_error is not None:
             print(f"velocity error max|qdot_i(t_end) - vbar| = {comparison.velocity_error:.3e}")
@@ -453,6 +456,11 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("delaycons: interrupted", file=sys.stderr)
         return EXIT_USAGE
+    except Exception as exc:            # a defect of the toolkit: one line, and the trace on request
+        if os.environ.get("DELAYCONS_DEBUG"):
+            raise
+        return _fail(EXIT_FAIL, f"internal error ({type(exc).__name__}; set DELAYCONS_DEBUG=1 for the trace, "
+                                "and please report it)", exc, as_json)
 
 
 if __name__ == "__main__":
