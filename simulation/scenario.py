@@ -4,6 +4,7 @@
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -27,6 +28,14 @@ class ControllerSettings:
     Gamma: float = 2.0
     ahat0: float = 0.0
     k: float = 1.0
+
+    def __post_init__(self):
+        for name in ("K", "Gamma", "k"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise ValueError(f"controller.{name} must be a finite number > 0 (a gain), got {value!r}")
+        if isinstance(self.ahat0, bool) or not isinstance(self.ahat0, (int, float)) or not math.isfinite(self.ahat0):
+            raise ValueError(f"controller.ahat0 must be a finite number, got {self.ahat0!r}")
 
 
 @dataclass(frozen=True)

@@ -92,14 +92,22 @@ def test_mixed_kinds_run_as_groups_whatever_the_labels(mode, base_name):
                                    rtol=1e-14, atol=1e-15)
 
 
-def test_divergence_named_for_negative_gain():
+def test_a_negative_gain_is_refused_by_name():
+    with pytest.raises(ValueError, match="controller.k must be a finite number > 0"):
+        ControllerSettings(k=-5.0)
+    with pytest.raises(ValueError, match="controller.K"):
+        ControllerSettings(K=float("nan"))
+
+
+def test_divergence_names_a_stable_step():
+    # Remark 3's sliding loop under the zero-order hold: s_{k+1} = (1 - h k) s_k diverges for h k > 2
     sc = dataclasses.replace(di_ring_scenario(mode="sampled", h=0.01, duration=20.0),
-                             controller=ControllerSettings(k=-5.0))
+                             controller=ControllerSettings(k=300.0))
     with pytest.raises(SimulationDiverged) as info:
         simulate(sc)
     err = info.value
     assert err.quantity in ("q", "qdot", "v", "tau") and 1 <= err.agent <= 4 and 0 < err.t <= 20.0
-    assert "agent" in str(err) and "negative rate k = -5" in str(err)
+    assert "agent" in str(err) and "stable" in str(err)
 
 
 def test_divergence_bound_is_relative_to_the_run():
