@@ -1,0 +1,118 @@
+"""Stability charts (analysis.charts): the continued spectral abscissa against independent
+rightmost_roots at grid points, the unstable counts, the margin curve against delay_margin, and
+the axis rules."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from delaycons.analysis import generators
+from delaycons.analysis.charts import CHECK_TOL, Axis, ChartError, stability_chart
+from delaycons.analysis.margins import delay_margin, scaled
+from delaycons.analysis.protocols import make_protocol
+from delaycons.analysis.spectrum import rightmost_roots
+
+
+def _reference(system, k=6):
+    """Spectral abscissa by the spectrum package (its own IGD + Newton), or the ODE's eigenvalues."""
+    if system.tau_max == 0:
+        return None
+    return rightmost_roots(system, k=k)
+
+
+@pytest.fixture(scope="module")
+def digraph():
+    return generators.random_digraph(6, degree=2, delay=(0.1, 1.0), rng=np.random.default_rng(21))
+
+
+@pytest.fixture(scope="module")
+def chart(digraph):
+    return stability_chart(digraph, make_protocol("second-order", beta=1.0), Axis.parse("delay-scale:0:2:13"),
+                           Axis.parse("beta:0.4:3:4"), checks=2, workers=1)
+
+
+def test_continued_abscissa_matches_rightmost_roots(digraph, chart):
+    errors = []
+    for i, beta in enumerate(chart.y.values):
+        loop = make_protocol("second-order", beta=float(beta)).closed_loop(digraph)
+        for j, s in enumerate(chart.x.values):
+            if (i + j) % 2 or s == 0:
+                continue
+            ref = _reference(scaled(loop.system, float(s)))
+            errors.append(abs(chart.abscissa[i, j] - ref.spectral_abscissa) / max(1.0, abs(ref.spectral_abscissa)))
+    assert len(errors) >= 20 and max(errors) <= CHECK_TOL
+
+
+def test_unstable_counts_match_rightmost_roots(digraph, chart):
+    i = chart.y.count - 1
+    loop = make_protocol("second-order", beta=float(chart.y.values[i])).closed_loop(digraph)
+    for j in (3, 7, 12):
+        expected = int(chart.unstable[i, j])
+        res = rightmost_roots(scaled(loop.system, float(chart.x.values[j])), k=expected + 4)
+        assert res.roots.real.min() < 0                      # every unstable root is among them
+        found = int(np.sum(res.multiplicities[(res.roots.real >= 0) & (res.roots != 0)]))
+        assert found == expected
+    assert np.all((chart.unstable == 0) == (chart.abscissa < 0))
+
+
+def test_margin_curve_is_the_margin_of_each_line(digraph, chart):
+    for i, beta in enumerate(chart.y.values):
+        res = delay_margin(make_protocol("second-order", beta=float(beta)).closed_loop(digraph), max_scale=2.0,
+                           verify=False)
+        if res.delay_scale_margin is None:
+            assert np.isnan(chart.margin_curve[i])
+        else:
+            assert chart.margin_curve[i] == pytest.approx(res.delay_scale_margin, rel=1e-12)
+            # the boundary holds the same crossing (refined in the chart's own sweep)
+            assert any(abs(bx - res.delay_scale_margin) <= 1e-12 * bx and by == float(beta)
+                       for bx, by in chart.boundary)
+    assert all(c.passed for c in chart.checks) and len(chart.checks) == 2
+
+
+def test_chart_over_gain_and_beta_at_the_file_delays(digraph):
+    ch = stability_chart(digraph, make_protocol("second-order", beta=1.0), Axis.parse("gain:0.2:2:7"),
+                         Axis.parse("beta:0.5:2.5:3"), checks=1, workers=1, margin=False)
+    assert ch.continuation_axis == "gain" and ch.margin_curve is None
+    for i, beta in enumerate(ch.y.values):
+        for j, gain in enumerate(ch.x.values):
+            if (i + j) % 3:
+                continue
+            loop = make_protocol("second-order", beta=float(beta)).closed_loop(digraph, gain=float(gain))
+            ref = rightmost_roots(loop.system, k=6)
+            assert abs(ch.abscissa[i, j] - ref.spectral_abscissa) <= CHECK_TOL * max(1.0, abs(ref.spectral_abscissa))
+
+
+def test_paper_protocol_chart_is_stable_everywhere(digraph):
+    ch = stability_chart(digraph, make_protocol("paper", k=1.5), Axis.parse("delay-scale:0:4:6"),
+                         Axis.parse("gain:0.5:2:3"), checks=1, workers=1)
+    assert ch.delay_independent and np.all(ch.stable) and np.all(ch.abscissa < 0)
+    # the sliding loop's root -k is a root everywhere, so the abscissa is at least -k
+    assert np.all(ch.abscissa >= -1.5 - 1e-12)
+
+
+def test_axes_rules():
+    with pytest.raises(ChartError, match="Slotine-Li"):
+        Axis.parse("K:1:10:5")
+    with pytest.raises(ChartError, match="axis must be one of"):
+        Axis.parse("tau:0:1:5")
+    with pytest.raises(ChartError, match="NAME:LO:HI:COUNT"):
+        Axis.parse("beta:0:1")
+    with pytest.raises(ChartError, match="lo < hi"):
+        Axis.parse("beta:2:1:5")
+    with pytest.raises(ChartError, match="values must be > 0"):
+        Axis.parse("beta:0:1:5")
+    net = generators.ring(3)
+    with pytest.raises(ChartError, match="beta does not apply to the first-order protocol"):
+        stability_chart(net, make_protocol("first-order"), Axis.parse("delay-scale:0:1:3"), Axis.parse("beta:1:2:3"))
+    with pytest.raises(ChartError, match="both delay-scale"):
+        stability_chart(net, make_protocol("first-order"), Axis.parse("delay-scale:0:1:3"),
+                        Axis.parse("delay-scale:0:2:3"))
+
+
+def test_to_dict_and_grid_rows(chart):
+    data = chart.to_dict()
+    assert data["kind"] == "delaycons-chart" and data["x"]["name"] == "delay-scale"
+    assert np.asarray(data["spectral_abscissa"]).shape == (chart.y.count, chart.x.count)
+    rows = list(chart.grid_rows())
+    assert len(rows) == chart.x.count * chart.y.count
+    assert rows[1][0] == pytest.approx(chart.x.values[1]) and rows[1][1] == pytest.approx(chart.y.values[0])
