@@ -198,6 +198,8 @@ class StabilityChart:
         Wall time of the computation.
     reseeded : int
         Grid lines whose continued roots had to be re-seeded (count or check mismatch).
+    line_seconds : tuple of float
+        Time each grid line took in its worker (their sum is the serial cost).
     """
 
     protocol: Protocol
@@ -217,6 +219,7 @@ class StabilityChart:
     method: str
     seconds: float
     reseeded: int = 0
+    line_seconds: tuple = ()
 
     @property
     def stable(self) -> np.ndarray:
@@ -254,6 +257,7 @@ class StabilityChart:
             "structural_zeros": self.structural_zeros,
             "method": self.method,
             "seconds": self.seconds,
+            "line_seconds": list(self.line_seconds),
             "reseeded": self.reseeded,
         }
 
@@ -558,10 +562,11 @@ def _polish(ev: _Evaluator, candidates: np.ndarray, zeros: int) -> np.ndarray:
 
 
 def _perturbations(roots: np.ndarray, spacing: np.ndarray, moved: np.ndarray) -> np.ndarray:
-    """Extra starting points beside near-real roots whose step was troubled (two real roots about
-    to meet and leave as a pair, or a pair about to land and split): Newton from a real point
-    stays real, and from a pair's place both halves of a split land on one root. Around the old
-    place and, where the step got there, the new one, at 0.3 of the distance to the neighbour."""
+    """Extra starting points beside roots whose step was troubled (two real roots about to meet
+    and leave as a pair, a pair about to land and split, two paths passing close): Newton from a
+    real point stays real, and from a pair's place both halves of a split land on one root.
+    Around the old place and, where the step got there, the new one, at 0.3 of the distance to
+    the neighbour."""
     out = []
     for r, d, m in zip(roots, spacing, moved):
         h = 0.3 * d
@@ -583,8 +588,8 @@ def _follow(line: _Line, visit: np.ndarray, start: np.ndarray, keep_at, zeros: i
     of ``visit`` (ascending) from the roots ``start`` at visit[0].
 
     Each root (one of a conjugate pair) is stepped by :func:`_step` (tangent predictor, Newton
-    corrector, halving where a step is not trusted); Newton also starts beside near-real roots
-    whose step was troubled (:func:`_perturbations`). A seed (t_s, p), a root known at t_s,
+    corrector, halving where a step is not trusted); Newton also starts beside roots whose step
+    was troubled (:func:`_perturbations`). A seed (t_s, p), a root known at t_s,
     joins at the first visited value t >= t_s, carried there from t_s.
 
     Returns the roots by value and the seeds no continued root had reached (roots born after
@@ -603,8 +608,10 @@ def _follow(line: _Line, visit: np.ndarray, start: np.ndarray, keep_at, zeros: i
         moved, troubled = _step(line, reps, t0, t1, spacing, edge)
         continued = _distinct(moved[np.isfinite(moved)])
         parts = [continued]
-        near_real = troubled & (np.abs(reps.imag) <= spacing)
-        pert = _perturbations(reps[near_real], spacing[near_real], moved[near_real])
+        # beside near-real roots whose step was troubled (meetings on the real axis) and beside
+        # roots that could not be carried at all
+        beside = (troubled & (np.abs(reps.imag) <= spacing)) | ~np.isfinite(moved)
+        pert = _perturbations(reps[beside], spacing[beside], moved[beside])
         if pert.size:
             parts.append(_polish(line.evaluator(t1), pert, zeros))
         while pending and pending[0][0] <= t1:
@@ -700,11 +707,15 @@ def _step(line: _Line, reps: np.ndarray, t0: float, t1: float, spacing: np.ndarr
     if rej.size == 0:
         return moved, troubled
     if depth >= MAX_HALVINGS:
-        # a root that meets another one (a double root where two real roots become a pair, or a
-        # pair splits) cannot be stepped across the meeting: it is dropped here and found again
-        # from the perturbed starts beside it (and any loss of a root that matters shows in the
-        # unstable count or the independent checks)
-        moved[rej] = np.nan
+        # near another root (a double root where two real roots become a pair or a pair splits,
+        # or two paths passing close) the tangent is ill-conditioned and the ratio test cannot
+        # pass: Newton's root is kept if it stayed within the spacing and no other root of this
+        # batch went there; else the root is dropped and found again from the perturbed starts
+        # beside it (a loss that matters shows in the unstable count or the independent checks)
+        sub = rej[ok[rej] & (np.abs(moved[rej] - reps[rej]) <= spacing[rej])]
+        lone = ~np.any(same[np.ix_(sub, sub)], axis=1) if sub.size else np.zeros(0, dtype=bool)
+        bad = np.setdiff1d(rej, sub[lone])
+        moved[bad] = np.nan
         return moved, troubled
     mid = 0.5 * (t0 + t1)
     half, _ = _step(line, reps[rej], t0, mid, spacing[rej], edge, depth + 1)
@@ -781,10 +792,11 @@ class _LineResult:
 
 
 class _CheckFailed(Exception):
-    """An independent check disagreed; carries the reference roots to seed a second pass."""
+    """A count or an independent check disagreed at ``t``; ``reference()`` gives roots there
+    (from rightmost_roots) to seed another pass."""
 
-    def __init__(self, t: float, roots: np.ndarray, message: str):
-        self.t, self.roots = t, roots
+    def __init__(self, t: float, reference, message: str, *, count: bool):
+        self.t, self.reference, self.count = t, reference, count
         super().__init__(message)
 
 
@@ -795,16 +807,24 @@ KEEP_ODE = 64
 
 
 def _line(task: _LineTask) -> _LineResult:
-    """One grid line; a second, denser pass seeded with the reference roots if the first fails."""
+    """One grid line, with up to two more passes when a check fails: a count that disagrees with
+    the crossings (a root lost between grid values) is retried with three steps per grid
+    interval, an abscissa that disagrees with rightmost_roots with that point's roots as seeds;
+    the last pass has both."""
     t_start = time.perf_counter()
     seeds: dict = {}
+    density = 1
     for attempt in range(3):
         try:
-            return _line_once(task, density=1 + 2 * attempt, seeds=seeds, t_start=t_start, reseeded=attempt > 0)
+            return _line_once(task, density=density, seeds=seeds, t_start=t_start, reseeded=attempt > 0)
         except _CheckFailed as failed:
             if attempt == 2:
                 raise ChartValidationError(str(failed)) from None
-            seeds.setdefault(failed.t, []).extend(complex(r) for r in failed.roots)
+            if failed.count and attempt == 0:
+                density = 3
+            else:
+                density = 3 if attempt == 1 else density
+                seeds.setdefault(failed.t, []).extend(complex(r) for r in failed.reference())
     raise AssertionError("unreachable")
 
 
@@ -855,10 +875,9 @@ def _delay_roots(system: DelaySystem, zeros: int, visit: np.ndarray, seeds: dict
         if n_found < expected:              # repeated roots (symmetric graphs) count once in the set
             n_found = sum(_multiplicity(line.system(t), r) for r in unstable)
         if n_found != expected:
-            ref = _reference_roots(line.system(t), expected + 6)
-            raise _CheckFailed(float(t), ref.roots[ref.roots != 0],
+            raise _CheckFailed(float(t), _reference(line.system(t), expected + 6),
                                f"{n_found} continued roots in Re >= 0 at delay scale {t:.6g} ({label}) but the "
-                               f"crossings give {expected}")
+                               f"crossings give {expected}", count=True)
     found.roots = roots
     return found
 
@@ -918,10 +937,9 @@ def _line_once(task: _LineTask, *, density: int, seeds: dict, t_start: float, re
         if n_found < expected:
             n_found = sum(_multiplicity(line.system(last), r) for r in at[at.real >= 0])
         if n_found != expected:
-            ref = _reference_roots(line.system(last), expected + 6)
-            raise _CheckFailed(last, ref.roots[ref.roots != 0],
+            raise _CheckFailed(last, _reference(line.system(last), expected + 6),
                                f"{n_found} continued roots in Re >= 0 at {task.axis} = {last:.6g} ({label}) but "
-                               f"its crossings give {expected}")
+                               f"its crossings give {expected}", count=True)
         unstable_n = np.array([sum(_multiplicity(line.system(t), r) for r in roots[float(t)] if r.real >= 0)
                                for t in values])
     abscissa = np.array([float(roots[float(t)].real.max()) if roots[float(t)].size else -np.inf for t in values])
@@ -939,8 +957,9 @@ def _line_once(task: _LineTask, *, density: int, seeds: dict, t_start: float, re
             ref_abscissa, method, ref_roots = float(ref.spectral_abscissa), "rightmost_roots", ref.roots[ref.roots != 0]
         checks.append((int(col), float(abscissa[col]), ref_abscissa, method))
         if abs(abscissa[col] - ref_abscissa) > CHECK_TOL * max(1.0, abs(ref_abscissa)):
-            raise _CheckFailed(t, ref_roots, f"at {task.axis} = {t:.6g} ({label}) the continued abscissa "
-                                             f"{abscissa[col]:.12g} disagrees with {method} {ref_abscissa:.12g}")
+            raise _CheckFailed(t, lambda r=ref_roots: r, f"at {task.axis} = {t:.6g} ({label}) the continued abscissa "
+                                                         f"{abscissa[col]:.12g} disagrees with {method} "
+                                                         f"{ref_abscissa:.12g}", count=False)
     return _LineResult(abscissa=abscissa, unstable=unstable_n.astype(int), boundary=tuple(boundary), margin=margin,
                        checks=tuple(checks), reseeded=reseeded, seconds=time.perf_counter() - t_start)
 
@@ -958,6 +977,14 @@ def _ode_roots(system: DelaySystem, zeros: int) -> np.ndarray:
 def _nearest_key(roots: dict, t: float) -> float:
     keys = np.fromiter(roots.keys(), dtype=float)
     return float(keys[np.argmin(np.abs(keys - t))])
+
+
+def _reference(system: DelaySystem, k: int):
+    """A function giving the nonzero roots of rightmost_roots(system, k) (computed when called)."""
+    def roots():
+        res = _reference_roots(system, k)
+        return res.roots[res.roots != 0]
+    return roots
 
 
 def _reference_roots(system: DelaySystem, k: int):
@@ -1070,7 +1097,8 @@ def stability_chart(network: Network, protocol: Protocol, x: Axis, y: Axis, *, l
                           operating_point=point, operating_margin=op_margin, delay_independent=independent,
                           checks=tuple(chart_checks), continuation_axis=cont, structural_zeros=loop0.structural_zeros,
                           method=method, seconds=time.perf_counter() - t_start,
-                          reseeded=sum(r.reseeded for r in results))
+                          reseeded=sum(r.reseeded for r in results),
+                          line_seconds=tuple(float(r.seconds) for r in results))
 
 
 def scaled_loop(loop: ClosedLoop, scale: float) -> ClosedLoop:
@@ -1093,27 +1121,12 @@ def _check_points(lines: int, cols: int, count: int) -> list[tuple[int, int]]:
 
 
 def _run(tasks, executor, workers):
-    """The grid lines through ``executor``, or in-process (``workers`` 1), or in a local pool of
-    spawned processes with one BLAS thread each (each line is serial work on small matrices,
-    and a multithreaded BLAS per process would oversubscribe the cores)."""
+    """The grid lines through ``executor``, or in-process (``workers`` 1), or in a local process
+    pool of ``workers`` (default: the machine's cores), one line per task."""
     if executor is not None:
         return list(executor.map(_line, tasks))
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     if workers <= 1 or len(tasks) < 4:
         return [_line(t) for t in tasks]
-    import multiprocessing
-    names = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-    saved = {k: os.environ.get(k) for k in names}
-    for k in names:
-        os.environ[k] = "1"
-    try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            # longest lines first would balance better, but their cost is not known in advance;
-            # single tasks keep both workers busy to the end
-            return list(pool.map(_line, tasks, chunksize=1))
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
+        return list(pool.map(_line, tasks, chunksize=1))

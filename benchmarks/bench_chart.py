@@ -5,7 +5,9 @@ Network: 20 agents, each receiving from 3 random agents plus its ring predecesso
 tree), weights w_ij uniform in [0.5, 1.5], delays uniform in [0.05, 0.5] s (one per link),
 numpy seed 7. Chart: delay-scale 0..3 (50 values) x beta 0.1..5 (50 values), 6 grid points
 checked against rightmost_roots. Target: under 60 s on the project's 2-core machine.
-Prints the wall time, the time per grid line, the checks and the margin at beta = 1.
+Prints the wall time, the summed and longest per-line times (the serial cost: grid lines are
+independent and run in a pool of processes), the load average before and after (other work on
+the machine shares the cores), the checks and the margin at beta = 1.
 
 Run: python benchmarks/bench_chart.py [--workers W]
 """
@@ -38,12 +40,16 @@ def main() -> None:
     print(f"delay_margin (beta = 1, max_scale 10, verified): {t_margin:.2f} s; s* = {margin.delay_scale_margin}, "
           f"omega* = {margin.crossing_frequency}, {len(margin.crossings)} crossings, "
           f"{margin.search.samples} eigenproblems of B(theta)")
+    load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     chart = stability_chart(net, proto, Axis.parse("delay-scale:0:3:50"), Axis.parse("beta:0.1:5:50"), checks=6,
                             workers=args.workers)
     t_chart = time.perf_counter() - t0
-    print(f"stability_chart 50 x 50: {t_chart:.2f} s [target < 60 s]; {chart.reseeded} lines re-seeded; "
+    lines = np.asarray(chart.line_seconds)
+    print(f"stability_chart 50 x 50: {t_chart:.2f} s wall [target < 60 s]; {chart.reseeded} lines re-seeded; "
           f"stable points {int(chart.stable.sum())} / {chart.stable.size}")
+    print(f"  grid lines: {lines.size}, summed {lines.sum():.1f} s, mean {lines.mean():.2f} s, longest {lines.max():.2f} s; "
+          f"load average {load0:.2f} before, {os.getloadavg()[0]:.2f} after")
     for c in chart.checks:
         print(f"  check ({chart.x.name} = {chart.x.values[c.col]:.4f}, {chart.y.name} = {chart.y.values[c.row]:.4f}): "
               f"continued {c.continued:+.12f}, {c.method} {c.reference:+.12f}, rel. error {c.error:.1e}")

@@ -23,7 +23,7 @@ from delaycons.simulation.scenario import MODES
 from .documents import DocumentError
 from .jsonout import dumps, plain
 from . import real_links
-from .load import BUILTIN_SCENARIOS, ScenarioError, builtin_path, load_scenario
+from .load import BUILTIN_SCENARIOS, ScenarioError, builtin_path, load_protocol, load_scenario
 
 __all__ = ["main"]
 
@@ -236,6 +236,91 @@ def cmd_simulate(args) -> int:
     return EXIT_OK
 
 
+# ---------------------------------------------------------------------- margin, chart
+def _protocol(args, file_protocol, controller):
+    """The file's protocol, with --protocol KIND and --beta B applied (validated)."""
+    from delaycons.analysis.protocols import make_protocol
+    kind = args.protocol or file_protocol.kind
+    params = {}
+    if kind == file_protocol.kind:
+        params = dict(file_protocol.parameters())
+    elif kind == "paper":
+        params = {"k": controller.k}
+    if args.beta is not None:
+        if kind != "second-order":
+            raise ScenarioError(f"--beta applies to the second-order protocol, not to {kind}")
+        params["beta"] = args.beta
+    return make_protocol(kind, **params)
+
+
+def margin_json(result, scenario) -> dict:
+    """The JSON object of `delaycons margin --json`: :meth:`DelayMargin.to_dict` and the scenario."""
+    return {"scenario": scenario.name, **result.to_dict()}
+
+
+def _fmt_intervals(intervals) -> str:
+    return ", ".join(f"[{lo:.6g}, {hi:.6g})" for lo, hi in intervals) or "none"
+
+
+def margin_text(result, scenario, protocol) -> str:
+    ok = lambda b: "yes" if b else "NO"  # noqa: E731
+    lines = [f"{scenario.name}: {protocol.title} ({protocol.reference})"]
+    lines.append(f"delay-independent: {ok(result.delay_independent)}"
+                 + (f" - {result.proof}" if result.delay_independent else ""))
+    lines.append(f"consensus without delays (s = 0): {ok(result.stable_at_zero)}")
+    if result.delay_scale_margin is not None:
+        line = f"delay-scale margin s* = {result.delay_scale_margin:.10g} (every delay multiplied by s*)"
+        if result.margin_seconds is not None:
+            line += f"; margin {result.margin_seconds:.10g} s (every delay equal)"
+        lines.append(line)
+        lines.append(f"crossing frequency at s*: {result.crossing_frequency:.10g} rad/s")
+    elif result.margin_beyond:
+        lines.append(f"no loss of consensus for delay scales up to {result.max_scale:g} (no proof beyond)")
+    lines.append(f"stable intervals of the delay scale (up to {result.max_scale:g}): {_fmt_intervals(result.stable_intervals)}")
+    lines.append(f"consensus at the file's delays (s = 1): {ok(result.consensus_at_nominal)}")
+    lines.append(f"method: {result.method}")
+    return "\n".join(lines)
+
+
+def cmd_margin(args) -> int:
+    from delaycons.analysis.margins import delay_margin
+    sc, file_protocol = load_protocol(args.file)
+    protocol = _protocol(args, file_protocol, sc.controller)
+    loop = protocol.closed_loop(sc.network)
+    result = delay_margin(loop, max_scale=args.max_scale, verify=not args.no_verify)
+    print(dumps(margin_json(result, sc)) if args.json else margin_text(result, sc, protocol))
+    return EXIT_OK if result.consensus_at_nominal else EXIT_FAIL
+
+
+def cmd_chart(args) -> int:
+    from delaycons.analysis.charts import Axis, stability_chart
+    from .chart_figures import check_chart_dir, write_chart
+    sc, file_protocol = load_protocol(args.file)
+    protocol = _protocol(args, file_protocol, sc.controller)
+    x, y = Axis.parse(args.x), Axis.parse(args.y)
+    check_chart_dir(args.out)                     # before any work
+    chart = stability_chart(sc.network, protocol, x, y, checks=args.checks, workers=args.workers)
+    written = write_chart(chart, args.out)
+    if args.json:
+        print(dumps({"scenario": sc.name, "protocol": protocol.kind, "out": str(args.out),
+                     "files": [str(p) for p in written], "seconds": chart.seconds,
+                     "delay_independent": chart.delay_independent,
+                     "stable_points": int(chart.stable.sum()), "points": int(chart.stable.size),
+                     "checks": [{"x": float(chart.x.values[c.col]), "y": float(chart.y.values[c.row]),
+                                 "relative_error": c.error, "passed": c.passed} for c in chart.checks],
+                     "operating_margin": None if chart.operating_margin is None
+                     else chart.operating_margin.delay_scale_margin}))
+    else:
+        print(f"{sc.name}: {protocol.title}; chart over {x} x {y} in {chart.seconds:.1f} s "
+              f"({int(chart.stable.sum())} of {chart.stable.size} points keep consensus)")
+        for c in chart.checks:
+            print(f"  checked against {c.method} at ({chart.x.values[c.col]:.4g}, {chart.y.values[c.row]:.4g}): "
+                  f"relative error {c.error:.1e}")
+        for path in written:
+            print(f"wrote {path}")
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------------- report, scenarios
 def cmd_report(args) -> int:
     from .report import run_report
@@ -349,6 +434,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary (study.json) on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     p.set_defaults(run=cmd_study)
+    from delaycons.analysis.protocols import PROTOCOLS
+    p = sub.add_parser("margin", help="delay-scale margin of a consensus protocol on the file's graph")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--protocol", choices=list(PROTOCOLS), metavar="KIND",
+                   help=f"override the file's protocol ({', '.join(PROTOCOLS)})")
+    p.add_argument("--beta", type=_positive_float, metavar="B", help="beta of the second-order protocol")
+    p.add_argument("--max-scale", type=_positive_float, default=10.0, metavar="S",
+                   help="largest delay scale searched (default 10)")
+    p.add_argument("--no-verify", action="store_true", help="skip the rightmost-roots checks of the crossings")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(run=cmd_margin)
+    p = sub.add_parser("chart", help="stability chart over two parameters (PNG, SVG, CSV, JSON)")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--protocol", choices=list(PROTOCOLS), metavar="KIND",
+                   help=f"override the file's protocol ({', '.join(PROTOCOLS)})")
+    p.add_argument("--beta", type=_positive_float, metavar="B", help="beta of the second-order protocol")
+    p.add_argument("--x", required=True, metavar="NAME:LO:HI:COUNT", help="x axis, e.g. delay-scale:0:3:61")
+    p.add_argument("--y", required=True, metavar="NAME:LO:HI:COUNT", help="y axis, e.g. beta:0.1:5:50")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for chart.png, .svg, .csv, .json")
+    p.add_argument("--checks", type=_positive_int, default=6, metavar="N",
+                   help="grid points recomputed by rightmost_roots (default 6)")
+    p.add_argument("--workers", type=_positive_int, metavar="W", help="processes (default: all cores)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(run=cmd_chart)
     p = sub.add_parser("report", help="the verification report; no FILE = the paper's scenarios")
     p.add_argument("files", nargs="*", metavar="FILE")
     p.add_argument("--out", default="delaycons-report", metavar="DIR", help="output folder (default delaycons-report)")

@@ -20,7 +20,8 @@ from delaycons.simulation.scenario import HISTORIES, MODES, ControllerSettings, 
 from .documents import DocumentError, read_document
 from .load_links import LINK_KEYS, TOP_LINK_KEYS, read_channel, read_receiver, read_seed
 
-__all__ = ["BUILTIN_SCENARIOS", "ScenarioError", "builtin_path", "load_scenario", "parse_scenario"]
+__all__ = ["BUILTIN_SCENARIOS", "ScenarioError", "builtin_path", "load_protocol", "load_scenario", "parse_protocol",
+           "parse_scenario"]
 
 #: name -> package-data file of the built-in scenarios
 BUILTIN_SCENARIOS = {
@@ -30,7 +31,7 @@ BUILTIN_SCENARIOS = {
 }
 
 TOP_KEYS = {"name", "description", "agents", "dof", "edges", "W", "B", "T", "leader", "initial",
-            "model", "controller", "simulation"} | TOP_LINK_KEYS
+            "model", "controller", "simulation", "protocol"} | TOP_LINK_KEYS
 EDGE_KEYS = {"to", "from", "w", "b"} | LINK_KEYS
 LEADER_KEYS = {"position", "velocity", "edges"}
 LEADER_EDGE_KEYS = {"to", "w", "b"} | LINK_KEYS
@@ -39,6 +40,7 @@ MODEL_KEYS = {"kind"}.union(*(cls.spec_keys for cls in MODELS.values()))
 CONTROLLER_KEYS = {"K", "Gamma", "ahat0", "k"}
 SIMULATION_KEYS = {"duration", "sample_period", "mode", "history"}
 INITIAL_KEYS = {"q", "qdot"}
+PROTOCOL_KEYS = {"kind", "beta"}
 
 
 class ScenarioError(ValueError):
@@ -55,13 +57,24 @@ def builtin_path(name: str) -> Path:
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario file (``.json`` as JSON, anything else as YAML); files it
     names (delay traces) are relative to its folder."""
+    return _load(path)[0]
+
+
+def load_protocol(path):
+    """The scenario of a file and the consensus protocol it selects (``protocol:``, default the
+    paper's scheme), as ``(Scenario, analysis.protocols.Protocol)``."""
+    return _load(path)
+
+
+def _load(path):
     path = Path(path)
     try:
         data = read_document(path)
     except DocumentError as exc:
         raise ScenarioError(str(exc)) from None
     try:
-        return parse_scenario(data, default_name=path.stem, base=path.parent)
+        scenario = parse_scenario(data, default_name=path.stem, base=path.parent)
+        return scenario, parse_protocol(data.get("protocol"), scenario.controller)
     except ScenarioError as exc:
         raise ScenarioError(f"{path}: {exc}") from None
 
@@ -219,6 +232,8 @@ def parse_scenario(data, *, default_name: str = "scenario", base: Path | None = 
         ahat0=_number(ctrl.get("ahat0", defaults.ahat0), "controller.ahat0"),
         k=_number(ctrl.get("k", defaults.k), "controller.k", positive=True))
 
+    if "protocol" in data:
+        parse_protocol(data["protocol"], controller)        # validated here for every command
     sim = _mapping(data.get("simulation", {}), "simulation", SIMULATION_KEYS)
     sdef = SimulationSettings()
     mode = sim.get("mode", sdef.mode)
@@ -341,3 +356,33 @@ def _leader(spec, n: int, dof: int, receiver, base):
         channels.append(channel)
         delay.append(channel.nominal_delay)
     return make_leader(position, velocity, to, w, b, delay), channels
+
+
+def parse_protocol(spec, controller: ControllerSettings | None = None):
+    """The consensus protocol a scenario selects: ``protocol: {kind: second-order, beta: 1.0}``
+    (or just the kind); None is the paper's scheme. The paper's own gain k is the scenario's
+    ``controller.k`` (Remark 3), not a protocol entry.
+
+    Returns an :class:`analysis.protocols.Protocol`; raises ScenarioError naming the entry.
+    """
+    from delaycons.analysis.protocols import PROTOCOLS, ProtocolError, make_protocol
+    k = (controller or ControllerSettings()).k
+    if spec is None:
+        return make_protocol("paper", k=k)
+    if isinstance(spec, str):
+        spec = {"kind": spec}
+    spec = _mapping(spec, "protocol", PROTOCOL_KEYS)
+    kind = spec.get("kind", "paper")
+    if kind not in PROTOCOLS:
+        raise ScenarioError(f"protocol.kind must be one of {', '.join(PROTOCOLS)}, got {kind!r}")
+    params = {}
+    if "beta" in spec:
+        if kind != "second-order":
+            raise ScenarioError(f"protocol.beta does not apply to the {kind} protocol (only to second-order)")
+        params["beta"] = _number(spec["beta"], "protocol.beta", positive=True)
+    if kind == "paper":
+        params["k"] = k
+    try:
+        return make_protocol(kind, **params)
+    except ProtocolError as exc:
+        raise ScenarioError(f"protocol: {exc}") from None
