@@ -1,30 +1,28 @@
 """Stability charts drawn and written: a :class:`~delaycons.analysis.charts.StabilityChart` in,
-PNG, SVG, CSV and JSON out, as one set in one folder. Nothing here computes a root.
+PNG, SVG, CSV and JSON out, as one set in one folder (:class:`delaycons.files.OutputFolder`:
+built aside and swapped in, with a manifest; an existing folder is replaced only when it is an
+earlier chart, unchanged). Nothing here computes a root.
 """
 from __future__ import annotations
 
 import csv
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from delaycons.files import OutputFolder
+
 from .jsonout import plain
-from .report import _swap_into_place
 
-__all__ = ["CHART_FILES", "ChartDirError", "chart_figure", "write_chart"]
+__all__ = ["CHART_FILES", "CHART_KIND", "chart_figure", "chart_folder", "write_chart"]
 
-#: What a chart folder holds; an existing folder with anything else in it is never replaced.
+#: The files of a chart folder (beside the folder's manifest.json).
 CHART_FILES = ("chart.png", "chart.svg", "chart.csv", "chart.json")
+#: The folder kind in the manifest: only an earlier chart is ever replaced.
+CHART_KIND = "stability chart"
 #: Resolution of the PNG.
 PNG_DPI = 160
-
-
-class ChartDirError(ValueError):
-    """The output folder exists and is not an earlier chart (or is a file)."""
 
 
 def chart_figure(chart):
@@ -95,47 +93,19 @@ def _axis_label(name: str) -> str:
             "beta": "beta (velocity gain)", "k": "k (Remark 3 sliding gain)"}.get(name, name)
 
 
-def _is_earlier_chart(folder: Path) -> bool:
-    names = {p.name for p in folder.iterdir()}
-    if not names:
-        return True
-    if not names <= set(CHART_FILES) or "chart.json" not in names:
-        return False
-    try:
-        return json.loads((folder / "chart.json").read_text(encoding="utf-8")).get("kind") == "delaycons-chart"
-    except (OSError, ValueError, AttributeError):
-        return False
+def chart_folder(out_dir) -> OutputFolder:
+    """The output folder of a chart, checked now (before any work): a new or empty folder, or an
+    earlier chart that nobody changed (else OutputFolderError)."""
+    return OutputFolder(out_dir, kind=CHART_KIND)
 
 
-def check_chart_dir(out_dir) -> None:
-    """Refuse (ChartDirError) a folder that exists and is not an earlier chart or empty."""
-    out_dir = Path(out_dir)
-    if not out_dir.exists():
-        return
-    if not out_dir.is_dir():
-        raise ChartDirError(f"{out_dir} exists and is not a directory")
-    resolved, cwd = out_dir.resolve(), Path.cwd().resolve()
-    if resolved == cwd or resolved in cwd.parents:
-        raise ChartDirError(f"{out_dir} is the working folder or contains it; name a chart folder inside it")
-    if not _is_earlier_chart(out_dir):
-        raise ChartDirError(f"{out_dir} holds files that are not a delaycons chart; the chart replaces its folder "
-                            "as a whole, so choose a new or empty folder")
-
-
-def write_chart(chart, out_dir) -> list[Path]:
-    """Write chart.png (PNG_DPI), chart.svg, chart.csv and chart.json into ``out_dir`` as one set:
-    built in a temporary sibling folder and swapped in, so that ``out_dir`` is either the old
-    chart or the new one. Returns the written paths (inside ``out_dir``)."""
+def write_chart(chart, out_dir, *, folder: OutputFolder | None = None) -> list[Path]:
+    """Write chart.png (PNG_DPI), chart.svg, chart.csv and chart.json into ``out_dir`` as one set
+    (``folder``: the one :func:`chart_folder` checked before the work). Returns their paths."""
     import matplotlib.pyplot as plt
     out_dir = Path(out_dir)
-    check_chart_dir(out_dir)
-    parent = out_dir.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    building = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.building-", dir=parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(building, 0o777 & ~umask)
-    try:
+    folder = chart_folder(out_dir) if folder is None else folder
+    with folder as building:
         fig = chart_figure(chart)
         try:
             fig.savefig(building / "chart.png", dpi=PNG_DPI)
@@ -147,12 +117,6 @@ def write_chart(chart, out_dir) -> list[Path]:
             writer.writerow([chart.x.name, chart.y.name, "spectral_abscissa", "unstable_roots", "stable"])
             for xv, yv, a, u, st in chart.grid_rows():
                 writer.writerow([repr(xv), repr(yv), repr(a), u, int(st)])
-        data = chart.to_dict()
-        data["files"] = list(CHART_FILES)
-        (building / "chart.json").write_text(json.dumps(plain(data), indent=1, allow_nan=False) + "\n",
+        (building / "chart.json").write_text(json.dumps(plain(chart.to_dict()), indent=1, allow_nan=False) + "\n",
                                              encoding="utf-8")
-        _swap_into_place(building, out_dir.resolve())
-    except BaseException:
-        shutil.rmtree(building, ignore_errors=True)
-        raise
     return [out_dir / name for name in CHART_FILES]

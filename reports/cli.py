@@ -294,13 +294,13 @@ def cmd_margin(args) -> int:
 
 def cmd_chart(args) -> int:
     from delaycons.analysis.charts import Axis, stability_chart
-    from .chart_figures import check_chart_dir, write_chart
+    from .chart_figures import chart_folder, write_chart
     sc, file_protocol = load_protocol(args.file)
     protocol = _protocol(args, file_protocol, sc.controller)
     x, y = Axis.parse(args.x), Axis.parse(args.y)
-    check_chart_dir(args.out)                     # before any work
+    folder = chart_folder(args.out)               # refused before any work
     chart = stability_chart(sc.network, protocol, x, y, checks=args.checks, workers=args.workers)
-    written = write_chart(chart, args.out)
+    written = write_chart(chart, args.out, folder=folder)
     if args.json:
         print(dumps({"scenario": sc.name, "protocol": protocol.kind, "out": str(args.out),
                      "files": [str(p) for p in written], "seconds": chart.seconds,

@@ -373,8 +373,8 @@ def parse_protocol(spec, controller: ControllerSettings | None = None):
         spec = {"kind": spec}
     spec = _mapping(spec, "protocol", PROTOCOL_KEYS)
     kind = spec.get("kind", "paper")
-    if kind not in PROTOCOLS:
-        raise ScenarioError(f"protocol.kind must be one of {', '.join(PROTOCOLS)}, got {kind!r}")
+    if not isinstance(kind, str) or kind not in PROTOCOLS:
+        raise ScenarioError(f"protocol.kind must be one of {', '.join(PROTOCOLS)}, got {_shown(kind)}")
     params = {}
     if "beta" in spec:
         if kind != "second-order":

@@ -82,6 +82,7 @@ def test_margin_text_output(tmp_path, capsys):
     ("protocol: {kind: second-order, beta: -2}", "protocol.beta must be > 0"),
     ("protocol: {kind: second-order, gamma: 1}", "protocol: unknown key 'gamma'"),
     ("protocol: [second-order]", "protocol must be a mapping"),
+    ("protocol: {kind: [second-order]}", "protocol.kind must be one of"),
 ])
 @pytest.mark.parametrize("command", ["margin", "check"])
 def test_bad_protocol_entries_are_one_line_errors(tmp_path, capsys, entry, message, command):
@@ -116,7 +117,9 @@ def test_chart_writes_the_set(tmp_path, capsys):
     code = main(["chart", path, *CHART_ARGS, "--out", str(out), "--json"])
     data = json.loads(capsys.readouterr().out)
     assert code == 0 and data["protocol"] == "second-order"
-    assert sorted(p.name for p in out.iterdir()) == ["chart.csv", "chart.json", "chart.png", "chart.svg"]
+    assert sorted(p.name for p in out.iterdir()) == ["chart.csv", "chart.json", "chart.png", "chart.svg",
+                                                      "manifest.json"]
+    assert json.loads((out / "manifest.json").read_text())["kind"] == "stability chart"
     from PIL import Image
     with Image.open(out / "chart.png") as img:
         assert min(img.info["dpi"]) >= 150
@@ -126,9 +129,12 @@ def test_chart_writes_the_set(tmp_path, capsys):
     chart = json.loads((out / "chart.json").read_text())
     assert chart["kind"] == "delaycons-chart" and np.asarray(chart["spectral_abscissa"]).shape == (3, 5)
     assert chart["operating_point"]["beta"] == 1.0 and chart["operating_margin"]["protocol"] == "second-order"
-    # an earlier chart is replaced as a whole
+    # an earlier chart is replaced as a whole; an edited one is not
     assert main(["chart", path, *CHART_ARGS, "--out", str(out)]) == 0
     capsys.readouterr()
+    (out / "chart.csv").write_text("edited")
+    assert main(["chart", path, *CHART_ARGS, "--out", str(out)]) == 2
+    assert "was changed after the earlier stability chart wrote it" in capsys.readouterr().err
 
 
 def test_chart_refuses_a_folder_that_is_not_a_chart(tmp_path, capsys):
@@ -138,7 +144,7 @@ def test_chart_refuses_a_folder_that_is_not_a_chart(tmp_path, capsys):
     (out / "notes.txt").write_text("keep me")
     assert main(["chart", path, *CHART_ARGS, "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "not a delaycons chart" in err and len(err.strip().splitlines()) == 1
+    assert "no manifest.json of an earlier stability chart" in err and len(err.strip().splitlines()) == 1
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
 
 
