@@ -17,25 +17,33 @@ two axes, else x), with the other parameter fixed:
 
 1. The roots at s = 0 are the eigenvalues of the ODE matrix B(0) = A_0 + sum_k A_k (exact), the
    structural zeros projected out (:func:`~analysis.margins.structural_subspace`).
-2. They are continued to every grid value (and every crossing scale, below) by Newton's method on
-   M(lambda) v = 0 (bordered, batched over the roots), with secant predictors, step halving for a
-   root whose Newton step fails or lands on another root's place, and Newton on det M deflated by
-   the known roots (lambda <- lambda - 1 / (tr(M^{-1} M') - sum_r 1 / (lambda - r))) for roots
-   that meet on the real axis and split.
+2. The rightmost of them are continued to every grid value by Newton's method on M(lambda) v = 0
+   (bordered, batched over the roots): a tangent predictor d lambda / ds = -(u^H M_s v) /
+   (u^H M_lambda v) (exact dM/ds on delay-scale lines, central differences otherwise), a step
+   trusted only when it moves a root less than half-way to its nearest neighbour and Newton
+   corrects it by less than half the predicted move, halving otherwise, and extra Newton starts
+   beside roots whose step was troubled (two real roots meeting and leaving as a pair, a pair
+   splitting on the real axis). States that only integrate another state (the positions of
+   double integrators) are eliminated first: Newton works on n x n matrices with det equal to
+   det M.
 3. Roots born at s > 0 come in from Re p = -infinity; every one that reaches the right half-plane
-   does so through an imaginary-axis crossing, and with a delay-scale axis all of those are known
+   does so through an imaginary-axis crossing, and with the delay scale all of those are known
    exactly (:func:`~analysis.margins.imaginary_axis_crossings`, one sweep per line): each
-   crossing root j omega at scale s_c that no continued root passes through seeds a new root,
-   continued forward and backward. So the number of roots in the right half-plane is known at
-   every grid point from the crossings and must equal the continued ones; where it does not, the
-   grid point is re-seeded from :func:`~analysis.spectrum.rightmost_roots`.
+   crossing root j omega joins at its crossing scale and, when no continued root passed through
+   it, is also carried back to smaller scales. The number of roots in the right half-plane is
+   then known at every grid value from the crossings and must equal the continued ones. Along
+   another axis the line starts from the first value's roots obtained this way (delay scale 0 to
+   the file's), and its last value's count is checked against that value's own crossings.
 4. A few grid points (``checks``) are recomputed independently with
-   :func:`~analysis.spectrum.rightmost_roots` and must agree to CHECK_TOL; a disagreement
-   re-seeds the line from there, and a second one raises :class:`ChartValidationError`.
+   :func:`~analysis.spectrum.rightmost_roots` and must agree to CHECK_TOL. A failed count is
+   retried with three steps per grid interval, a failed check with that point's roots as extra
+   seeds; a third failure raises :class:`ChartValidationError`.
 
 The stability boundary along a delay-scale line is the list of crossing scales where the number
 of unstable roots changes between zero and nonzero (exact to rounding); along another axis it is
 the sign change of the continued abscissa, refined by Brent's method on the crossing root.
+Colours away from the boundary rest on the continuation (exact to Newton's tolerance for the
+roots it follows) and on the checks; the unstable counts of delay-scale lines are exact.
 """
 from __future__ import annotations
 
@@ -751,10 +759,6 @@ def _follow_one(line: _Line, lam: complex, t0: float, t1: float, *, spacing: flo
     raise ContinuationError(f"root {lam:.6g} could not be continued from {t0:.6g} to {t1:.6g}")
 
 
-def _null_vector(system: DelaySystem, lam: complex) -> np.ndarray:
-    _, _, vh = np.linalg.svd(system.matrix(lam))
-    return vh[-1].conj()
-
 
 def _multiplicity(system: DelaySystem, lam: complex) -> int:
     """Geometric multiplicity of a root (the semisimple repeats of symmetric graphs): singular
@@ -974,10 +978,6 @@ def _ode_roots(system: DelaySystem, zeros: int) -> np.ndarray:
     return ev[np.argsort(np.abs(ev))[zeros:]]
 
 
-def _nearest_key(roots: dict, t: float) -> float:
-    keys = np.fromiter(roots.keys(), dtype=float)
-    return float(keys[np.argmin(np.abs(keys - t))])
-
 
 def _reference(system: DelaySystem, k: int):
     """A function giving the nonzero roots of rightmost_roots(system, k) (computed when called)."""
@@ -1122,11 +1122,39 @@ def _check_points(lines: int, cols: int, count: int) -> list[tuple[int, int]]:
 
 def _run(tasks, executor, workers):
     """The grid lines through ``executor``, or in-process (``workers`` 1), or in a local process
-    pool of ``workers`` (default: the machine's cores), one line per task."""
+    pool of ``workers`` (default: the machine's cores), one line per task, each worker with one
+    BLAS thread (:func:`_one_blas_thread`)."""
     if executor is not None:
         return list(executor.map(_line, tasks))
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     if workers <= 1 or len(tasks) < 4:
         return [_line(t) for t in tasks]
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), initializer=_one_blas_thread) as pool:
         return list(pool.map(_line, tasks, chunksize=1))
+
+
+def _one_blas_thread() -> None:
+    """Limit the OpenBLAS loaded by numpy to one thread in this (worker) process.
+
+    A grid line is serial work on matrices of a few dozen rows; with a process per core, BLAS
+    threads only compete with the other workers (OpenBLAS threads spin while waiting, which on a
+    busy machine costs more than the line itself: the chart benchmark's summed line time halves).
+    The worker is forked after numpy loaded the library, so the environment variable is too late;
+    the library's own setter is called instead, and nothing happens where it cannot be found."""
+    import ctypes
+    try:
+        with open("/proc/self/maps", encoding="utf-8") as fh:
+            paths = {line.split()[-1] for line in fh if "openblas" in line.lower() and "/" in line}
+    except OSError:
+        return
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                     "openblas_set_num_threads64_", "openblas_set_num_threads"):
+            setter = getattr(lib, name, None)
+            if setter is not None:
+                setter(1)
+                break

@@ -70,7 +70,7 @@ class CrossingRefinementError(MarginError):
 
 
 class MarginVerificationError(MarginError):
-    """An independent check (rightmost roots, argument-principle count) contradicts the crossings."""
+    """An independent check (rightmost roots either side of a crossing) contradicts the crossings."""
 
 
 #: Largest relative sigma_min of M(j omega; s) accepted at a refined crossing.
@@ -760,7 +760,7 @@ def delay_margin(loop: ClosedLoop | DelaySystem, *, max_scale: float = 10.0, ver
     nominal = counts[nominal_j] == 0 and not on_crossing
     method = ("imaginary-axis crossings: eigenvalues of B(theta) = A0 + sum A_e exp(-j theta tau_e) swept over "
               f"theta = s omega in [0, {search.theta_max:.4g}]"
-              + (f" (one period 2 pi / h of the commensurate delays)" if search.period is not None
+              + (" (one period 2 pi / h of the commensurate delays)" if search.period is not None
                  and search.period <= search.theta_max * (1 + 1e-12) else "")
               + f", {search.samples} eigenproblems, Brent-refined; directions from dp/ds at j omega")
     checks: tuple[Verification, ...] = ()
