@@ -158,16 +158,65 @@ def _rate(x) -> str:
     return "n/a" if x is None else f"{x:.4g}"
 
 
+def _simulate_baseline(args, sc, protocol, out) -> int:
+    """`simulate --protocol first-order|second-order`: the baseline law on double integrators,
+    with the closed loop's rightmost roots as the prediction (consensus or not, and how fast)."""
+    from delaycons.analysis.spectrum import rightmost_roots
+    from delaycons.simulation import protocol_class, simulate
+    loop = protocol.closed_loop(sc.network)
+    roots = rightmost_roots(loop.system, k=6)
+    abscissa = float(roots.spectral_abscissa)
+    consensus = bool(loop.structure_allows_consensus and abscissa < 0)
+    kwargs = {k: v for k, v in (("mode", args.mode), ("sample_period", args.sample_period)) if v is not None}
+    duration = args.duration if args.duration is not None else sc.simulation.duration
+    if duration in (None, "auto"):
+        longest = float(sc.network.delay.max()) if sc.network.num_edges else 0.0
+        duration = 40.0 if not consensus else float(min(2000.0, 10.0 * np.ceil(
+            (2.0 * longest + 1.2 * np.log(1e4) / -abscissa) / 10.0)))
+        if not args.quiet:
+            print(f"delaycons: duration {duration:g} s (auto, from the closed loop's rate {-abscissa:.3g}/s)",
+                  file=sys.stderr)
+    params = {k: v for k, v in protocol.parameters().items() if k == "beta"}
+    result = simulate(sc, protocol=protocol_class(protocol.kind, **params), duration=float(duration),
+                      progress=not (args.quiet or args.json), **kwargs)
+    qd, q = result.final_velocity, result.q[-1]
+    summary = {"scenario": sc.name, "protocol": protocol.kind, "parameters": dict(protocol.parameters()),
+               "mode": result.settings.mode, "step": result.settings.step, "duration": float(result.t[-1]),
+               "final_velocity": qd.tolist(),
+               "velocity_spread": float((qd.max(axis=0) - qd.min(axis=0)).max()),
+               "position_spread": float((q.max(axis=0) - q.min(axis=0)).max()),
+               "leader_tracking_error": None if result.leader_q is None
+               else float(np.abs(q - result.leader_q[-1][None, :]).max()),
+               "spectral_abscissa": abscissa, "consensus_predicted": consensus,
+               "decay_rate_predicted": -abscissa if consensus else None,
+               "settings": dataclasses.asdict(result.settings), "statistics": dataclasses.asdict(result.statistics)}
+    written = result.save(out, force=args.force, summary=summary) if out is not None else []
+    if args.json:
+        print(dumps(summary))
+    else:
+        print(f"{sc.name}: the {protocol.kind} law on double integrators, {result.settings.mode} mode, "
+              f"step {result.settings.step} s, {result.t[-1]:.6g} s simulated")
+        print(f"closed loop: spectral abscissa {abscissa:.4g} (consensus {'predicted' if consensus else 'NOT predicted'})")
+        print(f"velocity spread max_k (max_i q̇_i,k - min_i q̇_i,k) at t_end = {summary['velocity_spread']:.3e}")
+        print(f"position spread at t_end = {summary['position_spread']:.3e}")
+        for path in written:
+            print(f"wrote {path}")
+    return EXIT_OK
+
+
 def cmd_simulate(args) -> int:
     from delaycons.analysis.spectrum import rightmost_roots
     from delaycons.simulation import simulate
     from delaycons.simulation.results import check_run_folder
 
     from .verify import compare
-    sc = load_scenario(args.file)
+    sc, file_protocol = load_protocol(args.file)
+    protocol = _protocol(args, file_protocol, sc.controller)
     out = None if args.out is None else Path(args.out)
     if out is not None:
         check_run_folder(out, force=args.force)    # refused before the work, and again by save
+    if protocol.kind != "paper":
+        return _simulate_baseline(args, sc, protocol, out)
     check = check_network(sc.network, sc.qdot0)
     if not check.conditions_hold:
         print(f"delaycons: {sc.name}: the graph conditions do not hold "
@@ -428,6 +477,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override simulation.duration (s), or auto: long enough for the predicted rates to decide")
     p.add_argument("--sample-period", type=_positive_float, metavar="S", help="override simulation.sample_period (s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--protocol", choices=("paper", "first-order", "second-order"),
+                   help="override the file's protocol: the paper's scheme or a baseline law (double integrators)")
+    p.add_argument("--beta", type=_positive_float, metavar="B", help="the second-order law's velocity gain")
     p.set_defaults(run=cmd_simulate)
     p = sub.add_parser("study", help="sweeps and Monte-Carlo runs over many networks (local processes or Dask)")
     p.add_argument("file", metavar="STUDY", help="the study file (YAML or JSON)")

@@ -25,14 +25,14 @@ from .channels import (DELAY_PROCESSES, Channel, ChannelSpecError, ConstantDelay
 from .controllers import CONTROLLERS, Remark3, SlotineLi, TrackingController
 from .integrate import SimulationDiverged, SimulationTooLarge, simulate
 from .models import MODELS, AgentModel, DoubleIntegrator, ModelSpecError, Planar2Arm, standard_arms
-from .protocol import PROTOCOLS, PaperProtocol, Protocol
+from .protocol import PROTOCOLS, FirstOrderProtocol, PaperProtocol, Protocol, SecondOrderProtocol, protocol_class
 from .results import LinkStatistics, RunSettings, RunStatistics, SimulationResult
 from .scenario import ControllerSettings, Scenario, SimulationSettings
 from .steppers import STEPPERS
 
 __all__ = ["AgentModel", "CONTROLLERS", "Channel", "ChannelSpecError", "ConstantDelay", "ControllerSettings",
            "DELAY_PROCESSES", "DoubleIntegrator", "LinkChannels", "LinkStatistics", "MODELS", "ModelSpecError",
-           "PROTOCOLS", "PaperProtocol", "Planar2Arm", "Protocol", "Receiver", "Remark3", "RunSettings",
+           "FirstOrderProtocol", "PROTOCOLS", "PaperProtocol", "SecondOrderProtocol", "Planar2Arm", "Protocol", "Receiver", "Remark3", "RunSettings",
            "RunStatistics", "STEPPERS", "Scenario", "SimulationDiverged", "SimulationResult",
            "SimulationSettings", "SimulationTooLarge", "SinusoidDelay", "SlotineLi", "TraceDelay",
-           "TrackingController", "UniformDelay", "simulate", "standard_arms"]
+           "TrackingController", "UniformDelay", "protocol_class", "simulate", "standard_arms"]

@@ -20,7 +20,7 @@ from delaycons.limits import memory_budget
 from .closed_loop import ClosedLoop
 from .links import HISTORIES
 from .packets import link_statistics, make_delay_lines
-from .protocol import PROTOCOLS, Protocol
+from .protocol import BASELINES, PROTOCOLS, Protocol
 from .results import RunSettings, RunStatistics, SimulationResult
 from .scenario import Scenario
 from .steppers import STEPPERS
@@ -234,6 +234,12 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
         protocol = PROTOCOLS[protocol]
     elif not (isinstance(protocol, type) and issubclass(protocol, Protocol)):
         raise TypeError(f"protocol must be a name or a Protocol subclass, got {protocol!r}")
+    if protocol.name in BASELINES:
+        for sc in scenarios:
+            kinds = sorted({m.kind for m in sc.models if m.kind != "double_integrator"})
+            if kinds:
+                raise ValueError(f"scenario {sc.name!r}: the {protocol.name} law drives double integrators; "
+                                 f"its agents include {kinds[0]} (model: {{kind: double_integrator}})")
 
     started = time.perf_counter()
     loop = ClosedLoop(scenarios, protocol=protocol)

@@ -28,7 +28,8 @@ import numpy as np
 from .layout import StateLayout
 from .links import LinkSet
 
-__all__ = ["LinkSum", "PROTOCOLS", "PaperProtocol", "Protocol", "Reference"]
+__all__ = ["BASELINES", "FirstOrderProtocol", "LinkSum", "PROTOCOLS", "PaperProtocol", "Protocol", "Reference",
+           "SecondOrderProtocol", "protocol_class"]
 
 
 @dataclass(frozen=True)
@@ -165,5 +166,97 @@ class PaperProtocol(Protocol):
         return out
 
 
+class SecondOrderProtocol(Protocol):
+    """The classical delayed second-order law, delays on both terms (Yu, Chen & Cao 2010):
+
+        u_i = sum_j a_ij [(q_j - q_i)(t - T_ij) + beta (q̇_j - q̇_i)(t - T_ij)]
+              + a_i0 [(q_L - q_i)(t - T_i0) + beta (q̇_L - q̇_i)(t - T_i0)],
+
+    a_ij = w_ij. It needs the agent's own delayed signals (the receiver's q_i(t - T_ij)). It has
+    no states and hands the tracking controller the reference (q̇_r, q̈_r) = (q̇, u): Remark 3's
+    law τ = q̈_r - k s then applies τ = u exactly, since s = q̇ - q̇_r = 0 (double integrators).
+    ``beta`` is a class attribute; :func:`protocol_class` makes one with another value.
+    """
+
+    name: ClassVar[str] = "second-order"
+    transmits: ClassVar[tuple[str, ...]] = ("q", "qdot")
+    link_sums: ClassVar[tuple[LinkSum, ...]] = (LinkSum("q", "w"), LinkSum("q", "w", "receiver"),
+                                                LinkSum("qdot", "w"), LinkSum("qdot", "w", "receiver"))
+    beta: ClassVar[float] = 1.0
+
+    def initial_states(self, q0, qdot0):
+        return {}
+
+    def leader_signal(self, signal, position, velocity):
+        return {"q": (position, velocity), "qdot": (velocity, np.zeros_like(velocity))}[signal]
+
+    def evaluate(self, x, sums, rates):
+        m = self.m
+        u = sums[:m] - sums[m:2 * m]
+        u += self.beta * (sums[2 * m:3 * m] - sums[3 * m:])
+        return Reference(x[self.layout.qdot], u)
+
+    def local_rates(self):
+        return {}                  # every feedback is delayed: no undelayed self-rate limits the step
+
+    def subset(self, rows):
+        return self
+
+
+class FirstOrderProtocol(Protocol):
+    """The classical delayed first-order law on the agents' velocities (Olfati-Saber & Murray 2004):
+
+        u_i = sum_j a_ij (q̇_j - q̇_i)(t - T_ij) + a_i0 (q̇_L - q̇_i)(t - T_i0),   q̈_i = u_i,
+
+    so x_i = q̇_i obeys exactly x'_i = sum_j a_ij (x_j - x_i)(t - T_ij), the first-order
+    consensus law of single integrators with the delay on both terms (positions integrate x).
+    The reference (q̇_r, q̈_r) = (q̇, u) makes Remark 3's controller apply τ = u.
+    """
+
+    name: ClassVar[str] = "first-order"
+    transmits: ClassVar[tuple[str, ...]] = ("qdot",)
+    link_sums: ClassVar[tuple[LinkSum, ...]] = (LinkSum("qdot", "w"), LinkSum("qdot", "w", "receiver"))
+
+    def initial_states(self, q0, qdot0):
+        return {}
+
+    def leader_signal(self, signal, position, velocity):
+        return {"qdot": (velocity, np.zeros_like(velocity))}[signal]
+
+    def evaluate(self, x, sums, rates):
+        m = self.m
+        return Reference(x[self.layout.qdot], sums[:m] - sums[m:2 * m])
+
+    def local_rates(self):
+        return {}
+
+    def subset(self, rows):
+        return self
+
+
 #: name -> protocol class
-PROTOCOLS = {cls.name: cls for cls in (PaperProtocol,)}
+PROTOCOLS = {cls.name: cls for cls in (PaperProtocol, FirstOrderProtocol, SecondOrderProtocol)}
+
+#: Protocols that drive double integrators directly (the reference is (q̇, u)); the paper's scheme
+#: drives any agent model through its tracking controller.
+BASELINES = ("first-order", "second-order")
+
+
+def protocol_class(kind: str, **parameters) -> type[Protocol]:
+    """The registered protocol ``kind`` with its parameters set (``beta`` of the second-order law).
+
+    Raises ValueError naming an unknown kind or parameter.
+    """
+    if kind not in PROTOCOLS:
+        raise ValueError(f"protocol must be one of {', '.join(PROTOCOLS)}, got {kind!r}")
+    base = PROTOCOLS[kind]
+    allowed = {"second-order": ("beta",)}.get(kind, ())
+    for key, value in parameters.items():
+        if key not in allowed:
+            raise ValueError(f"protocol {kind!r} takes no parameter {key!r}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+            raise ValueError(f"protocol {kind}: {key} must be a finite number > 0, got {value!r}")
+    if not parameters:
+        return base
+    label = ", ".join(f"{k}={v:g}" for k, v in sorted(parameters.items()))
+    return type(f"{base.__name__}({label})", (base,), {k: float(v) for k, v in parameters.items()})
