@@ -13,8 +13,10 @@ from enum import Enum
 
 __all__ = ["PATHS", "RELATIONS", "STATEMENTS", "Claim", "Verdict", "judge"]
 
-#: The paper's statements a claim can belong to.
-STATEMENTS = ("Lemma 1", "Lemma 2", "Theorem 1", "Remark 1", "Remark 3", "Corollary 1", "Corollary 2", "Paper")
+#: The paper's statements a claim can belong to ("Baselines": the classical delayed laws the paper
+#: improves on, checked on the same graph for contrast).
+STATEMENTS = ("Lemma 1", "Lemma 2", "Theorem 1", "Remark 1", "Remark 3", "Corollary 1", "Corollary 2", "Paper",
+              "Baselines")
 #: The independent paths that produce claims.
 PATHS = ("graph", "spectrum", "frequency", "symbolic", "simulation")
 #: measured RELATION tolerance

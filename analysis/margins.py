@@ -56,6 +56,10 @@ __all__ = ["Crossing", "CrossingRefinementError", "CrossingSearch", "DelayMargin
            "imaginary_axis_crossings", "ode_matrix", "scaled", "structural_subspace"]
 
 
+#: Crossing scales closer than this (relative) are one breakpoint.
+MERGE_TOL = 1e-8
+
+
 class MarginError(ArithmeticError):
     """A numerical failure of the margin computation (base class)."""
 
@@ -284,7 +288,9 @@ class CrossingSearch:
         each interval [0, b_1), (b_1, b_2), ..., (b_last, max_scale]."""
         scales, changes = [], []
         for c in self.crossings:
-            if scales and abs(c.scale - scales[-1]) <= 1e-10 * max(1.0, c.scale):
+            # crossings of several roots at one scale (symmetric graphs) are refined separately and
+            # agree only to the refinement's accuracy (~1e-9 relative): one breakpoint
+            if scales and abs(c.scale - scales[-1]) <= MERGE_TOL * max(1.0, c.scale):
                 changes[-1] += c.count_change
             else:
                 scales.append(c.scale)

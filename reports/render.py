@@ -22,7 +22,7 @@ import sympy as sp
 
 from delaycons.analysis.claims import STATEMENTS, Verdict
 
-from . import real_links
+from . import real_links, robustness
 from .figures import FIGURES, draw_figures, encode
 from .maths import Formula, formula, readable
 from .verify import Verification
@@ -228,7 +228,8 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
 
     def fig(name):
         png, _ = figures[name]
-        out.append(_Fig(f"{FIGURE_DIR}/{slug}-{name}.png", png, FIGURES[name][1], f"{v.name}: {name}"))
+        caption = FIGURES[name][1] if name in FIGURES else robustness.CAPTIONS[name]
+        out.append(_Fig(f"{FIGURE_DIR}/{slug}-{name}.png", png, caption, f"{v.name}: {name}"))
 
     out.append(_H(3, "Network"))
     fig("network")
@@ -315,6 +316,21 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
     header = ("quantity", "predicted", *(f"{run.label} run ({run.scenario.simulation.mode})" for run in v.runs),
               "note")
     out.append(_Table(header, tuple(tuple(r) + ("",) * (len(header) - len(r)) for r in rows)))
+
+    if v.robustness is not None:
+        rb = v.robustness
+        out.append(_H(3, "Delay robustness"))
+        out.append(_P("The paper's scheme against the classical delayed consensus laws on this graph (double "
+                      "integrators, a_ij = w_ij, delays on both terms). The margin is a delay scale s*: with every "
+                      "delay multiplied by s the closed loop keeps consensus for s in [0, s*). Delay independence "
+                      "is claimed only with a proof (the Gershgorin certificates of the closed loop's blocks)."))
+        out.append(_Table(("protocol", "delay-independent", "margin s*", "margin (s, equal delays)",
+                           "crossing frequency (rad/s)", "stable scale intervals", "consensus at the file's delays"),
+                          tuple(robustness.margin_rows(rb))))
+        if "robustness-chart" in figures:
+            fig("robustness-chart")
+        if "robustness-crosscheck" in figures:
+            fig("robustness-crosscheck")
 
     if v.real_links is not None:
         out += real_links.section_blocks(
@@ -566,6 +582,8 @@ def render_report(verifications, directory, *, generated: str) -> list[Path]:
         drawn = dict(draw_figures(v))
         if v.real_links is not None:
             drawn.update(real_links.draw_figures(v.real_links))
+        if v.robustness is not None:
+            drawn.update(robustness.draw_figures(v.robustness))
         for name, fig in drawn.items():
             png, svg = encode(fig)
             for ext, data in (("png", png), ("svg", svg)):

@@ -41,6 +41,7 @@ from delaycons.simulation import (MODELS, DoubleIntegrator, Scenario, Simulation
                                   SimulationSettings, simulate)
 
 from . import real_links
+from . import robustness as robustness_mod
 from .judge import RELATIVE_LEVEL, Convergence, judge_convergence, numerical_floor
 
 __all__ = ["Comparison", "DEFAULT_EXPECTATIONS", "Expectations", "FrequencyData", "ObserverSweep", "Run",
@@ -184,6 +185,7 @@ class Verification:
     checks: tuple[Claim, ...]
     notes: tuple[str, ...]
     real_links: real_links.RealLinksStudy | None = None
+    robustness: "robustness_mod.Robustness | None" = None
 
     @property
     def name(self) -> str:
@@ -662,7 +664,8 @@ def _frequency_data(net, leader: bool) -> FrequencyData:
 
 
 def verify(scenario: Scenario, *, header: str = "", expectations: Expectations | None = None,
-           k: int = 10, progress: bool = False, duration: float | str | None = None) -> Verification:
+           k: int = 10, progress: bool = False, duration: float | str | None = None,
+           robustness_section: bool = True) -> Verification:
     """Run the analysis, the simulation and the Remark 3 run once; judge every claim.
 
     Parameters
@@ -681,6 +684,9 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
         Step lines and tqdm bars on stderr.
     duration : float or "auto", optional
         Overrides the scenario's duration (:func:`resolve_duration`).
+    robustness_section : bool
+        Also compute the "Delay robustness" section (:mod:`reports.robustness`: the baseline
+        laws' margins, a chart and the time-domain cross-check of the second-order margin).
 
     A run that diverges is not an exception here: its claims FAIL with the divergence message.
     Analysis failures (e.g. ``SpectrumIncompleteError``) propagate: a report is not written
@@ -826,7 +832,13 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
     notes.extend(summary.notes)
     if links_study is not None:
         checks.extend(links_study.claims)
+    robust = None
+    if robustness_section and summary.check.conditions_hold:
+        _say(progress, f"{name}: delay robustness (margins of the paper's scheme and the baseline laws)")
+        robust = robustness_mod.robustness(scenario)
+        checks.extend(robust.claims)
+        notes.extend(robust.notes)
     return Verification(scenario=scenario, header=header, analysis=summary, symbolic=MappingProxyType(sym),
                         observer_sweep=sweep, frequency=freq, duration=t_run, duration_reason=why,
                         runs=tuple(runs), predicted_velocity=expected, expectations=ex, checks=tuple(checks),
-                        notes=tuple(notes), real_links=links_study)
+                        notes=tuple(notes), real_links=links_study, robustness=robust)

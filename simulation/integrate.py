@@ -240,6 +240,10 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
             if kinds:
                 raise ValueError(f"scenario {sc.name!r}: the {protocol.name} law drives double integrators; "
                                  f"its agents include {kinds[0]} (model: {{kind: double_integrator}})")
+            if sc.network.leader is not None:
+                raise ValueError(f"scenario {sc.name!r}: the {protocol.name} law with a leader is not simulated "
+                                 "(it needs each agent's own signal delayed over its leader link); its margin and "
+                                 "chart are computed (delaycons margin, chart)")
 
     started = time.perf_counter()
     loop = ClosedLoop(scenarios, protocol=protocol)
