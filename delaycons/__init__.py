@@ -25,8 +25,20 @@ The main entry points are available from here and are imported on first use, so 
 from __future__ import annotations
 
 import importlib
+import os
 
 __version__ = "0.2.0"
+
+# In a source checkout the subpackages sit beside this folder, at the repository's top level (the
+# product's layout); an installed wheel holds them inside it. When Python finds this folder first
+# (``python -m delaycons`` run from the checkout, which puts the working directory first on the
+# path), look for ``delaycons.analysis`` and the others in the checkout, so that the checkout's
+# code runs whole instead of failing half-way between the two copies.
+_checkout = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if not os.path.isdir(os.path.join(os.path.dirname(os.path.abspath(__file__)), "analysis")) and all(
+        os.path.isfile(os.path.join(_checkout, sub, "__init__.py")) for sub in ("analysis", "simulation", "reports")):
+    __path__.append(_checkout)
+del _checkout
 
 #: name -> module that defines it (imported lazily by ``__getattr__``)
 _ENTRY_POINTS = {

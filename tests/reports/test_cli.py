@@ -150,7 +150,7 @@ def test_console_script_json_is_the_only_stdout():
 
 
 def test_module_entry_point_bad_file():
-    proc = subprocess.run([sys.executable, "-m", "reports.cli", "check", "/no/such.yaml"], capture_output=True,
+    proc = subprocess.run([sys.executable, "-m", "delaycons.reports.cli", "check", "/no/such.yaml"], capture_output=True,
                           text=True, check=False)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr and "no such file" in proc.stderr
 

@@ -44,7 +44,8 @@ simulation: {duration: 30.0, sample_period: 0.01, mode: sampled}
 
 GENERATED = "Generated for the test."
 FIGURE_NAMES = ("network", "spectrum", "bode", "sweeps", "positions_first", "velocities_first", "all_coordinates",
-                "observer", "torques", "disagreement", "convergence", "velocity_comparison", "remark3")
+                "observer", "torques", "disagreement", "convergence", "velocity_comparison", "remark3",
+                "robustness-chart", "robustness-crosscheck")
 
 
 class _Page(HTMLParser):
@@ -116,6 +117,13 @@ def test_report_builds_and_every_check_passes(built):
             assert (out / "figures" / f"small-{fig}.{ext}").stat().st_size > 1000
         assert f"figures/small-{fig}.png" in md
     assert (out / "figures" / "small-formulas.tex").read_text().count("\\[") >= 4
+    # delay robustness: the three protocols' margins, the paper's scheme delay-independent, and the
+    # second-order margin checked in time either side
+    section = md[md.index("### Delay robustness"):md.index("### Notes")]
+    for row in ("| paper | yes |", "| first-order | no |", "| second-order (beta = 1) | no |"):
+        assert row in section, section[:2000]
+    baselines = [c for c in sc["checks"] if c["statement"] == "Baselines"]
+    assert len(baselines) == 2 and all(c["verdict"] == "PASS" for c in baselines)
 
 
 def test_html_parses_and_carries_its_images(built):
@@ -254,13 +262,13 @@ def test_page_shows_its_figures_and_checks_in_chromium(built, tmp_path):
     assert total >= 4 and f'data-math-rendered="{total}"' in page
     assert 'data-raw-latex-visible="false"' in page
     assert '<td class="PASS">PASS</td>' in page and "<table class=\"checks\">" in page
-    # and what it paints is not blank: the first screen shows the checks table in colour
+    # and what it paints is not blank: the first 4000 px show the checks table and the network figure in colour
     shot = tmp_path / "shot.png"
-    res = _chromium(tmp_path, "--window-size=1200,2400", f"--screenshot={shot}", url)
+    res = _chromium(tmp_path, "--window-size=1200,4000", f"--screenshot={shot}", url)
     assert res.returncode == 0 and shot.is_file(), res.stderr[-2000:]
     import matplotlib.image as mpimg
     rgb = mpimg.imread(shot)[..., :3]
-    assert rgb.shape[0] == 2400 and rgb.shape[1] == 1200
+    assert rgb.shape[0] == 4000 and rgb.shape[1] == 1200
     # pale green of PASS cells (#d9f2d9) is present, and the page is not one flat colour
     def count(hex_colour):
         target = np.array([int(hex_colour[i:i + 2], 16) for i in (1, 3, 5)]) / 255

@@ -28,7 +28,9 @@ def _bound(net):
 
 
 def test_registry_and_declarations():
-    assert PROTOCOLS == {"paper": PaperProtocol}
+    assert PROTOCOLS == {"paper": PaperProtocol, "first-order": FirstOrderProtocol,
+                         "second-order": SecondOrderProtocol}
+    assert all(PROTOCOLS[name].name == name for name in PROTOCOLS)
     assert PaperProtocol.transmits == ("q", "qdot", "v") and PaperProtocol.states == ("v",)
     assert PaperProtocol.link_sums == (LinkSum("q", "w"), LinkSum("qdot", "w"), LinkSum("v", "b"))
 
