@@ -1,5 +1,6 @@
 """Speed of simulation.simulate: the paper scenario (40 s) and 1,000 arms on a sparse digraph,
-against a straightforward per-agent Python loop of the same sampled scheme.
+against a straightforward per-agent Python loop of the same sampled scheme; then the same runs
+on packet links (per-sample delays and losses, simulation.packets).
 
 Run: python benchmarks/bench_simulate.py
 """
@@ -9,17 +10,12 @@ import time
 
 import numpy as np
 
+from delaycons.analysis.graph import check_network
 from delaycons.analysis.network import Network
 from delaycons.reports.load import builtin_path, load_scenario
-from delaycons.simulation.arm import minimal_parameters
-from delaycons.simulation.scenario import AgentModel, Scenario, SimulationSettings
-from delaycons.simulation.integrate import simulate
-
-
-def standard_arm(f: float) -> AgentModel:
-    """Slotine & Li's textbook arm with masses and inertias scaled by f (heavy enough for 5 ms ZOH)."""
-    return AgentModel("planar2", minimal_parameters(m1=f, m2=2.0 * f, l1=1.0, lc1=0.5, lc2=0.6,
-                                                    I1=0.12 * f, I2=0.25 * f, delta=np.pi / 6))
+from delaycons.reports.verify import compare
+from delaycons.simulation import Scenario, SimulationSettings, simulate, standard_arms
+from delaycons.simulation.channels import Channel, LinkChannels, UniformDelay
 
 
 def random_network(n: int, extra: int, rng: np.random.Generator, h: float) -> Network:
@@ -102,8 +98,9 @@ def main():
     paper = load_scenario(builtin_path("paper-leaderless"))  # the shipped scenario, as is
     t_paper, r = timed(lambda: simulate(paper))
     steps = int(round(40.0 / 0.005))
+    error = compare(r, paper, check_network(paper.network, paper.qdot0)).velocity_error
     print(f"paper scenario (6 arms, 8 links), 40 s at 5 ms sampled: {t_paper:.3f} s "
-          f"({1e6 * t_paper / steps:.1f} us/step); velocity error {r.velocity_error:.2e}")
+          f"({1e6 * t_paper / steps:.1f} us/step); velocity error {error:.2e}")
     short = 400
     t_loop, q_loop = timed(lambda: loop_reference(paper, short), repeat=1)
     r_short = simulate(paper, duration=short * 0.005)
@@ -119,16 +116,28 @@ def main():
     rng = np.random.default_rng(0)
     n, h = 1000, 0.005
     net = random_network(n, 4, rng, h)
-    big = Scenario(network=net, models=tuple(standard_arm(f) for f in rng.uniform(1.5, 2.5, n)),
+    big = Scenario(network=net, models=standard_arms(rng.uniform(1.5, 2.5, n)),
                    q0=rng.uniform(-1, 1, (n, 2)), qdot0=rng.uniform(-1, 1, (n, 2)),
                    simulation=SimulationSettings(duration=10.0, sample_period=h), name="random-1000")
-    t_big, rb = timed(lambda: simulate(big, record_every=100), repeat=1)
+    t_big, _ = timed(lambda: simulate(big, record_every=100), repeat=1)
     print(f"1,000 arms, {net.num_edges} links ({net.num_edges / n:.1f} in-links each), 10 s at 5 ms: "
           f"{t_big:.2f} s ({1e3 * t_big / 2000:.2f} ms/step)")
     short = 20
     t_loop_b, _ = timed(lambda: loop_reference(big, short), repeat=1)
     print(f"  per-agent Python loop: {t_loop_b * 2000 / short:.0f} s scaled to 10 s "
           f"(ratio {t_loop_b * 2000 / short / t_big:.0f}x)")
+
+    # packet links: the built-in real-links scenario, and the 1,000 arms with every link drawing
+    # U(T/2, 3T/2) per sample and losing 10% of its samples (latest-sample receivers)
+    real = load_scenario(builtin_path("real-links"))
+    t_real, _ = timed(lambda: simulate(real))
+    print(f"real-links (6 arms, 8 packet links), 40 s at 5 ms: {t_real:.3f} s ({1e6 * t_real / steps:.1f} us/step, "
+          f"{t_real / t_paper:.2f}x the paper's links)")
+    lossy = big.with_channels(LinkChannels(edges=tuple(
+        Channel(UniformDelay(0.5 * d, 1.5 * d), loss=0.1, where=f"edges[{k}]") for k, d in enumerate(net.delay))))
+    t_lossy, _ = timed(lambda: simulate(lossy, record_every=100), repeat=1)
+    print(f"1,000 arms on {net.num_edges} packet links, 10 s at 5 ms: {t_lossy:.2f} s "
+          f"({1e3 * t_lossy / 2000:.2f} ms/step, {t_lossy / t_big:.2f}x the constant links)")
 
 
 if __name__ == "__main__":

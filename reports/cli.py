@@ -14,14 +14,16 @@ from pathlib import Path
 
 import numpy as np
 
+from delaycons import __version__
 from delaycons.analysis.graph import GraphCheck, check_network
 from delaycons.analysis.network import NetworkError
+from delaycons.files import OutputFolderError
 from delaycons.simulation.scenario import MODES
 
-from delaycons import __version__
-
+from .documents import DocumentError
 from .jsonout import dumps, plain
-from .load import BUILTIN_SCENARIOS, ScenarioError, builtin_path, load_scenario
+from . import real_links
+from .load import BUILTIN_SCENARIOS, ScenarioError, builtin_path, load_protocol, load_scenario
 
 __all__ = ["main"]
 
@@ -45,7 +47,9 @@ def check_json(result: GraphCheck) -> dict:
 
 
 def _fmt_vec(x) -> str:
-    return "[" + ", ".join(f"{v:.4f}" for v in np.asarray(x, dtype=float)) + "]"
+    if x is None:
+        return "none"
+    return "[" + ", ".join(f"{v:.4f}" for v in np.asarray(x, dtype=float).ravel()) + "]"
 
 
 def check_text(result: GraphCheck) -> str:
@@ -78,10 +82,20 @@ def check_text(result: GraphCheck) -> str:
     return "\n".join(lines)
 
 
+def _warn_links(sc, step=None) -> None:
+    """The links' warnings on stderr, one line each."""
+    for text in real_links.link_warnings(sc, step):
+        print(f"delaycons: warning: {text}", file=sys.stderr)
+
+
 def cmd_check(args) -> int:
     sc = load_scenario(args.file)
     result = check_network(sc.network, sc.qdot0 if sc.has_initial_qdot else None)
-    print(dumps(check_json(result)) if args.json else check_text(result))
+    _warn_links(sc, sc.simulation.sample_period)
+    if args.json:
+        print(dumps({**check_json(result), **real_links.check_entries(sc)}))
+    else:
+        print("\n".join([check_text(result)] + real_links.check_lines(sc)))
     return EXIT_OK if result.conditions_hold else EXIT_FAIL
 
 
@@ -111,66 +125,98 @@ def cmd_analyze(args) -> int:
     from delaycons.analysis.summary import analyze_network
     sc = load_scenario(args.file)
     summary = analyze_network(sc.network, sc.qdot0 if sc.has_initial_qdot else None, k=args.roots)
-    print(dumps(analyze_json(summary)) if args.json else analyze_text(summary))
+    _warn_links(sc, sc.simulation.sample_period)
+    if args.json:
+        print(dumps({**analyze_json(summary), **real_links.check_entries(sc)}))
+    else:
+        print("\n".join([analyze_text(summary)] + real_links.check_lines(sc)))
     return EXIT_OK if summary.all_pass else EXIT_FAIL
 
 
 # ---------------------------------------------------------------------- simulate
-def simulate_json(result, check: GraphCheck) -> dict:
-    """The JSON object of `delaycons simulate --json` (keys listed in issue 4)."""
-    return {
-        "scenario": check.network.name,
-        "mode": result.mode, "step": result.step, "duration": float(result.t[-1]),
-        "interpolation": result.interpolation, "history": result.history,
-        "final_velocity": plain(result.final_velocity),
-        "vbar_predicted": _vec(result.vbar_predicted),
-        "velocity_error": result.velocity_error,
-        "position_spread": result.position_spread,
-        "leader_tracking_error": result.leader_tracking_error,
-        "decay_rate_simulated": result.decay_rate_simulated,
-        "decay_rate_predicted": result.decay_rate_predicted,
-        "conditions_hold": check.conditions_hold,
-    }
+def simulate_json(result, check: GraphCheck, comparison) -> dict:
+    """The JSON object of `delaycons simulate --json`: the run's settings and statistics, and the
+    comparison with the predictions (``reports.verify.compare``)."""
+    st = result.settings
+    out = {"scenario": check.network.name, "mode": st.mode, "step": st.step, "duration": float(result.t[-1]),
+           "interpolation": st.interpolation, "history": st.history}
+    out.update(comparison.as_json())
+    out["conditions_hold"] = check.conditions_hold
+    out["settings"] = dataclasses.asdict(st)
+    out["statistics"] = dataclasses.asdict(result.statistics)
+    return out
 
 
-def _write_trajectories(result, out: Path) -> list[Path]:
-    """Write trajectories.npz, trajectories.csv and summary.json atomically into ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
-    n, m = result.q.shape[1], result.q.shape[2]
-    arrays = {"t": result.t, "q": result.q, "qdot": result.qdot, "v": result.v, "tau": result.tau}
-    if result.ahat is not None:
-        arrays["ahat"] = result.ahat
-    header = ["t"] + [f"{name}_{i + 1}_{k + 1}" for name in ("q", "qdot", "v", "tau")
-                      for i in range(n) for k in range(m)]
-    table = np.column_stack([result.t] + [arrays[name].reshape(len(result.t), -1)
-                                          for name in ("q", "qdot", "v", "tau")])
-    written = []
+class _RatesOnly:
+    """What :func:`reports.verify.resolve_duration` reads of an analysis: the rightmost roots."""
 
-    def atomic(name, writer):
-        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.")
-        os.close(fd)
-        try:
-            writer(tmp)
-            os.replace(tmp, out / name)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        written.append(out / name)
+    def __init__(self, roots):
+        self.roots = roots
 
-    def npz(tmp):
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
 
-    atomic("trajectories.npz", npz)
-    atomic("trajectories.csv", lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header),
-                                                       comments="", fmt="%.10g"))
-    return written
+def _rate(x) -> str:
+    return "n/a" if x is None else f"{x:.4g}"
+
+
+def _simulate_baseline(args, sc, protocol, out) -> int:
+    """`simulate --protocol first-order|second-order`: the baseline law on double integrators,
+    with the closed loop's rightmost roots as the prediction (consensus or not, and how fast)."""
+    from delaycons.analysis.spectrum import rightmost_roots
+    from delaycons.simulation import protocol_class, simulate
+    loop = protocol.closed_loop(sc.network)
+    roots = rightmost_roots(loop.system, k=6)
+    abscissa = float(roots.spectral_abscissa)
+    consensus = bool(loop.structure_allows_consensus and abscissa < 0)
+    kwargs = {k: v for k, v in (("mode", args.mode), ("sample_period", args.sample_period)) if v is not None}
+    duration = args.duration if args.duration is not None else sc.simulation.duration
+    if duration in (None, "auto"):
+        longest = float(sc.network.delay.max()) if sc.network.num_edges else 0.0
+        duration = 40.0 if not consensus else float(min(2000.0, 10.0 * np.ceil(
+            (2.0 * longest + 1.2 * np.log(1e4) / -abscissa) / 10.0)))
+        if not args.quiet:
+            print(f"delaycons: duration {duration:g} s (auto, from the closed loop's rate {-abscissa:.3g}/s)",
+                  file=sys.stderr)
+    params = {k: v for k, v in protocol.parameters().items() if k == "beta"}
+    result = simulate(sc, protocol=protocol_class(protocol.kind, **params), duration=float(duration),
+                      progress=not (args.quiet or args.json), **kwargs)
+    qd, q = result.final_velocity, result.q[-1]
+    summary = {"scenario": sc.name, "protocol": protocol.kind, "parameters": dict(protocol.parameters()),
+               "mode": result.settings.mode, "step": result.settings.step, "duration": float(result.t[-1]),
+               "final_velocity": qd.tolist(),
+               "velocity_spread": float((qd.max(axis=0) - qd.min(axis=0)).max()),
+               "position_spread": float((q.max(axis=0) - q.min(axis=0)).max()),
+               "leader_tracking_error": None if result.leader_q is None
+               else float(np.abs(q - result.leader_q[-1][None, :]).max()),
+               "spectral_abscissa": abscissa, "consensus_predicted": consensus,
+               "decay_rate_predicted": -abscissa if consensus else None,
+               "settings": dataclasses.asdict(result.settings), "statistics": dataclasses.asdict(result.statistics)}
+    written = result.save(out, force=args.force, summary=summary) if out is not None else []
+    if args.json:
+        print(dumps(summary))
+    else:
+        print(f"{sc.name}: the {protocol.kind} law on double integrators, {result.settings.mode} mode, "
+              f"step {result.settings.step} s, {result.t[-1]:.6g} s simulated")
+        print(f"closed loop: spectral abscissa {abscissa:.4g} (consensus {'predicted' if consensus else 'NOT predicted'})")
+        print(f"velocity spread max_k (max_i q̇_i,k - min_i q̇_i,k) at t_end = {summary['velocity_spread']:.3e}")
+        print(f"position spread at t_end = {summary['position_spread']:.3e}")
+        for path in written:
+            print(f"wrote {path}")
+    return EXIT_OK
 
 
 def cmd_simulate(args) -> int:
     from delaycons.analysis.spectrum import rightmost_roots
-    from delaycons.simulation.integrate import simulate
-    sc = load_scenario(args.file)
+    from delaycons.simulation import simulate
+    from delaycons.simulation.results import check_run_folder
+
+    from .verify import compare
+    sc, file_protocol = load_protocol(args.file)
+    protocol = _protocol(args, file_protocol, sc.controller)
+    out = None if args.out is None else Path(args.out)
+    if out is not None:
+        check_run_folder(out, force=args.force)    # refused before the work, and again by save
+    if protocol.kind != "paper":
+        return _simulate_baseline(args, sc, protocol, out)
     check = check_network(sc.network, sc.qdot0)
     if not check.conditions_hold:
         print(f"delaycons: {sc.name}: the graph conditions do not hold "
@@ -183,31 +229,145 @@ def cmd_simulate(args) -> int:
         kwargs["duration"] = args.duration
     if args.sample_period is not None:
         kwargs["sample_period"] = args.sample_period
-    result = simulate(sc, progress=not args.quiet, **kwargs)
-    leader = sc.network.leader is not None
-    predicted = None
+    roots, warning = None, ""
+    step = kwargs.get("sample_period", sc.simulation.sample_period)
+    shortest = float(sc.network.delay.min()) if sc.network.num_edges else np.inf
+    if kwargs.get("mode", sc.simulation.mode) == "sampled" and step > shortest:
+        print(f"delaycons: warning: the sample period {step:g} s exceeds the shortest delay {shortest:g} s: "
+              "the links are read from samples up to a period older than the delay, and the compensated "
+              "reference (eq. 6) no longer matches them", file=sys.stderr)
     if check.conditions_hold:
-        rates = [rightmost_roots(sc.network, which=w, leader=leader, k=4).spectral_abscissa for w in ("w", "b")]
-        predicted = max(rates)
-    result = dataclasses.replace(result, decay_rate_predicted=predicted)
+        try:
+            leader = sc.network.leader is not None
+            roots = {w: rightmost_roots(sc.network, which=w, leader=leader, k=4) for w in ("w", "b")}
+        except ArithmeticError as exc:   # an optional prediction must not sink the run
+            warning = f"no decay rate predicted ({type(exc).__name__}: {exc})"
+    if kwargs.get("duration", sc.simulation.duration) in (None, "auto"):
+        from .verify import resolve_duration
+        if roots is None:
+            kwargs["duration"] = 40.0
+            reason = "auto: no decay rate is predicted, so 40 s"
+        else:
+            kwargs["duration"], reason = resolve_duration(sc, _RatesOnly(roots), override="auto")
+        if not args.quiet:
+            print(f"delaycons: duration {kwargs['duration']:g} s ({reason})", file=sys.stderr)
+    result = simulate(sc, progress=not (args.quiet or args.json), **kwargs)
+    ran = dataclasses.replace(sc, simulation=dataclasses.replace(
+        sc.simulation, mode=args.mode or sc.simulation.mode, duration=float(result.t[-1])))
+    comparison = compare(result, ran, check, roots)
+    summary = simulate_json(result, check, comparison)
+    summary.update(real_links.run_entries(result, ran, check))
+    _warn_links(ran, real_links.sample_step(result))
+    if warning:
+        summary["warnings"] = [warning]
+        print(f"delaycons: warning: {warning}", file=sys.stderr)
     written = []
-    if args.out is not None:
-        written = _write_trajectories(result, Path(args.out))
-        summary = simulate_json(result, check)
-        (Path(args.out) / "summary.json").write_text(dumps(summary) + "\n")
-        written.append(Path(args.out) / "summary.json")
+    if out is not None:
+        written = result.save(out, force=args.force, summary=summary)
     if args.json:
-        print(dumps(simulate_json(result, check)))
+        print(dumps(summary))
     else:
-        print(f"{sc.name}: {result.mode} mode, step {result.step} s, {result.t[-1]:.6g} s simulated")
-        print(f"predicted consensus velocity: {_fmt_vec(result.vbar_predicted)}")
+        st = result.settings
+        print(f"{sc.name}: {st.mode} mode, step {st.step} s, {result.t[-1]:.6g} s simulated")
+        print("predicted consensus velocity: " + (comparison.velocity_reference if comparison.vbar_predicted is None
+                                                  else _fmt_vec(comparison.vbar_predicted)))
         print(f"final velocities:\n{np.array2string(result.final_velocity, precision=5)}")
-        print(f"velocity error max|qdot_i(t_end) - vbar| = {result.velocity_error:.3e}")
-        print(f"position spread max|q_i - q_j| at t_end = {result.position_spread:.3e}")
-        if result.leader_tracking_error is not None:
-            print(f"leader tracking error max|q_i - q_L| at t_end = {result.leader_tracking_error:.3e}")
-        print(f"decay rate: simulated {result.decay_rate_simulated:.4g} /s, predicted (spectral abscissa) "
-              f"{'n/a' if predicted is None else f'{predicted:.4g}'} /s")
+        if comparison.velocity_error is not None:
+            print(f"velocity error max|qdot_i(t_end) - vbar| = {comparison.velocity_error:.3e}")
+        print(f"position spread max|q_i - q_j| at t_end = {comparison.position_spread:.3e}")
+        if comparison.leader_tracking_error is not None:
+            print(f"leader tracking error max|q_i - q_L| at t_end = {comparison.leader_tracking_error:.3e}")
+        print(f"decay rate: simulated {_rate(comparison.decay_rate_simulated)} /s, predicted (slowest linear mode) "
+              f"{_rate(comparison.decay_rate_predicted)} /s")
+        if comparison.decay_note:
+            print(f"note: {comparison.decay_note}")
+        for line in real_links.run_lines(result, ran, check):
+            print(line)
+        for path in written:
+            print(f"wrote {path}")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------- margin, chart
+def _protocol(args, file_protocol, controller):
+    """The file's protocol, with --protocol KIND and --beta B applied (validated)."""
+    from delaycons.analysis.protocols import make_protocol
+    kind = args.protocol or file_protocol.kind
+    params = {}
+    if kind == file_protocol.kind:
+        params = dict(file_protocol.parameters())
+    elif kind == "paper":
+        params = {"k": controller.k}
+    if args.beta is not None:
+        if kind != "second-order":
+            raise ScenarioError(f"--beta applies to the second-order protocol, not to {kind}")
+        params["beta"] = args.beta
+    return make_protocol(kind, **params)
+
+
+def margin_json(result, scenario) -> dict:
+    """The JSON object of `delaycons margin --json`: :meth:`DelayMargin.to_dict` and the scenario."""
+    return {"scenario": scenario.name, **result.to_dict()}
+
+
+def _fmt_intervals(intervals) -> str:
+    return ", ".join(f"[{lo:.6g}, {hi:.6g})" for lo, hi in intervals) or "none"
+
+
+def margin_text(result, scenario, protocol) -> str:
+    ok = lambda b: "yes" if b else "NO"  # noqa: E731
+    lines = [f"{scenario.name}: {protocol.title} ({protocol.reference})"]
+    lines.append(f"delay-independent: {ok(result.delay_independent)}"
+                 + (f" - {result.proof}" if result.delay_independent else ""))
+    lines.append(f"consensus without delays (s = 0): {ok(result.stable_at_zero)}")
+    if result.delay_scale_margin is not None:
+        line = f"delay-scale margin s* = {result.delay_scale_margin:.10g} (every delay multiplied by s*)"
+        if result.margin_seconds is not None:
+            line += f"; margin {result.margin_seconds:.10g} s (every delay equal)"
+        lines.append(line)
+        lines.append(f"crossing frequency at s*: {result.crossing_frequency:.10g} rad/s")
+    elif result.margin_beyond:
+        lines.append(f"no loss of consensus for delay scales up to {result.max_scale:g} (no proof beyond)")
+    lines.append(f"stable intervals of the delay scale (up to {result.max_scale:g}): {_fmt_intervals(result.stable_intervals)}")
+    lines.append(f"consensus at the file's delays (s = 1): {ok(result.consensus_at_nominal)}")
+    lines.append(f"method: {result.method}")
+    return "\n".join(lines)
+
+
+def cmd_margin(args) -> int:
+    from delaycons.analysis.margins import delay_margin
+    sc, file_protocol = load_protocol(args.file)
+    protocol = _protocol(args, file_protocol, sc.controller)
+    loop = protocol.closed_loop(sc.network)
+    result = delay_margin(loop, max_scale=args.max_scale, verify=not args.no_verify)
+    print(dumps(margin_json(result, sc)) if args.json else margin_text(result, sc, protocol))
+    return EXIT_OK if result.consensus_at_nominal else EXIT_FAIL
+
+
+def cmd_chart(args) -> int:
+    from delaycons.analysis.charts import Axis, stability_chart
+    from .chart_figures import chart_folder, write_chart
+    sc, file_protocol = load_protocol(args.file)
+    protocol = _protocol(args, file_protocol, sc.controller)
+    x, y = Axis.parse(args.x), Axis.parse(args.y)
+    folder = chart_folder(args.out)               # refused before any work
+    chart = stability_chart(sc.network, protocol, x, y, checks=args.checks, workers=args.workers)
+    written = write_chart(chart, args.out, folder=folder)
+    if args.json:
+        print(dumps({"scenario": sc.name, "protocol": protocol.kind, "out": str(args.out),
+                     "files": [str(p) for p in written], "seconds": chart.seconds,
+                     "delay_independent": chart.delay_independent,
+                     "stable_points": int(chart.stable.sum()), "points": int(chart.stable.size),
+                     "checks": [{"x": float(chart.x.values[c.col]), "y": float(chart.y.values[c.row]),
+                                 "relative_error": c.error, "passed": c.passed} for c in chart.checks],
+                     "operating_margin": None if chart.operating_margin is None
+                     else chart.operating_margin.delay_scale_margin}))
+    else:
+        print(f"{sc.name}: {protocol.title}; chart over {x} x {y} in {chart.seconds:.1f} s "
+              f"({int(chart.stable.sum())} of {chart.stable.size} points keep consensus)")
+        for c in chart.checks:
+            print(f"  checked against {c.method} at ({chart.x.values[c.col]:.4g}, {chart.y.values[c.row]:.4g}): "
+                  f"relative error {c.error:.1e}")
         for path in written:
             print(f"wrote {path}")
     return EXIT_OK
@@ -216,7 +376,7 @@ def cmd_simulate(args) -> int:
 # ---------------------------------------------------------------------- report, scenarios
 def cmd_report(args) -> int:
     from .report import run_report
-    return run_report(args.files, Path(args.out), progress=True)
+    return run_report(args.files, Path(args.out), progress=not args.quiet, duration=args.duration)
 
 
 def cmd_scenarios(args) -> int:
@@ -233,11 +393,64 @@ def cmd_scenarios(args) -> int:
         sys.stdout.write(text)
         return EXIT_OK
     dest = Path(args.out)
-    if dest.exists() and not args.force:
-        raise ScenarioError(f"{dest} exists; pass --force to replace it")
-    dest.write_text(text, encoding="utf-8")
+    _write_text_file(dest, text, force=args.force)
     print(f"wrote {dest}")
     return EXIT_OK
+
+
+# ---------------------------------------------------------------------- study
+def study_text(run) -> str:
+    """A few lines on the finished study: tasks, failures, where the tables are."""
+    data = run.to_dict()
+    lines = [f"{data['study']}: {data['tasks']} tasks, {data['failed']} failed "
+             f"({data['computed_this_run']} computed now, {data['resumed']} from an earlier run) "
+             f"in {data['wall_time']:.1f} s on {data['engine'].get('engine', '?')} "
+             f"with {data['engine'].get('workers', '?')} workers"]
+    for item in data["errors"]["first"][:3]:
+        lines.append(f"task {item['task']}: {item['error']}")
+    for q, st in list(data["quantities"].items())[:8]:
+        lines.append(f"{q:<24} median {st['median']:.4g}  [{st['q25']:.4g}, {st['q75']:.4g}]  ({st['count']} tasks)")
+    lines.extend(f"wrote {p}" for p in run.files)
+    return "\n".join(lines)
+
+
+def cmd_study(args) -> int:
+    from .study import EngineError, StudyError, open_executor, read_study, run_study
+    if args.scheduler and args.workers:
+        raise StudyError("--workers sizes the local process pool; a Dask cluster (--scheduler) has its own workers")
+    spec = read_study(args.file)
+    engine = ("dask", {"scheduler": args.scheduler}) if args.scheduler else ("local", {"workers": args.workers})
+    try:
+        with open_executor(engine[0], **engine[1]) as (executor, description):
+            run = run_study(spec, Path(args.out), executor=executor, engine=description, progress=not args.quiet)
+    except EngineError as exc:
+        raise StudyError(str(exc)) from None
+    print(dumps(run.to_dict()) if args.json else study_text(run))
+    return EXIT_FAIL if run.failed else EXIT_OK
+
+
+def _write_text_file(dest: Path, text: str, *, force: bool) -> None:
+    """Write ``text`` to ``dest`` atomically (temporary file + rename); never through a symlink."""
+    if dest.is_symlink():
+        raise ScenarioError(f"{dest} is a symbolic link; name a real file (links are never followed)")
+    if dest.is_dir():
+        raise ScenarioError(f"{dest} is a folder; name a file")
+    if dest.exists() and not force:
+        raise ScenarioError(f"{dest} exists; pass --force to replace it")
+    parent = dest.absolute().parent
+    if not parent.is_dir():
+        raise ScenarioError(f"{parent} does not exist; create it first")
+    fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{dest.name}.")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, dest)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -258,14 +471,54 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", metavar="FILE")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--out", metavar="DIR", help="write trajectories.npz, trajectories.csv, summary.json here")
+    p.add_argument("--force", action="store_true", help="replace an earlier run in --out DIR")
     p.add_argument("--mode", choices=MODES, help="override simulation.mode")
-    p.add_argument("--duration", type=_positive_float, metavar="S", help="override simulation.duration (s)")
+    p.add_argument("--duration", type=_duration, metavar="S|auto",
+                   help="override simulation.duration (s), or auto: long enough for the predicted rates to decide")
     p.add_argument("--sample-period", type=_positive_float, metavar="S", help="override simulation.sample_period (s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--protocol", choices=("paper", "first-order", "second-order"),
+                   help="override the file's protocol: the paper's scheme or a baseline law (double integrators)")
+    p.add_argument("--beta", type=_positive_float, metavar="B", help="the second-order law's velocity gain")
     p.set_defaults(run=cmd_simulate)
+    p = sub.add_parser("study", help="sweeps and Monte-Carlo runs over many networks (local processes or Dask)")
+    p.add_argument("file", metavar="STUDY", help="the study file (YAML or JSON)")
+    p.add_argument("--out", required=True, metavar="DIR", help="the study folder (rerun to resume)")
+    p.add_argument("--workers", type=_positive_int, metavar="N", help="local worker processes (default: the cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at ADDRESS (tcp://host:port)")
+    p.add_argument("--json", action="store_true", help="print the summary (study.json) on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(run=cmd_study)
+    from delaycons.analysis.protocols import PROTOCOLS
+    p = sub.add_parser("margin", help="delay-scale margin of a consensus protocol on the file's graph")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--protocol", choices=list(PROTOCOLS), metavar="KIND",
+                   help=f"override the file's protocol ({', '.join(PROTOCOLS)})")
+    p.add_argument("--beta", type=_positive_float, metavar="B", help="beta of the second-order protocol")
+    p.add_argument("--max-scale", type=_positive_float, default=10.0, metavar="S",
+                   help="largest delay scale searched (default 10)")
+    p.add_argument("--no-verify", action="store_true", help="skip the rightmost-roots checks of the crossings")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(run=cmd_margin)
+    p = sub.add_parser("chart", help="stability chart over two parameters (PNG, SVG, CSV, JSON)")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--protocol", choices=list(PROTOCOLS), metavar="KIND",
+                   help=f"override the file's protocol ({', '.join(PROTOCOLS)})")
+    p.add_argument("--beta", type=_positive_float, metavar="B", help="beta of the second-order protocol")
+    p.add_argument("--x", required=True, metavar="NAME:LO:HI:COUNT", help="x axis, e.g. delay-scale:0:3:61")
+    p.add_argument("--y", required=True, metavar="NAME:LO:HI:COUNT", help="y axis, e.g. beta:0.1:5:50")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for chart.png, .svg, .csv, .json")
+    p.add_argument("--checks", type=_positive_int, default=6, metavar="N",
+                   help="grid points recomputed by rightmost_roots (default 6)")
+    p.add_argument("--workers", type=_positive_int, metavar="W", help="processes (default: all cores)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(run=cmd_chart)
     p = sub.add_parser("report", help="the verification report; no FILE = the paper's scenarios")
     p.add_argument("files", nargs="*", metavar="FILE")
     p.add_argument("--out", default="delaycons-report", metavar="DIR", help="output folder (default delaycons-report)")
+    p.add_argument("--duration", type=_duration, metavar="S|auto",
+                   help="simulate every scenario this long (s), or auto (the default when a file gives none)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(run=cmd_report)
     p = sub.add_parser("scenarios", help="list / export the built-in scenarios as templates")
     p.add_argument("name", nargs="?", metavar="NAME", choices=list(BUILTIN_SCENARIOS) + [None])
@@ -285,6 +538,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _duration(text: str):
+    """A duration in seconds, or "auto"."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    value = _positive_float(text)
+    if value > 1e7:
+        raise argparse.ArgumentTypeError(f"must be at most 1e7 s (about four months), got {text}")
+    return value
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -295,23 +558,70 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= 600 else text[:597] + "..."
+
+
+def _fail(code: int, kind: str, exc: BaseException, as_json: bool) -> int:
+    """One line on stderr and, under --json, one JSON object on stdout, then the exit status."""
+    message = _one_line(exc) or type(exc).__name__
+    print(f"delaycons: {kind}: {message}", file=sys.stderr)
+    if as_json:
+        try:
+            print(dumps({"error": {"type": type(exc).__name__, "kind": kind, "message": message}}))
+            sys.stdout.flush()
+        except OSError:
+            _silence_stdout()
+    return code
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's last flush of a dead pipe or a full disk
+    cannot print a second error after ours."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+
+
 def main(argv=None) -> int:
+    """Run one command; return the exit status (0 holds, 1 fails, 2 bad input or usage)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    as_json = bool(getattr(args, "json", False))
     try:
-        return args.run(args)
-    except (ScenarioError, NetworkError) as exc:
-        print(f"delaycons: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        code = args.run(args)
+        sys.stdout.flush()
+        return code
+    except (ScenarioError, NetworkError, OutputFolderError, DocumentError) as exc:
+        return _fail(EXIT_USAGE, "error", exc, as_json)
     except NUMERICAL_ERRORS as exc:
-        print(f"delaycons: numerical failure ({type(exc).__name__}): {exc}", file=sys.stderr)
-        return EXIT_FAIL
+        return _fail(EXIT_FAIL, f"numerical failure ({type(exc).__name__})", exc, as_json)
     except ValueError as exc:
         # options that the simulator or analysis refuse (e.g. a step above the smallest delay)
-        print(f"delaycons: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return _fail(EXIT_USAGE, "error", exc, as_json)
     except BrokenPipeError:
+        _silence_stdout()           # the reader went away (e.g. `| head`): not an error of ours
         return EXIT_OK
+    except OSError as exc:
+        if exc.filename is None:    # writing stdout failed (a full disk, /dev/full)
+            _silence_stdout()
+        where = f"{exc.filename}: " if exc.filename else ""
+        return _fail(EXIT_USAGE, "error", OSError(f"{where}{exc.strerror or exc}"), as_json)
+    except MemoryError:
+        return _fail(EXIT_USAGE, "error", MemoryError("out of memory; try a smaller network, a shorter run or a "
+                                                      "larger sample period"), as_json)
+    except KeyboardInterrupt:
+        print("delaycons: interrupted", file=sys.stderr)
+        return EXIT_USAGE
+    except Exception as exc:            # a defect of the toolkit: one line, and the trace on request
+        if os.environ.get("DELAYCONS_DEBUG"):
+            raise
+        return _fail(EXIT_FAIL, f"internal error ({type(exc).__name__}; set DELAYCONS_DEBUG=1 for the trace, "
+                                "and please report it)", exc, as_json)
 
 
 if __name__ == "__main__":

@@ -5,59 +5,46 @@ Every malformed entry raises :class:`ScenarioError` whose message names it, e.g.
 """
 from __future__ import annotations
 
-import json
 import math
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from delaycons.analysis.network import Network, NetworkError, make_leader
-from delaycons.simulation.arm import LINK_KEYS, check_minimal_parameters, minimal_parameters
-from delaycons.simulation.scenario import (HISTORIES, MODEL_KINDS, MODES, AgentModel, ControllerSettings,
-                                 Scenario, SimulationSettings)
+from delaycons.limits import LimitError, memory_budget
+from delaycons.simulation.channels import DEFAULT_SEED, ChannelSpecError, LinkChannels
+from delaycons.simulation.models import MODELS, AgentModel, ModelSpecError, default_kind
+from delaycons.simulation.scenario import HISTORIES, MODES, ControllerSettings, Scenario, SimulationSettings
 
-__all__ = ["BUILTIN_SCENARIOS", "ScenarioError", "builtin_path", "load_scenario", "parse_scenario"]
+from .documents import DocumentError, read_document
+from .load_links import LINK_KEYS, TOP_LINK_KEYS, read_channel, read_receiver, read_seed
+
+__all__ = ["BUILTIN_SCENARIOS", "ScenarioError", "builtin_path", "load_protocol", "load_scenario", "parse_protocol",
+           "parse_scenario"]
 
 #: name -> package-data file of the built-in scenarios
 BUILTIN_SCENARIOS = {
     "paper-leaderless": "paper_leaderless.yaml",
     "paper-leader": "paper_leader.yaml",
+    "real-links": "real_links.yaml",
 }
 
 TOP_KEYS = {"name", "description", "agents", "dof", "edges", "W", "B", "T", "leader", "initial",
-            "model", "controller", "simulation"}
-EDGE_KEYS = {"to", "from", "w", "b", "delay"}
+            "model", "controller", "simulation", "protocol"} | TOP_LINK_KEYS
+EDGE_KEYS = {"to", "from", "w", "b"} | LINK_KEYS
 LEADER_KEYS = {"position", "velocity", "edges"}
-LEADER_EDGE_KEYS = {"to", "w", "b", "delay"}
+LEADER_EDGE_KEYS = {"to", "w", "b"} | LINK_KEYS
 AGENT_KEYS = {"model", "name"}
-MODEL_KEYS = {"kind", "links", "a", "gravity"}
-LINKS_KEYS = set(LINK_KEYS) | {"delta"}
+MODEL_KEYS = {"kind"}.union(*(cls.spec_keys for cls in MODELS.values()))
 CONTROLLER_KEYS = {"K", "Gamma", "ahat0", "k"}
 SIMULATION_KEYS = {"duration", "sample_period", "mode", "history"}
 INITIAL_KEYS = {"q", "qdot"}
+PROTOCOL_KEYS = {"kind", "beta"}
 
 
 class ScenarioError(ValueError):
     """A scenario file that cannot be used; the message names the offending entry."""
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that refuses a mapping with the same key twice (PyYAML keeps the last silently)."""
-
-
-def _construct_mapping(loader, node, deep=False):
-    seen = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            raise ScenarioError(f"duplicate key {key!r} (line {key_node.start_mark.line + 1})")
-        seen.add(key)
-    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
 def builtin_path(name: str) -> Path:
@@ -68,32 +55,54 @@ def builtin_path(name: str) -> Path:
 
 
 def load_scenario(path) -> Scenario:
-    """Read and validate a scenario file (``.json`` as JSON, anything else as YAML)."""
+    """Read and validate a scenario file (``.json`` as JSON, anything else as YAML); files it
+    names (delay traces) are relative to its folder."""
+    return _load(path)[0]
+
+
+def load_protocol(path):
+    """The scenario of a file and the consensus protocol it selects (``protocol:``, default the
+    paper's scheme), as ``(Scenario, analysis.protocols.Protocol)``."""
+    return _load(path)
+
+
+def _load(path):
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read: {exc}") from None
+        data = read_document(path)
+    except DocumentError as exc:
+        raise ScenarioError(str(exc)) from None
     try:
-        if path.suffix.lower() == ".json":
-            data = json.loads(text)
-        else:
-            data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
-    except ScenarioError as exc:
-        raise ScenarioError(f"{path}: {exc}") from None
-    except (yaml.YAMLError, json.JSONDecodeError) as exc:
-        kind = "JSON" if path.suffix.lower() == ".json" else "YAML"
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ScenarioError(f"{path}: not a valid {kind} file ({first})") from None
-    try:
-        return parse_scenario(data, default_name=path.stem)
+        scenario = parse_scenario(data, default_name=path.stem, base=path.parent)
+        return scenario, parse_protocol(data.get("protocol"), scenario.controller)
     except ScenarioError as exc:
         raise ScenarioError(f"{path}: {exc}") from None
 
 
 # ---------------------------------------------------------------------- small validators
+def require_memory(needed: float, what: str) -> None:
+    """Refuse, with the number, a computation whose arrays would not fit :func:`memory_budget`."""
+    try:
+        budget = memory_budget()
+    except LimitError as exc:
+        raise ScenarioError(str(exc)) from None
+    if needed > budget:
+        raise ScenarioError(f"{what} need {needed / 2**30:.3g} GiB, more than the {budget / 2**30:.3g} GiB "
+                            "allowed (half the machine's memory; set DELAYCONS_MEMORY_LIMIT to change it)")
+
+
+#: Bytes per agent and per link that loading and checking a network take (arrays, sparse
+#: Laplacians, the spanning-tree search), measured on 10^5..10^6-agent networks with margin.
+BYTES_PER_AGENT, BYTES_PER_LINK = 400, 300
+
+
+def _shown(value) -> str:
+    """A value for an error message, cut to one short line."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+
 def _mapping(value, where: str, allowed: set[str]) -> dict:
     if not isinstance(value, dict):
         raise ScenarioError(f"{where} must be a mapping, got {type(value).__name__}")
@@ -103,12 +112,22 @@ def _mapping(value, where: str, allowed: set[str]) -> dict:
     return value
 
 
+#: Largest magnitude of any number in a scenario: far beyond any physical value, far enough
+#: below the float range that the computations built from it cannot overflow.
+MAX_MAGNITUDE = 1e100
+
+
 def _number(value, where: str, *, positive=False, nonnegative=False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where} must be a number, got {value!r}")
-    value = float(value)
+        raise ScenarioError(f"{where} must be a number, got {_shown(value)}")
+    try:
+        value = float(value)
+    except OverflowError:
+        value = math.copysign(math.inf, value)
     if not math.isfinite(value):
         raise ScenarioError(f"{where} must be finite, got {value}")
+    if abs(value) > MAX_MAGNITUDE:
+        raise ScenarioError(f"{where} = {value:.6g} is too large (at most {MAX_MAGNITUDE:g} in magnitude)")
     if positive and value <= 0:
         raise ScenarioError(f"{where} must be > 0, got {value}")
     if nonnegative and value < 0:
@@ -118,7 +137,7 @@ def _number(value, where: str, *, positive=False, nonnegative=False) -> float:
 
 def _label(value, where: str, n: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise ScenarioError(f"{where} must be an agent label (a whole number 1..{n}), got {value!r}")
+        raise ScenarioError(f"{where} must be an agent label (a whole number 1..{n}), got {_shown(value)}")
     if not 1 <= value <= n:
         raise ScenarioError(f"{where} = {value} is not an agent (labels are 1..{n})")
     return value
@@ -132,7 +151,7 @@ def _array(value, where: str, shape: tuple[int, ...]) -> np.ndarray:
         else:
             _number(v, path)
     if not isinstance(value, list):
-        raise ScenarioError(f"{where} must be a list of shape {shape}, got {value!r}")
+        raise ScenarioError(f"{where} must be a list of shape {shape}, got {_shown(value)}")
     check(value, where)
     try:
         arr = np.asarray(value, dtype=float)
@@ -143,15 +162,18 @@ def _array(value, where: str, shape: tuple[int, ...]) -> np.ndarray:
     return arr
 
 
-def _whole(value, where: str) -> int:
+def _whole(value, where: str, *, limit: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ScenarioError(f"{where} must be a positive whole number, got {value!r}")
+        raise ScenarioError(f"{where} must be a positive whole number, got {_shown(value)}")
+    if limit is not None and value > limit:
+        raise ScenarioError(f"{where} = {value} is more than the {limit:,} this toolkit handles")
     return value
 
 
 # ---------------------------------------------------------------------- the parser
-def parse_scenario(data, *, default_name: str = "scenario") -> Scenario:
-    """Validate a parsed scenario mapping and build the :class:`Scenario`."""
+def parse_scenario(data, *, default_name: str = "scenario", base: Path | None = None) -> Scenario:
+    """Validate a parsed scenario mapping and build the :class:`Scenario`; ``base`` is the folder
+    files it names are relative to (None: the working folder)."""
     if not isinstance(data, dict):
         raise ScenarioError(f"the file must hold a mapping with at least 'agents', got {type(data).__name__}")
     _mapping(data, "top level", TOP_KEYS)
@@ -165,22 +187,39 @@ def parse_scenario(data, *, default_name: str = "scenario") -> Scenario:
         agent_specs = [_mapping(a, f"agents[{i}]", AGENT_KEYS) for i, a in enumerate(agents)]
     else:
         n = _whole(agents, "agents")
-        agent_specs = [{} for _ in range(n)]
+        agent_specs = []          # every agent takes the top-level model
+    edges_given = data.get("edges", [])
+    links = len(edges_given) if isinstance(edges_given, list) else 0
+    require_memory(BYTES_PER_AGENT * n + BYTES_PER_LINK * links, f"the network's {n:,} agents and {links:,} links")
     name = data.get("name", default_name)
     description = data.get("description", "")
     for key, val in (("name", name), ("description", description)):
         if not isinstance(val, str):
-            raise ScenarioError(f"{key} must be a string, got {val!r}")
+            raise ScenarioError(f"{key} must be a string, got {_shown(val)}")
+    for i, spec in enumerate(agent_specs):
+        if "name" in spec and not isinstance(spec["name"], str):
+            raise ScenarioError(f"agents[{i}].name must be a string, got {_shown(spec['name'])}")
 
     base_model = _mapping(data.get("model", {}), "model", MODEL_KEYS)
-    models = tuple(_model(base_model, spec.get("model", {}), i) for i, spec in enumerate(agent_specs))
-    kinds = {m.kind for m in models}
-    dof_default = 2 if "planar2" in kinds else 1
-    dof = _whole(data.get("dof", dof_default), "dof")
-    if "planar2" in kinds and dof != 2:
-        raise ScenarioError(f"dof = {dof}, but planar2 arms have dof 2")
+    if agent_specs:
+        models = tuple(_model(base_model, spec.get("model", {}), i) for i, spec in enumerate(agent_specs))
+    else:
+        models = (_model(base_model, {}, 0),) * n
+    # the dof a kind fixes (the arm's 2) is the default; otherwise 1
+    kinds = {type(m) for m in models}
+    fixed = sorted({cls.fixed_dof for cls in kinds} - {None})
+    dof = _whole(data.get("dof", fixed[0] if fixed else 1), "dof")
+    require_memory(8 * 8 * n * dof, f"the initial states of {n:,} agents with {dof:,} coordinates each")
+    for cls in kinds:
+        try:
+            cls.check_dof(dof)
+        except ModelSpecError as exc:
+            raise ScenarioError(str(exc)) from None
 
-    network = _network(data, n, dof, name)
+    try:
+        network, channels = _network(data, n, dof, name, base)
+    except ChannelSpecError as exc:
+        raise ScenarioError(str(exc)) from None
     initial = _mapping(data.get("initial", {}), "initial", INITIAL_KEYS)
     q0 = _array(initial["q"], "initial.q", (n, dof)) if "q" in initial else np.zeros((n, dof))
     qdot0 = _array(initial["qdot"], "initial.qdot", (n, dof)) if "qdot" in initial else np.zeros((n, dof))
@@ -193,6 +232,8 @@ def parse_scenario(data, *, default_name: str = "scenario") -> Scenario:
         ahat0=_number(ctrl.get("ahat0", defaults.ahat0), "controller.ahat0"),
         k=_number(ctrl.get("k", defaults.k), "controller.k", positive=True))
 
+    if "protocol" in data:
+        parse_protocol(data["protocol"], controller)        # validated here for every command
     sim = _mapping(data.get("simulation", {}), "simulation", SIMULATION_KEYS)
     sdef = SimulationSettings()
     mode = sim.get("mode", sdef.mode)
@@ -201,97 +242,93 @@ def parse_scenario(data, *, default_name: str = "scenario") -> Scenario:
     history = sim.get("history", sdef.history)
     if history not in HISTORIES:
         raise ScenarioError(f"simulation.history must be one of {', '.join(HISTORIES)}, got {history!r}")
+    duration = sim.get("duration", "auto")
     settings = SimulationSettings(
-        duration=_number(sim.get("duration", sdef.duration), "simulation.duration", positive=True),
+        duration=None if duration == "auto" else _number(duration, "simulation.duration (a number of seconds "
+                                                                   "or auto)", positive=True),
         sample_period=_number(sim.get("sample_period", sdef.sample_period), "simulation.sample_period",
                               positive=True),
         mode=mode, history=history)
-    if settings.sample_period > settings.duration:
+    if settings.duration is not None and settings.sample_period > settings.duration:
         raise ScenarioError(f"simulation.sample_period = {settings.sample_period} exceeds "
                             f"simulation.duration = {settings.duration}")
     return Scenario(network=network, models=models, q0=q0, qdot0=qdot0, controller=controller,
                     simulation=settings, name=name, description=description,
-                    has_initial_q="q" in initial, has_initial_qdot="qdot" in initial)
+                    has_initial_q="q" in initial, has_initial_qdot="qdot" in initial, channels=channels)
 
 
 def _model(base: dict, override, index: int) -> AgentModel:
+    """Agent ``index``'s model: the shared ``model:`` entry updated by its own, read by the
+    registered class of its kind (``simulation.models.MODELS``), which validates it."""
     where = f"agents[{index}].model"
     override = _mapping(override, where, MODEL_KEYS)
     spec = {**base, **override}
-    # a graph-only file is valid: without arm data the agents default to double integrators (Remark 3)
-    kind = spec.get("kind", "planar2" if ("links" in spec or "a" in spec) else "double_integrator")
-    if kind not in MODEL_KINDS:
-        raise ScenarioError(f"{where}.kind must be one of {', '.join(MODEL_KINDS)}, got {kind!r}")
-    if kind == "double_integrator":
-        stray = sorted(set(spec) & {"links", "a"})
-        if stray:
-            raise ScenarioError(f"{where}.{stray[0]} does not apply to a double_integrator")
-        return AgentModel(kind=kind)
-    gravity = _number(spec.get("gravity", 0.0), f"{where}.gravity", nonnegative=True)
-    agent = f"agent {index + 1}"
-    if "links" in spec and "a" in spec:
-        raise ScenarioError(f"{where}: give either 'links' or 'a', not both")
-    if "links" in spec:
-        links = _mapping(spec["links"], f"{where}.links", LINKS_KEYS)
-        missing = [k for k in LINK_KEYS if k not in links]
-        if missing:
-            raise ScenarioError(f"{where}.links: missing {missing[0]!r} (needs {', '.join(LINK_KEYS)})")
-        values = {k: _number(links[k], f"{where}.links.{k}", positive=k != "delta")
-                  for k in links}
-        try:
-            a = minimal_parameters(**values, gravity=gravity)
-        except ValueError as exc:
-            raise ScenarioError(f"{where}: {exc}") from None
-        return AgentModel(kind=kind, a=a, links=dict(values))
-    if "a" in spec:
-        a = spec["a"]
-        if not isinstance(a, list):
-            raise ScenarioError(f"{where}.a must be a list of 4 numbers (6 with gravity), got {a!r}")
-        a = [_number(x, f"{where}.a[{k}]") for k, x in enumerate(a)]
-        if gravity and len(a) == 4:
-            raise ScenarioError(f"{where}: gravity = {gravity} needs a with 6 entries (a5, a6), got 4")
-        try:
-            return AgentModel(kind=kind, a=check_minimal_parameters(a))
-        except ValueError as exc:
-            raise ScenarioError(f"{agent}: {exc}") from None
-    raise ScenarioError(f"{where}: a planar2 arm needs 'links' (physical data) or 'a' (minimal parameters)")
+    kind = spec.get("kind", default_kind(spec))
+    if not isinstance(kind, str) or kind not in MODELS:
+        raise ScenarioError(f"{where}.kind must be one of {', '.join(MODELS)}, got {_shown(kind)}")
+    cls = MODELS[kind]
+    stray = sorted(set(spec) - {"kind"} - cls.spec_keys)
+    if stray:
+        raise ScenarioError(f"{where}.{stray[0]} does not apply to a {kind}")
+    try:
+        return cls.from_spec({k: v for k, v in spec.items() if k != "kind"}, where=where, agent=index + 1,
+                             number=_number)
+    except ModelSpecError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
-def _network(data: dict, n: int, dof: int, name: str) -> Network:
+def _network(data: dict, n: int, dof: int, name: str, base: Path | None) -> tuple[Network, LinkChannels | None]:
+    """The network (nominal constant delays) and, when the file has any link key beyond a
+    constant delay, every link's channel in the network's link order."""
     has_edges = "edges" in data
     matrices = [k for k in ("W", "B", "T") if k in data]
     if has_edges and matrices:
         raise ScenarioError(f"give either 'edges' or the matrices W, B, T, not both ({matrices[0]} with edges)")
-    leader = _leader(data["leader"], n, dof) if "leader" in data else None
+    receiver = (read_receiver(data["receiver"], "receiver", number=_number, mapping=_mapping)
+                if "receiver" in data else None)
+    seed = read_seed(data["seed"]) if "seed" in data else DEFAULT_SEED
+    leader, lead_channels = _leader(data["leader"], n, dof, receiver, base) if "leader" in data else (None, [])
     try:
         if matrices:
             missing = [k for k in ("W", "B", "T") if k not in data]
             if missing:
                 raise ScenarioError(f"matrix form needs W, B and T; missing {missing[0]}")
             mats = [_array(data[k], k, (n, n)) for k in ("W", "B", "T")]
-            return Network.from_matrices(*mats, dof=dof, leader=leader, name=name)
-        edges = data.get("edges", [])
-        if not isinstance(edges, list):
-            raise ScenarioError(f"edges must be a list of links, got {type(edges).__name__}")
-        rows = []
-        for k, edge in enumerate(edges):
-            where = f"edges[{k}]"
-            _mapping(edge, where, EDGE_KEYS)
-            for key in ("to", "from", "w", "delay"):
-                if key not in edge:
-                    raise ScenarioError(f"{where}: missing key {key!r}")
-            to = _label(edge["to"], f"{where}.to", n)
-            frm = _label(edge["from"], f"{where}.from", n)
-            w = _number(edge["w"], f"{where}.w", positive=True)
-            b = _number(edge.get("b", edge["w"]), f"{where}.b", positive=True)
-            delay = _number(edge["delay"], f"{where}.delay", positive=True)
-            rows.append((to, frm, w, b, delay))
-        return Network.from_edges(n, rows, dof=dof, leader=leader, name=name)
+            network = Network.from_matrices(*mats, dof=dof, leader=leader, name=name)
+            edge_channels = [read_channel({"delay": float(d)}, f"T[{i + 1}][{j + 1}]", receiver=receiver, base=base,
+                                          number=_number, mapping=_mapping)
+                             for i, j, d in zip(network.to, network.frm, network.delay)]
+        else:
+            edges = data.get("edges", [])
+            if not isinstance(edges, list):
+                raise ScenarioError(f"edges must be a list of links, got {type(edges).__name__}")
+            rows, read = [], []
+            for k, edge in enumerate(edges):
+                where = f"edges[{k}]"
+                _mapping(edge, where, EDGE_KEYS)
+                for key in ("to", "from", "w", "delay"):
+                    if key not in edge:
+                        raise ScenarioError(f"{where}: missing key {key!r}")
+                to = _label(edge["to"], f"{where}.to", n)
+                frm = _label(edge["from"], f"{where}.from", n)
+                w = _number(edge["w"], f"{where}.w", positive=True)
+                b = _number(edge.get("b", edge["w"]), f"{where}.b", positive=True)
+                channel = read_channel(edge, where, receiver=receiver, base=base, number=_number, mapping=_mapping)
+                rows.append((to, frm, w, b, channel.nominal_delay))
+                read.append(channel)
+            network = Network.from_edges(n, rows, dof=dof, leader=leader, name=name)
+            # the network orders its links by (receiver, sender); the channels follow
+            order = np.argsort([(to - 1) * n + (frm - 1) for to, frm, *_ in rows], kind="stable")
+            edge_channels = [read[i] for i in order]
     except NetworkError as exc:
         raise ScenarioError(str(exc)) from None
+    every = edge_channels + lead_channels
+    if all(c.ideal and c.assumed_given is None for c in every):
+        return network, None
+    return network, LinkChannels(edges=tuple(edge_channels), leader=tuple(lead_channels), seed=seed)
 
 
-def _leader(spec, n: int, dof: int):
+def _leader(spec, n: int, dof: int, receiver, base):
     spec = _mapping(spec, "leader", LEADER_KEYS)
     if "velocity" not in spec:
         raise ScenarioError("leader: missing key 'velocity' (the paper's leader has a constant velocity)")
@@ -302,7 +339,7 @@ def _leader(spec, n: int, dof: int):
     edges = spec["edges"]
     if not isinstance(edges, list) or not edges:
         raise ScenarioError("leader.edges must be a non-empty list of links")
-    to, w, b, delay = [], [], [], []
+    to, w, b, delay, channels = [], [], [], [], []
     for k, edge in enumerate(edges):
         where = f"leader.edges[{k}]"
         _mapping(edge, where, LEADER_EDGE_KEYS)
@@ -315,5 +352,37 @@ def _leader(spec, n: int, dof: int):
         to.append(label)
         w.append(_number(edge["w"], f"{where}.w", positive=True))
         b.append(_number(edge.get("b", edge["w"]), f"{where}.b", positive=True))
-        delay.append(_number(edge["delay"], f"{where}.delay", positive=True))
-    return make_leader(position, velocity, to, w, b, delay)
+        channel = read_channel(edge, where, receiver=receiver, base=base, number=_number, mapping=_mapping)
+        channels.append(channel)
+        delay.append(channel.nominal_delay)
+    return make_leader(position, velocity, to, w, b, delay), channels
+
+
+def parse_protocol(spec, controller: ControllerSettings | None = None):
+    """The consensus protocol a scenario selects: ``protocol: {kind: second-order, beta: 1.0}``
+    (or just the kind); None is the paper's scheme. The paper's own gain k is the scenario's
+    ``controller.k`` (Remark 3), not a protocol entry.
+
+    Returns an :class:`analysis.protocols.Protocol`; raises ScenarioError naming the entry.
+    """
+    from delaycons.analysis.protocols import PROTOCOLS, ProtocolError, make_protocol
+    k = (controller or ControllerSettings()).k
+    if spec is None:
+        return make_protocol("paper", k=k)
+    if isinstance(spec, str):
+        spec = {"kind": spec}
+    spec = _mapping(spec, "protocol", PROTOCOL_KEYS)
+    kind = spec.get("kind", "paper")
+    if not isinstance(kind, str) or kind not in PROTOCOLS:
+        raise ScenarioError(f"protocol.kind must be one of {', '.join(PROTOCOLS)}, got {_shown(kind)}")
+    params = {}
+    if "beta" in spec:
+        if kind != "second-order":
+            raise ScenarioError(f"protocol.beta does not apply to the {kind} protocol (only to second-order)")
+        params["beta"] = _number(spec["beta"], "protocol.beta", positive=True)
+    if kind == "paper":
+        params["k"] = k
+    try:
+        return make_protocol(kind, **params)
+    except ProtocolError as exc:
+        raise ScenarioError(f"protocol: {exc}") from None

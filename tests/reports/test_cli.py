@@ -105,6 +105,7 @@ def test_simulate_json_and_files(tmp_path, capsys):
     for key in ("final_velocity", "vbar_predicted", "velocity_error", "position_spread", "leader_tracking_error",
                 "decay_rate_simulated", "decay_rate_predicted"):
         assert key in data
+    assert data["settings"]["mode"] == "sampled" and data["statistics"]["steps"] == 400
     assert np.shape(data["final_velocity"]) == (6, 2) and data["leader_tracking_error"] is None
     npz = np.load(out / "trajectories.npz")
     assert npz["q"].shape[1:] == (6, 2) and npz["t"][-1] == pytest.approx(2.0)
@@ -112,6 +113,25 @@ def test_simulate_json_and_files(tmp_path, capsys):
     np.testing.assert_allclose(csv[:, 0], npz["t"])
     np.testing.assert_allclose(csv[-1, 1:3], npz["q"][-1, 0], rtol=1e-9)
     assert json.loads((out / "summary.json").read_text())["velocity_error"] == data["velocity_error"]
+
+
+def test_simulate_out_never_replaces_without_force(tmp_path, capsys):
+    """An earlier run is replaced only with --force; a folder holding anything else never (exit 2,
+    before the simulation, nothing touched)."""
+    out = tmp_path / "run"
+    args = ["simulate", str(builtin_path("paper-leaderless")), "--quiet", "--duration", "0.5", "--out", str(out)]
+    assert main(args) == 0
+    first = (out / "trajectories.npz").read_bytes()
+    capsys.readouterr()
+    assert main(args) == 2
+    assert "earlier simulation run" in capsys.readouterr().err and (out / "trajectories.npz").read_bytes() == first
+    assert main(args[:-2] + ["--duration", "0.25", "--out", str(out), "--force"]) == 0
+    assert np.load(out / "trajectories.npz")["t"][-1] == pytest.approx(0.25)
+    (out / "mine.txt").write_text("keep")
+    capsys.readouterr()
+    assert main(args + ["--force"]) == 2
+    assert "did not write" in capsys.readouterr().err and (out / "mine.txt").read_text() == "keep"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
 def test_simulate_bad_step_exit_2(capsys):
@@ -130,6 +150,36 @@ def test_console_script_json_is_the_only_stdout():
 
 
 def test_module_entry_point_bad_file():
-    proc = subprocess.run([sys.executable, "-m", "reports.cli", "check", "/no/such.yaml"], capture_output=True,
+    proc = subprocess.run([sys.executable, "-m", "delaycons.reports.cli", "check", "/no/such.yaml"], capture_output=True,
                           text=True, check=False)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr and "no such file" in proc.stderr
+
+
+def test_json_failure_is_one_object_on_stdout(tmp_path, capsys):
+    missing = tmp_path / "absent.yaml"
+    assert main(["check", str(missing), "--json"]) == 2
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert data["error"]["type"] == "ScenarioError" and "no such file" in data["error"]["message"]
+    assert captured.err.count("\n") == 1 and "absent.yaml" in captured.err
+
+
+def test_check_json_into_a_full_device_is_one_line_and_status_2():
+    proc = subprocess.run([sys.executable, "-m", "delaycons", "check", str(builtin_path("paper-leader")), "--json"],
+                          stdout=open("/dev/full", "w"), stderr=subprocess.PIPE, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "No space left" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_scenarios_out_never_follows_a_symlink_and_needs_a_parent(tmp_path, capsys):
+    target = tmp_path / "elsewhere.yaml"
+    link = tmp_path / "link.yaml"
+    link.symlink_to(target)
+    assert main(["scenarios", "paper-leader", "--out", str(link), "--force"]) == 2
+    assert not target.exists() and "symbolic link" in capsys.readouterr().err
+    assert main(["scenarios", "paper-leader", "--out", str(tmp_path / "no" / "such" / "x.yaml")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    out = tmp_path / "t.yaml"
+    assert main(["scenarios", "paper-leader", "--out", str(out)]) == 0
+    assert out.read_text() == builtin_path("paper-leader").read_text()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []   # no temporary left

@@ -1,5 +1,6 @@
-"""The verification report (issue 5): builds, parses, carries its images, fails honestly,
-leaves the output folder alone on bad input, and shows its figures in a real browser."""
+"""The verification report: builds, parses, carries its images and typeset formulas, judges
+honestly (PASS, FAIL, INCONCLUSIVE), leaves the output folder alone on bad input, and shows its
+figures and formulas in a real browser."""
 from __future__ import annotations
 
 import base64
@@ -14,13 +15,13 @@ import numpy as np
 import pytest
 
 from delaycons.reports.load import ScenarioError
-from delaycons.reports.report import run_report
+from delaycons.reports.report import OutputDirError, run_report
 from delaycons.reports.verify import Expectations
 
 # A 4-agent strongly connected digraph with distinct weights and delays (no repeated roots),
 # double integrators: 30 s at 10 ms simulate in well under a second. The slowest linear mode
-# (spectral abscissa ~ -0.73 1/s) leaves ~e^-22 of the initial error at t_end, far inside the
-# issue-4 tolerances the checks use.
+# (spectral abscissa ~ -0.73 1/s) leaves ~e^-22 of the initial error at t_end, far below the
+# decision levels (1e-3 of the initial errors).
 SMALL = """\
 # A small test scenario.
 # RECONSTRUCTED: nothing; written for the report test.
@@ -42,6 +43,9 @@ simulation: {duration: 30.0, sample_period: 0.01, mode: sampled}
 """
 
 GENERATED = "Generated for the test."
+FIGURE_NAMES = ("network", "spectrum", "bode", "sweeps", "positions_first", "velocities_first", "all_coordinates",
+                "observer", "torques", "disagreement", "convergence", "velocity_comparison", "remark3",
+                "robustness-chart", "robustness-crosscheck")
 
 
 class _Page(HTMLParser):
@@ -95,22 +99,31 @@ def test_report_builds_and_every_check_passes(built):
         assert (out / name).is_file()
     doc = json.loads((out / "checks.json").read_text())
     (sc,) = doc["scenarios"]
-    groups = {c["group"] for c in sc["checks"]}
+    groups = {c["statement"] for c in sc["checks"]}
     # every claim of the paper that applies without a leader is in the table
     assert {"Lemma 1", "Lemma 2", "Theorem 1", "Remark 3"} <= groups
-    assert all(c["passed"] for c in sc["checks"]) and doc["passed"] is True
+    assert all(c["verdict"] == "PASS" for c in sc["checks"]) and doc["passed"] is True
+    assert doc["counts"] == {"PASS": len(sc["checks"]), "FAIL": 0, "INCONCLUSIVE": 0}
     # eq. (5) with gamma_b against the simulated final velocities (the independent time path)
-    np.testing.assert_allclose(np.asarray(sc["simulated"]["final_velocity"]),
-                               np.tile(sc["predictions"]["consensus_velocity"], (4, 1)), atol=1e-3)
-    assert "PASS" in printed and "FAIL" not in printed
+    np.testing.assert_allclose(np.asarray(sc["runs"][0]["final_velocity"]),
+                               np.tile(sc["predictions"]["consensus_velocity"], (4, 1)), atol=1e-6)
+    assert "PASS" in printed and "FAIL" not in printed and "INCONCLUSIVE" not in printed
     md = (out / "report.md").read_text()
     assert "gamma of L_w" in md                       # the eq. (5) ambiguity is stated
-    assert "RECONSTRUCTED" in md                      # the file's header is shown
-    for fig in ("network", "spectrum", "sweeps", "positions_first", "velocities_first", "all_coordinates",
-                "observer", "decay", "remark3"):
+    assert "RECONSTRUCTED" in md                      # the file's header says so, so it is shown
+    assert "$$\n\\det M_w(p)" in md                 # formulas are typeset ($$ LaTeX $$)
+    for fig in FIGURE_NAMES:
         for ext in ("png", "svg"):
             assert (out / "figures" / f"small-{fig}.{ext}").stat().st_size > 1000
         assert f"figures/small-{fig}.png" in md
+    assert (out / "figures" / "small-formulas.tex").read_text().count("\\[") >= 4
+    # delay robustness: the three protocols' margins, the paper's scheme delay-independent, and the
+    # second-order margin checked in time either side
+    section = md[md.index("### Delay robustness"):md.index("### Notes")]
+    for row in ("| paper | yes |", "| first-order | no |", "| second-order (beta = 1) | no |"):
+        assert row in section, section[:2000]
+    baselines = [c for c in sc["checks"] if c["statement"] == "Baselines"]
+    assert len(baselines) == 2 and all(c["verdict"] == "PASS" for c in baselines)
 
 
 def test_html_parses_and_carries_its_images(built):
@@ -118,18 +131,26 @@ def test_html_parses_and_carries_its_images(built):
     page = _Page()
     page.feed((out / "report.html").read_text(encoding="utf-8"))
     page.close()
-    assert len(page.imgs) == 9
+    assert len(page.imgs) == len(FIGURE_NAMES)
     for img in page.imgs:
         src = img["src"]
         assert src.startswith("data:image/png;base64,")
         png = base64.b64decode(src.split(",", 1)[1])
         assert png[:8] == b"\x89PNG\r\n\x1a\n"
         width, height = struct.unpack(">II", png[16:24])
-        assert width > 300 and height > 200
+        assert width > 600 and height > 200
+        # print quality: the pHYs chunk states at least 150 dots per inch
+        at = png.index(b"pHYs")
+        per_metre_x, per_metre_y = struct.unpack(">II", png[at + 4:at + 12])
+        assert min(per_metre_x, per_metre_y) * 0.0254 >= 150
     assert page.scripts_src == []                     # nothing fetched from the network
     assert page.tables >= 3
-    assert page.cells.count("PASS") >= 2 * 20         # both check tables (summary + scenario)
-    assert "\\det M(p)" in (out / "report.html").read_text()
+    doc = json.loads((out / "checks.json").read_text())
+    text = (out / "report.html").read_text()
+    # the checks table appears once: one verdict cell per check
+    assert text.count('<td class="PASS">PASS</td>') == len(doc["scenarios"][0]["checks"])
+    assert text.count("<math ") >= 4 and "<mfrac>" in text
+    assert "\\det M_w(p)" in text                    # the raw LaTeX, inside the collapsed block
 
 
 def test_same_inputs_same_report(built, small_file, tmp_path):
@@ -149,7 +170,8 @@ def test_injected_wrong_expectation_fails_with_status_1(small_file, tmp_path):
     assert run_report([small_file], out, progress=False, expectations=wrong, stdout=text) == 1
     doc = json.loads((out / "checks.json").read_text())
     failed = [c for c in doc["scenarios"][0]["checks"] if not c["passed"]]
-    assert [c["group"] for c in failed] == ["Paper", "Paper"]
+    assert [c["statement"] for c in failed] == ["Paper", "Paper"]
+    assert all(c["verdict"] == "FAIL" for c in failed)
     assert "FAIL" in text.getvalue()
     assert '<td class="FAIL">FAIL</td>' in (out / "report.html").read_text()
 
@@ -171,13 +193,48 @@ def test_bad_file_raises_before_anything_is_written(small_file, tmp_path):
 
 def test_existing_report_is_replaced_as_a_whole(built, small_file, tmp_path):
     out = tmp_path / "replace"
-    (out / "figures").mkdir(parents=True)
-    (out / "figures" / "stale.png").write_text("old")   # a figure of an earlier report
-    (out / "report.md").write_text("old")
     assert run_report([small_file], out, progress=False, stdout=io.StringIO()) == 0
-    assert not (out / "figures" / "stale.png").exists() and (out / "report.html").is_file()
-    assert (out / "report.md").read_text() != "old"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["replace"]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["kind"] == "report" and "report.html" in manifest["files"]
+    (out / "report.md").unlink()                 # an earlier report, one of its files removed: still refused
+    with pytest.raises(OutputDirError, match="'report.md' of the earlier report is missing"):
+        run_report([small_file], out, progress=False, stdout=io.StringIO())
+    (out / "report.md").write_text("hand-edited")
+    with pytest.raises(OutputDirError, match="'report.md' was changed"):
+        run_report([small_file], out, progress=False, stdout=io.StringIO())
+    assert (out / "report.md").read_text() == "hand-edited"
+    shutil.rmtree(out)
+    assert run_report([small_file], out, progress=False, stdout=io.StringIO()) == 0
+    assert run_report([small_file], out, progress=False, stdout=io.StringIO()) == 0   # a clean earlier report
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["replace"]             # nothing hidden left
+
+
+def test_a_folder_that_looks_like_a_report_is_not_replaced(small_file, tmp_path):
+    # the names of a report, but made by the user: no manifest, so refused, files kept
+    out = tmp_path / "mine"
+    (out / "figures").mkdir(parents=True)
+    (out / "figures" / "fig1.png").write_text("my figure")
+    (out / "report.md").write_text("my notes")
+    with pytest.raises(OutputDirError, match="no manifest.json of an earlier report"):
+        run_report([small_file], out, progress=False, stdout=io.StringIO())
+    assert (out / "figures" / "fig1.png").read_text() == "my figure"
+
+
+def test_a_file_saved_during_the_work_stops_the_swap(small_file, tmp_path, monkeypatch):
+    import delaycons.reports.report as report_mod
+    out = tmp_path / "busy"
+    assert run_report([small_file], out, progress=False, stdout=io.StringIO()) == 0
+    real = report_mod.render_report
+
+    def render_and_meanwhile(verifications, directory, **kw):
+        (out / "saved-meanwhile.txt").write_text("the user's")
+        return real(verifications, directory, **kw)
+
+    monkeypatch.setattr(report_mod, "render_report", render_and_meanwhile)
+    with pytest.raises(OutputDirError, match="saved-meanwhile.txt"):
+        run_report([small_file], out, progress=False, stdout=io.StringIO())
+    assert (out / "saved-meanwhile.txt").read_text() == "the user's"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["busy"]
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -198,15 +255,20 @@ def test_page_shows_its_figures_and_checks_in_chromium(built, tmp_path):
     dom = _chromium(tmp_path, "--virtual-time-budget=10000", "--dump-dom", url)
     assert dom.returncode == 0, dom.stderr[-2000:]
     page = dom.stdout
-    assert 'data-images-total="9"' in page and 'data-images-decoded="9"' in page
+    count = len(FIGURE_NAMES)
+    assert f'data-images-total="{count}"' in page and f'data-images-decoded="{count}"' in page
+    # the formulas are typeset: every <math> is laid out, and no raw LaTeX shows in the text
+    total = int(page.split('data-math-total="')[1].split('"')[0])
+    assert total >= 4 and f'data-math-rendered="{total}"' in page
+    assert 'data-raw-latex-visible="false"' in page
     assert '<td class="PASS">PASS</td>' in page and "<table class=\"checks\">" in page
-    # and what it paints is not blank: the first screen shows the checks table in colour
+    # and what it paints is not blank: the first 4000 px show the checks table and the network figure in colour
     shot = tmp_path / "shot.png"
-    res = _chromium(tmp_path, "--window-size=1200,2400", f"--screenshot={shot}", url)
+    res = _chromium(tmp_path, "--window-size=1200,4000", f"--screenshot={shot}", url)
     assert res.returncode == 0 and shot.is_file(), res.stderr[-2000:]
     import matplotlib.image as mpimg
     rgb = mpimg.imread(shot)[..., :3]
-    assert rgb.shape[0] == 2400 and rgb.shape[1] == 1200
+    assert rgb.shape[0] == 4000 and rgb.shape[1] == 1200
     # pale green of PASS cells (#d9f2d9) is present, and the page is not one flat colour
     def count(hex_colour):
         target = np.array([int(hex_colour[i:i + 2], 16) for i in (1, 3, 5)]) / 255
@@ -224,7 +286,7 @@ def test_folder_with_other_files_is_never_replaced(small_file, tmp_path, monkeyp
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("keep me")
-    with pytest.raises(OutputDirError, match="'notes.txt', which is not part of a delaycons report"):
+    with pytest.raises(OutputDirError, match="holds 'notes.txt' but no manifest.json"):
         run_report([small_file], mine, progress=False)
     assert (mine / "notes.txt").read_text() == "keep me"
     monkeypatch.chdir(mine)

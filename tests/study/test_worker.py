@@ -1,0 +1,137 @@
+"""What a worker computes: scenarios rebuilt from plain data, axes applied, quantities by their
+definitions, batches that equal separate runs, and failures that stay in their own rows."""
+import json
+
+import numpy as np
+import pytest
+
+from delaycons.analysis.graph import check_network
+from delaycons.analysis.spectrum import rightmost_roots
+from delaycons.reports.cli import main
+from delaycons.reports.load import load_scenario
+from delaycons.reports.study import read_study, run_chunk
+from delaycons.reports.study.worker import WorkerStudy, build_scenario
+from delaycons.reports.verify import compare
+from delaycons.simulation.integrate import simulate
+
+
+def _rows(spec, tasks=None):
+    tasks = spec.tasks() if tasks is None else tasks
+    return run_chunk(spec.plain(), [t.plain() for t in tasks])
+
+
+def test_a_row_equals_the_simulate_command(study_dir, capsys):
+    # the base file alone (no axes): its one task is the scenario `delaycons simulate` runs
+    spec = read_study(study_dir("one.yaml", "base: network.yaml\ncompute: [check, analyze, simulate]\n"))
+    row = _rows(spec)[0]
+    assert main(["simulate", str(study_dir.folder / "network.yaml"), "--json", "--quiet"]) == 0
+    single = json.loads(capsys.readouterr().out)
+    for key in ("velocity_error", "observer_error", "position_spread", "decay_rate_simulated"):
+        assert row[key] == pytest.approx(single[key], rel=1e-12), key
+    assert [row["vbar_predicted_1"], row["vbar_predicted_2"]] == pytest.approx(single["vbar_predicted"], rel=1e-15)
+    assert row["duration"] == single["duration"]
+    assert "leader_tracking_error" not in row           # no leader: no such quantity
+
+
+def test_axes_scale_the_base_and_set_the_gains(study_dir):
+    spec = read_study(study_dir("s.yaml", """\
+    base: network.yaml
+    axes: {delay_scale: [2.0], gain: [0.5], K: [12.0], sample_period: [0.01]}
+    compute: [check]
+    """))
+    sc = build_scenario(WorkerStudy.from_plain(spec.plain()), spec.tasks()[0].plain())
+    base = load_scenario(study_dir.folder / "network.yaml")
+    np.testing.assert_array_equal(sc.network.delay, base.network.delay * 2.0)
+    np.testing.assert_array_equal(sc.network.b, base.network.b * 0.5)
+    assert sc.controller.K == 12.0 and sc.simulation.sample_period == 0.01
+    row = _rows(spec)[0]
+    # sigma_v = 1 / (1 + sum gamma_i b_ij T_ij) scales by gain * delay_scale = 1 (eq. 5)
+    assert row["sigma_v"] == pytest.approx(check_network(base.network).sigma_v, rel=1e-14)
+    assert row["error"] == "" and row["spanning_tree"] is True
+
+
+def test_family_draws_follow_the_task_seed(study_dir):
+    spec = read_study(study_dir("f.yaml", """\
+    family:
+      graph: erdos_renyi
+      agents: 12
+      p: 0.1
+      delay: [0.1, 1.0]
+      model: {kind: planar2, links: {m1: [1.2, 2.0], m2: [0.6, 1.0], l1: 0.6, lc1: 0.3, lc2: 0.3,
+                                     I1: [0.2, 0.4], I2: 0.25}}
+      leader: {velocity: [1.0, -0.5], links: 2}
+    seeds: 3
+    compute: [check]
+    """))
+    ws = WorkerStudy.from_plain(spec.plain())
+    tasks = [t.plain() for t in spec.tasks()]
+    a, a2, b = build_scenario(ws, tasks[0]), build_scenario(ws, tasks[0]), build_scenario(ws, tasks[1])
+    assert a.network == a2.network and np.array_equal(a.q0, a2.q0)
+    assert a.network != b.network
+    # delays on the 5 ms grid (the default sample period), within the range
+    steps = a.network.delay / 0.005
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-9)
+    assert a.network.delay.min() >= 0.1 - 0.0025 and a.network.delay.max() <= 1.0 + 0.0025
+    # the leader's first link goes to a root, so it reaches everyone (Corollary 1)
+    assert len(a.network.leader.to) == 2
+    assert int(a.network.leader.to[0]) in a.network.spanning_tree.roots
+    assert check_network(a.network).leader.spanning_tree
+    # every arm drawn in its ranges
+    assert {m.kind for m in a.models} == {"planar2"} and len({tuple(m.a) for m in a.models}) == 12
+    rows = _rows(spec)
+    assert all(r["leader_spanning_tree"] and r["conditions_hold"] for r in rows)
+
+
+def test_batched_simulation_equals_separate_runs(study_dir, tmp_path):
+    spec = read_study(study_dir("b.yaml", """\
+    base: network.yaml
+    randomize: {delay: [0.1, 0.6], delay_step: 0.005, qdot: [-1.0, 1.0]}
+    seeds: 4
+    compute: [check, analyze, simulate]
+    analyze: {roots: 4}
+    """))
+    rows = _rows(spec)                       # one call: the four runs as one integration
+    ws = WorkerStudy.from_plain(spec.plain())
+    for task, row in zip(spec.tasks(), rows):
+        sc = build_scenario(ws, task.plain())
+        alone = simulate(sc)
+        ref = compare(alone, sc, check_network(sc.network, sc.qdot0))
+        # the disjoint union changes no agent's arithmetic beyond roundoff of the link sums
+        for key in ("velocity_error", "position_spread", "decay_rate_simulated"):
+            assert row[key] == pytest.approx(getattr(ref, key), rel=1e-9, abs=1e-13), key
+        roots = rightmost_roots(sc.network.system("w"), k=4)
+        assert row["spectral_abscissa_w"] == pytest.approx(roots.spectral_abscissa, rel=1e-12)
+        assert row["decay_rate_predicted"] == max(row["spectral_abscissa_w"], row["spectral_abscissa_b"])
+    assert len({r["velocity_error"] for r in rows}) == 4         # four different draws
+
+
+def test_a_diverging_task_is_a_row_with_its_error(study_dir):
+    # b_ij * gain = 1.5 * 400 puts h d_b far above 2: the sampled observer's forward Euler diverges
+    spec = read_study(study_dir("d.yaml", """\
+    base: network.yaml
+    axes: {gain: [1.0, 400.0, 2.0]}
+    compute: [check, simulate]
+    batch: 3
+    """))
+    rows = _rows(spec)
+    ok, bad, ok2 = rows
+    assert ok["error"] == "" and ok2["error"] == "" and ok["velocity_error"] is not None
+    assert bad["error"].startswith("simulate: SimulationDiverged: simulation diverged")
+    assert "velocity_error" not in bad and bad["sigma_v"] is not None     # the check still ran
+    # the others equal a batch without the diverging task
+    alone = _rows(spec, [spec.tasks()[0], spec.tasks()[2]])
+    for key in ("velocity_error", "position_spread"):
+        assert ok[key] == pytest.approx(alone[0][key], rel=1e-12) and ok2[key] == pytest.approx(alone[1][key], rel=1e-12)
+
+
+def test_auto_duration_is_chosen_as_simulate_chooses_it(study_dir, capsys):
+    # no simulation.duration in the base: "auto", resolved from the predicted rates per task
+    base = study_dir.folder / "auto.yaml"
+    base.write_text((study_dir.folder / "network.yaml").read_text().replace("simulation: {duration: 4.0}\n", ""))
+    for compute in ("[check, simulate]", "all"):       # roots computed for the duration, or reused
+        spec = read_study(study_dir("auto_study.yaml", f"base: auto.yaml\ncompute: {compute}\n"))
+        row = _rows(spec)[0]
+        assert main(["simulate", str(base), "--json", "--quiet"]) == 0
+        single = json.loads(capsys.readouterr().out)
+        assert row["error"] == "" and row["duration"] == single["duration"] > 4.0
+        assert row["velocity_error"] == pytest.approx(single["velocity_error"], rel=1e-12)
