@@ -252,3 +252,20 @@ def test_grounded_chain_with_leader_is_exact():
     res = rightmost_roots(generators.path(8, w=1.0, b=1.0, delay=1.0, leader=lead), leader=True, k=4)
     assert res.roots.tolist() == [-1.0] and res.multiplicities.tolist() == [8]
     assert res.methods.tolist() == ["structure"] and res.refinement.tolist() == ["exact"]
+
+
+def test_shift_invert_cover_agrees_with_the_argument_principle(monkeypatch):
+    # a 100-agent random digraph: its 94-state block is certified by the argument principle;
+    # with the threshold lowered the same block is certified by the shift-invert cover instead,
+    # and both must return the same roots (the cover's evidence: discs up to the vertical bound)
+    import delaycons.analysis.spectrum.roots as roots_module
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    counted = rightmost_roots(net, k=10)
+    assert counted.validation.methods == ("argument-principle",)
+    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
+    covered = rightmost_roots(net, k=10)
+    assert covered.validation.methods == ("krylov-cover",)
+    cover = covered.validation.parts[0].detail
+    assert cover.covered and cover.line <= covered.validation.line
+    np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
+    assert np.all(covered.residuals <= 1e-10)
