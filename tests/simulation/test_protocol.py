@@ -11,7 +11,8 @@ from delaycons.simulation.controllers import Remark3
 from delaycons.simulation.layout import StateLayout
 from delaycons.simulation.links import LinkSet
 from delaycons.simulation.models import DoubleIntegrator as DI
-from delaycons.simulation.protocol import PROTOCOLS, LinkSum, PaperProtocol, Protocol, Reference
+from delaycons.simulation.protocol import (PROTOCOLS, FirstOrderProtocol, LinkSum, PaperProtocol, Protocol, Reference,
+                                           SecondOrderProtocol)
 
 
 def _network(leader=True):
