@@ -22,14 +22,16 @@ def _simulated(v):
     return [c for c in v.checks if c.path == "simulation"]
 
 
-@pytest.mark.parametrize("name", ["five_arms_leader", "slow_di_leader"])
+@pytest.mark.parametrize("name", ["five_arms_leader", "slow_di_leader", "slow_arms_leaderless", "slow_di_leaderless"])
 def test_covered_networks_pass_with_the_defaults(name):
     # arms with b != w and delays 0.2-1.2 s; weak rings (rates 0.05-0.09 /s); delays up to 5 s
     v = verify(load_scenario(DATA / f"{name}.yaml"))
     assert v.duration_reason.startswith("auto"), v.duration_reason
     bad = [(c.claim, c.verdict.value, c.detail) for c in v.checks if c.verdict is not Verdict.PASS]
     assert not bad, bad
-    assert len(_simulated(v)) == 6
+    # the paper's three simulated claims on positions/velocities and three of Remark 3 (the
+    # baselines' margin cross-check adds runs of its own on leaderless double integrators)
+    assert len([c for c in _simulated(v) if c.statement != "Baselines"]) == 6
 
 
 def test_a_too_short_run_is_inconclusive_and_says_what_decides_it():
