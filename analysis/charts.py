@@ -37,7 +37,10 @@ two axes, else x), with the other parameter fixed:
 4. A few grid points (``checks``) are recomputed independently with
    :func:`~analysis.spectrum.rightmost_roots` and must agree to CHECK_TOL. A failed count is
    retried with three steps per grid interval, a failed check with that point's roots as extra
-   seeds; a third failure raises :class:`ChartValidationError`.
+   seeds; after a third failure the line is computed point by point by rightmost_roots (with
+   multiplicities; repeated, partly defective roots of symmetric graphs defeat the single-root
+   steps), its unstable counts still held to the crossings' on a delay-scale line, and a
+   disagreement there raises :class:`ChartValidationError`.
 
 The stability boundary along a delay-scale line is the list of crossing scales where the number
 of unstable roots changes between zero and nonzero (exact to rounding); along another axis it is
@@ -206,6 +209,9 @@ class StabilityChart:
         Wall time of the computation.
     reseeded : int
         Grid lines whose continued roots had to be re-seeded (count or check mismatch).
+    direct : int
+        Grid lines computed point by point by rightmost_roots, because their continuation failed
+        its checks three times (repeated, partly defective roots of symmetric graphs).
     line_seconds : tuple of float
         Time each grid line took in its worker (their sum is the serial cost).
     """
@@ -228,6 +234,7 @@ class StabilityChart:
     seconds: float
     reseeded: int = 0
     line_seconds: tuple = ()
+    direct: int = 0
 
     @property
     def stable(self) -> np.ndarray:
@@ -267,6 +274,7 @@ class StabilityChart:
             "seconds": self.seconds,
             "line_seconds": list(self.line_seconds),
             "reseeded": self.reseeded,
+            "direct_lines": self.direct,
         }
 
 
@@ -793,6 +801,7 @@ class _LineResult:
     checks: tuple                    # (col, continued, reference, method)
     reseeded: bool
     seconds: float = field(default=0.0)
+    direct: str = ""                 # why the line was computed point by point ("" when continued)
 
 
 class _CheckFailed(Exception):
@@ -823,7 +832,7 @@ def _line(task: _LineTask) -> _LineResult:
             return _line_once(task, density=density, seeds=seeds, t_start=t_start, reseeded=attempt > 0)
         except _CheckFailed as failed:
             if attempt == 2:
-                raise ChartValidationError(str(failed)) from None
+                return _line_direct(task, t_start=t_start, why=str(failed))
             if failed.count and attempt == 0:
                 density = 3
             else:
@@ -968,6 +977,68 @@ def _line_once(task: _LineTask, *, density: int, seeds: dict, t_start: float, re
                        checks=tuple(checks), reseeded=reseeded, seconds=time.perf_counter() - t_start)
 
 
+def _line_direct(task: _LineTask, *, t_start: float, why: str) -> _LineResult:
+    """One grid line computed point by point with rightmost_roots (with multiplicities), when the
+    continuation failed its checks three times (``why``): repeated roots of symmetric graphs,
+    several of them defective, defeat the single-root Newton steps. Slower, but each value rests
+    on the spectrum's own completeness check. On a delay-scale line the unstable counts must still
+    equal those of the exact crossings; a disagreement is a :class:`ChartValidationError`."""
+    values = np.asarray(task.values, dtype=float)
+    point0 = dict(task.fixed)
+    label = ", ".join(f"{k} = {v:g}" for k, v in point0.items())
+    delay_axis = task.axis == "delay-scale"
+    base = _loop(task.network, task.protocol, task.leader, point0)
+    zeros = base.structural_zeros
+
+    def system_at(t: float) -> DelaySystem:
+        if delay_axis:
+            return scaled(base.system, t)
+        return scaled(_loop(task.network, task.protocol, task.leader, {**point0, task.axis: t}).system,
+                      float(point0.get("delay-scale", 1.0)))
+
+    def roots_at(t: float, k: int):
+        sys_t = system_at(t)
+        if sys_t.tau_max == 0:
+            ode = _ode_roots(sys_t, zeros)
+            return float(ode.real.max()) if ode.size else -np.inf, int(np.sum(ode.real >= 0))
+        res = _reference_roots(sys_t, k)
+        nonzero = res.roots != 0
+        unstable = int(np.sum(res.multiplicities[nonzero & (res.roots.real >= 0)]))
+        return float(res.spectral_abscissa), unstable
+
+    boundary: list[float] = []
+    margin = float("nan")
+    abscissa = np.empty(values.size)
+    unstable_n = np.empty(values.size, dtype=int)
+    if delay_axis:
+        search = imaginary_axis_crossings(base.system, max_scale=float(values[-1]) * (1 + 1e-12),
+                                          zero_multiplicity=zeros)
+        breaks, counts = search.unstable_counts()
+        breaks = np.asarray(breaks)
+        for b, ca, cb in zip(breaks, counts[:-1], counts[1:]):
+            if (ca == 0) != (cb == 0) and values[0] <= b <= values[-1]:
+                boundary.append(float(b))
+        if counts[0] == 0:
+            first = [b for b, cb in zip(breaks, counts[1:]) if cb > 0]
+            margin = float(first[0]) if first else float("nan")
+        for i, t in enumerate(values):
+            expected = int(counts[int(np.searchsorted(breaks, t, side="right"))])
+            abscissa[i], unstable_n[i] = roots_at(float(t), expected + 6)
+            if unstable_n[i] != expected:
+                raise ChartValidationError(f"at delay scale {t:.6g} ({label}) rightmost_roots gives {unstable_n[i]} "
+                                           f"roots in Re >= 0 but the crossings give {expected} (the continuation "
+                                           f"had failed too: {why})")
+    else:
+        for i, t in enumerate(values):
+            abscissa[i], unstable_n[i] = roots_at(float(t), 12)
+        for a, b, fa, fb in zip(values[:-1], values[1:], abscissa[:-1], abscissa[1:]):
+            if (fa < 0) != (fb < 0):
+                boundary.append(float(brentq(lambda t: roots_at(float(t), 12)[0], float(a), float(b),
+                                             xtol=1e-9 * max(1.0, abs(float(b))))))
+    return _LineResult(abscissa=abscissa, unstable=unstable_n, boundary=tuple(boundary), margin=margin, checks=(),
+                       reseeded=True, seconds=time.perf_counter() - t_start, direct=why)
+
+
 def _ode_roots(system: DelaySystem, zeros: int) -> np.ndarray:
     """Roots of the delay-free system x' = B(0) x without its structural zeros."""
     ode = ode_matrix(system)
@@ -1092,13 +1163,18 @@ def stability_chart(network: Network, protocol: Protocol, x: Axis, y: Axis, *, l
               + (", seeded at the exact imaginary-axis crossings (theta sweep) of every line; unstable counts "
                  "from the crossings" if cont == "delay-scale" else "; boundary by Brent on the crossing root")
               + f"; {len(chart_checks)} grid points checked against rightmost_roots")
+    direct = [i for i, r in enumerate(results) if r.direct]
+    if direct:
+        method += (f"; {len(direct)} of {len(results)} lines computed point by point by rightmost_roots (with "
+                   f"multiplicities) because their continuation failed its checks, e.g. {results[direct[0]].direct}")
     return StabilityChart(protocol=protocol, network_name=network.name, x=x, y=y, abscissa=abscissa,
                           unstable=unstable, boundary=tuple(boundary), margin_curve=margin_curve,
                           operating_point=point, operating_margin=op_margin, delay_independent=independent,
                           checks=tuple(chart_checks), continuation_axis=cont, structural_zeros=loop0.structural_zeros,
                           method=method, seconds=time.perf_counter() - t_start,
                           reseeded=sum(r.reseeded for r in results),
-                          line_seconds=tuple(float(r.seconds) for r in results))
+                          line_seconds=tuple(float(r.seconds) for r in results),
+                          direct=sum(bool(r.direct) for r in results))
 
 
 def scaled_loop(loop: ClosedLoop, scale: float) -> ClosedLoop:

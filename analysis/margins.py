@@ -525,9 +525,15 @@ def _crossings(system, basis, found, max_scale, period, scale) -> tuple[Crossing
             if t / omega <= max_scale * (1 + 1e-12) and t > 0:
                 candidates.append((t, omega))
     candidates.sort(key=lambda c: (c[0] / c[1], c[1]))
+    # One multiple crossing is found once per eigenvalue track through it, each refined to a
+    # slightly different (theta, omega): an m-fold eigenvalue moves by eps^(1/m) under rounding,
+    # 5e-8 relative for the triple crossings of the paper's graph. The multiplicity below counts
+    # every eigenvalue within CLUSTER_TOL of j omega, so candidates within that tolerance of one
+    # kept are the same crossing (keeping them doubled the unstable count per copy).
     unique: list[tuple[float, float]] = []
     for t, omega in candidates:
-        if any(abs(t - u) <= 1e-9 * max(1.0, t) and abs(omega - w) <= 1e-9 * max(1.0, omega) for u, w in unique):
+        if any(abs(t - u) <= CLUSTER_TOL * max(1.0, t) and abs(omega - w) <= CLUSTER_TOL * max(1.0, omega)
+               for u, w in unique):
             continue
         unique.append((t, omega))
     out = []

@@ -41,8 +41,10 @@ CAPTIONS = {
 BETA = 1.0
 #: The cross-check runs at s* (1 - CROSS_CHECK) and s* (1 + CROSS_CHECK).
 CROSS_CHECK = 0.1
-#: Chart grid: delay scale 0..3 by 31, beta 0.1..5 by 16 (a quick chart; `delaycons chart` draws finer).
-CHART_X, CHART_Y = "delay-scale:0:3:31", "beta:0.1:5:16"
+#: Chart grid: delay scale 0..3 by 21, beta 0.1..5 by 11 (a quick chart; `delaycons chart` draws finer).
+#: Graphs with repeated roots (the paper's) are charted point by point by rightmost_roots, about
+#: 0.4 s a point here, so the grid stays coarse.
+CHART_X, CHART_Y = "delay-scale:0:3:21", "beta:0.1:5:11"
 #: Agents up to this many get the chart and the cross-check (the margins are cheap at any size).
 CHART_LIMIT = 60
 
@@ -144,7 +146,7 @@ def robustness(scenario: Scenario, *, beta: float | None = None, progress=None) 
     if net.n <= CHART_LIMIT:
         try:
             chart = stability_chart(net, protocols["second-order"], Axis.parse(CHART_X), Axis.parse(CHART_Y),
-                                    checks=2, workers=1)
+                                    checks=2)
         except (ArithmeticError, ValueError) as exc:
             notes.append(f"The stability chart could not be drawn ({type(exc).__name__}: {exc}).")
         if leader:

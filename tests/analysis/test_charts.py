@@ -116,3 +116,27 @@ def test_to_dict_and_grid_rows(chart):
     rows = list(chart.grid_rows())
     assert len(rows) == chart.x.count * chart.y.count
     assert rows[1][0] == pytest.approx(chart.x.values[1]) and rows[1][1] == pytest.approx(chart.y.values[0])
+
+
+def test_repeated_crossings_count_once_and_the_chart_still_completes():
+    # The paper's graph under the second-order law, beta = 0.2: its ten nonzero roots sit at
+    # -0.2 +- 1.4j (triple) and -0.1 +- 0.995j (double) without delays. Each eigenvalue track of
+    # a multiple crossing was refined to a slightly different place and counted with the whole
+    # multiplicity again (22 unstable roots at s = 0.4 instead of 10).
+    from delaycons.analysis.margins import imaginary_axis_crossings
+    from delaycons.reports.load import builtin_path, load_scenario
+    net = load_scenario(builtin_path("paper-leaderless")).network
+    loop = make_protocol("second-order", beta=0.2).closed_loop(net)
+    search = imaginary_axis_crossings(loop.system, max_scale=0.4, zero_multiplicity=loop.structural_zeros)
+    breaks, counts = search.unstable_counts()
+    at = rightmost_roots(scaled(loop.system, 0.4), k=12)
+    nonzero = at.roots != 0
+    assert counts[-1] == int(at.multiplicities[nonzero & (at.roots.real >= 0)].sum()) == 10
+    assert sorted(c.multiplicity for c in search.crossings) == [2, 3]
+    # the continuation cannot follow these repeated roots; the lines fall back to rightmost_roots
+    # point by point, and the counts still agree with the crossings
+    chart = stability_chart(net, make_protocol("second-order", beta=0.2), Axis.parse("delay-scale:0:0.6:4"),
+                            Axis.parse("beta:0.2:0.3:2"), checks=1, workers=1, margin=False)
+    assert chart.unstable[0].tolist() == [0, 0, 10, 10]
+    np.testing.assert_allclose(chart.abscissa[0, 2], rightmost_roots(scaled(loop.system, 0.4), k=12).spectral_abscissa,
+                               rtol=1e-9)
