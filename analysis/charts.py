@@ -210,8 +210,9 @@ class StabilityChart:
     reseeded : int
         Grid lines whose continued roots had to be re-seeded (count or check mismatch).
     direct : int
-        Grid lines computed point by point by rightmost_roots, because their continuation failed
-        its checks three times (repeated, partly defective roots of symmetric graphs).
+        Grid lines computed point by point by rightmost_roots: their delay-free roots repeat, or
+        their continuation failed its checks three times (repeated, partly defective roots of
+        symmetric graphs defeat the single-root steps).
     line_seconds : tuple of float
         Time each grid line took in its worker (their sum is the serial cost).
     """
@@ -823,8 +824,12 @@ def _line(task: _LineTask) -> _LineResult:
     """One grid line, with up to two more passes when a check fails: a count that disagrees with
     the crossings (a root lost between grid values) is retried with three steps per grid
     interval, an abscissa that disagrees with rightmost_roots with that point's roots as seeds;
-    the last pass has both."""
+    the last pass has both. A line whose delay-free roots repeat (symmetric graphs: the paper's
+    has a triple and a double pair) goes point by point at once, which is where those passes end."""
     t_start = time.perf_counter()
+    repeated = _repeated_ode_roots(task)
+    if repeated:
+        return _line_direct(task, t_start=t_start, why=repeated)
     seeds: dict = {}
     density = 1
     for attempt in range(3):
@@ -975,6 +980,23 @@ def _line_once(task: _LineTask, *, density: int, seeds: dict, t_start: float, re
                                                          f"{ref_abscissa:.12g}", count=False)
     return _LineResult(abscissa=abscissa, unstable=unstable_n.astype(int), boundary=tuple(boundary), margin=margin,
                        checks=tuple(checks), reseeded=reseeded, seconds=time.perf_counter() - t_start)
+
+
+def _repeated_ode_roots(task: _LineTask) -> str:
+    """Why the continuation cannot follow this line's roots (repeated roots of the delay-free
+    system at the line's first point, multiplicity above one to 1e-8), or "" when it can."""
+    point = dict(task.fixed)
+    point.setdefault(task.axis, float(task.values[0]))
+    loop = _loop(task.network, task.protocol, task.leader, point)
+    ode = _ode_roots(loop.system, loop.structural_zeros)
+    if ode.size < 2:
+        return ""
+    close = np.abs(ode[:, None] - ode[None, :]) <= 1e-8 * np.maximum(1.0, np.abs(ode))[:, None]
+    mult = close.sum(axis=1)
+    if mult.max() <= 1:
+        return ""
+    i = int(np.argmax(mult))
+    return f"the delay-free roots repeat ({ode[i]:.4g} is {int(mult[i])}-fold)"
 
 
 def _line_direct(task: _LineTask, *, t_start: float, why: str) -> _LineResult:
@@ -1166,7 +1188,7 @@ def stability_chart(network: Network, protocol: Protocol, x: Axis, y: Axis, *, l
     direct = [i for i, r in enumerate(results) if r.direct]
     if direct:
         method += (f"; {len(direct)} of {len(results)} lines computed point by point by rightmost_roots (with "
-                   f"multiplicities) because their continuation failed its checks, e.g. {results[direct[0]].direct}")
+                   f"multiplicities), the continuation not following their roots: {results[direct[0]].direct}")
     return StabilityChart(protocol=protocol, network_name=network.name, x=x, y=y, abscissa=abscissa,
                           unstable=unstable, boundary=tuple(boundary), margin_curve=margin_curve,
                           operating_point=point, operating_margin=op_margin, delay_independent=independent,

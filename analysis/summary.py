@@ -172,12 +172,21 @@ def _root_rows(r: RootsResult) -> list[list[float]]:
     return [[float(z.real), float(z.imag), float(res)] for z, res in zip(r.roots, r.residuals)]
 
 
+def _count_method(count) -> str:
+    """How the right-half-plane count was made: the box it sampled (no root lies outside it, by
+    proven bounds on the roots) or the structure alone."""
+    if not np.isfinite(count.right) or not np.isfinite(count.height):
+        return f"structure / certificate ({count.method})"
+    return (f"argument principle on 0 <= Re p <= {_fmt(count.right)}, |Im p| <= {_fmt(count.height)} "
+            f"(proven root bounds)")
+
+
 def _fmt(x: float) -> str:
     return f"{x:.3g}"
 
 
 def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool | None = None,
-                    pade: bool | None = None) -> AnalysisSummary:
+                    pade: bool | None = None, progress: bool = False) -> AnalysisSummary:
     """Run every analysis path on ``network`` and list the claims they check.
 
     Parameters
@@ -190,6 +199,8 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
     symbolic, pade : bool, optional
         Force the exact derivation / Padé cross-check on or off; by default they run up to
         :data:`SYMBOLIC_LIMIT` agents / :data:`PADE_LIMIT` links.
+    progress : bool
+        Show the root computation's progress on stderr when it lasts more than 2 s.
     """
     leader = network.leader is not None
     check = check_network(network, qdot0)
@@ -220,7 +231,7 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
                      ("w", True): "Corollary 2", ("b", True): "Corollary 1"}[which, leader]
         zeros[which] = system.zero_root
         certs[which] = system.certificate
-        roots[which] = rightmost_roots(system, k=k)
+        roots[which] = rightmost_roots(system, k=k, progress=progress)
         rhp[which] = rhp_count(system)
         r = roots[which]
         claims.append(Claim.judged(statement, f"delay-independent certificate ({name})", "spectrum",
@@ -237,7 +248,7 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
                                        float(zeros[which].simple), "==", 1.0,
                                        detail=f"det'(0) = {_fmt(zeros[which].det_derivative)}"))
         claims.append(Claim.judged(statement, f"no roots in Re p >= 0 besides 0 ({name})", "spectrum",
-                                   f"argument principle, |p| <= {_fmt(rhp[which].radius)}", rhp[which].count,
+                                   _count_method(rhp[which]), rhp[which].count,
                                    "==", 0.0, detail=str(rhp[which].count)))
         claims.append(Claim.judged(statement, f"rightmost roots in the open LHP ({name})", "spectrum",
                                    f"{r.method} ({r.nodes} nodes), max residual {_fmt(float(np.max(r.residuals)))}",

@@ -638,7 +638,7 @@ class _General(_Block):
 def rightmost_roots(system, *, which: str | None = None, leader: bool | None = None, k: int = 10,
                     nodes: int | None = None, newton: bool = True, tol: float = 1e-12,
                     validate: bool = True, method: str | None = None, shifts=None,
-                    structure: bool = True, progress: bool = True,
+                    structure: bool = True, progress: bool = False,
                     rng: np.random.Generator | None = None) -> RootsResult:
     """The k rightmost roots of det M(p) = 0 (M(p) = pI + D_x + G - X_T(p) of eq. 15 / 4 / 25 for
     a network system, pI - A_0 - sum A_k e^{-tau_k p} for any :class:`DelaySystem`).
@@ -688,7 +688,8 @@ def rightmost_roots(system, *, which: str | None = None, leader: bool | None = N
         Split det M over the strongly connected components (default). False treats the whole
         system as one collocated block (the plain approach; for cross-checks).
     progress : bool
-        Show a progress counter on stderr when the work lasts more than 2 s.
+        Show a progress counter on stderr when the work lasts more than 2 s (default off: the
+        command line turns it on; charts, margins and reports call this many times).
     rng : numpy.random.Generator, optional
         Seeds the Arnoldi start vectors (default: a fixed seed, so the same input gives the
         same bytes).
