@@ -14,9 +14,18 @@ Modules, one concept each:
 - ``analysis.frequency``: G(jw) with the exact delays as python-control FRD objects, the limit
   sweep, v̄ by the final value theorem and the Padé cross-check.
 - ``analysis.summary``: every path above on one network, as checked claims.
+- ``analysis.protocols``: the closed loops of the paper's scheme and of the baseline laws
+  (first-order, second-order) on a network, as DelaySystems.
+- ``analysis.margins``: delay-independence proofs, exact imaginary-axis crossings and the
+  delay-scale margin of a protocol.
+- ``analysis.charts``: stability charts over two of delay scale, gain, beta and k.
+- ``analysis.mismatch``: the consensus velocity when eq. (6) compensates with delays other than
+  the true ones (closed form).
+- ``analysis.generators``: networks for tests, benchmarks and studies (rings, stars, complete
+  graphs, paths, random digraphs) and their Lambert-W closed-form roots.
 
 The light graph layer is re-exported here; the heavier modules (sympy, python-control) are
-imported from their own names so that ``import analysis`` stays fast.
+imported from their own names so that ``import delaycons.analysis`` stays fast.
 """
 from .graph import (GraphCheck, LeaderCheck, Lemma1, SpanningTree, check_network,
                     consensus_gamma, leader_check, lemma1, sigma, spanning_tree, vbar)
