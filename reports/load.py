@@ -71,6 +71,9 @@ def _load(path):
     try:
         data = read_document(path)
     except DocumentError as exc:
+        if str(path) in BUILTIN_SCENARIOS and not path.exists():
+            raise ScenarioError(f"{path}: no such file; {path} is a built-in scenario: export it with "
+                                f"'delaycons scenarios {path} --out {path}.yaml'") from None
         raise ScenarioError(str(exc)) from None
     try:
         scenario = parse_scenario(data, default_name=path.stem, base=path.parent)

@@ -181,3 +181,10 @@ def test_gravity_with_offset_angle_is_refused():
     data = {**BASE, "model": {"kind": "planar2", "links": links, "gravity": 9.81}}
     with pytest.raises(ScenarioError, match=r"agents\[0\].model: gravity with a centre-of-mass offset"):
         parse_scenario(data)
+
+
+def test_a_built_in_name_given_as_a_file_says_how_to_export_it(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ScenarioError, match=r"built-in scenario: export it with 'delaycons scenarios "
+                                            r"paper-leader --out paper-leader.yaml'"):
+        load_scenario("paper-leader")
