@@ -490,9 +490,18 @@ def _base(value, source: Path | None) -> tuple[Path, dict]:
     except DocumentError as exc:
         raise StudyError(f"base: {exc}") from None
     try:
-        parse_scenario(data, default_name=path.stem)
+        parse_scenario(data, default_name=path.stem, base=path.parent)
     except ScenarioError as exc:
         raise StudyError(f"base: {path}: {exc}") from None
+    # workers rebuild the base from its data and read no files (a Dask worker may not see them)
+    links = [(f"edges[{i}]", e) for i, e in enumerate(data.get("edges") or [])]
+    leader = data.get("leader") if isinstance(data.get("leader"), dict) else {}
+    links += [(f"leader.edges[{i}]", e) for i, e in enumerate(leader.get("edges") or [])]
+    for where, edge in links:
+        delay = edge.get("delay") if isinstance(edge, dict) else None
+        if isinstance(delay, dict) and delay.get("kind") == "trace":
+            raise StudyError(f"base: {path}: {where}.delay: a delay trace file cannot be used in a study "
+                             "(its workers read no files); use a uniform or sinusoid delay process")
     if isinstance(data, dict) and "name" not in data:
         data = {"name": path.stem, **data}
     return path, data

@@ -163,3 +163,14 @@ def test_distributions_draw_what_they_name(study_dir):
     # log-uniform: P(K < 1) = log(1 / 0.5) / log(4 / 0.5) = 1/3
     assert K.min() >= 0.5 and K.max() <= 4.0 and abs(np.mean(K < 1.0) - 1.0 / 3.0) < 0.04
     assert set(gamma) == {1.0, 2.0, 5.0} and abs(np.mean(gamma == 5.0) - 1.0 / 3.0) < 0.04
+
+
+def test_a_base_with_a_delay_trace_is_refused_by_name(study_dir):
+    # the trace resolves beside the base file, but workers read no files: refuse, naming the link
+    (study_dir.folder / "delays.csv").write_text("0.4\n0.5\n0.6\n")
+    (study_dir.folder / "traced.yaml").write_text(
+        "agents: 2\nedges:\n  - {to: 1, from: 2, w: 1.0, delay: 0.5}\n"
+        "  - {to: 2, from: 1, w: 1.0, delay: {kind: trace, file: delays.csv}}\n")
+    path = study_dir("traced-study.yaml", "base: traced.yaml\naxes: {gain: [1.0]}\n")
+    with pytest.raises(StudyError, match=r"traced.yaml: edges\[1\].delay: a delay trace file cannot be used"):
+        read_study(path)
