@@ -219,7 +219,8 @@ class DelayLines(ABC):
         """Instants (in steps, < ``horizon``) where a receiver's inputs are not smooth.
 
         Returns (agents, tau, order): order 0 where an input jumps, order d where its d-th
-        derivative first may jump, up to ``max_order``.
+        derivative first may jump, up to ``max_order``. An input switching on after a zero
+        history jumps (order 0); after a constant history only its derivative jumps (order 1).
         """
 
     @property
@@ -567,27 +568,33 @@ class ConstantDelayLines(DelayLines):
     def breakpoints(self, max_order, horizon):
         links = self.links
         tol = WHOLE_STEP_TOL
-        # order 0: the jump of each link's input at t = T_ij (leader links included)
-        agents = np.concatenate([links.to, links.leader_to])
-        tau = np.concatenate([self.lag, self.leader_lag])
-        level_agents, level_tau = _unique_times(agents, tau, horizon, tol)
-        found = [(level_agents, level_tau, np.zeros(level_agents.size, dtype=np.int64))]
         # the agents whose signals a receiver reads over each link: the sender, and the receiver
         # itself when a sum reads its own delayed signal
         read_from = np.concatenate([g.agents for g in self._reads]) if self._reads else np.zeros(0, np.int64)
         read_to = np.concatenate([links.to for _ in self._reads]) if self._reads else read_from
         read_lag = np.concatenate([self.lag for _ in self._reads]) if self._reads else np.zeros(0)
+        # the switch-on of each link's input at t = T_ij (leader links included): a jump (order 0)
+        # after a zero history; after a constant history (the signal's value at t = 0) the value
+        # is continuous and only its derivative jumps (order 1)
+        start_agents = np.concatenate([read_to, links.leader_to])
+        start_tau = np.concatenate([read_lag, self.leader_lag])
+        start_order = np.concatenate([self._constant[read_from], self._constant[links.leader_to]]).astype(np.int64)
+        level_agents, level_tau = _unique_times(start_agents[start_order == 0], start_tau[start_order == 0],
+                                                horizon, tol)
+        found = [(level_agents, level_tau, np.zeros(level_agents.size, dtype=np.int64))]
         for order in range(1, max_order + 1):
-            if level_agents.size == 0 or read_from.size == 0:
-                break
-            # a breakpoint of agent j at tau reaches its reader i at tau + T_ij, one derivative smoother
-            srt = np.argsort(level_agents, kind="stable")
-            la, lt = level_agents[srt], level_tau[srt]
-            ptr = np.concatenate([[0], np.cumsum(np.bincount(la, minlength=self.n))])
-            counts = ptr[read_from + 1] - ptr[read_from]
-            e = np.repeat(np.arange(read_from.size), counts)
-            offs = np.arange(e.size) - np.repeat(np.cumsum(counts) - counts, counts)
-            level_agents, level_tau = _unique_times(read_to[e], lt[ptr[read_from[e]] + offs] + read_lag[e], horizon, tol)
+            new_agents, new_tau = [start_agents[start_order == order]], [start_tau[start_order == order]]
+            if level_agents.size and read_from.size:
+                # a breakpoint of agent j at tau reaches its reader i at tau + T_ij, one derivative smoother
+                srt = np.argsort(level_agents, kind="stable")
+                la, lt = level_agents[srt], level_tau[srt]
+                ptr = np.concatenate([[0], np.cumsum(np.bincount(la, minlength=self.n))])
+                counts = ptr[read_from + 1] - ptr[read_from]
+                e = np.repeat(np.arange(read_from.size), counts)
+                offs = np.arange(e.size) - np.repeat(np.cumsum(counts) - counts, counts)
+                new_agents.append(read_to[e])
+                new_tau.append(lt[ptr[read_from[e]] + offs] + read_lag[e])
+            level_agents, level_tau = _unique_times(np.concatenate(new_agents), np.concatenate(new_tau), horizon, tol)
             found.append((level_agents, level_tau, np.full(level_agents.size, order, dtype=np.int64)))
         agents, tau, order = (np.concatenate(parts) for parts in zip(*found))
         # one entry per (agent, instant): the lowest order wins

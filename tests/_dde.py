@@ -72,7 +72,7 @@ def solve_by_steps(rhs, y0: np.ndarray, network, t_end: float, *, rtol: float = 
     return y
 
 
-def remark3_reference(scenario, t_end: float, **options) -> np.ndarray:
+def remark3_reference(scenario, t_end: float, *, history: str = "zero", **options) -> np.ndarray:
     """(q, q̇, v) at t_end, (3, n, m), for double integrators under Remark 3's law:
 
         v̇_i = sum_j b_ij v_j(t - T_ij) + b_i0 q̇_L(t - T_i0) - d_b,i v_i               (eqs. 4, 21)
@@ -81,7 +81,8 @@ def remark3_reference(scenario, t_end: float, **options) -> np.ndarray:
               + w_i0 q̇_L(t - T_i0)                                                   (Remark 3)
 
     with d_w, d_b, D_T including the leader's w_i0, b_i0, w_i0 T_i0, and every delayed signal
-    (the leader's q_L(t) = q_L(0) + q̇_L t included) zero for t < T_ij (Section III-A).
+    (the leader's q_L(t) = q_L(0) + q̇_L t included) zero for t < T_ij (Section III-A), or, with
+    ``history="constant"``, equal to its value at t = 0 there.
     """
     net = scenario.network
     n, m, k = net.n, net.dof, scenario.controller.k
@@ -100,13 +101,20 @@ def remark3_reference(scenario, t_end: float, **options) -> np.ndarray:
         sq, sqd, sv = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, m))
         for i, j, w, b, T in links:
             if mid - T < 0:
-                continue                                   # zero history
-            zq, zqd, zv = past(t - T).reshape(3, n, m)[:, j]
+                if history == "zero":
+                    continue
+                zq, zqd, zv = y0.reshape(3, n, m)[:, j]     # constant history: the value at t = 0
+            else:
+                zq, zqd, zv = past(t - T).reshape(3, n, m)[:, j]
             sq[i] += w * zq
             sqd[i] += w * zqd
             sv[i] += b * zv
         for i, w, b, T in lead_links:
             if mid - T < 0:
+                if history == "constant":
+                    sq[i] += w * lead.position
+                    sqd[i] += w * lead.velocity
+                    sv[i] += b * lead.velocity
                 continue
             sq[i] += w * (lead.position + lead.velocity * (t - T))
             sqd[i] += w * lead.velocity

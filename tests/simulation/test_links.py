@@ -121,6 +121,26 @@ def test_breakpoints_of_a_chain_are_sums_of_delays():
     assert got == [(1, 0.21, 0), (2, 0.33, 0), (2, 0.5, 0), (2, 0.54, 1)]
 
 
+def test_breakpoints_after_a_constant_history_start_one_order_smoother():
+    """With the constant history a link's input is continuous at its switch-on T_ij and only its
+    derivative jumps there: the chain's breakpoints are those of the zero history, one order up
+    (so a stepper that cuts orders up to 2 cuts one level fewer of sums of delays)."""
+    for delays, zero in (((0.2, 0.3, 0.5), [(1, 0.2, 0), (2, 0.3, 0), (2, 0.5, 0)]),
+                         ((0.21, 0.33, 0.5), [(1, 0.21, 0), (2, 0.33, 0), (2, 0.5, 0), (2, 0.54, 1)])):
+        net, lines = _lines(delays, history="constant")
+        agents, tau, order = lines.breakpoints(2, horizon=100.0)
+        got = sorted(zip(agents.tolist(), np.round(tau * H, 12).tolist(), order.tolist()))
+        assert got == [(a, t, o + 1) for a, t, o in zero]
+        # orders above the limit are left out: the order-2 kink of the second chain goes
+        agents, tau, order = lines.breakpoints(1, horizon=100.0)
+        assert order.max() == 1 and len(order) == 3
+    # a batch mixing the histories: each link's switch-on follows the history of the agent it reads
+    net, lines = _lines((0.21, 0.33, 0.5), history=np.array(["constant", "zero", "zero"], dtype=object))
+    agents, tau, order = lines.breakpoints(2, horizon=100.0)
+    got = sorted(zip(agents.tolist(), np.round(tau * H, 12).tolist(), order.tolist()))
+    assert got == [(1, 0.21, 1), (2, 0.33, 0), (2, 0.5, 1), (2, 0.54, 2)]
+
+
 def test_extra_points_keep_a_kink_out_of_the_interpolation():
     """Sender 1's signal has a kink at t* = 0.437 (s = |t - t*| shape, piecewise linear). With
     t* declared as a stored point, reads on either side are exact; without it, Hermite across

@@ -87,6 +87,27 @@ def test_off_grid_delays_keep_fourth_order():
     assert errs[-1] > 1e-11
 
 
+def test_constant_history_keeps_fourth_order_with_one_level_fewer_of_cuts():
+    """The constant history (each link delivers its sender's value at t = 0 before T_ij) with a
+    leader: the switch-on kinks are order 1, so the stepper cuts orders 1 and 2 only, and still
+    converges at order 4 against DOP853 with the same history (measured order in [3.5, 4.6])."""
+    base = off_grid_scenario(duration=8.0)
+    lead = make_leader([0.5, -0.5], [1.5, 2.0], [1, 4], [0.8, 1.1], [1.3, 0.9], [0.41237, 0.63331])
+    net = base.network
+    sc = dataclasses.replace(base, network=Network.from_arrays(net.n, net.to + 1, net.frm + 1, net.w, net.b,
+                                                               net.delay, dof=2, leader=lead),
+                             simulation=dataclasses.replace(base.simulation, history="constant"))
+    exact = remark3_reference(sc, 8.0, history="constant")
+    zero = remark3_reference(dataclasses.replace(sc, simulation=base.simulation), 8.0)
+    assert np.abs(exact - zero).max() > 1e-2          # the two histories are different problems
+    runs = [simulate(sc, sample_period=h) for h in (0.02, 0.01)]
+    errs = [np.abs(_final(r) - exact).max() for r in runs]
+    order = np.log2(errs[0] / errs[1])
+    assert 3.5 < order < 4.6 and errs[1] < 1e-8, errs
+    zero_runs = simulate(dataclasses.replace(sc, simulation=base.simulation), sample_period=0.01)
+    assert runs[1].statistics.split_steps < zero_runs.statistics.split_steps
+
+
 def test_off_grid_leader_links_keep_fourth_order():
     """A constant-velocity leader (eqs. 21, 23) on agents 1 and 4 with delays 0.41237 and
     0.63331 s: its switch-on and the jumps it sends through the network are breakpoints too.
