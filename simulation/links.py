@@ -284,6 +284,18 @@ class ConstantDelayLines(DelayLines):
         self._nodes = None           # extra stored points (continuous mode), see plan_nodes
         self._node_phase_end = -1
         self._plans: dict = {}
+        # large networks: a second copy of the recent grid points, each slot written twice
+        # (at k mod slots and k mod slots + slots) so that the points every read of step k needs
+        # are one contiguous window whatever k is; once no read sees a history or an extra
+        # point, a stage's sums are then one sparse product of a constant matrix (interpolation
+        # weights times link weights, :meth:`_window_plan`) with that window, instead of four
+        # gathers over the links and a product
+        e = links.to.size
+        self._window = None
+        if self._reads and self.n * e > DENSE_LIMIT:
+            kinds = 3 if self.hermite else 1                 # value, derivative from above, from below
+            self._window = np.zeros((2 * self.slots, kinds, self.ncols, self.n))
+            self._window[:, 0] = init
 
     # ------------------------------------------------------------------ construction
     def _lags(self, delay: np.ndarray) -> np.ndarray:
@@ -362,6 +374,12 @@ class ConstantDelayLines(DelayLines):
         if self.hermite:
             self.dright[rows] = dz_right.T
             self.dleft[rows] = (dz_right if dz_left is None else dz_left).T
+        if self._window is not None:
+            both = [k % self.slots, k % self.slots + self.slots]
+            self._window[both, 0] = z
+            if self.hermite:
+                self._window[both, 1] = dz_right
+                self._window[both, 2] = dz_right if dz_left is None else dz_left
 
     def plan_nodes(self, agents: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Declare extra stored points of the senders' trajectories (continuous mode): agent
@@ -433,6 +451,32 @@ class ConstantDelayLines(DelayLines):
     def _delayed(self, group, k: int, c: float, left_side: bool) -> np.ndarray:
         """(E, signal rows) the signals every link delivers at t_k + c h (agent-major)."""
         base_left, base_right, wts, left = self._stage_plan(group, c)
+        t = k + c
+        early = None
+        if t <= self.max_lag:
+            # before t = T_ij a link delivers its history; exactly at T_ij, the side asked for
+            early = (t < group.lag) | ((t == group.lag) & left_side)
+            if not early.any():
+                early = None
+        near = None
+        if k <= self._node_phase_end:
+            # reads between two grid points with an extra point of the sender between them
+            interval = left + k
+            nodes = self._nodes
+            check = (interval >= 0) & (interval <= nodes.last_interval)
+            if early is not None:
+                check &= ~early
+            near = np.flatnonzero(check)
+            if near.size:
+                near = near[nodes.table[group.agents[near], interval[near]] >= 0]
+            if 2 * near.size > group.lag.size:
+                # most reads see an extra point: every read after the history the general way
+                late = np.arange(group.lag.size) if early is None else np.flatnonzero(~early)
+                out = np.empty(group.history.shape)
+                if early is not None:
+                    out[early] = group.history[early]
+                out[late] = self._general(group, late, t - group.lag[late], left_side)
+                return out
         shift = (k % self.slots) * self.n
         ir = base_right + shift                     # take(mode="wrap") does the ring's modulo
         vals = self.values
@@ -450,29 +494,64 @@ class ConstantDelayLines(DelayLines):
                 out += wts[1] * np.take(vals, ir, axis=0, mode="wrap")
         if group.rows is not None:
             out = out[:, group.rows]
-        t = k + c
-        early = None
-        if t <= self.max_lag:
-            # before t = T_ij a link delivers its history; exactly at T_ij, the side asked for
-            early = (t < group.lag) | ((t == group.lag) & left_side)
-            if early.any():
-                out = np.where(early[:, None], group.history, out)
-        if k <= self._node_phase_end:
-            # reads between two grid points with an extra point of the sender between them
-            interval = left + k
-            nodes = self._nodes
-            check = (interval >= 0) & (interval <= nodes.last_interval)
-            if early is not None:
-                check &= ~early
-            e = np.flatnonzero(check)
-            if e.size:
-                e = e[nodes.table[group.agents[e], interval[e]] >= 0]
-                if e.size:
-                    out[e] = self._general(group, e, t - group.lag[e], left_side)
+        if early is not None:
+            out = np.where(early[:, None], group.history, out)
+        if near is not None and near.size:
+            out[near] = self._general(group, near, t - group.lag[near], left_side)
         return out
+
+    def _window_plan(self, c: float):
+        """The sparse matrix mapping the window of grid points (times k - L - 1 .. k, L the
+        longest whole lag; value and one-sided derivatives of every transmitted row of every
+        agent, flattened) to all the link sums at stage t_k + c h (flattened (width, N)): each
+        link's interpolation weights times its link weight, one entry per point it reads."""
+        key = ("window", c)
+        plan = self._plans.get(key)
+        if plan is not None:
+            return plan
+        n, m, base = self.n, self.m, self.slots - 2          # window row of time k + r is r + base
+        kinds, ncols = self._window.shape[1], self.ncols
+        length = self._window.shape[0] // 2 - 1
+        rows, cols, vals = [], [], []
+        for group in self._reads:
+            x = c - group.theta
+            inside = x > 0
+            left = np.where(inside, -group.whole, -group.whole - 1) + base
+            s = np.where(inside, x, 1.0 + x)
+            if self.hermite:
+                h00, h10, h01, h11 = hermite_weights(s)
+                reads = ((left, 0, h00), (left, 1, self.step * h10), (left + 1, 0, h01), (left + 1, 2, self.step * h11))
+            else:
+                reads = ((left, 0, 1.0 - s), (left + 1, 0, s))
+            for i in group.out_index:
+                spec = self.specs[i]
+                x_ij = self.links.weights(spec.weight)
+                for d in range(m):
+                    signal = spec.signal_rows.start + d
+                    for when, kind, coef in reads:
+                        rows.append((i * m + d) * n + self.links.to)
+                        cols.append(((when * kinds + kind) * ncols + signal) * n + group.agents)
+                        vals.append(x_ij * coef)
+        plan = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(self.width * n, length * kinds * ncols * n))
+        plan.sum_duplicates()
+        self._plans[key] = plan
+        return plan
+
+    def _window_sums(self, k: int, c: float) -> np.ndarray:
+        """The link sums at t_k + c h from the window of grid points (see :meth:`_window_plan`)."""
+        start = (k - (self.slots - 2)) % self.slots
+        window = self._window[start:start + self.slots - 1].reshape(-1)
+        return (self._window_plan(c) @ window).reshape(self.width, self.n)
 
     def sums(self, k, c, *, side="right"):
         left_side = side == "left"
+        if self._window is not None and k > self._node_phase_end and k + c > self.max_lag + 1.0:
+            # every read is past the history and clear of extra points
+            out = self._window_sums(k, c)
+            if self._leader is not None:
+                self._leader.add(out, k + c, self.step, left_side)
+            return out
         if self._direct:
             group = self._reads[0]
             out = _gather_sum(group, self._delayed(group, k, c, left_side))
@@ -494,11 +573,13 @@ class ConstantDelayLines(DelayLines):
         interval = np.floor(s).astype(np.int64)
         frac = s - interval
         lo_frac, hi_frac = np.zeros(e.size), np.ones(e.size)
-        lo_col = ((interval % self.slots) * self.n + agents) % size
-        hi_col = (((interval + 1) % self.slots) * self.n + agents) % size
-        lo_val, hi_val = self.values[lo_col], self.values[hi_col]
-        lo_der = self.dright[lo_col] if self.hermite else None
-        hi_der = self.dleft[hi_col] if self.hermite else None
+        lo_col = (interval % self.slots) * self.n + agents
+        hi_col = lo_col + self.n
+        hi_col[hi_col >= size] -= size
+        take = np.take
+        lo_val, hi_val = take(self.values, lo_col, axis=0), take(self.values, hi_col, axis=0)
+        lo_der = take(self.dright, lo_col, axis=0) if self.hermite else None
+        hi_der = take(self.dleft, hi_col, axis=0) if self.hermite else None
         nodes = self._nodes
         if nodes is not None:
             inside = (interval >= 0) & (interval <= nodes.last_interval)
@@ -507,7 +588,7 @@ class ConstantDelayLines(DelayLines):
             has = np.flatnonzero(key >= 0)
             if has.size:
                 kk = key[has]
-                f = nodes.frac[kk]                                       # (H, width), inf-padded
+                f = take(nodes.frac, kk, axis=0)                         # (H, width), inf-padded
                 fr = frac[has][:, None]
                 # points strictly before the read (at the read: before it when reading from above)
                 count = ((f < fr) | ((f == fr) & (not left_side))).sum(axis=1)
@@ -516,23 +597,30 @@ class ConstantDelayLines(DelayLines):
                     sel, kl, cl = has[use_lo], kk[use_lo], count[use_lo] - 1
                     ids = nodes.ids[kl, cl]
                     lo_frac[sel] = nodes.frac[kl, cl]
-                    lo_val[sel] = nodes.values[ids]
+                    lo_val[sel] = take(nodes.values, ids, axis=0)
                     if self.hermite:
-                        lo_der[sel] = nodes.dright[ids]
+                        lo_der[sel] = take(nodes.dright, ids, axis=0)
                 use_hi = count < nodes.counts[kk]
                 if use_hi.any():
                     sel, kh, ch = has[use_hi], kk[use_hi], count[use_hi]
                     ids = nodes.ids[kh, ch]
                     hi_frac[sel] = nodes.frac[kh, ch]
-                    hi_val[sel] = nodes.values[ids]
+                    hi_val[sel] = take(nodes.values, ids, axis=0)
                     if self.hermite:
-                        hi_der[sel] = nodes.dleft[ids]
+                        hi_der[sel] = take(nodes.dleft, ids, axis=0)
         length = (hi_frac - lo_frac)[:, None]
         u = (frac[:, None] - lo_frac[:, None]) / length
         if self.hermite:
             h00, h10, h01, h11 = hermite_weights(u)
             hl = self.step * length
-            out = h00 * lo_val + (h10 * hl) * lo_der + h01 * hi_val + (h11 * hl) * hi_der
+            out = lo_val
+            out *= h00
+            lo_der *= h10 * hl
+            out += lo_der
+            hi_val *= h01
+            out += hi_val
+            hi_der *= h11 * hl
+            out += hi_der
         else:
             out = (1.0 - u) * lo_val + u * hi_val
         if group.rows is not None:
@@ -553,12 +641,18 @@ class ConstantDelayLines(DelayLines):
             e = group.by_receiver[np.repeat(group.indptr[agents], counts) + offs]
             s = tau[pos] - group.lag[e]
             early = (s < 0) | ((s == 0) & left_side)
-            vals = np.where(early[:, None], group.history[e], 0.0)
             late = np.flatnonzero(~early)
-            if late.size:
-                vals[late] = self._general(group, e[late], s[late], left_side)
+            if late.size == e.size:
+                vals = self._general(group, e, s, left_side)
+            else:
+                vals = np.where(early[:, None], group.history[e], 0.0)
+                if late.size:
+                    vals[late] = self._general(group, e[late], s[late], left_side)
+            vals *= np.take(group.weights, e, axis=0)
+            # the links are grouped by receiver (pos ascending): one sum per run
+            has = np.flatnonzero(counts)
             part = np.zeros((agents.size, vals.shape[1]))
-            np.add.at(part, pos, group.weights[e] * vals)
+            part[has] = np.add.reduceat(vals, np.cumsum(counts)[has] - counts[has], axis=0)
             group.scatter(out, part.T, self.m)
         if self._leader is not None:
             self._leader.add_at(out, agents, tau, self.step, left_side)

@@ -142,13 +142,16 @@ class _Split:
 
     cols : (R,) sorted state columns of those agents; pieces : (R, P + 1) piece ends in steps
     (padded with the step's end); count : (R,) pieces per agent; node : (R, P - 1) ids of the
-    stored points at the inner piece ends (-1 padding).
+    stored points at the inner piece ends (-1 padding); jump : (R, P - 1) whether an input of
+    the agent jumps at that inner end (order 0), so that its inputs from above differ from
+    those from below there.
     """
 
     cols: np.ndarray
     pieces: np.ndarray
     count: np.ndarray
     node: np.ndarray
+    jump: np.ndarray
 
 
 class ContinuousStepper(Stepper):
@@ -190,14 +193,14 @@ class ContinuousStepper(Stepper):
         aligned = np.abs(tau - near) <= 1e-9 * np.maximum(1.0, tau)
         # on the grid: only a jump of an input needs care (one-sided derivatives at that point)
         self._jumps = {int(k) for k in near[aligned & (order == 0)]}
-        rows, tau = rows[~aligned], tau[~aligned]
+        rows, tau, order = rows[~aligned], tau[~aligned], order[~aligned]
         ids = self.lines.plan_nodes(rows, tau) if rows.size else np.zeros(0, dtype=np.int64)
         self._splits: dict[int, _Split] = {}
         if rows.size == 0:
             return
         step = np.floor(tau).astype(np.int64)
         srt = np.lexsort((tau, rows, step))
-        rows, tau, step, ids = rows[srt], tau[srt], step[srt], ids[srt]
+        rows, tau, step, ids, order = rows[srt], tau[srt], step[srt], ids[srt], order[srt]
         bounds = np.flatnonzero(np.diff(step)) + 1
         for chunk in np.split(np.arange(rows.size), bounds):
             k = int(step[chunk[0]])
@@ -207,11 +210,13 @@ class ContinuousStepper(Stepper):
             pieces = np.full((uniq.size, width + 2), float(k + 1))
             pieces[:, 0] = k
             node = np.full((uniq.size, width), -1, dtype=np.int64)
+            jump = np.zeros((uniq.size, width), dtype=bool)
             pos = np.arange(r.size) - np.repeat(first, count)
             owner = np.repeat(np.arange(uniq.size), count)
             pieces[owner, pos + 1] = t
             node[owner, pos] = i
-            self._splits[k] = _Split(cols=uniq, pieces=pieces, count=count + 1, node=node)
+            jump[owner, pos] = order[chunk] == 0
+            self._splits[k] = _Split(cols=uniq, pieces=pieces, count=count + 1, node=node, jump=jump)
 
     # ------------------------------------------------------------------ the step
     def _rate(self, loop, x, sums):
@@ -255,10 +260,13 @@ class ContinuousStepper(Stepper):
         """RK4 over each piece of the split agents' step, inputs one-sided at the piece ends.
 
         ``y`` (width, R) is their state at t_k and ``k1_first`` its derivative there (valid for
-        the first piece); returns their state at t_{k+1}."""
+        the first piece); returns their state at t_{k+1}. Where no input jumps at a piece end the
+        inputs are continuous there, so the next piece starts from the inputs and the derivative
+        the previous piece ended with (one read of the links fewer per piece)."""
         lines, trans, h = self.lines, self.loop.transmitted, self.h
         y = y.copy()
-        node_left = np.zeros((trans.stop - trans.start, split.cols.size))   # derivatives from below
+        ends = np.zeros((self.lines.width, split.cols.size))     # each agent's inputs at its last piece end
+        below = np.zeros_like(y)                                  # and its derivative from below there
         for piece in range(int(split.count.max())):
             act = np.flatnonzero(split.count > piece)
             cols = split.cols[act]
@@ -269,8 +277,14 @@ class ContinuousStepper(Stepper):
             if piece == 0:
                 k1 = k1_first[:, act]
             else:
-                k1, _ = self._rate(sub, ya, lines.sums_at(cols, a, side="right"))
-                lines.record_nodes(split.node[act, piece - 1], ya[trans], node_left[:, act], k1[trans])
+                jumps = split.jump[act, piece - 1]
+                if jumps.any():
+                    start = ends[:, act]
+                    start[:, jumps] = lines.sums_at(cols[jumps], a[jumps], side="right")
+                    k1, _ = self._rate(sub, ya, start)
+                else:
+                    k1 = below[:, act]
+                lines.record_nodes(split.node[act, piece - 1], ya[trans], below[trans][:, act], k1[trans])
             mid = lines.sums_at(cols, 0.5 * (a + b), side="right")
             k2, _ = self._rate(sub, ya + (0.5 * delta) * k1, mid)
             k3, _ = self._rate(sub, ya + (0.5 * delta) * k2, mid)
@@ -281,8 +295,9 @@ class ContinuousStepper(Stepper):
             inner = split.count[act] > piece + 1
             if inner.any():
                 # the derivative from below at the piece end, for the stored point there
-                node_left[:, act[inner]] = self._rate(self.loop.restricted(cols[inner]), yb[:, inner],
-                                                      end[:, inner])[0][trans]
+                at = act[inner]
+                ends[:, at] = end[:, inner]
+                below[:, at] = self._rate(self.loop.restricted(cols[inner]), yb[:, inner], end[:, inner])[0]
         return y
 
 

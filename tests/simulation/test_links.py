@@ -60,6 +60,52 @@ def test_hermite_reads_are_exact_for_cubics_with_zero_history(delays):
                                        rtol=1e-13, atol=1e-13)
 
 
+@pytest.mark.parametrize("interpolation", ["hermite", "linear"])
+def test_window_sums_of_a_large_network_equal_the_link_by_link_reads(interpolation):
+    """A network large enough for the window of grid points (150 agents, ~970 links with off-grid
+    delays, two weights, signals of three rows): once past the histories, a stage's sums from
+    the window's one sparse product equal the gathers over the links (and, for cubic Hermite,
+    the closed form of the cubic signals), for every stage of many steps around the ring."""
+    rng = np.random.default_rng(3)
+    n = 150
+    key = np.unique(rng.integers(0, n, 1000) * n + rng.integers(1, n, 1000))   # distinct links, no self-loops
+    to, frm = key // n, (key // n + key % n) % n
+    e = key.size
+    net = Network.from_arrays(n, to + 1, frm + 1, rng.uniform(0.5, 2, e), rng.uniform(0.5, 2, e),
+                              H * rng.uniform(1.0, 9.0, e), dof=1)
+    links = LinkSet.union([net], [np.arange(n)])
+    none = np.zeros((1, 0))
+    specs = [SumSpec(signal_rows=slice(r, r + 1), weight=wt, source="sender", leader_c0=none, leader_c1=none)
+             for r, wt in ((0, "w"), (1, "w"), (2, "b"))]
+    coef = rng.standard_normal((4, 3, n))
+
+    def signal(t):
+        return (coef[0] + coef[1] * t + coef[2] * t**2 + coef[3] * t**3,
+                coef[1] + 2 * coef[2] * t + 3 * coef[3] * t**2)
+
+    lines = ConstantDelayLines(links, specs, H, interpolation=interpolation, history="zero",
+                               initial=signal(0.0)[0])
+    assert lines._window is not None
+    start = int(np.ceil(lines.max_lag)) + 2
+    for k in range(start + 3 * lines.slots):
+        z, dz = signal(k * H)
+        lines.record(k, z, dz)
+        if k < start:
+            continue
+        for c in (0.0, 0.5, 1.0):
+            window = lines.sums(k, c)
+            saved, lines._window = lines._window, None
+            gathered = lines.sums(k, c)
+            lines._window = saved
+            np.testing.assert_allclose(window, gathered, rtol=1e-12, atol=1e-12)
+            if interpolation == "hermite":
+                t = (k + c) * H - net.delay
+                delayed = sum(coef[p][:, net.frm] * t**p for p in range(4))           # (3, E)
+                exact = np.stack([np.bincount(net.to, net.weights(wt) * delayed[r], minlength=n)
+                                  for r, wt in ((0, "w"), (1, "w"), (2, "b"))])
+                np.testing.assert_allclose(window, exact, rtol=1e-11, atol=1e-11)
+
+
 def test_linear_reads_interpolate_between_samples():
     net, lines = _lines((0.25, 0.35, 0.45), interpolation="linear")
     assert lines.interpolation == "linear"
