@@ -26,6 +26,7 @@ from typing import ClassVar
 import numpy as np
 
 from . import arm
+from .kernels import DENSE_AGENTS, ArmHoldKernel, RegressorKernel
 
 __all__ = ["AgentModel", "DoubleIntegrator", "MODELS", "ModelSpecError", "Planar2Arm", "Plant",
            "default_kind", "standard_arms"]
@@ -85,7 +86,8 @@ class Plant(ABC):
     def regressor_products(self, q, qdot, zeta, zeta_dot, ahat, s) -> tuple[np.ndarray, np.ndarray]:
         """(Y â, Y^T s) with Y = Y(q, q̇, ζ, ζ̇): (m, N) and (p, N), for â (p, N) and s (m, N).
 
-        What the adaptive law (eqs. 10-11) needs; a kind may compute them without forming Y."""
+        What the adaptive law (eqs. 10-11) needs; a kind may compute them without forming Y,
+        and may return views of its own buffers, which the next call overwrites."""
         y = self.regressor(q, qdot, zeta, zeta_dot)
         return np.einsum("ijn,jn->in", y, ahat), np.einsum("ijn,in->jn", y, s)
 
@@ -124,6 +126,10 @@ class _Planar2Plant(Plant):
         self._scratch = tuple(np.empty((8, self.n)))
         self._work = None
         self._reg = None
+        self._kernels: dict[float, ArmHoldKernel] = {}
+        # a few arms without gravity: the dense kernels (simulation.kernels)
+        self._dense = not self.gravity and self.n <= DENSE_AGENTS
+        self._regressor_kernel = RegressorKernel(self.n) if self._dense else None
 
     def _accel(self, q1, q2, u1, u2, t1, t2, out1, out2) -> None:
         """q̈ of every arm from contiguous rows q1, q2, q̇1 = u1, q̇2 = u2, τ1, τ2 into out1, out2."""
@@ -172,9 +178,19 @@ class _Planar2Plant(Plant):
         self._accel(y[0], y[1], y[2], y[3], tau[0], tau[1], out[2], out[3])
 
     def held_step(self, y, tau, h, substeps):
+        hs = h / substeps
+        if self._dense:
+            # the same RK4 step in a few dense products
+            kernel = self._kernels.get(hs)
+            if kernel is None:
+                kernel = self._kernels[hs] = ArmHoldKernel(self.a, hs)
+            kernel.step(y, tau, substeps)
+            return
+        self._elementwise_held_step(y, tau, hs, substeps)
+
+    def _elementwise_held_step(self, y, tau, hs, substeps):
         # classical RK4 on the packed (4, N) state, in preallocated buffers; a strided view of
         # the network state is copied first so that every row operation is one contiguous array
-        hs = h / substeps
         z = y if y.flags.c_contiguous else np.array(y)
         t = tau if tau.flags.c_contiguous else np.array(tau)
         if self._work is None:
@@ -202,6 +218,8 @@ class _Planar2Plant(Plant):
         return np.transpose(arm.regressor(q.T, qdot.T, zeta.T, zeta_dot.T, p=self.p), (1, 2, 0))
 
     def regressor_products(self, q, qdot, zeta, zeta_dot, ahat, s):
+        if self._dense:
+            return self._regressor_kernel.products(q, qdot, zeta, zeta_dot, ahat, s)
         # Y's columns (eq. 3, arm.regressor): row 1 [ζ̇1, ζ̇2, Re w1, Im w1 (, cos q1, cos q12)],
         # row 2 [0, ζ̇1 + ζ̇2, Re w2, Im w2 (, 0, cos q12)], with w = (x + i y) e^{i q2} for
         # x = [2 ζ̇1 + ζ̇2, ζ̇1] and y = [q̇2 ζ1 + (q̇1 + q̇2) ζ2, -q̇1 ζ1]: both rows at once
