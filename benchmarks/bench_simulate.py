@@ -6,6 +6,7 @@ Run: python benchmarks/bench_simulate.py
 """
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -95,6 +96,8 @@ def timed(fn, repeat=3):
 
 
 def main():
+    load = os.getloadavg()
+    print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores; every timing the best of 3")
     paper = load_scenario(builtin_path("paper-leaderless"))  # the shipped scenario, as is
     t_paper, r = timed(lambda: simulate(paper))
     steps = int(round(40.0 / 0.005))
@@ -102,14 +105,14 @@ def main():
     print(f"paper scenario (6 arms, 8 links), 40 s at 5 ms sampled: {t_paper:.3f} s "
           f"({1e6 * t_paper / steps:.1f} us/step); velocity error {error:.2e}")
     short = 400
-    t_loop, q_loop = timed(lambda: loop_reference(paper, short), repeat=1)
+    t_loop, q_loop = timed(lambda: loop_reference(paper, short))
     r_short = simulate(paper, duration=short * 0.005)
     agree = np.abs(r_short.q[-1] - q_loop).max()  # (q after `short` steps)
     print(f"  per-agent Python loop: {t_loop * steps / short:.2f} s scaled to 40 s "
           f"(ratio {t_loop * steps / short / t_paper:.1f}x); max |q| difference after {short} steps {agree:.1e}")
 
     batch = [paper] * 16
-    t_batch, _ = timed(lambda: simulate(batch), repeat=1)
+    t_batch, _ = timed(lambda: simulate(batch))
     print(f"  a batch of 16 paper scenarios in one vectorised call: {t_batch:.2f} s "
           f"({t_batch / 16:.3f} s per scenario)")
 
@@ -119,11 +122,11 @@ def main():
     big = Scenario(network=net, models=standard_arms(rng.uniform(1.5, 2.5, n)),
                    q0=rng.uniform(-1, 1, (n, 2)), qdot0=rng.uniform(-1, 1, (n, 2)),
                    simulation=SimulationSettings(duration=10.0, sample_period=h), name="random-1000")
-    t_big, _ = timed(lambda: simulate(big, record_every=100), repeat=1)
+    t_big, _ = timed(lambda: simulate(big, record_every=100))
     print(f"1,000 arms, {net.num_edges} links ({net.num_edges / n:.1f} in-links each), 10 s at 5 ms: "
           f"{t_big:.2f} s ({1e3 * t_big / 2000:.2f} ms/step)")
     short = 20
-    t_loop_b, _ = timed(lambda: loop_reference(big, short), repeat=1)
+    t_loop_b, _ = timed(lambda: loop_reference(big, short))
     print(f"  per-agent Python loop: {t_loop_b * 2000 / short:.0f} s scaled to 10 s "
           f"(ratio {t_loop_b * 2000 / short / t_big:.0f}x)")
 
@@ -135,9 +138,11 @@ def main():
           f"{t_real / t_paper:.2f}x the paper's links)")
     lossy = big.with_channels(LinkChannels(edges=tuple(
         Channel(UniformDelay(0.5 * d, 1.5 * d), loss=0.1, where=f"edges[{k}]") for k, d in enumerate(net.delay))))
-    t_lossy, _ = timed(lambda: simulate(lossy, record_every=100), repeat=1)
+    t_lossy, _ = timed(lambda: simulate(lossy, record_every=100))
     print(f"1,000 arms on {net.num_edges} packet links, 10 s at 5 ms: {t_lossy:.2f} s "
           f"({1e3 * t_lossy / 2000:.2f} ms/step, {t_lossy / t_big:.2f}x the constant links)")
+    load = os.getloadavg()
+    print(f"load average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
 
 
 if __name__ == "__main__":

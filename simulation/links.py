@@ -591,7 +591,7 @@ class ConstantDelayLines(DelayLines):
                 f = take(nodes.frac, kk, axis=0)                         # (H, width), inf-padded
                 fr = frac[has][:, None]
                 # points strictly before the read (at the read: before it when reading from above)
-                count = ((f < fr) | ((f == fr) & (not left_side))).sum(axis=1)
+                count = np.count_nonzero(np.less(f, fr) if left_side else np.less_equal(f, fr), axis=1)
                 use_lo = count > 0
                 if use_lo.any():
                     sel, kl, cl = has[use_lo], kk[use_lo], count[use_lo] - 1

@@ -127,3 +127,45 @@ def remark3_reference(scenario, t_end: float, *, history: str = "zero", **option
 
     y0 = np.concatenate([np.ravel(scenario.q0), np.ravel(scenario.qdot0), np.ravel(scenario.qdot0)])
     return solve_by_steps(rhs, y0, net, t_end, extra=[T for *_, T in lead_links], **options).reshape(3, n, m)
+
+
+def remark3_jitcdde(scenario, t_end: float, *, rtol: float) -> np.ndarray:
+    """(q, q̇, v) at t_end, (3, n, m), from JiTCDDE (compiled, adaptive Bogacki-Shampine) for the
+    delay equation of :func:`remark3_reference` without a leader and with the constant history
+    (JiTCDDE's past is one Hermite spline: it holds a constant past, not a jump at t = 0). The
+    initial kinks are left to its error control; rtol = atol."""
+    from jitcdde import jitcdde, t, y
+
+    net = scenario.network
+    n, m, k = net.n, net.dof, scenario.controller.k
+    assert net.leader is None
+    links = list(zip(net.to.tolist(), net.frm.tolist(), net.w.tolist(), net.b.tolist(), net.delay.tolist()))
+    d_w, d_b, d_t = np.zeros(n), np.zeros(n), np.ones(n)
+    for i, _, w, b, T in links:
+        d_w[i] += w
+        d_b[i] += b
+        d_t[i] += w * T
+
+    def index(block, agent, axis):              # state order: q, q̇, v blocks, each (n, m) row-major
+        return (block * n + agent) * m + axis
+
+    def rhs():
+        for block in range(3):
+            for i in range(n):
+                for a in range(m):
+                    q, qd, v = (y(index(bl, i, a)) for bl in range(3))
+                    sq = sum(w * y(index(0, j, a), t - T) for ii, j, w, b, T in links if ii == i)
+                    sqd = sum(w * y(index(1, j, a), t - T) for ii, j, w, b, T in links if ii == i)
+                    sv = sum(b * y(index(2, j, a), t - T) for ii, j, w, b, T in links if ii == i)
+                    vdot = sv - float(d_b[i]) * v
+                    qr_d = float(d_t[i]) * v - float(d_w[i]) * q + sq
+                    qr_dd = float(d_t[i]) * vdot - float(d_w[i]) * qd + sqd
+                    yield (qd, qr_dd - k * (qd - qr_d), vdot)[block]
+
+    dde = jitcdde(rhs, n=3 * n * m, max_delay=float(np.max(net.delay)), verbose=False)
+    dde.compile_C(simplify=False, do_cse=False, verbose=False)
+    y0 = np.concatenate([np.ravel(scenario.q0), np.ravel(scenario.qdot0), np.ravel(scenario.qdot0)])
+    dde.constant_past(y0, time=0.0)
+    dde.set_integration_parameters(rtol=rtol, atol=rtol)
+    dde.initial_discontinuities_handled = True
+    return dde.integrate(t_end).reshape(3, n, m)
