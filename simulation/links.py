@@ -569,17 +569,14 @@ class ConstantDelayLines(DelayLines):
         one-sided Hermite (or linear) interpolation on the piece of the sender's trajectory
         holding each point (grid points and extra stored points)."""
         agents = group.agents[e]
-        size = self.slots * self.n
         interval = np.floor(s).astype(np.int64)
         frac = s - interval
-        lo_frac, hi_frac = np.zeros(e.size), np.ones(e.size)
-        lo_col = (interval % self.slots) * self.n + agents
-        hi_col = lo_col + self.n
-        hi_col[hi_col >= size] -= size
         take = np.take
-        lo_val, hi_val = take(self.values, lo_col, axis=0), take(self.values, hi_col, axis=0)
-        lo_der = take(self.dright, lo_col, axis=0) if self.hermite else None
-        hi_der = take(self.dleft, hi_col, axis=0) if self.hermite else None
+        lo_frac, hi_frac = np.zeros(e.size), np.ones(e.size)
+        # the piece's ends: extra stored points where the interval holds some on that side,
+        # the grid points around the interval otherwise (gathered only where used)
+        grid_lo = grid_hi = None
+        lo_parts, hi_parts = [], []
         nodes = self._nodes
         if nodes is not None:
             inside = (interval >= 0) & (interval <= nodes.last_interval)
@@ -588,26 +585,49 @@ class ConstantDelayLines(DelayLines):
             has = np.flatnonzero(key >= 0)
             if has.size:
                 kk = key[has]
-                f = take(nodes.frac, kk, axis=0)                         # (H, width), inf-padded
-                fr = frac[has][:, None]
-                # points strictly before the read (at the read: before it when reading from above)
-                count = np.count_nonzero(np.less(f, fr) if left_side else np.less_equal(f, fr), axis=1)
+                count = self._points_before(kk, frac[has], left_side)
                 use_lo = count > 0
                 if use_lo.any():
                     sel, kl, cl = has[use_lo], kk[use_lo], count[use_lo] - 1
                     ids = nodes.ids[kl, cl]
                     lo_frac[sel] = nodes.frac[kl, cl]
-                    lo_val[sel] = take(nodes.values, ids, axis=0)
-                    if self.hermite:
-                        lo_der[sel] = take(nodes.dright, ids, axis=0)
+                    lo_parts.append((sel, ids))
                 use_hi = count < nodes.counts[kk]
                 if use_hi.any():
                     sel, kh, ch = has[use_hi], kk[use_hi], count[use_hi]
                     ids = nodes.ids[kh, ch]
                     hi_frac[sel] = nodes.frac[kh, ch]
-                    hi_val[sel] = take(nodes.values, ids, axis=0)
-                    if self.hermite:
-                        hi_der[sel] = take(nodes.dleft, ids, axis=0)
+                    hi_parts.append((sel, ids))
+                if lo_parts:
+                    grid_lo = np.ones(e.size, dtype=bool)
+                    grid_lo[lo_parts[0][0]] = False
+                    grid_lo = np.flatnonzero(grid_lo)
+                if hi_parts:
+                    grid_hi = np.ones(e.size, dtype=bool)
+                    grid_hi[hi_parts[0][0]] = False
+                    grid_hi = np.flatnonzero(grid_hi)
+        lo_col = (interval % self.slots) * self.n + agents
+        hi_col = lo_col + self.n
+        hi_col[hi_col >= self.slots * self.n] -= self.slots * self.n
+
+        def ends(col, grid, parts, ring_der, node_der):
+            # values (and derivatives) at one end of every read's piece
+            if grid is None:
+                return take(self.values, col, axis=0), (take(ring_der, col, axis=0) if self.hermite else None)
+            val = np.empty((e.size, self.ncols))
+            der = np.empty((e.size, self.ncols)) if self.hermite else None
+            c = col[grid]
+            val[grid] = take(self.values, c, axis=0)
+            if self.hermite:
+                der[grid] = take(ring_der, c, axis=0)
+            for sel, ids in parts:
+                val[sel] = take(nodes.values, ids, axis=0)
+                if self.hermite:
+                    der[sel] = take(node_der, ids, axis=0)
+            return val, der
+
+        lo_val, lo_der = ends(lo_col, grid_lo, lo_parts, self.dright, None if nodes is None else nodes.dright)
+        hi_val, hi_der = ends(hi_col, grid_hi, hi_parts, self.dleft, None if nodes is None else nodes.dleft)
         length = (hi_frac - lo_frac)[:, None]
         u = (frac[:, None] - lo_frac[:, None]) / length
         if self.hermite:
@@ -626,6 +646,22 @@ class ConstantDelayLines(DelayLines):
         if group.rows is not None:
             out = out[:, group.rows]
         return out
+
+    def _points_before(self, keys: np.ndarray, frac: np.ndarray, left_side: bool) -> np.ndarray:
+        """How many extra points of each (agent, interval) key lie before the read at ``frac``
+        within the interval (at the read itself: counted when reading from above). The points
+        of a key are sorted and inf-padded, so a read leaves the count as soon as one point is
+        not before it: the work is the points actually passed, not the padded width."""
+        nodes = self._nodes
+        before = np.less if left_side else np.less_equal
+        count = np.zeros(keys.size, dtype=np.int64)
+        rows = np.arange(keys.size)
+        for j in range(nodes.frac.shape[1]):
+            rows = rows[before(nodes.frac[keys[rows], j], frac[rows])]
+            if rows.size == 0:
+                break
+            count[rows] += 1
+        return count
 
     def sums_at(self, agents, tau, *, side):
         agents = np.asarray(agents, dtype=np.int64)
