@@ -60,12 +60,11 @@ def test_hermite_reads_are_exact_for_cubics_with_zero_history(delays):
                                        rtol=1e-13, atol=1e-13)
 
 
-@pytest.mark.parametrize("interpolation", ["hermite", "linear"])
-def test_window_sums_of_a_large_network_equal_the_link_by_link_reads(interpolation):
+def test_window_sums_of_a_large_network_equal_the_link_by_link_reads():
     """A network large enough for the window of grid points (150 agents, ~970 links with off-grid
     delays, two weights, signals of three rows): once past the histories, a stage's sums from
-    the window's one sparse product equal the gathers over the links (and, for cubic Hermite,
-    the closed form of the cubic signals), for every stage of many steps around the ring."""
+    the window's one sparse product equal the gathers over the links and the closed form of the
+    cubic signals (which cubic Hermite reproduces), for every stage of many steps around the ring."""
     rng = np.random.default_rng(3)
     n = 150
     key = np.unique(rng.integers(0, n, 1000) * n + rng.integers(1, n, 1000))   # distinct links, no self-loops
@@ -83,8 +82,9 @@ def test_window_sums_of_a_large_network_equal_the_link_by_link_reads(interpolati
         return (coef[0] + coef[1] * t + coef[2] * t**2 + coef[3] * t**3,
                 coef[1] + 2 * coef[2] * t + 3 * coef[3] * t**2)
 
-    lines = ConstantDelayLines(links, specs, H, interpolation=interpolation, history="zero",
-                               initial=signal(0.0)[0])
+    linear = ConstantDelayLines(links, specs, H, interpolation="linear", history="zero", initial=signal(0.0)[0])
+    assert linear._window is None                 # sampled mode's linear reads keep their gathers
+    lines = ConstantDelayLines(links, specs, H, interpolation="hermite", history="zero", initial=signal(0.0)[0])
     assert lines._window is not None
     start = int(np.ceil(lines.max_lag)) + 2
     for k in range(start + 3 * lines.slots):
@@ -98,12 +98,11 @@ def test_window_sums_of_a_large_network_equal_the_link_by_link_reads(interpolati
             gathered = lines.sums(k, c)
             lines._window = saved
             np.testing.assert_allclose(window, gathered, rtol=1e-12, atol=1e-12)
-            if interpolation == "hermite":
-                t = (k + c) * H - net.delay
-                delayed = sum(coef[p][:, net.frm] * t**p for p in range(4))           # (3, E)
-                exact = np.stack([np.bincount(net.to, net.weights(wt) * delayed[r], minlength=n)
-                                  for r, wt in ((0, "w"), (1, "w"), (2, "b"))])
-                np.testing.assert_allclose(window, exact, rtol=1e-11, atol=1e-11)
+            t = (k + c) * H - net.delay
+            delayed = sum(coef[p][:, net.frm] * t**p for p in range(4))           # (3, E)
+            exact = np.stack([np.bincount(net.to, net.weights(wt) * delayed[r], minlength=n)
+                              for r, wt in ((0, "w"), (1, "w"), (2, "b"))])
+            np.testing.assert_allclose(window, exact, rtol=1e-11, atol=1e-11)
 
 
 def test_linear_reads_interpolate_between_samples():
