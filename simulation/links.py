@@ -26,7 +26,9 @@ Conventions kept exactly, for any delays (multiples of the step or not):
 
 The network enters only through sums over received links: all links are read with a few
 ``np.take`` calls and summed into their receivers with one (dense or sparse) matrix product,
-so no Python loop over agents or links runs inside a time step.
+so no Python loop over agents or links runs inside a time step. On large networks read with
+cubic Hermite, once past the histories and the extra points, a stage's sums are one sparse
+product of a constant matrix with a window of the stored grid points.
 """
 from __future__ import annotations
 

@@ -165,7 +165,9 @@ class ContinuousStepper(Stepper):
     receiver's q̈ jumps there; that kink reaches the next receiver at T_ij + T_jk as a jump of
     its input's derivative, and so on, one derivative smoother per link. A step across a
     breakpoint of order d (jump in the d-th derivative of an input) has a local error
-    O(h^(d+1)), so orders 0, 1 and 2 are split at (order 3 already gives O(h^4)).
+    O(h^(d+1)), so orders 0, 1 and 2 are split at (order 3 already gives O(h^4)). With the
+    constant history the input is continuous at T_ij and only its derivative jumps, so every
+    order is one higher and one level of sums of delays fewer is split at.
     """
 
     name: ClassVar[str] = "continuous"
