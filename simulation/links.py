@@ -26,7 +26,9 @@ Conventions kept exactly, for any delays (multiples of the step or not):
 
 The network enters only through sums over received links: all links are read with a few
 ``np.take`` calls and summed into their receivers with one (dense or sparse) matrix product,
-so no Python loop over agents or links runs inside a time step.
+so no Python loop over agents or links runs inside a time step. On large networks read with
+cubic Hermite, once past the histories and the extra points, a stage's sums are one sparse
+product of a constant matrix with a window of the stored grid points.
 """
 from __future__ import annotations
 
@@ -219,7 +221,8 @@ class DelayLines(ABC):
         """Instants (in steps, < ``horizon``) where a receiver's inputs are not smooth.
 
         Returns (agents, tau, order): order 0 where an input jumps, order d where its d-th
-        derivative first may jump, up to ``max_order``.
+        derivative first may jump, up to ``max_order``. An input switching on after a zero
+        history jumps (order 0); after a constant history only its derivative jumps (order 1).
         """
 
     @property
@@ -283,6 +286,19 @@ class ConstantDelayLines(DelayLines):
         self._nodes = None           # extra stored points (continuous mode), see plan_nodes
         self._node_phase_end = -1
         self._plans: dict = {}
+        # large networks read with cubic Hermite (continuous mode): a second copy of the recent
+        # grid points, each slot written twice
+        # (at k mod slots and k mod slots + slots) so that the points every read of step k needs
+        # are one contiguous window whatever k is; once no read sees a history or an extra
+        # point, a stage's sums are then one sparse product of a constant matrix (interpolation
+        # weights times link weights, :meth:`_window_plan`) with that window, instead of four
+        # gathers over the links and a product (linear reads gather twice, no faster that way)
+        e = links.to.size
+        self._window = None
+        if self._reads and self.hermite and self.n * e > DENSE_LIMIT:
+            kinds = 3                                        # value, derivative from above, from below
+            self._window = np.zeros((2 * self.slots, kinds, self.ncols, self.n))
+            self._window[:, 0] = init
 
     # ------------------------------------------------------------------ construction
     def _lags(self, delay: np.ndarray) -> np.ndarray:
@@ -361,6 +377,12 @@ class ConstantDelayLines(DelayLines):
         if self.hermite:
             self.dright[rows] = dz_right.T
             self.dleft[rows] = (dz_right if dz_left is None else dz_left).T
+        if self._window is not None:
+            both = [k % self.slots, k % self.slots + self.slots]
+            self._window[both, 0] = z
+            if self.hermite:
+                self._window[both, 1] = dz_right
+                self._window[both, 2] = dz_right if dz_left is None else dz_left
 
     def plan_nodes(self, agents: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Declare extra stored points of the senders' trajectories (continuous mode): agent
@@ -432,6 +454,32 @@ class ConstantDelayLines(DelayLines):
     def _delayed(self, group, k: int, c: float, left_side: bool) -> np.ndarray:
         """(E, signal rows) the signals every link delivers at t_k + c h (agent-major)."""
         base_left, base_right, wts, left = self._stage_plan(group, c)
+        t = k + c
+        early = None
+        if t <= self.max_lag:
+            # before t = T_ij a link delivers its history; exactly at T_ij, the side asked for
+            early = (t < group.lag) | ((t == group.lag) & left_side)
+            if not early.any():
+                early = None
+        near = None
+        if k <= self._node_phase_end:
+            # reads between two grid points with an extra point of the sender between them
+            interval = left + k
+            nodes = self._nodes
+            check = (interval >= 0) & (interval <= nodes.last_interval)
+            if early is not None:
+                check &= ~early
+            near = np.flatnonzero(check)
+            if near.size:
+                near = near[nodes.table[group.agents[near], interval[near]] >= 0]
+            if 2 * near.size > group.lag.size:
+                # most reads see an extra point: every read after the history the general way
+                late = np.arange(group.lag.size) if early is None else np.flatnonzero(~early)
+                out = np.empty(group.history.shape)
+                if early is not None:
+                    out[early] = group.history[early]
+                out[late] = self._general(group, late, t - group.lag[late], left_side)
+                return out
         shift = (k % self.slots) * self.n
         ir = base_right + shift                     # take(mode="wrap") does the ring's modulo
         vals = self.values
@@ -449,29 +497,64 @@ class ConstantDelayLines(DelayLines):
                 out += wts[1] * np.take(vals, ir, axis=0, mode="wrap")
         if group.rows is not None:
             out = out[:, group.rows]
-        t = k + c
-        early = None
-        if t <= self.max_lag:
-            # before t = T_ij a link delivers its history; exactly at T_ij, the side asked for
-            early = (t < group.lag) | ((t == group.lag) & left_side)
-            if early.any():
-                out = np.where(early[:, None], group.history, out)
-        if k <= self._node_phase_end:
-            # reads between two grid points with an extra point of the sender between them
-            interval = left + k
-            nodes = self._nodes
-            check = (interval >= 0) & (interval <= nodes.last_interval)
-            if early is not None:
-                check &= ~early
-            e = np.flatnonzero(check)
-            if e.size:
-                e = e[nodes.table[group.agents[e], interval[e]] >= 0]
-                if e.size:
-                    out[e] = self._general(group, e, t - group.lag[e], left_side)
+        if early is not None:
+            out = np.where(early[:, None], group.history, out)
+        if near is not None and near.size:
+            out[near] = self._general(group, near, t - group.lag[near], left_side)
         return out
+
+    def _window_plan(self, c: float):
+        """The sparse matrix mapping the window of grid points (times k - L - 1 .. k, L the
+        longest whole lag; value and one-sided derivatives of every transmitted row of every
+        agent, flattened) to all the link sums at stage t_k + c h (flattened (width, N)): each
+        link's interpolation weights times its link weight, one entry per point it reads."""
+        key = ("window", c)
+        plan = self._plans.get(key)
+        if plan is not None:
+            return plan
+        n, m, base = self.n, self.m, self.slots - 2          # window row of time k + r is r + base
+        kinds, ncols = self._window.shape[1], self.ncols
+        length = self._window.shape[0] // 2 - 1
+        rows, cols, vals = [], [], []
+        for group in self._reads:
+            x = c - group.theta
+            inside = x > 0
+            left = np.where(inside, -group.whole, -group.whole - 1) + base
+            s = np.where(inside, x, 1.0 + x)
+            if self.hermite:
+                h00, h10, h01, h11 = hermite_weights(s)
+                reads = ((left, 0, h00), (left, 1, self.step * h10), (left + 1, 0, h01), (left + 1, 2, self.step * h11))
+            else:
+                reads = ((left, 0, 1.0 - s), (left + 1, 0, s))
+            for i in group.out_index:
+                spec = self.specs[i]
+                x_ij = self.links.weights(spec.weight)
+                for d in range(m):
+                    signal = spec.signal_rows.start + d
+                    for when, kind, coef in reads:
+                        rows.append((i * m + d) * n + self.links.to)
+                        cols.append(((when * kinds + kind) * ncols + signal) * n + group.agents)
+                        vals.append(x_ij * coef)
+        plan = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(self.width * n, length * kinds * ncols * n))
+        plan.sum_duplicates()
+        self._plans[key] = plan
+        return plan
+
+    def _window_sums(self, k: int, c: float) -> np.ndarray:
+        """The link sums at t_k + c h from the window of grid points (see :meth:`_window_plan`)."""
+        start = (k - (self.slots - 2)) % self.slots
+        window = self._window[start:start + self.slots - 1].reshape(-1)
+        return (self._window_plan(c) @ window).reshape(self.width, self.n)
 
     def sums(self, k, c, *, side="right"):
         left_side = side == "left"
+        if self._window is not None and k > self._node_phase_end and k + c > self.max_lag + 1.0:
+            # every read is past the history and clear of extra points
+            out = self._window_sums(k, c)
+            if self._leader is not None:
+                self._leader.add(out, k + c, self.step, left_side)
+            return out
         if self._direct:
             group = self._reads[0]
             out = _gather_sum(group, self._delayed(group, k, c, left_side))
@@ -489,15 +572,14 @@ class ConstantDelayLines(DelayLines):
         one-sided Hermite (or linear) interpolation on the piece of the sender's trajectory
         holding each point (grid points and extra stored points)."""
         agents = group.agents[e]
-        size = self.slots * self.n
         interval = np.floor(s).astype(np.int64)
         frac = s - interval
+        take = np.take
         lo_frac, hi_frac = np.zeros(e.size), np.ones(e.size)
-        lo_col = ((interval % self.slots) * self.n + agents) % size
-        hi_col = (((interval + 1) % self.slots) * self.n + agents) % size
-        lo_val, hi_val = self.values[lo_col], self.values[hi_col]
-        lo_der = self.dright[lo_col] if self.hermite else None
-        hi_der = self.dleft[hi_col] if self.hermite else None
+        # the piece's ends: extra stored points where the interval holds some on that side,
+        # the grid points around the interval otherwise (gathered only where used)
+        grid_lo = grid_hi = None
+        lo_parts, hi_parts = [], []
         nodes = self._nodes
         if nodes is not None:
             inside = (interval >= 0) & (interval <= nodes.last_interval)
@@ -506,37 +588,83 @@ class ConstantDelayLines(DelayLines):
             has = np.flatnonzero(key >= 0)
             if has.size:
                 kk = key[has]
-                f = nodes.frac[kk]                                       # (H, width), inf-padded
-                fr = frac[has][:, None]
-                # points strictly before the read (at the read: before it when reading from above)
-                count = ((f < fr) | ((f == fr) & (not left_side))).sum(axis=1)
+                count = self._points_before(kk, frac[has], left_side)
                 use_lo = count > 0
                 if use_lo.any():
                     sel, kl, cl = has[use_lo], kk[use_lo], count[use_lo] - 1
                     ids = nodes.ids[kl, cl]
                     lo_frac[sel] = nodes.frac[kl, cl]
-                    lo_val[sel] = nodes.values[ids]
-                    if self.hermite:
-                        lo_der[sel] = nodes.dright[ids]
+                    lo_parts.append((sel, ids))
                 use_hi = count < nodes.counts[kk]
                 if use_hi.any():
                     sel, kh, ch = has[use_hi], kk[use_hi], count[use_hi]
                     ids = nodes.ids[kh, ch]
                     hi_frac[sel] = nodes.frac[kh, ch]
-                    hi_val[sel] = nodes.values[ids]
-                    if self.hermite:
-                        hi_der[sel] = nodes.dleft[ids]
+                    hi_parts.append((sel, ids))
+                if lo_parts:
+                    grid_lo = np.ones(e.size, dtype=bool)
+                    grid_lo[lo_parts[0][0]] = False
+                    grid_lo = np.flatnonzero(grid_lo)
+                if hi_parts:
+                    grid_hi = np.ones(e.size, dtype=bool)
+                    grid_hi[hi_parts[0][0]] = False
+                    grid_hi = np.flatnonzero(grid_hi)
+        lo_col = (interval % self.slots) * self.n + agents
+        hi_col = lo_col + self.n
+        hi_col[hi_col >= self.slots * self.n] -= self.slots * self.n
+
+        def ends(col, grid, parts, ring_der, node_der):
+            # values (and derivatives) at one end of every read's piece
+            if grid is None:
+                return take(self.values, col, axis=0), (take(ring_der, col, axis=0) if self.hermite else None)
+            val = np.empty((e.size, self.ncols))
+            der = np.empty((e.size, self.ncols)) if self.hermite else None
+            c = col[grid]
+            val[grid] = take(self.values, c, axis=0)
+            if self.hermite:
+                der[grid] = take(ring_der, c, axis=0)
+            for sel, ids in parts:
+                val[sel] = take(nodes.values, ids, axis=0)
+                if self.hermite:
+                    der[sel] = take(node_der, ids, axis=0)
+            return val, der
+
+        lo_val, lo_der = ends(lo_col, grid_lo, lo_parts, self.dright, None if nodes is None else nodes.dright)
+        hi_val, hi_der = ends(hi_col, grid_hi, hi_parts, self.dleft, None if nodes is None else nodes.dleft)
         length = (hi_frac - lo_frac)[:, None]
         u = (frac[:, None] - lo_frac[:, None]) / length
         if self.hermite:
             h00, h10, h01, h11 = hermite_weights(u)
             hl = self.step * length
-            out = h00 * lo_val + (h10 * hl) * lo_der + h01 * hi_val + (h11 * hl) * hi_der
+            out = lo_val
+            out *= h00
+            lo_der *= h10 * hl
+            out += lo_der
+            hi_val *= h01
+            out += hi_val
+            hi_der *= h11 * hl
+            out += hi_der
         else:
             out = (1.0 - u) * lo_val + u * hi_val
         if group.rows is not None:
             out = out[:, group.rows]
         return out
+
+    def _points_before(self, keys: np.ndarray, frac: np.ndarray, left_side: bool) -> np.ndarray:
+        """How many extra points of each (agent, interval) key lie before the read at ``frac``
+        within the interval (at the read itself: counted when reading from above). The points
+        of a key are sorted and inf-padded, so a read leaves the count as soon as one point is
+        not before it: the work is the points actually passed, not the padded width."""
+        nodes = self._nodes
+        before = np.less if left_side else np.less_equal
+        count = np.zeros(keys.size, dtype=np.int64)
+        rows = np.arange(keys.size)
+        for j in range(nodes.frac.shape[1]):
+            rows = rows[before(nodes.frac[keys[rows], j], frac[rows])]
+            if rows.size == 0:
+                break
+            count[rows] += 1
+        return count
 
     def sums_at(self, agents, tau, *, side):
         agents = np.asarray(agents, dtype=np.int64)
@@ -552,12 +680,18 @@ class ConstantDelayLines(DelayLines):
             e = group.by_receiver[np.repeat(group.indptr[agents], counts) + offs]
             s = tau[pos] - group.lag[e]
             early = (s < 0) | ((s == 0) & left_side)
-            vals = np.where(early[:, None], group.history[e], 0.0)
             late = np.flatnonzero(~early)
-            if late.size:
-                vals[late] = self._general(group, e[late], s[late], left_side)
+            if late.size == e.size:
+                vals = self._general(group, e, s, left_side)
+            else:
+                vals = np.where(early[:, None], group.history[e], 0.0)
+                if late.size:
+                    vals[late] = self._general(group, e[late], s[late], left_side)
+            vals *= np.take(group.weights, e, axis=0)
+            # the links are grouped by receiver (pos ascending): one sum per run
+            has = np.flatnonzero(counts)
             part = np.zeros((agents.size, vals.shape[1]))
-            np.add.at(part, pos, group.weights[e] * vals)
+            part[has] = np.add.reduceat(vals, np.cumsum(counts)[has] - counts[has], axis=0)
             group.scatter(out, part.T, self.m)
         if self._leader is not None:
             self._leader.add_at(out, agents, tau, self.step, left_side)
@@ -567,27 +701,33 @@ class ConstantDelayLines(DelayLines):
     def breakpoints(self, max_order, horizon):
         links = self.links
         tol = WHOLE_STEP_TOL
-        # order 0: the jump of each link's input at t = T_ij (leader links included)
-        agents = np.concatenate([links.to, links.leader_to])
-        tau = np.concatenate([self.lag, self.leader_lag])
-        level_agents, level_tau = _unique_times(agents, tau, horizon, tol)
-        found = [(level_agents, level_tau, np.zeros(level_agents.size, dtype=np.int64))]
         # the agents whose signals a receiver reads over each link: the sender, and the receiver
         # itself when a sum reads its own delayed signal
         read_from = np.concatenate([g.agents for g in self._reads]) if self._reads else np.zeros(0, np.int64)
         read_to = np.concatenate([links.to for _ in self._reads]) if self._reads else read_from
         read_lag = np.concatenate([self.lag for _ in self._reads]) if self._reads else np.zeros(0)
+        # the switch-on of each link's input at t = T_ij (leader links included): a jump (order 0)
+        # after a zero history; after a constant history (the signal's value at t = 0) the value
+        # is continuous and only its derivative jumps (order 1)
+        start_agents = np.concatenate([read_to, links.leader_to])
+        start_tau = np.concatenate([read_lag, self.leader_lag])
+        start_order = np.concatenate([self._constant[read_from], self._constant[links.leader_to]]).astype(np.int64)
+        level_agents, level_tau = _unique_times(start_agents[start_order == 0], start_tau[start_order == 0],
+                                                horizon, tol)
+        found = [(level_agents, level_tau, np.zeros(level_agents.size, dtype=np.int64))]
         for order in range(1, max_order + 1):
-            if level_agents.size == 0 or read_from.size == 0:
-                break
-            # a breakpoint of agent j at tau reaches its reader i at tau + T_ij, one derivative smoother
-            srt = np.argsort(level_agents, kind="stable")
-            la, lt = level_agents[srt], level_tau[srt]
-            ptr = np.concatenate([[0], np.cumsum(np.bincount(la, minlength=self.n))])
-            counts = ptr[read_from + 1] - ptr[read_from]
-            e = np.repeat(np.arange(read_from.size), counts)
-            offs = np.arange(e.size) - np.repeat(np.cumsum(counts) - counts, counts)
-            level_agents, level_tau = _unique_times(read_to[e], lt[ptr[read_from[e]] + offs] + read_lag[e], horizon, tol)
+            new_agents, new_tau = [start_agents[start_order == order]], [start_tau[start_order == order]]
+            if level_agents.size and read_from.size:
+                # a breakpoint of agent j at tau reaches its reader i at tau + T_ij, one derivative smoother
+                srt = np.argsort(level_agents, kind="stable")
+                la, lt = level_agents[srt], level_tau[srt]
+                ptr = np.concatenate([[0], np.cumsum(np.bincount(la, minlength=self.n))])
+                counts = ptr[read_from + 1] - ptr[read_from]
+                e = np.repeat(np.arange(read_from.size), counts)
+                offs = np.arange(e.size) - np.repeat(np.cumsum(counts) - counts, counts)
+                new_agents.append(read_to[e])
+                new_tau.append(lt[ptr[read_from[e]] + offs] + read_lag[e])
+            level_agents, level_tau = _unique_times(np.concatenate(new_agents), np.concatenate(new_tau), horizon, tol)
             found.append((level_agents, level_tau, np.full(level_agents.size, order, dtype=np.int64)))
         agents, tau, order = (np.concatenate(parts) for parts in zip(*found))
         # one entry per (agent, instant): the lowest order wins

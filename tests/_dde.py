@@ -72,7 +72,7 @@ def solve_by_steps(rhs, y0: np.ndarray, network, t_end: float, *, rtol: float = 
     return y
 
 
-def remark3_reference(scenario, t_end: float, **options) -> np.ndarray:
+def remark3_reference(scenario, t_end: float, *, history: str = "zero", **options) -> np.ndarray:
     """(q, q̇, v) at t_end, (3, n, m), for double integrators under Remark 3's law:
 
         v̇_i = sum_j b_ij v_j(t - T_ij) + b_i0 q̇_L(t - T_i0) - d_b,i v_i               (eqs. 4, 21)
@@ -81,7 +81,8 @@ def remark3_reference(scenario, t_end: float, **options) -> np.ndarray:
               + w_i0 q̇_L(t - T_i0)                                                   (Remark 3)
 
     with d_w, d_b, D_T including the leader's w_i0, b_i0, w_i0 T_i0, and every delayed signal
-    (the leader's q_L(t) = q_L(0) + q̇_L t included) zero for t < T_ij (Section III-A).
+    (the leader's q_L(t) = q_L(0) + q̇_L t included) zero for t < T_ij (Section III-A), or, with
+    ``history="constant"``, equal to its value at t = 0 there.
     """
     net = scenario.network
     n, m, k = net.n, net.dof, scenario.controller.k
@@ -100,13 +101,20 @@ def remark3_reference(scenario, t_end: float, **options) -> np.ndarray:
         sq, sqd, sv = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, m))
         for i, j, w, b, T in links:
             if mid - T < 0:
-                continue                                   # zero history
-            zq, zqd, zv = past(t - T).reshape(3, n, m)[:, j]
+                if history == "zero":
+                    continue
+                zq, zqd, zv = y0.reshape(3, n, m)[:, j]     # constant history: the value at t = 0
+            else:
+                zq, zqd, zv = past(t - T).reshape(3, n, m)[:, j]
             sq[i] += w * zq
             sqd[i] += w * zqd
             sv[i] += b * zv
         for i, w, b, T in lead_links:
             if mid - T < 0:
+                if history == "constant":
+                    sq[i] += w * lead.position
+                    sqd[i] += w * lead.velocity
+                    sv[i] += b * lead.velocity
                 continue
             sq[i] += w * (lead.position + lead.velocity * (t - T))
             sqd[i] += w * lead.velocity
@@ -119,3 +127,45 @@ def remark3_reference(scenario, t_end: float, **options) -> np.ndarray:
 
     y0 = np.concatenate([np.ravel(scenario.q0), np.ravel(scenario.qdot0), np.ravel(scenario.qdot0)])
     return solve_by_steps(rhs, y0, net, t_end, extra=[T for *_, T in lead_links], **options).reshape(3, n, m)
+
+
+def remark3_jitcdde(scenario, t_end: float, *, rtol: float) -> np.ndarray:
+    """(q, q̇, v) at t_end, (3, n, m), from JiTCDDE (compiled, adaptive Bogacki-Shampine) for the
+    delay equation of :func:`remark3_reference` without a leader and with the constant history
+    (JiTCDDE's past is one Hermite spline: it holds a constant past, not a jump at t = 0). The
+    initial kinks are left to its error control; rtol = atol."""
+    from jitcdde import jitcdde, t, y
+
+    net = scenario.network
+    n, m, k = net.n, net.dof, scenario.controller.k
+    assert net.leader is None
+    links = list(zip(net.to.tolist(), net.frm.tolist(), net.w.tolist(), net.b.tolist(), net.delay.tolist()))
+    d_w, d_b, d_t = np.zeros(n), np.zeros(n), np.ones(n)
+    for i, _, w, b, T in links:
+        d_w[i] += w
+        d_b[i] += b
+        d_t[i] += w * T
+
+    def index(block, agent, axis):              # state order: q, q̇, v blocks, each (n, m) row-major
+        return (block * n + agent) * m + axis
+
+    def rhs():
+        for block in range(3):
+            for i in range(n):
+                for a in range(m):
+                    q, qd, v = (y(index(bl, i, a)) for bl in range(3))
+                    sq = sum(w * y(index(0, j, a), t - T) for ii, j, w, b, T in links if ii == i)
+                    sqd = sum(w * y(index(1, j, a), t - T) for ii, j, w, b, T in links if ii == i)
+                    sv = sum(b * y(index(2, j, a), t - T) for ii, j, w, b, T in links if ii == i)
+                    vdot = sv - float(d_b[i]) * v
+                    qr_d = float(d_t[i]) * v - float(d_w[i]) * q + sq
+                    qr_dd = float(d_t[i]) * vdot - float(d_w[i]) * qd + sqd
+                    yield (qd, qr_dd - k * (qd - qr_d), vdot)[block]
+
+    dde = jitcdde(rhs, n=3 * n * m, max_delay=float(np.max(net.delay)), verbose=False)
+    dde.compile_C(simplify=False, do_cse=False, verbose=False)
+    y0 = np.concatenate([np.ravel(scenario.q0), np.ravel(scenario.qdot0), np.ravel(scenario.qdot0)])
+    dde.constant_past(y0, time=0.0)
+    dde.set_integration_parameters(rtol=rtol, atol=rtol)
+    dde.initial_discontinuities_handled = True
+    return dde.integrate(t_end).reshape(3, n, m)

@@ -60,6 +60,51 @@ def test_hermite_reads_are_exact_for_cubics_with_zero_history(delays):
                                        rtol=1e-13, atol=1e-13)
 
 
+def test_window_sums_of_a_large_network_equal_the_link_by_link_reads():
+    """A network large enough for the window of grid points (150 agents, ~970 links with off-grid
+    delays, two weights, signals of three rows): once past the histories, a stage's sums from
+    the window's one sparse product equal the gathers over the links and the closed form of the
+    cubic signals (which cubic Hermite reproduces), for every stage of many steps around the ring."""
+    rng = np.random.default_rng(3)
+    n = 150
+    key = np.unique(rng.integers(0, n, 1000) * n + rng.integers(1, n, 1000))   # distinct links, no self-loops
+    to, frm = key // n, (key // n + key % n) % n
+    e = key.size
+    net = Network.from_arrays(n, to + 1, frm + 1, rng.uniform(0.5, 2, e), rng.uniform(0.5, 2, e),
+                              H * rng.uniform(1.0, 9.0, e), dof=1)
+    links = LinkSet.union([net], [np.arange(n)])
+    none = np.zeros((1, 0))
+    specs = [SumSpec(signal_rows=slice(r, r + 1), weight=wt, source="sender", leader_c0=none, leader_c1=none)
+             for r, wt in ((0, "w"), (1, "w"), (2, "b"))]
+    coef = rng.standard_normal((4, 3, n))
+
+    def signal(t):
+        return (coef[0] + coef[1] * t + coef[2] * t**2 + coef[3] * t**3,
+                coef[1] + 2 * coef[2] * t + 3 * coef[3] * t**2)
+
+    linear = ConstantDelayLines(links, specs, H, interpolation="linear", history="zero", initial=signal(0.0)[0])
+    assert linear._window is None                 # sampled mode's linear reads keep their gathers
+    lines = ConstantDelayLines(links, specs, H, interpolation="hermite", history="zero", initial=signal(0.0)[0])
+    assert lines._window is not None
+    start = int(np.ceil(lines.max_lag)) + 2
+    for k in range(start + 3 * lines.slots):
+        z, dz = signal(k * H)
+        lines.record(k, z, dz)
+        if k < start:
+            continue
+        for c in (0.0, 0.5, 1.0):
+            window = lines.sums(k, c)
+            saved, lines._window = lines._window, None
+            gathered = lines.sums(k, c)
+            lines._window = saved
+            np.testing.assert_allclose(window, gathered, rtol=1e-12, atol=1e-12)
+            t = (k + c) * H - net.delay
+            delayed = sum(coef[p][:, net.frm] * t**p for p in range(4))           # (3, E)
+            exact = np.stack([np.bincount(net.to, net.weights(wt) * delayed[r], minlength=n)
+                              for r, wt in ((0, "w"), (1, "w"), (2, "b"))])
+            np.testing.assert_allclose(window, exact, rtol=1e-11, atol=1e-11)
+
+
 def test_linear_reads_interpolate_between_samples():
     net, lines = _lines((0.25, 0.35, 0.45), interpolation="linear")
     assert lines.interpolation == "linear"
@@ -119,6 +164,26 @@ def test_breakpoints_of_a_chain_are_sums_of_delays():
     agents, tau, order = lines.breakpoints(2, horizon=100.0)
     got = sorted(zip(agents.tolist(), np.round(tau * H, 12).tolist(), order.tolist()))
     assert got == [(1, 0.21, 0), (2, 0.33, 0), (2, 0.5, 0), (2, 0.54, 1)]
+
+
+def test_breakpoints_after_a_constant_history_start_one_order_smoother():
+    """With the constant history a link's input is continuous at its switch-on T_ij and only its
+    derivative jumps there: the chain's breakpoints are those of the zero history, one order up
+    (so a stepper that cuts orders up to 2 cuts one level fewer of sums of delays)."""
+    for delays, zero in (((0.2, 0.3, 0.5), [(1, 0.2, 0), (2, 0.3, 0), (2, 0.5, 0)]),
+                         ((0.21, 0.33, 0.5), [(1, 0.21, 0), (2, 0.33, 0), (2, 0.5, 0), (2, 0.54, 1)])):
+        net, lines = _lines(delays, history="constant")
+        agents, tau, order = lines.breakpoints(2, horizon=100.0)
+        got = sorted(zip(agents.tolist(), np.round(tau * H, 12).tolist(), order.tolist()))
+        assert got == [(a, t, o + 1) for a, t, o in zero]
+        # orders above the limit are left out: the order-2 kink of the second chain goes
+        agents, tau, order = lines.breakpoints(1, horizon=100.0)
+        assert order.max() == 1 and len(order) == 3
+    # a batch mixing the histories: each link's switch-on follows the history of the agent it reads
+    net, lines = _lines((0.21, 0.33, 0.5), history=np.array(["constant", "zero", "zero"], dtype=object))
+    agents, tau, order = lines.breakpoints(2, horizon=100.0)
+    got = sorted(zip(agents.tolist(), np.round(tau * H, 12).tolist(), order.tolist()))
+    assert got == [(1, 0.21, 1), (2, 0.33, 0), (2, 0.5, 1), (2, 0.54, 2)]
 
 
 def test_extra_points_keep_a_kink_out_of_the_interpolation():
