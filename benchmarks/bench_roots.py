@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import time
 
 import numpy as np
@@ -33,13 +34,19 @@ import scipy.sparse.linalg as spla
 from threadpoolctl import threadpool_limits
 
 from delaycons.analysis.generators import random_digraph
-from delaycons.analysis.spectrum import rightmost_roots
+from delaycons.analysis.spectrum import (CoverError, IterativeSolveError, SpectrumIncompleteError,
+                                         rightmost_roots)
 from delaycons.analysis.spectrum import roots as roots_module
 from delaycons.analysis.spectrum.collocation import dense_spectrum, first_modulus, nodes_for
 
 #: Largest dense generator the comparison builds (a 2,000 x 2,000 real eig takes ~5 s here).
 DENSE_CAP = 2000
 TARGETS = {100: 1.0, 1000: 15.0, 10000: 120.0}
+
+
+def load() -> str:
+    """The 1-, 5- and 15-minute load averages: the machine is shared, so timings are noisy."""
+    return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 def best_of(f, repeat: int = 3) -> float:
@@ -84,12 +91,17 @@ def run(n: int, degree: int, *, dense_rate: float | None, compare_threads: bool)
     blocks = system.spectral_components
     big = max(c.size for c in blocks)
     print(f"\n{n} agents, {net.num_edges} links, delays {net.delay.min():.3f}-{net.delay.max():.3f} s: "
-          f"{len(blocks)} blocks, largest {big} states")
+          f"{len(blocks)} blocks, largest {big} states ({load()})")
     t0 = time.perf_counter()
-    res = rightmost_roots(system, k=10, progress=False)
+    try:
+        res = rightmost_roots(system, k=10, progress=False)
+    except (SpectrumIncompleteError, CoverError, IterativeSolveError) as exc:
+        print(f"  rightmost_roots(k=10) FAILED after {time.perf_counter() - t0:.2f} s: "
+              f"{type(exc).__name__}: {exc} ({load()})")
+        return dense_rate
     t_ours = time.perf_counter() - t0
     ok = "meets" if t_ours < TARGETS[n] else "MISSES"
-    print(f"  rightmost_roots(k=10), validated: {t_ours:.2f} s [{ok} target < {TARGETS[n]:g} s]")
+    print(f"  rightmost_roots(k=10), validated: {t_ours:.2f} s [{ok} target < {TARGETS[n]:g} s] ({load()})")
     print(f"  method {res.method}, nodes {res.nodes}, shifts {len(res.shifts)}, completeness "
           f"{'+'.join(res.validation.methods)} right of Re p = {res.validation.line:.6f} "
           f"({res.validation.count} roots, {res.validation.points} det evaluations)")
@@ -127,11 +139,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skip-10000", action="store_true", help="leave out the 10,000-agent network")
     args = parser.parse_args()
+    print(f"start: {load()} on {os.cpu_count()} cores")
     blas_both_ways()
     rate = run(100, 3, dense_rate=None, compare_threads=True)
     rate = run(1000, 3, dense_rate=rate, compare_threads=True)
     if not args.skip_10000:
         run(10000, 5, dense_rate=rate, compare_threads=False)
+    print(f"end: {load()}")
 
 
 if __name__ == "__main__":

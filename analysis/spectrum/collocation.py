@@ -12,7 +12,8 @@ import scipy.sparse.linalg as spla
 
 from ..system import DelaySystem
 
-__all__ = ["DENSE_IGD_LIMIT", "NODES_MAX", "NODES_MIN", "SPECTRAL_TARGET", "IterativeSolveError", "ShiftInvert",
+__all__ = ["DENSE_IGD_LIMIT", "LINEAR_SOLVERS", "NODES_MAX", "NODES_MIN", "SPECTRAL_TARGET", "IterativeSolveError",
+           "ShiftInvert",
            "dense_spectrum", "first_modulus", "igd_matrix", "nodes_for", "shift_invert_spectrum"]
 
 #: Above this many IGD unknowns n (N + 1) the sparse shift-invert path is used.
@@ -106,12 +107,14 @@ def dense_spectrum(system: DelaySystem, nodes: int) -> tuple[np.ndarray, np.ndar
 
 #: Above this many states the collocated characteristic matrix M_N(sigma) is factorised sparse.
 DENSE_LU_LIMIT = 400
-#: Above this many states M_N(sigma) is solved by GMRES (Jacobi-preconditioned) when it is
-#: diagonally dominant at the shift, instead of a sparse LU whose fill grows like N_c^2 on
-#: expander-like graphs (a 10,000-agent random digraph: 24 million entries, 80 s).
+#: Above this many states M_N(sigma) is solved iteratively (Jacobi-preconditioned BiCGSTAB, GMRES
+#: when it stalls) at every shift, never by a sparse LU: the fill of the LU grows like N_c^2 on
+#: expander-like graphs (the 9,926-state block of a 10,000-agent random digraph hearing 5 agents:
+#: 24 million entries and 62 s for one complex LU with the best of SuperLU's orderings, against
+#: ~15 ms for one preconditioned BiCGSTAB solve to 1e-13).
 ITERATIVE_LIMIT = 3000
-#: GMRES relative tolerance: shift-invert Arnoldi needs the operator to about this accuracy.
-GMRES_RTOL = 1e-13
+#: Relative residual of the iterative solves: shift-invert Arnoldi needs the operator to about this.
+ITERATIVE_RTOL = 1e-13
 
 
 class ShiftInvert:
@@ -127,14 +130,16 @@ class ShiftInvert:
     where M_N(sigma) = diag(sigma - d) - sum_e a_e eta_e E_e and eta_e = ell_e . g is the
     collocated e^{-tau_e sigma} (ell_e: the Lagrange basis at theta = -tau_e). So one solve costs
     an N x N product per state, a gather over the coupling entries and one solve with M_N(sigma),
-    which has M's sparsity: dense LU for small blocks, sparse LU for medium ones, and GMRES for
-    large ones when M_N(sigma) is row diagonally dominant (then Jacobi-preconditioned GMRES
-    converges geometrically).
+    which has M's sparsity: dense LU for small blocks, sparse LU for medium ones, and
+    Jacobi-preconditioned BiCGSTAB for large ones (``solver`` chooses: "dense", "sparse-lu" or
+    "iterative"; default by size). Every iterative solve is checked on its true residual.
 
     Real shifts use real arithmetic throughout.
     """
 
-    def __init__(self, system: DelaySystem, nodes: int, sigma: complex):
+    def __init__(self, system: DelaySystem, nodes: int, sigma: complex, *, solver: str | None = None):
+        if solver not in (None, *LINEAR_SOLVERS):
+            raise ValueError(f"solver must be one of {sorted(LINEAR_SOLVERS)}, got {solver!r}")
         self.system, self.nodes = system, int(nodes)
         sigma = complex(sigma)
         self.real = sigma.imag == 0.0
@@ -154,8 +159,10 @@ class ShiftInvert:
         m = sp.csr_matrix((-self.coef, (system.rows, system.cols)), shape=(n, n), dtype=dtype)
         m = (m + sp.diags(diag.astype(dtype))).tocsr()
         self.matrix = m
-        self.solver = _linear_solver(m, diag.astype(dtype), np.bincount(system.rows, weights=np.abs(self.coef),
-                                                                         minlength=n))
+        if solver is None:
+            solver = "dense" if n <= DENSE_LU_LIMIT else "sparse-lu" if n <= ITERATIVE_LIMIT else "iterative"
+        self.solver_kind = solver
+        self.solver = LINEAR_SOLVERS[solver](m, diag.astype(dtype))
         self.dtype = dtype
         self.solves = 0
 
@@ -179,42 +186,63 @@ class ShiftInvert:
         return out.reshape(-1)
 
 
-def _linear_solver(m: sp.csr_matrix, diag: np.ndarray, offsum: np.ndarray):
-    """A solve x = m^{-1} b for the collocated characteristic matrix (see :class:`ShiftInvert`)."""
-    n = m.shape[0]
-    if n <= DENSE_LU_LIMIT:
-        lu = sla.lu_factor(m.toarray(), check_finite=False)
-        return lambda b: sla.lu_solve(lu, b, check_finite=False)
-    dominance = float(np.max(offsum / np.maximum(np.abs(diag), np.finfo(float).tiny)))
-    if n > ITERATIVE_LIMIT and dominance < 0.999:
-        inv_diag = 1.0 / diag
-        pre = spla.LinearOperator((n, n), matvec=lambda v: inv_diag * v, dtype=m.dtype)
+def _dense_lu(m: sp.csr_matrix, diag: np.ndarray):
+    lu = sla.lu_factor(m.toarray(), check_finite=False)
+    return lambda b: sla.lu_solve(lu, b, check_finite=False)
 
-        def solve(b):
-            x, info = spla.gmres(m, b, M=pre, rtol=GMRES_RTOL, atol=0.0, restart=60, maxiter=50)
-            if info != 0:
-                raise IterativeSolveError(f"GMRES on the collocated M(sigma) stopped with info = {info} "
-                                          f"(dominance ratio {dominance:.3f})")
-            return x
-        return solve
-    lu = spla.splu(sp.csc_matrix(m), permc_spec="MMD_AT_PLUS_A")
-    return lu.solve
+
+def _sparse_lu(m: sp.csr_matrix, diag: np.ndarray):
+    return spla.splu(sp.csc_matrix(m), permc_spec="MMD_AT_PLUS_A").solve
+
+
+def _iterative(m: sp.csr_matrix, diag: np.ndarray):
+    """x = m^{-1} b by BiCGSTAB on the Jacobi-scaled system (I - K) x = b / diag: K's spectrum is
+    a bulk well inside the unit disc plus a few outliers (the modes near roots), which BiCGSTAB
+    handles in a few dozen iterations without GMRES's growing orthogonalisation. A stalled
+    BiCGSTAB is continued by restarted GMRES; a solve that misses ITERATIVE_RTOL on its true
+    residual raises IterativeSolveError (no inaccurate operator reaches Arnoldi)."""
+    n = m.shape[0]
+    inv_diag = 1.0 / diag
+    scaled = sp.diags(inv_diag) @ m
+    scaled = scaled.tocsr()
+
+    def solve(b):
+        rhs = inv_diag * b
+        norm = np.linalg.norm(rhs)
+        if norm == 0.0:
+            return np.zeros_like(rhs)
+        x, info = spla.bicgstab(scaled, rhs, rtol=ITERATIVE_RTOL, atol=0.0, maxiter=20 * 60)
+        err = np.linalg.norm(scaled @ x - rhs) / norm
+        if info != 0 or err > 10 * ITERATIVE_RTOL:
+            x, info = spla.gmres(scaled, rhs, x0=x, rtol=ITERATIVE_RTOL, atol=0.0, restart=80, maxiter=20)
+            err = np.linalg.norm(scaled @ x - rhs) / norm
+            if err > 10 * ITERATIVE_RTOL:
+                raise IterativeSolveError(f"BiCGSTAB and GMRES on the collocated M(sigma) ({n} states) reach a "
+                                          f"relative residual of only {err:.2e} (wanted {ITERATIVE_RTOL:g})")
+        return x
+    return solve
+
+
+#: How M_N(sigma) is solved, by name (:class:`ShiftInvert`'s ``solver``).
+LINEAR_SOLVERS = {"dense": _dense_lu, "sparse-lu": _sparse_lu, "iterative": _iterative}
 
 
 class IterativeSolveError(ArithmeticError):
-    """GMRES did not reach its tolerance on the collocated characteristic matrix."""
+    """An iterative solve did not reach its tolerance on the collocated characteristic matrix."""
 
 
 def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: int, *,
-                          rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, float]:
+                          rng: np.random.Generator, solver: str | None = None,
+                          tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray, float]:
     """The ``nev`` IGD eigenvalues nearest ``sigma`` by ARPACK on :class:`ShiftInvert`.
 
     Returns the eigenvalues, their eigenvectors' values at theta = 0 ((N_c, K)) and the radius of
     the disc around sigma that they fill: every IGD eigenvalue closer to sigma than that radius
     is among them (the nev of largest |1 / (lambda - sigma)|). The start vector is drawn from
-    ``rng``, so the same input gives the same eigenvalues.
+    ``rng``, so the same input gives the same eigenvalues. ``solver`` names how M_N(sigma) is
+    solved (:class:`ShiftInvert`); ``tol`` is ARPACK's relative accuracy of the Ritz values.
     """
-    op = ShiftInvert(system, nodes, sigma)
+    op = ShiftInvert(system, nodes, sigma, solver=solver)
     size = system.size * (nodes + 1)
     nev = int(min(nev, size - 2))
     lin = spla.LinearOperator((size, size), matvec=op.solve, dtype=op.dtype)
@@ -222,7 +250,7 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     if op.dtype is complex:
         v0 = v0 + 1j * rng.standard_normal(size)
     ncv = min(size, max(2 * nev + 1, nev + 20))
-    mu, vec = spla.eigs(lin, k=nev, which="LM", tol=1e-12, v0=v0, ncv=ncv, maxiter=50 * size)
+    mu, vec = spla.eigs(lin, k=nev, which="LM", tol=tol, v0=v0, ncv=ncv, maxiter=50 * size)
     lam = complex(sigma) + 1.0 / mu
     vec = vec[:system.size]
     # every eigenvalue strictly closer to sigma than the farthest one returned was returned

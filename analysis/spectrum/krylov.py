@@ -7,9 +7,9 @@ farthest returned) is known. With shifts sigma_j = s_j + i y_j, the disc j holds
 line <= Re p <= b (b: the proven right bound) at the heights |y - y_j| <= h_j =
 sqrt(rho_j^2 - max(s_j - line, b - s_j)^2); when those intervals cover [0, Y] (Y: the proven
 vertical bound of :func:`~.structure.vertical_bound`, the lower half is the mirror image), no
-eigenvalue of A_N right of the line is missing. The shifts sit on the strip's middle line when
-M_N(sigma) is factorised (small discs then reach across), right of b when GMRES solves it
-(diagonal dominance there). It is a statement about the discretised
+eigenvalue of A_N right of the line is missing. The shifts sit on the strip's middle line, where
+small discs reach across (M_N(sigma) is factorised, or solved by preconditioned BiCGSTAB with a
+checked residual on large blocks). It is a statement about the discretised
 generator (with a random start vector, ARPACK misses an eigenvalue only with probability zero),
 not the argument principle's proof about det M; it is used for blocks too large to sample det M.
 """
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..system import DelaySystem
-from .collocation import ITERATIVE_LIMIT, nodes_for, shift_invert_spectrum
+from .collocation import nodes_for, shift_invert_spectrum
 from .structure import vertical_bound
 
 __all__ = ["KrylovCover", "krylov_candidates"]
@@ -165,16 +165,14 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         return lam0, vec0, n_nodes, (complex(s),), None
 
     used, radii, lams, vecs = [complex(s)], [rho0], [lam0], [vec0]
-    # with a direct solver the cover's shifts sit on the strip's middle line, where small discs
-    # reach across it; GMRES needs the shifts right of the spectrum (diagonal dominance there)
-    direct = system.size <= ITERATIVE_LIMIT
-    per_shift = max(k, 16) if direct else nev
+    # the cover's shifts sit on the strip's middle line, where small discs reach across it
+    per_shift = max(k, 16)
     last = 0.0
     while True:
         lam_all, _ = _dedupe(lams, vecs)
         line = max(line, _line(lam_all, k, zero))            # more eigenvalues only move it right
         height = vertical_bound(system, line)
-        centre = 0.5 * (line + b) if direct else s
+        centre = 0.5 * (line + b)
         spans = [(z.imag, np.sqrt(max(r * r - max(z.real - line, b - z.real) ** 2, 0.0))) for z, r in zip(used, radii)]
         covered_to = _covered(spans)
         if covered_to >= height:

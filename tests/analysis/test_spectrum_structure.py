@@ -269,3 +269,48 @@ def test_shift_invert_cover_agrees_with_the_argument_principle(monkeypatch):
     assert cover.covered and cover.line <= covered.validation.line
     np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
     assert np.all(covered.residuals <= 1e-10)
+
+
+def test_iterative_shift_invert_solves_like_the_lu():
+    # the preconditioned BiCGSTAB of large blocks against the LU of medium ones, on one block,
+    # at a shift inside the strip of the rightmost roots (where M_N(sigma) is not diagonally
+    # dominant): the same (A_N - sigma I)^{-1} f to the solver's own tolerance
+    from delaycons.analysis.spectrum import collocation
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    block = max(net.system("w").spectral_components, key=lambda c: c.size).system
+    f = np.random.default_rng(1).standard_normal(block.size * 17)
+    for sigma in (-0.2, -0.2 + 0.9j):
+        lu = collocation.ShiftInvert(block, 16, sigma, solver="sparse-lu")
+        it = collocation.ShiftInvert(block, 16, sigma, solver="iterative")
+        assert it.solver_kind == "iterative"
+        x, y = lu.solve(f), it.solve(f)
+        # the solve's error is its relative residual times the condition number of M_N(sigma)
+        cond = np.linalg.cond(lu.matrix.toarray())
+        assert np.linalg.norm(y - x) <= 100 * collocation.ITERATIVE_RTOL * cond * np.linalg.norm(x)
+    with pytest.raises(ValueError, match="solver must be one of"):
+        collocation.ShiftInvert(block, 16, -0.2, solver="splu")
+
+
+def test_iterative_cover_agrees_with_the_argument_principle(monkeypatch):
+    # the path of blocks too large to factorise (thousands of states) on a block small enough
+    # for the argument principle: shift-invert cover with BiCGSTAB solves, the same roots
+    import delaycons.analysis.spectrum.collocation as collocation
+    import delaycons.analysis.spectrum.roots as roots_module
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    counted = rightmost_roots(net, k=10)
+    assert counted.validation.methods == ("argument-principle",)
+    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
+    monkeypatch.setattr(collocation, "DENSE_LU_LIMIT", 10)
+    monkeypatch.setattr(collocation, "ITERATIVE_LIMIT", 50)
+    solvers = []
+    real_init = collocation.ShiftInvert.__init__
+
+    def spy(self, *args, **kwargs):
+        real_init(self, *args, **kwargs)
+        solvers.append(self.solver_kind)
+    monkeypatch.setattr(collocation.ShiftInvert, "__init__", spy)
+    covered = rightmost_roots(net, k=10)
+    assert solvers and set(solvers) == {"iterative"}
+    assert covered.validation.methods == ("krylov-cover",)
+    np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
+    assert np.all(covered.residuals <= 1e-10)
