@@ -34,8 +34,8 @@ import scipy.sparse.linalg as spla
 from threadpoolctl import threadpool_limits
 
 from delaycons.analysis.generators import random_digraph
-from delaycons.analysis.spectrum import (CoverError, IterativeSolveError, SpectrumIncompleteError,
-                                         rightmost_roots)
+from delaycons.analysis.spectrum import (CoverError, IterativeSolveError, ShiftInvertError,
+                                         SpectrumIncompleteError, rightmost_roots)
 from delaycons.analysis.spectrum import roots as roots_module
 from delaycons.analysis.spectrum.collocation import dense_spectrum, first_modulus, nodes_for
 
@@ -95,7 +95,7 @@ def run(n: int, degree: int, *, dense_rate: float | None, compare_threads: bool)
     t0 = time.perf_counter()
     try:
         res = rightmost_roots(system, k=10, progress=False)
-    except (SpectrumIncompleteError, CoverError, IterativeSolveError) as exc:
+    except (SpectrumIncompleteError, CoverError, IterativeSolveError, ShiftInvertError) as exc:
         print(f"  rightmost_roots(k=10) FAILED after {time.perf_counter() - t0:.2f} s: "
               f"{type(exc).__name__}: {exc} ({load()})")
         return dense_rate

@@ -26,7 +26,7 @@ concern into ``structure`` (zero root, certificate), ``contour`` (argument-princ
 """
 from __future__ import annotations
 
-from .collocation import DENSE_IGD_LIMIT, IterativeSolveError, nodes_for
+from .collocation import DENSE_IGD_LIMIT, IterativeSolveError, ShiftInvertError, nodes_for
 from .contour import ArgumentCount, ArgumentCountError, argument_count, normalised_det, rhp_count
 from .krylov import CoverError, KrylovCover
 from .refine import DENSE_SVD_LIMIT, RootRefinementError
@@ -48,6 +48,7 @@ __all__ = [
     "KrylovCover",
     "RootRefinementError",
     "RootsResult",
+    "ShiftInvertError",
     "SpectrumIncompleteError",
     "ZeroMultiplicityError",
     "ZeroRoot",

@@ -13,7 +13,7 @@ import scipy.sparse.linalg as spla
 from ..system import DelaySystem
 
 __all__ = ["DENSE_IGD_LIMIT", "LINEAR_SOLVERS", "NODES_MAX", "NODES_MIN", "SPECTRAL_TARGET", "IterativeSolveError",
-           "ShiftInvert",
+           "ShiftInvert", "ShiftInvertError",
            "dense_spectrum", "first_modulus", "igd_matrix", "nodes_for", "shift_invert_spectrum"]
 
 #: Above this many IGD unknowns n (N + 1) the sparse shift-invert path is used.
@@ -227,6 +227,16 @@ def _iterative(m: sp.csr_matrix, diag: np.ndarray):
 LINEAR_SOLVERS = {"dense": _dense_lu, "sparse-lu": _sparse_lu, "iterative": _iterative}
 
 
+#: Implicit restarts of ARPACK per shift before ShiftInvertError: the wanted eigenvalues of a
+#: shift converge in a few dozen restarts unless many lie at nearly the same distance from it
+#: (a dense cloud of roots), where more restarts would only postpone the failure.
+ARPACK_RESTARTS = 300
+
+
+class ShiftInvertError(ArithmeticError):
+    """Shift-invert Arnoldi did not converge to the eigenvalues nearest its shift."""
+
+
 class IterativeSolveError(ArithmeticError):
     """An iterative solve did not reach its tolerance on the collocated characteristic matrix."""
 
@@ -250,7 +260,13 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     if op.dtype is complex:
         v0 = v0 + 1j * rng.standard_normal(size)
     ncv = min(size, max(2 * nev + 1, nev + 20))
-    mu, vec = spla.eigs(lin, k=nev, which="LM", tol=tol, v0=v0, ncv=ncv, maxiter=50 * size)
+    try:
+        mu, vec = spla.eigs(lin, k=nev, which="LM", tol=tol, v0=v0, ncv=ncv, maxiter=ARPACK_RESTARTS)
+    except spla.ArpackNoConvergence as exc:
+        raise ShiftInvertError(f"shift-invert Arnoldi at sigma = {complex(sigma):.6g} on {system.size} states x "
+                               f"{nodes + 1} nodes: {len(exc.eigenvalues)} of the {nev} eigenvalues nearest sigma "
+                               f"converged in {ARPACK_RESTARTS} restarts ({op.solves} solves); the eigenvalues "
+                               f"there are too close together in distance from sigma to be told apart") from None
     lam = complex(sigma) + 1.0 / mu
     vec = vec[:system.size]
     # every eigenvalue strictly closer to sigma than the farthest one returned was returned

@@ -161,7 +161,7 @@ def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True) -> tuple[
         for s in range(0, p.size, chunk):
             with np.errstate(over="ignore", invalid="ignore"):      # checked just below
                 mats = system.matrix_stack(p[s:s + chunk])
-                norms = np.linalg.norm(mats, axis=2)
+                norms = _row_norms(system, p[s:s + chunk], mats)
             if not np.all(np.isfinite(norms)):
                 k = int(np.flatnonzero(~np.all(np.isfinite(norms), axis=1))[0])
                 raise BoxTooLarge(f"M(p) overflows at p = {complex(p[s + k]):.6g}: the line lies too far "
@@ -206,6 +206,20 @@ def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True) -> tuple[
         logabs[b] = np.sum(np.log(au)) + np.sum(np.log(norms))
         singular[b] = bool(np.min(au) <= ON_ROOT_THRESHOLD * np.max(au))
     return sign, logabs, singular
+
+
+def _row_norms(system: DelaySystem, p: np.ndarray, mats: np.ndarray) -> np.ndarray:
+    """(K, N) Euclidean row lengths of the stack M(p_k). When no coupling entry shares a place
+    with another or with the diagonal, |M_ii|^2 + sum_e |a_e|^2 e^{-2 tau_e Re p} over row i's
+    entries gives them without reading the stack (a third of the time of a 94-state count)."""
+    if not system._pairs_unique or np.any(system.rows == system.cols):
+        return np.linalg.norm(mats, axis=2)
+    diag = np.abs(p[:, None] - system.diagonal[None, :]) ** 2
+    off = (np.abs(system.values) ** 2)[None, :] * np.exp(-2.0 * np.outer(p.real, system.delays))
+    by_row = sp.csr_matrix((np.ones(system.num_entries), (system.rows, np.arange(system.num_entries))),
+                           shape=(system.size, system.num_entries))
+    sums = (by_row @ off.T).T
+    return np.sqrt(diag + sums)
 
 
 def _box(system: DelaySystem, line: float) -> tuple[float, float, float]:
