@@ -181,8 +181,8 @@ def _count_method(count) -> str:
             f"(proven root bounds)")
 
 
-def _fmt(x: float) -> str:
-    return f"{x:.3g}"
+def _fmt(x: float | None) -> str:
+    return "not computed" if x is None else f"{x:.3g}"
 
 
 def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool | None = None,

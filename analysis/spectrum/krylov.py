@@ -18,9 +18,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..system import DelaySystem
-from .collocation import nodes_for, shift_invert_spectrum
+from .collocation import ITERATIVE_LIMIT, nodes_for, shift_invert_spectrum
 from .structure import vertical_bound
 
 __all__ = ["KrylovCover", "krylov_candidates"]
@@ -135,6 +136,14 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
     s = b + 0.1 * spread
     nev = int(nev) if nev is not None else max(3 * k + 20, 50)
     size = system.size
+    first_nev = nev
+    wall = _cloud_edge(system, b) if size > ITERATIVE_LIMIT and shifts is None else None
+    if wall is not None:
+        # a large random block's roots beyond its few rightmost ones form a dense cloud: from a
+        # shift right of b they all lie at nearly one distance and Arnoldi cannot tell them
+        # apart, from a shift midway to the cloud's estimated edge the nearest ones stand out
+        s = 0.5 * (wall + b)
+        first_nev = min(nev, max(k + 6, 16))
     if shifts is not None:
         n_nodes = int(nodes) if nodes is not None else nodes_for(2.0 * np.pi * np.ceil(k / size) / system.tau_max
                                                                   + max(abs(complex(z)) for z in shifts),
@@ -148,10 +157,14 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         lam, vec = _dedupe(lams, vecs)
         return lam, vec, n_nodes, tuple(complex(z) for z in shifts), None
 
-    n_nodes = int(nodes) if nodes is not None else nodes_for(max(2.0 * np.pi * np.ceil(k / size) / system.tau_max,
-                                                                 4.0 * abs(s)), system.tau_max, target=target)
+    modulus = max(2.0 * np.pi * np.ceil(k / size) / system.tau_max, 4.0 * abs(s))
+    if wall is not None and cover:
+        # the cover will reach up to the vertical bound at about the cloud's edge: collocate for
+        # it from the start (a second first shift with more nodes costs as much as the first)
+        modulus = max(modulus, 1.1 * float(np.hypot(s - wall, vertical_bound(system, wall))))
+    n_nodes = int(nodes) if nodes is not None else nodes_for(modulus, system.tau_max, target=target)
     for _ in range(4):
-        lam0, vec0, rho0 = shift_invert_spectrum(system, n_nodes, s, nev, rng=rng)
+        lam0, vec0, rho0 = shift_invert_spectrum(system, n_nodes, s, first_nev, rng=rng)
         tick()
         line = _line(lam0, k, zero)
         height = vertical_bound(system, line) if cover else 0.0
@@ -203,6 +216,41 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
     return lam_all, vec_all, n_nodes, tuple(used), KrylovCover(
         line=float(line), right=float(b), height=float(height), shifts=tuple(used), radii=tuple(radii),
         nodes=int(n_nodes), covered=True)
+
+
+def _cloud_edge(system: DelaySystem, b: float) -> float | None:
+    """Where the dense cloud of roots of a large random block begins (a heuristic that only
+    places the first shift; nothing is concluded from it): the real x at which the variance
+    matrix S(x) = [|a_e|^2 e^{-2 tau_e x} / (x - d_i)^2] of K(x) = diag(x - d)^{-1} C(x) has
+    spectral radius 1. By the circular law for sparse random matrices with a variance profile,
+    K(p)'s bulk eigenvalues fill a disc of radius ~ sqrt(rho(S)), and det M(p) = prod (p - d_i)
+    det(I - K(p)) vanishes wherever the bulk reaches 1. None when it cannot be placed in
+    (max d_i, b)."""
+    n = system.size
+    d_max = float(np.max(system.diagonal))
+    if not b > d_max:
+        return None
+    base = np.abs(system.values) ** 2
+
+    def radius(x: float) -> float:
+        vals = base * np.exp(-2.0 * system.delays * x) / (x - system.diagonal[system.rows]) ** 2
+        s = sp.csr_matrix((vals, (system.rows, system.cols)), shape=(n, n))
+        z = np.ones(n)
+        for _ in range(60):
+            y = s @ z
+            top = float(np.max(y))
+            if top == 0.0:
+                return 0.0
+            z = y / top
+        return float(np.max(s @ z) / np.max(z))
+
+    lo, hi = d_max + 1e-6 * max(abs(d_max), 1.0), b
+    if radius(hi) >= 1.0 or radius(lo) <= 1.0:
+        return None
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if radius(mid) > 1.0 else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 def _covered(spans) -> float:

@@ -38,7 +38,8 @@ class ZeroRoot:
         c = det(L with row and column r removed) / gamma_r for a root r.
     log10_laplacian_product : float or None
     det_derivative : float or None
-        det'(0) = c (1 + sum gamma x T) (float; may overflow to inf for large n).
+        det'(0) = c (1 + sum gamma x T) (float; may overflow to inf for large n). c and det'(0)
+        are None above PRODUCT_LU_LIMIT agents (the zero root is still known to be simple).
     log10_det_derivative : float or None
         log10 of det'(0), always finite when det'(0) > 0.
     which, leader : the network system it belongs to (None, False for other systems).
@@ -63,6 +64,12 @@ class ZeroRoot:
     which: str | None
     leader: bool
     multiplicity: int | None = None
+
+
+#: Above this many agents c (and so det'(0)) is not computed: it needs a sparse LU of the
+#: Laplacian's minor, whose fill grows like n^2 on expander-like graphs (a 10,000-agent random
+#: digraph hearing 5 agents: one to two minutes, longer than its rightmost roots should take).
+PRODUCT_LU_LIMIT = 3000
 
 
 def zero_root(system, *, which: str | None = None, leader: bool | None = None) -> ZeroRoot:
@@ -117,6 +124,11 @@ def zero_root(system, *, which: str | None = None, leader: bool | None = None) -
     keep = np.flatnonzero(np.arange(network.n) != r)
     if network.n == 1:
         log_c = 0.0
+    elif network.n - 1 > PRODUCT_LU_LIMIT:
+        # simple all the same (the bracket is >= 1 and c > 0); only the size of det'(0) is unknown
+        return ZeroRoot(present=True, simple=True, geometric_multiplicity=1, gammaT_Mprime_1=bracket,
+                        laplacian_product=None, log10_laplacian_product=None, det_derivative=None,
+                        log10_det_derivative=None, which=which, leader=leader, multiplicity=1)
     else:
         minor = network.laplacian(which, sparse=True)[keep][:, keep]
         log_c = _log_abs_det_real(minor) - np.log(gamma[r])

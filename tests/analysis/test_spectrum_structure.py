@@ -10,7 +10,7 @@ from scipy.special import lambertw
 
 from delaycons.analysis import generators
 from delaycons.analysis.network import Network, make_leader
-from delaycons.analysis.spectrum import decompose, rhp_count, rightmost_roots, vertical_bound
+from delaycons.analysis.spectrum import decompose, rhp_count, rightmost_roots, vertical_bound, zero_root
 from delaycons.analysis.system import DelaySystem
 
 
@@ -293,8 +293,10 @@ def test_iterative_shift_invert_solves_like_the_lu():
 
 def test_iterative_cover_agrees_with_the_argument_principle(monkeypatch):
     # the path of blocks too large to factorise (thousands of states) on a block small enough
-    # for the argument principle: shift-invert cover with BiCGSTAB solves, the same roots
+    # for the argument principle: shift-invert cover with BiCGSTAB solves and the first shift
+    # placed by the cloud-edge estimate, the same roots
     import delaycons.analysis.spectrum.collocation as collocation
+    import delaycons.analysis.spectrum.krylov as krylov
     import delaycons.analysis.spectrum.roots as roots_module
     net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
     counted = rightmost_roots(net, k=10)
@@ -302,6 +304,7 @@ def test_iterative_cover_agrees_with_the_argument_principle(monkeypatch):
     monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
     monkeypatch.setattr(collocation, "DENSE_LU_LIMIT", 10)
     monkeypatch.setattr(collocation, "ITERATIVE_LIMIT", 50)
+    monkeypatch.setattr(krylov, "ITERATIVE_LIMIT", 50)
     solvers = []
     real_init = collocation.ShiftInvert.__init__
 
@@ -314,3 +317,39 @@ def test_iterative_cover_agrees_with_the_argument_principle(monkeypatch):
     assert covered.validation.methods == ("krylov-cover",)
     np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
     assert np.all(covered.residuals <= 1e-10)
+
+
+def test_unconverged_shift_invert_is_a_named_error(monkeypatch):
+    # one restart cannot converge 40 eigenvalues of a 94-state block's generator: the failure
+    # names the shift and the count instead of surfacing as ARPACK's own exception
+    from delaycons.analysis.spectrum import ShiftInvertError, collocation
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    block = max(net.system("w").spectral_components, key=lambda c: c.size).system
+    monkeypatch.setattr(collocation, "ARPACK_RESTARTS", 1)
+    with pytest.raises(ShiftInvertError, match="of the 40 eigenvalues nearest sigma"):
+        collocation.shift_invert_spectrum(block, 16, -0.2 + 0.5j, 40, rng=np.random.default_rng(0))
+
+
+def test_cloud_edge_lies_among_the_rightmost_roots():
+    # the circular-law estimate that places a large block's first shift: on the 94-state block
+    # of the 100-agent benchmark network it falls between the rightmost nonzero root and the
+    # 10th root certified by the argument principle (it is a placement, not a bound)
+    from delaycons.analysis.spectrum import krylov
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    block = max(net.system("w").spectral_components, key=lambda c: c.size).system
+    roots = rightmost_roots(block, k=10).roots.real
+    edge = krylov._cloud_edge(block, block.right_bound())
+    assert roots[-1] < edge < roots[1] < 0
+
+
+def test_large_network_zero_root_without_the_laplacian_product(monkeypatch):
+    # above PRODUCT_LU_LIMIT agents the LU of the Laplacian's minor is skipped: the zero root is
+    # still simple with the same gamma^T M'(0) 1, and c, det'(0) are None rather than a guess
+    from delaycons.analysis.spectrum import structure
+    net = generators.random_digraph(12, degree=3, rng=np.random.default_rng(5))
+    full = zero_root(net)
+    monkeypatch.setattr(structure, "PRODUCT_LU_LIMIT", 5)
+    small = zero_root(net)
+    assert full.simple and small.simple and small.multiplicity == 1
+    assert small.gammaT_Mprime_1 == full.gammaT_Mprime_1
+    assert full.det_derivative > 0 and small.det_derivative is None and small.log10_laplacian_product is None
