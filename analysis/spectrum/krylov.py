@@ -12,6 +12,10 @@ small discs reach across (M_N(sigma) is factorised, or solved by preconditioned 
 checked residual on large blocks). It is a statement about the discretised
 generator (with a random start vector, ARPACK misses an eigenvalue only with probability zero),
 not the argument principle's proof about det M; it is used for blocks too large to sample det M.
+
+On large blocks (above ITERATIVE_LIMIT states) the first shift sits midway between b and the
+estimated edge of the block's dense cloud of roots (:func:`_cloud_edge`); where the shifts sit
+changes only the cost, never what the cover states.
 """
 from __future__ import annotations
 
@@ -233,7 +237,10 @@ def _cloud_edge(system: DelaySystem, b: float) -> float | None:
     base = np.abs(system.values) ** 2
 
     def radius(x: float) -> float:
-        vals = base * np.exp(-2.0 * system.delays * x) / (x - system.diagonal[system.rows]) ** 2
+        with np.errstate(over="ignore"):
+            vals = base * np.exp(-2.0 * system.delays * x) / (x - system.diagonal[system.rows]) ** 2
+        if not np.all(np.isfinite(vals)):
+            return float("inf")
         s = sp.csr_matrix((vals, (system.rows, system.cols)), shape=(n, n))
         z = np.ones(n)
         for _ in range(60):
