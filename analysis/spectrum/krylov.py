@@ -7,17 +7,22 @@ farthest returned) is known. With shifts sigma_j = s_j + i y_j, the disc j holds
 line <= Re p <= b (b: the proven right bound) at the heights |y - y_j| <= h_j =
 sqrt(rho_j^2 - max(s_j - line, b - s_j)^2); when those intervals cover [0, Y] (Y: the proven
 vertical bound of :func:`~.structure.vertical_bound`, the lower half is the mirror image), no
-eigenvalue of A_N right of the line is missing. The shifts sit on the strip's middle line when
-M_N(sigma) is factorised (small discs then reach across), right of b when GMRES solves it
-(diagonal dominance there). It is a statement about the discretised
+eigenvalue of A_N right of the line is missing. The shifts sit on the strip's middle line, where
+small discs reach across (M_N(sigma) is factorised, or solved by preconditioned BiCGSTAB with a
+checked residual on large blocks). It is a statement about the discretised
 generator (with a random start vector, ARPACK misses an eigenvalue only with probability zero),
 not the argument principle's proof about det M; it is used for blocks too large to sample det M.
+
+On large blocks (above ITERATIVE_LIMIT states) the first shift sits midway between b and the
+estimated edge of the block's dense cloud of roots (:func:`_cloud_edge`); where the shifts sit
+changes only the cost, never what the cover states.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..system import DelaySystem
 from .collocation import ITERATIVE_LIMIT, nodes_for, shift_invert_spectrum
@@ -135,6 +140,14 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
     s = b + 0.1 * spread
     nev = int(nev) if nev is not None else max(3 * k + 20, 50)
     size = system.size
+    first_nev = nev
+    wall = _cloud_edge(system, b) if size > ITERATIVE_LIMIT and shifts is None else None
+    if wall is not None:
+        # a large random block's roots beyond its few rightmost ones form a dense cloud: from a
+        # shift right of b they all lie at nearly one distance and Arnoldi cannot tell them
+        # apart, from a shift midway to the cloud's estimated edge the nearest ones stand out
+        s = 0.5 * (wall + b)
+        first_nev = min(nev, max(k + 6, 16))
     if shifts is not None:
         n_nodes = int(nodes) if nodes is not None else nodes_for(2.0 * np.pi * np.ceil(k / size) / system.tau_max
                                                                   + max(abs(complex(z)) for z in shifts),
@@ -148,10 +161,14 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         lam, vec = _dedupe(lams, vecs)
         return lam, vec, n_nodes, tuple(complex(z) for z in shifts), None
 
-    n_nodes = int(nodes) if nodes is not None else nodes_for(max(2.0 * np.pi * np.ceil(k / size) / system.tau_max,
-                                                                 4.0 * abs(s)), system.tau_max, target=target)
+    modulus = max(2.0 * np.pi * np.ceil(k / size) / system.tau_max, 4.0 * abs(s))
+    if wall is not None and cover:
+        # the cover will reach up to the vertical bound at about the cloud's edge: collocate for
+        # it from the start (a second first shift with more nodes costs as much as the first)
+        modulus = max(modulus, 1.1 * float(np.hypot(s - wall, vertical_bound(system, wall))))
+    n_nodes = int(nodes) if nodes is not None else nodes_for(modulus, system.tau_max, target=target)
     for _ in range(4):
-        lam0, vec0, rho0 = shift_invert_spectrum(system, n_nodes, s, nev, rng=rng)
+        lam0, vec0, rho0 = shift_invert_spectrum(system, n_nodes, s, first_nev, rng=rng)
         tick()
         line = _line(lam0, k, zero)
         height = vertical_bound(system, line) if cover else 0.0
@@ -165,16 +182,14 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         return lam0, vec0, n_nodes, (complex(s),), None
 
     used, radii, lams, vecs = [complex(s)], [rho0], [lam0], [vec0]
-    # with a direct solver the cover's shifts sit on the strip's middle line, where small discs
-    # reach across it; GMRES needs the shifts right of the spectrum (diagonal dominance there)
-    direct = system.size <= ITERATIVE_LIMIT
-    per_shift = max(k, 16) if direct else nev
+    # the cover's shifts sit on the strip's middle line, where small discs reach across it
+    per_shift = max(k, 16)
     last = 0.0
     while True:
         lam_all, _ = _dedupe(lams, vecs)
         line = max(line, _line(lam_all, k, zero))            # more eigenvalues only move it right
         height = vertical_bound(system, line)
-        centre = 0.5 * (line + b) if direct else s
+        centre = 0.5 * (line + b)
         spans = [(z.imag, np.sqrt(max(r * r - max(z.real - line, b - z.real) ** 2, 0.0))) for z, r in zip(used, radii)]
         covered_to = _covered(spans)
         if covered_to >= height:
@@ -205,6 +220,44 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
     return lam_all, vec_all, n_nodes, tuple(used), KrylovCover(
         line=float(line), right=float(b), height=float(height), shifts=tuple(used), radii=tuple(radii),
         nodes=int(n_nodes), covered=True)
+
+
+def _cloud_edge(system: DelaySystem, b: float) -> float | None:
+    """Where the dense cloud of roots of a large random block begins (a heuristic that only
+    places the first shift; nothing is concluded from it): the real x at which the variance
+    matrix S(x) = [|a_e|^2 e^{-2 tau_e x} / (x - d_i)^2] of K(x) = diag(x - d)^{-1} C(x) has
+    spectral radius 1. By the circular law for sparse random matrices with a variance profile,
+    K(p)'s bulk eigenvalues fill a disc of radius ~ sqrt(rho(S)), and det M(p) = prod (p - d_i)
+    det(I - K(p)) vanishes wherever the bulk reaches 1. None when it cannot be placed in
+    (max d_i, b)."""
+    n = system.size
+    d_max = float(np.max(system.diagonal))
+    if not b > d_max:
+        return None
+    base = np.abs(system.values) ** 2
+
+    def radius(x: float) -> float:
+        with np.errstate(over="ignore"):
+            vals = base * np.exp(-2.0 * system.delays * x) / (x - system.diagonal[system.rows]) ** 2
+        if not np.all(np.isfinite(vals)):
+            return float("inf")
+        s = sp.csr_matrix((vals, (system.rows, system.cols)), shape=(n, n))
+        z = np.ones(n)
+        for _ in range(60):
+            y = s @ z
+            top = float(np.max(y))
+            if top == 0.0:
+                return 0.0
+            z = y / top
+        return float(np.max(s @ z) / np.max(z))
+
+    lo, hi = d_max + 1e-6 * max(abs(d_max), 1.0), b
+    if radius(hi) >= 1.0 or radius(lo) <= 1.0:
+        return None
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if radius(mid) > 1.0 else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 def _covered(spans) -> float:
