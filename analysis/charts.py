@@ -1001,8 +1001,9 @@ def _repeated_ode_roots(task: _LineTask) -> str:
 
 def _line_direct(task: _LineTask, *, t_start: float, why: str) -> _LineResult:
     """One grid line computed point by point with rightmost_roots (with multiplicities), when the
-    continuation failed its checks three times (``why``): repeated roots of symmetric graphs,
-    several of them defective, defeat the single-root Newton steps. Slower, but each value rests
+    continuation cannot follow it (``why``: its delay-free roots repeat, or it failed its checks
+    three times): repeated roots of symmetric graphs, several of them defective, defeat the
+    single-root Newton steps. Slower, but each value rests
     on the spectrum's own completeness check. On a delay-scale line the unstable counts must still
     equal those of the exact crossings; a disagreement is a :class:`ChartValidationError`."""
     values = np.asarray(task.values, dtype=float)
