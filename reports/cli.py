@@ -200,6 +200,8 @@ def _simulate_baseline(args, sc, protocol, out) -> int:
         print(f"closed loop: spectral abscissa {abscissa:.4g} (consensus {'predicted' if consensus else 'NOT predicted'})")
         print(f"velocity spread max_k (max_i q̇_i,k - min_i q̇_i,k) at t_end = {summary['velocity_spread']:.3e}")
         print(f"position spread at t_end = {summary['position_spread']:.3e}")
+        if summary["leader_tracking_error"] is not None:
+            print(f"leader tracking error max|q_i - q_L| at t_end = {summary['leader_tracking_error']:.3e}")
         for path in written:
             print(f"wrote {path}")
     return EXIT_OK

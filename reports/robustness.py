@@ -51,13 +51,23 @@ CHART_LIMIT = 60
 
 @dataclass(frozen=True)
 class CrossCheck:
-    """One run of the second-order law at scale ``scale`` (s): its velocity disagreement over time."""
+    """One run of the second-order law at scale ``scale`` (s): its velocity disagreement over time
+    (with a leader: every agent's velocity error from the leader's)."""
 
     scale: float
     rate: float                 # spectral abscissa of the closed loop at that scale
     t: np.ndarray | None
     spread: np.ndarray | None
     diverged: str
+    leader: bool = False
+
+    @property
+    def quantity(self) -> str:
+        return "velocity error from the leader" if self.leader else "velocity disagreement"
+
+    @property
+    def formula(self) -> str:
+        return "max_i,k |q̇_i,k − q̇_L,k|" if self.leader else "max_k (max_i q̇_i,k − min_i q̇_i,k)"
 
 
 @dataclass(frozen=True)
@@ -90,9 +100,13 @@ def _cross_check(scenario: Scenario, beta: float, scale: float, leader: bool) ->
     try:
         run = simulate(sc, protocol=protocol_class("second-order", beta=beta))
     except SimulationDiverged as exc:
-        return CrossCheck(scale, rate, None, None, str(exc))
-    spread = (run.qdot.max(axis=1) - run.qdot.min(axis=1)).max(axis=1)
-    return CrossCheck(scale, rate, run.t, spread, "")
+        return CrossCheck(scale, rate, None, None, str(exc), leader)
+    if leader:
+        # grounded: every agent's velocity error from the leader's
+        spread = np.abs(run.qdot - net.leader.velocity[None, None, :]).max(axis=(1, 2))
+    else:
+        spread = (run.qdot.max(axis=1) - run.qdot.min(axis=1)).max(axis=1)
+    return CrossCheck(scale, rate, run.t, spread, "", leader)
 
 
 def _judge(c: CrossCheck, below: bool) -> Claim:
@@ -106,7 +120,7 @@ def _judge(c: CrossCheck, below: bool) -> Claim:
         floor = numerical_floor(1.0, steps, mode="continuous", step=0.01, fastest=None, initial=float(c.spread[0]))
         conv = judge_convergence(c.t, c.spread, floor=floor, rate=-c.rate if c.rate < 0 else None)
         return Claim("Baselines", claim, "simulation", where, conv.error_end, "<=", conv.level, conv.verdict,
-                     detail=f"velocity disagreement: {conv.reason}", decide=conv.decide)
+                     detail=f"{c.quantity}: {conv.reason}", decide=conv.decide)
     claim = f"no consensus just above the second-order margin (s = {c.scale:.4g})"
     if c.spread is None:
         return Claim("Baselines", claim, "simulation", where, math.inf, ">", 10.0, Verdict.PASS,
@@ -114,7 +128,7 @@ def _judge(c: CrossCheck, below: bool) -> Claim:
     growth = float(c.spread[-1] / max(c.spread[0], 1e-300))
     verdict = Verdict.PASS if growth > 10.0 else (Verdict.FAIL if growth < 1.0 else Verdict.INCONCLUSIVE)
     return Claim("Baselines", claim, "simulation", where, growth, ">", 10.0, verdict,
-                 detail=f"the velocity disagreement grew {growth:.3g}-fold over {float(c.t[-1]):g} s "
+                 detail=f"the {c.quantity} grew {growth:.3g}-fold over {float(c.t[-1]):g} s "
                         f"(predicted growth rate {c.rate:.3g}/s)",
                  decide="" if verdict is not Verdict.INCONCLUSIVE else f"run longer than {float(c.t[-1]):g} s")
 
@@ -149,10 +163,7 @@ def robustness(scenario: Scenario, *, beta: float | None = None, progress=None) 
                                     checks=2)
         except (ArithmeticError, ValueError) as exc:
             notes.append(f"The stability chart could not be drawn ({type(exc).__name__}: {exc}).")
-        if leader:
-            notes.append("The time-domain cross-check of the second-order margin runs without a leader only "
-                         "(the simulator does not delay an agent's own signal over its leader link).")
-        elif isinstance(second, DelayMargin) and second.delay_scale_margin is not None:
+        if isinstance(second, DelayMargin) and second.delay_scale_margin is not None:
             s_star = second.delay_scale_margin
             checks = [_cross_check(scenario, beta, s_star * (1 - CROSS_CHECK), leader),
                       _cross_check(scenario, beta, s_star * (1 + CROSS_CHECK), leader)]
@@ -176,7 +187,7 @@ def cross_check_figure(r: Robustness):
         ax.semilogy(c.t, np.maximum(c.spread, 1e-300), color=color,
                     label=f"s = {c.scale:.4g} ({label} the margin), rightmost root {c.rate:.3g}/s")
     ax.set_xlabel("t (s)")
-    ax.set_ylabel("max_k (max_i q̇_i,k − min_i q̇_i,k)")
+    ax.set_ylabel(r.cross_checks[0].formula if r.cross_checks else "")
     ax.set_title(f"second-order law (beta = {r.beta:g}) either side of its delay margin")
     ax.legend(loc="best")
     return fig

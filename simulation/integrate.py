@@ -9,16 +9,19 @@ trajectories.
 """
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from collections.abc import Sequence
 
 import numpy as np
 
+from delaycons.analysis.network import Network
 from delaycons.limits import memory_budget
 
 from .closed_loop import ClosedLoop
 from .links import HISTORIES
+from .models import DoubleIntegrator
 from .packets import link_statistics, make_delay_lines
 from .protocol import BASELINES, PROTOCOLS, Protocol
 from .results import RunSettings, RunStatistics, SimulationResult
@@ -124,6 +127,31 @@ def _positive_whole(name: str, value) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ValueError(f"{name} must be a whole number >= 1, got {value!r}")
     return int(value)
+
+
+def _leader_as_agent(sc: Scenario) -> Scenario:
+    """``sc`` with its leader as agent n + 1: a double integrator that hears nobody, so that the
+    baseline laws (u = 0 without links) keep it at q_L(0) + q̇_L t exactly, and whose links to
+    the agents are ordinary links. The laws' sums of an agent's own delayed signal then include
+    its leader link, u_i = ... + a_i0 [(q_L - q_i) + beta (q̇_L - q̇_i)](t - T_i0), with the same
+    history before T_i0 as the leader's links have (zero, or the value at t = 0)."""
+    net, lead = sc.network, sc.network.leader
+    n = net.n
+    grown = Network.from_arrays(
+        n + 1, np.concatenate([net.to, lead.to]) + 1, np.concatenate([net.frm, np.full(lead.to.size, n)]) + 1,
+        np.concatenate([net.w, lead.w]), np.concatenate([net.b, lead.b]), np.concatenate([net.delay, lead.delay]),
+        dof=net.dof, name=net.name)
+    return dataclasses.replace(sc, network=grown, models=(*sc.models, DoubleIntegrator()),
+                               q0=np.vstack([sc.q0, lead.position[None, :]]),
+                               qdot0=np.vstack([sc.qdot0, lead.velocity[None, :]]))
+
+
+def _followers(run: SimulationResult, sc: Scenario) -> SimulationResult:
+    """The run of :func:`_leader_as_agent` as a run of ``sc``: its agents, and the leader's q."""
+    n = sc.network.n
+    keep = (lambda a: None if a is None else a[:, :n])   # noqa: E731
+    return dataclasses.replace(run, scenario_name=sc.name, q=keep(run.q), qdot=keep(run.qdot), v=keep(run.v),
+                               tau=keep(run.tau), ahat=keep(run.ahat), leader_q=run.q[:, n])
 
 
 def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: float | None = None,
@@ -240,10 +268,18 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
             if kinds:
                 raise ValueError(f"scenario {sc.name!r}: the {protocol.name} law drives double integrators; "
                                  f"its agents include {kinds[0]} (model: {{kind: double_integrator}})")
-            if sc.network.leader is not None:
-                raise ValueError(f"scenario {sc.name!r}: the {protocol.name} law with a leader is not simulated "
-                                 "(it needs each agent's own signal delayed over its leader link); its margin and "
-                                 "chart are computed (delaycons margin, chart)")
+            if sc.network.leader is not None and sc.channels is not None:
+                raise ValueError(f"scenario {sc.name!r}: the {protocol.name} law with a leader runs on the paper's "
+                                 "constant links only (the file gives link keys)")
+        if any(sc.network.leader is not None for sc in scenarios):
+            # the baseline laws read each agent's own signal delayed over its leader link: run the
+            # leader as an explicit agent, then hand back the followers and the leader's trajectory
+            explicit = [_leader_as_agent(sc) for sc in scenarios]
+            runs = simulate(explicit, mode=mode, sample_period=step, duration=duration, record_every=record_every,
+                            progress=progress, substeps=substeps, divergence_bound=divergence_bound,
+                            protocol=protocol, seed=seed)
+            results = [_followers(run, sc) for run, sc in zip(runs, scenarios)]
+            return results[0] if single else results
 
     started = time.perf_counter()
     loop = ClosedLoop(scenarios, protocol=protocol)

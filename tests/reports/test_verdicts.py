@@ -30,7 +30,7 @@ def test_covered_networks_pass_with_the_defaults(name):
     bad = [(c.claim, c.verdict.value, c.detail) for c in v.checks if c.verdict is not Verdict.PASS]
     assert not bad, bad
     # the paper's three simulated claims on positions/velocities and three of Remark 3 (the
-    # baselines' margin cross-check adds runs of its own on leaderless double integrators)
+    # baselines' margin cross-check adds runs of its own on double integrators)
     assert len([c for c in _simulated(v) if c.statement != "Baselines"]) == 6
 
 

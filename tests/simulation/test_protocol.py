@@ -6,7 +6,7 @@ import pytest
 
 from _dde import solve_by_steps
 from delaycons.analysis.network import Network, make_leader
-from delaycons.simulation import DoubleIntegrator, Scenario, SimulationSettings, simulate
+from delaycons.simulation import DoubleIntegrator, Scenario, SimulationSettings, protocol_class, simulate
 from delaycons.simulation.controllers import Remark3
 from delaycons.simulation.layout import StateLayout
 from delaycons.simulation.links import LinkSet
@@ -164,3 +164,38 @@ def test_a_baseline_protocol_runs_through_the_same_steppers(mode):
         assert 3.5 < order < 4.6 and errors[1] < 1e-9, errors
     else:
         assert 0.7 < order < 1.3, errors
+
+
+def test_the_second_order_law_with_a_leader_against_the_method_of_steps():
+    """With a leader, u_i gains a_i0 [(q_L - q_i) + beta (q̇_L - q̇_i)](t - T_i0): the agent's own
+    signal delayed over its leader link too. Against DOP853 with the leader's exact trajectory
+    q_L(t) = q_L(0) + q̇_L t (zero history before each delay), continuous mode, off-grid delays."""
+    edges = [(2, 1, 0.5, 0.5, 0.2291), (3, 2, 0.7, 0.7, 0.1733), (3, 1, 0.4, 0.4, 0.2857)]
+    lead = make_leader([0.3], [0.4], [1, 3], [0.9, 0.3], [0.9, 0.3], [0.3137, 0.1917])
+    net = Network.from_edges(3, edges, dof=1, leader=lead)
+    q0, qd0 = np.array([[0.4], [-0.3], [0.9]]), np.array([[0.2], [-0.5], [0.1]])
+    beta = 0.8
+    links = list(zip(net.to.tolist(), net.frm.tolist(), net.w.tolist(), net.delay.tolist()))
+    lead_links = list(zip(lead.to.tolist(), lead.w.tolist(), lead.delay.tolist()))
+
+    def rhs(t, y, past, mid):
+        acc = np.zeros(3)
+        for i, j, a, T in links:
+            if mid - T >= 0:
+                z = past(t - T)
+                acc[i] += a * ((z[j] - z[i]) + beta * (z[3 + j] - z[3 + i]))
+        for i, a, T in lead_links:
+            if mid - T >= 0:
+                z = past(t - T)
+                q_l = 0.3 + 0.4 * (t - T)
+                acc[i] += a * ((q_l - z[i]) + beta * (0.4 - z[3 + i]))
+        return np.r_[y[3:], acc]
+
+    ref = solve_by_steps(rhs, np.r_[q0.ravel(), qd0.ravel()], net, 6.0, own=True, extra=tuple(lead.delay))
+    sc = Scenario(network=net, models=(DoubleIntegrator(),) * 3, q0=q0, qdot0=qd0,
+                  simulation=SimulationSettings(duration=6.0, sample_period=0.01, mode="continuous"))
+    run = simulate(sc, protocol=protocol_class("second-order", beta=beta))
+    assert run.q.shape[1] == 3 and run.scenario_name == sc.name
+    np.testing.assert_allclose(run.leader_q[-1], [0.3 + 0.4 * run.t[-1]], rtol=0, atol=1e-12)
+    err = max(np.abs(run.q[-1, :, 0] - ref[:3]).max(), np.abs(run.qdot[-1, :, 0] - ref[3:]).max())
+    assert err < 1e-8, err
