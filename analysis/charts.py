@@ -923,13 +923,7 @@ def _line_once(task: _LineTask, *, density: int, seeds: dict, t_start: float, re
         line = _Line(base=base.system)
         dr = _delay_roots(base.system, zeros, visit, seeds, label)
         roots = dr.roots
-        breaks, counts = dr.breaks, dr.counts
-        for b, ca, cb in zip(breaks, counts[:-1], counts[1:]):
-            if (ca == 0) != (cb == 0) and values[0] <= b <= values[-1]:
-                boundary.append(float(b))
-        if counts[0] == 0:
-            first = [b for b, cb in zip(breaks, counts[1:]) if cb > 0]
-            margin = float(first[0]) if first else float("nan")
+        boundary, margin = _delay_line_boundary(dr.breaks, dr.counts, values)
         unstable_n = np.array([dr.count_at(float(t)) for t in values])
     else:
         # another parameter at fixed delays: the first value's roots come from the delay-free
@@ -980,6 +974,20 @@ def _line_once(task: _LineTask, *, density: int, seeds: dict, t_start: float, re
                                                          f"{ref_abscissa:.12g}", count=False)
     return _LineResult(abscissa=abscissa, unstable=unstable_n.astype(int), boundary=tuple(boundary), margin=margin,
                        checks=tuple(checks), reseeded=reseeded, seconds=time.perf_counter() - t_start)
+
+
+def _delay_line_boundary(breaks, counts, values: np.ndarray) -> tuple[list[float], float]:
+    """Of a delay-scale line's unstable counts (``counts[i]`` between ``breaks[i-1]`` and
+    ``breaks[i]``): the crossing scales within the grid where the count changes between zero and
+    nonzero, and the margin (the first scale where it leaves zero; NaN when stable throughout or
+    unstable from s = 0)."""
+    boundary = [float(b) for b, ca, cb in zip(breaks, counts[:-1], counts[1:])
+                if (ca == 0) != (cb == 0) and values[0] <= b <= values[-1]]
+    margin = float("nan")
+    if counts[0] == 0:
+        first = [b for b, cb in zip(breaks, counts[1:]) if cb > 0]
+        margin = float(first[0]) if first else float("nan")
+    return boundary, margin
 
 
 def _repeated_ode_roots(task: _LineTask) -> str:
@@ -1038,12 +1046,7 @@ def _line_direct(task: _LineTask, *, t_start: float, why: str) -> _LineResult:
                                           zero_multiplicity=zeros)
         breaks, counts = search.unstable_counts()
         breaks = np.asarray(breaks)
-        for b, ca, cb in zip(breaks, counts[:-1], counts[1:]):
-            if (ca == 0) != (cb == 0) and values[0] <= b <= values[-1]:
-                boundary.append(float(b))
-        if counts[0] == 0:
-            first = [b for b, cb in zip(breaks, counts[1:]) if cb > 0]
-            margin = float(first[0]) if first else float("nan")
+        boundary, margin = _delay_line_boundary(breaks, counts, values)
         for i, t in enumerate(values):
             expected = int(counts[int(np.searchsorted(breaks, t, side="right"))])
             abscissa[i], unstable_n[i] = roots_at(float(t), expected + 6)

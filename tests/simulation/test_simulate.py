@@ -25,7 +25,7 @@ def test_paper_scenarios(name):
     if name == "paper-leaderless":
         np.testing.assert_allclose(cmp.vbar_predicted, VBAR_PAPER, rtol=1e-12)
         assert np.abs(r.v[-1] - VBAR_PAPER).max() < 1e-5  # observer (eq. 4) at v̄ of eq. (5)
-        # issue 4's targets at the end of the run
+        # the paper's accuracy at the end of a 40 s run: velocities within 1e-3 of v̄, positions within 1e-2
         assert cmp.velocity_error < 1e-3 and cmp.position_spread < 1e-2
         assert cmp.leader_tracking_error is None and r.leader_q is None
     else:
