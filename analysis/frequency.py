@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
 
 from .graph import vbar as graph_vbar
@@ -77,6 +76,7 @@ def frequency_response(system, *, which: str | None = None, leader: bool | None 
     control.FRD
         n outputs x n inputs; ``frdata[i, j, k]`` = G_ij(j omega_k).
     """
+    import control                                  # heavy (scipy.signal, pyplot): only where it is used
     system = as_system(system, which, leader)
     w = _omega(omega)
     G = _inverse_stack(system, 1j * w)
@@ -440,6 +440,7 @@ def pade_crosscheck(system, *, reference_roots, which: str | None = None, leader
     flat_factor : float
         See :attr:`PadeCrossCheck.best_order`.
     """
+    import control
     system = as_system(system, which, leader)
     ref = np.asarray(reference_roots, dtype=complex).reshape(-1)
     if ref.size == 0:

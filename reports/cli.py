@@ -117,6 +117,10 @@ def analyze_text(summary) -> str:
     for c in summary.claims:
         lines.append(f"{c.verdict.value:<4}  {c.claim:<{width}}  {c.detail}  ({c.method}; want {c.requirement})")
     lines.extend(f"note: {n}" for n in summary.notes)
+    pc = summary.pade
+    if pc is not None:
+        lines.append(f"Padé cross-check (W, python-control): orders {pc.orders.tolist()}, root errors "
+                     + ", ".join(f"{e:.1e}" for e in pc.errors) + f"; best order {pc.best_order}")
     lines.append(f"every claim checks: {'yes' if summary.all_pass else 'NO'}")
     return "\n".join(lines)
 
@@ -125,7 +129,7 @@ def cmd_analyze(args) -> int:
     from delaycons.analysis.summary import analyze_network
     sc = load_scenario(args.file)
     summary = analyze_network(sc.network, sc.qdot0 if sc.has_initial_qdot else None, k=args.roots,
-                              progress=not args.json)
+                              pade=args.pade, progress=not args.json)
     _warn_links(sc, sc.simulation.sample_period)
     if args.json:
         print(dumps({**analyze_json(summary), **real_links.check_entries(sc)}))
@@ -469,6 +473,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", metavar="FILE")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--roots", type=_positive_int, default=10, metavar="K", help="rightmost roots per subsystem (default 10)")
+    p.add_argument("--pade", action="store_true",
+                   help="also compare Padé-rational models (python-control) with the roots; the report always does")
     p.set_defaults(run=cmd_analyze)
     p = sub.add_parser("simulate", help="time-domain run, trajectory files, predicted vs simulated")
     p.add_argument("file", metavar="FILE")

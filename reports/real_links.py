@@ -33,7 +33,8 @@ from .judge import judge_convergence, numerical_floor
 from delaycons.analysis.graph import GraphCheck, check_network
 from delaycons.analysis.mismatch import MismatchPrediction, mismatch_prediction
 from delaycons.analysis.network import Network, NetworkError
-from delaycons.simulation import Scenario, SimulationResult, simulate
+from delaycons.simulation.results import SimulationResult
+from delaycons.simulation.scenario import Scenario
 from delaycons.simulation.channels import LinkChannels
 from delaycons.simulation.steppers import STEPPERS
 
@@ -405,6 +406,7 @@ def study(scenario: Scenario, result: SimulationResult, check: GraphCheck | None
     if not applies(scenario):
         return None
     ch = scenario.channels
+    from delaycons.simulation.integrate import simulate   # the simulator only where a run is made
     check = check_network(scenario.network, scenario.qdot0) if check is None else check
     mode_packets = STEPPERS[result.settings.mode].packets
     step = result.settings.step

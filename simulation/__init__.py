@@ -19,20 +19,40 @@ Modules, one concept each:
 - ``simulation.integrate``: :func:`simulate`.
 - ``simulation.results``: :class:`SimulationResult` and its outputs.
 - ``simulation.scenario``: :class:`Scenario` and its settings.
-"""
-from .channels import (DELAY_PROCESSES, Channel, ChannelSpecError, ConstantDelay, LinkChannels, Receiver,
-                       SinusoidDelay, TraceDelay, UniformDelay)
-from .controllers import CONTROLLERS, Remark3, SlotineLi, TrackingController
-from .integrate import SimulationDiverged, SimulationTooLarge, simulate
-from .models import MODELS, AgentModel, DoubleIntegrator, ModelSpecError, Planar2Arm, standard_arms
-from .protocol import PROTOCOLS, FirstOrderProtocol, PaperProtocol, Protocol, SecondOrderProtocol, protocol_class
-from .results import LinkStatistics, RunSettings, RunStatistics, SimulationResult
-from .scenario import ControllerSettings, Scenario, SimulationSettings
-from .steppers import STEPPERS
 
-__all__ = ["AgentModel", "CONTROLLERS", "Channel", "ChannelSpecError", "ConstantDelay", "ControllerSettings",
-           "DELAY_PROCESSES", "DoubleIntegrator", "LinkChannels", "LinkStatistics", "MODELS", "ModelSpecError",
-           "FirstOrderProtocol", "PROTOCOLS", "PaperProtocol", "SecondOrderProtocol", "Planar2Arm", "Protocol", "Receiver", "Remark3", "RunSettings",
-           "RunStatistics", "STEPPERS", "Scenario", "SimulationDiverged", "SimulationResult",
-           "SimulationSettings", "SimulationTooLarge", "SinusoidDelay", "SlotineLi", "TraceDelay",
-           "TrackingController", "UniformDelay", "protocol_class", "simulate", "standard_arms"]
+The names below are imported from their modules on first use, so that reading a scenario file
+(which needs the models and channels only) does not load the simulator.
+"""
+from __future__ import annotations
+
+import importlib
+
+#: name -> the module (under ``delaycons.simulation``) that defines it
+_NAMES = {
+    **dict.fromkeys(("DELAY_PROCESSES", "Channel", "ChannelSpecError", "ConstantDelay", "LinkChannels", "Receiver",
+                     "SinusoidDelay", "TraceDelay", "UniformDelay"), "channels"),
+    **dict.fromkeys(("CONTROLLERS", "Remark3", "SlotineLi", "TrackingController"), "controllers"),
+    **dict.fromkeys(("SimulationDiverged", "SimulationTooLarge", "simulate"), "integrate"),
+    **dict.fromkeys(("MODELS", "AgentModel", "DoubleIntegrator", "ModelSpecError", "Planar2Arm", "standard_arms"),
+                    "models"),
+    **dict.fromkeys(("PROTOCOLS", "FirstOrderProtocol", "PaperProtocol", "Protocol", "SecondOrderProtocol",
+                     "protocol_class"), "protocol"),
+    **dict.fromkeys(("LinkStatistics", "RunSettings", "RunStatistics", "SimulationResult"), "results"),
+    **dict.fromkeys(("ControllerSettings", "Scenario", "SimulationSettings"), "scenario"),
+    "STEPPERS": "steppers",
+}
+
+__all__ = sorted(_NAMES)
+
+
+def __getattr__(name: str):
+    module = _NAMES.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_NAMES))

@@ -60,3 +60,30 @@ def test_analyze_text_lists_claims(tmp_path, capsys):
     assert main(["analyze", str(path), "--roots", "4"]) == 0
     out = capsys.readouterr().out
     assert "PASS" in out and "FAIL" not in out and "every claim checks: yes" in out
+
+
+def test_analyze_pade_only_on_request(tmp_path, capsys):
+    # the Padé cross-check (python-control) is opt-in: without --pade the JSON has none
+    path = tmp_path / "ring.yaml"
+    path.write_text(RING)
+    assert main(["analyze", str(path), "--json", "--roots", "4"]) == 0
+    assert json.loads(capsys.readouterr().out)["pade"] is None
+    assert main(["analyze", str(path), "--json", "--roots", "4", "--pade"]) == 0
+    pade = json.loads(capsys.readouterr().out)["pade"]
+    # ring of 4, w = 1, T = 0.5: the rational models' poles approach the Lambert-W roots
+    assert pade["orders"][0] == 1 and min(pade["errors"]) < 1e-3 < pade["errors"][0]
+    assert main(["analyze", str(path), "--roots", "4", "--pade"]) == 0
+    assert "Padé cross-check (W, python-control)" in capsys.readouterr().out
+
+
+def test_analyze_does_not_import_the_simulator_or_python_control(tmp_path):
+    # what keeps `delaycons analyze` fast: neither python-control (scipy.signal, pyplot) nor the
+    # time-domain simulator is loaded unless asked for
+    import subprocess
+    import sys
+    path = tmp_path / "ring.yaml"
+    path.write_text(RING)
+    code = ("import sys; from delaycons.reports.cli import main; rc = main(['analyze', sys.argv[1], '--json']); "
+            "print(sorted(m for m in ('control', 'matplotlib', 'delaycons.simulation.integrate') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"

@@ -1,0 +1,95 @@
+"""Benchmark: wall time of ``delaycons analyze FILE`` on small networks, as a user runs it.
+
+Networks: random digraphs of 2 to 10 agents (numpy seed 7), each agent hearing 1-3 others with a
+directed ring added so a spanning tree exists, weights w_ij, b_ij uniform in [0.5, 2], one delay
+per link log-uniform in [0.02, 2] s (a 1:100 ratio), double integrators in the plane; every other
+network has a constant-velocity leader heard by agent 1. The paper's two scenarios are timed too.
+Target on the project's 2-core machine: under 1.5 s per command, for every network of <= 10 agents.
+
+Each command is a fresh process (``python -m delaycons analyze FILE``), best of ``--repeat``; the
+script prints the wall time, the exit status (0: every claim checks) and, apart, the time of the
+imports alone and of the same command with ``--pade`` (the python-control cross-check, which
+imports scipy.signal and matplotlib).
+
+Run: python benchmarks/bench_analyze.py [--repeat 3]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+TARGET = 1.5
+IMPORTS = "import delaycons.reports.cli, delaycons.analysis.summary"
+
+
+def scenario_text(n: int, rng: np.random.Generator, leader: bool) -> str:
+    edges = {(i, (i + 1) % n) for i in range(n)} if n > 1 else set()
+    for i in range(n):
+        for j in rng.choice(n, size=min(n - 1, int(rng.integers(1, 4))), replace=False):
+            if j != i:
+                edges.add((i, int(j)))
+    lines = [f"name: random-{n}{'-leader' if leader else ''}", f"agents: {n}", "dof: 2",
+             "model: {kind: double_integrator}",
+             "edges:"]
+    for i, j in sorted(edges):
+        w, b = rng.uniform(0.5, 2.0, size=2)
+        tau = float(np.exp(rng.uniform(np.log(0.02), np.log(2.0))))
+        lines.append(f"  - {{to: {i + 1}, from: {j + 1}, w: {w:.3f}, b: {b:.3f}, delay: {tau:.4f}}}")
+    if leader:
+        lines += ["leader:", "  position: [0.5, -0.5]", "  velocity: [1.0, 0.5]", "  edges:",
+                  f"    - {{to: 1, w: 1.0, b: 1.0, delay: {float(rng.uniform(0.02, 2.0)):.4f}}}"]
+    q = rng.uniform(-1, 1, size=(n, 2)).round(3).tolist()
+    qd = rng.uniform(-1, 1, size=(n, 2)).round(3).tolist()
+    lines += ["initial:", f"  q: {q}", f"  qdot: {qd}"]
+    return "\n".join(lines) + "\n"
+
+
+def wall(args: list[str], repeat: int) -> tuple[float, int]:
+    best, rc = np.inf, 0
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        rc = subprocess.run(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode
+        best = min(best, time.perf_counter() - t0)
+    return best, rc
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    opts = ap.parse_args()
+    py = sys.executable
+    print(f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}; best of {opts.repeat}")
+    t_imp, _ = wall([py, "-c", IMPORTS], opts.repeat)
+    print(f"imports alone (python start + delaycons.reports.cli + analysis.summary): {t_imp:.2f} s")
+    rng = np.random.default_rng(7)
+    with tempfile.TemporaryDirectory() as tmp:
+        files = []
+        for name in ("paper-leaderless", "paper-leader"):
+            path = Path(tmp, f"{name}.yaml")
+            subprocess.run([py, "-m", "delaycons", "scenarios", name, "--out", str(path)], check=True,
+                           stdout=subprocess.DEVNULL)
+            files.append((path, 6))
+        for k, n in enumerate(range(2, 11)):
+            path = Path(tmp, f"random-{n}.yaml")
+            path.write_text(scenario_text(n, rng, leader=k % 2 == 1))
+            files.append((path, n))
+        worst = 0.0
+        print(f"{'network':<22}{'agents':>7}{'links':>7}{'analyze s':>11}{'exit':>6}{'--pade s':>10}")
+        for path, n_agents in files:
+            n_links = sum(1 for line in path.read_text().splitlines() if line.strip().startswith("- {to:"))
+            t, rc = wall([py, "-m", "delaycons", "analyze", str(path)], opts.repeat)
+            t_pade, _ = wall([py, "-m", "delaycons", "analyze", str(path), "--pade"], 1)
+            worst = max(worst, t)
+            print(f"{path.stem:<22}{n_agents:>7}{n_links:>7}{t:>11.2f}{rc:>6}{t_pade:>10.2f}")
+    print(f"slowest analyze: {worst:.2f} s (target < {TARGET} s: {'met' if worst < TARGET else 'NOT met'})")
+
+
+if __name__ == "__main__":
+    main()
