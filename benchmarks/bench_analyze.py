@@ -7,7 +7,8 @@ network has a constant-velocity leader heard by agent 1. The paper's two scenari
 Target on the project's 2-core machine: under 1.5 s per command, for every network of <= 10 agents.
 
 Each command is a fresh process (``python -m delaycons analyze FILE``), best of ``--repeat``; the
-script prints the wall time, the exit status (0: every claim checks) and, apart, the time of the
+script prints the wall time, the CPU time (user + system: what a shared machine's load does not
+inflate as much), the exit status (0: every claim checks) and, apart, the time of the
 imports alone and of the same command with ``--pade`` (the python-control cross-check, which
 imports scipy.signal and matplotlib).
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -51,13 +53,17 @@ def scenario_text(n: int, rng: np.random.Generator, leader: bool) -> str:
     return "\n".join(lines) + "\n"
 
 
-def wall(args: list[str], repeat: int) -> tuple[float, int]:
-    best, rc = np.inf, 0
+def wall(args: list[str], repeat: int) -> tuple[float, float, int]:
+    """Best wall time, best CPU time (user + system of the child) and the exit status."""
+    best, best_cpu, rc = np.inf, np.inf, 0
     for _ in range(repeat):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         rc = subprocess.run(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode
         best = min(best, time.perf_counter() - t0)
-    return best, rc
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        best_cpu = min(best_cpu, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return best, best_cpu, rc
 
 
 def main() -> None:
@@ -66,8 +72,9 @@ def main() -> None:
     opts = ap.parse_args()
     py = sys.executable
     print(f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}; best of {opts.repeat}")
-    t_imp, _ = wall([py, "-c", IMPORTS], opts.repeat)
-    print(f"imports alone (python start + delaycons.reports.cli + analysis.summary): {t_imp:.2f} s")
+    t_imp, cpu_imp, _ = wall([py, "-c", IMPORTS], opts.repeat)
+    print(f"imports alone (python start + delaycons.reports.cli + analysis.summary): {t_imp:.2f} s wall, "
+          f"{cpu_imp:.2f} s CPU")
     rng = np.random.default_rng(7)
     with tempfile.TemporaryDirectory() as tmp:
         files = []
@@ -81,13 +88,13 @@ def main() -> None:
             path.write_text(scenario_text(n, rng, leader=k % 2 == 1))
             files.append((path, n))
         worst = 0.0
-        print(f"{'network':<22}{'agents':>7}{'links':>7}{'analyze s':>11}{'exit':>6}{'--pade s':>10}")
+        print(f"{'network':<22}{'agents':>7}{'links':>7}{'analyze s':>11}{'CPU s':>7}{'exit':>6}{'--pade s':>10}")
         for path, n_agents in files:
             n_links = sum(1 for line in path.read_text().splitlines() if line.strip().startswith("- {to:"))
-            t, rc = wall([py, "-m", "delaycons", "analyze", str(path)], opts.repeat)
-            t_pade, _ = wall([py, "-m", "delaycons", "analyze", str(path), "--pade"], 1)
+            t, cpu, rc = wall([py, "-m", "delaycons", "analyze", str(path)], opts.repeat)
+            t_pade, _, _ = wall([py, "-m", "delaycons", "analyze", str(path), "--pade"], 1)
             worst = max(worst, t)
-            print(f"{path.stem:<22}{n_agents:>7}{n_links:>7}{t:>11.2f}{rc:>6}{t_pade:>10.2f}")
+            print(f"{path.stem:<22}{n_agents:>7}{n_links:>7}{t:>11.2f}{cpu:>7.2f}{rc:>6}{t_pade:>10.2f}")
     print(f"slowest analyze: {worst:.2f} s (target < {TARGET} s: {'met' if worst < TARGET else 'NOT met'})")
 
 
