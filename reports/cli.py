@@ -486,9 +486,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override simulation.duration (s), or auto: long enough for the predicted rates to decide")
     p.add_argument("--sample-period", type=_positive_float, metavar="S", help="override simulation.sample_period (s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
-    p.add_argument("--protocol", choices=("paper", "first-order", "second-order"),
-                   help="override the file's protocol: the paper's scheme or a baseline law (double integrators)")
-    p.add_argument("--beta", type=_positive_float, metavar="B", help="the second-order law's velocity gain")
+    _protocol_options(p, "the paper's scheme or a baseline law (double integrators)")
     p.set_defaults(run=cmd_simulate)
     p = sub.add_parser("study", help="sweeps and Monte-Carlo runs over many networks (local processes or Dask)")
     p.add_argument("file", metavar="STUDY", help="the study file (YAML or JSON)")
@@ -498,12 +496,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary (study.json) on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     p.set_defaults(run=cmd_study)
-    from delaycons.analysis.protocols import PROTOCOLS
     p = sub.add_parser("margin", help="delay-scale margin of a consensus protocol on the file's graph")
     p.add_argument("file", metavar="FILE")
-    p.add_argument("--protocol", choices=list(PROTOCOLS), metavar="KIND",
-                   help=f"override the file's protocol ({', '.join(PROTOCOLS)})")
-    p.add_argument("--beta", type=_positive_float, metavar="B", help="beta of the second-order protocol")
+    _protocol_options(p)
     p.add_argument("--max-scale", type=_positive_float, default=10.0, metavar="S",
                    help="largest delay scale searched (default 10)")
     p.add_argument("--no-verify", action="store_true", help="skip the rightmost-roots checks of the crossings")
@@ -511,9 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_margin)
     p = sub.add_parser("chart", help="stability chart over two parameters (PNG, SVG, CSV, JSON)")
     p.add_argument("file", metavar="FILE")
-    p.add_argument("--protocol", choices=list(PROTOCOLS), metavar="KIND",
-                   help=f"override the file's protocol ({', '.join(PROTOCOLS)})")
-    p.add_argument("--beta", type=_positive_float, metavar="B", help="beta of the second-order protocol")
+    _protocol_options(p)
     p.add_argument("--x", required=True, metavar="NAME:LO:HI:COUNT", help="x axis, e.g. delay-scale:0:3:61")
     p.add_argument("--y", required=True, metavar="NAME:LO:HI:COUNT", help="y axis, e.g. beta:0.1:5:50")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for chart.png, .svg, .csv, .json")
@@ -555,6 +548,15 @@ def _duration(text: str):
     if value > 1e7:
         raise argparse.ArgumentTypeError(f"must be at most 1e7 s (about four months), got {text}")
     return value
+
+
+def _protocol_options(p: argparse.ArgumentParser, what: str = "") -> None:
+    """``--protocol KIND`` and ``--beta B``: the protocol of :mod:`analysis.protocols` that
+    overrides the file's, and the second-order law's velocity gain."""
+    from delaycons.analysis.protocols import PROTOCOLS
+    p.add_argument("--protocol", choices=list(PROTOCOLS), metavar="KIND",
+                   help=f"override the file's protocol ({', '.join(PROTOCOLS)}){': ' + what if what else ''}")
+    p.add_argument("--beta", type=_positive_float, metavar="B", help="the second-order protocol's velocity gain")
 
 
 def _positive_float(text: str) -> float:
