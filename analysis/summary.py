@@ -251,7 +251,8 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
                                    _count_method(rhp[which]), rhp[which].count,
                                    "==", 0.0, detail=str(rhp[which].count)))
         claims.append(Claim.judged(statement, f"rightmost roots in the open LHP ({name})", "spectrum",
-                                   f"{r.method} ({r.nodes} nodes), max residual {_fmt(float(np.max(r.residuals)))}",
+                                   f"{r.method}{f' ({r.nodes} nodes)' if r.nodes else ''}, "
+                                   f"max residual {_fmt(float(np.max(r.residuals)))}",
                                    r.spectral_abscissa, "<", 0.0,
                                    detail=f"spectral abscissa {r.spectral_abscissa:.6g}"))
         has_limit = check.tree.holds or leader

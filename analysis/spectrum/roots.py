@@ -706,7 +706,8 @@ def rightmost_roots(system, *, which: str | None = None, leader: bool | None = N
     if method not in (None, "dense", "sparse"):
         raise ValueError(f"method must be 'dense' or 'sparse', got {method!r}")
     system = as_system(system, which, leader)
-    if system.tau_max <= 0.0:
+    if system.tau_max <= 0.0 and not structure:
+        # the structure would hand it to the eigenvalues of A_0 (blocks without delays)
         raise ValueError(f"{system.name} has no delayed entries; its roots are the eigenvalues of A_0")
     seed = int((rng if rng is not None else np.random.default_rng(0)).integers(2 ** 62))
     opts = dict(nodes=nodes, newton=newton, tol=float(tol), method=method,

@@ -353,3 +353,21 @@ def test_large_network_zero_root_without_the_laplacian_product(monkeypatch):
     assert full.simple and small.simple and small.multiplicity == 1
     assert small.gammaT_Mprime_1 == full.gammaT_Mprime_1
     assert full.det_derivative > 0 and small.det_derivative is None and small.log10_laplacian_product is None
+
+
+def test_system_without_delays_has_the_eigenvalues_of_a0():
+    # x' = A_0 x: det M(p) = det(pI - A_0), a finite spectrum, all of it found and certified
+    a0 = np.random.default_rng(3).normal(size=(7, 7)) - 3.0 * np.eye(7)
+    res = rightmost_roots(DelaySystem.from_matrices(a0), k=20)
+    found = np.sort_complex(np.repeat(res.roots, res.multiplicities))
+    np.testing.assert_allclose(found, np.sort_complex(np.linalg.eigvals(a0)), atol=1e-10)
+
+
+def test_single_agent_following_a_leader():
+    # one agent, no links among agents, a leader heard with weight 1 and delay 0.3: the grounded
+    # system is p + 1 (the leader's signal is an input), its one root is -1
+    from delaycons.analysis.summary import analyze_network
+    net = Network.from_edges(1, [], leader=make_leader([0.0], [1.0], to=[1], w=[1.0], b=[1.0], delay=[0.3]))
+    summary = analyze_network(net, k=4)
+    assert summary.all_pass
+    np.testing.assert_allclose(summary.roots["w"].roots, [-1.0], atol=1e-14)
