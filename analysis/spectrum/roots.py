@@ -29,7 +29,7 @@ import numpy as np
 
 from ..system import DelaySystem, as_system
 from .closedform import lambert_component_roots, ode_component_roots
-from .collocation import DENSE_IGD_LIMIT, SPECTRAL_TARGET, dense_spectrum, nodes_for
+from .collocation import DENSE_IGD_LIMIT, NODES_MIN, SPECTRAL_TARGET, dense_spectrum, nodes_for
 from .contour import (ARG_DENSE_LIMIT, ArgumentCount, ArgumentCountError, BoxTooLarge,
                       OnRootError, argument_count, disc_moments)
 from .krylov import KrylovCover, krylov_candidates
@@ -53,6 +53,11 @@ KRYLOV_TARGET = 1e-11
 CANDIDATE_TARGET = 1e-6
 #: Attempts per collocated block before SpectrumIncompleteError.
 ATTEMPTS = 4
+#: A block small enough to be located by counts (LOCATE_LIMIT states) stops growing its dense
+#: collocation at this many states: locating the roots that collocation leaves unresolved is
+#: cheaper than an eigenproblem twice the size (random digraphs of 5-10 agents, delays over
+#: 1:100: 3x less time for the same roots to 1e-14 than growing to DENSE_IGD_LIMIT).
+LOCATE_DENSE_LIMIT = 400
 
 
 class _Relocated(Exception):
@@ -370,8 +375,12 @@ class _General(_Block):
         krylov_target = KRYLOV_TARGET if self.large else (CANDIDATE_TARGET if opts["newton"] else SPECTRAL_TARGET)
         first = 2.0 * np.pi * np.ceil(k / sub.size) / sub.tau_max
         N = int(nodes) if nodes is not None else nodes_for(first, sub.tau_max)
-        use_dense = method == "dense" or (method is None and opts["shifts"] is None
-                                         and sub.size * (N + 1) <= DENSE_IGD_LIMIT)
+        locatable = sub.size <= LOCATE_LIMIT and method is None and opts["newton"] and opts["shifts"] is None
+        limit = LOCATE_DENSE_LIMIT if locatable else DENSE_IGD_LIMIT
+        if locatable and nodes is None and sub.size * (N + 1) > limit:
+            N = max(NODES_MIN, limit // sub.size - 1)      # what it leaves unresolved is located
+        use_dense = method == "dense" or locatable or (method is None and opts["shifts"] is None
+                                                       and sub.size * (N + 1) <= DENSE_IGD_LIMIT)
         self.underresolved = False
         if use_dense:
             for _ in range(8):
@@ -384,8 +393,8 @@ class _General(_Block):
                 need = nodes_for(1.25 * max(abs(cl.centre) for cl in cls[:m + 1]), sub.tau_max)
                 if need <= N:
                     break
-                if method is None and sub.size * (need + 1) > DENSE_IGD_LIMIT:
-                    if sub.size <= LOCATE_LIMIT:
+                if method is None and sub.size * (need + 1) > limit:
+                    if locatable:
                         # the roots wanted need more nodes than a dense collocation of this
                         # block affords: its det is cheap, so they are located by counts instead
                         self.underresolved = True

@@ -221,6 +221,25 @@ def test_random_digraph_against_dense_generator_and_independent_count(seed):
     assert np.all(res.residuals <= 1e-12)
 
 
+def test_small_network_with_delays_over_two_decades_against_a_fine_dense_generator():
+    # 10 agents, delays from 0.3 to 26 s: the k rightmost roots need more nodes than a small
+    # block's dense collocation is allowed, so some are located by counts; the union must be the
+    # rightmost roots of a dense generator of the whole network at a node count resolving them
+    rng = np.random.default_rng(11)
+    net = generators.random_digraph(10, degree=2, delay=(0.3, 26.0), backbone=True, rng=rng)
+    res = rightmost_roots(net, k=10)
+    assert "argument-principle" in set(res.methods)
+    plain = rightmost_roots(net, k=len(res.roots) + 6, structure=False, method="dense", nodes=150,
+                            newton=False, validate=False)
+    dist = np.min(np.abs(res.roots[:, None] - plain.roots[None, :]), axis=1)
+    assert np.all(dist <= 1e-7 * np.maximum(1.0, np.abs(res.roots)))
+    # nothing the fine generator finds right of the reported k-th root is missing
+    missing = plain.roots[plain.roots.real > res.roots.real.min() + 1e-9]
+    assert np.all(np.min(np.abs(missing[:, None] - res.roots[None, :]), axis=1) <= 1e-7)
+    assert np.all(res.residuals <= 1e-10)
+    check_complete_by_independent_count(net.system("w"), res)
+
+
 def test_near_neutral_block_is_located_by_counts():
     # large weights on long delays put thousands of roots next to the imaginary axis (up to
     # |Im p| ~ the weights): the collocation cannot resolve the ones right of the k-th, so the
