@@ -388,6 +388,13 @@ class DelaySystem:
         keys = self.rows * self.size + self.cols
         return bool(np.unique(keys).size == keys.size)
 
+    @cached_property
+    def row_sums(self) -> sp.csr_matrix:
+        """(N, entries) 0/1 matrix with a 1 at (row_e, e): ``row_sums @ x`` sums x over each row's
+        coupling entries."""
+        return sp.csr_matrix((np.ones(self.num_entries), (self.rows, np.arange(self.num_entries))),
+                             shape=(self.size, self.num_entries))
+
     def subtract_coupling(self, stack: np.ndarray, values: np.ndarray) -> None:
         """stack[k, row_e, col_e] -= values[k, e] in place, summing entries that share a position."""
         if self._pairs_unique:

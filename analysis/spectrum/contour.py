@@ -216,9 +216,7 @@ def _row_norms(system: DelaySystem, p: np.ndarray, mats: np.ndarray) -> np.ndarr
         return np.linalg.norm(mats, axis=2)
     diag = np.abs(p[:, None] - system.diagonal[None, :]) ** 2
     off = (np.abs(system.values) ** 2)[None, :] * np.exp(-2.0 * np.outer(p.real, system.delays))
-    by_row = sp.csr_matrix((np.ones(system.num_entries), (system.rows, np.arange(system.num_entries))),
-                           shape=(system.size, system.num_entries))
-    sums = (by_row @ off.T).T
+    sums = (system.row_sums @ off.T).T
     return np.sqrt(diag + sums)
 
 
