@@ -2,8 +2,9 @@
 
 Networks: random digraphs of 2 to 10 agents (numpy seed 7), each agent hearing 1-3 others with a
 directed ring added so a spanning tree exists, weights w_ij, b_ij uniform in [0.5, 2], one delay
-per link log-uniform in [0.02, 2] s (a 1:100 ratio), double integrators in the plane; every other
-network has a constant-velocity leader heard by agent 1. The paper's two scenarios are timed too.
+per link log-uniform in [0.02, 2] s, then again in [0.2, 20] s (a 1:100 ratio each; long delays put
+many roots near the imaginary axis), double integrators in the plane; every other network has a
+constant-velocity leader heard by agent 1. The paper's two scenarios are timed too.
 Target on the project's 2-core machine: under 1.5 s per command, for every network of <= 10 agents.
 
 Each command is a fresh process (``python -m delaycons analyze FILE``), best of ``--repeat``; the
@@ -31,7 +32,7 @@ TARGET = 1.5
 IMPORTS = "import delaycons.reports.cli, delaycons.analysis.summary"
 
 
-def scenario_text(n: int, rng: np.random.Generator, leader: bool) -> str:
+def scenario_text(n: int, rng: np.random.Generator, leader: bool, delays=(0.02, 2.0)) -> str:
     edges = {(i, (i + 1) % n) for i in range(n)} if n > 1 else set()
     for i in range(n):
         for j in rng.choice(n, size=min(n - 1, int(rng.integers(1, 4))), replace=False):
@@ -42,11 +43,11 @@ def scenario_text(n: int, rng: np.random.Generator, leader: bool) -> str:
              "edges:"]
     for i, j in sorted(edges):
         w, b = rng.uniform(0.5, 2.0, size=2)
-        tau = float(np.exp(rng.uniform(np.log(0.02), np.log(2.0))))
+        tau = float(np.exp(rng.uniform(*np.log(delays))))
         lines.append(f"  - {{to: {i + 1}, from: {j + 1}, w: {w:.3f}, b: {b:.3f}, delay: {tau:.4f}}}")
     if leader:
         lines += ["leader:", "  position: [0.5, -0.5]", "  velocity: [1.0, 0.5]", "  edges:",
-                  f"    - {{to: 1, w: 1.0, b: 1.0, delay: {float(rng.uniform(0.02, 2.0)):.4f}}}"]
+                  f"    - {{to: 1, w: 1.0, b: 1.0, delay: {float(rng.uniform(*delays)):.4f}}}"]
     q = rng.uniform(-1, 1, size=(n, 2)).round(3).tolist()
     qd = rng.uniform(-1, 1, size=(n, 2)).round(3).tolist()
     lines += ["initial:", f"  q: {q}", f"  qdot: {qd}"]
@@ -83,18 +84,19 @@ def main() -> None:
             subprocess.run([py, "-m", "delaycons", "scenarios", name, "--out", str(path)], check=True,
                            stdout=subprocess.DEVNULL)
             files.append((path, 6))
-        for k, n in enumerate(range(2, 11)):
-            path = Path(tmp, f"random-{n}.yaml")
-            path.write_text(scenario_text(n, rng, leader=k % 2 == 1))
-            files.append((path, n))
+        for delays in ((0.02, 2.0), (0.2, 20.0)):
+            for k, n in enumerate(range(2, 11)):
+                path = Path(tmp, f"random-{n}-T{delays[1]:g}.yaml")
+                path.write_text(scenario_text(n, rng, leader=k % 2 == 1, delays=delays))
+                files.append((path, n))
         worst = 0.0
-        print(f"{'network':<22}{'agents':>7}{'links':>7}{'analyze s':>11}{'CPU s':>7}{'exit':>6}{'--pade s':>10}")
+        print(f"{'network':<26}{'agents':>7}{'links':>7}{'analyze s':>11}{'CPU s':>7}{'exit':>6}{'--pade s':>10}")
         for path, n_agents in files:
             n_links = sum(1 for line in path.read_text().splitlines() if line.strip().startswith("- {to:"))
             t, cpu, rc = wall([py, "-m", "delaycons", "analyze", str(path)], opts.repeat)
             t_pade, _, _ = wall([py, "-m", "delaycons", "analyze", str(path), "--pade"], 1)
             worst = max(worst, t)
-            print(f"{path.stem:<22}{n_agents:>7}{n_links:>7}{t:>11.2f}{cpu:>7.2f}{rc:>6}{t_pade:>10.2f}")
+            print(f"{path.stem:<26}{n_agents:>7}{n_links:>7}{t:>11.2f}{cpu:>7.2f}{rc:>6}{t_pade:>10.2f}")
     print(f"slowest analyze: {worst:.2f} s (target < {TARGET} s: {'met' if worst < TARGET else 'NOT met'})")
 
 
