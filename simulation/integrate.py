@@ -299,12 +299,20 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
         bar = tqdm(total=steps, file=sys.stderr, unit="step", desc="simulate")
     tick = max(1, steps // 100)
     nxt = 0
+    # the divergence test: sum x^2 + sum tau^2 < bound^2 implies every |entry| < bound, and is
+    # false for any non-finite entry (NaN compares false, an overflow gives inf); only when it
+    # fails are the entries compared one by one, so the test is exact in one product per array
+    flat_x = x.reshape(-1)
+    record_at = rec_k.tolist()            # Python ints: compared at every step
+    squared = bound * bound
     try:
         for k in range(steps + 1):
             tau = stepper.evaluate(k, x)
-            if not (np.abs(x).max() < bound and np.abs(tau).max() < bound):
+            flat_tau = tau.reshape(-1)
+            if not (flat_x.dot(flat_x) + flat_tau.dot(flat_tau) < squared) and not (
+                    np.abs(x).max() < bound and np.abs(tau).max() < bound):
                 raise _diverged(loop, stepper, scenarios, x, tau, k * step, bound)
-            if k == rec_k[nxt]:
+            if k == record_at[nxt]:
                 rec_x[nxt] = x
                 rec_tau[nxt] = tau
                 nxt += 1

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-__all__ = ["ArmHoldKernel", "DENSE_AGENTS", "DiagonalMap"]
+__all__ = ["ArmHoldKernel", "DENSE_AGENTS", "DiagonalMap", "RegressorKernel", "SampledArmStep"]
 
 #: Largest group of agents the dense kernels are used for: their matrices grow as n^2 while
 #: the elementwise code's calls grow as n, and they cross near 16 agents on a 2-core machine.
@@ -99,10 +99,11 @@ class ArmHoldKernel:
         The RK4 step (s): the sample period over the number of substeps.
     """
 
-    # input buffer B of the linear maps: q1, the four stage accelerations (2 rows each, the
-    # last stage first, so that the map after stage s reads one slice: a_s and what follows),
-    # q2, q̇1, q̇2, 1
-    _Q1, _Q2, _U, _ONE, _B_ROWS = 0, 9, 10, 12, 13
+    # input buffer B (rows, n) of the linear maps: the four stage accelerations (2 rows each,
+    # the last stage first, so that the map after stage s reads rows from a_s on), then the
+    # state q1, q2, q̇1, q̇2 (one copy in), 1 and delta (so that every map but the one to
+    # (N, det) is shared by all agents)
+    _Q1, _Q2, _U, _ONE, _DELTA, _B_ROWS = 8, 9, 10, 12, 13, 14
     # O: operands of the feature product, [τ, τ, W, W] with W = (q̇1, q̇1 + q̇2); then the
     # trigonometric arguments of the next stage (9 rows) and, at setup, of the stage after
     _TRIG_ROWS = 9
@@ -114,7 +115,7 @@ class ArmHoldKernel:
     @classmethod
     def _acc_row(cls, s: int) -> int:
         """First row of B holding stage s's acceleration (0-based s)."""
-        return 1 + 2 * (3 - s)
+        return 2 * (3 - s)
 
     def __init__(self, a: np.ndarray, h: float):
         a = np.asarray(a, dtype=float)
@@ -123,53 +124,52 @@ class ArmHoldKernel:
         rho, delta = np.hypot(a3, a4), np.arctan2(a4, a3)
         self.h = float(h)
         c, wq, wu = _rk4_nystroem(self.h)
-        Q1, Q2, U, ONE, nb = self._Q1, self._Q2, self._U, self._ONE, self._B_ROWS
+        Q1, Q2, U, ONE, DELTA, nb = self._Q1, self._Q2, self._U, self._ONE, self._DELTA, self._B_ROWS
         half_pi = 0.5 * math.pi
 
-        def trig_rows(m: DiagonalMap, first: int, base: int, q2_terms) -> None:
-            """Output rows first.. of m (input rows from ``base``): the 9 arguments whose sines
-            are F's trig rows, for the stage angle q2 = sum of (input row, coefficient) in q2_terms."""
+        def trig_rows(m: np.ndarray, first: int, base: int, q2_terms) -> None:
+            """Rows first.. of m (input rows from ``base``): the 9 arguments whose sines are F's
+            trig rows, for the stage angle q2 = sum of (input row, coefficient) in q2_terms."""
             # rows: 2x + pi/2, x + pi/2 (x2), pi/2 (x2), x (x2), 2x (x2), with x = q2 - delta
             scale = (2.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 2.0, 2.0)
-            shift = (half_pi - 2.0 * delta, half_pi - delta, half_pi - delta, half_pi, half_pi,
-                     -delta, -delta, -2.0 * delta, -2.0 * delta)
+            shift = (half_pi,) * 5 + (0.0,) * 4
             for k, (sc, sh) in enumerate(zip(scale, shift)):
-                m.add(first + k, ONE - base, sh)
-                if sc:
-                    for row, coef in q2_terms:
-                        m.add(first + k, row - base, sc * coef)
+                m[first + k, ONE - base] += sh
+                m[first + k, DELTA - base] -= sc
+                for row, coef in q2_terms:
+                    m[first + k, row - base] += sc * coef
 
-        def velocity_rows(m: DiagonalMap, base: int, acc) -> None:
-            """Output rows 0..3 of m: W twice, for the stage velocity U = u + coef a (acc =
-            (first row of a, coef), or None for U = u); input rows from ``base``."""
+        def velocity_rows(m: np.ndarray, base: int, acc) -> None:
+            """Rows 0..3 of m: W twice, for the stage velocity U = u + coef a (acc = (first row
+            of a, coef), or None for U = u); input rows from ``base``."""
             for copy in (0, 2):
-                m.add(copy, U - base, 1.0)            # q̇1
-                m.add(copy + 1, U - base, 1.0)        # q̇1 + q̇2
-                m.add(copy + 1, U + 1 - base, 1.0)
+                m[copy, U - base] += 1.0              # q̇1
+                m[copy + 1, U - base] += 1.0          # q̇1 + q̇2
+                m[copy + 1, U + 1 - base] += 1.0
                 if acc is not None:
                     row, coef = acc
-                    m.add(copy, row - base, coef)
-                    m.add(copy + 1, row - base, coef)
-                    m.add(copy + 1, row + 1 - base, coef)
+                    m[copy, row - base] += coef
+                    m[copy + 1, row - base] += coef
+                    m[copy + 1, row + 1 - base] += coef
 
         # setup, from B rows q2.. : W of stage 1 and the trig arguments of stages 1 and 2
         # (Q_2 = q2 + h/2 u2)
-        setup = DiagonalMap(4 + 2 * self._TRIG_ROWS, nb - Q2, n)
+        setup = np.zeros((4 + 2 * self._TRIG_ROWS, nb - Q2))
         velocity_rows(setup, Q2, None)
         trig_rows(setup, 4, Q2, ((Q2, 1.0),))
         trig_rows(setup, 4 + self._TRIG_ROWS, Q2, ((Q2, 1.0), (U + 1, c[1])))
-        self._setup = setup.matrix
+        self._setup = setup
         # after stage s (a_s known), from B rows a_s.. : W of stage s + 1 and the trig
         # arguments of stage s + 2, Q_{s+2} = q2 + c_{s+2} h U_{s+1}, U_{s+1} = u + c_{s+1} h a_s
         self._next = []
         for s in range(3):
             base = self._acc_row(s)
-            m = DiagonalMap(4 + (self._TRIG_ROWS if s < 2 else 0), nb - base, n)
+            m = np.zeros((4 + (self._TRIG_ROWS if s < 2 else 0), nb - base))
             velocity_rows(m, base, (base, c[s + 1]))
             if s < 2:
                 trig_rows(m, 4, base, ((Q2, 1.0), (U + 1, c[s + 2]), (base + 1, c[s + 2] * c[s + 1])))
-            self._next.append(m.matrix)
-        # features -> (N1, N2, det, det)
+            self._next.append(m)
+        # features -> (N1, N2, det, det): the one map with per-agent coefficients
         nd = DiagonalMap(4, self._F_USED, n)
         ct1, ct2, t1, t2, sp, sr, csp, csr, cos2, one = 0, 1, 2, 3, 4, 5, 6, 7, 8, 11
         # F rows 6, 7 hold sin(2x) p and sin(2x) r = 2 c s p, 2 c s r
@@ -183,54 +183,58 @@ class ArmHoldKernel:
             nd.add(row, cos2, -0.5 * rho**2)
         self._nd = nd.matrix
         # final, from all of B: (q, q̇) at t + h
-        fin = DiagonalMap(4, nb, n)
+        fin = np.zeros((4, nb))
         for j, (q_row, u_row) in enumerate(((Q1, U), (Q2, U + 1))):
-            fin.add(j, q_row, 1.0)
-            fin.add(j, u_row, self.h)
-            fin.add(2 + j, u_row, 1.0)
+            fin[j, q_row] += 1.0
+            fin[j, u_row] += self.h
+            fin[2 + j, u_row] += 1.0
             for s in range(4):
-                fin.add(j, self._acc_row(s) + j, wq[s])
-                fin.add(2 + j, self._acc_row(s) + j, wu[s])
-        self._final = fin.matrix
+                fin[j, self._acc_row(s) + j] += wq[s]
+                fin[2 + j, self._acc_row(s) + j] += wu[s]
+        self._final = fin
 
-        self._b = np.zeros(nb * n)
-        self._b[ONE * n:] = 1.0
+        b = self._b = np.zeros((nb, n))
+        b[ONE] = 1.0
+        b[DELTA] = delta
         # O followed by the trig arguments of two stages
-        self._o = np.zeros((8 + 2 * self._TRIG_ROWS) * n)
-        self._f = np.zeros(self._F_ROWS * n)
+        o = self._o = np.zeros((8 + 2 * self._TRIG_ROWS, n))
+        f = self._f = np.zeros((self._F_ROWS, n))
         self._nd_out = np.empty(4 * n)
+        self._state = np.empty((4, n))
         # views made once (a view costs a quarter of a small operation)
-        o, f, b = self._o, self._f, self._b
-        self._o_tau = o[:4 * n].reshape(2, 2, n)
-        self._o_all = o[:8 * n]
-        self._o_w = o[4 * n:8 * n]
-        self._o_next = o[4 * n:(8 + self._TRIG_ROWS) * n]
-        self._o_setup = o[4 * n:]
-        self._trig_now = o[8 * n:(8 + self._TRIG_ROWS) * n]
-        self._trig_later = o[(8 + self._TRIG_ROWS) * n:]
-        self._f_used = f[:self._F_USED * n]
-        self._f_prod = f[:8 * n]
-        self._f_trig = f[8 * n:]
-        self._f_mult = f[(8 + 1) * n:]               # the eight rows that multiply O
-        self._nd_num, self._nd_den = self._nd_out[:2 * n], self._nd_out[2 * n:]
-        self._b_from = [b[self._acc_row(s) * n:] for s in range(3)]
-        self._b_setup = b[Q2 * n:]
-        self._b_q1, self._b_rest = b[Q1 * n:(Q1 + 1) * n], b[Q2 * n:ONE * n].reshape(3, n)
-        self._b_acc = [b[self._acc_row(s) * n:(self._acc_row(s) + 2) * n] for s in range(4)]
+        self._o_tau = o[:4].reshape(2, 2, n)
+        self._o_all = o[:8]
+        self._o_w = o[4:8]
+        self._o_next = o[4:8 + self._TRIG_ROWS]
+        self._o_setup = o[4:]
+        self._trig_now = o[8:8 + self._TRIG_ROWS]
+        self._trig_later = o[8 + self._TRIG_ROWS:]
+        self._f_used = f[:self._F_USED].reshape(-1)
+        self._f_prod = f[:8]
+        self._f_trig = f[8:]
+        self._f_mult = f[8 + 1:]                     # the eight rows that multiply O
+        self._nd_num, self._nd_den = self._nd_out[:2 * n].reshape(2, n), self._nd_out[2 * n:].reshape(2, n)
+        self._b_from = [b[self._acc_row(s):] for s in range(3)]
+        self._b_setup = b[Q2:]
+        self._b_plant = b[Q1:ONE]
+        self._b_acc = [b[self._acc_row(s):self._acc_row(s) + 2] for s in range(4)]
 
     def step(self, y: np.ndarray, tau: np.ndarray, substeps: int) -> None:
         """Advance y = [q; q̇] (4, n) in place by ``substeps`` RK4 steps of h under τ (2, n)."""
-        sin, div, mul, square = np.sin, np.divide, np.multiply, np.square
+        sin, div, mul, square, dot = np.sin, np.divide, np.multiply, np.square, np.dot
         b, nd, w, operands, products, mult = self._b, self._nd_out, self._o_w, self._o_all, self._f_prod, self._f_mult
         trig, now, later, num, den = self._f_trig, self._trig_now, self._trig_later, self._nd_num, self._nd_den
         m_nd, f_used, (a1, a2, a3, a4), (m1, m2, m3), (b1, b2, b3) = (self._nd, self._f_used, self._b_acc,
                                                                        self._next, self._b_from)
+        b_plant = self._b_plant
         self._o_tau[...] = tau                    # τ twice: the operands of c τ and of τ
-        state = y
-        for _ in range(substeps):
-            self._b_q1[...] = state[0]
-            self._b_rest[...] = state[1:]
-            self._setup.dot(self._b_setup, out=self._o_setup)
+        # the last product writes the new state into y itself when y is one block of memory
+        state = y if y.flags.c_contiguous else self._state
+        b_plant[...] = y
+        for sub in range(substeps):
+            if sub:
+                b_plant[...] = state
+            dot(self._setup, self._b_setup, out=self._o_setup)
             sin(now, out=trig)
             # stage 1; then the sines of stage 2 (stage 1's are used up)
             square(w, out=w)
@@ -238,28 +242,29 @@ class ArmHoldKernel:
             m_nd.dot(f_used, out=nd)
             sin(later, out=trig)
             div(num, den, out=a1)
-            m1.dot(b1, out=self._o_next)
+            dot(m1, b1, out=self._o_next)
             # stage 2
             square(w, out=w)
             mul(mult, operands, out=products)
             m_nd.dot(f_used, out=nd)
             sin(now, out=trig)
             div(num, den, out=a2)
-            m2.dot(b2, out=self._o_next)
+            dot(m2, b2, out=self._o_next)
             # stage 3
             square(w, out=w)
             mul(mult, operands, out=products)
             m_nd.dot(f_used, out=nd)
             sin(now, out=trig)
             div(num, den, out=a3)
-            m3.dot(b3, out=w)
+            dot(m3, b3, out=w)
             # stage 4
             square(w, out=w)
             mul(mult, operands, out=products)
             m_nd.dot(f_used, out=nd)
             div(num, den, out=a4)
-            state = self._final.dot(b).reshape(4, self.n)
-        y[...] = state
+            dot(self._final, b, out=state)
+        if state is not y:
+            y[...] = state
 
 
 class RegressorKernel:
@@ -375,3 +380,206 @@ class RegressorKernel:
         np.multiply(self._left, self._right, out=self._prod)
         self._m3.dot(self._prod, out=self._out.reshape(-1))
         return self._out[:2], self._out[2:]
+
+
+class SampledArmStep:
+    """The paper's whole sampled step for a few planar arms without gravity, in few calls.
+
+    At the sample t_k = k h every agent transmits (q, q̇, v); the link sums
+    S = (sum_j w_ij q_j, sum_j w_ij q̇_j, sum_j b_ij v_j) at t_k - T_ij (delays T_ij = L_ij h,
+    whole multiples of h) give the observer (eq. 4), the reference (eq. 6) and Slotine-Li's law
+    (eqs. 7, 10, 11):
+
+        v̇ = S_v - d_b v,   ζ = q̇_r = d_T v - d_w q + S_q,   ζ̇ = q̈_r = d_T v̇ - d_w q̇ + S_q̇,
+        s = q̇ - ζ,   τ = Y(q, q̇, ζ, ζ̇) â - K s,   â(t_k + h) = â - h Γ Y^T s,
+        v(t_k + h) = v + h v̇,
+
+    then the plant moves under the held τ by :class:`ArmHoldKernel` (the same RK4 steps as
+    :meth:`Plant.held_step`). This is the update of :class:`simulation.steppers.SampledStepper`
+    with :class:`simulation.protocol.PaperProtocol` and :class:`simulation.controllers.SlotineLi`,
+    up to rounding.
+
+    Buffers are (rows, n) arrays, row r one quantity for agents 0..n-1. The link reads are one
+    gather from a ring of the last L + 1 samples (L the longest lag; slots not yet written hold
+    the links' history) with precomputed flat indices for each ring position, one weighting and
+    one product to the receivers. The linear parts with per-agent coefficients (ζ, ζ̇, -K s,
+    -h Γ s, v(t_k + h) from S, q, q̇, v) are one :class:`DiagonalMap`; the regressor's terms
+    (see :class:`RegressorKernel`) are small matrices shared by every agent times the (rows, n)
+    buffer, so their cost does not grow as n^2.
+
+    Parameters
+    ----------
+    a : (n, 4) array
+        Minimal parameters (no gravity).
+    K, Gamma, d_w, d_b, d_t : (n,) arrays
+        Gains and the protocol's in-degrees d_w,i, d_b,i and D_T,i = 1 + sum_j w_ij T̂_ij.
+    to, frm : (E,) int arrays
+        Receiver and sender (0-based agents) of every link.
+    w, b : (E,) arrays
+        Link weights.
+    lag : (E,) int array
+        T_ij / h.
+    history : (6, n) array
+        What each agent's links deliver before their delay has passed (q, q̇, v rows).
+    h : float
+        The sample period (s).
+    substeps : int
+        RK4 steps of the plant per sample.
+    """
+
+    # rows of the buffer P: link sums S, the state x, the linear terms L, a row of ones, and
+    # the rotation products of the regressor
+    _S, _X, _L, _ONE, _R, _P_ROWS = 0, 6, 16, 26, 27, 37
+    _X_ROWS = 10                 # q1, q2, q̇1, q̇2, v1, v2, â1..â4 (the state's layout)
+    # rows of L: ζ (2), ζ̇ (2), t = -K s (2), σ = -h Γ s (2), v(t_k + h) (2)
+    _ZETA, _ZETA_D, _T, _SIGMA, _VN = 0, 2, 4, 6, 8
+    # rows of the regressor's first buffer: angles, rotation operands, factors of y, left factors
+    _ANG, _OPR, _UU, _ZZ, _LEFT, _OUT1 = 0, 10, 20, 26, 32, 54
+    _RIGHT = 22                  # [V, V, 1 x 8]: the right factors of the 22 products
+
+    def __init__(self, *, a, K, Gamma, d_w, d_b, d_t, to, frm, w, b, lag, history, h, substeps):
+        a = np.asarray(a, dtype=float)
+        n = self.n = a.shape[0]
+        to, frm, lag = (np.asarray(v, dtype=np.int64) for v in (to, frm, lag))
+        e = to.size
+        self.h, self.substeps = float(h), int(substeps)
+        self._plant = ArmHoldKernel(a, self.h / self.substeps)
+        # ring of the transmitted rows: slots k mod R, R = L + 1, so a read at t_k - L h never
+        # meets a slot written after it; unwritten slots hold the history
+        slots = self._slots = int(lag.max(initial=0)) + 1
+        self._ring = np.tile(np.asarray(history, dtype=float)[None], (slots, 1, 1))
+        self._ring_flat = self._ring.reshape(-1)
+        ring_pos = (np.arange(slots)[:, None, None] - lag[None, None, :]) % slots
+        rows = np.arange(6)[None, :, None]
+        self._table = np.ascontiguousarray((ring_pos * (6 * n) + rows * n + frm[None, None, :]).reshape(slots, 6 * e))
+        self._gathered = np.empty((6, e))
+        self._gathered_flat = self._gathered.reshape(-1)
+        self._link_weights = np.vstack([np.tile(np.asarray(w, dtype=float), (4, 1)),
+                                        np.tile(np.asarray(b, dtype=float), (2, 1))])
+        self._to_receiver = np.zeros((e, n))
+        self._to_receiver[np.arange(e), to] = 1.0
+
+        P = self._p = np.zeros((self._P_ROWS, n))
+        P[self._ONE] = 1.0
+        S, X, L, ONE, R = self._S, self._X, self._L, self._ONE, self._R
+        self._p_sums = P[S:S + 6]
+        self._p_x = P[X:X + self._X_ROWS]
+        self._p_linear_in = P[S:X + 6].reshape(-1)          # S, q, q̇, v
+        self._p_linear_out = P[L:L + 10].reshape(-1)
+        self._p_m1_in = P[X:ONE + 1]
+        self._p_m2_in = P[X:R + 10]
+        self._p_rot = P[R:R + 10]
+
+        # the linear terms, per-agent coefficients, from the input rows S (0..5), q (6, 7),
+        # q̇ (8, 9), v (10, 11)
+        K, Gamma, d_w, d_b, d_t = (np.asarray(v, dtype=float) for v in (K, Gamma, d_w, d_b, d_t))
+        lin = DiagonalMap(10, 12, n)
+        for r in range(2):
+            sq, sqd, sv, q, qd, v = r, 2 + r, 4 + r, 6 + r, 8 + r, 10 + r
+            zeta = ((sq, 1.0), (q, -d_w), (v, d_t))                       # eq. (6)
+            s = ((qd, 1.0),) + tuple((row, -coef) for row, coef in zeta)  # eq. (7)
+            for row, coef in zeta:
+                lin.add(self._ZETA + r, row, coef)
+            for row, coef in ((sqd, 1.0), (sv, d_t), (qd, -d_w), (v, -d_t * d_b)):   # d/dt eq. (6), eq. (4)
+                lin.add(self._ZETA_D + r, row, coef)
+            for row, coef in s:
+                lin.add(self._T + r, row, -K * coef)
+                lin.add(self._SIGMA + r, row, -self.h * Gamma * coef)
+            lin.add(self._VN + r, v, 1.0 - self.h * d_b)
+            lin.add(self._VN + r, sv, self.h)
+        self._linear = lin.matrix
+
+        # the regressor's maps, shared by every agent (rows of their inputs relative to x's first)
+        q2, qd1, qd2, ah = 1, 2, 3, 6
+        zeta, zeta_d, t_row, sigma, vn = (10 + off for off in (self._ZETA, self._ZETA_D, self._T, self._SIGMA,
+                                                              self._VN))
+        one = ONE - X
+        half_pi = 0.5 * math.pi
+        m1 = np.zeros((self._OUT1, one + 1))
+        for k, is_cos in enumerate((1, 1, 0, 0, 1, 1, 1, 0, 0, 0)):   # [c, c, sn, sn, c, c, c, sn, sn, sn]
+            m1[self._ANG + k, q2] = 1.0
+            m1[self._ANG + k, one] = half_pi if is_cos else 0.0
+        for base in (self._OPR, self._OPR + 2):                        # x1 = 2 ζ̇1 + ζ̇2, x2 = ζ̇1
+            m1[base, zeta_d] = 2.0
+            m1[base, zeta_d + 1] = 1.0
+            m1[base + 1, zeta_d] = 1.0
+        for base in (0, 3):            # y1 = q̇2 ζ1 + (q̇1 + q̇2) ζ2 = P0 + P1, y2 = -q̇1 ζ1 = P2
+            uu, zz = self._UU + base, self._ZZ + base
+            m1[uu, qd2] = 1.0
+            m1[zz, zeta] = 1.0
+            m1[uu + 1, qd1] = m1[uu + 1, qd2] = 1.0
+            m1[zz + 1, zeta + 1] = 1.0
+            m1[uu + 2, qd1] = -1.0
+            m1[zz + 2, zeta] = 1.0
+        left = self._LEFT
+        for k, row in enumerate((ah, ah + 1, ah + 1, ah + 2, ah + 2, ah + 3, ah + 3)):   # â against V
+            m1[left + k, row] = 1.0
+        for k, row in enumerate((sigma, sigma, sigma + 1, sigma, sigma + 1, sigma, sigma + 1)):   # σ against V
+            m1[left + 7 + k, row] = 1.0
+        for k, row in enumerate((t_row, t_row + 1, ah, ah + 1, ah + 2, ah + 3, vn, vn + 1)):   # carried on
+            m1[left + 14 + k, row] = 1.0
+        self._m1 = m1
+        # V = [ζ̇1, ζ̇2, ζ̇1 + ζ̇2, Re w1, Re w2, Im w1, Im w2] twice, then ones, from x, L, 1 and the
+        # rotation products [c x1, c x2, sn x1, sn x2, c P0, c P1, c P2, sn P0, sn P1, sn P2]
+        rot = R - X
+        m2 = np.zeros((self._RIGHT, rot + 10))
+        for base in (0, 7):
+            m2[base, zeta_d] = 1.0
+            m2[base + 1, zeta_d + 1] = 1.0
+            m2[base + 2, zeta_d] = m2[base + 2, zeta_d + 1] = 1.0
+            m2[base + 3, rot + 0] = 1.0                                      # Re w1 = c x1 - sn y1
+            m2[base + 3, rot + 7] = m2[base + 3, rot + 8] = -1.0
+            m2[base + 4, rot + 1] = 1.0                                      # Re w2 = c x2 - sn y2
+            m2[base + 4, rot + 9] = -1.0
+            m2[base + 5, rot + 2] = 1.0                                      # Im w1 = sn x1 + c y1
+            m2[base + 5, rot + 4] = m2[base + 5, rot + 5] = 1.0
+            m2[base + 6, rot + 3] = 1.0                                      # Im w2 = sn x2 + c y2
+            m2[base + 6, rot + 6] = 1.0
+        m2[14:, one] = 1.0
+        self._m2 = m2
+        # the products [â V, σ V, t, â, v(t_k + h)] -> [τ (2), v(t_k + h) (2), â(t_k + h) (4)]
+        m3 = np.zeros((8, self._RIGHT))
+        m3[0, [0, 1, 3, 5, 14]] = 1.0                        # τ1 = (Y â)_1 - K s1 (eq. 10)
+        m3[1, [2, 4, 6, 15]] = 1.0
+        m3[2, 20] = m3[3, 21] = 1.0
+        for j, terms in enumerate(((7,), (8, 9), (10, 11), (12, 13))):      # â - h Γ Y^T s (eq. 11)
+            m3[4 + j, 16 + j] = 1.0
+            m3[4 + j, list(terms)] = 1.0
+        self._m3 = m3
+
+        self._out1 = np.zeros((self._OUT1, n))
+        o = self._out1
+        self._ang, self._opr, self._p_slots = o[:10], o[self._OPR:self._OPR + 10], o[self._OPR + 4:self._OPR + 10]
+        self._uu, self._zz = o[self._UU:self._UU + 6], o[self._ZZ:self._ZZ + 6]
+        self._left = o[self._LEFT:]
+        self._trig = np.empty((10, n))
+        self._right = np.empty((self._RIGHT, n))
+        self._prod = np.empty((self._RIGHT, n))
+        self._ctrl = np.empty((8, n))
+        self.tau = self._ctrl[:2]
+        self._internal = self._ctrl[2:]
+
+    def evaluate(self, k: int, x: np.ndarray) -> np.ndarray:
+        """At t_k: record the transmitted rows of x (10, n), form the controls; returns τ (2, n)
+        (a view, valid until the next call) and keeps v, â at t_k + h for :meth:`advance`."""
+        mul, dot = np.multiply, np.dot
+        slot = k % self._slots
+        self._ring[slot] = x[:6]
+        np.take(self._ring_flat, self._table[slot], out=self._gathered_flat, mode="clip")   # unbuffered
+        mul(self._gathered, self._link_weights, out=self._gathered)
+        dot(self._gathered, self._to_receiver, out=self._p_sums)
+        self._p_x[...] = x
+        self._linear.dot(self._p_linear_in, out=self._p_linear_out)
+        dot(self._m1, self._p_m1_in, out=self._out1)
+        mul(self._uu, self._zz, out=self._p_slots)
+        np.sin(self._ang, out=self._trig)
+        mul(self._trig, self._opr, out=self._p_rot)
+        dot(self._m2, self._p_m2_in, out=self._right)
+        mul(self._left, self._right, out=self._prod)
+        dot(self._m3, self._prod, out=self._ctrl)
+        return self.tau
+
+    def advance(self, k: int, x: np.ndarray) -> None:
+        """x (10, n) from t_k to t_k + h in place (after :meth:`evaluate` at the same k)."""
+        x[4:] = self._internal
+        self._plant.step(x[:4], self.tau, self.substeps)

@@ -263,6 +263,8 @@ class ConstantDelayLines(DelayLines):
         self.hermite = interpolation == "hermite"
         init = np.asarray(initial, dtype=float)
         self.ncols = init.shape[0]
+        #: (ncols, N) what each agent's links deliver before their delay has passed
+        self.history = np.where(self._constant[None, :], init, 0.0)
         self.specs = tuple(sums)
         self.m = self.specs[0].signal_rows.stop - self.specs[0].signal_rows.start if self.specs else 0
         self.width = self.m * len(self.specs)

@@ -131,6 +131,11 @@ class _Planar2Plant(Plant):
         self._dense = not self.gravity and self.n <= DENSE_AGENTS
         self._regressor_kernel = RegressorKernel(self.n) if self._dense else None
 
+    @property
+    def dense(self) -> bool:
+        """Whether the group uses the dense kernels (a few arms without gravity)."""
+        return self._dense
+
     def _accel(self, q1, q2, u1, u2, t1, t2, out1, out2) -> None:
         """q̈ of every arm from contiguous rows q1, q2, q̇1 = u1, q̇2 = u2, τ1, τ2 into out1, out2."""
         big_a, e, r1, r2, m12, det, tmp, c = self._scratch

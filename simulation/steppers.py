@@ -121,6 +121,15 @@ class SampledStepper(Stepper):
         super().__init__(loop, lines, step, steps, substeps=substeps)
         self.rates = np.zeros((loop.layout.width, loop.n))
         self.tau = np.zeros((loop.m, loop.n))
+        #: the fused step of a few arms (:class:`kernels.SampledArmStep`), or None
+        self.fused = fused_arm_step(loop, lines, self.h, self.substeps)
+        if self.fused is not None:
+            # the same update in a few calls: the generic pieces are not used
+            self.evaluate, self.advance = self._fused_evaluate, self.fused.advance
+
+    def _fused_evaluate(self, k, x):
+        self.statistics["rhs_evaluations"] += 1
+        return self.fused.evaluate(k, x)
 
     def evaluate(self, k, x):
         self.lines.record(k, x[self.loop.transmitted])
@@ -134,6 +143,37 @@ class SampledStepper(Stepper):
         x[internal] += self.h * self.rates[internal]
         # the plant under the held torque
         self.loop.held_plant_step(x, self.tau, self.h, self.substeps)
+
+
+def fused_arm_step(loop, lines, step: float, substeps: int):
+    """The fused sampled step (:class:`kernels.SampledArmStep`) when it computes exactly what
+    :class:`SampledStepper` does, else None: the paper's protocol and Slotine-Li's law on one
+    group of planar arms that use the dense kernels, on constant links whose delays are whole
+    multiples of the step (no interpolation), without a leader."""
+    from .controllers import SlotineLi
+    from .kernels import SampledArmStep
+    from .links import ConstantDelayLines
+    from .models import _Planar2Plant
+    from .protocol import PaperProtocol
+
+    if type(loop.protocol) is not PaperProtocol or len(loop.groups) != 1:
+        return None
+    grp = loop.groups[0]
+    plant = grp.plant
+    if not (type(grp.controller) is SlotineLi and isinstance(plant, _Planar2Plant) and plant.dense):
+        return None
+    if not (type(lines) is ConstantDelayLines and lines.interpolation == "exact"):
+        return None
+    links, lay = loop.links, loop.layout
+    if links.leader_to.size or lay.names != ("q", "qdot", "v", "ahat") or lay.width != 10:
+        return None
+    if loop.transmitted != slice(0, 6):
+        return None
+    proto, gains = loop.protocol, grp.controller.gains
+    return SampledArmStep(a=plant.a, K=gains["K"], Gamma=gains["Gamma"], d_w=proto.d_w, d_b=proto.d_b,
+                          d_t=proto.d_t, to=links.to, frm=links.frm, w=links.w, b=links.b,
+                          lag=np.rint(lines.lag).astype(np.int64), history=lines.history, h=step,
+                          substeps=substeps)
 
 
 @dataclass

@@ -90,3 +90,93 @@ def test_large_groups_and_gravity_use_the_elementwise_code():
                   for _ in range(3))
     plant = Planar2Arm.plant(heavy, 2)
     assert plant.gravity and not plant._dense and plant._regressor_kernel is None
+
+
+# ---------------------------------------------------------------------- the fused sampled step
+def _arm_network_scenario(n, rng, *, history="zero", offset=True, delay_steps=None, leader=None, duration=2.0):
+    """n arms on a directed ring plus random links, w != b, distinct whole-step delays (5 ms)."""
+    from delaycons.analysis.network import Network
+    from delaycons.simulation import ControllerSettings, Scenario, SimulationSettings
+
+    h = 0.005
+    edges = [(i + 1, (i - 1) % n + 1) for i in range(n)] if n > 1 else []
+    for i in range(n):
+        j = int(rng.integers(n))
+        if n > 2 and j != i and (i + 1, j + 1) not in edges:
+            edges.append((i + 1, j + 1))
+    lags = rng.integers(1, 60, len(edges)) if delay_steps is None else np.resize(delay_steps, len(edges))
+    rows = [(to, frm, rng.uniform(0.2, 1.0), rng.uniform(0.2, 1.0), h * lag) for (to, frm), lag in zip(edges, lags)]
+    net = Network.from_edges(n, rows, dof=2, leader=leader)
+    return Scenario(network=net, models=_arms(n, rng, offset=offset), q0=rng.uniform(-1, 1, (n, 2)),
+                    qdot0=rng.uniform(-1, 1, (n, 2)), controller=ControllerSettings(K=30.0, Gamma=3.0, ahat0=0.1),
+                    simulation=SimulationSettings(duration=duration, sample_period=h, history=history))
+
+
+def _generic_and_fused(monkeypatch, sc, **options):
+    from delaycons.simulation import simulate
+    import delaycons.simulation.steppers as steppers
+
+    fused = simulate(sc, record_every=1, **options)
+    with monkeypatch.context() as m:
+        m.setattr(steppers, "fused_arm_step", lambda *args, **kwargs: None)
+        generic = simulate(sc, record_every=1, **options)
+    return fused, generic
+
+
+@pytest.mark.parametrize("n, history, offset, substeps",
+                         [(6, "zero", True, 1), (6, "constant", False, 2), (1, "zero", True, 1),
+                          (DENSE_AGENTS, "constant", True, 1)])
+def test_fused_sampled_step_equals_the_generic_step(monkeypatch, n, history, offset, substeps):
+    """The fused step (one kernel for protocol, controller and plant) is the generic sampled
+    step rearranged: over 400 samples every recorded quantity agrees to rounding (the sums are
+    formed in another order; 400 steps of a stable loop amplify that little)."""
+    rng = np.random.default_rng(n + substeps)
+    sc = _arm_network_scenario(n, rng, history=history, offset=offset)
+    fused, generic = _generic_and_fused(monkeypatch, sc, substeps=substeps)
+    for name in ("q", "qdot", "v", "ahat", "tau"):
+        a, b = getattr(fused, name), getattr(generic, name)
+        scale = max(1.0, float(np.abs(b).max()))
+        assert np.abs(a - b).max() <= 10 * ROUNDING * scale, name
+    assert fused.statistics.rhs_evaluations == generic.statistics.rhs_evaluations
+
+
+def test_fused_sampled_step_is_what_the_paper_scenario_runs_and_matches_the_generic_step(monkeypatch):
+    from delaycons.reports.load import builtin_path, load_scenario
+    from delaycons.simulation.closed_loop import ClosedLoop
+    from delaycons.simulation.packets import make_delay_lines
+    from delaycons.simulation.steppers import SampledStepper
+
+    paper = load_scenario(builtin_path("paper-leaderless"))
+    loop = ClosedLoop([paper])
+    lines = make_delay_lines(loop, [paper], 0.005, 10, packets=True, interpolation="linear",
+                             history=np.array(["zero"] * paper.network.n))
+    assert SampledStepper(loop, lines, 0.005, 10).fused is not None
+    fused, generic = _generic_and_fused(monkeypatch, paper, duration=2.0)
+    assert np.abs(fused.q - generic.q).max() <= 10 * ROUNDING * np.abs(generic.q).max()
+
+
+def test_fused_sampled_step_is_left_out_where_it_would_differ():
+    """Off-grid delays (linear interpolation), a leader, gravity, more arms than the dense
+    kernels take, packet links: the generic step runs."""
+    from delaycons.reports.load import builtin_path, load_scenario
+    from delaycons.simulation.closed_loop import ClosedLoop
+    from delaycons.simulation.packets import make_delay_lines
+    from delaycons.simulation.steppers import SampledStepper
+    import dataclasses
+
+    def fused(sc):
+        loop = ClosedLoop([sc])
+        lines = make_delay_lines(loop, [sc], 0.005, 10, packets=True, interpolation="linear",
+                                 history=np.array([sc.simulation.history] * loop.n))
+        return SampledStepper(loop, lines, 0.005, 10).fused is not None
+
+    rng = np.random.default_rng(11)
+    assert fused(_arm_network_scenario(6, rng))
+    assert not fused(_arm_network_scenario(6, rng, delay_steps=[10.5, 20, 30]))
+    assert not fused(_arm_network_scenario(DENSE_AGENTS + 1, rng))
+    heavy = _arm_network_scenario(3, rng)
+    heavy = dataclasses.replace(heavy, models=tuple(Planar2Arm.from_links(
+        m1=1.0, m2=2.0, l1=1.0, lc1=0.5, lc2=0.6, I1=0.12, I2=0.25, gravity=9.81) for _ in range(3)))
+    assert not fused(heavy)
+    assert not fused(load_scenario(builtin_path("paper-leader")))
+    assert not fused(load_scenario(builtin_path("real-links")))
