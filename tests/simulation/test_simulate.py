@@ -110,6 +110,24 @@ def test_divergence_names_a_stable_step():
     assert "agent" in str(err) and "stable" in str(err)
 
 
+def test_divergence_test_compares_entries_not_the_norm():
+    """The per-step test goes by the sum of squares first but decides by the entries: a bound
+    just above the largest |state| and |τ| of the run lets it finish although the sum of
+    squares exceeds the bound squared at its first steps; just below it, the run stops where the
+    largest entry occurs, naming it."""
+    sc = load_scenario(builtin_path("paper-leaderless"))
+    full = simulate(sc, duration=1.0, record_every=1)
+    states = [full.q, full.qdot, full.v, full.ahat, full.tau]
+    peak = max(float(np.abs(a).max()) for a in states)
+    squares = sum(np.sum(a.reshape(a.shape[0], -1) ** 2, axis=1) for a in states)
+    assert (squares > (peak * (1 + 1e-9)) ** 2).any()          # the entries decide at those steps
+    simulate(sc, duration=1.0, divergence_bound=peak * (1 + 1e-9))
+    with pytest.raises(SimulationDiverged) as info:
+        simulate(sc, duration=1.0, divergence_bound=peak * (1 - 1e-9))
+    first = min(k for k in range(full.t.size) if max(float(np.abs(a[k]).max()) for a in states) >= peak * (1 - 1e-9))
+    assert info.value.t == pytest.approx(full.t[first])
+
+
 def test_divergence_bound_is_relative_to_the_run():
     """Initial states of 1e9 are valid: the bound scales with them (and with the distance the
     agents travel), so the run does not stop at t = 0; the same run scaled down matches."""
