@@ -10,15 +10,23 @@ the same delay equation.
 
 Accuracy: every final state (q, q̇, v of every agent) is compared, in the max norm, with ours
 at a step 4 times below the smallest step timed (fourth order: its error is ~250 times smaller;
-the output prints the observed order). JiTCDDE's initial kinks are left to its adaptive error control (its
-``step_on_discontinuities`` would step on all several hundred distinct delays); its errors
-are measured the same way. "Equal accuracy" pairs each JiTCDDE tolerance with our largest step
+the output prints the observed order). JiTCDDE's initial kinks are left to its adaptive error
+control (its ``step_on_discontinuities`` would step on all several hundred distinct delays); its
+errors are measured the same way. JiTCDDE runs at rtol = atol = 1e-4 and at its own defaults
+(rtol = 1e-5, atol = 1e-10). "Equal accuracy" pairs each JiTCDDE setting with our largest step
 whose error is not larger.
 
-JiTCDDE is an optional reference (``pip install 'delaycons[bench]'``); without it that part is
-skipped with one line. Every timing is the best of --repeat runs; compile time is apart.
+The 10,000-agent network is timed at the steps whose error matches what JiTCDDE reached on the
+largest network it was run on (each chosen from the observed order, then measured). JiTCDDE
+itself is not run there: its code generation and compilation and its integration both grow
+faster than n (measured on the head-to-head sizes and printed); the extrapolated time is
+printed, marked as such.
 
-Run: python benchmarks/bench_continuous.py [--agents 10000] [--sizes 100 200] [--repeat 3]
+JiTCDDE is an optional reference (``pip install 'delaycons[bench]'``); without it that part is
+skipped with one line. Every timing is the best of --repeat runs (--jit-repeat for JiTCDDE);
+compile time is apart.
+
+Run: python benchmarks/bench_continuous.py [--agents 10000] [--sizes 200 500] [--repeat 3] [--affordable 600]
 """
 from __future__ import annotations
 
@@ -39,10 +47,14 @@ DELAYS = (0.2, 1.0)
 #: our steps (s) on the head-to-head networks, and their reference step (4x below the smallest)
 STEPS = (0.1, 0.05, 0.025, 0.0125)
 REFERENCE_STEP = 0.003125
-#: the same on the large network
+#: the same on the large network (the two steps give the observed order)
 LARGE_STEPS = (0.1, 0.05)
 LARGE_REFERENCE_STEP = 0.0125
-TOLERANCES = (1e-4, 1e-5, 1e-6)
+#: JiTCDDE's (rtol, atol): equal tolerances, and its defaults (set_integration_parameters)
+TOLERANCES = ((1e-4, 1e-4), (1e-5, 1e-10))
+#: the longest (s) JiTCDDE may take at one setting and size by default (--affordable): its repeats
+#: are cut to fit, and a run predicted longer than this is not started
+AFFORDABLE = 600.0
 
 
 def scenario(n: int, seed: int = 0) -> Scenario:
@@ -113,13 +125,13 @@ def jitcdde_model(sc: Scenario):
     return dde, time.perf_counter() - t0
 
 
-def jitcdde_run(dde, sc: Scenario, rtol: float) -> np.ndarray:
-    """Integrate from the constant past x(0) to the duration at rtol = atol (states are O(1))."""
+def jitcdde_run(dde, sc: Scenario, rtol: float, atol: float) -> np.ndarray:
+    """Integrate from the constant past x(0) to the duration at the given tolerances."""
     x0 = np.stack([sc.q0[:, 0], sc.qdot0[:, 0], sc.qdot0[:, 0]], axis=1).ravel()
     dde.purge_past()
     dde.reset_integrator()
     dde.constant_past(x0, time=0.0)
-    dde.set_integration_parameters(rtol=rtol, atol=rtol)
+    dde.set_integration_parameters(rtol=rtol, atol=atol)
     dde.initial_discontinuities_handled = True        # left to the adaptive error control (see above)
     return dde.integrate(DURATION)
 
@@ -148,31 +160,17 @@ def in_large_stack(fn):
 
 
 # ---------------------------------------------------------------------- parts
-def large_network(n: int, repeat: int) -> None:
-    sc = scenario(n)
-    print(f"{n:,} double integrators, {sc.network.num_edges:,} links ({sc.network.num_edges / n:.1f} per agent), "
-          f"{DURATION:g} s continuous:")
-    t_ref, ref = ours(sc, LARGE_REFERENCE_STEP, 1)
-    errors = {}
-    for h in LARGE_STEPS:
-        t, x = ours(sc, h, repeat)
-        errors[h] = float(np.abs(x - ref).max())
-        print(f"  h = {h:g} s: {t:.2f} s ({1e3 * t / round(DURATION / h):.1f} ms/step), max error {errors[h]:.1e} "
-              f"against h = {LARGE_REFERENCE_STEP:g} s (|x| <= {np.abs(ref).max():.2f})")
-    hs = sorted(errors, reverse=True)
-    print(f"  observed order {math.log2(errors[hs[0]] / errors[hs[1]]):.2f} (h {hs[0]:g} -> {hs[1]:g}); "
-          f"the reference run took {t_ref:.1f} s")
-
-
-def head_to_head(sizes, repeat: int, jit_repeat: int) -> list[tuple[int, float]]:
+def head_to_head(sizes, repeat: int, jit_repeat: int, affordable: float) -> dict:
+    """JiTCDDE against ours on each size; returns {n: {"compile": s, setting: (time, error)}},
+    with only the settings that ran at that size."""
     try:
         import jitcdde  # noqa: F401
     except ImportError:
         print("JiTCDDE not installed: skipped (pip install 'delaycons[bench]')")
-        return []
-    print(f"against JiTCDDE (adaptive Bogacki-Shampine, compiled C) on smaller networks of the same family, "
+        return {}
+    print(f"against JiTCDDE (adaptive Bogacki-Shampine, compiled C) on networks of the same family, "
           f"{DURATION:g} s; errors against ours at h = {REFERENCE_STEP:g} s:")
-    rates = []
+    found = {}
     for n in sizes:
         sc = scenario(n)
         _, ref = ours(sc, REFERENCE_STEP, 1)
@@ -181,13 +179,25 @@ def head_to_head(sizes, repeat: int, jit_repeat: int) -> list[tuple[int, float]]
             t, x = ours(sc, h, repeat)
             mine[h] = (t, float(np.abs(x - ref).max()))
         dde, t_compile = in_large_stack(lambda: jitcdde_model(sc))
+        found[n] = {"compile": t_compile}
         print(f"  n = {n} ({sc.network.num_edges} links): JiTCDDE code generation and compilation {t_compile:.1f} s "
               "(not counted below)")
         for h, (t, err) in mine.items():
-            print(f"    ours    h = {h:<6g}      {t:8.3f} s   error {err:.1e}")
-        for rtol in TOLERANCES:
-            t, x = best_of(lambda: in_large_stack(lambda: jitcdde_run(dde, sc, rtol)), jit_repeat)
+            print(f"    ours    h = {h:<6g}                   {t:8.3f} s   error {err:.1e}")
+        for rtol, atol in TOLERANCES:
+            setting = (rtol, atol)
+            label = f"    JiTCDDE rtol = {rtol:<6g} atol = {atol:<6g}"
+            guess = predicted(found, setting, n)
+            runs = jit_repeat
+            if guess is not None:
+                if guess[0] > affordable:
+                    print(f"{label} NOT RUN: one run predicted ~{guess[0]:.0f} s ({guess[1]}), more than the "
+                          f"{affordable:.0f} s allowed")
+                    continue
+                runs = max(1, min(jit_repeat, int(affordable // guess[0])))
+            t, x = best_of(lambda: in_large_stack(lambda: jitcdde_run(dde, sc, rtol, atol)), runs)
             err = float(np.abs(x - ref).max())
+            found[n][setting] = (t, err)
             fits = [h for h, (_, e) in mine.items() if e <= err]
             if fits:
                 h = max(fits)
@@ -195,35 +205,103 @@ def head_to_head(sizes, repeat: int, jit_repeat: int) -> list[tuple[int, float]]
                         f"{t / mine[h][0]:.1f}")
             else:
                 pair = "no step of ours here is as accurate"
-            print(f"    JiTCDDE rtol = {rtol:<6g} {t:8.3f} s   error {err:.1e}   {pair}")
-            if rtol == TOLERANCES[1]:
-                rates.append((n, t))
-    return rates
+            best = f"best of {runs}" + (f" (of {jit_repeat} wanted: {affordable:.0f} s allowed)" if runs < jit_repeat else "")
+            print(f"{label} {t:8.3f} s   error {err:.1e}   {pair}; {best}")
+    return found
 
 
-def extrapolate(rates, n: int) -> None:
-    if len(rates) < 2:
+#: growth exponent assumed for a JiTCDDE cost measured at one size only (its measured growth
+#: from 40 to 200 agents was n^1.8 to n^3.5)
+ASSUMED_GROWTH = 2.0
+
+
+def growth(found: dict, key) -> tuple[float, float, int, int | None] | None:
+    """(exponent, value at the largest size, that size, the size before) of a JiTCDDE cost
+    (``"compile"`` or a setting's run time) over the sizes where it was measured; the exponent
+    is :data:`ASSUMED_GROWTH` (and the size before None) with one size."""
+    sizes = sorted(m for m in found if key in found[m])
+    if not sizes:
+        return None
+    value = (lambda m: found[m][key] if key == "compile" else found[m][key][0])   # noqa: E731
+    if len(sizes) == 1:
+        return ASSUMED_GROWTH, value(sizes[0]), sizes[0], None
+    n0, n1 = sizes[-2], sizes[-1]
+    return math.log(value(n1) / value(n0)) / math.log(n1 / n0), value(n1), n1, n0
+
+
+def predicted(found: dict, key, n: int) -> tuple[float, str] | None:
+    """JiTCDDE's predicted cost on n agents from its growth, and how it was predicted."""
+    fit = growth(found, key)
+    if fit is None:
+        return None
+    p, value, n1, n0 = fit
+    how = (f"n^{p:.2f} as measured from n = {n0} to {n1}" if n0 is not None
+           else f"n^{p:g} assumed from n = {n1}")
+    return value * (n / n1) ** p, how
+
+
+def large_network(n: int, repeat: int, found: dict, affordable: float) -> None:
+    sc = scenario(n)
+    print(f"{n:,} double integrators, {sc.network.num_edges:,} links ({sc.network.num_edges / n:.1f} per agent), "
+          f"{DURATION:g} s continuous:")
+    t_ref, ref = ours(sc, LARGE_REFERENCE_STEP, 1)
+    errors, times = {}, {}
+
+    def run(h):
+        t, x = ours(sc, h, repeat)
+        errors[h], times[h] = float(np.abs(x - ref).max()), t
+        print(f"  h = {h:g} s: {t:.2f} s ({1e3 * t / round(DURATION / h):.1f} ms/step), max error {errors[h]:.1e} "
+              f"against h = {LARGE_REFERENCE_STEP:g} s (|x| <= {np.abs(ref).max():.2f})")
+
+    for h in LARGE_STEPS:
+        run(h)
+    hs = sorted(errors, reverse=True)
+    order = math.log(errors[hs[0]] / errors[hs[1]]) / math.log(hs[0] / hs[1])
+    print(f"  observed order {order:.2f} (h {hs[0]:g} -> {hs[1]:g}); the reference run took {t_ref:.1f} s")
+    if not found:
         return
-    (n0, t0), (n1, t1) = rates[-2], rates[-1]
-    slope = math.log(t1 / t0) / math.log(n1 / n0)
-    print(f"  JiTCDDE's time at rtol = {TOLERANCES[1]:g} grows as n^{slope:.2f} from n = {n0} to {n1} (each delayed "
-          "read copies an anchor of the whole state); extrapolated to n = "
-          f"{n:,}: ~{t1 * (n / n1) ** slope:.0f} s, NOT MEASURED (not run: too long to compile and integrate)")
+    for setting in TOLERANCES:
+        where = [m for m in found if setting in found[m]]
+        if not where:
+            continue
+        largest = max(where)
+        target = found[largest][setting][1]
+        # the largest step on the grid of whole steps per second whose predicted error is below the target
+        h_pred = hs[1] * (target / errors[hs[1]]) ** (1.0 / order)
+        h = 1.0 / math.ceil(1.0 / min(h_pred, hs[0]))
+        while True:
+            if h not in errors:
+                run(h)
+            if errors[h] <= target:
+                break
+            h = 1.0 / math.ceil(1.15 / h)            # 15% more steps
+        print(f"  as accurate as JiTCDDE at rtol = {setting[0]:g}, atol = {setting[1]:g} on n = {largest} "
+              f"({target:.1e}): ours at h = {h:.4g} s, {times[h]:.2f} s (error {errors[h]:.1e})")
+    cost = [predicted(found, key, n) for key in ("compile", TOLERANCES[0])]
+    if all(c is not None for c in cost):
+        (t_compile, how_compile), (t_run, how_run) = cost
+        verdict = (f"beyond the {affordable:.0f} s allowed" if t_compile + t_run > affordable
+                   else f"within the {affordable:.0f} s allowed: rerun with --sizes ... {n}")
+        print(f"  JiTCDDE on this network: NOT RUN. Its code generation and compilation grow as {how_compile}, "
+              f"its integration at rtol = {TOLERANCES[0][0]:g} as {how_run}; extrapolated to n = {n:,}: "
+              f"~{t_compile:.0f} s to compile and ~{t_run:.0f} s per run, {verdict}. The ratios are those measured "
+              "above, at the largest sizes run.")
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agents", type=int, default=10000)
-    parser.add_argument("--sizes", type=int, nargs="*", default=[100, 200])
+    parser.add_argument("--sizes", type=int, nargs="*", default=[200, 500])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--jit-repeat", type=int, default=3)
+    parser.add_argument("--affordable", type=float, default=AFFORDABLE,
+                        help="seconds JiTCDDE may take at one setting and size (default %(default)s)")
     args = parser.parse_args()
     load = os.getloadavg()
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores; "
           f"best of {args.repeat} (JiTCDDE {args.jit_repeat})")
-    large_network(args.agents, args.repeat)
-    rates = head_to_head(args.sizes, args.repeat, args.jit_repeat)
-    extrapolate(rates, args.agents)
+    found = head_to_head(args.sizes, args.repeat, args.jit_repeat, args.affordable)
+    large_network(args.agents, args.repeat, found, args.affordable)
     load = os.getloadavg()
     print(f"load average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
 

@@ -288,16 +288,17 @@ class ConstantDelayLines(DelayLines):
         self._nodes = None           # extra stored points (continuous mode), see plan_nodes
         self._node_phase_end = -1
         self._plans: dict = {}
-        # large networks read with cubic Hermite (continuous mode): a second copy of the recent
-        # grid points, each slot written twice
+        # networks read with cubic Hermite (continuous mode): a second copy of the recent grid
+        # points, each slot written twice
         # (at k mod slots and k mod slots + slots) so that the points every read of step k needs
         # are one contiguous window whatever k is; once no read sees a history or an extra
         # point, a stage's sums are then one sparse product of a constant matrix (interpolation
         # weights times link weights, :meth:`_window_plan`) with that window, instead of four
-        # gathers over the links and a product (linear reads gather twice, no faster that way)
-        e = links.to.size
+        # gathers over the links and a product (linear reads gather twice, no faster that way).
+        # Small networks gain too: one call instead of about ten per stage (20 and 100 double
+        # integrators: 1.4x and 1.9x faster runs)
         self._window = None
-        if self._reads and self.hermite and self.n * e > DENSE_LIMIT:
+        if self._reads and self.hermite:
             kinds = 3                                        # value, derivative from above, from below
             self._window = np.zeros((2 * self.slots, kinds, self.ncols, self.n))
             self._window[:, 0] = init

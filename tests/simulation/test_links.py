@@ -60,14 +60,15 @@ def test_hermite_reads_are_exact_for_cubics_with_zero_history(delays):
                                        rtol=1e-13, atol=1e-13)
 
 
-def test_window_sums_of_a_large_network_equal_the_link_by_link_reads():
-    """A network large enough for the window of grid points (150 agents, ~970 links with off-grid
-    delays, two weights, signals of three rows): once past the histories, a stage's sums from
-    the window's one sparse product equal the gathers over the links and the closed form of the
-    cubic signals (which cubic Hermite reproduces), for every stage of many steps around the ring."""
+@pytest.mark.parametrize("n, draws", [(150, 1000), (8, 30)])
+def test_window_sums_equal_the_link_by_link_reads(n, draws):
+    """Every network read with cubic Hermite keeps the window of grid points (150 agents with
+    ~970 links, and 8 agents with ~25; off-grid delays, two weights, signals of three rows):
+    once past the histories, a stage's sums from the window's one sparse product equal the
+    gathers over the links and the closed form of the cubic signals (which cubic Hermite
+    reproduces), for every stage of many steps around the ring."""
     rng = np.random.default_rng(3)
-    n = 150
-    key = np.unique(rng.integers(0, n, 1000) * n + rng.integers(1, n, 1000))   # distinct links, no self-loops
+    key = np.unique(rng.integers(0, n, draws) * n + rng.integers(1, n, draws))   # distinct links, no self-loops
     to, frm = key // n, (key // n + key % n) % n
     e = key.size
     net = Network.from_arrays(n, to + 1, frm + 1, rng.uniform(0.5, 2, e), rng.uniform(0.5, 2, e),
