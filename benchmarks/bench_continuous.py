@@ -80,6 +80,20 @@ def best_of(fn, repeat: int):
     return best, out
 
 
+def best_within(fn, repeat: int, budget: float):
+    """best_of, stopping early when one more run would take the total past ``budget`` (s);
+    returns (best time, last output, runs made)."""
+    best, out, spent, runs = math.inf, None, 0.0, 0
+    while runs < repeat:
+        t0 = time.perf_counter()
+        out = fn()
+        took = time.perf_counter() - t0
+        best, spent, runs = min(best, took), spent + took, runs + 1
+        if spent + took > budget:
+            break
+    return best, out, runs
+
+
 def ours(sc: Scenario, h: float, repeat: int):
     return best_of(lambda: final_state(simulate(sc, sample_period=h, record_every=10**9)), repeat)
 
@@ -195,7 +209,8 @@ def head_to_head(sizes, repeat: int, jit_repeat: int, affordable: float) -> dict
                           f"{affordable:.0f} s allowed")
                     continue
                 runs = max(1, min(jit_repeat, int(affordable // guess[0])))
-            t, x = best_of(lambda: in_large_stack(lambda: jitcdde_run(dde, sc, rtol, atol)), runs)
+            t, x, runs = best_within(lambda: in_large_stack(lambda: jitcdde_run(dde, sc, rtol, atol)), runs,
+                                     affordable)
             err = float(np.abs(x - ref).max())
             found[n][setting] = (t, err)
             fits = [h for h, (_, e) in mine.items() if e <= err]
@@ -210,8 +225,8 @@ def head_to_head(sizes, repeat: int, jit_repeat: int, affordable: float) -> dict
     return found
 
 
-#: growth exponent assumed for a JiTCDDE cost measured at one size only (its measured growth
-#: from 40 to 200 agents was n^1.8 to n^3.5)
+#: growth exponent assumed for a JiTCDDE cost measured at one size only (measured between 20 and
+#: 500 agents: n^1.8 to n^3.6 for its runs; 2 is at the low end, so a prediction rather errs short)
 ASSUMED_GROWTH = 2.0
 
 
@@ -257,7 +272,9 @@ def large_network(n: int, repeat: int, found: dict, affordable: float) -> None:
         run(h)
     hs = sorted(errors, reverse=True)
     order = math.log(errors[hs[0]] / errors[hs[1]]) / math.log(hs[0] / hs[1])
-    print(f"  observed order {order:.2f} (h {hs[0]:g} -> {hs[1]:g}); the reference run took {t_ref:.1f} s")
+    ref_error = errors[hs[1]] * (LARGE_REFERENCE_STEP / hs[1]) ** order
+    print(f"  observed order {order:.2f} (h {hs[0]:g} -> {hs[1]:g}); the reference run took {t_ref:.1f} s, its own "
+          f"error ~{ref_error:.0e} by that order")
     if not found:
         return
     for setting in TOLERANCES:
@@ -275,8 +292,10 @@ def large_network(n: int, repeat: int, found: dict, affordable: float) -> None:
             if errors[h] <= target:
                 break
             h = 1.0 / math.ceil(1.15 / h)            # 15% more steps
+        caveat = (f"; the reference's own error ~{ref_error:.0e} is not far below it" if target < 5 * ref_error
+                  else "")
         print(f"  as accurate as JiTCDDE at rtol = {setting[0]:g}, atol = {setting[1]:g} on n = {largest} "
-              f"({target:.1e}): ours at h = {h:.4g} s, {times[h]:.2f} s (error {errors[h]:.1e})")
+              f"({target:.1e}): ours at h = {h:.4g} s, {times[h]:.2f} s (error {errors[h]:.1e}{caveat})")
     cost = [predicted(found, key, n) for key in ("compile", TOLERANCES[0])]
     if all(c is not None for c in cost):
         (t_compile, how_compile), (t_run, how_run) = cost
