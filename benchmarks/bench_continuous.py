@@ -9,8 +9,9 @@ which can hold a constant past but not the zero history's jump at t = 0: with it
 the same delay equation.
 
 Accuracy: every final state (q, q̇, v of every agent) is compared, in the max norm, with ours
-at a step 4 times below the smallest step timed (fourth order: its error is ~250 times smaller;
-the output prints the observed order). JiTCDDE's initial kinks are left to its adaptive error
+at a smaller step (4 times below the smallest step timed on the head-to-head networks, 0.00625 s
+on the large one; fourth order: its error is 60 to 250 times smaller, and the large network's
+output prints its estimate and the observed order). JiTCDDE's initial kinks are left to its adaptive error
 control (its ``step_on_discontinuities`` would step on all several hundred distinct delays); its
 errors are measured the same way. JiTCDDE runs at rtol = atol = 1e-4 and at its own defaults
 (rtol = 1e-5, atol = 1e-10). "Equal accuracy" pairs each JiTCDDE setting with our largest step
@@ -44,12 +45,13 @@ from delaycons.simulation import DoubleIntegrator, Scenario, SimulationSettings,
 DURATION = 50.0
 DEGREE = 5
 DELAYS = (0.2, 1.0)
-#: our steps (s) on the head-to-head networks, and their reference step (4x below the smallest)
-STEPS = (0.1, 0.05, 0.025, 0.0125)
-REFERENCE_STEP = 0.003125
+#: our steps (s) on the head-to-head networks (the smallest to match JiTCDDE's defaults, ~1e-7), and
+#: their reference step (4x below the smallest)
+STEPS = (0.1, 0.05, 0.025, 0.0125, 0.00625)
+REFERENCE_STEP = 0.0015625
 #: the same on the large network (the two steps give the observed order)
 LARGE_STEPS = (0.1, 0.05)
-LARGE_REFERENCE_STEP = 0.0125
+LARGE_REFERENCE_STEP = 0.00625          # error ~1e-8: below the targets of JiTCDDE's defaults
 #: JiTCDDE's (rtol, atol): equal tolerances, and its defaults (set_integration_parameters)
 TOLERANCES = ((1e-4, 1e-4), (1e-5, 1e-10))
 #: the longest (s) JiTCDDE may take at one setting and size by default (--affordable): its repeats
@@ -226,8 +228,9 @@ def head_to_head(sizes, repeat: int, jit_repeat: int, affordable: float) -> dict
 
 
 #: growth exponent assumed for a JiTCDDE cost measured at one size only (measured between 20 and
-#: 500 agents: n^1.8 to n^3.6 for its runs; 2 is at the low end, so a prediction rather errs short)
-ASSUMED_GROWTH = 2.0
+#: 500 agents: n^1.8 to n^3.6 for its runs; at its defaults 57 s on 200 agents became 991 s on 500,
+#: n^3.1, where n^2 had predicted 357 s)
+ASSUMED_GROWTH = 3.0
 
 
 def growth(found: dict, key) -> tuple[float, float, int, int | None] | None:
