@@ -263,6 +263,8 @@ class ConstantDelayLines(DelayLines):
         self.hermite = interpolation == "hermite"
         init = np.asarray(initial, dtype=float)
         self.ncols = init.shape[0]
+        #: (ncols, N) what each agent's links deliver before their delay has passed
+        self.history = np.where(self._constant[None, :], init, 0.0)
         self.specs = tuple(sums)
         self.m = self.specs[0].signal_rows.stop - self.specs[0].signal_rows.start if self.specs else 0
         self.width = self.m * len(self.specs)
@@ -286,16 +288,17 @@ class ConstantDelayLines(DelayLines):
         self._nodes = None           # extra stored points (continuous mode), see plan_nodes
         self._node_phase_end = -1
         self._plans: dict = {}
-        # large networks read with cubic Hermite (continuous mode): a second copy of the recent
-        # grid points, each slot written twice
+        # networks read with cubic Hermite (continuous mode): a second copy of the recent grid
+        # points, each slot written twice
         # (at k mod slots and k mod slots + slots) so that the points every read of step k needs
         # are one contiguous window whatever k is; once no read sees a history or an extra
         # point, a stage's sums are then one sparse product of a constant matrix (interpolation
         # weights times link weights, :meth:`_window_plan`) with that window, instead of four
-        # gathers over the links and a product (linear reads gather twice, no faster that way)
-        e = links.to.size
+        # gathers over the links and a product (linear reads gather twice, no faster that way).
+        # Small networks gain too: one call instead of about ten per stage (20 and 100 double
+        # integrators: 1.4x and 1.9x faster runs)
         self._window = None
-        if self._reads and self.hermite and self.n * e > DENSE_LIMIT:
+        if self._reads and self.hermite:
             kinds = 3                                        # value, derivative from above, from below
             self._window = np.zeros((2 * self.slots, kinds, self.ncols, self.n))
             self._window[:, 0] = init
@@ -336,9 +339,14 @@ class ConstantDelayLines(DelayLines):
             g = np.zeros((e, self.n))
             g[np.arange(e), links.to] = 1.0
             gathers = [(None, g)]
-        else:
+        elif len(blocks) == 1:
             gathers = [(cols, sp.csr_matrix((links.weights(weight), (links.to, np.arange(e))), shape=(self.n, e)))
                        for weight, cols in blocks]
+        else:
+            # several weights (the paper's w and b): weight the reads, then one unweighted sparse
+            # product over every row; the same products summed in the same order as one weighted
+            # product per block, without slicing the reads' columns (1,000 arms: 230 -> 140 us)
+            gathers = [("weighted", sp.csr_matrix((np.ones(e), (links.to, np.arange(e))), shape=(self.n, e)))]
         identity = bool(np.array_equal(rows, np.arange(self.ncols)))
         return _ReadGroup(source=source, out_index=idx, agents=agents, rows=None if identity else rows,
                           weights=weights, history=hist, whole=whole, theta=self.lag - whole, lag=self.lag,
@@ -744,6 +752,8 @@ def _gather_sum(group, delayed: np.ndarray) -> np.ndarray:
         (cols, g), = group.gathers
         if cols is None:                          # dense: weights not folded in
             return (group.weights * delayed).T @ g
+        if isinstance(cols, str):                 # sparse, unweighted: the reads are weighted first
+            return np.ascontiguousarray((g @ (group.weights * delayed)).T)
         return np.ascontiguousarray((g @ delayed).T)
     out = np.empty((delayed.shape[1], group.indptr.size - 1))
     for cols, g in group.gathers:
@@ -777,7 +787,8 @@ class _ReadGroup:
     whole: np.ndarray             # (E,) floor(T / h)
     theta: np.ndarray             # (E,) T / h - floor(T / h)
     lag: np.ndarray               # (E,) T / h
-    gathers: list                 # (rows, link -> receiver matrix): dense (E, N) unweighted (rows None), or
+    gathers: list                 # (rows, link -> receiver matrix): dense (E, N) unweighted (rows None), sparse
+                                  # (N, E) unweighted over every row (rows "weighted"), or
                                   # sparse (N, E) with the weights folded in, one per run of sums
     by_receiver: np.ndarray       # links sorted by receiver
     indptr: np.ndarray            # (N + 1,) each receiver's range in by_receiver
