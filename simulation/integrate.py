@@ -76,11 +76,12 @@ class SimulationTooLarge(ValueError):
     """The run would take too many steps or more memory than allowed; the message gives the number."""
 
 
-def _check_memory(scenarios: Sequence[Scenario], step: float) -> None:
+def _check_memory(scenarios: Sequence[Scenario], step: float, *, hermite: bool = False) -> None:
     """Refuse, with the number, a run whose delay buffers would not fit the memory budget.
 
     Each link's sender keeps its transmitted signals (q, q̇, v: 3 m numbers, values and two
-    derivatives) for ceil(T / h) + 3 steps.
+    derivatives) for ceil(T / h) + 3 steps; read with cubic Hermite (continuous mode) they are
+    kept twice more, in the window of grid points that makes a stage's reads one product.
     """
     need = 0.0
     for sc in scenarios:
@@ -92,7 +93,7 @@ def _check_memory(scenarios: Sequence[Scenario], step: float) -> None:
             # packet links keep samples up to their longest possible delay, and one arrival slot per link
             longest = max(longest, sc.channels.longest_delay)
             need += (longest / step + 3.0) * len(sc.channels.channels) * 8.0
-        need += (longest / step + 3.0) * net.n * 3 * net.dof * 3 * 8.0
+        need += (longest / step + 3.0) * net.n * 3 * net.dof * 3 * 8.0 * (3.0 if hermite else 1.0)
     budget = memory_budget()
     if need > budget:
         raise SimulationTooLarge(f"the delay buffers need {need / 2**30:.3g} GiB (the longest delay over a "
@@ -241,7 +242,7 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
         raise SimulationTooLarge(f"{duration:g} s at a step of {step:g} s is {duration / step:.3g} steps, more than "
                                  f"the {MAX_STEPS:.0e} a run may take; use a larger sample period or a shorter duration")
     steps = max(1, int(round(duration / step)))
-    _check_memory(scenarios, step)
+    _check_memory(scenarios, step, hermite=STEPPERS[mode].interpolation == "hermite")
     record_every = _positive_whole("record_every", max(1, -(-steps // DEFAULT_RECORDS)) if record_every is None
                                    else record_every)
     for sc in scenarios:

@@ -199,3 +199,26 @@ def test_recording_and_frozen_outputs():
     np.testing.assert_array_equal(r.q[0], sc.q0)
     np.testing.assert_array_equal(r.v[0], sc.qdot0)                       # v_i(0) = q̇_i(0) (eq. 4)
     assert not sc.q0.flags.writeable
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_memory_estimate_covers_the_delay_buffers(mode, monkeypatch):
+    # a long-delay ring whose memory is its delay buffers: the run's peak allocation (numpy's,
+    # traced) must not pass a budget the estimate accepts, so a budget 10 % under the peak is refused
+    import tracemalloc
+    from delaycons.analysis.generators import ring
+    from delaycons.simulation import SimulationSettings, SimulationTooLarge
+    n = 40
+    rng = np.random.default_rng(0)
+    sc = Scenario(network=ring(n, w=1.0, b=1.0, delay=4.0, dof=2), models=(DoubleIntegrator(),) * n,
+                  q0=rng.uniform(-1, 1, (n, 2)), qdot0=rng.uniform(-1, 1, (n, 2)),
+                  simulation=SimulationSettings(duration=0.05, sample_period=0.001, mode=mode))
+    tracemalloc.start()
+    try:
+        simulate(sc, progress=False)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    monkeypatch.setenv("DELAYCONS_MEMORY_LIMIT", str(int(0.9 * peak)))
+    with pytest.raises(SimulationTooLarge, match="delay buffers"):
+        simulate(sc, progress=False)
