@@ -250,7 +250,9 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     the disc around sigma that they fill: every IGD eigenvalue closer to sigma than that radius
     is among them (the nev of largest |1 / (lambda - sigma)|). The start vector is drawn from
     ``rng``, so the same input gives the same eigenvalues. ``solver`` names how M_N(sigma) is
-    solved (:class:`ShiftInvert`); ``tol`` is ARPACK's relative accuracy of the Ritz values.
+    solved (:class:`ShiftInvert`); ``tol`` is ARPACK's relative accuracy of the Ritz values, and
+    the radius is shrunk by 100 ``tol`` (at least 1e-9) so that the farthest Ritz value's error
+    cannot carry an eigenvalue across it.
     """
     op = ShiftInvert(system, nodes, sigma, solver=solver)
     size = system.size * (nodes + 1)
@@ -270,7 +272,7 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     lam = complex(sigma) + 1.0 / mu
     vec = vec[:system.size]
     # every eigenvalue strictly closer to sigma than the farthest one returned was returned
-    radius = float(np.max(np.abs(lam - complex(sigma)))) * (1.0 - 1e-9)
+    radius = float(np.max(np.abs(lam - complex(sigma)))) * (1.0 - max(1e-9, 100.0 * tol))
     if op.real:
         # a real operator's eigenvalues pair up; ARPACK may return one of the farthest pair
         scale = np.maximum(1.0, np.abs(lam))

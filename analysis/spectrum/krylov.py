@@ -25,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..system import DelaySystem
-from .collocation import ITERATIVE_LIMIT, nodes_for, shift_invert_spectrum
+from .collocation import ITERATIVE_LIMIT, ShiftInvertError, nodes_for, shift_invert_spectrum
 from .structure import vertical_bound
 
 __all__ = ["KrylovCover", "krylov_candidates"]
@@ -34,6 +34,13 @@ __all__ = ["KrylovCover", "krylov_candidates"]
 NEV_MAX = 320
 #: Shifts per cover at most.
 MAX_SHIFTS = 200
+#: ARPACK's relative accuracy of the Ritz values at shifts whose eigenvalues only widen the cover or
+#: start Newton: a disc needs its radius, not twelve digits of its eigenvalues (one cover shift of
+#: the 10,000-agent benchmark's block: 49 s at 1e-8, 75 s at 1e-12, the same radius to 1e-9).
+LOOSE_TOL = 1e-8
+#: ... and where eigenvalues are reported as they are (blocks without Newton refinement): the
+#: first shift, and every eigenvalue right of the line that a loose shift found, solved again.
+TIGHT_TOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -67,18 +74,23 @@ class KrylovCover:
     covered: bool
 
 
-def _dedupe(lams: list, vecs: list) -> tuple[np.ndarray, np.ndarray]:
-    """Union of the shifts' eigenvalues; one found again from another shift is dropped (within
-    one shift, repeats are kept: a repeated eigenvalue)."""
-    out_l, out_v = np.empty(0, dtype=complex), None
-    for lam, vec in zip(lams, vecs):
+def _dedupe(lams: list, vecs: list, tols: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Union of the shifts' eigenvalues, and the ARPACK accuracy each was found to; one found
+    again from another shift is dropped, closer than 1e3 times the looser accuracy (at least
+    1e-8) relative to max(1, |lambda|) to one found before: a loose copy of an eigenvalue differs
+    from a tight one by more than 1e-8, and kept it would pass for a double root. Within one
+    shift, repeats are kept: a repeated eigenvalue."""
+    out_l, out_v, out_t = np.empty(0, dtype=complex), None, np.empty(0)
+    for lam, vec, tol in zip(lams, vecs, tols):
         if out_l.size:
             scale = np.maximum(1.0, np.abs(lam))
-            fresh = np.min(np.abs(lam[:, None] - out_l[None, :]), axis=1) > 1e-8 * scale
+            near = np.maximum(1e-8, 1e3 * np.maximum(out_t[None, :], tol)) * scale[:, None]
+            fresh = ~np.any(np.abs(lam[:, None] - out_l[None, :]) <= near, axis=1)
             lam, vec = lam[fresh], vec[:, fresh]
         out_l = np.concatenate([out_l, lam])
         out_v = vec if out_v is None else np.concatenate([out_v, vec], axis=1)
-    return out_l, out_v
+        out_t = np.concatenate([out_t, np.full(lam.size, float(tol))])
+    return out_l, out_v, out_t
 
 
 def _line(lam: np.ndarray, k: int, zero: int) -> float:
@@ -96,7 +108,7 @@ def _line(lam: np.ndarray, k: int, zero: int) -> float:
 
 def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: int,
                       rng: np.random.Generator, cover: bool, shifts=None, nev: int | None = None,
-                      target: float, tick=lambda: None):
+                      target: float, accurate: bool = True, tick=lambda: None):
     """IGD eigenvalues near the right of the spectrum by shift-invert Arnoldi.
 
     Parameters
@@ -120,6 +132,11 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         Eigenvalues per shift (default max(3 k + 20, 50)).
     target : float
         Accuracy of the node rule.
+    accurate : bool
+        The eigenvalues right of the line are reported as they are (no Newton refinement
+        follows): the first shift and explicit shifts run at TIGHT_TOL, and every eigenvalue
+        right of the cover's line that a cover shift (LOOSE_TOL) found is solved again at
+        TIGHT_TOL from a shift beside it. False: every shift at LOOSE_TOL.
     tick : callable
         Called after each shift (progress).
 
@@ -141,6 +158,7 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
     nev = int(nev) if nev is not None else max(3 * k + 20, 50)
     size = system.size
     first_nev = nev
+    first_tol = TIGHT_TOL if accurate else LOOSE_TOL
     wall = _cloud_edge(system, b) if size > ITERATIVE_LIMIT and shifts is None else None
     if wall is not None:
         # a large random block's roots beyond its few rightmost ones form a dense cloud: from a
@@ -154,11 +172,11 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
                                                                   system.tau_max, target=target)
         lams, vecs = [], []
         for z in shifts:
-            lam, vec, _ = shift_invert_spectrum(system, n_nodes, z, nev, rng=rng)
+            lam, vec, _ = shift_invert_spectrum(system, n_nodes, z, nev, rng=rng, tol=first_tol)
             lams.append(lam)
             vecs.append(vec)
             tick()
-        lam, vec = _dedupe(lams, vecs)
+        lam, vec, _ = _dedupe(lams, vecs, [first_tol] * len(lams))
         return lam, vec, n_nodes, tuple(complex(z) for z in shifts), None
 
     modulus = max(2.0 * np.pi * np.ceil(k / size) / system.tau_max, 4.0 * abs(s))
@@ -168,7 +186,7 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         modulus = max(modulus, 1.1 * float(np.hypot(s - wall, vertical_bound(system, wall))))
     n_nodes = int(nodes) if nodes is not None else nodes_for(modulus, system.tau_max, target=target)
     for _ in range(4):
-        lam0, vec0, rho0 = shift_invert_spectrum(system, n_nodes, s, first_nev, rng=rng)
+        lam0, vec0, rho0 = shift_invert_spectrum(system, n_nodes, s, first_nev, rng=rng, tol=first_tol)
         tick()
         line = _line(lam0, k, zero)
         height = vertical_bound(system, line) if cover else 0.0
@@ -181,12 +199,12 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
     if not cover:
         return lam0, vec0, n_nodes, (complex(s),), None
 
-    used, radii, lams, vecs = [complex(s)], [rho0], [lam0], [vec0]
+    used, radii, lams, vecs, tols = [complex(s)], [rho0], [lam0], [vec0], [first_tol]
     # the cover's shifts sit on the strip's middle line, where small discs reach across it
     per_shift = max(k, 16)
     last = 0.0
     while True:
-        lam_all, _ = _dedupe(lams, vecs)
+        lam_all, _, _ = _dedupe(lams, vecs, tols)
         line = max(line, _line(lam_all, k, zero))            # more eigenvalues only move it right
         height = vertical_bound(system, line)
         centre = 0.5 * (line + b)
@@ -197,7 +215,8 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         reach = max(centre - line, b - centre)
         step = last if last > 0 else 0.5 * reach
         y = covered_to + 0.9 * step
-        lam, vec, rho = shift_invert_spectrum(system, n_nodes, complex(centre, y), per_shift, rng=rng)
+        lam, vec, rho = shift_invert_spectrum(system, n_nodes, complex(centre, y), per_shift, rng=rng,
+                                              tol=LOOSE_TOL)
         tick()
         h = np.sqrt(max(rho * rho - reach * reach, 0.0))
         if y - h > covered_to:
@@ -213,13 +232,52 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         if len(used) > MAX_SHIFTS:
             raise CoverError(line, covered_to, height, per_shift)
         # the shift's eigenvalues and the mirror images of the nonreal ones (real data)
-        mirror = np.abs(lam.imag) > 1e-10 * np.maximum(1.0, np.abs(lam))
+        # (a real one found from a complex shift carries an imaginary part of ~LOOSE_TOL: no mirror,
+        # or it would pass for a double root)
+        mirror = np.abs(lam.imag) > 100 * LOOSE_TOL * np.maximum(1.0, np.abs(lam))
         lams.append(np.concatenate([lam, lam[mirror].conj()]))
         vecs.append(np.concatenate([vec, vec[:, mirror].conj()], axis=1))
-    lam_all, vec_all = _dedupe(lams, vecs)
+        tols.append(LOOSE_TOL)
+    lam_all, vec_all, tol_all = _dedupe(lams, vecs, tols)
+    if accurate:
+        lam_all, vec_all = _polish(system, n_nodes, lam_all, vec_all, tol_all, line, rng, tick)
     return lam_all, vec_all, n_nodes, tuple(used), KrylovCover(
         line=float(line), right=float(b), height=float(height), shifts=tuple(used), radii=tuple(radii),
         nodes=int(n_nodes), covered=True)
+
+
+def _polish(system: DelaySystem, nodes: int, lam: np.ndarray, vec: np.ndarray, tols: np.ndarray, line: float,
+            rng: np.random.Generator, tick) -> tuple[np.ndarray, np.ndarray]:
+    """The eigenvalues right of ``line`` that a loose shift found, solved again at TIGHT_TOL.
+
+    Each is taken from a shift a quarter of the way to its nearest other eigenvalue (real for a
+    real eigenvalue, which keeps real arithmetic): there it is by far the nearest, so Arnoldi
+    converges to it as fast as inverse iteration, and M_N(sigma) stays away from singular for
+    the iterative solves. The mirror image of a nonreal one is its conjugate.
+    """
+    lam, vec = lam.copy(), vec.copy()
+    scale = np.maximum(1.0, np.abs(lam))
+    real = np.abs(lam.imag) <= 100 * LOOSE_TOL * scale
+    todo = np.flatnonzero((tols > TIGHT_TOL) & (lam.real > line) & (real | (lam.imag > 0)))
+    for i in todo:
+        z = complex(lam[i].real, 0.0) if real[i] else complex(lam[i])
+        others = np.abs(np.delete(lam, i) - z)
+        gap = float(np.min(others)) if others.size else scale[i]
+        sigma = z.real + 0.25 * gap if real[i] else z + 0.25 * gap
+        new, nvec, _ = shift_invert_spectrum(system, nodes, sigma, 3, rng=rng, tol=TIGHT_TOL)
+        tick()
+        j = int(np.argmin(np.abs(new - z)))
+        if abs(new[j] - z) > 0.25 * gap:
+            raise ShiftInvertError(f"the eigenvalue {z:.8g} found at {LOOSE_TOL:g} was not found again at "
+                                   f"{TIGHT_TOL:g} from the shift {sigma:.8g} beside it (nearest {new[j]:.8g})")
+        value = complex(new[j].real, 0.0) if real[i] else complex(new[j])
+        if not real[i]:
+            # the mirror image: the loose eigenvalue nearest the conjugate
+            k = int(np.argmin(np.abs(lam - z.conjugate())))
+            if k != i and abs(lam[k] - z.conjugate()) <= 1e-6 * scale[i]:
+                lam[k], vec[:, k] = value.conjugate(), nvec[:, j].conj()
+        lam[i], vec[:, i] = value, nvec[:, j]
+    return lam, vec
 
 
 def _cloud_edge(system: DelaySystem, b: float) -> float | None:

@@ -402,7 +402,7 @@ class _General(_Block):
             lam, vec, N, used, cov = krylov_candidates(
                 sub, k, nodes=nodes, zero=zero or 0, rng=rng, cover=cover and opts["shifts"] is None,
                 shifts=opts["shifts"], nev=max(2 * k + 10, 30) * (1 if cover else grow), target=krylov_target,
-                tick=lambda: ctx.tick("shift-invert"))
+                accurate=self.large or not opts["newton"], tick=lambda: ctx.tick("shift-invert"))
             self.shifts, self.cover = used, cov
             cls = self._plausible(make_clusters(lam, vec, zero, self.scale), k)
         self.nodes = N

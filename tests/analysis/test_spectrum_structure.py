@@ -353,3 +353,44 @@ def test_large_network_zero_root_without_the_laplacian_product(monkeypatch):
     assert full.simple and small.simple and small.multiplicity == 1
     assert small.gammaT_Mprime_1 == full.gammaT_Mprime_1
     assert full.det_derivative > 0 and small.det_derivative is None and small.log10_laplacian_product is None
+
+
+def test_large_block_reports_cover_eigenvalues_only_after_a_tight_solve(monkeypatch):
+    # the path of blocks too large for Newton (thousands of states) on the 94-state block: no
+    # Newton step, so the reported roots are the shift-invert eigenvalues themselves. The cover's
+    # shifts run at LOOSE_TOL; here their eigenvalues are spoiled by 10 LOOSE_TOL relative (what
+    # that tolerance allows; ARPACK happens to do far better on so small a block), so a reported
+    # root taken from one of them without the tight solve again would miss both the argument
+    # principle's roots and the residual target
+    import delaycons.analysis.spectrum.collocation as collocation
+    import delaycons.analysis.spectrum.krylov as krylov
+    import delaycons.analysis.spectrum.roots as roots_module
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    counted = rightmost_roots(net, k=10)
+    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
+    monkeypatch.setattr(roots_module, "NEWTON_LIMIT", 50)
+    monkeypatch.setattr(collocation, "DENSE_LU_LIMIT", 10)
+    monkeypatch.setattr(collocation, "ITERATIVE_LIMIT", 50)
+    monkeypatch.setattr(krylov, "ITERATIVE_LIMIT", 50)
+    tols, polished = [], []
+    real_solve, real_polish = collocation.shift_invert_spectrum, krylov._polish
+
+    def spoiled_solve(*args, **kwargs):
+        tols.append(kwargs["tol"])
+        lam, vec, radius = real_solve(*args, **kwargs)
+        if kwargs["tol"] > krylov.TIGHT_TOL:
+            lam = lam * (1.0 + 10 * kwargs["tol"])
+        return lam, vec, radius
+
+    def spy_polish(system, nodes, lam, vec, tol_all, line, *args):
+        polished.append(int(np.sum((tol_all > krylov.TIGHT_TOL) & (lam.real > line))))
+        return real_polish(system, nodes, lam, vec, tol_all, line, *args)
+    monkeypatch.setattr(krylov, "shift_invert_spectrum", spoiled_solve)
+    monkeypatch.setattr(krylov, "_polish", spy_polish)
+    covered = rightmost_roots(net, k=10)
+    assert covered.validation.methods == ("krylov-cover",)
+    assert set(covered.refinement.tolist()) <= {"none", "zero"}
+    # the cover found roots right of the line at the loose tolerance: the tight solves were needed
+    assert krylov.LOOSE_TOL in tols and polished and min(polished) > 0
+    np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
+    assert np.all(covered.residuals <= 1e-10)
