@@ -12,6 +12,8 @@ small discs reach across (M_N(sigma) is factorised, or solved by preconditioned 
 checked residual on large blocks). It is a statement about the discretised
 generator (with a random start vector, ARPACK misses an eigenvalue only with probability zero),
 not the argument principle's proof about det M; it is used for blocks too large to sample det M.
+Each disc is collocated with the nodes its own |sigma_j| + rho_j asks for, so the discs near the
+real axis do not pay for the top of the strip.
 
 On large blocks (above ITERATIVE_LIMIT states) the first shift sits midway between b and the
 estimated edge of the block's dense cloud of roots (:func:`_cloud_edge`); where the shifts sit
@@ -60,9 +62,13 @@ class KrylovCover:
     radii : tuple of float
         rho_j: every eigenvalue with |lambda - sigma_j| < rho_j was returned.
     nodes : int
-        Chebyshev nodes of the generator.
+        Chebyshev nodes of the generator: the most of any shift.
     covered : bool
         The intervals [y_j - h_j, y_j + h_j] cover [0, height].
+    node_counts : tuple of int
+        N_j of each shift: each disc has its own collocation, whose node rule resolves
+        exp(lambda theta) for |lambda| <= |sigma_j| + rho_j, so its eigenvalues in the disc stand
+        for the roots there (low discs need fewer nodes than the top of the strip).
     """
 
     line: float
@@ -72,6 +78,7 @@ class KrylovCover:
     radii: tuple
     nodes: int
     covered: bool
+    node_counts: tuple = ()
 
 
 def _dedupe(lams: list, vecs: list, tols: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -118,7 +125,8 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
     k : int
         Distinct roots wanted.
     nodes : int, optional
-        Fixed N; by default from the region the shifts cover (``target`` accuracy).
+        Fixed N; by default each shift's own, from the disc it fills (``target`` accuracy for
+        |lambda| <= |sigma_j| + rho_j, see :class:`KrylovCover`).
     zero : int
         Order of the zero root (its copies count once towards k).
     rng : numpy.random.Generator
@@ -146,6 +154,7 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
     vecs : (N_c, K) complex array
         Eigenvectors' values at theta = 0.
     nodes : int
+        The most nodes of any shift.
     used : tuple of complex
         The shifts.
     cover : KrylovCover or None
@@ -179,27 +188,30 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         lam, vec, _ = _dedupe(lams, vecs, [first_tol] * len(lams))
         return lam, vec, n_nodes, tuple(complex(z) for z in shifts), None
 
-    modulus = max(2.0 * np.pi * np.ceil(k / size) / system.tau_max, 4.0 * abs(s))
-    if wall is not None and cover:
-        # the cover will reach up to the vertical bound at about the cloud's edge: collocate for
-        # it from the start (a second first shift with more nodes costs as much as the first)
-        modulus = max(modulus, 1.1 * float(np.hypot(s - wall, vertical_bound(system, wall))))
-    n_nodes = int(nodes) if nodes is not None else nodes_for(modulus, system.tau_max, target=target)
-    for _ in range(4):
-        lam0, vec0, rho0 = shift_invert_spectrum(system, n_nodes, s, first_nev, rng=rng, tol=first_tol)
-        tick()
-        line = _line(lam0, k, zero)
-        height = vertical_bound(system, line) if cover else 0.0
-        modulus = float(np.max(np.abs(lam0))) if not cover else max(float(np.hypot(s - line, height)),
-                                                                     float(np.max(np.abs(lam0))))
-        need = nodes_for(1.1 * modulus, system.tau_max, target=target)
-        if nodes is not None or need <= n_nodes:
-            break
-        n_nodes = need
-    if not cover:
-        return lam0, vec0, n_nodes, (complex(s),), None
+    def disc(sigma: complex, count: int, tol: float, guess: float):
+        """The ``count`` eigenvalues nearest sigma, collocated for this disc alone: N resolves
+        |lambda| <= |sigma| + rho (rho guessed first, the solve repeated with more nodes when the
+        disc came out larger)."""
+        n_j = int(nodes) if nodes is not None else nodes_for(1.1 * (abs(sigma) + guess), system.tau_max,
+                                                               target=target)
+        for _ in range(4):
+            lam_j, vec_j, rho_j = shift_invert_spectrum(system, n_j, sigma, count, rng=rng, tol=tol)
+            tick()
+            need = nodes_for(1.1 * (abs(sigma) + rho_j), system.tau_max, target=target)
+            if nodes is not None or need <= n_j:
+                break
+            n_j = need
+        return lam_j, vec_j, rho_j, n_j
 
-    used, radii, lams, vecs, tols = [complex(s)], [rho0], [lam0], [vec0], [first_tol]
+    modulus = max(2.0 * np.pi * np.ceil(k / size) / system.tau_max, 4.0 * abs(s))
+    # the first disc reaches about to the cloud's edge when there is one
+    guess = 1.25 * (s - wall) if wall is not None else max(modulus - abs(s), 0.0)
+    lam0, vec0, rho0, n0 = disc(complex(s), first_nev, first_tol, guess)
+    line = _line(lam0, k, zero)
+    if not cover:
+        return lam0, vec0, n0, (complex(s),), None
+
+    used, radii, lams, vecs, tols, counts = [complex(s)], [rho0], [lam0], [vec0], [first_tol], [n0]
     # the cover's shifts sit on the strip's middle line, where small discs reach across it
     per_shift = max(k, 16)
     last = 0.0
@@ -215,9 +227,7 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         reach = max(centre - line, b - centre)
         step = last if last > 0 else 0.5 * reach
         y = covered_to + 0.9 * step
-        lam, vec, rho = shift_invert_spectrum(system, n_nodes, complex(centre, y), per_shift, rng=rng,
-                                              tol=LOOSE_TOL)
-        tick()
+        lam, vec, rho, n_j = disc(complex(centre, y), per_shift, LOOSE_TOL, 1.25 * max(reach, radii[-1]))
         h = np.sqrt(max(rho * rho - reach * reach, 0.0))
         if y - h > covered_to:
             # the disc missed the lowest uncovered height: more eigenvalues per shift, or closer
@@ -229,6 +239,7 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
             last = h
         used.append(complex(centre, y))
         radii.append(rho)
+        counts.append(n_j)
         if len(used) > MAX_SHIFTS:
             raise CoverError(line, covered_to, height, per_shift)
         # the shift's eigenvalues and the mirror images of the nonreal ones (real data)
@@ -240,15 +251,18 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         tols.append(LOOSE_TOL)
     lam_all, vec_all, tol_all = _dedupe(lams, vecs, tols)
     if accurate:
-        lam_all, vec_all = _polish(system, n_nodes, lam_all, vec_all, tol_all, line, rng, tick)
-    return lam_all, vec_all, n_nodes, tuple(used), KrylovCover(
+        lam_all, vec_all, polished = _polish(lam_all, vec_all, tol_all, line, disc)
+        counts += polished
+    return lam_all, vec_all, max(counts), tuple(used), KrylovCover(
         line=float(line), right=float(b), height=float(height), shifts=tuple(used), radii=tuple(radii),
-        nodes=int(n_nodes), covered=True)
+        nodes=int(max(counts)), covered=True, node_counts=tuple(int(c) for c in counts[:len(used)]))
 
 
-def _polish(system: DelaySystem, nodes: int, lam: np.ndarray, vec: np.ndarray, tols: np.ndarray, line: float,
-            rng: np.random.Generator, tick) -> tuple[np.ndarray, np.ndarray]:
-    """The eigenvalues right of ``line`` that a loose shift found, solved again at TIGHT_TOL.
+def _polish(lam: np.ndarray, vec: np.ndarray, tols: np.ndarray, line: float, disc) -> tuple[np.ndarray, np.ndarray,
+                                                                                            list]:
+    """The eigenvalues right of ``line`` that a loose shift found, solved again at TIGHT_TOL by
+    ``disc`` (sigma, count, tol, radius guess) -> (eigenvalues, vectors, radius, nodes); also
+    returns the node counts used.
 
     Each is taken from a shift a quarter of the way to its nearest other eigenvalue (real for a
     real eigenvalue, which keeps real arithmetic): there it is by far the nearest, so Arnoldi
@@ -256,6 +270,7 @@ def _polish(system: DelaySystem, nodes: int, lam: np.ndarray, vec: np.ndarray, t
     the iterative solves. The mirror image of a nonreal one is its conjugate.
     """
     lam, vec = lam.copy(), vec.copy()
+    used = []
     scale = np.maximum(1.0, np.abs(lam))
     real = np.abs(lam.imag) <= 100 * LOOSE_TOL * scale
     todo = np.flatnonzero((tols > TIGHT_TOL) & (lam.real > line) & (real | (lam.imag > 0)))
@@ -264,8 +279,8 @@ def _polish(system: DelaySystem, nodes: int, lam: np.ndarray, vec: np.ndarray, t
         others = np.abs(np.delete(lam, i) - z)
         gap = float(np.min(others)) if others.size else scale[i]
         sigma = z.real + 0.25 * gap if real[i] else z + 0.25 * gap
-        new, nvec, _ = shift_invert_spectrum(system, nodes, sigma, 3, rng=rng, tol=TIGHT_TOL)
-        tick()
+        new, nvec, _, n_j = disc(sigma, 3, TIGHT_TOL, 0.5 * gap)
+        used.append(n_j)
         j = int(np.argmin(np.abs(new - z)))
         if abs(new[j] - z) > 0.25 * gap:
             raise ShiftInvertError(f"the eigenvalue {z:.8g} found at {LOOSE_TOL:g} was not found again at "
@@ -277,7 +292,7 @@ def _polish(system: DelaySystem, nodes: int, lam: np.ndarray, vec: np.ndarray, t
             if k != i and abs(lam[k] - z.conjugate()) <= 1e-6 * scale[i]:
                 lam[k], vec[:, k] = value.conjugate(), nvec[:, j].conj()
         lam[i], vec[:, i] = value, nvec[:, j]
-    return lam, vec
+    return lam, vec, used
 
 
 def _cloud_edge(system: DelaySystem, b: float) -> float | None:

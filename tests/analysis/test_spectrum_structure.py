@@ -271,6 +271,26 @@ def test_shift_invert_cover_agrees_with_the_argument_principle(monkeypatch):
     assert np.all(covered.residuals <= 1e-10)
 
 
+def test_each_cover_disc_is_collocated_for_its_own_reach(monkeypatch):
+    # each shift's generator has the nodes that resolve exp(lambda theta) on its own disc
+    # (|lambda| <= |sigma_j| + rho_j, the node rule at the candidates' accuracy) and no fewer, so
+    # the discs low in the strip take fewer nodes than its top; the roots are those the argument
+    # principle certifies
+    import delaycons.analysis.spectrum.roots as roots_module
+    from delaycons.analysis.spectrum.collocation import nodes_for
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    counted = rightmost_roots(net, k=10)
+    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
+    covered = rightmost_roots(net, k=10)
+    cover = covered.validation.parts[0].detail
+    block = max(net.system("w").spectral_components, key=lambda c: c.size).system
+    assert len(cover.node_counts) == len(cover.shifts) == len(cover.radii)
+    for z, rho, n in zip(cover.shifts, cover.radii, cover.node_counts):
+        assert nodes_for(1.1 * (abs(z) + rho), block.tau_max, target=roots_module.CANDIDATE_TARGET) <= n
+    assert cover.nodes == max(cover.node_counts) > min(cover.node_counts)
+    np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
+
+
 def test_iterative_shift_invert_solves_like_the_lu():
     # the preconditioned BiCGSTAB of large blocks against the LU of medium ones, on one block,
     # at a shift inside the strip of the rightmost roots (where M_N(sigma) is not diagonally
@@ -382,9 +402,9 @@ def test_large_block_reports_cover_eigenvalues_only_after_a_tight_solve(monkeypa
             lam = lam * (1.0 + 10 * kwargs["tol"])
         return lam, vec, radius
 
-    def spy_polish(system, nodes, lam, vec, tol_all, line, *args):
+    def spy_polish(lam, vec, tol_all, line, *args):
         polished.append(int(np.sum((tol_all > krylov.TIGHT_TOL) & (lam.real > line))))
-        return real_polish(system, nodes, lam, vec, tol_all, line, *args)
+        return real_polish(lam, vec, tol_all, line, *args)
     monkeypatch.setattr(krylov, "shift_invert_spectrum", spoiled_solve)
     monkeypatch.setattr(krylov, "_polish", spy_polish)
     covered = rightmost_roots(net, k=10)
