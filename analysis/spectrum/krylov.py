@@ -277,7 +277,8 @@ def _polish(lam: np.ndarray, vec: np.ndarray, tols: np.ndarray, line: float, dis
     for i in todo:
         z = complex(lam[i].real, 0.0) if real[i] else complex(lam[i])
         others = np.abs(np.delete(lam, i) - z)
-        gap = float(np.min(others)) if others.size else scale[i]
+        # (a repeated eigenvalue's copies are no gap: the shift stays off the eigenvalue)
+        gap = max(float(np.min(others)) if others.size else scale[i], 1e-4 * scale[i])
         sigma = z.real + 0.25 * gap if real[i] else z + 0.25 * gap
         new, nvec, _, n_j = disc(sigma, 3, TIGHT_TOL, 0.5 * gap)
         used.append(n_j)
