@@ -101,16 +101,22 @@ def _dedupe(lams: list, vecs: list, tols: list) -> tuple[np.ndarray, np.ndarray,
 
 
 def _line(lam: np.ndarray, k: int, zero: int) -> float:
-    """A line just left of the (k+1)-th eigenvalue by real part (conjugates counted, the zero
-    root's copies once): the cover then reaches past the next candidate, so the validation line
-    the caller places between the k-th root and the next lies inside it."""
+    """A line just left of the first eigenvalue past the k-th by real part (conjugates counted,
+    the zero root's copies once): the cover then reaches past the next candidate, so the
+    validation line the caller places between the k-th root and the next lies inside it. The
+    caller keeps eigenvalues tied with the k-th (within 1e-6 of its real part: the other half of
+    a conjugate pair the count splits) together with it, so the line passes them too."""
     vals = np.sort(lam.real)[::-1]
     # a zero root of multiplicity m appears m times: it counts once towards k
     skip = max(zero - 1, 0)
     idx = min(k - 1 + skip, vals.size - 1)
-    if idx + 1 >= vals.size:
+    tie = 1e-6 * max(abs(float(vals[idx])), 1e-6)
+    nxt = idx + 1
+    while nxt < vals.size and vals[nxt] >= vals[idx] - tie:
+        nxt += 1
+    if nxt >= vals.size:
         return float(vals[-1]) - 1.0
-    return float(vals[idx + 1]) - 0.5 * float(vals[idx] - vals[idx + 1])
+    return float(vals[nxt]) - 0.5 * float(vals[nxt - 1] - vals[nxt])
 
 
 def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: int,

@@ -291,6 +291,16 @@ def test_each_cover_disc_is_collocated_for_its_own_reach(monkeypatch):
     np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
 
 
+def test_cover_line_passes_a_conjugate_pair_that_the_count_splits():
+    # k = 4 roots counted one by one: 0, -1 +- i, and the upper half of -2 +- i; the selection
+    # keeps the pair together and places the validation line between -2 and -3, so the cover
+    # must reach left of -3, not stop on the pair's real part
+    from delaycons.analysis.spectrum import krylov
+    lam = np.array([0.0, -1 + 1j, -1 - 1j, -2 + 1j, -2 - 1j, -3.0, -5.0])
+    assert krylov._line(lam, 4, 1) < -3.0
+    assert krylov._line(lam, 3, 1) == pytest.approx(-2.5)      # no tie: just left of the 4th
+
+
 def test_iterative_shift_invert_solves_like_the_lu():
     # the preconditioned BiCGSTAB of large blocks against the LU of medium ones, on one block,
     # at a shift inside the strip of the rightmost roots (where M_N(sigma) is not diagonally
