@@ -12,6 +12,8 @@ small discs reach across (M_N(sigma) is factorised, or solved by preconditioned 
 checked residual on large blocks). It is a statement about the discretised
 generator (with a random start vector, ARPACK misses an eigenvalue only with probability zero),
 not the argument principle's proof about det M; it is used for blocks too large to sample det M.
+Each disc is collocated with the nodes its own |sigma_j| + rho_j asks for, so the discs near the
+real axis do not pay for the top of the strip.
 
 On large blocks (above ITERATIVE_LIMIT states) the first shift sits midway between b and the
 estimated edge of the block's dense cloud of roots (:func:`_cloud_edge`); where the shifts sit
@@ -25,7 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..system import DelaySystem
-from .collocation import ITERATIVE_LIMIT, nodes_for, shift_invert_spectrum
+from .collocation import ITERATIVE_LIMIT, ShiftInvertError, nodes_for, shift_invert_spectrum
 from .structure import vertical_bound
 
 __all__ = ["KrylovCover", "krylov_candidates"]
@@ -34,6 +36,13 @@ __all__ = ["KrylovCover", "krylov_candidates"]
 NEV_MAX = 320
 #: Shifts per cover at most.
 MAX_SHIFTS = 200
+#: ARPACK's relative accuracy of the Ritz values at shifts whose eigenvalues only widen the cover or
+#: start Newton: a disc needs its radius, not twelve digits of its eigenvalues (one cover shift of
+#: the 10,000-agent benchmark's block: 49 s at 1e-8, 75 s at 1e-12, the same radius to 1e-9).
+LOOSE_TOL = 1e-8
+#: ... and where eigenvalues are reported as they are (blocks without Newton refinement): the
+#: first shift, and every eigenvalue right of the line that a loose shift found, solved again.
+TIGHT_TOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -53,9 +62,13 @@ class KrylovCover:
     radii : tuple of float
         rho_j: every eigenvalue with |lambda - sigma_j| < rho_j was returned.
     nodes : int
-        Chebyshev nodes of the generator.
+        Chebyshev nodes of the generator: the most of any shift.
     covered : bool
         The intervals [y_j - h_j, y_j + h_j] cover [0, height].
+    node_counts : tuple of int
+        N_j of each shift: each disc has its own collocation, whose node rule resolves
+        exp(lambda theta) for |lambda| <= |sigma_j| + rho_j, so its eigenvalues in the disc stand
+        for the roots there (low discs need fewer nodes than the top of the strip).
     """
 
     line: float
@@ -65,38 +78,50 @@ class KrylovCover:
     radii: tuple
     nodes: int
     covered: bool
+    node_counts: tuple = ()
 
 
-def _dedupe(lams: list, vecs: list) -> tuple[np.ndarray, np.ndarray]:
-    """Union of the shifts' eigenvalues; one found again from another shift is dropped (within
-    one shift, repeats are kept: a repeated eigenvalue)."""
-    out_l, out_v = np.empty(0, dtype=complex), None
-    for lam, vec in zip(lams, vecs):
+def _dedupe(lams: list, vecs: list, tols: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Union of the shifts' eigenvalues, and the ARPACK accuracy each was found to; one found
+    again from another shift is dropped, closer than 1e3 times the looser accuracy (at least
+    1e-8) relative to max(1, |lambda|) to one found before: a loose copy of an eigenvalue differs
+    from a tight one by more than 1e-8, and kept it would pass for a double root. Within one
+    shift, repeats are kept: a repeated eigenvalue."""
+    out_l, out_v, out_t = np.empty(0, dtype=complex), None, np.empty(0)
+    for lam, vec, tol in zip(lams, vecs, tols):
         if out_l.size:
             scale = np.maximum(1.0, np.abs(lam))
-            fresh = np.min(np.abs(lam[:, None] - out_l[None, :]), axis=1) > 1e-8 * scale
+            near = np.maximum(1e-8, 1e3 * np.maximum(out_t[None, :], tol)) * scale[:, None]
+            fresh = ~np.any(np.abs(lam[:, None] - out_l[None, :]) <= near, axis=1)
             lam, vec = lam[fresh], vec[:, fresh]
         out_l = np.concatenate([out_l, lam])
         out_v = vec if out_v is None else np.concatenate([out_v, vec], axis=1)
-    return out_l, out_v
+        out_t = np.concatenate([out_t, np.full(lam.size, float(tol))])
+    return out_l, out_v, out_t
 
 
 def _line(lam: np.ndarray, k: int, zero: int) -> float:
-    """A line just left of the (k+1)-th eigenvalue by real part (conjugates counted, the zero
-    root's copies once): the cover then reaches past the next candidate, so the validation line
-    the caller places between the k-th root and the next lies inside it."""
+    """A line just left of the first eigenvalue past the k-th by real part (conjugates counted,
+    the zero root's copies once): the cover then reaches past the next candidate, so the
+    validation line the caller places between the k-th root and the next lies inside it. The
+    caller keeps eigenvalues tied with the k-th (within 1e-6 of its real part: the other half of
+    a conjugate pair the count splits) together with it, so the line passes them too."""
     vals = np.sort(lam.real)[::-1]
     # a zero root of multiplicity m appears m times: it counts once towards k
     skip = max(zero - 1, 0)
     idx = min(k - 1 + skip, vals.size - 1)
-    if idx + 1 >= vals.size:
+    tie = 1e-6 * max(abs(float(vals[idx])), 1e-6)
+    nxt = idx + 1
+    while nxt < vals.size and vals[nxt] >= vals[idx] - tie:
+        nxt += 1
+    if nxt >= vals.size:
         return float(vals[-1]) - 1.0
-    return float(vals[idx + 1]) - 0.5 * float(vals[idx] - vals[idx + 1])
+    return float(vals[nxt]) - 0.5 * float(vals[nxt - 1] - vals[nxt])
 
 
 def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: int,
                       rng: np.random.Generator, cover: bool, shifts=None, nev: int | None = None,
-                      target: float, tick=lambda: None):
+                      target: float, accurate: bool = True, tick=lambda: None):
     """IGD eigenvalues near the right of the spectrum by shift-invert Arnoldi.
 
     Parameters
@@ -106,7 +131,8 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
     k : int
         Distinct roots wanted.
     nodes : int, optional
-        Fixed N; by default from the region the shifts cover (``target`` accuracy).
+        Fixed N; by default each shift's own, from the disc it fills (``target`` accuracy for
+        |lambda| <= |sigma_j| + rho_j, see :class:`KrylovCover`).
     zero : int
         Order of the zero root (its copies count once towards k).
     rng : numpy.random.Generator
@@ -120,6 +146,11 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         Eigenvalues per shift (default max(3 k + 20, 50)).
     target : float
         Accuracy of the node rule.
+    accurate : bool
+        The eigenvalues right of the line are reported as they are (no Newton refinement
+        follows): the first shift and explicit shifts run at TIGHT_TOL, and every eigenvalue
+        right of the cover's line that a cover shift (LOOSE_TOL) found is solved again at
+        TIGHT_TOL from a shift beside it. False: every shift at LOOSE_TOL.
     tick : callable
         Called after each shift (progress).
 
@@ -129,6 +160,7 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
     vecs : (N_c, K) complex array
         Eigenvectors' values at theta = 0.
     nodes : int
+        The most nodes of any shift.
     used : tuple of complex
         The shifts.
     cover : KrylovCover or None
@@ -141,6 +173,7 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
     nev = int(nev) if nev is not None else max(3 * k + 20, 50)
     size = system.size
     first_nev = nev
+    first_tol = TIGHT_TOL if accurate else LOOSE_TOL
     wall = _cloud_edge(system, b) if size > ITERATIVE_LIMIT and shifts is None else None
     if wall is not None:
         # a large random block's roots beyond its few rightmost ones form a dense cloud: from a
@@ -154,39 +187,42 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
                                                                   system.tau_max, target=target)
         lams, vecs = [], []
         for z in shifts:
-            lam, vec, _ = shift_invert_spectrum(system, n_nodes, z, nev, rng=rng)
+            lam, vec, _ = shift_invert_spectrum(system, n_nodes, z, nev, rng=rng, tol=first_tol)
             lams.append(lam)
             vecs.append(vec)
             tick()
-        lam, vec = _dedupe(lams, vecs)
+        lam, vec, _ = _dedupe(lams, vecs, [first_tol] * len(lams))
         return lam, vec, n_nodes, tuple(complex(z) for z in shifts), None
 
-    modulus = max(2.0 * np.pi * np.ceil(k / size) / system.tau_max, 4.0 * abs(s))
-    if wall is not None and cover:
-        # the cover will reach up to the vertical bound at about the cloud's edge: collocate for
-        # it from the start (a second first shift with more nodes costs as much as the first)
-        modulus = max(modulus, 1.1 * float(np.hypot(s - wall, vertical_bound(system, wall))))
-    n_nodes = int(nodes) if nodes is not None else nodes_for(modulus, system.tau_max, target=target)
-    for _ in range(4):
-        lam0, vec0, rho0 = shift_invert_spectrum(system, n_nodes, s, first_nev, rng=rng)
-        tick()
-        line = _line(lam0, k, zero)
-        height = vertical_bound(system, line) if cover else 0.0
-        modulus = float(np.max(np.abs(lam0))) if not cover else max(float(np.hypot(s - line, height)),
-                                                                     float(np.max(np.abs(lam0))))
-        need = nodes_for(1.1 * modulus, system.tau_max, target=target)
-        if nodes is not None or need <= n_nodes:
-            break
-        n_nodes = need
-    if not cover:
-        return lam0, vec0, n_nodes, (complex(s),), None
+    def disc(sigma: complex, count: int, tol: float, guess: float):
+        """The ``count`` eigenvalues nearest sigma, collocated for this disc alone: N resolves
+        |lambda| <= |sigma| + rho (rho guessed first, the solve repeated with more nodes when the
+        disc came out larger)."""
+        n_j = int(nodes) if nodes is not None else nodes_for(1.1 * (abs(sigma) + guess), system.tau_max,
+                                                               target=target)
+        for _ in range(4):
+            lam_j, vec_j, rho_j = shift_invert_spectrum(system, n_j, sigma, count, rng=rng, tol=tol)
+            tick()
+            need = nodes_for(1.1 * (abs(sigma) + rho_j), system.tau_max, target=target)
+            if nodes is not None or need <= n_j:
+                break
+            n_j = need
+        return lam_j, vec_j, rho_j, n_j
 
-    used, radii, lams, vecs = [complex(s)], [rho0], [lam0], [vec0]
+    modulus = max(2.0 * np.pi * np.ceil(k / size) / system.tau_max, 4.0 * abs(s))
+    # the first disc reaches about to the cloud's edge when there is one
+    guess = 1.25 * (s - wall) if wall is not None else max(modulus - abs(s), 0.0)
+    lam0, vec0, rho0, n0 = disc(complex(s), first_nev, first_tol, guess)
+    line = _line(lam0, k, zero)
+    if not cover:
+        return lam0, vec0, n0, (complex(s),), None
+
+    used, radii, lams, vecs, tols, counts = [complex(s)], [rho0], [lam0], [vec0], [first_tol], [n0]
     # the cover's shifts sit on the strip's middle line, where small discs reach across it
     per_shift = max(k, 16)
     last = 0.0
     while True:
-        lam_all, _ = _dedupe(lams, vecs)
+        lam_all, _, _ = _dedupe(lams, vecs, tols)
         line = max(line, _line(lam_all, k, zero))            # more eigenvalues only move it right
         height = vertical_bound(system, line)
         centre = 0.5 * (line + b)
@@ -197,8 +233,7 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         reach = max(centre - line, b - centre)
         step = last if last > 0 else 0.5 * reach
         y = covered_to + 0.9 * step
-        lam, vec, rho = shift_invert_spectrum(system, n_nodes, complex(centre, y), per_shift, rng=rng)
-        tick()
+        lam, vec, rho, n_j = disc(complex(centre, y), per_shift, LOOSE_TOL, 1.25 * max(reach, radii[-1]))
         h = np.sqrt(max(rho * rho - reach * reach, 0.0))
         if y - h > covered_to:
             # the disc missed the lowest uncovered height: more eigenvalues per shift, or closer
@@ -210,16 +245,61 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
             last = h
         used.append(complex(centre, y))
         radii.append(rho)
+        counts.append(n_j)
         if len(used) > MAX_SHIFTS:
             raise CoverError(line, covered_to, height, per_shift)
         # the shift's eigenvalues and the mirror images of the nonreal ones (real data)
-        mirror = np.abs(lam.imag) > 1e-10 * np.maximum(1.0, np.abs(lam))
+        # (a real one found from a complex shift carries an imaginary part of ~LOOSE_TOL: no mirror,
+        # or it would pass for a double root)
+        mirror = np.abs(lam.imag) > 100 * LOOSE_TOL * np.maximum(1.0, np.abs(lam))
         lams.append(np.concatenate([lam, lam[mirror].conj()]))
         vecs.append(np.concatenate([vec, vec[:, mirror].conj()], axis=1))
-    lam_all, vec_all = _dedupe(lams, vecs)
-    return lam_all, vec_all, n_nodes, tuple(used), KrylovCover(
+        tols.append(LOOSE_TOL)
+    lam_all, vec_all, tol_all = _dedupe(lams, vecs, tols)
+    if accurate:
+        lam_all, vec_all, polished = _polish(lam_all, vec_all, tol_all, line, disc)
+        counts += polished
+    return lam_all, vec_all, max(counts), tuple(used), KrylovCover(
         line=float(line), right=float(b), height=float(height), shifts=tuple(used), radii=tuple(radii),
-        nodes=int(n_nodes), covered=True)
+        nodes=int(max(counts)), covered=True, node_counts=tuple(int(c) for c in counts[:len(used)]))
+
+
+def _polish(lam: np.ndarray, vec: np.ndarray, tols: np.ndarray, line: float, disc) -> tuple[np.ndarray, np.ndarray,
+                                                                                            list]:
+    """The eigenvalues right of ``line`` that a loose shift found, solved again at TIGHT_TOL by
+    ``disc`` (sigma, count, tol, radius guess) -> (eigenvalues, vectors, radius, nodes); also
+    returns the node counts used.
+
+    Each is taken from a shift a quarter of the way to its nearest other eigenvalue (real for a
+    real eigenvalue, which keeps real arithmetic): there it is by far the nearest, so Arnoldi
+    converges to it as fast as inverse iteration, and M_N(sigma) stays away from singular for
+    the iterative solves. The mirror image of a nonreal one is its conjugate.
+    """
+    lam, vec = lam.copy(), vec.copy()
+    used = []
+    scale = np.maximum(1.0, np.abs(lam))
+    real = np.abs(lam.imag) <= 100 * LOOSE_TOL * scale
+    todo = np.flatnonzero((tols > TIGHT_TOL) & (lam.real > line) & (real | (lam.imag > 0)))
+    for i in todo:
+        z = complex(lam[i].real, 0.0) if real[i] else complex(lam[i])
+        others = np.abs(np.delete(lam, i) - z)
+        # (a repeated eigenvalue's copies are no gap: the shift stays off the eigenvalue)
+        gap = max(float(np.min(others)) if others.size else scale[i], 1e-4 * scale[i])
+        sigma = z.real + 0.25 * gap if real[i] else z + 0.25 * gap
+        new, nvec, _, n_j = disc(sigma, 3, TIGHT_TOL, 0.5 * gap)
+        used.append(n_j)
+        j = int(np.argmin(np.abs(new - z)))
+        if abs(new[j] - z) > 0.25 * gap:
+            raise ShiftInvertError(f"the eigenvalue {z:.8g} found at {LOOSE_TOL:g} was not found again at "
+                                   f"{TIGHT_TOL:g} from the shift {sigma:.8g} beside it (nearest {new[j]:.8g})")
+        value = complex(new[j].real, 0.0) if real[i] else complex(new[j])
+        if not real[i]:
+            # the mirror image: the loose eigenvalue nearest the conjugate
+            k = int(np.argmin(np.abs(lam - z.conjugate())))
+            if k != i and abs(lam[k] - z.conjugate()) <= 1e-6 * scale[i]:
+                lam[k], vec[:, k] = value.conjugate(), nvec[:, j].conj()
+        lam[i], vec[:, i] = value, nvec[:, j]
+    return lam, vec, used
 
 
 def _cloud_edge(system: DelaySystem, b: float) -> float | None:

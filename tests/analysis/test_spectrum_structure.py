@@ -290,6 +290,36 @@ def test_shift_invert_cover_agrees_with_the_argument_principle(monkeypatch):
     assert np.all(covered.residuals <= 1e-10)
 
 
+def test_each_cover_disc_is_collocated_for_its_own_reach(monkeypatch):
+    # each shift's generator has the nodes that resolve exp(lambda theta) on its own disc
+    # (|lambda| <= |sigma_j| + rho_j, the node rule at the candidates' accuracy) and no fewer, so
+    # the discs low in the strip take fewer nodes than its top; the roots are those the argument
+    # principle certifies
+    import delaycons.analysis.spectrum.roots as roots_module
+    from delaycons.analysis.spectrum.collocation import nodes_for
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    counted = rightmost_roots(net, k=10)
+    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
+    covered = rightmost_roots(net, k=10)
+    cover = covered.validation.parts[0].detail
+    block = max(net.system("w").spectral_components, key=lambda c: c.size).system
+    assert len(cover.node_counts) == len(cover.shifts) == len(cover.radii)
+    for z, rho, n in zip(cover.shifts, cover.radii, cover.node_counts):
+        assert nodes_for(1.1 * (abs(z) + rho), block.tau_max, target=roots_module.CANDIDATE_TARGET) <= n
+    assert cover.nodes == max(cover.node_counts) > min(cover.node_counts)
+    np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
+
+
+def test_cover_line_passes_a_conjugate_pair_that_the_count_splits():
+    # k = 4 roots counted one by one: 0, -1 +- i, and the upper half of -2 +- i; the selection
+    # keeps the pair together and places the validation line between -2 and -3, so the cover
+    # must reach left of -3, not stop on the pair's real part
+    from delaycons.analysis.spectrum import krylov
+    lam = np.array([0.0, -1 + 1j, -1 - 1j, -2 + 1j, -2 - 1j, -3.0, -5.0])
+    assert krylov._line(lam, 4, 1) < -3.0
+    assert krylov._line(lam, 3, 1) == pytest.approx(-2.5)      # no tie: just left of the 4th
+
+
 def test_iterative_shift_invert_solves_like_the_lu():
     # the preconditioned BiCGSTAB of large blocks against the LU of medium ones, on one block,
     # at a shift inside the strip of the rightmost roots (where M_N(sigma) is not diagonally
@@ -390,3 +420,44 @@ def test_single_agent_following_a_leader():
     summary = analyze_network(net, k=4)
     assert summary.all_pass
     np.testing.assert_allclose(summary.roots["w"].roots, [-1.0], atol=1e-14)
+
+
+def test_large_block_reports_cover_eigenvalues_only_after_a_tight_solve(monkeypatch):
+    # the path of blocks too large for Newton (thousands of states) on the 94-state block: no
+    # Newton step, so the reported roots are the shift-invert eigenvalues themselves. The cover's
+    # shifts run at LOOSE_TOL; here their eigenvalues are spoiled by 10 LOOSE_TOL relative (what
+    # that tolerance allows; ARPACK happens to do far better on so small a block), so a reported
+    # root taken from one of them without the tight solve again would miss both the argument
+    # principle's roots and the residual target
+    import delaycons.analysis.spectrum.collocation as collocation
+    import delaycons.analysis.spectrum.krylov as krylov
+    import delaycons.analysis.spectrum.roots as roots_module
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    counted = rightmost_roots(net, k=10)
+    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
+    monkeypatch.setattr(roots_module, "NEWTON_LIMIT", 50)
+    monkeypatch.setattr(collocation, "DENSE_LU_LIMIT", 10)
+    monkeypatch.setattr(collocation, "ITERATIVE_LIMIT", 50)
+    monkeypatch.setattr(krylov, "ITERATIVE_LIMIT", 50)
+    tols, polished = [], []
+    real_solve, real_polish = collocation.shift_invert_spectrum, krylov._polish
+
+    def spoiled_solve(*args, **kwargs):
+        tols.append(kwargs["tol"])
+        lam, vec, radius = real_solve(*args, **kwargs)
+        if kwargs["tol"] > krylov.TIGHT_TOL:
+            lam = lam * (1.0 + 10 * kwargs["tol"])
+        return lam, vec, radius
+
+    def spy_polish(lam, vec, tol_all, line, *args):
+        polished.append(int(np.sum((tol_all > krylov.TIGHT_TOL) & (lam.real > line))))
+        return real_polish(lam, vec, tol_all, line, *args)
+    monkeypatch.setattr(krylov, "shift_invert_spectrum", spoiled_solve)
+    monkeypatch.setattr(krylov, "_polish", spy_polish)
+    covered = rightmost_roots(net, k=10)
+    assert covered.validation.methods == ("krylov-cover",)
+    assert set(covered.refinement.tolist()) <= {"none", "zero"}
+    # the cover found roots right of the line at the loose tolerance: the tight solves were needed
+    assert krylov.LOOSE_TOL in tols and polished and min(polished) > 0
+    np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
+    assert np.all(covered.residuals <= 1e-10)
