@@ -181,6 +181,14 @@ def _count_method(count) -> str:
             f"(proven root bounds)")
 
 
+def _completeness(roots: RootsResult) -> str:
+    """How the roots right of the validation line were shown to be all of them."""
+    v = roots.validation
+    if v is None or not v.methods:
+        return ""
+    return f", complete right of Re p = {v.line:.4g} by {' + '.join(v.methods)}"
+
+
 def _fmt(x: float | None) -> str:
     return "not computed" if x is None else f"{x:.3g}"
 
@@ -252,7 +260,7 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
                                    "==", 0.0, detail=str(rhp[which].count)))
         claims.append(Claim.judged(statement, f"rightmost roots in the open LHP ({name})", "spectrum",
                                    f"{r.method}{f' ({r.nodes} nodes)' if r.nodes else ''}, "
-                                   f"max residual {_fmt(float(np.max(r.residuals)))}",
+                                   f"max residual {_fmt(float(np.max(r.residuals)))}{_completeness(r)}",
                                    r.spectral_abscissa, "<", 0.0,
                                    detail=f"spectral abscissa {r.spectral_abscissa:.6g}"))
         has_limit = check.tree.holds or leader

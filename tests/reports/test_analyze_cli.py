@@ -60,6 +60,8 @@ def test_analyze_text_lists_claims(tmp_path, capsys):
     assert main(["analyze", str(path), "--roots", "4"]) == 0
     out = capsys.readouterr().out
     assert "PASS" in out and "FAIL" not in out and "every claim checks: yes" in out
+    # the roots claim says how their completeness was shown, not only how they were found
+    assert "complete right of Re p =" in out
 
 
 def test_analyze_pade_only_on_request(tmp_path, capsys):
