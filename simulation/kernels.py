@@ -218,14 +218,17 @@ class ArmHoldKernel:
         self._b_setup = b[Q2:]
         self._b_plant = b[Q1:ONE]
         self._b_acc = [b[self._acc_row(s):self._acc_row(s) + 2] for s in range(4)]
+        # stages 1-3: the sines read next (stage 1's are used up by then), where k_s goes, the map
+        # to the next stage's operands and where they go (stage 3's is w itself)
+        self._stages = tuple(zip((self._trig_later, self._trig_now, self._trig_now), self._b_acc[:3], self._next,
+                                 self._b_from, (self._o_next, self._o_next, self._o_w)))
 
     def step(self, y: np.ndarray, tau: np.ndarray, substeps: int) -> None:
         """Advance y = [q; q̇] (4, n) in place by ``substeps`` RK4 steps of h under τ (2, n)."""
         sin, div, mul, square, dot = np.sin, np.divide, np.multiply, np.square, np.dot
         b, nd, w, operands, products, mult = self._b, self._nd_out, self._o_w, self._o_all, self._f_prod, self._f_mult
-        trig, now, later, num, den = self._f_trig, self._trig_now, self._trig_later, self._nd_num, self._nd_den
-        m_nd, f_used, (a1, a2, a3, a4), (m1, m2, m3), (b1, b2, b3) = (self._nd, self._f_used, self._b_acc,
-                                                                       self._next, self._b_from)
+        trig, now, num, den = self._f_trig, self._trig_now, self._nd_num, self._nd_den
+        m_nd, f_used, a4 = self._nd, self._f_used, self._b_acc[3]
         b_plant = self._b_plant
         self._o_tau[...] = tau                    # τ twice: the operands of c τ and of τ
         # the last product writes the new state into y itself when y is one block of memory
@@ -236,27 +239,13 @@ class ArmHoldKernel:
                 b_plant[...] = state
             dot(self._setup, self._b_setup, out=self._o_setup)
             sin(now, out=trig)
-            # stage 1; then the sines of stage 2 (stage 1's are used up)
-            square(w, out=w)
-            mul(mult, operands, out=products)
-            m_nd.dot(f_used, out=nd)
-            sin(later, out=trig)
-            div(num, den, out=a1)
-            dot(m1, b1, out=self._o_next)
-            # stage 2
-            square(w, out=w)
-            mul(mult, operands, out=products)
-            m_nd.dot(f_used, out=nd)
-            sin(now, out=trig)
-            div(num, den, out=a2)
-            dot(m2, b2, out=self._o_next)
-            # stage 3
-            square(w, out=w)
-            mul(mult, operands, out=products)
-            m_nd.dot(f_used, out=nd)
-            sin(now, out=trig)
-            div(num, den, out=a3)
-            dot(m3, b3, out=w)
+            for sines, acc, m_next, b_next, out in self._stages:
+                square(w, out=w)
+                mul(mult, operands, out=products)
+                m_nd.dot(f_used, out=nd)
+                sin(sines, out=trig)
+                div(num, den, out=acc)
+                dot(m_next, b_next, out=out)
             # stage 4
             square(w, out=w)
             mul(mult, operands, out=products)
