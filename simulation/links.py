@@ -32,6 +32,7 @@ product of a constant matrix with a window of the stored grid points.
 """
 from __future__ import annotations
 
+import itertools
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
@@ -296,12 +297,19 @@ class ConstantDelayLines(DelayLines):
         # weights times link weights, :meth:`_window_plan`) with that window, instead of four
         # gathers over the links and a product (linear reads gather twice, no faster that way).
         # Small networks gain too: one call instead of about ten per stage (20 and 100 double
-        # integrators: 1.4x and 1.9x faster runs)
+        # integrators: 1.4x and 1.9x faster runs). Agent-major, (N, 2 slots, kind, signal): the
+        # points one link reads lie within a few cache lines, and the product's rows run
+        # receiver by receiver, so the senders' blocks are reused while cached (10,000 double
+        # integrators: a window of 8.6 MB read through 720,000 entries per stage, 6.6 ms per
+        # product in time-major order)
         self._window = None
         if self._reads and self.hermite:
             kinds = 3                                        # value, derivative from above, from below
-            self._window = np.zeros((2 * self.slots, kinds, self.ncols, self.n))
-            self._window[:, 0] = init
+            self._window = np.zeros((self.n, 2 * self.slots, kinds, self.ncols))
+            self._window[:, :, 0, :] = init.T[:, None, :]
+            self._window_flat = self._window.reshape(-1)
+            self._window_point = np.empty((self.n, kinds, self.ncols))
+        self._window_end = None      # (k, sums at t_k + h) made with the midpoint's
 
     # ------------------------------------------------------------------ construction
     def _lags(self, delay: np.ndarray) -> np.ndarray:
@@ -386,11 +394,14 @@ class ConstantDelayLines(DelayLines):
             self.dright[rows] = dz_right.T
             self.dleft[rows] = (dz_right if dz_left is None else dz_left).T
         if self._window is not None:
-            both = [k % self.slots, k % self.slots + self.slots]
-            self._window[both, 0] = z
-            if self.hermite:
-                self._window[both, 1] = dz_right
-                self._window[both, 2] = dz_right if dz_left is None else dz_left
+            # one point of every agent (its kinds and signals), written to both copies of the slot
+            point = self._window_point
+            point[:, 0] = z.T
+            point[:, 1] = dz_right.T
+            point[:, 2] = (dz_right if dz_left is None else dz_left).T
+            slot = k % self.slots
+            self._window[:, slot] = point
+            self._window[:, slot + self.slots] = point
 
     def plan_nodes(self, agents: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Declare extra stored points of the senders' trajectories (continuous mode): agent
@@ -511,20 +522,24 @@ class ConstantDelayLines(DelayLines):
             out[near] = self._general(group, near, t - group.lag[near], left_side)
         return out
 
-    def _window_plan(self, c: float):
+    def _window_plan(self, stages: tuple[float, ...]):
         """The sparse matrix mapping the window of grid points (times k - L - 1 .. k, L the
         longest whole lag; value and one-sided derivatives of every transmitted row of every
-        agent, flattened) to all the link sums at stage t_k + c h (flattened (width, N)): each
-        link's interpolation weights times its link weight, one entry per point it reads."""
-        key = ("window", c)
+        agent) to all the link sums at the stages t_k + c h, c in ``stages``, flattened
+        receiver-major (N, stages, width): each link's interpolation weights times its link
+        weight, one entry per point it reads. Its columns address the flat window from the
+        first slot of the step's window on (agent a's time k - L - 1 + r at a 2 slots K C + r K C,
+        K kinds and C signals), so one plan serves every step."""
+        key = ("window", stages)
         plan = self._plans.get(key)
         if plan is not None:
             return plan
         n, m, base = self.n, self.m, self.slots - 2          # window row of time k + r is r + base
-        kinds, ncols = self._window.shape[1], self.ncols
-        length = self._window.shape[0] // 2 - 1
+        kinds, ncols = self._window.shape[2], self.ncols
+        point, per_agent = kinds * ncols, self._window[0].size
         rows, cols, vals = [], [], []
-        for group in self._reads:
+        out_width = len(stages) * self.width
+        for (stage, c), group in itertools.product(enumerate(stages), self._reads):
             x = c - group.theta
             inside = x > 0
             left = np.where(inside, -group.whole, -group.whole - 1) + base
@@ -540,20 +555,32 @@ class ConstantDelayLines(DelayLines):
                 for d in range(m):
                     signal = spec.signal_rows.start + d
                     for when, kind, coef in reads:
-                        rows.append((i * m + d) * n + self.links.to)
-                        cols.append(((when * kinds + kind) * ncols + signal) * n + group.agents)
+                        rows.append(self.links.to * out_width + stage * self.width + (i * m + d))
+                        cols.append(group.agents * per_agent + when * point + kind * ncols + signal)
                         vals.append(x_ij * coef)
+        # the shortest flat window of any step (the one starting at the last slot)
         plan = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                             shape=(self.width * n, length * kinds * ncols * n))
+                             shape=(out_width * n, n * per_agent - (self.slots - 1) * point))
         plan.sum_duplicates()
         self._plans[key] = plan
         return plan
 
     def _window_sums(self, k: int, c: float) -> np.ndarray:
-        """The link sums at t_k + c h from the window of grid points (see :meth:`_window_plan`)."""
-        start = (k - (self.slots - 2)) % self.slots
-        window = self._window[start:start + self.slots - 1].reshape(-1)
-        return (self._window_plan(c) @ window).reshape(self.width, self.n)
+        """The link sums at t_k + c h from the window of grid points (see :meth:`_window_plan`).
+
+        A step's stages read only the past (h is at most the smallest delay), so the midpoint
+        (c = 1/2) computes the end's sums (c = 1) in the same product: both stages read the same
+        senders' points, which are then fetched into the cache once."""
+        if c == 1.0 and self._window_end is not None and self._window_end[0] == k:
+            out, self._window_end = self._window_end[1], None
+            return out
+        stages = (0.5, 1.0) if c == 0.5 else (c,)
+        plan = self._window_plan(stages)
+        first = (k - (self.slots - 2)) % self.slots * self._window[0, 0].size
+        sums = (plan @ self._window_flat[first:first + plan.shape[1]]).reshape(self.n, len(stages), self.width)
+        if c == 0.5:
+            self._window_end = (k, np.ascontiguousarray(sums[:, 1].T))
+        return np.ascontiguousarray(sums[:, 0].T)
 
     def sums(self, k, c, *, side="right"):
         left_side = side == "left"
