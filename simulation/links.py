@@ -282,17 +282,20 @@ class ConstantDelayLines(DelayLines):
         # agent-major so that a link's read is one contiguous row: slot (k mod slots) holds rows
         # [slot N, (slot + 1) N); slots not yet written hold z(0), a finite value every read
         # multiplies by zero weight
-        self.values = np.tile(init.T, (self.slots, 1))
-        self.dright = np.zeros_like(self.values) if self.hermite else None
-        self.dleft = np.zeros_like(self.values) if self.hermite else None
+        # (read with cubic Hermite, the window below holds the same points and replaces it)
+        ring = not (self._reads and self.hermite)
+        self.values = np.tile(init.T, (self.slots, 1)) if ring else None
+        self.dright = np.zeros_like(self.values) if ring and self.hermite else None
+        self.dleft = np.zeros_like(self.values) if ring and self.hermite else None
         self._leader = self._leader_terms()
         self._nodes = None           # extra stored points (continuous mode), see plan_nodes
         self._node_phase_end = -1
         self._plans: dict = {}
-        # networks read with cubic Hermite (continuous mode): a second copy of the recent grid
-        # points, each slot written twice
+        # networks read with cubic Hermite (continuous mode): the recent grid points, each slot
+        # written twice
         # (at k mod slots and k mod slots + slots) so that the points every read of step k needs
-        # are one contiguous window whatever k is; once no read sees a history or an extra
+        # are one contiguous window whatever k is, and an agent's points at t and t + 1 one
+        # block (every other read gathers both ends of its interval at once); once no read sees a history or an extra
         # point, a stage's sums are then one sparse product of a constant matrix (interpolation
         # weights times link weights, :meth:`_window_plan`) with that window, instead of four
         # gathers over the links and a product (linear reads gather twice, no faster that way).
@@ -308,6 +311,7 @@ class ConstantDelayLines(DelayLines):
             self._window = np.zeros((self.n, 2 * self.slots, kinds, self.ncols))
             self._window[:, :, 0, :] = init.T[:, None, :]
             self._window_flat = self._window.reshape(-1)
+            self._window_points = self._window.reshape(-1, kinds, self.ncols)
             self._window_point = np.empty((self.n, kinds, self.ncols))
         self._window_end = None      # (k, sums at t_k + h) made with the midpoint's
 
@@ -388,11 +392,12 @@ class ConstantDelayLines(DelayLines):
 
     # ------------------------------------------------------------------ storing
     def record(self, k, z, dz_right=None, dz_left=None):
-        rows = slice((k % self.slots) * self.n, (k % self.slots + 1) * self.n)
-        self.values[rows] = z.T
-        if self.hermite:
-            self.dright[rows] = dz_right.T
-            self.dleft[rows] = (dz_right if dz_left is None else dz_left).T
+        if self.values is not None:
+            rows = slice((k % self.slots) * self.n, (k % self.slots + 1) * self.n)
+            self.values[rows] = z.T
+            if self.hermite:
+                self.dright[rows] = dz_right.T
+                self.dleft[rows] = (dz_right if dz_left is None else dz_left).T
         if self._window is not None:
             # one point of every agent (its kinds and signals), written to both copies of the slot
             point = self._window_point
@@ -433,9 +438,21 @@ class ConstantDelayLines(DelayLines):
         table[key_agent[new], key_int[new]] = np.arange(starts.size)
         # reads can land in an interval with points until the longest lag has passed the last one
         self._node_phase_end = horizon + int(np.ceil(self.max_lag)) + 1
-        self._nodes = _Nodes(table=table, frac=pad_frac, ids=pad_id, counts=counts,
-                             values=np.zeros((count, self.ncols)), dleft=np.zeros((count, self.ncols)),
-                             dright=np.zeros((count, self.ncols)), last_interval=horizon - 1)
+        if self._window is not None:
+            # the points go after the window's, in its layout (value, derivative from above,
+            # from below), so that a read gathers its piece's ends, grid or extra, in one call
+            grid_rows = self._window.shape[0] * self._window.shape[1]
+            points = np.zeros((grid_rows + count,) + self._window.shape[2:])
+            points[:grid_rows] = self._window_points[:grid_rows]
+            self._window_points = points
+            self._window = points[:grid_rows].reshape(self._window.shape)
+            self._window_flat = self._window.reshape(-1)
+            extra = points[grid_rows:]
+            values, dright, dleft = extra[:, 0], extra[:, 1], extra[:, 2]
+        else:
+            values, dleft, dright = (np.zeros((count, self.ncols)) for _ in range(3))
+        self._nodes = _Nodes(table=table, frac=pad_frac, ids=pad_id, counts=counts, values=values, dleft=dleft,
+                             dright=dright, last_interval=horizon - 1)
         return np.arange(count, dtype=np.int64)
 
     def record_nodes(self, ids: np.ndarray, z: np.ndarray, dz_left: np.ndarray, dz_right: np.ndarray) -> None:
@@ -499,6 +516,17 @@ class ConstantDelayLines(DelayLines):
                     out[early] = group.history[early]
                 out[late] = self._general(group, late, t - group.lag[late], left_side)
                 return out
+        if self._window is not None:
+            pairs = _by_quantity(self._window_pairs(group.agents, k + left))
+            if wts is None:
+                out = pairs[1, 0]
+            else:
+                out = pairs[0, 0]
+                out *= wts[0][:, 0]
+                out += wts[1][:, 0] * pairs[0, 1]
+                out += wts[2][:, 0] * pairs[1, 0]
+                out += wts[3][:, 0] * pairs[1, 2]
+            return self._finish_delayed(group, out.T, early, near, t, left_side)
         shift = (k % self.slots) * self.n
         ir = base_right + shift                     # take(mode="wrap") does the ring's modulo
         vals = self.values
@@ -514,6 +542,12 @@ class ConstantDelayLines(DelayLines):
                 out += wts[3] * np.take(self.dleft, ir, axis=0, mode="wrap")
             else:
                 out += wts[1] * np.take(vals, ir, axis=0, mode="wrap")
+        return self._finish_delayed(group, out, early, near, t, left_side)
+
+    def _finish_delayed(self, group, out, early, near, t, left_side):
+        """The stage reads ``out`` (E, transmitted rows) narrowed to the group's rows, with the
+        history where a link's delay has not passed and the general read where an extra point
+        lies in the interval."""
         if group.rows is not None:
             out = out[:, group.rows]
         if early is not None:
@@ -521,6 +555,14 @@ class ConstantDelayLines(DelayLines):
         if near is not None and near.size:
             out[near] = self._general(group, near, t - group.lag[near], left_side)
         return out
+
+    def _window_pairs(self, agents: np.ndarray, left: np.ndarray) -> np.ndarray:
+        """(R, 2, kinds, signals) the grid points at times ``left`` and ``left`` + 1 (steps,
+        whole) of each of ``agents``, from the window (rows agent 2 slots + slot of
+        :attr:`_window_points`; extra points follow them): one gather of two adjacent points. Times
+        before 0 give the window's initial values (finite; such reads are replaced by the history)."""
+        row = agents * (2 * self.slots) + left % self.slots
+        return np.take(self._window_points, np.stack([row, row + 1], axis=1), axis=0)
 
     def _window_plan(self, stages: tuple[float, ...]):
         """The sparse matrix mapping the window of grid points (times k - L - 1 .. k, L the
@@ -644,6 +686,19 @@ class ConstantDelayLines(DelayLines):
                     grid_hi = np.ones(e.size, dtype=bool)
                     grid_hi[hi_parts[0][0]] = False
                     grid_hi = np.flatnonzero(grid_hi)
+        if self._window is not None:
+            # both ends of every piece in one gather: grid points from the window, extra points
+            # from the rows after it; then (signals, reads) rows, the weights broadcast along the reads
+            row = agents * (2 * self.slots) + interval % self.slots
+            ends_at = np.stack([row, row + 1], axis=1)
+            grid_rows = self._window.shape[0] * self._window.shape[1]
+            for end, parts in ((0, lo_parts), (1, hi_parts)):
+                for sel, ids in parts:
+                    ends_at[sel, end] = grid_rows + ids
+            pairs = _by_quantity(np.take(self._window_points, ends_at, axis=0))
+            lo_val, lo_der, hi_val, hi_der = pairs[0, 0], pairs[0, 1], pairs[1, 0], pairs[1, 2]
+            out = self._interpolate(frac, lo_frac, hi_frac, lo_val, lo_der, hi_val, hi_der, axis=1).T
+            return out if group.rows is None else out[:, group.rows]
         lo_col = (interval % self.slots) * self.n + agents
         hi_col = lo_col + self.n
         hi_col[hi_col >= self.slots * self.n] -= self.slots * self.n
@@ -666,8 +721,16 @@ class ConstantDelayLines(DelayLines):
 
         lo_val, lo_der = ends(lo_col, grid_lo, lo_parts, self.dright, None if nodes is None else nodes.dright)
         hi_val, hi_der = ends(hi_col, grid_hi, hi_parts, self.dleft, None if nodes is None else nodes.dleft)
-        length = (hi_frac - lo_frac)[:, None]
-        u = (frac[:, None] - lo_frac[:, None]) / length
+        out = self._interpolate(frac, lo_frac, hi_frac, lo_val, lo_der, hi_val, hi_der, axis=0)
+        return out if group.rows is None else out[:, group.rows]
+
+    def _interpolate(self, frac, lo_frac, hi_frac, lo_val, lo_der, hi_val, hi_der, *, axis: int):
+        """The reads at ``frac`` (R,) on pieces from ``lo_frac`` to ``hi_frac`` (fractions of
+        their grid interval) with the given end values and one-sided derivatives (overwritten;
+        the reads along ``axis``)."""
+        along = (slice(None), None) if axis == 0 else (None, slice(None))
+        length = (hi_frac - lo_frac)[along]
+        u = (frac[along] - lo_frac[along]) / length
         if self.hermite:
             h00, h10, h01, h11 = hermite_weights(u)
             hl = self.step * length
@@ -681,8 +744,6 @@ class ConstantDelayLines(DelayLines):
             out += hi_der
         else:
             out = (1.0 - u) * lo_val + u * hi_val
-        if group.rows is not None:
-            out = out[:, group.rows]
         return out
 
     def _points_before(self, keys: np.ndarray, frac: np.ndarray, left_side: bool) -> np.ndarray:
@@ -771,6 +832,13 @@ class ConstantDelayLines(DelayLines):
         keep = np.ones(agents.size, dtype=bool)
         keep[1:] = (agents[1:] != agents[:-1]) | (np.abs(tau[1:] - tau[:-1]) > tol * np.maximum(1.0, tau[1:]))
         return agents[keep], tau[keep], order[keep]
+
+
+def _by_quantity(pairs: np.ndarray) -> np.ndarray:
+    """(2, kinds, signals, R) the gathered points (R, 2, kinds, signals) with every quantity a
+    contiguous row: an (R, signals) slice of the gather is neither C- nor Fortran-ordered, so
+    every operation on it runs an inner loop per read (6x slower on 60,000 reads)."""
+    return np.ascontiguousarray(pairs.transpose(1, 2, 3, 0))
 
 
 def _gather_sum(group, delayed: np.ndarray) -> np.ndarray:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from delaycons.analysis.network import Network, make_leader
-from delaycons.simulation.links import ConstantDelayLines, LinkSet, SumSpec, hermite_weights
+from delaycons.simulation.links import ConstantDelayLines, LinkSet, SumSpec, _gather_sum, hermite_weights
 
 H = 0.1
 
@@ -95,9 +95,9 @@ def test_window_sums_equal_the_link_by_link_reads(n, draws):
             continue
         for c in (0.0, 0.5, 1.0):
             window = lines.sums(k, c)
-            saved, lines._window = lines._window, None
-            gathered = lines.sums(k, c)
-            lines._window = saved
+            gathered = np.zeros_like(window)          # the per-link reads (gathers of both ends)
+            for group in lines._reads:
+                group.scatter(gathered, _gather_sum(group, lines._delayed(group, k, c, False)), lines.m)
             np.testing.assert_allclose(window, gathered, rtol=1e-12, atol=1e-12)
             t = (k + c) * H - net.delay
             delayed = sum(coef[p][:, net.frm] * t**p for p in range(4))           # (3, E)
