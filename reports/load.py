@@ -303,6 +303,8 @@ def _network(data: dict, n: int, dof: int, name: str, base: Path | None) -> tupl
                              for i, j, d in zip(network.to, network.frm, network.delay)]
         else:
             edges = data.get("edges", [])
+            if edges is None:                    # `edges:` with nothing under it: no links
+                edges = []
             if not isinstance(edges, list):
                 raise ScenarioError(f"edges must be a list of links, got {type(edges).__name__}")
             rows, read = [], []

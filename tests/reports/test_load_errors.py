@@ -122,6 +122,16 @@ def test_matrix_self_loop_and_missing_delay():
         parse_scenario(_matrices(T=[[0, 0, 0], [0, 0, 0.5], [0.5, 0, 0]]))
 
 
+def test_edges_key_with_nothing_under_it_means_no_links():
+    """`edges:` with no entries (YAML null) reads as an empty list, as `edges: []` does; a
+    non-list is still refused."""
+    one = {"agents": 1, "dof": 1, "model": {"kind": "double_integrator"}}
+    assert parse_scenario({**one, "edges": None}).network.num_edges == 0
+    assert parse_scenario({**one, "edges": []}).network.num_edges == 0
+    with pytest.raises(ScenarioError, match="edges must be a list of links, got str"):
+        parse_scenario({**one, "edges": "none"})
+
+
 def test_edges_and_matrices_together():
     with pytest.raises(ScenarioError, match="either 'edges' or the matrices"):
         parse_scenario({**_matrices(), "edges": BASE["edges"]})
