@@ -76,12 +76,17 @@ class SimulationTooLarge(ValueError):
     """The run would take too many steps or more memory than allowed; the message gives the number."""
 
 
-def _check_memory(scenarios: Sequence[Scenario], step: float, *, hermite: bool = False) -> None:
+def _check_memory(scenarios: Sequence[Scenario], step: float, *, hermite: bool = False,
+                  breakpoint_order: int = 0) -> None:
     """Refuse, with the number, a run whose delay buffers would not fit the memory budget.
 
-    Each link's sender keeps its transmitted signals (q, q̇, v: 3 m numbers, values and two
+    Each link's sender keeps its transmitted signals (q, q̇, v: 3 m numbers, counted with two
     derivatives) for ceil(T / h) + 3 steps; read with cubic Hermite (continuous mode) they are
-    kept twice more, in the window of grid points that makes a stage's reads one product.
+    kept twice, in the window of grid points that makes a stage's reads one product, and every
+    breakpoint off the grid is one more stored point (values, two derivatives and its place;
+    ``breakpoint_order`` the highest order split at): at most one per walk of up to
+    ``breakpoint_order`` + 1 links into an agent (one fewer with the constant history), since
+    the breakpoints are the sums of the delays along such walks.
     """
     need = 0.0
     for sc in scenarios:
@@ -93,12 +98,30 @@ def _check_memory(scenarios: Sequence[Scenario], step: float, *, hermite: bool =
             # packet links keep samples up to their longest possible delay, and one arrival slot per link
             longest = max(longest, sc.channels.longest_delay)
             need += (longest / step + 3.0) * len(sc.channels.channels) * 8.0
-        need += (longest / step + 3.0) * net.n * 3 * net.dof * 3 * 8.0 * (3.0 if hermite else 1.0)
+        need += (longest / step + 3.0) * net.n * 3 * net.dof * 3 * 8.0 * (2.0 if hermite else 1.0)
+        if hermite:
+            levels = breakpoint_order + (1 if sc.simulation.history == "zero" else 0)
+            need += _walks_into_agents(net, levels) * (9 * net.dof + 3) * 8.0
     budget = memory_budget()
     if need > budget:
         raise SimulationTooLarge(f"the delay buffers need {need / 2**30:.3g} GiB (the longest delay over a "
                                  f"{step:g} s step), more than the {budget / 2**30:.3g} GiB allowed "
                                  "(set DELAYCONS_MEMORY_LIMIT to change it)")
+
+
+def _walks_into_agents(net, levels: int) -> float:
+    """Walks of 1 to ``levels`` links ending at an agent, leader links included as first links."""
+    if levels <= 0 or net.num_edges + (0 if net.leader is None else net.leader.to.size) == 0:
+        return 0.0
+    first = np.bincount(net.to, minlength=net.n).astype(float)          # walks of one link
+    if net.leader is not None:
+        first += np.bincount(net.leader.to, minlength=net.n)
+    total, count = 0.0, first
+    for level in range(levels):
+        total += float(count.sum())
+        if level + 1 < levels:
+            count = np.bincount(net.to, weights=count[net.frm], minlength=net.n)   # one link more
+    return total
 
 
 def default_divergence_bound(scenarios: Sequence[Scenario], duration: float) -> float:
@@ -242,7 +265,8 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
         raise SimulationTooLarge(f"{duration:g} s at a step of {step:g} s is {duration / step:.3g} steps, more than "
                                  f"the {MAX_STEPS:.0e} a run may take; use a larger sample period or a shorter duration")
     steps = max(1, int(round(duration / step)))
-    _check_memory(scenarios, step, hermite=STEPPERS[mode].interpolation == "hermite")
+    _check_memory(scenarios, step, hermite=STEPPERS[mode].interpolation == "hermite",
+                  breakpoint_order=getattr(STEPPERS[mode], "breakpoint_order", 0))
     record_every = _positive_whole("record_every", max(1, -(-steps // DEFAULT_RECORDS)) if record_every is None
                                    else record_every)
     for sc in scenarios:

@@ -262,8 +262,9 @@ class ConstantDelayLines(DelayLines):
         self._constant = kinds == "constant"
         self.step = float(step)
         self.hermite = interpolation == "hermite"
-        init = np.asarray(initial, dtype=float)
+        init = self._initial = np.array(initial, dtype=float)      # (kept: plan_nodes remakes the window)
         self.ncols = init.shape[0]
+        self._recorded = False
         #: (ncols, N) what each agent's links deliver before their delay has passed
         self.history = np.where(self._constant[None, :], init, 0.0)
         self.specs = tuple(sums)
@@ -392,6 +393,7 @@ class ConstantDelayLines(DelayLines):
 
     # ------------------------------------------------------------------ storing
     def record(self, k, z, dz_right=None, dz_left=None):
+        self._recorded = True
         if self.values is not None:
             rows = slice((k % self.slots) * self.n, (k % self.slots + 1) * self.n)
             self.values[rows] = z.T
@@ -440,12 +442,18 @@ class ConstantDelayLines(DelayLines):
         self._node_phase_end = horizon + int(np.ceil(self.max_lag)) + 1
         if self._window is not None:
             # the points go after the window's, in its layout (value, derivative from above,
-            # from below), so that a read gathers its piece's ends, grid or extra, in one call
-            grid_rows = self._window.shape[0] * self._window.shape[1]
-            points = np.zeros((grid_rows + count,) + self._window.shape[2:])
-            points[:grid_rows] = self._window_points[:grid_rows]
+            # from below), so that a read gathers its piece's ends, grid or extra, in one call;
+            # the window is made again with them (nothing recorded yet: its initial values),
+            # the old one released first so that the two are never held at once
+            if self._recorded:
+                raise RuntimeError("plan_nodes must come before the first record")
+            shape = self._window.shape
+            grid_rows = shape[0] * shape[1]
+            self._window = self._window_flat = self._window_points = None
+            points = np.zeros((grid_rows + count,) + shape[2:])
             self._window_points = points
-            self._window = points[:grid_rows].reshape(self._window.shape)
+            self._window = points[:grid_rows].reshape(shape)
+            self._window[:, :, 0, :] = self._initial.T[:, None, :]
             self._window_flat = self._window.reshape(-1)
             extra = points[grid_rows:]
             values, dright, dleft = extra[:, 0], extra[:, 1], extra[:, 2]

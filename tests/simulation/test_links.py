@@ -258,3 +258,20 @@ def test_sparse_and_dense_sums_agree(monkeypatch):
         np.testing.assert_allclose(sparse.q, dense.q, rtol=0, atol=1e-12)
         runs[mode] = sparse
     assert runs["continuous"].statistics.split_steps > 0
+
+
+def test_extra_points_are_declared_before_the_first_record():
+    """plan_nodes remakes the Hermite window with the extra points after it (its initial values,
+    nothing recorded yet), so declaring them after a record is refused rather than losing it."""
+    net = Network.from_arrays(3, [1, 2, 3], [2, 3, 1], [1.0] * 3, [1.0] * 3, [0.35, 0.5, 0.45], dof=1)
+    links = LinkSet.union([net], [np.arange(3)])
+    none = np.zeros((1, 0))
+    specs = [SumSpec(signal_rows=slice(0, 1), weight="w", source="sender", leader_c0=none, leader_c1=none)]
+    init = np.array([[1.0, 2.0, 3.0]])
+    lines = ConstantDelayLines(links, specs, 0.1, interpolation="hermite", history="constant", initial=init)
+    ids = lines.plan_nodes(np.array([0, 1]), np.array([3.5, 4.5]))
+    assert ids.tolist() == [0, 1]
+    np.testing.assert_array_equal(lines._window[:, :, 0, 0], np.repeat(init.T, 2 * lines.slots, axis=1))
+    lines.record(0, init, np.zeros((1, 3)))
+    with pytest.raises(RuntimeError, match="before the first record"):
+        lines.plan_nodes(np.array([2]), np.array([5.5]))

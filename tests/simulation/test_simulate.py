@@ -201,6 +201,33 @@ def test_recording_and_frozen_outputs():
     assert not sc.q0.flags.writeable
 
 
+@pytest.mark.parametrize("history, levels", [("zero", 3), ("constant", 2)])
+def test_memory_estimate_counts_every_extra_point(history, levels, monkeypatch):
+    """Continuous mode stores one extra point per breakpoint off the grid; the memory estimate
+    counts the walks of up to 3 links (2 with the constant history) into each agent, which with
+    distinct random delays and a horizon past every such sum is exactly the number stored."""
+    from delaycons.analysis.generators import random_digraph
+    from delaycons.simulation import SimulationSettings
+    from delaycons.simulation import steppers
+    from delaycons.simulation.integrate import _walks_into_agents
+    rng = np.random.default_rng(1)
+    n = 12
+    net = random_digraph(n, degree=2, delay=(0.3, 0.9), dof=1, rng=rng)
+    sc = Scenario(network=net, models=(DoubleIntegrator(),) * n, q0=rng.uniform(-1, 1, (n, 1)),
+                  qdot0=rng.uniform(-1, 1, (n, 1)),
+                  simulation=SimulationSettings(duration=5.0, sample_period=0.05, mode="continuous", history=history))
+    stored = []
+    plan = steppers.ContinuousStepper._plan_breakpoints
+
+    def counted(self):
+        plan(self)
+        stored.append(self.lines._nodes.values.shape[0])
+    monkeypatch.setattr(steppers.ContinuousStepper, "_plan_breakpoints", counted)
+    simulate(sc, progress=False)
+    assert stored[0] > net.num_edges
+    assert _walks_into_agents(net, levels) == stored[0]
+
+
 @pytest.mark.parametrize("mode", ["continuous", "sampled"])
 def test_memory_estimate_covers_the_delay_buffers(mode, monkeypatch):
     # a long-delay ring whose memory is its delay buffers: the run's peak allocation (numpy's,
