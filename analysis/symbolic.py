@@ -259,7 +259,8 @@ class LimitDerivation:
     adj_is_rank_one_1_gammaT : bool
         adj(L) == c 1 gamma^T exactly, with gamma^T L = 0 and sum gamma = 1.
     det_derivative_matches : bool or None
-        det'(0) equals sympy's d/dp det M(p) at 0; None when skipped (``det_check_note``).
+        det'(0) equals d/dp det M(p) at 0 formed column by column; None when skipped
+        (``det_check_note``).
     limit_matches_formula : bool
         limit == sigma 1 gamma^T exactly (the closed form of Theorem 1's proof).
     graph_difference : float
@@ -318,9 +319,9 @@ def derived_limit(system, *, which: str | None = None, leader: bool | None = Non
     exact : bool
         Exact rationals or symbols (see :func:`symbolic_model`).
     max_det_check : int
-        Compare det'(0) with sympy's derivative of det(M(0) + p M'(0)) (which has the same
-        derivative at 0 as det M(p)) only up to this many agents; above it the check is skipped
-        with a reason.
+        Compare det'(0) with the derivative of det M(p) at 0 formed column by column (det is
+        multilinear: sum_i det M(0) with column i replaced by M'(0)'s) only up to this many
+        agents; above it the check is skipped with a reason.
     """
     system = as_system(system, which, leader)
     network, which, leader = system._network(), system.which, system.leader
@@ -333,17 +334,23 @@ def derived_limit(system, *, which: str | None = None, leader: bool | None = Non
     c = sp.cancel(adj.trace())
     det1 = sp.cancel((adj * M1).trace())
     if n <= max_det_check:
-        # d/dp det M(p) at 0 depends only on M(0) and M'(0), so the brute-force check expands
-        # det(M(0) + p M'(0)), a polynomial in p (DomainMatrix), not det M(p) with its exponentials
-        full = DomainMatrix.from_Matrix(M0 + P * M1).det()
-        full = DomainMatrix.from_Matrix(M0 + P * M1).domain.to_sympy(full)
-        direct = sp.diff(full, P).subs(P, 0)
+        # d/dp det M(p) at 0 depends only on M(0) and M'(0); det is linear in each column, so
+        # it is the sum over columns i of det M(0) with column i replaced by M'(0)'s: n exact
+        # determinants, formed apart from the adjugate (the polynomial det(M(0) + p M'(0)) and
+        # its derivative cost 10x more on 8 agents)
+        direct = sp.Integer(0)
+        for i in range(n):
+            swapped = M0.copy()
+            swapped[:, i] = M1[:, i]
+            dm_i = DomainMatrix.from_Matrix(swapped)
+            direct += dm_i.domain.to_sympy(dm_i.det())
         det_ok = _is_zero(sp.expand(direct) - det1)
-        det_note = f"det'(0) compared with sympy's d/dp det M(p) at p = 0 (n = {n} <= {max_det_check})"
+        det_note = (f"det'(0) compared with d/dp det M(p) at p = 0 by columns, sum_i det M(0) with column i "
+                    f"from M'(0) (n = {n} <= {max_det_check})")
     else:
         det_ok = None
-        det_note = (f"sympy's d/dp det M(p) not formed: n = {n} > max_det_check = {max_det_check} "
-                    "(det M(p) of a matrix of exponentials expands combinatorially)")
+        det_note = (f"d/dp det M(p) at p = 0 not formed by columns: n = {n} > max_det_check = {max_det_check} "
+                    f"({n} exact determinants of {n} x {n} matrices)")
     gamma = sig = limit = None
     rank_one = formula = False
     graph_diff, graph_tol, graph_ok = float("nan"), float("nan"), False
