@@ -233,7 +233,9 @@ class DelayLines(ABC):
 
 
 class ConstantDelayLines(DelayLines):
-    """Constant, exactly known delays (the paper's links), in a ring buffer of grid points.
+    """Constant, exactly known delays (the paper's links), in a ring buffer of grid points
+    (linear reads) or an agent-major window of them with their one-sided derivatives (cubic
+    Hermite reads, continuous mode).
 
     Parameters
     ----------
@@ -293,13 +295,13 @@ class ConstantDelayLines(DelayLines):
         self._node_phase_end = -1
         self._plans: dict = {}
         # networks read with cubic Hermite (continuous mode): the recent grid points, each slot
-        # written twice
-        # (at k mod slots and k mod slots + slots) so that the points every read of step k needs
-        # are one contiguous window whatever k is, and an agent's points at t and t + 1 one
-        # block (every other read gathers both ends of its interval at once); once no read sees a history or an extra
-        # point, a stage's sums are then one sparse product of a constant matrix (interpolation
-        # weights times link weights, :meth:`_window_plan`) with that window, instead of four
-        # gathers over the links and a product (linear reads gather twice, no faster that way).
+        # written twice (at k mod slots and k mod slots + slots) so that the points every read
+        # of step k needs are one contiguous window whatever k is, and an agent's points at t and
+        # t + 1 one block (every other read gathers both ends of its interval at once); once no
+        # read sees a history or an extra point, a stage's sums are then one sparse product of a
+        # constant matrix (interpolation weights times link weights, :meth:`_window_plan`) with
+        # that window, instead of four gathers over the links and a product (linear reads
+        # gather twice, no faster that way).
         # Small networks gain too: one call instead of about ten per stage (20 and 100 double
         # integrators: 1.4x and 1.9x faster runs). Agent-major, (N, 2 slots, kind, signal): the
         # points one link reads lie within a few cache lines, and the product's rows run
