@@ -281,12 +281,15 @@ class ContinuousStepper(Stepper):
     def advance(self, k, x):
         h, lines, loop = self.h, self.lines, self.loop
         k1 = self._k1
+        split = self._splits.get(k)
+        if split is not None and 2 * split.cols.size > x.shape[1]:
+            self._advance_mostly_split(k, x, split)
+            return
         half = lines.sums(k, 0.5)
         k2, _ = self._rate(loop, x + (0.5 * h) * k1, half)
         k3, _ = self._rate(loop, x + (0.5 * h) * k2, half)
         end = lines.sums(k, 1.0, side="left")
         k4, _ = self._rate(loop, x + h * k3, end)
-        split = self._splits.get(k)
         if split is not None:
             y0, k1_cols = x[:, split.cols], k1[:, split.cols]
         k2 += k3
@@ -295,18 +298,45 @@ class ContinuousStepper(Stepper):
         k2 += k4
         x += (h / 6.0) * k2
         if split is not None:
-            x[:, split.cols] = self._split_step(split, y0, k1_cols)
+            x[:, split.cols] = self._split_step(split, y0, k1_cols)[0]
         self._cached = end
 
-    def _split_step(self, split: _Split, y: np.ndarray, k1_first: np.ndarray) -> np.ndarray:
+    def _advance_mostly_split(self, k: int, x: np.ndarray, split: _Split) -> None:
+        """Step k when most agents' step holds breakpoints: the others take the plain RK4 step
+        on their own, their link sums read for them only, and the split agents their pieces,
+        instead of every agent stepping first and the split ones again (in this part of a run
+        most reads see an extra point and go the general way, so the first step of every agent
+        cost two general reads of all links: a third of a 10,000-agent run's breakpoint phase)."""
+        h, lines = self.h, self.lines
+        k1 = self._k1
+        n = x.shape[1]
+        rest = np.setdiff1d(np.arange(n), split.cols, assume_unique=True)
+        ends = np.empty((lines.width, n))            # every agent's inputs at t_{k+1} from below
+        y0, k1_cols = x[:, split.cols], k1[:, split.cols]
+        if rest.size:
+            sub = self.loop.restricted(rest)
+            xr, k1r = x[:, rest], k1[:, rest]
+            half = lines.sums_at(rest, np.full(rest.size, k + 0.5), side="right")
+            k2, _ = self._rate(sub, xr + (0.5 * h) * k1r, half)
+            k3, _ = self._rate(sub, xr + (0.5 * h) * k2, half)
+            end = lines.sums_at(rest, np.full(rest.size, k + 1.0), side="left")
+            k4, _ = self._rate(sub, xr + h * k3, end)
+            x[:, rest] = xr + (h / 6.0) * (k1r + 2.0 * (k2 + k3) + k4)
+            ends[:, rest] = end
+        x[:, split.cols], ends[:, split.cols] = self._split_step(split, y0, k1_cols)
+        self._cached = ends
+
+    def _split_step(self, split: _Split, y: np.ndarray, k1_first: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """RK4 over each piece of the split agents' step, inputs one-sided at the piece ends.
 
         ``y`` (width, R) is their state at t_k and ``k1_first`` its derivative there (valid for
-        the first piece); returns their state at t_{k+1}. Where no input jumps at a piece end the
+        the first piece); returns their state at t_{k+1} and their inputs there from below (the
+        link sums their last piece ended with). Where no input jumps at a piece end the
         inputs are continuous there, so the next piece starts from the inputs and the derivative
         the previous piece ended with (one read of the links fewer per piece)."""
         lines, trans, h = self.lines, self.loop.transmitted, self.h
         y = y.copy()
+        last = np.empty((self.lines.width, split.cols.size))     # each agent's inputs at t_{k+1}
         ends = np.zeros((self.lines.width, split.cols.size))     # each agent's inputs at its last piece end
         below = np.zeros_like(y)                                  # and its derivative from below there
         for piece in range(int(split.count.max())):
@@ -335,12 +365,13 @@ class ContinuousStepper(Stepper):
             yb = ya + (delta / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
             y[:, act] = yb
             inner = split.count[act] > piece + 1
+            last[:, act[~inner]] = end[:, ~inner]
             if inner.any():
                 # the derivative from below at the piece end, for the stored point there
                 at = act[inner]
                 ends[:, at] = end[:, inner]
                 below[:, at] = self._rate(self.loop.restricted(cols[inner]), yb[:, inner], end[:, inner])[0]
-        return y
+        return y, last
 
 
 #: mode name -> stepper class
