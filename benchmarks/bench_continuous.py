@@ -18,7 +18,9 @@ errors are measured the same way. JiTCDDE runs at rtol = atol = 1e-4 and at its 
 whose error is not larger.
 
 The 10,000-agent network is timed at the steps whose error matches what JiTCDDE reached on the
-largest network it was run on (each chosen from the observed order, then measured). JiTCDDE
+largest network it was run on (each chosen from the observed order, then measured), and at each
+such step once more with ``breakpoint_order=1`` (steps split at input breakpoints of order <= 1
+only: third order, an option of ``simulate``), with its error printed beside it. JiTCDDE
 itself is not run there: its code generation and compilation and its integration both grow
 faster than n (measured on the head-to-head sizes and printed); the extrapolated time is
 printed, marked as such.
@@ -96,8 +98,9 @@ def best_within(fn, repeat: int, budget: float):
     return best, out, runs
 
 
-def ours(sc: Scenario, h: float, repeat: int):
-    return best_of(lambda: final_state(simulate(sc, sample_period=h, record_every=10**9)), repeat)
+def ours(sc: Scenario, h: float, repeat: int, breakpoint_order=None):
+    return best_of(lambda: final_state(simulate(sc, sample_period=h, record_every=10**9,
+                                                breakpoint_order=breakpoint_order)), repeat)
 
 
 # ---------------------------------------------------------------------- JiTCDDE
@@ -299,6 +302,9 @@ def large_network(n: int, repeat: int, found: dict, affordable: float) -> None:
                   else "")
         print(f"  as accurate as JiTCDDE at rtol = {setting[0]:g}, atol = {setting[1]:g} on n = {largest} "
               f"({target:.1e}): ours at h = {h:.4g} s, {times[h]:.2f} s (error {errors[h]:.1e}{caveat})")
+        # the same step splitting only at breakpoints of order <= 1 (third order: an option, not the default)
+        t1, x1 = ours(sc, h, repeat, breakpoint_order=1)
+        print(f"    the same step with breakpoint_order=1: {t1:.2f} s (error {float(np.abs(x1 - ref).max()):.1e})")
     cost = [predicted(found, key, n) for key in ("compile", TOLERANCES[0])]
     if all(c is not None for c in cost):
         (t_compile, how_compile), (t_run, how_run) = cost

@@ -181,7 +181,7 @@ def _followers(run: SimulationResult, sc: Scenario) -> SimulationResult:
 def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: float | None = None,
              duration: float | None = None, record_every: int | None = None, progress: bool = False,
              substeps: int = 1, divergence_bound: float | None = None, protocol: str | type = "paper",
-             seed: int | None = None):
+             seed: int | None = None, breakpoint_order: int | None = None):
     """Simulate the networked closed loop: the paper's protocol (eqs. 4, 6; 21, 23 with a leader)
     and each agent's tracking controller (eqs. 10-11, or Remark 3 for double integrators).
 
@@ -213,6 +213,14 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
     seed : int, optional
         Seeds the links' random draws (delays, losses) of every scenario of the batch instead of
         each scenario's own seed (:attr:`channels.LinkChannels.seed`, default 0).
+    breakpoint_order : 0, 1 or 2, optional
+        Continuous mode: the highest order of input breakpoints a step is split at (see
+        :class:`steppers.ContinuousStepper`). The default, 2, keeps the scheme fourth order for
+        any delays. 1 leaves the kinks in second derivatives of the inputs inside steps: each
+        adds an error O(h^3), so the run is third order, but the first few delays of a large
+        network, where most steps are split, take about half the time (10,000 double
+        integrators with the constant history, h = 0.1: 6.6 s instead of 13 s, the same
+        error within 4 % at h = 0.1 to 0.04).
 
     Links. A scenario's :attr:`Scenario.channels` say what each link does
     (:mod:`simulation.channels`). The paper's links (constant delays) run as before; in sampled
@@ -250,6 +258,13 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
     mode = common("mode", mode, lambda sc: sc.simulation.mode)
     if mode not in STEPPERS:
         raise ValueError(f"mode must be one of {tuple(STEPPERS)}, got {mode!r}")
+    split_order = getattr(STEPPERS[mode], "breakpoint_order", None)
+    if breakpoint_order is not None:
+        if split_order is None:
+            raise ValueError(f"breakpoint_order applies to continuous mode only (this run is {mode!r})")
+        if isinstance(breakpoint_order, bool) or breakpoint_order not in (0, 1, 2):
+            raise ValueError(f"breakpoint_order must be 0, 1 or 2, got {breakpoint_order!r}")
+        split_order = int(breakpoint_order)
     step = float(common("sample_period", sample_period, lambda sc: sc.simulation.sample_period))
     duration = common("duration", duration, lambda sc: sc.simulation.duration)
     if duration is None:
@@ -266,7 +281,7 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
                                  f"the {MAX_STEPS:.0e} a run may take; use a larger sample period or a shorter duration")
     steps = max(1, int(round(duration / step)))
     _check_memory(scenarios, step, hermite=STEPPERS[mode].interpolation == "hermite",
-                  breakpoint_order=getattr(STEPPERS[mode], "breakpoint_order", 0))
+                  breakpoint_order=split_order or 0)
     record_every = _positive_whole("record_every", max(1, -(-steps // DEFAULT_RECORDS)) if record_every is None
                                    else record_every)
     for sc in scenarios:
@@ -302,7 +317,7 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
             explicit = [_leader_as_agent(sc) for sc in scenarios]
             runs = simulate(explicit, mode=mode, sample_period=step, duration=duration, record_every=record_every,
                             progress=progress, substeps=substeps, divergence_bound=divergence_bound,
-                            protocol=protocol, seed=seed)
+                            protocol=protocol, seed=seed, breakpoint_order=breakpoint_order)
             results = [_followers(run, sc) for run, sc in zip(runs, scenarios)]
             return results[0] if single else results
 
@@ -312,7 +327,8 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
     histories = np.repeat([sc.simulation.history for sc in scenarios], [sc.network.n for sc in scenarios])
     lines = make_delay_lines(loop, scenarios, step, steps, packets=stepper_cls.packets,
                              interpolation=stepper_cls.interpolation, history=histories[loop.order], seed=seed)
-    stepper = stepper_cls(loop, lines, step, steps, substeps=substeps)
+    split = {} if split_order is None else {"breakpoint_order": split_order}
+    stepper = stepper_cls(loop, lines, step, steps, substeps=substeps, **split)
 
     rec_k = np.unique(np.concatenate([np.arange(0, steps + 1, record_every), [steps]]))
     rec_x = np.empty((rec_k.size, loop.layout.width, loop.n))
@@ -363,7 +379,8 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
                                duration=steps * step, history=sc.simulation.history,
                                interpolation=lines.interpolation, record_every=record_every,
                                divergence_bound=bound, protocol=loop.protocol.name,
-                               seed=(sc.channels.seed if seed is None else int(seed)) if drew else None)
+                               seed=(sc.channels.seed if seed is None else int(seed)) if drew else None,
+                               breakpoint_order=split_order)
         results.append(_result(loop, s, sc, t, rec_x, rec_tau, settings, stats, stats_links))
     return results[0] if single else results
 

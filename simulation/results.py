@@ -50,6 +50,9 @@ class RunSettings:
         The consensus protocol ("paper").
     seed : int or None
         The seed of the links' random draws (delays, losses), None when the run drew nothing.
+    breakpoint_order : int or None
+        Continuous mode: the highest order of input breakpoints its steps were split at (2 by
+        default: fourth order for any delays); None in sampled mode.
     """
 
     mode: str
@@ -62,6 +65,7 @@ class RunSettings:
     divergence_bound: float
     protocol: str = "paper"
     seed: int | None = None
+    breakpoint_order: int | None = None
 
 
 @dataclass(frozen=True)

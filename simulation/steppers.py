@@ -217,8 +217,10 @@ class ContinuousStepper(Stepper):
     #: highest order of input breakpoints the steps are split at
     breakpoint_order: ClassVar[int] = 2
 
-    def __init__(self, loop, lines, step, steps, *, substeps=1):
+    def __init__(self, loop, lines, step, steps, *, substeps=1, breakpoint_order=None):
         super().__init__(loop, lines, step, steps, substeps=substeps)
+        if breakpoint_order is not None:
+            self.breakpoint_order = int(breakpoint_order)
         shortest = lines.shortest_delay
         if self.h > shortest * (1.0 + 1e-12):
             raise ValueError(f"the step {self.h} s must not exceed the smallest delay {shortest} s in continuous mode")

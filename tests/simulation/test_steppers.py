@@ -125,21 +125,30 @@ def test_off_grid_leader_links_keep_fourth_order():
 
 def test_breakpoints_of_orders_up_to_two_are_what_fourth_order_needs():
     """Cutting steps only where inputs jump (order 0) leaves kinks inside steps: the order drops.
-    With orders 0 and 1 the run is third order; with 0, 1 and 2 fourth (the stepper's choice)."""
+    With orders 0 and 1 the run is third order; with 0, 1 and 2 fourth (the default). The run
+    records the order it split at."""
     sc = off_grid_scenario(duration=10.0)
     exact = remark3_reference(sc, 10.0)
-    measured = {}
-    for order in (0, 1, 2):
-        class Cut(ContinuousStepper):
-            breakpoint_order = order
-        STEPPERS["cut-test"] = Cut
-        try:
-            errs = [np.abs(_final(simulate(sc, sample_period=h, mode="cut-test")) - exact).max() for h in (0.01, 0.005)]
-        finally:
-            del STEPPERS["cut-test"]
+    measured, split = {}, {}
+    for order in (0, 1, 2, None):
+        runs = [simulate(sc, sample_period=h, breakpoint_order=order) for h in (0.01, 0.005)]
+        errs = [np.abs(_final(r) - exact).max() for r in runs]
         measured[order] = np.log2(errs[0] / errs[1])
-    assert measured[1] < 3.3 and 3.5 < measured[2] < 4.6, measured
+        split[order] = (runs[0].settings.breakpoint_order, runs[0].statistics.split_steps)
+    assert measured[1] < 3.3 and 3.5 < measured[2] < 4.6 and measured[None] == measured[2], measured
     assert ContinuousStepper.breakpoint_order == 2
+    assert [split[o][0] for o in (0, 1, 2, None)] == [0, 1, 2, 2]
+    assert split[0][1] < split[1][1] < split[2][1], split          # fewer orders, fewer steps cut
+
+
+def test_breakpoint_order_is_refused_outside_continuous_mode_and_outside_0_to_2():
+    sc = off_grid_scenario(duration=0.5)
+    assert simulate(sc, mode="sampled", sample_period=0.005).settings.breakpoint_order is None
+    with pytest.raises(ValueError, match="breakpoint_order applies to continuous mode only"):
+        simulate(sc, mode="sampled", sample_period=0.005, breakpoint_order=1)
+    for bad in (3, -1, 1.5, True):
+        with pytest.raises(ValueError, match="breakpoint_order must be 0, 1 or 2"):
+            simulate(sc, breakpoint_order=bad)
 
 
 def test_sampled_observer_keeps_vbar_exactly_and_double_integrators_reach_consensus():
