@@ -307,8 +307,9 @@ class ContinuousStepper(Stepper):
         """Step k when most agents' step holds breakpoints: the others take the plain RK4 step
         on their own, their link sums read for them only, and the split agents their pieces,
         instead of every agent stepping first and the split ones again (in this part of a run
-        most reads see an extra point and go the general way, so the first step of every agent
-        cost two general reads of all links: a third of a 10,000-agent run's breakpoint phase)."""
+        most reads see an extra point and go the general way, so that first step cost two
+        general reads of all links: 10,000 double integrators, the first 2.5 s took 5.9-8.0 s
+        instead of 6.5-10.6 s in interleaved runs)."""
         h, lines = self.h, self.lines
         k1 = self._k1
         n = x.shape[1]
