@@ -309,7 +309,7 @@ class ConstantDelayLines(DelayLines):
         # integrators: a window of 8.6 MB read through 720,000 entries per stage, 6.6 ms per
         # product in time-major order)
         self._window = None
-        if self._reads and self.hermite:
+        if not ring:
             kinds = 3                                        # value, derivative from above, from below
             self._window = np.zeros((self.n, 2 * self.slots, kinds, self.ncols))
             self._window[:, :, 0, :] = init.T[:, None, :]
@@ -688,11 +688,11 @@ class ConstantDelayLines(DelayLines):
                     ids = nodes.ids[kh, ch]
                     hi_frac[sel] = nodes.frac[kh, ch]
                     hi_parts.append((sel, ids))
-                if lo_parts:
+                if lo_parts and self._window is None:
                     grid_lo = np.ones(e.size, dtype=bool)
                     grid_lo[lo_parts[0][0]] = False
                     grid_lo = np.flatnonzero(grid_lo)
-                if hi_parts:
+                if hi_parts and self._window is None:
                     grid_hi = np.ones(e.size, dtype=bool)
                     grid_hi[hi_parts[0][0]] = False
                     grid_hi = np.flatnonzero(grid_hi)

@@ -310,23 +310,17 @@ class ContinuousStepper(Stepper):
         most reads see an extra point and go the general way, so that first step cost two
         general reads of all links: 10,000 double integrators, the first 2.5 s took 5.9-8.0 s
         instead of 6.5-10.6 s in interleaved runs)."""
-        h, lines = self.h, self.lines
         k1 = self._k1
         n = x.shape[1]
         rest = np.setdiff1d(np.arange(n), split.cols, assume_unique=True)
-        ends = np.empty((lines.width, n))            # every agent's inputs at t_{k+1} from below
-        y0, k1_cols = x[:, split.cols], k1[:, split.cols]
-        if rest.size:
-            sub = self.loop.restricted(rest)
-            xr, k1r = x[:, rest], k1[:, rest]
-            half = lines.sums_at(rest, np.full(rest.size, k + 0.5), side="right")
-            k2, _ = self._rate(sub, xr + (0.5 * h) * k1r, half)
-            k3, _ = self._rate(sub, xr + (0.5 * h) * k2, half)
-            end = lines.sums_at(rest, np.full(rest.size, k + 1.0), side="left")
-            k4, _ = self._rate(sub, xr + h * k3, end)
-            x[:, rest] = xr + (h / 6.0) * (k1r + 2.0 * (k2 + k3) + k4)
-            ends[:, rest] = end
-        x[:, split.cols], ends[:, split.cols] = self._split_step(split, y0, k1_cols)
+        ends = np.empty((self.lines.width, n))       # every agent's inputs at t_{k+1} from below
+        # the others' step is a split step of one piece, [t_k, t_{k+1}]
+        whole = _Split(cols=rest, pieces=np.tile([float(k), float(k + 1)], (rest.size, 1)),
+                       count=np.ones(rest.size, dtype=np.int64), node=np.zeros((rest.size, 0), dtype=np.int64),
+                       jump=np.zeros((rest.size, 0), dtype=bool))
+        for part in (whole, split):
+            if part.cols.size:
+                x[:, part.cols], ends[:, part.cols] = self._split_step(part, x[:, part.cols], k1[:, part.cols])
         self._cached = ends
 
     def _split_step(self, split: _Split, y: np.ndarray, k1_first: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
