@@ -24,19 +24,20 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from delaycons.analysis.claims import Claim
-
-from .judge import judge_convergence, numerical_floor
 from delaycons.analysis.graph import GraphCheck, check_network
-from delaycons.analysis.mismatch import MismatchPrediction, mismatch_prediction
 from delaycons.analysis.network import Network, NetworkError
-from delaycons.simulation.results import SimulationResult
 from delaycons.simulation.scenario import Scenario
 from delaycons.simulation.channels import LinkChannels
-from delaycons.simulation.steppers import STEPPERS
+
+# check and analyze read a file's links without loading the simulator or the mismatch closed form
+if TYPE_CHECKING:
+    from delaycons.analysis.mismatch import MismatchPrediction
+    from delaycons.simulation.results import SimulationResult
 
 __all__ = ["FIGURES", "LinkRun", "RealLinksStudy", "TAIL", "applies",
            "check_entries", "check_lines", "constant_prediction", "draw_figures", "link_warnings", "mismatch_of",
@@ -70,6 +71,8 @@ def link_warnings(scenario: Scenario, step: float | None = None) -> list[str]:
 
 def sample_step(result: SimulationResult) -> float | None:
     """The run's sample period when its links delivered samples (sampled mode), else None."""
+    from delaycons.simulation.steppers import STEPPERS
+
     return result.settings.step if STEPPERS[result.settings.mode].packets else None
 
 
@@ -91,6 +94,8 @@ def mismatch_of(scenario: Scenario) -> tuple[MismatchPrediction | None, str]:
     net = scenario.network
     if net.leader is None and not scenario.has_initial_qdot:
         return None, "needs the initial velocities (initial.qdot) for v̄"
+    from delaycons.analysis.mismatch import mismatch_prediction
+
     try:
         return mismatch_prediction(net, ch.assumed_delay, scenario.qdot0,
                                    assumed_leader_delay=ch.leader_assumed_delay if net.leader is not None else None
@@ -248,6 +253,8 @@ class LinkRun:
             ages = links.age_mean[:net.num_edges]
             if np.all(np.isfinite(ages) & (ages > 0)):
                 seen = Network(n=net.n, dof=net.dof, to=net.to, frm=net.frm, w=net.w, b=net.b, delay=ages)
+                from delaycons.analysis.mismatch import mismatch_prediction
+
                 at_ages = mismatch_prediction(seen, scenario.channels.assumed_delay, scenario.qdot0)
                 age_v, age_c = at_ages.observer_velocity, at_ages.consensus_velocity
         return cls(label=label, scenario=scenario, result=result, prediction=pred, prediction_source=source,
@@ -407,6 +414,9 @@ def study(scenario: Scenario, result: SimulationResult, check: GraphCheck | None
         return None
     ch = scenario.channels
     from delaycons.simulation.integrate import simulate   # the simulator only where a run is made
+    from delaycons.simulation.steppers import STEPPERS
+
+    from .judge import judge_convergence, numerical_floor
     check = check_network(scenario.network, scenario.qdot0) if check is None else check
     mode_packets = STEPPERS[result.settings.mode].packets
     step = result.settings.step

@@ -41,11 +41,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from .names import HISTORIES
+
 __all__ = ["DelayLines", "ConstantDelayLines", "HISTORIES", "INTERPOLATIONS", "LinkSet", "SumSpec",
            "hermite_weights"]
 
-#: What a link delivers before t = T_ij.
-HISTORIES = ("zero", "constant")
 #: How delayed values between stored points are read.
 INTERPOLATIONS = ("linear", "hermite")
 #: Relative tolerance for calling T / h a whole number (and two breakpoints equal).

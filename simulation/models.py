@@ -21,12 +21,14 @@ import reprlib
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from . import arm
-from .kernels import DENSE_AGENTS, ArmHoldKernel, RegressorKernel
+
+if TYPE_CHECKING:
+    from .kernels import ArmHoldKernel
 
 __all__ = ["AgentModel", "DoubleIntegrator", "MODELS", "ModelSpecError", "Planar2Arm", "Plant",
            "default_kind", "standard_arms"]
@@ -126,6 +128,8 @@ class _Planar2Plant(Plant):
         self._scratch = tuple(np.empty((8, self.n)))
         self._work = None
         self._reg = None
+        from .kernels import DENSE_AGENTS, RegressorKernel   # loaded when a plant is built, not by a file's check
+
         self._kernels: dict[float, ArmHoldKernel] = {}
         # a few arms without gravity: the dense kernels (simulation.kernels)
         self._dense = not self.gravity and self.n <= DENSE_AGENTS
@@ -188,6 +192,8 @@ class _Planar2Plant(Plant):
             # the same RK4 step in a few dense products
             kernel = self._kernels.get(hs)
             if kernel is None:
+                from .kernels import ArmHoldKernel
+
                 kernel = self._kernels[hs] = ArmHoldKernel(self.a, hs)
             kernel.step(y, tau, substeps)
             return

@@ -12,9 +12,8 @@ import numpy as np
 from delaycons.analysis.network import Network
 
 from .channels import LinkChannels
-from .links import HISTORIES
 from .models import AgentModel
-from .steppers import MODES
+from .names import HISTORIES, MODES
 
 __all__ = ["ControllerSettings", "HISTORIES", "MODES", "Scenario", "SimulationSettings"]
 

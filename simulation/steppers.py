@@ -30,6 +30,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from .names import MODES
+
 __all__ = ["ContinuousStepper", "MODES", "RK4_REAL_STABILITY", "STEPPERS", "SampledStepper", "Stepper"]
 
 #: |h λ| limit of classical RK4 on the negative real axis: the root of |1 + z + z²/2 + z³/6 + z⁴/24| = 1.
@@ -373,5 +375,3 @@ class ContinuousStepper(Stepper):
 
 #: mode name -> stepper class
 STEPPERS = {cls.name: cls for cls in (SampledStepper, ContinuousStepper)}
-#: the simulation modes (scenario files' ``simulation.mode``)
-MODES = tuple(STEPPERS)

@@ -20,7 +20,6 @@ every root of branch |l| >= l0 >= 2 has Re p <= -log((2 l0 - 2) pi / (tau |mu|))
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import lambertw
 
 from .structure import Component, _single_linkage
 
@@ -68,6 +67,8 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
     mu, mult = mu[~zero_mu], mult[~zero_mu]
     if mu.size == 0:
         return np.array([complex(d)]), np.array([extra_d]), -np.inf
+    from scipy.special import lambertw   # scipy.special takes ~0.1 s to load; most networks need no closed form
+
     z = tau * mu * np.exp(-d * tau)
     mu_abs = np.abs(mu)
     l0 = 2

@@ -80,12 +80,14 @@ def test_analyze_pade_only_on_request(tmp_path, capsys):
 
 def test_analyze_does_not_import_the_simulator_or_python_control(tmp_path):
     # what keeps `delaycons analyze` fast: neither python-control (scipy.signal, pyplot) nor the
-    # time-domain simulator is loaded unless asked for
+    # time-domain simulator (its integrators, delay lines, kernels) is loaded unless asked for
     import subprocess
     import sys
     path = tmp_path / "ring.yaml"
     path.write_text(RING)
     code = ("import sys; from delaycons.reports.cli import main; rc = main(['analyze', sys.argv[1], '--json']); "
-            "print(sorted(m for m in ('control', 'matplotlib', 'delaycons.simulation.integrate') if m in sys.modules))")
+            "print(sorted(m for m in ('control', 'matplotlib', 'delaycons.simulation.integrate', "
+            "'delaycons.simulation.links', 'delaycons.simulation.steppers', 'delaycons.simulation.kernels') "
+            "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"
