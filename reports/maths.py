@@ -17,17 +17,19 @@ __all__ = ["Formula", "formula", "readable"]
 
 def _delay_symbols(expr, p):
     """{exp(a p): (z_tau, power)} for each exponential of p in expr, tau = |a| (z_tau = e^{-tau p})."""
-    mapping, symbols = {}, {}
+    delays = {}
     for atom in expr.atoms(sp.exp):
         arg = sp.expand(atom.args[0])
         coeff = arg.coeff(p)
         if coeff == 0 or sp.simplify(arg - coeff * p) != 0:
             continue
-        tau = sp.nsimplify(-coeff)
-        key = abs(tau)
-        if key not in symbols:
-            symbols[key] = sp.Symbol(f"_z{len(symbols)}", positive=True)
-        mapping[atom] = symbols[key] ** (1 if tau > 0 else -1)
+        delays[atom] = sp.nsimplify(-coeff)
+    # the z's are numbered by delay, not in the order of the set of atoms (which follows the
+    # string hash): factor orders its generators by name, so the printed form, signs included,
+    # would otherwise change from one run to the next
+    symbols = {tau: sp.Symbol(f"_z{i}", positive=True)
+               for i, tau in enumerate(sorted({abs(tau) for tau in delays.values()}))}
+    mapping = {atom: symbols[abs(tau)] ** (1 if tau > 0 else -1) for atom, tau in delays.items()}
     return mapping, symbols
 
 
