@@ -711,7 +711,7 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
         expected_what = "expectation override"
     elif predicted is not None:
         expected = np.asarray(predicted, dtype=float)
-        expected_what = "q̇_L (Corollary 1)" if leader else "v̄ of eq. (5), gamma of L_b"
+        expected_what = "q̇_L (Corollary 1)" if leader else "v̄ of eq. (5) with gamma of L_b"
     else:
         expected, expected_what = None, ""
     sweep = _observer_sweep(scenario, np.asarray(predicted, dtype=float)) if predicted is not None else None
@@ -769,7 +769,7 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
                 position = "q_i - q_L -> delta_i (mismatch)" if leader else "q_i - q_j -> delta_i - delta_j (mismatch)"
                 velocity = "q̇_i -> c (mismatch closed form)"
             items = (("observer", group_v, f"observer v_i -> {target}",
-                      f"{where}: max |v_i - {target}| ({expected_what} {_vec(expected)})"),
+                      f"{where}: max |v_i - {target}| ({expected_what} = {_vec(expected)})"),
                      ("velocity", group_q, velocity, f"{where}: max |q̇_i - target|"),
                      ("position", group_q, position,
                       f"{where}: " + ("max |q_i - q_L|" if leader else "max_k (max_i q_i,k - min_i q_i,k)")))
