@@ -68,12 +68,26 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
     mu, mult = mu[~zero_mu], mult[~zero_mu]
     if mu.size == 0:
         return np.array([complex(d)]), np.array([extra_d]), -np.inf
-    z = tau * mu * np.exp(-d * tau)
     mu_abs = np.abs(mu)
+    # with strong coupling on a long delay (-d tau above ~709) z overflows: those W_l come from log z
+    log_z = np.log(tau * mu_abs) - d * tau + 1j * np.angle(mu)
+    huge = log_z.real > LOG_Z_DIRECT
+    with np.errstate(over="ignore", invalid="ignore"):
+        z = np.where(huge, 0.0, tau * mu * np.exp(-d * tau))
+
+    def branch(b):
+        w = lambertw(z, b)
+        if np.any(huge):
+            w[huge] = _lambertw_of_log(log_z[huge], b)
+        return w
+
     l0 = 2
     while True:
         branches = range(-l0 + 1, l0)
-        roots = d + np.concatenate([lambertw(z, b) for b in branches]) / tau
+        roots = d + np.concatenate([branch(b) for b in branches]) / tau
+        if not np.all(np.isfinite(roots)):
+            raise ArithmeticError(f"Lambert-W roots of a block with delay {tau:g} s and diagonal {d:g} are not "
+                                  "finite")
         mults = np.tile(mult, len(branches))
         if extra_d:
             roots, mults = np.concatenate([roots, [complex(d)]]), np.concatenate([mults, [extra_d]])
@@ -83,6 +97,26 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
         if enough:
             return roots, mults, bound
         l0 *= 2
+
+
+#: Above this real part of log z, W_l(z) is computed from log z (:func:`_lambertw_of_log`); below
+#: it z = e^{log z} is finite and scipy's lambertw takes it.
+LOG_Z_DIRECT = 700.0
+
+
+def _lambertw_of_log(log_z: np.ndarray, branch: int) -> np.ndarray:
+    """W_l(z) from log z, for |z| beyond the float range.
+
+    W_l(z) solves w + log w = log z + 2 pi i l (principal log; Corless et al., Adv. Comput. Math.
+    5 (1996) 329-359, which holds away from the branch point -1/e, so for every |z| > e^700).
+    Newton's method from the asymptotic value L - log L, L = log z + 2 pi i l, gains digits
+    quadratically; |L| >= 700 makes the start already good to ~log(L) / L.
+    """
+    target = np.asarray(log_z, dtype=complex) + 2j * np.pi * branch
+    w = target - np.log(target)
+    for _ in range(8):
+        w = w - (w + np.log(w) - target) / (1.0 + 1.0 / w)
+    return w
 
 
 def _conjugate_closed(roots: np.ndarray, mults: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:

@@ -140,6 +140,23 @@ def test_directed_rings_match_lambert_w(n, T):
     assert np.all(res.residuals <= 1e-10)
 
 
+def test_ring_whose_lambert_argument_is_beyond_the_float_range():
+    # a 2-ring with w = 20 on T = 40 s: z = tau mu e^{-d tau} = 800 e^{800} overflows a float. Each
+    # root must solve its scalar factor f(p) = p + 20 - mu e^{-40 p} (mu = +-20, the eigenvalues of
+    # the ring's coupling) to the rounding of p = d + W / tau (a Newton step |f / f'| within a few
+    # eps |d|), and an independent count must find no root missing
+    w, T = 20.0, 40.0
+    net = generators.ring(2, w=w, delay=T)
+    res = rightmost_roots(net, k=12)
+    assert set(res.methods) == {"lambert-w"}
+    assert np.all(np.isfinite(res.roots))
+    p, mu = res.roots[:, None], np.array([w, -w])[None, :]
+    step = np.abs((p + w - mu * np.exp(-T * p)) / (1.0 + T * mu * np.exp(-T * p)))
+    assert np.all(np.min(step, axis=1) <= 64 * np.finfo(float).eps * w)
+    assert res.roots[0] == 0 and res.multiplicities[0] == 1 and np.all(res.roots[1:].real < 0)
+    check_complete_by_independent_count(net.system("w"), res)
+
+
 @pytest.mark.parametrize("n, k, T", [(6, 2, 0.1), (9, 3, 1.5), (12, 4, 20.0)])
 def test_circulant_ring_lattices_match_lambert_w(n, k, T):
     w = 0.8
