@@ -146,11 +146,13 @@ def _label(value, where: str, n: int) -> int:
     return value
 
 
-def _array(value, where: str, shape: tuple[int, ...]) -> np.ndarray:
+def _array(value, where: str, shape: tuple[int, ...], *, first: int = 0) -> np.ndarray:
+    """A float array of ``shape``; an entry is named by its list position counted from ``first``
+    (1 for the n x n matrices W, B, T, whose rows and columns are agent labels)."""
     def check(v, path):
         if isinstance(v, list):
             for i, item in enumerate(v):
-                check(item, f"{path}[{i}]")
+                check(item, f"{path}[{i + first}]")
         else:
             _number(v, path)
     if not isinstance(value, list):
@@ -296,7 +298,7 @@ def _network(data: dict, n: int, dof: int, name: str, base: Path | None) -> tupl
             missing = [k for k in ("W", "B", "T") if k not in data]
             if missing:
                 raise ScenarioError(f"matrix form needs W, B and T; missing {missing[0]}")
-            mats = [_array(data[k], k, (n, n)) for k in ("W", "B", "T")]
+            mats = [_array(data[k], k, (n, n), first=1) for k in ("W", "B", "T")]
             network = Network.from_matrices(*mats, dof=dof, leader=leader, name=name)
             edge_channels = [read_channel({"delay": float(d)}, f"T[{i + 1}][{j + 1}]", receiver=receiver, base=base,
                                           number=_number, mapping=_mapping)

@@ -122,6 +122,19 @@ def test_matrix_self_loop_and_missing_delay():
         parse_scenario(_matrices(T=[[0, 0, 0], [0, 0, 0.5], [0.5, 0, 0]]))
 
 
+def test_matrix_entries_are_named_by_agent_labels():
+    """Every message about an entry of W, B or T names it by agent labels (row = receiver, column
+    = sender, 1..n): a NaN names the same W[1][3] a negative weight there does."""
+    w = [[0, 1, -1.0], [0, 0, 1], [1, 0, 0]]
+    with pytest.raises(ScenarioError, match=r"W\[1\]\[3\] must be finite and >= 0, got -1.0"):
+        parse_scenario(_matrices(W=w, B=w))
+    w = [[0, 1, float("nan")], [0, 0, 1], [1, 0, 0]]
+    with pytest.raises(ScenarioError, match=r"W\[1\]\[3\] must be finite, got nan"):
+        parse_scenario(_matrices(W=w, B=w))
+    with pytest.raises(ScenarioError, match=r"T\[3\]\[1\] must be a number, got '0.5'"):
+        parse_scenario(_matrices(T=[[0, 0.5, 0], [0, 0, 0.5], ["0.5", 0, 0]]))
+
+
 def test_edges_key_with_nothing_under_it_means_no_links():
     """`edges:` with no entries (YAML null) reads as an empty list, as `edges: []` does; a
     non-list is still refused."""
