@@ -142,7 +142,7 @@ def locate_roots(system: DelaySystem, line: float, zero: int, *, tol: float = 1e
             found.extend(_cluster(system, reg, tol, scale))
             continue
         if reg.count == 1:
-            root = _single(system, reg, tol, scale)
+            root = _single(system, reg, tol, scale, zero)
             if root is not None:
                 found.append(root)
                 continue
@@ -197,18 +197,25 @@ def _inside(reg: _Region, z: complex, slack: float) -> bool:
     return (reg.x1 - slack <= z.real <= reg.x2 + slack) and (reg.y1 - slack <= z.imag <= reg.y2 + slack)
 
 
-def _single(system: DelaySystem, reg: _Region, tol: float, scale: float):
-    """The one root of a region: on the real axis by bisection of det M(x) then Newton; above it
-    by Newton from the centre. None when Newton does not land inside (split further)."""
+def _single(system: DelaySystem, reg: _Region, tol: float, scale: float, zero: int = 0):
+    """The one root of a region besides the zero root of order ``zero`` (divided out of its
+    count): on the real axis by bisection of det M(x) / x^zero then Newton; above it by Newton
+    from the centre. None when Newton does not land inside, or lands on the zero root (split
+    further)."""
+    def sign(x):
+        # the zero root changes the sign of det M(x) at x = 0 when its order is odd; the count
+        # left it out, so the bisection must too
+        return np.linalg.slogdet(system.matrix(x).real)[0] * (np.sign(x) if zero % 2 else 1.0)
+
     if reg.sym:
         # an odd count in a region symmetric about the axis: the root is real
         lo, hi = reg.x1, reg.x2
-        s_lo = np.linalg.slogdet(system.matrix(lo).real)[0]
-        s_hi = np.linalg.slogdet(system.matrix(hi).real)[0]
+        s_lo = sign(lo)
+        s_hi = sign(hi)
         if s_lo * s_hi < 0:
             for _ in range(60):
                 mid = 0.5 * (lo + hi)
-                s_mid = np.linalg.slogdet(system.matrix(mid).real)[0]
+                s_mid = sign(mid)
                 if s_mid == 0:
                     lo = hi = mid
                     break
@@ -232,6 +239,8 @@ def _single(system: DelaySystem, reg: _Region, tol: float, scale: float):
         lam = complex(lam.real, 0.0) if abs(lam.imag) <= 1e-9 * max(abs(lam), 1e-3 * scale) else lam
     if not _inside(reg, lam, 1e-9 * max(abs(lam), reg.size)):
         return None
+    if zero and abs(lam) <= 1e-8 * scale:
+        return None         # Newton went to the zero root, which the region's count excludes
     if reg.sym and lam.imag != 0.0:
         return None
     return (lam, 1, "newton")

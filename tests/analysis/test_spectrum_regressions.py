@@ -130,6 +130,22 @@ def test_zero_cluster_takes_exactly_the_structural_order():
     assert not [c for c in ambiguous if c.zero][0].separated
 
 
+def test_located_real_root_beside_the_deflated_zero_root():
+    # agents 1 <- 2 (w = 1, T = 0.04 s) and 2 <- 1 (w = 2, T = 0.06 s): det M(p) = (p + 1)(p + 2) -
+    # 2 e^{-0.1 p}, real roots 0 (simple) and one near -3.236 (brentq on the closed form), every
+    # other root left of -5. Right of -3.5 the count (zero divided out) is one real root, in a box
+    # around both it and 0: det M(x) changes sign at both, so the bisection found no sign change,
+    # Newton from the box's centre went to 0, and the zero root came back twice with -3.236 lost
+    from scipy.optimize import brentq
+    from delaycons.analysis.spectrum.locate import locate_roots
+    ref = brentq(lambda p: (p + 1) * (p + 2) - 2 * np.exp(-0.1 * p), -4.0, -3.0, xtol=1e-15)
+    net = Network.from_edges(2, [(1, 2, 1.0, 1.0, 0.04), (2, 1, 2.0, 2.0, 0.06)])
+    for line in (-3.5, -4.0, -5.0):
+        roots, mults, how, total, _ = locate_roots(net.system("w"), line, 1)
+        assert total == 2 and how.tolist() == ["zero", "newton"] and mults.tolist() == [1, 1]
+        assert roots[0] == 0 and abs(roots[1] - ref) <= 1e-12 * abs(ref)
+
+
 def test_declared_zero_order_that_the_roots_contradict_is_flagged():
     # x' = -x + x(t - 1): p + 1 - e^{-p} has a simple zero (derivative 2 at 0); declaring a
     # double zero must raise, not report one
