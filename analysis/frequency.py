@@ -159,8 +159,14 @@ def _extrapolate(fun, system: DelaySystem, *, nodes: int, rtol: float, require: 
     ``require`` (a slow root nearer 0 than the floor: the frequency axis cannot resolve the
     limit to the claim's tolerance); both relative to max(1, max |limit|).
     """
-    w0 = 0.25 * _radius_scale(system)
+    radius = _radius_scale(system)
+    w0 = 0.25 * radius
     floor = _rounding_floor(system, require)
+    if system.leader and radius > floor:
+        # grounded, with no root of det M within the floor: M(jw) is no worse conditioned below
+        # the floor than at it (its rounding is ~ eps ||M(0)|| / radius, not eps ||M(0)|| / w),
+        # so the halving is stopped by the estimate alone
+        floor = 0.0
     best = None
     for _ in range(60):
         w = w0 * 2.0 ** -np.arange(nodes)

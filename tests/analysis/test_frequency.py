@@ -152,3 +152,17 @@ def test_extrapolation_fails_only_below_the_achievable_floor():
         limit_sweep(net, which="w", rtol=1e-16, require=0.1 * s.extrapolation_estimate)
     v = vbar_from_frequency(net, np.arange(16.0).reshape(8, 2))
     assert v.agrees
+
+
+def test_grounded_limit_with_a_slow_root_is_extrapolated_below_the_rounding_floor():
+    # agents heard only by the leader, one of them weakly: G = diag(1 / (p + w_i0)), whose
+    # slowest pole -0.0057 is far above the rounding floor (~4e-5 rad/s for w_i0 up to 174).
+    # The floor models M(jw) ~ singular near a zero root; grounded, M(0) is regular and the
+    # rounding does not grow as w falls, so the extrapolation may go below it (it stopped there
+    # before, INCONCLUSIVE at an estimate of 9e-7)
+    w0 = [0.0057, 40.7, 174.0]
+    leader = make_leader([0.0], [1.0], [1, 2, 3], w0, w0, [0.5] * 3)
+    net = Network(n=3, dof=1, to=[], frm=[], w=[], b=[], delay=[], leader=leader)
+    s = limit_sweep(net, which="w", leader=True)
+    assert s.error_extrapolated <= 1e-12            # the limit is 0 (Corollary 1)
+    assert s.extrapolation_omega[-1] < 4e-5
