@@ -239,10 +239,22 @@ class Certificate:
     radii: np.ndarray
 
     def gap(self, r) -> np.ndarray:
-        """gap(r) = min_i sqrt(centre_i^2 + r^2) - radius_i for radii r >= 0 (any shape)."""
-        r = np.asarray(r, dtype=float)
-        g = np.sqrt(self.centres[:, None] ** 2 + r.reshape(-1)[None, :] ** 2) - self.radii[:, None]
-        return np.min(g, axis=0).reshape(r.shape)
+        """gap(r) = min_i sqrt(centre_i^2 + r^2) - radius_i for radii r >= 0 (any shape).
+
+        Formed as ((c - rho)(c + rho) + r^2) / (sqrt(c^2 + r^2) + rho): a network row has
+        c = rho = d_i, and for d_i >> r the plain difference rounds to 0 (d_i = 1e8, r = 1:
+        sqrt(1e16 + 1) == 1e8), where the gap is r^2 / (2 d_i). A difference c - rho at the
+        rounding level of the two sums (1e-12 relative, the slack the certificate allows) is 0.
+        """
+        shape = np.shape(r)
+        r = np.asarray(r, dtype=float).reshape(-1)[None, :]
+        c, rho = self.centres[:, None], self.radii[:, None]
+        diff = c - rho
+        diff = np.where(np.abs(diff) <= 1e-12 * np.maximum(1.0, np.abs(c)), 0.0, diff)
+        den = np.sqrt(c ** 2 + r ** 2) + rho
+        with np.errstate(invalid="ignore", divide="ignore"):
+            g = np.where(den > 0, (diff * (c + rho) + r ** 2) / np.where(den > 0, den, 1.0), 0.0)
+        return np.min(g, axis=0).reshape(shape)
 
 
 def delay_independent_certificate(system, *, which: str | None = None,

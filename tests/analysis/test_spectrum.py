@@ -229,6 +229,16 @@ def test_certificate_holds_and_bounds_dominance(seed):
     assert np.all(cert.gap(r) >= cert.low_frequency_coefficient * r ** 2 * (1 - 1e-12))
 
 
+def test_certificate_margin_of_heavy_links_is_positive():
+    # d_i = 1e8: sqrt(d^2 + 1) - d rounds to 0 (a false FAIL of "margin > 0"); the gap is
+    # 1 / (sqrt(d^2 + 1) + d) = 5e-9
+    w = 1e8
+    net = Network.from_edges(3, [(1, 3, w, w, 0.3), (2, 1, w, w, 0.5), (3, 2, w, w, 0.4)], dof=1)
+    cert = delay_independent_certificate(net)
+    assert cert.holds and cert.margin == pytest.approx(1.0 / (np.sqrt(w * w + 1.0) + w), rel=1e-14)
+    assert cert.gap(np.array([[0.0, 2.0]]))[0, 1] == pytest.approx(4.0 / (np.sqrt(w * w + 4.0) + w), rel=1e-14)
+
+
 def test_certificate_fails_for_negative_weight_and_names_the_entry():
     # the ring's position system with the second link's weight made negative (d_i = -sum_j w_ij)
     base = ring(5, 1.0, 0.5).system("w")
