@@ -224,11 +224,6 @@ def cmd_simulate(args) -> int:
         check_run_folder(out, force=args.force)    # refused before the work, and again by save
     if protocol.kind != "paper":
         return _simulate_baseline(args, sc, protocol, out)
-    check = check_network(sc.network, sc.qdot0)
-    if not check.conditions_hold:
-        print(f"delaycons: {sc.name}: the graph conditions do not hold "
-              f"({check.tree.explanation() if check.leader is None else check.leader.explanation()}); "
-              "simulating anyway", file=sys.stderr)
     kwargs = {}
     if args.mode is not None:
         kwargs["mode"] = args.mode
@@ -239,6 +234,18 @@ def cmd_simulate(args) -> int:
     roots, warning = None, ""
     step = kwargs.get("sample_period", sc.simulation.sample_period)
     shortest = float(sc.network.delay.min()) if sc.network.num_edges else np.inf
+    if kwargs.get("mode", sc.simulation.mode) == "continuous" and step > shortest * (1.0 + 1e-12):
+        # refused before any warning, so that bad input is one line
+        e = int(np.argmin(sc.network.delay))
+        where = "--sample-period" if args.sample_period is not None else "simulation.sample_period"
+        raise ScenarioError(f"{args.file}: {where} = {step:g} s exceeds the shortest delay {shortest:g} s (link "
+                            f"{sc.network.frm[e] + 1} -> {sc.network.to[e] + 1}); continuous mode steps at most "
+                            "the smallest delay")
+    check = check_network(sc.network, sc.qdot0)
+    if not check.conditions_hold:
+        print(f"delaycons: {sc.name}: the graph conditions do not hold "
+              f"({check.tree.explanation() if check.leader is None else check.leader.explanation()}); "
+              "simulating anyway", file=sys.stderr)
     if kwargs.get("mode", sc.simulation.mode) == "sampled" and step > shortest:
         print(f"delaycons: warning: the sample period {step:g} s exceeds the shortest delay {shortest:g} s: "
               "the links are read from samples up to a period older than the delay, and the compensated "

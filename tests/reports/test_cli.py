@@ -141,6 +141,21 @@ def test_simulate_bad_step_exit_2(capsys):
     assert "Traceback" not in err and err.startswith("delaycons: error:")
 
 
+def test_continuous_step_beyond_the_shortest_delay_is_one_line_before_any_warning(tmp_path, capsys):
+    # no spanning tree (agent 3 hears nobody): the "simulating anyway" warning used to come first
+    path = tmp_path / "short.yaml"
+    path.write_text("agents: 3\ndof: 1\nmodel: {kind: double_integrator}\nedges:\n"
+                    "  - {to: 1, from: 2, w: 1.0, b: 1.0, delay: 0.001}\n"
+                    "  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.5}\n"
+                    "simulation: {duration: 2, mode: continuous, sample_period: 0.01}\n")
+    assert main(["simulate", str(path)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("delaycons: error:")
+    assert "simulation.sample_period = 0.01 s" in err[0] and "(link 2 -> 1)" in err[0]
+    assert main(["simulate", str(path), "--sample-period", "0.002"]) == 2
+    assert "--sample-period = 0.002 s" in capsys.readouterr().err
+
+
 @pytest.mark.skipif(shutil.which("delaycons") is None, reason="console script not installed")
 def test_console_script_json_is_the_only_stdout():
     proc = subprocess.run(["delaycons", "check", str(builtin_path("paper-leader")), "--json"],
