@@ -162,10 +162,11 @@ def _extrapolate(fun, system: DelaySystem, *, nodes: int, rtol: float, require: 
     radius = _radius_scale(system)
     w0 = 0.25 * radius
     floor = _rounding_floor(system, require)
-    if system.leader and radius > floor:
-        # grounded, with no root of det M within the floor: M(jw) is no worse conditioned below
-        # the floor than at it (its rounding is ~ eps ||M(0)|| / radius, not eps ||M(0)|| / w),
-        # so the halving is stopped by the estimate alone
+    if system.leader and radius > floor and system.size <= RADIUS_CHECK_LIMIT:
+        # grounded, with no root of det M within the floor (the radius is certified by a count
+        # up to RADIUS_CHECK_LIMIT states): M(jw) is no worse conditioned below the floor than
+        # at it (its rounding is ~ eps ||M(0)|| / radius, not eps ||M(0)|| / w), so the halving
+        # is stopped by the estimate alone
         floor = 0.0
     best = None
     for _ in range(60):
