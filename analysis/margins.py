@@ -414,14 +414,18 @@ def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, ze
         bad = []
         for k in range(1, thetas.size):
             h = thetas[k] - thetas[k - 1]
-            _, ambiguous, nearest = _match(mu[k - 1], dmu[k - 1], mu[k], h, scale)
+            perm, ambiguous, nearest = _match(mu[k - 1], dmu[k - 1], mu[k], h, scale)
             if not np.any(ambiguous):
                 continue
-            # a wrong assignment matters only when one of the eigenvalues it could swap may cross
+            # a wrong assignment matters only when one of the eigenvalues it could swap may cross:
+            # the track's start, the alternative, or the eigenvalue it was given (which the crossing
+            # test below reads as the track's end, in the upper half-plane while the start is not)
             reach = 2.0 * h * np.abs(dmu[k - 1]) + CLUSTER_TOL * scale
-            cand = mu[k][nearest]
-            risky = ambiguous & ((np.abs(mu[k - 1].real) <= reach) | (np.abs(cand.real) <= reach))
-            risky &= _may_cross(mu[k - 1], thetas[k], max_scale, floor) | _may_cross(cand, thetas[k], max_scale, floor)
+            cand, given = mu[k][nearest], mu[k][perm]
+            risky = ambiguous & ((np.abs(mu[k - 1].real) <= reach) | (np.abs(cand.real) <= reach)
+                                 | (np.abs(given.real) <= reach))
+            risky &= (_may_cross(mu[k - 1], thetas[k], max_scale, floor) | _may_cross(cand, thetas[k], max_scale, floor)
+                      | _may_cross(given, thetas[k], max_scale, floor))
             if np.any(risky):
                 bad.append(k)
         if not bad:

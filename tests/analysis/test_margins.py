@@ -22,7 +22,7 @@ from scipy.special import lambertw
 
 from delaycons.analysis import generators
 from delaycons.analysis.margins import (DelayMargin, delay_margin, imaginary_axis_crossings, scaled)
-from delaycons.analysis.network import Network
+from delaycons.analysis.network import Network, make_leader
 from delaycons.analysis.protocols import closed_loop, make_protocol
 from delaycons.analysis.spectrum import rightmost_roots
 
@@ -180,6 +180,30 @@ def test_heterogeneous_digraph_against_rightmost_roots(kind, beta, seed):
     sv = np.linalg.svd(scaled(cl.system, s_star).matrix(1j * om), compute_uv=False)
     assert sv[-1] <= 1e-10 * sv[0]
 
+
+
+def test_sweep_refines_a_step_whose_track_is_given_an_upper_half_plane_eigenvalue():
+    """A fast eigenvalue of B(theta) (|dmu/dtheta| ~ 700 near theta = 38.6) in the lower half-plane
+    was assigned, over one unrefined step, the end value of another track in the upper half-plane;
+    the step was not subdivided because only the track's start and its alternative were asked
+    whether they may cross, and Brent then refined across the jump between the two eigenvalues
+    (a CrossingRefinementError at omega < 0 on a valid network). Found by a seeded scenario
+    generator: four double integrators, the second-order law with beta = 2.3645, two leader links."""
+    net = Network.from_edges(4, [(1, 2, 0.0941, 0.0941, 17.0072), (2, 1, 0.0941, 0.0941, 13.1504),
+                                 (2, 3, 20.1801, 20.1801, 16.9183), (3, 1, 1.3686, 1.3686, 13.9467),
+                                 (3, 2, 20.1801, 20.1801, 0.734), (3, 4, 0.1434, 0.1434, 1.8075)],
+                             leader=make_leader([0.0], [1.0], [3, 4], [1.0295, 42.9876], [1.0295, 42.9876],
+                                                [1.9905, 7.5909]))
+    cl = closed_loop(net, make_protocol("second-order", beta=2.3645))
+    search = imaginary_axis_crossings(cl.system, max_scale=8.0, zero_multiplicity=cl.structural_zeros)
+    first = search.crossings[0]
+    # every crossing refined to a singular M(j omega; s) (Crossing.residual), at omega > 0
+    assert all(c.frequency > 0 for c in search.crossings)
+    assert max(c.residual for c in search.crossings) <= 1e-9
+    # the first one is a loss of consensus: the rightmost roots change side there
+    before = rightmost_roots(scaled(cl.system, first.scale * (1 - 1e-3)), k=6)
+    after = rightmost_roots(scaled(cl.system, first.scale * (1 + 1e-3)), k=6)
+    assert first.count_change > 0 and before.spectral_abscissa < 0 < after.spectral_abscissa
 
 def _oscillator_crossings(zeta: float, k: float, max_scale: float) -> list[tuple[float, float, int]]:
     """(tau, omega, count change) of every crossing of p^2 + 2 zeta p + 1 + k e^{-p tau} = 0
