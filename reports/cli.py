@@ -34,6 +34,19 @@ EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 NUMERICAL_ERRORS = (ArithmeticError, np.linalg.LinAlgError)
 
 
+class UsageError(Exception):
+    """A bad command line (unknown command or option, a missing or invalid argument)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are one line, as every other bad input is (its default prints the
+    usage block first); ``--help`` still prints the usage. Sub-commands' parsers are of this class
+    too (add_subparsers takes the parent's class)."""
+
+    def error(self, message):
+        command = self.prog.partition(" ")[2]
+        raise UsageError(f"{command + ': ' if command else ''}{message} (see {self.prog} --help)")
+
 
 def _vec(x) -> list | None:
     return None if x is None else plain(np.asarray(x, dtype=float))
@@ -468,7 +481,7 @@ def _write_text_file(dest: Path, text: str, *, force: bool) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="delaycons", description="Second-order consensus of networked mechanical systems "
+    parser = _Parser(prog="delaycons", description="Second-order consensus of networked mechanical systems "
                      "with communication delays: check, analyse, simulate and report (Wang & Cheng).")
     parser.add_argument("--version", action="version", version=f"delaycons {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -608,7 +621,10 @@ def _silence_stdout() -> None:
 def main(argv=None) -> int:
     """Run one command; return the exit status (0 holds, 1 fails, 2 bad input or usage)."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        return _fail(EXIT_USAGE, "error", exc, "--json" in (sys.argv[1:] if argv is None else list(argv)))
     as_json = bool(getattr(args, "json", False))
     try:
         code = args.run(args)

@@ -69,17 +69,23 @@ def test_leader_that_misses_agents_fails(tmp_path, capsys):
     assert code == 1 and data["leader_spanning_tree"] is False and data["leader_unreached"] == [3]
 
 
-def test_usage_errors_exit_2(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["check"])
-    assert info.value.code == 2
-    with pytest.raises(SystemExit) as info:
-        main(["frobnicate"])
-    assert info.value.code == 2
-    with pytest.raises(SystemExit) as info:
-        main(["analyze", str(builtin_path("paper-leader")), "--roots", "0"])
-    assert info.value.code == 2
+def test_usage_errors_exit_2_in_one_line(capsys):
+    # a bad command line is one line naming the argument, like every other bad input (argparse's
+    # own error printed the usage block first)
+    for argv, named in ((["check"], "check: the following arguments are required: FILE"),
+                        (["frobnicate"], "invalid choice: 'frobnicate'"),
+                        (["analyze", str(builtin_path("paper-leader")), "--roots", "0"], "argument --roots"),
+                        (["margin", str(builtin_path("paper-leader")), "--beta", "nan"], "argument --beta")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.splitlines()
+        assert len(err) == 1 and err[0].startswith("delaycons: error: ") and named in err[0], err
+    assert main(["analyze", str(builtin_path("paper-leader")), "--roots", "0", "--json"]) == 2
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["error"]["type"] == "UsageError" and len(captured.err.splitlines()) == 1
     assert main(["check", "/no/such/file.yaml"]) == 2
+    with pytest.raises(SystemExit) as info:          # --help still prints the usage and exits 0
+        main(["check", "--help"])
+    assert info.value.code == 0 and "usage: delaycons check" in capsys.readouterr().out
 
 
 def test_scenarios_list_and_export(tmp_path, capsys):
