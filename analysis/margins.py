@@ -81,6 +81,13 @@ class MarginVerificationError(MarginError):
 CROSSING_RESIDUAL = 1e-9
 #: Eigenvalues of B(theta) within this (relative to max(1, |mu|)) are one multiple eigenvalue.
 CLUSTER_TOL = 1e-6
+#: At most this many crossings (periodic copies included) are resolved: each costs an eigenvalue
+#: problem and an SVD, and the copies of a crossing at frequency w recur every period / w in s, so
+#: a scale range like 1e308 would otherwise fill the memory.
+MAX_CROSSINGS = 100_000
+#: At most this many eigenproblems in the first sweep over theta (delays without a common period
+#: are swept up to max_scale times the frequency bound).
+MAX_SWEEP_SAMPLES = 1_000_000
 #: Relative scale step either side of the margin where the rightmost roots are checked.
 VERIFY_STEP = 1e-3
 
@@ -405,6 +412,10 @@ def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, ze
     period = _delay_period(system.delays)
     theta_max = min(theta_full, period) if period is not None else theta_full
     step = 2 * math.pi / (samples_per_turn * tau_max)
+    if not theta_max / step <= MAX_SWEEP_SAMPLES:
+        raise ValueError(f"delay scales up to {max_scale:g} need a sweep of theta = s omega over [0, {theta_max:.4g}], "
+                         f"{theta_max / step:.3g} eigenproblems (the delays have no common period to stop at one); at "
+                         f"most {MAX_SWEEP_SAMPLES:,}: ask for a smaller scale range")
     count = max(2, int(math.ceil(theta_max / step)) + 1)
     thetas = np.linspace(0.0, theta_max, count)
     mu, dmu = _sample(system, thetas, basis)
@@ -464,7 +475,8 @@ def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, ze
 def _may_cross(mu, theta, max_scale, floor):
     """Eigenvalues whose crossing, if any near theta, would have omega > floor and s <= max_scale
     (with 25 % slack for the motion within a step)."""
-    return (mu.imag > floor) & (theta <= 1.25 * max_scale * mu.imag)
+    with np.errstate(over="ignore"):          # a huge max_scale: inf compares as it should
+        return (mu.imag > floor) & (theta <= 1.25 * max_scale * mu.imag)
 
 
 def _sample(system, thetas, basis, chunk: int = 256):
@@ -516,6 +528,13 @@ def _refine(system, basis, ends, mus, dmus, bracket, scale):
 
 def _crossings(system, basis, found, max_scale, period, scale) -> tuple[Crossing, ...]:
     """Crossings from refined (theta, mu): periodic images, dedupe, multiplicity, directions."""
+    if period is not None:
+        copies = sum(max(0.0, (max_scale * float(mu.imag) - float(theta)) / period) + 1.0 for theta, mu in found)
+        if copies > MAX_CROSSINGS:
+            many = f"about {copies:.3g}" if math.isfinite(copies) else "unboundedly many"
+            raise ValueError(f"delay scales up to {max_scale:g} hold {many} imaginary-axis crossings (each "
+                             f"recurs every {period:g} / omega in the scale); at most {MAX_CROSSINGS:,} are resolved: "
+                             "ask for a smaller scale range")
     candidates = []
     for theta, mu in found:
         omega = mu.imag

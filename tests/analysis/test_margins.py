@@ -310,3 +310,16 @@ def test_time_domain_decays_below_and_grows_above_the_margin(kind):
             assert late > np.e * early
         else:
             assert late < early / np.e
+
+
+@pytest.mark.parametrize("delays", [(0.5, 0.5, 0.5), (0.5, 0.7, 1.1)])
+def test_a_scale_range_beyond_any_sweep_is_refused_before_the_work(delays):
+    # commensurate delays: the crossings' periodic copies; distinct ones: the sweep length. Both
+    # grow with max_scale and filled the memory at 1e308; now a ValueError says why, at once
+    net = Network.from_edges(3, [(1, 3, 1.0, 1.0, delays[0]), (2, 1, 1.0, 1.0, delays[1]), (3, 2, 1.0, 1.0, delays[2])],
+                             dof=1)
+    cl = closed_loop(net, make_protocol("first-order"))
+    for huge in (1e308, 1e12):
+        with pytest.raises(ValueError, match="ask for a smaller scale range"):
+            imaginary_axis_crossings(cl.system, max_scale=huge, zero_multiplicity=cl.structural_zeros)
+    assert imaginary_axis_crossings(cl.system, max_scale=10.0, zero_multiplicity=cl.structural_zeros).crossings
