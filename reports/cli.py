@@ -186,6 +186,27 @@ def _simulate_baseline(args, sc, protocol, out) -> int:
     abscissa = float(roots.spectral_abscissa)
     consensus = bool(loop.structure_allows_consensus and abscissa < 0)
     kwargs = {k: v for k, v in (("mode", args.mode), ("sample_period", args.sample_period)) if v is not None}
+    warnings = []
+    step = float(kwargs.get("sample_period", sc.simulation.sample_period))
+    if kwargs.get("mode", sc.simulation.mode) == "sampled" and sc.network.num_edges:
+        # the held control and the latest-sample reads add about h/2 to h of delay to every link;
+        # near the margin that can change the verdict the continuous model gives
+        for extra in (0.5 * step, step):
+            net = sc.network
+            lead = net.leader
+            if lead is not None:
+                lead = dataclasses.replace(lead, delay=lead.delay + extra)
+            later = dataclasses.replace(net, delay=net.delay + extra, leader=lead)
+            loop_h = protocol.closed_loop(later)
+            abscissa_h = float(rightmost_roots(loop_h.system, k=6).spectral_abscissa)
+            if bool(loop_h.structure_allows_consensus and abscissa_h < 0) != consensus:
+                warnings.append(f"every delay {extra:g} s longer (what the sample period {step:g} s adds, about half "
+                                f"a step to a step) gives the closed loop's spectral abscissa {abscissa_h:.3g}, "
+                                f"{'consensus' if abscissa_h < 0 else 'no consensus'}: the sampled run may disagree "
+                                "with the prediction; a smaller --sample-period or --mode continuous follows the model")
+                break
+    for text in warnings:
+        print(f"delaycons: warning: {text}", file=sys.stderr)
     duration = args.duration if args.duration is not None else sc.simulation.duration
     if duration in (None, "auto"):
         longest = float(sc.network.delay.max()) if sc.network.num_edges else 0.0
@@ -208,6 +229,8 @@ def _simulate_baseline(args, sc, protocol, out) -> int:
                "spectral_abscissa": abscissa, "consensus_predicted": consensus,
                "decay_rate_predicted": -abscissa if consensus else None,
                "settings": dataclasses.asdict(result.settings), "statistics": dataclasses.asdict(result.statistics)}
+    if warnings:
+        summary["warnings"] = warnings
     written = result.save(out, force=args.force, summary=summary) if out is not None else []
     if args.json:
         print(dumps(summary))

@@ -162,6 +162,25 @@ def test_continuous_step_beyond_the_shortest_delay_is_one_line_before_any_warnin
     assert "--sample-period = 0.002 s" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("fraction, warned", [(0.97, True), (0.5, False)])
+def test_sampled_baseline_near_its_margin_warns_of_the_samples_delay(tmp_path, capsys, fraction, warned):
+    # K3 with w = 10 under the first-order law: T* = pi / (2 lambda_max) = pi / 60 s (Olfati-Saber &
+    # Murray). At 0.97 T* the 5 ms sample's extra half step of delay passes T*, so the sampled run
+    # may diverge though the model predicts consensus; at 0.5 T* it does not
+    delay = fraction * np.pi / 60.0
+    edges = "".join(f"  - {{to: {i}, from: {j}, w: 10.0, b: 10.0, delay: {delay!r}}}\n"
+                    for i in (1, 2, 3) for j in (1, 2, 3) if i != j)
+    path = tmp_path / "k3.yaml"
+    path.write_text(f"agents: 3\ndof: 1\nmodel: {{kind: double_integrator}}\nedges:\n{edges}"
+                    "initial: {q: [[0], [1], [2]], qdot: [[1], [0], [0]]}\nprotocol: {kind: first-order}\n"
+                    "simulation: {duration: 1, sample_period: 0.005}\n")
+    main(["simulate", str(path), "--quiet"])
+    err = capsys.readouterr().err
+    assert ("delaycons: warning: every delay 0.0025 s longer" in err) is warned, err
+    assert main(["simulate", str(path), "--quiet", "--mode", "continuous"]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
 @pytest.mark.skipif(shutil.which("delaycons") is None, reason="console script not installed")
 def test_console_script_json_is_the_only_stdout():
     proc = subprocess.run(["delaycons", "check", str(builtin_path("paper-leader")), "--json"],
