@@ -270,13 +270,18 @@ def cmd_simulate(args) -> int:
     roots, warning = None, ""
     step = kwargs.get("sample_period", sc.simulation.sample_period)
     shortest = float(sc.network.delay.min()) if sc.network.num_edges else np.inf
-    if kwargs.get("mode", sc.simulation.mode) == "continuous" and step > shortest * (1.0 + 1e-12):
-        # refused before any warning, so that bad input is one line
-        e = int(np.argmin(sc.network.delay))
-        where = "--sample-period" if args.sample_period is not None else "simulation.sample_period"
-        raise ScenarioError(f"{args.file}: {where} = {step:g} s exceeds the shortest delay {shortest:g} s (link "
-                            f"{sc.network.frm[e] + 1} -> {sc.network.to[e] + 1}); continuous mode steps at most "
-                            "the smallest delay")
+    if kwargs.get("mode", sc.simulation.mode) == "continuous":
+        # the continuous stepper's own rule (h <= the smallest delay, leader links included),
+        # refused before any warning so that bad input is one line naming the file's entries
+        net, lead = sc.network, sc.network.leader
+        links = [(float(t), f"link {j + 1} -> {i + 1}") for i, j, t in zip(net.to, net.frm, net.delay)]
+        if lead is not None:
+            links += [(float(t), f"leader link 0 -> {i + 1}") for i, t in zip(lead.to, lead.delay)]
+        least, which = min(links, default=(np.inf, ""))
+        if step > least * (1.0 + 1e-12):
+            where = "--sample-period" if args.sample_period is not None else "simulation.sample_period"
+            raise ScenarioError(f"{args.file}: {where} = {step:g} s exceeds the shortest delay {least:g} s ({which}); "
+                                "continuous mode steps at most the smallest delay")
     check = check_network(sc.network, sc.qdot0)
     if not check.conditions_hold:
         print(f"delaycons: {sc.name}: the graph conditions do not hold "

@@ -160,6 +160,14 @@ def test_continuous_step_beyond_the_shortest_delay_is_one_line_before_any_warnin
     assert "simulation.sample_period = 0.01 s" in err[0] and "(link 2 -> 1)" in err[0]
     assert main(["simulate", str(path), "--sample-period", "0.002"]) == 2
     assert "--sample-period = 0.002 s" in capsys.readouterr().err
+    # the stepper's rule counts leader links too, and so does this check
+    path.write_text("agents: 3\ndof: 1\nmodel: {kind: double_integrator}\nedges:\n"
+                    "  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.5}\n"
+                    "leader: {position: [0.0], velocity: [1.0], edges: [{to: 1, w: 1.0, b: 1.0, delay: 0.001}]}\n"
+                    "simulation: {duration: 2, mode: continuous, sample_period: 0.01}\n")
+    assert main(["simulate", str(path)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "(leader link 0 -> 1)" in err[0], err
 
 
 @pytest.mark.parametrize("fraction, warned", [(0.97, True), (0.5, False)])
