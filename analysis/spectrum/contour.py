@@ -280,7 +280,7 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
         path = lambda s: indent * np.exp(0.5j * np.pi * (1.0 - s))        # noqa: E731  (i indent -> indent)
         t = np.linspace(0.0, 1.0, 65)
         lg, rate = _evaluate_path(evaluate, path, t, deflate)
-        steps, t, lg = _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate)
+        steps, t, lg, _ = _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate)
         total += float(np.sum(steps))
         points += t.size
         last_value = lg[-1]
@@ -370,21 +370,25 @@ def trace(evaluate, vertices, deflate: np.ndarray, tau: float, max_step: float, 
     total, points = 0.0, 0
     first_value = last_value = None
     for a, b in zip(vertices[:-1], vertices[1:]):
-        length = abs(b - a)
-        wanted_points = length * tau * 2.0 / np.pi
-        if not np.isfinite(wanted_points) or wanted_points > max_points:
-            raise BoxTooLarge(f"a side of length {length:.3g} would need about {wanted_points:.3g} samples "
-                              f"(budget {max_points}): the line lies too far left for these delays")
-        start = max(33, int(np.ceil(wanted_points)) + 33)
-        t = np.linspace(0.0, 1.0, start)
+        t = np.linspace(0.0, 1.0, first_samples(abs(b - a), tau, max_points))
         path = lambda s, a=a, b=b: a + (b - a) * s          # noqa: E731
         lg, rate = _evaluate_path(evaluate, path, t, deflate)
-        steps, t, lg = _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate)
+        steps, t, lg, _ = _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate)
         total += float(np.sum(steps))
         points += t.size
         first_value = lg[0] if first_value is None else first_value
         last_value = lg[-1]
     return total, points, first_value, last_value
+
+
+def first_samples(length: float, tau: float, max_points: int) -> int:
+    """Samples a side of this length starts with: 33 plus 4 per period 2 pi / tau of the delay
+    terms; BoxTooLarge past the budget."""
+    wanted_points = length * tau * 2.0 / np.pi
+    if not np.isfinite(wanted_points) or wanted_points > max_points:
+        raise BoxTooLarge(f"a side of length {length:.3g} would need about {wanted_points:.3g} samples "
+                          f"(budget {max_points}): the line lies too far left for these delays")
+    return max(33, int(np.ceil(wanted_points)) + 33)
 
 
 def _direction(path, t):
@@ -421,7 +425,7 @@ def _evaluate_path(evaluate, path, t, deflate):
 
 def _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate):
     """Bisect until consecutive samples differ by <= max_step in phase and 2 max_step in log|g|,
-    and step length times the rate is <= 2 max_step."""
+    and step length times the rate is <= 2 max_step; returns (phase steps, t, log g, rate)."""
     while True:
         steps = np.angle(np.exp(1j * np.diff(lg.imag)))
         jumps = np.abs(np.diff(lg.real))
@@ -429,7 +433,7 @@ def _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate):
         fast = h * np.fmax(rate[:-1], rate[1:]) > 2 * max_step
         bad = np.flatnonzero((np.abs(steps) > max_step) | (jumps > 2 * max_step) | fast)
         if bad.size == 0:
-            return steps, t, lg
+            return steps, t, lg, rate
         if t.size + bad.size > max_points:
             raise ArgumentCountError(f"phase not resolved with {max_points} points on one side of the box")
         mid = 0.5 * (t[bad] + t[bad + 1])

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..system import DelaySystem
-from .contour import (MAX_PHASE_STEP, ArgumentCountError, OnRootError, _box, disc_moments, log_g, trace)
+from .contour import (MAX_PHASE_STEP, ArgumentCountError, OnRootError, _box, _evaluate_path, _refine, disc_moments,
+                      first_samples, log_g)
 from .refine import RootRefinementError, newton_refine, system_scale
 
 __all__ = ["LOCATE_LIMIT", "LOCATE_MAX_ROOTS", "TooManyRoots", "count_right_of", "locate_roots"]
@@ -59,6 +60,16 @@ class _Region:
 
 
 class _Counter:
+    """Argument-principle counts of boxes inside the first one, sharing their samples.
+
+    Every box side lies on a horizontal or vertical line, and the boxes of a location are cut from
+    one another: a child's sides are pieces of its parent's, plus the cut, which its sibling
+    traces the other way. So the log g samples of each traced side are kept per line, and a side
+    within a traced one reads the samples between its ends: only its ends are new, and the
+    refinement (the same rules as :func:`~.contour.trace`) runs again on the new steps. The
+    side along the line itself, next to the roots and the costliest, is sampled once.
+    """
+
     def __init__(self, system: DelaySystem, line: float, zero: int, max_points: int):
         self.system = system
         right, height, _ = _box(system, line)
@@ -67,21 +78,108 @@ class _Counter:
         self.evaluate = log_g(system, self.deflate, line - 4.0 * max(right - line, height))
         self.max_points = max_points
         self.points = 0
+        # ("v", x) or ("h", y) -> the sides traced on that line
+        self._sides: dict[tuple[str, float], list[_Piece]] = {}
 
     def count(self, x1, x2, y1, y2, sym: bool) -> int:
         if sym:
             verts = [complex(x2, 0.0), complex(x2, y2), complex(x1, y2), complex(x1, 0.0)]
         else:
             verts = [complex(x2, y1), complex(x2, y2), complex(x1, y2), complex(x1, y1), complex(x2, y1)]
-        total, points, _, _ = trace(self.evaluate, verts, self.deflate, self.system.tau_max, MAX_PHASE_STEP,
-                                    self.max_points)
-        self.points += points
+        total = sum(self._side(a, b) for a, b in zip(verts[:-1], verts[1:]))
         winding = total / (np.pi if sym else 2.0 * np.pi)
         if abs(winding - round(winding)) > 0.1:
             raise ArgumentCountError(f"winding number {winding:.4f} on [{x1:.6g}, {x2:.6g}] x [{y1:.6g}, "
                                      f"{y2:.6g}] is not close to an integer")
         # the zero root is divided out of g: the winding counts every other root inside
         return int(round(winding))
+
+    def _side(self, a: complex, b: complex) -> float:
+        """Phase change of g from a to b along an axis-parallel side."""
+        if a.real == b.real:
+            key, c0, c1 = ("v", a.real), a.imag, b.imag
+        else:
+            key, c0, c1 = ("h", a.imag), a.real, b.real
+        sign = 1.0
+        if c1 < c0:
+            c0, c1, sign = c1, c0, -1.0
+        pieces = self._sides.setdefault(key, [])
+        for piece in pieces:
+            if piece.lo <= c0 and c1 <= piece.hi:
+                return sign * self._within(piece, c0, c1)
+        piece = _Piece(key, c0, c1)
+        t = np.linspace(0.0, 1.0, first_samples(c1 - c0, self.system.tau_max, self.max_points))
+        lg, rate = _evaluate_path(self.evaluate, piece.path, t, self.deflate)
+        _, t, lg, rate = _refine(self.evaluate, piece.path, t, lg, rate, MAX_PHASE_STEP, self.max_points, self.deflate)
+        self.points += t.size
+        piece.set(t, lg, rate)
+        pieces.append(piece)
+        return sign * piece.phase[-1]
+
+    def _within(self, piece: "_Piece", c0: float, c1: float) -> float:
+        """The phase change over [c0, c1] inside a traced piece: the accepted steps between its
+        samples there, and new steps from each end to the nearest sample, refined by the tracing
+        rules (which judge each step by its own two ends); the piece keeps the new samples."""
+        span = piece.hi - piece.lo
+        s0, s1 = (c0 - piece.lo) / span, (c1 - piece.lo) / span
+        t = piece.t
+        i0 = int(np.searchsorted(t, s0, "left"))          # t[i0] >= s0
+        i1 = int(np.searchsorted(t, s1, "right")) - 1     # t[i1] <= s1
+        if i0 > i1:
+            ends = [(s0, s1)]
+            total = 0.0
+        else:
+            ends = [(s0, t[i0]), (t[i1], s1)]
+            total = piece.phase[i1] - piece.phase[i0]
+        added = []
+        for a, b in ends:
+            if a == b:
+                continue
+            ts = np.array([a, b])
+            lg, rate = piece.values(ts)
+            fresh = np.isnan(rate)
+            if fresh.any():
+                lg[fresh], rate[fresh] = _evaluate_path(self.evaluate, piece.path, ts[fresh], self.deflate)
+            steps, ts, lg, rate = _refine(self.evaluate, piece.path, ts, lg, rate, MAX_PHASE_STEP, self.max_points,
+                                          self.deflate)
+            total += float(np.sum(steps))
+            new = ~np.isin(ts, t)
+            added.append((ts[new], lg[new], rate[new]))
+        if added:
+            piece.insert(*(np.concatenate(x) for x in zip(*added)))
+            self.points += sum(x[0].size for x in added)
+        return total
+
+
+class _Piece:
+    """log g sampled along one traced side, t in [0, 1] from lo to hi on the line ``key``
+    (("v", x): x + i y for y from lo to hi; ("h", y): x + i y for x from lo to hi)."""
+
+    def __init__(self, key, lo: float, hi: float):
+        self.key, self.lo, self.hi = key, lo, hi
+        fixed = key[1]
+        if key[0] == "v":
+            self.path = lambda s: fixed + 1j * (lo + (hi - lo) * s)
+        else:
+            self.path = lambda s: (lo + (hi - lo) * s) + 1j * fixed
+
+    def set(self, t, lg, rate) -> None:
+        self.t, self.lg, self.rate = t, lg, rate
+        steps = np.angle(np.exp(1j * np.diff(lg.imag)))
+        self.phase = np.concatenate([[0.0], np.cumsum(steps)])
+
+    def values(self, ts):
+        """(log g, rate) at ts: the kept sample where there is one, NaN elsewhere."""
+        idx = np.clip(np.searchsorted(self.t, ts), 0, self.t.size - 1)
+        have = self.t[idx] == ts
+        lg = np.where(have, self.lg[idx], np.nan + 0j)
+        rate = np.where(have, self.rate[idx], np.nan)
+        return lg, rate
+
+    def insert(self, t, lg, rate) -> None:
+        t_all = np.concatenate([self.t, t])
+        order = np.argsort(t_all, kind="stable")
+        self.set(t_all[order], np.concatenate([self.lg, lg])[order], np.concatenate([self.rate, rate])[order])
 
 
 def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: int = 400_000) -> int:

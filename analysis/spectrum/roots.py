@@ -13,7 +13,8 @@ roots, multiplicities added. Each block is solved by the cheapest method its det
   (:mod:`.collocation`), then Newton or contour refinement (:mod:`.refine`).
 
 Completeness: the k rightmost roots over all blocks fix a line between the k-th and the next
-root. Every root right of it is accounted for, block by block: exact blocks and Lambert-W
+root (no farther than 1 / (2 tau_max) left of the k-th, where the box of proven bounds is still
+small). Every root right of it is accounted for, block by block: exact blocks and Lambert-W
 enumerations by construction, collocated blocks by an argument-principle count of their own
 determinant on the box of proven bounds (:func:`~.contour.argument_count`) or, for blocks too
 large to sample, by shift-invert discs covering the strip up to the proven vertical bound
@@ -552,36 +553,35 @@ class _General(_Block):
         """The collocation missed roots (or found spurious ones): find every root right of a line
         by recursive counts instead (:mod:`.locate`). The line starts at the one given; it moves
         right while too many roots lie beyond it, and left until at least the k wanted distinct
-        roots do (so no other block's root can be taken before this block's unseen ones)."""
+        roots do (so no other block's root can be taken before this block's unseen ones).
+
+        "Too many" is first a few times the roots wanted (each located root costs some thousand
+        det M evaluations, a count of the whole box about as many as one root): the line is
+        bisected between the given one and the rightmost candidate until the count lies between
+        the roots wanted and half that cap; where no such line exists (many roots of nearly one
+        real part), the cap is LOCATE_MAX_ROOTS."""
         sub, zero = self.sub, self.comp.zero_multiplicity or 0
         b = sub.right_bound()
         need = self.wanted
+        cap = min(LOCATE_MAX_ROOTS, max(4 * need, need + 16))
         good = None              # the deepest line located so far (too few roots right of it)
         failed = None            # the shallowest line that could not be located
         for _ in range(60):
             try:
-                roots, mults, how, total, points = locate_roots(sub, line, zero, tol=self.opts["tol"])
+                roots, mults, how, total, points = locate_roots(sub, line, zero, tol=self.opts["tol"],
+                                                                max_roots=cap)
             except OnRootError:
                 line -= 1e-6 * max(abs(line), 1e-3 * self.scale)
                 continue
             except (TooManyRoots, BoxTooLarge, ArgumentCountError) as exc:
                 if good is None and isinstance(exc, (TooManyRoots, BoxTooLarge)):
                     # from the start too many roots beyond the line (or a box too large to
-                    # sample): bisect for one with between ``need`` and LOCATE_MAX_ROOTS / 2
-                    lo, hi = line, b
-                    for _ in range(60):
-                        mid = 0.5 * (lo + hi)
-                        try:
-                            c = count_right_of(sub, mid, zero)
-                        except BoxTooLarge:
-                            c = LOCATE_MAX_ROOTS
-                        if c > LOCATE_MAX_ROOTS // 2:
-                            lo = mid
-                        elif c < need:
-                            hi = mid
-                        else:
-                            break
-                    line = mid
+                    # sample): bisect for one with between ``need`` and cap / 2
+                    start = line
+                    found, line = self._bisect_line(start, b, need, cap, zero)
+                    if not found and cap < LOCATE_MAX_ROOTS:
+                        cap = LOCATE_MAX_ROOTS
+                        found, line = self._bisect_line(start, b, need, cap, zero)
                     continue
                 if good is None:
                     raise
@@ -613,6 +613,38 @@ class _General(_Block):
                                            indentation=None, points=int(points), line=float(line),
                                            max_step=0.5, which=sub.which, leader=sub.leader,
                                            deflated=int(zero), method="argument-principle")
+
+    def _bisect_line(self, line: float, b: float, need: int, cap: int, zero: int) -> tuple[bool, float]:
+        """A line right of ``line`` with between ``need`` and cap / 2 roots right of it, by
+        bisection of the count; the right end starts at the rightmost nonzero candidate when
+        fewer than ``need`` roots lie right of it (else at the proven bound b). Returns whether
+        one was found, and the last line tried."""
+        sub = self.sub
+
+        def count(x):
+            for _ in range(8):
+                try:
+                    return count_right_of(sub, x, zero)
+                except BoxTooLarge:
+                    return LOCATE_MAX_ROOTS + 1
+                except OnRootError:
+                    x -= 1e-6 * max(abs(x), 1e-3 * self.scale)   # the count there is the same
+            raise ArgumentCountError(f"{sub.name}: every line tried near Re p = {x:.6g} passes through a root")
+        lo, hi = line, b
+        tops = [r.value.real for r in self.rows + self.extra if r.value != 0 and line < r.value.real < b]
+        if tops and count(max(tops)) < need:
+            hi = max(tops)
+        mid = line
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            c = count(mid)
+            if c > cap // 2:
+                lo = mid
+            elif c < need:
+                hi = mid
+            else:
+                return True, mid
+        return False, mid
 
     def _drop_uncertain(self, line: float) -> None:
         """Right of a validated line the count leaves no room for unconfirmed eigenvalues."""
@@ -780,7 +812,12 @@ def _rightmost(system: DelaySystem, k: int, opts: dict, seed: int, validate: boo
 
 def _select(blocks, k: int):
     """The k rightmost distinct roots over the blocks (merged across blocks), and the line
-    midway between the last of them and the next root or candidate."""
+    between the last of them and the next root or candidate: midway, but no farther left of the
+    last than 1 / (2 tau_max). Any line in the gap is as good a boundary, and left of the axis the
+    proven box that holds every root right of the line grows like e^{-tau_max line}: a line
+    halfway into a wide gap (a kept root at -305 and the next candidate at -800, tau_max = 0.07
+    s) asked for a box of height 2e6 and 200,000 samples, one 1 / (2 tau_max) past the kept root
+    for a box of height ~600."""
     merged = _merge([r for b in blocks for r in b.rows])
     candidates = [r for b in blocks for r in b.extra if not r.uncertain]
     keep = min(k, len(merged))
@@ -803,10 +840,12 @@ def _select(blocks, k: int):
                 keep += 1
             continue
         break
+    tau = max((b.comp.system.tau_max for b in blocks if b.comp.system is not None), default=0.0)
+    reach = 0.5 / tau if tau > 0.0 else np.inf
     if np.isfinite(rest):
-        line = 0.5 * (last + rest)
+        line = last - min(0.5 * (last - rest), reach)
     else:
-        line = last - max(1.0, abs(last))
+        line = last - min(max(1.0, abs(last)), reach)
     return merged[:keep], line, rest
 
 

@@ -167,3 +167,145 @@ def test_same_input_same_roots():
     a = rightmost_roots(net, k=10, method="sparse")
     b = rightmost_roots(net, k=10, method="sparse")
     assert a.roots.tobytes() == b.roots.tobytes() and a.residuals.tobytes() == b.residuals.tobytes()
+
+
+# ------------------------------------------------ the validation line and the located path's cost
+def ring_characteristic(weights, delay_sum):
+    """det M(p) of a directed ring with in-degree weights w_i (one link each): prod (p + w_i) -
+    prod w_i e^{-p T}, T the sum of the delays round the cycle; and the size of its two terms."""
+    w = np.asarray(weights, dtype=float)
+
+    def f(p):
+        p = np.asarray(p, dtype=complex)[..., None]
+        a = np.prod(p + w, axis=-1)
+        b = np.prod(w) * np.exp(-p[..., 0] * delay_sum)
+        return a - b, np.abs(a) + np.abs(b)
+    return f
+
+
+def scalar_count(f, line, right, height, points=400_000):
+    """Zeros of the analytic f inside (line, right) x (-height, height), by the phase of f sampled
+    densely along the boundary (an independent argument-principle count)."""
+    s = np.linspace(0.0, 1.0, points)
+    corners = [complex(right, -height), complex(right, height), complex(line, height), complex(line, -height)]
+    total = 0.0
+    for a, b in zip(corners, corners[1:] + corners[:1]):
+        val, _ = f(a + (b - a) * s)
+        steps = np.angle(val[1:] / val[:-1])
+        assert np.max(np.abs(steps)) < 0.3              # the sampling resolves the phase
+        total += float(np.sum(steps))
+    return int(round(total / (2 * np.pi)))
+
+
+def test_validation_line_stays_near_the_last_root_when_the_next_is_far(monkeypatch):
+    # a 7-ring of strong and weak links on short delays: the 10th root is at -305 and the next
+    # candidate near -800, and a line midway between them asked for a box of proven bounds of
+    # height 2e6 (200,000 samples, most of the run); any line in the gap is as good a boundary
+    from delaycons.analysis.spectrum import contour, locate
+    heights = []
+    real_box = contour._box
+
+    def box(system, line):
+        out = real_box(system, line)
+        heights.append(out[1])
+        return out
+    monkeypatch.setattr(contour, "_box", box)
+    monkeypatch.setattr(locate, "_box", box)
+    w = [0.3229, 14.93, 1.297, 21.97, 1.815, 0.5706, 11.42]
+    tau = [0.003511, 0.06997, 0.01056, 0.00324, 0.004593, 0.0101, 0.006752]
+    n = len(w)
+    net = Network.from_edges(n, [(i + 1, (i + 1) % n + 1, w[i], w[i], tau[i]) for i in range(n)])
+    res = rightmost_roots(net, which="w", k=10)
+    f = ring_characteristic(w, sum(tau))
+    val, size = f(res.roots)
+    assert np.all(np.abs(val) <= 1e-10 * size)
+    line = res.validation.line
+    assert min(res.roots.real) - 0.5 / max(tau) - 1e-9 <= line < min(res.roots.real)
+    # every root of the scalar characteristic function right of the line was returned: roots
+    # right of the line have |p| <= max w + (prod w e^{-line T})^(1/n)
+    radius = max(w) + (np.prod(w) * np.exp(-line * sum(tau))) ** (1.0 / n) + 1.0
+    assert scalar_count(f, line, radius, radius) == res.validation.count == int(np.sum(res.multiplicities))
+    # no count on the way was asked of a box far beyond the roots' reach
+    assert heights and max(heights) < 1e4
+
+
+def test_counts_of_cut_boxes_share_samples_and_agree_with_fresh_traces():
+    # the location's counter keeps the samples of every side it traced: boxes cut from one
+    # another must count as fresh, independent traces of their own boundaries do, at fewer det M
+    # evaluations (a side along the line, next to the roots, is sampled once)
+    from delaycons.analysis.spectrum import contour, locate
+    rng = np.random.default_rng(5)
+    n = 4
+    edges = [(i + 1, (i + 1) % n + 1, 1.0, 1.0, 1.0) for i in range(n)]
+    edges += [(1, 3, 0.7, 0.7, 4.0), (3, 2, 1.3, 1.3, 9.0)]
+    sys_ = Network.from_edges(n, edges).system("w")
+    line = -0.35                                 # ten pairs right of it, up to Im 6.0
+    counter = locate._Counter(sys_, line, 1, 400_000)
+
+    def fresh(x1, x2, y1, y2):
+        verts = [complex(x2, y1), complex(x2, y2), complex(x1, y2), complex(x1, y1), complex(x2, y1)]
+        phase, points, _, _ = contour.trace(counter.evaluate, verts, counter.deflate, sys_.tau_max,
+                                            contour.MAX_PHASE_STEP, 400_000)
+        return round(phase / (2 * np.pi)), points
+
+    bottom = 0.1                                  # off the real axis (the zero root)
+    whole, _ = fresh(line, counter.right, bottom, counter.height)
+    assert whole == 10
+    assert counter.count(line, counter.right, bottom, counter.height, False) == whole
+    xs = np.sort(np.concatenate([[line, counter.right], rng.uniform(line, 0.0, 2)]))
+    ys = np.sort(np.concatenate([[bottom, counter.height], rng.uniform(bottom, 7.0, 4)]))
+    cells, fresh_points, before = 0, 0, counter.points
+    for (x1, x2), (y1, y2) in itertools.product(zip(xs, xs[1:]), zip(ys, ys[1:])):
+        shared = counter.count(x1, x2, y1, y2, False)
+        alone, points = fresh(x1, x2, y1, y2)
+        assert shared == alone
+        cells += shared
+        fresh_points += points
+    assert cells == whole
+    assert counter.points - before < 0.5 * fresh_points
+
+
+def test_located_roots_on_long_delays_are_complete_by_an_independent_count():
+    # a 4-agent complete digraph with delays 0.9-90 s and weights 0.2-25: the collocation cannot
+    # resolve roots spaced ~2 pi / 80 apart next to the axis, so the roots are located by counts.
+    # The first line tried held 48 roots; the location is asked for few more than the 10 wanted
+    rng = np.random.default_rng(6)
+    n = int(rng.integers(3, 6))
+    edges = [(i + 1, j + 1, float(rng.uniform(0.2, 25)), float(rng.uniform(0.2, 25)),
+              float(np.exp(rng.uniform(np.log(0.9), np.log(90))))) for i in range(n) for j in range(n) if i != j]
+    net = Network.from_edges(n, edges)
+    res = rightmost_roots(net, which="w", k=10)
+    assert "argument-principle" in res.method
+    assert np.all(res.residuals <= 1e-10)
+    located = [p for p in res.validation.parts if p.method == "argument-principle"]
+    assert located and located[0].detail.count < 30
+    # independent count of det M right of the line on a Gershgorin box: a root p with Re p >
+    # line has |p + d_i| <= sum_j w_ij e^{-line tau_ij} for some row i
+    line = res.validation.line
+    to, frm = np.array([e[0] for e in edges]) - 1, np.array([e[1] for e in edges]) - 1
+    w, tau = np.array([e[2] for e in edges]), np.array([e[4] for e in edges])
+    d = np.bincount(to, weights=w, minlength=n)
+    rho = float(np.max(d + np.bincount(to, weights=w * np.exp(-line * tau), minlength=n))) + 1.0
+
+    def det(p):
+        m = np.zeros(p.shape + (n, n), dtype=complex)
+        m[..., np.arange(n), np.arange(n)] = p[..., None] + d
+        m[..., to, frm] -= w * np.exp(-p[..., None] * tau)
+        return np.linalg.det(m)
+
+    corners = [complex(rho, -rho), complex(rho, rho), complex(line, rho), complex(line, -rho)]
+    total = 0.0
+    for a, b in zip(corners, corners[1:] + corners[:1]):
+        # 4 samples per period of the longest delay, then halve every step that turns by > 0.2
+        s = np.linspace(0.0, 1.0, int(4 * abs(b - a) * tau.max() / (2 * np.pi)) + 1001)
+        val = det(a + (b - a) * s)
+        for _ in range(40):
+            steps = np.angle(val[1:] / val[:-1])
+            wide = np.flatnonzero(np.abs(steps) > 0.2)
+            if wide.size == 0:
+                break
+            mid = 0.5 * (s[wide] + s[wide + 1])
+            s, val = np.insert(s, wide + 1, mid), np.insert(val, wide + 1, det(a + (b - a) * mid))
+        assert np.max(np.abs(steps)) <= 0.2
+        total += float(np.sum(steps))
+    assert round(total / (2 * np.pi)) == res.validation.count == int(np.sum(res.multiplicities))
