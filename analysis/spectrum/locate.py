@@ -30,6 +30,10 @@ LOCATE_MAX_ROOTS = 400
 #: A region smaller than this (relative to its distance from 0, or to the block's scale near 0)
 #: holds one cluster of roots.
 TINY = 1e-7
+#: Newton steps from the centre of a region holding one root before the region is split instead:
+#: from near the root Newton converges in a few steps, and with the sides' samples kept a split
+#: costs less than the 30 steps a start far from the root could take (half of them failing).
+SINGLE_NEWTON_STEPS = 8
 
 
 class TooManyRoots(ArithmeticError):
@@ -71,7 +75,7 @@ class _Counter:
     """
 
     def __init__(self, system: DelaySystem, line: float, zero: int, max_points: int):
-        self.system = system
+        self.system, self.line, self.zero = system, float(line), int(zero)
         right, height, _ = _box(system, line)
         self.right, self.height = right, height
         self.deflate = np.zeros(zero, dtype=complex)
@@ -93,6 +97,29 @@ class _Counter:
                                      f"{y2:.6g}] is not close to an integer")
         # the zero root is divided out of g: the winding counts every other root inside
         return int(round(winding))
+
+    def root_estimate(self, x1, x2, y1, y2) -> complex:
+        """(1 / 2 pi i) times the integral of p d(log g) round a box just counted (off the real axis),
+        by the midpoint rule on its kept samples: the sum of the roots inside, so for a box of one
+        root a start for Newton much nearer than the centre (the phase steps of at most 0.5 rad
+        make it rough, not wrong: Newton decides)."""
+        verts = [complex(x2, y1), complex(x2, y2), complex(x1, y2), complex(x1, y1), complex(x2, y1)]
+        total = 0j
+        for a, b in zip(verts[:-1], verts[1:]):
+            key, c0, c1 = (("v", a.real), a.imag, b.imag) if a.real == b.real else (("h", a.imag), a.real, b.real)
+            backwards = c1 < c0
+            if backwards:
+                c0, c1 = c1, c0
+            piece = next(pc for pc in self._sides[key] if pc.lo <= c0 and c1 <= pc.hi)
+            span = piece.hi - piece.lo
+            i0 = int(np.searchsorted(piece.t, (c0 - piece.lo) / span, "left"))
+            i1 = int(np.searchsorted(piece.t, (c1 - piece.lo) / span, "right"))
+            z, lg = piece.path(piece.t[i0:i1]), piece.lg[i0:i1]
+            if backwards:
+                z, lg = z[::-1], lg[::-1]
+            dlg = np.diff(lg.real) + 1j * np.angle(np.exp(1j * np.diff(lg.imag)))
+            total += np.sum(0.5 * (z[1:] + z[:-1]) * dlg)
+        return complex(total / (2j * np.pi))
 
     def _side(self, a: complex, b: complex) -> float:
         """Phase change of g from a to b along an axis-parallel side."""
@@ -182,14 +209,19 @@ class _Piece:
         self.set(t_all[order], np.concatenate([self.lg, lg])[order], np.concatenate([self.rate, rate])[order])
 
 
-def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: int = 400_000) -> int:
-    """Roots with Re p > line, the zero root's ``zero`` copies included when line < 0."""
+def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: int = 400_000,
+                   keep: list | None = None) -> int:
+    """Roots with Re p > line, the zero root's ``zero`` copies included when line < 0 (``keep``:
+    a list to append the counter to, whose samples :func:`locate_roots` at the same line reuses)."""
     c = _Counter(system, line, zero, max_points)
-    return c.count(line, c.right, -c.height, c.height, True) + (zero if line < 0.0 else 0)
+    out = c.count(line, c.right, -c.height, c.height, True) + (zero if line < 0.0 else 0)
+    if keep is not None:
+        keep.append(c)
+    return out
 
 
 def locate_roots(system: DelaySystem, line: float, zero: int, *, tol: float = 1e-12,
-                 max_roots: int = LOCATE_MAX_ROOTS, max_points: int = 400_000):
+                 max_roots: int = LOCATE_MAX_ROOTS, max_points: int = 400_000, counted=None):
     """Every root of det M with Re p > line, with multiplicities.
 
     Parameters
@@ -203,6 +235,9 @@ def locate_roots(system: DelaySystem, line: float, zero: int, *, tol: float = 1e
         Newton's relative step tolerance.
     max_roots : int
         Raise TooManyRoots above this count.
+    counted : optional
+        The counter a :func:`count_right_of` of this system at this line kept (its samples are
+        reused; any other is ignored).
 
     Returns
     -------
@@ -216,7 +251,11 @@ def locate_roots(system: DelaySystem, line: float, zero: int, *, tol: float = 1e
     points : int
         det M evaluations.
     """
-    counter = _Counter(system, line, zero, max_points)
+    if (counted is not None and counted.system is system and counted.line == line and counted.zero == zero
+            and counted.max_points == max_points):
+        counter = counted
+    else:
+        counter = _Counter(system, line, zero, max_points)
     scale = system_scale(system)
     other = counter.count(line, counter.right, -counter.height, counter.height, True)
     if other > max_roots:
@@ -240,7 +279,8 @@ def locate_roots(system: DelaySystem, line: float, zero: int, *, tol: float = 1e
             found.extend(_cluster(system, reg, tol, scale))
             continue
         if reg.count == 1:
-            root = _single(system, reg, tol, scale, zero)
+            start = None if reg.sym else counter.root_estimate(reg.x1, reg.x2, reg.y1, reg.y2)
+            root = _single(system, reg, tol, scale, zero, start)
             if root is not None:
                 found.append(root)
                 continue
@@ -295,11 +335,11 @@ def _inside(reg: _Region, z: complex, slack: float) -> bool:
     return (reg.x1 - slack <= z.real <= reg.x2 + slack) and (reg.y1 - slack <= z.imag <= reg.y2 + slack)
 
 
-def _single(system: DelaySystem, reg: _Region, tol: float, scale: float, zero: int = 0):
+def _single(system: DelaySystem, reg: _Region, tol: float, scale: float, zero: int = 0, start=None):
     """The one root of a region besides the zero root of order ``zero`` (divided out of its
     count): on the real axis by bisection of det M(x) / x^zero then Newton; above it by Newton
-    from the centre. None when Newton does not land inside, or lands on the zero root (split
-    further)."""
+    from ``start`` (the contour's estimate, moved into the region) or else from the centre.
+    None when Newton does not land inside, or lands on the zero root (split further)."""
     def sign(x):
         # the zero root changes the sign of det M(x) at x = 0 when its order is odd; the count
         # left it out, so the bisection must too
@@ -326,11 +366,15 @@ def _single(system: DelaySystem, reg: _Region, tol: float, scale: float, zero: i
             start = complex(0.5 * (lo + hi))
         else:
             start = reg.centre
-    else:
+    elif start is None or not np.isfinite(start):
         start = reg.centre
+    else:
+        # the estimate's rounding can put a root just inside the box just outside it
+        start = complex(min(max(start.real, reg.x1), reg.x2), min(max(start.imag, reg.y1), reg.y2))
     _, _, vh = np.linalg.svd(system.matrix(start))
     try:
-        lam, _, _ = newton_refine(system, start, vh[-1].conj(), tol, dense=True, floor=1e-8 * scale)
+        lam, _, _ = newton_refine(system, start, vh[-1].conj(), tol, dense=True, floor=1e-8 * scale,
+                                  max_iter=SINGLE_NEWTON_STEPS)
     except RootRefinementError:
         return None
     if reg.sym:

@@ -557,19 +557,20 @@ class _General(_Block):
 
         "Too many" is first a few times the roots wanted (each located root costs some thousand
         det M evaluations, a count of the whole box about as many as one root): the line is
-        bisected between the given one and the rightmost candidate until the count lies between
-        the roots wanted and half that cap; where no such line exists (many roots of nearly one
-        real part), the cap is LOCATE_MAX_ROOTS."""
+        searched for between the given one and the rightmost candidate until the count lies
+        between the roots wanted and half that cap; where no such line exists (many roots of
+        nearly one real part), the cap is LOCATE_MAX_ROOTS."""
         sub, zero = self.sub, self.comp.zero_multiplicity or 0
         b = sub.right_bound()
         need = self.wanted
         cap = min(LOCATE_MAX_ROOTS, max(4 * need, need + 16))
         good = None              # the deepest line located so far (too few roots right of it)
         failed = None            # the shallowest line that could not be located
+        counted = []             # the counters of the search's counts (the last one's samples are reused)
         for _ in range(60):
             try:
                 roots, mults, how, total, points = locate_roots(sub, line, zero, tol=self.opts["tol"],
-                                                                max_roots=cap)
+                                                                max_roots=cap, counted=counted[-1] if counted else None)
             except OnRootError:
                 line -= 1e-6 * max(abs(line), 1e-3 * self.scale)
                 continue
@@ -578,10 +579,11 @@ class _General(_Block):
                     # from the start too many roots beyond the line (or a box too large to
                     # sample): bisect for one with between ``need`` and cap / 2
                     start = line
-                    found, line = self._bisect_line(start, b, need, cap, zero)
+                    known = exc.count if isinstance(exc, TooManyRoots) else None
+                    found, line = self._bisect_line(start, b, need, cap, zero, known, counted)
                     if not found and cap < LOCATE_MAX_ROOTS:
                         cap = LOCATE_MAX_ROOTS
-                        found, line = self._bisect_line(start, b, need, cap, zero)
+                        found, line = self._bisect_line(start, b, need, cap, zero, known, counted)
                     continue
                 if good is None:
                     raise
@@ -614,34 +616,44 @@ class _General(_Block):
                                            max_step=0.5, which=sub.which, leader=sub.leader,
                                            deflated=int(zero), method="argument-principle")
 
-    def _bisect_line(self, line: float, b: float, need: int, cap: int, zero: int) -> tuple[bool, float]:
-        """A line right of ``line`` with between ``need`` and cap / 2 roots right of it, by
-        bisection of the count; the right end starts at the rightmost nonzero candidate when
-        fewer than ``need`` roots lie right of it (else at the proven bound b). Returns whether
-        one was found, and the last line tried."""
+    def _bisect_line(self, line: float, b: float, need: int, cap: int, zero: int,
+                     count_at_line: int | None = None, counted: list | None = None) -> tuple[bool, float]:
+        """A line right of ``line`` with between ``need`` and cap / 2 roots right of it, by a
+        safeguarded search on the count (the next line where log(count + 1), linear between
+        the two ends, meets the middle of the window, bisection when that is within a tenth of
+        an end); the right end starts at the rightmost nonzero candidate when fewer than ``need``
+        roots lie right of it (else at the proven bound b, with none). Returns whether one was
+        found, and the last line tried; ``counted`` gets the counters (the last one counted that
+        line)."""
         sub = self.sub
 
         def count(x):
             for _ in range(8):
                 try:
-                    return count_right_of(sub, x, zero)
+                    return count_right_of(sub, x, zero, keep=counted)
                 except BoxTooLarge:
                     return LOCATE_MAX_ROOTS + 1
                 except OnRootError:
                     x -= 1e-6 * max(abs(x), 1e-3 * self.scale)   # the count there is the same
             raise ArgumentCountError(f"{sub.name}: every line tried near Re p = {x:.6g} passes through a root")
         lo, hi = line, b
+        c_lo = cap + 1 if count_at_line is None else count_at_line
+        c_hi = 0
         tops = [r.value.real for r in self.rows + self.extra if r.value != 0 and line < r.value.real < b]
-        if tops and count(max(tops)) < need:
-            hi = max(tops)
+        if tops:
+            c_top = count(max(tops))
+            if c_top < need:
+                hi, c_hi = max(tops), c_top
+        target = np.log(np.sqrt(need * (cap // 2)) + 1.0)
         mid = line
         for _ in range(60):
-            mid = 0.5 * (lo + hi)
+            frac = (np.log(c_lo + 1.0) - target) / (np.log(c_lo + 1.0) - np.log(c_hi + 1.0))
+            mid = lo + (hi - lo) * (frac if 0.1 <= frac <= 0.9 else 0.5)
             c = count(mid)
             if c > cap // 2:
-                lo = mid
+                lo, c_lo = mid, c
             elif c < need:
-                hi = mid
+                hi, c_hi = mid, c
             else:
                 return True, mid
         return False, mid

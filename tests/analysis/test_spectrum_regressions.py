@@ -309,3 +309,32 @@ def test_located_roots_on_long_delays_are_complete_by_an_independent_count():
         assert np.max(np.abs(steps)) <= 0.2
         total += float(np.sum(steps))
     assert round(total / (2 * np.pi)) == res.validation.count == int(np.sum(res.multiplicities))
+
+
+def test_contour_estimate_of_a_box_is_the_sum_of_its_roots():
+    # the first moment (1 / 2 pi i) integral of p d(log g) over a box is the sum of the roots
+    # inside: for a box of one root it starts Newton next to the root (from the box's centre
+    # Newton took up to 30 steps on long delays, half the time without converging)
+    from delaycons.analysis.spectrum import locate
+    n = 4
+    edges = [(i + 1, (i + 1) % n + 1, 1.0, 1.0, 1.0) for i in range(n)]
+    edges += [(1, 3, 0.7, 0.7, 4.0), (3, 2, 1.3, 1.3, 9.0)]
+    net = Network.from_edges(n, edges)
+    sys_ = net.system("w")
+    roots = rightmost_roots(net, which="w", k=21).roots
+    upper = roots[roots.imag > 0.1]
+    upper = upper[np.argsort(upper.imag)]
+    gap = np.min(np.abs(np.diff(upper)))
+    counter = locate._Counter(sys_, -0.4, 1, 400_000)
+    rng = np.random.default_rng(3)
+    for r in upper:
+        a, b, c, d = rng.uniform(0.1, 0.45, 4) * gap
+        box = (r.real - a, r.real + b, r.imag - c, r.imag + d)
+        assert counter.count(*box, False) == 1
+        assert abs(counter.root_estimate(*box) - r) <= 1e-3 * max(a + b, c + d)
+    # two roots: the sum
+    lo, hi = upper[2], upper[3]
+    box = (min(lo.real, hi.real) - 0.2 * gap, max(lo.real, hi.real) + 0.2 * gap, lo.imag - 0.2 * gap,
+           hi.imag + 0.2 * gap)
+    assert counter.count(*box, False) == 2
+    assert abs(counter.root_estimate(*box) - (lo + hi)) <= 1e-3 * abs(hi - lo)
