@@ -4,7 +4,9 @@ Networks: random digraphs of 2 to 10 agents (numpy seed 7), each agent hearing 1
 directed ring added so a spanning tree exists, weights w_ij, b_ij uniform in [0.5, 2], one delay
 per link log-uniform in [0.02, 2] s, then again in [0.2, 20] s (a 1:100 ratio each; long delays put
 many roots near the imaginary axis), double integrators in the plane; every other network has a
-constant-velocity leader heard by agent 1. The paper's two scenarios are timed too.
+constant-velocity leader heard by agent 1. Then 3 to 10 agents, complete digraphs and random ones
+in turn, weights log-uniform in [0.1, 30] and delays log-uniform over [d, 100 d] for d = 1 ms,
+10 ms, 0.1 s, 1 s in turn. The paper's two scenarios are timed too.
 Target on the project's 2-core machine: under 1.5 s per command, for every network of <= 10 agents.
 
 Each command is a fresh process (``python -m delaycons analyze FILE``), best of ``--repeat``; the
@@ -32,22 +34,32 @@ TARGET = 1.5
 IMPORTS = "import delaycons.reports.cli, delaycons.analysis.summary"
 
 
-def scenario_text(n: int, rng: np.random.Generator, leader: bool, delays=(0.02, 2.0)) -> str:
+def scenario_text(n: int, rng: np.random.Generator, leader: bool, delays=(0.02, 2.0), weights=None,
+                  complete: bool = False) -> str:
+    """A random digraph (a directed ring plus 1-3 random in-links per agent, or the complete
+    digraph) with weights uniform in [0.5, 2] (or log-uniform over ``weights``) and delays
+    log-uniform over ``delays``."""
     edges = {(i, (i + 1) % n) for i in range(n)} if n > 1 else set()
     for i in range(n):
+        if complete:
+            edges |= {(i, j) for j in range(n) if j != i}
+            continue
         for j in rng.choice(n, size=min(n - 1, int(rng.integers(1, 4))), replace=False):
             if j != i:
                 edges.add((i, int(j)))
     lines = [f"name: random-{n}{'-leader' if leader else ''}", f"agents: {n}", "dof: 2",
              "model: {kind: double_integrator}",
              "edges:"]
+
+    def weight():
+        return rng.uniform(0.5, 2.0) if weights is None else float(np.exp(rng.uniform(*np.log(weights))))
     for i, j in sorted(edges):
-        w, b = rng.uniform(0.5, 2.0, size=2)
+        w, b = weight(), weight()
         tau = float(np.exp(rng.uniform(*np.log(delays))))
-        lines.append(f"  - {{to: {i + 1}, from: {j + 1}, w: {w:.3f}, b: {b:.3f}, delay: {tau:.4f}}}")
+        lines.append(f"  - {{to: {i + 1}, from: {j + 1}, w: {w:.4g}, b: {b:.4g}, delay: {tau:.4g}}}")
     if leader:
         lines += ["leader:", "  position: [0.5, -0.5]", "  velocity: [1.0, 0.5]", "  edges:",
-                  f"    - {{to: 1, w: 1.0, b: 1.0, delay: {float(rng.uniform(*delays)):.4f}}}"]
+                  f"    - {{to: 1, w: {weight():.4g}, b: 1.0, delay: {float(np.exp(rng.uniform(*np.log(delays)))):.4g}}}"]
     q = rng.uniform(-1, 1, size=(n, 2)).round(3).tolist()
     qd = rng.uniform(-1, 1, size=(n, 2)).round(3).tolist()
     lines += ["initial:", f"  q: {q}", f"  qdot: {qd}"]
@@ -89,6 +101,15 @@ def main() -> None:
                 path = Path(tmp, f"random-{n}-T{delays[1]:g}.yaml")
                 path.write_text(scenario_text(n, rng, leader=k % 2 == 1, delays=delays))
                 files.append((path, n))
+        # strong and weak links (w in [0.1, 30]) on delays of every scale, ratio 1:100: many roots
+        # next to the axis (long delays) or far left of it (short delays on strong links)
+        for k, n in enumerate(range(3, 11)):
+            lo = (0.001, 0.01, 0.1, 1.0)[k % 4]
+            complete = k % 2 == 0
+            path = Path(tmp, f"{'complete' if complete else 'random'}-{n}-w30-T{100 * lo:g}.yaml")
+            path.write_text(scenario_text(n, rng, leader=k % 3 == 1, delays=(lo, 100 * lo), weights=(0.1, 30.0),
+                                          complete=complete))
+            files.append((path, n))
         worst = 0.0
         print(f"{'network':<26}{'agents':>7}{'links':>7}{'analyze s':>11}{'CPU s':>7}{'exit':>6}{'--pade s':>10}")
         for path, n_agents in files:
