@@ -59,6 +59,11 @@ ATTEMPTS = 4
 #: cheaper than an eigenproblem twice the size (random digraphs of 5-10 agents, delays over
 #: 1:100: 3x less time for the same roots to 1e-14 than growing to DENSE_IGD_LIMIT).
 LOCATE_DENSE_LIMIT = 400
+#: The search for a line to locate from counts at most this many times, each on at most
+#: SEARCH_POINTS samples a side (the counts of a good line took 2,000-4,000; one of a box the full
+#: budget of 400,000 barely allows took 7 s, and a search closing in on it 60 of them).
+SEARCH_COUNTS = 16
+SEARCH_POINTS = 20_000
 
 
 class _Relocated(Exception):
@@ -580,10 +585,14 @@ class _General(_Block):
                     # sample): bisect for one with between ``need`` and cap / 2
                     start = line
                     known = exc.count if isinstance(exc, TooManyRoots) else None
-                    found, line = self._bisect_line(start, b, need, cap, zero, known, counted)
-                    if not found and cap < LOCATE_MAX_ROOTS:
+                    found, line, crowded = self._bisect_line(start, b, need, cap, zero, known, counted)
+                    if not found and crowded and cap < LOCATE_MAX_ROOTS:
                         cap = LOCATE_MAX_ROOTS
-                        found, line = self._bisect_line(start, b, need, cap, zero, known, counted)
+                        found, line, crowded = self._bisect_line(start, b, need, cap, zero, known, counted)
+                    if not found:
+                        raise SpectrumIncompleteError(start, -1, -1, f"{sub.name}: no line right of Re p = "
+                                                      f"{start:.6g} with between {need} and {cap // 2} roots "
+                                                      "right of it in a box that can be sampled") from None
                     continue
                 if good is None:
                     raise
@@ -617,23 +626,33 @@ class _General(_Block):
                                            deflated=int(zero), method="argument-principle")
 
     def _bisect_line(self, line: float, b: float, need: int, cap: int, zero: int,
-                     count_at_line: int | None = None, counted: list | None = None) -> tuple[bool, float]:
+                     count_at_line: int | None = None, counted: list | None = None) -> tuple[bool, float, bool]:
         """A line right of ``line`` with between ``need`` and cap / 2 roots right of it, by a
         safeguarded search on the count (the next line where log(count + 1), linear between
         the two ends, meets the middle of the window, bisection when that is within a tenth of
         an end); the right end starts at the rightmost nonzero candidate when fewer than ``need``
-        roots lie right of it (else at the proven bound b, with none). Returns whether one was
-        found, and the last line tried; ``counted`` gets the counters (the last one counted that
-        line)."""
+        roots lie right of it (else at the proven bound b, with none).
+
+        At most SEARCH_COUNTS counts, each on at most SEARCH_POINTS samples a side: a box
+        larger than that counts as too deep (left of the axis the box grows like
+        e^{-tau_max line}, and a search that closes in on the largest box the full budget allows
+        spent minutes there). Returns whether a line was found, the last line tried, and whether
+        a count above the window was seen (else only boxes too large were: no such line can be
+        sampled); ``counted`` gets the counters (the last one counted that line)."""
         sub = self.sub
+        crowded = count_at_line is not None
 
         def count(x):
             for _ in range(8):
                 try:
-                    return count_right_of(sub, x, zero, keep=counted)
+                    return count_right_of(sub, x, zero, keep=counted, max_points=SEARCH_POINTS)
                 except BoxTooLarge:
-                    return LOCATE_MAX_ROOTS + 1
-                except OnRootError:
+                    return None
+                except ArgumentCountError as exc:
+                    if "not resolved" in str(exc):
+                        return None                   # the budget again: too deep to sample
+                    if not isinstance(exc, OnRootError):
+                        raise
                     x -= 1e-6 * max(abs(x), 1e-3 * self.scale)   # the count there is the same
             raise ArgumentCountError(f"{sub.name}: every line tried near Re p = {x:.6g} passes through a root")
         lo, hi = line, b
@@ -642,21 +661,23 @@ class _General(_Block):
         tops = [r.value.real for r in self.rows + self.extra if r.value != 0 and line < r.value.real < b]
         if tops:
             c_top = count(max(tops))
-            if c_top < need:
+            if c_top is not None and c_top < need:
                 hi, c_hi = max(tops), c_top
         target = np.log(np.sqrt(need * (cap // 2)) + 1.0)
         mid = line
-        for _ in range(60):
+        for _ in range(SEARCH_COUNTS):
             frac = (np.log(c_lo + 1.0) - target) / (np.log(c_lo + 1.0) - np.log(c_hi + 1.0))
             mid = lo + (hi - lo) * (frac if 0.1 <= frac <= 0.9 else 0.5)
             c = count(mid)
-            if c > cap // 2:
-                lo, c_lo = mid, c
+            if c is None:
+                lo, c_lo = mid, cap + 1
+            elif c > cap // 2:
+                lo, c_lo, crowded = mid, c, True
             elif c < need:
                 hi, c_hi = mid, c
             else:
-                return True, mid
-        return False, mid
+                return True, mid, crowded
+        return False, mid, crowded
 
     def _drop_uncertain(self, line: float) -> None:
         """Right of a validated line the count leaves no room for unconfirmed eigenvalues."""

@@ -170,14 +170,16 @@ def test_same_input_same_roots():
 
 
 # ------------------------------------------------ the validation line and the located path's cost
-def ring_characteristic(weights, delay_sum):
-    """det M(p) of a directed ring with in-degree weights w_i (one link each): prod (p + w_i) -
-    prod w_i e^{-p T}, T the sum of the delays round the cycle; and the size of its two terms."""
+def ring_characteristic(weights, delay_sum, diagonal=None):
+    """det M(p) of a directed ring with link weights w_i (one in-link each) and in-degrees d_i
+    (default w_i; a leader's link adds to its agent's): prod (p + d_i) - prod w_i e^{-p T}, T the
+    sum of the delays round the cycle; and the size of its two terms."""
     w = np.asarray(weights, dtype=float)
+    d = w if diagonal is None else np.asarray(diagonal, dtype=float)
 
     def f(p):
         p = np.asarray(p, dtype=complex)[..., None]
-        a = np.prod(p + w, axis=-1)
+        a = np.prod(p + d, axis=-1)
         b = np.prod(w) * np.exp(-p[..., 0] * delay_sum)
         return a - b, np.abs(a) + np.abs(b)
     return f
@@ -338,3 +340,39 @@ def test_contour_estimate_of_a_box_is_the_sum_of_its_roots():
            hi.imag + 0.2 * gap)
     assert counter.count(*box, False) == 2
     assert abs(counter.root_estimate(*box) - (lo + hi)) <= 1e-3 * abs(hi - lo)
+
+
+def test_search_for_a_line_gives_up_where_no_box_can_be_sampled(monkeypatch):
+    # a leader-grounded 8-ring of weak links (w 0.02-1) on delays of 3 ms-0.2 s: 8 roots lie
+    # right of -151, and no further one before the box of proven bounds outgrows any sampling
+    # (e^{-tau line} at line ~ -200). The search for a line with 11 roots right of it closed in
+    # on that limit at 7 s a count, 60 counts a search, searches over and over: 380 s for analyze
+    from delaycons.analysis.spectrum import roots as roots_module
+    counts = []
+    real_count = roots_module.count_right_of
+
+    def count(*args, **kwargs):
+        counts.append(args[1])
+        return real_count(*args, **kwargs)
+    monkeypatch.setattr(roots_module, "count_right_of", count)
+    w = [0.02099, 0.02691, 0.167, 0.03222, 0.9898, 0.1365, 0.02281, 0.1361]
+    tau = [0.01634, 0.02155, 0.003219, 0.004412, 0.003554, 0.003097, 0.02518, 0.2073]
+    n, w_leader = len(w), 0.4264
+    leader = make_leader([0.0], [1.0], [1], [w_leader], [1.0], [0.01903])
+    net = Network.from_edges(n, [(i + 1, (i + 1) % n + 1, w[i], w[i], tau[i]) for i in range(n)], leader=leader)
+    res = rightmost_roots(net, which="w", leader=True, k=10)
+    assert len(counts) <= 2 * (roots_module.SEARCH_COUNTS + 1)
+    d = np.array(w)
+    d[0] += w_leader
+    f = ring_characteristic(w, sum(tau), diagonal=d)
+    # each root against Newton's method on the scalar characteristic function from it
+    for r in res.roots:
+        z = complex(r)
+        for _ in range(20):
+            a = np.prod(z + d)
+            b = np.prod(w) * np.exp(-z * sum(tau))
+            z -= (a - b) / (a * np.sum(1.0 / (z + d)) + sum(tau) * b)
+        assert abs(z - r) <= 1e-9 * max(1.0, abs(r))
+    line = res.validation.line
+    radius = max(d) + (np.prod(w) * np.exp(-line * sum(tau))) ** (1.0 / n) + 1.0
+    assert scalar_count(f, line, radius, radius) == res.validation.count == int(np.sum(res.multiplicities))
