@@ -217,8 +217,9 @@ def _roots(sc, k: int) -> dict:
 
 
 def _analyze_columns(sc, roots: dict) -> dict:
-    """The spectral abscissae of ``roots`` and the Gershgorin certificate, under ``analyze
-    --json``'s names."""
+    """The spectral abscissae of ``roots``, the slowest decay rate and the Gershgorin
+    certificate, under ``analyze --json``'s names and with its signs: a rate is r = -(spectral
+    abscissa) of the slower subsystem, positive when stable (AnalysisSummary.decay_rate_predicted)."""
     net = sc.network
     leader = net.leader is not None
     row, rates, certs = {}, [], []
@@ -228,7 +229,7 @@ def _analyze_columns(sc, roots: dict) -> dict:
         row[f"spectral_abscissa_{which}"] = _number(abscissa)
         if np.isfinite(abscissa):
             rates.append(abscissa)
-    row["decay_rate_predicted"] = _number(max(rates)) if rates else None
+    row["decay_rate_predicted"] = _number(-max(rates)) if rates else None
     row["certificate_holds"] = bool(all(c.holds for c in certs))
     row["certificate_margin"] = _number(min(c.margin for c in certs))
     return row

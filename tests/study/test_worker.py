@@ -82,6 +82,20 @@ def test_family_draws_follow_the_task_seed(study_dir):
     assert all(r["leader_spanning_tree"] and r["conditions_hold"] for r in rows)
 
 
+def test_analyze_quantities_equal_the_analyze_command(study_dir, capsys):
+    # the base file alone: its one task is the network `delaycons analyze` reads; a rate is
+    # positive when stable (README: rates are minus the spectral abscissa)
+    spec = read_study(study_dir("a.yaml", "base: network.yaml\ncompute: [analyze]\nanalyze: {roots: 4}\n"))
+    row = _rows(spec)[0]
+    assert main(["analyze", str(study_dir.folder / "network.yaml"), "--json", "--roots", "4"]) == 0
+    single = json.loads(capsys.readouterr().out)
+    assert single["decay_rate_predicted"] > 0
+    for key in ("spectral_abscissa_w", "spectral_abscissa_b", "decay_rate_predicted"):
+        assert row[key] == pytest.approx(single[key], rel=1e-12), key
+    assert row["certificate_holds"] is single["certificate"]["holds"]
+    assert row["certificate_margin"] == pytest.approx(single["certificate"]["margin"], rel=1e-12)
+
+
 def test_batched_simulation_equals_separate_runs(study_dir, tmp_path):
     spec = read_study(study_dir("b.yaml", """\
     base: network.yaml
@@ -101,7 +115,7 @@ def test_batched_simulation_equals_separate_runs(study_dir, tmp_path):
             assert row[key] == pytest.approx(getattr(ref, key), rel=1e-9, abs=1e-13), key
         roots = rightmost_roots(sc.network.system("w"), k=4)
         assert row["spectral_abscissa_w"] == pytest.approx(roots.spectral_abscissa, rel=1e-12)
-        assert row["decay_rate_predicted"] == max(row["spectral_abscissa_w"], row["spectral_abscissa_b"])
+        assert row["decay_rate_predicted"] == -max(row["spectral_abscissa_w"], row["spectral_abscissa_b"])
     assert len({r["velocity_error"] for r in rows}) == 4         # four different draws
 
 
