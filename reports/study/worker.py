@@ -348,7 +348,12 @@ def _one_by_one(entries: list[_Entry], simulate) -> list:
 def _simulate_columns(entry: _Entry, result) -> dict:
     """The run's quantities under ``simulate --json``'s names."""
     from delaycons.reports.verify import compare
-    comparison = compare(result, entry.scenario, entry.check)
+    sc, check = entry.scenario, entry.check
+    if not sc.has_initial_qdot:
+        # the table's check, like `delaycons check`, has no v̄ without the file's velocities; the
+        # run starts from q̇(0) = 0 all the same, and `delaycons simulate` predicts from that state
+        check = check_network(sc.network, sc.qdot0)
+    comparison = compare(result, sc, check)
     row = {"duration": _number(result.t[-1])}
     _vector(row, "vbar_predicted", comparison.vbar_predicted)
     for key in SIMULATED:

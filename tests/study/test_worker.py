@@ -96,6 +96,25 @@ def test_analyze_quantities_equal_the_analyze_command(study_dir, capsys):
     assert row["certificate_margin"] == pytest.approx(single["certificate"]["margin"], rel=1e-12)
 
 
+def test_a_base_without_initial_velocities_simulates_as_the_command_does(study_dir, capsys):
+    # no initial: q(0) = q̇(0) = 0, so eq. (5) predicts v̄ = 0 and the agents stay at rest;
+    # `delaycons check` gives no v̄ without the file's velocities, `simulate` predicts from q̇(0) = 0
+    base = study_dir.folder / "rest.yaml"
+    base.write_text((study_dir.folder / "network.yaml").read_text().replace(
+        "initial:\n  qdot: [[1.0, 0.0], [0.0, 1.0], [0.5, 0.5], [-1.0, 0.2]]\n", ""))
+    spec = read_study(study_dir("rest_study.yaml", "base: rest.yaml\naxes: {gain: [1.0, 2.0]}\n"
+                                "compute: [check, simulate]\n"))
+    rows = _rows(spec)
+    assert main(["simulate", str(base), "--json", "--quiet"]) == 0
+    single = json.loads(capsys.readouterr().out)
+    assert single["vbar_predicted"] == [0.0, 0.0]
+    for row in rows:
+        assert row["error"] == ""
+        assert "vbar_1" not in row                               # as `check --json`: vbar null
+        assert [row["vbar_predicted_1"], row["vbar_predicted_2"]] == [0.0, 0.0]
+        assert row["velocity_error"] == 0.0 and row["position_spread"] == 0.0
+
+
 def test_batched_simulation_equals_separate_runs(study_dir, tmp_path):
     spec = read_study(study_dir("b.yaml", """\
     base: network.yaml
