@@ -417,9 +417,9 @@ def parse_study(data, *, source: Path | None = None) -> StudySpec:
     if ("base" in data) == ("family" in data):
         raise StudyError("missing 'base' (a scenario file) or 'family' (a random network family)" if "base" not in data
                          else "give either 'base' or 'family', not both")
-    base_path = base_data = family = None
+    base_path = base_data = family = real_link = None
     if "base" in data:
-        base_path, base_data = _base(data["base"], source)
+        base_path, base_data, real_link = _base(data["base"], source)
     simulation = _overrides(data, "simulation")
     controller = _overrides(data, "controller")
     if "family" in data:
@@ -438,6 +438,13 @@ def parse_study(data, *, source: Path | None = None) -> StudySpec:
             raise StudyError(f"axes: unknown axis {str(key)!r} (known: {', '.join(AXES)})")
     axes = tuple(_axis(str(k), v) for k, v in axes_spec.items())
     _capabilities(axes)
+    if real_link is not None:
+        # a real link's delay process, receiver buffer and assumed delay are delays too: changing
+        # the network's constant delays alone would leave them behind (the scenario refuses that)
+        for key, changes in (("axes.delay_scale", "delay_scale" in axes_spec), ("randomize.delay", "delay" in randomize)):
+            if changes:
+                raise StudyError(f"{key}: the base's {real_link} is a real link; a study changes the delays of "
+                                 "the paper's constant links only (give the base constant delays, without link keys)")
 
     seeds = _whole(data.get("seeds", 1), "seeds", high=1_000_000)
     seed = _whole(data.get("seed", 0), "seed", low=0, high=2**63 - 1)
@@ -479,7 +486,9 @@ def parse_study(data, *, source: Path | None = None) -> StudySpec:
     return spec
 
 
-def _base(value, source: Path | None) -> tuple[Path, dict]:
+def _base(value, source: Path | None) -> tuple[Path, dict, str | None]:
+    """The base file's path, its data and, when its links carry real-link keys, the first such
+    link described (``edges[0] (uniform 0.2-0.6 s, loss 0.1, latest sample)``), else None."""
     if not isinstance(value, str) or not value:
         raise StudyError(f"base must be the path of a scenario file, got {_shown(value)}")
     path = Path(value)
@@ -490,7 +499,7 @@ def _base(value, source: Path | None) -> tuple[Path, dict]:
     except DocumentError as exc:
         raise StudyError(f"base: {exc}") from None
     try:
-        parse_scenario(data, default_name=path.stem, base=path.parent)
+        sc = parse_scenario(data, default_name=path.stem, base=path.parent)
     except ScenarioError as exc:
         raise StudyError(f"base: {path}: {exc}") from None
     # workers rebuild the base from its data and read no files (a Dask worker may not see them)
@@ -504,7 +513,12 @@ def _base(value, source: Path | None) -> tuple[Path, dict]:
                              "(its workers read no files); use a uniform or sinusoid delay process")
     if isinstance(data, dict) and "name" not in data:
         data = {"name": path.stem, **data}
-    return path, data
+    real_link = None
+    if sc.channels is not None:
+        channels = sc.channels.channels
+        first = next((c for c in channels if not c.ideal or c.assumed_given is not None), channels[0])
+        real_link = f"{first.where} ({first.describe()})"
+    return path, data, real_link
 
 
 def _overrides(data: dict, key: str) -> dict:

@@ -174,3 +174,22 @@ def test_a_base_with_a_delay_trace_is_refused_by_name(study_dir):
     path = study_dir("traced-study.yaml", "base: traced.yaml\naxes: {gain: [1.0]}\n")
     with pytest.raises(StudyError, match=r"traced.yaml: edges\[1\].delay: a delay trace file cannot be used"):
         read_study(path)
+
+
+@pytest.mark.parametrize("extra, key", [("axes: {delay_scale: [1.0, 2.0]}", "axes.delay_scale"),
+                                        ("randomize: {delay: [0.1, 0.6]}", "randomize.delay")])
+def test_changing_the_delays_of_a_real_link_base_is_refused_by_name(study_dir, capsys, extra, key):
+    # a delay process has delays of its own (its bounds, the assumed delay of eq. 6): scaling the
+    # network's nominal delays alone cannot make a consistent scenario, so every task would fail
+    (study_dir.folder / "lossy.yaml").write_text(
+        "agents: 2\nedges:\n  - {to: 1, from: 2, w: 1.0, delay: 0.5}\n"
+        "  - {to: 2, from: 1, w: 1.0, delay: {kind: uniform, min: 0.2, max: 0.6}, loss: 0.1}\n")
+    path = study_dir("lossy-study.yaml", f"base: lossy.yaml\n{extra}\ncompute: [check]\n")
+    code = main(["study", str(path), "--out", str(study_dir.folder / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert f"{key}: the base's edges[1] (uniform 0.2..0.6 s, loss 0.1" in err
+    assert not (study_dir.folder / "out").exists()
+    # the weights are not the links' business: a gain axis runs
+    spec = read_study(study_dir("gain-study.yaml", "base: lossy.yaml\naxes: {gain: [0.5, 2.0]}\ncompute: [check]\n"))
+    assert spec.num_tasks == 2
