@@ -72,7 +72,7 @@ from delaycons import __version__
 from delaycons.analysis import generators
 
 from ..documents import DocumentError, read_document
-from ..load import ScenarioError, parse_scenario
+from ..load import ScenarioError, parse_protocol, parse_scenario
 
 __all__ = ["AXES", "Axis", "COMPUTE", "DISTRIBUTIONS", "FAMILIES", "MAX_TASKS", "StudyError", "StudySpec",
            "Task", "parse_study", "read_study"]
@@ -500,8 +500,14 @@ def _base(value, source: Path | None) -> tuple[Path, dict, str | None]:
         raise StudyError(f"base: {exc}") from None
     try:
         sc = parse_scenario(data, default_name=path.stem, base=path.parent)
+        protocol = parse_protocol(data.get("protocol"), sc.controller)
     except ScenarioError as exc:
         raise StudyError(f"base: {path}: {exc}") from None
+    from .worker import STUDY_PROTOCOLS
+    if protocol.kind not in STUDY_PROTOCOLS:
+        # its tasks would run the paper's scheme in place of the law the file names
+        raise StudyError(f"base: {path}: protocol: the file selects {protocol.kind!r}, which studies do not run "
+                         f"yet (studies run: {', '.join(STUDY_PROTOCOLS)})")
     # workers rebuild the base from its data and read no files (a Dask worker may not see them)
     links = [(f"edges[{i}]", e) for i, e in enumerate(data.get("edges") or [])]
     leader = data.get("leader") if isinstance(data.get("leader"), dict) else {}

@@ -193,3 +193,19 @@ def test_changing_the_delays_of_a_real_link_base_is_refused_by_name(study_dir, c
     # the weights are not the links' business: a gain axis runs
     spec = read_study(study_dir("gain-study.yaml", "base: lossy.yaml\naxes: {gain: [0.5, 2.0]}\ncompute: [check]\n"))
     assert spec.num_tasks == 2
+
+
+def test_a_base_that_selects_a_baseline_protocol_is_refused_by_name(study_dir, capsys):
+    # `delaycons simulate` runs the file's second-order law; a study runs the paper's scheme only,
+    # so its rows would silently describe another closed loop than the file's
+    (study_dir.folder / "baseline.yaml").write_text(
+        (study_dir.folder / "network.yaml").read_text() + "protocol: {kind: second-order, beta: 1.0}\n")
+    path = study_dir("baseline-study.yaml", "base: baseline.yaml\ncompute: [check, simulate]\n")
+    code = main(["study", str(path), "--out", str(study_dir.folder / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "baseline.yaml: protocol: the file selects 'second-order'" in err
+    assert not (study_dir.folder / "out").exists()
+    (study_dir.folder / "paper.yaml").write_text(
+        (study_dir.folder / "network.yaml").read_text() + "protocol: {kind: paper}\n")
+    assert read_study(study_dir("paper-study.yaml", "base: paper.yaml\ncompute: [check]\n")).num_tasks == 1
