@@ -549,12 +549,15 @@ def resolve_duration(scenario: Scenario, summary: AnalysisSummary, *, override: 
         longest = max(longest, float(net.leader.delay.max()))
     if not rates:
         return 40.0, "auto: no decay rate is predicted (no stable linear mode found), so 40 s"
-    k = float(scenario.controller.k)
+    controllers = {MODELS[m.kind].controller for m in scenario.models}
+    # Remark 3's sliding loop s' = -k s is a mode only of agents driven by that controller (as in
+    # compare); the arms' Slotine-Li loop has no k
+    k = float(scenario.controller.k) if "remark3" in controllers else np.inf
     slowest = min(min(rates.values()), k)
     which = "the sliding loop k" if k <= min(rates.values()) else ("positions (W)" if rates.get("w", np.inf) <= rates.get("b", np.inf) else "the observer (B)")
     decades = np.log(1.0 / relative_level) + AUTO_TRANSIENT_DECADES * np.log(10.0)
     t = 2.0 * longest + 1.2 * decades / slowest
-    adaptive = any(MODELS[m.kind].controller == "slotine-li" for m in scenario.models)
+    adaptive = "slotine-li" in controllers
     if adaptive:
         t *= AUTO_ADAPTIVE_FACTOR
     t = float(np.clip(10.0 * np.ceil(t / 10.0), *AUTO_DURATION_RANGE))

@@ -63,6 +63,27 @@ def test_remark3_sliding_loop_is_a_predicted_mode():
     assert cmp.decay_note == ""
 
 
+def test_auto_duration_takes_remark3_k_only_for_the_agents_it_drives():
+    """resolve_duration's rule t = 2 T_max + 1.2 (ln 1e3 + ln 10) / r (x1.5 for arms), rounded up
+    to 10 s: for the paper's arms, controller.k (Remark 3's gain, which drives no arm) must not
+    be the slowest rate, as compare does not list it; for double integrators it is."""
+    from types import SimpleNamespace
+
+    from delaycons.reports.verify import resolve_duration
+    arms = load_scenario(builtin_path("paper-leaderless"))
+    arms = dataclasses.replace(arms, controller=dataclasses.replace(arms.controller, k=0.05))
+    roots = _roots(arms)
+    r = min(-roots[w].spectral_abscissa for w in ("w", "b"))
+    assert r > 0.05
+    expected = 10.0 * np.ceil((2.0 * 0.5 + 1.2 * np.log(1e4) / r) * 1.5 / 10.0)
+    t, why = resolve_duration(arms, SimpleNamespace(roots=roots), override="auto")
+    assert t == expected and "sliding loop" not in why
+    di = di_ring_scenario(mode="continuous", h=0.01, duration=None, k=0.05)
+    t, why = resolve_duration(di, SimpleNamespace(roots=_roots(di)), override="auto")
+    longest = float(di.network.delay.max())
+    assert t == 10.0 * np.ceil((2.0 * longest + 1.2 * np.log(1e4) / 0.05) / 10.0) and "sliding loop k" in why
+
+
 def test_arms_say_the_adaptation_transient_is_not_predicted():
     sc = load_scenario(builtin_path("paper-leader"))
     r = simulate(sc, duration=2.0)
