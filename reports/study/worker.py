@@ -293,12 +293,16 @@ def _resolve_duration(entry: _Entry) -> None:
     predicted rates to decide (:func:`reports.verify.resolve_duration`), 40 s without them."""
     from delaycons.reports.verify import resolve_duration
     sc = entry.scenario
-    roots = entry.roots
-    if roots is None and entry.check is not None and entry.check.conditions_hold:
-        try:
-            roots = _roots(sc, AUTO_DURATION_ROOTS)
-        except ArithmeticError:          # an optional prediction must not sink the run
-            roots = None
+    roots = None
+    # as `delaycons simulate`: rates only for a network that meets the conditions, whether or not
+    # this task also analyzed it (without a spanning tree the roots predict no consensus rate)
+    if entry.check is not None and entry.check.conditions_hold:
+        roots = entry.roots
+        if roots is None:
+            try:
+                roots = _roots(sc, AUTO_DURATION_ROOTS)
+            except ArithmeticError:          # an optional prediction must not sink the run
+                roots = None
     duration = FALLBACK_DURATION if roots is None else resolve_duration(sc, _Rates(roots), override="auto")[0]
     entry.scenario = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation, duration=duration))
 

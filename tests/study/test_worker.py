@@ -168,3 +168,20 @@ def test_auto_duration_is_chosen_as_simulate_chooses_it(study_dir, capsys):
         single = json.loads(capsys.readouterr().out)
         assert row["error"] == "" and row["duration"] == single["duration"] > 4.0
         assert row["velocity_error"] == pytest.approx(single["velocity_error"], rel=1e-12)
+
+
+def test_auto_duration_without_a_spanning_tree_does_not_depend_on_analyze(study_dir, capsys):
+    # two pairs that never hear each other: no spanning tree, so `simulate` predicts no rate and
+    # runs its 40 s; the roots an analyze stage computed must not shorten that
+    base = study_dir.folder / "split.yaml"
+    base.write_text("agents: 4\nedges:\n  - {to: 1, from: 2, w: 1.0, delay: 0.3}\n"
+                    "  - {to: 2, from: 1, w: 1.0, delay: 0.5}\n  - {to: 3, from: 4, w: 2.0, b: 1.0, delay: 0.2}\n"
+                    "  - {to: 4, from: 3, w: 1.0, delay: 0.4}\ninitial: {qdot: [[1.0], [0.0], [-1.0], [0.5]]}\n")
+    assert main(["simulate", str(base), "--json", "--quiet"]) == 0
+    single = json.loads(capsys.readouterr().out)
+    assert single["duration"] == 40.0
+    for compute in ("[check, simulate]", "all"):
+        spec = read_study(study_dir("split_study.yaml", f"base: split.yaml\ncompute: {compute}\nanalyze: {{roots: 3}}\n"))
+        row = _rows(spec)[0]
+        assert row["conditions_hold"] is False and row["duration"] == 40.0, compute
+        assert row["position_spread"] == pytest.approx(single["position_spread"], rel=1e-12)
