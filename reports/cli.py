@@ -477,7 +477,8 @@ def cmd_study(args) -> int:
     engine = ("dask", {"scheduler": args.scheduler}) if args.scheduler else ("local", {"workers": args.workers})
     try:
         with open_executor(engine[0], **engine[1]) as (executor, description):
-            run = run_study(spec, Path(args.out), executor=executor, engine=description, progress=not args.quiet)
+            run = run_study(spec, Path(args.out), executor=executor, engine=description,
+                            progress=not (args.quiet or args.json))
     except EngineError as exc:
         raise StudyError(str(exc)) from None
     print(dumps(run.to_dict()) if args.json else study_text(run))

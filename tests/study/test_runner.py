@@ -194,7 +194,7 @@ def test_cli_json_summary_figures_and_exit_1_on_a_failed_task(study_dir, capsys)
     assert code == 1 and summary["tasks"] == 4 and summary["failed"] == 2
     assert summary["errors"]["kinds"] == {"simulate: SimulationDiverged": 2}
     assert "velocity_error" in summary["quantities"] and summary["by_axis"]["gain"]["values"] == [1.0, 400.0]
-    assert "study: " in captured.err and "failed 2" in captured.err         # the bar: done, failed
+    assert captured.err == ""                      # README: progress is off under --json
     assert json.loads((out / "study.json").read_text())["tasks"] == 4
     from PIL import Image
     for name in ("by_gain", "histograms"):
@@ -205,8 +205,10 @@ def test_cli_json_summary_figures_and_exit_1_on_a_failed_task(study_dir, capsys)
     assert len(rows) == 5 and "SimulationDiverged" in rows[3]
     # rerun: nothing left to compute, the same tables
     before = (out / "results.csv").read_bytes()
-    assert main(["study", str(path), "--out", str(out), "--quiet"]) == 1
-    assert "0 computed now, 4 from an earlier run" in capsys.readouterr().out
+    assert main(["study", str(path), "--out", str(out)]) == 1
+    captured = capsys.readouterr()
+    assert "0 computed now, 4 from an earlier run" in captured.out
+    assert "study: " in captured.err and "failed 2" in captured.err         # the bar: done, failed
     assert (out / "results.csv").read_bytes() == before
 
 
