@@ -20,17 +20,39 @@ from scipy.special import lambertw
 
 from .network import Leader, Network
 
-__all__ = ["circulant_roots", "complete", "erdos_renyi", "path", "random_digraph", "ring", "ring_lattice",
+__all__ = ["circulant_roots", "complete", "erdos_renyi", "on_grid", "path", "random_digraph", "ring", "ring_lattice",
            "ring_roots", "rooted_digraph", "scale_free", "star"]
+
+#: Relative slack when an end of a range is itself a whole multiple of a grid step (0.1 / 0.005
+#: is 20.000000000000004 in floating point).
+_GRID_SLACK = 1e-9
 
 
 def _rng(rng) -> np.random.Generator:
     return np.random.default_rng(0) if rng is None else rng
 
 
+def on_grid(values: np.ndarray, step: float | None, spec=None) -> np.ndarray:
+    """``values`` rounded to the nearest whole multiple of ``step`` (at least one step; None:
+    unchanged), delays on a simulation grid. When ``spec`` is the ``(low, high)`` range they were
+    drawn from, the result stays in it: the multiples of ``step`` within [low, high] (a range
+    holding none is a ValueError)."""
+    if step is None:
+        return values
+    count = np.maximum(1, np.round(values / step))
+    if np.ndim(spec) == 1:
+        low, high = (float(x) / step for x in spec)
+        first = max(1.0, np.ceil(low * (1.0 - _GRID_SLACK)))
+        last = np.floor(high * (1.0 + _GRID_SLACK))
+        if first > last:
+            raise ValueError(f"the range ({spec[0]:g}, {spec[1]:g}) holds no whole multiple of the delay step {step:g}")
+        count = np.clip(count, first, last)
+    return count * step
+
+
 def _draw(spec, size: int, rng: np.random.Generator, *, step: float | None = None) -> np.ndarray:
-    """``size`` values: a constant for a number, uniform on [low, high] for a pair; rounded up to
-    whole multiples of ``step`` when given (delays on a simulation grid)."""
+    """``size`` values: a constant for a number, uniform on [low, high] for a pair; rounded to
+    whole multiples of ``step`` when given (delays on a simulation grid, :func:`on_grid`)."""
     if np.ndim(spec) == 0:
         out = np.full(size, float(spec))
     else:
@@ -38,9 +60,7 @@ def _draw(spec, size: int, rng: np.random.Generator, *, step: float | None = Non
         if not low <= high:
             raise ValueError(f"a (low, high) range needs low <= high, got ({low}, {high})")
         out = rng.uniform(low, high, size)
-    if step is not None:
-        out = np.maximum(1, np.round(out / step)) * step
-    return out
+    return on_grid(out, step, spec)
 
 
 def _sorted_unique(keys: np.ndarray) -> np.ndarray:

@@ -38,7 +38,8 @@ A family (``family:``) names a graph model of :mod:`delaycons.analysis.generator
 parameters: ``graph`` (``erdos_renyi`` with ``p``, ``random_digraph`` with ``degree``,
 ``ring_lattice`` with ``k``, ``scale_free`` with ``m``, ``ring``, ``complete``, ``path``,
 ``star``), ``agents``, ``dof`` (default 2), ``w``, ``b``, ``delay`` (a number or a ``[low,
-high]`` uniform range per link), ``delay_step`` (delays rounded to whole multiples of it; default
+high]`` uniform range per link), ``delay_step`` (delays rounded to the nearest whole multiple of it
+inside the range, which must hold one; default
 the sample period for the families that support it, ``null`` for none), ``model``
 (``{kind: double_integrator}``, the default, or ``{kind: planar2, links: {m1: [low, high], ...},
 gravity: 0}`` with every physical link parameter a number or a range drawn per agent: positive
@@ -597,6 +598,7 @@ def _family(value, simulation: dict) -> dict:
     if "delay_step" in params and "delay_step" not in value and isinstance(generator.get("delay", (0, 1)), tuple):
         # on the sample grid, sampled runs conserve eq. (5)'s quantity exactly (simulation.integrate)
         generator["delay_step"] = simulation.get("sample_period", parse_scenario({"agents": 1}).simulation.sample_period)
+    _grid_holds(generator.get("delay"), generator.get("delay_step"), "family.delay")
     for key in ("w", "b", "delay"):                 # JSON-plain ranges
         if isinstance(generator.get(key), tuple):
             generator[key] = list(generator[key])
@@ -606,7 +608,19 @@ def _family(value, simulation: dict) -> dict:
     out["initial"] = {k: list(_as_range(initial.get(k, [-1.0, 1.0]), f"family.initial.{k}")) for k in ("q", "qdot")}
     if "leader" in value:
         out["leader"] = _family_leader(value["leader"], out["dof"], out["agents"])
+        _grid_holds(out["leader"]["delay"], generator.get("delay_step"), "family.leader.delay")
     return out
+
+
+def _grid_holds(spec, step: float | None, where: str) -> None:
+    """Refuse a [low, high] delay range that holds no whole multiple of the grid ``step``: its
+    delays could not be on the grid and in the range (:func:`generators.on_grid`)."""
+    if step is None or not isinstance(spec, (list, tuple)):
+        return
+    try:
+        generators.on_grid(np.asarray(spec, dtype=float), step, spec)
+    except ValueError as exc:
+        raise StudyError(f"{where}: {exc}") from None
 
 
 def _as_range(value, where: str) -> tuple[float, float]:
@@ -683,6 +697,7 @@ def _randomize(value) -> dict:
         if "delay" not in spec:
             raise StudyError("randomize.delay_step needs randomize.delay")
         out["delay_step"] = None if spec["delay_step"] is None else _positive(spec["delay_step"], "randomize.delay_step")
+        _grid_holds(out["delay"], out["delay_step"], "randomize.delay")
     return out
 
 

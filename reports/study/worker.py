@@ -25,6 +25,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
+from delaycons.analysis.generators import on_grid
 from delaycons.analysis.graph import check_network
 from delaycons.analysis.network import Network, make_leader
 
@@ -97,10 +98,6 @@ def _uniform(rng, spec, size):
     return np.full(size, float(spec))
 
 
-def _on_grid(delay: np.ndarray, step: float | None) -> np.ndarray:
-    return delay if step is None else np.maximum(1, np.round(delay / step)) * step
-
-
 def _family_scenario(family: dict, rng: np.random.Generator, name: str):
     from delaycons.reports.load import parse_scenario
 
@@ -117,7 +114,7 @@ def _family_scenario(family: dict, rng: np.random.Generator, name: str):
         to = np.concatenate([[first], rng.choice(others, size=count - 1, replace=False)]) + 1
         w = _uniform(rng, lead_spec["w"], count)
         b = w.copy() if "b" not in lead_spec else _uniform(rng, lead_spec["b"], count)
-        delay = _on_grid(_uniform(rng, lead_spec["delay"], count), params.get("delay_step"))
+        delay = on_grid(_uniform(rng, lead_spec["delay"], count), params.get("delay_step"), lead_spec["delay"])
         leader = make_leader(lead_spec["position"], lead_spec["velocity"], to, w, b, delay)
         net = Network(n=n, dof=dof, to=net.to, frm=net.frm, w=net.w, b=net.b, delay=net.delay, leader=leader,
                       name=name)
@@ -142,7 +139,7 @@ def _randomized(sc, spec: dict, rng: np.random.Generator):
     e = net.num_edges
     w = _uniform(rng, spec["w"], e) if "w" in spec else net.w
     b = _uniform(rng, spec["b"], e) if "b" in spec else net.b
-    delay = _on_grid(_uniform(rng, spec["delay"], e), spec.get("delay_step")) if "delay" in spec else net.delay
+    delay = on_grid(_uniform(rng, spec["delay"], e), spec.get("delay_step"), spec["delay"]) if "delay" in spec else net.delay
     net = Network(n=net.n, dof=net.dof, to=net.to, frm=net.frm, w=w, b=b, delay=delay, leader=net.leader,
                   name=net.name)
     shape = (net.n, net.dof)

@@ -9,7 +9,7 @@ from delaycons.analysis.graph import check_network
 from delaycons.analysis.spectrum import rightmost_roots
 from delaycons.reports.cli import main
 from delaycons.reports.load import load_scenario
-from delaycons.reports.study import read_study, run_chunk
+from delaycons.reports.study import StudyError, read_study, run_chunk
 from delaycons.reports.study.worker import WorkerStudy, build_scenario
 from delaycons.reports.verify import compare
 from delaycons.simulation.integrate import simulate
@@ -113,6 +113,38 @@ def test_a_base_without_initial_velocities_simulates_as_the_command_does(study_d
         assert "vbar_1" not in row                               # as `check --json`: vbar null
         assert [row["vbar_predicted_1"], row["vbar_predicted_2"]] == [0.0, 0.0]
         assert row["velocity_error"] == 0.0 and row["position_spread"] == 0.0
+
+
+def test_delays_on_the_grid_stay_in_their_drawn_range(study_dir):
+    # the multiples of 0.03 in [0.1, 0.2] are 0.12, 0.15, 0.18, and of 0.05 in [0.11, 0.29] are
+    # 0.15, 0.2, 0.25: rounding to the nearest multiple alone gave 0.09 and 0.21, or 0.1 and 0.3
+    spec = read_study(study_dir("g.yaml", """\
+    base: network.yaml
+    randomize: {delay: [0.1, 0.2], delay_step: 0.03}
+    seeds: 20
+    compute: [check]
+    """))
+    ws = WorkerStudy.from_plain(spec.plain())
+    drawn = np.concatenate([build_scenario(ws, t.plain()).network.delay for t in spec.tasks()])
+    np.testing.assert_allclose(np.unique(np.round(drawn, 12)), [0.12, 0.15, 0.18], rtol=1e-12)
+    spec = read_study(study_dir("f.yaml", """\
+    family: {graph: erdos_renyi, agents: 10, p: 0.3, delay: [0.11, 0.29], delay_step: 0.05,
+             leader: {velocity: [1.0, 0.0], links: 3, delay: [0.11, 0.29]}}
+    seeds: 5
+    compute: [check]
+    """))
+    ws = WorkerStudy.from_plain(spec.plain())
+    for t in spec.tasks():
+        net = build_scenario(ws, t.plain()).network
+        for delay in (net.delay, net.leader.delay):
+            assert set(np.round(delay, 12)) <= {0.15, 0.2, 0.25}, delay
+    # a range without a multiple of the step cannot be on the grid: refused before any work
+    with pytest.raises(StudyError, match=r"randomize.delay: the range \(0.11, 0.14\) holds no whole multiple of "
+                                         r"the delay step 0.05"):
+        read_study(study_dir("n.yaml", "base: network.yaml\nrandomize: {delay: [0.11, 0.14], delay_step: 0.05}\n"))
+    with pytest.raises(StudyError, match=r"family.leader.delay: the range \(0.001, 0.002\) holds no whole multiple"):
+        read_study(study_dir("n.yaml", "family: {graph: erdos_renyi, agents: 3, p: 0.5, "
+                                       "leader: {velocity: [0, 0], delay: [0.001, 0.002]}}\n"))
 
 
 def test_batched_simulation_equals_separate_runs(study_dir, tmp_path):
