@@ -420,11 +420,14 @@ def parse_study(data, *, source: Path | None = None) -> StudySpec:
                          else "give either 'base' or 'family', not both")
     base_path = base_data = family = real_link = None
     if "base" in data:
-        base_path, base_data, real_link = _base(data["base"], source)
+        base_path, base_data, base = _base(data["base"], source)
+        real_link = _real_link(base)
+        kinds = {m.kind for m in base.models}
     simulation = _overrides(data, "simulation")
     controller = _overrides(data, "controller")
     if "family" in data:
         family = _family(data["family"], simulation)
+        kinds = {family["model"]["kind"]}
     randomize = {}
     if "randomize" in data:
         if family is not None:
@@ -439,6 +442,7 @@ def parse_study(data, *, source: Path | None = None) -> StudySpec:
             raise StudyError(f"axes: unknown axis {str(key)!r} (known: {', '.join(AXES)})")
     axes = tuple(_axis(str(k), v) for k, v in axes_spec.items())
     _capabilities(axes)
+    _gains_apply(axes, kinds)
     if real_link is not None:
         # a real link's delay process, receiver buffer and assumed delay are delays too: changing
         # the network's constant delays alone would leave them behind (the scenario refuses that)
@@ -487,9 +491,8 @@ def parse_study(data, *, source: Path | None = None) -> StudySpec:
     return spec
 
 
-def _base(value, source: Path | None) -> tuple[Path, dict, str | None]:
-    """The base file's path, its data and, when its links carry real-link keys, the first such
-    link described (``edges[0] (uniform 0.2-0.6 s, loss 0.1, latest sample)``), else None."""
+def _base(value, source: Path | None) -> tuple[Path, dict, object]:
+    """The base file's path, its data and its scenario."""
     if not isinstance(value, str) or not value:
         raise StudyError(f"base must be the path of a scenario file, got {_shown(value)}")
     path = Path(value)
@@ -520,12 +523,31 @@ def _base(value, source: Path | None) -> tuple[Path, dict, str | None]:
                              "(its workers read no files); use a uniform or sinusoid delay process")
     if isinstance(data, dict) and "name" not in data:
         data = {"name": path.stem, **data}
-    real_link = None
-    if sc.channels is not None:
-        channels = sc.channels.channels
-        first = next((c for c in channels if not c.ideal or c.assumed_given is not None), channels[0])
-        real_link = f"{first.where} ({first.describe()})"
-    return path, data, real_link
+    return path, data, sc
+
+
+def _real_link(sc) -> str | None:
+    """The first link of ``sc`` with real-link keys, described (``edges[0] (uniform 0.2..0.6 s,
+    loss 0.1, latest sample)``), or None when every link is the paper's."""
+    if sc.channels is None:
+        return None
+    channels = sc.channels.channels
+    first = next((c for c in channels if not c.ideal or c.assumed_given is not None), channels[0])
+    return f"{first.where} ({first.describe()})"
+
+
+def _gains_apply(axes: tuple[Axis, ...], kinds: set[str]) -> None:
+    """Refuse a gain axis that drives none of the study's agents (``kinds``: their model kinds):
+    K and Gamma are the arms' Slotine-Li gains (eqs. 10-11), k is Remark 3's, and an axis of
+    gains no agent uses would give rows that differ only in that column."""
+    from delaycons.simulation.models import MODELS
+    controllers = {MODELS[kind].controller for kind in kinds}
+    for axis in axes:
+        needs = {"K": "slotine-li", "Gamma": "slotine-li", "k": "remark3"}.get(axis.name)
+        if needs is not None and needs not in controllers:
+            used = "the arms' K and Gamma (eqs. 10-11)" if "slotine-li" in controllers else "Remark 3's k"
+            raise StudyError(f"axes.{axis.name}: no agent of the study is driven by it (models: "
+                             f"{', '.join(sorted(kinds))}, whose controllers use {used})")
 
 
 def _overrides(data: dict, key: str) -> dict:

@@ -45,7 +45,7 @@ def test_random_axes_are_drawn_together_and_reproducibly(study_dir):
     axes:
       delay_scale: [1.0, 2.0]
       gain: {uniform: [0.5, 2.0]}
-      K: {loguniform: [10.0, 100.0]}
+      k: {loguniform: [10.0, 100.0]}
     samples: 5
     seed: 3
     compute: [check]
@@ -56,7 +56,7 @@ def test_random_axes_are_drawn_together_and_reproducibly(study_dir):
     gains = [p["gain"] for p in a.points]
     # the same five draws at every grid value (common random numbers across the grid)
     assert gains[:5] == gains[5:] and len(set(gains[:5])) == 5
-    assert all(0.5 <= g <= 2.0 for g in gains) and all(10.0 <= p["K"] <= 100.0 for p in a.points)
+    assert all(0.5 <= g <= 2.0 for g in gains) and all(10.0 <= p["k"] <= 100.0 for p in a.points)
     other = read_study(study_dir("c.yaml", text.replace("seed: 3", "seed: 4")))
     assert [p["gain"] for p in other.points] != gains
 
@@ -148,7 +148,8 @@ def test_distributions_draw_what_they_name(study_dir):
     # 4000 draws: each fraction below has binomial standard deviation <= sqrt(0.25 / 4000) = 0.0079,
     # so 5 standard deviations allow 0.04
     spec = read_study(study_dir("d.yaml", """\
-    family: {graph: ring, agents: 3}
+    family: {graph: ring, agents: 3, model: {kind: planar2, links: {m1: 1.5, m2: 0.8, l1: 0.6, lc1: 0.3,
+                                                                     lc2: 0.3, I1: 0.3, I2: 0.25}}}
     axes:
       gain: {uniform: [1.0, 3.0]}
       K: {loguniform: [0.5, 4.0]}
@@ -209,3 +210,25 @@ def test_a_base_that_selects_a_baseline_protocol_is_refused_by_name(study_dir, c
     (study_dir.folder / "paper.yaml").write_text(
         (study_dir.folder / "network.yaml").read_text() + "protocol: {kind: paper}\n")
     assert read_study(study_dir("paper-study.yaml", "base: paper.yaml\ncompute: [check]\n")).num_tasks == 1
+
+
+@pytest.mark.parametrize("base, axis, message", [
+    ("network.yaml", "K", "models: double_integrator, whose controllers use Remark 3's k"),
+    ("network.yaml", "Gamma", "models: double_integrator"),
+    ("arms.yaml", "k", "models: planar2, whose controllers use the arms' K and Gamma"),
+])
+def test_a_gain_axis_that_drives_no_agent_is_refused(study_dir, capsys, base, axis, message):
+    # double integrators run Remark 3's law (gain k only), arms Slotine-Li (K, Gamma): an axis of
+    # the other gains changes no task, and its rows would differ only in that column
+    (study_dir.folder / "arms.yaml").write_text(
+        (study_dir.folder / "network.yaml").read_text()
+        + "model: {kind: planar2, links: {m1: 1.5, m2: 0.8, l1: 0.6, lc1: 0.3, lc2: 0.3, I1: 0.3, I2: 0.25}}\n")
+    path = study_dir("gains.yaml", f"base: {base}\naxes: {{{axis}: [1.0, 2.0]}}\ncompute: [check]\n")
+    code = main(["study", str(path), "--out", str(study_dir.folder / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert f"axes.{axis}: no agent of the study is driven by it ({message}" in err
+    assert not (study_dir.folder / "out").exists()
+    other = {"K": "k", "Gamma": "k", "k": "K"}[axis]
+    ok = study_dir("gains-ok.yaml", f"base: {base}\naxes: {{{other}: [1.0, 2.0]}}\ncompute: [check]\n")
+    assert read_study(ok).num_tasks == 2

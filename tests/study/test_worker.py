@@ -36,14 +36,14 @@ def test_a_row_equals_the_simulate_command(study_dir, capsys):
 def test_axes_scale_the_base_and_set_the_gains(study_dir):
     spec = read_study(study_dir("s.yaml", """\
     base: network.yaml
-    axes: {delay_scale: [2.0], gain: [0.5], K: [12.0], sample_period: [0.01]}
+    axes: {delay_scale: [2.0], gain: [0.5], k: [12.0], sample_period: [0.01]}
     compute: [check]
     """))
     sc = build_scenario(WorkerStudy.from_plain(spec.plain()), spec.tasks()[0].plain())
     base = load_scenario(study_dir.folder / "network.yaml")
     np.testing.assert_array_equal(sc.network.delay, base.network.delay * 2.0)
     np.testing.assert_array_equal(sc.network.b, base.network.b * 0.5)
-    assert sc.controller.K == 12.0 and sc.simulation.sample_period == 0.01
+    assert sc.controller.k == 12.0 and sc.simulation.sample_period == 0.01
     row = _rows(spec)[0]
     # sigma_v = 1 / (1 + sum gamma_i b_ij T_ij) scales by gain * delay_scale = 1 (eq. 5)
     assert row["sigma_v"] == pytest.approx(check_network(base.network).sigma_v, rel=1e-14)
