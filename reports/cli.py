@@ -572,7 +572,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(run=cmd_report)
     p = sub.add_parser("scenarios", help="list / export the built-in scenarios as templates")
-    p.add_argument("name", nargs="?", metavar="NAME", choices=list(BUILTIN_SCENARIOS) + [None])
+    p.add_argument("name", nargs="?", metavar="NAME", choices=list(BUILTIN_SCENARIOS))
     p.add_argument("--out", metavar="FILE", help="write the scenario file here instead of stdout")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.set_defaults(run=cmd_scenarios)

@@ -102,6 +102,15 @@ def test_scenarios_list_and_export(tmp_path, capsys):
     assert main(["check", str(tmp_path / "nothing.yaml")]) == 2
 
 
+def test_an_unknown_scenario_name_lists_the_built_in_ones(capsys):
+    # listing needs no NAME, but None is not a name to offer
+    assert main(["scenarios", "paper"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "'paper-leaderless', 'paper-leader', 'real-links')" in err
+    assert "None" not in err
+    assert main(["scenarios"]) == 0
+
+
 def test_simulate_json_and_files(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(["simulate", str(builtin_path("paper-leaderless")), "--json", "--quiet", "--duration", "2",
