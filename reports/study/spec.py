@@ -446,10 +446,10 @@ def parse_study(data, *, source: Path | None = None) -> StudySpec:
     if real_link is not None:
         # a real link's delay process, receiver buffer and assumed delay are delays too: changing
         # the network's constant delays alone would leave them behind (the scenario refuses that)
-        for key, changes in (("axes.delay_scale", "delay_scale" in axes_spec), ("randomize.delay", "delay" in randomize)):
-            if changes:
-                raise StudyError(f"{key}: the base's {real_link} is a real link; a study changes the delays of "
-                                 "the paper's constant links only (give the base constant delays, without link keys)")
+        changed = {"axes.delay_scale": "delay_scale" in axes_spec, "randomize.delay": "delay" in randomize}
+        for key in (k for k, v in changed.items() if v):
+            raise StudyError(f"{key}: the base's {real_link} is a real link; a study changes the delays of "
+                             "the paper's constant links only (give the base constant delays, without link keys)")
 
     seeds = _whole(data.get("seeds", 1), "seeds", high=1_000_000)
     seed = _whole(data.get("seed", 0), "seed", low=0, high=2**63 - 1)

@@ -139,7 +139,9 @@ def _randomized(sc, spec: dict, rng: np.random.Generator):
     e = net.num_edges
     w = _uniform(rng, spec["w"], e) if "w" in spec else net.w
     b = _uniform(rng, spec["b"], e) if "b" in spec else net.b
-    delay = on_grid(_uniform(rng, spec["delay"], e), spec.get("delay_step"), spec["delay"]) if "delay" in spec else net.delay
+    delay = net.delay
+    if "delay" in spec:
+        delay = on_grid(_uniform(rng, spec["delay"], e), spec.get("delay_step"), spec["delay"])
     net = Network(n=net.n, dof=net.dof, to=net.to, frm=net.frm, w=w, b=b, delay=delay, leader=net.leader,
                   name=net.name)
     shape = (net.n, net.dof)

@@ -213,7 +213,8 @@ def test_auto_duration_without_a_spanning_tree_does_not_depend_on_analyze(study_
     single = json.loads(capsys.readouterr().out)
     assert single["duration"] == 40.0
     for compute in ("[check, simulate]", "all"):
-        spec = read_study(study_dir("split_study.yaml", f"base: split.yaml\ncompute: {compute}\nanalyze: {{roots: 3}}\n"))
+        text = f"base: split.yaml\ncompute: {compute}\nanalyze: {{roots: 3}}\n"
+        spec = read_study(study_dir("split_study.yaml", text))
         row = _rows(spec)[0]
         assert row["conditions_hold"] is False and row["duration"] == 40.0, compute
         assert row["position_spread"] == pytest.approx(single["position_spread"], rel=1e-12)
