@@ -477,7 +477,8 @@ def cmd_study(args) -> int:
     engine = ("dask", {"scheduler": args.scheduler}) if args.scheduler else ("local", {"workers": args.workers})
     try:
         with open_executor(engine[0], **engine[1]) as (executor, description):
-            run = run_study(spec, Path(args.out), executor=executor, engine=description, progress=not args.quiet)
+            run = run_study(spec, Path(args.out), executor=executor, engine=description,
+                            progress=not (args.quiet or args.json))
     except EngineError as exc:
         raise StudyError(str(exc)) from None
     print(dumps(run.to_dict()) if args.json else study_text(run))
@@ -571,7 +572,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(run=cmd_report)
     p = sub.add_parser("scenarios", help="list / export the built-in scenarios as templates")
-    p.add_argument("name", nargs="?", metavar="NAME", choices=list(BUILTIN_SCENARIOS) + [None])
+    p.add_argument("name", nargs="?", metavar="NAME", choices=list(BUILTIN_SCENARIOS))
     p.add_argument("--out", metavar="FILE", help="write the scenario file here instead of stdout")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.set_defaults(run=cmd_scenarios)

@@ -38,7 +38,8 @@ A family (``family:``) names a graph model of :mod:`delaycons.analysis.generator
 parameters: ``graph`` (``erdos_renyi`` with ``p``, ``random_digraph`` with ``degree``,
 ``ring_lattice`` with ``k``, ``scale_free`` with ``m``, ``ring``, ``complete``, ``path``,
 ``star``), ``agents``, ``dof`` (default 2), ``w``, ``b``, ``delay`` (a number or a ``[low,
-high]`` uniform range per link), ``delay_step`` (delays rounded to whole multiples of it; default
+high]`` uniform range per link), ``delay_step`` (delays rounded to the nearest whole multiple of it
+inside the range, which must hold one; default
 the sample period for the families that support it, ``null`` for none), ``model``
 (``{kind: double_integrator}``, the default, or ``{kind: planar2, links: {m1: [low, high], ...},
 gravity: 0}`` with every physical link parameter a number or a range drawn per agent: positive
@@ -72,7 +73,7 @@ from delaycons import __version__
 from delaycons.analysis import generators
 
 from ..documents import DocumentError, read_document
-from ..load import ScenarioError, parse_scenario
+from ..load import ScenarioError, parse_protocol, parse_scenario
 
 __all__ = ["AXES", "Axis", "COMPUTE", "DISTRIBUTIONS", "FAMILIES", "MAX_TASKS", "StudyError", "StudySpec",
            "Task", "parse_study", "read_study"]
@@ -417,13 +418,16 @@ def parse_study(data, *, source: Path | None = None) -> StudySpec:
     if ("base" in data) == ("family" in data):
         raise StudyError("missing 'base' (a scenario file) or 'family' (a random network family)" if "base" not in data
                          else "give either 'base' or 'family', not both")
-    base_path = base_data = family = None
+    base_path = base_data = family = real_link = None
     if "base" in data:
-        base_path, base_data = _base(data["base"], source)
+        base_path, base_data, base = _base(data["base"], source)
+        real_link = _real_link(base)
+        kinds = {m.kind for m in base.models}
     simulation = _overrides(data, "simulation")
     controller = _overrides(data, "controller")
     if "family" in data:
         family = _family(data["family"], simulation)
+        kinds = {family["model"]["kind"]}
     randomize = {}
     if "randomize" in data:
         if family is not None:
@@ -438,6 +442,14 @@ def parse_study(data, *, source: Path | None = None) -> StudySpec:
             raise StudyError(f"axes: unknown axis {str(key)!r} (known: {', '.join(AXES)})")
     axes = tuple(_axis(str(k), v) for k, v in axes_spec.items())
     _capabilities(axes)
+    _gains_apply(axes, kinds)
+    if real_link is not None:
+        # a real link's delay process, receiver buffer and assumed delay are delays too: changing
+        # the network's constant delays alone would leave them behind (the scenario refuses that)
+        changed = {"axes.delay_scale": "delay_scale" in axes_spec, "randomize.delay": "delay" in randomize}
+        for key in (k for k, v in changed.items() if v):
+            raise StudyError(f"{key}: the base's {real_link} is a real link; a study changes the delays of "
+                             "the paper's constant links only (give the base constant delays, without link keys)")
 
     seeds = _whole(data.get("seeds", 1), "seeds", high=1_000_000)
     seed = _whole(data.get("seed", 0), "seed", low=0, high=2**63 - 1)
@@ -479,7 +491,8 @@ def parse_study(data, *, source: Path | None = None) -> StudySpec:
     return spec
 
 
-def _base(value, source: Path | None) -> tuple[Path, dict]:
+def _base(value, source: Path | None) -> tuple[Path, dict, object]:
+    """The base file's path, its data and its scenario."""
     if not isinstance(value, str) or not value:
         raise StudyError(f"base must be the path of a scenario file, got {_shown(value)}")
     path = Path(value)
@@ -490,9 +503,15 @@ def _base(value, source: Path | None) -> tuple[Path, dict]:
     except DocumentError as exc:
         raise StudyError(f"base: {exc}") from None
     try:
-        parse_scenario(data, default_name=path.stem, base=path.parent)
+        sc = parse_scenario(data, default_name=path.stem, base=path.parent)
+        protocol = parse_protocol(data.get("protocol"), sc.controller)
     except ScenarioError as exc:
         raise StudyError(f"base: {path}: {exc}") from None
+    from .worker import STUDY_PROTOCOLS
+    if protocol.kind not in STUDY_PROTOCOLS:
+        # its tasks would run the paper's scheme in place of the law the file names
+        raise StudyError(f"base: {path}: protocol: the file selects {protocol.kind!r}, which studies do not run "
+                         f"yet (studies run: {', '.join(STUDY_PROTOCOLS)})")
     # workers rebuild the base from its data and read no files (a Dask worker may not see them)
     links = [(f"edges[{i}]", e) for i, e in enumerate(data.get("edges") or [])]
     leader = data.get("leader") if isinstance(data.get("leader"), dict) else {}
@@ -504,7 +523,31 @@ def _base(value, source: Path | None) -> tuple[Path, dict]:
                              "(its workers read no files); use a uniform or sinusoid delay process")
     if isinstance(data, dict) and "name" not in data:
         data = {"name": path.stem, **data}
-    return path, data
+    return path, data, sc
+
+
+def _real_link(sc) -> str | None:
+    """The first link of ``sc`` with real-link keys, described (``edges[0] (uniform 0.2..0.6 s,
+    loss 0.1, latest sample)``), or None when every link is the paper's."""
+    if sc.channels is None:
+        return None
+    channels = sc.channels.channels
+    first = next((c for c in channels if not c.ideal or c.assumed_given is not None), channels[0])
+    return f"{first.where} ({first.describe()})"
+
+
+def _gains_apply(axes: tuple[Axis, ...], kinds: set[str]) -> None:
+    """Refuse a gain axis that drives none of the study's agents (``kinds``: their model kinds):
+    K and Gamma are the arms' Slotine-Li gains (eqs. 10-11), k is Remark 3's, and an axis of
+    gains no agent uses would give rows that differ only in that column."""
+    from delaycons.simulation.models import MODELS
+    controllers = {MODELS[kind].controller for kind in kinds}
+    for axis in axes:
+        needs = {"K": "slotine-li", "Gamma": "slotine-li", "k": "remark3"}.get(axis.name)
+        if needs is not None and needs not in controllers:
+            used = "the arms' K and Gamma (eqs. 10-11)" if "slotine-li" in controllers else "Remark 3's k"
+            raise StudyError(f"axes.{axis.name}: no agent of the study is driven by it (models: "
+                             f"{', '.join(sorted(kinds))}, whose controllers use {used})")
 
 
 def _overrides(data: dict, key: str) -> dict:
@@ -577,6 +620,7 @@ def _family(value, simulation: dict) -> dict:
     if "delay_step" in params and "delay_step" not in value and isinstance(generator.get("delay", (0, 1)), tuple):
         # on the sample grid, sampled runs conserve eq. (5)'s quantity exactly (simulation.integrate)
         generator["delay_step"] = simulation.get("sample_period", parse_scenario({"agents": 1}).simulation.sample_period)
+    _grid_holds(generator.get("delay"), generator.get("delay_step"), "family.delay")
     for key in ("w", "b", "delay"):                 # JSON-plain ranges
         if isinstance(generator.get(key), tuple):
             generator[key] = list(generator[key])
@@ -586,7 +630,19 @@ def _family(value, simulation: dict) -> dict:
     out["initial"] = {k: list(_as_range(initial.get(k, [-1.0, 1.0]), f"family.initial.{k}")) for k in ("q", "qdot")}
     if "leader" in value:
         out["leader"] = _family_leader(value["leader"], out["dof"], out["agents"])
+        _grid_holds(out["leader"]["delay"], generator.get("delay_step"), "family.leader.delay")
     return out
+
+
+def _grid_holds(spec, step: float | None, where: str) -> None:
+    """Refuse a [low, high] delay range that holds no whole multiple of the grid ``step``: its
+    delays could not be on the grid and in the range (:func:`generators.on_grid`)."""
+    if step is None or not isinstance(spec, (list, tuple)):
+        return
+    try:
+        generators.on_grid(np.asarray(spec, dtype=float), step, spec)
+    except ValueError as exc:
+        raise StudyError(f"{where}: {exc}") from None
 
 
 def _as_range(value, where: str) -> tuple[float, float]:
@@ -663,6 +719,7 @@ def _randomize(value) -> dict:
         if "delay" not in spec:
             raise StudyError("randomize.delay_step needs randomize.delay")
         out["delay_step"] = None if spec["delay_step"] is None else _positive(spec["delay_step"], "randomize.delay_step")
+        _grid_holds(out["delay"], out["delay_step"], "randomize.delay")
     return out
 
 

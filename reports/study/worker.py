@@ -25,6 +25,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
+from delaycons.analysis.generators import on_grid
 from delaycons.analysis.graph import check_network
 from delaycons.analysis.network import Network, make_leader
 
@@ -97,10 +98,6 @@ def _uniform(rng, spec, size):
     return np.full(size, float(spec))
 
 
-def _on_grid(delay: np.ndarray, step: float | None) -> np.ndarray:
-    return delay if step is None else np.maximum(1, np.round(delay / step)) * step
-
-
 def _family_scenario(family: dict, rng: np.random.Generator, name: str):
     from delaycons.reports.load import parse_scenario
 
@@ -117,7 +114,7 @@ def _family_scenario(family: dict, rng: np.random.Generator, name: str):
         to = np.concatenate([[first], rng.choice(others, size=count - 1, replace=False)]) + 1
         w = _uniform(rng, lead_spec["w"], count)
         b = w.copy() if "b" not in lead_spec else _uniform(rng, lead_spec["b"], count)
-        delay = _on_grid(_uniform(rng, lead_spec["delay"], count), params.get("delay_step"))
+        delay = on_grid(_uniform(rng, lead_spec["delay"], count), params.get("delay_step"), lead_spec["delay"])
         leader = make_leader(lead_spec["position"], lead_spec["velocity"], to, w, b, delay)
         net = Network(n=n, dof=dof, to=net.to, frm=net.frm, w=net.w, b=net.b, delay=net.delay, leader=leader,
                       name=name)
@@ -142,7 +139,9 @@ def _randomized(sc, spec: dict, rng: np.random.Generator):
     e = net.num_edges
     w = _uniform(rng, spec["w"], e) if "w" in spec else net.w
     b = _uniform(rng, spec["b"], e) if "b" in spec else net.b
-    delay = _on_grid(_uniform(rng, spec["delay"], e), spec.get("delay_step")) if "delay" in spec else net.delay
+    delay = net.delay
+    if "delay" in spec:
+        delay = on_grid(_uniform(rng, spec["delay"], e), spec.get("delay_step"), spec["delay"])
     net = Network(n=net.n, dof=net.dof, to=net.to, frm=net.frm, w=w, b=b, delay=delay, leader=net.leader,
                   name=net.name)
     shape = (net.n, net.dof)
@@ -217,8 +216,9 @@ def _roots(sc, k: int) -> dict:
 
 
 def _analyze_columns(sc, roots: dict) -> dict:
-    """The spectral abscissae of ``roots`` and the Gershgorin certificate, under ``analyze
-    --json``'s names."""
+    """The spectral abscissae of ``roots``, the slowest decay rate and the Gershgorin
+    certificate, under ``analyze --json``'s names and with its signs: a rate is r = -(spectral
+    abscissa) of the slower subsystem, positive when stable (AnalysisSummary.decay_rate_predicted)."""
     net = sc.network
     leader = net.leader is not None
     row, rates, certs = {}, [], []
@@ -228,7 +228,7 @@ def _analyze_columns(sc, roots: dict) -> dict:
         row[f"spectral_abscissa_{which}"] = _number(abscissa)
         if np.isfinite(abscissa):
             rates.append(abscissa)
-    row["decay_rate_predicted"] = _number(max(rates)) if rates else None
+    row["decay_rate_predicted"] = _number(-max(rates)) if rates else None
     row["certificate_holds"] = bool(all(c.holds for c in certs))
     row["certificate_margin"] = _number(min(c.margin for c in certs))
     return row
@@ -292,12 +292,16 @@ def _resolve_duration(entry: _Entry) -> None:
     predicted rates to decide (:func:`reports.verify.resolve_duration`), 40 s without them."""
     from delaycons.reports.verify import resolve_duration
     sc = entry.scenario
-    roots = entry.roots
-    if roots is None and entry.check is not None and entry.check.conditions_hold:
-        try:
-            roots = _roots(sc, AUTO_DURATION_ROOTS)
-        except ArithmeticError:          # an optional prediction must not sink the run
-            roots = None
+    roots = None
+    # as `delaycons simulate`: rates only for a network that meets the conditions, whether or not
+    # this task also analyzed it (without a spanning tree the roots predict no consensus rate)
+    if entry.check is not None and entry.check.conditions_hold:
+        roots = entry.roots
+        if roots is None:
+            try:
+                roots = _roots(sc, AUTO_DURATION_ROOTS)
+            except ArithmeticError:          # an optional prediction must not sink the run
+                roots = None
     duration = FALLBACK_DURATION if roots is None else resolve_duration(sc, _Rates(roots), override="auto")[0]
     entry.scenario = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation, duration=duration))
 
@@ -347,7 +351,12 @@ def _one_by_one(entries: list[_Entry], simulate) -> list:
 def _simulate_columns(entry: _Entry, result) -> dict:
     """The run's quantities under ``simulate --json``'s names."""
     from delaycons.reports.verify import compare
-    comparison = compare(result, entry.scenario, entry.check)
+    sc, check = entry.scenario, entry.check
+    if not sc.has_initial_qdot:
+        # the table's check, like `delaycons check`, has no v̄ without the file's velocities; the
+        # run starts from q̇(0) = 0 all the same, and `delaycons simulate` predicts from that state
+        check = check_network(sc.network, sc.qdot0)
+    comparison = compare(result, sc, check)
     row = {"duration": _number(result.t[-1])}
     _vector(row, "vbar_predicted", comparison.vbar_predicted)
     for key in SIMULATED:

@@ -45,7 +45,7 @@ def test_random_axes_are_drawn_together_and_reproducibly(study_dir):
     axes:
       delay_scale: [1.0, 2.0]
       gain: {uniform: [0.5, 2.0]}
-      K: {loguniform: [10.0, 100.0]}
+      k: {loguniform: [10.0, 100.0]}
     samples: 5
     seed: 3
     compute: [check]
@@ -56,7 +56,7 @@ def test_random_axes_are_drawn_together_and_reproducibly(study_dir):
     gains = [p["gain"] for p in a.points]
     # the same five draws at every grid value (common random numbers across the grid)
     assert gains[:5] == gains[5:] and len(set(gains[:5])) == 5
-    assert all(0.5 <= g <= 2.0 for g in gains) and all(10.0 <= p["K"] <= 100.0 for p in a.points)
+    assert all(0.5 <= g <= 2.0 for g in gains) and all(10.0 <= p["k"] <= 100.0 for p in a.points)
     other = read_study(study_dir("c.yaml", text.replace("seed: 3", "seed: 4")))
     assert [p["gain"] for p in other.points] != gains
 
@@ -148,7 +148,8 @@ def test_distributions_draw_what_they_name(study_dir):
     # 4000 draws: each fraction below has binomial standard deviation <= sqrt(0.25 / 4000) = 0.0079,
     # so 5 standard deviations allow 0.04
     spec = read_study(study_dir("d.yaml", """\
-    family: {graph: ring, agents: 3}
+    family: {graph: ring, agents: 3, model: {kind: planar2, links: {m1: 1.5, m2: 0.8, l1: 0.6, lc1: 0.3,
+                                                                     lc2: 0.3, I1: 0.3, I2: 0.25}}}
     axes:
       gain: {uniform: [1.0, 3.0]}
       K: {loguniform: [0.5, 4.0]}
@@ -174,3 +175,60 @@ def test_a_base_with_a_delay_trace_is_refused_by_name(study_dir):
     path = study_dir("traced-study.yaml", "base: traced.yaml\naxes: {gain: [1.0]}\n")
     with pytest.raises(StudyError, match=r"traced.yaml: edges\[1\].delay: a delay trace file cannot be used"):
         read_study(path)
+
+
+@pytest.mark.parametrize("extra, key", [("axes: {delay_scale: [1.0, 2.0]}", "axes.delay_scale"),
+                                        ("randomize: {delay: [0.1, 0.6]}", "randomize.delay")])
+def test_changing_the_delays_of_a_real_link_base_is_refused_by_name(study_dir, capsys, extra, key):
+    # a delay process has delays of its own (its bounds, the assumed delay of eq. 6): scaling the
+    # network's nominal delays alone cannot make a consistent scenario, so every task would fail
+    (study_dir.folder / "lossy.yaml").write_text(
+        "agents: 2\nedges:\n  - {to: 1, from: 2, w: 1.0, delay: 0.5}\n"
+        "  - {to: 2, from: 1, w: 1.0, delay: {kind: uniform, min: 0.2, max: 0.6}, loss: 0.1}\n")
+    path = study_dir("lossy-study.yaml", f"base: lossy.yaml\n{extra}\ncompute: [check]\n")
+    code = main(["study", str(path), "--out", str(study_dir.folder / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert f"{key}: the base's edges[1] (uniform 0.2..0.6 s, loss 0.1" in err
+    assert not (study_dir.folder / "out").exists()
+    # the weights are not the links' business: a gain axis runs
+    spec = read_study(study_dir("gain-study.yaml", "base: lossy.yaml\naxes: {gain: [0.5, 2.0]}\ncompute: [check]\n"))
+    assert spec.num_tasks == 2
+
+
+def test_a_base_that_selects_a_baseline_protocol_is_refused_by_name(study_dir, capsys):
+    # `delaycons simulate` runs the file's second-order law; a study runs the paper's scheme only,
+    # so its rows would silently describe another closed loop than the file's
+    (study_dir.folder / "baseline.yaml").write_text(
+        (study_dir.folder / "network.yaml").read_text() + "protocol: {kind: second-order, beta: 1.0}\n")
+    path = study_dir("baseline-study.yaml", "base: baseline.yaml\ncompute: [check, simulate]\n")
+    code = main(["study", str(path), "--out", str(study_dir.folder / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "baseline.yaml: protocol: the file selects 'second-order'" in err
+    assert not (study_dir.folder / "out").exists()
+    (study_dir.folder / "paper.yaml").write_text(
+        (study_dir.folder / "network.yaml").read_text() + "protocol: {kind: paper}\n")
+    assert read_study(study_dir("paper-study.yaml", "base: paper.yaml\ncompute: [check]\n")).num_tasks == 1
+
+
+@pytest.mark.parametrize("base, axis, message", [
+    ("network.yaml", "K", "models: double_integrator, whose controllers use Remark 3's k"),
+    ("network.yaml", "Gamma", "models: double_integrator"),
+    ("arms.yaml", "k", "models: planar2, whose controllers use the arms' K and Gamma"),
+])
+def test_a_gain_axis_that_drives_no_agent_is_refused(study_dir, capsys, base, axis, message):
+    # double integrators run Remark 3's law (gain k only), arms Slotine-Li (K, Gamma): an axis of
+    # the other gains changes no task, and its rows would differ only in that column
+    (study_dir.folder / "arms.yaml").write_text(
+        (study_dir.folder / "network.yaml").read_text()
+        + "model: {kind: planar2, links: {m1: 1.5, m2: 0.8, l1: 0.6, lc1: 0.3, lc2: 0.3, I1: 0.3, I2: 0.25}}\n")
+    path = study_dir("gains.yaml", f"base: {base}\naxes: {{{axis}: [1.0, 2.0]}}\ncompute: [check]\n")
+    code = main(["study", str(path), "--out", str(study_dir.folder / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert f"axes.{axis}: no agent of the study is driven by it ({message}" in err
+    assert not (study_dir.folder / "out").exists()
+    other = {"K": "k", "Gamma": "k", "k": "K"}[axis]
+    ok = study_dir("gains-ok.yaml", f"base: {base}\naxes: {{{other}: [1.0, 2.0]}}\ncompute: [check]\n")
+    assert read_study(ok).num_tasks == 2

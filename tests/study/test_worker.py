@@ -9,7 +9,7 @@ from delaycons.analysis.graph import check_network
 from delaycons.analysis.spectrum import rightmost_roots
 from delaycons.reports.cli import main
 from delaycons.reports.load import load_scenario
-from delaycons.reports.study import read_study, run_chunk
+from delaycons.reports.study import StudyError, read_study, run_chunk
 from delaycons.reports.study.worker import WorkerStudy, build_scenario
 from delaycons.reports.verify import compare
 from delaycons.simulation.integrate import simulate
@@ -36,14 +36,14 @@ def test_a_row_equals_the_simulate_command(study_dir, capsys):
 def test_axes_scale_the_base_and_set_the_gains(study_dir):
     spec = read_study(study_dir("s.yaml", """\
     base: network.yaml
-    axes: {delay_scale: [2.0], gain: [0.5], K: [12.0], sample_period: [0.01]}
+    axes: {delay_scale: [2.0], gain: [0.5], k: [12.0], sample_period: [0.01]}
     compute: [check]
     """))
     sc = build_scenario(WorkerStudy.from_plain(spec.plain()), spec.tasks()[0].plain())
     base = load_scenario(study_dir.folder / "network.yaml")
     np.testing.assert_array_equal(sc.network.delay, base.network.delay * 2.0)
     np.testing.assert_array_equal(sc.network.b, base.network.b * 0.5)
-    assert sc.controller.K == 12.0 and sc.simulation.sample_period == 0.01
+    assert sc.controller.k == 12.0 and sc.simulation.sample_period == 0.01
     row = _rows(spec)[0]
     # sigma_v = 1 / (1 + sum gamma_i b_ij T_ij) scales by gain * delay_scale = 1 (eq. 5)
     assert row["sigma_v"] == pytest.approx(check_network(base.network).sigma_v, rel=1e-14)
@@ -82,6 +82,71 @@ def test_family_draws_follow_the_task_seed(study_dir):
     assert all(r["leader_spanning_tree"] and r["conditions_hold"] for r in rows)
 
 
+def test_analyze_quantities_equal_the_analyze_command(study_dir, capsys):
+    # the base file alone: its one task is the network `delaycons analyze` reads; a rate is
+    # positive when stable (README: rates are minus the spectral abscissa)
+    spec = read_study(study_dir("a.yaml", "base: network.yaml\ncompute: [analyze]\nanalyze: {roots: 4}\n"))
+    row = _rows(spec)[0]
+    assert main(["analyze", str(study_dir.folder / "network.yaml"), "--json", "--roots", "4"]) == 0
+    single = json.loads(capsys.readouterr().out)
+    assert single["decay_rate_predicted"] > 0
+    for key in ("spectral_abscissa_w", "spectral_abscissa_b", "decay_rate_predicted"):
+        assert row[key] == pytest.approx(single[key], rel=1e-12), key
+    assert row["certificate_holds"] is single["certificate"]["holds"]
+    assert row["certificate_margin"] == pytest.approx(single["certificate"]["margin"], rel=1e-12)
+
+
+def test_a_base_without_initial_velocities_simulates_as_the_command_does(study_dir, capsys):
+    # no initial: q(0) = q̇(0) = 0, so eq. (5) predicts v̄ = 0 and the agents stay at rest;
+    # `delaycons check` gives no v̄ without the file's velocities, `simulate` predicts from q̇(0) = 0
+    base = study_dir.folder / "rest.yaml"
+    base.write_text((study_dir.folder / "network.yaml").read_text().replace(
+        "initial:\n  qdot: [[1.0, 0.0], [0.0, 1.0], [0.5, 0.5], [-1.0, 0.2]]\n", ""))
+    spec = read_study(study_dir("rest_study.yaml", "base: rest.yaml\naxes: {gain: [1.0, 2.0]}\n"
+                                "compute: [check, simulate]\n"))
+    rows = _rows(spec)
+    assert main(["simulate", str(base), "--json", "--quiet"]) == 0
+    single = json.loads(capsys.readouterr().out)
+    assert single["vbar_predicted"] == [0.0, 0.0]
+    for row in rows:
+        assert row["error"] == ""
+        assert "vbar_1" not in row                               # as `check --json`: vbar null
+        assert [row["vbar_predicted_1"], row["vbar_predicted_2"]] == [0.0, 0.0]
+        assert row["velocity_error"] == 0.0 and row["position_spread"] == 0.0
+
+
+def test_delays_on_the_grid_stay_in_their_drawn_range(study_dir):
+    # the multiples of 0.03 in [0.1, 0.2] are 0.12, 0.15, 0.18, and of 0.05 in [0.11, 0.29] are
+    # 0.15, 0.2, 0.25: rounding to the nearest multiple alone gave 0.09 and 0.21, or 0.1 and 0.3
+    spec = read_study(study_dir("g.yaml", """\
+    base: network.yaml
+    randomize: {delay: [0.1, 0.2], delay_step: 0.03}
+    seeds: 20
+    compute: [check]
+    """))
+    ws = WorkerStudy.from_plain(spec.plain())
+    drawn = np.concatenate([build_scenario(ws, t.plain()).network.delay for t in spec.tasks()])
+    np.testing.assert_allclose(np.unique(np.round(drawn, 12)), [0.12, 0.15, 0.18], rtol=1e-12)
+    spec = read_study(study_dir("f.yaml", """\
+    family: {graph: erdos_renyi, agents: 10, p: 0.3, delay: [0.11, 0.29], delay_step: 0.05,
+             leader: {velocity: [1.0, 0.0], links: 3, delay: [0.11, 0.29]}}
+    seeds: 5
+    compute: [check]
+    """))
+    ws = WorkerStudy.from_plain(spec.plain())
+    for t in spec.tasks():
+        net = build_scenario(ws, t.plain()).network
+        for delay in (net.delay, net.leader.delay):
+            assert set(np.round(delay, 12)) <= {0.15, 0.2, 0.25}, delay
+    # a range without a multiple of the step cannot be on the grid: refused before any work
+    with pytest.raises(StudyError, match=r"randomize.delay: the range \(0.11, 0.14\) holds no whole multiple of "
+                                         r"the delay step 0.05"):
+        read_study(study_dir("n.yaml", "base: network.yaml\nrandomize: {delay: [0.11, 0.14], delay_step: 0.05}\n"))
+    with pytest.raises(StudyError, match=r"family.leader.delay: the range \(0.001, 0.002\) holds no whole multiple"):
+        read_study(study_dir("n.yaml", "family: {graph: erdos_renyi, agents: 3, p: 0.5, "
+                                       "leader: {velocity: [0, 0], delay: [0.001, 0.002]}}\n"))
+
+
 def test_batched_simulation_equals_separate_runs(study_dir, tmp_path):
     spec = read_study(study_dir("b.yaml", """\
     base: network.yaml
@@ -101,7 +166,7 @@ def test_batched_simulation_equals_separate_runs(study_dir, tmp_path):
             assert row[key] == pytest.approx(getattr(ref, key), rel=1e-9, abs=1e-13), key
         roots = rightmost_roots(sc.network.system("w"), k=4)
         assert row["spectral_abscissa_w"] == pytest.approx(roots.spectral_abscissa, rel=1e-12)
-        assert row["decay_rate_predicted"] == max(row["spectral_abscissa_w"], row["spectral_abscissa_b"])
+        assert row["decay_rate_predicted"] == -max(row["spectral_abscissa_w"], row["spectral_abscissa_b"])
     assert len({r["velocity_error"] for r in rows}) == 4         # four different draws
 
 
@@ -135,3 +200,21 @@ def test_auto_duration_is_chosen_as_simulate_chooses_it(study_dir, capsys):
         single = json.loads(capsys.readouterr().out)
         assert row["error"] == "" and row["duration"] == single["duration"] > 4.0
         assert row["velocity_error"] == pytest.approx(single["velocity_error"], rel=1e-12)
+
+
+def test_auto_duration_without_a_spanning_tree_does_not_depend_on_analyze(study_dir, capsys):
+    # two pairs that never hear each other: no spanning tree, so `simulate` predicts no rate and
+    # runs its 40 s; the roots an analyze stage computed must not shorten that
+    base = study_dir.folder / "split.yaml"
+    base.write_text("agents: 4\nedges:\n  - {to: 1, from: 2, w: 1.0, delay: 0.3}\n"
+                    "  - {to: 2, from: 1, w: 1.0, delay: 0.5}\n  - {to: 3, from: 4, w: 2.0, b: 1.0, delay: 0.2}\n"
+                    "  - {to: 4, from: 3, w: 1.0, delay: 0.4}\ninitial: {qdot: [[1.0], [0.0], [-1.0], [0.5]]}\n")
+    assert main(["simulate", str(base), "--json", "--quiet"]) == 0
+    single = json.loads(capsys.readouterr().out)
+    assert single["duration"] == 40.0
+    for compute in ("[check, simulate]", "all"):
+        text = f"base: split.yaml\ncompute: {compute}\nanalyze: {{roots: 3}}\n"
+        spec = read_study(study_dir("split_study.yaml", text))
+        row = _rows(spec)[0]
+        assert row["conditions_hold"] is False and row["duration"] == 40.0, compute
+        assert row["position_spread"] == pytest.approx(single["position_spread"], rel=1e-12)
