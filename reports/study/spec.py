@@ -99,8 +99,9 @@ FAMILIES = {"erdos_renyi": generators.erdos_renyi, "random_digraph": generators.
             "ring": generators.ring, "complete": generators.complete, "path": generators.path,
             "star": generators.star}
 
-#: Largest number of tasks a study may have.
-MAX_TASKS = 10_000_000
+#: Largest number of tasks a study may have: the design is built before the first task runs, and a
+#: million points take ~13 s and ~0.7 GB to build (ten million would take minutes and ~7 GB).
+MAX_TASKS = 1_000_000
 #: Largest agent count of a family.
 MAX_FAMILY_AGENTS = 100_000
 

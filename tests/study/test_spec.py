@@ -102,6 +102,9 @@ BAD = [
     ("seeds: 0", "seeds must be a whole number"),
     ("controller: {K: -1}", "controller.K must be > 0"),
     ("simulation: {mode: rk45}", "simulation.mode must be one of"),
+    # the design is built before any task: a million points take ~13 s and ~0.7 GB
+    ("axes: {gain: {uniform: [0.5, 2.0]}}\nsamples: 2000000", "samples must be a whole number"),
+    ("axes: {gain: {uniform: [0.5, 2.0]}}\nsamples: 600000\nseeds: 2", "1,200,000 tasks, more than the 1,000,000"),
 ]
 
 
