@@ -534,6 +534,34 @@ class ZeroMultiplicityError(ArithmeticError):
 
 
 # ------------------------------------------------------------------------------ proven bounds
+#: Blocks up to this many states (those whose roots are counted by sampling det M, where the
+#: box's height sets the cost) try the power iteration where the Neumann series overflows.
+PERRON_LIMIT = 400
+
+
+def _perron_proves(b, z: np.ndarray, iterations: int = 400) -> bool:
+    """Whether an approximate Perron vector z of the nonnegative matrix b proves rho(b) < 1 by
+    Collatz-Wielandt (z > 0 and b z < z; b z sums nonnegative terms, so its rounding is relative
+    and far inside the 1e-12 margin). z comes from the power iteration on I + b (primitive when b
+    is irreducible, with b's Perron vector), which has no cancellation, so even components many
+    decades below the largest are accurate. Needed where the entries span many decades, as on a
+    cycle of one strong and several weak links far left of the axis: the Neumann series
+    z = 1 + b z then overflows long before it converges, while rho(b) (the cycle's geometric mean)
+    is small."""
+    z = np.array(z, dtype=float)
+    with np.errstate(all="ignore"):
+        for it in range(iterations):
+            bz = b @ z
+            if it % 10 == 0 and np.all(bz < (1.0 - 1e-12) * z):
+                return True
+            z = z + bz
+            top = z.max()
+            if not (np.isfinite(top) and top > 0.0):
+                return False
+            z /= top
+    return False
+
+
 def vertical_bound(system: DelaySystem, line: float, *, steps: int = 40) -> float:
     """Y such that every root p with Re p >= line has |Im p| < Y (proven).
 
@@ -542,9 +570,10 @@ def vertical_bound(system: DelaySystem, line: float, *, steps: int = 40) -> floa
     sqrt(m_i^2 + y^2), m_i = max(0, line - d_i). So u = |v| >= 0, u != 0, satisfies u <= B(y) u
     for B(y) = diag(1 / sqrt(m^2 + y^2)) R, which forces rho(B(y)) >= 1. A positive z with
     B(y) z < z proves rho(B(y)) < 1 (Collatz-Wielandt), hence no root at that |Im p| or above
-    (B decreases in y). Y is within 1 % of the smallest such y found by bisection (z from the
-    Neumann series z = 1 + B z, warm-started), never above the Gershgorin value where z = 1
-    already works.
+    (B decreases in y). Y is within 1 % of the smallest such y found by bisection (geometric
+    while the bracket spans decades; z from the Neumann series z = 1 + B z, warm-started, or
+    where that overflows from the power iteration of I + B(y), :func:`_perron_proves`), never
+    above the Gershgorin value where z = 1 already works.
     """
     if not system.num_entries:
         return 0.0
@@ -578,13 +607,18 @@ def vertical_bound(system: DelaySystem, line: float, *, steps: int = 40) -> floa
                     z_warm = z / z.max()
                     return True
                 if bz.max() > 1e12:                 # the Neumann series diverges: rho >= 1 likely
-                    return False
+                    break
             z = 1.0 + bz
-        return False
+        if n > PERRON_LIMIT:
+            return False
+        return _perron_proves(r.multiply(scale[:, None]).tocsr() if sp.issparse(r) else scale[:, None] * r, z_warm)
 
     lo = 0.0
     for _ in range(steps):
-        mid = 0.5 * (lo + hi)
+        # geometric steps while the bracket spans decades (far left the Gershgorin value can be
+        # 1e18 and the bound 300: halving would stop at 1e6 after 40 steps)
+        floor = max(lo, 1e-30 * hi)
+        mid = np.sqrt(floor * hi) if hi > 100.0 * floor else 0.5 * (lo + hi)
         if proven(mid):
             hi = mid
         else:

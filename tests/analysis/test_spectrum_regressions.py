@@ -342,12 +342,14 @@ def test_contour_estimate_of_a_box_is_the_sum_of_its_roots():
     assert abs(counter.root_estimate(*box) - (lo + hi)) <= 1e-3 * abs(hi - lo)
 
 
-def test_search_for_a_line_gives_up_where_no_box_can_be_sampled(monkeypatch):
+def test_far_left_roots_of_a_weak_ring_and_the_cycle_bound_on_their_height(monkeypatch):
     # a leader-grounded 8-ring of weak links (w 0.02-1) on delays of 3 ms-0.2 s: 8 roots lie
-    # right of -151, and no further one before the box of proven bounds outgrows any sampling
-    # (e^{-tau line} at line ~ -200). The search for a line with 11 roots right of it closed in
-    # on that limit at 7 s a count, 60 counts a search, searches over and over: 380 s for analyze
+    # right of -151 and the next ones near -224. Far left one link's e^{-tau line} is ~1e18, so
+    # the Gershgorin height is ~1e18 while the roots' is the cycle's geometric mean, ~230: the
+    # proven height stopped at 2e6 (halving from 1e18 for 40 steps; the Neumann series z = 1 + Bz
+    # overflows there), the box could not be sampled past -211, and analyze took 380 s
     from delaycons.analysis.spectrum import roots as roots_module
+    from delaycons.analysis.spectrum.structure import vertical_bound
     counts = []
     real_count = roots_module.count_right_of
 
@@ -360,8 +362,14 @@ def test_search_for_a_line_gives_up_where_no_box_can_be_sampled(monkeypatch):
     n, w_leader = len(w), 0.4264
     leader = make_leader([0.0], [1.0], [1], [w_leader], [1.0], [0.01903])
     net = Network.from_edges(n, [(i + 1, (i + 1) % n + 1, w[i], w[i], tau[i]) for i in range(n)], leader=leader)
+    system = net.system("w", leader=True)
+    # the height: rho(R) / y = 1 with R the cycle of |w_i| e^{-tau_i line}, rho(R) = its geometric mean
+    for line in (-150.0, -212.0, -250.0):
+        cycle = float(np.prod(np.array(w) * np.exp(-line * np.array(tau))) ** (1.0 / n))
+        assert cycle <= vertical_bound(system, line) <= 1.011 * cycle
     res = rightmost_roots(net, which="w", leader=True, k=10)
     assert len(counts) <= 2 * (roots_module.SEARCH_COUNTS + 1)
+    assert len(res.roots) >= 10 and min(res.roots.real) < -200
     d = np.array(w)
     d[0] += w_leader
     f = ring_characteristic(w, sum(tau), diagonal=d)
@@ -376,3 +384,28 @@ def test_search_for_a_line_gives_up_where_no_box_can_be_sampled(monkeypatch):
     line = res.validation.line
     radius = max(d) + (np.prod(w) * np.exp(-line * sum(tau))) ** (1.0 / n) + 1.0
     assert scalar_count(f, line, radius, radius) == res.validation.count == int(np.sum(res.multiplicities))
+
+
+def test_search_for_a_line_gives_up_at_a_bounded_cost_where_no_box_can_be_sampled(monkeypatch):
+    # the search for a line with between `need` and cap / 2 roots right of it, when every box
+    # deep enough is too large to sample and every line right of them has too few roots: it
+    # used to close in on the largest box the budget allows, 60 counts of seconds each, again
+    # and again; it must stop after SEARCH_COUNTS counts and say that no line was found
+    from delaycons.analysis.spectrum import roots as roots_module
+    from delaycons.analysis.spectrum.contour import BoxTooLarge
+    net = generators.ring(4, w=1.0, delay=0.5)
+    system = net.system("w")
+    block = roots_module._General(system.spectral_components[0], dict(nodes=None, newton=True, tol=1e-12,
+                                                                       method=None, shifts=None), 0)
+    block.rows, block.extra = [], []
+    seen = []
+
+    def count(sub, x, zero, **kwargs):
+        seen.append(x)
+        if x < -10.0:
+            raise BoxTooLarge("too far left")
+        return 5
+    monkeypatch.setattr(roots_module, "count_right_of", count)
+    found, line, crowded = block._bisect_line(-40.0, 1.0, 11, 44, 1)
+    assert not found and not crowded
+    assert len(seen) <= roots_module.SEARCH_COUNTS
