@@ -6,7 +6,8 @@ per link log-uniform in [0.02, 2] s, then again in [0.2, 20] s (a 1:100 ratio ea
 many roots near the imaginary axis), double integrators in the plane; every other network has a
 constant-velocity leader heard by agent 1. Then 3 to 10 agents, complete digraphs and random ones
 in turn, weights log-uniform in [0.1, 30] and delays log-uniform over [d, 100 d] for d = 1 ms,
-10 ms, 0.1 s, 1 s in turn. The paper's two scenarios are timed too.
+10 ms, 0.1 s, 1 s in turn; and two with weak links (w in [0.01, 1]) on delays from 3 ms and 30 ms,
+with a leader. The paper's two scenarios are timed too.
 Target on the project's 2-core machine: under 1.5 s per command, for every network of <= 10 agents.
 
 Each command is a fresh process (``python -m delaycons analyze FILE``), best of ``--repeat``; the
@@ -109,6 +110,12 @@ def main() -> None:
             path = Path(tmp, f"{'complete' if complete else 'random'}-{n}-w30-T{100 * lo:g}.yaml")
             path.write_text(scenario_text(n, rng, leader=k % 3 == 1, delays=(lo, 100 * lo), weights=(0.1, 30.0),
                                           complete=complete))
+            files.append((path, n))
+        # weak links (w in [0.01, 1]) on short delays: the rightmost roots include ones far left
+        # of the axis, where the box of proven bounds is tall
+        for n, lo in ((8, 0.003), (10, 0.03)):
+            path = Path(tmp, f"weak-{n}-T{100 * lo:g}.yaml")
+            path.write_text(scenario_text(n, rng, leader=True, delays=(lo, 100 * lo), weights=(0.01, 1.0)))
             files.append((path, n))
         worst = 0.0
         print(f"{'network':<26}{'agents':>7}{'links':>7}{'analyze s':>11}{'CPU s':>7}{'exit':>6}{'--pade s':>10}")
