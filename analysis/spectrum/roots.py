@@ -59,11 +59,9 @@ ATTEMPTS = 4
 #: cheaper than an eigenproblem twice the size (random digraphs of 5-10 agents, delays over
 #: 1:100: 3x less time for the same roots to 1e-14 than growing to DENSE_IGD_LIMIT).
 LOCATE_DENSE_LIMIT = 400
-#: The search for a line to locate from counts at most this many times, each on at most
-#: SEARCH_POINTS samples a side (the counts of a good line took 2,000-4,000; one of a box the full
-#: budget of 400,000 barely allows took 7 s, and a search closing in on it 60 of them).
+#: The search for a line to locate from counts at most this many times (a search closing in on
+#: the largest box the sampling budget allows took 60 counts of 7 s each, and was repeated).
 SEARCH_COUNTS = 16
-SEARCH_POINTS = 20_000
 
 
 class _Relocated(Exception):
@@ -633,19 +631,17 @@ class _General(_Block):
         an end); the right end starts at the rightmost nonzero candidate when fewer than ``need``
         roots lie right of it (else at the proven bound b, with none).
 
-        At most SEARCH_COUNTS counts, each on at most SEARCH_POINTS samples a side: a box
-        larger than that counts as too deep (left of the axis the box grows like
-        e^{-tau_max line}, and a search that closes in on the largest box the full budget allows
-        spent minutes there). Returns whether a line was found, the last line tried, and whether
-        a count above the window was seen (else only boxes too large were: no such line can be
-        sampled); ``counted`` gets the counters (the last one counted that line)."""
+        At most SEARCH_COUNTS counts; a box too large to sample, or a line whose phase the budget
+        cannot resolve, counts as too deep. Returns whether a line was found, the last line tried,
+        and whether a count above the window was seen (else only lines too deep were: no such
+        line can be sampled); ``counted`` gets the counters (the last one counted that line)."""
         sub = self.sub
         crowded = count_at_line is not None
 
         def count(x):
             for _ in range(8):
                 try:
-                    return count_right_of(sub, x, zero, keep=counted, max_points=SEARCH_POINTS)
+                    return count_right_of(sub, x, zero, keep=counted)
                 except BoxTooLarge:
                     return None
                 except ArgumentCountError as exc:
