@@ -303,6 +303,12 @@ def _network(data: dict, n: int, dof: int, name: str, base: Path | None) -> tupl
             edge_channels = [read_channel({"delay": float(d)}, f"T[{i + 1}][{j + 1}]", receiver=receiver, base=base,
                                           number=_number, mapping=_mapping)
                              for i, j, d in zip(network.to, network.frm, network.delay)]
+            # as in the edges form, the network carries each link's nominal delay: a buffered
+            # link is the constant delay of its buffer (Remark 1), whatever T says it travels with
+            nominal = np.array([c.nominal_delay for c in edge_channels], dtype=float)
+            if not np.array_equal(nominal, network.delay):
+                network = Network(n=network.n, dof=network.dof, to=network.to, frm=network.frm, w=network.w,
+                                  b=network.b, delay=nominal, leader=network.leader, name=network.name)
         else:
             edges = data.get("edges", [])
             if edges is None:                    # `edges:` with nothing under it: no links

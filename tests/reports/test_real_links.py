@@ -80,6 +80,41 @@ def test_files_without_link_keys_keep_their_meaning(tmp_path):
     assert all(c.receiver.delay == 0.6 for c in with_matrix.channels.edges)
 
 
+def test_matrix_form_with_a_buffer_receiver_carries_the_virtual_delays(tmp_path, capsys):
+    # Remark 1: a buffer of virtual delay D makes every link a constant delay D, in the matrix
+    # form (W, B, T) as in the edges form; the loader refused the matrix form with an error
+    # about the channels' nominal delays that named no entry of the file
+    matrices = tmp_path / "matrices.yaml"
+    matrices.write_text("""\
+agents: 3
+W: [[0, 1.0, 0], [0, 0, 2.0], [1.5, 0, 0]]
+B: [[0, 0.5, 0], [0, 0, 1.0], [2.0, 0, 0]]
+T: [[0, 0.3, 0], [0, 0, 0.2], [0.4, 0, 0]]
+receiver: {policy: buffer, delay: 0.5}
+initial: {q: [[0.0], [1.0], [2.0]], qdot: [[1.0], [0.0], [-1.0]]}
+simulation: {duration: 2.0, sample_period: 0.01}
+""", encoding="utf-8")
+    edges = tmp_path / "edges.yaml"
+    edges.write_text("""\
+agents: 3
+edges:
+  - {to: 1, from: 2, w: 1.0, b: 0.5, delay: 0.3}
+  - {to: 2, from: 3, w: 2.0, b: 1.0, delay: 0.2}
+  - {to: 3, from: 1, w: 1.5, b: 2.0, delay: 0.4}
+receiver: {policy: buffer, delay: 0.5}
+initial: {q: [[0.0], [1.0], [2.0]], qdot: [[1.0], [0.0], [-1.0]]}
+simulation: {duration: 2.0, sample_period: 0.01}
+""", encoding="utf-8")
+    from_matrices, from_edges = load_scenario(matrices), load_scenario(edges)
+    np.testing.assert_array_equal(from_matrices.network.delay, [0.5, 0.5, 0.5])
+    assert from_matrices.network == from_edges.network
+    assert [c.where for c in from_matrices.channels.edges] == ["T[1][2]", "T[2][3]", "T[3][1]"]
+    assert [c.process.value for c in from_matrices.channels.edges] == [0.3, 0.2, 0.4]
+    assert main(["simulate", str(matrices), "--json", "--quiet"]) == 0
+    run = json.loads(capsys.readouterr().out)
+    assert [link["virtual_delay"] for link in run["links"]] == [0.5, 0.5, 0.5]
+
+
 BAD = [
     (dict(d0="{kind: uniform, min: 0.6, max: 0.1}"), r"edges\[0\].delay: min = 0.6 exceeds max = 0.1"),
     (dict(d0="{kind: uniform, min: 0.1}"), r"edges\[0\].delay: missing key 'max'"),
