@@ -324,11 +324,15 @@ def cmd_simulate(args) -> int:
     else:
         st = result.settings
         print(f"{sc.name}: {st.mode} mode, step {st.step} s, {result.t[-1]:.6g} s simulated")
-        print("predicted consensus velocity: " + (comparison.velocity_reference if comparison.vbar_predicted is None
-                                                  else _fmt_vec(comparison.vbar_predicted)))
+        target = comparison.velocity_predicted
+        shown = comparison.velocity_reference if target is None else _fmt_vec(target)
+        if target is not None and not np.array_equal(target, comparison.vbar_predicted):
+            shown += f" ({comparison.velocity_reference})"
+        print("predicted consensus velocity: " + shown)
         print(f"final velocities:\n{np.array2string(result.final_velocity, precision=5)}")
         if comparison.velocity_error is not None:
-            print(f"velocity error max|qdot_i(t_end) - vbar| = {comparison.velocity_error:.3e}")
+            symbol = "vbar" if np.array_equal(comparison.velocity_predicted, comparison.vbar_predicted) else "c"
+            print(f"velocity error max|qdot_i(t_end) - {symbol}| = {comparison.velocity_error:.3e}")
         print(f"position spread max|q_i - q_j| at t_end = {comparison.position_spread:.3e}")
         if comparison.leader_tracking_error is not None:
             print(f"leader tracking error max|q_i - q_L| at t_end = {comparison.leader_tracking_error:.3e}")

@@ -358,17 +358,21 @@ class Comparison:
     ----------
     final_velocity : (n, m) q̇_i(t_end).
     vbar_predicted : (m,) or None
-        :func:`predicted_velocity`.
+        :func:`predicted_velocity`: what the observer reaches.
+    velocity_predicted : (m,) or None
+        What the agents' velocities reach: ``vbar_predicted``, except on constant links that
+        eq. (6) compensates with other assumed delays, where it is c of the mismatch closed form
+        (:func:`reports.real_links.mismatch_of`).
     velocity_reference : str
-        What ``vbar_predicted`` is.
+        What ``velocity_predicted`` is.
     velocity_error, observer_error : float or None
-        max_i,k |q̇_i,k(t_end) - v̄_k| and max_i,k |v_i,k(t_end) - v̄_k|.
+        max_i,k |q̇_i,k(t_end) - c_k| with c = ``velocity_predicted`` and max_i,k |v_i,k(t_end) - v̄_k|.
     position_spread : float
         max_k (max_i q_i,k - min_i q_i,k) at t_end.
     leader_tracking_error : float or None
         max_i,k |q_i,k(t_end) - q_L,k(t_end)| with a leader.
     decay_rate_simulated : float or None
-        The rate r of e(t) ~ C e^{-r t} fitted to e(t) = max_i,k |q̇_i,k(t) - v̄_k| by
+        The rate r of e(t) ~ C e^{-r t} fitted to e(t) = max_i,k |q̇_i,k(t) - c_k| by
         :func:`fit_decay_rate` (1/s, positive when converging).
     decay_fit_window : (t_start, t_stop) or None
     decay_floor : float
@@ -385,6 +389,7 @@ class Comparison:
 
     final_velocity: np.ndarray
     vbar_predicted: np.ndarray | None
+    velocity_predicted: np.ndarray | None
     velocity_reference: str
     velocity_error: float | None
     observer_error: float | None
@@ -401,6 +406,7 @@ class Comparison:
         """The keys `delaycons simulate --json` prints (plain values)."""
         return {"final_velocity": self.final_velocity.tolist(),
                 "vbar_predicted": None if self.vbar_predicted is None else self.vbar_predicted.tolist(),
+                "velocity_predicted": None if self.velocity_predicted is None else self.velocity_predicted.tolist(),
                 "velocity_reference": self.velocity_reference,
                 "velocity_error": self.velocity_error, "observer_error": self.observer_error,
                 "position_spread": self.position_spread, "leader_tracking_error": self.leader_tracking_error,
@@ -428,15 +434,23 @@ def compare(result: SimulationResult, scenario: Scenario, check: GraphCheck, roo
         them no decay rate is predicted.
     """
     vbar, reference = predicted_velocity(scenario, check)
+    target = vbar
+    if vbar is not None and _link_regime(scenario)[0] == "mismatch":
+        # the observer still reaches v̄, the velocities the mismatch closed form's c
+        pred, _ = real_links.mismatch_of(scenario)
+        if pred is not None:
+            target = np.asarray(pred.consensus_velocity, dtype=float)
+            reference = (f"c of the mismatch closed form (eq. 6 with the assumed delays); the observer's "
+                         f"{'q̇_L' if scenario.network.leader is not None else 'v̄'} = {_vec(vbar)}")
     qd, t = result.qdot, result.t
     final = np.array(result.final_velocity)
     vel_err = obs_err = None
     rate, window, floor = None, None, float("nan")
     if vbar is not None:
-        vel_err = float(np.abs(final - vbar[None, :]).max())
+        vel_err = float(np.abs(final - target[None, :]).max())
         obs_err = float(np.abs(result.v[-1] - vbar[None, :]).max())
         floor = FLOOR_EPS_MULTIPLE * np.finfo(float).eps * max(1.0, float(np.abs(qd).max()))
-        rate, window, floor = fit_decay_rate(t, consensus_error(qd, vbar), floor)
+        rate, window, floor = fit_decay_rate(t, consensus_error(qd, target), floor)
     spread = float((result.q[-1].max(axis=0) - result.q[-1].min(axis=0)).max())
     lead_err = None
     if result.leader_q is not None:
@@ -455,7 +469,8 @@ def compare(result: SimulationResult, scenario: Scenario, check: GraphCheck, roo
     if "slotine-li" in controllers:
         note = ("the adaptation transient of the parameter estimates (eq. 11) is not a linear mode and is not "
                 "predicted; the simulated rate of an adaptive run can differ from the linear modes")
-    return Comparison(final_velocity=final, vbar_predicted=vbar, velocity_reference=reference,
+    return Comparison(final_velocity=final, vbar_predicted=vbar, velocity_predicted=target,
+                      velocity_reference=reference,
                       velocity_error=vel_err, observer_error=obs_err, position_spread=spread,
                       leader_tracking_error=lead_err, decay_rate_simulated=None if rate is None else -rate,
                       decay_fit_window=window,

@@ -177,6 +177,47 @@ def test_check_gives_the_mismatch_closed_form_whenever_a_file_assumes_delays(tmp
     assert json.loads(capsys.readouterr().out)["mismatch"]["consensus_velocity"] == data["consensus_velocity"]
 
 
+def test_simulate_measures_a_mismatched_run_against_the_consensus_velocity_it_reaches(tmp_path, capsys):
+    # eq. (6) compensating with assumed delays T̂ != T: the observer still reaches eq. (5)'s v̄,
+    # but at a steady state q̇_i = c, s_i = 0 gives (1 + sum_j w_ij T_ij) c + (L_w q)_i =
+    # (1 + sum_j w_ij T̂_ij) v̄, and gamma_w^T L_w = 0 leaves
+    # c = v̄ (1 + sum gamma_w,i w_ij T̂_ij) / (1 + sum gamma_w,i w_ij T_ij); simulate measured the
+    # velocities and fitted their decay against v̄, which they never reach
+    from scipy.linalg import null_space
+    path = _write(tmp_path, duration=60.0, d0="0.3, assumed_delay: 0.45", d3="0.5, assumed_delay: 0.6")
+    to, frm = np.array([1, 2, 3, 4, 3]) - 1, np.array([4, 1, 2, 3, 1]) - 1      # BASE's links, in file order
+    w, b = np.array([1.0, 2.0, 1.5, 0.7, 0.5]), np.array([1.5, 1.0, 2.0, 1.2, 0.8])
+    true, assumed = np.array([0.3, 0.2, 0.4, 0.5, 0.25]), np.array([0.45, 0.2, 0.4, 0.6, 0.25])
+    qdot0 = np.array([[1.0, -0.3], [0.4, -0.6], [-0.5, 0.8], [0.3, 0.4]])
+
+    def gamma(weights):
+        lap = np.zeros((4, 4))
+        np.add.at(lap, (to, frm), -weights)
+        lap += np.diag(-lap.sum(axis=1))
+        g = null_space(lap.T)[:, 0]
+        return g / g.sum()
+
+    g_b, g_w = gamma(b), gamma(w)
+    vbar = (g_b @ qdot0) / (1.0 + np.sum(g_b[to] * b * true))
+    c = vbar * (1.0 + np.sum(g_w[to] * w * assumed)) / (1.0 + np.sum(g_w[to] * w * true))
+    assert np.abs(c - vbar).max() > 1e-3                     # the two targets are apart
+
+    assert main(["simulate", str(path), "--json", "--quiet"]) == 0
+    run = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(run["vbar_predicted"], vbar, rtol=1e-12)
+    np.testing.assert_allclose(run["velocity_predicted"], c, rtol=1e-12)
+    assert "mismatch" in run["velocity_reference"]
+    final = np.array(run["final_velocity"])
+    assert run["velocity_error"] == pytest.approx(np.abs(final - c).max(), rel=1e-12)
+    # 60 s at the slowest rate decides the error well below the gap between v̄ and c
+    assert run["velocity_error"] < 1e-3 * np.abs(c - vbar).max()
+    assert run["decay_rate_simulated"] == pytest.approx(run["decay_rate_predicted"], rel=0.2)
+    assert main(["simulate", str(path), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    line = next(x for x in text.splitlines() if x.startswith("predicted consensus velocity"))
+    assert f"{c[0]:.4g}" in line and "v̄" in line
+
+
 def test_simulate_reports_the_links_and_warns_of_a_short_buffer(tmp_path, capsys):
     path = _write(tmp_path, duration=5.0, top="seed: 4",
                   d0="{kind: uniform, min: 0.1, max: 0.6}, loss: 0.2, receiver: {policy: buffer, delay: 0.5}",
