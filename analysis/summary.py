@@ -312,7 +312,13 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
     pc = None
     if pade:
         w_roots = roots["w"].roots
-        pc = pade_crosscheck(network.system("w", leader=leader), reference_roots=w_roots[w_roots != 0][:4])
+        reference = w_roots[w_roots != 0][:4]
+        if reference.size:
+            pc = pade_crosscheck(network.system("w", leader=leader), reference_roots=reference)
+        else:
+            # M(p) = p I without links: the structural zero is its only root, nothing to match
+            notes.append("Padé cross-check skipped: the positions system has no characteristic root besides "
+                         "the structural zero to compare a rational model with")
     return AnalysisSummary(network=network, leader=leader, k=k, check=check, roots=roots, rhp=rhp,
                            certificates=certs, zero_roots=zeros, sweeps=sweeps, derivations=derivs,
                            vbar_frequency=vf, pade=pc, claims=tuple(claims), notes=tuple(notes))

@@ -78,6 +78,20 @@ def test_analyze_pade_only_on_request(tmp_path, capsys):
     assert "Padé cross-check (W, python-control)" in capsys.readouterr().out
 
 
+def test_pade_on_a_network_without_links_is_skipped_with_a_note(tmp_path, capsys):
+    # one agent and no links: M(p) = p, whose only root is the structural zero, so a Padé model
+    # has nothing to be compared with; --pade (and the report, which always runs it) stopped
+    # with "reference_roots must list at least one root" and exit status 2 on a valid file
+    path = tmp_path / "single.yaml"
+    path.write_text("agents: 1\nedges: []\ninitial: {q: [[0.5]], qdot: [[0.7]]}\n")
+    assert main(["analyze", str(path), "--json", "--pade"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["pade"] is None and data["all_pass"]
+    assert data["roots_w"] == [[0.0, 0.0, 0.0]]
+    assert data["vbar_formula"] == [0.7]                  # eq. (5): gamma = [1], no delays
+    assert any("Padé cross-check skipped" in note for note in data["notes"])
+
+
 def test_analyze_does_not_import_the_simulator_or_python_control(tmp_path):
     # what keeps `delaycons analyze` fast: neither python-control (scipy.signal, pyplot) nor the
     # time-domain simulator (its integrators, delay lines, kernels) is loaded unless asked for
