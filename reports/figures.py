@@ -163,7 +163,11 @@ def sweep_figure(v: Verification):
     ax.set_xlabel("ω (rad/s)")
     ax.set_ylabel("error")
     ax.set_title(f"{v.name}: frequency-domain limits with the exact delays (error ∝ ω as ω → 0)")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=1, frameon=False)
+    if ax.get_legend_handles_labels()[1]:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=1, frameon=False)
+    else:                   # no spanning tree: Lemma 1 fails and no limit exists to sweep
+        ax.text(0.5, 0.5, "no frequency-domain limit: the conditions of Lemma 1 do not hold",
+                transform=ax.transAxes, ha="center", va="center")
     return fig
 
 

@@ -293,3 +293,22 @@ def test_folder_with_other_files_is_never_replaced(small_file, tmp_path, monkeyp
     assert main(["report", str(small_file), "--out", "."]) == 2
     assert "working folder" in capsys.readouterr().err
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+
+
+def test_a_network_without_spanning_tree_is_reported_without_warnings(tmp_path):
+    # two agents that hear nobody: no frequency-domain limit exists (Lemma 1 fails), so the
+    # sweeps figure has no curve; matplotlib's "No artists with labels found" warning reached
+    # the user's terminal under --quiet
+    import warnings
+    path = tmp_path / "split.yaml"
+    path.write_text("name: split\nagents: 4\nedges:\n  - {to: 3, from: 1, w: 1.0, delay: 0.3}\n"
+                    "  - {to: 4, from: 2, w: 1.0, delay: 0.3}\n"
+                    "initial: {q: [[0.0], [1.0], [2.0], [3.0]], qdot: [[1.0], [0.0], [-1.0], [2.0]]}\n"
+                    "model: {kind: double_integrator}\n", encoding="utf-8")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        status = run_report([path], tmp_path / "report", progress=False, generated=GENERATED,
+                            stdout=io.StringIO(), duration=5.0)
+    assert status == 1                                   # Lemma 1 fails: the report says so
+    text = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
+    assert "no spanning tree" in text
