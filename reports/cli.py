@@ -176,6 +176,20 @@ def _rate(x) -> str:
     return "n/a" if x is None else f"{x:.4g}"
 
 
+def _check_duration(args, sc) -> None:
+    """Refuse, naming where each came from, a duration shorter than one step: the file's own
+    values are refused when it is read, and an override must not run a whole step instead."""
+    duration = args.duration if args.duration is not None else sc.simulation.duration
+    if duration in (None, "auto"):
+        return
+    step = args.sample_period if args.sample_period is not None else sc.simulation.sample_period
+    if step > float(duration) * (1.0 + 1e-12):
+        d_where = "--duration" if args.duration is not None else "simulation.duration"
+        h_where = "--sample-period" if args.sample_period is not None else "simulation.sample_period"
+        raise ScenarioError(f"{args.file}: {d_where} = {float(duration):g} s is shorter than one step "
+                            f"({h_where} = {step:g} s)")
+
+
 def _simulate_baseline(args, sc, protocol, out) -> int:
     """`simulate --protocol first-order|second-order`: the baseline law on double integrators,
     with the closed loop's rightmost roots as the prediction (consensus or not, and how fast)."""
@@ -259,6 +273,7 @@ def cmd_simulate(args) -> int:
     if out is not None:
         check_run_folder(out, force=args.force)    # refused before the work, and again by save
     if protocol.kind != "paper":
+        _check_duration(args, sc)
         return _simulate_baseline(args, sc, protocol, out)
     kwargs = {}
     if args.mode is not None:
@@ -269,6 +284,7 @@ def cmd_simulate(args) -> int:
         kwargs["sample_period"] = args.sample_period
     roots, warning = None, ""
     step = kwargs.get("sample_period", sc.simulation.sample_period)
+    _check_duration(args, sc)
     shortest = float(sc.network.delay.min()) if sc.network.num_edges else np.inf
     if kwargs.get("mode", sc.simulation.mode) == "continuous":
         # the continuous stepper's own rule (h <= the smallest delay, leader links included),

@@ -197,7 +197,8 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
         h (s): the sample period (sampled) or the RK4 step (continuous, must be <= the smallest
         delay). Default: the scenario's ``simulation.sample_period``.
     duration : float, optional
-        Simulated time (s), rounded to a whole number of steps. Default: the scenario's.
+        Simulated time (s), rounded to a whole number of steps (at least one: a duration shorter
+        than the step is refused). Default: the scenario's.
     record_every : int, optional
         Record every this many steps (and the last). Default: ceil(steps / 2000).
     progress : bool
@@ -275,6 +276,9 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
         raise ValueError(f"sample_period must be a finite number > 0, got {step}")
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a finite number > 0, got {duration}")
+    if step > duration * (1.0 + 1e-12):
+        # rounding to whole steps would make it one step: a run longer than asked
+        raise ValueError(f"duration = {duration:g} s is shorter than one step (sample_period = {step:g} s)")
     substeps = _positive_whole("substeps", substeps)
     if duration / step > MAX_STEPS:
         raise SimulationTooLarge(f"{duration:g} s at a step of {step:g} s is {duration / step:.3g} steps, more than "

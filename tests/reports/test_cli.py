@@ -170,6 +170,26 @@ def test_continuous_step_beyond_the_shortest_delay_is_one_line_before_any_warnin
     assert len(err) == 1 and "(leader link 0 -> 1)" in err[0], err
 
 
+@pytest.mark.parametrize("argv, named", [(["--duration", "2", "--sample-period", "5"], "--sample-period = 5 s"),
+                                          (["--duration", "0.001"], "--duration = 0.001 s"),
+                                          (["--protocol", "first-order", "--duration", "0.001"], "--duration = 0.001 s")])
+def test_a_duration_shorter_than_one_step_is_refused_as_in_the_file(tmp_path, capsys, argv, named):
+    # the file refuses simulation.sample_period > simulation.duration; the same values given on
+    # the command line ran one whole step instead (5 s asked 2 s, 0.005 s asked 0.001 s)
+    path = tmp_path / "ring.yaml"
+    path.write_text("agents: 3\nedges:\n  - {to: 1, from: 3, w: 1.0, delay: 0.3}\n"
+                    "  - {to: 2, from: 1, w: 1.0, delay: 0.5}\n  - {to: 3, from: 2, w: 1.0, delay: 0.2}\n"
+                    "initial: {q: [[0.0], [1.0], [2.0]], qdot: [[1.0], [0.0], [-1.0]]}\n"
+                    "simulation: {duration: 2.0, sample_period: 0.005}\n")
+    assert main(["simulate", str(path), "--quiet", "--json", *argv]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("delaycons: error:") and named in err[0], err
+    assert json.loads(captured.out)["error"]["kind"] == "error"
+    assert main(["simulate", str(path), "--quiet", "--duration", "0.005"]) == 0      # one whole step is fine
+    assert "0.005 s simulated" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("fraction, warned", [(0.97, True), (0.5, False)])
 def test_sampled_baseline_near_its_margin_warns_of_the_samples_delay(tmp_path, capsys, fraction, warned):
     # K3 with w = 10 under the first-order law: T* = pi / (2 lambda_max) = pi / 60 s (Olfati-Saber &

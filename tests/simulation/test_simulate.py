@@ -172,7 +172,9 @@ def test_options_are_validated():
     sc = di_ring_scenario(mode="sampled", h=0.01, duration=1.0)
     for kwargs, message in (({"mode": "fast"}, "mode must be one of"), ({"sample_period": -1.0}, "sample_period"),
                             ({"duration": float("inf")}, "duration"), ({"substeps": 0}, "substeps"),
-                            ({"record_every": 1.5}, "record_every"), ({"protocol": "olfati"}, "protocol")):
+                            ({"record_every": 1.5}, "record_every"), ({"protocol": "olfati"}, "protocol"),
+                            # shorter than one step: the run would be a whole step (0.01 s), not 0.004 s
+                            ({"duration": 0.004}, r"duration = 0.004 s is shorter than one step \(sample_period = 0.01 s\)")):
         with pytest.raises(ValueError, match=message):
             simulate(sc, **kwargs)
     with pytest.raises(TypeError):
