@@ -447,7 +447,10 @@ def _diverged(loop, stepper, scenarios, x, tau, t, bound) -> SimulationDiverged:
                 f"h < {stepper.stability:.4g} / max_i({label}) = {h_max:.3g} s ({stepper.method}; agent "
                 f"{label_of(at_col)}: {label} = {rate:.4g} 1/s); a step below {h_max:.3g} s would be stable")
     else:
+        # that limit counts the undelayed linear rates only: the delayed couplings and the
+        # adaptive law (its rate grows with Gamma |Y|^2) can still need a smaller step
         hint = (f"the {stepper.name} step h = {stepper.h:g} s is within its stability limit {h_max:.3g} s on the "
-                "undelayed loop, so the cause is not the step (check the gains and the model parameters)")
+                "undelayed linear loop, which leaves out the delayed couplings and the adaptation (eq. 11): "
+                "try a smaller step, and check the gains and the model parameters")
     return SimulationDiverged(agent=agent, t=t, quantity=name, scenario=scenarios[s].name, value=value,
                               step=stepper.h, stable_step=h_max, hint=hint)

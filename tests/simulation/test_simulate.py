@@ -110,6 +110,51 @@ def test_divergence_names_a_stable_step():
     assert "agent" in str(err) and "stable" in str(err)
 
 
+# Five arms on a strongly coupled digraph (w up to 4.6, K = 7.4, Gamma = 2.54): the adaptive law's
+# loop, whose rate grows with Gamma |Y|^2 / M, is far faster than K / lambda_min(M) or d_w here.
+STIFF_ARMS = """\
+agents:
+  - model: {links: {m1: 3.638, m2: 1.94, l1: 0.6, lc1: 0.3, lc2: 0.3, I1: 0.728, I2: 0.606}}
+  - model: {links: {m1: 3.109, m2: 1.658, l1: 0.6, lc1: 0.3, lc2: 0.3, I1: 0.622, I2: 0.518}}
+  - model: {links: {m1: 2.687, m2: 1.433, l1: 0.6, lc1: 0.3, lc2: 0.3, I1: 0.537, I2: 0.448}}
+  - model: {links: {m1: 2.094, m2: 1.117, l1: 0.6, lc1: 0.3, lc2: 0.3, I1: 0.419, I2: 0.349}}
+  - model: {links: {m1: 4.053, m2: 2.162, l1: 0.6, lc1: 0.3, lc2: 0.3, I1: 0.811, I2: 0.676}}
+dof: 2
+edges:
+  - {to: 1, from: 2, w: 2.4189, delay: 0.25}
+  - {to: 1, from: 5, w: 4.2212, b: 3.0962, delay: 2.0}
+  - {to: 2, from: 1, w: 4.2292, delay: 1.0}
+  - {to: 2, from: 3, w: 1.1544, delay: 0.05}
+  - {to: 3, from: 2, w: 4.5872, b: 4.347, delay: 0.01}
+  - {to: 3, from: 4, w: 1.8816, delay: 0.01}
+  - {to: 4, from: 3, w: 1.9545, b: 3.2319, delay: 0.25}
+  - {to: 4, from: 5, w: 2.0054, delay: 0.05}
+  - {to: 5, from: 1, w: 1.6268, delay: 0.01}
+  - {to: 5, from: 4, w: 3.2071, b: 1.1744, delay: 0.1}
+initial:
+  q: [[3.085, 0.367], [0.553, 1.21], [-0.513, -1.329], [-1.475, 1.534], [1.009, -0.979]]
+  qdot: [[1.153, 0.184], [-1.34, 0.606], [-0.139, -1.329], [0.515, -0.345], [-0.392, 0.59]]
+model: {kind: planar2, gravity: 0.0}
+controller: {K: 7.4, Gamma: 2.54}
+simulation: {duration: 1.0, sample_period: 0.002, mode: sampled}
+"""
+
+
+def test_divergence_within_the_linear_step_limit_does_not_rule_out_the_step(tmp_path):
+    # the step limit counts the undelayed linear rates only (d_w, d_b, K / lambda_min(M)); the
+    # message said "the cause is not the step" where a quarter of the step runs the same network
+    path = tmp_path / "stiff.yaml"
+    path.write_text(STIFF_ARMS, encoding="utf-8")
+    sc = load_scenario(path)
+    with pytest.raises(SimulationDiverged) as info:
+        simulate(sc)
+    err = info.value
+    assert err.step < err.stable_step                      # within the linear limit ...
+    assert "not the step" not in str(err) and "smaller step" in str(err)
+    run = simulate(sc, sample_period=0.0005)               # ... and yet the step was the cause
+    assert np.isfinite(run.qdot).all() and np.abs(run.qdot[-1]).max() < 10.0
+
+
 def test_divergence_test_compares_entries_not_the_norm():
     """The per-step test goes by the sum of squares first but decides by the entries: a bound
     just above the largest |state| and |τ| of the run lets it finish although the sum of
