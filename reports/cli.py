@@ -194,7 +194,7 @@ def _simulate_baseline(args, sc, protocol, out) -> int:
     """`simulate --protocol first-order|second-order`: the baseline law on double integrators,
     with the closed loop's rightmost roots as the prediction (consensus or not, and how fast)."""
     from delaycons.analysis.spectrum import rightmost_roots
-    from delaycons.simulation import protocol_class, simulate
+    from delaycons.simulation import SimulationDiverged, protocol_class, simulate
     loop = protocol.closed_loop(sc.network)
     roots = rightmost_roots(loop.system, k=6)
     abscissa = float(roots.spectral_abscissa)
@@ -230,8 +230,17 @@ def _simulate_baseline(args, sc, protocol, out) -> int:
             print(f"delaycons: duration {duration:g} s (auto, from the closed loop's rate {-abscissa:.3g}/s)",
                   file=sys.stderr)
     params = {k: v for k, v in protocol.parameters().items() if k == "beta"}
-    result = simulate(sc, protocol=protocol_class(protocol.kind, **params), duration=float(duration),
-                      progress=not (args.quiet or args.json), **kwargs)
+    try:
+        result = simulate(sc, protocol=protocol_class(protocol.kind, **params), duration=float(duration),
+                          progress=not (args.quiet or args.json), **kwargs)
+    except SimulationDiverged as exc:
+        if abscissa <= 0:
+            raise
+        # the closed loop's own roots explain it: the step and the gains are not the cause
+        raise SimulationDiverged(agent=exc.agent, t=exc.t, quantity=exc.quantity, scenario=exc.scenario,
+                                 value=exc.value, step=exc.step, stable_step=exc.stable_step,
+                                 hint=f"as predicted: the {protocol.kind} law's closed loop has the spectral abscissa "
+                                      f"{abscissa:.4g} > 0 at these delays (no consensus)") from None
     qd, q = result.final_velocity, result.q[-1]
     summary = {"scenario": sc.name, "protocol": protocol.kind, "parameters": dict(protocol.parameters()),
                "mode": result.settings.mode, "step": result.settings.step, "duration": float(result.t[-1]),

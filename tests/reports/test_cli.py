@@ -190,6 +190,23 @@ def test_a_duration_shorter_than_one_step_is_refused_as_in_the_file(tmp_path, ca
     assert "0.005 s simulated" in capsys.readouterr().out
 
 
+def test_a_baseline_diverging_as_its_closed_loop_predicts_says_so(tmp_path, capsys):
+    # K3 with w = 10 under the first-order law at twice its delay margin T* = pi / 60 s (Olfati-Saber
+    # & Murray): the closed loop has roots in the right half plane, so the run must diverge, and
+    # the message blamed the step, the gains or the adaptation of eq. (11) instead
+    delay = 2.0 * np.pi / 60.0
+    edges = "".join(f"  - {{to: {i}, from: {j}, w: 10.0, b: 10.0, delay: {delay!r}}}\n"
+                    for i in (1, 2, 3) for j in (1, 2, 3) if i != j)
+    path = tmp_path / "k3.yaml"
+    path.write_text(f"agents: 3\ndof: 1\nmodel: {{kind: double_integrator}}\nedges:\n{edges}"
+                    "initial: {q: [[0], [1], [2]], qdot: [[1], [0], [0]]}\n"
+                    "simulation: {duration: 10, sample_period: 0.005}\n")
+    assert main(["simulate", str(path), "--protocol", "first-order", "--quiet"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "numerical failure (SimulationDiverged)" in err[0]
+    assert "as predicted" in err[0] and "spectral abscissa" in err[0] and "smaller step" not in err[0]
+
+
 @pytest.mark.parametrize("fraction, warned", [(0.97, True), (0.5, False)])
 def test_sampled_baseline_near_its_margin_warns_of_the_samples_delay(tmp_path, capsys, fraction, warned):
     # K3 with w = 10 under the first-order law: T* = pi / (2 lambda_max) = pi / 60 s (Olfati-Saber &
