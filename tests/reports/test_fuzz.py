@@ -66,14 +66,16 @@ def mutated_documents(draw):
             break
         container, key = draw(st.sampled_from(places))
         op = draw(st.sampled_from(["replace", "delete", "duplicate", "unknown", "scale"]))
+        # junk values are drawn by reference (sampled_from hands out the same list or dict each
+        # time): copies, so that a later mutation cannot change the strategy's own elements
         if op == "replace":
-            container[key] = draw(JUNK)
+            container[key] = copy.deepcopy(draw(JUNK))
         elif op == "delete":
             del container[key]
         elif op == "duplicate" and isinstance(container, list):
             container.insert(key, copy.deepcopy(container[key]))
         elif op == "unknown" and isinstance(container, dict):
-            container[draw(st.text(min_size=1, max_size=6))] = draw(JUNK)
+            container[draw(st.text(min_size=1, max_size=6))] = copy.deepcopy(draw(JUNK))
         elif op == "scale" and isinstance(container[key], (int, float)) and not isinstance(container[key], bool):
             container[key] = container[key] * draw(st.sampled_from([0, -1, 1e12, 1e-12, 10**9]))
     return doc
