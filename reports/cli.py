@@ -176,11 +176,25 @@ def _rate(x) -> str:
     return "n/a" if x is None else f"{x:.4g}"
 
 
+def _check_duration(args, sc) -> None:
+    """Refuse, naming where each came from, a duration shorter than one step: the file's own
+    values are refused when it is read, and an override must not run a whole step instead."""
+    duration = args.duration if args.duration is not None else sc.simulation.duration
+    if duration in (None, "auto"):
+        return
+    step = args.sample_period if args.sample_period is not None else sc.simulation.sample_period
+    if step > float(duration) * (1.0 + 1e-12):
+        d_where = "--duration" if args.duration is not None else "simulation.duration"
+        h_where = "--sample-period" if args.sample_period is not None else "simulation.sample_period"
+        raise ScenarioError(f"{args.file}: {d_where} = {float(duration):g} s is shorter than one step "
+                            f"({h_where} = {step:g} s)")
+
+
 def _simulate_baseline(args, sc, protocol, out) -> int:
     """`simulate --protocol first-order|second-order`: the baseline law on double integrators,
     with the closed loop's rightmost roots as the prediction (consensus or not, and how fast)."""
     from delaycons.analysis.spectrum import rightmost_roots
-    from delaycons.simulation import protocol_class, simulate
+    from delaycons.simulation import SimulationDiverged, protocol_class, simulate
     loop = protocol.closed_loop(sc.network)
     roots = rightmost_roots(loop.system, k=6)
     abscissa = float(roots.spectral_abscissa)
@@ -216,8 +230,17 @@ def _simulate_baseline(args, sc, protocol, out) -> int:
             print(f"delaycons: duration {duration:g} s (auto, from the closed loop's rate {-abscissa:.3g}/s)",
                   file=sys.stderr)
     params = {k: v for k, v in protocol.parameters().items() if k == "beta"}
-    result = simulate(sc, protocol=protocol_class(protocol.kind, **params), duration=float(duration),
-                      progress=not (args.quiet or args.json), **kwargs)
+    try:
+        result = simulate(sc, protocol=protocol_class(protocol.kind, **params), duration=float(duration),
+                          progress=not (args.quiet or args.json), **kwargs)
+    except SimulationDiverged as exc:
+        if abscissa <= 0:
+            raise
+        # the closed loop's own roots explain it: the step and the gains are not the cause
+        raise SimulationDiverged(agent=exc.agent, t=exc.t, quantity=exc.quantity, scenario=exc.scenario,
+                                 value=exc.value, step=exc.step, stable_step=exc.stable_step,
+                                 hint=f"as predicted: the {protocol.kind} law's closed loop has the spectral abscissa "
+                                      f"{abscissa:.4g} > 0 at these delays (no consensus)") from None
     qd, q = result.final_velocity, result.q[-1]
     summary = {"scenario": sc.name, "protocol": protocol.kind, "parameters": dict(protocol.parameters()),
                "mode": result.settings.mode, "step": result.settings.step, "duration": float(result.t[-1]),
@@ -259,6 +282,7 @@ def cmd_simulate(args) -> int:
     if out is not None:
         check_run_folder(out, force=args.force)    # refused before the work, and again by save
     if protocol.kind != "paper":
+        _check_duration(args, sc)
         return _simulate_baseline(args, sc, protocol, out)
     kwargs = {}
     if args.mode is not None:
@@ -269,6 +293,7 @@ def cmd_simulate(args) -> int:
         kwargs["sample_period"] = args.sample_period
     roots, warning = None, ""
     step = kwargs.get("sample_period", sc.simulation.sample_period)
+    _check_duration(args, sc)
     shortest = float(sc.network.delay.min()) if sc.network.num_edges else np.inf
     if kwargs.get("mode", sc.simulation.mode) == "continuous":
         # the continuous stepper's own rule (h <= the smallest delay, leader links included),
@@ -324,11 +349,15 @@ def cmd_simulate(args) -> int:
     else:
         st = result.settings
         print(f"{sc.name}: {st.mode} mode, step {st.step} s, {result.t[-1]:.6g} s simulated")
-        print("predicted consensus velocity: " + (comparison.velocity_reference if comparison.vbar_predicted is None
-                                                  else _fmt_vec(comparison.vbar_predicted)))
+        target = comparison.velocity_predicted
+        shown = comparison.velocity_reference if target is None else _fmt_vec(target)
+        if target is not None and not np.array_equal(target, comparison.vbar_predicted):
+            shown += f" ({comparison.velocity_reference})"
+        print("predicted consensus velocity: " + shown)
         print(f"final velocities:\n{np.array2string(result.final_velocity, precision=5)}")
         if comparison.velocity_error is not None:
-            print(f"velocity error max|qdot_i(t_end) - vbar| = {comparison.velocity_error:.3e}")
+            symbol = "vbar" if np.array_equal(comparison.velocity_predicted, comparison.vbar_predicted) else "c"
+            print(f"velocity error max|qdot_i(t_end) - {symbol}| = {comparison.velocity_error:.3e}")
         print(f"position spread max|q_i - q_j| at t_end = {comparison.position_spread:.3e}")
         if comparison.leader_tracking_error is not None:
             print(f"leader tracking error max|q_i - q_L| at t_end = {comparison.leader_tracking_error:.3e}")
