@@ -67,7 +67,7 @@ class AnalysisSummary:
         """The slowest rate of the two linear subsystems, r = -max(spectral abscissae) (1/s): their
         errors decay like e^{-r t}; positive when stable."""
         values = [r.spectral_abscissa for r in self.roots.values() if np.isfinite(r.spectral_abscissa)]
-        return -max(values) if values else None
+        return 0.0 - max(values) if values else None          # 0.0 -: no -0.0 for a root at 0
 
     # the per-subsystem numbers under the names the JSON uses
     @property

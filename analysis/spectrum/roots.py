@@ -175,7 +175,8 @@ class RootsResult:
         "+"-joined when blocks share a root.
     zero_root : ZeroRoot
     spectral_abscissa : float
-        Largest real part among the roots other than the zero root (-inf if there are none).
+        Largest real part among the roots other than the zero root of a leaderless system (-inf
+        if there are none); in a leader-grounded system p = 0 counts like any root.
     method : str
         The methods used, "+"-joined, with "+newton" when any root was Newton-refined.
     nodes : int
@@ -951,7 +952,9 @@ def _result(system, blocks, kept, line, checks, zr, k, opts, t0) -> RootsResult:
     roots = np.array([r.value for r in kept], dtype=complex)
     refinement = np.array([r.refinement for r in kept])
     methods = np.array([r.method for r in kept])
-    nonzero = roots[~((roots == 0) & zr.present)]
+    # the zero root of a leaderless system is the consensus mode; grounded by a leader, p = 0 is
+    # a root like any other (an agent the leader does not reach): it counts
+    nonzero = roots[~((roots == 0) & zr.present & (not system.leader))]
     abscissa = float(nonzero.real.max()) if nonzero.size else float("-inf")
     order = ["structure", "eig", "lambert-w", "igd-dense", "igd-sparse-shift-invert", "argument-principle"]
     used = {m for r in kept for m in r.method.split("+")}

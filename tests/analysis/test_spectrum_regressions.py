@@ -409,3 +409,22 @@ def test_search_for_a_line_gives_up_at_a_bounded_cost_where_no_box_can_be_sample
     found, line, crowded = block._bisect_line(-40.0, 1.0, 11, 44, 1)
     assert not found and not crowded
     assert len(seen) <= roots_module.SEARCH_COUNTS
+
+
+def test_grounded_system_counts_a_zero_root_in_its_abscissa():
+    # agent 3 hears nobody and the leader does not reach it: det M(p) has the factor p (its row of
+    # M(p) is p alone), a root at 0 that is no consensus mode once a leader grounds the system. It
+    # was left out of the abscissa as the leaderless consensus root is, so the open-LHP claim
+    # passed and the predicted decay rate was 1 / s while agent 3 never follows the leader
+    leader = make_leader([0.0], [1.0], [1], [2.0], [2.0], [0.4])
+    net = Network.from_edges(3, [(2, 1, 1.0, 1.0, 0.3)], leader=leader)
+    summary = analyze_network(net)
+    for which in ("w", "b"):
+        res = summary.roots[which]
+        assert np.any(res.roots == 0) and res.spectral_abscissa == 0.0
+    assert summary.decay_rate_predicted == 0.0
+    lhp = [c for c in summary.claims if c.claim.startswith("rightmost roots in the open LHP")]
+    assert len(lhp) == 2 and not any(c.passed for c in lhp)
+    # leaderless, the consensus root stays out of the abscissa
+    ring = generators.ring(3, w=1.0, delay=0.3)
+    assert rightmost_roots(ring, which="w").spectral_abscissa < 0.0
