@@ -30,9 +30,9 @@ LOCATE_MAX_ROOTS = 400
 #: A region smaller than this (relative to its distance from 0, or to the block's scale near 0)
 #: holds one cluster of roots.
 TINY = 1e-7
-#: Newton steps from the centre of a region holding one root before the region is split instead:
-#: from near the root Newton converges in a few steps, and with the sides' samples kept a split
-#: costs less than the 30 steps a start far from the root could take (half of them failing).
+#: Newton steps for the one root of a region (from the contour's estimate) before the region is
+#: split instead: from near the root Newton converges in 2-5 steps, and with the sides' samples
+#: kept a split costs less than the 30 steps a start far from the root could take.
 SINGLE_NEWTON_STEPS = 8
 
 
