@@ -177,17 +177,22 @@ def _rate(x) -> str:
 
 
 def _check_duration(args, sc) -> None:
-    """Refuse, naming where each came from, a duration shorter than one step: the file's own
-    values are refused when it is read, and an override must not run a whole step instead."""
+    """Refuse, naming where each came from, a duration shorter than one step (the file's own
+    values are refused when it is read, and an override must not run a whole step instead) or
+    longer than a run may take at that step."""
     duration = args.duration if args.duration is not None else sc.simulation.duration
     if duration in (None, "auto"):
         return
     step = args.sample_period if args.sample_period is not None else sc.simulation.sample_period
+    d_where = "--duration" if args.duration is not None else "simulation.duration"
+    h_where = "--sample-period" if args.sample_period is not None else "simulation.sample_period"
     if step > float(duration) * (1.0 + 1e-12):
-        d_where = "--duration" if args.duration is not None else "simulation.duration"
-        h_where = "--sample-period" if args.sample_period is not None else "simulation.sample_period"
         raise ScenarioError(f"{args.file}: {d_where} = {float(duration):g} s is shorter than one step "
                             f"({h_where} = {step:g} s)")
+    from delaycons.simulation.integrate import MAX_STEPS
+    if float(duration) / step > MAX_STEPS:
+        raise ScenarioError(f"{args.file}: {d_where} = {float(duration):g} s at {h_where} = {step:g} s is "
+                            f"{float(duration) / step:.3g} steps, more than the {MAX_STEPS:.0e} a run may take")
 
 
 def _simulate_baseline(args, sc, protocol, out) -> int:

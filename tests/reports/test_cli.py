@@ -199,6 +199,23 @@ def test_a_duration_shorter_than_one_step_is_refused_as_in_the_file(tmp_path, ca
     assert "0.005 s simulated" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("argv, file_duration, named", [
+    (["--duration", "1e6"], "2.0", "--duration = 1e+06 s at simulation.sample_period = 0.005 s"),
+    (["--sample-period", "1e-6"], "100.0", "simulation.duration = 100 s at --sample-period = 1e-06 s"),
+    ([], "1e6", "simulation.duration = 1e+06 s at simulation.sample_period = 0.005 s")])
+def test_a_run_of_too_many_steps_names_its_duration_and_step(tmp_path, capsys, argv, file_duration, named):
+    # the limit of 1e7 steps was stated with the numbers alone, naming neither the file's entries
+    # nor the options they came from
+    path = tmp_path / "ring.yaml"
+    path.write_text("agents: 3\nedges:\n  - {to: 1, from: 3, w: 1.0, delay: 0.3}\n"
+                    "  - {to: 2, from: 1, w: 1.0, delay: 0.5}\n  - {to: 3, from: 2, w: 1.0, delay: 0.2}\n"
+                    "initial: {q: [[0.0], [1.0], [2.0]], qdot: [[1.0], [0.0], [-1.0]]}\n"
+                    f"simulation: {{duration: {file_duration}, sample_period: 0.005}}\n")
+    assert main(["simulate", str(path), "--quiet", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and named in err[0] and "more than the 1e+07" in err[0], err
+
+
 def test_a_baseline_diverging_as_its_closed_loop_predicts_says_so(tmp_path, capsys):
     # K3 with w = 10 under the first-order law at twice its delay margin T* = pi / 60 s (Olfati-Saber
     # & Murray): the closed loop has roots in the right half plane, so the run must diverge, and
