@@ -1225,14 +1225,23 @@ def _check_points(lines: int, cols: int, count: int) -> list[tuple[int, int]]:
 def _run(tasks, executor, workers):
     """The grid lines through ``executor``, or in-process (``workers`` 1), or in a local process
     pool of ``workers`` (default: the machine's cores), one line per task, each worker with one
-    BLAS thread (:func:`_one_blas_thread`)."""
+    BLAS thread and leaving when this process dies (:func:`_worker_start`)."""
     if executor is not None:
         return list(executor.map(_line, tasks))
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     if workers <= 1 or len(tasks) < 4:
         return [_line(t) for t in tasks]
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), initializer=_one_blas_thread) as pool:
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), initializer=_worker_start,
+                             initargs=(os.getpid(),)) as pool:
         return list(pool.map(_line, tasks, chunksize=1))
+
+
+def _worker_start(parent: int) -> None:
+    """Pool initializer: leave when ``parent`` dies (a chart killed by SIGKILL cannot shut its pool
+    down, :mod:`delaycons.processes`), and one BLAS thread (:func:`_one_blas_thread`)."""
+    from delaycons.processes import leave_with_parent
+    leave_with_parent(parent)
+    _one_blas_thread()
 
 
 def _one_blas_thread() -> None:

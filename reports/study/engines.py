@@ -6,7 +6,8 @@ so an engine is a function that opens an executor and a description of it. Two a
 ``local``
     A process pool on this machine (``workers`` processes, default the number of cores), each
     with one BLAS thread, started by ``spawn`` (no threads of the parent are inherited). A worker
-    whose parent dies (a study killed by SIGKILL) exits within :data:`ORPHAN_POLL` seconds.
+    whose parent dies (a study killed by SIGKILL) exits within
+    :data:`delaycons.processes.ORPHAN_POLL` seconds.
 ``dask``
     A Dask distributed cluster: ``distributed.Client(scheduler).get_executor()``; needs the
     ``dask`` extra (``pip install 'delaycons[dask]'``).
@@ -18,11 +19,11 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import threading
-import time
 from concurrent.futures import Executor, ProcessPoolExecutor
 from contextlib import contextmanager
 from typing import Callable, Iterator
+
+from delaycons.processes import leave_with_parent
 
 __all__ = ["BLAS_VARIABLES", "ENGINES", "EngineError", "dask_engine", "local_engine", "open_executor"]
 
@@ -31,28 +32,14 @@ BLAS_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", 
                   "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
 
 
-#: Seconds between a local worker's checks that the study process that started it is alive.
-ORPHAN_POLL = 0.5
-
-
 class EngineError(RuntimeError):
     """An engine that cannot be opened (a missing extra, an unreachable scheduler)."""
 
 
-def _exit_when_orphaned(parent: int) -> None:
-    """Leave this worker process once ``parent`` is no longer its parent. A killed study cannot
-    shut its pool down, and a worker waiting on the pool's queue would never see it go (it holds
-    the queue's write end itself): it would finish its call, then sleep on, holding its memory
-    and the pipes of whoever started the study."""
-    while os.getppid() == parent:
-        time.sleep(ORPHAN_POLL)
-    os._exit(1)
-
-
 def _worker_initializer(parent: int) -> None:
     """Process-pool initializer: one BLAS/OpenMP thread in this worker process, and a watch on
-    the study process ``parent`` (:func:`_exit_when_orphaned`)."""
-    threading.Thread(target=_exit_when_orphaned, args=(parent,), name="delaycons-orphan-watch", daemon=True).start()
+    the study process ``parent`` (:func:`delaycons.processes.leave_with_parent`)."""
+    leave_with_parent(parent)
     for name in BLAS_VARIABLES:
         os.environ[name] = "1"
     try:

@@ -3,6 +3,12 @@ rightmost_roots at grid points, the unstable counts, the margin curve against de
 the axis rules."""
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+import time
+
 import numpy as np
 import pytest
 
@@ -140,3 +146,65 @@ def test_repeated_crossings_count_once_and_the_chart_still_completes():
     assert chart.unstable[0].tolist() == [0, 0, 10, 10]
     np.testing.assert_allclose(chart.abscissa[0, 2], rightmost_roots(scaled(loop.system, 0.4), k=12).spectral_abscissa,
                                rtol=1e-9)
+
+
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat", encoding="utf-8") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(entry))
+    return out
+
+
+def _running(pid: int) -> bool:
+    """The process exists and has not exited (a zombie waits only to be reaped)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="utf-8") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the process table from /proc")
+def test_chart_workers_leave_when_the_chart_process_is_killed(tmp_path):
+    # a chart's local pool, its workers busy, the chart process killed by SIGKILL: nothing in it
+    # can shut the pool down, and a worker waiting on the pool's queue never saw it go
+    script = tmp_path / "hold.py"
+    script.write_text(
+        "import os, time\n"
+        "from delaycons.analysis import charts\n"
+        "def busy(task):\n"
+        "    time.sleep(600)\n"
+        "charts._line = busy\n"
+        "if __name__ == '__main__':\n"
+        "    print(os.getpid(), flush=True)\n"
+        "    charts._run(list(range(8)), None, 2)\n")
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        pid = int(proc.stdout.readline())
+        deadline = time.monotonic() + 30
+        workers = []
+        while len(workers) < 2 and time.monotonic() < deadline:
+            workers = _children(pid)
+            time.sleep(0.1)
+        assert len(workers) >= 2
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 20
+        while any(_running(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        alive = [w for w in workers if _running(w)]
+        assert not alive, f"chart workers {alive} outlived the chart process"
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.stdout.close()

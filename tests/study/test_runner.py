@@ -95,7 +95,7 @@ def _alive(pid: int) -> bool:
 
 def test_local_workers_leave_when_the_study_process_is_killed(tmp_path):
     # a study process holding a local pool whose worker is busy, killed by SIGKILL: nothing in it
-    # can shut the pool down, so the worker must notice by itself (engines.ORPHAN_POLL)
+    # can shut the pool down, so the worker must notice by itself (delaycons.processes.ORPHAN_POLL)
     script = tmp_path / "hold.py"
     script.write_text(
         "import os, sys, time\n"
