@@ -28,6 +28,8 @@ from .load import BUILTIN_SCENARIOS, ScenarioError, builtin_path, load_protocol,
 __all__ = ["main"]
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+#: Stopped by Ctrl-C (SIGINT): 128 + the signal's number, the shells' convention, not bad input's 2.
+EXIT_INTERRUPTED = 130
 # every named numerical failure of the toolkit (SimulationDiverged, SpectrumIncompleteError,
 # RootRefinementError, ArgumentCountError, ExtrapolationFailed) is an ArithmeticError; catching the
 # base keeps `check` from importing sympy and python-control just to name them
@@ -682,7 +684,8 @@ def _silence_stdout() -> None:
 
 
 def main(argv=None) -> int:
-    """Run one command; return the exit status (0 holds, 1 fails, 2 bad input or usage)."""
+    """Run one command; return the exit status (0 holds, 1 fails, 2 bad input or usage, 130
+    interrupted)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -713,7 +716,7 @@ def main(argv=None) -> int:
                                                       "larger sample period"), as_json)
     except KeyboardInterrupt:
         print("delaycons: interrupted", file=sys.stderr)
-        return EXIT_USAGE
+        return EXIT_INTERRUPTED
     except Exception as exc:            # a defect of the toolkit: one line, and the trace on request
         if os.environ.get("DELAYCONS_DEBUG"):
             raise

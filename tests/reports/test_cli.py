@@ -294,3 +294,17 @@ def test_scenarios_out_never_follows_a_symlink_and_needs_a_parent(tmp_path, caps
     assert main(["scenarios", "paper-leader", "--out", str(out)]) == 0
     assert out.read_text() == builtin_path("paper-leader").read_text()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []   # no temporary left
+
+
+def test_an_interrupted_command_exits_130_not_as_bad_input(tmp_path, capsys, monkeypatch):
+    # Ctrl-C exited with 2, the status of bad input, so a script could not tell a stopped run from
+    # a wrong file; 130 = 128 + SIGINT is what shells report for it
+    from delaycons.reports import cli
+
+    def stopped(args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "cmd_check", stopped)
+    path = tmp_path / "ring.yaml"
+    path.write_text("agents: 2\nedges:\n  - {to: 1, from: 2, w: 1.0, delay: 0.3}\n  - {to: 2, from: 1, w: 1.0, delay: 0.3}\n")
+    assert cli.main(["check", str(path)]) == cli.EXIT_INTERRUPTED == 130
+    assert capsys.readouterr().err.strip() == "delaycons: interrupted"
