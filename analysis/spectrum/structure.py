@@ -552,8 +552,11 @@ def _perron_proves(b, z: np.ndarray, iterations: int = 400) -> bool:
     with np.errstate(all="ignore"):
         for it in range(iterations):
             bz = b @ z
-            if it % 10 == 0 and np.all(bz < (1.0 - 1e-12) * z):
-                return True
+            if it % 10 == 0:
+                if np.all(bz < (1.0 - 1e-12) * z):
+                    return True
+                if np.all(bz >= z):
+                    return False        # min (b z)_i / z_i >= 1 proves rho(b) >= 1: no z can prove less
             z = z + bz
             top = z.max()
             if not (np.isfinite(top) and top > 0.0):

@@ -428,3 +428,17 @@ def test_grounded_system_counts_a_zero_root_in_its_abscissa():
     # leaderless, the consensus root stays out of the abscissa
     ring = generators.ring(3, w=1.0, delay=0.3)
     assert rightmost_roots(ring, which="w").spectral_abscissa < 0.0
+
+
+def test_perron_vector_proves_a_cycle_below_one_and_never_one_above():
+    # a cycle of one strong and seven weak links: rho is the geometric mean of the weights, 18
+    # decades apart; the proof (z > 0, b z < z) must hold below rho = 1 and can never hold above
+    from delaycons.analysis.spectrum.structure import _perron_proves
+    weights = np.array([1e18, 3e-3, 1e-2, 2e-3, 5e-2, 1e-3, 4e-3, 2e-2])
+    n = weights.size
+    cycle = np.zeros((n, n))
+    cycle[np.arange(n), (np.arange(n) + 1) % n] = weights
+    rho = float(np.prod(weights) ** (1.0 / n))
+    assert _perron_proves(cycle / (rho / 0.9), np.ones(n))
+    assert not _perron_proves(cycle / (rho / 1.1), np.ones(n))
+    assert not _perron_proves(cycle / rho, np.ones(n))
