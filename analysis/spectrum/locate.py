@@ -106,41 +106,35 @@ class _Counter:
         verts = [complex(x2, y1), complex(x2, y2), complex(x1, y2), complex(x1, y1), complex(x2, y1)]
         total = 0j
         for a, b in zip(verts[:-1], verts[1:]):
-            key, c0, c1 = (("v", a.real), a.imag, b.imag) if a.real == b.real else (("h", a.imag), a.real, b.real)
-            backwards = c1 < c0
-            if backwards:
-                c0, c1 = c1, c0
-            piece = next(pc for pc in self._sides[key] if pc.lo <= c0 and c1 <= pc.hi)
+            key, c0, c1, sign = _side_key(a, b)
+            piece = self._piece(key, c0, c1)
             span = piece.hi - piece.lo
             i0 = int(np.searchsorted(piece.t, (c0 - piece.lo) / span, "left"))
             i1 = int(np.searchsorted(piece.t, (c1 - piece.lo) / span, "right"))
             z, lg = piece.path(piece.t[i0:i1]), piece.lg[i0:i1]
-            if backwards:
+            if sign < 0:
                 z, lg = z[::-1], lg[::-1]
             dlg = np.diff(lg.real) + 1j * np.angle(np.exp(1j * np.diff(lg.imag)))
             total += np.sum(0.5 * (z[1:] + z[:-1]) * dlg)
         return complex(total / (2j * np.pi))
 
+    def _piece(self, key, c0: float, c1: float):
+        """The traced side on the line ``key`` that holds [c0, c1], or None."""
+        return next((pc for pc in self._sides.get(key, ()) if pc.lo <= c0 and c1 <= pc.hi), None)
+
     def _side(self, a: complex, b: complex) -> float:
         """Phase change of g from a to b along an axis-parallel side."""
-        if a.real == b.real:
-            key, c0, c1 = ("v", a.real), a.imag, b.imag
-        else:
-            key, c0, c1 = ("h", a.imag), a.real, b.real
-        sign = 1.0
-        if c1 < c0:
-            c0, c1, sign = c1, c0, -1.0
-        pieces = self._sides.setdefault(key, [])
-        for piece in pieces:
-            if piece.lo <= c0 and c1 <= piece.hi:
-                return sign * self._within(piece, c0, c1)
+        key, c0, c1, sign = _side_key(a, b)
+        piece = self._piece(key, c0, c1)
+        if piece is not None:
+            return sign * self._within(piece, c0, c1)
         piece = _Piece(key, c0, c1)
         t = np.linspace(0.0, 1.0, first_samples(c1 - c0, self.system.tau_max, self.max_points))
         lg, rate = _evaluate_path(self.evaluate, piece.path, t, self.deflate)
         _, t, lg, rate = _refine(self.evaluate, piece.path, t, lg, rate, MAX_PHASE_STEP, self.max_points, self.deflate)
         self.points += t.size
         piece.set(t, lg, rate)
-        pieces.append(piece)
+        self._sides.setdefault(key, []).append(piece)
         return sign * piece.phase[-1]
 
     def _within(self, piece: "_Piece", c0: float, c1: float) -> float:
@@ -176,6 +170,13 @@ class _Counter:
             piece.insert(*(np.concatenate(x) for x in zip(*added)))
             self.points += sum(x[0].size for x in added)
         return total
+
+
+def _side_key(a: complex, b: complex):
+    """(line, low end, high end, direction) of the axis-parallel side from a to b: the line is
+    ("v", x) or ("h", y), the ends its coordinates along it, the direction -1 when b's is the lower."""
+    key, c0, c1 = (("v", a.real), a.imag, b.imag) if a.real == b.real else (("h", a.imag), a.real, b.real)
+    return (key, c1, c0, -1.0) if c1 < c0 else (key, c0, c1, 1.0)
 
 
 class _Piece:
