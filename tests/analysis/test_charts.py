@@ -4,13 +4,12 @@ the axis rules."""
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
+
+from _processes import children, kill_and_wait, started
 
 from delaycons.analysis import generators
 from delaycons.analysis.charts import CHECK_TOL, Axis, ChartError, stability_chart
@@ -148,30 +147,6 @@ def test_repeated_crossings_count_once_and_the_chart_still_completes():
                                rtol=1e-9)
 
 
-def _children(pid: int) -> list[int]:
-    """Processes whose parent is ``pid`` (from /proc)."""
-    out = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat", encoding="utf-8") as fh:
-                    fields = fh.read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                out.append(int(entry))
-    return out
-
-
-def _running(pid: int) -> bool:
-    """The process exists and has not exited (a zombie waits only to be reaped)."""
-    try:
-        with open(f"/proc/{pid}/stat", encoding="utf-8") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the process table from /proc")
 def test_chart_workers_leave_when_the_chart_process_is_killed(tmp_path):
     # a chart's local pool, its workers busy, the chart process killed by SIGKILL: nothing in it
@@ -186,25 +161,13 @@ def test_chart_workers_leave_when_the_chart_process_is_killed(tmp_path):
         "if __name__ == '__main__':\n"
         "    print(os.getpid(), flush=True)\n"
         "    charts._run(list(range(8)), None, 2)\n")
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, start_new_session=True)
-    try:
+    with started(script) as proc:
         pid = int(proc.stdout.readline())
         deadline = time.monotonic() + 30
         workers = []
         while len(workers) < 2 and time.monotonic() < deadline:
-            workers = _children(pid)
+            workers = children(pid)
             time.sleep(0.1)
         assert len(workers) >= 2
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-        deadline = time.monotonic() + 20
-        while any(_running(w) for w in workers) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        alive = [w for w in workers if _running(w)]
+        alive = kill_and_wait(proc, workers)
         assert not alive, f"chart workers {alive} outlived the chart process"
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.stdout.close()

@@ -8,6 +8,7 @@ import sys
 import time
 
 import pytest
+from _processes import kill_and_wait, running, started
 
 from delaycons.reports.cli import main
 from delaycons.reports.study import StudyError, open_executor, read_study
@@ -85,14 +86,6 @@ def test_killed_study_resumes_to_the_same_table(reference, tmp_path):
     assert (out / "results.csv").read_bytes() == csv
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True
-
-
 def test_local_workers_leave_when_the_study_process_is_killed(tmp_path):
     # a study process holding a local pool whose worker is busy, killed by SIGKILL: nothing in it
     # can shut the pool down, so the worker must notice by itself (delaycons.processes.ORPHAN_POLL)
@@ -105,22 +98,10 @@ def test_local_workers_leave_when_the_study_process_is_killed(tmp_path):
         "        print(ex.submit(os.getpid).result(), flush=True)\n"
         "        ex.submit(time.sleep, 600)\n"
         "        time.sleep(600)\n")
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, start_new_session=True)
-    try:
+    with started(script) as proc:
         worker = int(proc.stdout.readline())
-        assert _alive(worker)
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-        deadline = time.monotonic() + 20
-        while _alive(worker) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert not _alive(worker), "the worker outlived its study process"
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.stdout.close()
+        assert running(worker)
+        assert not kill_and_wait(proc, [worker]), "the worker outlived its study process"
 
 
 def test_dask_cluster_gives_the_same_table(reference, tmp_path):

@@ -108,16 +108,23 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize("extra, message", BAD)
-def test_bad_study_files_are_one_line_errors_with_exit_2(study_dir, capsys, extra, message):
-    path = study_dir("bad.yaml", "base: network.yaml\n" + extra + "\n")
+def _refused(study_dir, capsys, path) -> str:
+    """Run the study file ``path``: refused with exit 2 in one line, before any work (no output
+    folder); returns the line."""
     code = main(["study", str(path), "--out", str(study_dir.folder / "out"), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert not (study_dir.folder / "out").exists()
+    return err
+
+
+@pytest.mark.parametrize("extra, message", BAD)
+def test_bad_study_files_are_one_line_errors_with_exit_2(study_dir, capsys, extra, message):
+    path = study_dir("bad.yaml", "base: network.yaml\n" + extra + "\n")
+    err = _refused(study_dir, capsys, path)
     assert "Traceback" not in err
     import re
     assert re.search(message, err), err
-    assert not (study_dir.folder / "out").exists()        # refused before any work
 
 
 @pytest.mark.parametrize("text, message", [
@@ -189,11 +196,8 @@ def test_changing_the_delays_of_a_real_link_base_is_refused_by_name(study_dir, c
         "agents: 2\nedges:\n  - {to: 1, from: 2, w: 1.0, delay: 0.5}\n"
         "  - {to: 2, from: 1, w: 1.0, delay: {kind: uniform, min: 0.2, max: 0.6}, loss: 0.1}\n")
     path = study_dir("lossy-study.yaml", f"base: lossy.yaml\n{extra}\ncompute: [check]\n")
-    code = main(["study", str(path), "--out", str(study_dir.folder / "out"), "--quiet"])
-    err = capsys.readouterr().err
-    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    err = _refused(study_dir, capsys, path)
     assert f"{key}: the base's edges[1] (uniform 0.2..0.6 s, loss 0.1" in err
-    assert not (study_dir.folder / "out").exists()
     # the weights are not the links' business: a gain axis runs
     spec = read_study(study_dir("gain-study.yaml", "base: lossy.yaml\naxes: {gain: [0.5, 2.0]}\ncompute: [check]\n"))
     assert spec.num_tasks == 2
@@ -205,11 +209,8 @@ def test_a_base_that_selects_a_baseline_protocol_is_refused_by_name(study_dir, c
     (study_dir.folder / "baseline.yaml").write_text(
         (study_dir.folder / "network.yaml").read_text() + "protocol: {kind: second-order, beta: 1.0}\n")
     path = study_dir("baseline-study.yaml", "base: baseline.yaml\ncompute: [check, simulate]\n")
-    code = main(["study", str(path), "--out", str(study_dir.folder / "out"), "--quiet"])
-    err = capsys.readouterr().err
-    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    err = _refused(study_dir, capsys, path)
     assert "baseline.yaml: protocol: the file selects 'second-order'" in err
-    assert not (study_dir.folder / "out").exists()
     (study_dir.folder / "paper.yaml").write_text(
         (study_dir.folder / "network.yaml").read_text() + "protocol: {kind: paper}\n")
     assert read_study(study_dir("paper-study.yaml", "base: paper.yaml\ncompute: [check]\n")).num_tasks == 1
@@ -227,11 +228,8 @@ def test_a_gain_axis_that_drives_no_agent_is_refused(study_dir, capsys, base, ax
         (study_dir.folder / "network.yaml").read_text()
         + "model: {kind: planar2, links: {m1: 1.5, m2: 0.8, l1: 0.6, lc1: 0.3, lc2: 0.3, I1: 0.3, I2: 0.25}}\n")
     path = study_dir("gains.yaml", f"base: {base}\naxes: {{{axis}: [1.0, 2.0]}}\ncompute: [check]\n")
-    code = main(["study", str(path), "--out", str(study_dir.folder / "out"), "--quiet"])
-    err = capsys.readouterr().err
-    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    err = _refused(study_dir, capsys, path)
     assert f"axes.{axis}: no agent of the study is driven by it ({message}" in err
-    assert not (study_dir.folder / "out").exists()
     other = {"K": "k", "Gamma": "k", "k": "K"}[axis]
     ok = study_dir("gains-ok.yaml", f"base: {base}\naxes: {{{other}: [1.0, 2.0]}}\ncompute: [check]\n")
     assert read_study(ok).num_tasks == 2
