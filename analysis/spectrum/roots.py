@@ -526,6 +526,8 @@ class _General(_Block):
             count = sum(r.multiplicity for r in self.rows if r.value.real > line)
             return ComponentCheck(self.comp.index, self.sub.size, "general", "argument-principle", count,
                                   self.located_count)
+        if self._confirm_candidates(line):
+            raise _Relocated()
         trusted = sum(r.multiplicity for r in self.rows if r.value.real > line)
         cands = sum(r.multiplicity for r in self.extra if r.value.real > line and not r.uncertain)
         expected = trusted + cands
@@ -675,6 +677,50 @@ class _General(_Block):
             else:
                 return True, mid, crowded
         return False, mid, crowded
+
+    def _confirm_candidates(self, line: float) -> bool:
+        """Newton-refine the unrefined candidates right of ``line``: one that converges to itself
+        is a root and joins the rows (returns True: the k rightmost must be selected again); one
+        that does not is marked uncertain, so that the count does not take it for a root.
+
+        Candidates lie left of the kept roots unless Newton from an earlier cluster went to a
+        root far from its eigenvalue (an under-resolved collocation): then the line between the
+        kept roots and the next candidate lies right of the last kept root, and counting a
+        spurious candidate there as found could match a count that holds a root nobody found
+        (a 9-ring of weak links: the candidate -74.55 + 13.3j stood in for the missed root
+        -75.15 + 4.80j, and -75.78 + 23.8j, left of the line, was reported as the 10th root)."""
+        if not self.opts["newton"] or self.large:
+            return False
+        added = []
+        for r in self.extra:
+            if r.value.real <= line or r.uncertain or r.value.imag < 0:
+                continue
+            new = None
+            if r.vector is not None and r.multiplicity == 1:
+                try:
+                    new, v, _ = newton_refine(self.sub, r.value, r.vector, self.opts["tol"], dense=self.dense_newton,
+                                              floor=1e-8 * self.scale)
+                except RootRefinementError:
+                    new = None
+            if new is None or abs(new - r.value) > 1e-4 * max(1.0, abs(r.value)):
+                r.uncertain = True
+                continue
+            new = realify(new, r.value.imag == 0)
+            if any(abs(new - o.value) <= 1e-8 * max(abs(new), 1e-8 * self.scale) for o in self.rows + added):
+                r.uncertain = True          # a root already found: not a further one
+                continue
+            added.append(_Root(complex(new), 1, r.spectral, "newton", self.method_label, v, self.comp.index))
+        # the mirror images of the candidates follow their upper half
+        for r in self.extra:
+            if r.value.imag < 0:
+                r.uncertain = any(o.uncertain and o.value == r.value.conjugate() for o in self.extra) or r.uncertain
+        if not added:
+            return False
+        moved = {complex(a.spectral) for a in added}
+        self.extra = [r for r in self.extra if complex(r.spectral) not in moved
+                      and complex(r.spectral).conjugate() not in moved]
+        self.rows = sorted(self.rows + _conjugates(added), key=_sort_key)
+        return True
 
     def _drop_uncertain(self, line: float) -> None:
         """Right of a validated line the count leaves no room for unconfirmed eigenvalues."""

@@ -442,3 +442,30 @@ def test_perron_vector_proves_a_cycle_below_one_and_never_one_above():
     assert _perron_proves(cycle / (rho / 0.9), np.ones(n))
     assert not _perron_proves(cycle / (rho / 1.1), np.ones(n))
     assert not _perron_proves(cycle / rho, np.ones(n))
+
+
+def test_unconfirmed_candidate_right_of_the_last_root_is_not_counted_as_found():
+    # a 9-ring of weak observer links (b 0.018-0.55) on delays of 14-272 ms, collocated with 30
+    # nodes: Newton from an eigenvalue near -74.5 went to the root -75.78 + 23.8j, the eigenvalue
+    # -74.55 + 13.3j (no root) was left as an unrefined candidate right of it, and the line
+    # between the two (-75.16) passed the count: it holds the root -75.15 + 4.80j that the
+    # collocation missed, and the spurious candidate was taken as found in its place; the
+    # result reported -75.78 + 23.8j, left of its own line, as the 10th root
+    b = [0.0314, 0.5466, 0.03542, 0.01789, 0.07807, 0.4209, 0.2532, 0.4018, 0.1079]
+    tau = [0.07346, 0.03256, 0.03218, 0.114, 0.1867, 0.03636, 0.01366, 0.01423, 0.2716]
+    n = len(b)
+    net = Network.from_edges(n, [(i + 1, (i + 1) % n + 1, 1.0, b[i], tau[i]) for i in range(n)])
+    res = rightmost_roots(net, which="b", k=10, nodes=30)
+    line = res.validation.line
+    assert np.all(res.roots.real > line)
+    f = ring_characteristic(b, sum(tau))
+    for r in res.roots:
+        z = complex(r)
+        for _ in range(20):
+            a = np.prod(z + np.array(b))
+            e = np.prod(b) * np.exp(-z * sum(tau))
+            z -= (a - e) / (a * np.sum(1.0 / (z + np.array(b))) + sum(tau) * e)
+        assert abs(z - r) <= 1e-9 * max(1.0, abs(r))
+    radius = max(b) + (np.prod(b) * np.exp(-line * sum(tau))) ** (1.0 / n) + 1.0
+    assert scalar_count(f, line, radius, radius) == res.validation.count == int(np.sum(res.multiplicities))
+    assert np.isclose(res.roots[-1], complex(-75.1538, -4.7976), atol=1e-3)
