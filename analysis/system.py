@@ -280,6 +280,11 @@ class DelaySystem:
         unique; b = max_i b_i (0 for a consensus network without grounding: b_i = 0 exactly when
         row i's weights sum to c_i).
         """
+        return self._right_bound
+
+    @cached_property
+    def _right_bound(self) -> float:
+        # the system is immutable and the bound is asked for at every stage of a root search
         if not self.num_entries:
             return float(np.max(self.diagonal))
         rowsum = self.gershgorin_radii(0.0)

@@ -565,6 +565,35 @@ def _perron_proves(b, z: np.ndarray, iterations: int = 400) -> bool:
     return False
 
 
+#: Largest ||b||_max of a dense block whose eigenvalues :func:`_dense_proof` trusts to decide
+#: rho(b) >= 1: LAPACK's eigenvalues are off by about n eps ||b||, so up to here by far less than
+#: the margin it leaves; larger entries (a strong link far left of the axis) go to the iterations.
+DENSE_PROOF_SCALE = 1e6
+
+
+def _dense_proof(b: np.ndarray, eye: np.ndarray) -> bool | None:
+    """rho(b) < 1 decided for a small dense nonnegative b in two LAPACK calls, or None to leave
+    it to the iterations.
+
+    True is proven as in :func:`_perron_proves`: z = (I - b)^{-1} 1 > 0 with b z < z
+    (Collatz-Wielandt; b z sums nonnegative terms). False is an estimate, rho(b) >= 1 - 1e-6 by
+    the eigenvalues, trusted only where their error is far below that margin: a False only makes
+    the bound less tight (the bisection keeps the smallest y it has proven), never wrong.
+    """
+    top = float(b.max(initial=0.0))
+    if not np.isfinite(top) or top * b.shape[0] > DENSE_PROOF_SCALE:
+        return None
+    if np.abs(np.linalg.eigvals(b)).max(initial=0.0) >= 1.0 - 1e-6:
+        return False
+    try:
+        z = np.linalg.solve(eye - b, np.ones(b.shape[0]))
+    except np.linalg.LinAlgError:
+        return None
+    if np.all(z > 0.0) and np.all(b @ z < (1.0 - 1e-12) * z):
+        return True
+    return None
+
+
 def vertical_bound(system: DelaySystem, line: float, *, steps: int = 40) -> float:
     """Y such that every root p with Re p >= line has |Im p| < Y (proven).
 
@@ -574,9 +603,10 @@ def vertical_bound(system: DelaySystem, line: float, *, steps: int = 40) -> floa
     for B(y) = diag(1 / sqrt(m^2 + y^2)) R, which forces rho(B(y)) >= 1. A positive z with
     B(y) z < z proves rho(B(y)) < 1 (Collatz-Wielandt), hence no root at that |Im p| or above
     (B decreases in y). Y is within 1 % of the smallest such y found by bisection (geometric
-    while the bracket spans decades; z from the Neumann series z = 1 + B z, warm-started, or
-    where that overflows from the power iteration of I + B(y), :func:`_perron_proves`), never
-    above the Gershgorin value where z = 1 already works.
+    while the bracket spans decades; z from one dense solve for small blocks,
+    :func:`_dense_proof`, else from the Neumann series z = 1 + B z, warm-started, or where that
+    overflows from the power iteration of I + B(y), :func:`_perron_proves`), never above the
+    Gershgorin value where z = 1 already works.
     """
     if not system.num_entries:
         return 0.0
@@ -598,10 +628,16 @@ def vertical_bound(system: DelaySystem, line: float, *, steps: int = 40) -> floa
     if top == 0.0:
         return hi
     z_warm = np.ones(n)
+    dense = not sp.issparse(r)
+    eye = np.eye(n) if dense else None
 
     def proven(y: float) -> bool:
         nonlocal z_warm
         scale = 1.0 / np.sqrt(m ** 2 + y ** 2)
+        if dense:
+            decided = _dense_proof(scale[:, None] * r, eye)
+            if decided is not None:
+                return decided
         z = z_warm.copy()
         for it in range(240):
             bz = scale * (r @ z)

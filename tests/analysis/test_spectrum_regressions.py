@@ -444,6 +444,48 @@ def test_perron_vector_proves_a_cycle_below_one_and_never_one_above():
     assert not _perron_proves(cycle / rho, np.ones(n))
 
 
+def test_dense_proof_of_the_vertical_bound_never_proves_rho_one_or_more():
+    # small dense blocks decide rho(B(y)) < 1 by one solve and the eigenvalues: a True must be a
+    # proof (z > 0, b z < z) and hold only below rho = 1, whatever the matrix
+    from delaycons.analysis.spectrum.structure import _dense_proof
+    rng = np.random.default_rng(5)
+    decided = 0
+    for trial in range(300):
+        n = int(rng.integers(2, 12))
+        b = rng.uniform(0.0, 1.0, (n, n)) * (rng.uniform(size=(n, n)) < 0.5)
+        rho = float(np.max(np.abs(np.linalg.eigvals(b))))
+        if rho == 0.0:
+            continue
+        target = rng.uniform(0.5, 1.5)
+        b *= target / rho
+        out = _dense_proof(b, np.eye(n))
+        if out:
+            assert target < 1.0
+            z = np.linalg.solve(np.eye(n) - b, np.ones(n))
+            assert np.all(z > 0) and np.all(b @ z < z)
+        if out is not None:
+            decided += 1
+            assert out == (target < 1.0 - 1e-6)
+    assert decided > 250
+
+
+def test_vertical_bound_of_a_ring_meets_the_cycle_condition():
+    # right of the line every root has |Im p| below the y where the cycle of |w_i| e^{-tau_i x} /
+    # sqrt(m_i^2 + y^2) has geometric mean 1 (m_i = max(0, x + w_i)): the bound is within 1 % of it
+    from delaycons.analysis.spectrum.structure import vertical_bound
+    from scipy.optimize import brentq
+    w = np.array([0.7, 2.0, 0.3, 1.1, 5.0, 0.9])
+    tau = np.array([0.2, 1.5, 0.05, 0.7, 0.3, 1.0])
+    n = w.size
+    net = Network.from_edges(n, [(i + 1, (i + 1) % n + 1, w[i], w[i], tau[i]) for i in range(n)])
+    system = net.system("w")
+    for line in (-1.0, -2.5, -5.5, -8.0):      # m_i = 0 for some i: the condition has a root
+        r = w * np.exp(-line * tau)
+        m = np.maximum(0.0, line + w)
+        y_star = brentq(lambda y: np.sum(np.log(r) - 0.5 * np.log(m ** 2 + y ** 2)), 1e-12, 1e6)
+        assert y_star <= vertical_bound(system, line) <= 1.011 * y_star
+
+
 def test_unconfirmed_candidate_right_of_the_last_root_is_not_counted_as_found():
     # a 9-ring of weak observer links (b 0.018-0.55) on delays of 14-272 ms, collocated with 30
     # nodes: Newton from an eigenvalue near -74.5 went to the root -75.78 + 23.8j, the eigenvalue
