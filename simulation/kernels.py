@@ -13,6 +13,8 @@ a short chain of
 
 Each buffer is one flat array of ``rows x n`` numbers, row r holding one quantity for agents
 0..n-1; the maps read and write whole buffers, so no array is sliced or copied in the loop.
+Products and gathers are called as array methods (``m.dot(x, out=)``, ``a.take(i, out=)``):
+the functions ``np.dot`` and ``np.take`` add numpy's dispatch, 0.3 and 1.5 us a call here.
 
 :class:`ArmHoldKernel` is the planar arm's zero-order-hold step (classical RK4 under a held
 torque, written in its Runge-Kutta-Nystroem form) for arms without gravity; the batched plant
@@ -225,7 +227,7 @@ class ArmHoldKernel:
 
     def step(self, y: np.ndarray, tau: np.ndarray, substeps: int) -> None:
         """Advance y = [q; q̇] (4, n) in place by ``substeps`` RK4 steps of h under τ (2, n)."""
-        sin, div, mul, square, dot = np.sin, np.divide, np.multiply, np.square, np.dot
+        sin, div, mul, square = np.sin, np.divide, np.multiply, np.square
         b, nd, w, operands, products, mult = self._b, self._nd_out, self._o_w, self._o_all, self._f_prod, self._f_mult
         trig, now, num, den = self._f_trig, self._trig_now, self._nd_num, self._nd_den
         m_nd, f_used, a4 = self._nd, self._f_used, self._b_acc[3]
@@ -237,7 +239,7 @@ class ArmHoldKernel:
         for sub in range(substeps):
             if sub:
                 b_plant[...] = state
-            dot(self._setup, self._b_setup, out=self._o_setup)
+            self._setup.dot(self._b_setup, out=self._o_setup)
             sin(now, out=trig)
             for sines, acc, m_next, b_next, out in self._stages:
                 square(w, out=w)
@@ -245,13 +247,13 @@ class ArmHoldKernel:
                 m_nd.dot(f_used, out=nd)
                 sin(sines, out=trig)
                 div(num, den, out=acc)
-                dot(m_next, b_next, out=out)
+                m_next.dot(b_next, out=out)
             # stage 4
             square(w, out=w)
             mul(mult, operands, out=products)
             m_nd.dot(f_used, out=nd)
             div(num, den, out=a4)
-            dot(self._final, b, out=state)
+            self._final.dot(b, out=state)
         if state is not y:
             y[...] = state
 
@@ -551,21 +553,21 @@ class SampledArmStep:
     def evaluate(self, k: int, x: np.ndarray) -> np.ndarray:
         """At t_k: record the transmitted rows of x (10, n), form the controls; returns τ (2, n)
         (a view, valid until the next call) and keeps v, â at t_k + h for :meth:`advance`."""
-        mul, dot = np.multiply, np.dot
+        mul = np.multiply
         slot = k % self._slots
         self._ring[slot] = x[:6]
-        np.take(self._ring_flat, self._table[slot], out=self._gathered_flat, mode="clip")   # unbuffered
+        self._ring_flat.take(self._table[slot], out=self._gathered_flat, mode="clip")   # unbuffered
         mul(self._gathered, self._link_weights, out=self._gathered)
-        dot(self._gathered, self._to_receiver, out=self._p_sums)
+        self._gathered.dot(self._to_receiver, out=self._p_sums)
         self._p_x[...] = x
         self._linear.dot(self._p_linear_in, out=self._p_linear_out)
-        dot(self._m1, self._p_m1_in, out=self._out1)
+        self._m1.dot(self._p_m1_in, out=self._out1)
         mul(self._uu, self._zz, out=self._p_slots)
         np.sin(self._ang, out=self._trig)
         mul(self._trig, self._opr, out=self._p_rot)
-        dot(self._m2, self._p_m2_in, out=self._right)
+        self._m2.dot(self._p_m2_in, out=self._right)
         mul(self._left, self._right, out=self._prod)
-        dot(self._m3, self._prod, out=self._ctrl)
+        self._m3.dot(self._prod, out=self._ctrl)
         return self.tau
 
     def advance(self, k: int, x: np.ndarray) -> None:
