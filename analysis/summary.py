@@ -8,6 +8,7 @@ frequency sweep with the exact delays.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,7 +18,9 @@ from .frequency import (ExtrapolationFailed, LimitSweep, PadeCrossCheck, VbarFro
 from .graph import GraphCheck, check_network
 from .network import Network
 from .spectrum import ArgumentCount, Certificate, RootsResult, ZeroRoot, rhp_count, rightmost_roots
-from .symbolic import LimitDerivation, derived_limit
+
+if TYPE_CHECKING:
+    from .symbolic import LimitDerivation
 
 __all__ = ["AnalysisSummary", "Claim", "analyze_network", "SYMBOLIC_LIMIT", "PADE_LIMIT"]
 
@@ -285,6 +288,7 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
         else:
             sweeps[which] = None
         if symbolic and (has_limit or not leader):
+            from .symbolic import derived_limit    # sympy (0.4 s to import) only where it runs
             derivs[which] = derived_limit(system)
             d = derivs[which]
             if has_limit:

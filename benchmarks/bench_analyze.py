@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 TARGET = 1.5
-IMPORTS = "import delaycons.reports.cli, delaycons.analysis.summary"
+IMPORTS = "import delaycons.reports.cli, delaycons.analysis.summary, delaycons.analysis.symbolic"
 
 
 def scenario_text(n: int, rng: np.random.Generator, leader: bool, delays=(0.02, 2.0), weights=None,
@@ -67,13 +67,19 @@ def scenario_text(n: int, rng: np.random.Generator, leader: bool, delays=(0.02, 
     return "\n".join(lines) + "\n"
 
 
+#: The children run as from an installed package: pip compiles a wheel's modules to bytecode when
+#: it installs them, so a shell that forbids writing bytecode (PYTHONDONTWRITEBYTECODE, set on some
+#: development machines) would time compiling delaycons at every start instead (0.1-0.2 s here).
+CHILD_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def wall(args: list[str], repeat: int) -> tuple[float, float, int]:
     """Best wall time, best CPU time (user + system of the child) and the exit status."""
     best, best_cpu, rc = np.inf, np.inf, 0
     for _ in range(repeat):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        rc = subprocess.run(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode
+        rc = subprocess.run(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=CHILD_ENV).returncode
         best = min(best, time.perf_counter() - t0)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         best_cpu = min(best_cpu, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
@@ -86,8 +92,10 @@ def main() -> None:
     opts = ap.parse_args()
     py = sys.executable
     print(f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}; best of {opts.repeat}")
+    # a first start writes the bytecode of whatever is not compiled yet (an editable checkout)
+    subprocess.run([py, "-c", IMPORTS], check=True, env=CHILD_ENV)
     t_imp, cpu_imp, _ = wall([py, "-c", IMPORTS], opts.repeat)
-    print(f"imports alone (python start + delaycons.reports.cli + analysis.summary): {t_imp:.2f} s wall, "
+    print(f"imports alone (python start + delaycons.reports.cli, analysis.summary and analysis.symbolic): {t_imp:.2f} s wall, "
           f"{cpu_imp:.2f} s CPU")
     rng = np.random.default_rng(7)
     with tempfile.TemporaryDirectory() as tmp:

@@ -105,3 +105,21 @@ def test_analyze_does_not_import_the_simulator_or_python_control(tmp_path):
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"
+
+
+def test_analyze_loads_sympy_only_for_the_exact_derivation(tmp_path):
+    # sympy takes 0.4 s to import: analyze loads it only where the exact derivation runs (up to
+    # SYMBOLIC_LIMIT agents), not for a larger network
+    import subprocess
+    import sys
+    from delaycons.analysis.summary import SYMBOLIC_LIMIT
+    n = SYMBOLIC_LIMIT + 1
+    edges = "\n".join(f"  - {{to: {i + 1}, from: {(i + 1) % n + 1}, w: 1.0, b: 1.0, delay: 0.2}}" for i in range(n))
+    big, small = tmp_path / "big.yaml", tmp_path / "ring.yaml"
+    big.write_text(f"agents: {n}\nedges:\n{edges}\n")
+    small.write_text(RING)
+    code = ("import sys; from delaycons.reports.cli import main; main(['analyze', sys.argv[1], '--json']); "
+            "print('sympy' in sys.modules)")
+    for path, loaded in ((big, "False"), (small, "True")):
+        out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True).stdout
+        assert out.strip().splitlines()[-1] == loaded
