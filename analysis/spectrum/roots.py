@@ -608,10 +608,16 @@ class _General(_Block):
             if distinct >= need:
                 break
             good = (line, distinct)
-            # lower the line by the depth covered so far (never past a line that failed)
+            # lower the line by the depth covered so far (never past a line that failed), or
+            # only to just past the collocation's eigenvalues that would make up the roots still
+            # wanted when they lie nearer: root density grows like e^{tau |Re p|} leftwards, and
+            # doubling the depth from -375 to -750 on a network of weak links counted 11,704 roots
             top = float(np.max(roots.real)) if roots.size else b
             step = max(top - line, 1e-3 * self.scale)
-            line = line - step if failed is None else 0.5 * (line + failed)
+            if failed is None:
+                line = max(line - step, self._line_past_candidates(line, need - distinct))
+            else:
+                line = 0.5 * (line + failed)
         else:
             raise SpectrumIncompleteError(line, -1, -1, f"{sub.name}: no line with between {need} and "
                                           f"{LOCATE_MAX_ROOTS} roots right of it was found")
@@ -625,6 +631,21 @@ class _General(_Block):
                                            indentation=None, points=int(points), line=float(line),
                                            max_step=0.5, which=sub.which, leader=sub.leader,
                                            deflated=int(zero), method="argument-principle")
+
+    def _line_past_candidates(self, line: float, more: int) -> float:
+        """A line left of the ``more`` distinct roots (conjugates count as two) that the
+        collocation's eigenvalues left of ``line`` suggest, in the gap after them (at most
+        1 / (2 tau_max) past the last, as in :func:`_select`); -inf when they are too few."""
+        values = sorted({complex(r.value.real, abs(r.value.imag)) for r in self.rows + self.extra
+                         if r.value.real < line}, key=lambda z: -z.real)
+        total = 0
+        for i, z in enumerate(values):
+            total += 2 if z.imag > 0 else 1
+            if total >= more:
+                reach = 0.5 / self.sub.tau_max
+                gap = z.real - values[i + 1].real if i + 1 < len(values) else np.inf
+                return z.real - min(0.5 * gap, reach)
+        return -np.inf
 
     def _bisect_line(self, line: float, b: float, need: int, cap: int, zero: int,
                      count_at_line: int | None = None, counted: list | None = None) -> tuple[bool, float, bool]:
@@ -684,11 +705,11 @@ class _General(_Block):
         that does not is marked uncertain, so that the count does not take it for a root.
 
         Candidates lie left of the kept roots unless Newton from an earlier cluster went to a
-        root far from its eigenvalue (an under-resolved collocation): then the line between the
-        kept roots and the next candidate lies right of the last kept root, and counting a
-        spurious candidate there as found could match a count that holds a root nobody found
-        (a 9-ring of weak links: the candidate -74.55 + 13.3j stood in for the missed root
-        -75.15 + 4.80j, and -75.78 + 23.8j, left of the line, was reported as the 10th root)."""
+        root far from its eigenvalue (an under-resolved collocation); the line lies left of the
+        kept roots (:func:`_select`), so such a candidate is inside the count, and taking a
+        spurious one as found there could match a count that holds a root nobody found (a
+        9-ring of weak links: the candidate -74.55 + 13.3j stood in for the missed root
+        -75.15 + 4.80j, and -75.78 + 23.8j was reported as the 10th root)."""
         if not self.opts["newton"] or self.large:
             return False
         added = []
@@ -899,11 +920,12 @@ def _select(blocks, k: int):
     keep = min(k, len(merged))
     while keep < len(merged) and merged[keep - 1].value.imag > 0:
         keep += 1                                              # do not split a conjugate pair
-    def next_real(start):
+    def next_real(start, below=np.inf):
         others = [r.value.real for r in merged[start:]] + [r.value.real for r in candidates]
         # blocks complete only right of a bound may hide roots just left of it
         others += [b.bound for b in blocks if isinstance(b, _Lambert) and np.isfinite(b.bound)]
         others += [b.located for b in blocks if isinstance(b, _General) and b.located is not None]
+        others = [x for x in others if x < below]
         return max(others) if others else -np.inf
     while True:
         last = min(r.value.real for r in merged[:keep])
@@ -918,6 +940,9 @@ def _select(blocks, k: int):
         break
     tau = max((b.comp.system.tau_max for b in blocks if b.comp.system is not None), default=0.0)
     reach = 0.5 / tau if tau > 0.0 else np.inf
+    # the line lies left of every kept root: a candidate right of the last one (Newton from an
+    # earlier eigenvalue went to a root far from it) is left inside the count, which decides it
+    rest = next_real(keep, below=last - tie)
     if np.isfinite(rest):
         line = last - min(0.5 * (last - rest), reach)
     else:

@@ -486,18 +486,10 @@ def test_vertical_bound_of_a_ring_meets_the_cycle_condition():
         assert y_star <= vertical_bound(system, line) <= 1.011 * y_star
 
 
-def test_unconfirmed_candidate_right_of_the_last_root_is_not_counted_as_found():
-    # a 9-ring of weak observer links (b 0.018-0.55) on delays of 14-272 ms, collocated with 30
-    # nodes: Newton from an eigenvalue near -74.5 went to the root -75.78 + 23.8j, the eigenvalue
-    # -74.55 + 13.3j (no root) was left as an unrefined candidate right of it, and the line
-    # between the two (-75.16) passed the count: it holds the root -75.15 + 4.80j that the
-    # collocation missed, and the spurious candidate was taken as found in its place; the
-    # result reported -75.78 + 23.8j, left of its own line, as the 10th root
-    b = [0.0314, 0.5466, 0.03542, 0.01789, 0.07807, 0.4209, 0.2532, 0.4018, 0.1079]
-    tau = [0.07346, 0.03256, 0.03218, 0.114, 0.1867, 0.03636, 0.01366, 0.01423, 0.2716]
+def _ring_roots_against_the_scalar_function(b, tau, res):
+    """Every root of a directed ring's result right of its line, each one a zero of the scalar
+    characteristic function (Newton from it stays), and no other zero right of the line."""
     n = len(b)
-    net = Network.from_edges(n, [(i + 1, (i + 1) % n + 1, 1.0, b[i], tau[i]) for i in range(n)])
-    res = rightmost_roots(net, which="b", k=10, nodes=30)
     line = res.validation.line
     assert np.all(res.roots.real > line)
     f = ring_characteristic(b, sum(tau))
@@ -510,4 +502,66 @@ def test_unconfirmed_candidate_right_of_the_last_root_is_not_counted_as_found():
         assert abs(z - r) <= 1e-9 * max(1.0, abs(r))
     radius = max(b) + (np.prod(b) * np.exp(-line * sum(tau))) ** (1.0 / n) + 1.0
     assert scalar_count(f, line, radius, radius) == res.validation.count == int(np.sum(res.multiplicities))
+
+
+def test_the_line_lies_left_of_every_kept_root_when_candidates_lie_right_of_the_last():
+    # a 9-ring of weak observer links on delays of 0.8-12 ms: Newton took one eigenvalue to the
+    # root -1843.3 + 655j, with unrefined candidates near -1801..-1810 right of it; the line was
+    # put midway to them (-1822.3), right of the root reported 10th, and the count there (9, all
+    # near the axis) passed, so roots between -1843 and -1822 (-1831.0 + 73.2j, -1832.3 + 219j,
+    # ...) were never looked for
+    b = [0.4251, 0.2865, 0.03548, 0.01996, 0.07008, 0.2323, 0.0492, 0.3557, 0.08746]
+    tau = [0.0007635, 0.001188, 0.01032, 0.003666, 0.009233, 0.003035, 0.005261, 0.002164, 0.0122]
+    n = len(b)
+    net = Network.from_edges(n, [(i + 1, (i + 1) % n + 1, 1.0, b[i], tau[i]) for i in range(n)])
+    res = rightmost_roots(net, which="b", k=10)
+    _ring_roots_against_the_scalar_function(b, tau, res)
+    assert np.isclose(res.roots[-1], complex(-1831.0105, -73.2010), atol=1e-3)
+
+
+def test_unconfirmed_candidate_right_of_the_last_root_is_not_counted_as_found():
+    # a 9-ring of weak observer links (b 0.018-0.55) on delays of 14-272 ms, collocated with 30
+    # nodes: Newton from an eigenvalue near -74.5 went to the root -75.78 + 23.8j, the eigenvalue
+    # -74.55 + 13.3j (no root) was left as an unrefined candidate right of it, and the line
+    # between the two (-75.16) passed the count: it holds the root -75.15 + 4.80j that the
+    # collocation missed, and the spurious candidate was taken as found in its place; the
+    # result reported -75.78 + 23.8j, left of its own line, as the 10th root
+    b = [0.0314, 0.5466, 0.03542, 0.01789, 0.07807, 0.4209, 0.2532, 0.4018, 0.1079]
+    tau = [0.07346, 0.03256, 0.03218, 0.114, 0.1867, 0.03636, 0.01366, 0.01423, 0.2716]
+    n = len(b)
+    net = Network.from_edges(n, [(i + 1, (i + 1) % n + 1, 1.0, b[i], tau[i]) for i in range(n)])
+    res = rightmost_roots(net, which="b", k=10, nodes=30)
+    _ring_roots_against_the_scalar_function(b, tau, res)
     assert np.isclose(res.roots[-1], complex(-75.1538, -4.7976), atol=1e-3)
+
+
+def test_locating_deeper_stops_past_the_collocation_candidates_instead_of_doubling(monkeypatch):
+    # 8 agents with weak links (w 0.02-0.5) on delays of 0.6-47 ms: 8 roots lie near the axis and
+    # the next ones near -387, where the root density grows like e^{tau |Re p|}; the located line
+    # -375 held too few, and doubling the depth to -750 counted 11,704 roots (2 s of a 2.4 s
+    # run) before bisecting back. The collocation's eigenvalues there say where to stop.
+    from delaycons.analysis.spectrum import roots as roots_module
+    from delaycons.analysis.spectrum.locate import TooManyRoots
+    edges = [(1, 2, 0.4557, 0.003812), (1, 5, 0.03737, 0.008778), (2, 3, 0.4989, 0.002864), (2, 4, 0.2887, 0.008932),
+             (3, 4, 0.06914, 0.0009859), (3, 5, 0.02827, 0.01128), (3, 6, 0.01747, 0.003544), (3, 7, 0.3145, 0.00508),
+             (4, 5, 0.2255, 0.004893), (4, 6, 0.045, 0.005803), (5, 2, 0.03907, 0.04736), (5, 6, 0.06296, 0.002684),
+             (6, 4, 0.1822, 0.001198), (6, 7, 0.2108, 0.003779), (6, 8, 0.04703, 0.0009593), (7, 4, 0.4311, 0.01578),
+             (7, 8, 0.2335, 0.02066), (8, 1, 0.04042, 0.01598), (8, 6, 0.5128, 0.0005611), (8, 7, 0.05154, 0.002789)]
+    net = Network.from_edges(8, [(i, j, w, w, t) for i, j, w, t in edges])
+    crowded = []
+    real_locate = roots_module.locate_roots
+
+    def locate(*args, **kwargs):
+        try:
+            return real_locate(*args, **kwargs)
+        except TooManyRoots as exc:
+            crowded.append(exc.count)
+            raise
+    monkeypatch.setattr(roots_module, "locate_roots", locate)
+    res = rightmost_roots(net, which="w", k=10)
+    assert max(crowded, default=0) < 1000
+    assert np.isclose(res.roots[-1], complex(-386.673, -58.674), atol=1e-3)
+    system = net.system("w")
+    for r in res.roots:
+        s = np.linalg.svd(system.matrix(complex(r)), compute_uv=False)
+        assert s[-1] <= 1e-10 * s[0]
