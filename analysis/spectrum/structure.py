@@ -653,7 +653,12 @@ def vertical_bound(system: DelaySystem, line: float, *, steps: int = 40) -> floa
         return _perron_proves(r.multiply(scale[:, None]).tocsr() if sp.issparse(r) else scale[:, None] * r, z_warm)
 
     lo = 0.0
+    # below this the height is zero for every purpose (a block without cycles, whose B(y) is
+    # nilpotent, proves every y > 0): stop before y ** 2 and 1 / y leave the floats
+    negligible = 1e-100 * max(1.0, abs(line), float(np.max(np.abs(system.diagonal))))
     for _ in range(steps):
+        if hi <= negligible:
+            break
         # geometric steps while the bracket spans decades (far left the Gershgorin value can be
         # 1e18 and the bound 300: halving would stop at 1e6 after 40 steps)
         floor = max(lo, 1e-30 * hi)

@@ -565,3 +565,17 @@ def test_locating_deeper_stops_past_the_collocation_candidates_instead_of_doubli
     for r in res.roots:
         s = np.linalg.svd(system.matrix(complex(r)), compute_uv=False)
         assert s[-1] <= 1e-10 * s[0]
+
+
+def test_vertical_bound_of_a_graph_without_cycles_is_negligible_and_quiet():
+    # B(y) of a star (no cycles) is nilpotent, so every y > 0 is proven: the bisection used to run
+    # y down until y ** 2 underflowed, dividing by zero (warnings out of `analyze --json`)
+    import warnings
+    from delaycons.analysis.spectrum.structure import vertical_bound
+    n = 6
+    net = Network.from_edges(n, [(i, 1, 0.1 * i, 0.1 * i, 3.0 * i) for i in range(2, n + 1)])
+    system = net.system("w")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for line in (-0.5, -0.05, 0.0):
+            assert vertical_bound(system, line) <= 1e-90
