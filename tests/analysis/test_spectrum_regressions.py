@@ -579,3 +579,52 @@ def test_vertical_bound_of_a_graph_without_cycles_is_negligible_and_quiet():
         warnings.simplefilter("error")
         for line in (-0.5, -0.05, 0.0):
             assert vertical_bound(system, line) <= 1e-90
+
+
+def _dense_count(system, line, right, height, per_side=20000, cap=2_000_000):
+    """Zeros of det M in (line, right) x (-height, height) by its phase on a uniform sampling of
+    the boundary, bisected where a step exceeds 0.3 rad (independent of the contour code: no
+    deflation, no rate criterion)."""
+    corners = [complex(right, -height), complex(right, height), complex(line, height), complex(line, -height)]
+
+    def phase_of(p):
+        m = system.matrix_stack(p)
+        m /= np.linalg.norm(m, axis=2)[:, :, None]
+        return np.linalg.slogdet(m)[0]
+    total = 0.0
+    for a, b in zip(corners, corners[1:] + corners[:1]):
+        t = np.linspace(0.0, 1.0, per_side)
+        sign = np.concatenate([phase_of(a + (b - a) * t[i:i + 20000]) for i in range(0, t.size, 20000)])
+        while True:
+            steps = np.angle(sign[1:] / sign[:-1])
+            bad = np.flatnonzero(np.abs(steps) > 0.3)
+            if bad.size == 0:
+                break
+            assert t.size + bad.size <= cap, "the phase is not resolved"
+            mid = 0.5 * (t[bad] + t[bad + 1])
+            new = np.concatenate([phase_of(a + (b - a) * mid[i:i + 20000]) for i in range(0, mid.size, 20000)])
+            order = np.argsort(np.concatenate([t, mid]), kind="stable")
+            t, sign = np.concatenate([t, mid])[order], np.concatenate([sign, new])[order]
+        total += float(np.sum(steps))
+    return int(round(total / (2 * np.pi)))
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_rightmost_roots_are_complete_by_a_dense_count_on_random_networks(seed):
+    # random digraphs of 3-8 agents, weights over two decades and delays over 1:100: every root
+    # reported lies right of the validation line, and a uniform dense count of det M on the box
+    # of proven bounds right of it finds exactly the roots reported (with multiplicity)
+    from delaycons.analysis.spectrum.structure import vertical_bound
+    rng = np.random.default_rng(100 + seed)
+    n = int(rng.integers(3, 9))
+    lo_w = float(rng.choice([0.02, 0.2, 2.0]))
+    lo_d = float(rng.choice([0.002, 0.02, 0.05]))
+    net = generators.random_digraph(n, degree=min(n - 1, 2), w=(lo_w, 30 * lo_w), b=(lo_w, 30 * lo_w),
+                                    delay=(lo_d, 100 * lo_d), rng=rng)
+    for which in "wb":
+        system = net.system(which)
+        res = rightmost_roots(system, k=10)
+        line = res.validation.line
+        assert np.all(res.roots.real > line)
+        height = 1.05 * vertical_bound(system, line) + 1.0
+        assert _dense_count(system, line, system.right_bound() + 1.0, height) == int(np.sum(res.multiplicities))
