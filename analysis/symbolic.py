@@ -131,9 +131,36 @@ def _matrix_M1(e: _Entries) -> sp.Matrix:
     return sp.eye(n) + e.X.multiply_elementwise(e.T)
 
 
+def _scaled_to_integers(A: sp.Matrix):
+    """(B, s) with B = s A over ZZ for a rational matrix (s the lcm of its denominators), or
+    (None, None) for symbolic entries: adj A = adj B / s^(n-1) and det A = det B / s^n, and the
+    charpoly adjugate and the determinant run 5x faster on integers than on rationals (no gcd
+    after every operation)."""
+    dm = DomainMatrix.from_Matrix(A)
+    if dm.domain == sp.ZZ:
+        return dm, sp.Integer(1)
+    if dm.domain != sp.QQ:
+        return None, None
+    scale = sp.ilcm(1, *[sp.Rational(x).q for x in A])
+    return (dm * sp.QQ(scale)).convert_to(sp.ZZ), sp.Integer(scale)
+
+
 def _adjugate(A: sp.Matrix) -> sp.Matrix:
-    """Exact adjugate through sympy's DomainMatrix (fraction-free over QQ or QQ(symbols))."""
-    return sp.Matrix(DomainMatrix.from_Matrix(A).adjugate().to_Matrix()).applyfunc(sp.cancel)
+    """Exact adjugate through sympy's DomainMatrix (fraction-free over ZZ after clearing the
+    denominators of a rational matrix, over QQ(symbols) otherwise)."""
+    B, scale = _scaled_to_integers(A)
+    if B is None:
+        return sp.Matrix(DomainMatrix.from_Matrix(A).adjugate().to_Matrix()).applyfunc(sp.cancel)
+    return sp.Matrix(B.adjugate().to_Matrix()) / scale ** (A.shape[0] - 1)
+
+
+def _det(A: sp.Matrix):
+    """Exact determinant (over ZZ after clearing denominators, as :func:`_adjugate`)."""
+    B, scale = _scaled_to_integers(A)
+    if B is None:
+        dm = DomainMatrix.from_Matrix(A)
+        return dm.domain.to_sympy(dm.det())
+    return sp.ZZ.to_sympy(B.det()) / scale ** A.shape[0]
 
 
 def _is_zero(expr) -> bool:
@@ -329,8 +356,7 @@ def derived_limit(system, *, which: str | None = None, leader: bool | None = Non
     n = network.n
     M0, M1 = _matrix_M0(e), _matrix_M1(e)
     adj = _adjugate(M0)
-    dm = DomainMatrix.from_Matrix(M0)
-    det0 = sp.cancel(dm.domain.to_sympy(dm.det()))
+    det0 = sp.cancel(_det(M0))
     c = sp.cancel(adj.trace())
     det1 = sp.cancel((adj * M1).trace())
     if n <= max_det_check:
@@ -342,8 +368,7 @@ def derived_limit(system, *, which: str | None = None, leader: bool | None = Non
         for i in range(n):
             swapped = M0.copy()
             swapped[:, i] = M1[:, i]
-            dm_i = DomainMatrix.from_Matrix(swapped)
-            direct += dm_i.domain.to_sympy(dm_i.det())
+            direct += _det(swapped)
         det_ok = _is_zero(sp.expand(direct) - det1)
         det_note = (f"det'(0) compared with d/dp det M(p) at p = 0 by columns, sum_i det M(0) with column i "
                     f"from M'(0) (n = {n} <= {max_det_check})")

@@ -139,3 +139,19 @@ def test_leader_not_reaching_everyone():
     assert d.det_M0 == 0 and d.limit is None
     with pytest.raises(ValueError, match="does not reach"):
         observer_vbar_exact(net, [[0.0], [1.0]], leader=True)
+
+
+def test_adjugate_and_determinant_through_integers_equal_sympys_own():
+    # the derivation clears the denominators of a rational matrix and works over ZZ: against
+    # sympy's Matrix.adjugate and Matrix.det on rational, integer, singular and symbolic matrices
+    import sympy as sp
+    from delaycons.analysis.symbolic import _adjugate, _det
+    rng = np.random.default_rng(2)
+    a, b = sp.symbols("a b", positive=True)
+    cases = [sp.Matrix(5, 5, lambda i, j: sp.Rational(int(rng.integers(-50, 50)), int(rng.integers(1, 40)))),
+             sp.Matrix(4, 4, lambda i, j: int(rng.integers(-9, 9))),
+             sp.Matrix([[sp.Rational(3, 10), -sp.Rational(3, 10)], [-sp.Rational(7, 4), sp.Rational(7, 4)]]),
+             sp.Matrix([[a + 1, -a], [-b, b + sp.Rational(1, 2)]])]
+    for m in cases:
+        assert sp.simplify(_adjugate(m) - m.adjugate()) == sp.zeros(*m.shape)
+        assert sp.simplify(_det(m) - m.det()) == 0
