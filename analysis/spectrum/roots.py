@@ -13,8 +13,9 @@ roots, multiplicities added. Each block is solved by the cheapest method its det
   (:mod:`.collocation`), then Newton or contour refinement (:mod:`.refine`).
 
 Completeness: the k rightmost roots over all blocks fix a line between the k-th and the next
-root (no farther than 1 / (2 tau_max) left of the k-th, where the box of proven bounds is still
-small). Every root right of it is accounted for, block by block: exact blocks and Lambert-W
+root or candidate left of it (no farther than 1 / (2 tau_max) left of the k-th, where the box of
+proven bounds is still small; never right of a root reported). Every root right of it is
+accounted for, block by block: exact blocks and Lambert-W
 enumerations by construction, collocated blocks by an argument-principle count of their own
 determinant on the box of proven bounds (:func:`~.contour.argument_count`) or, for blocks too
 large to sample, by shift-invert discs covering the strip up to the proven vertical bound
@@ -909,9 +910,9 @@ def _rightmost(system: DelaySystem, k: int, opts: dict, seed: int, validate: boo
 
 def _select(blocks, k: int):
     """The k rightmost distinct roots over the blocks (merged across blocks), and the line
-    between the last of them and the next root or candidate: midway, but no farther left of the
-    last than 1 / (2 tau_max). Any line in the gap is as good a boundary, and left of the axis the
-    proven box that holds every root right of the line grows like e^{-tau_max line}: a line
+    between the last of them and the next root or candidate left of it: midway, but no farther
+    left of the last than 1 / (2 tau_max). Any line in the gap is as good a boundary, and left of
+    the axis the proven box that holds every root right of the line grows like e^{-tau_max line}: a line
     halfway into a wide gap (a kept root at -305 and the next candidate at -800, tau_max = 0.07
     s) asked for a box of height 2e6 and 200,000 samples, one 1 / (2 tau_max) past the kept root
     for a box of height ~600."""
