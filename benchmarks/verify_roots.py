@@ -11,11 +11,15 @@ of its systems (positions W, observer B):
   deflation, no rate criterion: nothing shared with the contour code but M(p)), equal the
   roots reported with their multiplicities.
 
-Verdicts: OK; MISMATCH (a wrong certificate: report it); UNRESOLVED (the phase was not resolved
-within --cap samples a side: raise --samples, the first uniform sampling, where roots crowd the
-line); ACYCLIC (a block without cycles: its roots are the exact -d_i and the box has no height,
-nothing to count); ERROR (rightmost_roots raised: a named failure, not a wrong answer).
-Exit status 1 when any MISMATCH was seen.
+Verdicts: OK; MISMATCH (the counts differ, or a root lies left of the line); UNRESOLVED (the
+phase was not resolved within --cap samples a side); ACYCLIC (a block without cycles: its roots
+are the exact -d_i and the box has no height, nothing to count); ERROR (rightmost_roots raised: a
+named failure, not a wrong answer). Exit status 1 when any MISMATCH was seen.
+
+Bisection only refines steps it sees: where thousands of roots crowd the line (strong links on
+long delays), a first sampling coarser than their spacing can step over whole turns of 2 pi
+unseen and report a false MISMATCH with small steps. Rerun such a network with a larger
+--samples (1,000,000 resolved every such case seen) before taking it for a wrong certificate.
 
 Run: python benchmarks/verify_roots.py [--seed 2] [--weights 0.01 1] [--networks 96]
 This is a verification, not a timing: the counts take seconds to minutes on long delays.
