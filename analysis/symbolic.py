@@ -132,15 +132,15 @@ def _matrix_M1(e: _Entries) -> sp.Matrix:
 
 
 def _scaled_to_integers(A: sp.Matrix):
-    """(B, s) with B = s A over ZZ for a rational matrix (s the lcm of its denominators), or
-    (None, None) for symbolic entries: adj A = adj B / s^(n-1) and det A = det B / s^n, and the
-    charpoly adjugate and the determinant run 5x faster on integers than on rationals (no gcd
-    after every operation)."""
+    """(B, s): B = s A over ZZ for a rational matrix (s the lcm of its denominators), or A's own
+    DomainMatrix and s = None for symbolic entries. adj A = adj B / s^(n-1) and det A = det B / s^n,
+    and the charpoly adjugate and the determinant run 5x faster on integers than on rationals (no
+    gcd after every operation)."""
     dm = DomainMatrix.from_Matrix(A)
     if dm.domain == sp.ZZ:
         return dm, sp.Integer(1)
     if dm.domain != sp.QQ:
-        return None, None
+        return dm, None
     scale = sp.ilcm(1, *[sp.Rational(x).q for x in A])
     return (dm * sp.QQ(scale)).convert_to(sp.ZZ), sp.Integer(scale)
 
@@ -149,17 +149,16 @@ def _adjugate(A: sp.Matrix) -> sp.Matrix:
     """Exact adjugate through sympy's DomainMatrix (fraction-free over ZZ after clearing the
     denominators of a rational matrix, over QQ(symbols) otherwise)."""
     B, scale = _scaled_to_integers(A)
-    if B is None:
-        return sp.Matrix(DomainMatrix.from_Matrix(A).adjugate().to_Matrix()).applyfunc(sp.cancel)
+    if scale is None:
+        return sp.Matrix(B.adjugate().to_Matrix()).applyfunc(sp.cancel)
     return sp.Matrix(B.adjugate().to_Matrix()) / scale ** (A.shape[0] - 1)
 
 
 def _det(A: sp.Matrix):
     """Exact determinant (over ZZ after clearing denominators, as :func:`_adjugate`)."""
     B, scale = _scaled_to_integers(A)
-    if B is None:
-        dm = DomainMatrix.from_Matrix(A)
-        return dm.domain.to_sympy(dm.det())
+    if scale is None:
+        return B.domain.to_sympy(B.det())
     return sp.ZZ.to_sympy(B.det()) / scale ** A.shape[0]
 
 

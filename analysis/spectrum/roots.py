@@ -483,7 +483,7 @@ class _General(_Block):
                     rest.append(r)
                     continue
                 # Newton from two clusters may reach one root: keep it once
-                if any(abs(r.value - o.value) <= 1e-8 * max(abs(r.value), 1e-8 * self.scale) for o in rows):
+                if self._known(r.value, rows):
                     continue
                 rows.append(r)
                 have += 2 if r.value.imag > 0 else 1
@@ -717,25 +717,18 @@ class _General(_Block):
         for r in self.extra:
             if r.value.real <= line or r.uncertain or r.value.imag < 0:
                 continue
-            new = None
-            if r.vector is not None and r.multiplicity == 1:
-                try:
-                    new, v, _ = newton_refine(self.sub, r.value, r.vector, self.opts["tol"], dense=self.dense_newton,
-                                              floor=1e-8 * self.scale)
-                except RootRefinementError:
-                    new = None
-            if new is None or abs(new - r.value) > 1e-4 * max(1.0, abs(r.value)):
+            confirmed = self._newton_confirms(r)
+            # not a root, or one already found: not a further one
+            if confirmed is None or self._known(confirmed[0], self.rows + added):
                 r.uncertain = True
                 continue
-            new = realify(new, r.value.imag == 0)
-            if any(abs(new - o.value) <= 1e-8 * max(abs(new), 1e-8 * self.scale) for o in self.rows + added):
-                r.uncertain = True          # a root already found: not a further one
-                continue
-            added.append(_Root(complex(new), 1, r.spectral, "newton", self.method_label, v, self.comp.index))
+            added.append(_Root(confirmed[0], 1, r.spectral, "newton", self.method_label, confirmed[1],
+                               self.comp.index))
         # the mirror images of the candidates follow their upper half
+        doubtful = {r.value.conjugate() for r in self.extra if r.uncertain and r.value.imag > 0}
         for r in self.extra:
-            if r.value.imag < 0:
-                r.uncertain = any(o.uncertain and o.value == r.value.conjugate() for o in self.extra) or r.uncertain
+            if r.value.imag < 0 and r.value in doubtful:
+                r.uncertain = True
         if not added:
             return False
         moved = {complex(a.spectral) for a in added}
@@ -743,6 +736,25 @@ class _General(_Block):
                       and complex(r.spectral).conjugate() not in moved]
         self.rows = sorted(self.rows + _conjugates(added), key=_sort_key)
         return True
+
+    def _newton_confirms(self, r: _Root) -> tuple[complex, np.ndarray] | None:
+        """(root, vector) when Newton from the simple candidate ``r`` converges to within 1e-4 of
+        it (a root it stands for), else None: no vector, a cluster, no convergence, or a root
+        elsewhere."""
+        if r.vector is None or r.multiplicity != 1:
+            return None
+        try:
+            new, v, _ = newton_refine(self.sub, r.value, r.vector, self.opts["tol"], dense=self.dense_newton,
+                                      floor=1e-8 * self.scale)
+        except RootRefinementError:
+            return None
+        if abs(new - r.value) > 1e-4 * max(1.0, abs(r.value)):
+            return None
+        return complex(realify(new, r.value.imag == 0)), v
+
+    def _known(self, value: complex, rows: list) -> bool:
+        """Whether ``value`` is one of ``rows``' roots (Newton from two eigenvalues may reach one)."""
+        return any(abs(value - o.value) <= 1e-8 * max(abs(value), 1e-8 * self.scale) for o in rows)
 
     def _drop_uncertain(self, line: float) -> None:
         """Right of a validated line the count leaves no room for unconfirmed eigenvalues."""
@@ -758,17 +770,12 @@ class _General(_Block):
         band = max(0.5 * abs(line), 0.5 * self.scale * 1e-3, 0.5)
         for r in self.extra:
             value = r.value
-            if (abs(value.real - line) > band or r.multiplicity != 1 or r.vector is None or value.imag < 0
-                    or self.large or r.uncertain):
+            if abs(value.real - line) > band or value.imag < 0 or self.large or r.uncertain:
                 continue
-            try:
-                new, _, _ = newton_refine(self.sub, value, r.vector, self.opts["tol"], dense=self.dense_newton,
-                                          floor=1e-8 * self.scale)
-            except RootRefinementError:
-                continue
-            if abs(new - value) > 1e-4 * max(1.0, abs(value)):
+            confirmed = self._newton_confirms(r)
+            if confirmed is None:
                 continue     # converged elsewhere: not a trustworthy deflation point
-            value = realify(new, value.imag == 0)
+            value = confirmed[0]
             known.append(np.array([value, value.conjugate()]) if value.imag > 0 else np.array([value]))
         return np.concatenate(known).astype(complex)
 
