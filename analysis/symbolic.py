@@ -122,7 +122,8 @@ def _matrix_M(e: _Entries) -> sp.Matrix:
 def _matrix_M0(e: _Entries) -> sp.Matrix:
     """M(0) = L_x (+ diag x_i0): the Laplacian of eq. (1), grounded with a leader."""
     n = e.X.shape[0]
-    return sp.Matrix(n, n, lambda i, j: sum(e.X.row(i)) + e.x0[i] if i == j else -e.X[i, j])
+    degree = [sum(e.X.row(i)) + e.x0[i] for i in range(n)]
+    return sp.Matrix(n, n, lambda i, j: degree[i] if i == j else -e.X[i, j])
 
 
 def _matrix_M1(e: _Entries) -> sp.Matrix:
@@ -131,43 +132,45 @@ def _matrix_M1(e: _Entries) -> sp.Matrix:
     return sp.eye(n) + e.X.multiply_elementwise(e.T)
 
 
-def _scaled_to_integers(A: sp.Matrix):
-    """(B, s): B = s A over ZZ for a rational matrix (s the lcm of its denominators), or A's own
-    DomainMatrix and s = None for symbolic entries. adj A = adj B / s^(n-1) and det A = det B / s^n,
-    and the charpoly adjugate and the determinant run 5x faster on integers than on rationals (no
-    gcd after every operation)."""
-    dm = DomainMatrix.from_Matrix(A)
-    if dm.domain == sp.ZZ:
-        return dm, sp.Integer(1)
-    if dm.domain != sp.QQ:
-        return dm, None
-    scale = sp.ilcm(1, *[sp.Rational(x).q for x in A])
-    return (dm * sp.QQ(scale)).convert_to(sp.ZZ), sp.Integer(scale)
+def _over_field(*mats: sp.Matrix) -> list[DomainMatrix]:
+    """The matrices as DomainMatrices over one field: QQ for rational entries, a fraction field
+    of the symbols otherwise. Its elements are canonical (== 0 is a proof) and its arithmetic
+    skips sympy's expression trees (5-10x faster on the derivation's 9 x 9 rationals)."""
+    dms = [DomainMatrix.from_Matrix(m) for m in mats]
+    field = dms[0].domain
+    for dm in dms[1:]:
+        field = field.unify(dm.domain)
+    field = field.get_field()
+    return [dm.convert_to(field) for dm in dms]
+
+
+def _adj_det(A: DomainMatrix, *, adjugate: bool = True):
+    """(adj A or None, det A) over A's field, fraction-free: with s the denominators cleared,
+    B = s A has entries in the ring (ZZ, or polynomials in the symbols), adj A = adj B / s^(n-1)
+    and det A = det B / s^n (the charpoly adjugate runs 5x faster on integers than on
+    rationals: no gcd after every operation)."""
+    field, n = A.domain, A.shape[0]
+    s, B = A.clear_denoms(convert=True)
+    if adjugate:
+        adj, det = B.adj_det()
+    else:
+        adj, det = None, B.det()
+    s = field.convert_from(s.element, s.domain)     # a DomainScalar of the ring
+    det = field.quo(field.convert_from(det, B.domain), s ** n)
+    if adj is not None:
+        adj = adj.convert_to(field) * field.quo(field.one, s ** (n - 1))
+    return adj, det
 
 
 def _adjugate(A: sp.Matrix) -> sp.Matrix:
-    """Exact adjugate through sympy's DomainMatrix (fraction-free over ZZ after clearing the
-    denominators of a rational matrix, over QQ(symbols) otherwise)."""
-    B, scale = _scaled_to_integers(A)
-    if scale is None:
-        return sp.Matrix(B.adjugate().to_Matrix()).applyfunc(sp.cancel)
-    return sp.Matrix(B.adjugate().to_Matrix()) / scale ** (A.shape[0] - 1)
+    """Exact adjugate of a sympy matrix of rationals or rational functions (see :func:`_adj_det`)."""
+    return _adj_det(_over_field(A)[0])[0].to_Matrix()
 
 
 def _det(A: sp.Matrix):
-    """Exact determinant (over ZZ after clearing denominators, as :func:`_adjugate`)."""
-    B, scale = _scaled_to_integers(A)
-    if scale is None:
-        return B.domain.to_sympy(B.det())
-    return sp.ZZ.to_sympy(B.det()) / scale ** A.shape[0]
-
-
-def _is_zero(expr) -> bool:
-    return sp.simplify(sp.cancel(expr)) == 0
-
-
-def _matrix_is_zero(A: sp.Matrix) -> bool:
-    return all(_is_zero(a) for a in A)
+    """Exact determinant (see :func:`_adj_det`)."""
+    dm = _over_field(A)[0]
+    return dm.domain.to_sympy(_adj_det(dm)[1])
 
 
 @dataclass(frozen=True)
@@ -354,34 +357,39 @@ def derived_limit(system, *, which: str | None = None, leader: bool | None = Non
     e = _entries(system, exact)
     n = network.n
     M0, M1 = _matrix_M0(e), _matrix_M1(e)
-    adj = _adjugate(M0)
-    det0 = sp.cancel(_det(M0))
-    c = sp.cancel(adj.trace())
-    det1 = sp.cancel((adj * M1).trace())
+    # every step in one exact field (QQ, or the symbols' fraction field): == is a proof there
+    dM0, dM1 = _over_field(M0, M1)
+    K = dM0.domain
+    dadj, d_det0 = _adj_det(dM0)
+    adj_rows, m1_rows = dadj.to_list(), dM1.to_list()
+    d_c = sum((adj_rows[i][i] for i in range(n)), K.zero)
+    # tr(adj M(0) M'(0)) = sum_ij adj_ij M'(0)_ji
+    d_det1 = sum((adj_rows[i][j] * m1_rows[j][i] for i in range(n) for j in range(n)), K.zero)
     if n <= max_det_check:
         # d/dp det M(p) at 0 depends only on M(0) and M'(0); det is linear in each column, so
         # it is the sum over columns i of det M(0) with column i replaced by M'(0)'s: n exact
         # determinants, formed apart from the adjugate (the polynomial det(M(0) + p M'(0)) and
         # its derivative cost 10x more on 8 agents)
-        direct = sp.Integer(0)
+        m0_rows = dM0.to_list()
+        direct = K.zero
         for i in range(n):
-            swapped = M0.copy()
-            swapped[:, i] = M1[:, i]
-            direct += _det(swapped)
-        det_ok = _is_zero(sp.expand(direct) - det1)
+            swapped = [r0[:i] + [r1[i]] + r0[i + 1:] for r0, r1 in zip(m0_rows, m1_rows)]
+            direct += _adj_det(DomainMatrix(swapped, (n, n), K), adjugate=False)[1]
+        det_ok = direct == d_det1
         det_note = (f"det'(0) compared with d/dp det M(p) at p = 0 by columns, sum_i det M(0) with column i "
                     f"from M'(0) (n = {n} <= {max_det_check})")
     else:
         det_ok = None
         det_note = (f"d/dp det M(p) at p = 0 not formed by columns: n = {n} > max_det_check = {max_det_check} "
                     f"({n} exact determinants of {n} x {n} matrices)")
+    adj, det0, c, det1 = dadj.to_Matrix(), K.to_sympy(d_det0), K.to_sympy(d_c), K.to_sympy(d_det1)
     gamma = sig = limit = None
     rank_one = formula = False
     graph_diff, graph_tol, graph_ok = float("nan"), float("nan"), False
-    M0f = np.array(M0.subs(e.values).evalf(), dtype=float)
+    M0f = np.array((M0.subs(e.values) if e.values else M0).tolist(), dtype=float)
     if leader:
         zero_simple = False
-        if _is_zero(det0):
+        if d_det0 == K.zero:
             note = ("det M(0) = 0 with the leader links: the leader does not reach every agent, "
                     "so the grounded G(p) keeps a zero root")
         else:
@@ -390,21 +398,25 @@ def derived_limit(system, *, which: str | None = None, leader: bool | None = Non
             note = (f"det M(0) = {det0} != 0: no zero root, so lim p G(p) = 0 * G(0) = 0 "
                     "(Corollary 1, eq. 25)")
     else:
-        zero_simple = _is_zero(det0) and not _is_zero(det1)
-        if _is_zero(c):
+        zero_simple = d_det0 == K.zero and d_det1 != K.zero
+        if d_c == K.zero:
             note = ("adj(L) = 0 and det'(0) = tr(adj(L) M'(0)) = 0: the zero root of det M(p) is not "
                     "simple (rank L <= n - 2, no spanning tree), so lim p G(p) is not sigma 1 gamma^T")
         else:
-            gamma = adj.row(0) / c
-            gamma = gamma.applyfunc(sp.cancel)
-            ones_gamma = sp.ones(n, 1) * gamma
-            rank_one = (_matrix_is_zero(adj - c * ones_gamma) and _matrix_is_zero(gamma * M0)
-                        and _is_zero(sum(gamma) - 1))
-            sig = sp.cancel(1 / (1 + sum(gamma[i] * e.X[i, j] * e.T[i, j]
-                                         for i in range(n) for j in range(n) if e.X[i, j] != 0)))
-            limit = (adj / det1).applyfunc(sp.cancel)
-            formula = _matrix_is_zero(limit - sig * ones_gamma)
-            gamma_f = np.array([_numeric(g, e.values).real for g in gamma])
+            g = [K.quo(a, d_c) for a in adj_rows[0]]
+            # adj(L) = c 1 gamma^T: every row of adj(L) is its first (c gamma^T)
+            gamma_L = DomainMatrix([g], (1, n), K) * dM0
+            rank_one = (all(row == adj_rows[0] for row in adj_rows) and gamma_L.is_zero_matrix
+                        and sum(g, K.zero) == K.one)
+            # sum_ij gamma_i x_ij T_ij, x_ij T_ij the off-diagonal of M'(0) - I
+            xt = sum((g[i] * m1_rows[i][j] for i in range(n) for j in range(n) if i != j), K.zero)
+            d_sig = K.quo(K.one, K.one + xt)
+            d_limit = [[K.quo(a, d_det1) for a in row] for row in adj_rows]
+            formula = all(row == [d_sig * gi for gi in g] for row in d_limit)
+            gamma = sp.Matrix([[K.to_sympy(gi) for gi in g]])
+            sig = K.to_sympy(d_sig)
+            limit = DomainMatrix(d_limit, (n, n), K).to_Matrix()
+            gamma_f = np.array([_numeric(gi, e.values).real for gi in gamma])
             sig_f = _numeric(sig, e.values).real
             gamma_g, sig_g = system.gamma, system.sigma
             graph_diff = float(np.max(np.abs(gamma_f - gamma_g)) + abs(sig_f - sig_g))
