@@ -286,7 +286,11 @@ class ConstantDelayLines(DelayLines):
         # [slot N, (slot + 1) N); slots not yet written hold z(0), a finite value every read
         # multiplies by zero weight
         # (read with cubic Hermite, the window below holds the same points and replaces it)
-        ring = not (self._reads and self.hermite)
+        # reads at whole lags (sampled mode on delays that are multiples of h) use the window
+        # below too: its constant plan gathers and weighs every link in one product, where the
+        # ring took 4,993 links' rows one by one then weighed and summed them (1,000 arms)
+        windowed = bool(self._reads) and (self.hermite or exact)
+        ring = not windowed
         self.values = np.tile(init.T, (self.slots, 1)) if ring else None
         self.dright = np.zeros_like(self.values) if ring and self.hermite else None
         self.dleft = np.zeros_like(self.values) if ring and self.hermite else None
@@ -309,11 +313,13 @@ class ConstantDelayLines(DelayLines):
         # integrators: a window of 8.6 MB read through 720,000 entries per stage, 6.6 ms per
         # product in time-major order)
         self._window = None
-        if not ring:
-            kinds = 3                                        # value, derivative from above, from below
+        if windowed:
+            # value, derivative from above, from below (cubic Hermite); the value alone (exact reads)
+            kinds = 3 if self.hermite else 1
             self._window = np.zeros((self.n, 2 * self.slots, kinds, self.ncols))
             self._window[:, :, 0, :] = init.T[:, None, :]
             self._window_flat = self._window.reshape(-1)
+            self._window_copies = self._window.reshape(self.n, 2, self.slots, kinds, self.ncols)
             self._window_points = self._window.reshape(-1, kinds, self.ncols)
             self._window_point = np.empty((self.n, kinds, self.ncols))
         self._window_end = None      # (k, sums at t_k + h) made with the midpoint's
@@ -403,14 +409,17 @@ class ConstantDelayLines(DelayLines):
                 self.dright[rows] = dz_right.T
                 self.dleft[rows] = (dz_right if dz_left is None else dz_left).T
         if self._window is not None:
-            # one point of every agent (its kinds and signals), written to both copies of the slot
-            point = self._window_point
-            point[:, 0] = z.T
-            point[:, 1] = dz_right.T
-            point[:, 2] = (dz_right if dz_left is None else dz_left).T
-            slot = k % self.slots
-            self._window[:, slot] = point
-            self._window[:, slot + self.slots] = point
+            # one point of every agent (its kinds and signals), written to both copies of the
+            # slot at once (a view whose axis 1 is the two copies)
+            both = self._window_copies[:, :, k % self.slots]
+            if self.hermite:
+                point = self._window_point
+                point[:, 0] = z.T
+                point[:, 1] = dz_right.T
+                point[:, 2] = (dz_right if dz_left is None else dz_left).T
+                both[...] = point[:, None]
+            else:
+                both[:, :, 0] = z.T[:, None]
 
     def plan_nodes(self, agents: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Declare extra stored points of the senders' trajectories (continuous mode): agent
@@ -457,6 +466,7 @@ class ConstantDelayLines(DelayLines):
             self._window = points[:grid_rows].reshape(shape)
             self._window[:, :, 0, :] = self._initial.T[:, None, :]
             self._window_flat = self._window.reshape(-1)
+            self._window_copies = self._window.reshape(self.n, 2, self.slots, *shape[2:])
             extra = points[grid_rows:]
             values, dright, dleft = extra[:, 0], extra[:, 1], extra[:, 2]
         else:
@@ -530,12 +540,16 @@ class ConstantDelayLines(DelayLines):
             pairs = _by_quantity(self._window_pairs(group.agents, k + left))
             if wts is None:
                 out = pairs[1, 0]
-            else:
+            elif self.hermite:
                 out = pairs[0, 0]
                 out *= wts[0][:, 0]
                 out += wts[1][:, 0] * pairs[0, 1]
                 out += wts[2][:, 0] * pairs[1, 0]
                 out += wts[3][:, 0] * pairs[1, 2]
+            else:
+                out = pairs[0, 0]
+                out *= wts[0][:, 0]
+                out += wts[1][:, 0] * pairs[1, 0]
             return self._finish_delayed(group, out.T, early, near, t, left_side)
         shift = (k % self.slots) * self.n
         ir = base_right + shift                     # take(mode="wrap") does the ring's modulo
@@ -614,6 +628,7 @@ class ConstantDelayLines(DelayLines):
         plan = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                              shape=(out_width * n, n * per_agent - (self.slots - 1) * point))
         plan.sum_duplicates()
+        plan.eliminate_zeros()          # an exact read's weight on the point before it
         self._plans[key] = plan
         return plan
 
@@ -706,7 +721,8 @@ class ConstantDelayLines(DelayLines):
                 for sel, ids in parts:
                     ends_at[sel, end] = grid_rows + ids
             pairs = _by_quantity(np.take(self._window_points, ends_at, axis=0))
-            lo_val, lo_der, hi_val, hi_der = pairs[0, 0], pairs[0, 1], pairs[1, 0], pairs[1, 2]
+            lo_val, hi_val = pairs[0, 0], pairs[1, 0]
+            lo_der, hi_der = (pairs[0, 1], pairs[1, 2]) if self.hermite else (None, None)
             out = self._interpolate(frac, lo_frac, hi_frac, lo_val, lo_der, hi_val, hi_der, axis=1).T
             return out if group.rows is None else out[:, group.rows]
         lo_col = (interval % self.slots) * self.n + agents
