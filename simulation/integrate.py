@@ -82,7 +82,8 @@ def _check_memory(scenarios: Sequence[Scenario], step: float, *, hermite: bool =
 
     Each link's sender keeps its transmitted signals (q, q̇, v: 3 m numbers, counted with two
     derivatives) for ceil(T / h) + 3 steps; read with cubic Hermite (continuous mode) they are
-    kept twice, in the window of grid points that makes a stage's reads one product, and every
+    kept twice, in the window of grid points that makes a stage's reads one product (sampled
+    reads at whole lags keep their values alone twice there, within the count), and every
     breakpoint off the grid is one more stored point (values, two derivatives and its place;
     ``breakpoint_order`` the highest order split at): at most one per walk of up to
     ``breakpoint_order`` + 1 links into an agent (one fewer with the constant history), since
