@@ -377,15 +377,52 @@ class DelaySystem:
         """Dense (N, N) complex M(p)."""
         return self.matrix_stack(np.array([p]))[0]
 
-    def matrix_stack(self, p) -> np.ndarray:
-        """(K, N, N) stack of M(p_k) for a vector p (one call for a whole frequency sweep)."""
+    def matrix_stack(self, p, row_scale: np.ndarray | None = None) -> np.ndarray:
+        """(K, N, N) stack of M(p_k) for a vector p (one call for a whole frequency sweep);
+        with ``row_scale`` (K, N), row i of M(p_k) divided by row_scale[k, i] (the same numbers
+        as dividing the stack afterwards, without a pass over its zeros)."""
         p = np.asarray(p, dtype=complex).reshape(-1)
         n = self.size
         stack = np.zeros((p.size, n, n), dtype=complex)
-        self.subtract_coupling(stack, self._coupling(p))
-        idx = np.arange(n)
-        stack[:, idx, idx] += p[:, None] - self.diagonal[None, :]
+        flat = stack.reshape(p.size, n * n)
+        diag = p[:, None] - self.diagonal[None, :]
+        # scaled entry by entry only where every place holds one term (else (c + d) / s is meant)
+        scale_entries = row_scale is not None and self.places_distinct
+        if self._pairs_unique:
+            # every place is written once on zeros: -a_e e^{-tau_e p} itself, formed in place
+            # (the same numbers as subtracting a_e e^{-tau_e p}, in a third of the passes)
+            minus = np.exp(np.multiply.outer(p, self._minus_delays))
+            minus *= self._minus_values
+            if scale_entries:
+                minus /= row_scale[:, self.rows]
+            flat[:, self._flat_places] = minus
+        else:
+            self.subtract_coupling(stack, self._coupling(p))
+        if scale_entries:
+            diag /= row_scale
+        flat[:, ::n + 1] += diag
+        if row_scale is not None and not scale_entries:
+            stack /= row_scale[:, :, None]
         return stack
+
+    @cached_property
+    def places_distinct(self) -> bool:
+        """Every entry of M(p) is one term: no two coupling entries share a place, and none lies
+        on the diagonal."""
+        return self._pairs_unique and not bool(np.any(self.rows == self.cols))
+
+    @cached_property
+    def _minus_delays(self) -> np.ndarray:
+        return -self.delays
+
+    @cached_property
+    def _minus_values(self) -> np.ndarray:
+        return -self.values
+
+    @cached_property
+    def _flat_places(self) -> np.ndarray:
+        """row_e N + col_e: the coupling entries' places in a flattened (N, N) matrix."""
+        return self.rows * self.size + self.cols
 
     @cached_property
     def _pairs_unique(self) -> bool:

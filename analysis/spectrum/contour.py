@@ -159,15 +159,24 @@ def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True) -> tuple[
     if n <= ARG_DENSE_LIMIT:
         chunk = max(1, int(2e6 // max(n * n, 1)))
         for s in range(0, p.size, chunk):
+            pk = p[s:s + chunk]
             with np.errstate(over="ignore", invalid="ignore"):      # checked just below
-                mats = system.matrix_stack(p[s:s + chunk])
-                norms = _row_norms(system, p[s:s + chunk], mats)
+                if system.places_distinct:
+                    # the row lengths from p alone, and the stack built with its rows scaled
+                    norms = _row_norms(system, pk)
+                else:
+                    mats = system.matrix_stack(pk)
+                    norms = np.linalg.norm(mats, axis=2)
             if not np.all(np.isfinite(norms)):
                 k = int(np.flatnonzero(~np.all(np.isfinite(norms), axis=1))[0])
                 raise BoxTooLarge(f"M(p) overflows at p = {complex(p[s + k]):.6g}: the line lies too far "
                                   "left for these delays")
             norms = np.maximum(norms, np.finfo(float).tiny)
-            mats /= norms[:, :, None]
+            if system.places_distinct:
+                with np.errstate(over="ignore", invalid="ignore"):
+                    mats = system.matrix_stack(pk, row_scale=norms)
+            else:
+                mats /= norms[:, :, None]
             sg, la = np.linalg.slogdet(mats)
             sign[s:s + chunk] = sg
             logabs[s:s + chunk] = la + np.sum(np.log(norms), axis=1)
@@ -208,12 +217,10 @@ def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True) -> tuple[
     return sign, logabs, singular
 
 
-def _row_norms(system: DelaySystem, p: np.ndarray, mats: np.ndarray) -> np.ndarray:
-    """(K, N) Euclidean row lengths of the stack M(p_k). When no coupling entry shares a place
-    with another or with the diagonal, |M_ii|^2 + sum_e |a_e|^2 e^{-2 tau_e Re p} over row i's
-    entries gives them without reading the stack (a third of the time of a 94-state count)."""
-    if not system._pairs_unique or np.any(system.rows == system.cols):
-        return np.linalg.norm(mats, axis=2)
+def _row_norms(system: DelaySystem, p: np.ndarray) -> np.ndarray:
+    """(K, N) Euclidean row lengths of the stack M(p_k) when every entry is one term
+    (:attr:`DelaySystem.places_distinct`): |M_ii|^2 + sum_e |a_e|^2 e^{-2 tau_e Re p} over row i's
+    entries, without forming the stack (a third of the time of a 94-state count)."""
     diag = np.abs(p[:, None] - system.diagonal[None, :]) ** 2
     off = (np.abs(system.values) ** 2)[None, :] * np.exp(-2.0 * np.outer(p.real, system.delays))
     sums = (system.row_sums @ off.T).T

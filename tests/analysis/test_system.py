@@ -59,6 +59,24 @@ def test_entries_that_share_a_position_are_summed():
     assert sys_.matrix(p)[0, 0] == pytest.approx(p + 1 - 0.75 * np.exp(-p) + 0.1 * np.exp(-2 * p), rel=1e-15)
 
 
+def test_rows_scaled_while_the_stack_is_built_equal_the_stack_divided():
+    # log_det builds M(p) with its rows already divided by their lengths where every entry is
+    # one term; that must be the very numbers of dividing the finished stack (the argument
+    # count's phases are compared across code paths), and the other systems keep dividing it
+    rng = np.random.default_rng(4)
+    p = rng.uniform(-2, 0.5, 7) + 1j * rng.uniform(-50, 50, 7)
+    distinct = _network().system("w")
+    # a delayed entry on the diagonal (x_1(t - 1)), beside the undelayed -1 and -2
+    self_loop = DelaySystem.from_entries(2, [0, 0, 1, 0, 1], [0, 1, 0, 0, 1], [0.5, 1.0, 0.7, -1.0, -2.0],
+                                         [1.0, 0.3, 0.2, 0.0, 0.0])
+    shared = DelaySystem.from_entries(1, [0, 0], [0, 0], [0.5, 0.25], [1.0, 2.0])
+    assert distinct.places_distinct and not self_loop.places_distinct and not shared.places_distinct
+    for system in (distinct, self_loop, shared):
+        scale = rng.uniform(0.5, 3.0, (p.size, system.size))
+        expected = system.matrix_stack(p) / scale[:, :, None]
+        assert np.array_equal(system.matrix_stack(p, row_scale=scale), expected)
+
+
 @pytest.mark.parametrize("a, b, tau", [(-1.0, 0.5, 1.0), (-0.5, -1.2, 0.8), (0.2, -1.0, 2.0)])
 def test_scalar_dde_roots_match_lambert_w(a, b, tau):
     # x' = a x + b x(t - tau): p - a = b e^{-tau p}  <=>  p = a + W_l(b tau e^{-a tau}) / tau
