@@ -18,6 +18,7 @@ import numpy as np
 
 from delaycons.analysis.network import Network
 from delaycons.limits import memory_budget
+from delaycons.threads import single_blas_thread
 
 from .closed_loop import ClosedLoop
 from .links import HISTORIES
@@ -326,6 +327,17 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
             results = [_followers(run, sc) for run, sc in zip(runs, scenarios)]
             return results[0] if single else results
 
+    # one BLAS thread throughout: the step's products are small or one long vector at a time
+    # (the divergence test's dot of 40,000 entries took 8 ms with the default threads, 13 us
+    # with one, on a busy 2-core machine)
+    with single_blas_thread():
+        return _run(scenarios, single, mode, step, steps, record_every, progress, substeps, bound, protocol,
+                    seed, split_order)
+
+
+def _run(scenarios, single, mode, step, steps, record_every, progress, substeps, bound, protocol, seed,
+         split_order):
+    """The integration of :func:`simulate` once its arguments are checked."""
     started = time.perf_counter()
     loop = ClosedLoop(scenarios, protocol=protocol)
     stepper_cls = STEPPERS[mode]

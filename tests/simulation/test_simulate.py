@@ -296,3 +296,31 @@ def test_memory_estimate_covers_the_delay_buffers(mode, monkeypatch):
     monkeypatch.setenv("DELAYCONS_MEMORY_LIMIT", str(int(0.9 * peak)))
     with pytest.raises(SimulationTooLarge, match="delay buffers"):
         simulate(sc, progress=False)
+
+
+@pytest.mark.parametrize("mode", ["sampled", "continuous"])
+def test_the_run_holds_blas_to_one_thread(mode, monkeypatch):
+    # a step's dot products are small or one long vector: with the default OpenBLAS threads the
+    # divergence test's dot of a 10,000-agent state took 8 ms instead of 13 us on a busy 2-core
+    # machine, at every step. The policy is seen from inside the step, then undone after the run.
+    from threadpoolctl import threadpool_info
+
+    from delaycons.simulation import steppers
+
+    def blas_threads():
+        return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+    seen = []
+    cls = steppers.STEPPERS[mode]
+    original = cls.advance
+
+    def advance(self, k, x):
+        if k == 0:
+            seen.append(blas_threads())
+        return original(self, k, x)
+
+    monkeypatch.setattr(cls, "advance", advance)
+    before = blas_threads()
+    simulate(di_ring_scenario(mode=mode, h=0.05, duration=1.0))
+    assert seen == [{1}]
+    assert blas_threads() == before
