@@ -18,8 +18,9 @@ named failure, not a wrong answer). Exit status 1 when any MISMATCH was seen.
 
 Bisection only refines steps it sees: where thousands of roots crowd the line (strong links on
 long delays), a first sampling coarser than their spacing can step over whole turns of 2 pi
-unseen and report a false MISMATCH with small steps. Rerun such a network with a larger
---samples (1,000,000 resolved every such case seen) before taking it for a wrong certificate.
+unseen and report a false MISMATCH with small steps. So each side's first sampling is sized to
+the winding det M can have there (8 samples per turn of its largest delay exponent, at least
+--samples, at most --cap); raise --samples before taking a MISMATCH for a wrong certificate.
 
 Run: python benchmarks/verify_roots.py [--seed 2] [--weights 0.01 1] [--networks 96]
 This is a verification, not a timing: the counts take seconds to minutes on long delays.
@@ -81,6 +82,19 @@ def phase_turns(system, a: complex, b: complex, samples: int, cap: int) -> tuple
     return float(np.nansum(steps)) / (2 * np.pi), float(np.nanmax(np.abs(steps)) if bad.size == 0 else np.inf)
 
 
+def first_samples(system, a: complex, b: complex, floor: int, cap: int) -> int:
+    """Uniform samples for the side [a, b] that resolve the winding of det M on it: det M is an
+    exponential polynomial whose largest delay exponent is s = sum over rows of the row's
+    longest delay, so along a side of length l its phase turns about s l / 2 pi times (plus a
+    few per state); 8 samples a turn keep each step below the bisection's 0.3 rad where the turns
+    are even, and bisection takes care of the rest. A coarser first sampling can step over
+    whole turns where roots crowd the line, unseen (see the module docstring)."""
+    longest = np.zeros(system.size)
+    np.maximum.at(longest, system.rows, system.delays)
+    turns = float(longest.sum()) * abs(b - a) / (2 * np.pi) + system.size
+    return int(min(cap, max(floor, np.ceil(8 * turns))))
+
+
 def check(system, samples: int, cap: int) -> tuple[str, str]:
     try:
         res = rightmost_roots(system, k=10)
@@ -95,7 +109,7 @@ def check(system, samples: int, cap: int) -> tuple[str, str]:
     corners = [complex(right, -height), complex(right, height), complex(line, height), complex(line, -height)]
     total, worst = 0.0, 0.0
     for a, b in zip(corners, corners[1:] + corners[:1]):
-        turns, step = phase_turns(system, a, b, samples, cap)
+        turns, step = phase_turns(system, a, b, first_samples(system, a, b, samples, cap), cap)
         total += turns
         worst = max(worst, step)
     counted = int(round(total))
