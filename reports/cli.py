@@ -18,6 +18,7 @@ from delaycons import __version__
 from delaycons.analysis.graph import GraphCheck, check_network
 from delaycons.analysis.network import NetworkError
 from delaycons.files import OutputFolderError
+from delaycons.threads import single_blas_thread
 from delaycons.simulation.scenario import MODES
 
 from .documents import DocumentError
@@ -693,7 +694,11 @@ def main(argv=None) -> int:
         return _fail(EXIT_USAGE, "error", exc, "--json" in (sys.argv[1:] if argv is None else list(argv)))
     as_json = bool(getattr(args, "json", False))
     try:
-        code = args.run(args)
+        # one BLAS thread for the whole command: its dense work is small or one long vector at a
+        # time, where OpenBLAS's threads cost more than they give, on a busy 2-core machine by
+        # far (a dense 200 x 200 eigenproblem of check: 1.1 s against 0.04 s; delaycons.threads)
+        with single_blas_thread():
+            code = args.run(args)
         sys.stdout.flush()
         return code
     except (ScenarioError, NetworkError, OutputFolderError, DocumentError) as exc:

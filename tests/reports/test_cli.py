@@ -308,3 +308,27 @@ def test_an_interrupted_command_exits_130_not_as_bad_input(tmp_path, capsys, mon
     path.write_text("agents: 2\nedges:\n  - {to: 1, from: 2, w: 1.0, delay: 0.3}\n  - {to: 2, from: 1, w: 1.0, delay: 0.3}\n")
     assert cli.main(["check", str(path)]) == cli.EXIT_INTERRUPTED == 130
     assert capsys.readouterr().err.strip() == "delaycons: interrupted"
+
+
+def test_a_command_runs_under_one_blas_thread(monkeypatch, capsys):
+    # the whole command holds OpenBLAS to one thread (delaycons.threads): seen from inside the
+    # check, undone after it
+    from threadpoolctl import threadpool_info
+
+    import delaycons.reports.cli as cli
+
+    def blas_threads():
+        return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+    seen = []
+    original = cli.check_network
+
+    def check_network(*args, **kwargs):
+        seen.append(blas_threads())
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(cli, "check_network", check_network)
+    before = blas_threads()
+    assert main(["check", str(builtin_path("paper-leaderless")), "--json"]) == 0
+    assert seen == [{1}] and blas_threads() == before
+    capsys.readouterr()
