@@ -60,6 +60,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import brentq
 
+from delaycons.threads import single_blas_thread
+
 from .margins import (DelayMargin, delay_margin, imaginary_axis_crossings, ode_matrix, scaled,
                       structural_subspace, _complement)
 from .network import Network
@@ -1112,6 +1114,7 @@ def _refine_boundary(line: _Line, roots: dict, values: np.ndarray, abscissa: np.
 
 
 # ------------------------------------------------------------------------------ the chart
+@single_blas_thread()       # in this process; pool workers set their own (_worker_start)
 def stability_chart(network: Network, protocol: Protocol, x: Axis, y: Axis, *, leader: bool | None = None,
                     operating: dict | None = None, checks: int = 4, margin: bool = True,
                     executor: Executor | None = None, workers: int | None = None) -> StabilityChart:

@@ -48,6 +48,8 @@ from fractions import Fraction
 import numpy as np
 from scipy.optimize import brentq, linear_sum_assignment
 
+from delaycons.threads import single_blas_thread
+
 from .protocols import ClosedLoop
 from .system import DelaySystem
 
@@ -357,6 +359,7 @@ def _hermite_brackets(t0, t1, r0, r1, d0, d1):
     return out
 
 
+@single_blas_thread()       # eigenproblems of a few dozen rows: one thread is faster
 def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, zero_multiplicity: int | None = None,
                              samples_per_turn: int = 16, max_refine: int = 5) -> CrossingSearch:
     """Every crossing of the imaginary axis by characteristic roots for 0 < s <= ``max_scale``.
@@ -718,6 +721,7 @@ def delay_independence(loop: ClosedLoop | DelaySystem) -> tuple[bool, str]:
         "; ".join(reasons)
 
 
+@single_blas_thread()
 def delay_margin(loop: ClosedLoop | DelaySystem, *, max_scale: float = 10.0, verify: bool = True,
                  samples_per_turn: int = 16) -> DelayMargin:
     """The delay-scale margin s* of a closed loop, its stable intervals and crossings.
