@@ -118,6 +118,10 @@ def _mapping(value, where: str, allowed: set[str]) -> dict:
 #: Largest magnitude of any number in a scenario: far beyond any physical value, far enough
 #: below the float range that the computations built from it cannot overflow.
 MAX_MAGNITUDE = 1e100
+#: Smallest magnitude of a quantity that must be > 0 (weights, delays, gains, periods): its
+#: reciprocal stays below MAX_MAGNITUDE. A subnormal delay (5e-324) overflowed 1/T to inf and
+#: reached LAPACK as an illegal value; a subnormal weight gave gamma = nan and a wrong verdict.
+MIN_POSITIVE = 1.0 / MAX_MAGNITUDE
 
 
 def _number(value, where: str, *, positive=False, nonnegative=False) -> float:
@@ -126,13 +130,17 @@ def _number(value, where: str, *, positive=False, nonnegative=False) -> float:
     try:
         value = float(value)
     except OverflowError:
-        value = math.copysign(math.inf, value)
+        # an int beyond the float range (YAML reads 400 digits as an int); copysign would
+        # convert it to float again and raise the same OverflowError
+        value = math.inf if value > 0 else -math.inf
     if not math.isfinite(value):
         raise ScenarioError(f"{where} must be finite, got {value}")
     if abs(value) > MAX_MAGNITUDE:
         raise ScenarioError(f"{where} = {value:.6g} is too large (at most {MAX_MAGNITUDE:g} in magnitude)")
     if positive and value <= 0:
         raise ScenarioError(f"{where} must be > 0, got {value}")
+    if positive and value < MIN_POSITIVE:
+        raise ScenarioError(f"{where} = {value:.6g} is too small (at least {MIN_POSITIVE:g})")
     if nonnegative and value < 0:
         raise ScenarioError(f"{where} must be >= 0, got {value}")
     return value

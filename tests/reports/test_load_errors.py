@@ -46,6 +46,14 @@ CASES = {
     "missing agent": ({"edges__0__from": 7}, "edges[0].from = 7 is not an agent (labels are 1..3)"),
     "self-loop": ({"edges__0__from": 1}, "edges[0] is a self-loop on agent 1"),
     "bool as weight": ({"edges__0__w": True}, "edges[0].w must be a number"),
+    # an int beyond the float range (YAML and JSON read 400 digits as an int) is bad input, not
+    # an OverflowError reported as a numerical failure with exit status 1
+    "integer weight beyond floats": ({"edges__0__w": 10**400}, "edges[0].w must be finite, got inf"),
+    "negative integer beyond floats": ({"edges__0__delay": -10**400}, "edges[0].delay must be finite, got -inf"),
+    # a subnormal delay overflowed 1/T (LAPACK's complaint on stdout broke --json); a subnormal
+    # weight gave gamma = nan and "conditions hold: NO"
+    "subnormal delay": ({"edges__1__delay": 5e-324}, "edges[1].delay = 4.94066e-324 is too small (at least 1e-100)"),
+    "subnormal weight": ({"edges__2__w": 5e-324}, "edges[2].w = 4.94066e-324 is too small (at least 1e-100)"),
     "missing delay": ({"edges__0__delay": _DELETE}, "edges[0]: missing key 'delay'"),
     "wrong q shape": ({"initial": {"q": [[0, 0], [0, 0]]}}, "initial.q must have shape (3, 2), got (2, 2)"),
     "wrong qdot shape": ({"initial": {"qdot": [[0, 0, 0], [0, 0, 0], [0, 0, 0]]}},
