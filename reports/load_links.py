@@ -129,7 +129,7 @@ def read_channel(link: Mapping, where: str, *, receiver: Receiver | None, base: 
     if isinstance(spec, Mapping):
         kinds = {k: cls for k, cls in DELAY_PROCESSES.items() if k != "constant"}
         kind = spec.get("kind")
-        if kind not in kinds:
+        if not isinstance(kind, str) or kind not in kinds:     # a list or mapping is unhashable
             raise ChannelSpecError(f"{where}.delay.kind must be one of {', '.join(kinds)}, got {kind!r}")
         cls = kinds[kind]
         mapping(spec, f"{where}.delay", set(cls.spec_keys) | {"kind"})

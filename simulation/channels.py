@@ -339,7 +339,10 @@ class TraceDelay(DelayProcess):
         if not isinstance(path, str) or not path:
             raise ChannelSpecError(f"{where}.file must be a file name, got {path!r}")
         values, source = read_trace(path, f"{where}.file")
-        return cls(values, source)
+        try:
+            return cls(values, source)
+        except ChannelSpecError as exc:     # e.g. every delay 0: name the link, as read_trace does
+            raise ChannelSpecError(f"{where}.file: {exc}") from None
 
 
 #: kind -> delay process class

@@ -132,6 +132,11 @@ BAD = [
     (dict(d0="0.3, receiver: {policy: latest, delay: 0.5}"), r"receiver.delay does not apply to the latest policy"),
     (dict(d0="{kind: sinusoid, mean: 0.2, amplitude: 0.3, period: 1.0}"), r"amplitude = 0.3 exceeds mean = 0.2"),
     (dict(d0="{kind: gamma, shape: 2}"), r"edges\[0\].delay.kind must be one of uniform, sinusoid, trace"),
+    # a kind that is a list or a mapping (unhashable) was an internal TypeError with status 1
+    (dict(d0="{kind: [uniform], min: 0.1, max: 0.2}"), r"edges\[0\].delay.kind must be one of .*, got \['uniform'\]"),
+    (dict(d0="{kind: {a: 1}}"), r"edges\[0\].delay.kind must be one of .*, got \{'a': 1\}"),
+    # a trace whose delays are all 0 named only the file, not the link
+    (dict(d0="{kind: trace, file: zeros.csv}"), r"edges\[0\].delay.file: zeros.csv: every delay is 0"),
     (dict(d0="{kind: uniform, min: 0.1, max: 0.2, mean: 0.15}"), r"edges\[0\].delay: unknown key 'mean'"),
     (dict(d0="0.3, assumed_delay: 0"), r"edges\[0\].assumed_delay must be > 0"),
     (dict(top="seed: -1"), r"seed must be a whole number in \[0, 2\^63\)"),
@@ -145,6 +150,7 @@ def test_bad_link_specifications_are_one_line_errors_with_status_2(tmp_path, cap
     (tmp_path / "negative.csv").write_text("0.2\n-0.3\n", encoding="utf-8")
     (tmp_path / "empty.csv").write_text("# nothing\n\n", encoding="utf-8")
     (tmp_path / "wide.csv").write_text("0.0,0.2\n", encoding="utf-8")
+    (tmp_path / "zeros.csv").write_text("delay\n0\n0\n", encoding="utf-8")
     path = _write(tmp_path, **spec)
     for command in ("check", "simulate"):
         assert main([command, str(path), "--quiet"] if command == "simulate" else [command, str(path)]) == 2
