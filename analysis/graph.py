@@ -230,9 +230,11 @@ def lemma1(network: Network, which: str, tree: SpanningTree, gamma: np.ndarray |
     gtol = _gamma_tolerance(network.n)
     res_1 = float(np.abs(lap @ np.ones(network.n)).max()) if network.n else 0.0
     if eigenvalues is not None:
-        top = float(np.abs(eigenvalues).max()) if eigenvalues.size else 0.0
-        zero_tol = max(tol, 1e-9 * top)
-        near_zero = np.abs(eigenvalues) <= zero_tol
+        # the zero eigenvalue of a Laplacian is semisimple and its eigenvectors well conditioned
+        # (1 on the right, gamma >= 0 on the left: condition <= sqrt(n)), so a computed zero lies
+        # within roundoff of ||L||, tol; a threshold relative to the largest eigenvalue took a
+        # genuine small one for a second zero when the weights span 1e9 (w = 1e12 beside w = 1)
+        near_zero = np.abs(eigenvalues) <= tol
         simple = int(near_zero.sum()) == 1
         others_rhp = bool(np.all(eigenvalues[~near_zero].real > tol))
         method = "dense eigenvalues (numpy.linalg.eigvals)"

@@ -179,3 +179,16 @@ def test_graph_verdicts_are_scale_invariant(exponent):
         assert base.conditions_hold == big.conditions_hold
         if base.gamma_w is not None:
             np.testing.assert_allclose(big.gamma_w, base.gamma_w, rtol=1e-9, atol=1e-15)
+
+
+@pytest.mark.parametrize("weights", [(1.0e12, 1.0), (1.0, 1.0e-10), (3.0e-7, 2.0e5)])
+def test_lemma1_holds_when_the_weights_span_many_decades(weights):
+    # a star from agent 1: L is triangular, its eigenvalues 0 and the weights, exactly; the
+    # smaller weight is an eigenvalue far below the largest, not a second zero
+    net = Network.from_edges(3, [(2, 1, weights[0], 1.0, 0.5), (3, 1, weights[1], 1.0, 0.5)])
+    result = check_network(net)
+    assert result.lemma1_w.simple_zero_eigenvalue and result.lemma1_w.other_eigenvalues_in_open_rhp
+    assert result.conditions_hold
+    # and two source groups ({1} and the lone agent 3) still give two zeros
+    split = Network.from_edges(3, [(2, 1, weights[0], 1.0, 0.5)])
+    assert not check_network(split).lemma1_w.simple_zero_eigenvalue
