@@ -70,12 +70,22 @@ class _Relocated(Exception):
 
 
 class SpectrumIncompleteError(ArithmeticError):
-    """The argument principle counts more roots right of a line than the discretisation found."""
+    """The roots right of a line could not be certified complete: the argument principle counts
+    more than the discretisation found, or no line could be counted at all.
+
+    ``counted`` and ``found`` are -1 where that number is not known (the message then says what
+    failed instead of quoting it)."""
 
     def __init__(self, line: float, counted: int, found: int, where: str = ""):
         self.line, self.counted, self.found = line, counted, found
-        super().__init__(f"{counted} roots lie right of Re p = {line:.6g} by the argument principle "
-                         f"but the collocation found {found}" + (f" ({where})" if where else ""))
+        if counted >= 0:
+            what = (f"{counted} roots lie right of Re p = {line:.6g} by the argument principle "
+                    f"but the collocation found {found}")
+        elif found >= 0:
+            what = f"the {found} roots found right of Re p = {line:.6g} could not be certified complete"
+        else:
+            what = f"the rightmost roots could not be certified complete (last line Re p = {line:.6g})"
+        super().__init__(what + (f": {where}" if where else ""))
 
 
 @dataclass(frozen=True)

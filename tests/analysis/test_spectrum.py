@@ -442,3 +442,14 @@ def test_complex_double_roots_of_repeated_blocks(structure):
     assert np.sum(is_double & (res.roots.imag != 0)) >= 4
     np.testing.assert_array_equal(res.multiplicities, np.where(is_double, 2, 1))
     assert res.validation.count == np.sum(res.multiplicities[res.roots.real > res.validation.line])
+
+
+def test_an_incomplete_spectrum_says_what_failed_without_placeholder_counts():
+    # -1 stands for a number not known: the message must not quote it as a count of roots
+    from delaycons.analysis.spectrum import SpectrumIncompleteError
+    both = str(SpectrumIncompleteError(-0.5, 12, 10, "block 1"))
+    assert both.startswith("12 roots lie right of Re p = -0.5") and "found 10: block 1" in both
+    found = str(SpectrumIncompleteError(-0.5, -1, 7, "the cover reaches only Re p = -0.2"))
+    assert "7 roots found right of Re p = -0.5" in found and "-1" not in found
+    neither = str(SpectrumIncompleteError(-0.25, -1, -1, "every line tried passes through a root"))
+    assert "could not be certified" in neither and "-1" not in neither
