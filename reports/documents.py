@@ -247,6 +247,8 @@ def read_document(path):
     :data:`MAX_BYTES`, text that is not UTF-8 (a byte-order mark is allowed), and everything
     :func:`parse_text` refuses; the message starts with the path.
     """
+    if str(path) == "":
+        raise DocumentError("the file name is empty")           # Path("") would read as the folder "."
     path = Path(path)
     try:
         if path.is_dir():

@@ -67,6 +67,8 @@ def load_protocol(path):
 
 
 def _load(path):
+    if str(path) == "":
+        raise ScenarioError("the file name is empty")      # Path("") would name the folder "."
     path = Path(path)
     try:
         data = read_document(path)

@@ -78,3 +78,5 @@ def test_files(tmp_path):
         read_document(tmp_path / "missing.yaml")
     with pytest.raises(DocumentError, match="is a folder"):
         read_document(tmp_path)
+    with pytest.raises(DocumentError, match="the file name is empty"):     # not the folder "."
+        read_document("")
