@@ -83,6 +83,7 @@ def test_usage_errors_exit_2_in_one_line(capsys):
     captured = capsys.readouterr()
     assert json.loads(captured.out)["error"]["type"] == "UsageError" and len(captured.err.splitlines()) == 1
     assert main(["check", "/no/such/file.yaml"]) == 2
+    capsys.readouterr()
     assert main(["check", ""]) == 2 and capsys.readouterr().err.strip() == "delaycons: error: the file name is empty"
     with pytest.raises(SystemExit) as info:          # --help still prints the usage and exits 0
         main(["check", "--help"])
