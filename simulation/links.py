@@ -234,8 +234,8 @@ class DelayLines(ABC):
 
 class ConstantDelayLines(DelayLines):
     """Constant, exactly known delays (the paper's links), in a ring buffer of grid points
-    (linear reads) or an agent-major window of them with their one-sided derivatives (cubic
-    Hermite reads, continuous mode).
+    (linear reads between grid points) or an agent-major window of them (cubic Hermite reads in
+    continuous mode, with their one-sided derivatives; reads at whole lags, the values alone).
 
     Parameters
     ----------
