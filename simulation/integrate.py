@@ -180,6 +180,10 @@ def _followers(run: SimulationResult, sc: Scenario) -> SimulationResult:
                                tau=keep(run.tau), ahat=keep(run.ahat), leader_q=run.q[:, n])
 
 
+# one BLAS thread throughout: the step's products are small or one long vector at a time (the
+# divergence test's dot of 40,000 entries took 8 ms with the default threads, 13 us with one, on
+# a busy 2-core machine)
+@single_blas_thread()
 def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: float | None = None,
              duration: float | None = None, record_every: int | None = None, progress: bool = False,
              substeps: int = 1, divergence_bound: float | None = None, protocol: str | type = "paper",
@@ -327,17 +331,6 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
             results = [_followers(run, sc) for run, sc in zip(runs, scenarios)]
             return results[0] if single else results
 
-    # one BLAS thread throughout: the step's products are small or one long vector at a time
-    # (the divergence test's dot of 40,000 entries took 8 ms with the default threads, 13 us
-    # with one, on a busy 2-core machine)
-    with single_blas_thread():
-        return _run(scenarios, single, mode, step, steps, record_every, progress, substeps, bound, protocol,
-                    seed, split_order)
-
-
-def _run(scenarios, single, mode, step, steps, record_every, progress, substeps, bound, protocol, seed,
-         split_order):
-    """The integration of :func:`simulate` once its arguments are checked."""
     started = time.perf_counter()
     loop = ClosedLoop(scenarios, protocol=protocol)
     stepper_cls = STEPPERS[mode]
