@@ -397,7 +397,8 @@ class DelaySystem:
                 minus /= row_scale[:, self.rows]
             flat[:, self._flat_places] = minus
         else:
-            self.subtract_coupling(stack, self._coupling(p))
+            # entries that share a place are summed there
+            np.subtract.at(stack, (slice(None), self.rows, self.cols), self._coupling(p))
         if scale_entries:
             diag /= row_scale
         flat[:, ::n + 1] += diag
@@ -427,8 +428,7 @@ class DelaySystem:
     @cached_property
     def _pairs_unique(self) -> bool:
         """No two coupling entries share a (row, col) (true for every network system)."""
-        keys = self.rows * self.size + self.cols
-        return bool(np.unique(keys).size == keys.size)
+        return bool(np.unique(self._flat_places).size == self.num_entries)
 
     @cached_property
     def row_sums(self) -> sp.csr_matrix:
@@ -436,13 +436,6 @@ class DelaySystem:
         coupling entries."""
         return sp.csr_matrix((np.ones(self.num_entries), (self.rows, np.arange(self.num_entries))),
                              shape=(self.size, self.num_entries))
-
-    def subtract_coupling(self, stack: np.ndarray, values: np.ndarray) -> None:
-        """stack[k, row_e, col_e] -= values[k, e] in place, summing entries that share a position."""
-        if self._pairs_unique:
-            stack[:, self.rows, self.cols] -= values
-        else:
-            np.subtract.at(stack, (slice(None), self.rows, self.cols), values)
 
     def derivative(self, p: complex) -> np.ndarray:
         """Dense (N, N) complex M'(p) = I + sum_e tau_e a_e exp(-tau_e p) E_e."""
