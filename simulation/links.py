@@ -321,7 +321,8 @@ class ConstantDelayLines(DelayLines):
             self._window_flat = self._window.reshape(-1)
             self._window_copies = self._window.reshape(self.n, 2, self.slots, kinds, self.ncols)
             self._window_points = self._window.reshape(-1, kinds, self.ncols)
-            self._window_point = np.empty((self.n, kinds, self.ncols))
+            # a Hermite point's three kinds gathered before both copies are written (values alone go straight in)
+            self._window_point = np.empty((self.n, kinds, self.ncols)) if self.hermite else None
         self._window_end = None      # (k, sums at t_k + h) made with the midpoint's
 
     # ------------------------------------------------------------------ construction
