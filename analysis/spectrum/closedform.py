@@ -15,7 +15,10 @@ Completeness right of a line is a bound on the branch index: a root with Re p >=
 |W| = tau |p - d| = tau |mu| e^{-tau Re p} <= tau |mu| e^{-tau x}, while the branch W_l has
 |Im W_l| > (2 |l| - 2) pi for |l| >= 1 (its range lies in the strip (2l - 2) pi < Im W < (2l + 1)
 pi for l >= 1, mirrored for l <= -1; Corless et al., Adv. Comput. Math. 5 (1996) 329-359). So
-every root of branch |l| >= l0 >= 2 has Re p <= -log((2 l0 - 2) pi / (tau |mu|)) / tau.
+every root of branch |l| >= l0 >= 2 has Re p <= -log((2 l0 - 2) pi / (tau |mu|)) / tau, and
+sharper, since |p - d| >= hypot(Re p - d, Im p), left of the zero of a decreasing function
+(:func:`branch_bound`). Where z = tau mu e^{-d tau} overflows, p is taken from
+W + log W = log z + 2 pi i l without forming d + W / tau, whose two terms cancel next to the axis.
 """
 from __future__ import annotations
 
@@ -26,13 +29,51 @@ from .structure import Component, _single_linkage
 __all__ = ["branch_bound", "lambert_component_roots", "ode_component_roots"]
 
 
-def branch_bound(mu_abs: np.ndarray, tau: float, l0: int) -> np.ndarray:
+def branch_bound(mu_abs: np.ndarray, tau: float, l0: int, diagonal: float | None = None) -> np.ndarray:
     """Upper bound on Re p over the branches |l| >= l0 (>= 2) of p - d - mu e^{-tau p} = 0.
 
-    Such a root has |p - d| >= |Im p| > (2 l0 - 2) pi / tau and |p - d| = |mu| e^{-tau Re p}
-    (the exponent carries p, not p - d), so Re p < -log((2 l0 - 2) pi / (tau |mu|)) / tau.
+    Such a root has |Im p| > Y = (2 l0 - 2) pi / tau and |p - d| = |mu| e^{-tau Re p} (the
+    exponent carries p, not p - d). From |p - d| >= |Im p| alone, Re p < -log(Y / |mu|) / tau.
+    With the ``diagonal`` d, |p - d| >= hypot(Re p - d, Y) sharpens it: Re p <= r*, the zero of
+
+        f(r) = log |mu| - tau r - log hypot(r - d, Y),
+
+    which decreases (f' <= -tau + 1 / (2 Y) < 0 for l0 >= 2) from f > 0 far left to f <= 0 at the
+    plain bound. On long delays (tau |d| >> 2 pi) the roots next to the axis have |Im p| << |d|;
+    the plain bound passes them only at l0 ~ tau |d| / (2 pi) branches, the sharp one at a few.
     """
-    return -np.log((2.0 * l0 - 2.0) * np.pi / (tau * np.maximum(mu_abs, np.finfo(float).tiny))) / tau
+    mu_abs = np.maximum(np.asarray(mu_abs, dtype=float), np.finfo(float).tiny)
+    y = (2.0 * l0 - 2.0) * np.pi / tau
+    plain = -np.log(y / mu_abs) / tau
+    if diagonal is None:
+        return plain
+    d = float(diagonal)
+    log_mu = np.log(mu_abs)
+
+    def f(r):
+        return log_mu - tau * r - np.log(np.hypot(r - d, y))
+
+    hi = plain.copy()                         # f(hi) <= 0
+    step = np.maximum(np.abs(hi - d), 1.0 / tau)
+    lo = np.minimum(hi, d) - step
+    for _ in range(2100):                     # f(lo) > 0: f grows at least 0.9 tau per unit leftwards
+        low = f(lo) <= 0.0
+        if not np.any(low):
+            break
+        step = np.where(low, 2.0 * step, step)
+        lo = np.where(low, np.minimum(hi, d) - step, lo)
+    for _ in range(1100):                     # bisection down to adjacent floats
+        mid = 0.5 * (lo + hi)
+        moved = (mid > lo) & (mid < hi)
+        if not np.any(moved):
+            break
+        right = f(mid) <= 0.0
+        hi = np.where(moved & right, mid, hi)
+        lo = np.where(moved & ~right, mid, lo)
+    # f as computed is within 4 eps (|log mu| + tau |r| + |log hypot|) of the true f, whose slope
+    # is below -0.9 tau: the true zero is at most that error / (0.9 tau) right of hi
+    err = 8.0 * np.finfo(float).eps * (np.abs(log_mu) + tau * np.abs(hi) + np.abs(np.log(np.hypot(hi - d, y))) + 1.0)
+    return np.minimum(plain, hi + err / tau)
 
 
 def lambert_component_roots(comp: Component, *, k: int | None = None, line: float | None = None,
@@ -70,22 +111,30 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
     from scipy.special import lambertw   # scipy.special takes ~0.1 s to load; most networks need no closed form
 
     mu_abs = np.abs(mu)
+    log_tau_mu = np.log(tau * mu_abs) + 1j * np.angle(mu)
     # with strong coupling on a long delay (-d tau above ~709) z overflows: those W_l come from log z
-    log_z = np.log(tau * mu_abs) - d * tau + 1j * np.angle(mu)
+    log_z = log_tau_mu - d * tau
     huge = log_z.real > LOG_Z_DIRECT
     with np.errstate(over="ignore", invalid="ignore"):
         z = np.where(huge, 0.0, tau * mu * np.exp(-d * tau))
 
     def branch(b):
-        w = lambertw(z, b)
+        """The roots p of the branches b, a row of one per mu_j for each."""
+        b = np.asarray(b)[:, None]
+        with np.errstate(invalid="ignore"):         # W_b(0) = -inf for b != 0: a huge entry, set below
+            p = d + lambertw(z[None, :], b) / tau
         if np.any(huge):
-            w[huge] = _lambertw_of_log(log_z[huge], b)
-        return w
+            # W + log W = log z + 2 pi i b, so d tau + W = log(tau mu) + 2 pi i b - log W: the root
+            # without the cancellation of d tau against W (|W| ~ -d tau > 700), which would leave
+            # it only to about eps |d|, the whole size of roots next to the axis on long delays
+            w = _lambertw_of_log(log_z[huge][None, :], b)
+            p[:, huge] = (log_tau_mu[huge][None, :] + 2j * np.pi * b - np.log(w)) / tau
+        return p
 
     l0 = 2
     while True:
-        branches = range(-l0 + 1, l0)
-        roots = d + np.concatenate([branch(b) for b in branches]) / tau
+        branches = np.arange(-l0 + 1, l0)
+        roots = branch(branches).ravel()
         if not np.all(np.isfinite(roots)):
             raise ArithmeticError(f"Lambert-W roots of a block with delay {tau:g} s and diagonal {d:g} are not "
                                   "finite")
@@ -93,7 +142,7 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
         if extra_d:
             roots, mults = np.concatenate([roots, [complex(d)]]), np.concatenate([mults, [extra_d]])
         roots, mults = _conjugate_closed(roots, mults, merge_tol)
-        bound = float(np.max(branch_bound(mu_abs, tau, l0)))
+        bound = float(np.max(branch_bound(mu_abs, tau, l0, diagonal=d)))
         enough = (k is None or np.count_nonzero(roots.real > bound) >= k) and (line is None or bound < line)
         if enough:
             return roots, mults, bound
@@ -105,7 +154,7 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
 LOG_Z_DIRECT = 700.0
 
 
-def _lambertw_of_log(log_z: np.ndarray, branch: int) -> np.ndarray:
+def _lambertw_of_log(log_z: np.ndarray, branch) -> np.ndarray:
     """W_l(z) from log z, for |z| beyond the float range.
 
     W_l(z) solves w + log w = log z + 2 pi i l (principal log; Corless et al., Adv. Comput. Math.
@@ -129,8 +178,12 @@ def _conjugate_closed(roots: np.ndarray, mults: np.ndarray, tol: float) -> tuple
     keep = real | (roots.imag > 0)
     roots, mults = roots[keep], mults[keep]
     groups = _single_linkage(roots, tol, relative=True)
-    r = np.array([roots[g].mean() if g.size > 1 else roots[g[0]] for g in groups], dtype=complex)
-    m = np.array([int(mults[g].sum()) for g in groups], dtype=np.int64)
+    if len(groups) == roots.size:              # nothing to merge (the rule for long enumerations)
+        first = np.array([g[0] for g in groups], dtype=np.int64)
+        r, m = roots[first], mults[first].astype(np.int64)
+    else:
+        r = np.array([roots[g].mean() if g.size > 1 else roots[g[0]] for g in groups], dtype=complex)
+        m = np.array([int(mults[g].sum()) for g in groups], dtype=np.int64)
     upper = r.imag > 0
     r = np.concatenate([r, r[upper].conj()])
     m = np.concatenate([m, m[upper]])

@@ -945,18 +945,23 @@ def _select(blocks, k: int):
         others += [b.located for b in blocks if isinstance(b, _General) and b.located is not None]
         others = [x for x in others if x < below]
         return max(others) if others else -np.inf
+    tau = max((b.comp.system.tau_max for b in blocks if b.comp.system is not None), default=0.0)
+    # near the axis a line resolves roots to about eps |M| / |M'| ~ eps / tau_max on long strong
+    # links (|M'| ~ tau_max |a|): the absolute floor of a tie shrinks with it, or on a delay of
+    # 1e6 s the roots next to the axis (10^-17 apart) would all tie and be kept
+    scale = max((system_scale(b.comp.system) for b in blocks if b.comp.system is not None), default=1.0)
+    floor = 1e-6 / max(1.0, tau * scale)
     while True:
         last = min(r.value.real for r in merged[:keep])
         rest = next_real(keep)
         # a line squeezed between roots closer than this would pass within rounding of both
-        tie = 1e-6 * max(abs(last), 1e-6)
+        tie = 1e-6 * max(abs(last), floor)
         if keep < len(merged) and rest >= last - tie and merged[keep].value.real >= last - tie:
             keep += 1                                          # roots that tie in real part go together
             while keep < len(merged) and merged[keep - 1].value.imag > 0:
                 keep += 1
             continue
         break
-    tau = max((b.comp.system.tau_max for b in blocks if b.comp.system is not None), default=0.0)
     reach = 0.5 / tau if tau > 0.0 else np.inf
     # the line lies left of every kept root: a candidate right of the last one (Newton from an
     # earlier eigenvalue went to a root far from it) is left inside the count, which decides it

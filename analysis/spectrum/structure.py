@@ -457,23 +457,44 @@ def _ro_i(a) -> np.ndarray:
 
 def _single_linkage(z: np.ndarray, tol: float, *, relative: bool = False) -> list[np.ndarray]:
     """Groups of the complex points z chained by distances <= tol (times max(1, |z_i|, |z_j|)
-    when ``relative``); sorted by real part, so only neighbours that close in Re are compared."""
+    when ``relative``); sorted by real part, so only neighbours that close in Re are compared.
+    Many points (a long delay's Lambert-W branches, all within rounding of one real part) are
+    paired through a k-d tree instead, which costs n log n where the sweep costs n^2."""
     if z.size == 0:
         return []
     order = np.argsort(z.real, kind="stable")
     zs = z[order]
     mag = np.maximum(1.0, np.abs(zs)) if relative else np.ones(zs.size)
-    close_r, close_c = [], []
-    for i in range(zs.size):
-        j = i + 1
-        while j < zs.size and zs[j].real - zs[i].real <= tol * max(mag[i], mag[j]):
-            if abs(zs[j] - zs[i]) <= tol * max(mag[i], mag[j]):
-                close_r.append(i)
-                close_c.append(j)
-            j += 1
+    if zs.size > KD_TREE_FROM:
+        close_r, close_c = _close_pairs(zs, mag, tol)
+    else:
+        close_r, close_c = [], []
+        for i in range(zs.size):
+            j = i + 1
+            while j < zs.size and zs[j].real - zs[i].real <= tol * max(mag[i], mag[j]):
+                if abs(zs[j] - zs[i]) <= tol * max(mag[i], mag[j]):
+                    close_r.append(i)
+                    close_c.append(j)
+                j += 1
     graph = sp.csr_matrix((np.ones(len(close_r)), (close_r, close_c)), shape=(zs.size, zs.size))
     count, lab = sp.csgraph.connected_components(graph, directed=False)
-    return [order[np.flatnonzero(lab == g)] for g in range(count)]
+    by_label = np.argsort(lab, kind="stable")
+    return np.split(order[by_label], np.flatnonzero(np.diff(lab[by_label])) + 1)
+
+
+#: Above this many points :func:`_single_linkage` pairs them through a k-d tree.
+KD_TREE_FROM = 1000
+
+
+def _close_pairs(zs: np.ndarray, mag: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs i < j with |zs_i - zs_j| <= tol max(mag_i, mag_j). The tree returns every pair
+    within tol max(mag) (a superset: each test is then made exactly as the sweep makes it)."""
+    from scipy.spatial import cKDTree    # ~0.1 s to load, for the rare inputs this large
+    radius = tol * float(np.max(mag))
+    pairs = cKDTree(np.column_stack([zs.real, zs.imag])).query_pairs(radius, output_type="ndarray")
+    i, j = np.sort(pairs, axis=1).T if pairs.size else (np.zeros(0, dtype=np.int64),) * 2
+    ok = np.abs(zs[j] - zs[i]) <= tol * np.maximum(mag[i], mag[j])
+    return i[ok], j[ok]
 
 
 def _zero_multiplicities(system: DelaySystem, comps, label, inside, sizes, self_coupled) -> list:

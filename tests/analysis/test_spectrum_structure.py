@@ -157,6 +157,64 @@ def test_ring_whose_lambert_argument_is_beyond_the_float_range():
     check_complete_by_independent_count(net.system("w"), res)
 
 
+@pytest.mark.parametrize("T", [1e4, 1e6])
+def test_ring_on_a_delay_of_days_has_its_roots_next_to_the_axis_to_full_precision(T):
+    # a 2-ring with w = 1: the roots right of the k-th all lie within ~1e-17 of the axis (Re p
+    # ~ -(Im p)^2 / (2 T)), far closer than eps |d| = 2e-16, where p = d + W / T would leave no
+    # digit of their real parts; all of them tie unless a tie's floor shrinks with T; and the
+    # plain branch bound passes them only after ~T / (2 pi) branches. Reference: the same closed
+    # form in 60-digit arithmetic (mpmath). Re p = (log(tau |mu|) - log |W|) / tau keeps about
+    # eps log(tau |mu|) / tau absolute: 4-5 digits of 5e-18 at T = 1e6 s
+    import mpmath
+    net = generators.ring(2, w=1.0, delay=T)
+    res = rightmost_roots(net, k=6)
+    assert set(res.methods) == {"lambert-w"} and 6 <= res.roots.size <= 8
+    assert res.roots[0] == 0 and res.multiplicities[0] == 1 and np.all(res.roots[1:].real < 0)
+    with mpmath.workdps(60):
+        ref = []
+        for mu in (1, -1):                                   # the eigenvalues of the ring's coupling
+            z = T * mu * mpmath.exp(T)                       # tau mu e^{-d tau}, d = -1
+            ref += [complex(-1 + mpmath.lambertw(z, b) / T) for b in range(-6, 7)]
+    ref = np.array(ref)
+    for p in res.roots[1:]:
+        q = ref[np.argmin(np.abs(ref - p))]
+        assert abs(p.imag - q.imag) <= 1e-12 * abs(q.imag) and abs(p.real - q.real) <= 1e-3 * abs(q.real), (p, q)
+
+
+def test_sharp_branch_bound_holds_for_every_branch_past_it():
+    # the roots of p - d - mu e^{-tau p} on branches |l| >= l0 (scipy's lambertw, 60 branches on)
+    # lie left of the sharp bound, which is never right of the plain one
+    from scipy.special import lambertw
+    from delaycons.analysis.spectrum.closedform import branch_bound
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        d, tau = -float(np.exp(rng.uniform(-3, 3))), float(np.exp(rng.uniform(-3, 4)))
+        mu = complex(*rng.normal(size=2)) * float(np.exp(rng.uniform(-2, 2)))
+        l0 = int(rng.integers(2, 40))
+        sharp = branch_bound(np.array([abs(mu)]), tau, l0, diagonal=d)[0]
+        assert sharp <= branch_bound(np.array([abs(mu)]), tau, l0)[0]
+        z = tau * mu * np.exp(-d * tau)
+        if not np.isfinite(z):
+            continue
+        ls = np.concatenate([np.arange(l0, l0 + 60), -np.arange(l0, l0 + 60)])
+        p = d + lambertw(z, ls) / tau
+        assert np.all(p.real <= sharp + 1e-12 * max(1.0, abs(sharp))), (d, tau, mu, l0)
+
+
+def test_single_linkage_through_a_tree_groups_as_the_sweep_does(monkeypatch):
+    from delaycons.analysis.spectrum import structure
+    rng = np.random.default_rng(3)
+    for relative in (False, True):
+        z = rng.normal(size=1500) * 1e-9 + 1j * rng.normal(size=1500) * rng.choice([1e-9, 1.0, 1e3], 1500)
+        z = np.concatenate([z, z + 1e-11 * rng.normal(size=1500)])
+        monkeypatch.setattr(structure, "KD_TREE_FROM", 10 ** 9)
+        sweep = structure._single_linkage(z, 1e-10, relative=relative)
+        monkeypatch.setattr(structure, "KD_TREE_FROM", 100)
+        tree = structure._single_linkage(z, 1e-10, relative=relative)
+        assert 1000 < len(sweep) < 3000
+        assert len(tree) == len(sweep) and all(np.array_equal(a, b) for a, b in zip(tree, sweep))
+
+
 @pytest.mark.parametrize("n, k, T", [(6, 2, 0.1), (9, 3, 1.5), (12, 4, 20.0)])
 def test_circulant_ring_lattices_match_lambert_w(n, k, T):
     w = 0.8
