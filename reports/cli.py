@@ -275,7 +275,8 @@ def _simulate_baseline(args, sc, protocol, out) -> int:
             print(f"leader tracking error max|q_i - q_L| at t_end = {summary['leader_tracking_error']:.3e}")
         for path in written:
             print(f"wrote {path}")
-    return EXIT_OK
+    # the run is written either way; the status says whether the prediction it is judged by holds
+    return EXIT_OK if consensus else EXIT_FAIL
 
 
 def cmd_simulate(args) -> int:
@@ -377,7 +378,8 @@ def cmd_simulate(args) -> int:
             print(line)
         for path in written:
             print(f"wrote {path}")
-    return EXIT_OK
+    # simulated anyway (and written), but the conditions the paper's claims rest on fail
+    return EXIT_OK if check.conditions_hold else EXIT_FAIL
 
 
 # ---------------------------------------------------------------------- margin, chart

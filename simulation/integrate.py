@@ -91,14 +91,13 @@ def _check_memory(scenarios: Sequence[Scenario], step: float, *, hermite: bool =
     the breakpoints are the sums of the delays along such walks.
     """
     need = 0.0
+    worst = (0.0, "")
     for sc in scenarios:
         net = sc.network
-        longest = float(net.delay.max()) if net.num_edges else 0.0
-        if net.leader is not None:
-            longest = max(longest, float(net.leader.delay.max()))
+        longest, which = _longest_link(sc)
+        worst = max(worst, (longest, which))
         if not sc.ideal_links:
             # packet links keep samples up to their longest possible delay, and one arrival slot per link
-            longest = max(longest, sc.channels.longest_delay)
             need += (longest / step + 3.0) * len(sc.channels.channels) * 8.0
         need += (longest / step + 3.0) * net.n * 3 * net.dof * 3 * 8.0 * (2.0 if hermite else 1.0)
         if hermite:
@@ -106,9 +105,27 @@ def _check_memory(scenarios: Sequence[Scenario], step: float, *, hermite: bool =
             need += _walks_into_agents(net, levels) * (9 * net.dof + 3) * 8.0
     budget = memory_budget()
     if need > budget:
-        raise SimulationTooLarge(f"the delay buffers need {need / 2**30:.3g} GiB (the longest delay over a "
-                                 f"{step:g} s step), more than the {budget / 2**30:.3g} GiB allowed "
+        longest, which = worst
+        raise SimulationTooLarge(f"the delay buffers need {need / 2**30:.3g} GiB (the longest delay, {longest:g} s on "
+                                 f"{which}, over a {step:g} s step), more than the {budget / 2**30:.3g} GiB allowed "
                                  "(set DELAYCONS_MEMORY_LIMIT to change it)")
+
+
+def _longest_link(sc: Scenario) -> tuple[float, str]:
+    """The longest delay a scenario's buffers keep (s), and the link it is on ("link j -> i",
+    agents from 1, "leader link 0 -> i"); packet links count their longest possible delay."""
+    net = sc.network
+    links = [(float(t), f"link {j + 1} -> {i + 1}") for i, j, t in zip(net.to, net.frm, net.delay)]
+    if net.leader is not None:
+        links += [(float(t), f"leader link 0 -> {i + 1}") for i, t in zip(net.leader.to, net.leader.delay)]
+    longest = max(links, key=lambda x: x[0], default=(0.0, "no link"))
+    if not sc.ideal_links:
+        names = [name for _, name in links]          # the channels are in the same order
+        for c, name in zip(sc.channels.channels, names):
+            reach = float(c.receiver.delay if c.buffered else c.process.bounds[1])
+            if reach > longest[0]:
+                longest = (reach, name)
+    return longest
 
 
 def _walks_into_agents(net, levels: int) -> float:

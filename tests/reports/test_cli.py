@@ -218,6 +218,33 @@ def test_a_run_of_too_many_steps_names_its_duration_and_step(tmp_path, capsys, a
     assert len(err) == 1 and named in err[0] and "more than the 1e+07" in err[0], err
 
 
+def test_simulate_runs_and_writes_but_exits_1_when_the_graph_conditions_fail(tmp_path, capsys):
+    # agents {1, 2} and {3, 4} hear only each other: no spanning tree, so no consensus is claimed
+    # (the paper's scheme, and the baseline, whose closed loop keeps two zero roots)
+    edges = "".join(f"  - {{to: {i}, from: {j}, w: 1.0, b: 1.0, delay: 0.2}}\n" for i, j in ((1, 2), (2, 1), (3, 4), (4, 3)))
+    path = tmp_path / "pairs.yaml"
+    path.write_text(f"agents: 4\ndof: 1\nmodel: {{kind: double_integrator}}\nedges:\n{edges}"
+                    "simulation: {duration: 1, sample_period: 0.01}\n")
+    assert main(["simulate", str(path), "--quiet", "--out", str(tmp_path / "run")]) == 1
+    assert "the graph conditions do not hold" in capsys.readouterr().err
+    assert (tmp_path / "run" / "summary.json").is_file()
+    assert main(["simulate", str(path), "--quiet", "--json", "--protocol", "first-order"]) == 1
+    assert json.loads(capsys.readouterr().out)["consensus_predicted"] is False
+    # one more link from 2 to 3 gives a spanning tree rooted at {1, 2}: both exit 0
+    path.write_text(path.read_text().replace("edges:\n", "edges:\n  - {to: 3, from: 2, w: 1.0, b: 1.0, delay: 0.2}\n"))
+    assert main(["simulate", str(path), "--quiet"]) == 0
+    assert main(["simulate", str(path), "--quiet", "--protocol", "first-order"]) == 0
+
+
+def test_memory_refusal_names_the_link_with_the_longest_delay(tmp_path, capsys):
+    path = tmp_path / "far.yaml"
+    path.write_text("agents: 2\ndof: 1\nmodel: {kind: double_integrator}\nedges:\n"
+                    "  - {to: 1, from: 2, w: 1.0, b: 1.0, delay: 1e12}\n  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.5}\n")
+    assert main(["simulate", str(path), "--quiet", "--duration", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the longest delay, 1e+12 s on link 2 -> 1," in err[0], err
+
+
 def test_a_baseline_diverging_as_its_closed_loop_predicts_says_so(tmp_path, capsys):
     # K3 with w = 10 under the first-order law at twice its delay margin T* = pi / 60 s (Olfati-Saber
     # & Murray): the closed loop has roots in the right half plane, so the run must diverge, and
