@@ -494,6 +494,9 @@ def _rhp_count(system: DelaySystem) -> ArgumentCount:
                                        method="structure"))
             continue
         sub = comp.system
+        if comp.kind == "lambert" and comp.zero_multiplicity is not None:
+            parts.append(_lambert_rhp_count(comp, system))
+            continue
         if sub.size > ARG_SPARSE_LIMIT:
             cert = delay_independent_certificate(sub)
             if cert.holds:
@@ -515,6 +518,49 @@ def _rhp_count(system: DelaySystem) -> ArgumentCount:
                          right=max((p.right for p in parts if np.isfinite(p.right)), default=float("nan")),
                          height=max((p.height for p in parts if np.isfinite(p.height)), default=float("nan")),
                          deflated=sum(p.deflated for p in parts), method=methods)
+
+
+def _lambert_rhp_count(comp, system: DelaySystem) -> ArgumentCount:
+    """A Lambert-W block's roots with Re p >= 0 besides its structural zero, from the closed form.
+
+    The branches are enumerated until their bound lies left of the axis, so every root right of
+    it is listed; each listed root is on the axis's side its real part says unless it lies within
+    its error bound, 2 (|f(p)| + 4 eps (|p| + |d| + |mu e^{-tau p}|)(1 + tau |p|)) / |f'(p)| for the
+    scalar factor f(p) = p - d - mu e^{-tau p} it solves best (a Newton step, with the rounding of
+    evaluating f). Such a root raises :class:`ArgumentCountError`. Where the roots next to the axis
+    are far closer to it than eps |d| (delays of days), a contour along the axis passes within
+    rounding of them; the closed form, and this bound, still tell the side.
+    """
+    from .closedform import lambert_component_roots
+    from .refine import system_scale
+    from .roots import MERGE_TOL
+    roots, mults, _ = lambert_component_roots(comp, line=0.0, merge_tol=MERGE_TOL)
+    d, tau = comp.diagonal, comp.delay
+    mu = np.asarray(comp.mu)[None, :]
+    p = roots[:, None]
+    coupling = mu * np.exp(-tau * p)
+    slope = np.abs(1.0 + tau * coupling)
+    err = 2.0 * (np.abs(p - d - coupling) + 4.0 * np.finfo(float).eps * (np.abs(p) + abs(d) + np.abs(coupling))
+                 * (1.0 + tau * np.abs(p))) / np.maximum(slope, np.finfo(float).tiny)
+    err = np.min(err, axis=1)
+    zero = np.zeros(roots.size, dtype=bool)
+    if comp.zero_multiplicity:
+        # the structural zero root, of known order: the closed form puts it at 0 to rounding
+        i = int(np.argmin(np.abs(roots)))
+        if mults[i] != comp.zero_multiplicity or abs(roots[i]) > 1e-8 * system_scale(comp.system):
+            raise ArgumentCountError(f"{comp.system.name}: the structure gives a zero root of order "
+                                     f"{comp.zero_multiplicity}, but the nearest Lambert-W root is {roots[i]:.3g} "
+                                     f"of multiplicity {mults[i]}")
+        zero[i] = True
+    undecided = ~zero & (np.abs(roots.real) <= err)
+    if np.any(undecided):
+        r = roots[undecided][0]
+        raise ArgumentCountError(f"{comp.system.name}: the root {r:.6g} lies within its error bound "
+                                 f"{err[undecided][0]:.2g} of the imaginary axis")
+    count = int(np.sum(mults[~zero & (roots.real > 0)]))
+    return ArgumentCount(count=count, winding=float(count), poles=int(d > 0), radius=0.0, indentation=None, points=0,
+                         line=0.0, max_step=MAX_PHASE_STEP, which=system.which, leader=system.leader,
+                         deflated=int(comp.zero_multiplicity), method="lambert-w")
 
 
 #: Points on the circle of a cluster's contour integral (doubled until the phase is resolved).

@@ -477,7 +477,7 @@ def _single_linkage(z: np.ndarray, tol: float, *, relative: bool = False) -> lis
                     close_c.append(j)
                 j += 1
     graph = sp.csr_matrix((np.ones(len(close_r)), (close_r, close_c)), shape=(zs.size, zs.size))
-    count, lab = sp.csgraph.connected_components(graph, directed=False)
+    _, lab = sp.csgraph.connected_components(graph, directed=False)
     by_label = np.argsort(lab, kind="stable")
     return np.split(order[by_label], np.flatnonzero(np.diff(lab[by_label])) + 1)
 

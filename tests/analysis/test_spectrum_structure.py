@@ -181,6 +181,26 @@ def test_ring_on_a_delay_of_days_has_its_roots_next_to_the_axis_to_full_precisio
         assert abs(p.imag - q.imag) <= 1e-12 * abs(q.imag) and abs(p.real - q.real) <= 1e-3 * abs(q.real), (p, q)
 
 
+@pytest.mark.parametrize("a, T", [(1.0, 1.0), (1.0, 2.0), (1.0, 7.0), (1.0, 8.5), (3.0, 20.0), (0.5, 0.1)])
+def test_right_half_plane_count_of_a_scalar_delay_equation_from_its_closed_form(a, T):
+    # x' = -a x(t - T): a pair of roots crosses into Re p > 0 at a T = pi/2 + 2 pi k (Hayes), so
+    # 2 ceil((a T - pi/2) / (2 pi)) roots lie right of the axis; the closed-form count and the
+    # argument principle on the box of proven bounds both give it
+    from delaycons.analysis.spectrum.contour import argument_count
+    sys_ = DelaySystem.from_entries(1, [0], [0], [-a], [T])
+    expected = 2 * max(0, int(np.ceil((a * T - np.pi / 2) / (2 * np.pi))))
+    count = rhp_count(sys_)
+    assert count.method == "lambert-w" and count.count == expected
+    assert argument_count(sys_, 0.0, None, deflate=np.zeros(0, dtype=complex)).count == expected
+
+
+def test_right_half_plane_count_next_to_the_axis_on_a_delay_of_days():
+    # the 2-ring on 1e6 s: its roots lie ~5e-18 left of the axis, where a contour along the axis
+    # meets an LU pivot at rounding level (OnRootError); the closed form tells their side
+    res = rhp_count(generators.ring(2, w=1.0, delay=1e6))
+    assert res.count == 0 and res.method == "lambert-w"
+
+
 def test_sharp_branch_bound_holds_for_every_branch_past_it():
     # the roots of p - d - mu e^{-tau p} on branches |l| >= l0 (scipy's lambertw, 60 branches on)
     # lie left of the sharp bound, which is never right of the plain one
