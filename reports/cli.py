@@ -126,7 +126,7 @@ def analyze_text(summary) -> str:
              + (" (leader-grounded system, Corollary 1)" if summary.leader else "")]
     for which, name in (("w", "G(p) positions"), ("b", "observer")):
         r = summary.roots[which]
-        shown = ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" for z in r.roots[:6])
+        shown = ", ".join(_fmt_root(z) for z in r.roots[:6])
         lines.append(f"rightmost roots, {name}: {shown}{' ...' if r.roots.size > 6 else ''}")
     width = max(len(c.claim) for c in summary.claims)
     lines.append("")
@@ -155,6 +155,14 @@ def cmd_analyze(args) -> int:
 
 
 # ---------------------------------------------------------------------- simulate
+def _fmt_root(z: complex) -> str:
+    """A root to four decimals, or to three significant digits where four decimals would show a
+    nonzero part as 0.0000 (roots next to the axis on long delays)."""
+    def part(x, sign=""):
+        return f"{x:{sign}.3g}" if 0.0 < abs(x) < 5e-5 else f"{x:{sign}.4f}"
+    return f"{part(z.real)}{part(z.imag, '+')}j"
+
+
 def simulate_json(result, check: GraphCheck, comparison) -> dict:
     """The JSON object of `delaycons simulate --json`: the run's settings and statistics, and the
     comparison with the predictions (``reports.verify.compare``)."""

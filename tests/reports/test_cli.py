@@ -236,6 +236,18 @@ def test_simulate_runs_and_writes_but_exits_1_when_the_graph_conditions_fail(tmp
     assert main(["simulate", str(path), "--quiet", "--protocol", "first-order"]) == 0
 
 
+def test_analyze_a_ring_on_delays_of_days(tmp_path, capsys):
+    # delays of 1e6 s: the roots next to the axis are 5e-18 left of it. analyze ran for minutes,
+    # then its count along the axis met a root at rounding level; every claim holds (the paper's
+    # scheme is delay independent), and the roots print with their digits, not as 0.0000
+    path = tmp_path / "days.yaml"
+    path.write_text("agents: 2\ndof: 1\nmodel: {kind: double_integrator}\nedges:\n"
+                    "  - {to: 1, from: 2, w: 1.0, b: 1.0, delay: 1e6}\n  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 1e6}\n")
+    assert main(["analyze", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "every claim checks: yes" in out and "-4.93e-18+3.14e-06j" in out
+
+
 def test_memory_refusal_names_the_link_with_the_longest_delay(tmp_path, capsys):
     path = tmp_path / "far.yaml"
     path.write_text("agents: 2\ndof: 1\nmodel: {kind: double_integrator}\nedges:\n"
