@@ -290,6 +290,7 @@ def _simulate_baseline(args, sc, protocol, out) -> int:
 def cmd_simulate(args) -> int:
     from delaycons.analysis.spectrum import rightmost_roots
     from delaycons.simulation import simulate
+    from delaycons.simulation.integrate import check_buffers
     from delaycons.simulation.results import check_run_folder
 
     from .verify import compare
@@ -298,8 +299,10 @@ def cmd_simulate(args) -> int:
     out = None if args.out is None else Path(args.out)
     if out is not None:
         check_run_folder(out, force=args.force)    # refused before the work, and again by save
+    _check_duration(args, sc)
+    # the predictions below can take long on long delays: a run that cannot be stored is refused first
+    check_buffers(sc, mode=args.mode, sample_period=args.sample_period)
     if protocol.kind != "paper":
-        _check_duration(args, sc)
         return _simulate_baseline(args, sc, protocol, out)
     kwargs = {}
     if args.mode is not None:
@@ -310,7 +313,6 @@ def cmd_simulate(args) -> int:
         kwargs["sample_period"] = args.sample_period
     roots, warning = None, ""
     step = kwargs.get("sample_period", sc.simulation.sample_period)
-    _check_duration(args, sc)
     shortest = float(sc.network.delay.min()) if sc.network.num_edges else np.inf
     if kwargs.get("mode", sc.simulation.mode) == "continuous":
         # the continuous stepper's own rule (h <= the smallest delay, leader links included),

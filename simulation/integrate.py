@@ -30,7 +30,7 @@ from .scenario import Scenario
 from .steppers import STEPPERS
 
 __all__ = ["DEFAULT_RECORDS", "DIVERGENCE_FACTOR", "MAX_STEPS", "SimulationDiverged", "SimulationTooLarge",
-           "default_divergence_bound", "simulate"]
+           "check_buffers", "default_divergence_bound", "simulate"]
 
 #: A run diverges when |state| or |τ| exceeds this multiple of its own scale (see divergence_bound).
 DIVERGENCE_FACTOR = 1e8
@@ -109,6 +109,19 @@ def _check_memory(scenarios: Sequence[Scenario], step: float, *, hermite: bool =
         raise SimulationTooLarge(f"the delay buffers need {need / 2**30:.3g} GiB (the longest delay, {longest:g} s on "
                                  f"{which}, over a {step:g} s step), more than the {budget / 2**30:.3g} GiB allowed "
                                  "(set DELAYCONS_MEMORY_LIMIT to change it)")
+
+
+def check_buffers(scenario: Scenario, *, mode: str | None = None, sample_period: float | None = None) -> None:
+    """Raise :class:`SimulationTooLarge` now if :func:`simulate` would refuse this run's delay
+    buffers, for callers that do costly work before the run (the command line's predictions).
+    Options that are not valid are left to :func:`simulate` to name."""
+    mode = scenario.simulation.mode if mode is None else mode
+    step = float(scenario.simulation.sample_period if sample_period is None else sample_period)
+    if mode not in STEPPERS or not (np.isfinite(step) and step > 0):
+        return
+    stepper = STEPPERS[mode]
+    _check_memory([scenario], step, hermite=stepper.interpolation == "hermite",
+                  breakpoint_order=getattr(stepper, "breakpoint_order", None) or 0)
 
 
 def _longest_link(sc: Scenario) -> tuple[float, str]:

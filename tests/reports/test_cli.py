@@ -248,13 +248,19 @@ def test_analyze_a_ring_on_delays_of_days(tmp_path, capsys):
     assert "every claim checks: yes" in out and "-4.93e-18+3.14e-06j" in out
 
 
-def test_memory_refusal_names_the_link_with_the_longest_delay(tmp_path, capsys):
+def test_memory_refusal_names_the_link_with_the_longest_delay(tmp_path, capsys, monkeypatch):
     path = tmp_path / "far.yaml"
     path.write_text("agents: 2\ndof: 1\nmodel: {kind: double_integrator}\nedges:\n"
                     "  - {to: 1, from: 2, w: 1.0, b: 1.0, delay: 1e12}\n  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.5}\n")
     assert main(["simulate", str(path), "--quiet", "--duration", "2"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "the longest delay, 1e+12 s on link 2 -> 1," in err[0], err
+    # a baseline's prediction on such delays (a cloud of roots right of the axis) ran for 90 s
+    # before the same refusal: the buffers are checked first
+    import delaycons.analysis.spectrum as spectrum
+    monkeypatch.setattr(spectrum, "rightmost_roots", lambda *a, **k: pytest.fail("predicted before the refusal"))
+    assert main(["simulate", str(path), "--quiet", "--duration", "2", "--protocol", "second-order"]) == 2
+    assert "the delay buffers need" in capsys.readouterr().err
 
 
 def test_a_baseline_diverging_as_its_closed_loop_predicts_says_so(tmp_path, capsys):
