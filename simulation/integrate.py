@@ -128,17 +128,18 @@ def _longest_link(sc: Scenario) -> tuple[float, str]:
     """The longest delay a scenario's buffers keep (s), and the link it is on ("link j -> i",
     agents from 1, "leader link 0 -> i"); packet links count their longest possible delay."""
     net = sc.network
-    links = [(float(t), f"link {j + 1} -> {i + 1}") for i, j, t in zip(net.to, net.frm, net.delay)]
-    if net.leader is not None:
-        links += [(float(t), f"leader link 0 -> {i + 1}") for i, t in zip(net.leader.to, net.leader.delay)]
-    longest = max(links, key=lambda x: x[0], default=(0.0, "no link"))
+    lead = net.leader
+    delays = np.concatenate([net.delay, lead.delay if lead is not None else np.zeros(0)]).astype(float)
     if not sc.ideal_links:
-        names = [name for _, name in links]          # the channels are in the same order
-        for c, name in zip(sc.channels.channels, names):
-            reach = float(c.receiver.delay if c.buffered else c.process.bounds[1])
-            if reach > longest[0]:
-                longest = (reach, name)
-    return longest
+        # the channels are in the same order: follower links, then leader links
+        delays = np.maximum(delays, [c.receiver.delay if c.buffered else c.process.bounds[1]
+                                     for c in sc.channels.channels])
+    if delays.size == 0:
+        return 0.0, "no link"
+    e = int(np.argmax(delays))
+    if e < net.num_edges:
+        return float(delays[e]), f"link {int(net.frm[e]) + 1} -> {int(net.to[e]) + 1}"
+    return float(delays[e]), f"leader link 0 -> {int(lead.to[e - net.num_edges]) + 1}"
 
 
 def _walks_into_agents(net, levels: int) -> float:

@@ -558,7 +558,7 @@ def _lambert_rhp_count(comp, system: DelaySystem) -> ArgumentCount:
         raise ArgumentCountError(f"{comp.system.name}: the root {r:.6g} lies within its error bound "
                                  f"{err[undecided][0]:.2g} of the imaginary axis")
     count = int(np.sum(mults[~zero & (roots.real > 0)]))
-    return ArgumentCount(count=count, winding=float(count), poles=int(d > 0), radius=0.0, indentation=None, points=0,
+    return ArgumentCount(count=count, winding=float(count), poles=comp.system.size * int(d > 0), radius=0.0, indentation=None, points=0,
                          line=0.0, max_step=MAX_PHASE_STEP, which=system.which, leader=system.leader,
                          deflated=int(comp.zero_multiplicity), method="lambert-w")
 
