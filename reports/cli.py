@@ -301,7 +301,7 @@ def cmd_simulate(args) -> int:
         check_run_folder(out, force=args.force)    # refused before the work, and again by save
     _check_duration(args, sc)
     # the predictions below can take long on long delays: a run that cannot be stored is refused first
-    check_buffers(sc, mode=args.mode, sample_period=args.sample_period)
+    check_buffers(sc, mode=args.mode, sample_period=args.sample_period, duration=args.duration)
     if protocol.kind != "paper":
         return _simulate_baseline(args, sc, protocol, out)
     kwargs = {}

@@ -78,7 +78,7 @@ class SimulationTooLarge(ValueError):
 
 
 def _check_memory(scenarios: Sequence[Scenario], step: float, *, hermite: bool = False,
-                  breakpoint_order: int = 0) -> None:
+                  breakpoint_order: int = 0, steps: int | None = None) -> None:
     """Refuse, with the number, a run whose delay buffers would not fit the memory budget.
 
     Each link's sender keeps its transmitted signals (q, q̇, v: 3 m numbers, counted with two
@@ -88,7 +88,8 @@ def _check_memory(scenarios: Sequence[Scenario], step: float, *, hermite: bool =
     breakpoint off the grid is one more stored point (values, two derivatives and its place;
     ``breakpoint_order`` the highest order split at): at most one per walk of up to
     ``breakpoint_order`` + 1 links into an agent (one fewer with the constant history), since
-    the breakpoints are the sums of the delays along such walks.
+    the breakpoints are the sums of the delays along such walks. With the run's ``steps``, the
+    paper's links keep no more than the run (a longer delay only ever delivers its history).
     """
     need = 0.0
     worst = (0.0, "")
@@ -99,7 +100,8 @@ def _check_memory(scenarios: Sequence[Scenario], step: float, *, hermite: bool =
         if not sc.ideal_links:
             # packet links keep samples up to their longest possible delay, and one arrival slot per link
             need += (longest / step + 3.0) * len(sc.channels.channels) * 8.0
-        need += (longest / step + 3.0) * net.n * 3 * net.dof * 3 * 8.0 * (2.0 if hermite else 1.0)
+        kept = min(longest / step, steps + 2.0) if steps is not None and sc.ideal_links else longest / step
+        need += (kept + 3.0) * net.n * 3 * net.dof * 3 * 8.0 * (2.0 if hermite else 1.0)
         if hermite:
             levels = breakpoint_order + (1 if sc.simulation.history == "zero" else 0)
             need += _walks_into_agents(net, levels) * (9 * net.dof + 3) * 8.0
@@ -111,17 +113,23 @@ def _check_memory(scenarios: Sequence[Scenario], step: float, *, hermite: bool =
                                  "(set DELAYCONS_MEMORY_LIMIT to change it)")
 
 
-def check_buffers(scenario: Scenario, *, mode: str | None = None, sample_period: float | None = None) -> None:
+def check_buffers(scenario: Scenario, *, mode: str | None = None, sample_period: float | None = None,
+                  duration: float | str | None = None) -> None:
     """Raise :class:`SimulationTooLarge` now if :func:`simulate` would refuse this run's delay
     buffers, for callers that do costly work before the run (the command line's predictions).
+    ``duration`` (s) defaults to the scenario's; one still "auto" counts every delay in full.
     Options that are not valid are left to :func:`simulate` to name."""
     mode = scenario.simulation.mode if mode is None else mode
     step = float(scenario.simulation.sample_period if sample_period is None else sample_period)
+    duration = scenario.simulation.duration if duration is None else duration
     if mode not in STEPPERS or not (np.isfinite(step) and step > 0):
         return
+    steps = None
+    if isinstance(duration, (int, float)) and not isinstance(duration, bool) and np.isfinite(duration) and duration > 0:
+        steps = max(1, int(round(duration / step)))
     stepper = STEPPERS[mode]
     _check_memory([scenario], step, hermite=stepper.interpolation == "hermite",
-                  breakpoint_order=getattr(stepper, "breakpoint_order", None) or 0)
+                  breakpoint_order=getattr(stepper, "breakpoint_order", None) or 0, steps=steps)
 
 
 def _longest_link(sc: Scenario) -> tuple[float, str]:
@@ -322,7 +330,7 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
                                  f"the {MAX_STEPS:.0e} a run may take; use a larger sample period or a shorter duration")
     steps = max(1, int(round(duration / step)))
     _check_memory(scenarios, step, hermite=STEPPERS[mode].interpolation == "hermite",
-                  breakpoint_order=split_order or 0)
+                  breakpoint_order=split_order or 0, steps=steps)
     record_every = _positive_whole("record_every", max(1, -(-steps // DEFAULT_RECORDS)) if record_every is None
                                    else record_every)
     for sc in scenarios:

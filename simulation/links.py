@@ -249,10 +249,15 @@ class ConstantDelayLines(DelayLines):
         What each sender's links deliver before t = T_ij (per agent: batches mix scenarios).
     initial : (c, N) array
         The transmitted signals at t = 0 (the constant history, and grid point 0).
+    horizon : int, optional
+        The run's number of steps. Every read of a link whose lag passes it (t - T_ij < 0 up to
+        t = (horizon + 1) h) is its history, so such a lag is cut to just past the run, keeping
+        its fraction of a step: the ring then holds the run, not the delay (a 2 s run on a link
+        of 1e6 s needs 400 slots, not 2e8).
     """
 
     def __init__(self, links: LinkSet, sums: Sequence[SumSpec], step: float, *, interpolation: str,
-                 history, initial: np.ndarray):
+                 history, initial: np.ndarray, horizon: int | None = None):
         if interpolation not in INTERPOLATIONS:
             raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}")
         kinds = np.broadcast_to(np.asarray(history, dtype=object), (links.n,))
@@ -272,7 +277,7 @@ class ConstantDelayLines(DelayLines):
         self.specs = tuple(sums)
         self.m = self.specs[0].signal_rows.stop - self.specs[0].signal_rows.start if self.specs else 0
         self.width = self.m * len(self.specs)
-        self.lag = self._lags(links.delay)
+        self.lag = self._lags(links.delay, horizon)
         self.leader_lag = self._lags(links.leader_delay)
         self.max_lag = float(max(self.lag.max(initial=0.0), self.leader_lag.max(initial=0.0)))
         self.slots = int(np.floor(self.lag.max(initial=0.0))) + 3
@@ -326,11 +331,16 @@ class ConstantDelayLines(DelayLines):
         self._window_end = None      # (k, sums at t_k + h) made with the midpoint's
 
     # ------------------------------------------------------------------ construction
-    def _lags(self, delay: np.ndarray) -> np.ndarray:
-        """T / h, snapped to the nearest whole number when within the tolerance."""
+    def _lags(self, delay: np.ndarray, horizon: int | None = None) -> np.ndarray:
+        """T / h, snapped to the nearest whole number when within the tolerance; beyond
+        ``horizon`` + 2 cut to horizon + 2 plus the lag's fraction of a step."""
         ratio = np.asarray(delay, dtype=float) / self.step
         near = np.rint(ratio)
-        return np.where(np.abs(ratio - near) <= WHOLE_STEP_TOL * np.maximum(1.0, ratio), near, ratio)
+        lag = np.where(np.abs(ratio - near) <= WHOLE_STEP_TOL * np.maximum(1.0, ratio), near, ratio)
+        if horizon is not None:
+            cut = float(horizon) + 2.0
+            lag = np.where(lag > cut, cut + (lag - np.floor(lag)), lag)
+        return lag
 
     def _read_group(self, source: str, init: np.ndarray):
         """Everything to read the sums of one source (the senders' or the receivers' signals)."""

@@ -120,7 +120,7 @@ class PacketDelayLines(DelayLines):
             sub_specs = [replace(s, leader_c0=s.leader_c0[:, ~leader_packet], leader_c1=s.leader_c1[:, ~leader_packet])
                          for s in self.specs]
             self.ideal = ConstantDelayLines(sub, sub_specs, step, interpolation="linear", history=history,
-                                            initial=init)
+                                            initial=init, horizon=self.steps)
         self.interpolation = ("held samples" if self.ideal is None
                               else f"{self.ideal.interpolation} (the paper's links); held samples (packet links)")
         pe, p0 = np.flatnonzero(packet), np.flatnonzero(leader_packet)
@@ -406,7 +406,7 @@ def make_delay_lines(loop, scenarios: Sequence, step: float, steps: int, *, pack
     specs = loop.sum_specs()
     if all(sc.ideal_links for sc in scenarios):
         return ConstantDelayLines(loop.links, specs, step, interpolation=interpolation, history=history,
-                                  initial=initial)
+                                  initial=initial, horizon=steps)
     if not packets:
         for sc in scenarios:
             for c in _scenario_links(sc).channels:
@@ -416,7 +416,7 @@ def make_delay_lines(loop, scenarios: Sequence, step: float, steps: int, *, pack
                         "continuous mode integrates constant delays only; run it in sampled mode (links deliver "
                         "samples) or give it a buffer at least as long as its largest delay, without losses")
         return ConstantDelayLines(loop.links, specs, step, interpolation=interpolation, history=history,
-                                  initial=initial)
+                                  initial=initial, horizon=steps)
     packet, leader_packet, channels, columns, generators = [], [], [], [], []
     lead_channels, lead_columns = [], []
     width = 0

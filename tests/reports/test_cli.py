@@ -249,18 +249,24 @@ def test_analyze_a_ring_on_delays_of_days(tmp_path, capsys):
 
 
 def test_memory_refusal_names_the_link_with_the_longest_delay(tmp_path, capsys, monkeypatch):
+    # 50 s of delay over 5 ms steps on a 60 s run: ~1.4 MB of buffers against a budget of 200 kB
+    monkeypatch.setenv("DELAYCONS_MEMORY_LIMIT", "200000")
     path = tmp_path / "far.yaml"
     path.write_text("agents: 2\ndof: 1\nmodel: {kind: double_integrator}\nedges:\n"
-                    "  - {to: 1, from: 2, w: 1.0, b: 1.0, delay: 1e12}\n  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.5}\n")
-    assert main(["simulate", str(path), "--quiet", "--duration", "2"]) == 2
+                    "  - {to: 1, from: 2, w: 1.0, b: 1.0, delay: 50}\n  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.5}\n")
+    assert main(["simulate", str(path), "--quiet", "--duration", "60"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "the longest delay, 1e+12 s on link 2 -> 1," in err[0], err
-    # a baseline's prediction on such delays (a cloud of roots right of the axis) ran for 90 s
-    # before the same refusal: the buffers are checked first
+    assert len(err) == 1 and "the longest delay, 50 s on link 2 -> 1," in err[0], err
+    # a baseline's prediction on long delays can take long (on 1e6 s: 90 s for a cloud of roots
+    # right of the axis) before the same refusal: the buffers are checked first
     import delaycons.analysis.spectrum as spectrum
     monkeypatch.setattr(spectrum, "rightmost_roots", lambda *a, **k: pytest.fail("predicted before the refusal"))
-    assert main(["simulate", str(path), "--quiet", "--duration", "2", "--protocol", "second-order"]) == 2
+    assert main(["simulate", str(path), "--quiet", "--duration", "60", "--protocol", "second-order"]) == 2
     assert "the delay buffers need" in capsys.readouterr().err
+    # a run shorter than the delay keeps only the run (the link delivers its history throughout): 2 s fit
+    monkeypatch.undo()
+    monkeypatch.setenv("DELAYCONS_MEMORY_LIMIT", "200000")
+    assert main(["simulate", str(path), "--quiet", "--duration", "2"]) == 0
 
 
 def test_a_baseline_diverging_as_its_closed_loop_predicts_says_so(tmp_path, capsys):

@@ -275,6 +275,36 @@ def test_memory_estimate_counts_every_extra_point(history, levels, monkeypatch):
     assert _walks_into_agents(net, levels) == stored[0]
 
 
+@pytest.mark.parametrize("mode, history", [("sampled", "zero"), ("sampled", "constant"), ("continuous", "zero"),
+                                           ("continuous", "constant")])
+def test_links_longer_than_the_run_keep_only_the_run(mode, history, monkeypatch):
+    # a 4-agent ring with one link of 10 s (and one of 7.305 s, off the grid) on a 2 s run: those
+    # links deliver only their history, so their lags are cut to just past the run; the run must
+    # be bit for bit the one with the full rings (2,000 slots)
+    from delaycons.simulation import SimulationSettings, links, packets
+    edges = [(1, 2, 1.0, 1.0, 0.4), (2, 3, 1.0, 1.5, 10.0), (3, 4, 0.8, 1.0, 7.305), (4, 1, 1.2, 1.0, 0.25),
+             (2, 1, 0.5, 0.5, 0.35)]
+    lead = make_leader([0.2], [0.5], [3], [1.0], [1.0], [0.6])
+    rng = np.random.default_rng(4)
+    sc = Scenario(network=Network.from_edges(4, edges, leader=lead), models=(DoubleIntegrator(),) * 4,
+                  q0=rng.uniform(-1, 1, (4, 1)), qdot0=rng.uniform(-1, 1, (4, 1)),
+                  simulation=SimulationSettings(duration=2.0, sample_period=0.01, mode=mode, history=history))
+    cut = simulate(sc, progress=False)
+
+    class FullRings(links.ConstantDelayLines):
+        def __init__(self, *args, horizon=None, **kwargs):
+            super().__init__(*args, **kwargs)
+            assert self.slots > 1000
+    monkeypatch.setattr(packets, "ConstantDelayLines", FullRings)
+    full = simulate(sc, progress=False)
+    for name in ("q", "qdot", "v"):
+        np.testing.assert_array_equal(getattr(cut, name), getattr(full, name))
+    linkset = links.LinkSet.union([sc.network], [np.arange(4)])
+    made = links.ConstantDelayLines(linkset, (), 0.01, interpolation="linear", history="zero", initial=np.zeros((1, 4)),
+                                    horizon=200)
+    assert made.slots == 205 and sorted(made.lag.tolist()) == [25.0, 35.0, 40.0, 202.0, 202.5]
+
+
 @pytest.mark.parametrize("mode", ["continuous", "sampled"])
 def test_memory_estimate_covers_the_delay_buffers(mode, monkeypatch):
     # a long-delay ring whose memory is its delay buffers: the run's peak allocation (numpy's,
@@ -284,18 +314,20 @@ def test_memory_estimate_covers_the_delay_buffers(mode, monkeypatch):
     from delaycons.simulation import SimulationSettings, SimulationTooLarge
     n = 40
     rng = np.random.default_rng(0)
-    sc = Scenario(network=ring(n, w=1.0, b=1.0, delay=4.0, dof=2), models=(DoubleIntegrator(),) * n,
+    # (a run longer than the delay, since a shorter one keeps only the run in its buffers; the
+    # first and last points recorded, so that the record does not outweigh them)
+    sc = Scenario(network=ring(n, w=1.0, b=1.0, delay=0.4, dof=2), models=(DoubleIntegrator(),) * n,
                   q0=rng.uniform(-1, 1, (n, 2)), qdot0=rng.uniform(-1, 1, (n, 2)),
-                  simulation=SimulationSettings(duration=0.05, sample_period=0.001, mode=mode))
+                  simulation=SimulationSettings(duration=0.41, sample_period=0.0001, mode=mode))
     tracemalloc.start()
     try:
-        simulate(sc, progress=False)
+        simulate(sc, progress=False, record_every=10 ** 6)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
     monkeypatch.setenv("DELAYCONS_MEMORY_LIMIT", str(int(0.9 * peak)))
     with pytest.raises(SimulationTooLarge, match="delay buffers"):
-        simulate(sc, progress=False)
+        simulate(sc, progress=False, record_every=10 ** 6)
 
 
 @pytest.mark.parametrize("mode", ["sampled", "continuous"])
