@@ -134,10 +134,27 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
     l0 = 2
     while True:
         branches = np.arange(-l0 + 1, l0)
-        roots = branch(branches).ravel()
+        table = branch(branches)
+        roots = table.ravel()
         if not np.all(np.isfinite(roots)):
             raise ArithmeticError(f"Lambert-W roots of a block with delay {tau:g} s and diagonal {d:g} are not "
                                   "finite")
+        # neighbouring branches of one mu_j are distinct roots about 2 pi / tau apart: closer than
+        # merge_tol, the merge below would make them one root of a false multiplicity
+        gap = np.abs(np.diff(table, axis=0))
+        if np.any(gap <= merge_tol * np.maximum(1.0, np.abs(table[1:]))):
+            raise ArithmeticError(f"the roots of a block with delay {tau:g} s lie about {2 * np.pi / tau:.3g} rad/s "
+                                  f"apart, closer than float64 tells roots apart (relative {merge_tol:g}): the delay is "
+                                  "too long to analyse")
+        # a root (not the zero root) whose real part is within its error of 0 has no side of the
+        # axis; on very long delays (~1e8 s at unit weights) every root next to the axis is such
+        # a one, and no line left of them is reached by enumeration
+        err = newton_error(table, mu[None, :], d, tau)
+        blind = (np.abs(table.real) <= err) & (np.abs(table) > 1e-8 * max(abs(d), 1.0))
+        if np.any(blind):
+            r = table[blind][0]
+            raise ArithmeticError(f"the root {r:.6g} of a block with delay {tau:g} s lies within its rounding error "
+                                  f"({err[blind][0]:.2g}) of the imaginary axis: the delay is too long to analyse")
         mults = np.tile(mult, len(branches))
         if extra_d:
             roots, mults = np.concatenate([roots, [complex(d)]]), np.concatenate([mults, [extra_d]])
@@ -147,6 +164,16 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
         if enough:
             return roots, mults, bound
         l0 *= 2
+
+
+def newton_error(p: np.ndarray, mu: np.ndarray, d: float, tau: float) -> np.ndarray:
+    """A bound on the error of p as a root of f(p) = p - d - mu e^{-tau p}: the Newton step
+    |f / f'| doubled, with the rounding of evaluating f, 4 eps (|p| + |d| + |mu e^{-tau p}|)
+    (1 + tau |p|), added to |f|."""
+    coupling = mu * np.exp(-tau * p)
+    slope = np.maximum(np.abs(1.0 + tau * coupling), np.finfo(float).tiny)
+    rounding = 4.0 * np.finfo(float).eps * (np.abs(p) + abs(d) + np.abs(coupling)) * (1.0 + tau * np.abs(p))
+    return 2.0 * (np.abs(p - d - coupling) + rounding) / slope
 
 
 #: Above this real part of log z, W_l(z) is computed from log z (:func:`_lambertw_of_log`); below

@@ -525,24 +525,17 @@ def _lambert_rhp_count(comp, system: DelaySystem) -> ArgumentCount:
 
     The branches are enumerated until their bound lies left of the axis, so every root right of
     it is listed; each listed root is on the axis's side its real part says unless it lies within
-    its error bound, 2 (|f(p)| + 4 eps (|p| + |d| + |mu e^{-tau p}|)(1 + tau |p|)) / |f'(p)| for the
-    scalar factor f(p) = p - d - mu e^{-tau p} it solves best (a Newton step, with the rounding of
-    evaluating f). Such a root raises :class:`ArgumentCountError`. Where the roots next to the axis
+    its error bound (:func:`~.closedform.newton_error`, for the scalar factor it solves best).
+    Such a root raises :class:`ArgumentCountError`. Where the roots next to the axis
     are far closer to it than eps |d| (delays of days), a contour along the axis passes within
     rounding of them; the closed form, and this bound, still tell the side.
     """
-    from .closedform import lambert_component_roots
+    from .closedform import lambert_component_roots, newton_error
     from .refine import system_scale
     from .roots import MERGE_TOL
     roots, mults, _ = lambert_component_roots(comp, line=0.0, merge_tol=MERGE_TOL)
     d, tau = comp.diagonal, comp.delay
-    mu = np.asarray(comp.mu)[None, :]
-    p = roots[:, None]
-    coupling = mu * np.exp(-tau * p)
-    slope = np.abs(1.0 + tau * coupling)
-    err = 2.0 * (np.abs(p - d - coupling) + 4.0 * np.finfo(float).eps * (np.abs(p) + abs(d) + np.abs(coupling))
-                 * (1.0 + tau * np.abs(p))) / np.maximum(slope, np.finfo(float).tiny)
-    err = np.min(err, axis=1)
+    err = np.min(newton_error(roots[:, None], np.asarray(comp.mu)[None, :], d, tau), axis=1)
     zero = np.zeros(roots.size, dtype=bool)
     if comp.zero_multiplicity:
         # the structural zero root, of known order: the closed form puts it at 0 to rounding

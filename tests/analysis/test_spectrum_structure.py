@@ -201,6 +201,16 @@ def test_right_half_plane_count_next_to_the_axis_on_a_delay_of_days():
     assert res.count == 0 and res.method == "lambert-w"
 
 
+@pytest.mark.parametrize("T, said", [(1e8, "within its rounding error"), (1e12, "closer than float64 tells roots apart"),
+                                     (1e100, "closer than float64 tells roots apart")])
+def test_delays_too_long_for_float64_are_a_named_failure(T, said):
+    # past ~3e7 s (unit weights) the roots next to the axis lie closer to it than their rounding,
+    # and past ~6e9 s neighbouring branches merge: the enumeration never reached a line left of
+    # them (a hang), or would have merged distinct roots into false multiplicities
+    with pytest.raises(ArithmeticError, match=f"{said}.*too long to analyse"):
+        rightmost_roots(generators.ring(2, w=1.0, delay=T), k=6)
+
+
 def test_sharp_branch_bound_holds_for_every_branch_past_it():
     # the roots of p - d - mu e^{-tau p} on branches |l| >= l0 (scipy's lambertw, 60 branches on)
     # lie left of the sharp bound, which is never right of the plain one
