@@ -111,6 +111,9 @@ FAMILY_KEYS = {"graph", "agents", "dof", "model", "initial", "leader"}
 FAMILY_LEADER_KEYS = {"velocity", "position", "links", "w", "b", "delay"}
 RANDOMIZE_KEYS = {"w", "b", "delay", "delay_step", "q", "qdot"}
 ANALYZE_KEYS = {"roots"}
+#: smallest link count per agent of the generators (each takes at most agents - 1): a random
+#: digraph may add none beyond its spanning tree, a ring lattice and a scale-free graph need one
+_COUNT_LOW = {"degree": 0, "k": 1, "m": 1}
 #: keyword parameters of a generator that the family sets itself
 _GENERATOR_OWN = {"rng", "name", "leader", "dof"}
 #: random stream of the design's random samples, apart from the tasks' streams (SeedSequence.spawn)
@@ -590,7 +593,7 @@ def _family(value, simulation: dict) -> dict:
     graph = value.get("graph")
     if graph is None:
         raise StudyError(f"family: missing 'graph' (one of {', '.join(FAMILIES)})")
-    if graph not in FAMILIES:
+    if not isinstance(graph, str) or graph not in FAMILIES:     # a list or mapping is no key of FAMILIES
         raise StudyError(f"family.graph: unknown {_shown(graph)} (known: {', '.join(FAMILIES)})")
     params = _generator_parameters(graph)
     _mapping(value, where, FAMILY_KEYS | set(params))
@@ -616,8 +619,10 @@ def _family(value, simulation: dict) -> dict:
             generator[name] = v
         elif name == "p":                          # Erdős–Rényi's link probability
             generator[name] = _finite(v, "family.p")
-        else:                                      # degree, k, m: counts of links per agent
-            generator[name] = _whole(v, f"family.{name}", low=0)
+            if not 0.0 <= generator[name] <= 1.0:
+                raise StudyError(f"family.p must be a probability in [0, 1], got {_shown(v)}")
+        else:                                      # degree, k, m: counts of links per agent, below n
+            generator[name] = _whole(v, f"family.{name}", low=_COUNT_LOW.get(name, 0), high=out["agents"] - 1)
     if "delay_step" in params and "delay_step" not in value and isinstance(generator.get("delay", (0, 1)), tuple):
         # on the sample grid, sampled runs conserve eq. (5)'s quantity exactly (simulation.integrate)
         generator["delay_step"] = simulation.get("sample_period", parse_scenario({"agents": 1}).simulation.sample_period)

@@ -133,7 +133,15 @@ def test_bad_study_files_are_one_line_errors_with_exit_2(study_dir, capsys, extr
     ("base: network.yaml\nfamily: {graph: ring, agents: 3}", "give either 'base' or 'family'"),
     ("family: {graph: lattice, agents: 3}", "family.graph: unknown 'lattice'"),
     ("family: {graph: erdos_renyi, agents: 5}", "family: missing 'p'"),
-    ("family: {graph: erdos_renyi, agents: 5, p: 1.5}", r"cannot be built.*p must be in \[0, 1\]"),
+    ("family: {graph: erdos_renyi, agents: 5, p: 1.5}", r"family.p must be a probability in \[0, 1\], got 1.5"),
+    ("family: {graph: erdos_renyi, agents: 5, p: -0.5}", r"family.p must be a probability in \[0, 1\]"),
+    # a count of links per agent is below the number of agents (the generators' own rule)
+    ("family: {graph: random_digraph, agents: 3, degree: 10}", r"family.degree must be a whole number in 0..2, got 10"),
+    ("family: {graph: ring_lattice, agents: 3, k: 0}", r"family.k must be a whole number in 1..2, got 0"),
+    ("family: {graph: scale_free, agents: 3, m: 5}", r"family.m must be a whole number in 1..2, got 5"),
+    # a graph that is no name, not a key of the registry (it was an internal error)
+    ("family: {graph: [ring], agents: 3}", r"family.graph: unknown \['ring'\]"),
+    ("family: {graph: {ring: 1}, agents: 3}", r"family.graph: unknown \{'ring': 1\}"),
     ("family: {graph: ring, agents: 5, w: [2.0, 1.0]}", r"family.w = \[2, 1\] needs low <= high"),
     ("family: {graph: ring, agents: 5, model: {kind: planar2}}", "family.model: a planar2 family needs 'links'"),
     ("family: {graph: ring, agents: 5, colour: red}", "family: unknown key 'colour'"),
