@@ -86,6 +86,11 @@ K_REFUSAL = ("K (the Slotine-Li gain of eq. 10 for arms) acts only on the slidin
              "systems of eqs. 15 and 4) contains no K, so a chart over K would be constant. For double "
              "integrators the sliding gain of Remark 3 is the axis 'k'.")
 
+#: Most values on one axis: near the 1280 pixels across of the chart's PNG, and a 1000 x 1000 grid is
+#: already the 10^6 eigenproblems that ``delaycons margin`` allows its sweep (a 3-agent grid costs
+#: ~0.1 s a point on one core, so 100000 values on one axis would run for hours).
+MAX_AXIS_COUNT = 1000
+
 #: Agreement required between the continued abscissa and an independent rightmost_roots.
 CHECK_TOL = 1e-8
 #: Newton stops when |delta lambda| <= NEWTON_TOL max(1, |lambda|).
@@ -124,6 +129,8 @@ class Axis:
                 raise ChartError(f"{self.name} axis: {label} must be a finite number, got {value!r}")
         if isinstance(self.count, bool) or not isinstance(self.count, int) or self.count < 2:
             raise ChartError(f"{self.name} axis: count must be a whole number >= 2, got {self.count!r}")
+        if self.count > MAX_AXIS_COUNT:
+            raise ChartError(f"{self.name} axis: count must be at most {MAX_AXIS_COUNT}, got {self.count}")
         if not self.lo < self.hi:
             raise ChartError(f"{self.name} axis: needs lo < hi, got {self.lo} and {self.hi}")
         low = 0.0 if self.name == "delay-scale" else None

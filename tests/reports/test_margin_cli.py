@@ -157,3 +157,15 @@ def test_chart_refuses_k_and_wrong_axes(tmp_path, capsys):
         err = capsys.readouterr().err
         assert message in err and "Traceback" not in err
     assert not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize("x", ["k:0.1:1:100000", "delay-scale:0:2:99999999999999999999"])
+def test_chart_refuses_an_axis_of_more_values_than_it_can_draw(tmp_path, capsys, x):
+    # such a grid ran for hours (~0.1 s a point), or ended in numpy's "Maximum allowed size exceeded"
+    path = _file(tmp_path, PATH4 % {"T": 0.3})
+    name = x.partition(":")[0]
+    assert main(["chart", path, "--x", x, "--y", "gain:0.5:2:3", "--out", str(tmp_path / "c"), "--json"]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.strip() == f"delaycons: error: {name} axis: count must be at most 1000, got {x.rpartition(':')[2]}"
+    assert json.loads(captured.out)["error"]["kind"] == "error"
+    assert not (tmp_path / "c").exists()
