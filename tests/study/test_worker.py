@@ -218,3 +218,18 @@ def test_auto_duration_without_a_spanning_tree_does_not_depend_on_analyze(study_
         row = _rows(spec)[0]
         assert row["conditions_hold"] is False and row["duration"] == 40.0, compute
         assert row["position_spread"] == pytest.approx(single["position_spread"], rel=1e-12)
+
+
+def test_delay_buffers_that_cannot_fit_are_refused_before_the_auto_duration(study_dir, monkeypatch):
+    # delays of 1e6..1e7 s over the 0.005 s step need ~10^9 samples a link: past the memory budget
+    # whatever the duration, which the root search on such delays took minutes to choose
+    from delaycons.reports.study import worker
+    searched = []
+    monkeypatch.setattr(worker, "_roots", lambda sc, k: searched.append(sc.name))
+    spec = read_study(study_dir("big.yaml", """\
+    family: {graph: ring, agents: 3, delay: [1.0e6, 1.0e7]}
+    compute: [check, simulate]
+    """))
+    row, = _rows(spec)
+    assert row["error"].startswith("simulate: SimulationTooLarge: the delay buffers need"), row["error"]
+    assert row["conditions_hold"] is True and searched == []
