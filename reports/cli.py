@@ -575,7 +575,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="time-domain run, trajectory files, predicted vs simulated")
     p.add_argument("file", metavar="FILE")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.add_argument("--out", metavar="DIR", help="write trajectories.npz, trajectories.csv, summary.json here")
+    p.add_argument("--out", type=_folder, metavar="DIR", help="write trajectories.npz, trajectories.csv, summary.json here")
     p.add_argument("--force", action="store_true", help="replace an earlier run in --out DIR")
     p.add_argument("--mode", choices=MODES, help="override simulation.mode")
     p.add_argument("--duration", type=_duration, metavar="S|auto",
@@ -586,7 +586,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_simulate)
     p = sub.add_parser("study", help="sweeps and Monte-Carlo runs over many networks (local processes or Dask)")
     p.add_argument("file", metavar="STUDY", help="the study file (YAML or JSON)")
-    p.add_argument("--out", required=True, metavar="DIR", help="the study folder (rerun to resume)")
+    p.add_argument("--out", type=_folder, required=True, metavar="DIR", help="the study folder (rerun to resume)")
     p.add_argument("--workers", type=_positive_int, metavar="N", help="local worker processes (default: the cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at ADDRESS (tcp://host:port)")
     p.add_argument("--json", action="store_true", help="print the summary (study.json) on stdout")
@@ -605,7 +605,7 @@ def build_parser() -> argparse.ArgumentParser:
     _protocol_options(p)
     p.add_argument("--x", required=True, metavar="NAME:LO:HI:COUNT", help="x axis, e.g. delay-scale:0:3:61")
     p.add_argument("--y", required=True, metavar="NAME:LO:HI:COUNT", help="y axis, e.g. beta:0.1:5:50")
-    p.add_argument("--out", required=True, metavar="DIR", help="folder for chart.png, .svg, .csv, .json")
+    p.add_argument("--out", type=_folder, required=True, metavar="DIR", help="folder for chart.png, .svg, .csv, .json")
     p.add_argument("--checks", type=_positive_int, default=6, metavar="N",
                    help="grid points recomputed by rightmost_roots (default 6)")
     p.add_argument("--workers", type=_positive_int, metavar="W", help="processes (default: all cores)")
@@ -613,7 +613,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_chart)
     p = sub.add_parser("report", help="the verification report; no FILE = the paper's scenarios")
     p.add_argument("files", nargs="*", metavar="FILE")
-    p.add_argument("--out", default="delaycons-report", metavar="DIR", help="output folder (default delaycons-report)")
+    p.add_argument("--out", type=_folder, default="delaycons-report", metavar="DIR", help="output folder (default delaycons-report)")
     p.add_argument("--duration", type=_duration, metavar="S|auto",
                    help="simulate every scenario this long (s), or auto (the default when a file gives none)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -634,6 +634,13 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
     return value
+
+
+def _folder(text: str) -> str:
+    """An output folder's path; an empty one would be the working folder (Path("") is ".")."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"must name a folder, got {text!r}")
+    return text
 
 
 def _duration(text: str):

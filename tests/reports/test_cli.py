@@ -373,3 +373,19 @@ def test_a_command_runs_under_one_blas_thread(monkeypatch, capsys):
     assert main(["check", str(builtin_path("paper-leaderless")), "--json"]) == 0
     assert seen == [{1}] and blas_threads() == before
     capsys.readouterr()
+
+
+@pytest.mark.parametrize("command", [["study", "STUDY"], ["chart", "FILE", "--x", "delay-scale:0:2:3", "--y", "gain:0.5:2:3"],
+                                     ["report", "FILE"], ["simulate", "FILE"]])
+def test_an_empty_out_is_refused_not_taken_for_the_working_folder(tmp_path, capsys, monkeypatch, command):
+    # Path("") is ".": the study and the report then refused "." as a folder of other files,
+    # naming neither --out nor what was given
+    monkeypatch.chdir(tmp_path)
+    argv = [str(builtin_path("paper-leaderless")) if a in ("FILE", "STUDY") else a for a in command]
+    as_json = command[0] != "report"           # report has no --json
+    assert main([*argv, "--out", "", *(["--json"] if as_json else [])]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.strip().splitlines() == [
+        f"delaycons: error: {command[0]}: argument --out: must name a folder, got '' (see delaycons {command[0]} --help)"]
+    assert json.loads(captured.out)["error"]["kind"] == "error" if as_json else captured.out == ""
+    assert list(tmp_path.iterdir()) == []
