@@ -209,7 +209,8 @@ def test_auto_duration_without_a_spanning_tree_does_not_depend_on_analyze(study_
     base.write_text("agents: 4\nedges:\n  - {to: 1, from: 2, w: 1.0, delay: 0.3}\n"
                     "  - {to: 2, from: 1, w: 1.0, delay: 0.5}\n  - {to: 3, from: 4, w: 2.0, b: 1.0, delay: 0.2}\n"
                     "  - {to: 4, from: 3, w: 1.0, delay: 0.4}\ninitial: {qdot: [[1.0], [0.0], [-1.0], [0.5]]}\n")
-    assert main(["simulate", str(base), "--json", "--quiet"]) == 0
+    # simulate runs and then exits 1: the graph conditions fail (README, command reference)
+    assert main(["simulate", str(base), "--json", "--quiet"]) == 1
     single = json.loads(capsys.readouterr().out)
     assert single["duration"] == 40.0
     for compute in ("[check, simulate]", "all"):
