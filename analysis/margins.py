@@ -54,7 +54,7 @@ from .protocols import ClosedLoop
 from .system import DelaySystem
 
 __all__ = ["Crossing", "CrossingRefinementError", "CrossingSearch", "DelayMargin", "MarginError",
-           "MarginVerificationError", "Verification", "delay_independence", "delay_margin",
+           "MarginVerificationError", "ScaleRangeTooLarge", "Verification", "delay_independence", "delay_margin",
            "imaginary_axis_crossings", "ode_matrix", "scaled", "structural_subspace"]
 
 
@@ -77,6 +77,12 @@ class CrossingRefinementError(MarginError):
 
 class MarginVerificationError(MarginError):
     """An independent check (rightmost roots either side of a crossing) contradicts the crossings."""
+
+
+class ScaleRangeTooLarge(ValueError):
+    """The range of delay scales asked for needs more eigenproblems or crossings than are
+    resolved (bad input where the range is the caller's, e.g. ``margin --max-scale``); the
+    message gives the numbers."""
 
 
 #: Largest relative sigma_min of M(j omega; s) accepted at a refined crossing.
@@ -416,9 +422,10 @@ def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, ze
     theta_max = min(theta_full, period) if period is not None else theta_full
     step = 2 * math.pi / (samples_per_turn * tau_max)
     if not theta_max / step <= MAX_SWEEP_SAMPLES:
-        raise ValueError(f"delay scales up to {max_scale:g} need a sweep of theta = s omega over [0, {theta_max:.4g}], "
-                         f"{theta_max / step:.3g} eigenproblems (the delays have no common period to stop at one); at "
-                         f"most {MAX_SWEEP_SAMPLES:,}: ask for a smaller scale range")
+        raise ScaleRangeTooLarge(f"delay scales up to {max_scale:g} need a sweep of theta = s omega over "
+                                 f"[0, {theta_max:.4g}], {theta_max / step:.3g} eigenproblems (the delays have no "
+                                 f"common period to stop at one); at most {MAX_SWEEP_SAMPLES:,}: ask for a smaller "
+                                 "scale range")
     count = max(2, int(math.ceil(theta_max / step)) + 1)
     thetas = np.linspace(0.0, theta_max, count)
     mu, dmu = _sample(system, thetas, basis)
@@ -535,9 +542,9 @@ def _crossings(system, basis, found, max_scale, period, scale) -> tuple[Crossing
         copies = sum(max(0.0, (max_scale * float(mu.imag) - float(theta)) / period) + 1.0 for theta, mu in found)
         if copies > MAX_CROSSINGS:
             many = f"about {copies:.3g}" if math.isfinite(copies) else "unboundedly many"
-            raise ValueError(f"delay scales up to {max_scale:g} hold {many} imaginary-axis crossings (each "
-                             f"recurs every {period:g} / omega in the scale); at most {MAX_CROSSINGS:,} are resolved: "
-                             "ask for a smaller scale range")
+            raise ScaleRangeTooLarge(f"delay scales up to {max_scale:g} hold {many} imaginary-axis crossings (each "
+                                     f"recurs every {period:g} / omega in the scale); at most {MAX_CROSSINGS:,} are "
+                                     "resolved: ask for a smaller scale range")
     candidates = []
     for theta, mu in found:
         omega = mu.imag

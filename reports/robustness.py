@@ -17,7 +17,7 @@ import numpy as np
 
 from delaycons.analysis.charts import Axis, StabilityChart, stability_chart
 from delaycons.analysis.claims import Claim, Verdict
-from delaycons.analysis.margins import DelayMargin, MarginError, delay_margin
+from delaycons.analysis.margins import DelayMargin, MarginError, ScaleRangeTooLarge, delay_margin
 from delaycons.analysis.protocols import closed_loop, make_protocol
 from delaycons.analysis.spectrum import rightmost_roots
 from delaycons.simulation import (DoubleIntegrator, Scenario, SimulationDiverged, SimulationSettings,
@@ -145,7 +145,8 @@ def robustness(scenario: Scenario, *, beta: float | None = None, progress=None) 
     for kind, protocol in protocols.items():
         try:
             margins[kind] = delay_margin(closed_loop(net, protocol, leader=leader))
-        except (MarginError, ArithmeticError) as exc:
+        except (MarginError, ArithmeticError, ScaleRangeTooLarge) as exc:
+            # the report's scale range is its own, not the user's: a range too large is a note here
             margins[kind] = f"{type(exc).__name__}: {exc}"
     claims: list[Claim] = []
     paper = margins["paper"]

@@ -291,12 +291,11 @@ def _resolve_duration(entry: _Entry) -> None:
     """Give an ``auto`` duration a value as ``delaycons simulate`` does: long enough for the
     predicted rates to decide (:func:`reports.verify.resolve_duration`), 40 s without them."""
     from delaycons.reports.verify import resolve_duration
-    from delaycons.simulation.integrate import _check_memory
-    from delaycons.simulation.steppers import STEPPERS
+    from delaycons.simulation.integrate import check_buffers
     sc = entry.scenario
-    # the delay buffers' size depends on the step and the delays, not on the duration: a run that
-    # cannot fit is refused now, before a root search on delays of days that alone takes minutes
-    _check_memory([sc], sc.simulation.sample_period, hermite=STEPPERS[sc.simulation.mode].interpolation == "hermite")
+    # a run whose delay buffers cannot fit (with the duration still open, every delay counts in
+    # full) is refused now, before a root search on delays of days that alone takes minutes
+    check_buffers(sc, duration="auto")
     roots = None
     # as `delaycons simulate`: rates only for a network that meets the conditions, whether or not
     # this task also analyzed it (without a spanning tree the roots predict no consensus rate)

@@ -312,3 +312,23 @@ def test_a_network_without_spanning_tree_is_reported_without_warnings(tmp_path):
     assert status == 1                                   # Lemma 1 fails: the report says so
     text = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
     assert "no spanning tree" in text
+
+
+def test_a_margin_range_too_large_for_the_report_is_a_note_not_a_failed_report(small_file, monkeypatch):
+    # on delays of days a baseline's margin over the report's own scale range (up to 10) holds
+    # millions of axis crossings; ScaleRangeTooLarge is bad input for `margin --max-scale`, but
+    # here the range is the report's, so the section records it and goes on
+    from delaycons.analysis.margins import ScaleRangeTooLarge
+    from delaycons.reports import robustness as rob
+    from delaycons.reports.load import load_scenario
+    real = rob.delay_margin
+
+    def margin(loop, **kwargs):
+        if "second-order" in loop.system.name:
+            raise ScaleRangeTooLarge("delay scales up to 10 hold about 3e+06 imaginary-axis crossings")
+        return real(loop, **kwargs)
+    monkeypatch.setattr(rob, "delay_margin", margin)
+    monkeypatch.setattr(rob, "stability_chart", lambda *a, **k: (_ for _ in ()).throw(ValueError("not drawn here")))
+    section = rob.robustness(load_scenario(small_file))
+    assert section.margins["second-order"].startswith("ScaleRangeTooLarge: delay scales up to 10")
+    assert not isinstance(section.margins["first-order"], str)
