@@ -274,20 +274,32 @@ def parse_scenario(data, *, default_name: str = "scenario", base: Path | None = 
 
 def _model(base: dict, override, index: int) -> AgentModel:
     """Agent ``index``'s model: the shared ``model:`` entry updated by its own, read by the
-    registered class of its kind (``simulation.models.MODELS``), which validates it."""
-    where = f"agents[{index}].model"
-    override = _mapping(override, where, MODEL_KEYS)
+    registered class of its kind (``simulation.models.MODELS``), which validates it.
+
+    A message names the entry that wrote what it is about: ``model.kind`` when the shared entry
+    gave the kind, ``agents[i].model.kind`` when the agent's own entry did.
+    """
+    own = f"agents[{index}].model"
+    override = _mapping(override, own, MODEL_KEYS)
+    if override:
+        where, agent, origins = own, index + 1, {key: "model" for key in base if key not in override}
+    else:            # the shared entry alone: the same model, and the same messages, for every agent
+        where, agent, origins = "model", None, {}
     spec = {**base, **override}
     kind = spec.get("kind", default_kind(spec))
     if not isinstance(kind, str) or kind not in MODELS:
-        raise ScenarioError(f"{where}.kind must be one of {', '.join(MODELS)}, got {_shown(kind)}")
+        raise ScenarioError(f"{origins.get('kind', where)}.kind must be one of {', '.join(MODELS)}, "
+                            f"got {_shown(kind)}")
     cls = MODELS[kind]
     stray = sorted(set(spec) - {"kind"} - cls.spec_keys)
     if stray:
-        raise ScenarioError(f"{where}.{stray[0]} does not apply to a {kind}")
+        kind_from = origins.get("kind", where) if "kind" in spec else None
+        entry = origins.get(stray[0], where)
+        because = f" ({kind_from}.kind)" if kind_from not in (None, entry) else ""
+        raise ScenarioError(f"{entry}.{stray[0]} does not apply to a {kind}{because}")
     try:
-        return cls.from_spec({k: v for k, v in spec.items() if k != "kind"}, where=where, agent=index + 1,
-                             number=_number)
+        return cls.from_spec({k: v for k, v in spec.items() if k != "kind"}, where=where, agent=agent,
+                             number=_number, origins=origins)
     except ModelSpecError as exc:
         raise ScenarioError(str(exc)) from None
 

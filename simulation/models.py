@@ -343,10 +343,15 @@ class AgentModel(ABC):
 
     @classmethod
     @abstractmethod
-    def from_spec(cls, spec: Mapping, *, where: str, agent: int, number=None) -> "AgentModel":
+    def from_spec(cls, spec: Mapping, *, where: str, agent: int | None, number=None,
+                  origins: Mapping[str, str] | None = None) -> "AgentModel":
         """Build the model from its file entry ``spec`` (without ``kind``).
 
-        ``where`` names the entry in messages (``agents[3].model``); ``agent`` is its label;
+        ``where`` names the entry in messages (``agents[3].model``, or ``model`` for the entry
+        every agent shares); ``agent`` is its label (None: the shared entry, no one agent's);
+        ``origins`` names, for a key of ``spec`` that another entry wrote (an agent's own entry
+        updates the shared ``model:``), the entry it came from; a message about one key names
+        that key's entry, a message about the entry as a whole names ``where``.
         ``number(value, where, positive=..., nonnegative=...)`` reads one number (the loader
         passes its own, so that every number of a file is read by the same rules; default a
         plain finite-float check). Raises :class:`ModelSpecError` naming the entry.
@@ -372,6 +377,11 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=float)
     a.setflags(write=False)
     return a
+
+
+def _key_entry(where: str, origins: Mapping[str, str] | None, key: str) -> str:
+    """The entry a key of a model's spec was written in (see :meth:`AgentModel.from_spec`)."""
+    return (origins or {}).get(key, where)
 
 
 def _spec_number(value, where: str, *, positive: bool = False, nonnegative: bool = False) -> float:
@@ -424,23 +434,25 @@ class Planar2Arm(AgentModel):
         return cls(np.asarray(a, dtype=float))
 
     @classmethod
-    def from_spec(cls, spec, *, where, agent, number=None):
+    def from_spec(cls, spec, *, where, agent, number=None, origins=None):
         number = _spec_number if number is None else number
-        gravity = number(spec.get("gravity", 0.0), f"{where}.gravity", nonnegative=True)
+        at = {key: f"{_key_entry(where, origins, key)}.{key}" for key in cls.spec_keys}
+        gravity = number(spec.get("gravity", 0.0), at["gravity"], nonnegative=True)
         if "links" in spec and "a" in spec:
-            raise ModelSpecError(f"{where}: give either 'links' or 'a', not both")
+            entries = sorted({_key_entry(where, origins, "links"), _key_entry(where, origins, "a")})
+            raise ModelSpecError(f"{' and '.join(entries)}: give either 'links' or 'a', not both")
         if "links" in spec:
             links = spec["links"]
             if not isinstance(links, Mapping):
-                raise ModelSpecError(f"{where}.links must be a mapping, got {type(links).__name__}")
+                raise ModelSpecError(f"{at['links']} must be a mapping, got {type(links).__name__}")
             unknown = sorted(str(k) for k in links if k not in cls.LINK_SPEC_KEYS)
             if unknown:
-                raise ModelSpecError(f"{where}.links: unknown key {unknown[0]!r} "
+                raise ModelSpecError(f"{at['links']}: unknown key {unknown[0]!r} "
                                      f"(allowed: {', '.join(sorted(cls.LINK_SPEC_KEYS))})")
             missing = [k for k in arm.LINK_KEYS if k not in links]
             if missing:
-                raise ModelSpecError(f"{where}.links: missing {missing[0]!r} (needs {', '.join(arm.LINK_KEYS)})")
-            values = {k: number(links[k], f"{where}.links.{k}", positive=k != "delta") for k in links}
+                raise ModelSpecError(f"{at['links']}: missing {missing[0]!r} (needs {', '.join(arm.LINK_KEYS)})")
+            values = {k: number(links[k], f"{at['links']}.{k}", positive=k != "delta") for k in links}
             try:
                 return cls.from_links(**values, gravity=gravity)
             except ValueError as exc:
@@ -448,14 +460,14 @@ class Planar2Arm(AgentModel):
         if "a" in spec:
             a = spec["a"]
             if not isinstance(a, list):
-                raise ModelSpecError(f"{where}.a must be a list of 4 numbers (6 with gravity), got {reprlib.repr(a)}")
-            a = [number(x, f"{where}.a[{k}]") for k, x in enumerate(a)]
+                raise ModelSpecError(f"{at['a']} must be a list of 4 numbers (6 with gravity), got {reprlib.repr(a)}")
+            a = [number(x, f"{at['a']}[{k}]") for k, x in enumerate(a)]
             if gravity and len(a) == 4:
                 raise ModelSpecError(f"{where}: gravity = {gravity} needs a with 6 entries (a5, a6), got 4")
             try:
                 return cls.from_parameters(a)
             except ValueError as exc:
-                raise ModelSpecError(f"agent {agent}: {exc}") from None
+                raise ModelSpecError(f"{where if agent is None else f'agent {agent}'}: {exc}") from None
         raise ModelSpecError(f"{where}: a planar2 arm needs 'links' (physical data) or 'a' (minimal parameters)")
 
     @property
@@ -492,11 +504,12 @@ class DoubleIntegrator(AgentModel):
     controller: ClassVar[str] = "remark3"
 
     @classmethod
-    def from_spec(cls, spec, *, where, agent, number=None):
+    def from_spec(cls, spec, *, where, agent, number=None, origins=None):
         number = _spec_number if number is None else number
         # a shared `model:` entry may set gravity for the arms; a double integrator has none
-        if "gravity" in spec and number(spec["gravity"], f"{where}.gravity") != 0.0:
-            raise ModelSpecError(f"{where}.gravity must be 0 for a double_integrator (it has no gravity term)")
+        at = f"{_key_entry(where, origins, 'gravity')}.gravity"
+        if "gravity" in spec and number(spec["gravity"], at) != 0.0:
+            raise ModelSpecError(f"{at} must be 0 for a double_integrator (it has no gravity term)")
         return cls()
 
     @property

@@ -66,7 +66,8 @@ CASES = {
     "leader velocity shape": ({"leader": {"velocity": [1, 1, 1], "edges": [{"to": 1, "w": 1, "delay": 1}]}},
                               "leader.velocity must have shape (2,), got (3,)"),
     "bad mode": ({"simulation": {"mode": "fast"}}, "simulation.mode must be one of sampled, continuous"),
-    "bad model kind": ({"model": {"kind": "quadrotor"}}, "agents[0].model.kind must be one of"),
+    "bad model kind": ({"model": {"kind": "quadrotor"}}, "model.kind must be one of planar2, double_integrator, "
+                                                         "got 'quadrotor'"),
     "arm without parameters": ({"model": {"kind": "planar2"}}, "needs 'links' (physical data) or 'a'"),
     "agents not a count": ({"agents": 0}, "agents must be a positive whole number, got 0"),
     "negative gain": ({"controller": {"K": -4}}, "controller.K must be > 0, got -4.0"),
@@ -210,8 +211,49 @@ def test_builtin_scenarios_load_and_match_the_paper_text():
 def test_gravity_with_offset_angle_is_refused():
     links = {"m1": 1, "m2": 1, "l1": 1, "lc1": 0.5, "lc2": 0.5, "I1": 0.1, "I2": 0.1, "delta": 0.3}
     data = {**BASE, "model": {"kind": "planar2", "links": links, "gravity": 9.81}}
-    with pytest.raises(ScenarioError, match=r"agents\[0\].model: gravity with a centre-of-mass offset"):
+    with pytest.raises(ScenarioError, match=r"^model: gravity with a centre-of-mass offset"):
         parse_scenario(data)
+
+
+ARM = {"m1": 1.5, "m2": 0.8, "l1": 0.6, "lc1": 0.3, "lc2": 0.3, "I1": 0.3, "I2": 0.25}
+
+
+@pytest.mark.parametrize("shared, own, message", [
+    # the shared `model:` alone: its own names, whichever agent is read first
+    ({"kind": "quadrotor"}, None, "model.kind must be one of planar2, double_integrator, got 'quadrotor'"),
+    ({"kind": "planar2", "links": {**ARM, "m1": -1.0}}, None, "model.links.m1 must be > 0, got -1.0"),
+    ({"kind": "planar2", "links": {**ARM, "mass": 1.0}}, None, "model.links: unknown key 'mass'"),
+    ({"kind": "planar2", "links": ARM, "gravity": -1.0}, None, "model.gravity must be >= 0, got -1.0"),
+    ({"kind": "planar2", "a": [1.0, "x", 0.2, 0.1]}, None, "model.a[1] must be a number, got 'x'"),
+    ({"kind": "planar2", "a": [0.5, 0.4, 0.3, 0.2]}, None, "model: inertia parameters make M(q) indefinite"),
+    ({"kind": "planar2"}, None, "model: a planar2 arm needs 'links' (physical data) or 'a'"),
+    ({"kind": "double_integrator", "gravity": 9.81}, None, "model.gravity must be 0 for a double_integrator"),
+    # agent 2's own entry: its names, also for what it inherits beside them
+    ({"kind": "planar2", "links": ARM}, {"kind": "quadrotor"}, "agents[1].model.kind must be one of"),
+    ({"kind": "planar2", "links": ARM}, {"links": {**ARM, "m1": -1.0}}, "agents[1].model.links.m1 must be > 0"),
+    ({"kind": "planar2", "links": ARM}, {"gravity": -1.0}, "agents[1].model.gravity must be >= 0, got -1.0"),
+    ({"kind": "planar2", "links": ARM}, {"a": [0.5, 0.4, 0.3, 0.2]},
+     "agents[1].model and model: give either 'links' or 'a', not both"),
+    ({"kind": "planar2", "a": [1.0, 0.5, 0.2, 0.1]}, {"a": [0.5, 0.4, 0.3, 0.2]},
+     "agent 2: inertia parameters make M(q) indefinite"),
+    ({"kind": "planar2", "links": {**ARM, "m1": -1.0}}, {"gravity": 9.81}, "model.links.m1 must be > 0, got -1.0"),
+    ({"kind": "quadrotor"}, {"gravity": 0.0}, "model.kind must be one of"),
+    ({"kind": "planar2", "links": ARM}, {"kind": "double_integrator"},
+     "model.links does not apply to a double_integrator (agents[1].model.kind)"),
+])
+def test_model_errors_name_the_entry_that_wrote_them(shared, own, message):
+    """A message about a model names the entry the offending key was written in: the shared
+    top-level ``model:`` (``model.kind``) or an agent's own (``agents[1].model.kind``)."""
+    agents = [{}, {} if own is None else {"model": own}, {}]
+    data = {**BASE, "dof": 2, "agents": agents, "model": shared}
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(data)
+    assert str(info.value).startswith(message)
+    # a count of agents shares the top-level entry as a list without own entries does
+    if own is None:
+        with pytest.raises(ScenarioError) as info:
+            parse_scenario({**data, "agents": 3})
+        assert str(info.value).startswith(message)
 
 
 def test_a_built_in_name_given_as_a_file_says_how_to_export_it(tmp_path, monkeypatch):
