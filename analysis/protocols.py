@@ -234,8 +234,10 @@ class PaperProtocol(Protocol):
         system = DelaySystem.from_entries(3 * n, rows, cols, values, delays, zero_multiplicity=zeros,
                                           name=f"{net.name}: paper closed loop (q, v, s; Remark 3)",
                                           labels=_labels(n, "q", "v", "s"))
-        sliding = DelaySystem.from_matrices(-self.k * np.eye(n), name=f"{net.name}: sliding loop s' = -k s",
-                                            labels=_labels(n, "s"), zero_multiplicity=0)
+        # the diagonal -k I as entries: a dense eye(n) is n^2 floats (75 GiB at 10^5 agents)
+        sliding = DelaySystem.from_entries(n, idx, idx, np.full(n, -self.k), np.zeros(n),
+                                           name=f"{net.name}: sliding loop s' = -k s", labels=_labels(n, "s"),
+                                           zero_multiplicity=0)
         return system, (sys_w, sys_b, sliding)
 
 

@@ -107,6 +107,15 @@ def test_structural_zeros_without_a_spanning_tree():
     assert np.sum(np.linalg.svd(m0, compute_uv=False) < 1e-12) == 2
 
 
+def test_paper_loop_of_a_large_network_has_no_dense_block():
+    """The sliding loop s' = -k s is the diagonal -k I kept as n entries: 10^5 agents with one
+    link build in seconds (a dense eye(n) asked for 75 GiB and `margin` ended out of memory)."""
+    net = Network.from_edges(100_000, [(1, 2, 1.0, 1.5, 0.5)])
+    sliding = closed_loop(net, make_protocol("paper", k=2.0)).blocks[2]
+    assert sliding.size == net.n and sliding.num_entries == 0
+    assert np.array_equal(sliding.diagonal, np.full(net.n, -2.0))
+
+
 def test_leader_grounds_the_baselines_on_the_leader_links():
     lead = make_leader([0.0], [1.0], [1, 3], [0.7, 1.2], [0.7, 1.2], [0.25, 0.4])
     net = generators.path(4, undirected=True, w=1.0, delay=0.3, leader=lead)
