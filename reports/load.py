@@ -321,6 +321,13 @@ def _network(data: dict, n: int, dof: int, name: str, base: Path | None) -> tupl
             if missing:
                 raise ScenarioError(f"matrix form needs W, B and T; missing {missing[0]}")
             mats = [_array(data[k], k, (n, n), first=1) for k in ("W", "B", "T")]
+            for key, mat in zip(("W", "B", "T"), mats):
+                # zero means no link; a link's weight or delay obeys the edges form's MIN_POSITIVE
+                tiny = np.argwhere((mat > 0) & (mat < MIN_POSITIVE))
+                if tiny.size:
+                    i, j = tiny[0]
+                    raise ScenarioError(f"{key}[{i + 1}][{j + 1}] = {mat[i, j]:.6g} is too small "
+                                        f"(at least {MIN_POSITIVE:g})")
             network = Network.from_matrices(*mats, dof=dof, leader=leader, name=name)
             edge_channels = [read_channel({"delay": float(d)}, f"T[{i + 1}][{j + 1}]", receiver=receiver, base=base,
                                           number=_number, mapping=_mapping)

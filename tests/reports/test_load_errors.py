@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from delaycons.reports.cli import main
-from delaycons.reports.load import ScenarioError, builtin_path, load_scenario, parse_scenario
+from delaycons.reports.load import MIN_POSITIVE, ScenarioError, builtin_path, load_scenario, parse_scenario
 
 BASE = {
     "agents": 3, "dof": 2,
@@ -142,6 +142,32 @@ def test_matrix_entries_are_named_by_agent_labels():
         parse_scenario(_matrices(W=w, B=w))
     with pytest.raises(ScenarioError, match=r"T\[3\]\[1\] must be a number, got '0.5'"):
         parse_scenario(_matrices(T=[[0, 0.5, 0], [0, 0, 0.5], ["0.5", 0, 0]]))
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("W", [[0, 1, 0], [5e-324, 0, 1], [1, 0, 0]], r"W\[2\]\[1\] = 4.94066e-324 is too small \(at least 1e-100\)"),
+    ("B", [[0, 1.5, 0], [0, 0, 1.5], [1e-101, 0, 0]], r"B\[3\]\[1\] = 1e-101 is too small \(at least 1e-100\)"),
+    ("T", [[0, 0.5, 0], [0, 0, 5e-324], [0.5, 0, 0]], r"T\[2\]\[3\] = 4.94066e-324 is too small \(at least 1e-100\)"),
+])
+def test_matrix_form_refuses_what_the_edges_form_refuses(key, value, message, tmp_path, capsys):
+    """A positive entry of W, B or T below MIN_POSITIVE is refused as edges[k].w, .b or .delay
+    is, named by agent labels (a subnormal B made gamma's solve exactly singular, with scipy's
+    warning on stderr); W and B given the same support so that only the size is wrong."""
+    data = _matrices(**{key: value})
+    if key == "W":
+        data["B"] = [[0, 1.5, 0], [1.5, 0, 1.5], [1.5, 0, 0]]
+        data["T"] = [[0, 0.5, 0], [0.5, 0, 0.5], [0.5, 0, 0]]
+    with pytest.raises(ScenarioError, match=f"^{message}$"):
+        parse_scenario(data)
+    path = tmp_path / "matrices.json"
+    path.write_text(json.dumps(data))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Warning" not in err
+    # MIN_POSITIVE itself is a valid entry, as in the edges form
+    data = _matrices()
+    data[key][0][1] = MIN_POSITIVE
+    assert parse_scenario(data).network.num_edges == 3
 
 
 def test_edges_key_with_nothing_under_it_means_no_links():
