@@ -23,7 +23,20 @@ import numpy as np
 
 from .structure import Component, _single_linkage
 
-__all__ = ["branch_bound", "lambert_component_roots", "ode_component_roots"]
+__all__ = ["LAMBERT_MAX_ROOTS", "LambertBranchError", "branch_bound", "lambert_component_roots",
+           "ode_component_roots"]
+
+#: Most roots a block's branches are enumerated to (with multiplicity of branches and mu_j):
+#: the rightmost roots of a block with coupling |mu| are certified complete only once the branch
+#: bound falls below them, after about tau |mu| / pi branches; 2^18 covers tau |mu| up to ~10^5
+#: (a 1000 s delay on weights summing to 100) in about a second, and a longer delay fails fast.
+LAMBERT_MAX_ROOTS = 2**18
+
+
+class LambertBranchError(ArithmeticError):
+    """A block's Lambert-W branches cannot certify its rightmost roots: neighbouring branches
+    are closer than float64 tells apart, or more branches would be needed than
+    :data:`LAMBERT_MAX_ROOTS` allows (a delay far too long for its coupling)."""
 
 
 def branch_bound(mu_abs: np.ndarray, tau: float, l0: int) -> np.ndarray:
@@ -76,16 +89,22 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
     with np.errstate(over="ignore", invalid="ignore"):
         z = np.where(huge, 0.0, tau * mu * np.exp(-d * tau))
 
-    def branch(b):
-        w = lambertw(z, b)
+    def branches_of(ls):
+        """W_l(z_j) for the branches ``ls`` (rows) and every mu_j (columns), in one call."""
+        w = lambertw(z[None, :], ls[:, None])
         if np.any(huge):
-            w[huge] = _lambertw_of_log(log_z[huge], b)
+            w[:, huge] = _lambertw_of_log(log_z[huge][None, :], ls[:, None])
         return w
 
-    l0 = 2
+    l0, distinct = 2, 0
     while True:
-        branches = range(-l0 + 1, l0)
-        roots = d + np.concatenate([branch(b) for b in branches]) / tau
+        if (2 * l0 - 1) * mu.size > LAMBERT_MAX_ROOTS:
+            raise LambertBranchError(
+                f"a block with delay {tau:g} s and coupling |mu| up to {mu_abs.max():.3g} needs more than "
+                f"{LAMBERT_MAX_ROOTS:,} Lambert-W roots (about tau |mu| / pi = {tau * mu_abs.max() / np.pi:.3g} "
+                "branches) before its rightmost roots are certified complete: the delay is too long to analyse")
+        branches = np.arange(-l0 + 1, l0)
+        roots = d + branches_of(branches).ravel() / tau
         if not np.all(np.isfinite(roots)):
             raise ArithmeticError(f"Lambert-W roots of a block with delay {tau:g} s and diagonal {d:g} are not "
                                   "finite")
@@ -93,6 +112,14 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
         if extra_d:
             roots, mults = np.concatenate([roots, [complex(d)]]), np.concatenate([mults, [extra_d]])
         roots, mults = _conjugate_closed(roots, mults, merge_tol)
+        if roots.size <= distinct:
+            # twice the branches and no new root: neighbouring branches, 2 pi / tau apart in Im p,
+            # lie within merge_tol max(1, |p|) of each other, so doubling again would add none
+            raise LambertBranchError(
+                f"the roots of a block with delay {tau:g} s lie {2 * np.pi / tau:.3g} rad/s apart, within the "
+                f"merge tolerance {merge_tol:g} max(1, |p|): float64 cannot tell them apart; the delay is too "
+                "long to analyse")
+        distinct = roots.size
         bound = float(np.max(branch_bound(mu_abs, tau, l0)))
         enough = (k is None or np.count_nonzero(roots.real > bound) >= k) and (line is None or bound < line)
         if enough:
@@ -105,8 +132,8 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
 LOG_Z_DIRECT = 700.0
 
 
-def _lambertw_of_log(log_z: np.ndarray, branch: int) -> np.ndarray:
-    """W_l(z) from log z, for |z| beyond the float range.
+def _lambertw_of_log(log_z: np.ndarray, branch) -> np.ndarray:
+    """W_l(z) from log z, for |z| beyond the float range (``branch`` broadcasts against ``log_z``).
 
     W_l(z) solves w + log w = log z + 2 pi i l (principal log; Corless et al., Adv. Comput. Math.
     5 (1996) 329-359, which holds away from the branch point -1/e, so for every |z| > e^700).

@@ -457,23 +457,30 @@ def _ro_i(a) -> np.ndarray:
 
 def _single_linkage(z: np.ndarray, tol: float, *, relative: bool = False) -> list[np.ndarray]:
     """Groups of the complex points z chained by distances <= tol (times max(1, |z_i|, |z_j|)
-    when ``relative``); sorted by real part, so only neighbours that close in Re are compared."""
+    when ``relative``), in the order of their real parts. Only neighbours that close along the
+    axis the points spread most on are compared: the branches of one long delay put thousands of
+    roots on one vertical line, where a scan along Re compared every pair."""
     if z.size == 0:
         return []
     order = np.argsort(z.real, kind="stable")
     zs = z[order]
     mag = np.maximum(1.0, np.abs(zs)) if relative else np.ones(zs.size)
+    key = zs.real if np.ptp(zs.real) >= np.ptp(zs.imag) else zs.imag
+    scan = np.argsort(key, kind="stable")
     close_r, close_c = [], []
-    for i in range(zs.size):
-        j = i + 1
-        while j < zs.size and zs[j].real - zs[i].real <= tol * max(mag[i], mag[j]):
+    for a in range(zs.size):
+        i, b = scan[a], a + 1
+        while b < zs.size and key[scan[b]] - key[i] <= tol * max(mag[i], mag[scan[b]]):
+            j = scan[b]
             if abs(zs[j] - zs[i]) <= tol * max(mag[i], mag[j]):
                 close_r.append(i)
                 close_c.append(j)
-            j += 1
+            b += 1
     graph = sp.csr_matrix((np.ones(len(close_r)), (close_r, close_c)), shape=(zs.size, zs.size))
     count, lab = sp.csgraph.connected_components(graph, directed=False)
-    return [order[np.flatnonzero(lab == g)] for g in range(count)]
+    # each group's members in real-part order, split off one sort (a scan per group is quadratic)
+    by = np.argsort(lab, kind="stable")
+    return np.split(order[by], np.cumsum(np.bincount(lab, minlength=count))[:-1])
 
 
 def _zero_multiplicities(system: DelaySystem, comps, label, inside, sizes, self_coupled) -> list:

@@ -6,11 +6,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.special import lambertw
 
 from delaycons.analysis import generators
 from delaycons.analysis.network import Network, make_leader
 from delaycons.analysis.spectrum import decompose, rhp_count, rightmost_roots, vertical_bound, zero_root
+from delaycons.analysis.spectrum.closedform import LambertBranchError
+from delaycons.analysis.spectrum.structure import _single_linkage
 from delaycons.analysis.system import DelaySystem
 
 
@@ -155,6 +159,41 @@ def test_ring_whose_lambert_argument_is_beyond_the_float_range():
     assert np.all(np.min(step, axis=1) <= 64 * np.finfo(float).eps * w)
     assert res.roots[0] == 0 and res.multiplicities[0] == 1 and np.all(res.roots[1:].real < 0)
     check_complete_by_independent_count(net.system("w"), res)
+
+
+def test_long_delays_end_in_a_named_failure_not_an_endless_enumeration():
+    """A 3-ring with tau |mu| = 1e9 needs some 3e8 Lambert-W branches before its rightmost roots
+    are certified, and at tau = 1e100 neighbouring branches (2 pi / tau apart) merge in float64:
+    both are named failures (they doubled the branches without end); tau = 1e4 s still solves,
+    each root a root of its scalar factor p + w - mu e^{-tau p} (mu = w zeta, zeta^3 = 1) to the
+    rounding of p = d + W / tau, a Newton step within a few eps w."""
+    for T in (1e9, 1e100):
+        with pytest.raises(LambertBranchError):
+            rightmost_roots(generators.ring(3, w=1.0, delay=T), k=10)
+    w, T = 1.0, 1e4
+    res = rightmost_roots(generators.ring(3, w=w, delay=T), k=10)
+    assert set(res.methods) == {"lambert-w"} and res.roots[0] == 0
+    p, mu = res.roots[:, None], w * np.exp(2j * np.pi * np.arange(3) / 3)[None, :]
+    step = np.abs((p + w - mu * np.exp(-T * p)) / (1.0 + T * mu * np.exp(-T * p)))
+    assert np.all(np.min(step, axis=1) <= 64 * np.finfo(float).eps * w)
+
+
+def test_single_linkage_groups_a_vertical_line_as_all_pairs_do():
+    """The groups of _single_linkage (a scan along the axis the points spread on) against every
+    pair compared: a vertical line of roots, as one long delay gives, with close pairs on it, and
+    a cloud with near-duplicates."""
+    rng = np.random.default_rng(7)
+    gaps = np.where(np.arange(799) % 3 == 0, 5e-11, 2e-9)
+    line = -1e-9 + 1j * np.concatenate([[0.0], np.cumsum(gaps)]) - 4e-7j
+    cloud = rng.normal(size=300) + 1j * rng.normal(size=300)
+    cloud = np.concatenate([cloud, cloud[:40] * (1 + 3e-11), 1e3 * cloud[40:60], 1e3 * cloud[40:60] + 5e-8])
+    tol = 1e-10
+    for z in (line, cloud, np.concatenate([line, cloud])):
+        mag = np.maximum(1.0, np.abs(z))
+        close = np.abs(z[:, None] - z[None, :]) <= tol * np.maximum(mag[:, None], mag[None, :])
+        _, labels = connected_components(csr_matrix(close), directed=False)
+        expected = {frozenset(np.flatnonzero(labels == g).tolist()) for g in np.unique(labels)}
+        assert {frozenset(g.tolist()) for g in _single_linkage(z, tol, relative=True)} == expected
 
 
 @pytest.mark.parametrize("n, k, T", [(6, 2, 0.1), (9, 3, 1.5), (12, 4, 20.0)])
