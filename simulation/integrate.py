@@ -352,28 +352,31 @@ def simulate(scenario_or_sequence, *, mode: str | None = None, sample_period: fl
     nxt = 0
     # the divergence test: sum x^2 + sum tau^2 < bound^2 implies every |entry| < bound, and is
     # false for any non-finite entry (NaN compares false, an overflow gives inf); only when it
-    # fails are the entries compared one by one, so the test is exact in one product per array
+    # fails are the entries compared one by one, so the test is exact in one product per array.
+    # It names every overflow of a step at the next test (SimulationDiverged), so numpy's own
+    # floating-point warnings would only repeat it on stderr beside that one line: off in the loop.
     flat_x = x.reshape(-1)
     record_at = rec_k.tolist()            # Python ints: compared at every step
     squared = bound * bound
     try:
-        for k in range(steps + 1):
-            tau = stepper.evaluate(k, x)
-            flat_tau = tau.reshape(-1)
-            if not (flat_x.dot(flat_x) + flat_tau.dot(flat_tau) < squared) and not (
-                    np.abs(x).max() < bound and np.abs(tau).max() < bound):
-                raise _diverged(loop, stepper, scenarios, x, tau, k * step, bound)
-            if k == record_at[nxt]:
-                rec_x[nxt] = x
-                rec_tau[nxt] = tau
-                nxt += 1
-            if k == steps:
-                break
-            stepper.advance(k, x)
-            if bar is not None and k % tick == 0:
-                bar.update(min(tick, steps - bar.n))
-        if bar is not None:
-            bar.update(steps - bar.n)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            for k in range(steps + 1):
+                tau = stepper.evaluate(k, x)
+                flat_tau = tau.reshape(-1)
+                if not (flat_x.dot(flat_x) + flat_tau.dot(flat_tau) < squared) and not (
+                        np.abs(x).max() < bound and np.abs(tau).max() < bound):
+                    raise _diverged(loop, stepper, scenarios, x, tau, k * step, bound)
+                if k == record_at[nxt]:
+                    rec_x[nxt] = x
+                    rec_tau[nxt] = tau
+                    nxt += 1
+                if k == steps:
+                    break
+                stepper.advance(k, x)
+                if bar is not None and k % tick == 0:
+                    bar.update(min(tick, steps - bar.n))
+            if bar is not None:
+                bar.update(steps - bar.n)
     finally:
         if bar is not None:
             bar.close()

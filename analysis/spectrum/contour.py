@@ -16,6 +16,7 @@ itself (a cancelled LU pivot of M with its rows scaled to unit length), never on
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from math import comb
 
@@ -186,7 +187,11 @@ def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True) -> tuple[
             # one say, has a tiny |det| and no tiny pivot: its det is accurate)
             suspects = np.flatnonzero(~np.isfinite(la) | ((la < np.log(ON_ROOT_THRESHOLD)) & check))
             for i in suspects:
-                lu, _ = sla.lu_factor(mats[i], check_finite=False)
+                with warnings.catch_warnings():
+                    # an exactly zero pivot is what this test looks for; scipy's LinAlgWarning
+                    # about it would reach the user beside the OnRootError that names the point
+                    warnings.simplefilter("ignore", sla.LinAlgWarning)
+                    lu, _ = sla.lu_factor(mats[i], check_finite=False)
                 u = np.abs(np.diag(lu))
                 singular[s + i] = not (np.min(u) > ON_ROOT_THRESHOLD * np.max(u))
         return sign, logabs, singular

@@ -36,7 +36,12 @@ def newton_refine(system: DelaySystem, lam0: complex, v0: np.ndarray, tol: float
     """
     n = system.size
     v = np.asarray(v0, dtype=complex)
-    v = v / np.linalg.norm(v)
+    norm = np.linalg.norm(v)
+    if not (np.isfinite(norm) and norm > 0):
+        # an eigenvector of the discretisation that overflowed or vanished: no direction to
+        # refine along (dividing by its norm only added numpy's warning to the same failure)
+        raise RootRefinementError(complex(lam0), complex(lam0), np.inf, 0)
+    v = v / norm
     c = v.copy()
     lam = complex(lam0)
     for it in range(1, max_iter + 1):

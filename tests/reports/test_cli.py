@@ -334,3 +334,49 @@ def test_a_command_runs_under_one_blas_thread(monkeypatch, capsys):
     assert main(["check", str(builtin_path("paper-leaderless")), "--json"]) == 0
     assert seen == [{1}] and blas_threads() == before
     capsys.readouterr()
+
+
+def _ring3(delay=0.5, **extra):
+    return {"agents": 3, "dof": 1, "edges": [{"to": i, "from": i % 3 + 1, "w": 1.0, "b": 1.5, "delay": delay}
+                                             for i in (1, 2, 3)], **extra}
+
+
+def _fast_leader():
+    import yaml
+    doc = yaml.safe_load(builtin_path("paper-leader").read_text())
+    doc["leader"]["velocity"] = [1e100, 1e100]
+    return doc
+
+
+@pytest.mark.parametrize("command, doc, argv, code, named", [
+    # overflow while diverging: the divergence test names it; numpy's overflow warnings repeated it
+    ("simulate", _ring3(controller={"k": 1e100}, initial={"qdot": [[1.0], [0.0], [0.0]]}), ["--quiet", "--duration", "1"],
+     1, "SimulationDiverged"),
+    ("simulate", _fast_leader(), ["--quiet", "--duration", "1"], 1, "SimulationDiverged"),
+    # a leader weight of 1e-100 puts a root at p = 0 to rounding: scipy warned of the singular LU
+    ("analyze", _ring3(leader={"velocity": [1.0], "edges": [{"to": 1, "w": 1e-100, "b": 1.5, "delay": 0.5}]}),
+     [], 1, "OnRootError"),
+    # one long delay on every link: the Lambert-W branches were enumerated without end
+    ("analyze", _ring3(delay=1e100), [], 1, "LambertBranchError"),
+    ("analyze", _ring3(delay=1e9), [], 1, "LambertBranchError"),
+    ("simulate", _ring3(delay=1e100), ["--quiet"], 2, "the delay buffers need"),
+    # two long delays on a 4-ring: an overflowed eigenvector reached Newton's normalisation
+    ("simulate", {"agents": 4, "dof": 1, "initial": {"qdot": [[1], [0], [0], [2]]},
+                  "edges": [{"to": i, "from": i % 4 + 1, "w": 1.0, "b": 1.5, "delay": 0.5 if i < 3 else 1e100}
+                            for i in (1, 2, 3, 4)]}, ["--quiet"], 2, "the delay buffers need"),
+    ("check", _ring3(delay=1e100), [], 0, None),
+    ("margin", _ring3(delay=1e100), [], 0, None),
+])
+def test_numbers_at_the_loader_limits_give_one_line_and_no_warning(tmp_path, command, doc, argv, code, named):
+    """Weights, gains and delays at the loader's limits (1e-100, 1e100) end in a verdict or one
+    named line within a bounded time, with no numpy or scipy warning text on stderr (run as the
+    user runs it: warnings are printed, not collected by pytest)."""
+    path = tmp_path / "limits.json"
+    path.write_text(json.dumps(doc))
+    proc = subprocess.run([sys.executable, "-m", "delaycons", command, str(path), *argv], capture_output=True,
+                          text=True, check=False, timeout=120)
+    assert proc.returncode == code, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert "Warning" not in proc.stderr and len(lines) == (0 if named is None else 1), proc.stderr
+    if named is not None:
+        assert named in lines[0]
