@@ -99,10 +99,11 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
     l0, distinct = 2, 0
     while True:
         if (2 * l0 - 1) * mu.size > LAMBERT_MAX_ROOTS:
+            goal = f"its {k} rightmost roots" if k is not None else f"its roots right of Re p = {line:g}"
             raise LambertBranchError(
                 f"a block with delay {tau:g} s and coupling |mu| up to {mu_abs.max():.3g} needs more than "
-                f"{LAMBERT_MAX_ROOTS:,} Lambert-W roots (about tau |mu| / pi = {tau * mu_abs.max() / np.pi:.3g} "
-                "branches) before its rightmost roots are certified complete: the delay is too long to analyse")
+                f"{LAMBERT_MAX_ROOTS:,} Lambert-W roots before {goal} are certified complete (its delay alone "
+                f"asks for about tau |mu| / pi = {tau * mu_abs.max() / np.pi:.3g} branches)")
         branches = np.arange(-l0 + 1, l0)
         roots = d + branches_of(branches).ravel() / tau
         if not np.all(np.isfinite(roots)):
