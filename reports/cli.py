@@ -29,6 +29,12 @@ from .load import BUILTIN_SCENARIOS, ScenarioError, builtin_path, load_protocol,
 __all__ = ["main"]
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+#: Most rightmost roots `analyze --roots K` asks of each subsystem. Measured on a busy 2-core
+#: machine: the paper's network (blocks with closed-form roots) gives 1,000 in 3.8 s, 10,000 in
+#: 4.9 s and 50,000 in 14 s; a 10-agent network with 26 distinct delays certifies 100 in 3 s and
+#: ends in a named SpectrumIncompleteError from about 200 whatever the limit. 10^6 met the closed
+#: form's own root cap as a numerical failure; a count that large is a typing slip, not a request.
+MAX_ROOTS = 10_000
 #: Stopped by Ctrl-C (SIGINT): 128 + the signal's number, the shells' convention, not bad input's 2.
 EXIT_INTERRUPTED = 130
 # every named numerical failure of the toolkit (SimulationDiverged, SpectrumIncompleteError,
@@ -558,7 +564,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("analyze", help="symbolic G(p), characteristic roots, certificates, sweeps")
     p.add_argument("file", metavar="FILE")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.add_argument("--roots", type=_positive_int, default=10, metavar="K", help="rightmost roots per subsystem (default 10)")
+    p.add_argument("--roots", type=_roots, default=10, metavar="K",
+                   help=f"rightmost roots per subsystem (default 10, at most {MAX_ROOTS:,})")
     p.add_argument("--pade", action="store_true",
                    help="also compare Padé-rational models (python-control) with the roots; the report always does")
     p.set_defaults(run=cmd_analyze)
@@ -623,6 +630,14 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _roots(text: str) -> int:
+    """``--roots K``: a whole number 1..MAX_ROOTS."""
+    value = _positive_int(text)
+    if value > MAX_ROOTS:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_ROOTS:,}, got {value}")
     return value
 
 

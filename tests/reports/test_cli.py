@@ -84,6 +84,14 @@ def test_usage_errors_exit_2_in_one_line(capsys):
     assert json.loads(captured.out)["error"]["type"] == "UsageError" and len(captured.err.splitlines()) == 1
     assert main(["check", "/no/such/file.yaml"]) == 2
     capsys.readouterr()
+    # --roots has a documented ceiling: a million ran into a numerical failure (exit 1)
+    assert main(["analyze", str(builtin_path("paper-leader")), "--roots", "1000000"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["delaycons: error: analyze: argument --roots: must be at most 10,000, got 1000000 "
+                   "(see delaycons analyze --help)"]
+    with pytest.raises(SystemExit):
+        main(["analyze", "--help"])
+    assert "at most 10,000" in capsys.readouterr().out
     assert main(["check", ""]) == 2 and capsys.readouterr().err.strip() == "delaycons: error: the file name is empty"
     with pytest.raises(SystemExit) as info:          # --help still prints the usage and exits 0
         main(["check", "--help"])
