@@ -48,6 +48,7 @@ from fractions import Fraction
 import numpy as np
 from scipy.optimize import brentq, linear_sum_assignment
 
+from delaycons.limits import require_memory
 from delaycons.threads import single_blas_thread
 
 from .protocols import ClosedLoop
@@ -92,6 +93,13 @@ MAX_CROSSINGS = 100_000
 MAX_SWEEP_SAMPLES = 1_000_000
 #: Relative scale step either side of the margin where the rightmost roots are checked.
 VERIFY_STEP = 1e-3
+#: Dense complex N x N matrices the crossing search holds at once (the structural subspace's
+#: B(theta)^m and their stacked SVD, the complement's QR) besides its sweep, and per phase theta of
+#: a sweep batch (B, B', their projections and eigenvectors): the peak memory of the first-order
+#: ring of 100 and 200 agents was 25-46 and 3 per sample such matrices.
+CROSSING_MATRICES, CROSSING_MATRICES_PER_THETA = 32, 4
+#: Phases theta of the sweep sent to LAPACK in one batch, when the memory budget allows.
+SWEEP_BATCH = 256
 
 
 # ------------------------------------------------------------------------------ delay scaling
@@ -388,6 +396,13 @@ def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, ze
     if m is None and system.is_network:
         m = system.zero_root.multiplicity
     m = int(m or 0)
+    # the search is dense: refused before the first N x N allocation when even one phase per
+    # batch would not fit, and its batches shrink to what the budget holds
+    matrix = 16.0 * system.size ** 2
+    budget = require_memory((CROSSING_MATRICES + CROSSING_MATRICES_PER_THETA) * matrix,
+                            f"the crossing search's dense {system.size:,} x {system.size:,} eigenproblems")
+    spare = budget - CROSSING_MATRICES * matrix
+    batch = int(max(1, min(SWEEP_BATCH, spare // (CROSSING_MATRICES_PER_THETA * matrix))))
     basis = _complement(structural_subspace(system, m), system.size)
     deflated = m if basis is not None else 0
     rho = frequency_bound(system)
@@ -421,7 +436,7 @@ def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, ze
                          f"most {MAX_SWEEP_SAMPLES:,}: ask for a smaller scale range")
     count = max(2, int(math.ceil(theta_max / step)) + 1)
     thetas = np.linspace(0.0, theta_max, count)
-    mu, dmu = _sample(system, thetas, basis)
+    mu, dmu = _sample(system, thetas, basis, batch)
     samples = thetas.size
     floor = 1e-7 * scale
     for _ in range(max_refine):
@@ -446,7 +461,7 @@ def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, ze
             break
         extra = np.concatenate([thetas[k - 1] + (thetas[k] - thetas[k - 1]) * np.array([0.25, 0.5, 0.75])
                                 for k in bad])
-        mu_x, dmu_x = _sample(system, extra, basis)
+        mu_x, dmu_x = _sample(system, extra, basis, batch)
         samples += extra.size
         order = np.argsort(np.concatenate([thetas, extra]), kind="stable")
         thetas = np.concatenate([thetas, extra])[order]
@@ -482,7 +497,7 @@ def _may_cross(mu, theta, max_scale, floor):
         return (mu.imag > floor) & (theta <= 1.25 * max_scale * mu.imag)
 
 
-def _sample(system, thetas, basis, chunk: int = 256):
+def _sample(system, thetas, basis, chunk: int = SWEEP_BATCH):
     mus, dmus = [], []
     for s in range(0, thetas.size, chunk):
         b, db = _phase_matrices(system, thetas[s:s + chunk], basis)

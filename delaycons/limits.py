@@ -3,11 +3,15 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["LimitError", "memory_budget"]
+__all__ = ["LimitError", "MemoryLimitExceeded", "memory_budget", "require_memory"]
 
 
 class LimitError(ValueError):
     """A limit setting that cannot be read; the message names it."""
+
+
+class MemoryLimitExceeded(ValueError):
+    """A computation whose arrays would not fit :func:`memory_budget`; the message gives both sizes."""
 
 
 def memory_budget() -> int:
@@ -27,3 +31,16 @@ def memory_budget() -> int:
         return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2)
     except (ValueError, OSError, AttributeError):
         return 8 * 2**30
+
+
+def require_memory(needed: float, what: str) -> int:
+    """Refuse, before allocating, a computation whose arrays need ``needed`` bytes beyond
+    :func:`memory_budget`; ``what`` names them ("the crossing search's ... eigenproblems").
+    Returns the budget (bytes) for callers that size their batches by it."""
+    budget = memory_budget()
+    if needed > budget:
+        where = ("set by DELAYCONS_MEMORY_LIMIT" if os.environ.get("DELAYCONS_MEMORY_LIMIT", "").strip()
+                 else "half the machine's memory; set DELAYCONS_MEMORY_LIMIT to change it")
+        raise MemoryLimitExceeded(f"{what} need {needed / 2**30:.3g} GiB, more than the {budget / 2**30:.3g} GiB "
+                                  f"allowed ({where})")
+    return budget

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from delaycons.analysis.network import Network, NetworkError, make_leader
-from delaycons.limits import LimitError, memory_budget
+from delaycons import limits
+from delaycons.limits import LimitError, MemoryLimitExceeded
 from delaycons.simulation.channels import DEFAULT_SEED, ChannelSpecError, LinkChannels
 from delaycons.simulation.models import MODELS, AgentModel, ModelSpecError, default_kind
 from delaycons.simulation.scenario import HISTORIES, MODES, ControllerSettings, Scenario, SimulationSettings
@@ -86,14 +87,12 @@ def _load(path):
 
 # ---------------------------------------------------------------------- small validators
 def require_memory(needed: float, what: str) -> None:
-    """Refuse, with the number, a computation whose arrays would not fit :func:`memory_budget`."""
+    """Refuse, with the number, a computation whose arrays would not fit the memory budget
+    (:func:`delaycons.limits.require_memory`), as bad input."""
     try:
-        budget = memory_budget()
-    except LimitError as exc:
+        limits.require_memory(needed, what)
+    except (LimitError, MemoryLimitExceeded) as exc:
         raise ScenarioError(str(exc)) from None
-    if needed > budget:
-        raise ScenarioError(f"{what} need {needed / 2**30:.3g} GiB, more than the {budget / 2**30:.3g} GiB "
-                            "allowed (half the machine's memory; set DELAYCONS_MEMORY_LIMIT to change it)")
 
 
 #: Bytes per agent and per link that loading and checking a network take (arrays, sparse

@@ -159,6 +159,25 @@ def test_directed_ring_against_lambert_w(n):
     assert _ring_lambert_roots(n, w, (1 + 1e-4) * s_star * T).real.max() > 0
 
 
+def test_the_crossing_search_fits_its_batches_to_the_memory_budget(monkeypatch):
+    """A budget below even one phase per batch refuses the dense search before its first N x N
+    matrix, with the size (10^5 agents asked for 447 GiB of B(theta) and ended 'out of memory');
+    a budget for a few phases at a time gives the crossings the 256-phase batches give."""
+    from delaycons.analysis.margins import CROSSING_MATRICES, CROSSING_MATRICES_PER_THETA
+    from delaycons.limits import MemoryLimitExceeded
+    net = Network.from_edges(3, [(1, 3, 1.0, 1.0, 0.5), (2, 1, 1.0, 1.0, 0.7), (3, 2, 1.0, 1.0, 1.1)], dof=1)
+    cl = closed_loop(net, make_protocol("first-order"))
+    whole = imaginary_axis_crossings(cl.system, max_scale=10.0, zero_multiplicity=cl.structural_zeros)
+    matrix = 16 * cl.system.size ** 2
+    monkeypatch.setenv("DELAYCONS_MEMORY_LIMIT", str((CROSSING_MATRICES + 3 * CROSSING_MATRICES_PER_THETA) * matrix))
+    batched = imaginary_axis_crossings(cl.system, max_scale=10.0, zero_multiplicity=cl.structural_zeros)
+    assert batched.samples == whole.samples and batched.crossings == whole.crossings
+    monkeypatch.setenv("DELAYCONS_MEMORY_LIMIT", str(CROSSING_MATRICES * matrix))
+    with pytest.raises(MemoryLimitExceeded, match=r"the crossing search's dense 3 x 3 eigenproblems need [0-9.e-]+ "
+                                                  r"GiB, more than the [0-9.e-]+ GiB allowed"):
+        imaginary_axis_crossings(cl.system, max_scale=10.0, zero_multiplicity=cl.structural_zeros)
+
+
 # ------------------------------------------------------------------------------ heterogeneous
 @pytest.mark.parametrize("kind,beta,seed", [("first-order", None, 1), ("second-order", 1.0, 2),
                                             ("second-order", 3.0, 3)])

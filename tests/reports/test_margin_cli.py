@@ -46,6 +46,20 @@ def test_margin_paper_protocol_is_delay_independent(capsys):
     assert data["stable_intervals"] == [[0.0, 10.0]] and data["stable_at_zero"] is True
 
 
+def test_margin_beyond_the_memory_budget_is_one_line_with_the_size(tmp_path, capsys, monkeypatch):
+    """The crossing search is dense in the closed loop's size: beyond DELAYCONS_MEMORY_LIMIT it
+    is refused before allocating, as bad input with the GiB it needs (10^5 agents ended "out of
+    memory; try a smaller network" with no size)."""
+    ring = "agents: 40\nprotocol: first-order\nedges:\n" + "".join(
+        f"  - {{to: {i}, from: {i % 40 + 1}, w: 1.0, delay: 0.5}}\n" for i in range(1, 41))
+    monkeypatch.setenv("DELAYCONS_MEMORY_LIMIT", "512K")
+    assert main(["margin", _file(tmp_path, ring)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("delaycons: error: the crossing search's dense 40 x 40 "
+                                               "eigenproblems need "), err
+    assert "GiB allowed (set by DELAYCONS_MEMORY_LIMIT)" in err[0]
+
+
 def test_margin_exit_codes_follow_the_file_delays(tmp_path, capsys):
     short = _file(tmp_path, PATH4 % {"T": 0.3} + "protocol: first-order\n", "short.yaml")
     long = _file(tmp_path, PATH4 % {"T": 0.6} + "protocol: {kind: first-order}\n", "long.yaml")
