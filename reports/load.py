@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from delaycons.analysis.network import Network, NetworkError, make_leader
-from delaycons.limits import LimitError, memory_budget
+from delaycons import limits
+from delaycons.limits import LimitError, MemoryLimitExceeded
 from delaycons.simulation.channels import DEFAULT_SEED, ChannelSpecError, LinkChannels
 from delaycons.simulation.models import MODELS, AgentModel, ModelSpecError, default_kind
 from delaycons.simulation.scenario import HISTORIES, MODES, ControllerSettings, Scenario, SimulationSettings
@@ -86,14 +87,12 @@ def _load(path):
 
 # ---------------------------------------------------------------------- small validators
 def require_memory(needed: float, what: str) -> None:
-    """Refuse, with the number, a computation whose arrays would not fit :func:`memory_budget`."""
+    """Refuse, with the number, a computation whose arrays would not fit the memory budget
+    (:func:`delaycons.limits.require_memory`), as bad input."""
     try:
-        budget = memory_budget()
-    except LimitError as exc:
+        limits.require_memory(needed, what)
+    except (LimitError, MemoryLimitExceeded) as exc:
         raise ScenarioError(str(exc)) from None
-    if needed > budget:
-        raise ScenarioError(f"{what} need {needed / 2**30:.3g} GiB, more than the {budget / 2**30:.3g} GiB "
-                            "allowed (half the machine's memory; set DELAYCONS_MEMORY_LIMIT to change it)")
 
 
 #: Bytes per agent and per link that loading and checking a network take (arrays, sparse
@@ -274,20 +273,32 @@ def parse_scenario(data, *, default_name: str = "scenario", base: Path | None = 
 
 def _model(base: dict, override, index: int) -> AgentModel:
     """Agent ``index``'s model: the shared ``model:`` entry updated by its own, read by the
-    registered class of its kind (``simulation.models.MODELS``), which validates it."""
-    where = f"agents[{index}].model"
-    override = _mapping(override, where, MODEL_KEYS)
+    registered class of its kind (``simulation.models.MODELS``), which validates it.
+
+    A message names the entry that wrote what it is about: ``model.kind`` when the shared entry
+    gave the kind, ``agents[i].model.kind`` when the agent's own entry did.
+    """
+    own = f"agents[{index}].model"
+    override = _mapping(override, own, MODEL_KEYS)
+    if override:
+        where, agent, origins = own, index + 1, {key: "model" for key in base if key not in override}
+    else:            # the shared entry alone: the same model, and the same messages, for every agent
+        where, agent, origins = "model", None, {}
     spec = {**base, **override}
     kind = spec.get("kind", default_kind(spec))
     if not isinstance(kind, str) or kind not in MODELS:
-        raise ScenarioError(f"{where}.kind must be one of {', '.join(MODELS)}, got {_shown(kind)}")
+        raise ScenarioError(f"{origins.get('kind', where)}.kind must be one of {', '.join(MODELS)}, "
+                            f"got {_shown(kind)}")
     cls = MODELS[kind]
     stray = sorted(set(spec) - {"kind"} - cls.spec_keys)
     if stray:
-        raise ScenarioError(f"{where}.{stray[0]} does not apply to a {kind}")
+        kind_from = origins.get("kind", where) if "kind" in spec else None
+        entry = origins.get(stray[0], where)
+        because = f" ({kind_from}.kind)" if kind_from not in (None, entry) else ""
+        raise ScenarioError(f"{entry}.{stray[0]} does not apply to a {kind}{because}")
     try:
-        return cls.from_spec({k: v for k, v in spec.items() if k != "kind"}, where=where, agent=index + 1,
-                             number=_number)
+        return cls.from_spec({k: v for k, v in spec.items() if k != "kind"}, where=where, agent=agent,
+                             number=_number, origins=origins)
     except ModelSpecError as exc:
         raise ScenarioError(str(exc)) from None
 
@@ -309,6 +320,13 @@ def _network(data: dict, n: int, dof: int, name: str, base: Path | None) -> tupl
             if missing:
                 raise ScenarioError(f"matrix form needs W, B and T; missing {missing[0]}")
             mats = [_array(data[k], k, (n, n), first=1) for k in ("W", "B", "T")]
+            for key, mat in zip(("W", "B", "T"), mats):
+                # zero means no link; a link's weight or delay obeys the edges form's MIN_POSITIVE
+                tiny = np.argwhere((mat > 0) & (mat < MIN_POSITIVE))
+                if tiny.size:
+                    i, j = tiny[0]
+                    raise ScenarioError(f"{key}[{i + 1}][{j + 1}] = {mat[i, j]:.6g} is too small "
+                                        f"(at least {MIN_POSITIVE:g})")
             network = Network.from_matrices(*mats, dof=dof, leader=leader, name=name)
             edge_channels = [read_channel({"delay": float(d)}, f"T[{i + 1}][{j + 1}]", receiver=receiver, base=base,
                                           number=_number, mapping=_mapping)

@@ -26,7 +26,20 @@ import numpy as np
 
 from .structure import Component, _single_linkage
 
-__all__ = ["branch_bound", "lambert_component_roots", "ode_component_roots"]
+__all__ = ["LAMBERT_MAX_ROOTS", "LambertBranchError", "branch_bound", "lambert_component_roots", "newton_error",
+           "ode_component_roots"]
+
+#: Most roots a block's branches are enumerated to (branches times mu_j): the rightmost roots of
+#: a block with strong coupling on a long delay are certified only once the branch bound falls
+#: below them, after up to about tau |mu| / pi branches; 2^18 covers tau |mu| up to ~10^5 in about
+#: a second, and a longer delay fails fast.
+LAMBERT_MAX_ROOTS = 2**18
+
+
+class LambertBranchError(ArithmeticError):
+    """A block's Lambert-W branches cannot certify its rightmost roots: neighbouring branches
+    are closer than float64 tells apart, a root lies within its rounding of the imaginary axis,
+    or more branches would be needed than :data:`LAMBERT_MAX_ROOTS` allows."""
 
 
 def branch_bound(mu_abs: np.ndarray, tau: float, l0: int, diagonal: float | None = None) -> np.ndarray:
@@ -133,6 +146,11 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
 
     l0 = 2
     while True:
+        if (2 * l0 - 1) * mu.size > LAMBERT_MAX_ROOTS:
+            goal = f"its {k} rightmost roots" if k is not None else f"its roots right of Re p = {line:g}"
+            raise LambertBranchError(
+                f"a block with delay {tau:g} s and coupling |mu| up to {mu_abs.max():.3g} needs more than "
+                f"{LAMBERT_MAX_ROOTS:,} Lambert-W roots before {goal} are certified complete")
         branches = np.arange(-l0 + 1, l0)
         table = branch(branches)
         roots = table.ravel()
@@ -143,7 +161,7 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
         # merge_tol, the merge below would make them one root of a false multiplicity
         gap = np.abs(np.diff(table, axis=0))
         if np.any(gap <= merge_tol * np.maximum(1.0, np.abs(table[1:]))):
-            raise ArithmeticError(f"the roots of a block with delay {tau:g} s lie about {2 * np.pi / tau:.3g} rad/s "
+            raise LambertBranchError(f"the roots of a block with delay {tau:g} s lie about {2 * np.pi / tau:.3g} rad/s "
                                   f"apart, closer than float64 tells roots apart (relative {merge_tol:g}): the delay is "
                                   "too long to analyse")
         # a root (not the zero root) whose real part is within its error of 0 has no side of the
@@ -153,7 +171,7 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
         blind = (np.abs(table.real) <= err) & (np.abs(table) > 1e-8 * max(abs(d), 1.0))
         if np.any(blind):
             r = table[blind][0]
-            raise ArithmeticError(f"the root {r:.6g} of a block with delay {tau:g} s lies within its rounding error "
+            raise LambertBranchError(f"the root {r:.6g} of a block with delay {tau:g} s lies within its rounding error "
                                   f"({err[blind][0]:.2g}) of the imaginary axis: the delay is too long to analyse")
         mults = np.tile(mult, len(branches))
         if extra_d:

@@ -84,6 +84,14 @@ def test_usage_errors_exit_2_in_one_line(capsys):
     assert json.loads(captured.out)["error"]["type"] == "UsageError" and len(captured.err.splitlines()) == 1
     assert main(["check", "/no/such/file.yaml"]) == 2
     capsys.readouterr()
+    # --roots has a documented ceiling: a million ran into a numerical failure (exit 1)
+    assert main(["analyze", str(builtin_path("paper-leader")), "--roots", "1000000"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["delaycons: error: analyze: argument --roots: must be at most 10,000, got 1000000 "
+                   "(see delaycons analyze --help)"]
+    with pytest.raises(SystemExit):
+        main(["analyze", "--help"])
+    assert "at most 10,000" in capsys.readouterr().out
     assert main(["check", ""]) == 2 and capsys.readouterr().err.strip() == "delaycons: error: the file name is empty"
     with pytest.raises(SystemExit) as info:          # --help still prints the usage and exits 0
         main(["check", "--help"])
@@ -401,3 +409,50 @@ def test_an_empty_out_is_refused_not_taken_for_the_working_folder(tmp_path, caps
         f"delaycons: error: {command[0]}: argument --out: must name a folder, got '' (see delaycons {command[0]} --help)"]
     assert json.loads(captured.out)["error"]["kind"] == "error" if as_json else captured.out == ""
     assert list(tmp_path.iterdir()) == []
+
+
+def _ring3(delay=0.5, **extra):
+    return {"agents": 3, "dof": 1, "edges": [{"to": i, "from": i % 3 + 1, "w": 1.0, "b": 1.5, "delay": delay}
+                                             for i in (1, 2, 3)], **extra}
+
+
+def _fast_leader():
+    import yaml
+    doc = yaml.safe_load(builtin_path("paper-leader").read_text())
+    doc["leader"]["velocity"] = [1e100, 1e100]
+    return doc
+
+
+@pytest.mark.parametrize("command, doc, argv, code, named", [
+    # overflow while diverging: the divergence test names it; numpy's overflow warnings repeated it
+    ("simulate", _ring3(controller={"k": 1e100}, initial={"qdot": [[1.0], [0.0], [0.0]]}), ["--quiet", "--duration", "1"],
+     1, "SimulationDiverged"),
+    ("simulate", _fast_leader(), ["--quiet", "--duration", "1"], 1, "SimulationDiverged"),
+    # a leader weight of 1e-100 puts a root at p = 0 to rounding: scipy warned of the singular LU
+    # (the right-half-plane count of the ring's closed form finds it within its error of the axis)
+    ("analyze", _ring3(leader={"velocity": [1.0], "edges": [{"to": 1, "w": 1e-100, "b": 1.5, "delay": 0.5}]}),
+     [], 1, "ArgumentCountError"),
+    # one long delay on every link: the Lambert-W branches were enumerated without end
+    ("analyze", _ring3(delay=1e100), [], 1, "LambertBranchError"),
+    ("analyze", _ring3(delay=1e9), [], 1, "LambertBranchError"),
+    ("simulate", _ring3(delay=1e100), ["--quiet"], 2, "the delay buffers need"),
+    # two long delays on a 4-ring: an overflowed eigenvector reached Newton's normalisation
+    ("simulate", {"agents": 4, "dof": 1, "initial": {"qdot": [[1], [0], [0], [2]]},
+                  "edges": [{"to": i, "from": i % 4 + 1, "w": 1.0, "b": 1.5, "delay": 0.5 if i < 3 else 1e100}
+                            for i in (1, 2, 3, 4)]}, ["--quiet"], 2, "the delay buffers need"),
+    ("check", _ring3(delay=1e100), [], 0, None),
+    ("margin", _ring3(delay=1e100), [], 0, None),
+])
+def test_numbers_at_the_loader_limits_give_one_line_and_no_warning(tmp_path, command, doc, argv, code, named):
+    """Weights, gains and delays at the loader's limits (1e-100, 1e100) end in a verdict or one
+    named line within a bounded time, with no numpy or scipy warning text on stderr (run as the
+    user runs it: warnings are printed, not collected by pytest)."""
+    path = tmp_path / "limits.json"
+    path.write_text(json.dumps(doc))
+    proc = subprocess.run([sys.executable, "-m", "delaycons", command, str(path), *argv], capture_output=True,
+                          text=True, check=False, timeout=120)
+    assert proc.returncode == code, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert "Warning" not in proc.stderr and len(lines) == (0 if named is None else 1), proc.stderr
+    if named is not None:
+        assert named in lines[0]
