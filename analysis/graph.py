@@ -249,7 +249,10 @@ def lemma1(network: Network, which: str, tree: SpanningTree, gamma: np.ndarray |
         res_g = float(np.abs(lap.T @ gamma).max())
         gamma_null = bool(res_g <= tol)
         nonneg = bool(np.all(gamma >= -gtol) and abs(gamma.sum() - 1.0) <= gtol)
-        positive = gamma > gtol
+        # gamma is exactly 0 off the root group (consensus_gamma solves on the group alone), and
+        # on it a genuine entry may be far below gtol: a ring of 10,000 with one weight of 1e9 has
+        # gamma_i ~ 1e-13 there, and gamma > gtol read that root agent as no root (a wrong NO)
+        positive = gamma > 0.0
         is_root = np.zeros(network.n, dtype=bool)
         is_root[list(tree.roots)] = True
         at_roots = bool(np.array_equal(positive, is_root))

@@ -192,3 +192,18 @@ def test_lemma1_holds_when_the_weights_span_many_decades(weights):
     # and two source groups ({1} and the lone agent 3) still give two zeros
     split = Network.from_edges(3, [(2, 1, weights[0], 1.0, 0.5)])
     assert not check_network(split).lemma1_w.simple_zero_eigenvalue
+
+
+def test_a_root_agent_with_a_tiny_gamma_is_still_a_root():
+    # a directed ring of 3,000 (sparse path) with one link weight of 1e9: gamma_i w_i is the same
+    # for every agent, so that agent's gamma is ~3e-13, below the old threshold 64 sqrt(n) eps
+    # (3.4e-12), which read it as no root and said the conditions fail. gamma is exactly 0 off
+    # the root group, so positivity is its sign there; reference: gamma_i proportional to 1 / w_i
+    n = 3000
+    edges = [((i + 1) % n + 1, i + 1, 1e9 if i == 0 else 1.0, 1.0, 0.5) for i in range(n)]
+    check = check_network(Network.from_edges(n, edges))
+    assert check.lemma1_w.gamma_positive_exactly_at_roots and check.conditions_hold
+    weights = np.ones(n)
+    weights[1] = 1e9                     # the link 1 -> 2 goes into agent 2
+    expected = (1.0 / weights) / np.sum(1.0 / weights)
+    np.testing.assert_allclose(check.gamma_w, expected, rtol=1e-9)
