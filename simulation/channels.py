@@ -414,6 +414,12 @@ class Channel:
         return self.receiver.policy == "buffer"
 
     @property
+    def longest_wait(self) -> float:
+        """The longest a sample of this link can wait before it is used or dropped (s): its
+        buffer's delay, or the largest delay its process can produce."""
+        return float(self.receiver.delay if self.buffered else self.process.bounds[1])
+
+    @property
     def ideal(self) -> bool:
         """The paper's link: a constant delay, nothing lost, each sample used as it arrives."""
         return isinstance(self.process, ConstantDelay) and self.loss == 0.0 and not self.buffered
@@ -531,7 +537,7 @@ class LinkChannels:
     def longest_delay(self) -> float:
         """The longest a sample can wait before it is used or dropped (s): the largest delay a
         process can produce, or a buffer's delay (what packet delay lines must store)."""
-        return max((c.receiver.delay if c.buffered else c.process.bounds[1] for c in self.channels), default=0.0)
+        return max((c.longest_wait for c in self.channels), default=0.0)
 
     @property
     def ideal(self) -> bool:

@@ -140,8 +140,7 @@ def _longest_link(sc: Scenario) -> tuple[float, str]:
     delays = np.concatenate([net.delay, lead.delay if lead is not None else np.zeros(0)]).astype(float)
     if not sc.ideal_links:
         # the channels are in the same order: follower links, then leader links
-        delays = np.maximum(delays, [c.receiver.delay if c.buffered else c.process.bounds[1]
-                                     for c in sc.channels.channels])
+        delays = np.maximum(delays, [c.longest_wait for c in sc.channels.channels])
     if delays.size == 0:
         return 0.0, "no link"
     e = int(np.argmax(delays))

@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .structure import Component, _single_linkage
+from .structure import Component, ZeroMultiplicityError, _single_linkage
 
 __all__ = ["LAMBERT_MAX_ROOTS", "LambertBranchError", "branch_bound", "lambert_component_roots", "newton_error",
-           "ode_component_roots"]
+           "ode_component_roots", "zero_root_index"]
 
 #: Most roots a block's branches are enumerated to (branches times mu_j): the rightmost roots of
 #: a block with strong coupling on a long delay are certified only once the branch bound falls
@@ -162,8 +162,8 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
         gap = np.abs(np.diff(table, axis=0))
         if np.any(gap <= merge_tol * np.maximum(1.0, np.abs(table[1:]))):
             raise LambertBranchError(f"the roots of a block with delay {tau:g} s lie about {2 * np.pi / tau:.3g} rad/s "
-                                  f"apart, closer than float64 tells roots apart (relative {merge_tol:g}): the delay is "
-                                  "too long to analyse")
+                                     f"apart, closer than float64 tells roots apart (relative {merge_tol:g}): the "
+                                     "delay is too long to analyse")
         # a root (not the zero root) whose real part is within its error of 0 has no side of the
         # axis; on very long delays (~1e8 s at unit weights) every root next to the axis is such
         # a one, and no line left of them is reached by enumeration
@@ -172,7 +172,7 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
         if np.any(blind):
             r = table[blind][0]
             raise LambertBranchError(f"the root {r:.6g} of a block with delay {tau:g} s lies within its rounding error "
-                                  f"({err[blind][0]:.2g}) of the imaginary axis: the delay is too long to analyse")
+                                     f"({err[blind][0]:.2g}) of the imaginary axis: the delay is too long to analyse")
         mults = np.tile(mult, len(branches))
         if extra_d:
             roots, mults = np.concatenate([roots, [complex(d)]]), np.concatenate([mults, [extra_d]])
@@ -182,6 +182,18 @@ def lambert_component_roots(comp: Component, *, k: int | None = None, line: floa
         if enough:
             return roots, mults, bound
         l0 *= 2
+
+
+def zero_root_index(roots: np.ndarray, mults: np.ndarray, order: int, system) -> int:
+    """Where a Lambert-W block's structural zero root of ``order`` lies among its closed-form
+    roots: the one nearest 0, which the closed form puts within 1e-8 S of it (S the system scale).
+    Raises :class:`ZeroMultiplicityError` when that root has another multiplicity or lies farther."""
+    from .refine import system_scale
+    i = int(np.argmin(np.abs(roots)))
+    if mults[i] != order or abs(roots[i]) > 1e-8 * system_scale(system):
+        raise ZeroMultiplicityError(f"{system.name}: the structure gives a zero root of order {order}, but the nearest "
+                                    f"Lambert-W root is {roots[i]:.3g} of multiplicity {mults[i]}")
+    return i
 
 
 def newton_error(p: np.ndarray, mu: np.ndarray, d: float, tau: float) -> np.ndarray:

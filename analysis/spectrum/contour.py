@@ -535,30 +535,23 @@ def _lambert_rhp_count(comp, system: DelaySystem) -> ArgumentCount:
     are far closer to it than eps |d| (delays of days), a contour along the axis passes within
     rounding of them; the closed form, and this bound, still tell the side.
     """
-    from .closedform import lambert_component_roots, newton_error
-    from .refine import system_scale
+    from .closedform import lambert_component_roots, newton_error, zero_root_index
     from .roots import MERGE_TOL
     roots, mults, _ = lambert_component_roots(comp, line=0.0, merge_tol=MERGE_TOL)
     d, tau = comp.diagonal, comp.delay
     err = np.min(newton_error(roots[:, None], np.asarray(comp.mu)[None, :], d, tau), axis=1)
     zero = np.zeros(roots.size, dtype=bool)
     if comp.zero_multiplicity:
-        # the structural zero root, of known order: the closed form puts it at 0 to rounding
-        i = int(np.argmin(np.abs(roots)))
-        if mults[i] != comp.zero_multiplicity or abs(roots[i]) > 1e-8 * system_scale(comp.system):
-            raise ArgumentCountError(f"{comp.system.name}: the structure gives a zero root of order "
-                                     f"{comp.zero_multiplicity}, but the nearest Lambert-W root is {roots[i]:.3g} "
-                                     f"of multiplicity {mults[i]}")
-        zero[i] = True
+        zero[zero_root_index(roots, mults, comp.zero_multiplicity, comp.system)] = True
     undecided = ~zero & (np.abs(roots.real) <= err)
     if np.any(undecided):
         r = roots[undecided][0]
         raise ArgumentCountError(f"{comp.system.name}: the root {r:.6g} lies within its error bound "
                                  f"{err[undecided][0]:.2g} of the imaginary axis")
     count = int(np.sum(mults[~zero & (roots.real > 0)]))
-    return ArgumentCount(count=count, winding=float(count), poles=comp.system.size * int(d > 0), radius=0.0, indentation=None, points=0,
-                         line=0.0, max_step=MAX_PHASE_STEP, which=system.which, leader=system.leader,
-                         deflated=int(comp.zero_multiplicity), method="lambert-w")
+    return ArgumentCount(count=count, winding=float(count), poles=comp.system.size * int(d > 0), radius=0.0,
+                         indentation=None, points=0, line=0.0, max_step=MAX_PHASE_STEP, which=system.which,
+                         leader=system.leader, deflated=int(comp.zero_multiplicity), method="lambert-w")
 
 
 #: Points on the circle of a cluster's contour integral (doubled until the phase is resolved).

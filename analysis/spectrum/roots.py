@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..system import DelaySystem, as_system
-from .closedform import lambert_component_roots, ode_component_roots
+from .closedform import lambert_component_roots, ode_component_roots, zero_root_index
 from .collocation import DENSE_IGD_LIMIT, NODES_MIN, SPECTRAL_TARGET, dense_spectrum, nodes_for
 from .contour import (ARG_DENSE_LIMIT, ArgumentCount, ArgumentCountError, BoxTooLarge,
                       OnRootError, argument_count, disc_moments)
@@ -322,12 +322,7 @@ class _Lambert(_Block):
         rows = []
         snapped = False
         if zero:
-            i = int(np.argmin(np.abs(roots)))
-            if mults[i] != zero or abs(roots[i]) > 1e-8 * system_scale(c.system):
-                raise ZeroMultiplicityError(
-                    f"{c.system.name}: the structure gives a zero root of order {zero}, but the nearest "
-                    f"Lambert-W root is {roots[i]:.3g} of multiplicity {mults[i]}")
-            snapped = i
+            snapped = zero_root_index(roots, mults, zero, c.system)
         for i, (r, m) in enumerate(zip(roots.tolist(), mults.tolist())):
             if zero and i == snapped:
                 rows.append(_Root(0j, m, r, "zero", "lambert-w", None, c.index, 0.0))
