@@ -213,35 +213,52 @@ def _gamma_tolerance(n: int) -> float:
     return 64.0 * max(n, 1) ** 0.5 * np.finfo(float).eps
 
 
+def _spectrum_agreement(eigenvalues: np.ndarray, groups: int, tol: float) -> str:
+    """What the dense spectrum says about Lemma 1's items 1-2, as a clause for the method.
+
+    The zero eigenvalue of a Laplacian is semisimple and its eigenvectors well conditioned (1 on
+    the right, gamma >= 0 on the left: condition <= sqrt(n)), so each of its ``groups`` computed
+    copies lies within roundoff of ||L||, ``tol``; a genuine small eigenvalue may lie there too.
+    """
+    near_zero = np.abs(eigenvalues) <= tol
+    found = int(near_zero.sum())
+    rest_rhp = bool(np.all(eigenvalues[~near_zero].real > tol))
+    if found == groups and rest_rhp:
+        return (f"dense eigenvalues (numpy.linalg.eigvals) agree: {found} within roundoff ({tol:.1e}) of 0, "
+                "the rest in the open right half-plane")
+    return (f"dense eigenvalues (numpy.linalg.eigvals) cannot resolve it: {found} within roundoff ({tol:.1e}) "
+            f"of 0 against {groups} source group{'s' if groups != 1 else ''}"
+            + ("" if rest_rhp else ", and some others within roundoff of the imaginary axis")
+            + "; the verdict rests on the graph's structure")
+
+
 def lemma1(network: Network, which: str, tree: SpanningTree, gamma: np.ndarray | None,
            eigenvalues: np.ndarray | None) -> Lemma1:
     """Check the three items of Lemma 1 for L_w or L_b.
 
-    With ``eigenvalues`` (dense path) item 1 is read off the spectrum: exactly one eigenvalue
-    within roundoff of 0 relative to the largest, the rest with real part above it. Without
-    them (large sparse graphs) item 1 uses two theorems instead of a spectrum: the zero
-    eigenvalue of a Laplacian is semisimple with multiplicity equal to the number of source
-    groups, and Gershgorin's disks (centre d_i, radius d_i) put every other eigenvalue in the
-    open right half-plane. Every tolerance is relative to the weights' scale (or dimensionless
-    for gamma), so scaling all weights by 10^k changes no verdict.
+    Items 1 and 2 are theorems about the graph, and the verdict comes from them: the zero
+    eigenvalue of a Laplacian with nonnegative weights is semisimple with multiplicity equal to
+    the number of source groups, and Gershgorin's disks (centre d_i, radius d_i) put every other
+    eigenvalue in the open right half-plane. With ``eigenvalues`` (dense path) the spectrum is a
+    numerical confirmation, reported in ``eigenvalue_method``: it confirms when exactly as many
+    eigenvalues as source groups lie within roundoff of 0 and the rest have real part above it.
+    It cannot overrule the theorems: when the weights span many decades a genuine eigenvalue of
+    L lies below the roundoff of ||L|| (a ring of 100 with one weight of 1e11 beside weights of
+    1), and reading the spectrum alone said "no" to a graph that meets the conditions. Every
+    tolerance is relative to the weights' scale (or dimensionless for gamma), so scaling all
+    weights by 10^k changes no verdict.
     """
     lap = network.laplacian(which, sparse=True)
     tol = _tolerance(lap)
     gtol = _gamma_tolerance(network.n)
     res_1 = float(np.abs(lap @ np.ones(network.n)).max()) if network.n else 0.0
-    if eigenvalues is not None:
-        # the zero eigenvalue of a Laplacian is semisimple and its eigenvectors well conditioned
-        # (1 on the right, gamma >= 0 on the left: condition <= sqrt(n)), so a computed zero lies
-        # within roundoff of ||L||, tol; a threshold relative to the largest eigenvalue took a
-        # genuine small one for a second zero when the weights span 1e9 (w = 1e12 beside w = 1)
-        near_zero = np.abs(eigenvalues) <= tol
-        simple = int(near_zero.sum()) == 1
-        others_rhp = bool(np.all(eigenvalues[~near_zero].real > tol))
-        method = "dense eigenvalues (numpy.linalg.eigvals)"
+    simple = tree.holds
+    others_rhp = True  # Gershgorin: disks |z - d_i| <= d_i touch the imaginary axis only at 0
+    method = "source-group count and Gershgorin disks"
+    if eigenvalues is None:
+        method += " (sparse path)"
     else:
-        simple = tree.holds
-        others_rhp = True  # Gershgorin: disks |z - d_i| <= d_i touch the imaginary axis only at 0
-        method = "source-group count and Gershgorin disks (sparse path)"
+        method += "; " + _spectrum_agreement(eigenvalues, len(tree.source_groups), tol)
     if gamma is None:
         res_g = float("nan")
         gamma_null = nonneg = at_roots = False

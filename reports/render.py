@@ -241,7 +241,7 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
                  f"{chk.lemma1_w.residual_L1:.1e}, {chk.lemma1_w.residual_gammaL:.1e} ({chk.lemma1_w.tolerance:.1e})",
                  f"{chk.lemma1_b.residual_L1:.1e}, {chk.lemma1_b.residual_gammaL:.1e} ({chk.lemma1_b.tolerance:.1e})"))
     out.append(_Table(("item", "L_w", "L_b"), tuple(rows)))
-    out.append(_P(chk.tree.explanation() + f" (eigenvalues by {chk.lemma1_w.eigenvalue_method})."))
+    out.append(_P(chk.tree.explanation() + f" (items 1-2 by {chk.lemma1_w.eigenvalue_method})."))
 
     out.append(_H(3, "Predictions"))
     rate = a.decay_rate_predicted

@@ -207,3 +207,23 @@ def test_a_root_agent_with_a_tiny_gamma_is_still_a_root():
     weights[1] = 1e9                     # the link 1 -> 2 goes into agent 2
     expected = (1.0 / weights) / np.sum(1.0 / weights)
     np.testing.assert_allclose(check.gamma_w, expected, rtol=1e-9)
+
+
+@pytest.mark.parametrize("n, big", [(100, 1e11), (3, 1e14), (200, 1e13)])
+def test_dense_spectrum_cannot_overrule_the_graph_when_it_cannot_resolve(n, big):
+    # a directed ring with one weight far above the others: its eigenvalues near 0 are genuine
+    # but below the roundoff of ||L||, so the dense spectrum shows a second "zero" (or a root on
+    # the axis). Lemma 1's items 1-2 are theorems of the graph (one source group; Gershgorin):
+    # the verdict must stay yes and the method must say the spectrum could not confirm it
+    edges = [((i + 1) % n + 1, i + 1, big if i == 0 else 1.0, 1.0, 0.5) for i in range(n)]
+    check = check_network(Network.from_edges(n, edges))
+    assert check.lemma1_w.holds and check.conditions_hold
+    assert "cannot resolve" in check.lemma1_w.eigenvalue_method
+    # the same ring with unit weights: the spectrum resolves and agrees
+    plain = [((i + 1) % n + 1, i + 1, 1.0, 1.0, 0.5) for i in range(n)]
+    assert "agree: 1 within roundoff" in check_network(Network.from_edges(n, plain)).lemma1_w.eigenvalue_method
+    # and the ring cut twice (two paths, two source groups) is still NO, whatever its weights
+    cut = [e for e in edges if e[1] not in (1, n // 2 + 1)]
+    split = check_network(Network.from_edges(n, cut))
+    assert len(split.tree.source_groups) == 2 and not split.conditions_hold
+    assert not split.lemma1_w.simple_zero_eigenvalue
