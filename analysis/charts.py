@@ -60,11 +60,12 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import brentq
 
+from delaycons.limits import MAX_MAGNITUDE, MIN_POSITIVE
 from delaycons.threads import single_blas_thread
 
 from .margins import (DelayMargin, delay_margin, imaginary_axis_crossings, ode_matrix, scaled,
                       structural_subspace, _complement)
-from .network import Network
+from .network import Network, NetworkError
 from .protocols import ClosedLoop, Protocol
 from .system import DelaySystem
 
@@ -301,6 +302,23 @@ def _check_axes(protocol: Protocol, x: Axis, y: Axis) -> None:
         if ax.name not in allowed:
             raise ChartError(f"axis {ax.name} does not apply to the {protocol.kind} protocol "
                              f"(its chart parameters: {', '.join(sorted(allowed))})")
+
+
+def _check_axis_ranges(network: Network, axes: tuple[Axis, ...]) -> None:
+    """ChartError when an axis takes a number out of the range a scenario's numbers may take: a
+    gain axis to 1e300 made weights of 1e300, which reached LAPACK as inf ("SVD did not converge"
+    beside four overflow warnings). The ends of an axis are its extremes."""
+    for ax in axes:
+        ends = [v for v in (ax.lo, ax.hi) if v > 0]
+        for value in ends:
+            if ax.name in ("gain", "delay-scale"):
+                try:
+                    network.scaled(**{ax.name.replace("-", "_"): value})
+                except NetworkError as exc:
+                    raise ChartError(f"{ax.name} axis: {exc}") from None
+            elif not MIN_POSITIVE <= value <= MAX_MAGNITUDE:
+                raise ChartError(f"{ax.name} axis: {value:g} is out of the range a scenario's numbers may take "
+                                 f"({MIN_POSITIVE:g} to {MAX_MAGNITUDE:g})")
 
 
 def _loop(network: Network, protocol: Protocol, leader: bool, point: dict) -> ClosedLoop:
@@ -1155,6 +1173,7 @@ def stability_chart(network: Network, protocol: Protocol, x: Axis, y: Axis, *, l
     """
     t_start = time.perf_counter()
     _check_axes(protocol, x, y)
+    _check_axis_ranges(network, (x, y))
     if leader is None:
         leader = network.leader is not None
     point = {"delay-scale": 1.0, "gain": 1.0, **protocol.parameters()}

@@ -368,7 +368,8 @@ def _hermite_brackets(t0, t1, r0, r1, d0, d1):
     vals = [r0] + [((a3 * x + a2) * x + a1) * x + r0 for x in sorted(crit)] + [r1]
     out = []
     for (xa, va), (xb, vb) in zip(zip(pts, vals), zip(pts[1:], vals[1:])):
-        if va * vb < 0 or vb == 0.0:
+        # opposite signs, or a zero at the end; the signs, not va * vb, which overflows at gains of 1e150
+        if ((va < 0) != (vb < 0) and va != 0.0) or vb == 0.0:
             out.append((t0 + xa * h, t0 + xb * h))
     return out
 

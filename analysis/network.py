@@ -22,6 +22,8 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
+from delaycons.limits import MAX_MAGNITUDE, MIN_POSITIVE
+
 __all__ = ["Leader", "Network", "NetworkError", "make_leader"]
 
 
@@ -447,12 +449,39 @@ class Network:
             if isinstance(factor, (bool, np.bool_)) or not np.isfinite(factor) or factor <= 0:
                 raise NetworkError(f"{label} must be a finite number > 0, got {factor!r}")
         gain, delay_scale = float(gain), float(delay_scale)
+        self._check_scaling("gain", gain, ("w", "b"))
+        self._check_scaling("delay_scale", delay_scale, ("delay",))
         lead = self.leader
         if lead is not None:
             lead = Leader(position=lead.position, velocity=lead.velocity, to=lead.to, w=lead.w * gain,
                           b=lead.b * gain, delay=lead.delay * delay_scale)
         return Network(n=self.n, dof=self.dof, to=self.to, frm=self.frm, w=self.w * gain, b=self.b * gain,
                        delay=self.delay * delay_scale, leader=lead, name=self.name if name is None else name)
+
+    def _check_scaling(self, label: str, factor: float, fields: tuple[str, ...]) -> None:
+        """NetworkError naming the link when ``factor`` takes one of its positive ``fields`` (w, b,
+        delay; the leader's too) out of the range a scenario allows (MIN_POSITIVE to MAX_MAGNITUDE):
+        gain 1e300 on weights of 2 reached LAPACK as inf and ended in "SVD did not converge"."""
+        if factor == 1.0:
+            return
+        lead = self.leader
+        for key in fields:
+            values = [np.asarray(getattr(self, key), dtype=float)]
+            if lead is not None:
+                values.append(np.asarray(getattr(lead, key), dtype=float))
+            flat = np.concatenate(values)
+            positive = flat > 0
+            if not positive.any():
+                continue
+            scaled = np.where(positive, flat, 1.0) * factor
+            bad = np.flatnonzero(positive & ((scaled > MAX_MAGNITUDE) | (scaled < MIN_POSITIVE)))
+            if bad.size:
+                e = int(bad[0])
+                link = (f"link {int(self.frm[e]) + 1} -> {int(self.to[e]) + 1}" if e < self.num_edges
+                        else f"leader link 0 -> {int(lead.to[e - self.num_edges]) + 1}")
+                bound = f"more than {MAX_MAGNITUDE:g}" if scaled[e] > MAX_MAGNITUDE else f"less than {MIN_POSITIVE:g}"
+                raise NetworkError(f"{label} {factor:g} takes {key} of {link} from {flat[e]:g} to {scaled[e]:.3g}, "
+                                   f"{bound} (the range a scenario's numbers may take)")
 
     def without_leader(self) -> "Network":
         return Network(n=self.n, dof=self.dof, to=self.to, frm=self.frm, w=self.w, b=self.b,

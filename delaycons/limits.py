@@ -1,9 +1,18 @@
-"""Resource limits every command shares: how much memory one computation may allocate."""
+"""Limits every command shares: how much memory one computation may allocate, and the range
+of magnitudes a number of a scenario may take."""
 from __future__ import annotations
 
 import os
 
-__all__ = ["LimitError", "MemoryLimitExceeded", "memory_budget", "require_memory"]
+__all__ = ["LimitError", "MAX_MAGNITUDE", "MIN_POSITIVE", "MemoryLimitExceeded", "memory_budget",
+           "require_memory"]
+
+#: Largest magnitude of a number of a scenario (a weight, a delay, a gain), and the smallest
+#: positive one (its reciprocal stays below MAX_MAGNITUDE). Far inside float64's range, so that
+#: products of a few of them (w T, a determinant's terms) stay finite. A scaling (a study's
+#: gain, a chart's axis) must keep its results in this range too.
+MAX_MAGNITUDE = 1e100
+MIN_POSITIVE = 1.0 / MAX_MAGNITUDE
 
 
 class LimitError(ValueError):

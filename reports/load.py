@@ -13,7 +13,7 @@ import numpy as np
 
 from delaycons.analysis.network import Network, NetworkError, make_leader
 from delaycons import limits
-from delaycons.limits import LimitError, MemoryLimitExceeded
+from delaycons.limits import MAX_MAGNITUDE, MIN_POSITIVE, LimitError, MemoryLimitExceeded
 from delaycons.simulation.channels import DEFAULT_SEED, ChannelSpecError, LinkChannels
 from delaycons.simulation.models import MODELS, AgentModel, ModelSpecError, default_kind
 from delaycons.simulation.scenario import HISTORIES, MODES, ControllerSettings, Scenario, SimulationSettings
@@ -116,13 +116,9 @@ def _mapping(value, where: str, allowed: set[str]) -> dict:
     return value
 
 
-#: Largest magnitude of any number in a scenario: far beyond any physical value, far enough
-#: below the float range that the computations built from it cannot overflow.
-MAX_MAGNITUDE = 1e100
-#: Smallest magnitude of a quantity that must be > 0 (weights, delays, gains, periods): its
-#: reciprocal stays below MAX_MAGNITUDE. A subnormal delay (5e-324) overflowed 1/T to inf and
-#: reached LAPACK as an illegal value; a subnormal weight gave gamma = nan and a wrong verdict.
-MIN_POSITIVE = 1.0 / MAX_MAGNITUDE
+# MAX_MAGNITUDE bounds any number of a scenario; MIN_POSITIVE a quantity that must be > 0
+# (weights, delays, gains, periods). A subnormal delay (5e-324) overflowed 1/T to inf and reached
+# LAPACK as an illegal value; a subnormal weight gave gamma = nan and a wrong verdict.
 
 
 def _number(value, where: str, *, positive=False, nonnegative=False) -> float:

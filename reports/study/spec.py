@@ -70,6 +70,7 @@ from typing import Any
 import numpy as np
 
 from delaycons import __version__
+from delaycons.limits import MAX_MAGNITUDE, MIN_POSITIVE
 from delaycons.analysis import generators
 
 from ..documents import DocumentError, read_document
@@ -130,8 +131,11 @@ def _is_number(value) -> bool:
 
 
 def _positive(value, where: str) -> float:
-    if not _is_number(value) or not math.isfinite(value) or value <= 0 or abs(value) > 1e100:
+    if not _is_number(value) or not math.isfinite(value) or value <= 0:
         raise StudyError(f"{where} must be a finite number > 0, got {_shown(value)}")
+    if not MIN_POSITIVE <= value <= MAX_MAGNITUDE:
+        raise StudyError(f"{where} = {value:g} is out of the range a scenario's numbers may take "
+                         f"({MIN_POSITIVE:g} to {MAX_MAGNITUDE:g})")
     return float(value)
 
 
@@ -165,8 +169,10 @@ def _range(value, where: str, *, positive: bool) -> float | tuple[float, float]:
 
 
 def _finite(value, where: str) -> float:
-    if not _is_number(value) or not math.isfinite(value) or abs(value) > 1e100:
+    if not _is_number(value) or not math.isfinite(value):
         raise StudyError(f"{where} must be a finite number, got {_shown(value)}")
+    if abs(value) > MAX_MAGNITUDE:
+        raise StudyError(f"{where} = {value:g} is too large (at most {MAX_MAGNITUDE:g} in magnitude)")
     return float(value)
 
 

@@ -47,3 +47,21 @@ def test_scaled_ring_roots_match_lambert_w():
 def test_scaled_refuses_bad_factors(kwargs):
     with pytest.raises(NetworkError, match="must be a finite number > 0"):
         ring(3).scaled(**kwargs)
+
+
+@pytest.mark.parametrize("kwargs, entry", [({"gain": 1e100}, "w of link"), ({"gain": 1e-101}, "w of link"),
+                                           ({"delay_scale": 1e120}, "delay of link"),
+                                           ({"delay_scale": 1e-120}, "delay of link")])
+def test_scaled_keeps_the_numbers_in_a_scenarios_range(kwargs, entry):
+    # weights of 3 times 1e100 pass 1e100, the largest a scenario's number may be; products of
+    # such weights reached LAPACK as inf. The refusal names the first link out of range
+    net = ring(3, w=3.0, delay=0.5)
+    with pytest.raises(NetworkError, match=f"{entry} 3 -> 1 from .* (more|less) than 1e[+-]100"):
+        net.scaled(**kwargs)
+    # the leader's links count too: followers' weights (1e-3) stay in range, the leader's (1e3) not
+    lead = make_leader([0.0], [1.0], [2], [1e3], [1.0], [0.2])
+    weak = type(net)(n=3, dof=1, to=net.to, frm=net.frm, w=np.full(3, 1e-3), b=net.b, delay=net.delay, leader=lead)
+    with pytest.raises(NetworkError, match="w of leader link 0 -> 2"):
+        weak.scaled(gain=1e98)
+    # the range's own ends are allowed
+    assert net.scaled(gain=1e100 / 3.0).w.max() <= 1e100

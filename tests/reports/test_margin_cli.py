@@ -183,3 +183,18 @@ def test_chart_refuses_an_axis_of_more_values_than_it_can_draw(tmp_path, capsys,
     assert captured.err.strip() == f"delaycons: error: {name} axis: count must be at most 1000, got {x.rpartition(':')[2]}"
     assert json.loads(captured.out)["error"]["kind"] == "error"
     assert not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize("y, message", [
+    ("gain:1:1e300:3", "gain axis: gain 1e+300 takes w of link"),
+    ("beta:1e-200:1:3", "beta axis: 1e-200 is out of the range"),
+])
+def test_chart_refuses_an_axis_beyond_a_scenarios_range(tmp_path, capsys, y, message):
+    # a gain axis to 1e300 made weights of 1e300: "SVD did not converge" beside four overflow
+    # warnings, exit 1. It is bad usage: one line, exit 2, nothing written
+    path = _file(tmp_path, PATH4 % {"T": 0.3})
+    assert main(["chart", path, "--protocol", "second-order", "--x", "delay-scale:0:2:3", "--y", y,
+                 "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1 and "Warning" not in err
+    assert not (tmp_path / "c").exists()

@@ -89,6 +89,9 @@ BAD = [
     ("axes: {dealy_scale: [1.0]}", "axes: unknown axis 'dealy_scale'"),
     ("axes: {delay_scale: []}", "axes.delay_scale is an empty grid"),
     ("axes: {gain: [1.0, -2.0]}", r"axes.gain\[1\] must be a finite number > 0, got -2.0"),
+    # finite and > 0, but beyond a scenario's range: the message says which bound
+    ("axes: {gain: [1.0, 1e300]}", r"axes.gain\[1\] = 1e\+300 is out of the range .* \(1e-100 to 1e\+100\)"),
+    ("axes: {delay_scale: [1e-200]}", r"axes.delay_scale\[0\] = 1e-200 is out of the range"),
     ("axes: {gain: {normal: [1.0, 0.1]}}\nsamples: 3", "axes.gain: unknown distribution 'normal'"),
     ("axes: {gain: {uniform: [2.0, 1.0]}}\nsamples: 3", r"axes.gain.uniform = \[2, 1\] needs low <= high"),
     ("axes: {gain: {loguniform: [0.0, 1.0]}}\nsamples: 3", r"axes.gain.loguniform\[0\] must be a finite number > 0"),
