@@ -60,6 +60,7 @@ class CrossCheck:
     spread: np.ndarray | None
     diverged: str
     leader: bool = False
+    perturbed: bool = False     # started from the file's state moved off consensus (see _start)
 
     @property
     def quantity(self) -> str:
@@ -86,6 +87,32 @@ class Robustness:
     beta: float
 
 
+#: Seed of the offset that moves a start at consensus off it (see :func:`_start`).
+PERTURBATION_SEED = 0
+PERTURBED = ("from the file's initial positions moved by a fixed random offset in [-1, 1]: the file starts at "
+             "consensus, which no linear law leaves")
+
+
+def _start(scenario: Scenario, leader: bool) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Initial (q, q̇) of the cross-check runs, and whether they were moved.
+
+    The runs test the second-order law, not the file's initial state: a state at consensus (all
+    agents at one position and velocity, with a leader the leader's) is an equilibrium of the
+    linear loop either side of the margin, and "no consensus just above it" could never show (a
+    spread of 0 grew 0-fold, a FAIL). Such a start is moved by a fixed random offset.
+    """
+    q0, qd0 = np.asarray(scenario.q0, dtype=float), np.asarray(scenario.qdot0, dtype=float)
+    lead = scenario.network.leader
+    if leader and lead is not None:
+        at_rest = np.all(q0 == lead.position[None, :]) and np.all(qd0 == lead.velocity[None, :])
+    else:
+        at_rest = np.all(q0 == q0[:1]) and np.all(qd0 == qd0[:1])
+    if not at_rest:
+        return q0, qd0, False
+    offset = np.random.default_rng(PERTURBATION_SEED).uniform(-1.0, 1.0, size=q0.shape)
+    return q0 + offset, qd0, True
+
+
 def _cross_check(scenario: Scenario, beta: float, scale: float, leader: bool) -> CrossCheck:
     protocol = make_protocol("second-order", beta=beta)
     net = scenario.network.scaled(delay_scale=scale)
@@ -94,19 +121,20 @@ def _cross_check(scenario: Scenario, beta: float, scale: float, leader: bool) ->
     step = min(0.01, shortest)
     duration = float(np.clip(12.0 / max(abs(rate), 1e-3), 20.0, 600.0))
     n = net.n
-    sc = Scenario(network=net, models=(DoubleIntegrator(),) * n, q0=scenario.q0, qdot0=scenario.qdot0,
+    q0, qdot0, perturbed = _start(scenario, leader)
+    sc = Scenario(network=net, models=(DoubleIntegrator(),) * n, q0=q0, qdot0=qdot0,
                   simulation=SimulationSettings(duration=duration, sample_period=step, mode="continuous"),
                   name=f"{scenario.name} (second-order, s = {scale:.4g})")
     try:
         run = simulate(sc, protocol=protocol_class("second-order", beta=beta))
     except SimulationDiverged as exc:
-        return CrossCheck(scale, rate, None, None, str(exc), leader)
+        return CrossCheck(scale, rate, None, None, str(exc), leader, perturbed)
     if leader:
         # grounded: every agent's velocity error from the leader's
         spread = np.abs(run.qdot - net.leader.velocity[None, None, :]).max(axis=(1, 2))
     else:
         spread = (run.qdot.max(axis=1) - run.qdot.min(axis=1)).max(axis=1)
-    return CrossCheck(scale, rate, run.t, spread, "", leader)
+    return CrossCheck(scale, rate, run.t, spread, "", leader, perturbed)
 
 
 def _judge(c: CrossCheck, below: bool) -> Claim:
@@ -120,16 +148,26 @@ def _judge(c: CrossCheck, below: bool) -> Claim:
         floor = numerical_floor(1.0, steps, mode="continuous", step=0.01, fastest=None, initial=float(c.spread[0]))
         conv = judge_convergence(c.t, c.spread, floor=floor, rate=-c.rate if c.rate < 0 else None)
         return Claim("Baselines", claim, "simulation", where, conv.error_end, "<=", conv.level, conv.verdict,
-                     detail=f"{c.quantity}: {conv.reason}", decide=conv.decide)
+                     detail=f"{c.quantity}: {conv.reason}" + (" " + PERTURBED if c.perturbed else ""),
+                     decide=conv.decide)
     claim = f"no consensus just above the second-order margin (s = {c.scale:.4g})"
     if c.spread is None:
         return Claim("Baselines", claim, "simulation", where, math.inf, ">", 10.0, Verdict.PASS,
                      detail=f"the run diverged: {c.diverged}")
-    growth = float(c.spread[-1] / max(c.spread[0], 1e-300))
+    # growth from the largest spread of the run's first tenth, as judge_convergence's e0: equal
+    # initial velocities make spread[0] = 0, and growth from it passed whatever followed
+    early = c.t <= max(0.1 * float(c.t[-1]), float(c.t[1]))
+    start = float(np.max(c.spread[early]))
+    start_text = " " + PERTURBED if c.perturbed else ""
+    if start == 0.0:
+        return Claim("Baselines", claim, "simulation", where, None, ">", 10.0, Verdict.INCONCLUSIVE,
+                     detail=f"the {c.quantity} stayed 0 over the run's first tenth{start_text}",
+                     decide="start the file off consensus")
+    growth = float(c.spread[-1] / start)
     verdict = Verdict.PASS if growth > 10.0 else (Verdict.FAIL if growth < 1.0 else Verdict.INCONCLUSIVE)
     return Claim("Baselines", claim, "simulation", where, growth, ">", 10.0, verdict,
                  detail=f"the {c.quantity} grew {growth:.3g}-fold over {float(c.t[-1]):g} s "
-                        f"(predicted growth rate {c.rate:.3g}/s)",
+                        f"(predicted growth rate {c.rate:.3g}/s){start_text}",
                  decide="" if verdict is not Verdict.INCONCLUSIVE else f"run longer than {float(c.t[-1]):g} s")
 
 

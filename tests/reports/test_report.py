@@ -332,3 +332,48 @@ def test_a_margin_range_too_large_for_the_report_is_a_note_not_a_failed_report(s
     section = rob.robustness(load_scenario(small_file))
     assert section.margins["second-order"].startswith("ScaleRangeTooLarge: delay scales up to 10")
     assert not isinstance(section.margins["first-order"], str)
+
+
+RING_AT = """name: ring-at-rest
+agents: 3
+dof: 1
+model: {kind: double_integrator}
+edges:
+  - {to: 1, from: 3, w: 1.0, b: 1.0, delay: 0.3}
+  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.3}
+  - {to: 3, from: 2, w: 1.0, b: 1.0, delay: 0.3}
+initial:
+  q: %s
+  qdot: [[0.5], [0.5], [0.5]]
+"""
+
+
+@pytest.mark.parametrize("q, perturbed", [("[[0], [0], [0]]", True), ("[[0], [1], [-2]]", False)])
+def test_the_baseline_cross_check_shows_growth_from_any_start(tmp_path, monkeypatch, q, perturbed):
+    # a file at consensus is an equilibrium of the second-order law on both sides of its margin:
+    # "no consensus just above" measured 0-fold growth and failed. Equal velocities with spread
+    # positions made the spread start at 0, and growth from spread[0] passed whatever followed.
+    # The runs now start off consensus and growth is measured from the run's first tenth
+    from delaycons.reports import robustness as rob
+    from delaycons.reports.load import load_scenario
+    monkeypatch.setattr(rob, "stability_chart", lambda *a, **k: (_ for _ in ()).throw(ValueError("not drawn here")))
+    path = tmp_path / "ring.yaml"
+    path.write_text(RING_AT % q)
+    section = rob.robustness(load_scenario(path))
+    below, above = section.cross_checks
+    assert below.perturbed is above.perturbed is perturbed
+    claims = {c.claim.split(" (")[0]: c for c in section.claims if c.statement == "Baselines"}
+    grew = claims["no consensus just above the second-order margin"]
+    assert grew.verdict.name == "PASS" and ("fixed random offset" in grew.detail) is perturbed
+    early = above.t <= 0.1 * above.t[-1]
+    assert grew.measured == pytest.approx(above.spread[-1] / above.spread[early].max())
+    assert claims["consensus just below the second-order margin"].verdict.name == "PASS"
+
+
+def test_growth_from_a_spread_that_starts_at_zero_is_not_a_pass():
+    # a spread that starts at 0, rises to 1 and then halves did not grow
+    from delaycons.reports import robustness as rob
+    t = np.linspace(0.0, 100.0, 1001)
+    spread = np.where(t < 5.0, t / 5.0, 1.0 - 0.5 * (t - 5.0) / 95.0)
+    claim = rob._judge(rob.CrossCheck(1.1, 0.01, t, spread, ""), below=False)
+    assert claim.verdict.name == "FAIL" and claim.measured == pytest.approx(0.5)
