@@ -386,7 +386,8 @@ class _General(_Block):
         krylov_target = KRYLOV_TARGET if self.large else (CANDIDATE_TARGET if opts["newton"] else SPECTRAL_TARGET)
         first = 2.0 * np.pi * np.ceil(k / sub.size) / sub.tau_max
         N = int(nodes) if nodes is not None else nodes_for(first, sub.tau_max)
-        locatable = sub.size <= LOCATE_LIMIT and method is None and opts["newton"] and opts["shifts"] is None
+        locatable = (sub.size <= LOCATE_LIMIT and 2 * k <= LOCATE_MAX_ROOTS and method is None and opts["newton"]
+                     and opts["shifts"] is None)
         limit = LOCATE_DENSE_LIMIT if locatable else DENSE_IGD_LIMIT
         if locatable and nodes is None and sub.size * (N + 1) > limit:
             N = max(NODES_MIN, limit // sub.size - 1)      # what it leaves unresolved is located
@@ -575,6 +576,11 @@ class _General(_Block):
         sub, zero = self.sub, self.comp.zero_multiplicity or 0
         b = sub.right_bound()
         need = self.wanted
+        if 2 * need > LOCATE_MAX_ROOTS:
+            # the search keeps a line with between need and cap / 2 roots: none can exist
+            raise SpectrumIncompleteError(line, -1, -1, f"{sub.name}: the collocation missed roots, and counts "
+                                          f"locate at most {LOCATE_MAX_ROOTS // 2} roots of a block, "
+                                          f"not the {need} wanted")
         cap = min(LOCATE_MAX_ROOTS, max(4 * need, need + 16))
         good = None              # the deepest line located so far (too few roots right of it)
         failed = None            # the shallowest line that could not be located

@@ -628,3 +628,20 @@ def test_rightmost_roots_are_complete_by_a_dense_count_on_random_networks(seed):
         assert np.all(res.roots.real > line)
         height = 1.05 * vertical_bound(system, line) + 1.0
         assert _dense_count(system, line, system.right_bound() + 1.0, height) == int(np.sum(res.multiplicities))
+
+
+def test_more_roots_than_counts_can_locate_is_a_clear_failure():
+    # a general 3-agent block (distinct delays): at k = 201 the collocation misses roots, and the
+    # retries asked the count-based locator for 1608 roots, which keeps a line with between the
+    # roots wanted and 200: the message read "between 1608 and 200 roots"
+    from delaycons.analysis.network import Network
+    from delaycons.analysis.spectrum import SpectrumIncompleteError, rightmost_roots
+    net = Network.from_edges(3, [(1, 3, 1.0, 1.0, 0.3), (2, 1, 1.5, 1.0, 0.7), (3, 2, 0.8, 1.0, 1.1),
+                                 (1, 2, 0.6, 1.0, 0.5)])
+    try:
+        result = rightmost_roots(net.system("w"), k=201)
+    except SpectrumIncompleteError as exc:
+        assert "counts locate at most 200 roots of a block, not the" in str(exc)
+    else:
+        # should the collocation resolve them one day, they must be complete and genuine
+        assert len(result.roots) >= 201 and result.validation is not None
