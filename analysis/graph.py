@@ -30,9 +30,9 @@ __all__ = [
     "vbar",
 ]
 
-#: Networks with at most this many agents also get their Laplacian eigenvalues densely (a dense
-#: nonsymmetric eigensolve costs O(n^3): seconds at 500 agents on a busy 2-core machine, tens of
-#: seconds at 2000); above it Lemma 1's first item follows from the graph's structure.
+#: Networks with at most this many agents also get their Laplacian eigenvalues densely, to confirm
+#: Lemma 1's items 1-2 (which follow from the graph's structure at any size); a dense nonsymmetric
+#: eigensolve costs O(n^3): seconds at 500 agents on a busy 2-core machine, tens at 2000.
 DENSE_EIGENVALUE_LIMIT = 500
 
 
