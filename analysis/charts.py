@@ -63,8 +63,8 @@ from scipy.optimize import brentq
 from delaycons.limits import MAX_MAGNITUDE, MIN_POSITIVE
 from delaycons.threads import single_blas_thread
 
-from .margins import (DelayMargin, delay_margin, imaginary_axis_crossings, ode_matrix, scaled,
-                      structural_subspace, _complement)
+from .margins import (DelayMargin, delay_margin, imaginary_axis_crossings, ode_matrix, require_crossing_memory,
+                      scaled, structural_subspace, _complement)
 from .network import Network, NetworkError
 from .protocols import ClosedLoop, Protocol
 from .system import DelaySystem
@@ -1167,7 +1167,10 @@ def stability_chart(network: Network, protocol: Protocol, x: Axis, y: Axis, *, l
     Raises
     ------
     ChartError
-        An axis that does not apply (K, beta for a protocol without it, the same axis twice).
+        An axis that does not apply (K, beta for a protocol without it, the same axis twice), or
+        whose values leave a scenario's range.
+    MemoryLimitExceeded
+        The dense eigenproblems of the crossing search would not fit the memory budget.
     ChartValidationError, ContinuationError
         Numerical failures (named).
     """
@@ -1179,6 +1182,9 @@ def stability_chart(network: Network, protocol: Protocol, x: Axis, y: Axis, *, l
     point = {"delay-scale": 1.0, "gain": 1.0, **protocol.parameters()}
     if operating:
         point.update(operating)
+    # every grid line does the crossing search's dense work on systems of one size: refused now,
+    # not after a 3,000-agent line spent minutes in its first dense eigenproblems
+    require_crossing_memory(_loop(network, protocol, bool(leader), point).system)
     cont = "delay-scale" if "delay-scale" in (x.name, y.name) else x.name
     cont_axis, line_axis = (x, y) if cont == x.name else (y, x)
     cont_values = tuple(float(v) for v in cont_axis.values)

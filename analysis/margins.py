@@ -56,7 +56,7 @@ from .system import DelaySystem
 
 __all__ = ["Crossing", "CrossingRefinementError", "CrossingSearch", "DelayMargin", "MarginError",
            "MarginVerificationError", "ScaleRangeTooLarge", "Verification", "delay_independence", "delay_margin",
-           "imaginary_axis_crossings", "ode_matrix", "scaled", "structural_subspace"]
+           "imaginary_axis_crossings", "ode_matrix", "require_crossing_memory", "scaled", "structural_subspace"]
 
 
 #: Crossing scales closer than this (relative) are one breakpoint.
@@ -374,6 +374,14 @@ def _hermite_brackets(t0, t1, r0, r1, d0, d1):
     return out
 
 
+def require_crossing_memory(system: DelaySystem) -> int:
+    """Refuse (MemoryLimitExceeded) a crossing search whose dense N x N eigenproblems cannot fit
+    even one phase per batch; returns the memory budget. Callers that do dense work of the same
+    size first (a stability chart) ask before it."""
+    return require_memory((CROSSING_MATRICES + CROSSING_MATRICES_PER_THETA) * 16.0 * system.size ** 2,
+                          f"the crossing search's dense {system.size:,} x {system.size:,} eigenproblems")
+
+
 @single_blas_thread()       # eigenproblems of a few dozen rows: one thread is faster
 def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, zero_multiplicity: int | None = None,
                              samples_per_turn: int = 16, max_refine: int = 5) -> CrossingSearch:
@@ -406,8 +414,7 @@ def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, ze
     # the search is dense: refused before the first N x N allocation when even one phase per
     # batch would not fit, and its batches shrink to what the budget holds
     matrix = 16.0 * system.size ** 2
-    budget = require_memory((CROSSING_MATRICES + CROSSING_MATRICES_PER_THETA) * matrix,
-                            f"the crossing search's dense {system.size:,} x {system.size:,} eigenproblems")
+    budget = require_crossing_memory(system)
     spare = budget - CROSSING_MATRICES * matrix
     batch = int(max(1, min(SWEEP_BATCH, spare // (CROSSING_MATRICES_PER_THETA * matrix))))
     basis = _complement(structural_subspace(system, m), system.size)

@@ -60,6 +60,24 @@ def test_margin_beyond_the_memory_budget_is_one_line_with_the_size(tmp_path, cap
     assert "GiB allowed (set by DELAYCONS_MEMORY_LIMIT)" in err[0]
 
 
+def test_chart_beyond_the_memory_budget_is_refused_before_its_grid(tmp_path, capsys, monkeypatch):
+    # each grid line does the crossing search's dense work; a 3,000-agent chart spent minutes in
+    # its first line's dense eigenproblems before the search itself would have been refused
+    ring = "agents: 40\nprotocol: first-order\nedges:\n" + "".join(
+        f"  - {{to: {i}, from: {i % 40 + 1}, w: 1.0, delay: 0.5}}\n" for i in range(1, 41))
+    monkeypatch.setenv("DELAYCONS_MEMORY_LIMIT", "512K")
+    path = _file(tmp_path, ring)
+    assert main(["chart", path, "--x", "delay-scale:0:2:3", "--y", "gain:0.5:2:2", "--out", str(tmp_path / "c"),
+                 "--workers", "1"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "the crossing search's dense 40 x 40 eigenproblems need" in err[0], err
+    assert not (tmp_path / "c").exists()
+    # with the default budget the same chart is drawn
+    monkeypatch.delenv("DELAYCONS_MEMORY_LIMIT")
+    assert main(["chart", path, "--x", "delay-scale:0:2:3", "--y", "gain:0.5:2:2", "--out", str(tmp_path / "c"),
+                 "--workers", "1"]) == 0
+
+
 def test_margin_exit_codes_follow_the_file_delays(tmp_path, capsys):
     short = _file(tmp_path, PATH4 % {"T": 0.3} + "protocol: first-order\n", "short.yaml")
     long = _file(tmp_path, PATH4 % {"T": 0.6} + "protocol: {kind: first-order}\n", "long.yaml")
