@@ -575,10 +575,14 @@ def resolve_duration(scenario: Scenario, summary: AnalysisSummary, *, override: 
     adaptive = "slotine-li" in controllers
     if adaptive:
         t *= AUTO_ADAPTIVE_FACTOR
-    t = float(np.clip(10.0 * np.ceil(t / 10.0), *AUTO_DURATION_RANGE))
+    wanted = 10.0 * np.ceil(t / 10.0)
+    t = float(np.clip(wanted, *AUTO_DURATION_RANGE))
     reason = (f"auto: the slowest predicted rate is {slowest:.3g}/s ({which}); errors fall by "
-              f"{1 / relative_level:.0e} plus a decade of start-up in about {t:g} s"
+              f"{1 / relative_level:.0e} plus a decade of start-up in about {wanted:g} s"
               + (" (x1.5 for the arms' adaptation transient)" if adaptive else ""))
+    if wanted > t:
+        # the run is cut to the cap: it cannot show that fall, and the reason must not say it does
+        reason += f", cut to the longest auto duration, {t:g} s"
     return t, reason
 
 

@@ -84,6 +84,23 @@ def test_auto_duration_takes_remark3_k_only_for_the_agents_it_drives():
     assert t == 10.0 * np.ceil((2.0 * longest + 1.2 * np.log(1e4) / 0.05) / 10.0) and "sliding loop k" in why
 
 
+def test_an_auto_duration_cut_to_its_cap_says_so():
+    # a rate of 1e-4/s asks for about 1.1e5 s; the run is cut to the cap, and the reason said
+    # "errors fall ... in about 2000 s", which that run cannot show
+    from types import SimpleNamespace
+
+    from delaycons.reports.verify import AUTO_DURATION_RANGE, resolve_duration
+    di = di_ring_scenario(mode="continuous", h=0.01, duration=None, k=1e-4)
+    t, why = resolve_duration(di, SimpleNamespace(roots=_roots(di)), override="auto")
+    wanted = 10.0 * np.ceil((2.0 * float(di.network.delay.max()) + 1.2 * np.log(1e4) / 1e-4) / 10.0)
+    assert t == AUTO_DURATION_RANGE[1] < wanted
+    assert f"in about {wanted:g} s, cut to the longest auto duration, {t:g} s" in why
+    # within the range nothing is cut
+    t, why = resolve_duration(di_ring_scenario(mode="continuous", h=0.01, duration=None, k=0.05),
+                              SimpleNamespace(roots=_roots(di)), override="auto")
+    assert t < AUTO_DURATION_RANGE[1] and "cut to" not in why
+
+
 def test_arms_say_the_adaptation_transient_is_not_predicted():
     sc = load_scenario(builtin_path("paper-leader"))
     r = simulate(sc, duration=2.0)
