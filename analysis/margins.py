@@ -586,12 +586,22 @@ def _crossings(system, basis, found, max_scale, period, scale) -> tuple[Crossing
     # 5e-8 relative for the triple crossings of the paper's graph. The multiplicity below counts
     # every eigenvalue within CLUSTER_TOL of j omega, so candidates within that tolerance of one
     # kept are the same crossing (keeping them doubled the unstable count per copy).
-    unique: list[tuple[float, float]] = []
-    for t, omega in candidates:
-        if any(abs(t - u) <= CLUSTER_TOL * max(1.0, t) and abs(omega - w) <= CLUSTER_TOL * max(1.0, omega)
-               for u, w in unique):
+    # (the kept ones are looked up by theta in sorted order: a scan of all of them was quadratic,
+    # hours for the 10^5 crossings of delays of hours)
+    cand_t = np.array([c[0] for c in candidates], dtype=float)
+    cand_w = np.array([c[1] for c in candidates], dtype=float)
+    by_t = np.argsort(cand_t, kind="stable")
+    sorted_t = cand_t[by_t]
+    kept = np.zeros(len(candidates), dtype=bool)
+    for i in range(len(candidates)):
+        t, omega = cand_t[i], cand_w[i]
+        reach = CLUSTER_TOL * max(1.0, t)
+        near = by_t[np.searchsorted(sorted_t, t - reach, "left"):np.searchsorted(sorted_t, t + reach, "right")]
+        near = near[kept[near]]
+        if near.size and np.any(np.abs(omega - cand_w[near]) <= CLUSTER_TOL * max(1.0, omega)):
             continue
-        unique.append((t, omega))
+        kept[i] = True
+    unique = [candidates[i] for i in np.flatnonzero(kept)]
     out = []
     for t, omega in unique:
         b, _ = _phase_matrices(system, np.array([t]), basis)
