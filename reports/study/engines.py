@@ -7,10 +7,14 @@ so an engine is a function that opens an executor and a description of it. Two a
     A process pool on this machine (``workers`` processes, default the number of cores), each
     with one BLAS thread, started by ``spawn`` (no threads of the parent are inherited). A worker
     whose parent dies (a study killed by SIGKILL) exits within
-    :data:`delaycons.processes.ORPHAN_POLL` seconds.
+    :data:`delaycons.processes.ORPHAN_POLL` seconds. Workers ignore SIGINT, so a Ctrl-C (which a
+    terminal sends to the whole foreground process group) is the study process's alone; when the
+    study leaves the pool on an exception (a Ctrl-C among them) the pool ends its workers at once,
+    busy or not, instead of waiting for their calls.
 ``dask``
     A Dask distributed cluster: ``distributed.Client(scheduler).get_executor()``; needs the
-    ``dask`` extra (``pip install 'delaycons[dask]'``).
+    ``dask`` extra (``pip install 'delaycons[dask]'``). Leaving it cancels the study's calls and
+    closes the client; the cluster, which is the user's, keeps running.
 
 Another engine (an MPI pool, Ray) is one more entry of :data:`ENGINES`: a context manager
 taking keyword options and yielding ``(executor, description)``.
@@ -19,6 +23,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 from concurrent.futures import Executor, ProcessPoolExecutor
 from contextlib import contextmanager
 from typing import Callable, Iterator
@@ -36,9 +41,20 @@ class EngineError(RuntimeError):
     """An engine that cannot be opened (a missing extra, an unreachable scheduler)."""
 
 
+#: Seconds a terminated worker is given to exit before it is killed.
+TERMINATE_WAIT = 2.0
+#: Seconds a Dask client is given to close (well under one on a live scheduler).
+CLOSE_WAIT = 5.0
+
+
 def _worker_initializer(parent: int) -> None:
-    """Process-pool initializer: one BLAS/OpenMP thread in this worker process, and a watch on
-    the study process ``parent`` (:func:`delaycons.processes.leave_with_parent`)."""
+    """Process-pool initializer: SIGINT ignored (the study process decides what a Ctrl-C ends),
+    one BLAS/OpenMP thread in this worker process, and a watch on the study process ``parent``
+    (:func:`delaycons.processes.leave_with_parent`)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        # blocked since the process started (_LocalPool.submit); ignored from now on
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     leave_with_parent(parent)
     for name in BLAS_VARIABLES:
         os.environ[name] = "1"
@@ -57,17 +73,77 @@ def _cores() -> int:
 
 
 @contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """SIGINT blocked in the calling thread inside; one that arrives meanwhile is delivered on
+    leaving. A process started inside inherits the blocked signal (through fork and exec)."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored inside, so that a second Ctrl-C cannot cut a cleanup half-way (a pool
+    with workers still running, a client left open). Only the main thread may change a signal's
+    handler; elsewhere (where no Ctrl-C is raised anyway) this does nothing."""
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
+
+
+class _LocalPool(ProcessPoolExecutor):
+    """The local engine's process pool, whose workers never see a Ctrl-C and can be ended busy."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        # the pool starts its worker processes inside submit; each is born with SIGINT blocked,
+        # so that a Ctrl-C before its initializer has run cannot raise (and print) inside it
+        with _sigint_blocked():
+            return super().submit(fn, *args, **kwargs)
+
+    def terminate(self) -> None:
+        """Cancel the queued calls and end every worker process now, busy or not: ``shutdown``
+        would wait for the running calls, however long they take. (Python 3.14's
+        ``terminate_workers`` does the same; earlier versions only have the pool's process table.)"""
+        processes = list((self._processes or {}).values())
+        self.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        for process in processes:
+            process.join(TERMINATE_WAIT)
+            if process.is_alive():
+                process.kill()
+                process.join()
+
+
+@contextmanager
 def local_engine(*, workers: int | None = None) -> Iterator[tuple[Executor, dict]]:
-    """A local process pool of ``workers`` processes (default: the cores this process may use)."""
+    """A local process pool of ``workers`` processes (default: the cores this process may use).
+
+    Left normally, the pool finishes its calls; left on an exception (a Ctrl-C, a failed call),
+    the calls still running have no one to take their rows, so their processes are ended."""
     count = _cores() if workers is None else int(workers)
     if count < 1:
         raise EngineError(f"workers must be >= 1, got {count}")
-    pool = ProcessPoolExecutor(max_workers=count, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_initializer, initargs=(os.getpid(),))
+    pool = _LocalPool(max_workers=count, mp_context=multiprocessing.get_context("spawn"),
+                      initializer=_worker_initializer, initargs=(os.getpid(),))
     try:
         yield pool, {"engine": "local", "workers": count}
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    except BaseException:
+        with _sigint_ignored():
+            pool.terminate()
+        raise
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 @contextmanager
@@ -81,15 +157,20 @@ def dask_engine(*, scheduler: str, timeout: float = 30.0) -> Iterator[tuple[Exec
         client = Client(scheduler, timeout=timeout)
     except (OSError, TimeoutError, ValueError) as exc:
         raise EngineError(f"cannot reach the Dask scheduler at {scheduler}: {' '.join(str(exc).split())}") from None
+    executor = client.get_executor(pure=False)
     try:
         workers = len(client.scheduler_info().get("workers", {}))
-        executor = client.get_executor(pure=False)
-        try:
-            yield executor, {"engine": "dask", "scheduler": scheduler, "workers": workers}
-        finally:
-            executor.shutdown(wait=False)
+        yield executor, {"engine": "dask", "scheduler": scheduler, "workers": workers}
     finally:
-        client.close()
+        # ended or stopped (a Ctrl-C, a failed call): cancel the study's calls still on the
+        # cluster (a running one finishes its task, as a Dask worker cannot stop a thread, but its
+        # result is dropped) and close this client; the cluster, which is the user's, stays up
+        with _sigint_ignored():
+            executor.shutdown(wait=False)
+            try:
+                client.close(timeout=CLOSE_WAIT)
+            except (OSError, TimeoutError):
+                pass          # a scheduler that does not answer drops the client with its connection
 
 
 #: Engine name -> context manager yielding (executor, description).
