@@ -753,8 +753,10 @@ def main(argv=None) -> int:
     except MemoryError:
         return _fail(EXIT_USAGE, "error", MemoryError("out of memory; try a smaller network, a shorter run or a "
                                                       "larger sample period"), as_json)
-    except KeyboardInterrupt:
-        print("delaycons: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        # a study says what it keeps and how to resume (StudyInterrupted); a bare Ctrl-C says nothing
+        detail = str(exc)
+        print(f"delaycons: interrupted{': ' + detail if detail else ''}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:            # a defect of the toolkit: one line, and the trace on request
         if os.environ.get("DELAYCONS_DEBUG"):

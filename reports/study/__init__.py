@@ -15,10 +15,10 @@ Use::
         run = run_study(spec, "out", executor=executor, engine=engine)
 """
 from .engines import ENGINES, EngineError, open_executor
-from .runner import StudyRun, run_study
+from .runner import StudyInterrupted, StudyRun, run_study
 from .spec import AXES, Axis, StudyError, StudySpec, Task, parse_study, read_study
 from .summary import StudySummary, summarize
 from .worker import run_chunk
 
-__all__ = ["AXES", "Axis", "ENGINES", "EngineError", "StudyError", "StudyRun", "StudySpec", "StudySummary", "Task",
-           "open_executor", "parse_study", "read_study", "run_chunk", "run_study", "summarize"]
+__all__ = ["AXES", "Axis", "ENGINES", "EngineError", "StudyError", "StudyInterrupted", "StudyRun", "StudySpec",
+           "StudySummary", "Task", "open_executor", "parse_study", "read_study", "run_chunk", "run_study", "summarize"]

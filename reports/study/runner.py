@@ -10,6 +10,9 @@ and ends with the same tables; a folder of another study is refused. A lock (``f
 Tasks go to the executor in fixed groups (``StudySpec.batch_size`` consecutive tasks, the
 same whatever the engine or the number of workers, so every row is computed the same way); a
 group with any unfinished task is run whole and only its missing rows are written.
+
+A Ctrl-C (KeyboardInterrupt) stops a run: the queued calls are cancelled, the engine ends the
+running ones (:mod:`.engines`), and :class:`StudyInterrupted` says how many rows the log keeps.
 """
 from __future__ import annotations
 
@@ -29,7 +32,7 @@ from .summary import StudySummary, summarize
 from .table import LogError, ResultsLog, columns, write_tables
 from .worker import run_chunk
 
-__all__ = ["DESIGN_FILE", "StudyRun", "run_study"]
+__all__ = ["DESIGN_FILE", "StudyInterrupted", "StudyRun", "run_study"]
 
 try:                      # POSIX; elsewhere a study folder is not locked
     import fcntl
@@ -40,6 +43,22 @@ DESIGN_FILE = "design.json"
 LOG_FILE = "results.jsonl"
 #: Files a study folder may hold besides its own outputs (so a foreign folder is refused).
 STUDY_FILES = {DESIGN_FILE, LOG_FILE, ".lock", "results.csv", "results.parquet", "study.json", "figures"}
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """A study run stopped by a Ctrl-C: ``kept`` of the study's ``tasks`` rows are in the log
+    ``log`` (None: the log could not be read back), and running the same study into the same
+    folder resumes from them.
+
+    A KeyboardInterrupt, so that whoever catches a Ctrl-C catches this one too."""
+
+    def __init__(self, kept: int | None, tasks: int, log: Path):
+        super().__init__(kept, tasks, log)
+        self.kept, self.tasks, self.log = kept, tasks, log
+
+    def __str__(self) -> str:
+        rows = "the finished rows are" if self.kept is None else f"{self.kept} of {self.tasks} rows"
+        return f"{rows} kept in {self.log}; rerun the same command to resume"
 
 
 @dataclass(frozen=True)
@@ -161,6 +180,9 @@ def run_study(spec: StudySpec, out, *, executor: Executor, engine: dict | None =
     StudyError
         A folder that cannot be used, or a worker call that failed as a whole (a dead worker
         process): the finished rows are kept and a rerun resumes.
+    StudyInterrupted
+        A Ctrl-C (KeyboardInterrupt) during the run: the finished rows are kept and a rerun
+        resumes.
     """
     out = Path(out)
     start = time.perf_counter()
@@ -207,7 +229,7 @@ def run_study(spec: StudySpec, out, *, executor: Executor, engine: dict | None =
                         bar.update(len(new))
                         bar.set_postfix_str(f"failed {failed}", refresh=False)
         except BaseException:
-            for fut in futures:        # queued calls; the running ones finish as the engine closes
+            for fut in futures:        # queued calls; the engine ends or drops the running ones as it closes
                 fut.cancel()
             raise
         finally:
@@ -215,8 +237,18 @@ def run_study(spec: StudySpec, out, *, executor: Executor, engine: dict | None =
                 bar.close()
         rows = [done[t.task] for t in tasks]
         return _finish(spec, out, rows, computed, start, engine or {}, figures)
+    except KeyboardInterrupt:
+        raise StudyInterrupted(_kept(out / LOG_FILE), spec.num_tasks, out / LOG_FILE) from None
     finally:
         folder.close()
+
+
+def _kept(path: Path) -> int | None:
+    """How many rows the log ``path`` holds, as a rerun will read it (None: it cannot be read)."""
+    try:
+        return len(ResultsLog(path).read())
+    except (OSError, LogError):
+        return None
 
 
 def _finish(spec: StudySpec, out: Path, rows: list[dict], computed: int, start: float, engine: dict,
