@@ -34,6 +34,12 @@ analyze: {roots: 4}
 """
 
 
+@pytest.fixture(scope="session")
+def network_text():
+    """The 4-agent base scenario (NETWORK), for fixtures wider than one test."""
+    return NETWORK
+
+
 @pytest.fixture
 def study_dir(tmp_path):
     """A folder with network.yaml; ``write(name, text)`` adds a study file and returns its path."""
