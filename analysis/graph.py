@@ -115,7 +115,8 @@ def consensus_gamma(network: Network, which: str = "w", tree: SpanningTree | Non
     """gamma of Lemma 1 for L_w (``"w"``) or L_b (``"b"``): gamma >= 0, sum 1, gamma^T L = 0.
 
     Computed, not assumed: the left null vector lives on the root group (roots receive only from
-    roots), where it solves a nonsingular bordered sparse system. Raises ``ValueError`` when
+    roots), where state reduction (groups up to DIRECT_SOLVE_LIMIT agents) or a power iteration
+    finds it (:func:`_root_group_gamma`). Raises ``ValueError`` when
     there is no spanning tree, where gamma is not unique.
     """
     tree = spanning_tree(network) if tree is None else tree
@@ -132,9 +133,9 @@ def consensus_gamma(network: Network, which: str = "w", tree: SpanningTree | Non
     return gamma
 
 
-#: Root groups up to this size get gamma by a sparse direct solve; larger ones first try the
-#: power iteration below, since LU fill-in on random sparse digraphs grows far faster than the
-#: number of links.
+#: Root groups up to this size get gamma by dense state reduction (:func:`_gth_gamma`); larger
+#: ones first try the power iteration below, then a sparse direct solve, since a dense O(r^3)
+#: elimination or the LU fill-in on random sparse digraphs grows far faster than the links.
 DIRECT_SOLVE_LIMIT = 500
 
 
@@ -146,27 +147,58 @@ def _root_group_gamma(lrr: sp.csr_matrix, *, max_iterations: int = 5000) -> np.n
     on the lazy walk (1 - a) I + a P with a = 0.9 (laziness only to break periodicity: an
     eigenvalue lambda of P becomes 0.1 + 0.9 lambda, below 1 in modulus unless lambda = 1), which
     converges geometrically at the walk's spectral gap (fast
-    on well-mixed graphs), stopped when |L^T gamma| is at roundoff level. Small groups, or a walk
-    that mixes too slowly: fix gamma_0 = 1 and solve the nonsingular grounded system directly.
+    on well-mixed graphs), stopped when |L^T gamma| is at roundoff level. Small groups:
+    :func:`_gth_gamma`, exact to a few ulps in every entry however far the weights spread. A large
+    walk that mixes too slowly: fix gamma_0 = 1 and solve the nonsingular grounded system directly.
     """
     r = lrr.shape[0]
+    if r <= DIRECT_SOLVE_LIMIT:
+        return _gth_gamma(lrr)
     d = lrr.diagonal()
-    if r > DIRECT_SOLVE_LIMIT:
-        lt = lrr.T.tocsr()
-        walk_t = (sp.diags(d) - lrr).T.tocsr() @ sp.diags(1.0 / d)   # P^T acting on pi
-        pi = np.full(r, 1.0 / r)
-        target = 8.0 * np.finfo(float).eps * float(d.max()) / r
-        for it in range(max_iterations):
-            pi = 0.1 * pi + 0.9 * (walk_t @ pi)
-            if it % 10 == 9:
-                gamma = pi / d
-                gamma /= gamma.sum()
-                if np.abs(lt @ gamma).max() <= target:
-                    return gamma
     lt = lrr.T.tocsr()
+    walk_t = (sp.diags(d) - lrr).T.tocsr() @ sp.diags(1.0 / d)   # P^T acting on pi
+    pi = np.full(r, 1.0 / r)
+    target = 8.0 * np.finfo(float).eps * float(d.max()) / r
+    for it in range(max_iterations):
+        pi = 0.1 * pi + 0.9 * (walk_t @ pi)
+        if it % 10 == 9:
+            gamma = pi / d
+            gamma /= gamma.sum()
+            if np.abs(lt @ gamma).max() <= target:
+                return gamma
     a = lt[1:, 1:].tocsc()
     rhs = -np.asarray(lt[1:, 0].todense()).ravel()
     gamma = np.concatenate([[1.0], spla.spsolve(a, rhs)])
+    return gamma / gamma.sum()
+
+
+def _gth_gamma(lrr: sp.csr_matrix) -> np.ndarray:
+    """gamma of a strongly connected group by Grassmann-Taksar-Heyman state reduction.
+
+    gamma^T L = 0 says that gamma is the stationary distribution of the continuous-time chain
+    whose rate from state i to state j is w_ij (generator -L). GTH eliminates one state at a
+    time and only ever adds, multiplies and divides positive numbers: the rates W (the
+    off-diagonal of -L; the diagonal d_i is never used) and the sums of a row's rates to the
+    states still left. So every entry comes out positive and accurate to a few ulps relative to
+    itself, however many decades the weights span. A grounded solve (gamma_0 = 1) subtracts
+    within d_i - sum_j w_ij instead: when agent i's tiny link (1e-8 beside 1e5) comes from the
+    grounded agent, that difference is lost, the system is singular in floating point and
+    gamma NaN, on a strongly connected graph. Dense, O(r^3): for root groups up to
+    DIRECT_SOLVE_LIMIT agents (500 in a few tenths of a second).
+    """
+    a = -lrr.toarray()
+    np.fill_diagonal(a, 0.0)
+    r = a.shape[0]
+    for k in range(r - 1, 0, -1):
+        # the rates out of state k into the states not yet eliminated: positive on a strongly
+        # connected group (eliminating states keeps the rest strongly connected)
+        out = a[k, :k].sum()
+        a[:k, k] /= out
+        a[:k, :k] += np.outer(a[:k, k], a[k, :k])
+    gamma = np.zeros(r)
+    gamma[0] = 1.0
+    for k in range(1, r):
+        gamma[k] = gamma[:k] @ a[:k, k]
     return gamma / gamma.sum()
 
 

@@ -227,3 +227,48 @@ def test_dense_spectrum_cannot_overrule_the_graph_when_it_cannot_resolve(n, big)
     split = check_network(Network.from_edges(n, cut))
     assert len(split.tree.source_groups) == 2 and not split.conditions_hold
     assert not split.lemma1_w.simple_zero_eigenvalue
+
+
+def _exact_gamma(net: Network, which: str) -> np.ndarray:
+    """Independent reference: the left null vector of L in exact rationals (sympy) of the binary
+    floats the network holds, normalised to sum 1."""
+    from fractions import Fraction
+
+    import sympy
+    lap = sympy.zeros(net.n, net.n)
+    for i, j, x in zip(net.to.tolist(), net.frm.tolist(), net.weights(which).tolist()):
+        lap[i, j] -= sympy.Rational(Fraction(x))
+        lap[i, i] += sympy.Rational(Fraction(x))
+    (null,) = lap.T.nullspace()
+    return np.array([float(v) for v in null / sum(null)])
+
+
+def test_gamma_when_a_tiny_link_leads_into_the_grounded_agent():
+    # strongly connected, weights from 2.6e-8 to 1.0e5 (13 decades): every agent's tiny link
+    # comes from agent 1, so grounding gamma_1 = 1 left d_i - sum_j w_ij below roundoff, the
+    # grounded system singular and gamma NaN, and check said Lemma 1 fails (found by fuzzing)
+    edges = [(1, 2, 2.6065567143293e-08, 1.0, 0.1), (1, 3, 14.909270310307956, 1.0, 0.1),
+             (1, 5, 245.9812342239382, 1.0, 0.1), (2, 1, 6.692805696882243e-08, 1.0, 0.1),
+             (2, 5, 103191.03266064408, 1.0, 0.1), (3, 2, 0.008335389220562001, 1.0, 0.1),
+             (3, 5, 71.24161306088827, 1.0, 0.1), (4, 2, 3.477362989247566e-08, 1.0, 0.1),
+             (4, 3, 1.0543957953494036, 1.0, 0.1), (5, 3, 5.241934808539956e-08, 1.0, 0.1),
+             (5, 4, 2.9411539214568832e-05, 1.0, 0.1)]
+    net = Network.from_edges(5, edges)
+    check = check_network(net, np.ones((5, 1)))
+    assert check.lemma1_w.holds and check.conditions_hold
+    np.testing.assert_allclose(check.gamma_w, _exact_gamma(net, "w"), rtol=1e-12, atol=0)
+
+
+def test_gamma_is_accurate_in_every_entry_whatever_the_weights_span():
+    # random strongly connected digraphs with weights over 10^-10..10^10: gamma against exact
+    # rationals entry by entry, relative to each entry (the smallest are ~1e-20 and still roots)
+    rng = np.random.default_rng(11)
+    for _ in range(40):
+        n = int(rng.integers(3, 7))
+        pairs = {(i, (i - 2) % n + 1) for i in range(1, n + 1)}            # a ring: strongly connected
+        pairs |= {(i, j) for i in range(1, n + 1) for j in range(1, n + 1) if i != j and rng.random() < 0.4}
+        edges = [(i, j, float(10.0 ** rng.uniform(-10, 10)), 1.0, 0.1) for i, j in sorted(pairs)]
+        net = Network.from_edges(n, edges)
+        check = check_network(net)
+        assert check.conditions_hold and check.lemma1_w.gamma_positive_exactly_at_roots
+        np.testing.assert_allclose(check.gamma_w, _exact_gamma(net, "w"), rtol=1e-11, atol=0)
