@@ -39,6 +39,7 @@ from delaycons.analysis.summary import AnalysisSummary, analyze_network
 from delaycons.analysis.symbolic import SymbolicModel, symbolic_model
 from delaycons.simulation import (MODELS, DoubleIntegrator, Scenario, SimulationDiverged, SimulationResult,
                                   SimulationSettings, simulate)
+from delaycons.simulation.links import WHOLE_STEP_TOL
 
 from . import real_links
 from . import robustness as robustness_mod
@@ -328,13 +329,21 @@ def fit_decay_rate(t: np.ndarray, err: np.ndarray, floor: float) -> tuple[float 
     return float(slope), (float(t[sel[0]]), float(t[sel[-1]])), run_floor
 
 
-def predicted_velocity(scenario: Scenario, check: GraphCheck) -> tuple[np.ndarray | None, str]:
+#: What the time-domain claims aim at without a leader or an override.
+VBAR_EQ5 = "v̄ of eq. (5) with gamma of L_b"
+
+
+def predicted_velocity(scenario: Scenario, check: GraphCheck, settings=None) -> tuple[np.ndarray | None, str]:
     """The consensus velocity the run should reach, and what it is.
 
     Eq. (5) with gamma of L_b (``check.vbar``); with ``history="constant"`` the observer's
     conserved quantity sum_i gamma_i v_i + sum_ij gamma_i b_ij int_{t-T_ij}^t v_j starts with the
     history's integral T_ij v_j(0), so v̄ = sigma_v (sum_i gamma_i q̇_i(0) + sum_ij gamma_i b_ij
     T_ij q̇_j(0)); the leader's velocity with a leader (Corollary 1); None without a spanning tree.
+
+    With the run's ``settings`` (:class:`~delaycons.simulation.results.RunSettings`), a sampled
+    run with zero history on the paper's links gets the limit of its own scheme
+    (:func:`sampled_zero_history_shift`), which differs from eq. (5) by up to h b q̇.
     """
     net = scenario.network
     if net.leader is not None:
@@ -344,7 +353,16 @@ def predicted_velocity(scenario: Scenario, check: GraphCheck) -> tuple[np.ndarra
         return None, "none (no spanning tree)"
     qd0 = np.asarray(scenario.qdot0, dtype=float)
     if scenario.simulation.history == "zero":
-        return np.asarray(check.vbar, dtype=float), "eq. (5), gamma of L_b (zero history)"
+        vbar, what = np.asarray(check.vbar, dtype=float), "eq. (5), gamma of L_b (zero history)"
+        if (settings is not None and settings.mode == "sampled" and settings.interpolation == "linear"
+                and settings.history == "zero" and scenario.ideal_links):
+            shift = sampled_zero_history_shift(net, check, qd0, settings.step)
+            if np.any(shift != 0.0):
+                vbar = vbar + shift
+                what += (f", plus the sampled scheme's shift {_vec(shift)}: a link whose delay is not a whole number "
+                         "of steps reads the zero history at its last step before T, where linear reads on the grid "
+                         "would give (1 - f) q̇_j(0)")
+        return vbar, what
     g = check.gamma_b
     start = g @ qd0 + np.sum((g[net.to] * net.b * net.delay)[:, None] * qd0[net.frm], axis=0)
     return check.sigma_v * start, "eq. (5) conserved quantity with constant history"
@@ -417,6 +435,27 @@ class Comparison:
                 "decay_note": self.decay_note}
 
 
+def sampled_zero_history_shift(network, check: GraphCheck, qdot0: np.ndarray, step: float) -> np.ndarray:
+    """How far the sampled scheme's consensus velocity lies from eq. (5) with zero history.
+
+    The observer's forward-Euler step with linear reads between samples conserves the weighted
+    sum of eq. (5) exactly but for one read per link: with T_ij / h = n_ij + f_ij (0 < f_ij < 1,
+    lags snapped to whole steps as the delay lines snap them), the read at step n_ij falls at
+    -f_ij h, before the link delivers, and the zero history gives 0 where linear interpolation
+    between the grid's zero at -h and q̇_j(0) would give (1 - f_ij) q̇_j(0). So the limit is
+    v̄ - sigma_v h sum_ij gamma_i b_ij (1 - f_ij) q̇_j(0): a shift of at most h b q̇, which does not
+    shrink steadily with h (it is sigma_v sum gamma_i b_ij (ceil(T_ij / h) h - T_ij) q̇_j(0)).
+    """
+    ratio = network.delay / float(step)
+    near = np.rint(ratio)
+    lag = np.where(np.abs(ratio - near) <= WHOLE_STEP_TOL * np.maximum(1.0, ratio), near, ratio)
+    frac = lag - np.floor(lag)
+    missing = np.where(frac > 0.0, 1.0 - frac, 0.0)
+    g = check.gamma_b
+    total = np.sum((g[network.to] * network.b * missing)[:, None] * qdot0[network.frm], axis=0)
+    return -check.sigma_v * float(step) * total
+
+
 def compare(result: SimulationResult, scenario: Scenario, check: GraphCheck, roots: Mapping | None = None
             ) -> Comparison:
     """Compare a run with the predictions for its scenario.
@@ -433,7 +472,7 @@ def compare(result: SimulationResult, scenario: Scenario, check: GraphCheck, roo
         Rightmost roots of the positions and observer systems (grounded with a leader); without
         them no decay rate is predicted.
     """
-    vbar, reference = predicted_velocity(scenario, check)
+    vbar, reference = predicted_velocity(scenario, check, result.settings)
     target = vbar
     if vbar is not None and _link_regime(scenario)[0] == "mismatch":
         # the observer still reaches v̄, the velocities the mismatch closed form's c
@@ -592,6 +631,16 @@ def _fastest(summary: AnalysisSummary, which: str) -> float:
     return float(np.max(np.abs(r))) if r.size else 0.0
 
 
+def _run_target(expected: np.ndarray, cmp, *, own: str) -> np.ndarray:
+    """What one run's observer should reach: v̄ of eq. (5) (``expected``), or the run's own
+    scheme's limit (``compare``'s, which a sampled run with zero history shifts by up to h b q̇)
+    when ``expected`` is eq. (5)'s and that limit differs. An override or q̇_L stays as given."""
+    if cmp is None or cmp.vbar_predicted is None or own != VBAR_EQ5:
+        return expected
+    ours = np.asarray(cmp.vbar_predicted, dtype=float)
+    return ours if ours.shape == expected.shape and np.any(ours != expected) else expected
+
+
 def _judge_run(run: SimulationResult, scenario: Scenario, summary: AnalysisSummary, target: np.ndarray,
                *, linear: bool, relative_level: float, velocity_target: np.ndarray | None = None,
                offsets: np.ndarray | None = None) -> tuple[dict, dict]:
@@ -733,7 +782,7 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
         expected_what = "expectation override"
     elif predicted is not None:
         expected = np.asarray(predicted, dtype=float)
-        expected_what = "q̇_L (Corollary 1)" if leader else "v̄ of eq. (5) with gamma of L_b"
+        expected_what = "q̇_L (Corollary 1)" if leader else VBAR_EQ5
     else:
         expected, expected_what = None, ""
     sweep = _observer_sweep(scenario, np.asarray(predicted, dtype=float)) if predicted is not None else None
@@ -757,8 +806,8 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
         regime, regime_note = _link_regime(sc_run)
         conv, errs = {}, {}
         if expected is not None and regime == "paper":
-            conv, errs = _judge_run(result, sc_run, summary, expected, linear=linear,
-                                    relative_level=ex.relative_level)
+            conv, errs = _judge_run(result, sc_run, summary, _run_target(expected, cmp, own=expected_what),
+                                    linear=linear, relative_level=ex.relative_level)
         elif expected is not None and regime == "mismatch":
             pred, why_not = real_links.mismatch_of(sc_run)
             if pred is not None:
@@ -790,8 +839,10 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
             if run.links == "mismatch":
                 position = "q_i - q_L -> delta_i (mismatch)" if leader else "q_i - q_j -> delta_i - delta_j (mismatch)"
                 velocity = "q̇_i -> c (mismatch closed form)"
+            aimed = _run_target(expected, run.comparison, own=expected_what)
+            aimed_what = (run.comparison.velocity_reference if aimed is not expected else expected_what)
             items = (("observer", group_v, f"observer v_i -> {target}",
-                      f"{where}: max |v_i - {target}| ({expected_what} = {_vec(expected)})"),
+                      f"{where}: max |v_i - {target}| ({aimed_what} = {_vec(aimed)})"),
                      ("velocity", group_q, velocity, f"{where}: max |q̇_i - target|"),
                      ("position", group_q, position,
                       f"{where}: " + ("max |q_i - q_L|" if leader else "max_k (max_i q_i,k - min_i q_i,k)")))

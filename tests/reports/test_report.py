@@ -377,3 +377,25 @@ def test_growth_from_a_spread_that_starts_at_zero_is_not_a_pass():
     spread = np.where(t < 5.0, t / 5.0, 1.0 - 0.5 * (t - 5.0) / 95.0)
     claim = rob._judge(rob.CrossCheck(1.1, 0.01, t, spread, ""), below=False)
     assert claim.verdict.name == "FAIL" and claim.measured == pytest.approx(0.5)
+
+
+def test_the_report_passes_a_sampled_zero_history_run_off_the_grid(tmp_path):
+    # T = 0.443 s at h = 5 ms: the sampled observer settles at its scheme's limit, 1e-3 from
+    # eq. (5); the report said FAIL for "observer v_i -> v̄" and "q̇_i -> v̄" on a network that
+    # meets the conditions. It now judges the run against that limit and says so
+    path = tmp_path / "pair.yaml"
+    path.write_text("""name: pair
+agents: 2
+dof: 1
+model: {kind: double_integrator}
+edges:
+  - {to: 1, from: 2, w: 1.0, b: 1.0, delay: 0.443}
+  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.443}
+initial: {q: [[0], [1]], qdot: [[1.0], [0.0]]}
+simulation: {mode: sampled, sample_period: 0.005}
+""")
+    status = run_report([path], tmp_path / "report", progress=False, generated=GENERATED, stdout=io.StringIO(),
+                        duration=30.0)
+    text = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
+    assert status == 0, text
+    assert "sampled scheme's shift" in text

@@ -128,3 +128,56 @@ def test_comparison_json_keys_and_no_roots():
     no_tree = dataclasses.replace(sc, network=type(sc.network).from_edges(4, [(1, 2, 1.0, 1.0, 0.2)], dof=2))
     cmp2 = compare(simulate(no_tree), no_tree, check_network(no_tree.network, no_tree.qdot0))
     assert cmp2.vbar_predicted is None and cmp2.velocity_error is None and cmp2.decay_rate_simulated is None
+
+
+PAIR = """name: pair
+agents: 2
+dof: 1
+model: {kind: double_integrator}
+edges:
+  - {to: 1, from: 2, w: 1.0, b: 1.0, delay: %(T)s}
+  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: %(T)s}
+initial: {q: [[0], [1]], qdot: [[1.0], [0.0]]}
+simulation: {mode: %(mode)s, sample_period: %(h)s, duration: 40, history: %(history)s}
+"""
+
+
+def _pair(**kw):
+    import yaml
+
+    from delaycons.reports.load import parse_scenario
+    values = {"T": 0.443, "mode": "sampled", "h": 0.005, "history": "zero", **kw}
+    return parse_scenario(yaml.safe_load(PAIR % values))
+
+
+@pytest.mark.parametrize("h", [0.005, 0.0025, 0.004])
+def test_a_sampled_run_with_zero_history_is_judged_against_its_own_schemes_limit(h):
+    # T = 0.443 s is not a whole number of steps: the read at the last step before T gives the
+    # zero history where linear reads on the grid would give (1 - f) q̇_j(0). The observer then
+    # settles 1e-3 away from eq. (5) (0.345807 against 0.346500 at h = 0.005 and 0.0025 alike:
+    # ceil(T / h) h - T is 2 ms for both), and the report said FAIL on a network that meets the
+    # conditions. Reference: the simulated observer itself, which reaches the shifted limit
+    from delaycons.reports.verify import sampled_zero_history_shift
+    sc = _pair(h=h)
+    check = check_network(sc.network, sc.qdot0)
+    run = simulate(sc)
+    cmp = compare(run, sc, check)
+    gap = np.ceil(0.443 / h) * h - 0.443
+    shift = sampled_zero_history_shift(sc.network, check, np.asarray(sc.qdot0), h)
+    assert shift[0] == pytest.approx(-check.sigma_v * gap * 0.5 * 1.0, rel=1e-9)   # gamma = 1/2, b = 1
+    np.testing.assert_allclose(cmp.vbar_predicted, check.vbar + shift, rtol=0, atol=1e-15)
+    assert np.abs(run.v[-1] - cmp.vbar_predicted).max() < 1e-12
+    assert np.abs(run.v[-1] - check.vbar).max() > 1e-4                   # eq. (5) itself is missed
+    assert "sampled scheme's shift" in cmp.velocity_reference
+
+
+@pytest.mark.parametrize("kw", [{"mode": "continuous"}, {"history": "constant"}, {"T": 0.445}])
+def test_no_shift_where_the_run_reaches_eq5(kw):
+    # continuous mode (Hermite reads), a constant history, or a delay of whole steps: the run
+    # reaches eq. (5)'s conserved quantity itself, and no shift is added
+    sc = _pair(**kw)
+    check = check_network(sc.network, sc.qdot0)
+    run = simulate(sc)
+    cmp = compare(run, sc, check)
+    assert "shift" not in cmp.velocity_reference
+    assert np.abs(run.v[-1] - cmp.vbar_predicted).max() < 1e-9
