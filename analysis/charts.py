@@ -53,7 +53,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import FIRST_EXCEPTION, Executor, wait
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -1266,15 +1266,36 @@ def _run(tasks, executor, workers):
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     if workers <= 1 or len(tasks) < 4:
         return [_line(t) for t in tasks]
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), initializer=_worker_start,
-                             initargs=(os.getpid(),)) as pool:
-        return list(pool.map(_line, tasks, chunksize=1))
+    from delaycons.processes import InterruptiblePool, sigint_ignored
+    pool = InterruptiblePool(max_workers=min(workers, len(tasks)), initializer=_worker_start, initargs=(os.getpid(),))
+    try:
+        futures = [pool.submit(_line, t) for t in tasks]
+        pending = set(futures)
+        while pending:
+            # a timed wait: a Ctrl-C that another thread of this process received (OpenBLAS's,
+            # say) is only raised here when this thread next runs, and a line can take a minute
+            _, pending = wait(pending, timeout=WAIT_POLL, return_when=FIRST_EXCEPTION)
+        lines = [f.result() for f in futures]
+    except BaseException:
+        # a Ctrl-C (or a failed line): the other lines' results have no taker, so their workers
+        # are ended now instead of being waited for, line by line
+        with sigint_ignored():
+            pool.terminate()
+        raise
+    pool.shutdown(wait=True)
+    return lines
+
+
+#: Seconds between the chart process's looks at its pool (a Ctrl-C is acted on within them).
+WAIT_POLL = 0.25
 
 
 def _worker_start(parent: int) -> None:
-    """Pool initializer: leave when ``parent`` dies (a chart killed by SIGKILL cannot shut its pool
-    down, :mod:`delaycons.processes`), and one BLAS thread (:func:`_one_blas_thread`)."""
-    from delaycons.processes import leave_with_parent
+    """Pool initializer: SIGINT ignored (the chart's process decides what a Ctrl-C ends), leave
+    when ``parent`` dies (a chart killed by SIGKILL cannot shut its pool down,
+    :mod:`delaycons.processes`), and one BLAS thread (:func:`_one_blas_thread`)."""
+    from delaycons.processes import ignore_sigint, leave_with_parent
+    ignore_sigint()
     leave_with_parent(parent)
     _one_blas_thread()
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from delaycons.processes import ShippableError
+
 from .graph import vbar as graph_vbar
 from .network import Network
 from .spectrum.threads import single_blas_thread
@@ -33,7 +35,7 @@ __all__ = [
 DEFAULT_OMEGA = np.logspace(-4.0, 2.0, 121)
 
 
-class ExtrapolationFailed(ArithmeticError):
+class ExtrapolationFailed(ShippableError, ArithmeticError):
     """The Neville extrapolation to p = 0 cannot meet the required tolerance (best estimate given)."""
 
     def __init__(self, estimate: float, tolerance: float, omega0: float):

@@ -49,6 +49,7 @@ import numpy as np
 from scipy.optimize import brentq, linear_sum_assignment
 
 from delaycons.limits import require_memory
+from delaycons.processes import ShippableError
 from delaycons.threads import single_blas_thread
 
 from .protocols import ClosedLoop
@@ -67,7 +68,7 @@ class MarginError(ArithmeticError):
     """A numerical failure of the margin computation (base class)."""
 
 
-class CrossingRefinementError(MarginError):
+class CrossingRefinementError(ShippableError, MarginError):
     """Brent's refinement of a crossing did not land on a singular M(j omega; s)."""
 
     def __init__(self, theta: float, omega: float, residual: float):

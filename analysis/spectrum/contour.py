@@ -25,6 +25,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from delaycons.processes import ShippableError
+
 from ..system import DelaySystem, as_system
 from .structure import delay_independent_certificate, vertical_bound
 from .threads import single_blas_thread
@@ -320,7 +322,7 @@ class BoxTooLarge(ArgumentCountError):
     imaginary axis e^{-tau p} grows without bound, and the vertical bound with it)."""
 
 
-class OnRootError(ArgumentCountError):
+class OnRootError(ShippableError, ArgumentCountError):
     """A contour point lies on a root of det M (the contour must move)."""
 
     def __init__(self, p: complex):

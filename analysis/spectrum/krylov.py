@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from delaycons.processes import ShippableError
+
 from ..system import DelaySystem
 from .collocation import ITERATIVE_LIMIT, ShiftInvertError, nodes_for, shift_invert_spectrum
 from .structure import vertical_bound
@@ -351,7 +353,7 @@ def _covered(spans) -> float:
     return top
 
 
-class CoverError(ArithmeticError):
+class CoverError(ShippableError, ArithmeticError):
     """Shift-invert discs could not cover the strip right of the line up to the vertical bound."""
 
     def __init__(self, line: float, covered: float, height: float, nev: int):

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from delaycons.processes import ShippableError
+
 from ..system import DelaySystem
 from .contour import (MAX_PHASE_STEP, ArgumentCountError, OnRootError, _box, _evaluate_path, _refine, disc_moments,
                       first_samples, log_g)
@@ -36,7 +38,7 @@ TINY = 1e-7
 SINGLE_NEWTON_STEPS = 8
 
 
-class TooManyRoots(ArithmeticError):
+class TooManyRoots(ShippableError, ArithmeticError):
     """More roots lie right of the line than a location would be worth."""
 
     def __init__(self, line: float, count: int):

@@ -8,6 +8,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from delaycons.processes import ShippableError
+
 from ..system import DelaySystem
 from .contour import ArgumentCountError, disc_moments
 
@@ -17,7 +19,7 @@ __all__ = ["CLUSTER_TOL", "DENSE_SVD_LIMIT", "Cluster", "RootRefinementError", "
 #: Above this many agents residuals are backward errors of the Newton pair, not SVD ratios.
 DENSE_SVD_LIMIT = 600
 
-class RootRefinementError(ArithmeticError):
+class RootRefinementError(ShippableError, ArithmeticError):
     """Newton's method on M(lambda) v = 0 did not converge from an IGD eigenvalue."""
 
     def __init__(self, start: complex, last: complex, residual: float, iterations: int):

@@ -29,6 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from delaycons.processes import ShippableError
+
 from ..system import DelaySystem, as_system
 from .closedform import lambert_component_roots, ode_component_roots, zero_root_index
 from .collocation import DENSE_IGD_LIMIT, NODES_MIN, SPECTRAL_TARGET, dense_spectrum, nodes_for
@@ -69,7 +71,7 @@ class _Relocated(Exception):
     """A block replaced its roots by located ones: select the k rightmost again."""
 
 
-class SpectrumIncompleteError(ArithmeticError):
+class SpectrumIncompleteError(ShippableError, ArithmeticError):
     """The roots right of a line could not be certified complete: the argument principle counts
     more than the discretisation found, or no line could be counted at all.
 

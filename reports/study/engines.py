@@ -23,12 +23,11 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import signal
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
 from contextlib import contextmanager
 from typing import Callable, Iterator
 
-from delaycons.processes import leave_with_parent
+from delaycons.processes import InterruptiblePool, ignore_sigint, leave_with_parent, sigint_ignored
 
 __all__ = ["BLAS_VARIABLES", "ENGINES", "EngineError", "dask_engine", "local_engine", "open_executor"]
 
@@ -41,8 +40,6 @@ class EngineError(RuntimeError):
     """An engine that cannot be opened (a missing extra, an unreachable scheduler)."""
 
 
-#: Seconds a terminated worker is given to exit before it is killed.
-TERMINATE_WAIT = 2.0
 #: Seconds a Dask client is given to close (well under one on a live scheduler).
 CLOSE_WAIT = 5.0
 
@@ -51,10 +48,7 @@ def _worker_initializer(parent: int) -> None:
     """Process-pool initializer: SIGINT ignored (the study process decides what a Ctrl-C ends),
     one BLAS/OpenMP thread in this worker process, and a watch on the study process ``parent``
     (:func:`delaycons.processes.leave_with_parent`)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if hasattr(signal, "pthread_sigmask"):
-        # blocked since the process started (_LocalPool.submit); ignored from now on
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    ignore_sigint()
     leave_with_parent(parent)
     for name in BLAS_VARIABLES:
         os.environ[name] = "1"
@@ -73,60 +67,6 @@ def _cores() -> int:
 
 
 @contextmanager
-def _sigint_blocked() -> Iterator[None]:
-    """SIGINT blocked in the calling thread inside; one that arrives meanwhile is delivered on
-    leaving. A process started inside inherits the blocked signal (through fork and exec)."""
-    if not hasattr(signal, "pthread_sigmask"):
-        yield
-        return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
-
-
-@contextmanager
-def _sigint_ignored() -> Iterator[None]:
-    """SIGINT ignored inside, so that a second Ctrl-C cannot cut a cleanup half-way (a pool
-    with workers still running, a client left open). Only the main thread may change a signal's
-    handler; elsewhere (where no Ctrl-C is raised anyway) this does nothing."""
-    try:
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    except ValueError:
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
-
-
-class _LocalPool(ProcessPoolExecutor):
-    """The local engine's process pool, whose workers never see a Ctrl-C and can be ended busy."""
-
-    def submit(self, fn, /, *args, **kwargs):
-        # the pool starts its worker processes inside submit; each is born with SIGINT blocked,
-        # so that a Ctrl-C before its initializer has run cannot raise (and print) inside it
-        with _sigint_blocked():
-            return super().submit(fn, *args, **kwargs)
-
-    def terminate(self) -> None:
-        """Cancel the queued calls and end every worker process now, busy or not: ``shutdown``
-        would wait for the running calls, however long they take. (Python 3.14's
-        ``terminate_workers`` does the same; earlier versions only have the pool's process table.)"""
-        processes = list((self._processes or {}).values())
-        self.shutdown(wait=False, cancel_futures=True)
-        for process in processes:
-            process.terminate()
-        for process in processes:
-            process.join(TERMINATE_WAIT)
-            if process.is_alive():
-                process.kill()
-                process.join()
-
-
-@contextmanager
 def local_engine(*, workers: int | None = None) -> Iterator[tuple[Executor, dict]]:
     """A local process pool of ``workers`` processes (default: the cores this process may use).
 
@@ -135,12 +75,12 @@ def local_engine(*, workers: int | None = None) -> Iterator[tuple[Executor, dict
     count = _cores() if workers is None else int(workers)
     if count < 1:
         raise EngineError(f"workers must be >= 1, got {count}")
-    pool = _LocalPool(max_workers=count, mp_context=multiprocessing.get_context("spawn"),
+    pool = InterruptiblePool(max_workers=count, mp_context=multiprocessing.get_context("spawn"),
                       initializer=_worker_initializer, initargs=(os.getpid(),))
     try:
         yield pool, {"engine": "local", "workers": count}
     except BaseException:
-        with _sigint_ignored():
+        with sigint_ignored():
             pool.terminate()
         raise
     pool.shutdown(wait=True, cancel_futures=True)
@@ -165,7 +105,7 @@ def dask_engine(*, scheduler: str, timeout: float = 30.0) -> Iterator[tuple[Exec
         # ended or stopped (a Ctrl-C, a failed call): cancel the study's calls still on the
         # cluster (a running one finishes its task, as a Dask worker cannot stop a thread, but its
         # result is dropped) and close this client; the cluster, which is the user's, stays up
-        with _sigint_ignored():
+        with sigint_ignored():
             executor.shutdown(wait=False)
             try:
                 client.close(timeout=CLOSE_WAIT)

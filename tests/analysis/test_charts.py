@@ -4,12 +4,13 @@ the axis rules."""
 from __future__ import annotations
 
 import os
+import signal
 import time
 
 import numpy as np
 import pytest
 
-from _processes import children, kill_and_wait, started
+from _processes import children, kill_and_wait, running, started
 
 from delaycons.analysis import generators
 from delaycons.analysis.charts import CHECK_TOL, Axis, ChartError, stability_chart
@@ -171,3 +172,44 @@ def test_chart_workers_leave_when_the_chart_process_is_killed(tmp_path):
         assert len(workers) >= 2
         alive = kill_and_wait(proc, workers)
         assert not alive, f"chart workers {alive} outlived the chart process"
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the process table from /proc")
+@pytest.mark.parametrize("whom", ["process", "group"])
+def test_ctrl_c_ends_a_chart_with_busy_workers_at_once(tmp_path, whom):
+    # a Ctrl-C while the pool's lines ran: the chart waited for every busy line (minutes on a fine
+    # grid), and to a terminal's whole group each worker printed its own KeyboardInterrupt
+    script = tmp_path / "hold.py"
+    script.write_text(
+        "import os, sys, time\n"
+        "from delaycons.analysis import charts\n"
+        "def busy(task):\n"
+        "    time.sleep(600)\n"
+        "charts._line = busy\n"
+        "if __name__ == '__main__':\n"
+        "    print(os.getpid(), flush=True)\n"
+        "    try:\n"
+        "        charts._run(list(range(8)), None, 2)\n"
+        "    except KeyboardInterrupt:\n"
+        "        print('interrupted', flush=True)\n"
+        "        sys.exit(130)\n")
+    with started(script) as proc:
+        pid = int(proc.stdout.readline())
+        deadline = time.monotonic() + 30
+        workers = []
+        while len(workers) < 2 and time.monotonic() < deadline:
+            workers = children(pid)
+            time.sleep(0.1)
+        assert len(workers) >= 2
+        time.sleep(1.0)                        # the workers past their initializer, in their lines
+        t0 = time.monotonic()
+        if whom == "group":
+            os.killpg(pid, signal.SIGINT)
+        else:
+            os.kill(pid, signal.SIGINT)
+        assert proc.wait(timeout=10) == 130 and time.monotonic() - t0 < 5.0
+        assert proc.stdout.readline().strip() == "interrupted"
+        deadline = time.monotonic() + 5
+        while any(running(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [w for w in workers if running(w)]
