@@ -5,6 +5,7 @@ checked in seconds; dense eigenvalues of the Laplacian are added only for small 
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +19,7 @@ from .network import Network, NetworkError
 
 __all__ = [
     "DENSE_EIGENVALUE_LIMIT",
+    "GammaError",
     "GraphCheck",
     "LeaderCheck",
     "Lemma1",
@@ -137,6 +139,13 @@ def consensus_gamma(network: Network, which: str = "w", tree: SpanningTree | Non
 #: ones first try the power iteration below, then a sparse direct solve, since a dense O(r^3)
 #: elimination or the LU fill-in on random sparse digraphs grows far faster than the links.
 DIRECT_SOLVE_LIMIT = 500
+#: A larger group whose sparse solve fails (NaN or negative entries) gets state reduction up to
+#: this size (2,000 agents: about 7 s on a busy 2-core machine, 32 MB).
+GTH_FALLBACK_LIMIT = 2000
+
+
+class GammaError(ArithmeticError):
+    """gamma of a root group could not be computed to a positive vector; the message says why."""
 
 
 def _root_group_gamma(lrr: sp.csr_matrix, *, max_iterations: int = 5000) -> np.ndarray:
@@ -168,8 +177,19 @@ def _root_group_gamma(lrr: sp.csr_matrix, *, max_iterations: int = 5000) -> np.n
                 return gamma
     a = lt[1:, 1:].tocsc()
     rhs = -np.asarray(lt[1:, 0].todense()).ravel()
-    gamma = np.concatenate([[1.0], spla.spsolve(a, rhs)])
-    return gamma / gamma.sum()
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")            # a singular solve is answered below, by name
+        gamma = np.concatenate([[1.0], spla.spsolve(a, rhs)])
+        gamma = gamma / gamma.sum()
+    if np.all(np.isfinite(gamma)) and np.all(gamma > 0.0):
+        return gamma
+    # the grounded solve subtracts within d_i - sum_j w_ij, lost in roundoff when the weights
+    # span many decades (NaN or negative entries): state reduction, dense, while it is affordable
+    if r <= GTH_FALLBACK_LIMIT:
+        return _gth_gamma(lrr)
+    raise GammaError(f"gamma of the root group ({r:,} agents) came out {'NaN' if not np.all(np.isfinite(gamma)) else 'negative'} "
+                     f"from the sparse solve (the weights span too many decades for it), and state reduction, "
+                     f"dense, is offered up to {GTH_FALLBACK_LIMIT:,} agents")
 
 
 def _gth_gamma(lrr: sp.csr_matrix) -> np.ndarray:

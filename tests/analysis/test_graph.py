@@ -272,3 +272,24 @@ def test_gamma_is_accurate_in_every_entry_whatever_the_weights_span():
         check = check_network(net)
         assert check.conditions_hold and check.lemma1_w.gamma_positive_exactly_at_roots
         np.testing.assert_allclose(check.gamma_w, _exact_gamma(net, "w"), rtol=1e-11, atol=0)
+
+
+def test_a_large_groups_failed_sparse_solve_falls_back_to_state_reduction(monkeypatch):
+    # the same network as a "large" group (limits lowered): the power iteration is skipped and
+    # the grounded sparse solve gives NaN; state reduction takes over while affordable, and
+    # beyond that the failure is named instead of a NaN gamma (a wrong "fails Lemma 1")
+    from delaycons.analysis import graph
+    edges = [(1, 2, 2.6065567143293e-08, 1.0, 0.1), (1, 3, 14.909270310307956, 1.0, 0.1),
+             (1, 5, 245.9812342239382, 1.0, 0.1), (2, 1, 6.692805696882243e-08, 1.0, 0.1),
+             (2, 5, 103191.03266064408, 1.0, 0.1), (3, 2, 0.008335389220562001, 1.0, 0.1),
+             (3, 5, 71.24161306088827, 1.0, 0.1), (4, 2, 3.477362989247566e-08, 1.0, 0.1),
+             (4, 3, 1.0543957953494036, 1.0, 0.1), (5, 3, 5.241934808539956e-08, 1.0, 0.1),
+             (5, 4, 2.9411539214568832e-05, 1.0, 0.1)]
+    net = Network.from_edges(5, edges)
+    lrr = net.laplacian("w", sparse=True).tocsr()
+    monkeypatch.setattr(graph, "DIRECT_SOLVE_LIMIT", 1)
+    gamma = graph._root_group_gamma(lrr, max_iterations=0)
+    np.testing.assert_allclose(gamma, _exact_gamma(net, "w"), rtol=1e-12, atol=0)
+    monkeypatch.setattr(graph, "GTH_FALLBACK_LIMIT", 4)
+    with pytest.raises(graph.GammaError, match=r"root group \(5 agents\) came out (NaN|negative)"):
+        graph._root_group_gamma(lrr, max_iterations=0)
