@@ -555,9 +555,52 @@ def _refine(system, basis, ends, mus, dmus, bracket, scale):
     theta = brentq(lambda t: pick(t).real, a, b, xtol=4 * np.finfo(float).eps * max(1.0, abs(a)),
                    rtol=4 * np.finfo(float).eps, maxiter=200)
     mu = pick(theta)
-    if abs(mu.real) > 1e-6 * scale:
-        raise CrossingRefinementError(theta, mu.imag, abs(mu.real) / scale)
-    return (float(theta), complex(mu))
+    if abs(mu.real) <= 1e-6 * scale:
+        return (float(theta), complex(mu))
+    # the sign change was the model's pick jumping between eigenvalues (near a repeated pair, the
+    # Hermite model of a poorly sampled track lies between two): follow the eigenvalues
+    # continuously through the bracket instead, from either end
+    hit, closest = _retracked(system, basis, (a, b), model, scale)
+    if hit is not None:
+        return hit
+    if closest > 1e-6 * scale:
+        return None          # no eigenvalue followed through the bracket changes sign there
+    raise CrossingRefinementError(theta, mu.imag, abs(mu.real) / scale)
+
+
+#: Points of the fine grid on which :func:`_retracked` follows eigenvalues through a bracket.
+RETRACK_POINTS = 65
+
+
+def _retracked(system, basis, bracket, model, scale):
+    """A crossing in ``bracket`` found on eigenvalues followed continuously (each step to the
+    nearest eigenvalue) from the model's pick at either end: ``((theta, mu) or None, the least
+    |Re mu| seen where a followed eigenvalue's real part changes sign, inf when none does)``."""
+    grid = np.linspace(bracket[0], bracket[1], RETRACK_POINTS)
+    b, _ = _phase_matrices(system, grid, basis)
+    evs = np.linalg.eigvals(b)
+    closest = np.inf
+    for order in (range(grid.size), range(grid.size - 1, -1, -1)):
+        order = list(order)
+        first = evs[order[0]]
+        track = [first[np.argmin(np.abs(first - model(grid[order[0]])))]]
+        for i in order[1:]:
+            track.append(evs[i][np.argmin(np.abs(evs[i] - track[-1]))])
+        track = np.array(track if order[0] == 0 else track[::-1])
+        for i in np.flatnonzero(np.sign(track.real[:-1]) != np.sign(track.real[1:])):
+            lo, hi, z0, z1 = grid[i], grid[i + 1], track[i], track[i + 1]
+
+            def near(t, lo=lo, hi=hi, z0=z0, z1=z1):
+                bt, _ = _phase_matrices(system, np.array([t]), basis)
+                ev = np.linalg.eigvals(bt[0])
+                return ev[np.argmin(np.abs(ev - (z0 + (z1 - z0) * (t - lo) / (hi - lo))))]
+            theta = brentq(lambda t: near(t).real, lo, hi, xtol=4 * np.finfo(float).eps * max(1.0, abs(lo)),
+                           rtol=4 * np.finfo(float).eps, maxiter=200)
+            mu = near(theta)
+            if abs(mu.real) <= 1e-6 * scale:
+                return (float(theta), complex(mu)), abs(mu.real)
+            closest = min(closest, abs(mu.real))
+    return None, closest
 
 
 def _crossings(system, basis, found, max_scale, period, scale) -> tuple[Crossing, ...]:

@@ -342,3 +342,20 @@ def test_a_scale_range_beyond_any_sweep_is_refused_before_the_work(delays):
         with pytest.raises(ValueError, match="ask for a smaller scale range"):
             imaginary_axis_crossings(cl.system, max_scale=huge, zero_multiplicity=cl.structural_zeros)
     assert imaginary_axis_crossings(cl.system, max_scale=10.0, zero_multiplicity=cl.structural_zeros).crossings
+
+
+def test_a_pick_jumping_between_eigenvalues_is_not_a_crossing():
+    # the paper's graph under the second-order law at beta = 0.9448: near theta = 2.356 the
+    # Hermite model of a track lay between a repeated pair at Re 0.26 and an eigenvalue left of
+    # the axis, so its pick changed sign by jumping between them, and the refinement raised
+    # CrossingRefinementError (a chart over beta 0.1..5 failed with it). Followed continuously
+    # no eigenvalue crosses there; the margin agrees with rightmost_roots either side of it
+    from delaycons.reports.load import builtin_path, load_scenario
+    sc = load_scenario(builtin_path("paper-leaderless"))
+    loop = make_protocol("second-order", beta=0.9448275862068966).closed_loop(sc.network, leader=False)
+    margin = delay_margin(loop)
+    s = margin.delay_scale_margin
+    assert all(v.expected == v.found for v in margin.verification)
+    below = rightmost_roots(scaled(loop.system, s * (1 - 1e-3)), k=8).spectral_abscissa
+    above = rightmost_roots(scaled(loop.system, s * (1 + 1e-3)), k=8).spectral_abscissa
+    assert below < 0 < above
