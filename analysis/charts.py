@@ -1274,7 +1274,9 @@ def _run(tasks, executor, workers):
         while pending:
             # a timed wait: a Ctrl-C that another thread of this process received (OpenBLAS's,
             # say) is only raised here when this thread next runs, and a line can take a minute
-            _, pending = wait(pending, timeout=WAIT_POLL, return_when=FIRST_EXCEPTION)
+            done, pending = wait(pending, timeout=WAIT_POLL, return_when=FIRST_EXCEPTION)
+            for f in done:
+                f.result()                     # a line's named failure ends the chart now
         lines = [f.result() for f in futures]
     except BaseException:
         # a Ctrl-C (or a failed line): the other lines' results have no taker, so their workers

@@ -187,9 +187,10 @@ def _root_group_gamma(lrr: sp.csr_matrix, *, max_iterations: int = 5000) -> np.n
     # span many decades (NaN or negative entries): state reduction, dense, while it is affordable
     if r <= GTH_FALLBACK_LIMIT:
         return _gth_gamma(lrr)
-    raise GammaError(f"gamma of the root group ({r:,} agents) came out {'NaN' if not np.all(np.isfinite(gamma)) else 'negative'} "
-                     f"from the sparse solve (the weights span too many decades for it), and state reduction, "
-                     f"dense, is offered up to {GTH_FALLBACK_LIMIT:,} agents")
+    bad = "NaN" if not np.all(np.isfinite(gamma)) else "negative"
+    raise GammaError(f"gamma of the root group ({r:,} agents) came out {bad} from the sparse solve (the weights "
+                     f"span too many decades for it), and state reduction, dense, is offered up to "
+                     f"{GTH_FALLBACK_LIMIT:,} agents")
 
 
 def _gth_gamma(lrr: sp.csr_matrix) -> np.ndarray:

@@ -5,6 +5,10 @@ inherits it), so when the process that owns the pool is killed (SIGKILL: nothing
 the pool down) the worker never sees the queue close: it finishes its call, then sleeps on,
 holding its memory and the pipes of whoever started the command. A pool initializer that calls
 :func:`leave_with_parent` gives each worker a thread that ends it once its parent is gone.
+
+Also here, for the pools of a study and of a chart: :class:`InterruptiblePool`, whose workers
+leave a Ctrl-C to their parent and which ends busy workers at once when left on one, and
+:class:`ShippableError`, for named failures that must cross from a worker to its parent.
 """
 from __future__ import annotations
 

@@ -213,3 +213,39 @@ def test_ctrl_c_ends_a_chart_with_busy_workers_at_once(tmp_path, whom):
         while any(running(w) for w in workers) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert not [w for w in workers if running(w)]
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the process table from /proc")
+def test_a_failed_line_ends_the_chart_without_waiting_for_the_others(tmp_path):
+    # one line's named failure is the chart's answer; the other busy lines are not waited for
+    script = tmp_path / "fail.py"
+    script.write_text(
+        "import os, sys, time\n"
+        "from delaycons.analysis import charts\n"
+        "def line(task):\n"
+        "    if task == 0:\n"
+        "        time.sleep(2.0)\n"
+        "        raise ArithmeticError('line 0 failed')\n"
+        "    time.sleep(600)\n"
+        "charts._line = line\n"
+        "if __name__ == '__main__':\n"
+        "    print(os.getpid(), flush=True)\n"
+        "    try:\n"
+        "        charts._run(list(range(8)), None, 2)\n"
+        "    except ArithmeticError as exc:\n"
+        "        print(exc, flush=True)\n"
+        "        sys.exit(1)\n")
+    with started(script) as proc:
+        pid = int(proc.stdout.readline())
+        t0 = time.monotonic()
+        workers = []
+        while len(workers) < 2 and time.monotonic() - t0 < 30:
+            workers = children(pid)
+            time.sleep(0.05)
+        assert len(workers) >= 2
+        assert proc.wait(timeout=30) == 1 and time.monotonic() - t0 < 15.0
+        assert proc.stdout.readline().strip() == "line 0 failed"
+        deadline = time.monotonic() + 5
+        while any(running(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [w for w in workers if running(w)]
