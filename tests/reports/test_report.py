@@ -399,3 +399,25 @@ simulation: {mode: sampled, sample_period: 0.005}
     text = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
     assert status == 0, text
     assert "sampled scheme's shift" in text
+
+
+def test_the_report_judges_a_constant_history_run_against_its_own_limit(tmp_path):
+    # with history: constant the observer conserves eq. (5)'s sum with the history's integral,
+    # sigma_v (sum gamma_i q̇_i(0) + sum gamma_i b_ij T_ij q̇_j(0)) = 0.5 on this symmetric pair;
+    # the time-domain claims aimed at the zero-history v̄ (0.3465) and failed all four
+    path = tmp_path / "pair.yaml"
+    path.write_text("""name: pair
+agents: 2
+dof: 1
+model: {kind: double_integrator}
+edges:
+  - {to: 1, from: 2, w: 1.0, b: 1.0, delay: 0.443}
+  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.443}
+initial: {q: [[0], [1]], qdot: [[1.0], [0.0]]}
+simulation: {mode: continuous, history: constant}
+""")
+    status = run_report([path], tmp_path / "report", progress=False, generated=GENERATED, stdout=io.StringIO(),
+                        duration=30.0)
+    text = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
+    assert status == 0, text
+    assert "eq. (5) conserved quantity with constant history = [0.5]" in text
