@@ -39,10 +39,11 @@ def children(pid: int) -> list[int]:
 
 
 @contextmanager
-def started(script):
-    """The Python ``script`` running in a session of its own, stdout piped; on leaving, everything
-    left in that session is killed."""
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, start_new_session=True)
+def started(script, *args, stderr: bool = False):
+    """The Python ``script`` with ``args`` running in a session of its own, stdout piped (and
+    stderr with ``stderr=True``); on leaving, everything left in that session is killed."""
+    proc = subprocess.Popen([sys.executable, str(script), *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE if stderr else None, text=True, start_new_session=True)
     try:
         yield proc
     finally:
@@ -50,14 +51,29 @@ def started(script):
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
-        proc.stdout.close()
+        proc.communicate()
+
+
+def wait_for_children(pid: int, count: int, timeout: float = 30.0) -> list[int]:
+    """The children of ``pid`` once there are ``count`` of them (or those there are at ``timeout``)."""
+    deadline = time.monotonic() + timeout
+    found = children(pid)
+    while len(found) < count and time.monotonic() < deadline:
+        time.sleep(0.05)
+        found = children(pid)
+    return found
+
+
+def still_running(pids, timeout: float = 3.0) -> list[int]:
+    """Wait up to ``timeout`` s for ``pids`` to exit; those still running."""
+    deadline = time.monotonic() + timeout
+    while any(running(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return [p for p in pids if running(p)]
 
 
 def kill_and_wait(proc, pids, timeout: float = 20.0) -> list[int]:
     """SIGKILL ``proc``, then wait up to ``timeout`` s for ``pids`` to exit; those still running."""
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
-    deadline = time.monotonic() + timeout
-    while any(running(p) for p in pids) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    return [p for p in pids if running(p)]
+    return still_running(pids, timeout)

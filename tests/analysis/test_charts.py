@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from _processes import children, kill_and_wait, running, started
+from _processes import kill_and_wait, started, still_running, wait_for_children
 
 from delaycons.analysis import generators
 from delaycons.analysis.charts import CHECK_TOL, Axis, ChartError, stability_chart
@@ -164,11 +164,7 @@ def test_chart_workers_leave_when_the_chart_process_is_killed(tmp_path):
         "    charts._run(list(range(8)), None, 2)\n")
     with started(script) as proc:
         pid = int(proc.stdout.readline())
-        deadline = time.monotonic() + 30
-        workers = []
-        while len(workers) < 2 and time.monotonic() < deadline:
-            workers = children(pid)
-            time.sleep(0.1)
+        workers = wait_for_children(pid, 2)
         assert len(workers) >= 2
         alive = kill_and_wait(proc, workers)
         assert not alive, f"chart workers {alive} outlived the chart process"
@@ -195,11 +191,7 @@ def test_ctrl_c_ends_a_chart_with_busy_workers_at_once(tmp_path, whom):
         "        sys.exit(130)\n")
     with started(script) as proc:
         pid = int(proc.stdout.readline())
-        deadline = time.monotonic() + 30
-        workers = []
-        while len(workers) < 2 and time.monotonic() < deadline:
-            workers = children(pid)
-            time.sleep(0.1)
+        workers = wait_for_children(pid, 2)
         assert len(workers) >= 2
         time.sleep(1.0)                        # the workers past their initializer, in their lines
         t0 = time.monotonic()
@@ -209,10 +201,7 @@ def test_ctrl_c_ends_a_chart_with_busy_workers_at_once(tmp_path, whom):
             os.kill(pid, signal.SIGINT)
         assert proc.wait(timeout=10) == 130 and time.monotonic() - t0 < 5.0
         assert proc.stdout.readline().strip() == "interrupted"
-        deadline = time.monotonic() + 5
-        while any(running(w) for w in workers) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert not [w for w in workers if running(w)]
+        assert not still_running(workers, timeout=5.0)
 
 
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the process table from /proc")
@@ -238,14 +227,8 @@ def test_a_failed_line_ends_the_chart_without_waiting_for_the_others(tmp_path):
     with started(script) as proc:
         pid = int(proc.stdout.readline())
         t0 = time.monotonic()
-        workers = []
-        while len(workers) < 2 and time.monotonic() - t0 < 30:
-            workers = children(pid)
-            time.sleep(0.05)
+        workers = wait_for_children(pid, 2)
         assert len(workers) >= 2
         assert proc.wait(timeout=30) == 1 and time.monotonic() - t0 < 15.0
         assert proc.stdout.readline().strip() == "line 0 failed"
-        deadline = time.monotonic() + 5
-        while any(running(w) for w in workers) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert not [w for w in workers if running(w)]
+        assert not still_running(workers, timeout=5.0)

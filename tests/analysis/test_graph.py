@@ -243,17 +243,21 @@ def _exact_gamma(net: Network, which: str) -> np.ndarray:
     return np.array([float(v) for v in null / sum(null)])
 
 
+#: Strongly connected, weights from 2.6e-8 to 1.0e5 (13 decades), every agent's tiny link from
+#: agent 1 (found by fuzzing): grounding gamma_1 = 1 loses d_i - sum_j w_ij in roundoff.
+TINY_LINK_EDGES = [(1, 2, 2.6065567143293e-08, 1.0, 0.1), (1, 3, 14.909270310307956, 1.0, 0.1),
+                   (1, 5, 245.9812342239382, 1.0, 0.1), (2, 1, 6.692805696882243e-08, 1.0, 0.1),
+                   (2, 5, 103191.03266064408, 1.0, 0.1), (3, 2, 0.008335389220562001, 1.0, 0.1),
+                   (3, 5, 71.24161306088827, 1.0, 0.1), (4, 2, 3.477362989247566e-08, 1.0, 0.1),
+                   (4, 3, 1.0543957953494036, 1.0, 0.1), (5, 3, 5.241934808539956e-08, 1.0, 0.1),
+                   (5, 4, 2.9411539214568832e-05, 1.0, 0.1)]
+
+
 def test_gamma_when_a_tiny_link_leads_into_the_grounded_agent():
     # strongly connected, weights from 2.6e-8 to 1.0e5 (13 decades): every agent's tiny link
     # comes from agent 1, so grounding gamma_1 = 1 left d_i - sum_j w_ij below roundoff, the
     # grounded system singular and gamma NaN, and check said Lemma 1 fails (found by fuzzing)
-    edges = [(1, 2, 2.6065567143293e-08, 1.0, 0.1), (1, 3, 14.909270310307956, 1.0, 0.1),
-             (1, 5, 245.9812342239382, 1.0, 0.1), (2, 1, 6.692805696882243e-08, 1.0, 0.1),
-             (2, 5, 103191.03266064408, 1.0, 0.1), (3, 2, 0.008335389220562001, 1.0, 0.1),
-             (3, 5, 71.24161306088827, 1.0, 0.1), (4, 2, 3.477362989247566e-08, 1.0, 0.1),
-             (4, 3, 1.0543957953494036, 1.0, 0.1), (5, 3, 5.241934808539956e-08, 1.0, 0.1),
-             (5, 4, 2.9411539214568832e-05, 1.0, 0.1)]
-    net = Network.from_edges(5, edges)
+    net = Network.from_edges(5, TINY_LINK_EDGES)
     check = check_network(net, np.ones((5, 1)))
     assert check.lemma1_w.holds and check.conditions_hold
     np.testing.assert_allclose(check.gamma_w, _exact_gamma(net, "w"), rtol=1e-12, atol=0)
@@ -279,13 +283,7 @@ def test_a_large_groups_failed_sparse_solve_falls_back_to_state_reduction(monkey
     # the grounded sparse solve gives NaN; state reduction takes over while affordable, and
     # beyond that the failure is named instead of a NaN gamma (a wrong "fails Lemma 1")
     from delaycons.analysis import graph
-    edges = [(1, 2, 2.6065567143293e-08, 1.0, 0.1), (1, 3, 14.909270310307956, 1.0, 0.1),
-             (1, 5, 245.9812342239382, 1.0, 0.1), (2, 1, 6.692805696882243e-08, 1.0, 0.1),
-             (2, 5, 103191.03266064408, 1.0, 0.1), (3, 2, 0.008335389220562001, 1.0, 0.1),
-             (3, 5, 71.24161306088827, 1.0, 0.1), (4, 2, 3.477362989247566e-08, 1.0, 0.1),
-             (4, 3, 1.0543957953494036, 1.0, 0.1), (5, 3, 5.241934808539956e-08, 1.0, 0.1),
-             (5, 4, 2.9411539214568832e-05, 1.0, 0.1)]
-    net = Network.from_edges(5, edges)
+    net = Network.from_edges(5, TINY_LINK_EDGES)
     lrr = net.laplacian("w", sparse=True).tocsr()
     monkeypatch.setattr(graph, "DIRECT_SOLVE_LIMIT", 1)
     gamma = graph._root_group_gamma(lrr, max_iterations=0)

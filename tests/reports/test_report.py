@@ -379,12 +379,7 @@ def test_growth_from_a_spread_that_starts_at_zero_is_not_a_pass():
     assert claim.verdict.name == "FAIL" and claim.measured == pytest.approx(0.5)
 
 
-def test_the_report_passes_a_sampled_zero_history_run_off_the_grid(tmp_path):
-    # T = 0.443 s at h = 5 ms: the sampled observer settles at its scheme's limit, 1e-3 from
-    # eq. (5); the report said FAIL for "observer v_i -> v̄" and "q̇_i -> v̄" on a network that
-    # meets the conditions. It now judges the run against that limit and says so
-    path = tmp_path / "pair.yaml"
-    path.write_text("""name: pair
+PAIR = """name: pair
 agents: 2
 dof: 1
 model: {kind: double_integrator}
@@ -392,11 +387,25 @@ edges:
   - {to: 1, from: 2, w: 1.0, b: 1.0, delay: 0.443}
   - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.443}
 initial: {q: [[0], [1]], qdot: [[1.0], [0.0]]}
-simulation: {mode: sampled, sample_period: 0.005}
-""")
+simulation: %s
+"""
+
+
+def _pair_report(tmp_path, simulation: str) -> tuple[int, str]:
+    """The report of a symmetric pair (T = 0.443 s) with the file's ``simulation`` mapping, 30 s
+    runs: its exit status and report.md."""
+    path = tmp_path / "pair.yaml"
+    path.write_text(PAIR % simulation)
     status = run_report([path], tmp_path / "report", progress=False, generated=GENERATED, stdout=io.StringIO(),
                         duration=30.0)
-    text = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
+    return status, (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
+
+
+def test_the_report_passes_a_sampled_zero_history_run_off_the_grid(tmp_path):
+    # T = 0.443 s at h = 5 ms: the sampled observer settles at its scheme's limit, 1e-3 from
+    # eq. (5); the report said FAIL for "observer v_i -> v̄" and "q̇_i -> v̄" on a network that
+    # meets the conditions. It now judges the run against that limit and says so
+    status, text = _pair_report(tmp_path, "{mode: sampled, sample_period: 0.005}")
     assert status == 0, text
     assert "sampled scheme's shift" in text
 
@@ -405,19 +414,6 @@ def test_the_report_judges_a_constant_history_run_against_its_own_limit(tmp_path
     # with history: constant the observer conserves eq. (5)'s sum with the history's integral,
     # sigma_v (sum gamma_i q̇_i(0) + sum gamma_i b_ij T_ij q̇_j(0)) = 0.5 on this symmetric pair;
     # the time-domain claims aimed at the zero-history v̄ (0.3465) and failed all four
-    path = tmp_path / "pair.yaml"
-    path.write_text("""name: pair
-agents: 2
-dof: 1
-model: {kind: double_integrator}
-edges:
-  - {to: 1, from: 2, w: 1.0, b: 1.0, delay: 0.443}
-  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.443}
-initial: {q: [[0], [1]], qdot: [[1.0], [0.0]]}
-simulation: {mode: continuous, history: constant}
-""")
-    status = run_report([path], tmp_path / "report", progress=False, generated=GENERATED, stdout=io.StringIO(),
-                        duration=30.0)
-    text = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
+    status, text = _pair_report(tmp_path, "{mode: continuous, history: constant}")
     assert status == 0, text
     assert "eq. (5) conserved quantity with constant history = [0.5]" in text

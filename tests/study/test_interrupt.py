@@ -11,13 +11,11 @@ no figures), so the tables also cross-check rows computed by different engines."
 import os
 import signal
 import subprocess
-import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
 
 import pytest
-from _processes import children, running
+from _processes import children, running, started, still_running
 
 from delaycons.reports.study import open_executor, read_study, run_study
 from delaycons.reports.study.table import ResultsLog
@@ -93,22 +91,6 @@ def _run_here(study, out, executor=None):
         return run_study(read_study(study), out, executor=thread, figures=False)
 
 
-@contextmanager
-def _started(script, *args):
-    """The Python ``script`` with ``args`` in a session of its own, stdout and stderr piped; on
-    leaving, whatever is left in that session is killed."""
-    proc = subprocess.Popen([sys.executable, str(script), *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        yield proc
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.communicate()
-
-
 def _wait_for_rows(proc, log, count, timeout=60.0):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and proc.poll() is None:
@@ -130,13 +112,6 @@ def _interrupt(proc, whom):
     return proc.returncode, err, time.monotonic() - sent
 
 
-def _still_running(pids, timeout=3.0):
-    deadline = time.monotonic() + timeout
-    while any(running(p) for p in pids) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    return [p for p in pids if running(p)]
-
-
 def _interrupted_line(out, kept):
     return (f"delaycons: interrupted: {kept} of {TASKS} rows kept in {out / 'results.jsonl'}; "
             "rerun the same command to resume")
@@ -153,7 +128,7 @@ def _assert_rows_kept(out, kept):
 def test_ctrl_c_stops_a_local_study_with_busy_workers_and_a_rerun_resumes(slow_study, uninterrupted, whom):
     study, launcher = slow_study
     out = study.parent / "out"
-    with _started(launcher, "study", study, "--out", out, "--quiet", "--workers", 2) as proc:
+    with started(launcher, "study", study, "--out", out, "--quiet", "--workers", 2, stderr=True) as proc:
         _wait_for_rows(proc, out / "results.jsonl", FIRST_SLOW)
         workers = children(proc.pid)          # the pool's workers (and multiprocessing's resource tracker)
         assert len(workers) >= 2 and all(running(p) for p in workers)
@@ -161,7 +136,7 @@ def test_ctrl_c_stops_a_local_study_with_busy_workers_and_a_rerun_resumes(slow_s
         print(f"SIGINT to the {whom}: exit {code} after {seconds:.2f} s")
         assert code == 130, err
         assert "Traceback" not in err and err.strip() == _interrupted_line(out, FIRST_SLOW)
-        assert not _still_running(workers), "a worker outlived the interrupted study"
+        assert not still_running(workers), "a worker outlived the interrupted study"
     _assert_rows_kept(out, FIRST_SLOW)
     assert _run_here(study, out).computed == TASKS - FIRST_SLOW
     assert (out / "results.csv").read_bytes() == uninterrupted
@@ -217,7 +192,7 @@ def _sigint_held_off(pid) -> bool:
 def test_ctrl_c_while_the_workers_start_leaves_no_traceback(tmp_path):
     script = tmp_path / "starting.py"
     script.write_text(STARTING)
-    with _started(script) as proc:
+    with started(script, stderr=True) as proc:
         assert [proc.stdout.readline() for _ in range(2)] == ["starting\n"] * 2
         workers = children(proc.pid)
         starting = [p for p in workers if b"spawn_main" in _proc(p, "cmdline")]
@@ -226,7 +201,7 @@ def test_ctrl_c_while_the_workers_start_leaves_no_traceback(tmp_path):
         assert len(starting) == 2 and all(_sigint_held_off(p) for p in starting)
         code, err, _ = _interrupt(proc, "group")
         assert code == 130 and "Traceback" not in err and "KeyboardInterrupt" not in err, err
-        assert not _still_running(workers)
+        assert not still_running(workers)
 
 
 def test_ctrl_c_stops_a_dask_study_cancels_its_calls_and_leaves_the_cluster_up(slow_study, uninterrupted):
@@ -237,7 +212,7 @@ def test_ctrl_c_stops_a_dask_study_cancels_its_calls_and_leaves_the_cluster_up(s
                                   host="127.0.0.1") as cluster:
         address = cluster.scheduler_address
         # the cluster is the user's: started apart, outside the study's process group
-        with _started(launcher, "study", study, "--out", out, "--quiet", "--scheduler", address) as proc:
+        with started(launcher, "study", study, "--out", out, "--quiet", "--scheduler", address, stderr=True) as proc:
             _wait_for_rows(proc, out / "results.jsonl", FIRST_SLOW)
             code, err, seconds = _interrupt(proc, "group")
             print(f"SIGINT to the group (Dask): exit {code} after {seconds:.2f} s")
