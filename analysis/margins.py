@@ -535,9 +535,7 @@ def _refine(system, basis, ends, mus, dmus, bracket, scale):
         return h00 * m0 + h10 * h * g0 + h01 * m1 + h11 * h * g1
 
     def pick(t):
-        b, _ = _phase_matrices(system, np.array([t]), basis)
-        ev = np.linalg.eigvals(b[0])
-        return ev[np.argmin(np.abs(ev - model(t)))]
+        return _nearest_eigenvalue(system, basis, t, model(t))
 
     a, b = bracket
     fa = m0.real if a == t0 else pick(a).real
@@ -552,11 +550,9 @@ def _refine(system, basis, ends, mus, dmus, bracket, scale):
         if change.size == 0:
             return None
         a, b = grid[change[0]], grid[change[0] + 1]
-    theta = brentq(lambda t: pick(t).real, a, b, xtol=4 * np.finfo(float).eps * max(1.0, abs(a)),
-                   rtol=4 * np.finfo(float).eps, maxiter=200)
-    mu = pick(theta)
+    theta, mu = _real_part_zero(system, basis, (a, b), model)
     if abs(mu.real) <= 1e-6 * scale:
-        return (float(theta), complex(mu))
+        return theta, mu
     # the sign change was the model's pick jumping between eigenvalues (near a repeated pair, the
     # Hermite model of a poorly sampled track lies between two): follow the eigenvalues
     # continuously through the bracket instead, from either end
@@ -572,6 +568,24 @@ def _refine(system, basis, ends, mus, dmus, bracket, scale):
 RETRACK_POINTS = 65
 
 
+def _nearest_eigenvalue(system, basis, theta, target):
+    """The eigenvalue of B(theta) (projected on ``basis``) nearest ``target``."""
+    b, _ = _phase_matrices(system, np.array([theta]), basis)
+    ev = np.linalg.eigvals(b[0])
+    return ev[np.argmin(np.abs(ev - target))]
+
+
+def _real_part_zero(system, basis, bracket, guide):
+    """Brent on Re mu(theta) in ``bracket``, mu the eigenvalue nearest ``guide(theta)``: (theta, mu)."""
+    lo, hi = bracket
+
+    def follow(t):
+        return _nearest_eigenvalue(system, basis, t, guide(t))
+    theta = brentq(lambda t: follow(t).real, lo, hi, xtol=4 * np.finfo(float).eps * max(1.0, abs(lo)),
+                   rtol=4 * np.finfo(float).eps, maxiter=200)
+    return float(theta), complex(follow(theta))
+
+
 def _retracked(system, basis, bracket, model, scale):
     """A crossing in ``bracket`` found on eigenvalues followed continuously (each step to the
     nearest eigenvalue) from the model's pick at either end: ``((theta, mu) or None, the least
@@ -580,25 +594,17 @@ def _retracked(system, basis, bracket, model, scale):
     b, _ = _phase_matrices(system, grid, basis)
     evs = np.linalg.eigvals(b)
     closest = np.inf
-    for order in (range(grid.size), range(grid.size - 1, -1, -1)):
-        order = list(order)
-        first = evs[order[0]]
-        track = [first[np.argmin(np.abs(first - model(grid[order[0]])))]]
-        for i in order[1:]:
-            track.append(evs[i][np.argmin(np.abs(evs[i] - track[-1]))])
-        track = np.array(track if order[0] == 0 else track[::-1])
+    for order in (np.arange(grid.size), np.arange(grid.size)[::-1]):
+        track = np.empty(grid.size, dtype=complex)
+        previous = model(grid[order[0]])
+        for i in order:
+            track[i] = previous = evs[i][np.argmin(np.abs(evs[i] - previous))]
         for i in np.flatnonzero(np.sign(track.real[:-1]) != np.sign(track.real[1:])):
             lo, hi, z0, z1 = grid[i], grid[i + 1], track[i], track[i + 1]
-
-            def near(t, lo=lo, hi=hi, z0=z0, z1=z1):
-                bt, _ = _phase_matrices(system, np.array([t]), basis)
-                ev = np.linalg.eigvals(bt[0])
-                return ev[np.argmin(np.abs(ev - (z0 + (z1 - z0) * (t - lo) / (hi - lo))))]
-            theta = brentq(lambda t: near(t).real, lo, hi, xtol=4 * np.finfo(float).eps * max(1.0, abs(lo)),
-                           rtol=4 * np.finfo(float).eps, maxiter=200)
-            mu = near(theta)
+            theta, mu = _real_part_zero(system, basis, (lo, hi),
+                                        lambda t, lo=lo, hi=hi, z0=z0, z1=z1: z0 + (z1 - z0) * (t - lo) / (hi - lo))
             if abs(mu.real) <= 1e-6 * scale:
-                return (float(theta), complex(mu)), abs(mu.real)
+                return (theta, mu), abs(mu.real)
             closest = min(closest, abs(mu.real))
     return None, closest
 

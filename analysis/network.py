@@ -458,6 +458,13 @@ class Network:
         return Network(n=self.n, dof=self.dof, to=self.to, frm=self.frm, w=self.w * gain, b=self.b * gain,
                        delay=self.delay * delay_scale, leader=lead, name=self.name if name is None else name)
 
+    def link_label(self, e: int) -> str:
+        """"link j -> i" (agents from 1) for follower link ``e``, "leader link 0 -> i" for
+        ``e >= num_edges`` (the leader's links, in order, after the followers')."""
+        if e < self.num_edges:
+            return f"link {int(self.frm[e]) + 1} -> {int(self.to[e]) + 1}"
+        return f"leader link 0 -> {int(self.leader.to[e - self.num_edges]) + 1}"
+
     def _check_scaling(self, label: str, factor: float, fields: tuple[str, ...]) -> None:
         """NetworkError naming the link when ``factor`` takes one of its positive ``fields`` (w, b,
         delay; the leader's too) out of the range a scenario allows (MIN_POSITIVE to MAX_MAGNITUDE):
@@ -477,8 +484,7 @@ class Network:
             bad = np.flatnonzero(positive & ((scaled > MAX_MAGNITUDE) | (scaled < MIN_POSITIVE)))
             if bad.size:
                 e = int(bad[0])
-                link = (f"link {int(self.frm[e]) + 1} -> {int(self.to[e]) + 1}" if e < self.num_edges
-                        else f"leader link 0 -> {int(lead.to[e - self.num_edges]) + 1}")
+                link = self.link_label(e)
                 bound = f"more than {MAX_MAGNITUDE:g}" if scaled[e] > MAX_MAGNITUDE else f"less than {MIN_POSITIVE:g}"
                 raise NetworkError(f"{label} {factor:g} takes {key} of {link} from {flat[e]:g} to {scaled[e]:.3g}, "
                                    f"{bound} (the range a scenario's numbers may take)")

@@ -39,7 +39,7 @@ from delaycons.analysis.summary import AnalysisSummary, analyze_network
 from delaycons.analysis.symbolic import SymbolicModel, symbolic_model
 from delaycons.simulation import (MODELS, DoubleIntegrator, Scenario, SimulationDiverged, SimulationResult,
                                   SimulationSettings, simulate)
-from delaycons.simulation.links import WHOLE_STEP_TOL
+from delaycons.simulation.links import snapped_lags
 
 from . import real_links
 from . import robustness as robustness_mod
@@ -446,9 +446,7 @@ def sampled_zero_history_shift(network, check: GraphCheck, qdot0: np.ndarray, st
     v̄ - sigma_v h sum_ij gamma_i b_ij (1 - f_ij) q̇_j(0): a shift of at most h b q̇, which does not
     shrink steadily with h (it is sigma_v sum gamma_i b_ij (ceil(T_ij / h) h - T_ij) q̇_j(0)).
     """
-    ratio = network.delay / float(step)
-    near = np.rint(ratio)
-    lag = np.where(np.abs(ratio - near) <= WHOLE_STEP_TOL * np.maximum(1.0, ratio), near, ratio)
+    lag = snapped_lags(network.delay, step)
     frac = lag - np.floor(lag)
     missing = np.where(frac > 0.0, 1.0 - frac, 0.0)
     g = check.gamma_b

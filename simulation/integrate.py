@@ -144,9 +144,7 @@ def _longest_link(sc: Scenario) -> tuple[float, str]:
     if delays.size == 0:
         return 0.0, "no link"
     e = int(np.argmax(delays))
-    if e < net.num_edges:
-        return float(delays[e]), f"link {int(net.frm[e]) + 1} -> {int(net.to[e]) + 1}"
-    return float(delays[e]), f"leader link 0 -> {int(lead.to[e - net.num_edges]) + 1}"
+    return float(delays[e]), net.link_label(e)
 
 
 def _walks_into_agents(net, levels: int) -> float:

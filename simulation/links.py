@@ -44,7 +44,7 @@ import scipy.sparse as sp
 from .names import HISTORIES
 
 __all__ = ["DelayLines", "ConstantDelayLines", "HISTORIES", "INTERPOLATIONS", "LinkSet", "SumSpec",
-           "hermite_weights"]
+           "hermite_weights", "snapped_lags"]
 
 #: How delayed values between stored points are read.
 INTERPOLATIONS = ("linear", "hermite")
@@ -52,6 +52,14 @@ INTERPOLATIONS = ("linear", "hermite")
 WHOLE_STEP_TOL = 1e-9
 #: Receivers x links products up to this size use a dense matrix (faster for small networks).
 DENSE_LIMIT = 65536
+
+
+def snapped_lags(delay, step: float) -> np.ndarray:
+    """T / h for each delay, snapped to the nearest whole number when within WHOLE_STEP_TOL of it
+    (relative to max(1, T / h)): the lags, in steps, that the delay lines read at."""
+    ratio = np.asarray(delay, dtype=float) / float(step)
+    near = np.rint(ratio)
+    return np.where(np.abs(ratio - near) <= WHOLE_STEP_TOL * np.maximum(1.0, ratio), near, ratio)
 
 
 def hermite_weights(s):
@@ -334,9 +342,7 @@ class ConstantDelayLines(DelayLines):
     def _lags(self, delay: np.ndarray, horizon: int | None = None) -> np.ndarray:
         """T / h, snapped to the nearest whole number when within the tolerance; beyond
         ``horizon`` + 2 cut to horizon + 2 plus the lag's fraction of a step."""
-        ratio = np.asarray(delay, dtype=float) / self.step
-        near = np.rint(ratio)
-        lag = np.where(np.abs(ratio - near) <= WHOLE_STEP_TOL * np.maximum(1.0, ratio), near, ratio)
+        lag = snapped_lags(delay, self.step)
         if horizon is not None:
             cut = float(horizon) + 2.0
             lag = np.where(lag > cut, cut + (lag - np.floor(lag)), lag)
