@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from delaycons.processes import ShippableError
+from delaycons.errors import ShippableError
 
 from .graph import vbar as graph_vbar
 from .network import Network

@@ -48,8 +48,8 @@ from fractions import Fraction
 import numpy as np
 from scipy.optimize import brentq, linear_sum_assignment
 
+from delaycons.errors import ShippableError
 from delaycons.limits import require_memory
-from delaycons.processes import ShippableError
 from delaycons.threads import single_blas_thread
 
 from .protocols import ClosedLoop

@@ -7,8 +7,8 @@ holding its memory and the pipes of whoever started the command. A pool initiali
 :func:`leave_with_parent` gives each worker a thread that ends it once its parent is gone.
 
 Also here, for the pools of a study and of a chart: :class:`InterruptiblePool`, whose workers
-leave a Ctrl-C to their parent and which ends busy workers at once when left on one, and
-:class:`ShippableError`, for named failures that must cross from a worker to its parent.
+leave a Ctrl-C to their parent and which ends busy workers at once when left on one (the named
+failures that cross from its workers derive from :class:`delaycons.errors.ShippableError`).
 """
 from __future__ import annotations
 
@@ -20,8 +20,8 @@ from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from typing import Iterator
 
-__all__ = ["ORPHAN_POLL", "TERMINATE_WAIT", "InterruptiblePool", "ShippableError", "ignore_sigint",
-           "leave_with_parent", "sigint_blocked", "sigint_ignored"]
+__all__ = ["ORPHAN_POLL", "TERMINATE_WAIT", "InterruptiblePool", "ignore_sigint", "leave_with_parent",
+           "sigint_blocked", "sigint_ignored"]
 
 #: Seconds between a worker's checks that the process that started it is alive.
 ORPHAN_POLL = 0.5
@@ -104,21 +104,3 @@ class InterruptiblePool(ProcessPoolExecutor):
             if process.is_alive():
                 process.kill()
                 process.join()
-
-
-def _rebuilt(cls, message: str, state: dict):
-    error = cls.__new__(cls)
-    Exception.__init__(error, message)
-    error.__dict__.update(state)
-    return error
-
-
-class ShippableError(Exception):
-    """Mixin (first base) for an error whose constructor takes other arguments than its message:
-    pickled as its message and attributes, so that it crosses from a pool worker to the parent.
-    Pickled the default way, its unpickling calls the constructor with the message alone, which
-    fails there and breaks the whole pool (a chart's CrossingRefinementError in a worker ended
-    in BrokenProcessPool, an internal error, instead of the named failure)."""
-
-    def __reduce__(self):
-        return _rebuilt, (type(self), str(self), dict(self.__dict__))

@@ -25,7 +25,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from delaycons.processes import ShippableError
+from delaycons.errors import ShippableError
 
 from ..system import DelaySystem, as_system
 from .structure import delay_independent_certificate, vertical_bound

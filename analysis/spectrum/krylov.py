@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from delaycons.processes import ShippableError
+from delaycons.errors import ShippableError
 
 from ..system import DelaySystem
 from .collocation import ITERATIVE_LIMIT, ShiftInvertError, nodes_for, shift_invert_spectrum

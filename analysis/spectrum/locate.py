@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from delaycons.processes import ShippableError
+from delaycons.errors import ShippableError
 
 from ..system import DelaySystem
 from .contour import (MAX_PHASE_STEP, ArgumentCountError, OnRootError, _box, _evaluate_path, _refine, disc_moments,

@@ -8,7 +8,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from delaycons.processes import ShippableError
+from delaycons.errors import ShippableError
 
 from ..system import DelaySystem
 from .contour import ArgumentCountError, disc_moments
