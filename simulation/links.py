@@ -42,6 +42,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .names import HISTORIES
+from .sparse import product
 
 __all__ = ["DelayLines", "ConstantDelayLines", "HISTORIES", "INTERPOLATIONS", "LinkSet", "SumSpec",
            "hermite_weights", "snapped_lags"]
@@ -311,6 +312,7 @@ class ConstantDelayLines(DelayLines):
         self._nodes = None           # extra stored points (continuous mode), see plan_nodes
         self._node_phase_end = -1
         self._plans: dict = {}
+        self._window_products: dict = {}
         # networks read with cubic Hermite (continuous mode): the recent grid points, each slot
         # written twice (at k mod slots and k mod slots + slots) so that the points every read
         # of step k needs are one contiguous window whatever k is, and an agent's points at t and
@@ -647,6 +649,7 @@ class ConstantDelayLines(DelayLines):
         plan.sum_duplicates()
         plan.eliminate_zeros()          # an exact read's weight on the point before it
         self._plans[key] = plan
+        self._window_products[stages] = product(plan)      # split across threads when large
         return plan
 
     def _window_sums(self, k: int, c: float) -> np.ndarray:
@@ -659,9 +662,9 @@ class ConstantDelayLines(DelayLines):
             out, self._window_end = self._window_end[1], None
             return out
         stages = (0.5, 1.0) if c == 0.5 else (c,)
-        plan = self._window_plan(stages)
+        plan, times = self._window_plan(stages), self._window_products[stages]
         first = (k - (self.slots - 2)) % self.slots * self._window[0, 0].size
-        sums = (plan @ self._window_flat[first:first + plan.shape[1]]).reshape(self.n, len(stages), self.width)
+        sums = times(self._window_flat[first:first + plan.shape[1]]).reshape(self.n, len(stages), self.width)
         if c == 0.5:
             self._window_end = (k, np.ascontiguousarray(sums[:, 1].T))
         return np.ascontiguousarray(sums[:, 0].T)

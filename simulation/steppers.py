@@ -30,6 +30,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from delaycons.threads import beside, kernel_threads
+
 from .names import MODES
 
 __all__ = ["ContinuousStepper", "MODES", "RK4_REAL_STABILITY", "STEPPERS", "SampledStepper", "Stepper"]
@@ -38,6 +40,9 @@ __all__ = ["ContinuousStepper", "MODES", "RK4_REAL_STABILITY", "STEPPERS", "Samp
 RK4_REAL_STABILITY = 2.785293563405282
 #: |h λ| limit of forward Euler on the negative real axis: |1 + z| <= 1.
 EULER_REAL_STABILITY = 2.0
+#: Links a split piece reads from at least, for its two reads to go in two threads (fewer: the
+#: reads' Python steps, which hold the GIL, outweigh what runs at once).
+CONCURRENT_READS = 20_000
 
 
 class Stepper(ABC):
@@ -231,6 +236,11 @@ class ContinuousStepper(Stepper):
         self._k1 = None
         self._plan_breakpoints()
         self.statistics["split_steps"] = len(self._splits)
+        # a split piece's two link reads (midpoint, end) are independent; with several threads
+        # allowed, pieces of many links read them at once (numpy's gathers release the GIL)
+        links_per_agent = loop.links.to.size / max(1, loop.n)
+        self._concurrent_agents = (math.ceil(CONCURRENT_READS / max(links_per_agent, 1e-300))
+                                   if kernel_threads() > 1 else math.inf)
 
     # ------------------------------------------------------------------ breakpoints
     def _plan_breakpoints(self):
@@ -356,10 +366,17 @@ class ContinuousStepper(Stepper):
                 else:
                     k1 = below[:, act]
                 lines.record_nodes(split.node[act, piece - 1], ya[trans], below[trans][:, act], k1[trans])
-            mid = lines.sums_at(cols, 0.5 * (a + b), side="right")
+            if cols.size >= self._concurrent_agents:
+                later = beside(lines.sums_at, cols, b, side="left")
+                mid = lines.sums_at(cols, 0.5 * (a + b), side="right")
+                end = later.result()
+            else:
+                mid = lines.sums_at(cols, 0.5 * (a + b), side="right")
+                end = None
             k2, _ = self._rate(sub, ya + (0.5 * delta) * k1, mid)
             k3, _ = self._rate(sub, ya + (0.5 * delta) * k2, mid)
-            end = lines.sums_at(cols, b, side="left")
+            if end is None:
+                end = lines.sums_at(cols, b, side="left")
             k4, _ = self._rate(sub, ya + delta * k3, end)
             yb = ya + (delta / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
             y[:, act] = yb

@@ -28,6 +28,7 @@ import numpy as np
 from delaycons.analysis.generators import on_grid
 from delaycons.analysis.graph import check_network
 from delaycons.analysis.network import Network, make_leader
+from delaycons.threads import one_kernel_thread
 
 __all__ = ["SIMULATED", "STUDY_PROTOCOLS", "WorkerStudy", "build_scenario", "installed_protocols", "run_chunk"]
 
@@ -53,15 +54,17 @@ STUDY_PROTOCOLS = ("paper",)
 
 @contextmanager
 def _one_blas_thread():
-    """One BLAS thread for the duration of a worker call: the engine runs one task per core, so
-    threads inside a task would only compete (and make timings and roundoff depend on the load)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:           # the process pool's initializer has set the environment instead
-        yield
-        return
-    with threadpool_limits(limits=1):
-        yield
+    """One BLAS thread, and one thread for the package's own kernels, for the duration of a
+    worker call: the engine runs one task per core, so threads inside a task would only compete
+    (and make timings and roundoff depend on the load)."""
+    with one_kernel_thread():
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:       # the process pool's initializer has set the environment instead
+            yield
+            return
+        with threadpool_limits(limits=1):
+            yield
 
 
 # ---------------------------------------------------------------------- the study in a worker

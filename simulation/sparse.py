@@ -1,0 +1,60 @@
+"""Large sparse products split across threads.
+
+A continuous-mode step of a large network spends most of its time in one product per stage: a
+constant CSR matrix (the links' interpolation weights, :meth:`simulation.links.DelayLines.sums`)
+times the window of recent points: for 10,000 double integrators on 6 links each, 1.44 million
+nonzeros and 3.5-4.5 ms. scipy's CSR product releases the GIL, so blocks of the matrix's rows
+multiplied in threads run at once on separate cores: 2.6 ms in two threads on this project's
+2-core machine (the whole 50 s run: 10.3-10.8 s -> 9.7 s). Each row's
+sum is computed exactly as in the whole product (the same terms in the same order), so the
+result is bit-identical to ``matrix @ x``.
+
+How many threads: :func:`delaycons.threads.kernel_threads` (the ``DELAYCONS_THREADS`` and
+``OMP_NUM_THREADS`` variables; a study's workers use one). Products below
+:data:`SPLIT_NONZEROS` stay whole: handing a block to a thread costs tens of microseconds.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from delaycons.threads import beside, kernel_threads
+
+__all__ = ["SPLIT_NONZEROS", "RowSplitProduct", "product"]
+
+#: Fewest nonzeros a product is split at (about 0.6 ms of work at 3 ns a nonzero); no block is
+#: given fewer than half of them.
+SPLIT_NONZEROS = 200_000
+
+
+class RowSplitProduct:
+    """y = A x for a CSR matrix A, its rows cut into ``threads`` blocks of about equal nonzeros.
+
+    Parameters
+    ----------
+    matrix : scipy.sparse.csr_matrix
+    threads : int
+        Blocks (>= 2); the caller's thread multiplies the first, helper threads the others.
+    """
+
+    def __init__(self, matrix, threads: int):
+        self.shape, self.threads = matrix.shape, int(threads)
+        indptr = matrix.indptr
+        # block b holds rows [cut[b], cut[b + 1]): the first row whose nonzeros reach b/threads of all
+        targets = np.arange(1, self.threads) * (matrix.nnz / self.threads)
+        cut = np.concatenate([[0], np.searchsorted(indptr, targets), [matrix.shape[0]]])
+        self.cut = np.maximum.accumulate(cut)
+        self.blocks = [matrix[int(a):int(b)] for a, b in zip(self.cut[:-1], self.cut[1:])]
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        futures = [beside(block.dot, x) for block in self.blocks[1:]]
+        first = self.blocks[0].dot(x)
+        return np.concatenate([first] + [f.result() for f in futures])
+
+
+def product(matrix):
+    """A callable x -> matrix @ x: :class:`RowSplitProduct` for a large CSR matrix when more than
+    one kernel thread is allowed, else the matrix's own product."""
+    threads = min(kernel_threads(), 2 * matrix.nnz // SPLIT_NONZEROS, matrix.shape[0])
+    if threads > 1:
+        return RowSplitProduct(matrix, threads)
+    return matrix.dot
