@@ -119,7 +119,7 @@ class ArmHoldKernel:
         """First row of B holding stage s's acceleration (0-based s)."""
         return 2 * (3 - s)
 
-    def __init__(self, a: np.ndarray, h: float):
+    def __init__(self, a: np.ndarray, h: float, *, operands: np.ndarray | None = None):
         a = np.asarray(a, dtype=float)
         n = self.n = a.shape[0]
         a1, a2, a3, a4 = (a[:, i] for i in range(4))
@@ -198,8 +198,13 @@ class ArmHoldKernel:
         b = self._b = np.zeros((nb, n))
         b[ONE] = 1.0
         b[DELTA] = delta
-        # O followed by the trig arguments of two stages
-        o = self._o = np.zeros((8 + 2 * self._TRIG_ROWS, n))
+        # O followed by the trig arguments of two stages (a caller's buffer: it writes τ there)
+        shape = (8 + 2 * self._TRIG_ROWS, n)
+        if operands is None:
+            operands = np.zeros(shape)
+        elif operands.shape != shape or not operands.flags.c_contiguous:
+            raise ValueError(f"operands must be a C-contiguous {shape} array, got {operands.shape}")
+        o = self._o = operands
         f = self._f = np.zeros((self._F_ROWS, n))
         self._nd_out = np.empty(4 * n)
         self._state = np.empty((4, n))
@@ -225,37 +230,56 @@ class ArmHoldKernel:
         self._stages = tuple(zip((self._trig_later, self._trig_now, self._trig_now), self._b_acc[:3], self._next,
                                  self._b_from, (self._o_next, self._o_next, self._o_w)))
 
-    def step(self, y: np.ndarray, tau: np.ndarray, substeps: int) -> None:
-        """Advance y = [q; q̇] (4, n) in place by ``substeps`` RK4 steps of h under τ (2, n)."""
+        self.step, self.held_step = self._compile()
+
+    def _compile(self):
+        """(step, held_step): the step as closures over its buffers and bound methods, so that
+        each numpy call costs only itself (looking up an attribute and binding a method add about
+        a third to a small operation; 24 -> 21 us a step for six arms).
+
+        ``step(y, tau, substeps)`` advances y = [q; q̇] (4, n) in place by ``substeps`` RK4 steps
+        of h under τ (2, n); ``held_step(y, substeps)`` does the same with τ already written
+        into rows 0..3 of the operands (τ twice), as :class:`SampledArmStep` writes it."""
         sin, div, mul, square = np.sin, np.divide, np.multiply, np.square
-        b, nd, w, operands, products, mult = self._b, self._nd_out, self._o_w, self._o_all, self._f_prod, self._f_mult
+        b, w, operands, products, mult = self._b, self._o_w, self._o_all, self._f_prod, self._f_mult
         trig, now, num, den = self._f_trig, self._trig_now, self._nd_num, self._nd_den
-        m_nd, f_used, a4 = self._nd, self._f_used, self._b_acc[3]
-        b_plant = self._b_plant
-        self._o_tau[...] = tau                    # τ twice: the operands of c τ and of τ
-        # the last product writes the new state into y itself when y is one block of memory
-        state = y if y.flags.c_contiguous else self._state
-        b_plant[...] = y
-        for sub in range(substeps):
-            if sub:
-                b_plant[...] = state
-            self._setup.dot(self._b_setup, out=self._o_setup)
-            sin(now, out=trig)
-            for sines, acc, m_next, b_next, out in self._stages:
+        nd, f_used, a4 = self._nd_out, self._f_used, self._b_acc[3]
+        nd_dot, setup_dot, final_dot = self._nd.dot, self._setup.dot, self._final.dot
+        b_setup, o_setup, b_plant, o_tau, spare = self._b_setup, self._o_setup, self._b_plant, self._o_tau, self._state
+        stages = tuple((sines, acc, m_next.dot, b_next, out) for sines, acc, m_next, b_next, out in self._stages)
+
+        def held_step(y, substeps):
+            # the last product writes the new state into y itself when y is one block of memory
+            state = y if y.flags.c_contiguous else spare
+            b_plant[...] = y
+            for sub in range(substeps):
+                if sub:
+                    b_plant[...] = state
+                setup_dot(b_setup, out=o_setup)
+                sin(now, out=trig)
+                # stages 1-3: features, (N, det), the sines of the stage after next, the
+                # acceleration, the next stage's operands
+                for sines, acc, next_dot, b_next, out in stages:
+                    square(w, out=w)
+                    mul(mult, operands, out=products)
+                    nd_dot(f_used, out=nd)
+                    sin(sines, out=trig)
+                    div(num, den, out=acc)
+                    next_dot(b_next, out=out)
+                # stage 4
                 square(w, out=w)
                 mul(mult, operands, out=products)
-                m_nd.dot(f_used, out=nd)
-                sin(sines, out=trig)
-                div(num, den, out=acc)
-                m_next.dot(b_next, out=out)
-            # stage 4
-            square(w, out=w)
-            mul(mult, operands, out=products)
-            m_nd.dot(f_used, out=nd)
-            div(num, den, out=a4)
-            self._final.dot(b, out=state)
-        if state is not y:
-            y[...] = state
+                nd_dot(f_used, out=nd)
+                div(num, den, out=a4)
+                final_dot(b, out=state)
+            if state is not y:
+                y[...] = state
+
+        def step(y, tau, substeps):
+            o_tau[...] = tau                      # τ twice: the operands of c τ and of τ
+            held_step(y, substeps)
+
+        return step, held_step
 
 
 class RegressorKernel:
@@ -434,7 +458,10 @@ class SampledArmStep:
         to, frm, lag = (np.asarray(v, dtype=np.int64) for v in (to, frm, lag))
         e = to.size
         self.h, self.substeps = float(h), int(substeps)
-        self._plant = ArmHoldKernel(a, self.h / self.substeps)
+        # controls: v, â at t_k + h (6 rows), then τ twice, which are the plant's first operand
+        # rows, so the controls' last product hands τ to the plant without a copy
+        self._controls = np.zeros((6 + 8 + 2 * ArmHoldKernel._TRIG_ROWS, n))
+        self._plant = ArmHoldKernel(a, self.h / self.substeps, operands=self._controls[6:])
         # ring of the transmitted rows: slots k mod R, R = L + 1, so a read at t_k - L h never
         # meets a slot written after it; unwritten slots hold the history
         slots = self._slots = int(lag.max(initial=0)) + 1
@@ -528,14 +555,15 @@ class SampledArmStep:
             m2[base + 6, rot + 6] = 1.0
         m2[14:, one] = 1.0
         self._m2 = m2
-        # the products [â V, σ V, t, â, v(t_k + h)] -> [τ (2), v(t_k + h) (2), â(t_k + h) (4)]
-        m3 = np.zeros((8, self._RIGHT))
-        m3[0, [0, 1, 3, 5, 14]] = 1.0                        # τ1 = (Y â)_1 - K s1 (eq. 10)
-        m3[1, [2, 4, 6, 15]] = 1.0
-        m3[2, 20] = m3[3, 21] = 1.0
+        # the products [â V, σ V, t, â, v(t_k + h)] -> [v(t_k + h) (2), â(t_k + h) (4), τ, τ]
+        m3 = np.zeros((10, self._RIGHT))
+        m3[0, 20] = m3[1, 21] = 1.0
         for j, terms in enumerate(((7,), (8, 9), (10, 11), (12, 13))):      # â - h Γ Y^T s (eq. 11)
-            m3[4 + j, 16 + j] = 1.0
-            m3[4 + j, list(terms)] = 1.0
+            m3[2 + j, 16 + j] = 1.0
+            m3[2 + j, list(terms)] = 1.0
+        for copy in (6, 8):
+            m3[copy, [0, 1, 3, 5, 14]] = 1.0                 # τ1 = (Y â)_1 - K s1 (eq. 10)
+            m3[copy + 1, [2, 4, 6, 15]] = 1.0
         self._m3 = m3
 
         self._out1 = np.zeros((self._OUT1, n))
@@ -546,31 +574,52 @@ class SampledArmStep:
         self._trig = np.empty((10, n))
         self._right = np.empty((self._RIGHT, n))
         self._prod = np.empty((self._RIGHT, n))
-        self._ctrl = np.empty((8, n))
-        self.tau = self._ctrl[:2]
-        self._internal = self._ctrl[2:]
+        #: τ(t_k) after :meth:`evaluate` (a view of the controls)
+        self.tau = self._controls[6:8]
+        #: evaluations of the controls so far (one per sample)
+        self.statistics = {"rhs_evaluations": 0}
+        self.evaluate, self.advance = self._compile()
 
-    def evaluate(self, k: int, x: np.ndarray) -> np.ndarray:
-        """At t_k: record the transmitted rows of x (10, n), form the controls; returns τ (2, n)
-        (a view, valid until the next call) and keeps v, â at t_k + h for :meth:`advance`."""
-        mul = np.multiply
-        slot = k % self._slots
-        self._ring[slot] = x[:6]
-        self._ring_flat.take(self._table[slot], out=self._gathered_flat, mode="clip")   # unbuffered
-        mul(self._gathered, self._link_weights, out=self._gathered)
-        self._gathered.dot(self._to_receiver, out=self._p_sums)
-        self._p_x[...] = x
-        self._linear.dot(self._p_linear_in, out=self._p_linear_out)
-        self._m1.dot(self._p_m1_in, out=self._out1)
-        mul(self._uu, self._zz, out=self._p_slots)
-        np.sin(self._ang, out=self._trig)
-        mul(self._trig, self._opr, out=self._p_rot)
-        self._m2.dot(self._p_m2_in, out=self._right)
-        mul(self._left, self._right, out=self._prod)
-        self._m3.dot(self._prod, out=self._ctrl)
-        return self.tau
+    def _compile(self):
+        """(evaluate, advance) as closures over the buffers and bound methods (see
+        :meth:`ArmHoldKernel._compile`).
 
-    def advance(self, k: int, x: np.ndarray) -> None:
-        """x (10, n) from t_k to t_k + h in place (after :meth:`evaluate` at the same k)."""
-        x[4:] = self._internal
-        self._plant.step(x[:4], self.tau, self.substeps)
+        ``evaluate(k, x)`` at t_k records the transmitted rows of x (10, n) and forms the
+        controls: it returns τ (2, n) (a view, valid until the next call) and keeps v, â at
+        t_k + h. ``advance(k, x)`` then moves x from t_k to t_k + h in place."""
+        mul, sin = np.multiply, np.sin
+        slots, ring, ring_take, table = self._slots, self._ring, self._ring_flat.take, self._table
+        gathered, gathered_flat, link_weights = self._gathered, self._gathered_flat, self._link_weights
+        gathered_dot, to_receiver, sums = gathered.dot, self._to_receiver, self._p_sums
+        p_x, linear_dot, linear_in, linear_out = self._p_x, self._linear.dot, self._p_linear_in, self._p_linear_out
+        m1_dot, m1_in, out1 = self._m1.dot, self._p_m1_in, self._out1
+        m2_dot, m2_in, right = self._m2.dot, self._p_m2_in, self._right
+        m3_dot, prod, controls = self._m3.dot, self._prod, self._controls[:10]
+        uu, zz, p_slots, ang, trig, opr, rot, left = (self._uu, self._zz, self._p_slots, self._ang, self._trig,
+                                                      self._opr, self._p_rot, self._left)
+        internal, held_step, substeps, tau = self._controls[:6], self._plant.held_step, self.substeps, self.tau
+        statistics = self.statistics
+
+        def evaluate(k, x):
+            statistics["rhs_evaluations"] += 1
+            slot = k % slots
+            ring[slot] = x[:6]
+            ring_take(table[slot], out=gathered_flat, mode="clip")          # unbuffered
+            mul(gathered, link_weights, out=gathered)
+            gathered_dot(to_receiver, out=sums)
+            p_x[...] = x
+            linear_dot(linear_in, out=linear_out)
+            m1_dot(m1_in, out=out1)
+            mul(uu, zz, out=p_slots)
+            sin(ang, out=trig)
+            mul(trig, opr, out=rot)
+            m2_dot(m2_in, out=right)
+            mul(left, right, out=prod)
+            m3_dot(prod, out=controls)
+            return tau
+
+        def advance(k, x):
+            x[4:] = internal
+            held_step(x[:4], substeps)
+
+        return evaluate, advance

@@ -132,11 +132,7 @@ class SampledStepper(Stepper):
         self.fused = fused_arm_step(loop, lines, self.h, self.substeps)
         if self.fused is not None:
             # the same update in a few calls: the generic pieces are not used
-            self.evaluate, self.advance = self._fused_evaluate, self.fused.advance
-
-    def _fused_evaluate(self, k, x):
-        self.statistics["rhs_evaluations"] += 1
-        return self.fused.evaluate(k, x)
+            self.evaluate, self.advance, self.statistics = self.fused.evaluate, self.fused.advance, self.fused.statistics
 
     def evaluate(self, k, x):
         self.lines.record(k, x[self.loop.transmitted])
