@@ -1,6 +1,6 @@
 """``python -m delaycons``: the same command line as the ``delaycons`` script."""
 import sys
 
-from delaycons.reports.cli import main
+from delaycons.command import main
 
 sys.exit(main())

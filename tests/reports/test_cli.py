@@ -371,6 +371,40 @@ def test_an_interrupted_command_exits_130_not_as_bad_input(tmp_path, capsys, mon
     assert capsys.readouterr().err.strip() == "delaycons: interrupted"
 
 
+def test_a_ctrl_c_while_the_command_line_loads_exits_130_without_a_traceback(tmp_path):
+    """The script's entry point (delaycons.command) imports the command line inside a guard: an
+    interrupt in that import (made deterministic here by a finder that raises it when
+    delaycons.reports.cli is looked up) ends with the command's one line and status 130."""
+    import subprocess
+    import sys
+
+    script = (
+        "import sys\n"
+        "class Stop:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'delaycons.reports.cli':\n"
+        "            raise KeyboardInterrupt\n"
+        "sys.meta_path.insert(0, Stop())\n"
+        "from delaycons.command import main\n"
+        "sys.exit(main(['check', 'x.yaml']))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path, timeout=60)
+    assert done.returncode == 130 and done.stdout == ""
+    assert done.stderr.strip() == "delaycons: interrupted"
+    from delaycons import command
+    from delaycons.reports import cli
+    assert command.EXIT_INTERRUPTED == cli.EXIT_INTERRUPTED
+
+
+def test_the_script_and_python_m_run_the_guarded_entry_point():
+    import pathlib
+    import tomllib
+
+    root = pathlib.Path(__file__).resolve().parents[2]
+    scripts = tomllib.loads((root / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts == {"delaycons": "delaycons.command:main"}
+    assert "from delaycons.command import main" in (root / "delaycons" / "__main__.py").read_text()
+
+
 def test_a_command_runs_under_one_blas_thread(monkeypatch, capsys):
     # the whole command holds OpenBLAS to one thread (delaycons.threads): seen from inside the
     # check, undone after it
