@@ -26,6 +26,7 @@ __all__ = [
     "SpanningTree",
     "check_network",
     "consensus_gamma",
+    "constant_history_vbar",
     "lemma1",
     "spanning_tree",
     "sigma",
@@ -349,6 +350,17 @@ def vbar(network: Network, gamma_b: np.ndarray, qdot0: np.ndarray) -> np.ndarray
     """
     qdot0 = np.asarray(qdot0, dtype=float)
     return sigma(network, gamma_b, "b") * (gamma_b @ qdot0)
+
+
+def constant_history_vbar(network: Network, gamma_b: np.ndarray, qdot0: np.ndarray) -> np.ndarray:
+    """What the observer reaches when every link's history is the sender's value at t = 0.
+
+    The conserved quantity of :func:`vbar` then starts with the history's integral T_ij q̇_j(0):
+    v̄ = sigma_v (sum_i gamma_i q̇_i(0) + sum_ij gamma_i b_ij T_ij q̇_j(0)), gamma of L_b."""
+    qdot0 = np.asarray(qdot0, dtype=float)
+    start = gamma_b @ qdot0 + np.sum((gamma_b[network.to] * network.b * network.delay)[:, None] * qdot0[network.frm],
+                                     axis=0)
+    return sigma(network, gamma_b, "b") * start
 
 
 @dataclass(frozen=True)

@@ -103,7 +103,7 @@ def _grounded_solve(lap: sp.csr_matrix, rhs: np.ndarray, fixed: int | None) -> n
 
 
 def mismatch_prediction(network: Network, assumed_delay, qdot0=None, *,
-                        assumed_leader_delay=None) -> MismatchPrediction:
+                        assumed_leader_delay=None, observer_velocity=None) -> MismatchPrediction:
     """Consensus velocity and steady offsets with assumed delays T̂ (module docstring).
 
     Parameters
@@ -116,6 +116,11 @@ def mismatch_prediction(network: Network, assumed_delay, qdot0=None, *,
         Initial velocities, for v̄ of eq. (5) (leaderless only).
     assumed_leader_delay : (E0,) array, optional
         T̂_i0 of each leader link (default: the true T_i0).
+    observer_velocity : (m,) array, optional
+        Leaderless: the observer's limit to build c and the offsets on, instead of eq. (5)'s
+        v̄ from ``qdot0`` (zero history). Both are linear in it, and a run may reach another
+        one: eq. (5)'s conserved quantity with a constant history, or a sampled run's own limit
+        (:func:`delaycons.reports.verify.predicted_velocity`).
     """
     T_hat = _assumed("assumed_delay", assumed_delay, network.num_edges)
     n, w = network.n, network.w
@@ -138,13 +143,17 @@ def mismatch_prediction(network: Network, assumed_delay, qdot0=None, *,
         return MismatchPrediction(network=network, assumed_delay=T_hat, assumed_leader_delay=T0_hat,
                                   observer_velocity=qL, consensus_velocity=qL.copy(), offsets=delta,
                                   position_disagreement=disagreement, velocity_bias=0.0)
-    if qdot0 is None:
+    if qdot0 is None and observer_velocity is None:
         raise NetworkError("the mismatch prediction needs the initial velocities (initial.qdot) for v̄")
     tree = network.spanning_tree
     if not tree.holds:
         raise NetworkError("no consensus without a spanning tree: " + tree.explanation())
     gamma_w = network.gamma("w")
-    vbar = np.asarray(eq5_vbar(network, network.gamma("b"), np.asarray(qdot0, dtype=float)), dtype=float).reshape(-1)
+    if observer_velocity is None:
+        vbar = np.asarray(eq5_vbar(network, network.gamma("b"), np.asarray(qdot0, dtype=float)), dtype=float)
+    else:
+        vbar = np.asarray(observer_velocity, dtype=float)
+    vbar = vbar.reshape(-1)
     c = vbar * float(gamma_w @ comp_assumed) / float(gamma_w @ comp_true)
     r = np.outer(comp_assumed, vbar) - np.outer(comp_true, c)          # (n, m)
     delta = _grounded_solve(lap, r, int(tree.roots[0]))

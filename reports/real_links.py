@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from delaycons.analysis.claims import Claim
-from delaycons.analysis.graph import GraphCheck, check_network
+from delaycons.analysis.graph import GraphCheck, check_network, constant_history_vbar
 from delaycons.analysis.network import Network, NetworkError
 from delaycons.simulation.scenario import Scenario
 from delaycons.simulation.channels import LinkChannels
@@ -85,9 +85,13 @@ def _plain_list(x):
 
 
 # ---------------------------------------------------------------------- mismatch (check, analyze)
-def mismatch_of(scenario: Scenario) -> tuple[MismatchPrediction | None, str]:
+def mismatch_of(scenario: Scenario, observer_velocity=None) -> tuple[MismatchPrediction | None, str]:
     """The mismatch closed form of a scenario whose file gives assumed delays: (prediction, "")
-    or (None, why not); (None, "") when no assumed delay is given."""
+    or (None, why not); (None, "") when no assumed delay is given.
+
+    Leaderless, c and the offsets are built on what the observer reaches: ``observer_velocity``
+    when given (a run's own limit, such as a sampled run's), else that of the file's history
+    (eq. (5)'s v̄ with zero history, :func:`constant_history_vbar` with a constant one)."""
     ch = scenario.channels
     if ch is None or not ch.has_assumed:
         return None, ""
@@ -96,10 +100,12 @@ def mismatch_of(scenario: Scenario) -> tuple[MismatchPrediction | None, str]:
         return None, "needs the initial velocities (initial.qdot) for v̄"
     from delaycons.analysis.mismatch import mismatch_prediction
 
+    if net.leader is None and observer_velocity is None and scenario.simulation.history == "constant":
+        observer_velocity = constant_history_vbar(net, net.gamma("b"), scenario.qdot0)
     try:
         return mismatch_prediction(net, ch.assumed_delay, scenario.qdot0,
-                                   assumed_leader_delay=ch.leader_assumed_delay if net.leader is not None else None
-                                   ), ""
+                                   assumed_leader_delay=ch.leader_assumed_delay if net.leader is not None else None,
+                                   observer_velocity=observer_velocity if net.leader is None else None), ""
     except NetworkError as exc:
         return None, str(exc)
 

@@ -34,7 +34,7 @@ import numpy as np
 
 from delaycons.analysis.claims import Claim, Verdict, judge
 from delaycons.analysis.frequency import frequency_response
-from delaycons.analysis.graph import GraphCheck
+from delaycons.analysis.graph import GraphCheck, constant_history_vbar
 from delaycons.analysis.summary import AnalysisSummary, analyze_network
 from delaycons.analysis.symbolic import SymbolicModel, symbolic_model
 from delaycons.simulation import (MODELS, DoubleIntegrator, Scenario, SimulationDiverged, SimulationResult,
@@ -363,9 +363,7 @@ def predicted_velocity(scenario: Scenario, check: GraphCheck, settings=None) -> 
                          "of steps reads the zero history at its last step before T, where linear reads on the grid "
                          "would give (1 - f) q̇_j(0)")
         return vbar, what
-    g = check.gamma_b
-    start = g @ qd0 + np.sum((g[net.to] * net.b * net.delay)[:, None] * qd0[net.frm], axis=0)
-    return check.sigma_v * start, "eq. (5) conserved quantity with constant history"
+    return constant_history_vbar(net, check.gamma_b, qd0), "eq. (5) conserved quantity with constant history"
 
 
 @dataclass(frozen=True)
@@ -473,8 +471,8 @@ def compare(result: SimulationResult, scenario: Scenario, check: GraphCheck, roo
     vbar, reference = predicted_velocity(scenario, check, result.settings)
     target = vbar
     if vbar is not None and _link_regime(scenario)[0] == "mismatch":
-        # the observer still reaches v̄, the velocities the mismatch closed form's c
-        pred, _ = real_links.mismatch_of(scenario)
+        # the observer still reaches v̄, the velocities the mismatch closed form's c built on it
+        pred, _ = real_links.mismatch_of(scenario, observer_velocity=vbar)
         if pred is not None:
             target = np.asarray(pred.consensus_velocity, dtype=float)
             reference = (f"c of the mismatch closed form (eq. 6 with the assumed delays); the observer's "
@@ -807,9 +805,10 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
             conv, errs = _judge_run(result, sc_run, summary, _run_target(expected, cmp, own=expected_what),
                                     linear=linear, relative_level=ex.relative_level)
         elif expected is not None and regime == "mismatch":
-            pred, why_not = real_links.mismatch_of(sc_run)
+            aim = _run_target(expected, cmp, own=expected_what)
+            pred, why_not = real_links.mismatch_of(sc_run, observer_velocity=None if leader else aim)
             if pred is not None:
-                conv, errs = _judge_run(result, sc_run, summary, expected, linear=linear,
+                conv, errs = _judge_run(result, sc_run, summary, aim, linear=linear,
                                         relative_level=ex.relative_level,
                                         velocity_target=np.asarray(pred.consensus_velocity, dtype=float),
                                         offsets=pred.offsets)

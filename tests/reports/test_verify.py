@@ -181,3 +181,61 @@ def test_no_shift_where_the_run_reaches_eq5(kw):
     cmp = compare(run, sc, check)
     assert "shift" not in cmp.velocity_reference
     assert np.abs(run.v[-1] - cmp.vbar_predicted).max() < 1e-9
+
+
+_MISMATCH = """agents: 3
+model: {kind: double_integrator}
+edges:
+  - {to: 1, from: 3, w: 1.0, b: 1.0, delay: 0.4437, assumed_delay: 0.30}
+  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.3121, assumed_delay: 0.40}
+  - {to: 3, from: 2, w: 1.0, b: 1.0, delay: 0.2573, assumed_delay: 0.25}
+initial:
+  q: [[0.0], [1.0], [-1.0]]
+  qdot: [[1.0], [0.0], [0.5]]
+simulation: {duration: 60, sample_period: 0.005, %s}
+"""
+
+
+@pytest.mark.parametrize("settings", ["mode: sampled", "mode: continuous, history: constant",
+                                      "mode: sampled, history: constant"])
+def test_a_mismatch_runs_velocities_reach_c_built_on_what_its_observer_reaches(tmp_path, settings):
+    """c of the mismatch closed form is v̄ (1 + sum gamma_w w T̂) / (1 + sum gamma_w w T), with v̄
+    what the observer reaches. It was built on eq. (5)'s zero-history v̄ whatever the run: a
+    constant history (observer at 0.5068 against eq. (5)'s 0.3738) missed by 0.13, a sampled
+    zero-history run on fractional delays by 8.7e-4. c's ratio to the observer's limit is the
+    closed form's, and the run's velocities reach it."""
+    path = tmp_path / "mismatch.yaml"
+    path.write_text(_MISMATCH % settings)
+    sc = load_scenario(path)
+    check = check_network(sc.network, sc.qdot0)
+    run = simulate(sc)
+    cmp = compare(run, sc, check)
+    assert cmp.observer_error < 1e-9
+    from delaycons.analysis.mismatch import mismatch_prediction
+    zero_history = mismatch_prediction(sc.network, sc.channels.assumed_delay, sc.qdot0)
+    ratio = zero_history.consensus_velocity / zero_history.observer_velocity
+    assert np.allclose(cmp.velocity_predicted, ratio * cmp.vbar_predicted, rtol=1e-13, atol=0)
+    assert cmp.velocity_error < 1e-9, (cmp.velocity_error, cmp.velocity_reference)
+    assert "mismatch closed form" in cmp.velocity_reference
+
+
+def test_the_mismatch_section_of_check_follows_the_files_history(tmp_path):
+    """check / analyze print c of the mismatch closed form on the observer limit of the file's
+    history: eq. (5)'s v̄ with zero history, the constant history's conserved quantity with a
+    constant one (it printed eq. (5)'s for both)."""
+    from delaycons.analysis.graph import constant_history_vbar
+    from delaycons.reports.real_links import check_entries
+
+    found = {}
+    for history in ("zero", "constant"):
+        path = tmp_path / f"{history}.yaml"
+        path.write_text(_MISMATCH % f"mode: continuous, history: {history}")
+        sc = load_scenario(path)
+        found[history] = check_entries(sc)["mismatch"]
+        check = check_network(sc.network, sc.qdot0)
+    np.testing.assert_allclose(found["zero"]["observer_velocity"], check.vbar, rtol=1e-14)
+    np.testing.assert_allclose(found["constant"]["observer_velocity"],
+                               constant_history_vbar(sc.network, check.gamma_b, sc.qdot0), rtol=1e-14)
+    assert abs(found["constant"]["observer_velocity"][0] - found["zero"]["observer_velocity"][0]) > 0.1
+    ratios = [found[h]["consensus_velocity"][0] / found[h]["observer_velocity"][0] for h in ("zero", "constant")]
+    assert ratios[0] == pytest.approx(ratios[1], rel=1e-13)
