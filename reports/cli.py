@@ -110,14 +110,35 @@ def _warn_links(sc, step=None) -> None:
         print(f"delaycons: warning: {text}", file=sys.stderr)
 
 
+def history_velocity(sc, result) -> tuple[np.ndarray, str] | None:
+    """What the agents agree on when the file's history is constant (leaderless, with initial
+    velocities): eq. (5)'s conserved quantity then starts with the history's integral, so v̄ of
+    eq. (5) (``vbar``, the paper's zero history) is not what the runs reach. None otherwise."""
+    if sc.simulation.history != "constant" or sc.network.leader is not None or result.vbar is None:
+        return None
+    from delaycons.analysis.graph import constant_history_vbar
+
+    return (constant_history_vbar(sc.network, result.gamma_b, sc.qdot0),
+            "the file's constant history: sigma_v (sum_i gamma_i q̇_i(0) + sum_ij gamma_i b_ij T_ij q̇_j(0)), "
+            "gamma of L_b (eq. 5's conserved quantity with the history's integral)")
+
+
 def cmd_check(args) -> int:
     sc = load_scenario(args.file)
     result = check_network(sc.network, sc.qdot0 if sc.has_initial_qdot else None)
     _warn_links(sc, sc.simulation.sample_period)
+    history = history_velocity(sc, result)
     if args.json:
-        print(dumps({**check_json(result), **real_links.check_entries(sc)}))
+        out = {**check_json(result), **real_links.check_entries(sc)}
+        if history is not None:
+            out["consensus_velocity"], out["consensus_velocity_uses"] = history[0].tolist(), history[1]
+        print(dumps(out))
     else:
-        print("\n".join([check_text(result)] + real_links.check_lines(sc)))
+        lines = [check_text(result)]
+        if history is not None:
+            lines.append(f"consensus velocity with the file's constant history = {_fmt_vec(history[0])}   "
+                         "(eq. 5's conserved quantity starts with sum_ij gamma_i b_ij T_ij q̇_j(0))")
+        print("\n".join(lines + real_links.check_lines(sc)))
     return EXIT_OK if result.conditions_hold else EXIT_FAIL
 
 

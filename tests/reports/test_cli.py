@@ -490,3 +490,29 @@ def test_numbers_at_the_loader_limits_give_one_line_and_no_warning(tmp_path, com
     assert "Warning" not in proc.stderr and len(lines) == (0 if named is None else 1), proc.stderr
     if named is not None:
         assert named in lines[0]
+
+
+def test_check_gives_the_consensus_velocity_of_the_files_history(tmp_path, capsys):
+    """With history: constant the runs reach eq. (5)'s conserved quantity started by the history
+    (simulate's vbar_predicted), not v̄ of eq. (5): check's consensus_velocity says so; vbar stays
+    eq. (5)'s."""
+    text = ("agents: 2\nmodel: {kind: double_integrator}\nedges:\n"
+            "  - {to: 1, from: 2, w: 1.0, b: 2.0, delay: 0.3}\n  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.7}\n"
+            "initial: {q: [[0.0], [1.0]], qdot: [[1.0], [0.0]]}\n"
+            "simulation: {duration: 40, mode: continuous, sample_period: 0.01, history: %s}\n")
+    out = {}
+    for history in ("zero", "constant"):
+        path = tmp_path / f"{history}.yaml"
+        path.write_text(text % history)
+        assert main(["check", str(path), "--json"]) == 0
+        out[history] = json.loads(capsys.readouterr().out)
+        assert main(["simulate", str(path), "--json"]) == 0
+        out[history]["run"] = json.loads(capsys.readouterr().out)
+    zero, const = out["zero"], out["constant"]
+    assert zero["consensus_velocity"] == zero["vbar"] and "consensus_velocity_uses" not in zero
+    assert const["vbar"] == zero["vbar"]
+    assert abs(const["consensus_velocity"][0] - const["vbar"][0]) > 0.05
+    assert "constant history" in const["consensus_velocity_uses"]
+    for data in (zero, const):
+        assert data["consensus_velocity"] == pytest.approx(data["run"]["vbar_predicted"], rel=1e-12)
+        assert data["run"]["observer_error"] < 1e-8
