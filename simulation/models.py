@@ -111,6 +111,10 @@ class _Planar2Plant(Plant):
 
         M q̈ = τ - C q̇ - g,   -C q̇ = E [(2 q̇1 + q̇2) q̇2, -q̇1^2],
         M^-1 = [[a2, -(a2 + A)], [-(a2 + A), a1 + 2A]] / (a1 a2 - a2^2 - A^2).
+
+    With a3 = rho cos delta and a4 = rho sin delta (rho = m2 l1 lc2, delta the centre of mass's
+    angle off link 2's axis), A = rho cos(q2 - delta) and E = rho sin(q2 - delta): one cosine
+    and one sine of one angle give both, whatever a4 (the held step of arms without gravity).
     """
 
     def __init__(self, a: np.ndarray):
@@ -120,6 +124,8 @@ class _Planar2Plant(Plant):
         self.a1, self.a2, self.a3, self.a4 = (a[:, i].copy() for i in range(4))
         self.offset = bool(np.any(self.a4 != 0.0))      # centre of mass off link 2's axis
         self.det0 = self.a1 * self.a2 - self.a2 * self.a2  # det M = det0 - A^2
+        self.rho = np.hypot(self.a3, self.a4)              # A = rho cos(q2 - delta)
+        self.delta = np.arctan2(self.a4, self.a3)
         self.gravity = self.p == 6
         if self.gravity:
             self.a5, self.a6 = a[:, 4].copy(), a[:, 5].copy()
@@ -127,6 +133,7 @@ class _Planar2Plant(Plant):
         # views are made once, as a view costs about a quarter of a small array operation
         self._scratch = tuple(np.empty((8, self.n)))
         self._work = None
+        self._hold: _NystroemWork | None = None          # the held step without gravity
         self._reg = None
         from .kernels import DENSE_AGENTS, RegressorKernel   # loaded when a plant is built, not by a file's check
 
@@ -197,7 +204,87 @@ class _Planar2Plant(Plant):
                 kernel = self._kernels[hs] = ArmHoldKernel(self.a, hs)
             kernel.step(y, tau, substeps)
             return
+        if not self.gravity:
+            self._nystroem_held_step(y, tau, hs, substeps)
+            return
         self._elementwise_held_step(y, tau, hs, substeps)
+
+    def _hold_accel(self, x, u1, u2, t1, t2, out1, out2) -> None:
+        """q̈ of every arm without gravity at the angle x = q2 - delta (A = rho cos x,
+        E = rho sin x), velocities q̇ = (u1, u2) and torques τ = (t1, t2), into out1, out2.
+
+        The class docstring's expressions, each numpy call given its output positionally: on
+        rows of a thousand agents a keyword ``out=`` or an in-place operator costs a fifth more
+        per call, and a stage is some twenty calls besides its cosine and sine.
+        """
+        big_a, e, r1, r2, m12, det, tmp = self._hold.rows
+        add, sub, mul = np.add, np.subtract, np.multiply
+        rho, a1, a2 = self.rho, self.a1, self.a2
+        np.cos(x, big_a)
+        np.sin(x, e)
+        mul(big_a, rho, big_a)                     # A
+        mul(e, rho, e)                             # E
+        add(u1, u1, r1)
+        add(r1, u2, r1)
+        mul(r1, u2, r1)
+        mul(r1, e, r1)
+        add(r1, t1, r1)                            # τ1 - (C q̇)_1
+        mul(u1, u1, r2)
+        mul(r2, e, r2)
+        sub(t2, r2, r2)                            # τ2 - (C q̇)_2
+        add(big_a, a2, m12)
+        mul(big_a, big_a, det)
+        sub(self.det0, det, det)                   # det M
+        mul(a2, r1, out1)
+        mul(m12, r2, tmp)
+        sub(out1, tmp, out1)
+        np.divide(out1, det, out1)
+        add(big_a, big_a, big_a)
+        add(big_a, a1, big_a)                      # M11
+        mul(big_a, r2, out2)
+        mul(m12, r1, tmp)
+        sub(out2, tmp, out2)
+        np.divide(out2, det, out2)
+
+    def _nystroem_held_step(self, y, tau, hs, substeps):
+        """Classical RK4 under the held torque for arms without gravity, on accelerations only.
+
+        The Runge-Kutta-Nystroem form of classical RK4 (:func:`kernels._rk4_nystroem`): with
+        stage accelerations a_s = q̈(Q_s, U_s), U_s = u + c_s h a_{s-1}, Q_s = q + c_s h U_{s-1}
+        (c = 0, 1/2, 1/2, 1; U_1 = u, Q_1 = q), the step is q += h u + h^2/6 (a_1 + a_2 + a_3)
+        and u += h/6 (a_1 + 2 a_2 + 2 a_3 + a_4): the update of :meth:`_elementwise_held_step`
+        up to rounding, without its four position rates. Without gravity q̈ depends on q only
+        through q2 - delta, so a stage forms that angle, x_s = x_1 + c_s h U2_{s-1}, not Q_s,
+        and the update is one product of a constant (4, 10) matrix with [u; a_1; ...; a_4].
+        """
+        z = y if y.flags.c_contiguous else np.array(y)
+        t = tau if tau.flags.c_contiguous else np.array(tau)
+        work = self._hold
+        if work is None or work.h != hs:
+            work = self._hold = _NystroemWork.build(self.n, hs)
+        terms, vel, step, stage_c = work.terms, work.vel, work.step, work.stage_c
+        x1, xs = work.angle
+        u, a = terms[0], terms[1:]
+        t1, t2 = t[0], t[1]
+        accel = self._hold_accel
+        add, mul = np.add, np.multiply
+        flat = terms.reshape(10, self.n)
+        for _ in range(substeps):
+            u[...] = z[2:]
+            np.subtract(z[1], self.delta, x1)
+            accel(x1, u[0], u[1], t1, t2, a[0, 0], a[0, 1])
+            before = u[1]                                      # U2_{s-1}
+            for s, c in enumerate(stage_c, start=1):
+                mul(before, c, xs)
+                add(xs, x1, xs)                                # x_s = Q2_s - delta
+                mul(a[s - 1], c, vel)
+                add(vel, u, vel)                               # U_s
+                accel(xs, vel[0], vel[1], t1, t2, a[s, 0], a[s, 1])
+                before = vel[1]
+            work.weights.dot(flat, step)
+            add(z, step, z)
+        if z is not y:
+            y[...] = z
 
     def _elementwise_held_step(self, y, tau, hs, substeps):
         # classical RK4 on the packed (4, N) state, in preallocated buffers; a strided view of
@@ -229,52 +316,81 @@ class _Planar2Plant(Plant):
         return np.transpose(arm.regressor(q.T, qdot.T, zeta.T, zeta_dot.T, p=self.p), (1, 2, 0))
 
     def regressor_products(self, q, qdot, zeta, zeta_dot, ahat, s):
+        """(Y â, Y^T s) without forming Y; views of the plant's buffers.
+
+        Y's columns (eq. 3, :func:`arm.regressor`) are, row 1, [ζ̇1, ζ̇2, Re w1, Im w1
+        (, cos q1, cos q12)] and, row 2, [0, ζ̇1 + ζ̇2, Re w2, Im w2 (, 0, cos q12)], with
+        w = (x + i y) e^{i q2} for x = [2 ζ̇1 + ζ̇2, ζ̇1] and y = [q̇2 ζ1 + (q̇1 + q̇2) ζ2, -q̇1 ζ1].
+        The two terms in w then fold into per-agent numbers shared by both rows,
+
+            â3 Re w + â4 Im w = alpha x + beta y,   alpha = â3 cos q2 + â4 sin q2,
+                                                    beta = â4 cos q2 - â3 sin q2,
+            s1 w1 + s2 w2 = e^{i q2} (X + i Yy),    X = s1 x1 + s2 x2,   Yy = s1 y1 + s2 y2,
+
+        so that each product is a few elementwise calls on rows of agents (outputs given
+        positionally, see :meth:`_hold_accel`).
+        """
         if self._dense:
             return self._regressor_kernel.products(q, qdot, zeta, zeta_dot, ahat, s)
-        # Y's columns (eq. 3, arm.regressor): row 1 [ζ̇1, ζ̇2, Re w1, Im w1 (, cos q1, cos q12)],
-        # row 2 [0, ζ̇1 + ζ̇2, Re w2, Im w2 (, 0, cos q12)], with w = (x + i y) e^{i q2} for
-        # x = [2 ζ̇1 + ζ̇2, ζ̇1] and y = [q̇2 ζ1 + (q̇1 + q̇2) ζ2, -q̇1 ζ1]: both rows at once
         if self._reg is None:
             n = self.n
-            self._reg = (np.empty((2, 2, n)), np.empty((2, n)), np.empty((2, n)), np.empty((2, n)),
-                         np.empty((3, n)))
-        xy, wr, wi, tmp2, rows = self._reg
-        c, sn, zsum = rows
-        np.cos(q[1], out=c)
-        np.sin(q[1], out=sn)
+            ya, yts = np.empty((2, n)), np.empty((self.p, n))
+            self._reg = (ya, yts, tuple(ya), tuple(yts), tuple(np.empty((9, n))))
+        ya, yts, (ya1, ya2), yts_rows, rows = self._reg
+        c, sn, x1, y1, m, zsum, alpha, beta, tmp = rows
+        yts0, yts1, yts2, yts3 = yts_rows[:4]
+        add, sub, mul = np.add, np.subtract, np.multiply
         zd1, zd2 = zeta_dot[0], zeta_dot[1]
-        x, y = xy
-        np.add(zd1, zd1, out=x[0])
-        x[0] += zd2
-        x[1] = zd1
-        np.add(qdot[0], qdot[1], out=y[0])
-        y[0] *= zeta[1]
-        y[0] += np.multiply(qdot[1], zeta[0], out=zsum)
-        np.multiply(qdot[0], zeta[0], out=y[1])
-        np.negative(y[1], out=y[1])
-        np.multiply(c, x, out=wr)
-        wr -= np.multiply(sn, y, out=tmp2)            # [Re w1, Re w2]
-        np.multiply(sn, x, out=wi)
-        wi += np.multiply(c, y, out=tmp2)             # [Im w1, Im w2]
-        np.add(zd1, zd2, out=zsum)
-        ya = ahat[2] * wr
-        ya += np.multiply(ahat[3], wi, out=tmp2)
-        ya[0] += np.multiply(ahat[0], zd1, out=c)
-        ya[0] += np.multiply(ahat[1], zd2, out=c)
-        ya[1] += np.multiply(ahat[1], zsum, out=c)
         s1, s2 = s[0], s[1]
-        yts = np.empty((self.p, q.shape[1]))
-        np.multiply(s1, zd1, out=yts[0])
-        np.multiply(s1, zd2, out=yts[1])
-        yts[1] += np.multiply(s2, zsum, out=c)
-        np.multiply(s1, wr[0], out=yts[2])
-        yts[2] += np.multiply(s2, wr[1], out=c)
-        np.multiply(s1, wi[0], out=yts[3])
-        yts[3] += np.multiply(s2, wi[1], out=c)
+        a1, a2, a3, a4 = ahat[0], ahat[1], ahat[2], ahat[3]
+        np.cos(q[1], c)
+        np.sin(q[1], sn)
+        add(zd1, zd1, x1)
+        add(x1, zd2, x1)                           # x1 = 2 ζ̇1 + ζ̇2 (x2 = ζ̇1)
+        add(qdot[0], qdot[1], y1)
+        mul(y1, zeta[1], y1)
+        mul(qdot[1], zeta[0], tmp)
+        add(y1, tmp, y1)                           # y1
+        mul(qdot[0], zeta[0], m)                   # y2 = -m
+        add(zd1, zd2, zsum)
+        mul(a3, c, alpha)
+        mul(a4, sn, tmp)
+        add(alpha, tmp, alpha)
+        mul(a4, c, beta)
+        mul(a3, sn, tmp)
+        sub(beta, tmp, beta)
+        mul(a1, zd1, ya1)                          # Y a, row 1
+        mul(a2, zd2, tmp)
+        add(ya1, tmp, ya1)
+        mul(alpha, x1, tmp)
+        add(ya1, tmp, ya1)
+        mul(beta, y1, tmp)
+        add(ya1, tmp, ya1)
+        mul(a2, zsum, ya2)                         # row 2
+        mul(alpha, zd1, tmp)
+        add(ya2, tmp, ya2)
+        mul(beta, m, tmp)
+        sub(ya2, tmp, ya2)
+        mul(s1, zd1, yts0)                       # Y^T s
+        mul(s1, zd2, yts1)
+        mul(s2, zsum, tmp)
+        add(yts1, tmp, yts1)
+        mul(s1, x1, alpha)                         # X, in alpha's row (alpha and beta are done)
+        mul(s2, zd1, tmp)
+        add(alpha, tmp, alpha)
+        mul(s1, y1, beta)                          # Yy, in beta's
+        mul(s2, m, tmp)
+        sub(beta, tmp, beta)
+        mul(c, alpha, yts2)
+        mul(sn, beta, tmp)
+        sub(yts2, tmp, yts2)
+        mul(sn, alpha, yts3)
+        mul(c, beta, tmp)
+        add(yts3, tmp, yts3)
         if self.gravity:
             c1, c12 = np.cos(q[0]), np.cos(q[0] + q[1])
-            ya[0] += ahat[4] * c1 + ahat[5] * c12
-            ya[1] += ahat[5] * c12
+            ya1 += ahat[4] * c1 + ahat[5] * c12
+            ya2 += ahat[5] * c12
             np.multiply(s1, c1, out=yts[4])
             np.multiply(s1 + s2, c12, out=yts[5])
         return ya, yts
@@ -284,6 +400,41 @@ class _Planar2Plant(Plant):
 
     def subset(self, idx):
         return _Planar2Plant(self.a[idx])
+
+
+@dataclass(frozen=True, eq=False)
+class _NystroemWork:
+    """Buffers and constants of :meth:`_Planar2Plant._nystroem_held_step` for one RK4 step h.
+
+    ``terms`` (5, 2, N) holds [u; a_1; ...; a_4], ``weights`` (4, 10) maps it to the step's
+    change of [q; u] (:func:`kernels._rk4_nystroem`'s weights, h for q's u term); ``stage_c``
+    are c_s h of stages 2 to 4 and ``rows`` the acceleration's scratch rows. The scalars are
+    0-d arrays: numpy takes a Python float operand through its scalar promotion, half a
+    microsecond more per call.
+    """
+
+    h: float
+    terms: np.ndarray
+    vel: np.ndarray
+    angle: np.ndarray
+    step: np.ndarray
+    rows: tuple
+    stage_c: tuple
+    weights: np.ndarray
+
+    @classmethod
+    def build(cls, n: int, h: float) -> "_NystroemWork":
+        from .kernels import _rk4_nystroem
+
+        c, wq, wu = _rk4_nystroem(h)
+        weights = np.zeros((4, 5, 2))                 # rows of [q; u] x terms x coordinates
+        for row in range(2):
+            weights[row, 0, row] = h
+            weights[row, 1:, row] = wq
+            weights[2 + row, 1:, row] = wu
+        return cls(h=h, terms=np.empty((5, 2, n)), vel=np.empty((2, n)), angle=np.empty((2, n)),
+                   step=np.empty((4, n)), rows=tuple(np.empty((7, n))),
+                   stage_c=tuple(np.array(ci) for ci in c[1:]), weights=weights.reshape(4, 10))
 
 
 class _DoubleIntegratorPlant(Plant):

@@ -76,23 +76,29 @@ def test_standard_arms_are_slotine_and_li_scaled():
     np.testing.assert_allclose(standard_arms((2.0,))[0].a[:2], 2 * np.array([3.34, 0.97]), rtol=1e-14)
 
 
-def _arms_and_states(seed, gravity=False):
+#: more arms than the dense kernels take (simulation.kernels.DENSE_AGENTS): the elementwise code
+MANY = 30
+
+
+def _arms_and_states(seed, gravity=False, n=7):
     rng = np.random.default_rng(seed)
     models = [Planar2Arm.from_links(m1=1.0 + f, m2=0.5 + f, l1=0.7, lc1=0.3, lc2=0.35, I1=0.05 * (1 + f),
                                     I2=0.03 * (1 + f), delta=0.0 if gravity else 0.4 * f,
                                     gravity=9.81 if gravity else 0.0)
-              for f in rng.uniform(0, 1, 7)]
+              for f in rng.uniform(0, 1, n)]
     a = np.stack([mod.a for mod in models])
-    q, qd, z, zd, tau, s = (rng.normal(size=(7, 2)) for _ in range(6))
-    ahat = rng.normal(size=(7, a.shape[1]))
+    q, qd, z, zd, tau, s = (rng.normal(size=(n, 2)) for _ in range(6))
+    ahat = rng.normal(size=(n, a.shape[1]))
     return models, a, q, qd, z, zd, tau, ahat, s
 
 
-@pytest.mark.parametrize("gravity", [False, True])
-def test_batched_arm_plant_matches_the_closed_forms(gravity):
-    """Coordinate-major kernels against simulation.arm (agent-major, written separately)."""
-    models, a, q, qd, z, zd, tau, ahat, s = _arms_and_states(3, gravity)
+@pytest.mark.parametrize("gravity, n", [(False, 7), (False, MANY), (True, 7)])
+def test_batched_arm_plant_matches_the_closed_forms(gravity, n):
+    """Coordinate-major kernels against simulation.arm (agent-major, written separately): a few
+    arms (the dense kernels without gravity), many (the elementwise code), with gravity."""
+    models, a, q, qd, z, zd, tau, ahat, s = _arms_and_states(3, gravity, n)
     plant = Planar2Arm.plant(models, 2)
+    assert plant.dense == (not gravity and n == 7)
     np.testing.assert_allclose(plant.acceleration(q.T, qd.T, tau.T).T, arm.forward_dynamics(q, qd, tau, a),
                                rtol=1e-12, atol=1e-12)
     y = arm.regressor(q, qd, z, zd, p=a.shape[1])                 # (N, 2, p)
@@ -106,10 +112,12 @@ def test_batched_arm_plant_matches_the_closed_forms(gravity):
                                arm.forward_dynamics(q[[4, 1]], qd[[4, 1]], tau[[4, 1]], a[[4, 1]]), rtol=1e-12)
 
 
-def test_held_step_is_classical_rk4_against_dop853():
+@pytest.mark.parametrize("n", [7, MANY])
+def test_held_step_is_classical_rk4_against_dop853(n):
     """One sample of the zero-order hold: RK4 with `substeps` steps has error O(h^5) per step.
-    Against DOP853 (rtol 1e-13) the error of 1 and of 2 substeps must fall by about 2^4."""
-    models, a, q, qd, _, _, tau, _, _ = _arms_and_states(5)
+    Against DOP853 (rtol 1e-13) the error of 1 and of 2 substeps must fall by about 2^4, for a
+    few arms (the dense kernel) and for many (the Runge-Kutta-Nystroem form, elementwise)."""
+    models, a, q, qd, _, _, tau, _, _ = _arms_and_states(5, n=n)
     plant = Planar2Arm.plant(models, 2)
     h = 0.05
 
@@ -127,15 +135,57 @@ def test_held_step_is_classical_rk4_against_dop853():
     # local error of RK4 over h: C h^5 for one step, 2 C (h/2)^5 = C h^5 / 16 for two
     assert 10 < errs[0] / errs[1] < 40, errs
     # a strided view into a larger state (one group of a mixed batch) is advanced in place
-    big = np.zeros((6, 9))
-    big[:4, 1:8] = y0
-    view = big[:4, 1:8]
+    big = np.zeros((6, n + 2))
+    big[:4, 1:n + 1] = y0
+    view = big[:4, 1:n + 1]
     assert not view.flags.c_contiguous
     plant.held_step(view, tau.T, h, 1)
     y1 = y0.copy()
     plant.held_step(y1, tau.T, h, 1)
-    np.testing.assert_array_equal(big[:4, 1:8], y1)
-    assert not big[:, [0, 8]].any()
+    np.testing.assert_array_equal(big[:4, 1:n + 1], y1)
+    assert not big[:, [0, n + 1]].any()
+
+
+#: the Runge-Kutta-Nystroem step and the stage-by-stage RK4 are the same polynomial in h with
+#: the products rearranged: they differ by the rounding of some hundred float64 operations on
+#: O(1) numbers, so they agree to 1e-12 of the state's scale
+ROUNDING = 1e-12
+
+
+@pytest.mark.parametrize("offset", [True, False])
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_nystroem_held_step_equals_the_elementwise_rk4(offset, substeps):
+    """Many arms without gravity step by classical RK4 written on accelerations only: it must
+    equal the four-stage elementwise RK4 (k1..k4 on [q; q̇]) to rounding, with the centre of
+    mass off link 2's axis on either side (a4 of both signs) or on it (a4 = 0)."""
+    rng = np.random.default_rng(7 + substeps)
+    factors = rng.uniform(0.5, 2.0, MANY)
+    deltas = rng.uniform(-1.2, 1.2, MANY) if offset else np.zeros(MANY)
+    models = [Planar2Arm.from_links(m1=1.0 * f, m2=2.0 * f, l1=1.0, lc1=0.5, lc2=0.6, I1=0.12 * f, I2=0.25 * f,
+                                    delta=d) for f, d in zip(factors, deltas)]
+    plant = Planar2Arm.plant(models, 2)
+    assert not plant.dense and (np.any(plant.a4 > 0) and np.any(plant.a4 < 0) if offset else not plant.offset)
+    y0 = np.vstack([rng.uniform(-np.pi, np.pi, (2, MANY)), rng.uniform(-3, 3, (2, MANY))])
+    tau = rng.uniform(-20, 20, (2, MANY))
+    h = 0.005 * substeps
+    nystroem, elementwise = y0.copy(), y0.copy()
+    plant.held_step(nystroem, tau, h, substeps)
+    assert plant._hold is not None                       # the step took the Nystroem form
+    plant._elementwise_held_step(elementwise, tau, h / substeps, substeps)
+    assert np.abs(elementwise - y0).max() > 1e-2         # the arms moved
+    np.testing.assert_allclose(nystroem, elementwise, rtol=0, atol=ROUNDING * np.abs(y0).max())
+
+
+def test_gravity_arms_keep_the_elementwise_rk4():
+    """With gravity, q̈ depends on q1 too: those arms step by the stage-by-stage RK4, exactly."""
+    models, a, q, qd, _, _, tau, _, _ = _arms_and_states(6, gravity=True, n=MANY)
+    plant = Planar2Arm.plant(models, 2)
+    y0 = np.r_[q.T, qd.T]
+    held, elementwise = y0.copy(), y0.copy()
+    plant.held_step(held, tau.T, 0.01, 2)
+    plant._elementwise_held_step(elementwise, tau.T, 0.005, 2)
+    np.testing.assert_array_equal(held, elementwise)
+    assert plant._hold is None
 
 
 def test_double_integrator_held_step_is_exact():
