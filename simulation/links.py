@@ -299,12 +299,23 @@ class ConstantDelayLines(DelayLines):
         # [slot N, (slot + 1) N); slots not yet written hold z(0), a finite value every read
         # multiplies by zero weight
         # (read with cubic Hermite, the window below holds the same points and replaces it)
-        # reads at whole lags (sampled mode on delays that are multiples of h) use the window
-        # below too: its constant plan gathers and weighs every link in one product, where the
-        # ring took 4,993 links' rows one by one then weighed and summed them (1,000 arms)
-        windowed = bool(self._reads) and (self.hermite or exact)
+        # Reads at whole lags (sampled mode on delays that are multiples of h) keep the ring
+        # twice over, slot s also at rows [(s + slots) N, (s + slots + 1) N): the points every
+        # read of step k needs are then one contiguous stretch whatever k is, so that past the
+        # histories a stage's sums are one sparse product of a constant plan with it
+        # (:meth:`_window_plan`), where the ring took 4,993 links' rows one by one then weighed
+        # and summed them (1,000 arms). Kept in the ring's order (slot by slot), unlike the
+        # Hermite window: a sample is then two block copies, not 2 N points scattered over an
+        # agent-major window, and the product's rows are the sums' (rows, N) as the stepper
+        # takes them, without a transpose (1,000 arms: record and sums 105 instead of 140 us).
+        windowed = bool(self._reads) and self.hermite
         ring = not windowed
-        self.values = np.tile(init.T, (self.slots, 1)) if ring else None
+        self._ring_twice = None
+        if ring and bool(self._reads) and exact:
+            self._ring_twice = np.tile(init.T, (2 * self.slots, 1))
+            self.values = self._ring_twice[:self.slots * self.n]
+        else:
+            self.values = np.tile(init.T, (self.slots, 1)) if ring else None
         self.dright = np.zeros_like(self.values) if ring and self.hermite else None
         self.dleft = np.zeros_like(self.values) if ring and self.hermite else None
         self._leader = self._leader_terms()
@@ -327,15 +338,15 @@ class ConstantDelayLines(DelayLines):
         # product in time-major order)
         self._window = None
         if windowed:
-            # value, derivative from above, from below (cubic Hermite); the value alone (exact reads)
-            kinds = 3 if self.hermite else 1
+            # value, derivative from above, from below
+            kinds = 3
             self._window = np.zeros((self.n, 2 * self.slots, kinds, self.ncols))
             self._window[:, :, 0, :] = init.T[:, None, :]
             self._window_flat = self._window.reshape(-1)
             self._window_copies = self._window.reshape(self.n, 2, self.slots, kinds, self.ncols)
             self._window_points = self._window.reshape(-1, kinds, self.ncols)
-            # a Hermite point's three kinds gathered before both copies are written (values alone go straight in)
-            self._window_point = np.empty((self.n, kinds, self.ncols)) if self.hermite else None
+            # a point's three kinds gathered before both copies are written
+            self._window_point = np.empty((self.n, kinds, self.ncols))
         self._window_end = None      # (k, sums at t_k + h) made with the midpoint's
 
     # ------------------------------------------------------------------ construction
@@ -425,18 +436,18 @@ class ConstantDelayLines(DelayLines):
             if self.hermite:
                 self.dright[rows] = dz_right.T
                 self.dleft[rows] = (dz_right if dz_left is None else dz_left).T
+            if self._ring_twice is not None:
+                later = self.slots * self.n
+                self._ring_twice[rows.start + later:rows.stop + later] = self.values[rows]
         if self._window is not None:
             # one point of every agent (its kinds and signals), written to both copies of the
             # slot at once (a view whose axis 1 is the two copies)
             both = self._window_copies[:, :, k % self.slots]
-            if self.hermite:
-                point = self._window_point
-                point[:, 0] = z.T
-                point[:, 1] = dz_right.T
-                point[:, 2] = (dz_right if dz_left is None else dz_left).T
-                both[...] = point[:, None]
-            else:
-                both[:, :, 0] = z.T[:, None]
+            point = self._window_point
+            point[:, 0] = z.T
+            point[:, 1] = dz_right.T
+            point[:, 2] = (dz_right if dz_left is None else dz_left).T
+            both[...] = point[:, None]
 
     def plan_nodes(self, agents: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Declare extra stored points of the senders' trajectories (continuous mode): agent
@@ -557,16 +568,12 @@ class ConstantDelayLines(DelayLines):
             pairs = _by_quantity(self._window_pairs(group.agents, k + left))
             if wts is None:
                 out = pairs[1, 0]
-            elif self.hermite:
+            else:                                   # cubic Hermite (the window's only reads)
                 out = pairs[0, 0]
                 out *= wts[0][:, 0]
                 out += wts[1][:, 0] * pairs[0, 1]
                 out += wts[2][:, 0] * pairs[1, 0]
                 out += wts[3][:, 0] * pairs[1, 2]
-            else:
-                out = pairs[0, 0]
-                out *= wts[0][:, 0]
-                out += wts[1][:, 0] * pairs[1, 0]
             return self._finish_delayed(group, out.T, early, near, t, left_side)
         shift = (k % self.slots) * self.n
         ir = base_right + shift                     # take(mode="wrap") does the ring's modulo
@@ -607,21 +614,40 @@ class ConstantDelayLines(DelayLines):
 
     def _window_plan(self, stages: tuple[float, ...]):
         """The sparse matrix mapping the window of grid points (times k - L - 1 .. k, L the
-        longest whole lag; value and one-sided derivatives of every transmitted row of every
-        agent) to all the link sums at the stages t_k + c h, c in ``stages``, flattened
-        receiver-major (N, stages, width): each link's interpolation weights times its link
-        weight, one entry per point it reads. Its columns address the flat window from the
-        first slot of the step's window on (agent a's time k - L - 1 + r at a 2 slots K C + r K C,
-        K kinds and C signals), so one plan serves every step."""
+        longest whole lag) to all the link sums at the stages t_k + c h, c in ``stages``: each
+        link's interpolation weights times its link weight, one entry per point it reads. Its
+        columns address the flat window from the first slot of the step's window on, so one
+        plan serves every step.
+
+        Read with cubic Hermite, the window holds every agent's values and one-sided
+        derivatives (agent a's time k - L - 1 + r at a 2 slots K C + r K C, K = 3 kinds and C
+        signals) and the sums come out receiver-major (N, stages, width); read at whole lags
+        it is the ring twice over (time k - L - 1 + r of agent a at (r N + a) C) and the sums
+        come out as the stepper takes them, (stages, width, N)."""
         key = ("window", stages)
         plan = self._plans.get(key)
         if plan is not None:
             return plan
-        n, m, base = self.n, self.m, self.slots - 2          # window row of time k + r is r + base
-        kinds, ncols = self._window.shape[2], self.ncols
-        point, per_agent = kinds * ncols, self._window[0].size
-        rows, cols, vals = [], [], []
+        n, m, base, ncols = self.n, self.m, self.slots - 2, self.ncols   # window row of time k + r is r + base
         out_width = len(stages) * self.width
+        if self._window is not None:
+            point, per_agent = self._window.shape[2] * ncols, self._window[0].size
+            length = n * per_agent - (self.slots - 1) * point     # the shortest window (the last slot's)
+
+            def column(agents, when, kind, signal):
+                return agents * per_agent + when * point + kind * ncols + signal
+
+            def row(stage, entry):
+                return self.links.to * out_width + stage * self.width + entry
+        else:
+            length = self.slots * n * ncols
+
+            def column(agents, when, kind, signal):
+                return (when * n + agents) * ncols + signal
+
+            def row(stage, entry):
+                return (stage * self.width + entry) * n + self.links.to
+        rows, cols, vals = [], [], []
         for (stage, c), group in itertools.product(enumerate(stages), self._reads):
             x = c - group.theta
             inside = x > 0
@@ -638,12 +664,11 @@ class ConstantDelayLines(DelayLines):
                 for d in range(m):
                     signal = spec.signal_rows.start + d
                     for when, kind, coef in reads:
-                        rows.append(self.links.to * out_width + stage * self.width + (i * m + d))
-                        cols.append(group.agents * per_agent + when * point + kind * ncols + signal)
+                        rows.append(row(stage, i * m + d))
+                        cols.append(column(group.agents, when, kind, signal))
                         vals.append(x_ij * coef)
-        # the shortest flat window of any step (the one starting at the last slot)
         plan = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                             shape=(out_width * n, n * per_agent - (self.slots - 1) * point))
+                             shape=(out_width * n, length))
         plan.sum_duplicates()
         plan.eliminate_zeros()          # an exact read's weight on the point before it
         self._plans[key] = plan
@@ -660,7 +685,15 @@ class ConstantDelayLines(DelayLines):
             return out
         stages = (0.5, 1.0) if c == 0.5 else (c,)
         plan = self._window_plan(stages)
-        first = (k - (self.slots - 2)) % self.slots * self._window[0, 0].size
+        first_slot = (k - (self.slots - 2)) % self.slots
+        if self._window is None:                   # the ring twice over: (stages, width, N) rows
+            first = first_slot * self.n * self.ncols
+            sums = (plan @ self._ring_twice.reshape(-1)[first:first + plan.shape[1]]).reshape(
+                len(stages), self.width, self.n)
+            if c == 0.5:
+                self._window_end = (k, sums[1])
+            return sums[0]
+        first = first_slot * self._window[0, 0].size
         sums = (plan @ self._window_flat[first:first + plan.shape[1]]).reshape(self.n, len(stages), self.width)
         if c == 0.5:
             self._window_end = (k, np.ascontiguousarray(sums[:, 1].T))
@@ -668,7 +701,8 @@ class ConstantDelayLines(DelayLines):
 
     def sums(self, k, c, *, side="right"):
         left_side = side == "left"
-        if self._window is not None and k > self._node_phase_end and k + c > self.max_lag + 1.0:
+        windowed = self._window is not None or self._ring_twice is not None
+        if windowed and k > self._node_phase_end and k + c > self.max_lag + 1.0:
             # every read is past the history and clear of extra points
             out = self._window_sums(k, c)
             if self._leader is not None:

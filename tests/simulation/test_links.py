@@ -106,6 +106,50 @@ def test_window_sums_equal_the_link_by_link_reads(n, draws):
             np.testing.assert_allclose(window, exact, rtol=1e-11, atol=1e-11)
 
 
+@pytest.mark.parametrize("history", ["zero", "constant"])
+def test_whole_lag_sums_from_the_doubled_ring_equal_the_link_by_link_reads(history):
+    """Delays that are whole multiples of h (sampled mode's exact reads) keep the ring twice
+    over: once past the histories a stage's sums are one sparse product with it, which must
+    equal the gathers over the links and the closed form of signals linear in t (which linear
+    reads between samples reproduce, so the midpoint stage is exact too), for many steps
+    around the ring; before that the gathers give each link's history."""
+    rng = np.random.default_rng(5)
+    n, draws = 120, 700
+    key = np.unique(rng.integers(0, n, draws) * n + rng.integers(1, n, draws))
+    to, frm = key // n, (key // n + key % n) % n
+    e = key.size
+    net = Network.from_arrays(n, to + 1, frm + 1, rng.uniform(0.5, 2, e), rng.uniform(0.5, 2, e),
+                              H * rng.integers(1, 12, e), dof=1)
+    lag = np.rint(net.delay / H)                  # (the network keeps its links in its own order)
+    links = LinkSet.union([net], [np.arange(n)])
+    none = np.zeros((1, 0))
+    specs = [SumSpec(signal_rows=slice(r, r + 1), weight=wt, source="sender", leader_c0=none, leader_c1=none)
+             for r, wt in ((0, "w"), (1, "w"), (2, "b"))]
+    coef = rng.standard_normal((2, 3, n))
+
+    def signal(t):
+        return coef[0] + coef[1] * t
+
+    lines = ConstantDelayLines(links, specs, H, interpolation="linear", history=history, initial=signal(0.0))
+    assert lines.interpolation == "exact" and lines._window is None and lines._ring_twice is not None
+    past = int(np.ceil(lines.max_lag)) + 2
+    for k in range(past + 3 * lines.slots):
+        lines.record(k, signal(k * H))
+        for c in (0.0, 0.5, 1.0):
+            got = lines.sums(k, c)
+            since = k + c - lag                       # steps since the link's delay passed (from above at 0)
+            before = coef[0][:, net.frm] if history == "constant" else 0.0
+            delayed = np.where(since >= 0, coef[0][:, net.frm] + coef[1][:, net.frm] * (since * H), before)
+            exact = np.stack([np.bincount(net.to, net.weights(wt) * delayed[r], minlength=n)
+                              for r, wt in ((0, "w"), (1, "w"), (2, "b"))])
+            np.testing.assert_allclose(got, exact, rtol=1e-12, atol=1e-12)
+            if k >= past:
+                gathered = np.zeros_like(got)
+                for group in lines._reads:
+                    group.scatter(gathered, _gather_sum(group, lines._delayed(group, k, c, False)), lines.m)
+                np.testing.assert_allclose(got, gathered, rtol=1e-13, atol=1e-13)
+
+
 def test_linear_reads_interpolate_between_samples():
     net, lines = _lines((0.25, 0.35, 0.45), interpolation="linear")
     assert lines.interpolation == "linear"
