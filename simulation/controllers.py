@@ -78,6 +78,13 @@ class SlotineLi(TrackingController):
     name: ClassVar[str] = "slotine-li"
     state: ClassVar[str | None] = "ahat"
 
+    def __init__(self, plant, gains):
+        super().__init__(plant, gains)
+        # K over the m rows of s and -Gamma over the p rows of Y^T s, as whole arrays: numpy
+        # broadcasting an (N,) operand over rows costs twice a same-shape operation
+        self._rows_k = np.tile(gains["K"], (plant.m, 1))
+        self._rows_minus_gamma = np.tile(-gains["Gamma"], (plant.p, 1))
+
     @classmethod
     def state_width(cls, plant):
         return plant.p
@@ -86,12 +93,12 @@ class SlotineLi(TrackingController):
         return np.broadcast_to(self.gains["ahat0"], (self.plant.p, self.plant.n)).copy()
 
     def evaluate(self, q, qdot, state, ref, tau, state_rate):
-        s = qdot - ref.velocity                                           # eq. (7)
+        s = np.subtract(qdot, ref.velocity)                               # eq. (7)
         # Y â and Y^T s with Y = Y(q, q̇, q̇_r, q̈_r) of eq. (3)
         ya, yts = self.plant.regressor_products(q, qdot, ref.velocity, ref.acceleration, state, s)
-        s *= self.gains["K"]
-        np.subtract(ya, s, out=tau)                                       # eq. (10)
-        np.multiply(yts, -self.gains["Gamma"], out=state_rate)            # eq. (11)
+        np.multiply(s, self._rows_k, s)
+        np.subtract(ya, s, tau)                                           # eq. (10)
+        np.multiply(yts, self._rows_minus_gamma, state_rate)              # eq. (11)
 
     def local_rate(self):
         return "K / lambda_min(M)", self.gains["K"] / self.plant.smallest_inertia()

@@ -133,6 +133,9 @@ class PaperProtocol(Protocol):
     def _set(self, *, d_w, d_b, d_t):
         m, lay = self.m, self.layout
         self.d_w, self.d_b, self.d_t = d_w, d_b, d_t
+        # the same (N,) numbers repeated over the m coordinate rows: numpy broadcasting an (N,)
+        # operand over (m, N) rows costs twice a same-shape operation
+        self._rows_w, self._rows_b, self._rows_t = (np.tile(d, (m, 1)) for d in (d_w, d_b, d_t))
         self._q, self._qd, self._v = lay.q, lay.qdot, lay["v"]
         self._sq, self._sqd, self._sv = slice(0, m), slice(m, 2 * m), slice(2 * m, 3 * m)
 
@@ -144,16 +147,19 @@ class PaperProtocol(Protocol):
         return {"q": (position, velocity), "qdot": (velocity, zero), "v": (velocity, zero)}[signal]
 
     def evaluate(self, x, sums, rates):
+        mul, sub, add = np.multiply, np.subtract, np.add
         v = x[self._v]
         vdot = rates[self._v]
-        np.multiply(self.d_b, v, out=vdot)
-        np.subtract(sums[self._sv], vdot, out=vdot)           # eq. (4)/(21)
-        qr_d = self.d_t * v
-        qr_d -= self.d_w * x[self._q]
-        qr_d += sums[self._sq]                                 # eq. (6)/(23)
-        qr_dd = self.d_t * vdot
-        qr_dd -= self.d_w * x[self._qd]
-        qr_dd += sums[self._sqd]                               # d/dt of eq. (6)/(23)
+        mul(self._rows_b, v, vdot)
+        sub(sums[self._sv], vdot, vdot)                        # eq. (4)/(21)
+        qr_d = mul(self._rows_t, v)
+        tmp = mul(self._rows_w, x[self._q])
+        sub(qr_d, tmp, qr_d)
+        add(qr_d, sums[self._sq], qr_d)                        # eq. (6)/(23)
+        qr_dd = mul(self._rows_t, vdot)
+        mul(self._rows_w, x[self._qd], tmp)
+        sub(qr_dd, tmp, qr_dd)
+        add(qr_dd, sums[self._sqd], qr_dd)                     # d/dt of eq. (6)/(23)
         return Reference(qr_d, qr_dd)
 
     def local_rates(self):
