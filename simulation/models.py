@@ -134,6 +134,7 @@ class _Planar2Plant(Plant):
         self._scratch = tuple(np.empty((8, self.n)))
         self._work = None
         self._hold: _NystroemWork | None = None          # the held step without gravity
+        self._trig_of: bytes | None = None               # q2 of the regressor's cos q2, sin q2
         self._reg = None
         from .kernels import DENSE_AGENTS, RegressorKernel   # loaded when a plant is built, not by a file's check
 
@@ -211,7 +212,8 @@ class _Planar2Plant(Plant):
 
     def _hold_accel(self, x, u1, u2, t1, t2, out1, out2) -> None:
         """q̈ of every arm without gravity at the angle x = q2 - delta (A = rho cos x,
-        E = rho sin x), velocities q̇ = (u1, u2) and torques τ = (t1, t2), into out1, out2.
+        E = rho sin x), velocities q̇ = (u1, u2) and torques τ = (t1, t2), into out1, out2;
+        x None: A and E are in the first two scratch rows already.
 
         The class docstring's expressions, each numpy call given its output positionally: on
         rows of a thousand agents a keyword ``out=`` or an in-place operator costs a fifth more
@@ -220,10 +222,11 @@ class _Planar2Plant(Plant):
         big_a, e, r1, r2, m12, det, tmp = self._hold.rows
         add, sub, mul = np.add, np.subtract, np.multiply
         rho, a1, a2 = self.rho, self.a1, self.a2
-        np.cos(x, big_a)
-        np.sin(x, e)
-        mul(big_a, rho, big_a)                     # A
-        mul(e, rho, e)                             # E
+        if x is not None:
+            np.cos(x, big_a)
+            np.sin(x, e)
+            mul(big_a, rho, big_a)                 # A
+            mul(e, rho, e)                         # E
         add(u1, u1, r1)
         add(r1, u2, r1)
         mul(r1, u2, r1)
@@ -256,6 +259,12 @@ class _Planar2Plant(Plant):
         up to rounding, without its four position rates. Without gravity q̈ depends on q only
         through q2 - delta, so a stage forms that angle, x_s = x_1 + c_s h U2_{s-1}, not Q_s,
         and the update is one product of a constant (4, 10) matrix with [u; a_1; ...; a_4].
+
+        The sampled controller evaluates the regressor at the sample's state, then holds its
+        torque from that same state: when q2 is, bit for bit, the one the last
+        :meth:`regressor_products` saw, the first stage takes A = a3 cos q2 + a4 sin q2 and
+        E = a3 sin q2 - a4 cos q2 from its cosine and sine instead of computing them again
+        (a fifth of a stage's cost).
         """
         z = y if y.flags.c_contiguous else np.array(y)
         t = tau if tau.flags.c_contiguous else np.array(tau)
@@ -269,10 +278,14 @@ class _Planar2Plant(Plant):
         accel = self._hold_accel
         add, mul = np.add, np.multiply
         flat = terms.reshape(10, self.n)
-        for _ in range(substeps):
+        for substep in range(substeps):
             u[...] = z[2:]
             np.subtract(z[1], self.delta, x1)
-            accel(x1, u[0], u[1], t1, t2, a[0, 0], a[0, 1])
+            if substep == 0 and self._trig_of is not None and self._trig_of == z[1].tobytes():
+                self._regressor_a_e(work.rows[0], work.rows[1])
+                accel(None, u[0], u[1], t1, t2, a[0, 0], a[0, 1])
+            else:
+                accel(x1, u[0], u[1], t1, t2, a[0, 0], a[0, 1])
             before = u[1]                                      # U2_{s-1}
             for s, c in enumerate(stage_c, start=1):
                 mul(before, c, xs)
@@ -285,6 +298,18 @@ class _Planar2Plant(Plant):
             add(z, step, z)
         if z is not y:
             y[...] = z
+
+    def _regressor_a_e(self, big_a, e) -> None:
+        """A = a3 c + a4 s and E = a3 s - a4 c from the last regressor's c = cos q2, s = sin q2."""
+        c, sn, tmp = self._reg[4][0], self._reg[4][1], self._hold.rows[6]
+        mul = np.multiply
+        mul(self.a3, c, big_a)
+        mul(self.a3, sn, e)
+        if self.offset:
+            mul(self.a4, sn, tmp)
+            np.add(big_a, tmp, big_a)
+            mul(self.a4, c, tmp)
+            np.subtract(e, tmp, e)
 
     def _elementwise_held_step(self, y, tau, hs, substeps):
         # classical RK4 on the packed (4, N) state, in preallocated buffers; a strided view of
@@ -345,6 +370,8 @@ class _Planar2Plant(Plant):
         a1, a2, a3, a4 = ahat[0], ahat[1], ahat[2], ahat[3]
         np.cos(q[1], c)
         np.sin(q[1], sn)
+        if not self.gravity:
+            self._trig_of = q[1].tobytes()         # (see _nystroem_held_step)
         add(zd1, zd1, x1)
         add(x1, zd2, x1)                           # x1 = 2 ζ̇1 + ζ̇2 (x2 = ζ̇1)
         add(qdot[0], qdot[1], y1)

@@ -176,6 +176,28 @@ def test_nystroem_held_step_equals_the_elementwise_rk4(offset, substeps):
     np.testing.assert_allclose(nystroem, elementwise, rtol=0, atol=ROUNDING * np.abs(y0).max())
 
 
+def test_held_step_reuses_the_regressors_trigonometry_only_at_its_state():
+    """The sampled controller evaluates Y at the sample's state and then holds its torque from
+    it: the first stage then takes cos q2 and sin q2 from the regressor. That must give the
+    elementwise RK4 step to rounding, and a state whose q2 differs from the regressor's must
+    not take them (a stale cosine would move the step by about the change in q2)."""
+    models, a, q, qd, z, zd, tau, ahat, s = _arms_and_states(8, n=MANY)
+    plant = Planar2Arm.plant(models, 2)
+    y0 = np.r_[q.T, qd.T]
+    plant.regressor_products(q.T, qd.T, z.T, zd.T, ahat.T, s.T)
+    elementwise = y0.copy()
+    plant._elementwise_held_step(elementwise, tau.T, 0.01, 1)
+    reused = y0.copy()
+    plant.held_step(reused, tau.T, 0.01, 1)
+    np.testing.assert_allclose(reused, elementwise, rtol=0, atol=ROUNDING * np.abs(y0).max())
+    moved = y0.copy()
+    moved[1] += 0.1                                      # not the state the regressor saw
+    expected = moved.copy()
+    plant._elementwise_held_step(expected, tau.T, 0.01, 1)
+    plant.held_step(moved, tau.T, 0.01, 1)
+    np.testing.assert_allclose(moved, expected, rtol=0, atol=ROUNDING * np.abs(y0).max())
+
+
 def test_gravity_arms_keep_the_elementwise_rk4():
     """With gravity, q̈ depends on q1 too: those arms step by the stage-by-stage RK4, exactly."""
     models, a, q, qd, _, _, tau, _, _ = _arms_and_states(6, gravity=True, n=MANY)
