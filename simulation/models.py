@@ -270,31 +270,29 @@ class _Planar2Plant(Plant):
         t = tau if tau.flags.c_contiguous else np.array(tau)
         work = self._hold
         if work is None or work.h != hs:
-            work = self._hold = _NystroemWork.build(self.n, hs)
-        terms, vel, step, stage_c = work.terms, work.vel, work.step, work.stage_c
-        x1, xs = work.angle
-        u, a = terms[0], terms[1:]
+            work = self._hold = _NystroemWork(self.n, hs)
+        u, vel, step, x1, xs = work.terms[0], work.vel, work.step, work.angle[0], work.angle[1]
+        (u1, u2), (vel1, vel2) = work.u_rows, work.vel_rows
         t1, t2 = t[0], t[1]
         accel = self._hold_accel
         add, mul = np.add, np.multiply
-        flat = terms.reshape(10, self.n)
         for substep in range(substeps):
             u[...] = z[2:]
             np.subtract(z[1], self.delta, x1)
+            angle = x1
             if substep == 0 and self._trig_of is not None and self._trig_of == z[1].tobytes():
                 self._regressor_a_e(work.rows[0], work.rows[1])
-                accel(None, u[0], u[1], t1, t2, a[0, 0], a[0, 1])
-            else:
-                accel(x1, u[0], u[1], t1, t2, a[0, 0], a[0, 1])
-            before = u[1]                                      # U2_{s-1}
-            for s, c in enumerate(stage_c, start=1):
+                angle = None
+            accel(angle, u1, u2, t1, t2, *work.outputs[0])
+            before = u2                                        # U2_{s-1}
+            for c, previous, (out1, out2) in work.stages:
                 mul(before, c, xs)
                 add(xs, x1, xs)                                # x_s = Q2_s - delta
-                mul(a[s - 1], c, vel)
+                mul(previous, c, vel)
                 add(vel, u, vel)                               # U_s
-                accel(xs, vel[0], vel[1], t1, t2, a[s, 0], a[s, 1])
-                before = vel[1]
-            work.weights.dot(flat, step)
+                accel(xs, vel1, vel2, t1, t2, out1, out2)
+                before = vel2
+            work.weights.dot(work.flat, step)
             add(z, step, z)
         if z is not y:
             y[...] = z
@@ -429,28 +427,18 @@ class _Planar2Plant(Plant):
         return _Planar2Plant(self.a[idx])
 
 
-@dataclass(frozen=True, eq=False)
 class _NystroemWork:
     """Buffers and constants of :meth:`_Planar2Plant._nystroem_held_step` for one RK4 step h.
 
     ``terms`` (5, 2, N) holds [u; a_1; ...; a_4], ``weights`` (4, 10) maps it to the step's
-    change of [q; u] (:func:`kernels._rk4_nystroem`'s weights, h for q's u term); ``stage_c``
-    are c_s h of stages 2 to 4 and ``rows`` the acceleration's scratch rows. The scalars are
-    0-d arrays: numpy takes a Python float operand through its scalar promotion, half a
-    microsecond more per call.
+    change of [q; u] (:func:`kernels._rk4_nystroem`'s weights, h for q's u term); ``stages``
+    holds, for stages 2 to 4, c_s h, the previous stage's acceleration rows and the stage's
+    output rows; ``rows`` are the acceleration's scratch rows. Row views are made once (a view
+    costs a quarter of a row operation), and the scalars are 0-d arrays: numpy takes a Python
+    float operand through its scalar promotion, half a microsecond more per call.
     """
 
-    h: float
-    terms: np.ndarray
-    vel: np.ndarray
-    angle: np.ndarray
-    step: np.ndarray
-    rows: tuple
-    stage_c: tuple
-    weights: np.ndarray
-
-    @classmethod
-    def build(cls, n: int, h: float) -> "_NystroemWork":
+    def __init__(self, n: int, h: float):
         from .kernels import _rk4_nystroem
 
         c, wq, wu = _rk4_nystroem(h)
@@ -459,10 +447,15 @@ class _NystroemWork:
             weights[row, 0, row] = h
             weights[row, 1:, row] = wq
             weights[2 + row, 1:, row] = wu
-        return cls(h=h, terms=np.empty((5, 2, n)), vel=np.empty((2, n)), angle=np.empty((2, n)),
-                   step=np.empty((4, n)), rows=tuple(np.empty((7, n))),
-                   stage_c=tuple(np.array(ci) for ci in c[1:]), weights=weights.reshape(4, 10))
-
+        self.h = h
+        self.weights = weights.reshape(4, 10)
+        self.terms = np.empty((5, 2, n))
+        self.flat = self.terms.reshape(10, n)
+        self.vel, self.angle, self.step = np.empty((2, n)), np.empty((2, n)), np.empty((4, n))
+        self.rows = tuple(np.empty((7, n)))
+        self.u_rows, self.vel_rows = tuple(self.terms[0]), tuple(self.vel)
+        self.outputs = tuple(tuple(self.terms[s]) for s in range(1, 5))
+        self.stages = tuple((np.array(cs), self.terms[s], self.outputs[s]) for s, cs in enumerate(c[1:], start=1))
 
 class _DoubleIntegratorPlant(Plant):
     """N unit-mass double integrators q̈ = τ (Remark 3): M = I, C = 0, g = 0, a = [1]."""
