@@ -123,6 +123,10 @@ class SampledStepper(Stepper):
         super().__init__(loop, lines, step, steps, substeps=substeps)
         self.rates = np.zeros((loop.layout.width, loop.n))
         self.tau = np.zeros((loop.m, loop.n))
+        # the forward-Euler increment's buffer, and h as a 0-d array (a Python float operand
+        # takes numpy's scalar promotion, half a microsecond more per call)
+        self._increment = np.empty_like(self.rates[loop.layout.internal])
+        self._h = np.array(self.h)
         #: the fused step of a few arms (:class:`kernels.SampledArmStep`), or None
         self.fused = fused_arm_step(loop, lines, self.h, self.substeps)
         if self.fused is not None:
@@ -142,7 +146,9 @@ class SampledStepper(Stepper):
     def advance(self, k, x):
         internal = self.loop.layout.internal
         # observer and adaptation: forward Euler at the sample instant
-        x[internal] += self.h * self.rates[internal]
+        np.multiply(self.rates[internal], self._h, self._increment)
+        states = x[internal]
+        np.add(states, self._increment, states)
         # the plant under the held torque
         self.loop.held_plant_step(x, self.tau, self.h, self.substeps)
 
