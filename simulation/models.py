@@ -126,6 +126,7 @@ class _Planar2Plant(Plant):
         self.det0 = self.a1 * self.a2 - self.a2 * self.a2  # det M = det0 - A^2
         self.rho = np.hypot(self.a3, self.a4)              # A = rho cos(q2 - delta)
         self.delta = np.arctan2(self.a4, self.a3)
+        self._inv_a2 = 1.0 / self.a2                       # a2 = M22 > 0 (Property 1)
         self.gravity = self.p == 6
         if self.gravity:
             self.a5, self.a6 = a[:, 4].copy(), a[:, 5].copy()
@@ -215,13 +216,14 @@ class _Planar2Plant(Plant):
         E = rho sin x), velocities q̇ = (u1, u2) and torques τ = (t1, t2), into out1, out2;
         x None: A and E are in the first two scratch rows already.
 
-        The class docstring's expressions, each numpy call given its output positionally: on
+        The class docstring's expressions, q̈2 taken from M's second row once q̈1 is known
+        (three calls instead of six), each numpy call given its output positionally: on
         rows of a thousand agents a keyword ``out=`` or an in-place operator costs a fifth more
         per call, and a stage is some twenty calls besides its cosine and sine.
         """
         big_a, e, r1, r2, m12, det, tmp = self._hold.rows
         add, sub, mul = np.add, np.subtract, np.multiply
-        rho, a1, a2 = self.rho, self.a1, self.a2
+        rho, a2 = self.rho, self.a2
         if x is not None:
             np.cos(x, big_a)
             np.sin(x, e)
@@ -241,13 +243,10 @@ class _Planar2Plant(Plant):
         mul(a2, r1, out1)
         mul(m12, r2, tmp)
         sub(out1, tmp, out1)
-        np.divide(out1, det, out1)
-        add(big_a, big_a, big_a)
-        add(big_a, a1, big_a)                      # M11
-        mul(big_a, r2, out2)
-        mul(m12, r1, tmp)
-        sub(out2, tmp, out2)
-        np.divide(out2, det, out2)
+        np.divide(out1, det, out1)                 # q̈1 = (a2 r1 - (a2 + A) r2) / det M
+        mul(m12, out1, tmp)
+        sub(r2, tmp, out2)
+        mul(out2, self._inv_a2, out2)              # q̈2 from M's second row: (r2 - (a2 + A) q̈1) / a2
 
     def _nystroem_held_step(self, y, tau, hs, substeps):
         """Classical RK4 under the held torque for arms without gravity, on accelerations only.
