@@ -364,7 +364,7 @@ class _Planar2Plant(Plant):
         add, sub, mul = np.add, np.subtract, np.multiply
         zd1, zd2 = zeta_dot[0], zeta_dot[1]
         s1, s2 = s[0], s[1]
-        a1, a2, a3, a4 = ahat[0], ahat[1], ahat[2], ahat[3]
+        ah1, ah2, ah3, ah4 = ahat[0], ahat[1], ahat[2], ahat[3]
         np.cos(q[1], c)
         np.sin(q[1], sn)
         if not self.gravity:
@@ -377,25 +377,25 @@ class _Planar2Plant(Plant):
         add(y1, tmp, y1)                           # y1
         mul(qdot[0], zeta[0], m)                   # y2 = -m
         add(zd1, zd2, zsum)
-        mul(a3, c, alpha)
-        mul(a4, sn, tmp)
+        mul(ah3, c, alpha)
+        mul(ah4, sn, tmp)
         add(alpha, tmp, alpha)
-        mul(a4, c, beta)
-        mul(a3, sn, tmp)
+        mul(ah4, c, beta)
+        mul(ah3, sn, tmp)
         sub(beta, tmp, beta)
-        mul(a1, zd1, ya1)                          # Y a, row 1
-        mul(a2, zd2, tmp)
+        mul(ah1, zd1, ya1)                         # Y a, row 1
+        mul(ah2, zd2, tmp)
         add(ya1, tmp, ya1)
         mul(alpha, x1, tmp)
         add(ya1, tmp, ya1)
         mul(beta, y1, tmp)
         add(ya1, tmp, ya1)
-        mul(a2, zsum, ya2)                         # row 2
+        mul(ah2, zsum, ya2)                        # row 2
         mul(alpha, zd1, tmp)
         add(ya2, tmp, ya2)
         mul(beta, m, tmp)
         sub(ya2, tmp, ya2)
-        mul(s1, zd1, yts0)                       # Y^T s
+        mul(s1, zd1, yts0)                         # Y^T s
         mul(s1, zd2, yts1)
         mul(s2, zsum, tmp)
         add(yts1, tmp, yts1)
