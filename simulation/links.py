@@ -296,8 +296,8 @@ class ConstantDelayLines(DelayLines):
         self.interpolation = "exact" if exact else ("cubic Hermite" if self.hermite else "linear")
         # ring buffer of the transmitted signals (and one-sided derivatives) at grid points,
         # agent-major so that a link's read is one contiguous row: slot (k mod slots) holds rows
-        # [slot N, (slot + 1) N); slots not yet written hold z(0), a finite value every read
-        # multiplies by zero weight
+        # [slot N, (slot + 1) N); slots not yet written hold z(0) (or the history, below), a
+        # finite value every read multiplies by zero weight
         # (read with cubic Hermite, the window below holds the same points and replaces it)
         # Reads at whole lags (sampled mode on delays that are multiples of h) keep the ring
         # twice over, slot s also at rows [(s + slots) N, (s + slots + 1) N): the points every
@@ -308,11 +308,14 @@ class ConstantDelayLines(DelayLines):
         # Hermite window: a sample is then two block copies, not 2 N points scattered over an
         # agent-major window, and the product's rows are the sums' (rows, N) as the stepper
         # takes them, without a transpose (1,000 arms: record and sums 105 instead of 140 us).
+        # Its slots not yet written hold each agent's history, so that the product's reads on
+        # the grid (c = 0, from above) are right from the first sample on, before the delays
+        # have passed too.
         windowed = bool(self._reads) and self.hermite
         ring = not windowed
         self._ring_twice = None
         if ring and bool(self._reads) and exact:
-            self._ring_twice = np.tile(init.T, (2 * self.slots, 1))
+            self._ring_twice = np.tile(self.history.T, (2 * self.slots, 1))
             self.values = self._ring_twice[:self.slots * self.n]
         else:
             self.values = np.tile(init.T, (self.slots, 1)) if ring else None
@@ -702,8 +705,10 @@ class ConstantDelayLines(DelayLines):
     def sums(self, k, c, *, side="right"):
         left_side = side == "left"
         windowed = self._window is not None or self._ring_twice is not None
-        if windowed and k > self._node_phase_end and k + c > self.max_lag + 1.0:
-            # every read is past the history and clear of extra points
+        on_grid = self._ring_twice is not None and c == 0.0 and not left_side     # (see __init__)
+        if windowed and k > self._node_phase_end and (on_grid or k + c > self.max_lag + 1.0):
+            # every read is past the history (or on the grid of the ring that holds it) and
+            # clear of extra points
             out = self._window_sums(k, c)
             if self._leader is not None:
                 self._leader.add(out, k + c, self.step, left_side)

@@ -109,10 +109,11 @@ def test_window_sums_equal_the_link_by_link_reads(n, draws):
 @pytest.mark.parametrize("history", ["zero", "constant"])
 def test_whole_lag_sums_from_the_doubled_ring_equal_the_link_by_link_reads(history):
     """Delays that are whole multiples of h (sampled mode's exact reads) keep the ring twice
-    over: once past the histories a stage's sums are one sparse product with it, which must
-    equal the gathers over the links and the closed form of signals linear in t (which linear
-    reads between samples reproduce, so the midpoint stage is exact too), for many steps
-    around the ring; before that the gathers give each link's history."""
+    over, its unwritten slots holding the history: a stage's sums are one sparse product with
+    it, on the grid (c = 0) from the first sample on and at any stage once past the histories.
+    They must equal the gathers over the links and the closed form of signals linear in t
+    (which linear reads between samples reproduce, so the midpoint stage is exact too), with
+    each link's history before its delay has passed, for many steps around the ring."""
     rng = np.random.default_rng(5)
     n, draws = 120, 700
     key = np.unique(rng.integers(0, n, draws) * n + rng.integers(1, n, draws))
@@ -143,7 +144,7 @@ def test_whole_lag_sums_from_the_doubled_ring_equal_the_link_by_link_reads(histo
             exact = np.stack([np.bincount(net.to, net.weights(wt) * delayed[r], minlength=n)
                               for r, wt in ((0, "w"), (1, "w"), (2, "b"))])
             np.testing.assert_allclose(got, exact, rtol=1e-12, atol=1e-12)
-            if k >= past:
+            if k >= past or c == 0.0:
                 gathered = np.zeros_like(got)
                 for group in lines._reads:
                     group.scatter(gathered, _gather_sum(group, lines._delayed(group, k, c, False)), lines.m)
