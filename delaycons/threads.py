@@ -25,7 +25,7 @@ import os
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor
 
-__all__ = ["THREADS_VARIABLE", "beside", "kernel_threads", "one_kernel_thread", "single_blas_thread"]
+__all__ = ["THREADS_VARIABLE", "Beside", "beside", "kernel_threads", "one_kernel_thread", "single_blas_thread"]
 
 _CONTROLLER = None
 
@@ -87,16 +87,32 @@ _POOL_PID: int | None = None                   # a forked child builds its own
 _POOL_LOCK = threading.Lock()
 
 
-def beside(fn, *args, **kwargs) -> Future:
-    """Start ``fn(*args, **kwargs)`` on a helper thread (one of :func:`kernel_threads` - 1, at least one)
-    in a copy of the caller's context, so that numpy's error state and
+class Beside:
+    """A call handed to a helper thread (:func:`beside`). :meth:`result` runs it in the caller
+    instead when no helper has started it yet: on a busy machine the helper may wait for a core
+    while the caller has one, and a caller that waited for it would run slower than alone."""
+
+    def __init__(self, future: Future, fn, args, kwargs):
+        self._future, self._call = future, (fn, args, kwargs)
+
+    def result(self):
+        if self._future.cancel():
+            fn, args, kwargs = self._call
+            return fn(*args, **kwargs)
+        return self._future.result()
+
+
+def beside(fn, *args, **kwargs) -> Beside:
+    """Offer ``fn(*args, **kwargs)`` to a helper thread (one of :func:`kernel_threads` - 1, at
+    least one), run in a copy of the caller's context so that numpy's error state and
     :func:`one_kernel_thread` hold there as in the caller. The caller goes on with its own share
-    of the work and collects ``.result()``. Only for calls that spend their time in code that
-    releases the GIL (large numpy and scipy operations), and only where kernel_threads() > 1."""
+    of the work and collects ``.result()`` (which runs the call itself if no helper took it).
+    Only for calls that spend their time in code that releases the GIL (large numpy and scipy
+    operations), and only where kernel_threads() > 1."""
     global _POOL, _POOL_PID
     with _POOL_LOCK:
         if _POOL_PID != os.getpid():
             _POOL = ThreadPoolExecutor(max_workers=max(1, kernel_threads() - 1), thread_name_prefix="delaycons")
             _POOL_PID = os.getpid()
         pool = _POOL
-    return pool.submit(contextvars.copy_context().run, fn, *args, **kwargs)
+    return Beside(pool.submit(contextvars.copy_context().run, fn, *args, **kwargs), fn, args, kwargs)

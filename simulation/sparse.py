@@ -24,37 +24,45 @@ __all__ = ["SPLIT_NONZEROS", "RowSplitProduct", "product"]
 #: Fewest nonzeros a product is split at (about 0.6 ms of work at 3 ns a nonzero); no block is
 #: given fewer than half of them.
 SPLIT_NONZEROS = 200_000
+#: Blocks per thread: the caller takes over blocks no helper has started, a quarter of a thread's
+#: share at a time.
+BLOCKS_PER_THREAD = 4
 
 
 class RowSplitProduct:
-    """y = A x for a CSR matrix A, its rows cut into ``threads`` blocks of about equal nonzeros.
+    """y = A x for a CSR matrix A, its rows cut into blocks of about equal nonzeros.
+
+    Helper threads take the blocks from the front while the caller multiplies them from the
+    back, taking over any a helper has not started (:class:`delaycons.threads.Beside`): where
+    the other cores are busy the caller does nearly all of it instead of waiting for them.
 
     Parameters
     ----------
     matrix : scipy.sparse.csr_matrix
-    threads : int
-        Blocks (>= 2); the caller's thread multiplies the first, helper threads the others.
+    blocks : int
+        How many (>= 2).
     """
 
-    def __init__(self, matrix, threads: int):
-        self.shape, self.threads = matrix.shape, int(threads)
+    def __init__(self, matrix, blocks: int):
+        self.shape = matrix.shape
         indptr = matrix.indptr
-        # block b holds rows [cut[b], cut[b + 1]): the first row whose nonzeros reach b/threads of all
-        targets = np.arange(1, self.threads) * (matrix.nnz / self.threads)
+        # block b holds rows [cut[b], cut[b + 1]): the first row whose nonzeros reach b/blocks of all
+        targets = np.arange(1, int(blocks)) * (matrix.nnz / int(blocks))
         cut = np.concatenate([[0], np.searchsorted(indptr, targets), [matrix.shape[0]]])
         self.cut = np.maximum.accumulate(cut)
         self.blocks = [matrix[int(a):int(b)] for a, b in zip(self.cut[:-1], self.cut[1:])]
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        futures = [beside(block.dot, x) for block in self.blocks[1:]]
-        first = self.blocks[0].dot(x)
-        return np.concatenate([first] + [f.result() for f in futures])
+        offered = [beside(block.dot, x) for block in self.blocks[:-1]]
+        parts = [self.blocks[-1].dot(x)]
+        parts.extend(call.result() for call in reversed(offered))
+        return np.concatenate(parts[::-1])
 
 
 def product(matrix):
     """A callable x -> matrix @ x: :class:`RowSplitProduct` for a large CSR matrix when more than
     one kernel thread is allowed, else the matrix's own product."""
-    threads = min(kernel_threads(), 2 * matrix.nnz // SPLIT_NONZEROS, matrix.shape[0])
-    if threads > 1:
-        return RowSplitProduct(matrix, threads)
+    threads = min(kernel_threads(), 2 * matrix.nnz // SPLIT_NONZEROS)
+    if threads > 1 and matrix.shape[0] >= BLOCKS_PER_THREAD * threads:
+        return RowSplitProduct(matrix, BLOCKS_PER_THREAD * threads)
     return matrix.dot

@@ -36,23 +36,38 @@ def test_kernel_threads_follow_the_variables_and_one_kernel_thread(monkeypatch):
     assert seen == [4]
 
 
-def test_beside_runs_on_another_thread_and_returns_its_errors():
+def test_beside_runs_on_a_helper_or_in_the_caller_when_no_helper_took_it(monkeypatch):
+    import delaycons.threads as threads_module
+
+    monkeypatch.setenv(THREADS_VARIABLE, "2")
+    monkeypatch.setattr(threads_module, "_POOL_PID", None)     # a fresh pool: one helper thread
     main = threading.get_ident()
-    assert beside(threading.get_ident).result() != main
+    started, release = threading.Event(), threading.Event()
+
+    def held():
+        started.set()
+        release.wait(30)
+        return threading.get_ident()
+    busy = beside(held)
+    assert started.wait(30)                        # a helper took it ...
+    # ... so a second call finds no free helper, and its result() runs it here at once
+    assert beside(threading.get_ident).result() == main
+    release.set()
+    assert busy.result() != main
     with pytest.raises(ZeroDivisionError):
         beside(lambda: 1 / 0).result()
 
 
-@pytest.mark.parametrize("threads", [2, 3, 5])
-def test_row_split_product_is_bit_identical_to_the_whole_product(threads):
-    rng = np.random.default_rng(threads)
+@pytest.mark.parametrize("blocks", [2, 3, 8])
+def test_row_split_product_is_bit_identical_to_the_whole_product(blocks):
+    rng = np.random.default_rng(blocks)
     rows, cols, nnz = 3000, 5000, 40000
     # rows of very different lengths, some empty, so that the blocks' cuts are uneven
     r = np.sort(np.minimum(rows - 1, (rng.pareto(1.5, nnz) * 200).astype(int)))
     matrix = sp.csr_matrix((rng.normal(size=nnz), (r, rng.integers(0, cols, nnz))), shape=(rows, cols))
     x = rng.normal(size=cols)
-    split = sparse.RowSplitProduct(matrix, threads)
-    assert len(split.blocks) == threads and split.cut[0] == 0 and split.cut[-1] == rows
+    split = sparse.RowSplitProduct(matrix, blocks)
+    assert len(split.blocks) == blocks and split.cut[0] == 0 and split.cut[-1] == rows
     assert np.all(np.diff(split.cut) >= 0)
     out = split(x)
     assert out.shape == (rows,) and np.array_equal(out, matrix @ x)
