@@ -38,11 +38,18 @@ DEFAULT_OMEGA = np.logspace(-4.0, 2.0, 121)
 class ExtrapolationFailed(ShippableError, ArithmeticError):
     """The Neville extrapolation to p = 0 cannot meet the required tolerance (best estimate given)."""
 
-    def __init__(self, estimate: float, tolerance: float, omega0: float):
-        super().__init__(f"extrapolation of p G(p) to p = 0 reaches error estimate {estimate:.3g} at best, "
-                         f"> tolerance {tolerance:.3g} (smallest node w = {omega0:.3g} rad/s; a root of "
-                         "det M this near 0 is below the frequency axis' rounding floor)")
-        self.estimate, self.tolerance, self.omega0 = estimate, tolerance, omega0
+    def __init__(self, estimate: float, tolerance: float, omega0: float, *, floor: float | None = None):
+        if floor is None:
+            message = (f"extrapolation of p G(p) to p = 0 reaches error estimate {estimate:.3g} at best, "
+                       f"> tolerance {tolerance:.3g} (smallest node w = {omega0:.3g} rad/s; a root of "
+                       "det M this near 0 is below the frequency axis' rounding floor)")
+        else:
+            message = (f"extrapolation of p G(p) to p = 0 is not trusted: no circle |p| = r down to the rounding "
+                       f"floor r = {floor:.3g} rad/s is free of nonzero roots of det M, so one lies nearer 0 "
+                       f"than the frequency axis resolves (the estimate {estimate:.3g} from w = {omega0:.3g} rad/s "
+                       "says nothing about the limit)")
+        super().__init__(message)
+        self.estimate, self.tolerance, self.omega0, self.floor = estimate, tolerance, omega0, floor
 
 
 def _inverse_stack(system: DelaySystem, s: np.ndarray) -> np.ndarray:
@@ -104,9 +111,9 @@ def _neville_at_zero(nodes: np.ndarray, values: np.ndarray) -> tuple[np.ndarray,
 RADIUS_CHECK_LIMIT = 400
 
 
-def _radius_scale(system: DelaySystem) -> float:
+def _radius_scale(system: DelaySystem) -> tuple[float, bool | None]:
     """A radius within which p G(p) is analytic, so that its polynomial extrapolation from
-    p = j w, w below it, converges to the value at 0.
+    p = j w, w below it, converges to the value at 0, and whether a count certified it.
 
     p G(p) = p adj M(p) / det M(p) has poles at the nonzero roots of det M, so the radius is the
     distance to the nearest one. The first guess is the smallest nonzero |eigenvalue| of M(0),
@@ -114,7 +121,11 @@ def _radius_scale(system: DelaySystem) -> float:
     delays) can lie much nearer, and then the extrapolation converges to a wrong value with a
     small error estimate. So the guess is checked by the argument principle on the circle
     |p| = radius (:func:`~.spectrum.contour.disc_moments`): it must hold only the zero root
-    (simple without a leader, absent with one), else the radius is quartered.
+    (simple without a leader, absent with one), else the radius is quartered, down to the
+    rounding floor (:func:`_rounding_floor`). Returns ``(radius, certified)``: ``certified`` is
+    None above RADIUS_CHECK_LIMIT states (no count), False when no circle down to the floor held
+    the zero root alone (a nonzero root nearer 0 than the floor: the returned radius is then the
+    last one tried, and an extrapolation inside it converges to a wrong value).
     """
     M0 = system.matrix(0.0).real
     ev = np.abs(np.linalg.eigvals(M0))
@@ -125,18 +136,19 @@ def _radius_scale(system: DelaySystem) -> float:
                                             minlength=system.size))) if system.num_entries else 0.0)
     radius = lam / comp
     if system.size > RADIUS_CHECK_LIMIT:
-        return radius
+        return radius, None
     from .spectrum.contour import ArgumentCountError, disc_moments
     expected = 0 if system.leader else 1
     floor = _rounding_floor(system, 1.0)
-    while radius > floor:
+    while True:                         # the first guess is counted even when it starts below the floor
         try:
             if disc_moments(system, 0j, radius).count == expected:
-                return radius
+                return radius, True
         except ArgumentCountError:
             pass                        # the circle passes through a root: a smaller one
+        if radius <= floor:
+            return radius, False
         radius *= 0.25
-    return radius
 
 
 def _rounding_floor(system: DelaySystem, require: float) -> float:
@@ -159,12 +171,14 @@ def _extrapolate(fun, system: DelaySystem, *, nodes: int, rtol: float, require: 
     rounding floor (:func:`_rounding_floor`), where M(jw) is singular to working precision and
     the corrections look small around a wrong value. ExtrapolationFailed when no estimate meets
     ``require`` (a slow root nearer 0 than the floor: the frequency axis cannot resolve the
-    limit to the claim's tolerance); both relative to max(1, max |limit|).
+    limit to the claim's tolerance), both relative to max(1, max |limit|), and whatever the
+    estimate when :func:`_radius_scale` found no circle free of nonzero roots down to the floor
+    (its nodes then lie beyond a pole, and a small estimate there is no statement about 0).
     """
-    radius = _radius_scale(system)
+    radius, certified = _radius_scale(system)
     w0 = 0.25 * radius
     floor = _rounding_floor(system, require)
-    if system.leader and radius > floor and system.size <= RADIUS_CHECK_LIMIT:
+    if system.leader and radius > floor and certified:
         # grounded, with no root of det M within the floor (the radius is certified by a count
         # up to RADIUS_CHECK_LIMIT states): M(jw) is no worse conditioned below the floor than
         # at it (its rounding is ~ eps ||M(0)|| / radius, not eps ||M(0)|| / w), so the halving
@@ -186,6 +200,10 @@ def _extrapolate(fun, system: DelaySystem, *, nodes: int, rtol: float, require: 
             break                       # rounding dominates: smaller w only makes it worse
         w0 *= 0.5
     value, est, w, size = best
+    if certified is False:
+        # p G(p) has a pole inside every circle tried: the nodes see a function that is smooth
+        # there, and Neville's small corrections surround its value, not the limit at 0
+        raise ExtrapolationFailed(est, require * size, float(w[-1]), floor=_rounding_floor(system, 1.0))
     if est > require * size:
         raise ExtrapolationFailed(est, require * size, float(w[-1]))
     return value, est, w

@@ -166,3 +166,24 @@ def test_grounded_limit_with_a_slow_root_is_extrapolated_below_the_rounding_floo
     s = limit_sweep(net, which="w", leader=True)
     assert s.error_extrapolated <= 1e-12            # the limit is 0 (Corollary 1)
     assert s.extrapolation_omega[-1] < 4e-5
+
+
+def test_a_root_below_the_rounding_floor_makes_the_limit_undecided_not_wrong():
+    # star from agent 1 with b = 1, 1 and 1e54 (the last on a 1e-25 s link): det M_b = p (p + 1)^2
+    # (p + 1e54 - ...), and ||M_b(0)|| = 1e54 puts the rounding floor near 4e39 rad/s, far above
+    # the roots at -1, so no circle above the floor is free of nonzero roots. Neville on nodes
+    # there converged (estimate 8e-9) to p G(p) of the fast part, at distance 1 from the exact
+    # limit 1 gamma^T (gamma = e_1, sigma_v = 1: the root has no links in), and analyze said FAIL
+    # to Theorem 1's limit and to eq. (5)
+    from delaycons.analysis.frequency import ExtrapolationFailed
+    from delaycons.analysis.summary import analyze_network
+    net = Network.from_edges(4, [(2, 1, 1.0, 1.0, 1.0), (3, 1, 1.0, 1.0, 1.0), (4, 1, 1.0, 1e54, 1e-25)])
+    with pytest.raises(ExtrapolationFailed, match="not trusted"):
+        limit_sweep(net, which="b")
+    summary = analyze_network(net, np.array([[1.0], [0.0], [0.0], [0.0]]), k=4, symbolic=False, pade=False)
+    verdicts = {c.claim: c.verdict.name for c in summary.claims}
+    assert "FAIL" not in verdicts.values(), verdicts
+    assert verdicts["lim jw G(jw) = sigma 1 gamma_b^T (observer)"] == "INCONCLUSIVE"
+    assert verdicts["v̄ of eq. (5)"] == "INCONCLUSIVE"
+    # the positions' system (w = 1 on every link) keeps its certified radius and its PASS
+    assert verdicts["lim jw G(jw) = sigma 1 gamma_w^T (G(p), positions)"] == "PASS"
