@@ -27,6 +27,7 @@ __all__ = [
     "check_network",
     "consensus_gamma",
     "constant_history_vbar",
+    "history_consensus_velocity",
     "lemma1",
     "spanning_tree",
     "sigma",
@@ -361,6 +362,15 @@ def constant_history_vbar(network: Network, gamma_b: np.ndarray, qdot0: np.ndarr
     start = gamma_b @ qdot0 + np.sum((gamma_b[network.to] * network.b * network.delay)[:, None] * qdot0[network.frm],
                                      axis=0)
     return sigma(network, gamma_b, "b") * start
+
+
+def history_consensus_velocity(check: "GraphCheck", qdot0, history: str) -> np.ndarray | None:
+    """What the agents agree on under a scenario's ``history``: ``check.consensus_velocity``
+    (v̄ of eq. (5), the paper's zero history, or q̇_L with a leader), except that a constant
+    history without a leader gives :func:`constant_history_vbar`."""
+    if history != "constant" or check.leader is not None or check.vbar is None or qdot0 is None:
+        return check.consensus_velocity
+    return constant_history_vbar(check.network, check.gamma_b, qdot0)
 
 
 @dataclass(frozen=True)

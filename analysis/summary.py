@@ -84,6 +84,16 @@ class AnalysisSummary:
         return _root_rows(self.roots["b"])
 
     @property
+    def multiplicities_w(self) -> list[int]:
+        """Algebraic multiplicity of each root of :attr:`roots_w` (a multiple root is listed once)."""
+        return [int(m) for m in self.roots["w"].multiplicities]
+
+    @property
+    def multiplicities_b(self) -> list[int]:
+        """Algebraic multiplicity of each root of :attr:`roots_b`."""
+        return [int(m) for m in self.roots["b"].multiplicities]
+
+    @property
     def spectral_abscissa_w(self) -> float:
         return self.roots["w"].spectral_abscissa
 
@@ -150,6 +160,8 @@ class AnalysisSummary:
             "roots_w": self.roots_w,
             "roots_b": self.roots_b,
             "roots_format": "[re, im, residual]; residual " + self.roots["w"].residual_kind,
+            "multiplicities_w": self.multiplicities_w,
+            "multiplicities_b": self.multiplicities_b,
             "spectral_abscissa_w": self.spectral_abscissa_w,
             "spectral_abscissa_b": self.spectral_abscissa_b,
             "rhp_count_w": self.rhp_count_w,

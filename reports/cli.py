@@ -116,9 +116,9 @@ def history_velocity(sc, result) -> tuple[np.ndarray, str] | None:
     eq. (5) (``vbar``, the paper's zero history) is not what the runs reach. None otherwise."""
     if sc.simulation.history != "constant" or sc.network.leader is not None or result.vbar is None:
         return None
-    from delaycons.analysis.graph import constant_history_vbar
+    from delaycons.analysis.graph import history_consensus_velocity
 
-    return (constant_history_vbar(sc.network, result.gamma_b, sc.qdot0),
+    return (history_consensus_velocity(result, sc.qdot0, sc.simulation.history),
             "the file's constant history: sigma_v (sum_i gamma_i q̇_i(0) + sum_ij gamma_i b_ij T_ij q̇_j(0)), "
             "gamma of L_b (eq. 5's conserved quantity with the history's integral)")
 

@@ -26,7 +26,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from delaycons.analysis.generators import on_grid
-from delaycons.analysis.graph import check_network
+from delaycons.analysis.graph import check_network, history_consensus_velocity
 from delaycons.analysis.network import Network, make_leader
 from delaycons.threads import one_kernel_thread
 
@@ -199,12 +199,14 @@ def _vector(row: dict, name: str, values) -> None:
         row[f"{name}_{k}"] = _number(x)
 
 
-def _check_columns(check) -> dict:
+def _check_columns(check, sc) -> dict:
     row = {"agents": check.network.n, "links": check.network.num_edges, "spanning_tree": bool(check.tree.holds),
            "root_agents_count": len(check.root_agents), "conditions_hold": bool(check.conditions_hold),
            "sigma_S": _number(check.sigma_S), "sigma_v": _number(check.sigma_v)}
     _vector(row, "vbar", check.vbar)
-    _vector(row, "consensus_velocity", check.consensus_velocity)
+    # what the agents agree on under the scenario's history (as `check` says it)
+    _vector(row, "consensus_velocity",
+            history_consensus_velocity(check, sc.qdot0 if sc.has_initial_qdot else None, sc.simulation.history))
     if check.leader is not None:
         row["leader_spanning_tree"] = bool(check.leader.spanning_tree)
     return row
@@ -393,7 +395,7 @@ def run_chunk(study: dict, tasks: list[dict]) -> list[dict]:
                 qdot0 = sc.qdot0 if sc.has_initial_qdot else None
                 e.check = _timed(e, "check", lambda sc=sc, qdot0=qdot0: check_network(sc.network, qdot0))
                 if e.check is not None and "check" in compute:
-                    e.row.update(_check_columns(e.check))
+                    e.row.update(_check_columns(e.check, sc))
             if e.ok and "analyze" in compute:
                 e.roots = _timed(e, "analyze", lambda sc=sc: _roots(sc, study["roots"]))
                 if e.roots is not None:

@@ -123,3 +123,17 @@ def test_analyze_loads_sympy_only_for_the_exact_derivation(tmp_path):
     for path, loaded in ((big, "False"), (small, "True")):
         out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True).stdout
         assert out.strip().splitlines()[-1] == loaded
+
+
+def test_analyze_json_gives_each_roots_multiplicity(tmp_path, capsys):
+    # agents 2 and 3 hear only agent 1, with equal weights: det M(p) = p (p + 1)^2 (p + 2) in
+    # topological order (M is block triangular), so -1 is one listed root of multiplicity 2
+    path = tmp_path / "star.yaml"
+    path.write_text("agents: 4\nedges:\n  - {to: 2, from: 1, w: 1.0, delay: 0.5}\n  - {to: 3, from: 1, w: 1.0, delay: 0.7}\n"
+                    "  - {to: 4, from: 1, w: 2.0, delay: 0.3}\ninitial: {qdot: [[1.0], [0.0], [0.0], [0.0]]}\n")
+    assert main(["analyze", str(path), "--json", "--roots", "3"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    roots = [complex(re, im) for re, im, _ in data["roots_w"]]
+    assert len(data["multiplicities_w"]) == len(roots) and len(data["multiplicities_b"]) == len(data["roots_b"])
+    by_root = dict(zip(roots, data["multiplicities_w"]))
+    assert by_root == {0j: 1, -1 + 0j: 2, -2 + 0j: 1}

@@ -516,3 +516,21 @@ def test_check_gives_the_consensus_velocity_of_the_files_history(tmp_path, capsy
     for data in (zero, const):
         assert data["consensus_velocity"] == pytest.approx(data["run"]["vbar_predicted"], rel=1e-12)
         assert data["run"]["observer_error"] < 1e-8
+
+
+def test_a_study_row_gives_the_consensus_velocity_check_gives(tmp_path, capsys):
+    """The study's consensus_velocity column is check --json's: with history: constant, the
+    history's value (vbar stays eq. (5)'s)."""
+    from delaycons.analysis.graph import check_network
+    from delaycons.reports.load import load_scenario
+    from delaycons.reports.study.worker import _check_columns
+
+    path = tmp_path / "constant.yaml"
+    path.write_text("agents: 2\nmodel: {kind: double_integrator}\nedges:\n"
+                    "  - {to: 1, from: 2, w: 1.0, b: 2.0, delay: 0.3}\n  - {to: 2, from: 1, w: 1.0, b: 1.0, delay: 0.7}\n"
+                    "initial: {q: [[0.0], [1.0]], qdot: [[1.0], [0.0]]}\nsimulation: {history: constant}\n")
+    assert main(["check", str(path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    sc = load_scenario(path)
+    row = _check_columns(check_network(sc.network, sc.qdot0), sc)
+    assert row["consensus_velocity_1"] == data["consensus_velocity"][0] != row["vbar_1"] == data["vbar"][0]
