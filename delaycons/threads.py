@@ -104,7 +104,7 @@ class Beside:
 
 def beside(fn, *args, **kwargs) -> Beside:
     """Offer ``fn(*args, **kwargs)`` to a helper thread (one of :func:`kernel_threads` - 1, at
-    least one), run in a copy of the caller's context so that numpy's error state and
+    least one, as many as that said at the process's first call), run in a copy of the caller's context so that numpy's error state and
     :func:`one_kernel_thread` hold there as in the caller. The caller goes on with its own share
     of the work and collects ``.result()`` (which runs the call itself if no helper took it).
     Only for calls that spend their time in code that releases the GIL (large numpy and scipy

@@ -5,9 +5,8 @@ constant CSR matrix (the links' interpolation weights, :meth:`simulation.links.D
 times the window of recent points: for 10,000 double integrators on 6 links each, 1.44 million
 nonzeros and 3.5-4.5 ms. scipy's CSR product releases the GIL, so blocks of the matrix's rows
 multiplied in threads run at once on separate cores: 2.6 ms in two threads on this project's
-2-core machine (the whole 50 s run: 10.3-10.8 s -> 9.7 s). Each row's
-sum is computed exactly as in the whole product (the same terms in the same order), so the
-result is bit-identical to ``matrix @ x``.
+2-core machine. Each row's sum is computed exactly as in the whole product (the same terms in
+the same order), so the result is bit-identical to ``matrix @ x``.
 
 How many threads: :func:`delaycons.threads.kernel_threads` (the ``DELAYCONS_THREADS`` and
 ``OMP_NUM_THREADS`` variables; a study's workers use one). Products below
@@ -21,8 +20,8 @@ from delaycons.threads import beside, kernel_threads
 
 __all__ = ["SPLIT_NONZEROS", "RowSplitProduct", "product"]
 
-#: Fewest nonzeros a product is split at (about 0.6 ms of work at 3 ns a nonzero); no block is
-#: given fewer than half of them.
+#: Fewest nonzeros a product is split at (about 0.6 ms of work at 3 ns a nonzero); a product uses
+#: one thread per half of them, at most kernel_threads().
 SPLIT_NONZEROS = 200_000
 #: Blocks per thread: the caller takes over blocks no helper has started, a quarter of a thread's
 #: share at a time.
