@@ -317,6 +317,7 @@ class ConstantDelayLines(DelayLines):
         self._ring_twice = None
         if ring and bool(self._reads) and exact:
             self._ring_twice = np.tile(self.history.T, (2 * self.slots, 1))
+            self._ring_twice_flat = self._ring_twice.reshape(-1)     # made once: read at every step
             self.values = self._ring_twice[:self.slots * self.n]
         else:
             self.values = np.tile(init.T, (self.slots, 1)) if ring else None
@@ -694,7 +695,7 @@ class ConstantDelayLines(DelayLines):
         first_slot = (k - (self.slots - 2)) % self.slots
         if self._window is None:                   # the ring twice over: (stages, width, N) rows
             first = first_slot * self.n * self.ncols
-            sums = times(self._ring_twice.reshape(-1)[first:first + plan.shape[1]]).reshape(
+            sums = times(self._ring_twice_flat[first:first + plan.shape[1]]).reshape(
                 len(stages), self.width, self.n)
             if c == 0.5:
                 self._window_end = (k, sums[1])
@@ -781,7 +782,7 @@ class ConstantDelayLines(DelayLines):
                     ends_at[sel, end] = grid_rows + ids
             pairs = _by_quantity(np.take(self._window_points, ends_at, axis=0))
             lo_val, hi_val = pairs[0, 0], pairs[1, 0]
-            lo_der, hi_der = (pairs[0, 1], pairs[1, 2]) if self.hermite else (None, None)
+            lo_der, hi_der = pairs[0, 1], pairs[1, 2]          # the window is read with cubic Hermite only
             out = self._interpolate(frac, lo_frac, hi_frac, lo_val, lo_der, hi_val, hi_der, axis=1).T
             return out if group.rows is None else out[:, group.rows]
         lo_col = (interval % self.slots) * self.n + agents
