@@ -148,20 +148,22 @@ def test_repeated_crossings_count_once_and_the_chart_still_completes():
                                rtol=1e-9)
 
 
+def _chart_script(path, line: list[str], main: list[str]):
+    """A script whose charts._line is ``line`` (the body of line(task)) and whose main block
+    prints its process id, then runs ``main`` (8 lines on 2 workers, say); written to ``path``."""
+    text = ["import os, sys, time", "from delaycons.analysis import charts", "def line(task):"]
+    text += ["    " + row for row in line]
+    text += ["charts._line = line", "if __name__ == '__main__':", "    print(os.getpid(), flush=True)"]
+    text += ["    " + row for row in main]
+    path.write_text("\n".join(text) + "\n")
+    return path
+
+
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the process table from /proc")
 def test_chart_workers_leave_when_the_chart_process_is_killed(tmp_path):
     # a chart's local pool, its workers busy, the chart process killed by SIGKILL: nothing in it
     # can shut the pool down, and a worker waiting on the pool's queue never saw it go
-    script = tmp_path / "hold.py"
-    script.write_text(
-        "import os, time\n"
-        "from delaycons.analysis import charts\n"
-        "def busy(task):\n"
-        "    time.sleep(600)\n"
-        "charts._line = busy\n"
-        "if __name__ == '__main__':\n"
-        "    print(os.getpid(), flush=True)\n"
-        "    charts._run(list(range(8)), None, 2)\n")
+    script = _chart_script(tmp_path / "hold.py", ["time.sleep(600)"], ["charts._run(list(range(8)), None, 2)"])
     with started(script) as proc:
         pid = int(proc.stdout.readline())
         workers = wait_for_children(pid, 2)
@@ -175,20 +177,9 @@ def test_chart_workers_leave_when_the_chart_process_is_killed(tmp_path):
 def test_ctrl_c_ends_a_chart_with_busy_workers_at_once(tmp_path, whom):
     # a Ctrl-C while the pool's lines ran: the chart waited for every busy line (minutes on a fine
     # grid), and to a terminal's whole group each worker printed its own KeyboardInterrupt
-    script = tmp_path / "hold.py"
-    script.write_text(
-        "import os, sys, time\n"
-        "from delaycons.analysis import charts\n"
-        "def busy(task):\n"
-        "    time.sleep(600)\n"
-        "charts._line = busy\n"
-        "if __name__ == '__main__':\n"
-        "    print(os.getpid(), flush=True)\n"
-        "    try:\n"
-        "        charts._run(list(range(8)), None, 2)\n"
-        "    except KeyboardInterrupt:\n"
-        "        print('interrupted', flush=True)\n"
-        "        sys.exit(130)\n")
+    script = _chart_script(tmp_path / "hold.py", ["time.sleep(600)"],
+                           ["try:", "    charts._run(list(range(8)), None, 2)", "except KeyboardInterrupt:",
+                            "    print('interrupted', flush=True)", "    sys.exit(130)"])
     with started(script) as proc:
         pid = int(proc.stdout.readline())
         workers = wait_for_children(pid, 2)
@@ -207,23 +198,11 @@ def test_ctrl_c_ends_a_chart_with_busy_workers_at_once(tmp_path, whom):
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the process table from /proc")
 def test_a_failed_line_ends_the_chart_without_waiting_for_the_others(tmp_path):
     # one line's named failure is the chart's answer; the other busy lines are not waited for
-    script = tmp_path / "fail.py"
-    script.write_text(
-        "import os, sys, time\n"
-        "from delaycons.analysis import charts\n"
-        "def line(task):\n"
-        "    if task == 0:\n"
-        "        time.sleep(2.0)\n"
-        "        raise ArithmeticError('line 0 failed')\n"
-        "    time.sleep(600)\n"
-        "charts._line = line\n"
-        "if __name__ == '__main__':\n"
-        "    print(os.getpid(), flush=True)\n"
-        "    try:\n"
-        "        charts._run(list(range(8)), None, 2)\n"
-        "    except ArithmeticError as exc:\n"
-        "        print(exc, flush=True)\n"
-        "        sys.exit(1)\n")
+    script = _chart_script(tmp_path / "fail.py",
+                           ["if task == 0:", "    time.sleep(2.0)", "    raise ArithmeticError('line 0 failed')",
+                            "time.sleep(600)"],
+                           ["try:", "    charts._run(list(range(8)), None, 2)", "except ArithmeticError as exc:",
+                            "    print(exc, flush=True)", "    sys.exit(1)"])
     with started(script) as proc:
         pid = int(proc.stdout.readline())
         t0 = time.monotonic()
