@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from delaycons.threads import forked
+
 from .claims import Claim, Verdict
 from .frequency import (ExtrapolationFailed, LimitSweep, PadeCrossCheck, VbarFromFrequency, limit_sweep,
                         pade_crosscheck, vbar_from_frequency)
@@ -22,7 +24,7 @@ from .spectrum import ArgumentCount, Certificate, RootsResult, ZeroRoot, rhp_cou
 if TYPE_CHECKING:
     from .symbolic import LimitDerivation
 
-__all__ = ["AnalysisSummary", "Claim", "analyze_network", "SYMBOLIC_LIMIT", "PADE_LIMIT"]
+__all__ = ["AnalysisSummary", "Claim", "LimitVerdict", "analyze_network", "SYMBOLIC_LIMIT", "PADE_LIMIT"]
 
 #: Networks up to this many agents also get the exact sympy derivation of the limit.
 SYMBOLIC_LIMIT = 30
@@ -33,12 +35,38 @@ FREQUENCY_TOLERANCE = 1e-8
 
 
 @dataclass(frozen=True)
+class LimitVerdict:
+    """What the claims read of an exact derivation (:class:`~analysis.symbolic.LimitDerivation`),
+    as plain values: it crosses from a forked child without importing sympy in the parent."""
+
+    which: str
+    zero_root_simple: bool
+    limit_matches_formula: bool
+    graph_agrees: bool
+    note: str
+
+
+def _exact_verdicts(network: Network, leader: bool) -> dict[str, LimitVerdict]:
+    """The exact derivation of lim p G(p) for the positions and the observer, as verdicts."""
+    from .symbolic import derived_limit    # sympy: half a second to import
+    out = {}
+    for which in ("w", "b"):
+        d = derived_limit(network.system(which, leader=leader))
+        out[which] = LimitVerdict(which=which, zero_root_simple=d.zero_root_simple,
+                                  limit_matches_formula=d.limit_matches_formula, graph_agrees=d.graph_agrees,
+                                  note=d.note)
+    return out
+
+
+@dataclass(frozen=True)
 class AnalysisSummary:
     """The analysis of one network; ``leader`` selects the grounded system of Corollary 1.
 
     ``roots[which]``, ``rhp[which]``, ``certificates[which]``, ``zero_roots[which]``, ``sweeps[which]``
     and ``derivations[which]`` are keyed by ``"w"`` (positions, G(p) of eq. 15) and ``"b"``
-    (the observer, eq. 4). Symbolic and Padé parts are None above their size limits.
+    (the observer, eq. 4). Symbolic and Padé parts are None above their size limits; the
+    derivations are only their verdicts (:class:`LimitVerdict`) when the analysis was asked for
+    ``verdicts_only``.
     """
 
     network: Network
@@ -50,7 +78,7 @@ class AnalysisSummary:
     certificates: dict[str, Certificate]
     zero_roots: dict[str, ZeroRoot]
     sweeps: dict[str, LimitSweep | None]
-    derivations: dict[str, LimitDerivation | None]
+    derivations: dict[str, LimitDerivation | LimitVerdict | None]
     vbar_frequency: VbarFromFrequency | None
     pade: PadeCrossCheck | None
     claims: tuple[Claim, ...]
@@ -209,7 +237,8 @@ def _fmt(x: float | None) -> str:
 
 
 def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool | None = None,
-                    pade: bool | None = None, progress: bool = False) -> AnalysisSummary:
+                    pade: bool | None = None, progress: bool = False,
+                    verdicts_only: bool = False) -> AnalysisSummary:
     """Run every analysis path on ``network`` and list the claims they check.
 
     Parameters
@@ -224,6 +253,11 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
         :data:`SYMBOLIC_LIMIT` agents / :data:`PADE_LIMIT` links.
     progress : bool
         Show the root computation's progress on stderr when it lasts more than 2 s.
+    verdicts_only : bool
+        Keep only the verdicts of the exact derivations (:class:`LimitVerdict`), not their sympy
+        expressions. They are then derived in a forked child beside the numerical paths where the
+        machine has a core to spare (:func:`delaycons.threads.forked`), and this process never
+        imports sympy: `delaycons analyze`'s wall time on small networks.
     """
     leader = network.leader is not None
     check = check_network(network, qdot0)
@@ -233,6 +267,18 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
     pade = network.num_edges <= PADE_LIMIT if pade is None else pade
     if not symbolic:
         notes.append(f"exact sympy derivation skipped: more than {SYMBOLIC_LIMIT} agents")
+    exact = forked(_exact_verdicts, network, leader) if symbolic and verdicts_only else None
+    try:
+        return _analyze(network, qdot0, leader, check, claims, notes, k, symbolic, pade, progress, exact)
+    finally:
+        if exact is not None:
+            exact.cancel()
+
+
+def _analyze(network, qdot0, leader, check, claims, notes, k, symbolic, pade, progress, exact) -> AnalysisSummary:
+    """The numerical paths of :func:`analyze_network` and the claims; ``exact`` is the exact
+    derivations' verdicts on the way (:class:`~delaycons.threads.Forked`), or None to derive them
+    here in full."""
 
     if leader:
         ok = check.leader.spanning_tree
@@ -247,6 +293,7 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
                                            else check.tree.explanation())))
 
     roots, rhp, certs, zeros, sweeps, derivs = {}, {}, {}, {}, {}, {}
+    exact_claims = []
     for which, name in (("w", "G(p), positions"), ("b", "observer")):
         system = network.system(which, leader=leader)
         # the paper's statement each subsystem's claims belong to
@@ -299,17 +346,24 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
                                                    f"{sw.error_smallest:.2e}, slope {sw.slope:.2f})")))
         else:
             sweeps[which] = None
-        if symbolic and (has_limit or not leader):
-            from .symbolic import derived_limit    # sympy (0.4 s to import) only where it runs
-            derivs[which] = derived_limit(system)
-            d = derivs[which]
+        derivs[which] = None
+        if symbolic:
+            if exact is None:
+                from .symbolic import derived_limit    # sympy (0.4 s to import) only where it runs
+                derivs[which] = derived_limit(system)
             if has_limit:
-                claims.append(Claim.judged(statement, f"lim p G(p) derived exactly ({name})", "symbolic",
-                                           "sympy: det'(0) = tr(adj M(0) M'(0)), adj L = c 1 gamma^T",
-                                           float(d.limit_matches_formula), "==", 1.0,
-                                           detail="matches" if d.limit_matches_formula else "differs"))
-        else:
-            derivs[which] = None
+                # the claim's place; judged below, once the derivation (maybe in a child) is in
+                exact_claims.append((len(claims), which, statement, name))
+                claims.append(None)
+
+    if exact is not None:
+        derivs.update(exact.result())
+    for at, which, statement, name in exact_claims:
+        d = derivs[which]
+        claims[at] = Claim.judged(statement, f"lim p G(p) derived exactly ({name})", "symbolic",
+                                  "sympy: det'(0) = tr(adj M(0) M'(0)), adj L = c 1 gamma^T",
+                                  float(d.limit_matches_formula), "==", 1.0,
+                                  detail="matches" if d.limit_matches_formula else "differs")
 
     vf = None
     if qdot0 is not None and (check.tree.holds or leader) and check.predicted_velocity is not None:

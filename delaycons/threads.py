@@ -16,16 +16,24 @@ The package's own kernels are the other way round: a few large operations of a c
 (a sparse product of a million nonzeros, gathers of 60,000 link reads) spend their time in code
 that releases the GIL, and run in threads (:func:`kernel_threads`, :func:`beside`) where the
 process may use several cores and is not one of a study's workers.
+
+A short command can also hand a whole independent part to a second core: :func:`forked` runs a
+call in a forked child (the exact sympy derivation of `delaycons analyze`, whose import alone is
+half a second, beside the parent's root computations), under the same policy.
 """
 from __future__ import annotations
 
 import contextlib
 import contextvars
 import os
+import pickle
+import signal
+import sys
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor
 
-__all__ = ["THREADS_VARIABLE", "Beside", "beside", "kernel_threads", "one_kernel_thread", "single_blas_thread"]
+__all__ = ["THREADS_VARIABLE", "Beside", "Forked", "beside", "forked", "kernel_threads", "one_kernel_thread",
+           "single_blas_thread"]
 
 _CONTROLLER = None
 
@@ -116,3 +124,97 @@ def beside(fn, *args, **kwargs) -> Beside:
             _POOL_PID = os.getpid()
         pool = _POOL
     return Beside(pool.submit(contextvars.copy_context().run, fn, *args, **kwargs), fn, args, kwargs)
+
+
+class Forked:
+    """A call running in a forked child process (:func:`forked`).
+
+    :meth:`result` waits for the child and returns its value, or raises the exception it raised.
+    It runs the call in the caller instead when no child was started (one core, or a study
+    worker), when the child ended without an answer (killed, out of memory) and when its answer
+    cannot be read back (an exception that does not unpickle), so a child's failure never costs
+    the answer. Leaving a ``with`` block, or :meth:`cancel`, ends a child whose result was not
+    collected (a Ctrl-C in the parent).
+    """
+
+    def __init__(self, fn, args, kwargs, pid: int | None = None, fd: int | None = None):
+        self._call = (fn, args, kwargs)
+        self._pid, self._fd = pid, fd
+        #: whether a child process was started for the call
+        self.in_child = pid is not None
+
+    def result(self):
+        fn, args, kwargs = self._call
+        if self._pid is None:
+            return fn(*args, **kwargs)
+        chunks = []
+        while chunk := os.read(self._fd, 1 << 20):
+            chunks.append(chunk)
+        self._reap()
+        try:
+            ok, value = pickle.loads(b"".join(chunks))
+        except Exception:                        # nothing written (the child died), or unreadable
+            return fn(*args, **kwargs)
+        if ok:
+            return value
+        raise value
+
+    def cancel(self) -> None:
+        """End the child if it still runs (its result is then never read)."""
+        if self._pid is not None:
+            try:
+                os.kill(self._pid, signal.SIGKILL)
+            except ProcessLookupError:           # pragma: no cover - already gone
+                pass
+            self._reap()
+
+    def _reap(self) -> None:
+        os.close(self._fd)
+        os.waitpid(self._pid, 0)
+        self._pid = self._fd = None
+
+    def __enter__(self) -> "Forked":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.cancel()
+
+
+def forked(fn, *args, **kwargs) -> Forked:
+    """Start ``fn(*args, **kwargs)`` in a forked child, where :func:`kernel_threads` > 1 and the
+    platform forks; the caller goes on and collects ``.result()`` (:class:`Forked`). The value
+    comes back pickled through a pipe, so it should be plain data: an object of a module the
+    parent has not imported (sympy's) would import it there when it is read.
+
+    The child does nothing but the call: it dies on a Ctrl-C without a traceback (SIGINT's
+    default action) and ends by ``os._exit``, so it never flushes the parent's buffered output
+    (flushed here before the fork) or runs its exit handlers."""
+    if kernel_threads() < 2 or not hasattr(os, "fork"):
+        return Forked(fn, args, kwargs)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    read_end, write_end = os.pipe()
+    try:
+        pid = os.fork()
+    except OSError:                              # no process to spare: the caller does it
+        os.close(read_end)
+        os.close(write_end)
+        return Forked(fn, args, kwargs)
+    if pid == 0:                                 # pragma: no cover - runs in the child
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+            os.close(read_end)
+            try:
+                payload = (True, fn(*args, **kwargs))
+            except Exception as exc:
+                payload = (False, exc)
+            try:
+                data = pickle.dumps(payload)
+            except Exception:                    # an unpicklable answer: the parent does it
+                data = b""
+            with os.fdopen(write_end, "wb") as out:
+                out.write(data)
+        finally:
+            os._exit(0)
+    os.close(write_end)
+    return Forked(fn, args, kwargs, pid=pid, fd=read_end)

@@ -172,7 +172,7 @@ def cmd_analyze(args) -> int:
     from delaycons.analysis.summary import analyze_network
     sc = load_scenario(args.file)
     summary = analyze_network(sc.network, sc.qdot0 if sc.has_initial_qdot else None, k=args.roots,
-                              pade=args.pade, progress=not args.json)
+                              pade=args.pade, progress=not args.json, verdicts_only=True)
     _warn_links(sc, sc.simulation.sample_period)
     if args.json:
         print(dumps({**analyze_json(summary), **real_links.check_entries(sc)}))

@@ -109,7 +109,9 @@ def test_analyze_does_not_import_the_simulator_or_python_control(tmp_path):
 
 def test_analyze_loads_sympy_only_for_the_exact_derivation(tmp_path):
     # sympy takes 0.4 s to import: analyze loads it only where the exact derivation runs (up to
-    # SYMBOLIC_LIMIT agents), not for a larger network
+    # SYMBOLIC_LIMIT agents), not for a larger network. On one thread the derivation runs in this
+    # process (with more, in a forked child: tests/test_forked.py)
+    import os
     import subprocess
     import sys
     from delaycons.analysis.summary import SYMBOLIC_LIMIT
@@ -120,8 +122,9 @@ def test_analyze_loads_sympy_only_for_the_exact_derivation(tmp_path):
     small.write_text(RING)
     code = ("import sys; from delaycons.reports.cli import main; main(['analyze', sys.argv[1], '--json']); "
             "print('sympy' in sys.modules)")
+    env = {**os.environ, "DELAYCONS_THREADS": "1"}
     for path, loaded in ((big, "False"), (small, "True")):
-        out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True).stdout
+        out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, env=env).stdout
         assert out.strip().splitlines()[-1] == loaded
 
 

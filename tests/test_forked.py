@@ -1,0 +1,122 @@
+"""delaycons.threads.forked: a call in a forked child comes back as the call in the caller would,
+its failures never cost the answer, and `analyze` derives its exact verdicts there without
+importing sympy itself."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+import numpy as np
+
+from delaycons.analysis.generators import random_digraph
+from delaycons.analysis.network import Network
+from delaycons.analysis.summary import LimitVerdict, analyze_network
+from delaycons.threads import THREADS_VARIABLE, forked
+
+
+def _pid_and(x):
+    return os.getpid(), {"twice": 2 * x, "list": [x] * 3}
+
+
+def test_a_forked_call_returns_the_childs_value(monkeypatch):
+    monkeypatch.setenv(THREADS_VARIABLE, "2")
+    job = forked(_pid_and, 21)
+    assert job.in_child
+    pid, value = job.result()
+    assert pid != os.getpid()                           # it ran in another process
+    assert value == {"twice": 42, "list": [21, 21, 21]}
+
+
+def test_one_thread_runs_the_call_in_the_caller(monkeypatch):
+    monkeypatch.setenv(THREADS_VARIABLE, "1")
+    job = forked(_pid_and, 1)
+    assert not job.in_child
+    assert job.result()[0] == os.getpid()
+
+
+def _fails():
+    raise ValueError("entry 3 is bad")
+
+
+def test_the_childs_exception_is_raised_in_the_caller(monkeypatch):
+    monkeypatch.setenv(THREADS_VARIABLE, "2")
+    with pytest.raises(ValueError, match="entry 3 is bad"):
+        forked(_fails).result()
+
+
+def _dies_in_child(parent):
+    if os.getpid() != parent:
+        os.kill(os.getpid(), signal.SIGKILL)             # killed before it answers
+    return "done here"
+
+
+class _Unpicklable(Exception):
+    def __init__(self, a, b):                            # pickles, but does not unpickle
+        super().__init__(f"{a} {b}")
+
+
+def _raises_unpicklable(parent):
+    if os.getpid() != parent:
+        raise _Unpicklable(1, 2)
+    return "done here"
+
+
+@pytest.mark.parametrize("fn", [_dies_in_child, _raises_unpicklable])
+def test_a_child_without_a_readable_answer_costs_only_time(monkeypatch, fn):
+    monkeypatch.setenv(THREADS_VARIABLE, "2")
+    job = forked(fn, os.getpid())
+    assert job.in_child
+    assert job.result() == "done here"
+
+
+def test_leaving_the_block_ends_a_child_not_collected(monkeypatch):
+    monkeypatch.setenv(THREADS_VARIABLE, "2")
+    t0 = time.perf_counter()
+    with forked(time.sleep, 60) as job:
+        pid = job._pid
+        assert pid is not None
+    assert time.perf_counter() - t0 < 10
+    with pytest.raises(ChildProcessError):               # killed and reaped: no zombie left
+        os.waitpid(pid, 0)
+
+
+def test_verdicts_only_judges_as_the_full_derivation(monkeypatch):
+    monkeypatch.setenv(THREADS_VARIABLE, "2")
+    # a random strongly connected digraph, and two rings that do not hear each other (no
+    # spanning tree: the zero root is double and the derivation says there is no limit)
+    two_rings = Network.from_edges(4, [(1, 2, 1.0, 0.5, 0.3), (2, 1, 2.0, 1.0, 0.7),
+                                       (3, 4, 0.5, 1.5, 1.1), (4, 3, 1.0, 1.0, 0.2)])
+    for net, tree in ((random_digraph(5, rng=np.random.default_rng(3)), True), (two_rings, False)):
+        full = analyze_network(net, k=4)
+        light = analyze_network(net, k=4, verdicts_only=True)
+        assert [(c.claim, c.verdict) for c in light.claims] == [(c.claim, c.verdict) for c in full.claims]
+        assert any(c.path == "symbolic" for c in light.claims) == tree
+        for which in ("w", "b"):
+            d, v = full.derivations[which], light.derivations[which]
+            assert isinstance(v, LimitVerdict)
+            assert (v.zero_root_simple, v.limit_matches_formula, v.graph_agrees, v.note) == \
+                   (d.zero_root_simple, d.limit_matches_formula, d.graph_agrees, d.note)
+
+
+CHILD = """
+import json, sys
+import numpy as np
+import numpy as np
+
+from delaycons.analysis.generators import random_digraph
+from delaycons.analysis.network import Network
+from delaycons.analysis.summary import analyze_network
+s = analyze_network(random_digraph(4, rng=np.random.default_rng(2)), k=4, verdicts_only=True)
+print(json.dumps({"sympy": "sympy" in sys.modules, "matches": s.symbolic_limit_matches}))
+"""
+
+
+@pytest.mark.parametrize("threads, sympy_here", [("2", False), ("1", True)])
+def test_analyze_imports_sympy_only_where_the_derivation_runs(threads, sympy_here):
+    env = {**os.environ, THREADS_VARIABLE: threads}
+    out = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=True)
+    assert json.loads(out.stdout) == {"sympy": sympy_here, "matches": True}
