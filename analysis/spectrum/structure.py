@@ -586,33 +586,35 @@ def _perron_proves(b, z: np.ndarray, iterations: int = 400) -> bool:
     return False
 
 
-#: Largest ||b||_max of a dense block whose eigenvalues :func:`_dense_proof` trusts to decide
-#: rho(b) >= 1: LAPACK's eigenvalues are off by about n eps ||b||, so up to here by far less than
-#: the margin it leaves; larger entries (a strong link far left of the axis) go to the iterations.
+#: Largest ||b||_max n of a dense block whose solve :func:`_dense_proof` trusts to say rho(b) >= 1:
+#: its rounding is about n eps ||b|| relative to the solution, so up to here far below the unit
+#: margin a sign needs; larger entries (a strong link far left of the axis) go to the iterations.
 DENSE_PROOF_SCALE = 1e6
 
 
 def _dense_proof(b: np.ndarray, eye: np.ndarray) -> bool | None:
-    """rho(b) < 1 decided for a small dense nonnegative b in two LAPACK calls, or None to leave
-    it to the iterations.
+    """rho(b) < 1 decided for a small dense nonnegative b by one solve, or None to leave it to
+    the iterations.
 
-    True is proven as in :func:`_perron_proves`: z = (I - b)^{-1} 1 > 0 with b z < z
-    (Collatz-Wielandt; b z sums nonnegative terms). False is an estimate, rho(b) >= 1 - 1e-6 by
-    the eigenvalues, trusted only where their error is far below that margin: a False only makes
-    the bound less tight (the bisection keeps the smallest y it has proven), never wrong.
+    z = (I - b)^{-1} 1 is positive exactly when rho(b) < 1: below 1, (I - b)^{-1} = sum_k b^k >= I
+    makes z >= 1; and a positive z has b z = z - 1 < z, which bounds rho(b) below 1
+    (Collatz-Wielandt). True is that proof, checked on the computed z (b z sums nonnegative
+    terms, so its rounding is relative). False (a component of z <= 0, or I - b singular) is an
+    estimate: a False only makes the bound less tight (the bisection keeps the smallest y it has
+    proven), never wrong. One LU instead of an eigenvalue solve: 20x cheaper at 100 states.
     """
     top = float(b.max(initial=0.0))
     if not np.isfinite(top) or top * b.shape[0] > DENSE_PROOF_SCALE:
         return None
-    if np.abs(np.linalg.eigvals(b)).max(initial=0.0) >= 1.0 - 1e-6:
-        return False
     try:
         z = np.linalg.solve(eye - b, np.ones(b.shape[0]))
     except np.linalg.LinAlgError:
+        return False                     # 1 is an eigenvalue of b
+    if not np.all(np.isfinite(z)):
         return None
-    if np.all(z > 0.0) and np.all(b @ z < (1.0 - 1e-12) * z):
-        return True
-    return None
+    if np.all(z > 0.0):
+        return True if np.all(b @ z < (1.0 - 1e-12) * z) else None
+    return False
 
 
 def vertical_bound(system: DelaySystem, line: float, *, steps: int = 40) -> float:

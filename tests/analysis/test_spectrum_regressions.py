@@ -445,8 +445,8 @@ def test_perron_vector_proves_a_cycle_below_one_and_never_one_above():
 
 
 def test_dense_proof_of_the_vertical_bound_never_proves_rho_one_or_more():
-    # small dense blocks decide rho(B(y)) < 1 by one solve and the eigenvalues: a True must be a
-    # proof (z > 0, b z < z) and hold only below rho = 1, whatever the matrix
+    # small dense blocks decide rho(B(y)) < 1 by one solve: a True must be a proof (z > 0,
+    # b z < z) and hold only below rho = 1, a False only at or above it, whatever the matrix
     from delaycons.analysis.spectrum.structure import _dense_proof
     rng = np.random.default_rng(5)
     decided = 0
@@ -465,7 +465,7 @@ def test_dense_proof_of_the_vertical_bound_never_proves_rho_one_or_more():
             assert np.all(z > 0) and np.all(b @ z < z)
         if out is not None:
             decided += 1
-            assert out == (target < 1.0 - 1e-6)
+            assert out == (target < 1.0)
     assert decided > 250
 
 
