@@ -479,9 +479,10 @@ def verify_check(F, path, ref, out, rc):
         if (want is None) != (got is None) or (want is not None and not close(got, want)):
             F.add(path, f"consensus_velocity {got} != {None if want is None else want.tolist()}")
     else:
+        # the velocity the robots agree on under the file's history (eq. 5's v̄ for a zero one)
         got = out["consensus_velocity"]
-        if ref.tree and (got is None or not close(got, ref.vbar, 1e-8, 1e-12)):
-            F.add(path, f"consensus_velocity {got} != vbar {ref.vbar.tolist()}")
+        if ref.tree and (got is None or not close(got, ref.target, 1e-8, 1e-12)):
+            F.add(path, f"consensus_velocity {got} != {ref.history}-history target {ref.target.tolist()}")
     if out["conditions_hold"] != ref.holds:
         F.add(path, f"conditions_hold {out['conditions_hold']} != {ref.holds}")
     if rc != (0 if ref.holds else 1):
