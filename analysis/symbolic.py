@@ -39,6 +39,7 @@ __all__ = [
     "ObserverLimit",
     "SymbolicModel",
     "derived_limit",
+    "expansion_terms",
     "observer_vbar_exact",
     "symbolic_model",
 ]
@@ -110,6 +111,23 @@ def delay_system_sympy(system: DelaySystem, *, exact: bool = True):
                 values[tval] = _exact(t)
         M[r, c] -= aval * sp.exp(-tval * P) if t else aval
     return M, MappingProxyType(values), P
+
+
+def expansion_terms(system, *, which: str | None = None, leader: bool | None = None) -> int:
+    """Terms of det M(p)'s Leibniz expansion: the permutations sigma with every M[i, sigma(i)]
+    structurally nonzero (the diagonal p + d_i always is), i.e. the permanent of M's 0/1
+    pattern, by Ryser's formula over the 2^n column sets. What forming det M(p) and G(p) in
+    sympy costs grows with it: the symbolic model's size test, for networks of up to a dozen
+    agents (2^n rows of n sums)."""
+    system = as_system(system, which, leader)
+    n = system.size
+    pattern = np.eye(n, dtype=np.int64)
+    pattern[system.rows, system.cols] = 1
+    masks = np.arange(1, 2 ** n, dtype=np.int64)
+    chosen = (masks[:, None] >> np.arange(n)) & 1                     # (2^n - 1, n) column sets
+    products = np.prod(chosen @ pattern.T, axis=1)                     # prod_i sum_{j in S} a_ij
+    signs = np.where((n - chosen.sum(axis=1)) % 2 == 0, 1, -1)
+    return int(np.sum(signs * products))
 
 
 def _matrix_M(e: _Entries) -> sp.Matrix:

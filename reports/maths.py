@@ -12,7 +12,14 @@ from __future__ import annotations
 import sympy as sp
 from sympy.printing.mathml import mathml
 
-__all__ = ["Formula", "formula", "readable"]
+__all__ = ["FACTOR_MAX_DELAYS", "FACTOR_MAX_TERMS", "Formula", "formula", "readable"]
+
+#: :func:`readable` factors a quasi-polynomial only up to this many terms ...
+FACTOR_MAX_TERMS = 60
+#: ... and this many distinct delay factors: multivariate factoring grows steeply with both (a
+#: det M(p) of 46 terms in 16 delay factors took 1.1 s, one of 103 terms in 34 took 15 s; a
+#: 10-agent one of 631 terms in 145 ran for over ten minutes). Above them the form is as given.
+FACTOR_MAX_DELAYS = 20
 
 
 def _delay_symbols(expr, p):
@@ -33,13 +40,22 @@ def _delay_symbols(expr, p):
     return mapping, symbols
 
 
+def _too_large(expr, symbols) -> bool:
+    return len(symbols) > FACTOR_MAX_DELAYS or len(sp.Add.make_args(sp.expand(sp.numer(expr)))) > FACTOR_MAX_TERMS
+
+
 def readable(expr, p):
-    """``expr`` factored over p and its delay factors e^{-tau p}, exponentials left unevaluated."""
+    """``expr`` factored over p and its delay factors e^{-tau p}, exponentials left unevaluated;
+    beyond :data:`FACTOR_MAX_TERMS` terms or :data:`FACTOR_MAX_DELAYS` delay factors it is
+    returned as it is (a common denominator would turn e^{-tau p} into 1 / e^{tau p})."""
     expr = sp.sympify(expr)
     mapping, symbols = _delay_symbols(expr, p)
     if not mapping:
         return sp.factor(sp.together(expr))
-    z_expr = sp.factor(sp.together(expr.xreplace(mapping)))
+    z_expr = sp.together(expr.xreplace(mapping))
+    if _too_large(z_expr, symbols):
+        return expr
+    z_expr = sp.factor(z_expr)
     back = {z: sp.exp(-tau * p, evaluate=False) for tau, z in symbols.items()}
     return z_expr.xreplace(back)
 

@@ -175,8 +175,10 @@ def _symbolic_blocks(v: Verification, slug: str) -> tuple[list, str]:
     out: list = []
     tex: list[str] = [f"% delaycons: formulas of scenario {v.name}", ""]
     if not v.symbolic:
-        out.append(_P("Not formed: the network has too many agents for the symbolic model."))
+        out.append(_P(v.symbolic_note or "Not formed."))
         return out, ""
+    if v.symbolic_note:
+        out.append(_P(v.symbolic_note))
     for which, sm in v.symbolic.items():
         what = "positions, G(p) = M(p)^{-1} of eq. (15)" if which == "w" else "observer, G_b(p) of eq. (4)"
         if v.leader:

@@ -36,7 +36,7 @@ from delaycons.analysis.claims import Claim, Verdict, judge
 from delaycons.analysis.frequency import frequency_response
 from delaycons.analysis.graph import GraphCheck, constant_history_vbar
 from delaycons.analysis.summary import AnalysisSummary, analyze_network
-from delaycons.analysis.symbolic import SymbolicModel, symbolic_model
+from delaycons.analysis.symbolic import SymbolicModel, expansion_terms, symbolic_model
 from delaycons.simulation import (MODELS, DoubleIntegrator, Scenario, SimulationDiverged, SimulationResult,
                                   SimulationSettings, simulate)
 from delaycons.simulation.links import snapped_lags
@@ -47,12 +47,21 @@ from .judge import RELATIVE_LEVEL, Convergence, judge_convergence, numerical_flo
 
 __all__ = ["Comparison", "DEFAULT_EXPECTATIONS", "Expectations", "FrequencyData", "ObserverSweep", "Run",
            "Verification", "compare", "consensus_error", "fit_decay_rate", "predicted_velocity", "read_header",
-           "resolve_duration", "verify"]
+           "resolve_duration", "symbolic_models", "verify"]
 
 #: Agents up to this many get the symbolic G(p) (above: only M(p) and det M(p) in LaTeX).
 SYMBOLIC_G_LIMIT = 6
-#: Agents up to this many get any symbolic model at all.
+#: Agents up to this many get any symbolic model at all ...
 SYMBOLIC_LIMIT = 12
+#: ... and only while det M(p)'s Leibniz expansion has at most this many terms
+#: (analysis.symbolic.expansion_terms): Berkowitz on exponentials, the adjugate and the factoring
+#: grow steeply with it (measured, for one system: 10 terms 1.3 s, 17 terms 2.7 s, 35 terms 22 s,
+#: 53 and 120 terms over a minute; the paper's networks have 2).
+SYMBOLIC_TERMS_LIMIT = 20
+#: G(p) = adj M(p) / det M(p) is formed (up to SYMBOLIC_G_LIMIT agents) only up to this many
+#: terms: each of its n^2 entries is factored over p and the delay factors (4 agents: 5 terms
+#: 2.7 s, 8 terms 6.3 s for the 16 entries).
+SYMBOLIC_G_TERMS_LIMIT = 6
 
 
 @dataclass(frozen=True)
@@ -155,7 +164,8 @@ class Verification:
         The comment block at the top of the scenario file.
     analysis : AnalysisSummary
         analysis.summary.analyze_network on the network (grounded with a leader).
-    symbolic : dict "w"/"b" -> SymbolicModel, or empty above :data:`SYMBOLIC_LIMIT` agents.
+    symbolic : dict "w"/"b" -> SymbolicModel, without the systems over :data:`SYMBOLIC_LIMIT`
+        agents or :data:`SYMBOLIC_TERMS_LIMIT` terms (``symbolic_note`` says which and why).
     observer_sweep : ObserverSweep or None (None without a predicted velocity).
     frequency : FrequencyData or None
     duration, duration_reason : float, str
@@ -187,6 +197,7 @@ class Verification:
     notes: tuple[str, ...]
     real_links: real_links.RealLinksStudy | None = None
     robustness: "robustness_mod.Robustness | None" = None
+    symbolic_note: str = ""
 
     @property
     def name(self) -> str:
@@ -730,6 +741,31 @@ def _frequency_data(net, leader: bool) -> FrequencyData:
     return FrequencyData(omega=omega, entries=MappingProxyType(entries), sigma_max=sigma)
 
 
+def symbolic_models(net) -> tuple[dict[str, SymbolicModel], str]:
+    """The report's symbolic models of the positions ("w") and the observer ("b"), each formed
+    only where it is affordable (:data:`SYMBOLIC_LIMIT` agents, :data:`SYMBOLIC_TERMS_LIMIT` terms
+    of det M(p), G(p) up to :data:`SYMBOLIC_G_TERMS_LIMIT`), and a note naming what was not."""
+    leader = net.leader is not None
+    sym: dict[str, SymbolicModel] = {}
+    if net.n > SYMBOLIC_LIMIT:
+        return sym, f"Not formed: {net.n} agents, more than the symbolic model's {SYMBOLIC_LIMIT}."
+    skipped = []
+    for which in ("w", "b"):
+        terms = expansion_terms(net, which=which, leader=leader)
+        if terms > SYMBOLIC_TERMS_LIMIT:
+            skipped.append(f"{'positions' if which == 'w' else 'observer'}: det M(p) would expand into "
+                           f"{terms} terms (> {SYMBOLIC_TERMS_LIMIT})")
+            continue
+        full = terms <= SYMBOLIC_G_TERMS_LIMIT
+        model = symbolic_model(net, which=which, leader=leader, max_full_inverse=SYMBOLIC_G_LIMIT if full else 0)
+        if not full and net.n <= SYMBOLIC_G_LIMIT:
+            model = dataclasses.replace(model, G_note=(
+                f"G(p) not formed: det M(p) has {terms} terms in its expansion (> {SYMBOLIC_G_TERMS_LIMIT}); "
+                "M(p) and det M(p) are given instead"))
+        sym[which] = model
+    return sym, (f"Not formed for {'; '.join(skipped)}." if skipped else "")
+
+
 def verify(scenario: Scenario, *, header: str = "", expectations: Expectations | None = None,
            k: int = 10, progress: bool = False, duration: float | str | None = None,
            robustness_section: bool = True) -> Verification:
@@ -766,11 +802,9 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
 
     _say(progress, f"{name}: analysis (graph, roots, argument counts, sweeps, exact limit)")
     summary = analyze_network(net, scenario.qdot0, k=k)
-    sym: dict[str, SymbolicModel] = {}
     if net.n <= SYMBOLIC_LIMIT:
         _say(progress, f"{name}: symbolic G(p) and det M(p)")
-        for which in ("w", "b"):
-            sym[which] = symbolic_model(net, which=which, leader=leader, max_full_inverse=SYMBOLIC_G_LIMIT)
+    sym, symbolic_note = symbolic_models(net)
 
     predicted = summary.check.consensus_velocity
     if name in ex.consensus_velocity:
@@ -911,4 +945,5 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
     return Verification(scenario=scenario, header=header, analysis=summary, symbolic=MappingProxyType(sym),
                         observer_sweep=sweep, frequency=freq, duration=t_run, duration_reason=why,
                         runs=tuple(runs), predicted_velocity=expected, expectations=ex, checks=tuple(checks),
-                        notes=tuple(notes), real_links=links_study, robustness=robust)
+                        notes=tuple(notes), real_links=links_study, robustness=robust,
+                        symbolic_note=symbolic_note)

@@ -155,3 +155,21 @@ def test_adjugate_and_determinant_through_integers_equal_sympys_own():
     for m in cases:
         assert sp.simplify(_adjugate(m) - m.adjugate()) == sp.zeros(*m.shape)
         assert sp.simplify(_det(m) - m.det()) == 0
+
+
+def test_expansion_terms_counts_the_permutations_of_the_pattern():
+    # against brute force over every permutation, on random digraphs with and without a leader
+    import itertools
+
+    from delaycons.analysis.generators import random_digraph
+    from delaycons.analysis.symbolic import expansion_terms
+    rng = np.random.default_rng(9)
+    for n in (1, 2, 4, 6):
+        for degree in range(0, n):
+            net = random_digraph(n, degree=degree, backbone=bool(rng.integers(2)), rng=rng)
+            s = net.system("w")
+            nonzero = np.eye(n, dtype=bool)
+            nonzero[s.rows, s.cols] = True
+            want = sum(all(nonzero[i, sigma[i]] for i in range(n)) for sigma in itertools.permutations(range(n)))
+            assert expansion_terms(net, which="w") == want
+            assert expansion_terms(net, which="b", leader=False) == want   # B has W's links

@@ -239,3 +239,29 @@ def test_the_mismatch_section_of_check_follows_the_files_history(tmp_path):
     assert abs(found["constant"]["observer_velocity"][0] - found["zero"]["observer_velocity"][0]) > 0.1
     ratios = [found[h]["consensus_velocity"][0] / found[h]["observer_velocity"][0] for h in ("zero", "constant")]
     assert ratios[0] == pytest.approx(ratios[1], rel=1e-13)
+
+
+def test_the_report_forms_symbolic_models_only_where_they_are_affordable():
+    # a complete 5-agent digraph expands det M(p) into 5! = 120 terms: not formed, and the note
+    # says so; the paper's network (2 terms) gets det M(p) and G(p); a bidirectional 4-ring
+    # (9 terms: the identity, 4 neighbour swaps, 2 pairs of them, 2 turns) gets det M(p) only
+    import time
+
+    from delaycons.analysis.network import Network
+    from delaycons.analysis.symbolic import expansion_terms
+    from delaycons.reports.verify import SYMBOLIC_G_TERMS_LIMIT, SYMBOLIC_TERMS_LIMIT, symbolic_models
+    complete = Network.from_edges(5, [(i, j, 1.0 + 0.1 * i, 1.0, 0.1 * (i + j)) for i in range(1, 6)
+                                      for j in range(1, 6) if i != j])
+    t0 = time.perf_counter()
+    sym, note = symbolic_models(complete)
+    assert time.perf_counter() - t0 < 5
+    assert sym == {} and "120 terms" in note and "positions" in note and "observer" in note
+    paper = load_scenario(builtin_path("paper-leaderless")).network
+    sym, note = symbolic_models(paper)
+    assert note == "" and set(sym) == {"w", "b"} and all(m.G is not None for m in sym.values())
+    chords = Network.from_edges(4, [(i, j, 1.0, 1.0, 0.1 * (i + 2 * j)) for i in range(1, 5) for j in range(1, 5)
+                                    if (i - j) % 4 in (1, 3)])
+    terms = expansion_terms(chords, which="w")
+    assert terms == 9 and SYMBOLIC_G_TERMS_LIMIT < terms <= SYMBOLIC_TERMS_LIMIT
+    sym, note = symbolic_models(chords)
+    assert note == "" and all(m.G is None and f"{terms} terms" in m.G_note for m in sym.values())
