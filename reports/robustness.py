@@ -17,7 +17,8 @@ import numpy as np
 
 from delaycons.analysis.charts import Axis, StabilityChart, stability_chart
 from delaycons.analysis.claims import Claim, Verdict
-from delaycons.analysis.margins import DelayMargin, MarginError, ScaleRangeTooLarge, delay_margin
+from delaycons.analysis.margins import (DelayMargin, MarginError, ScaleRangeTooLarge, delay_margin,
+                                       imaginary_axis_crossings)
 from delaycons.analysis.protocols import closed_loop, make_protocol
 from delaycons.analysis.spectrum import rightmost_roots
 from delaycons.simulation import (DoubleIntegrator, Scenario, SimulationDiverged, SimulationSettings,
@@ -47,6 +48,23 @@ CROSS_CHECK = 0.1
 CHART_X, CHART_Y = "delay-scale:0:3:21", "beta:0.1:5:11"
 #: Agents up to this many get the chart and the cross-check (the margins are cheap at any size).
 CHART_LIMIT = 60
+#: The chart is drawn only while its end lines (beta 0.1 and 5) have at most this many imaginary-axis
+#: crossings up to its largest scale: it carries each crossing root back along its line, which
+#: long delays make slow (a 4-agent digraph on delays 0.2-20 s has 23 and 134 there, and its chart
+#: ran for over five minutes; a 10-agent one on 0.02-2 s has 7 and 24, and charts in seconds).
+CHART_CROSSINGS_LIMIT = 40
+
+
+def _chart_crossings(net, leader: bool, protocol_at) -> int:
+    """The most imaginary-axis crossings of the chart's end lines (what its cost grows with)."""
+    x, y = Axis.parse(CHART_X), Axis.parse(CHART_Y)
+    most = 0
+    for beta in (y.lo, y.hi):
+        loop = closed_loop(net, protocol_at(float(beta)), leader=leader)
+        search = imaginary_axis_crossings(loop.system, max_scale=float(x.hi),
+                                          zero_multiplicity=loop.structural_zeros)
+        most = max(most, len(search.crossings))
+    return most
 
 
 @dataclass(frozen=True)
@@ -198,8 +216,15 @@ def robustness(scenario: Scenario, *, beta: float | None = None, progress=None) 
     second = margins["second-order"]
     if net.n <= CHART_LIMIT:
         try:
-            chart = stability_chart(net, protocols["second-order"], Axis.parse(CHART_X), Axis.parse(CHART_Y),
-                                    checks=2)
+            crossings = _chart_crossings(net, leader, lambda b: make_protocol("second-order", beta=b))
+            if crossings > CHART_CROSSINGS_LIMIT:
+                notes.append(f"No stability chart: one of its lines has {crossings} imaginary-axis crossings up to "
+                             f"delay scale {Axis.parse(CHART_X).hi:g} (more than {CHART_CROSSINGS_LIMIT}; "
+                             "long delays), each carried back along it; `delaycons chart` draws it with the "
+                             "grid you choose.")
+            else:
+                chart = stability_chart(net, protocols["second-order"], Axis.parse(CHART_X), Axis.parse(CHART_Y),
+                                        checks=2)
         except (ArithmeticError, ValueError) as exc:
             notes.append(f"The stability chart could not be drawn ({type(exc).__name__}: {exc}).")
         if isinstance(second, DelayMargin) and second.delay_scale_margin is not None:

@@ -417,3 +417,40 @@ def test_the_report_judges_a_constant_history_run_against_its_own_limit(tmp_path
     status, text = _pair_report(tmp_path, "{mode: continuous, history: constant}")
     assert status == 0, text
     assert "eq. (5) conserved quantity with constant history = [0.5]" in text
+
+
+LONG_PAIR = """name: long-pair
+agents: 2
+dof: 1
+model: {kind: double_integrator}
+edges:
+  - {to: 1, from: 2, w: 1.0, b: 1.0, delay: 20.0}
+  - {to: 2, from: 1, w: 1.5, b: 1.0, delay: 14.0}
+initial: {q: [[0.5], [-0.5]], qdot: [[0.2], [-0.1]]}
+"""
+
+
+def test_no_chart_where_its_lines_cross_the_axis_too_often(tmp_path, monkeypatch):
+    # long delays put dozens of imaginary-axis crossings on each chart line (61 here, by the
+    # crossing search itself), and the chart carries each one back: 50 s for this pair, over five
+    # minutes on a 4-agent digraph. The section skips the chart and says why; margins and the
+    # time-domain cross-check still run
+    from delaycons.analysis.margins import imaginary_axis_crossings
+    from delaycons.analysis.protocols import closed_loop, make_protocol
+    from delaycons.reports import robustness as rob
+    from delaycons.reports.load import builtin_path, load_scenario
+    drawn = []
+    monkeypatch.setattr(rob, "stability_chart", lambda *a, **k: drawn.append(1))
+    path = tmp_path / "pair.yaml"
+    path.write_text(LONG_PAIR)
+    sc = load_scenario(path)
+    loop = closed_loop(sc.network, make_protocol("second-order", beta=5.0))
+    many = len(imaginary_axis_crossings(loop.system, max_scale=3.0, zero_multiplicity=loop.structural_zeros).crossings)
+    assert many > rob.CHART_CROSSINGS_LIMIT
+    section = rob.robustness(sc)
+    assert section.chart is None and not drawn
+    assert any(n.startswith("No stability chart") and f"{many} imaginary-axis crossings" in n for n in section.notes)
+    assert len(section.cross_checks) == 2
+    # the paper's network is charted
+    section = rob.robustness(load_scenario(builtin_path("paper-leaderless")))
+    assert drawn and not any(n.startswith("No stability chart") for n in section.notes)
