@@ -51,7 +51,7 @@ CHART_LIMIT = 60
 #: The chart is drawn only while its end lines (beta 0.1 and 5) have at most this many imaginary-axis
 #: crossings up to its largest scale: it carries each crossing root back along its line, which
 #: long delays make slow (a 4-agent digraph on delays 0.2-20 s has 23 and 134 there, and its chart
-#: ran for over five minutes; a 10-agent one on 0.02-2 s has 7 and 24, and charts in seconds).
+#: ran for over five minutes; a 10-agent one on 0.02-2 s has 7 and 24, and its whole report takes 35 s).
 CHART_CROSSINGS_LIMIT = 40
 
 
