@@ -54,18 +54,24 @@ def _dies_in_child(parent):
     return "done here"
 
 
-class _Unpicklable(Exception):
-    def __init__(self, a, b):                            # pickles, but does not unpickle
-        super().__init__(f"{a} {b}")
+def _refuse():
+    raise RuntimeError("this answer cannot be rebuilt")
 
 
-def _raises_unpicklable(parent):
+class _Unreadable:
+    # pickles, but cannot be unpickled (a plain object: tblib, which distributed installs,
+    # makes exceptions of any signature picklable, so an exception would not do here)
+    def __reduce__(self):
+        return (_refuse, ())
+
+
+def _answers_unreadably(parent):
     if os.getpid() != parent:
-        raise _Unpicklable(1, 2)
+        return _Unreadable()
     return "done here"
 
 
-@pytest.mark.parametrize("fn", [_dies_in_child, _raises_unpicklable])
+@pytest.mark.parametrize("fn", [_dies_in_child, _answers_unreadably])
 def test_a_child_without_a_readable_answer_costs_only_time(monkeypatch, fn):
     monkeypatch.setenv(THREADS_VARIABLE, "2")
     job = forked(fn, os.getpid())
