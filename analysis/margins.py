@@ -294,6 +294,9 @@ class CrossingSearch:
         Eigenproblems of B(theta) solved by the sweep (after refinement of ambiguous steps).
     deflated : int
         Structural zero roots projected out (dimension of :func:`structural_subspace`).
+    blocks : int
+        Diagonal blocks of M(p) searched one by one (1: the whole system at once; see
+        :func:`imaginary_axis_crossings`).
     """
 
     crossings: tuple[Crossing, ...]
@@ -306,6 +309,7 @@ class CrossingSearch:
     period: float | None
     samples: int
     deflated: int
+    blocks: int = 1
 
     def unstable_counts(self) -> tuple[tuple[float, ...], tuple[int, ...]]:
         """Breakpoints (distinct crossing scales) and the number of right half-plane roots on
@@ -400,6 +404,14 @@ def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, ze
         Samples of theta per turn (2 pi) of the fastest phase theta tau_max; steps whose
         eigenvalue assignment is ambiguous are subdivided (4 sub-steps, up to ``max_refine`` times).
 
+    A system whose M(p) is block triangular (several strongly connected components, e.g. a
+    chain or a tree of agents) is searched block by block: the roots of det M are the union of
+    the diagonal blocks' roots, and the eigenvalues of the whole B(theta) are those of the
+    blocks' B_c(theta). Searched at once, identical blocks down a chain make one eigenvalue of
+    B(theta) defective (a Jordan block of the chain's length m), which LAPACK resolves only to
+    eps^(1/m): the crossings of one multiple root came out scattered by 1e-6..1e-4 in the scale,
+    counted as separate crossings.
+
     Raises
     ------
     CrossingRefinementError
@@ -416,6 +428,10 @@ def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, ze
     # batch would not fit, and its batches shrink to what the budget holds
     matrix = 16.0 * system.size ** 2
     budget = require_crossing_memory(system)
+    parts = _diagonal_blocks(system, m)
+    if parts is not None:
+        return _blockwise_crossings(parts, max_scale=max_scale, samples_per_turn=samples_per_turn,
+                                    max_refine=max_refine)
     spare = budget - CROSSING_MATRICES * matrix
     batch = int(max(1, min(SWEEP_BATCH, spare // (CROSSING_MATRICES_PER_THETA * matrix))))
     basis = _complement(structural_subspace(system, m), system.size)
@@ -504,6 +520,85 @@ def imaginary_axis_crossings(system: DelaySystem, *, max_scale: float = 10.0, ze
     return CrossingSearch(crossings=crossings, unstable_at_zero=unstable0, marginal_at_zero=marginal,
                           entering_at_zero=entering, max_scale=max_scale, frequency_bound=rho,
                           theta_max=float(theta_max), period=period, samples=samples, deflated=deflated)
+
+
+def _diagonal_blocks(system: DelaySystem, zeros: int) -> list[tuple[DelaySystem, int]] | None:
+    """The diagonal blocks of M(p) (strongly connected components, :attr:`DelaySystem.components`)
+    with their zero-root orders, when there are several and their orders add up to ``zeros``;
+    None otherwise (the whole system is then searched at once)."""
+    from .spectrum import ZeroMultiplicityError
+    if len(system.components) < 2:
+        return None
+    try:
+        comps = system.spectral_components
+    except ZeroMultiplicityError:
+        return None
+    orders = [c.zero_multiplicity for c in comps]
+    if any(z is None for z in orders) or sum(orders) != zeros:
+        return None
+    return [(system.subsystem(c.states, zero_multiplicity=int(c.zero_multiplicity)), int(c.zero_multiplicity))
+            for c in comps]
+
+
+def _blockwise_crossings(parts, *, max_scale, samples_per_turn, max_refine) -> CrossingSearch:
+    """One :class:`CrossingSearch` from the searches of the diagonal blocks ``parts``.
+
+    Identical blocks (a chain of equal links) are searched once: their crossings are the same
+    numbers, kept as one crossing of the summed multiplicity. An undelayed block whose roots are
+    all its zero roots (M_c(p) = p I: an agent that hears nobody) has nothing to cross and is
+    left out."""
+    done: dict[bytes, list] = {}
+    for sub, zeros in parts:
+        if sub.num_entries == 0 and sub.size == zeros:
+            continue
+        key = b"|".join([np.int64(zeros).tobytes(), sub.diagonal.tobytes(), sub.rows.tobytes(), sub.cols.tobytes(),
+                         sub.values.tobytes(), sub.delays.tobytes()])
+        if key in done:
+            done[key][1] += 1
+        else:
+            done[key] = [imaginary_axis_crossings(sub, max_scale=max_scale, zero_multiplicity=zeros,
+                                                  samples_per_turn=samples_per_turn, max_refine=max_refine), 1]
+    searches = list(done.values())
+    found = sorted(((c, copies) for search, copies in searches for c in search.crossings),
+                   key=lambda item: (item[0].theta, item[0].frequency))
+    # one root of several blocks (equal links on different branches) crosses once: blocks whose
+    # crossings agree within CLUSTER_TOL are one crossing, as the tracks of one search are (kept in
+    # theta order, so only the last few kept can be that close: no quadratic scan of 10^5)
+    crossings: list[Crossing] = []
+    for c, copies in found:
+        reach = CLUSTER_TOL * max(1.0, c.theta)
+        same = None
+        for k in range(len(crossings) - 1, -1, -1):
+            if crossings[k].theta < c.theta - reach:
+                break
+            if abs(crossings[k].frequency - c.frequency) <= CLUSTER_TOL * max(1.0, c.frequency):
+                same = k
+                break
+        if same is None:
+            crossings.append(Crossing(scale=c.scale, frequency=c.frequency, theta=c.theta,
+                                      multiplicity=c.multiplicity * copies, rates=c.rates * copies,
+                                      count_change=c.count_change * copies, residual=c.residual))
+        else:
+            kept = crossings[same]
+            crossings[same] = Crossing(scale=kept.scale, frequency=kept.frequency, theta=kept.theta,
+                                       multiplicity=kept.multiplicity + c.multiplicity * copies,
+                                       rates=kept.rates + c.rates * copies,
+                                       count_change=kept.count_change + c.count_change * copies,
+                                       residual=max(kept.residual, c.residual))
+    periods = [sr.period for sr, _ in searches if sr.theta_max > 0]
+    # the period reported only when every delayed block stopped its sweep at its own period
+    whole_periods = all(sr.period is not None and sr.period <= sr.theta_max * (1 + 1e-12)
+                        for sr, _ in searches if sr.theta_max > 0)
+    return CrossingSearch(
+        crossings=tuple(sorted(crossings, key=lambda c: (c.scale, c.frequency))),
+        unstable_at_zero=sum(sr.unstable_at_zero * k for sr, k in searches),
+        marginal_at_zero=sum(sr.marginal_at_zero * k for sr, k in searches),
+        entering_at_zero=sum(sr.entering_at_zero * k for sr, k in searches),
+        max_scale=max_scale, frequency_bound=max((sr.frequency_bound for sr, _ in searches), default=0.0),
+        theta_max=max((sr.theta_max for sr, _ in searches), default=0.0),
+        period=max(periods) if periods and whole_periods else None,
+        samples=sum(sr.samples for sr, _ in searches), deflated=sum(sr.deflated * k for sr, k in searches),
+        blocks=len(parts))
 
 
 def _may_cross(mu, theta, max_scale, floor):
@@ -891,7 +986,9 @@ def delay_margin(loop: ClosedLoop | DelaySystem, *, max_scale: float = 10.0, ver
               f"theta = s omega in [0, {search.theta_max:.4g}]"
               + (" (one period 2 pi / h of the commensurate delays)" if search.period is not None
                  and search.period <= search.theta_max * (1 + 1e-12) else "")
-              + f", {search.samples} eigenproblems, Brent-refined; directions from dp/ds at j omega")
+              + f", {search.samples} eigenproblems"
+              + (f" over the {search.blocks} diagonal blocks of M(p)" if search.blocks > 1 else "")
+              + ", Brent-refined; directions from dp/ds at j omega")
     checks: tuple[Verification, ...] = ()
     if verify:
         checks = _verify(system, search, breakpoints, counts, margin, crossing, reach, max_scale)

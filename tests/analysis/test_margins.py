@@ -359,3 +359,37 @@ def test_a_pick_jumping_between_eigenvalues_is_not_a_crossing():
     below = rightmost_roots(scaled(loop.system, s * (1 - 1e-3)), k=8).spectral_abscissa
     above = rightmost_roots(scaled(loop.system, s * (1 + 1e-3)), k=8).spectral_abscissa
     assert below < 0 < above
+
+
+#: Directed chains 1 -> 2 -> ... -> n with one weight and one delay, and the same chain hung from a
+#: leader (0 -> 1 -> ... -> n). M(p) is block lower triangular with identical diagonal blocks, so
+#: B(theta) has one eigenvalue of multiplicity n - 1 (n with the leader) in a single Jordan block.
+CHAINS = [("first-order", 4, False, None), ("first-order", 6, True, None), ("second-order", 3, False, 1.0),
+          ("second-order", 5, False, 4.48), ("second-order", 4, True, 0.7)]
+
+
+@pytest.mark.parametrize("kind,n,leader,beta", CHAINS, ids=[f"{c[0]}-{c[1]}{'-leader' if c[2] else ''}"
+                                                           for c in CHAINS])
+def test_chain_of_identical_links_against_the_one_link_closed_form(kind, n, leader, beta):
+    """Every block of the chain is one agent following one neighbour: p + w e^{-pT} = 0 (first
+    order; stable iff w T < pi/2, the classical delayed integrator, crossing at omega = w) or
+    p^2 + w (1 + beta p) e^{-pT} = 0 (the Yu-Chen-Cao condition with mu = w). All the blocks cross
+    together, so the margin is that closed form and the count just beyond it is two per block. The
+    eigenvalue of B(theta) is defective there: computed on the whole B(theta) it splits by
+    eps^(1/m) and the crossings came apart (first-order chain of four: s* = 1.5707912 instead of
+    pi/2, then a verification failure; second-order chain of five: 9e-5 off)."""
+    w, T = 1.7, 0.6
+    lead = make_leader([0.0], [1.0], [1], [w], [w], [T]) if leader else None
+    net = generators.path(n, w=w, delay=T, leader=lead)
+    protocol = make_protocol(kind) if beta is None else make_protocol(kind, beta=beta)
+    res = delay_margin(closed_loop(net, protocol), max_scale=10.0)        # verified
+    if kind == "first-order":
+        want, omega = np.pi / (2 * w * T), w
+    else:
+        omega = np.sqrt((beta**2 * w**2 + np.sqrt(beta**4 * w**4 + 4 * w**2)) / 2)
+        want = np.arctan(beta * omega) / omega / T
+    blocks = n if leader else n - 1
+    assert abs(res.delay_scale_margin - want) <= CLOSED_FORM_RTOL * want
+    assert abs(res.crossing_frequency - omega) <= CLOSED_FORM_RTOL * omega
+    assert res.stable_intervals[0] == (0.0, res.delay_scale_margin)
+    assert res.unstable_counts[:2] == (0, 2 * blocks)
