@@ -64,7 +64,7 @@ from delaycons.limits import MAX_MAGNITUDE, MIN_POSITIVE
 from delaycons.threads import single_blas_thread
 
 from .margins import (DelayMargin, delay_margin, imaginary_axis_crossings, ode_matrix, require_crossing_memory,
-                      scaled, structural_subspace, _complement)
+                      scaled, structural_subspace, _complement, _diagonal_blocks)
 from .network import Network, NetworkError
 from .protocols import ClosedLoop, Protocol
 from .system import DelaySystem
@@ -1093,7 +1093,19 @@ def _line_direct(task: _LineTask, *, t_start: float, why: str) -> _LineResult:
 
 
 def _ode_roots(system: DelaySystem, zeros: int) -> np.ndarray:
-    """Roots of the delay-free system x' = B(0) x without its structural zeros."""
+    """Roots of the delay-free system x' = B(0) x without its structural zeros.
+
+    Taken block by block over the diagonal blocks of M(p) when it is block triangular (as the
+    crossing search does): equal links down a chain repeat one eigenvalue in a single Jordan
+    block of B(0), which the dense eigenproblem resolves only to eps^(1/m) (m the chain's length)."""
+    parts = _diagonal_blocks(system, zeros)
+    if parts is not None:
+        roots = [_ode_roots_whole(sub, z) for sub, z in parts if not (sub.num_entries == 0 and sub.size == z)]
+        return np.concatenate(roots) if roots else np.zeros(0, dtype=complex)
+    return _ode_roots_whole(system, zeros)
+
+
+def _ode_roots_whole(system: DelaySystem, zeros: int) -> np.ndarray:
     ode = ode_matrix(system)
     comp = _complement(structural_subspace(system, zeros), system.size)
     if comp is not None:

@@ -211,3 +211,24 @@ def test_a_failed_line_ends_the_chart_without_waiting_for_the_others(tmp_path):
         assert proc.wait(timeout=30) == 1 and time.monotonic() - t0 < 15.0
         assert proc.stdout.readline().strip() == "line 0 failed"
         assert not still_running(workers, timeout=5.0)
+
+
+@pytest.mark.parametrize("leader", [False, True], ids=["leaderless", "leader"])
+def test_delay_free_column_of_a_chain_of_identical_links(leader):
+    """A chain of equal links (1 -> 2 -> 3 -> 4, hung from a leader or not) gives B(0) one
+    eigenvalue per block, each repeated down the chain in a single Jordan block. Without delays
+    every block is p^2 + w (1 + beta p) = 0, so the abscissa is -beta w / 2 when beta^2 w < 4
+    (complex pair) and (-beta w + sqrt(beta^2 w^2 - 4 w)) / 2 otherwise. Taken from the dense
+    B(0), LAPACK placed the triple eigenvalue eps^(1/3) off (-0.2499954 for -0.25, and -0.99701
+    for the defective double root -1 of w = 1, beta = 2)."""
+    from delaycons.analysis.network import make_leader
+    w, T = 1.7, 0.6
+    lead = make_leader([0.0], [1.0], [1], [w], [w], [T]) if leader else None
+    net = generators.path(4, w=w, delay=T, leader=lead)
+    betas = np.array([0.5, 3.0])
+    chart = stability_chart(net, make_protocol("second-order", beta=1.0), Axis.parse("delay-scale:0:0.3:3"),
+                            Axis.parse("beta:0.5:3:2"), checks=1, workers=1, margin=False)
+    disc = betas**2 * w**2 - 4 * w
+    want = np.where(disc < 0, -betas * w / 2, (-betas * w + np.sqrt(np.abs(disc))) / 2)
+    # simple eigenvalues of a 2 x 2 block: rounding times their condition number (< 10 here)
+    assert np.all(np.abs(chart.abscissa[:, 0] - want) <= 1e3 * np.finfo(float).eps * np.abs(want))
