@@ -461,7 +461,8 @@ def study(scenario: Scenario, result: SimulationResult, check: GraphCheck | None
     given = runs[0]
     # the mismatch closed form on the scenario's own run is judged with the paper's claims
     # (reports.verify judges q̇_i -> c and the offsets -> delta when every delay is constant)
-    buffered = next((r for r in runs if r.scenario.channels is not None and _covers(r.scenario.channels)), None)
+    buffered = next((r for r in runs if r.scenario.channels is not None
+                     and _covers(r.scenario.channels, step if mode_packets else None)), None)
     if buffered is not None and buffered.prediction is not None and not buffered.scenario.channels.mismatched:
         res = buffered.result
         lossy = any(c.loss > 0 for c in buffered.scenario.channels.channels)
@@ -499,8 +500,13 @@ def _spread(offsets: np.ndarray, leader: bool) -> float:
     return float(np.abs(offsets).max()) if leader else float((offsets.max(axis=0) - offsets.min(axis=0)).max())
 
 
-def _covers(channels: LinkChannels) -> bool:
-    """Every link is buffered and no delay of its process exceeds the buffer."""
+def _covers(channels: LinkChannels, step: float | None = None) -> bool:
+    """Every link is buffered and no delay of its process exceeds the buffer; in a sampled run
+    with period ``step`` (s), every buffer is also a whole number of samples (one off the grid
+    plays later than its virtual delay, which eq. (6) compensates: a mismatch, not Remark 1's
+    known delay)."""
+    if step is not None and channels.as_sampled(step) != channels:
+        return False
     return all(c.buffered and c.late_fraction == 0.0 for c in channels.channels)
 
 
@@ -522,7 +528,8 @@ def _conclusion(runs: Sequence[LinkRun], pred: MismatchPrediction | None, offset
             parts.append(f"with constant delays the assumed delays would give c = {_vec(pred.consensus_velocity, 4)} "
                          f"and offsets of {pred.position_disagreement:.3g}")
     buffered = next((r for r in runs if r.label == BUFFERED or (r.label == AS_GIVEN and r.scenario.channels is not None
-                                                               and _covers(r.scenario.channels))), None)
+                                                               and _covers(r.scenario.channels,
+                                                                           sample_step(r.result)))), None)
     unbuffered = next((r for r in runs if r.label == UNBUFFERED or (r.label == AS_GIVEN and r is not buffered
                                                                    and r.scenario.channels is not None
                                                                    and not r.scenario.channels.ideal)), None)

@@ -34,7 +34,7 @@ import numpy as np
 
 from delaycons.analysis.claims import Claim, Verdict, judge
 from delaycons.analysis.frequency import frequency_response
-from delaycons.analysis.graph import GraphCheck, constant_history_vbar
+from delaycons.analysis.graph import GraphCheck, check_network, constant_history_vbar
 from delaycons.analysis.summary import AnalysisSummary, analyze_network
 from delaycons.analysis.symbolic import SymbolicModel, symbolic_model
 from delaycons.simulation import (MODELS, DoubleIntegrator, Scenario, SimulationDiverged, SimulationResult,
@@ -709,6 +709,25 @@ def _link_regime(scenario: Scenario) -> tuple[str, str]:
                     "the Real links section judges them (Remark 1)")
 
 
+def _as_delivered(scenario: Scenario, result: SimulationResult) -> tuple[Scenario, str]:
+    """The scenario on the links its run delivered, and a note when they differ from the file's.
+
+    A sampled run plays a covering buffer whose virtual delay D is not a whole number of samples
+    ceil(D / h) h after sending, while eq. (6)/(23) compensates with D
+    (:meth:`~delaycons.simulation.channels.LinkChannels.as_sampled`): the run is then that
+    constant delay mismatch, and its claims are judged against the mismatch closed form."""
+    from delaycons.simulation.steppers import STEPPERS
+    ch = scenario.channels
+    if ch is None or not STEPPERS[result.settings.mode].packets:
+        return scenario, ""
+    delivered = ch.as_sampled(result.settings.step)
+    if delivered == ch:
+        return scenario, ""
+    return scenario.with_channels(delivered), (
+        f"buffers whose virtual delay is not a whole number of sample periods ({result.settings.step:g} s) play each "
+        "sample at the next sample instant, so this run is judged on those delays compensated with the virtual ones")
+
+
 def _convergence_claim(statement: str, claim: str, method: str, c: Convergence) -> Claim:
     return Claim(statement, claim, "simulation", method, c.error_end, "<=", c.level, c.verdict,
                  detail=c.reason, decide=c.decide)
@@ -798,17 +817,22 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
         except SimulationDiverged as exc:
             runs.append(Run(label, sc_run, None, None, str(exc), MappingProxyType({}), MappingProxyType({})))
             continue
-        cmp = compare(result, sc_run, summary.check, summary.roots)
-        regime, regime_note = _link_regime(sc_run)
+        # judged on the links as the run delivered them (buffers off the sample grid)
+        judged, judged_note = _as_delivered(sc_run, result)
+        check = summary.check if judged is sc_run else check_network(judged.network, judged.qdot0)
+        cmp = compare(result, judged, check, summary.roots)
+        regime, regime_note = _link_regime(judged)
+        if judged_note:
+            regime_note = judged_note + (f"; {regime_note}" if regime_note else "")
         conv, errs = {}, {}
         if expected is not None and regime == "paper":
-            conv, errs = _judge_run(result, sc_run, summary, _run_target(expected, cmp, own=expected_what),
+            conv, errs = _judge_run(result, judged, summary, _run_target(expected, cmp, own=expected_what),
                                     linear=linear, relative_level=ex.relative_level)
         elif expected is not None and regime == "mismatch":
             aim = _run_target(expected, cmp, own=expected_what)
-            pred, why_not = real_links.mismatch_of(sc_run, observer_velocity=None if leader else aim)
+            pred, why_not = real_links.mismatch_of(judged, observer_velocity=None if leader else aim)
             if pred is not None:
-                conv, errs = _judge_run(result, sc_run, summary, aim, linear=linear,
+                conv, errs = _judge_run(result, judged, summary, aim, linear=linear,
                                         relative_level=ex.relative_level,
                                         velocity_target=np.asarray(pred.consensus_velocity, dtype=float),
                                         offsets=pred.offsets)

@@ -58,6 +58,16 @@ ON_TIME_TOL = 1e-9
 RECEIVER_POLICIES = ("latest", "buffer")
 
 
+def _played_after(delay: float, step: float) -> float | None:
+    """When a buffer's virtual delay ``delay`` (s) is not a whole number of sample periods
+    ``step``: how long after sending a sampled receiver uses each sample (the next whole number
+    of periods, s); None when it is a whole number (to 1e-9 relative)."""
+    ratio = delay / step
+    if abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio):
+        return None
+    return math.ceil(ratio - 1e-9) * step
+
+
 class ChannelSpecError(ValueError):
     """A link specification that cannot be used; the message names the entry."""
 
@@ -574,12 +584,29 @@ class LinkChannels:
                            f"its process can produce ({hi:g} s, {c.process.describe()}): about "
                            f"{100.0 * c.late_fraction:.3g}% of the samples arrive late and count as lost")
             if step is not None:
-                ratio = c.receiver.delay / step
-                if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+                played = _played_after(c.receiver.delay, step)
+                if played is not None:
                     out.append(f"{c.where}: the buffer delay {c.receiver.delay:g} s is not a whole number of sample "
                                f"periods ({step:g} s): a sampled receiver uses each sample from "
-                               f"{math.ceil(ratio - 1e-9) * step:g} s after it was sent")
+                               f"{played:g} s after it was sent")
         return out
+
+    def as_sampled(self, step: float) -> "LinkChannels":
+        """The links as a sampled run with period ``step`` (s) delivers them.
+
+        A lossless buffer that covers every delay of its process but whose virtual delay D is not
+        a whole number of samples plays each sample at the first sample instant after D, i.e.
+        ceil(D / h) h after it was sent, while eq. (6)/(23) still compensates with D: in that run
+        it is the constant delay ceil(D / h) h with the assumed delay D (a delay mismatch). Every
+        other link is kept as it is."""
+        def delivered(c: Channel) -> Channel:
+            if not (c.buffered and c.constant_equivalent):
+                return c
+            played = _played_after(c.receiver.delay, step)
+            if played is None:
+                return c
+            return Channel(ConstantDelay(played), assumed_given=c.assumed_delay, where=c.where)
+        return replace(self, edges=tuple(map(delivered, self.edges)), leader=tuple(map(delivered, self.leader)))
 
     def with_receiver(self, make: Callable[[Channel], Receiver]) -> "LinkChannels":
         """The same links, delays, losses and given assumed delays, each with receiver ``make(channel)``

@@ -307,3 +307,47 @@ def test_report_has_a_real_links_section_with_buffered_and_unbuffered_runs(tmp_p
     assert "v̄ at the mean ages" in section
     # the file's buffers (0.6 s) cover every delay, so the paper's checks hold too
     assert status == 0, [c for c in checks["checks"] if c["verdict"] != "PASS"]
+
+
+LEADER_BUFFERED = """\
+name: buffered-off-grid
+agents: 2
+seed: 5
+leader:
+  velocity: [0.8]
+  edges:
+    - {to: 1, w: 1.2, delay: {kind: uniform, min: 0.05, max: 0.1}, receiver: {policy: buffer, delay: 0.1023}}
+edges:
+  - {to: 2, from: 1, w: 0.9, delay: {kind: sinusoid, mean: 0.2, amplitude: 0.1, period: 2.0}, receiver: {policy: buffer, delay: 0.3071}}
+  - {to: 1, from: 2, w: 0.5, delay: {kind: uniform, min: 0.1, max: 0.25}, receiver: {policy: buffer, delay: 0.2538}}
+initial: {q: [[0.3], [-0.4]], qdot: [[0.1], [0.5]]}
+model: {kind: double_integrator}
+simulation: {duration: 60.0, sample_period: 0.005, mode: sampled}
+"""
+
+
+def test_buffers_off_the_sample_grid_are_judged_by_the_delay_they_deliver(tmp_path):
+    """A lossless buffer covering every delay plays each sample ceil(D / h) h after it was sent
+    (the warning says so) while eq. (23) compensates with D: in a sampled run it is a constant
+    delay mismatch, so q_i - q_L settles at the offsets of (L_w + diag w_i0) delta = q̇_L
+    (sum_j w_ij (D_ij - ceil(D_ij / h) h) + w_i0 (D_i0 - ceil(D_i0 / h) h)) (the steady state of
+    eq. (23), solved here by numpy), not at 0. The claims were judged against 0 and FAILed
+    (Corollary 2) on a run that does what the scheme predicts."""
+    from delaycons.reports.verify import verify
+    path = tmp_path / "off_grid.yaml"
+    path.write_text(LEADER_BUFFERED, encoding="utf-8")
+    sc = load_scenario(path)
+    h, qL = 0.005, 0.8
+    ceil = lambda d: np.ceil(d / h - 1e-9) * h                        # noqa: E731
+    lap = np.array([[0.5, -0.5], [-0.9, 0.9]])
+    mism = np.array([0.5 * (0.2538 - ceil(0.2538)) + 1.2 * (0.1023 - ceil(0.1023)), 0.9 * (0.3071 - ceil(0.3071))])
+    delta = np.linalg.solve(lap + np.diag([1.2, 0.0]), mism * qL)
+    run = simulate(sc)
+    # the run itself settles at those offsets (and they are far from 0 at the report's level)
+    np.testing.assert_allclose(run.q[-1, :, 0] - run.leader_q[-1, 0], delta, atol=1e-6)
+    assert np.abs(delta).max() > 1e-3
+    v = verify(sc, robustness_section=False)
+    own = [c for c in v.checks if c.path == "simulation" and c.statement in ("Corollary 1", "Corollary 2")]
+    assert own and not [c for c in own if c.verdict.name == "FAIL"], [(c.claim, c.detail) for c in own]
+    position = [c for c in own if c.claim.startswith("q_i - q_L")]
+    assert [c.claim for c in position] == ["q_i - q_L -> delta_i (mismatch)"]
