@@ -363,7 +363,10 @@ class _Evaluator:
         e = st.entries
         vals, taus = sysm.values[e], sysm.delays[e]
         lam = lams[:, None]
-        ex = vals[None, :] * np.exp(-np.outer(lams, taus))                  # a_e exp(-tau_e lambda)
+        # a_e exp(-tau_e lambda); far left it overflows to inf (NaN beside a zero), which Newton
+        # reads as a failed step (_near_null, _lstsq), so the warnings are not the reader's
+        with np.errstate(over="ignore", invalid="ignore"):
+            ex = vals[None, :] * np.exp(-np.outer(lams, taus))
         # entries between kept states carry the factor lambda of p M_RR; entries into an
         # eliminated state's column enter through P with factor 1
         f = np.where(st.times_lambda[None, :], lam, 1.0)
@@ -545,6 +548,11 @@ def _near_null(m: np.ndarray) -> np.ndarray:
         except np.linalg.LinAlgError:
             vecs = np.empty((k, n), dtype=complex)
             for i, mi in enumerate(m):
+                if not np.all(np.isfinite(mi)):
+                    # M(lambda) overflowed (a root predicted far left, exp(-tau lambda) = inf):
+                    # no null vector; Newton from there fails and the step is refused or halved
+                    vecs[i] = np.nan
+                    continue
                 try:
                     vecs[i] = np.linalg.solve(mi, g)
                 except np.linalg.LinAlgError:
@@ -564,6 +572,8 @@ def _generic_vector(n: int) -> np.ndarray:
 
 
 def _lstsq(j, r):
+    if not (np.all(np.isfinite(j)) and np.all(np.isfinite(r))):
+        return np.full(r.shape, np.nan, dtype=complex)     # overflowed: a failed step, not an error
     sol, *_ = np.linalg.lstsq(j, r, rcond=None)
     return sol
 

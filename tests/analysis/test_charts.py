@@ -232,3 +232,26 @@ def test_delay_free_column_of_a_chain_of_identical_links(leader):
     want = np.where(disc < 0, -betas * w / 2, (-betas * w + np.sqrt(np.abs(disc))) / 2)
     # simple eigenvalues of a 2 x 2 block: rounding times their condition number (< 10 here)
     assert np.all(np.abs(chart.abscissa[:, 0] - want) <= 1e3 * np.finfo(float).eps * np.abs(want))
+
+
+def test_a_root_continued_far_left_is_dropped_not_a_linalg_error():
+    """A leader link of weight 84 beside a chain of weights 0.1-0.3: along the delay scale the
+    tangent sent roots so far left that M(lambda) overflowed (exp(-tau lambda) = inf, inf * 0 =
+    NaN) and the SVD of the NaN matrix ended the chart with "numerical failure (LinAlgError): SVD
+    did not converge". Every block is one agent hearing one link, p + a e^{-p s T} = 0, whose
+    rightmost root is W_0(-a s T) / (s T) (principal Lambert W), or -a at s = 0."""
+    from scipy.special import lambertw
+    from delaycons.analysis.network import Network, make_leader
+    a = np.array([84.2724, 0.190693, 0.132123, 0.118769, 0.277128])
+    T = np.array([0.450931, 0.0475727, 0.0103824, 0.0370941, 0.0173837])
+    lead = make_leader([0.0], [1.0], [1], [a[0]], [a[0]], [T[0]])
+    net = Network.from_edges(5, [(i + 1, i, a[i], a[i], T[i]) for i in range(1, 5)], leader=lead)
+    chart = stability_chart(net, make_protocol("first-order"), Axis.parse("delay-scale:0:2:5"),
+                            Axis.parse("gain:0.5:2:2"), checks=2, workers=1, margin=False)
+    for i, gain in enumerate(chart.y.values):
+        for j, s in enumerate(chart.x.values):
+            if s == 0:
+                want = float(np.max(-gain * a))
+            else:
+                want = float(np.max((lambertw(-gain * a * s * T, 0) / (s * T)).real))
+            assert abs(chart.abscissa[i, j] - want) <= CHECK_TOL * max(1.0, abs(want)), (gain, s)
