@@ -357,16 +357,19 @@ class _Evaluator:
 
     def matrices(self, lams: np.ndarray, *, with_ds: bool = False):
         """(K, n, n) Q(lambda_k), Q'(lambda_k) and, with ``with_ds``, dQ/ds."""
+        # far left exp(-tau lambda) overflows to inf (NaN beside a zero), which Newton reads as a
+        # failed step (_near_null, _lstsq): the warnings are not the reader's
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self._matrices(lams, with_ds=with_ds)
+
+    def _matrices(self, lams: np.ndarray, *, with_ds: bool):
         st, sysm = self.st, self.system
         lams = np.asarray(lams, dtype=complex).reshape(-1)
         k, n = lams.size, st.size
         e = st.entries
         vals, taus = sysm.values[e], sysm.delays[e]
         lam = lams[:, None]
-        # a_e exp(-tau_e lambda); far left it overflows to inf (NaN beside a zero), which Newton
-        # reads as a failed step (_near_null, _lstsq), so the warnings are not the reader's
-        with np.errstate(over="ignore", invalid="ignore"):
-            ex = vals[None, :] * np.exp(-np.outer(lams, taus))
+        ex = vals[None, :] * np.exp(-np.outer(lams, taus))                  # a_e exp(-tau_e lambda)
         # entries between kept states carry the factor lambda of p M_RR; entries into an
         # eliminated state's column enter through P with factor 1
         f = np.where(st.times_lambda[None, :], lam, 1.0)
