@@ -64,7 +64,7 @@ from delaycons.limits import MAX_MAGNITUDE, MIN_POSITIVE
 from delaycons.threads import single_blas_thread
 
 from .margins import (DelayMargin, delay_margin, imaginary_axis_crossings, ode_matrix, require_crossing_memory,
-                      scaled, structural_subspace, _complement)
+                      scaled, structural_subspace, _complement, _diagonal_blocks)
 from .network import Network, NetworkError
 from .protocols import ClosedLoop, Protocol
 from .system import DelaySystem
@@ -357,6 +357,12 @@ class _Evaluator:
 
     def matrices(self, lams: np.ndarray, *, with_ds: bool = False):
         """(K, n, n) Q(lambda_k), Q'(lambda_k) and, with ``with_ds``, dQ/ds."""
+        # far left exp(-tau lambda) overflows to inf (NaN beside a zero), which Newton reads as a
+        # failed step (_near_null, _lstsq): the warnings are not the reader's
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self._matrices(lams, with_ds=with_ds)
+
+    def _matrices(self, lams: np.ndarray, *, with_ds: bool):
         st, sysm = self.st, self.system
         lams = np.asarray(lams, dtype=complex).reshape(-1)
         k, n = lams.size, st.size
@@ -545,6 +551,11 @@ def _near_null(m: np.ndarray) -> np.ndarray:
         except np.linalg.LinAlgError:
             vecs = np.empty((k, n), dtype=complex)
             for i, mi in enumerate(m):
+                if not np.all(np.isfinite(mi)):
+                    # M(lambda) overflowed (a root predicted far left, exp(-tau lambda) = inf):
+                    # no null vector; Newton from there fails and the step is refused or halved
+                    vecs[i] = np.nan
+                    continue
                 try:
                     vecs[i] = np.linalg.solve(mi, g)
                 except np.linalg.LinAlgError:
@@ -564,6 +575,8 @@ def _generic_vector(n: int) -> np.ndarray:
 
 
 def _lstsq(j, r):
+    if not (np.all(np.isfinite(j)) and np.all(np.isfinite(r))):
+        return np.full(r.shape, np.nan, dtype=complex)     # overflowed: a failed step, not an error
     sol, *_ = np.linalg.lstsq(j, r, rcond=None)
     return sol
 
@@ -1093,7 +1106,19 @@ def _line_direct(task: _LineTask, *, t_start: float, why: str) -> _LineResult:
 
 
 def _ode_roots(system: DelaySystem, zeros: int) -> np.ndarray:
-    """Roots of the delay-free system x' = B(0) x without its structural zeros."""
+    """Roots of the delay-free system x' = B(0) x without its structural zeros.
+
+    Taken block by block over the diagonal blocks of M(p) when it is block triangular (as the
+    crossing search does): equal links down a chain repeat one eigenvalue in a single Jordan
+    block of B(0), which the dense eigenproblem resolves only to eps^(1/m) (m the chain's length)."""
+    parts = _diagonal_blocks(system, zeros)
+    if parts is not None:
+        roots = [_ode_roots_whole(sub, z) for sub, z in parts if not (sub.num_entries == 0 and sub.size == z)]
+        return np.concatenate(roots) if roots else np.zeros(0, dtype=complex)
+    return _ode_roots_whole(system, zeros)
+
+
+def _ode_roots_whole(system: DelaySystem, zeros: int) -> np.ndarray:
     ode = ode_matrix(system)
     comp = _complement(structural_subspace(system, zeros), system.size)
     if comp is not None:

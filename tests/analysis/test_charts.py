@@ -211,3 +211,47 @@ def test_a_failed_line_ends_the_chart_without_waiting_for_the_others(tmp_path):
         assert proc.wait(timeout=30) == 1 and time.monotonic() - t0 < 15.0
         assert proc.stdout.readline().strip() == "line 0 failed"
         assert not still_running(workers, timeout=5.0)
+
+
+@pytest.mark.parametrize("leader", [False, True], ids=["leaderless", "leader"])
+def test_delay_free_column_of_a_chain_of_identical_links(leader):
+    """A chain of equal links (1 -> 2 -> 3 -> 4, hung from a leader or not) gives B(0) one
+    eigenvalue per block, each repeated down the chain in a single Jordan block. Without delays
+    every block is p^2 + w (1 + beta p) = 0, so the abscissa is -beta w / 2 when beta^2 w < 4
+    (complex pair) and (-beta w + sqrt(beta^2 w^2 - 4 w)) / 2 otherwise. Taken from the dense
+    B(0), LAPACK placed the triple eigenvalue eps^(1/3) off (-0.2499954 for -0.25, and -0.99701
+    for the defective double root -1 of w = 1, beta = 2)."""
+    from delaycons.analysis.network import make_leader
+    w, T = 1.7, 0.6
+    lead = make_leader([0.0], [1.0], [1], [w], [w], [T]) if leader else None
+    net = generators.path(4, w=w, delay=T, leader=lead)
+    betas = np.array([0.5, 3.0])
+    chart = stability_chart(net, make_protocol("second-order", beta=1.0), Axis.parse("delay-scale:0:0.3:3"),
+                            Axis.parse("beta:0.5:3:2"), checks=1, workers=1, margin=False)
+    disc = betas**2 * w**2 - 4 * w
+    want = np.where(disc < 0, -betas * w / 2, (-betas * w + np.sqrt(np.abs(disc))) / 2)
+    # simple eigenvalues of a 2 x 2 block: rounding times their condition number (< 10 here)
+    assert np.all(np.abs(chart.abscissa[:, 0] - want) <= 1e3 * np.finfo(float).eps * np.abs(want))
+
+
+def test_a_root_continued_far_left_is_dropped_not_a_linalg_error():
+    """A leader link of weight 84 beside a chain of weights 0.1-0.3: along the delay scale the
+    tangent sent roots so far left that M(lambda) overflowed (exp(-tau lambda) = inf, inf * 0 =
+    NaN) and the SVD of the NaN matrix ended the chart with "numerical failure (LinAlgError): SVD
+    did not converge". Every block is one agent hearing one link, p + a e^{-p s T} = 0, whose
+    rightmost root is W_0(-a s T) / (s T) (principal Lambert W), or -a at s = 0."""
+    from scipy.special import lambertw
+    from delaycons.analysis.network import Network, make_leader
+    a = np.array([84.2724, 0.190693, 0.132123, 0.118769, 0.277128])
+    T = np.array([0.450931, 0.0475727, 0.0103824, 0.0370941, 0.0173837])
+    lead = make_leader([0.0], [1.0], [1], [a[0]], [a[0]], [T[0]])
+    net = Network.from_edges(5, [(i + 1, i, a[i], a[i], T[i]) for i in range(1, 5)], leader=lead)
+    chart = stability_chart(net, make_protocol("first-order"), Axis.parse("delay-scale:0:2:5"),
+                            Axis.parse("gain:0.5:2:2"), checks=2, workers=1, margin=False)
+    for i, gain in enumerate(chart.y.values):
+        for j, s in enumerate(chart.x.values):
+            if s == 0:
+                want = float(np.max(-gain * a))
+            else:
+                want = float(np.max((lambertw(-gain * a * s * T, 0) / (s * T)).real))
+            assert abs(chart.abscissa[i, j] - want) <= CHECK_TOL * max(1.0, abs(want)), (gain, s)
