@@ -132,7 +132,7 @@ class Forked:
     :meth:`result` waits for the child and returns its value, or raises the exception it raised.
     It runs the call in the caller instead when no child was started (one core, or a study
     worker), when the child ended without an answer (killed, out of memory) and when its answer
-    cannot be read back (an exception that does not unpickle), so a child's failure never costs
+    cannot be read back (an object that does not unpickle), so a child's failure never costs
     the answer. Leaving a ``with`` block, or :meth:`cancel`, ends a child whose result was not
     collected (a Ctrl-C in the parent).
     """
