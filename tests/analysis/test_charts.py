@@ -255,3 +255,26 @@ def test_a_root_continued_far_left_is_dropped_not_a_linalg_error():
             else:
                 want = float(np.max((lambertw(-gain * a * s * T, 0) / (s * T)).real))
             assert abs(chart.abscissa[i, j] - want) <= CHECK_TOL * max(1.0, abs(want)), (gain, s)
+
+
+def test_leader_fed_agents_chart_at_their_lambert_w_roots():
+    # agents 2 and 3 hear only the leader (first-order law: x_i' = g w_i0 (x_0 - x_i)(t - s T_i0)),
+    # so each is the scalar block p + g w_i0 e^{-s T_i0 p} = 0 whose rightmost root is a Lambert-W
+    # branch; agent 1 also feeds a short chain 1 -> 4 -> 5 far to the left. A fuzzer reported the
+    # chart giving agent 3's root at s = 2, gain 0.5 (-0.03724) where agent 2's (-0.03145) is the
+    # rightmost, on this network (not reproduced since); every point must be the largest of the
+    # blocks' closed forms
+    from scipy.special import lambertw
+
+    from delaycons.analysis.network import Network, make_leader
+    leader = make_leader([0.0], [1.0], to=[1, 2, 3], w=[0.159817, 0.227128, 0.05607], b=[1.0, 1.0, 1.0],
+                         delay=[0.239139, 4.5918, 9.80119])
+    net = Network.from_edges(5, [(4, 1, 3.01985, 3.01985, 0.01), (5, 4, 1.15804, 1.15804, 0.01)], leader=leader)
+    chart = stability_chart(net, make_protocol("first-order"), Axis.parse("delay-scale:0:2:5"),
+                            Axis.parse("gain:0.5:2:2"), workers=1)
+    blocks = [(0.159817, 0.239139), (0.227128, 4.5918), (0.05607, 9.80119), (3.01985, 0.01), (1.15804, 0.01)]
+    for i, g in enumerate(chart.y.values):
+        for j, s in enumerate(chart.x.values):
+            want = max(-g * w if s == 0 else max((lambertw(-g * w * s * T, k) / (s * T)).real for k in range(-4, 5))
+                       for w, T in blocks)
+            assert chart.abscissa[i, j] == pytest.approx(want, abs=1e-9), (g, s)
