@@ -31,8 +31,8 @@ from ..system import DelaySystem, as_system
 from .structure import delay_independent_certificate, vertical_bound
 from .threads import single_blas_thread
 
-__all__ = ["ArgumentCount", "ArgumentCountError", "BoxTooLarge", "OnRootError", "argument_count", "disc_moments", "indentation",
-           "log_det", "log_g", "normalised_det", "rhp_count", "trace"]
+__all__ = ["ArgumentCount", "ArgumentCountError", "BoxTooLarge", "OnRootError", "PhaseUnresolved", "argument_count",
+           "disc_moments", "indentation", "log_det", "log_g", "normalised_det", "rhp_count", "side_samples", "trace"]
 
 #: Largest admissible phase step (rad) between consecutive contour points.
 MAX_PHASE_STEP = 0.5
@@ -288,8 +288,7 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
         vertices = [complex(right, 0.0), complex(right, height), complex(line, height), complex(line, 0.0)]
     else:
         vertices = [complex(right, 0.0), complex(right, height), complex(0.0, height), complex(0.0, indent)]
-    total, points, first_value, last_value = trace(evaluate, vertices, deflate, system.tau_max, max_step,
-                                                   max_points)
+    total, points, first_value, last_value = trace(evaluate, vertices, deflate, system, max_step, max_points)
     if indent is not None:
         path = lambda s: indent * np.exp(0.5j * np.pi * (1.0 - s))        # noqa: E731  (i indent -> indent)
         t = np.linspace(0.0, 1.0, 65)
@@ -320,6 +319,11 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
 class BoxTooLarge(ArgumentCountError):
     """The box of proven bounds right of the line is too large to sample (far left of the
     imaginary axis e^{-tau p} grows without bound, and the vertical bound with it)."""
+
+
+class PhaseUnresolved(ArgumentCountError):
+    """The sampling budget of one side ran out before the phase of det M was resolved (the side
+    passes next to more roots than it can afford to resolve: a line too far left)."""
 
 
 class OnRootError(ShippableError, ArgumentCountError):
@@ -372,19 +376,20 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
     return evaluate
 
 
-def trace(evaluate, vertices, deflate: np.ndarray, tau: float, max_step: float, max_points: int):
+def trace(evaluate, vertices, deflate: np.ndarray, system: DelaySystem, max_step: float, max_points: int):
     """Total phase change of g along the polyline through ``vertices``, sampled adaptively.
 
-    Each segment starts with 33 points plus 4 per period 2 pi / tau of the delay terms, and is
-    bisected where a phase step exceeds ``max_step``, a log-modulus step 2 ``max_step``, or the
-    step length times the larger rate |d log g / ds| at its ends 2 ``max_step`` (a root near the
-    segment makes that rate ~ 1 / distance, so the phase cannot turn unseen between samples).
+    Each segment starts with :func:`side_samples` points (33, plus 4 per period 2 pi / tau_max
+    of the delay terms where they can turn the phase), and is bisected where a phase step
+    exceeds ``max_step``, a log-modulus step 2 ``max_step``, or the step length times the
+    larger rate |d log g / ds| at its ends 2 ``max_step`` (a root near the segment makes that
+    rate ~ 1 / distance, so the phase cannot turn unseen between samples).
     Returns (total phase, points, log g at the first vertex, log g at the last).
     """
     total, points = 0.0, 0
     first_value = last_value = None
     for a, b in zip(vertices[:-1], vertices[1:]):
-        t = np.linspace(0.0, 1.0, first_samples(abs(b - a), tau, max_points))
+        t = side_samples(system, a, b, max_points)
         path = lambda s, a=a, b=b: a + (b - a) * s          # noqa: E731
         lg, rate = _evaluate_path(evaluate, path, t, deflate)
         steps, t, lg, _ = _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate)
@@ -393,6 +398,63 @@ def trace(evaluate, vertices, deflate: np.ndarray, tau: float, max_step: float, 
         first_value = lg[0] if first_value is None else first_value
         last_value = lg[-1]
     return total, points, first_value, last_value
+
+
+def side_samples(system: DelaySystem, a: complex, b: complex, max_points: int) -> np.ndarray:
+    """The parameters t in [0, 1] (p = a + t (b - a)) the straight side from a to b starts with:
+    :func:`first_samples` for the delay terms' period where they can turn the phase of det M by
+    a sampling step, 33 where they cannot.
+
+    On a piece of the side M(p) = diag(p - d) (I - X(p)) with X = diag(p - d)^{-1} C(p), and
+    ||X(p)||_inf <= eps = max_i r_i(x) / dist(d_i, piece) (x the piece's smallest real part,
+    where the Gershgorin radius r_i of row i is largest). With eps < 1 every eigenvalue of
+    I - X lies in the disc |z - 1| <= eps, so the phase of det(I - X) stays within
+    N arcsin(eps) of 0 along the piece. When that is at most MAX_PHASE_STEP / 2 it cannot hide
+    a turn between two samples, and what is left to resolve there is the phase of
+    prod (p - d_i) / (p - f)^N, a rational function the refinement follows from any start. So
+    far right of the roots, where e^{-tau p} has decayed, a side needs no sample per delay
+    period, and a horizontal side only on its part left of where that starts.
+    """
+    length = abs(b - a)
+    if length == 0.0 or not system.num_entries:
+        return np.linspace(0.0, 1.0, first_samples(length, 0.0, max_points))
+    d = system.diagonal
+
+    def negligible(p0: complex, p1: complex) -> bool:
+        # the delay terms on the segment from p0 to p1 cannot turn the phase
+        with np.errstate(over="ignore"):
+            r = system.gershgorin_radii(min(p0.real, p1.real))
+        span = abs(p1 - p0)
+        u = (p1 - p0) / span if span > 0 else 0j
+        s = np.clip(((d - p0) * np.conj(u)).real, 0.0, span)
+        dist = np.abs(d - (p0 + s * u))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            eps = float(np.max(np.where(r > 0, r / dist, 0.0)))
+        return eps < 1.0 and system.size * np.arcsin(eps) <= 0.5 * MAX_PHASE_STEP
+
+    def grid(n_points: int) -> np.ndarray:
+        return np.linspace(0.0, 1.0, n_points)
+
+    if negligible(a, b):
+        return grid(first_samples(length, 0.0, max_points))
+    y, xl, xr = a.imag, min(a.real, b.real), max(a.real, b.real)
+    if a.imag != b.imag or not negligible(complex(xr, y), complex(xr, y)):
+        return grid(first_samples(length, system.tau_max, max_points))
+    # a horizontal side: the delay terms only grow leftwards, so the part where they are
+    # negligible is [x*, xr] for some x*, found by bisection
+    ok, bad = xr, xl
+    while ok - bad > 1e-3 * length:
+        mid = 0.5 * (ok + bad)
+        if negligible(complex(mid, y), complex(xr, y)):
+            ok = mid
+        else:
+            bad = mid
+    xs = np.concatenate([xl + (ok - xl) * grid(first_samples(ok - xl, system.tau_max, max_points)),
+                         ok + (xr - ok) * grid(first_samples(xr - ok, 0.0, max_points))[1:]])
+    t = (xs - a.real) / (b.real - a.real)
+    t[0 if b.real > a.real else -1] = 0.0
+    t[-1 if b.real > a.real else 0] = 1.0
+    return np.sort(t)
 
 
 def first_samples(length: float, tau: float, max_points: int) -> int:
@@ -449,7 +511,7 @@ def _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate):
         if bad.size == 0:
             return steps, t, lg, rate
         if t.size + bad.size > max_points:
-            raise ArgumentCountError(f"phase not resolved with {max_points} points on one side of the box")
+            raise PhaseUnresolved(f"phase not resolved with {max_points} points on one side of the box")
         mid = 0.5 * (t[bad] + t[bad + 1])
         new, new_rate = _evaluate_path(evaluate, path, mid, deflate)
         order = np.argsort(np.concatenate([t, mid]), kind="stable")

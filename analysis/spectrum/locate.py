@@ -20,7 +20,7 @@ from delaycons.errors import ShippableError
 
 from ..system import DelaySystem
 from .contour import (MAX_PHASE_STEP, ArgumentCountError, OnRootError, _box, _evaluate_path, _refine, disc_moments,
-                      first_samples, log_g)
+                      log_g, side_samples)
 from .refine import RootRefinementError, newton_refine, system_scale
 
 __all__ = ["LOCATE_LIMIT", "LOCATE_MAX_ROOTS", "TooManyRoots", "count_right_of", "locate_roots"]
@@ -131,7 +131,7 @@ class _Counter:
         if piece is not None:
             return sign * self._within(piece, c0, c1)
         piece = _Piece(key, c0, c1)
-        t = np.linspace(0.0, 1.0, first_samples(c1 - c0, self.system.tau_max, self.max_points))
+        t = side_samples(self.system, complex(piece.path(0.0)), complex(piece.path(1.0)), self.max_points)
         lg, rate = _evaluate_path(self.evaluate, piece.path, t, self.deflate)
         _, t, lg, rate = _refine(self.evaluate, piece.path, t, lg, rate, MAX_PHASE_STEP, self.max_points, self.deflate)
         self.points += t.size

@@ -34,7 +34,7 @@ from delaycons.errors import ShippableError
 from ..system import DelaySystem, as_system
 from .closedform import lambert_component_roots, ode_component_roots, zero_root_index
 from .collocation import DENSE_IGD_LIMIT, NODES_MIN, SPECTRAL_TARGET, dense_spectrum, nodes_for
-from .contour import (ARG_DENSE_LIMIT, ArgumentCount, ArgumentCountError, BoxTooLarge,
+from .contour import (ARG_DENSE_LIMIT, ArgumentCount, ArgumentCountError, BoxTooLarge, PhaseUnresolved,
                       OnRootError, argument_count, disc_moments)
 from .krylov import KrylovCover, krylov_candidates
 from .locate import LOCATE_LIMIT, LOCATE_MAX_ROOTS, TooManyRoots, count_right_of, locate_roots
@@ -595,9 +595,10 @@ class _General(_Block):
                 line -= 1e-6 * max(abs(line), 1e-3 * self.scale)
                 continue
             except (TooManyRoots, BoxTooLarge, ArgumentCountError) as exc:
-                if good is None and isinstance(exc, (TooManyRoots, BoxTooLarge)):
+                if good is None and isinstance(exc, (TooManyRoots, BoxTooLarge, PhaseUnresolved)):
                     # from the start too many roots beyond the line (or a box too large to
-                    # sample): bisect for one with between ``need`` and cap / 2
+                    # sample, or a line next to more roots than the budget resolves): bisect
+                    # for one with between ``need`` and cap / 2
                     start = line
                     known = exc.count if isinstance(exc, TooManyRoots) else None
                     found, line, crowded = self._bisect_line(start, b, need, cap, zero, known, counted)
@@ -680,11 +681,9 @@ class _General(_Block):
             for _ in range(8):
                 try:
                     return count_right_of(sub, x, zero, keep=counted)
-                except BoxTooLarge:
-                    return None
+                except (BoxTooLarge, PhaseUnresolved):
+                    return None                       # too deep to sample
                 except ArgumentCountError as exc:
-                    if "not resolved" in str(exc):
-                        return None                   # the budget again: too deep to sample
                     if not isinstance(exc, OnRootError):
                         raise
                     x -= 1e-6 * max(abs(x), 1e-3 * self.scale)   # the count there is the same

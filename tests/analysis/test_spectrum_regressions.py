@@ -246,7 +246,7 @@ def test_counts_of_cut_boxes_share_samples_and_agree_with_fresh_traces():
 
     def fresh(x1, x2, y1, y2):
         verts = [complex(x2, y1), complex(x2, y2), complex(x1, y2), complex(x1, y1), complex(x2, y1)]
-        phase, points, _, _ = contour.trace(counter.evaluate, verts, counter.deflate, sys_.tau_max,
+        phase, points, _, _ = contour.trace(counter.evaluate, verts, counter.deflate, sys_,
                                             contour.MAX_PHASE_STEP, 400_000)
         return round(phase / (2 * np.pi)), points
 
@@ -645,3 +645,84 @@ def test_more_roots_than_counts_can_locate_is_a_clear_failure():
     else:
         # should the collocation resolve them one day, they must be complete and genuine
         assert len(result.roots) >= 201 and result.validation is not None
+
+
+def _strong_complete(n, seed):
+    """A complete digraph of strong links (w, b in [30, 300]) on long delays (3-300 s): its
+    rightmost roots lie within ~1e-3 of the axis, among thousands up to |Im p| ~ the weights."""
+    rng = np.random.default_rng(seed)
+    edges = [(i + 1, j + 1, float(np.exp(rng.uniform(np.log(30), np.log(300)))),
+              float(np.exp(rng.uniform(np.log(30), np.log(300)))), float(np.exp(rng.uniform(np.log(3), np.log(300)))))
+             for i in range(n) for j in range(n) if i != j]
+    return Network.from_edges(n, edges)
+
+
+def test_sides_where_the_delay_terms_cannot_turn_the_phase_start_sparse():
+    # right of the roots e^{-tau p} has decayed: det M / prod (p - d_i) = det(I - X) stays within
+    # N arcsin ||X|| of its start, so the box's right side and the right part of its top need no
+    # sample per delay period (2 pi / 300 here); near the line they keep them
+    from delaycons.analysis.spectrum import contour
+    system = _strong_complete(4, 3).system("w")
+    line = -0.002
+    right, height, _ = contour._box(system, line)
+    dense = contour.first_samples(height, system.tau_max, 400_000)
+
+    def factor_phase(p):
+        m = system.matrix_stack(p)
+        return np.angle(np.linalg.det(m) / np.prod(p[:, None] - system.diagonal[None, :], axis=1))
+
+    right_side = contour.side_samples(system, complex(right, 0.0), complex(right, height), 400_000)
+    assert right_side.size <= 100 < dense
+    assert np.max(np.abs(factor_phase(right + 1j * np.linspace(0.0, height, 100_000)))) <= 0.5 * contour.MAX_PHASE_STEP
+    top = contour.side_samples(system, complex(right, height), complex(line, height), 400_000)
+    assert top[0] == 0.0 and top[-1] == 1.0 and np.all(np.diff(top) > 0)
+    x = right + (line - right) * top
+    gaps = np.abs(np.diff(x))
+    sparse = np.flatnonzero(gaps > 10 * gaps.min())
+    assert sparse.size and top.size < contour.first_samples(right - line, system.tau_max, 400_000)
+    x_cut = x[sparse].min()              # the part right of it started sparse
+    assert np.max(np.abs(factor_phase(np.linspace(x_cut, right, 100_000) + 1j * height))) <= 0.5 * contour.MAX_PHASE_STEP
+    # near the line the delay terms are as large as the diagonal: the left side stays dense
+    left = contour.side_samples(system, complex(line, height), complex(line, 0.0), 400_000)
+    assert left.size == dense
+
+
+@pytest.mark.parametrize("seed", [1, 3])
+def test_rightmost_roots_of_strong_links_on_long_delays_are_complete_by_a_dense_count(seed):
+    # 3-4 agents, complete digraph, w T up to 9e4: the roots are located by counts whose sides
+    # start sparse where the delay terms are small; a uniform dense count (no sparse start, no
+    # rate criterion) right of the validation line finds exactly the roots reported
+    from delaycons.analysis.spectrum.structure import vertical_bound
+    net = _strong_complete(3 + seed % 2, seed)
+    system = net.system("w")
+    res = rightmost_roots(system, k=10)
+    assert np.all(res.residuals <= 1e-10)
+    line = res.validation.line
+    height = 1.05 * vertical_bound(system, line) + 1.0
+    per_side = int(4 * height * system.tau_max / (2 * np.pi)) + 20000
+    assert _dense_count(system, line, system.right_bound() + 1.0, height, per_side=per_side) \
+        == int(np.sum(res.multiplicities))
+
+
+def test_a_first_line_whose_phase_the_budget_cannot_resolve_is_moved_right(monkeypatch):
+    # a 6-agent complete digraph of strong links took its first line from a collocation too
+    # coarse for it, at Re p = -0.005: on a side of length 1019 next to ~1e4 roots the phase was
+    # not resolved with 400,000 points, and analyze stopped there (ArgumentCountError). Such a
+    # line is too deep, as a box too large is: the search moves right to a line it can count.
+    # Here the budget runs out on the first line of a smaller network, by its first count failing
+    from delaycons.analysis.spectrum import roots as roots_module
+    from delaycons.analysis.spectrum.contour import PhaseUnresolved
+    system = _strong_complete(3, 1).system("w")
+    plain = rightmost_roots(system, k=10)
+    real = roots_module.locate_roots
+    calls = []
+
+    def first_fails(*args, **kwargs):
+        calls.append(args[1])
+        if len(calls) == 1:
+            raise PhaseUnresolved("phase not resolved with 400000 points on one side of the box")
+        return real(*args, **kwargs)
+    monkeypatch.setattr(roots_module, "locate_roots", first_fails)
+    moved = rightmost_roots(system, k=10)
+    assert len(calls) >= 2
+    np.testing.assert_allclose(moved.roots, plain.roots, rtol=1e-9, atol=1e-12)
