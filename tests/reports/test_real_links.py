@@ -351,3 +351,55 @@ def test_buffers_off_the_sample_grid_are_judged_by_the_delay_they_deliver(tmp_pa
     assert own and not [c for c in own if c.verdict.name == "FAIL"], [(c.claim, c.detail) for c in own]
     position = [c for c in own if c.claim.startswith("q_i - q_L")]
     assert [c.claim for c in position] == ["q_i - q_L -> delta_i (mismatch)"]
+
+
+LEADERLESS_BUFFERED = """\
+name: buffered-off-grid-leaderless
+agents: 3
+seed: 5
+edges:
+  - {to: 2, from: 1, w: 0.9, b: 0.7, delay: {kind: uniform, min: 0.1, max: 0.3}, receiver: {policy: buffer, delay: 0.3071}}
+  - {to: 3, from: 2, w: 0.5, b: 1.1, delay: {kind: uniform, min: 0.1, max: 0.25}, receiver: {policy: buffer, delay: 0.2538}}
+  - {to: 1, from: 3, w: 1.3, b: 0.6, delay: {kind: uniform, min: 0.05, max: 0.1}, receiver: {policy: buffer, delay: 0.1023}}
+initial: {q: [[0.3], [-0.4], [0.1]], qdot: [[0.1], [0.5], [-0.2]]}
+model: {kind: double_integrator}
+simulation: {duration: 60.0, sample_period: 0.005, mode: sampled}
+"""
+
+
+def test_simulate_predicts_what_buffers_off_the_sample_grid_deliver(tmp_path, capsys):
+    """Leaderless, every buffer covering its link's delays but off the 5 ms grid: the run plays
+    each sample ceil(D / h) h after sending and eq. (6) compensates with D. The observer then
+    reaches eq. (5)'s v̄ at the delivered delays, and the velocities the mismatch closed form's
+    c = v̄ (1 + sum gamma_w,i w_ij D_ij) / (1 + sum gamma_w,i w_ij ceil(D_ij / h) h). `simulate`
+    predicted v̄ at the virtual delays D, 4e-4 from where every run ends."""
+    from scipy.linalg import null_space
+    path = tmp_path / "off_grid.yaml"
+    path.write_text(LEADERLESS_BUFFERED, encoding="utf-8")
+    h = 0.005
+    to, frm = np.array([1, 2, 0]), np.array([0, 1, 2])
+    w, b = np.array([0.9, 0.5, 1.3]), np.array([0.7, 1.1, 0.6])
+    virtual = np.array([0.3071, 0.2538, 0.1023])
+    played = np.ceil(virtual / h - 1e-9) * h
+    qdot0 = np.array([0.1, 0.5, -0.2])
+
+    def gamma(weights):
+        lap = np.zeros((3, 3))
+        np.add.at(lap, (to, frm), -weights)
+        lap += np.diag(-lap.sum(axis=1))
+        g = null_space(lap.T)[:, 0]
+        return g / g.sum()
+
+    g_b, g_w = gamma(b), gamma(w)
+    vbar = (g_b @ qdot0) / (1.0 + np.sum(g_b[to] * b * played))
+    c = vbar * (1.0 + np.sum(g_w[to] * w * virtual)) / (1.0 + np.sum(g_w[to] * w * played))
+    at_virtual = (g_b @ qdot0) / (1.0 + np.sum(g_b[to] * b * virtual))
+    assert abs(c - at_virtual) > 1e-4
+    assert main(["simulate", str(path), "--json", "--quiet"]) == 0
+    run = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(run["velocity_predicted"], [c], rtol=1e-12)
+    np.testing.assert_allclose(run["vbar_predicted"], [vbar], rtol=1e-12)
+    assert "mismatch" in run["velocity_reference"]
+    # the run ends there, far closer than the gap to the virtual delays' v̄
+    assert run["velocity_error"] < 1e-6 * abs(c - at_virtual)
+    np.testing.assert_allclose(run["link_bias"]["observer_final"], [vbar], rtol=1e-9)
