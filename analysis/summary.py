@@ -7,6 +7,7 @@ frequency sweep with the exact delays.
 """
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -275,6 +276,17 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
             exact.cancel()
 
 
+def _collected(job, desc: str, progress: bool):
+    """The result of a forked call, with a counter on stderr while it is awaited for more than 2 s."""
+    if progress and not job.ready():
+        from tqdm import tqdm
+        with tqdm(desc=desc, delay=2.0, file=sys.stderr, leave=False,
+                  bar_format="{desc}: in a second process, {elapsed}") as bar:
+            while not job.ready(0.5):
+                bar.update(0.5)
+    return job.result()
+
+
 def _analyze(network, qdot0, leader, check, claims, notes, k, symbolic, pade, progress, exact) -> AnalysisSummary:
     """The numerical paths of :func:`analyze_network` and the claims; ``exact`` is the exact
     derivations' verdicts on the way (:class:`~delaycons.threads.Forked`), or None to derive them
@@ -292,6 +304,16 @@ def _analyze(network, qdot0, leader, check, claims, notes, k, symbolic, pade, pr
                                    detail=(f"roots {[i + 1 for i in check.tree.roots]}" if check.tree.holds
                                            else check.tree.explanation())))
 
+    # the observer's roots are independent of the positions': on a core to spare they are found
+    # in a child meanwhile (on strong links over long delays each takes seconds)
+    observer = forked(rightmost_roots, network.system("b", leader=leader), k=k)
+    try:
+        return _paths(network, qdot0, leader, check, claims, notes, k, symbolic, pade, progress, exact, observer)
+    finally:
+        observer.cancel()
+
+
+def _paths(network, qdot0, leader, check, claims, notes, k, symbolic, pade, progress, exact, observer):
     roots, rhp, certs, zeros, sweeps, derivs = {}, {}, {}, {}, {}, {}
     exact_claims = []
     for which, name in (("w", "G(p), positions"), ("b", "observer")):
@@ -301,7 +323,10 @@ def _analyze(network, qdot0, leader, check, claims, notes, k, symbolic, pade, pr
                      ("w", True): "Corollary 2", ("b", True): "Corollary 1"}[which, leader]
         zeros[which] = system.zero_root
         certs[which] = system.certificate
-        roots[which] = rightmost_roots(system, k=k, progress=progress)
+        if which == "b" and observer.in_child:
+            roots[which] = _collected(observer, f"roots of {system.name}", progress)
+        else:
+            roots[which] = rightmost_roots(system, k=k, progress=progress)
         rhp[which] = rhp_count(system)
         r = roots[which]
         claims.append(Claim.judged(statement, f"delay-independent certificate ({name})", "spectrum",

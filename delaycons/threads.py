@@ -27,6 +27,7 @@ import contextlib
 import contextvars
 import os
 import pickle
+import select
 import signal
 import sys
 import threading
@@ -158,6 +159,14 @@ class Forked:
         if ok:
             return value
         raise value
+
+    def ready(self, timeout: float = 0.0) -> bool:
+        """Whether :meth:`result` would return without waiting for the child (True when there
+        is no child: the call then runs in the caller), waiting up to ``timeout`` s for it."""
+        if self._pid is None:
+            return True
+        readable, _, _ = select.select([self._fd], [], [], timeout)
+        return bool(readable)
 
     def cancel(self) -> None:
         """End the child if it still runs (its result is then never read)."""

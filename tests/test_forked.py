@@ -90,6 +90,41 @@ def test_leaving_the_block_ends_a_child_not_collected(monkeypatch):
         os.waitpid(pid, 0)
 
 
+def test_ready_says_whether_the_answer_waits(monkeypatch):
+    monkeypatch.setenv(THREADS_VARIABLE, "2")
+    job = forked(time.sleep, 0.5)
+    assert not job.ready()                               # still sleeping
+    assert job.ready(30.0)                               # answered within the wait
+    assert job.result() is None
+    monkeypatch.setenv(THREADS_VARIABLE, "1")
+    assert forked(time.sleep, 60).ready()                # no child: nothing to wait for
+
+
+def test_the_observers_roots_come_from_a_child_equal_to_the_callers(monkeypatch):
+    # analyze finds the observer's roots in a forked child beside the positions' roots; they
+    # are the roots the caller finds itself, to the bit, and with one thread there is no child
+    from delaycons.analysis import summary as summary_module
+    from delaycons.analysis.spectrum import rightmost_roots
+    net = random_digraph(6, rng=np.random.default_rng(8))
+    jobs = []
+    real = summary_module.forked
+
+    def recording(fn, *args, **kwargs):
+        jobs.append((fn, real(fn, *args, **kwargs)))
+        return jobs[-1][1]
+    monkeypatch.setattr(summary_module, "forked", recording)
+    own = rightmost_roots(net.system("b"), k=6)
+    for threads, child in (("2", True), ("1", False)):
+        monkeypatch.setenv(THREADS_VARIABLE, threads)
+        jobs.clear()
+        got = analyze_network(net, k=6, verdicts_only=True).roots["b"]
+        observer = [job for fn, job in jobs if fn is rightmost_roots]
+        assert len(observer) == 1 and observer[0].in_child == child
+        np.testing.assert_array_equal(got.roots, own.roots)
+        np.testing.assert_array_equal(got.multiplicities, own.multiplicities)
+        assert got.validation.count == own.validation.count
+
+
 def test_verdicts_only_judges_as_the_full_derivation(monkeypatch):
     monkeypatch.setenv(THREADS_VARIABLE, "2")
     # a random strongly connected digraph, and two rings that do not hear each other (no
