@@ -63,14 +63,14 @@ from scipy.optimize import brentq
 from delaycons.limits import MAX_MAGNITUDE, MIN_POSITIVE
 from delaycons.threads import single_blas_thread
 
-from .margins import (DelayMargin, delay_margin, imaginary_axis_crossings, ode_matrix, require_crossing_memory,
-                      scaled, structural_subspace, _complement, _diagonal_blocks)
+from .margins import (DelayMargin, ScaleRangeTooLarge, delay_margin, imaginary_axis_crossings, ode_matrix,
+                      require_crossing_memory, scaled, structural_subspace, _complement, _diagonal_blocks)
 from .network import Network, NetworkError
 from .protocols import ClosedLoop, Protocol
 from .system import DelaySystem
 
-__all__ = ["AXES", "Axis", "ChartCheck", "ChartError", "ChartValidationError", "ContinuationError",
-           "StabilityChart", "stability_chart"]
+__all__ = ["AXES", "MAX_LINE_CROSSINGS", "Axis", "ChartCheck", "ChartError", "ChartValidationError",
+           "ContinuationError", "StabilityChart", "stability_chart"]
 
 #: Chart parameters and what they mean.
 AXES = {
@@ -91,6 +91,13 @@ K_REFUSAL = ("K (the Slotine-Li gain of eq. 10 for arms) acts only on the slidin
 #: already the 10^6 eigenproblems that ``delaycons margin`` allows its sweep (a 3-agent grid costs
 #: ~0.1 s a point on one core, so 100000 values on one axis would run for hours).
 MAX_AXIS_COUNT = 1000
+
+#: Most imaginary-axis crossings on one delay-scale line. Each crossing root is continued along
+#: the line and carried back from where it crosses: about 100 crossings make a chart of two
+#: lines of five values take a minute here, and long delays at high gains give thousands (a
+#: 9-agent complete digraph with delays to 8.7 s, beta 15.8: 4104 up to scale 5), which ran for
+#: hours. Past it the chart is refused with the scale where the limit is reached.
+MAX_LINE_CROSSINGS = 200
 
 #: Agreement required between the continued abscissa and an independent rightmost_roots.
 CHECK_TOL = 1e-8
@@ -901,13 +908,26 @@ class _DelayRoots:
         return int(self.counts[int(np.searchsorted(self.breaks, s, side="right"))])
 
 
+def _line_crossings(system: DelaySystem, max_scale: float, zeros: int, label: str):
+    """The exact crossings of a line up to delay scale ``max_scale`` (:func:`imaginary_axis_crossings`);
+    ScaleRangeTooLarge past MAX_LINE_CROSSINGS, naming the scale where the limit is reached."""
+    search = imaginary_axis_crossings(system, max_scale=max_scale * (1 + 1e-12), zero_multiplicity=zeros)
+    n = len(search.crossings)
+    if n > MAX_LINE_CROSSINGS:
+        reach = float(search.crossings[MAX_LINE_CROSSINGS].scale)
+        raise ScaleRangeTooLarge(f"the chart's line at {label} has {n} imaginary-axis crossings up to delay scale "
+                                 f"{max_scale:g} (long delays), each continued along it; at most "
+                                 f"{MAX_LINE_CROSSINGS} are followed, a number reached at delay scale {reach:.4g}")
+    return search
+
+
 def _delay_roots(system: DelaySystem, zeros: int, visit: np.ndarray, seeds: dict, label: str) -> _DelayRoots:
     """Roots of ``system`` with its delays scaled by every value of ``visit`` (ascending, from
     >= 0): continued from the ODE's roots, joined by every crossing root (and ``seeds``) where it
     is known and carried back from there; the count of unstable roots is checked against the
     crossings at every value (:class:`_CheckFailed` with reference roots otherwise)."""
     line = _Line(base=system)
-    search = imaginary_axis_crossings(system, max_scale=float(visit[-1]) * (1 + 1e-12), zero_multiplicity=zeros)
+    search = _line_crossings(system, float(visit[-1]), zeros, label)
     breaks, counts = search.unstable_counts()
     found = _DelayRoots(roots={}, counts=counts, breaks=np.asarray(breaks), search=search)
 
@@ -974,14 +994,15 @@ def _line_once(task: _LineTask, *, density: int, seeds: dict, t_start: float, re
         zeros = base.structural_zeros
         line = _Line(system_at=lambda t: scaled(loop_at(t).system, s_fixed))
         ramp = np.linspace(0.0, s_fixed, 9)
-        start = _delay_roots(base.system, zeros, ramp, {}, label).roots[float(s_fixed)]
+        first = f"{label}, {task.axis} = {values[0]:g}"
+        start = _delay_roots(base.system, zeros, ramp, {}, first).roots[float(s_fixed)]
         keep_at = lambda t: int(min(KEEP_ODE, max(KEEP_MIN, start.size + KEEP_MIN)))  # noqa: E731
         seed_list = tuple((float(t), complex(p)) for t, lst in seeds.items() for p in lst)
         roots, novel = _follow(line, visit, start, keep_at, zeros, seeds=seed_list)
         if novel:
             _carry_back(line, visit, novel, roots, keep_at)
         last = float(values[-1])
-        end = imaginary_axis_crossings(loop_at(last).system, max_scale=s_fixed * (1 + 1e-12), zero_multiplicity=zeros)
+        end = _line_crossings(loop_at(last).system, s_fixed, zeros, f"{label}, {task.axis} = {last:g}")
         bk, ck = end.unstable_counts()
         expected = ck[int(np.searchsorted(np.asarray(bk), s_fixed, side="right"))]
         at = roots[last]
@@ -1082,8 +1103,7 @@ def _line_direct(task: _LineTask, *, t_start: float, why: str) -> _LineResult:
     abscissa = np.empty(values.size)
     unstable_n = np.empty(values.size, dtype=int)
     if delay_axis:
-        search = imaginary_axis_crossings(base.system, max_scale=float(values[-1]) * (1 + 1e-12),
-                                          zero_multiplicity=zeros)
+        search = _line_crossings(base.system, float(values[-1]), zeros, label)
         breaks, counts = search.unstable_counts()
         breaks = np.asarray(breaks)
         boundary, margin = _delay_line_boundary(breaks, counts, values)

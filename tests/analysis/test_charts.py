@@ -4,6 +4,7 @@ the axis rules."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import time
 
@@ -278,3 +279,32 @@ def test_leader_fed_agents_chart_at_their_lambert_w_roots():
             want = max(-g * w if s == 0 else max((lambertw(-g * w * s * T, k) / (s * T)).real for k in range(-4, 5))
                        for w, T in blocks)
             assert chart.abscissa[i, j] == pytest.approx(want, abs=1e-9), (g, s)
+
+
+def test_a_line_with_more_crossings_than_followed_is_refused_naming_where(monkeypatch):
+    # long delays at high gains put thousands of imaginary-axis crossings on a delay-scale line
+    # (4104 up to scale 5 on a 9-agent complete digraph), each continued and carried back: the
+    # chart ran for hours. Past MAX_LINE_CROSSINGS it is refused (bad input: the range is the
+    # caller's) with the scale where the limit is reached; up to there it is drawn. Here the
+    # limit is lowered to 3 on a pair whose lines cross 4 and 6 times up to scale 4.
+    from delaycons.analysis import charts
+    from delaycons.analysis.margins import ScaleRangeTooLarge, imaginary_axis_crossings
+    from delaycons.analysis.network import Network
+    monkeypatch.setattr(charts, "MAX_LINE_CROSSINGS", 3)
+    net = Network.from_edges(2, [(1, 2, 1.0, 1.0, 2.0), (2, 1, 1.5, 1.5, 3.0)])
+    reach = {}
+    for beta in (1.0, 2.0):
+        loop = make_protocol("second-order", beta=beta).closed_loop(net)
+        search = imaginary_axis_crossings(loop.system, max_scale=4.0, zero_multiplicity=loop.structural_zeros)
+        assert len(search.crossings) > 3
+        reach[beta] = search.crossings[3].scale
+    proto = make_protocol("second-order", beta=1.0)
+    with pytest.raises(ScaleRangeTooLarge, match=r"has (4|6) imaginary-axis crossings up to delay scale 4 ") as exc:
+        stability_chart(net, proto, Axis.parse("delay-scale:0:4:3"), Axis.parse("beta:1:2:2"), checks=1, workers=1,
+                        margin=False)
+    named = float(re.search(r"beta = ([0-9.]+) has", str(exc.value)).group(1))
+    assert f"reached at delay scale {reach[named]:.4g}" in str(exc.value)
+    below = 0.999 * min(reach.values())
+    chart = stability_chart(net, proto, Axis.parse(f"delay-scale:0:{below}:3"), Axis.parse("beta:1:2:2"), checks=1,
+                            workers=1, margin=False)
+    assert chart.abscissa.shape == (2, 3) and np.all(np.isfinite(chart.abscissa))
