@@ -95,7 +95,6 @@ def delay_system_sympy(system: DelaySystem, *, exact: bool = True):
     if system.is_network:
         e = _entries(system, exact)
         return _matrix_M(e), e.values, P
-    n = system.size
     M = sp.diag(*[P - _exact(d) for d in system.diagonal.tolist()])
     values: dict[sp.Symbol, sp.Rational] = {}
     for r, c, a, t in zip(system.rows.tolist(), system.cols.tolist(), system.values.tolist(),

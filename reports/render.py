@@ -303,7 +303,7 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
              *per_run(lambda c: _vec(c.final_velocity.mean(axis=0))), "mean over agents of q̇_i(t_end)")]
     if v.predicted_velocity is not None:
         mismatched = any(c is not None and not np.array_equal(c.velocity_predicted, c.vbar_predicted) for c in cmps)
-        rows.append((f"max |q̇_i(t_end) - c| (c of the mismatch closed form)" if mismatched
+        rows.append(("max |q̇_i(t_end) - c| (c of the mismatch closed form)" if mismatched
                      else f"max |q̇_i(t_end) - {target}|", "0", *per_run(lambda c: _num(c.velocity_error, ".2e")), ""))
         rows.append((f"max |v_i(t_end) - {target}| (observer)", "0",
                      *per_run(lambda c: _num(c.observer_error, ".2e")), ""))

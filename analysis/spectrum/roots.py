@@ -384,7 +384,6 @@ class _General(_Block):
         nodes = opts["nodes"]
         grow = 2 ** self.attempt
         rng = np.random.default_rng([self.seed, self.comp.index, self.attempt])
-        target = KRYLOV_TARGET if self.large else SPECTRAL_TARGET
         krylov_target = KRYLOV_TARGET if self.large else (CANDIDATE_TARGET if opts["newton"] else SPECTRAL_TARGET)
         first = 2.0 * np.pi * np.ceil(k / sub.size) / sub.tau_max
         N = int(nodes) if nodes is not None else nodes_for(first, sub.tau_max)

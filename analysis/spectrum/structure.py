@@ -386,7 +386,6 @@ def decompose(system: DelaySystem) -> tuple[Component, ...]:
     for c, states in enumerate(comps):
         label[states] = c
     inside = label[system.rows] == label[system.cols]
-    count = len(comps)
     sizes = np.array([s.size for s in comps])
     self_coupled = np.zeros(n, dtype=bool)
     self_coupled[system.rows[system.rows == system.cols]] = True
