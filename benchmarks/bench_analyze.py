@@ -10,6 +10,11 @@ in turn, weights log-uniform in [0.1, 30] and delays log-uniform over [d, 100 d]
 with a leader. The paper's two scenarios are timed too.
 Target on the project's 2-core machine: under 1.5 s per command, for every network of <= 10 agents.
 
+Apart (``--strong``, once each): strong links on long delays, w, b log-uniform in [30, 300] and
+delays in [3, 300] s (still a 1:100 ratio), a 4-agent random, a complete 5-agent and a 10-agent
+random digraph. Their rightmost roots lie in a cloud of thousands within ~1e-2 of the axis, up to
+|Im p| ~ the weights, which only counts resolve: seconds to a minute each, far from the target.
+
 Each command is a fresh process (``python -m delaycons analyze FILE``), best of ``--repeat``; the
 script prints the wall time, the CPU time (user + system: what a shared machine's load does not
 inflate as much), the exit status (0: every claim checks) and, apart, the time of the
@@ -89,6 +94,7 @@ def wall(args: list[str], repeat: int) -> tuple[float, float, int]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--strong", action="store_true", help="also time three strong-link, long-delay networks")
     opts = ap.parse_args()
     py = sys.executable
     print(f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}; best of {opts.repeat}")
@@ -133,7 +139,21 @@ def main() -> None:
             t_pade, _, _ = wall([py, "-m", "delaycons", "analyze", str(path), "--pade"], 1)
             worst = max(worst, t)
             print(f"{path.stem:<26}{n_agents:>7}{n_links:>7}{t:>11.2f}{cpu:>7.2f}{rc:>6}{t_pade:>10.2f}")
-    print(f"slowest analyze: {worst:.2f} s (target < {TARGET} s: {'met' if worst < TARGET else 'NOT met'})")
+        print(f"slowest analyze: {worst:.2f} s (target < {TARGET} s: {'met' if worst < TARGET else 'NOT met'})")
+        if opts.strong:
+            strong_rng = np.random.default_rng(1)
+            print("strong links (w, b in [30, 300]) on long delays (3-300 s), once each:")
+            slowest = 0.0
+            for n, complete in ((4, False), (5, True), (10, False)):
+                path = Path(tmp, f"strong-{'complete' if complete else 'random'}-{n}.yaml")
+                path.write_text(scenario_text(n, strong_rng, leader=False, delays=(3.0, 300.0),
+                                              weights=(30.0, 300.0), complete=complete))
+                n_links = sum(1 for line in path.read_text().splitlines() if line.strip().startswith("- {to:"))
+                t, cpu, rc = wall([py, "-m", "delaycons", "analyze", str(path)], 1)
+                slowest = max(slowest, t)
+                print(f"{path.stem:<26}{n:>7}{n_links:>7}{t:>11.2f}{cpu:>7.2f}{rc:>6}")
+            print(f"slowest with strong links: {slowest:.2f} s (target < {TARGET} s: "
+                  f"{'met' if slowest < TARGET else 'NOT met'})")
 
 
 if __name__ == "__main__":
