@@ -33,6 +33,12 @@ SYMBOLIC_LIMIT = 30
 PADE_LIMIT = 40
 #: Agreement asked of the frequency-domain limit and of v̄ recovered in frequency.
 FREQUENCY_TOLERANCE = 1e-8
+#: Beside the exact derivation's child, the observer's roots get a child of their own only where
+#: they are dear: max_i d_i tau_max (coupling times delay, about how many roots crowd the axis)
+#: at least this. On the benchmark's networks of <= 10 agents it stays below 4e3 and each
+#: system's roots take < 0.5 s, where a third process on two cores cost 0.05-0.2 s of wall time;
+#: strong links on long delays have 4e4-3e5 and 1-35 s.
+ROOTS_CHILD_AT = 1e4
 
 
 @dataclass(frozen=True)
@@ -306,11 +312,19 @@ def _analyze(network, qdot0, leader, check, claims, notes, k, symbolic, pade, pr
 
     # the observer's roots are independent of the positions': on a core to spare they are found
     # in a child meanwhile (on strong links over long delays each takes seconds)
-    observer = forked(rightmost_roots, network.system("b", leader=leader), k=k)
+    observer = None
+    if exact is None or max(_coupling_delay(network.system(w, leader=leader)) for w in "wb") >= ROOTS_CHILD_AT:
+        observer = forked(rightmost_roots, network.system("b", leader=leader), k=k)
     try:
         return _paths(network, qdot0, leader, check, claims, notes, k, symbolic, pade, progress, exact, observer)
     finally:
-        observer.cancel()
+        if observer is not None:
+            observer.cancel()
+
+
+def _coupling_delay(system) -> float:
+    """max_i |d_i| tau_max of a system (0 without delays)."""
+    return float(np.max(np.abs(system.diagonal)) * system.tau_max) if system.size else 0.0
 
 
 def _paths(network, qdot0, leader, check, claims, notes, k, symbolic, pade, progress, exact, observer):
@@ -323,7 +337,7 @@ def _paths(network, qdot0, leader, check, claims, notes, k, symbolic, pade, prog
                      ("w", True): "Corollary 2", ("b", True): "Corollary 1"}[which, leader]
         zeros[which] = system.zero_root
         certs[which] = system.certificate
-        if which == "b" and observer.in_child:
+        if which == "b" and observer is not None and observer.in_child:
             roots[which] = _collected(observer, f"roots of {system.name}", progress)
         else:
             roots[which] = rightmost_roots(system, k=k, progress=progress)

@@ -101,8 +101,10 @@ def test_ready_says_whether_the_answer_waits(monkeypatch):
 
 
 def test_the_observers_roots_come_from_a_child_equal_to_the_callers(monkeypatch):
-    # analyze finds the observer's roots in a forked child beside the positions' roots; they
-    # are the roots the caller finds itself, to the bit, and with one thread there is no child
+    # where the second core is free (the report's in-process derivation) or the roots are dear,
+    # analyze finds the observer's roots in a forked child beside the positions' roots: they are
+    # the roots the caller finds itself, to the bit; with one thread there is no child, and
+    # beside the derivation's child a cheap network gets none (a third process costs there)
     from delaycons.analysis import summary as summary_module
     from delaycons.analysis.spectrum import rightmost_roots
     net = random_digraph(6, rng=np.random.default_rng(8))
@@ -114,15 +116,26 @@ def test_the_observers_roots_come_from_a_child_equal_to_the_callers(monkeypatch)
         return jobs[-1][1]
     monkeypatch.setattr(summary_module, "forked", recording)
     own = rightmost_roots(net.system("b"), k=6)
-    for threads, child in (("2", True), ("1", False)):
+    for threads, light, child in (("2", False, True), ("1", False, False), ("2", True, None)):
         monkeypatch.setenv(THREADS_VARIABLE, threads)
         jobs.clear()
-        got = analyze_network(net, k=6, verdicts_only=True).roots["b"]
+        got = analyze_network(net, k=6, verdicts_only=light).roots["b"]
         observer = [job for fn, job in jobs if fn is rightmost_roots]
-        assert len(observer) == 1 and observer[0].in_child == child
+        if child is None:
+            assert not observer and summary_module._coupling_delay(net.system("b")) < summary_module.ROOTS_CHILD_AT
+        else:
+            assert len(observer) == 1 and observer[0].in_child == child
         np.testing.assert_array_equal(got.roots, own.roots)
         np.testing.assert_array_equal(got.multiplicities, own.multiplicities)
         assert got.validation.count == own.validation.count
+    # strong links on long delays: a child beside the derivation's too
+    strong = Network.from_edges(3, [(1, 2, 80.0, 120.0, 150.0), (2, 3, 60.0, 90.0, 40.0), (3, 1, 200.0, 50.0, 90.0)])
+    assert summary_module._coupling_delay(strong.system("b")) >= summary_module.ROOTS_CHILD_AT
+    monkeypatch.setenv(THREADS_VARIABLE, "2")
+    jobs.clear()
+    got = analyze_network(strong, k=4, verdicts_only=True).roots["b"]
+    assert [job.in_child for fn, job in jobs if fn is rightmost_roots] == [True]
+    np.testing.assert_array_equal(got.roots, rightmost_roots(strong.system("b"), k=4).roots)
 
 
 def test_verdicts_only_judges_as_the_full_derivation(monkeypatch):
