@@ -46,8 +46,8 @@ from . import robustness as robustness_mod
 from .judge import RELATIVE_LEVEL, Convergence, judge_convergence, numerical_floor
 
 __all__ = ["Comparison", "DEFAULT_EXPECTATIONS", "Expectations", "FrequencyData", "ObserverSweep", "Run",
-           "Verification", "compare", "consensus_error", "fit_decay_rate", "predicted_velocity", "read_header",
-           "resolve_duration", "symbolic_models", "verify"]
+           "Verification", "as_delivered", "compare", "consensus_error", "fit_decay_rate", "predicted_velocity",
+           "read_header", "resolve_duration", "symbolic_models", "verify"]
 
 #: Agents up to this many get the symbolic G(p) (above: only M(p) and det M(p) in LaTeX).
 SYMBOLIC_G_LIMIT = 6
@@ -720,7 +720,7 @@ def _link_regime(scenario: Scenario) -> tuple[str, str]:
                     "the Real links section judges them (Remark 1)")
 
 
-def _as_delivered(scenario: Scenario, result: SimulationResult) -> tuple[Scenario, str]:
+def as_delivered(scenario: Scenario, result: SimulationResult) -> tuple[Scenario, str]:
     """The scenario on the links its run delivered, and a note when they differ from the file's.
 
     A sampled run plays a covering buffer whose virtual delay D is not a whole number of samples
@@ -852,7 +852,7 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
             runs.append(Run(label, sc_run, None, None, str(exc), MappingProxyType({}), MappingProxyType({})))
             continue
         # judged on the links as the run delivered them (buffers off the sample grid)
-        judged, judged_note = _as_delivered(sc_run, result)
+        judged, judged_note = as_delivered(sc_run, result)
         check = summary.check if judged is sc_run else check_network(judged.network, judged.qdot0)
         cmp = compare(result, judged, check, summary.roots)
         regime, regime_note = _link_regime(judged)
