@@ -183,21 +183,16 @@ def test_check_gives_the_mismatch_closed_form_whenever_a_file_assumes_delays(tmp
     assert json.loads(capsys.readouterr().out)["mismatch"]["consensus_velocity"] == data["consensus_velocity"]
 
 
-def test_simulate_measures_a_mismatched_run_against_the_consensus_velocity_it_reaches(tmp_path, capsys):
-    # eq. (6) compensating with assumed delays T̂ != T: the observer still reaches eq. (5)'s v̄,
-    # but at a steady state q̇_i = c, s_i = 0 gives (1 + sum_j w_ij T_ij) c + (L_w q)_i =
-    # (1 + sum_j w_ij T̂_ij) v̄, and gamma_w^T L_w = 0 leaves
-    # c = v̄ (1 + sum gamma_w,i w_ij T̂_ij) / (1 + sum gamma_w,i w_ij T_ij); simulate measured the
-    # velocities and fitted their decay against v̄, which they never reach
+def _mismatch_closed_form(to, frm, w, b, qdot0, true, assumed):
+    """(v̄, c) of a leaderless network with links to <- frm (0-based), delays ``true`` and eq. (6)
+    compensating with ``assumed``: v̄ = gamma_b^T q̇(0) / (1 + sum gamma_b,i b_ij T_ij) (eq. 5)
+    and c = v̄ (1 + sum gamma_w,i w_ij T̂_ij) / (1 + sum gamma_w,i w_ij T_ij), gamma the left
+    null vector of each Laplacian with entries summing to 1 (scipy's null_space)."""
     from scipy.linalg import null_space
-    path = _write(tmp_path, duration=60.0, d0="0.3, assumed_delay: 0.45", d3="0.5, assumed_delay: 0.6")
-    to, frm = np.array([1, 2, 3, 4, 3]) - 1, np.array([4, 1, 2, 3, 1]) - 1      # BASE's links, in file order
-    w, b = np.array([1.0, 2.0, 1.5, 0.7, 0.5]), np.array([1.5, 1.0, 2.0, 1.2, 0.8])
-    true, assumed = np.array([0.3, 0.2, 0.4, 0.5, 0.25]), np.array([0.45, 0.2, 0.4, 0.6, 0.25])
-    qdot0 = np.array([[1.0, -0.3], [0.4, -0.6], [-0.5, 0.8], [0.3, 0.4]])
+    n = int(max(to.max(), frm.max())) + 1
 
     def gamma(weights):
-        lap = np.zeros((4, 4))
+        lap = np.zeros((n, n))
         np.add.at(lap, (to, frm), -weights)
         lap += np.diag(-lap.sum(axis=1))
         g = null_space(lap.T)[:, 0]
@@ -206,6 +201,21 @@ def test_simulate_measures_a_mismatched_run_against_the_consensus_velocity_it_re
     g_b, g_w = gamma(b), gamma(w)
     vbar = (g_b @ qdot0) / (1.0 + np.sum(g_b[to] * b * true))
     c = vbar * (1.0 + np.sum(g_w[to] * w * assumed)) / (1.0 + np.sum(g_w[to] * w * true))
+    return vbar, c
+
+
+def test_simulate_measures_a_mismatched_run_against_the_consensus_velocity_it_reaches(tmp_path, capsys):
+    # eq. (6) compensating with assumed delays T̂ != T: the observer still reaches eq. (5)'s v̄,
+    # but at a steady state q̇_i = c, s_i = 0 gives (1 + sum_j w_ij T_ij) c + (L_w q)_i =
+    # (1 + sum_j w_ij T̂_ij) v̄, and gamma_w^T L_w = 0 leaves
+    # c = v̄ (1 + sum gamma_w,i w_ij T̂_ij) / (1 + sum gamma_w,i w_ij T_ij); simulate measured the
+    # velocities and fitted their decay against v̄, which they never reach
+    path = _write(tmp_path, duration=60.0, d0="0.3, assumed_delay: 0.45", d3="0.5, assumed_delay: 0.6")
+    to, frm = np.array([1, 2, 3, 4, 3]) - 1, np.array([4, 1, 2, 3, 1]) - 1      # BASE's links, in file order
+    w, b = np.array([1.0, 2.0, 1.5, 0.7, 0.5]), np.array([1.5, 1.0, 2.0, 1.2, 0.8])
+    true, assumed = np.array([0.3, 0.2, 0.4, 0.5, 0.25]), np.array([0.45, 0.2, 0.4, 0.6, 0.25])
+    qdot0 = np.array([[1.0, -0.3], [0.4, -0.6], [-0.5, 0.8], [0.3, 0.4]])
+    vbar, c = _mismatch_closed_form(to, frm, w, b, qdot0, true, assumed)
     assert np.abs(c - vbar).max() > 1e-3                     # the two targets are apart
 
     assert main(["simulate", str(path), "--json", "--quiet"]) == 0
@@ -373,7 +383,6 @@ def test_simulate_predicts_what_buffers_off_the_sample_grid_deliver(tmp_path, ca
     reaches eq. (5)'s v̄ at the delivered delays, and the velocities the mismatch closed form's
     c = v̄ (1 + sum gamma_w,i w_ij D_ij) / (1 + sum gamma_w,i w_ij ceil(D_ij / h) h). `simulate`
     predicted v̄ at the virtual delays D, 4e-4 from where every run ends."""
-    from scipy.linalg import null_space
     path = tmp_path / "off_grid.yaml"
     path.write_text(LEADERLESS_BUFFERED, encoding="utf-8")
     h = 0.005
@@ -382,18 +391,8 @@ def test_simulate_predicts_what_buffers_off_the_sample_grid_deliver(tmp_path, ca
     virtual = np.array([0.3071, 0.2538, 0.1023])
     played = np.ceil(virtual / h - 1e-9) * h
     qdot0 = np.array([0.1, 0.5, -0.2])
-
-    def gamma(weights):
-        lap = np.zeros((3, 3))
-        np.add.at(lap, (to, frm), -weights)
-        lap += np.diag(-lap.sum(axis=1))
-        g = null_space(lap.T)[:, 0]
-        return g / g.sum()
-
-    g_b, g_w = gamma(b), gamma(w)
-    vbar = (g_b @ qdot0) / (1.0 + np.sum(g_b[to] * b * played))
-    c = vbar * (1.0 + np.sum(g_w[to] * w * virtual)) / (1.0 + np.sum(g_w[to] * w * played))
-    at_virtual = (g_b @ qdot0) / (1.0 + np.sum(g_b[to] * b * virtual))
+    vbar, c = _mismatch_closed_form(to, frm, w, b, qdot0, played, virtual)
+    at_virtual, _ = _mismatch_closed_form(to, frm, w, b, qdot0, virtual, virtual)
     assert abs(c - at_virtual) > 1e-4
     assert main(["simulate", str(path), "--json", "--quiet"]) == 0
     run = json.loads(capsys.readouterr().out)
