@@ -36,14 +36,25 @@ TINY = 1e-7
 #: split instead: from near the root Newton converges in 2-5 steps, and with the sides' samples
 #: kept a split costs less than the 30 steps a start far from the root could take.
 SINGLE_NEWTON_STEPS = 8
+#: A count that may stop once it passes a limit is taken in horizontal slabs, each starting with
+#: about this many samples on its side along the line (where nearly all the samples of a long
+#: box lie), at most SLABS of them: a count far above the limit then stops after a slab or two
+#: (a line 2-3x too deep on strong links: 233k samples for the whole box).
+SLAB_SAMPLES = 4000
+SLABS = 16
 
 
 class TooManyRoots(ShippableError, ArithmeticError):
-    """More roots lie right of the line than a location would be worth."""
+    """More roots lie right of the line than a location would be worth.
 
-    def __init__(self, line: float, count: int):
-        self.line, self.count = line, count
-        super().__init__(f"{count} roots lie right of Re p = {line:.6g}")
+    ``count`` roots were counted (all of them, or, when the count stopped at its limit, those of
+    the part of the box it reached); ``estimate`` is the whole box's count, or the partial one
+    scaled to the box's height (a guess that only places the next line)."""
+
+    def __init__(self, line: float, count: int, estimate: float | None = None, complete: bool = True):
+        self.line, self.count, self.complete = line, count, complete
+        self.estimate = float(count if estimate is None else estimate)
+        super().__init__(f"{'' if complete else 'more than '}{count} roots lie right of Re p = {line:.6g}")
 
 
 @dataclass
@@ -99,6 +110,57 @@ class _Counter:
                                      f"{y2:.6g}] is not close to an integer")
         # the zero root is divided out of g: the winding counts every other root inside
         return int(round(winding))
+
+    def count_box(self, limit: int | None = None) -> tuple[int, float]:
+        """Roots in the whole box right of the line (the zero root divided out), and the
+        fraction of its height counted: 1 unless ``limit`` stopped the count early, once more
+        than ``limit`` roots were counted (a lower bound of the box's count, then).
+
+        With a limit, a tall box is counted in horizontal slabs from the real axis up (the
+        bottom one symmetric, each above it for its mirror image too), SLAB_SAMPLES first
+        samples of the line's side each; the cuts are short sides across the box. Their traced
+        pieces on the box's two vertical sides are then joined, so that later counts inside the
+        box (a location's regions) read one side each, as after a count in one piece."""
+        x1, x2, height = self.line, self.right, self.height
+        slabs = 1
+        if limit is not None:
+            wanted = 2.0 * height * self.system.tau_max / np.pi
+            slabs = int(min(SLABS, max(1, wanted // SLAB_SAMPLES))) if np.isfinite(wanted) else 1
+        if slabs == 1:
+            return self.count(x1, x2, -height, height, True), 1.0
+        ys = height * np.arange(slabs + 1) / slabs
+        total = self.count(x1, x2, -ys[1], ys[1], True)
+        for j in range(1, slabs):
+            if total > limit:
+                return total, float(ys[j] / height)
+            total += 2 * self.count(x1, x2, ys[j], ys[j + 1], False)
+        for x in (x1, x2):
+            self._join(("v", x))
+        return total, 1.0
+
+    def _join(self, key) -> None:
+        """One piece for each run of traced pieces on the line ``key`` that meet end to end."""
+        pieces = sorted(self._sides.get(key, ()), key=lambda pc: pc.lo)
+        runs = []
+        for pc in pieces:
+            if runs and runs[-1][-1].hi == pc.lo:
+                runs[-1].append(pc)
+            else:
+                runs.append([pc])
+        joined = []
+        for run in runs:
+            if len(run) == 1:
+                joined.append(run[0])
+                continue
+            lo, hi = run[0].lo, run[-1].hi
+            piece = _Piece(key, lo, hi)
+            # each piece's first sample is the previous one's last (the same point)
+            t = np.concatenate([(pc.lo + (pc.hi - pc.lo) * pc.t[(i > 0):] - lo) / (hi - lo) for i, pc in enumerate(run)])
+            t[0], t[-1] = 0.0, 1.0
+            piece.set(np.maximum.accumulate(t), np.concatenate([pc.lg[(i > 0):] for i, pc in enumerate(run)]),
+                      np.concatenate([pc.rate[(i > 0):] for i, pc in enumerate(run)]))
+            joined.append(piece)
+        self._sides[key] = joined
 
     def root_estimate(self, x1, x2, y1, y2) -> complex:
         """(1 / 2 pi i) times the integral of p d(log g) round a box just counted (off the real axis),
@@ -213,11 +275,19 @@ class _Piece:
 
 
 def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: int = 400_000,
-                   keep: list | None = None) -> int:
+                   keep: list | None = None, limit: int | None = None) -> int:
     """Roots with Re p > line, the zero root's ``zero`` copies included when line < 0 (``keep``:
-    a list to append the counter to, whose samples :func:`locate_roots` at the same line reuses)."""
+    a list to append the counter to, whose samples :func:`locate_roots` at the same line reuses).
+
+    With ``limit``, more than ``limit`` roots raise TooManyRoots, and the count may stop as soon
+    as it has counted that many (:meth:`_Counter.count_box`; the exception's ``complete`` says
+    whether it did, its ``estimate`` guesses the whole count)."""
     c = _Counter(system, line, zero, max_points)
-    out = c.count(line, c.right, -c.height, c.height, True) + (zero if line < 0.0 else 0)
+    extra = zero if line < 0.0 else 0
+    other, reached = c.count_box(limit=None if limit is None else limit - extra)
+    out = other + extra
+    if limit is not None and out > limit:
+        raise TooManyRoots(line, out, other / reached + extra, complete=reached == 1.0)
     if keep is not None:
         keep.append(c)
     return out
@@ -260,9 +330,13 @@ def locate_roots(system: DelaySystem, line: float, zero: int, *, tol: float = 1e
     else:
         counter = _Counter(system, line, zero, max_points)
     scale = system_scale(system)
-    other = counter.count(line, counter.right, -counter.height, counter.height, True)
+    if counter is counted:
+        other = counter.count(line, counter.right, -counter.height, counter.height, True)
+        reached = 1.0
+    else:
+        other, reached = counter.count_box(limit=max_roots)
     if other > max_roots:
-        raise TooManyRoots(line, other)
+        raise TooManyRoots(line, other, other / reached, complete=reached == 1.0)
     queue = [_Region(line, counter.right, -counter.height, counter.height, other, True)]
     found: list[tuple[complex, int, str]] = []
     total = other

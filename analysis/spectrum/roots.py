@@ -599,7 +599,7 @@ class _General(_Block):
                     # sample, or a line next to more roots than the budget resolves): bisect
                     # for one with between ``need`` and cap / 2
                     start = line
-                    known = exc.count if isinstance(exc, TooManyRoots) else None
+                    known = exc.estimate if isinstance(exc, TooManyRoots) else None
                     found, line, crowded = self._bisect_line(start, b, need, cap, zero, known, counted)
                     if not found and crowded and cap < LOCATE_MAX_ROOTS:
                         cap = LOCATE_MAX_ROOTS
@@ -662,7 +662,7 @@ class _General(_Block):
         return -np.inf
 
     def _bisect_line(self, line: float, b: float, need: int, cap: int, zero: int,
-                     count_at_line: int | None = None, counted: list | None = None) -> tuple[bool, float, bool]:
+                     count_at_line: float | None = None, counted: list | None = None) -> tuple[bool, float, bool]:
         """A line right of ``line`` with between ``need`` and cap / 2 roots right of it, by a
         safeguarded search on the count (the next line where log(count + 1), linear between
         the two ends, meets the middle of the window, bisection when that is within a tenth of
@@ -670,16 +670,20 @@ class _General(_Block):
         roots lie right of it (else at the proven bound b, with none).
 
         At most SEARCH_COUNTS counts; a box too large to sample, or a line whose phase the budget
-        cannot resolve, counts as too deep. Returns whether a line was found, the last line tried,
+        cannot resolve, counts as too deep. A count that passes the window may stop early
+        (:func:`~.locate.count_right_of`'s ``limit``): its estimate places the next line.
+        ``count_at_line`` is the count (or estimate) at ``line``. Returns whether a line was found, the last line tried,
         and whether a count above the window was seen (else only lines too deep were: no such
         line can be sampled); ``counted`` gets the counters (the last one counted that line)."""
         sub = self.sub
         crowded = count_at_line is not None
 
-        def count(x):
+        def count(x, limit=None):
             for _ in range(8):
                 try:
-                    return count_right_of(sub, x, zero, keep=counted)
+                    return count_right_of(sub, x, zero, keep=counted, limit=limit)
+                except TooManyRoots as exc:
+                    return exc.estimate               # above the window: the count may have stopped early
                 except (BoxTooLarge, PhaseUnresolved):
                     return None                       # too deep to sample
                 except ArgumentCountError as exc:
@@ -692,15 +696,19 @@ class _General(_Block):
         c_hi = 0
         tops = [r.value.real for r in self.rows + self.extra if r.value != 0 and line < r.value.real < b]
         if tops:
-            c_top = count(max(tops))
+            # just left of the rightmost candidate: a refined one is a root, and a side through
+            # it ends in OnRootError after most of its samples (20-80k on strong links)
+            top = max(tops)
+            top -= 1e-6 * max(abs(top), 1e-3 * self.scale)
+            c_top = count(top, limit=need - 1) if top > line else None
             if c_top is not None and c_top < need:
-                hi, c_hi = max(tops), c_top
+                hi, c_hi = top, c_top
         target = np.log(np.sqrt(need * (cap // 2)) + 1.0)
         mid = line
         for _ in range(SEARCH_COUNTS):
             frac = (np.log(c_lo + 1.0) - target) / (np.log(c_lo + 1.0) - np.log(c_hi + 1.0))
             mid = lo + (hi - lo) * (frac if 0.1 <= frac <= 0.9 else 0.5)
-            c = count(mid)
+            c = count(mid, limit=cap // 2)
             if c is None:
                 lo, c_lo = mid, cap + 1
             elif c > cap // 2:

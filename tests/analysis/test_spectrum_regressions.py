@@ -726,3 +726,69 @@ def test_a_first_line_whose_phase_the_budget_cannot_resolve_is_moved_right(monke
     moved = rightmost_roots(system, k=10)
     assert len(calls) >= 2
     np.testing.assert_allclose(moved.roots, plain.roots, rtol=1e-9, atol=1e-12)
+
+
+def test_a_count_past_its_limit_stops_early_and_one_within_it_is_the_whole_count():
+    # a line 2-3x too deep on strong links holds hundreds of roots; the search only needs to know
+    # that it holds more than its window, so such a count stops after the slabs that show it
+    from delaycons.analysis.spectrum import locate
+    system = _strong_complete(3, 2).system("w")
+    line = -0.005
+    plain = locate._Counter(system, line, 1, 400_000)
+    whole = plain.count(line, plain.right, -plain.height, plain.height, True)
+    assert whole > 200
+
+    stopped = locate._Counter(system, line, 1, 400_000)
+    part, reached = stopped.count_box(limit=20)
+    assert 20 < part <= whole and reached < 1.0
+    assert stopped.points < 0.6 * plain.points
+    with pytest.raises(locate.TooManyRoots) as info:
+        locate.count_right_of(system, line, 1, limit=20)
+    assert not info.value.complete and 20 < info.value.count <= whole + 1
+    assert "more than" in str(info.value)
+
+    # within the limit: the whole count, its pieces on the box's vertical sides joined, so that a
+    # count of the box (or of a region inside it) reads them and evaluates nothing new
+    full = locate._Counter(system, line, 1, 400_000)
+    assert full.count_box(limit=whole) == (whole, 1.0)
+    assert len(full._sides[("v", line)]) == len(full._sides[("v", full.right)]) == 1
+    before = full.points
+    assert full.count(line, full.right, -full.height, full.height, True) == whole
+    assert full.points == before
+    assert locate.count_right_of(system, line, 1, limit=whole + 1) == locate.count_right_of(system, line, 1) \
+        == whole + 1
+
+
+def test_roots_located_from_a_count_in_slabs_are_those_of_a_count_in_one_piece():
+    from delaycons.analysis.spectrum import locate
+    system = _strong_complete(4, 3).system("w")
+    line = -0.002
+    one = locate._Counter(system, line, 1, 400_000)
+    one.count(line, one.right, -one.height, one.height, True)
+    plain = locate.locate_roots(system, line, 1, counted=one)
+    slabbed = locate.locate_roots(system, line, 1)          # counts its box in slabs first
+    assert plain[3] == slabbed[3] >= 5
+    order = [np.lexsort((r.imag, r.real)) for r in (plain[0], slabbed[0])]
+    np.testing.assert_allclose(slabbed[0][order[1]], plain[0][order[0]], rtol=1e-10, atol=1e-13)
+    np.testing.assert_array_equal(slabbed[1][order[1]], plain[1][order[0]])
+
+
+@pytest.mark.parametrize("seed", [1, 4])
+def test_the_search_for_a_line_never_counts_along_a_root(monkeypatch, seed):
+    # its first count was at the rightmost candidate's real part, a refined root: the line ran
+    # through it, and the count ended in OnRootError after most of its samples, every time
+    from delaycons.analysis.spectrum import roots as roots_module
+    from delaycons.analysis.spectrum.contour import OnRootError
+    real = roots_module.count_right_of
+    on_root = []
+
+    def recorded(*args, **kwargs):
+        try:
+            return real(*args, **kwargs)
+        except OnRootError:
+            on_root.append(args[1])
+            raise
+    monkeypatch.setattr(roots_module, "count_right_of", recorded)
+    res = rightmost_roots(_strong_complete(3, seed).system("w"), k=10)
+    assert res.validation is not None and np.all(res.residuals <= 1e-10)
+    assert on_root == []
