@@ -231,6 +231,12 @@ LINEAR_SOLVERS = {"dense": _dense_lu, "sparse-lu": _sparse_lu, "iterative": _ite
 #: shift converge in a few dozen restarts unless many lie at nearly the same distance from it
 #: (a dense cloud of roots), where more restarts would only postpone the failure.
 ARPACK_RESTARTS = 300
+#: ... of which the first Krylov space (ncv = max(2 nev + 1, nev + 20)) gets this many; a shift
+#: that has not converged by then starts again on a space twice as wide, which tells equidistant
+#: eigenvalues apart (a cover shift of the 10,000-agent benchmark's block at height 8.5, 16
+#: eigenvalues within 0.665-0.685 of it: 300 restarts and 3,303 solves failed on 36 vectors,
+#: 64 converged in 120 s).
+FIRST_RESTARTS = 60
 
 
 class ShiftInvertError(ArithmeticError):
@@ -262,13 +268,21 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     if op.dtype is complex:
         v0 = v0 + 1j * rng.standard_normal(size)
     ncv = min(size, max(2 * nev + 1, nev + 20))
-    try:
-        mu, vec = spla.eigs(lin, k=nev, which="LM", tol=tol, v0=v0, ncv=ncv, maxiter=ARPACK_RESTARTS)
-    except spla.ArpackNoConvergence as exc:
+    wide = min(size, 2 * ncv)
+    tries = ((ncv, min(FIRST_RESTARTS, ARPACK_RESTARTS)), (wide, ARPACK_RESTARTS)) if wide > ncv else \
+        ((ncv, ARPACK_RESTARTS),)
+    for space, restarts in tries:
+        try:
+            mu, vec = spla.eigs(lin, k=nev, which="LM", tol=tol, v0=v0, ncv=space, maxiter=restarts)
+            break
+        except spla.ArpackNoConvergence as exc:
+            converged = len(exc.eigenvalues)
+    else:
         raise ShiftInvertError(f"shift-invert Arnoldi at sigma = {complex(sigma):.6g} on {system.size} states x "
-                               f"{nodes + 1} nodes: {len(exc.eigenvalues)} of the {nev} eigenvalues nearest sigma "
-                               f"converged in {ARPACK_RESTARTS} restarts ({op.solves} solves); the eigenvalues "
-                               f"there are too close together in distance from sigma to be told apart") from None
+                               f"{nodes + 1} nodes: {converged} of the {nev} eigenvalues nearest sigma "
+                               f"converged in {ARPACK_RESTARTS} restarts on {tries[-1][0]} Krylov vectors "
+                               f"({op.solves} solves in all); the eigenvalues there are too close together in "
+                               f"distance from sigma to be told apart") from None
     lam = complex(sigma) + 1.0 / mu
     vec = vec[:system.size]
     # every eigenvalue strictly closer to sigma than the farthest one returned was returned

@@ -513,14 +513,44 @@ def test_iterative_cover_agrees_with_the_argument_principle(monkeypatch):
 
 
 def test_unconverged_shift_invert_is_a_named_error(monkeypatch):
-    # one restart cannot converge 40 eigenvalues of a 94-state block's generator: the failure
-    # names the shift and the count instead of surfacing as ARPACK's own exception
+    # ARPACK converging on neither Krylov space (the wider one converges where the first did not,
+    # so its failure is played here): the failure names the shift, the count and the space
+    # instead of surfacing as ARPACK's own exception
     from delaycons.analysis.spectrum import ShiftInvertError, collocation
     net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
     block = max(net.system("w").spectral_components, key=lambda c: c.size).system
-    monkeypatch.setattr(collocation, "ARPACK_RESTARTS", 1)
-    with pytest.raises(ShiftInvertError, match="of the 40 eigenvalues nearest sigma"):
+    spaces = []
+
+    def never(*args, **kwargs):
+        spaces.append(kwargs["ncv"])
+        raise collocation.spla.ArpackNoConvergence("no convergence", np.zeros(7), np.zeros((1, 7)))
+    monkeypatch.setattr(collocation.spla, "eigs", never)
+    with pytest.raises(ShiftInvertError, match="-0.2[+]0.5j.*7 of the 40 eigenvalues nearest sigma.*on 162 Krylov"):
         collocation.shift_invert_spectrum(block, 16, -0.2 + 0.5j, 40, rng=np.random.default_rng(0))
+    assert spaces == [81, 162]
+
+
+def test_shift_invert_that_does_not_converge_starts_again_on_a_wider_space(monkeypatch):
+    # equidistant eigenvalues (a cover shift high in a large block's strip) defeat ARPACK on its
+    # first Krylov space; the shift starts again on one twice as wide, from the same start vector
+    from delaycons.analysis.spectrum import collocation
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    block = max(net.system("w").spectral_components, key=lambda c: c.size).system
+    sigma = -0.2 + 0.5j
+    plain, _, rho = collocation.shift_invert_spectrum(block, 16, sigma, 20, rng=np.random.default_rng(0))
+    real_eigs = collocation.spla.eigs
+    spaces = []
+
+    def first_fails(*args, **kwargs):
+        spaces.append((kwargs["ncv"], kwargs["maxiter"]))
+        if len(spaces) == 1:
+            raise collocation.spla.ArpackNoConvergence("no convergence", np.zeros(3), np.zeros((1, 3)))
+        return real_eigs(*args, **kwargs)
+    monkeypatch.setattr(collocation.spla, "eigs", first_fails)
+    again, _, rho_again = collocation.shift_invert_spectrum(block, 16, sigma, 20, rng=np.random.default_rng(0))
+    assert spaces == [(41, collocation.FIRST_RESTARTS), (82, collocation.ARPACK_RESTARTS)]
+    np.testing.assert_allclose(np.sort_complex(again), np.sort_complex(plain), rtol=0, atol=1e-9)
+    assert rho_again == pytest.approx(rho, rel=1e-9)
 
 
 def test_cloud_edge_lies_among_the_rightmost_roots():
