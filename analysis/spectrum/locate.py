@@ -54,7 +54,8 @@ class TooManyRoots(ShippableError, ArithmeticError):
     def __init__(self, line: float, count: int, estimate: float | None = None, complete: bool = True):
         self.line, self.count, self.complete = line, count, complete
         self.estimate = float(count if estimate is None else estimate)
-        super().__init__(f"{'' if complete else 'more than '}{count} roots lie right of Re p = {line:.6g}")
+        super().__init__(f"{'' if complete else 'at least '}{count} roots lie right of Re p = {line:.6g}"
+                         + ("" if complete else " (the count stopped there)"))
 
 
 @dataclass
@@ -157,6 +158,7 @@ class _Counter:
             # each piece's first sample is the previous one's last (the same point)
             t = np.concatenate([(pc.lo + (pc.hi - pc.lo) * pc.t[(i > 0):] - lo) / (hi - lo) for i, pc in enumerate(run)])
             t[0], t[-1] = 0.0, 1.0
+            # (rounding at a joint must not reverse two samples)
             piece.set(np.maximum.accumulate(t), np.concatenate([pc.lg[(i > 0):] for i, pc in enumerate(run)]),
                       np.concatenate([pc.rate[(i > 0):] for i, pc in enumerate(run)]))
             joined.append(piece)

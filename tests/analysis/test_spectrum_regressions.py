@@ -745,7 +745,7 @@ def test_a_count_past_its_limit_stops_early_and_one_within_it_is_the_whole_count
     with pytest.raises(locate.TooManyRoots) as info:
         locate.count_right_of(system, line, 1, limit=20)
     assert not info.value.complete and 20 < info.value.count <= whole + 1
-    assert "more than" in str(info.value)
+    assert f"at least {info.value.count} roots lie right of Re p = -0.005 (the count stopped there)" == str(info.value)
 
     # within the limit: the whole count, its pieces on the box's vertical sides joined, so that a
     # count of the box (or of a region inside it) reads them and evaluates nothing new
