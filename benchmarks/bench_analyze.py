@@ -13,7 +13,7 @@ Target on the project's 2-core machine: under 1.5 s per command, for every netwo
 Apart (``--strong``, once each): strong links on long delays, w, b log-uniform in [30, 300] and
 delays in [3, 300] s (still a 1:100 ratio), a 4-agent random, a complete 5-agent and a 10-agent
 random digraph. Their rightmost roots lie in a cloud of thousands within ~1e-2 of the axis, up to
-|Im p| ~ the weights, which only counts resolve: seconds to a minute each, far from the target.
+|Im p| ~ the weights, which only counts resolve: 1.3-3.4 s each on a quiet 2-core machine (Dec 2026).
 
 Each command is a fresh process (``python -m delaycons analyze FILE``), best of ``--repeat``; the
 script prints the wall time, the CPU time (user + system: what a shared machine's load does not
