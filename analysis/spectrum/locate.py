@@ -19,8 +19,8 @@ import numpy as np
 from delaycons.errors import ShippableError
 
 from ..system import DelaySystem
-from .contour import (MAX_PHASE_STEP, ArgumentCountError, OnRootError, _box, _evaluate_path, _refine, disc_moments,
-                      log_g, side_samples)
+from .contour import (MAX_PHASE_STEP, ArgumentCountError, OnRootError, PhaseUnresolved, _box, _evaluate_path, _refine,
+                      disc_moments, log_g, side_samples)
 from .refine import RootRefinementError, newton_refine, system_scale
 
 __all__ = ["LOCATE_LIMIT", "LOCATE_MAX_ROOTS", "TooManyRoots", "count_right_of", "locate_roots"]
@@ -134,10 +134,18 @@ class _Counter:
         for j in range(1, slabs):
             if total > limit:
                 return total, float(ys[j] / height)
+            self._check_budget(("v", x1))
             total += 2 * self.count(x1, x2, ys[j], ys[j + 1], False)
+        self._check_budget(("v", x1))
         for x in (x1, x2):
             self._join(("v", x))
         return total, 1.0
+
+    def _check_budget(self, key) -> None:
+        """PhaseUnresolved once the pieces traced on the line ``key`` hold more than max_points
+        samples: the budget of one side holds for a side traced in slabs too."""
+        if sum(pc.t.size for pc in self._sides.get(key, ())) > self.max_points:
+            raise PhaseUnresolved(f"phase not resolved with {self.max_points} points on one side of the box")
 
     def _join(self, key) -> None:
         """One piece for each run of traced pieces on the line ``key`` that meet end to end."""

@@ -759,6 +759,22 @@ def test_a_count_past_its_limit_stops_early_and_one_within_it_is_the_whole_count
         == whole + 1
 
 
+def test_a_count_in_slabs_keeps_the_sampling_budget_of_one_side():
+    # each slab's piece of the line's side is short, but together they are the side: where the
+    # side in one piece needs more than the budget (PhaseUnresolved: the line is too deep to
+    # count), the slabs must not count it with the budget many times over
+    from delaycons.analysis.spectrum import locate
+    from delaycons.analysis.spectrum.contour import PhaseUnresolved
+    system = _strong_complete(3, 2).system("w")
+    one = locate._Counter(system, -0.005, 1, 20_000)
+    with pytest.raises(PhaseUnresolved):
+        one.count(one.line, one.right, -one.height, one.height, True)
+    slabs = locate._Counter(system, -0.005, 1, 20_000)
+    with pytest.raises(PhaseUnresolved):
+        slabs.count_box(limit=10**6)
+    assert locate._Counter(system, -0.005, 1, 30_000).count_box(limit=10**6)[0] > 200
+
+
 def test_roots_located_from_a_count_in_slabs_are_those_of_a_count_in_one_piece():
     from delaycons.analysis.spectrum import locate
     system = _strong_complete(4, 3).system("w")
