@@ -591,7 +591,7 @@ class _General(_Block):
                 roots, mults, how, total, points = locate_roots(sub, line, zero, tol=self.opts["tol"],
                                                                 max_roots=cap, counted=counted[-1] if counted else None)
             except OnRootError:
-                line -= 1e-6 * max(abs(line), 1e-3 * self.scale)
+                line = self._off_root(line)
                 continue
             except (TooManyRoots, BoxTooLarge, ArgumentCountError) as exc:
                 if good is None and isinstance(exc, (TooManyRoots, BoxTooLarge, PhaseUnresolved)):
@@ -646,6 +646,11 @@ class _General(_Block):
                                            max_step=0.5, which=sub.which, leader=sub.leader,
                                            deflated=int(zero), method="argument-principle")
 
+    def _off_root(self, x: float) -> float:
+        """A line just left of ``x`` (1e-6 relative): off a root whose real part x is, and with
+        the same roots right of it otherwise."""
+        return x - 1e-6 * max(abs(x), 1e-3 * self.scale)
+
     def _line_past_candidates(self, line: float, more: int) -> float:
         """A line left of the ``more`` distinct roots (conjugates count as two) that the
         collocation's eigenvalues left of ``line`` suggest, in the gap after them (at most
@@ -689,7 +694,7 @@ class _General(_Block):
                 except ArgumentCountError as exc:
                     if not isinstance(exc, OnRootError):
                         raise
-                    x -= 1e-6 * max(abs(x), 1e-3 * self.scale)   # the count there is the same
+                    x = self._off_root(x)                   # the count there is the same
             raise ArgumentCountError(f"{sub.name}: every line tried near Re p = {x:.6g} passes through a root")
         lo, hi = line, b
         c_lo = cap + 1 if count_at_line is None else count_at_line
@@ -698,8 +703,7 @@ class _General(_Block):
         if tops:
             # just left of the rightmost candidate: a refined one is a root, and a side through
             # it ends in OnRootError after most of its samples (20-80k on strong links)
-            top = max(tops)
-            top -= 1e-6 * max(abs(top), 1e-3 * self.scale)
+            top = self._off_root(max(tops))
             c_top = count(top, limit=need - 1) if top > line else None
             if c_top is not None and c_top < need:
                 hi, c_hi = top, c_top
