@@ -320,7 +320,7 @@ def cmd_simulate(args) -> int:
     from delaycons.simulation.integrate import check_buffers
     from delaycons.simulation.results import check_run_folder
 
-    from .verify import as_delivered, compare
+    from .verify import compare_delivered
     sc, file_protocol = load_protocol(args.file)
     protocol = _protocol(args, file_protocol, sc.controller)
     out = None if args.out is None else Path(args.out)
@@ -382,9 +382,7 @@ def cmd_simulate(args) -> int:
         sc.simulation, mode=args.mode or sc.simulation.mode, duration=float(result.t[-1])))
     # judged on the links as the run delivered them: a buffer off the sample grid plays later
     # than the virtual delay eq. (6) compensates, a mismatch whose closed form the run reaches
-    judged, _ = as_delivered(ran, result)
-    comparison = compare(result, judged, check if judged is ran else check_network(judged.network, judged.qdot0),
-                         roots)
+    comparison, _, _ = compare_delivered(result, ran, check, roots)
     summary = simulate_json(result, check, comparison)
     summary.update(real_links.run_entries(result, ran, check))
     _warn_links(ran, real_links.sample_step(result))

@@ -46,8 +46,8 @@ from . import robustness as robustness_mod
 from .judge import RELATIVE_LEVEL, Convergence, judge_convergence, numerical_floor
 
 __all__ = ["Comparison", "DEFAULT_EXPECTATIONS", "Expectations", "FrequencyData", "ObserverSweep", "Run",
-           "Verification", "as_delivered", "compare", "consensus_error", "fit_decay_rate", "predicted_velocity",
-           "read_header", "resolve_duration", "symbolic_models", "verify"]
+           "Verification", "as_delivered", "compare", "compare_delivered", "consensus_error", "fit_decay_rate",
+           "predicted_velocity", "read_header", "resolve_duration", "symbolic_models", "verify"]
 
 #: Agents up to this many get the symbolic G(p) (above: only M(p) and det M(p) in LaTeX).
 SYMBOLIC_G_LIMIT = 6
@@ -739,6 +739,17 @@ def as_delivered(scenario: Scenario, result: SimulationResult) -> tuple[Scenario
         "sample at the next sample instant, so this run is judged on those delays compensated with the virtual ones")
 
 
+def compare_delivered(result: SimulationResult, scenario: Scenario, check: GraphCheck, roots: Mapping | None = None
+                      ) -> tuple[Comparison, Scenario, str]:
+    """:func:`compare` on the links the run delivered (:func:`as_delivered`), with ``check`` (the
+    scenario's) replaced by the delivered network's where they differ; also returns the
+    delivered scenario and its note."""
+    judged, note = as_delivered(scenario, result)
+    if judged is not scenario:
+        check = check_network(judged.network, judged.qdot0)
+    return compare(result, judged, check, roots), judged, note
+
+
 def _convergence_claim(statement: str, claim: str, method: str, c: Convergence) -> Claim:
     return Claim(statement, claim, "simulation", method, c.error_end, "<=", c.level, c.verdict,
                  detail=c.reason, decide=c.decide)
@@ -852,9 +863,7 @@ def verify(scenario: Scenario, *, header: str = "", expectations: Expectations |
             runs.append(Run(label, sc_run, None, None, str(exc), MappingProxyType({}), MappingProxyType({})))
             continue
         # judged on the links as the run delivered them (buffers off the sample grid)
-        judged, judged_note = as_delivered(sc_run, result)
-        check = summary.check if judged is sc_run else check_network(judged.network, judged.qdot0)
-        cmp = compare(result, judged, check, summary.roots)
+        cmp, judged, judged_note = compare_delivered(result, sc_run, summary.check, summary.roots)
         regime, regime_note = _link_regime(judged)
         if judged_note:
             regime_note = judged_note + (f"; {regime_note}" if regime_note else "")
