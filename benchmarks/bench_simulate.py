@@ -1,11 +1,14 @@
 """Speed of simulation.simulate: the paper scenario (40 s) and 1,000 arms on a sparse digraph,
 against a straightforward per-agent Python loop of the same sampled scheme; then the same runs
-on packet links (per-sample delays and losses, simulation.packets).
+on packet links (per-sample delays and losses, simulation.packets). The paper scenario and the
+1,000 arms run the compiled arm step (simulation.native) when it is built, and are timed again
+on the numpy kernels (DELAYCONS_NATIVE=0) in the same run.
 
 Run: python benchmarks/bench_simulate.py
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 
@@ -15,7 +18,7 @@ from delaycons.analysis.graph import check_network
 from delaycons.analysis.network import Network
 from delaycons.reports.load import builtin_path, load_scenario
 from delaycons.reports.verify import compare
-from delaycons.simulation import Scenario, SimulationSettings, simulate, standard_arms
+from delaycons.simulation import Scenario, SimulationSettings, native, simulate, standard_arms
 from delaycons.simulation.channels import Channel, LinkChannels, UniformDelay
 
 
@@ -86,6 +89,20 @@ def loop_reference(sc: Scenario, steps: int) -> np.ndarray:
     return q
 
 
+@contextlib.contextmanager
+def numpy_kernels():
+    """Runs inside use the numpy kernels, not the compiled arm step."""
+    before = os.environ.get(native.NATIVE_VARIABLE)
+    os.environ[native.NATIVE_VARIABLE] = "0"
+    try:
+        yield
+    finally:
+        if before is None:
+            del os.environ[native.NATIVE_VARIABLE]
+        else:
+            os.environ[native.NATIVE_VARIABLE] = before
+
+
 def timed(fn, repeat=3):
     best = float("inf")
     for _ in range(repeat):
@@ -98,12 +115,17 @@ def timed(fn, repeat=3):
 def main():
     load = os.getloadavg()
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores; every timing the best of 3")
+    print(f"compiled arm step (simulation.native): {'built' if native.available() else 'NOT available'}")
     paper = load_scenario(builtin_path("paper-leaderless"))  # the shipped scenario, as is
     t_paper, r = timed(lambda: simulate(paper))
     steps = int(round(40.0 / 0.005))
     error = compare(r, paper, check_network(paper.network, paper.qdot0)).velocity_error
     print(f"paper scenario (6 arms, 8 links), 40 s at 5 ms sampled: {t_paper:.3f} s "
           f"({1e6 * t_paper / steps:.1f} us/step); velocity error {error:.2e}")
+    with numpy_kernels():
+        t_numpy, r_numpy = timed(lambda: simulate(paper))
+    print(f"  with the numpy kernels ({native.NATIVE_VARIABLE}=0): {t_numpy:.3f} s "
+          f"({1e6 * t_numpy / steps:.1f} us/step); max |q| difference {np.abs(r.q - r_numpy.q).max():.1e}")
     short = 400
     t_loop, q_loop = timed(lambda: loop_reference(paper, short))
     r_short = simulate(paper, duration=short * 0.005)
@@ -122,9 +144,13 @@ def main():
     big = Scenario(network=net, models=standard_arms(rng.uniform(1.5, 2.5, n)),
                    q0=rng.uniform(-1, 1, (n, 2)), qdot0=rng.uniform(-1, 1, (n, 2)),
                    simulation=SimulationSettings(duration=10.0, sample_period=h), name="random-1000")
-    t_big, _ = timed(lambda: simulate(big, record_every=100))
+    t_big, r_big = timed(lambda: simulate(big, record_every=100))
     print(f"1,000 arms, {net.num_edges} links ({net.num_edges / n:.1f} in-links each), 10 s at 5 ms: "
           f"{t_big:.2f} s ({1e3 * t_big / 2000:.2f} ms/step)")
+    with numpy_kernels():
+        t_big_numpy, r_big_numpy = timed(lambda: simulate(big, record_every=100))
+    print(f"  with the numpy kernels: {t_big_numpy:.2f} s; max |q| difference "
+          f"{np.abs(r_big.q - r_big_numpy.q).max():.1e}")
     short = 20
     t_loop_b, _ = timed(lambda: loop_reference(big, short))
     print(f"  per-agent Python loop: {t_loop_b * 2000 / short:.0f} s scaled to 10 s "

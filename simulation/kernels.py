@@ -19,6 +19,8 @@ the functions ``np.dot`` and ``np.take`` add numpy's dispatch, 0.3 and 1.5 us a 
 :class:`ArmHoldKernel` is the planar arm's zero-order-hold step (classical RK4 under a held
 torque, written in its Runge-Kutta-Nystroem form) for arms without gravity; the batched plant
 (:class:`simulation.models.Plant`) uses it for small groups and its elementwise step otherwise.
+:class:`SampledArmStep` is the whole sampled step; where the compiled step
+(:mod:`simulation.native`) is built, that one runs instead.
 """
 from __future__ import annotations
 

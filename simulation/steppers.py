@@ -132,7 +132,7 @@ class SampledStepper(Stepper):
         # takes numpy's scalar promotion, half a microsecond more per call)
         self._increment = np.empty_like(self.rates[loop.layout.internal])
         self._h = np.array(self.h)
-        #: the fused step of a few arms (:class:`kernels.SampledArmStep`), or None
+        #: the fused step of arms (:class:`native.NativeArmStep` or :class:`kernels.SampledArmStep`), or None
         self.fused = fused_arm_step(loop, lines, self.h, self.substeps)
         if self.fused is not None:
             # the same update in a few calls: the generic pieces are not used
@@ -155,10 +155,13 @@ class SampledStepper(Stepper):
 
 
 def fused_arm_step(loop, lines, step: float, substeps: int):
-    """The fused sampled step (:class:`kernels.SampledArmStep`) when it computes exactly what
-    :class:`SampledStepper` does, else None: the paper's protocol and Slotine-Li's law on one
-    group of planar arms that use the dense kernels, on constant links whose delays are whole
-    multiples of the step (no interpolation), without a leader."""
+    """The fused sampled step when it computes exactly what :class:`SampledStepper` does, else
+    None: the paper's protocol and Slotine-Li's law on one group of planar arms without gravity,
+    on constant links whose delays are whole multiples of the step (no interpolation), without
+    a leader. The compiled step (:class:`native.NativeArmStep`) when it is built and allowed,
+    for any number of arms; else the numpy kernel (:class:`kernels.SampledArmStep`) for arms
+    that use the dense kernels."""
+    from . import native
     from .controllers import SlotineLi
     from .kernels import SampledArmStep
     from .links import ConstantDelayLines
@@ -169,7 +172,10 @@ def fused_arm_step(loop, lines, step: float, substeps: int):
         return None
     grp = loop.groups[0]
     plant = grp.plant
-    if not (type(grp.controller) is SlotineLi and isinstance(plant, _Planar2Plant) and plant.dense):
+    if not (type(grp.controller) is SlotineLi and isinstance(plant, _Planar2Plant) and not plant.gravity):
+        return None
+    kernel = native.NativeArmStep if native.available() else SampledArmStep
+    if kernel is SampledArmStep and not plant.dense:
         return None
     if not (type(lines) is ConstantDelayLines and lines.interpolation == "exact"):
         return None
@@ -179,10 +185,9 @@ def fused_arm_step(loop, lines, step: float, substeps: int):
     if loop.transmitted != slice(0, 6):
         return None
     proto, gains = loop.protocol, grp.controller.gains
-    return SampledArmStep(a=plant.a, K=gains["K"], Gamma=gains["Gamma"], d_w=proto.d_w, d_b=proto.d_b,
-                          d_t=proto.d_t, to=links.to, frm=links.frm, w=links.w, b=links.b,
-                          lag=np.rint(lines.lag).astype(np.int64), history=lines.history, h=step,
-                          substeps=substeps)
+    return kernel(a=plant.a, K=gains["K"], Gamma=gains["Gamma"], d_w=proto.d_w, d_b=proto.d_b,
+                  d_t=proto.d_t, to=links.to, frm=links.frm, w=links.w, b=links.b,
+                  lag=np.rint(lines.lag).astype(np.int64), history=lines.history, h=step, substeps=substeps)
 
 
 @dataclass

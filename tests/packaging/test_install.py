@@ -21,7 +21,7 @@ REPO = Path(__file__).resolve().parents[2]
 def _source_copy(dest: Path) -> Path:
     """The committed-looking source tree (no build leftovers, no venvs) copied to ``dest``."""
     ignore = shutil.ignore_patterns(".git", ".ci-venv", ".venv", "build", "*.egg-info", "__pycache__",
-                                    ".pytest_cache", ".hypothesis", "docs", "tests", "benchmarks")
+                                    ".pytest_cache", ".hypothesis", "docs", "tests", "benchmarks", "*.so")
     shutil.copytree(REPO, dest, ignore=ignore)
     return dest
 
@@ -101,3 +101,16 @@ def test_user_analysis_folder_does_not_shadow_the_package(fresh_env, tmp_path):
     assert source <= set(second.split()), source - set(second.split())
     cli = subprocess.run([str(python), "-m", "delaycons", "--version"], cwd=work, capture_output=True, text=True)
     assert cli.returncode == 0 and cli.stdout.strip() == f"delaycons {version}"
+
+
+def test_the_install_compiles_the_arm_step_where_a_compiler_is_at_hand(fresh_env, tmp_path):
+    import sysconfig
+
+    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    if shutil.which(compiler) is None:
+        pytest.skip(f"no C compiler ({compiler}): the install leaves the extension out")
+    python, _ = fresh_env
+    script = "from delaycons.simulation import native; print(native.built(), 'site-packages' in native.__file__)"
+    out = subprocess.run([str(python), "-c", script], cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["True", "True"]

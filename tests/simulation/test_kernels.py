@@ -123,13 +123,47 @@ def _generic_and_fused(monkeypatch, sc, **options):
     return fused, generic
 
 
+#: the two fused steps: the compiled one (simulation.native) and the numpy kernel
+KERNELS = ("native", "numpy")
+
+
+@pytest.fixture(params=KERNELS)
+def kernel(request, monkeypatch):
+    """Run the test with the compiled step, then with the numpy kernel (DELAYCONS_NATIVE=0)."""
+    from delaycons.simulation import native
+
+    monkeypatch.setenv(native.NATIVE_VARIABLE, "1" if request.param == "native" else "0")
+    if request.param == "native" and not native.built():
+        _skip_without_compiler()
+        pytest.fail("the compiled arm step is not built (see test_the_compiled_step_is_built)")
+    return request.param
+
+
+def _skip_without_compiler():
+    import shutil
+    import sysconfig
+
+    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    if shutil.which(compiler) is None:
+        pytest.skip(f"no C compiler ({compiler}) on this machine: the compiled arm step is not built")
+
+
+def test_the_compiled_step_is_built():
+    """Where a C compiler is at hand the install builds the extension: its absence would make the
+    simulator quietly fall back to the numpy kernels."""
+    from delaycons.simulation import native
+
+    _skip_without_compiler()
+    assert native.built()
+
+
 @pytest.mark.parametrize("n, history, offset, substeps",
                          [(6, "zero", True, 1), (6, "constant", False, 2), (1, "zero", True, 1),
                           (DENSE_AGENTS, "constant", True, 1)])
-def test_fused_sampled_step_equals_the_generic_step(monkeypatch, n, history, offset, substeps):
-    """The fused step (one kernel for protocol, controller and plant) is the generic sampled
-    step rearranged: over 400 samples every recorded quantity agrees to rounding (the sums are
-    formed in another order; 400 steps of a stable loop amplify that little)."""
+def test_fused_sampled_step_equals_the_generic_step(monkeypatch, kernel, n, history, offset, substeps):
+    """The fused step (one kernel for protocol, controller and plant; compiled or numpy) is the
+    generic sampled step rearranged: over 400 samples every recorded quantity agrees to rounding
+    (the sums are formed in another order; 400 steps of a stable loop amplify that little)."""
     rng = np.random.default_rng(n + substeps)
     sc = _arm_network_scenario(n, rng, history=history, offset=offset)
     fused, generic = _generic_and_fused(monkeypatch, sc, substeps=substeps)
@@ -140,7 +174,49 @@ def test_fused_sampled_step_equals_the_generic_step(monkeypatch, n, history, off
     assert fused.statistics.rhs_evaluations == generic.statistics.rhs_evaluations
 
 
-def test_fused_sampled_step_is_what_the_paper_scenario_runs_and_matches_the_generic_step(monkeypatch):
+def test_compiled_step_on_many_arms_equals_the_generic_step(monkeypatch, kernel):
+    """Beyond the dense kernels' size only the compiled step is fused; it still is the generic step."""
+    rng = np.random.default_rng(5)
+    sc = _arm_network_scenario(3 * DENSE_AGENTS, rng, history="constant", duration=1.0)
+    assert _is_fused(sc) == (kernel == "native")
+    if kernel == "native":
+        fused, generic = _generic_and_fused(monkeypatch, sc, substeps=2)
+        for name in ("q", "qdot", "v", "ahat", "tau"):
+            a, b = getattr(fused, name), getattr(generic, name)
+            assert np.abs(a - b).max() <= 10 * ROUNDING * max(1.0, float(np.abs(b).max())), name
+
+
+def test_compiled_step_refuses_a_state_it_cannot_write():
+    from delaycons.simulation import native
+
+    if not native.built():
+        _skip_without_compiler()
+    step = native.NativeArmStep(a=np.tile([3.0, 1.0, 0.5, 0.1], (2, 1)), K=[1.0, 1.0], Gamma=[1.0, 1.0],
+                                d_w=[1.0, 1.0], d_b=[1.0, 1.0], d_t=[1.0, 1.0], to=[0, 1], frm=[1, 0],
+                                w=[1.0, 1.0], b=[1.0, 1.0], lag=[2, 3], history=np.zeros((6, 2)), h=0.01,
+                                substeps=1)
+    for bad in (np.zeros((10, 3)), np.zeros((2, 10)).T, np.zeros((10, 2), dtype=np.float32)):
+        with pytest.raises(ValueError, match="C-contiguous"):
+            step.evaluate(0, bad)
+    x = np.zeros((10, 2))
+    x[2] = [1.0, -1.0]                  # q̇: the controls and the plant move it
+    step.evaluate(0, x)
+    step.advance(0, x)
+    assert np.all(np.isfinite(x)) and step.statistics["rhs_evaluations"] == 1 and np.any(x[:2] != 0)
+
+
+def _is_fused(sc) -> bool:
+    from delaycons.simulation.closed_loop import ClosedLoop
+    from delaycons.simulation.packets import make_delay_lines
+    from delaycons.simulation.steppers import SampledStepper
+
+    loop = ClosedLoop([sc])
+    lines = make_delay_lines(loop, [sc], 0.005, 10, packets=True, interpolation="linear",
+                             history=np.array([sc.simulation.history] * loop.n))
+    return SampledStepper(loop, lines, 0.005, 10).fused is not None
+
+
+def test_fused_sampled_step_is_what_the_paper_scenario_runs_and_matches_the_generic_step(monkeypatch, kernel):
     from delaycons.reports.load import builtin_path, load_scenario
     from delaycons.simulation.closed_loop import ClosedLoop
     from delaycons.simulation.packets import make_delay_lines
@@ -155,25 +231,17 @@ def test_fused_sampled_step_is_what_the_paper_scenario_runs_and_matches_the_gene
     assert np.abs(fused.q - generic.q).max() <= 10 * ROUNDING * np.abs(generic.q).max()
 
 
-def test_fused_sampled_step_is_left_out_where_it_would_differ():
+def test_fused_sampled_step_is_left_out_where_it_would_differ(kernel):
     """Off-grid delays (linear interpolation), a leader, gravity, more arms than the dense
-    kernels take, packet links: the generic step runs."""
+    kernels take (numpy kernel only), packet links: the generic step runs."""
     from delaycons.reports.load import builtin_path, load_scenario
-    from delaycons.simulation.closed_loop import ClosedLoop
-    from delaycons.simulation.packets import make_delay_lines
-    from delaycons.simulation.steppers import SampledStepper
     import dataclasses
 
-    def fused(sc):
-        loop = ClosedLoop([sc])
-        lines = make_delay_lines(loop, [sc], 0.005, 10, packets=True, interpolation="linear",
-                                 history=np.array([sc.simulation.history] * loop.n))
-        return SampledStepper(loop, lines, 0.005, 10).fused is not None
-
+    fused = _is_fused
     rng = np.random.default_rng(11)
     assert fused(_arm_network_scenario(6, rng))
     assert not fused(_arm_network_scenario(6, rng, delay_steps=[10.5, 20, 30]))
-    assert not fused(_arm_network_scenario(DENSE_AGENTS + 1, rng))
+    assert fused(_arm_network_scenario(DENSE_AGENTS + 1, rng)) == (kernel == "native")
     heavy = _arm_network_scenario(3, rng)
     heavy = dataclasses.replace(heavy, models=tuple(Planar2Arm.from_links(
         m1=1.0, m2=2.0, l1=1.0, lc1=0.5, lc2=0.6, I1=0.12, I2=0.25, gravity=9.81) for _ in range(3)))
