@@ -1,10 +1,12 @@
 """The package's one C extension; everything else is in pyproject.toml.
 
-The compiled sampled step of planar arms (simulation/_armstep.c, loaded by simulation/native.py).
-It is optional: without a C compiler the package installs without it, and the simulator uses its
-numpy kernels. (Declared here rather than in pyproject.toml, whose ext-modules table is still
+``delaycons._native``: the compiled kernels of delaycons/csrc (loaded by delaycons/native.py).
+It is optional: without a C compiler the package installs without it, and the callers use
+their numpy code. (Declared here rather than in pyproject.toml, whose ext-modules table is still
 experimental in setuptools, and which other tools' setup() calls run from this folder would read.)
 """
 from setuptools import Extension, setup
 
-setup(ext_modules=[Extension("delaycons.simulation._armstep", ["simulation/_armstep.c"], optional=True)])
+SOURCES = ["delaycons/csrc/module.c", "delaycons/csrc/armstep.c", "delaycons/csrc/logdet.c"]
+
+setup(ext_modules=[Extension("delaycons._native", SOURCES, optional=True)])

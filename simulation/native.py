@@ -1,4 +1,4 @@
-"""The compiled sampled step of planar arms (``simulation/_armstep.c``), reached through ctypes.
+"""The compiled sampled step of planar arms (``delaycons/csrc/armstep.c``), reached through ctypes.
 
 :class:`NativeArmStep` computes what :class:`simulation.kernels.SampledArmStep` computes (the
 paper's protocol, Slotine-Li's law and the held RK4 plant step for arms without gravity, on
@@ -6,28 +6,26 @@ constant links whose delays are whole samples), with the same ``evaluate`` / ``a
 interface, in two calls into C a step instead of about forty numpy calls. The results agree
 with the numpy kernels up to rounding (the sums and products are taken in another order).
 
-The extension is built when the package is installed and a C compiler is at hand; without one
-the package installs without it, :func:`available` is False and the simulator uses its numpy
-kernels. ``DELAYCONS_NATIVE=0`` turns the compiled step off (to compare the two, or to rule it
-out).
+The kernel is part of the optional extension of :mod:`delaycons.native` (built where a C
+compiler is at hand; ``DELAYCONS_NATIVE=0`` turns it off); without it the simulator uses its
+numpy kernels.
 """
 from __future__ import annotations
 
 import ctypes
-import os
 
 import numpy as np
 
-__all__ = ["NATIVE_VARIABLE", "NativeArmStep", "available", "built", "enabled"]
+from .. import native as _native
+from ..native import NATIVE_VARIABLE, enabled
 
-#: Environment variable that turns the compiled step off when set to 0 (or "no", "off", "false").
-NATIVE_VARIABLE = "DELAYCONS_NATIVE"
+__all__ = ["NATIVE_VARIABLE", "NativeArmStep", "available", "built", "enabled"]
 
 _P, _I = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64)
 
 
 class _Arm(ctypes.Structure):
-    """Mirror of ``dc_arm`` in _armstep.c (checked against the C side's size on loading)."""
+    """Mirror of ``dc_arm`` in armstep.c (checked against the C side's size on loading)."""
 
     _fields_ = [("n", ctypes.c_int64), ("e", ctypes.c_int64), ("slots", ctypes.c_int64),
                 ("substeps", ctypes.c_int64), ("h", ctypes.c_double), ("hs", ctypes.c_double),
@@ -36,44 +34,35 @@ class _Arm(ctypes.Structure):
                 ("ring", _P), ("sums", _P), ("tau", _P), ("next", _P)]
 
 
-_library: ctypes.CDLL | None = None
-_loaded = False
-
-
 def _load() -> ctypes.CDLL | None:
-    global _library, _loaded
-    if not _loaded:
-        _loaded = True
-        try:
-            from . import _armstep
-        except ImportError:
-            return None
-        lib = ctypes.CDLL(_armstep.__file__)
+    """The extension with the arm step's signatures set, or None when it is not built or its
+    struct layout is not this mirror's (a stale build: never call it with the wrong layout)."""
+    global _checked
+    lib = _native.library()
+    if lib is None:
+        return None
+    if _checked is None:
         lib.dc_arm_struct_size.restype = ctypes.c_int64
-        if lib.dc_arm_struct_size() != ctypes.sizeof(_Arm):
-            return None                      # a stale build: never call it with the wrong layout
+        _checked = lib.dc_arm_struct_size() == ctypes.sizeof(_Arm)
         lib.dc_arm_evaluate.argtypes = (ctypes.POINTER(_Arm), ctypes.c_int64, ctypes.c_void_p)
         lib.dc_arm_evaluate.restype = None
         lib.dc_arm_advance.argtypes = (ctypes.POINTER(_Arm), ctypes.c_void_p)
         lib.dc_arm_advance.restype = None
-        _library = lib
-    return _library
+    return lib if _checked else None
 
 
-def enabled() -> bool:
-    """Whether the environment allows the compiled step (:data:`NATIVE_VARIABLE`)."""
-    return os.environ.get(NATIVE_VARIABLE, "").strip().lower() not in ("0", "no", "off", "false")
+_checked: bool | None = None
 
 
 def built() -> bool:
-    """Whether the extension is built and loadable (whatever the environment says)."""
+    """Whether the compiled arm step is built and loadable (whatever the environment says)."""
     return _load() is not None
 
 
 def available() -> bool:
-    """Whether the compiled step is built, loadable and allowed by the environment: what the
+    """Whether the compiled arm step is built and allowed by the environment: what the
     simulator uses."""
-    return enabled() and built()
+    return _native.enabled() and built()
 
 
 def _doubles(values, shape) -> np.ndarray:
@@ -92,7 +81,7 @@ class NativeArmStep:
     def __init__(self, *, a, K, Gamma, d_w, d_b, d_t, to, frm, w, b, lag, history, h, substeps):
         lib = _load()
         if lib is None:
-            raise RuntimeError("the compiled arm step (delaycons.simulation._armstep) is not built")
+            raise RuntimeError("the compiled arm step (delaycons._native) is not built")
         a = np.asarray(a, dtype=float)
         n = self.n = a.shape[0]
         to, frm, lag = (np.ascontiguousarray(v, dtype=np.int64) for v in (to, frm, lag))

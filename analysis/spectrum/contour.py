@@ -42,6 +42,10 @@ MAX_PHASE_STEP = 0.5
 ON_ROOT_THRESHOLD = 1e-11
 #: Up to this many states det M(p) is evaluated by batched dense LU, above by sparse LU.
 ARG_DENSE_LIMIT = 400
+#: Up to this many states, where the compiled kernel is built (:mod:`delaycons.native`), det M(p)
+#: of a system with one term per entry is evaluated by it (one call for all points; its plain LU
+#: loses to LAPACK's beyond a few dozen states).
+NATIVE_DET_LIMIT = 24
 #: Above this many states a component's count costs a sparse LU per contour point; rhp_count
 #: then accepts the Gershgorin certificate when it holds (proven, no sampling).
 ARG_SPARSE_LIMIT = 3000
@@ -156,6 +160,10 @@ def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True) -> tuple[
     """
     p = np.asarray(p, dtype=complex).reshape(-1)
     n = system.size
+    if n <= NATIVE_DET_LIMIT and system.places_distinct and p.size:
+        kernel = _native_log_det(system)
+        if kernel is not None:
+            return kernel(p, check)
     sign = np.empty(p.size, dtype=complex)
     logabs = np.empty(p.size)
     singular = np.zeros(p.size, dtype=bool)
@@ -222,6 +230,50 @@ def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True) -> tuple[
         logabs[b] = np.sum(np.log(au)) + np.sum(np.log(norms))
         singular[b] = bool(np.min(au) <= ON_ROOT_THRESHOLD * np.max(au))
     return sign, logabs, singular
+
+
+def _native_log_det(system: DelaySystem):
+    """:func:`log_det` on the compiled kernel (``delaycons/csrc/logdet.c``) for a system with one
+    term per entry, or None where the kernel is not built or turned off. The same numbers to
+    rounding: the rows scaled to unit length, an LU with LAPACK's choice of pivots, and the pivot
+    test on the points the Hadamard screen flags."""
+    import ctypes
+
+    from delaycons import native
+
+    lib = native.library() if native.enabled() else None
+    if lib is None:
+        return None
+    fn = lib.dc_log_det
+    if fn.restype is not ctypes.c_int64:
+        p_double, p_int = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64)
+        fn.argtypes = (ctypes.c_int64, ctypes.c_int64, p_double, p_int, p_int, p_double, p_double, ctypes.c_int64,
+                       ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p)
+        fn.restype = ctypes.c_int64
+    doubles = [np.ascontiguousarray(a, dtype=float) for a in (system.diagonal, system.values, system.delays)]
+    ints = [np.ascontiguousarray(a, dtype=np.int64) for a in (system.rows, system.cols)]
+    diagonal, values, delays = (a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for a in doubles)
+    rows, cols = (a.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)) for a in ints)
+    n, e = system.size, system.num_entries
+    threshold = np.log(ON_ROOT_THRESHOLD)
+
+    def evaluate(p, check, _keep=(doubles, ints)):        # _keep: the arrays the pointers point into
+        p = np.ascontiguousarray(p, dtype=complex)
+        sign = np.empty(p.size, dtype=complex)
+        scaled, logabs, ratio = np.empty(p.size), np.empty(p.size), np.empty(p.size)
+        at = fn(n, e, diagonal, rows, cols, values, delays, p.size, p.ctypes.data, sign.ctypes.data,
+                scaled.ctypes.data, logabs.ctypes.data, ratio.ctypes.data)
+        if at == -2:
+            raise MemoryError("the compiled det kernel could not allocate its work matrix")
+        if at >= 0:
+            raise BoxTooLarge(f"M(p) overflows at p = {complex(p[at]):.6g}: the line lies too far "
+                              "left for these delays")
+        suspects = ~np.isfinite(scaled)
+        if check:
+            suspects |= scaled < threshold
+        singular = suspects & ~(ratio > ON_ROOT_THRESHOLD)
+        return sign, logabs, singular
+    return evaluate
 
 
 def _row_norms(system: DelaySystem, p: np.ndarray) -> np.ndarray:

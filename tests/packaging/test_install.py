@@ -103,14 +103,15 @@ def test_user_analysis_folder_does_not_shadow_the_package(fresh_env, tmp_path):
     assert cli.returncode == 0 and cli.stdout.strip() == f"delaycons {version}"
 
 
-def test_the_install_compiles_the_arm_step_where_a_compiler_is_at_hand(fresh_env, tmp_path):
+def test_the_install_compiles_the_kernels_where_a_compiler_is_at_hand(fresh_env, tmp_path):
     import sysconfig
 
     compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
     if shutil.which(compiler) is None:
         pytest.skip(f"no C compiler ({compiler}): the install leaves the extension out")
     python, _ = fresh_env
-    script = "from delaycons.simulation import native; print(native.built(), 'site-packages' in native.__file__)"
+    script = ("from delaycons import native, _native; from delaycons.simulation import native as arms; "
+              "print(native.built(), arms.built(), 'site-packages' in _native.__file__)")
     out = subprocess.run([str(python), "-c", script], cwd=tmp_path, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["True", "True"]
+    assert out.stdout.split() == ["True", "True", "True"]

@@ -3,8 +3,7 @@
    The same update as the numpy kernel simulation.kernels.SampledArmStep (and so as
    SampledStepper with PaperProtocol and SlotineLi), agent by agent in plain loops: for a few
    agents numpy's cost is its calls, not its arithmetic, and a step here costs less than one
-   of them. Python reaches the two functions below through ctypes (simulation/native.py); the
-   module's own Python face is empty and only lets the import system find and load the file.
+   of them. Python reaches the two functions below through ctypes (simulation/native.py).
 
    Buffers are row-major (rows, n) blocks of doubles, row r holding one quantity for agents
    0..n-1, as in the numpy kernels:
@@ -16,8 +15,6 @@
    Nothing here asks for fast-math reordering, so a non-finite value propagates as it does in
    numpy; results differ from the numpy kernels by rounding only (a compiler may still fuse a
    multiply and an add where the machine has the instruction). */
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -131,16 +128,4 @@ void dc_arm_advance(const dc_arm *p, double *x)
 int64_t dc_arm_struct_size(void)
 {
     return (int64_t)sizeof(dc_arm);
-}
-
-static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT,
-    .m_name = "_armstep",
-    .m_doc = "The compiled sampled step of planar arms; reached through ctypes (simulation.native).",
-    .m_size = -1,
-};
-
-PyMODINIT_FUNC PyInit__armstep(void)
-{
-    return PyModule_Create(&module);
 }

@@ -1,0 +1,122 @@
+"""The compiled det kernel of the argument-principle counts (delaycons/csrc/logdet.c) against the
+numpy code it stands in for (analysis.spectrum.contour.log_det with DELAYCONS_NATIVE=0): the same
+phases, moduli, singular points and overflow errors to rounding, on systems of 1 to 24 states."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from delaycons import native
+from delaycons.analysis import DelaySystem, Network
+from delaycons.analysis.spectrum import contour, rightmost_roots
+
+
+@pytest.fixture(autouse=True)
+def _built():
+    if not native.built():
+        import shutil
+        import sysconfig
+
+        compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
+        if shutil.which(compiler) is None:
+            pytest.skip(f"no C compiler ({compiler}): the compiled kernels are not built")
+        pytest.fail("the compiled kernels (delaycons._native) are not built")
+
+
+def _both(monkeypatch, system, p, **kw):
+    with monkeypatch.context() as m:
+        m.setenv(native.NATIVE_VARIABLE, "0")
+        expected = contour.log_det(system, p, **kw)
+    with monkeypatch.context() as m:
+        m.setenv(native.NATIVE_VARIABLE, "1")
+        got = contour.log_det(system, p, **kw)
+    return expected, got
+
+
+def _random_network(n, rng, weights=(0.1, 30.0), delays=(0.01, 10.0)) -> Network:
+    edges = [(i + 1, (i + 1) % n + 1) for i in range(n)] if n > 1 else []
+    for i in range(n):
+        for j in rng.choice(n, size=min(n - 1, 2), replace=False):
+            if j != i and (i + 1, int(j) + 1) not in {(a, b) for a, b in edges}:
+                edges.append((i + 1, int(j) + 1))
+    rows = [(a, b, float(np.exp(rng.uniform(*np.log(weights)))), float(np.exp(rng.uniform(*np.log(weights)))),
+             float(np.exp(rng.uniform(*np.log(delays))))) for a, b in edges]
+    return Network.from_edges(n, rows, dof=1)
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 10, 17, contour.NATIVE_DET_LIMIT])
+def test_compiled_det_equals_numpy(monkeypatch, n):
+    rng = np.random.default_rng(n)
+    system = _random_network(n, rng).system("w")
+    assert system.places_distinct
+    # left of the axis (growing exponentials), on it and right of it, low and high frequencies
+    p = np.concatenate([rng.uniform(-0.5, 0.0, 300) + 1j * rng.uniform(-5, 5, 300),
+                        rng.uniform(-0.05, 2.0, 300) + 1j * rng.uniform(-500, 500, 300),
+                        -0.01 + 1j * np.linspace(0.0, 80.0, 300)])
+    (sign0, log0, sing0), (sign1, log1, sing1) = _both(monkeypatch, system, p)
+    assert np.abs(sign1 - sign0).max() <= 1e-12
+    assert np.abs(log1 - log0).max() <= 1e-12 * max(1.0, np.abs(log0).max())
+    assert np.array_equal(sing1, sing0)
+
+
+def test_compiled_det_flags_the_points_on_a_root_as_numpy_does(monkeypatch):
+    # M(0) of a network's W system is its Laplacian: singular. Points beside the roots of a
+    # 3-ring (closed form: p + 1 = e^{-tau p} w, Lambert W) are regular, then singular on them.
+    from scipy.special import lambertw
+
+    tau, w = 0.7, 1.3
+    ring = Network.from_edges(3, [(1, 3, w, 1.0, tau), (2, 1, w, 1.0, tau), (3, 2, w, 1.0, tau)], dof=1)
+    system = ring.system("w")
+    # det M = prod over the cube roots c of (p + w - c w e^{-tau p}); roots p = -w + W(c w tau e^{w tau}) / tau
+    roots = [-w + complex(lambertw(c * w * tau * np.exp(w * tau), branch)) / tau
+             for c in np.exp(2j * np.pi * np.arange(3) / 3) for branch in (-1, 0, 1)]
+    roots = np.array([r for r in roots if abs(ring.system("w").matrix(r)).max() < 1e6])
+    p = np.concatenate([[0.0], roots, roots + 1e-3, roots * (1 + 1e-13)])
+    (sign0, log0, sing0), (sign1, log1, sing1) = _both(monkeypatch, system, p)
+    assert sing0[0] and sing1[0]
+    assert np.array_equal(sing1, sing0)
+    assert sing1[1:1 + roots.size].all() and not sing1[1 + roots.size:1 + 2 * roots.size].any()
+    regular = ~sing0
+    assert np.abs(sign1 - sign0)[regular].max() <= 1e-10
+    # without the pivot test only non-finite values are flagged
+    (_, _, sing0), (_, _, sing1) = _both(monkeypatch, system, p, check=False)
+    assert np.array_equal(sing1, sing0)
+
+
+def test_compiled_det_names_the_point_where_m_overflows(monkeypatch):
+    system = _random_network(4, np.random.default_rng(1), delays=(1.0, 5.0)).system("w")
+    p = np.array([-1.0 + 2j, -400.0 + 1j, -500.0])            # e^{5 * 400} overflows
+    messages = []
+    for flag in ("0", "1"):
+        monkeypatch.setenv(native.NATIVE_VARIABLE, flag)
+        with pytest.raises(contour.BoxTooLarge) as err:
+            contour.log_det(system, p)
+        messages.append(str(err.value))
+    assert messages[0] == messages[1] and "-400" in messages[1]
+
+
+def test_systems_the_kernel_does_not_take_keep_the_numpy_code(monkeypatch):
+    # entries sharing a place (two delays on one link), or more states than NATIVE_DET_LIMIT
+    shared = DelaySystem.from_entries(2, [0, 0, 1, 1], [1, 1, 0, 1], [0.5, 0.25, 1.0, -1.0], [1.0, 2.0, 0.5, 0.0])
+    big = _random_network(contour.NATIVE_DET_LIMIT + 1, np.random.default_rng(2)).system("w")
+    calls = []
+    monkeypatch.setattr(contour, "_native_log_det", lambda system: calls.append(system) or None)
+    for system in (shared, big):
+        contour.log_det(system, np.array([0.1 + 1j]))
+    assert not calls
+    small = _random_network(3, np.random.default_rng(3)).system("w")
+    contour.log_det(small, np.array([0.1 + 1j]))
+    assert calls == [small]
+
+
+def test_rightmost_roots_are_the_same_with_either_code(monkeypatch):
+    system = _random_network(6, np.random.default_rng(9), weights=(30.0, 300.0), delays=(3.0, 30.0)).system("b")
+    results = []
+    for flag in ("0", "1"):
+        monkeypatch.setenv(native.NATIVE_VARIABLE, flag)
+        results.append(rightmost_roots(system, k=8))
+    a, b = results
+    assert a.roots.shape == b.roots.shape and list(a.methods) == list(b.methods)
+    assert np.abs(a.roots - b.roots).max() <= 1e-9 * max(1.0, np.abs(a.roots).max())
+    assert a.validation.count == b.validation.count
+    assert b.validation.line == pytest.approx(a.validation.line, rel=1e-12)   # placed from the roots
