@@ -145,8 +145,11 @@ def _conjugate_closed(values: np.ndarray) -> np.ndarray:
     return np.array(out + missing, dtype=complex)
 
 
-def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True,
+            step: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """sign (unit complex) and log|det M(p)| for each p, and whether M(p) is numerically singular.
+    With ``step`` (one per p), the same at the points p followed by the points p + step (the
+    compiled kernel evaluates such companions for less).
 
     Rows are scaled to unit length first: a positive row scaling changes |det| by a known factor
     and not its phase, and it keeps the LU (and the singularity test) independent of the rows'
@@ -163,7 +166,11 @@ def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True) -> tuple[
     if n <= NATIVE_DET_LIMIT and system.places_distinct and p.size:
         kernel = _native_log_det(system)
         if kernel is not None:
-            return kernel(p, check)
+            out = kernel(p, check, step)
+            if out is not None:
+                return out
+    if step is not None:
+        p = np.concatenate([p, p + np.asarray(step, dtype=complex).reshape(-1)])
     sign = np.empty(p.size, dtype=complex)
     logabs = np.empty(p.size)
     singular = np.zeros(p.size, dtype=bool)
@@ -244,12 +251,13 @@ def _native_log_det(system: DelaySystem):
     lib = native.library() if native.enabled() else None
     if lib is None:
         return None
-    fn = lib.dc_log_det
+    fn, pairs = lib.dc_log_det, lib.dc_log_det_pairs
     if fn.restype is not ctypes.c_int64:
-        p_double, p_int = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64)
-        fn.argtypes = (ctypes.c_int64, ctypes.c_int64, p_double, p_int, p_int, p_double, p_double, ctypes.c_int64,
-                       ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p)
-        fn.restype = ctypes.c_int64
+        p_double, p_int, ptr = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64), ctypes.c_void_p
+        head = (ctypes.c_int64, ctypes.c_int64, p_double, p_int, p_int, p_double, p_double, ctypes.c_int64)
+        fn.argtypes = head + (ptr,) * 5
+        pairs.argtypes = head + (ptr,) * 6
+        fn.restype = pairs.restype = ctypes.c_int64
     doubles = [np.ascontiguousarray(a, dtype=float) for a in (system.diagonal, system.values, system.delays)]
     ints = [np.ascontiguousarray(a, dtype=np.int64) for a in (system.rows, system.cols)]
     diagonal, values, delays = (a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for a in doubles)
@@ -257,14 +265,24 @@ def _native_log_det(system: DelaySystem):
     n, e = system.size, system.num_entries
     threshold = np.log(ON_ROOT_THRESHOLD)
 
-    def evaluate(p, check, _keep=(doubles, ints)):        # _keep: the arrays the pointers point into
+    def evaluate(p, check, step, _keep=(doubles, ints)):     # _keep: the arrays the pointers point into
+        """log_det's answer, or None when a row length overflows among companions (the numpy
+        code then names the first such point in order)."""
         p = np.ascontiguousarray(p, dtype=complex)
-        sign = np.empty(p.size, dtype=complex)
-        scaled, logabs, ratio = np.empty(p.size), np.empty(p.size), np.empty(p.size)
-        at = fn(n, e, diagonal, rows, cols, values, delays, p.size, p.ctypes.data, sign.ctypes.data,
-                scaled.ctypes.data, logabs.ctypes.data, ratio.ctypes.data)
+        size = p.size if step is None else 2 * p.size
+        sign = np.empty(size, dtype=complex)
+        scaled, logabs, ratio = np.empty(size), np.empty(size), np.empty(size)
+        outputs = (sign.ctypes.data, scaled.ctypes.data, logabs.ctypes.data, ratio.ctypes.data)
+        if step is None:
+            at = fn(n, e, diagonal, rows, cols, values, delays, p.size, p.ctypes.data, *outputs)
+        else:
+            step = np.ascontiguousarray(np.broadcast_to(step, p.shape), dtype=complex)
+            at = pairs(n, e, diagonal, rows, cols, values, delays, p.size, p.ctypes.data, step.ctypes.data,
+                       *outputs)
         if at == -2:
             raise MemoryError("the compiled det kernel could not allocate its work matrix")
+        if at == -3:
+            return None
         if at >= 0:
             raise BoxTooLarge(f"M(p) overflows at p = {complex(p[at]):.6g}: the line lies too far "
                               "left for these delays")
@@ -402,8 +420,10 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
 
     scale = max(system_scale(system), np.finfo(float).tiny)
 
-    def one(p, check):
-        sign, logabs, singular = log_det(system, p, check=check)
+    def one(p, check, step=None):
+        sign, logabs, singular = log_det(system, p, check=check, step=step)
+        if step is not None:
+            p = np.concatenate([p, p + step])
         if np.any(singular):
             raise OnRootError(p[int(np.flatnonzero(singular)[0])])
         lg = logabs + 1j * np.angle(sign) - (n - deflate.size) * np.log(p - far)
@@ -413,7 +433,7 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
 
     def evaluate(p, u):
         h = eps * np.maximum(1.0, np.abs(p) / scale)
-        both = one(np.concatenate([p, p + h * u]), check=n > ARG_DENSE_LIMIT)
+        both = one(p, check=n > ARG_DENSE_LIMIT, step=h * u)
         lg, ahead = both[:p.size], both[p.size:]
         diff = (ahead.real - lg.real) + 1j * np.angle(np.exp(1j * (ahead.imag - lg.imag)))
         rate = np.abs(diff) / h

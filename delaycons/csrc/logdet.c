@@ -9,11 +9,178 @@
      - the phase of det, log |det| + sum_i log l_i, and the smallest over the largest |pivot|.
    A numpy call costs a microsecond whatever its size, and a contour count evaluates M(p) at
    hundreds of thousands of points in batches of a few thousand; here a point of a 5-state
-   system costs about that microsecond in all. */
+   system costs about that microsecond in all, most of it in the sines and cosines of tau_e Im p.
+
+   dc_log_det_pairs also evaluates each point's companion p + s a tiny step s away (the contour
+   code's difference quotient): there e^{-tau p - tau s} = e^{-tau p} e^{-tau s}, whose second
+   factor has a small argument, so the companion costs little more than its LU. */
 #include <math.h>
 #include <float.h>
 #include <stdint.h>
 #include <stdlib.h>
+
+/* A product of positive finite numbers as mantissa x 2^exponent (no overflow or underflow), so
+   that a sum of logarithms costs one logarithm. */
+typedef struct {
+    double mantissa;
+    int64_t exponent;
+} product;
+
+static inline void multiply(product *x, double factor)
+{
+    int shift;
+    x->mantissa = frexp(x->mantissa * factor, &shift);
+    x->exponent += shift;
+}
+
+static inline double log_of(const product *x)
+{
+    return log(x->mantissa) + (double)x->exponent * M_LN2;
+}
+
+typedef struct {
+    int64_t n, e;
+    const double *diagonal, *values;
+    const int64_t *rows, *cols;
+    double *re, *im, *len;          /* (n, n), (n, n) and (n,) work arrays */
+} work;
+
+/* One point p = pr + i pi, its links' factors e^{-tau_e p} = (fr_e, fi_e) and their moduli
+   e^{-tau_e Re p} = mag_e given: writes the outputs of index t. Returns 0, or 1 when the row
+   lengths overflow (or are NaN). */
+static int point(const work *w, double pr, double pi, const double *mag, const double *fr, const double *fi,
+                 int64_t t, double *phase, double *scaled, double *logabs, double *pivot_ratio)
+{
+    const int64_t n = w->n, e = w->e;
+    double *re = w->re, *im = w->im, *len = w->len;
+    for (int64_t i = 0; i < n; ++i) {
+        const double dr = pr - w->diagonal[i];
+        len[i] = dr * dr + pi * pi;
+    }
+    for (int64_t j = 0; j < e; ++j) {
+        const double size = w->values[j] * mag[j];
+        len[w->rows[j]] += size * size;
+    }
+    product lengths = {1.0, 0};
+    for (int64_t i = 0; i < n; ++i) {
+        len[i] = sqrt(len[i]);
+        if (!isfinite(len[i]))
+            return 1;
+        if (len[i] < DBL_MIN)
+            len[i] = DBL_MIN;
+        multiply(&lengths, len[i]);
+    }
+    for (int64_t q = 0; q < n * n; ++q)
+        re[q] = im[q] = 0.0;
+    for (int64_t i = 0; i < n; ++i) {
+        re[i * n + i] = (pr - w->diagonal[i]) / len[i];
+        im[i * n + i] = pi / len[i];
+    }
+    for (int64_t j = 0; j < e; ++j) {
+        const int64_t r = w->rows[j], at = r * n + w->cols[j];
+        const double a = -w->values[j] / len[r];           /* -a e^{-tau p}, row scaled */
+        re[at] = a * fr[j];
+        im[at] = a * fi[j];
+    }
+    /* LU with partial pivoting, in place */
+    double ph_re = 1.0, ph_im = 0.0, u_min = INFINITY, u_max = 0.0;
+    product pivots = {1.0, 0};
+    int swaps = 0;
+    for (int64_t c = 0; c < n; ++c) {
+        int64_t piv = c;
+        double best = fabs(re[c * n + c]) + fabs(im[c * n + c]);
+        for (int64_t r = c + 1; r < n; ++r) {
+            const double size = fabs(re[r * n + c]) + fabs(im[r * n + c]);
+            if (size > best) {
+                best = size;
+                piv = r;
+            }
+        }
+        if (piv != c) {
+            swaps ^= 1;
+            for (int64_t q = 0; q < n; ++q) {
+                const double tr = re[c * n + q], ti = im[c * n + q];
+                re[c * n + q] = re[piv * n + q];
+                im[c * n + q] = im[piv * n + q];
+                re[piv * n + q] = tr;
+                im[piv * n + q] = ti;
+            }
+        }
+        const double ur = re[c * n + c], ui = im[c * n + c];
+        const double u2 = ur * ur + ui * ui;
+        const double u = u2 > 1e-300 && u2 < 1e300 ? sqrt(u2) : hypot(ur, ui);
+        u_min = u < u_min ? u : u_min;
+        u_max = u > u_max ? u : u_max;
+        if (!(u > 0.0)) {                  /* an exactly zero (or NaN) pivot: det = 0 */
+            phase[2 * t] = phase[2 * t + 1] = 0.0;
+            scaled[t] = logabs[t] = -INFINITY;
+            pivot_ratio[t] = 0.0;
+            return 0;
+        }
+        multiply(&pivots, u);
+        const double cr = ur / u, ci = ui / u;
+        const double nr = ph_re * cr - ph_im * ci;
+        ph_im = ph_re * ci + ph_im * cr;
+        ph_re = nr;
+        /* 1 / pivot = conj(u) / |u|^2 */
+        const double inv_r = ur / (u * u), inv_i = -ui / (u * u);
+        for (int64_t r = c + 1; r < n; ++r) {
+            const double lr = re[r * n + c] * inv_r - im[r * n + c] * inv_i;
+            const double li = re[r * n + c] * inv_i + im[r * n + c] * inv_r;
+            if (lr == 0.0 && li == 0.0)
+                continue;
+            for (int64_t q = c + 1; q < n; ++q) {
+                const double ar = re[c * n + q], ai = im[c * n + q];
+                re[r * n + q] -= lr * ar - li * ai;
+                im[r * n + q] -= lr * ai + li * ar;
+            }
+        }
+    }
+    phase[2 * t] = swaps ? -ph_re : ph_re;
+    phase[2 * t + 1] = swaps ? -ph_im : ph_im;
+    const double log_det = log_of(&pivots);
+    scaled[t] = log_det;
+    logabs[t] = log_det + log_of(&lengths);
+    pivot_ratio[t] = u_min / u_max;
+    return 0;
+}
+
+/* The work arrays (and 6 e link factors) in one block, or NULL. */
+static double *allocate(work *w, int64_t n, int64_t e, const double *diagonal, const int64_t *rows,
+                        const int64_t *cols, const double *values)
+{
+    double *block = malloc(sizeof(double) * (size_t)(2 * n * n + n + 6 * e + 1));
+    if (block != NULL) {
+        w->n = n;
+        w->e = e;
+        w->diagonal = diagonal;
+        w->values = values;
+        w->rows = rows;
+        w->cols = cols;
+        w->re = block;
+        w->im = block + n * n;
+        w->len = block + 2 * n * n;
+    }
+    return block;
+}
+
+/* e^{-tau_j p} for every link into (fr, fi); decay holds e^{-tau_j Re p} for Re p = *decay_at
+   (recomputed only when Re p changes: the points of a vertical side share it). */
+static void factors(int64_t e, const double *delays, double pr, double pi, double *decay, double *decay_at,
+                    double *fr, double *fi)
+{
+    if (!(pr == *decay_at)) {
+        for (int64_t j = 0; j < e; ++j)
+            decay[j] = exp(-delays[j] * pr);
+        *decay_at = pr;
+    }
+    for (int64_t j = 0; j < e; ++j) {
+        double s, c;
+        sincos(delays[j] * pi, &s, &c);
+        fr[j] = decay[j] * c;
+        fi[j] = -decay[j] * s;
+    }
+}
 
 /* Returns -1, or the index of the first point whose row lengths overflow (or are NaN): the
    caller names it (-2: out of memory). p is (k,) complex as (re, im) pairs; phase (k,) complex
@@ -22,113 +189,54 @@ int64_t dc_log_det(int64_t n, int64_t e, const double *diagonal, const int64_t *
                    const double *values, const double *delays, int64_t k, const double *p,
                    double *phase, double *scaled, double *logabs, double *pivot_ratio)
 {
-    double *re = malloc(sizeof(double) * (size_t)(2 * n * n + n + e));
-    if (re == NULL)
+    work w;
+    double *block = allocate(&w, n, e, diagonal, rows, cols, values);
+    if (block == NULL)
         return -2;
-    double *im = re + n * n, *len = im + n * n, *decay = len + n;
-    double decay_at = NAN;                 /* the Re p that decay[] holds |e^{-tau p}| for */
-    for (int64_t t = 0; t < k; ++t) {
-        const double pr = p[2 * t], pi = p[2 * t + 1];
-        if (!(pr == decay_at)) {            /* the points of a vertical side share Re p */
-            for (int64_t j = 0; j < e; ++j)
-                decay[j] = exp(-delays[j] * pr);
-            decay_at = pr;
-        }
-        for (int64_t i = 0; i < n; ++i) {
-            const double dr = pr - diagonal[i];
-            len[i] = dr * dr + pi * pi;
-        }
-        for (int64_t j = 0; j < e; ++j) {
-            const double size = values[j] * decay[j];
-            len[rows[j]] += size * size;
-        }
-        double log_lengths = 0.0;
-        for (int64_t i = 0; i < n; ++i) {
-            len[i] = sqrt(len[i]);
-            if (!isfinite(len[i])) {
-                free(re);
-                return t;
-            }
-            if (len[i] < DBL_MIN)
-                len[i] = DBL_MIN;
-            log_lengths += log(len[i]);
-        }
-        for (int64_t q = 0; q < n * n; ++q)
-            re[q] = im[q] = 0.0;
-        for (int64_t i = 0; i < n; ++i) {
-            re[i * n + i] = (pr - diagonal[i]) / len[i];
-            im[i * n + i] = pi / len[i];
-        }
-        for (int64_t j = 0; j < e; ++j) {
-            /* -a e^{-tau p} = -a e^{-tau pr} (cos(tau pi) - i sin(tau pi)) */
-            const double mag = -values[j] * decay[j] / len[rows[j]];
-            const double arg = delays[j] * pi;
-            re[rows[j] * n + cols[j]] = mag * cos(arg);
-            im[rows[j] * n + cols[j]] = -mag * sin(arg);
-        }
-        /* LU with partial pivoting, in place */
-        double ph_re = 1.0, ph_im = 0.0, log_det = 0.0, u_min = INFINITY, u_max = 0.0;
-        int swaps = 0, singular = 0;
-        for (int64_t c = 0; c < n; ++c) {
-            int64_t piv = c;
-            double best = fabs(re[c * n + c]) + fabs(im[c * n + c]);
-            for (int64_t r = c + 1; r < n; ++r) {
-                const double size = fabs(re[r * n + c]) + fabs(im[r * n + c]);
-                if (size > best) {
-                    best = size;
-                    piv = r;
-                }
-            }
-            if (piv != c) {
-                swaps ^= 1;
-                for (int64_t q = 0; q < n; ++q) {
-                    double tr = re[c * n + q], ti = im[c * n + q];
-                    re[c * n + q] = re[piv * n + q];
-                    im[c * n + q] = im[piv * n + q];
-                    re[piv * n + q] = tr;
-                    im[piv * n + q] = ti;
-                }
-            }
-            const double ur = re[c * n + c], ui = im[c * n + c];
-            const double u = hypot(ur, ui);
-            u_min = u < u_min ? u : u_min;
-            u_max = u > u_max ? u : u_max;
-            if (!(u > 0.0)) {               /* an exactly zero (or NaN) pivot: det = 0 */
-                singular = 1;
-                break;
-            }
-            log_det += log(u);
-            const double cr = ur / u, ci = ui / u;
-            const double nr = ph_re * cr - ph_im * ci;
-            ph_im = ph_re * ci + ph_im * cr;
-            ph_re = nr;
-            /* 1 / pivot = conj(u) / |u|^2 */
-            const double inv_r = ur / (u * u), inv_i = -ui / (u * u);
-            for (int64_t r = c + 1; r < n; ++r) {
-                const double lr = re[r * n + c] * inv_r - im[r * n + c] * inv_i;
-                const double li = re[r * n + c] * inv_i + im[r * n + c] * inv_r;
-                if (lr == 0.0 && li == 0.0)
-                    continue;
-                for (int64_t q = c + 1; q < n; ++q) {
-                    const double ar = re[c * n + q], ai = im[c * n + q];
-                    re[r * n + q] -= lr * ar - li * ai;
-                    im[r * n + q] -= lr * ai + li * ar;
-                }
-            }
-        }
-        if (singular) {
-            phase[2 * t] = 0.0;
-            phase[2 * t + 1] = 0.0;
-            scaled[t] = logabs[t] = -INFINITY;
-            pivot_ratio[t] = 0.0;
-            continue;
-        }
-        phase[2 * t] = swaps ? -ph_re : ph_re;
-        phase[2 * t + 1] = swaps ? -ph_im : ph_im;
-        scaled[t] = log_det;
-        logabs[t] = log_det + log_lengths;
-        pivot_ratio[t] = u_min / u_max;
+    double *decay = w.len + n, *fr = decay + e, *fi = fr + e, decay_at = NAN;
+    int64_t failed = -1;
+    for (int64_t t = 0; t < k && failed < 0; ++t) {
+        factors(e, delays, p[2 * t], p[2 * t + 1], decay, &decay_at, fr, fi);
+        if (point(&w, p[2 * t], p[2 * t + 1], decay, fr, fi, t, phase, scaled, logabs, pivot_ratio))
+            failed = t;
     }
-    free(re);
-    return -1;
+    free(block);
+    return failed;
+}
+
+/* The same at the 2 k points p_0 .. p_{k-1}, p_0 + s_0 .. p_{k-1} + s_{k-1} (outputs (2 k,)
+   in that order; s (k,) complex). Returns -1, -2 (out of memory) or -3 when some row lengths
+   overflow: the caller then finds the first such point in that order itself. */
+int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int64_t *rows, const int64_t *cols,
+                         const double *values, const double *delays, int64_t k, const double *p, const double *s,
+                         double *phase, double *scaled, double *logabs, double *pivot_ratio)
+{
+    work w;
+    double *block = allocate(&w, n, e, diagonal, rows, cols, values);
+    if (block == NULL)
+        return -2;
+    double *decay = w.len + n, *fr = decay + e, *fi = fr + e, *gm = fi + e, *gr = gm + e, *gi = gr + e;
+    double decay_at = NAN;
+    int64_t failed = -1;
+    for (int64_t t = 0; t < k && failed == -1; ++t) {
+        const double pr = p[2 * t], pi = p[2 * t + 1], sr = s[2 * t], si = s[2 * t + 1];
+        factors(e, delays, pr, pi, decay, &decay_at, fr, fi);
+        if (point(&w, pr, pi, decay, fr, fi, t, phase, scaled, logabs, pivot_ratio)) {
+            failed = -3;
+            break;
+        }
+        for (int64_t j = 0; j < e; ++j) {
+            double sn, cs;
+            sincos(delays[j] * si, &sn, &cs);
+            const double m = exp(-delays[j] * sr);
+            const double hr = m * cs, hi = -m * sn;           /* e^{-tau s} */
+            gm[j] = decay[j] * m;
+            gr[j] = fr[j] * hr - fi[j] * hi;
+            gi[j] = fr[j] * hi + fi[j] * hr;
+        }
+        if (point(&w, pr + sr, pi + si, gm, gr, gi, k + t, phase, scaled, logabs, pivot_ratio))
+            failed = -3;
+    }
+    free(block);
+    return failed;
 }

@@ -120,3 +120,33 @@ def test_rightmost_roots_are_the_same_with_either_code(monkeypatch):
     assert np.abs(a.roots - b.roots).max() <= 1e-9 * max(1.0, np.abs(a.roots).max())
     assert a.validation.count == b.validation.count
     assert b.validation.line == pytest.approx(a.validation.line, rel=1e-12)   # placed from the roots
+
+
+def test_companion_points_equal_numpy_at_the_points_themselves(monkeypatch):
+    # log_det(p, step=s) is log_det at [p, p + s]; the kernel forms e^{-tau (p + s)} as
+    # e^{-tau p} e^{-tau s}, so agreement is to rounding
+    rng = np.random.default_rng(12)
+    system = _random_network(7, rng, weights=(30.0, 300.0), delays=(3.0, 300.0)).system("w")
+    p = -0.004 + 1j * np.sort(rng.uniform(0.0, 400.0, 500))
+    step = 1e-5 * np.exp(1j * rng.uniform(0, 2 * np.pi, p.size))
+    (sign0, log0, sing0), (sign1, log1, sing1) = _both(monkeypatch, system, p, check=False, step=step)
+    assert sign1.shape == (2 * p.size,)
+    assert np.abs(sign1 - sign0)[:p.size].max() <= 1e-12 and np.abs(log1 - log0)[:p.size].max() <= 1e-11
+    # at p + s numpy rounds tau (p + s) itself, an argument of up to 300 x 400: the entries'
+    # phases are only good to a few ulps of that, which the product does not round
+    argument_ulp = np.spacing(system.delays.max() * np.abs(p.imag).max())
+    assert np.abs(sign1 - sign0)[p.size:].max() <= 8 * argument_ulp
+    assert np.abs(log1 - log0)[p.size:].max() <= 8 * argument_ulp
+    assert np.array_equal(sing1, sing0)
+    # the difference quotient the counts steer by agrees to far better than its own size
+    quotient = [np.abs(np.log(s[p.size:] / s[:p.size]) + (lg[p.size:] - lg[:p.size])) / 1e-5
+                for s, lg in ((sign0, log0), (sign1, log1))]
+    assert np.abs(quotient[1] - quotient[0]).max() <= 1e-5 * quotient[0].max()
+    # a companion that overflows: the numpy code names the first such point
+    messages = []
+    for flag in ("0", "1"):
+        monkeypatch.setenv(native.NATIVE_VARIABLE, flag)
+        with pytest.raises(contour.BoxTooLarge) as err:
+            contour.log_det(system, np.array([-0.001 + 1j, -0.002 + 2j]), step=np.array([0.0, -10.0]))
+        messages.append(str(err.value))
+    assert messages[0] == messages[1] and "-10.002" in messages[1]
