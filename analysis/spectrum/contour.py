@@ -157,7 +157,9 @@ def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True,
     when the LU of the scaled matrix has cancelled to a pivot at which LU's
     rounding could hide the phase: a pivot of its LU below ON_ROOT_THRESHOLD times the largest.
     Dense batched LU up to ARG_DENSE_LIMIT states (a Hadamard-ratio screen, then the pivots of
-    the suspects), one sparse LU per point above. ``check=False`` skips the pivot test (the
+    the suspects), one sparse LU per point above; up to NATIVE_DET_LIMIT states of a system with
+    one term per entry, the compiled kernel does the same point by point where it is built
+    (:func:`_native_log_det`). ``check=False`` skips the pivot test (the
     caller screens the points itself, see :func:`log_g`); ``singular`` then flags only
     non-finite values.
     """
