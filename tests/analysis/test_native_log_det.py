@@ -10,17 +10,12 @@ from delaycons import native
 from delaycons.analysis import DelaySystem, Network
 from delaycons.analysis.spectrum import contour, rightmost_roots
 
+from _compiled import require_built
+
 
 @pytest.fixture(autouse=True)
 def _built():
-    if not native.built():
-        import shutil
-        import sysconfig
-
-        compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
-        if shutil.which(compiler) is None:
-            pytest.skip(f"no C compiler ({compiler}): the compiled kernels are not built")
-        pytest.fail("the compiled kernels (delaycons._native) are not built")
+    require_built()
 
 
 def _both(monkeypatch, system, p, **kw):

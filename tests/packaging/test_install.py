@@ -104,11 +104,9 @@ def test_user_analysis_folder_does_not_shadow_the_package(fresh_env, tmp_path):
 
 
 def test_the_install_compiles_the_kernels_where_a_compiler_is_at_hand(fresh_env, tmp_path):
-    import sysconfig
+    from _compiled import skip_without_compiler
 
-    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
-    if shutil.which(compiler) is None:
-        pytest.skip(f"no C compiler ({compiler}): the install leaves the extension out")
+    skip_without_compiler()
     python, _ = fresh_env
     script = ("from delaycons import native, _native; from delaycons.simulation import native as arms; "
               "print(native.built(), arms.built(), 'site-packages' in _native.__file__)")

@@ -8,6 +8,8 @@ from delaycons.simulation import Planar2Arm, standard_arms
 from delaycons.simulation.kernels import DENSE_AGENTS, ArmHoldKernel, DiagonalMap, RegressorKernel
 from delaycons.simulation.models import Plant
 
+from _compiled import require_built, skip_without_compiler
+
 #: the rearranged sums of the kernels differ from the elementwise code by rounding only: a few
 #: hundred float64 operations per step on O(1) numbers, so agreement to 1e-12 of the scale
 ROUNDING = 1e-12
@@ -133,19 +135,9 @@ def kernel(request, monkeypatch):
     from delaycons.simulation import native
 
     monkeypatch.setenv(native.NATIVE_VARIABLE, "1" if request.param == "native" else "0")
-    if request.param == "native" and not native.built():
-        _skip_without_compiler()
-        pytest.fail("the compiled arm step is not built (see test_the_compiled_step_is_built)")
+    if request.param == "native":
+        require_built()
     return request.param
-
-
-def _skip_without_compiler():
-    import shutil
-    import sysconfig
-
-    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
-    if shutil.which(compiler) is None:
-        pytest.skip(f"no C compiler ({compiler}) on this machine: the compiled arm step is not built")
 
 
 def test_the_compiled_step_is_built():
@@ -153,7 +145,7 @@ def test_the_compiled_step_is_built():
     simulator quietly fall back to the numpy kernels."""
     from delaycons.simulation import native
 
-    _skip_without_compiler()
+    skip_without_compiler()
     assert native.built()
 
 
@@ -189,8 +181,7 @@ def test_compiled_step_on_many_arms_equals_the_generic_step(monkeypatch, kernel)
 def test_compiled_step_refuses_a_state_it_cannot_write():
     from delaycons.simulation import native
 
-    if not native.built():
-        _skip_without_compiler()
+    require_built()
     step = native.NativeArmStep(a=np.tile([3.0, 1.0, 0.5, 0.1], (2, 1)), K=[1.0, 1.0], Gamma=[1.0, 1.0],
                                 d_w=[1.0, 1.0], d_b=[1.0, 1.0], d_t=[1.0, 1.0], to=[0, 1], frm=[1, 0],
                                 w=[1.0, 1.0], b=[1.0, 1.0], lag=[2, 3], history=np.zeros((6, 2)), h=0.01,
