@@ -35,7 +35,7 @@ static inline void multiply(product *x, double factor)
 
 static inline double log_of(const product *x)
 {
-    return log(x->mantissa) + (double)x->exponent * M_LN2;
+    return log(x->mantissa) + (double)x->exponent * 0.69314718055994530942;     /* ln 2 */
 }
 
 typedef struct {
@@ -175,10 +175,9 @@ static void factors(int64_t e, const double *delays, double pr, double pi, doubl
         *decay_at = pr;
     }
     for (int64_t j = 0; j < e; ++j) {
-        double s, c;
-        sincos(delays[j] * pi, &s, &c);
-        fr[j] = decay[j] * c;
-        fi[j] = -decay[j] * s;
+        const double arg = delays[j] * pi;     /* compilers pair these into one sincos where they can */
+        fr[j] = decay[j] * cos(arg);
+        fi[j] = -decay[j] * sin(arg);
     }
 }
 
@@ -226,8 +225,7 @@ int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int
             break;
         }
         for (int64_t j = 0; j < e; ++j) {
-            double sn, cs;
-            sincos(delays[j] * si, &sn, &cs);
+            const double arg = delays[j] * si, sn = sin(arg), cs = cos(arg);
             const double m = exp(-delays[j] * sr);
             const double hr = m * cs, hi = -m * sn;           /* e^{-tau s} */
             gm[j] = decay[j] * m;
