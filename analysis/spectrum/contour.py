@@ -17,6 +17,7 @@ itself (a cancelled LU pivot of M with its rows scaled to unit length), never on
 from __future__ import annotations
 
 import warnings
+import weakref
 from dataclasses import dataclass
 from math import comb
 
@@ -241,16 +242,31 @@ def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True,
     return sign, logabs, singular
 
 
+#: the compiled det kernel bound to each system it was asked for (None: not built), made once
+#: per system rather than at each of a count's hundreds of log_det calls
+_DET_KERNELS: "weakref.WeakKeyDictionary[DelaySystem, object]" = weakref.WeakKeyDictionary()
+
+
 def _native_log_det(system: DelaySystem):
     """:func:`log_det` on the compiled kernel (``delaycons/csrc/logdet.c``) for a system with one
     term per entry, or None where the kernel is not built or turned off. The same numbers to
     rounding: the rows scaled to unit length, an LU with LAPACK's choice of pivots, and the pivot
     test on the points the Hadamard screen flags."""
-    import ctypes
-
     from delaycons import native
 
-    lib = native.library() if native.enabled() else None
+    if not native.enabled():
+        return None
+    try:
+        return _DET_KERNELS[system]
+    except KeyError:
+        kernel = _DET_KERNELS[system] = _det_kernel(system, native.library())
+        return kernel
+
+
+def _det_kernel(system: DelaySystem, lib):
+    """The kernel of :func:`_native_log_det` bound to ``system``'s arrays (None without ``lib``)."""
+    import ctypes
+
     if lib is None:
         return None
     fn, pairs = lib.dc_log_det, lib.dc_log_det_pairs
@@ -278,7 +294,9 @@ def _native_log_det(system: DelaySystem):
         if step is None:
             at = fn(n, e, diagonal, rows, cols, values, delays, p.size, p.ctypes.data, *outputs)
         else:
-            step = np.ascontiguousarray(np.broadcast_to(step, p.shape), dtype=complex)
+            step = np.ascontiguousarray(step, dtype=complex).reshape(-1)
+            if step.size != p.size:
+                raise ValueError(f"log_det: {step.size} steps for {p.size} points")
             at = pairs(n, e, diagonal, rows, cols, values, delays, p.size, p.ctypes.data, step.ctypes.data,
                        *outputs)
         if at == -2:
