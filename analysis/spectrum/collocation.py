@@ -235,7 +235,9 @@ ARPACK_RESTARTS = 300
 #: that has not converged by then starts again on a space twice as wide, which tells equidistant
 #: eigenvalues apart (a cover shift of the 10,000-agent benchmark's block at height 8.5, 16
 #: eigenvalues within 0.665-0.685 of it: 300 restarts and 3,303 solves failed on 36 vectors,
-#: 64 converged in 120 s).
+#: 64 converged in 120 s). A caller that expects equidistant eigenvalues starts on the wide space
+#: (``wide``): at that shift 60 restarts on 36 vectors fail in ~35 s, then 72 vectors converge in
+#: ~40 s (three start vectors).
 FIRST_RESTARTS = 60
 
 
@@ -249,7 +251,8 @@ class IterativeSolveError(ArithmeticError):
 
 def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: int, *,
                           rng: np.random.Generator, solver: str | None = None,
-                          tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray, float]:
+                          tol: float = 1e-12, wide: bool = False,
+                          spaces: list | None = None) -> tuple[np.ndarray, np.ndarray, float]:
     """The ``nev`` IGD eigenvalues nearest ``sigma`` by ARPACK on :class:`ShiftInvert`.
 
     Returns the eigenvalues, their eigenvectors' values at theta = 0 ((N_c, K)) and the radius of
@@ -258,7 +261,9 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     ``rng``, so the same input gives the same eigenvalues. ``solver`` names how M_N(sigma) is
     solved (:class:`ShiftInvert`); ``tol`` is ARPACK's relative accuracy of the Ritz values, and
     the radius is shrunk by 100 ``tol`` (at least 1e-9) so that the farthest Ritz value's error
-    cannot carry an eigenvalue across it.
+    cannot carry an eigenvalue across it. ``wide`` skips the first Krylov space and starts on
+    the one twice as wide (see FIRST_RESTARTS); ``spaces``, when given, gets the size of each
+    space tried.
     """
     op = ShiftInvert(system, nodes, sigma, solver=solver)
     size = system.size * (nodes + 1)
@@ -268,10 +273,14 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     if op.dtype is complex:
         v0 = v0 + 1j * rng.standard_normal(size)
     ncv = min(size, max(2 * nev + 1, nev + 20))
-    wide = min(size, 2 * ncv)
-    tries = ((ncv, min(FIRST_RESTARTS, ARPACK_RESTARTS)), (wide, ARPACK_RESTARTS)) if wide > ncv else \
+    wider = min(size, 2 * ncv)
+    tries = ((ncv, min(FIRST_RESTARTS, ARPACK_RESTARTS)), (wider, ARPACK_RESTARTS)) if wider > ncv else \
         ((ncv, ARPACK_RESTARTS),)
+    if wide:
+        tries = tries[-1:]
     for space, restarts in tries:
+        if spaces is not None:
+            spaces.append(space)
         try:
             mu, vec = spla.eigs(lin, k=nev, which="LM", tol=tol, v0=v0, ncv=space, maxiter=restarts)
             break

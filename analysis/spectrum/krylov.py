@@ -12,7 +12,8 @@ small discs reach across (M_N(sigma) is factorised, or solved by preconditioned 
 checked residual on large blocks). It is a statement about the discretised
 generator (with a random start vector, ARPACK misses an eigenvalue only with probability zero),
 not the argument principle's proof about det M; it is used for blocks too large to sample det M.
-Each disc is collocated with the nodes its own |sigma_j| + rho_j asks for, so the discs near the
+Each disc is collocated with the nodes its own |sigma_j| + rho_j asks for (to COVER_TARGET: the
+eigenvalues right of the line are solved again at the caller's accuracy), so the discs near the
 real axis do not pay for the top of the strip.
 
 On large blocks (above ITERATIVE_LIMIT states) the first shift sits midway between b and the
@@ -29,7 +30,7 @@ import scipy.sparse as sp
 from delaycons.errors import ShippableError
 
 from ..system import DelaySystem
-from .collocation import ITERATIVE_LIMIT, ShiftInvertError, nodes_for, shift_invert_spectrum
+from .collocation import ITERATIVE_LIMIT, SPECTRAL_TARGET, ShiftInvertError, nodes_for, shift_invert_spectrum
 from .structure import vertical_bound
 
 __all__ = ["KrylovCover", "krylov_candidates"]
@@ -45,6 +46,11 @@ LOOSE_TOL = 1e-8
 #: ... and where eigenvalues are reported as they are (blocks without Newton refinement): the
 #: first shift, and every eigenvalue right of the line that a loose shift found, solved again.
 TIGHT_TOL = 1e-12
+#: Collocation accuracy of the cover's shifts at most (the first shift and the polish keep the
+#: caller's ``target``): a cover disc's eigenvalues only widen the cover, and those right of its
+#: line are solved again (:func:`_polish`), so the disc needs its eigenvalues to stand for the
+#: roots to well within their distance from the line, not to the digits reported.
+COVER_TARGET = SPECTRAL_TARGET
 
 
 @dataclass(frozen=True)
@@ -196,16 +202,26 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         lam, vec, _ = _dedupe(lams, vecs, [first_tol] * len(lams))
         return lam, vec, n_nodes, tuple(complex(z) for z in shifts), None
 
-    def disc(sigma: complex, count: int, tol: float, guess: float):
+    crowded = [False]     # a cover shift needed the wide Krylov space: those above it start there
+
+    def disc(sigma: complex, count: int, tol: float, guess: float, accuracy: float = target,
+             cover_shift: bool = False):
         """The ``count`` eigenvalues nearest sigma, collocated for this disc alone: N resolves
-        |lambda| <= |sigma| + rho (rho guessed first, the solve repeated with more nodes when the
-        disc came out larger)."""
+        |lambda| <= |sigma| + rho to ``accuracy`` (rho guessed first, the solve repeated with more
+        nodes when the disc came out larger). A cover shift starts on the wide Krylov space once
+        one below it needed that space: up the strip the eigenvalues nearest the shifts only grow
+        more nearly equidistant (the 10,000-agent benchmark's block from height ~2 on: each such
+        shift spent ~35 s failing on the first space before converging on the wide one)."""
         n_j = int(nodes) if nodes is not None else nodes_for(1.1 * (abs(sigma) + guess), system.tau_max,
-                                                               target=target)
+                                                               target=accuracy)
         for _ in range(4):
-            lam_j, vec_j, rho_j = shift_invert_spectrum(system, n_j, sigma, count, rng=rng, tol=tol)
+            spaces = []
+            lam_j, vec_j, rho_j = shift_invert_spectrum(system, n_j, sigma, count, rng=rng, tol=tol,
+                                                        wide=cover_shift and crowded[0], spaces=spaces)
+            if cover_shift and len(spaces) > 1:
+                crowded[0] = True
             tick()
-            need = nodes_for(1.1 * (abs(sigma) + rho_j), system.tau_max, target=target)
+            need = nodes_for(1.1 * (abs(sigma) + rho_j), system.tau_max, target=accuracy)
             if nodes is not None or need <= n_j:
                 break
             n_j = need
@@ -235,7 +251,8 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         reach = max(centre - line, b - centre)
         step = last if last > 0 else 0.5 * reach
         y = covered_to + 0.9 * step
-        lam, vec, rho, n_j = disc(complex(centre, y), per_shift, LOOSE_TOL, 1.25 * max(reach, radii[-1]))
+        lam, vec, rho, n_j = disc(complex(centre, y), per_shift, LOOSE_TOL, 1.25 * max(reach, radii[-1]),
+                                  max(target, COVER_TARGET), cover_shift=True)
         h = np.sqrt(max(rho * rho - reach * reach, 0.0))
         if y - h > covered_to:
             # the disc missed the lowest uncovered height: more eigenvalues per shift, or closer

@@ -553,6 +553,106 @@ def test_shift_invert_that_does_not_converge_starts_again_on_a_wider_space(monke
     assert rho_again == pytest.approx(rho, rel=1e-9)
 
 
+def test_wide_shift_invert_starts_on_the_wider_space():
+    # wide=True skips the first Krylov space: one ARPACK run on the space twice as wide, with the
+    # eigenvalues of the plain call; ``spaces`` names the spaces tried
+    from delaycons.analysis.spectrum import collocation
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    block = max(net.system("w").spectral_components, key=lambda c: c.size).system
+    sigma = -0.2 + 0.5j
+    narrow, wide = [], []
+    plain, _, rho = collocation.shift_invert_spectrum(block, 16, sigma, 20, rng=np.random.default_rng(0),
+                                                      spaces=narrow)
+    again, _, rho_again = collocation.shift_invert_spectrum(block, 16, sigma, 20, rng=np.random.default_rng(0),
+                                                            wide=True, spaces=wide)
+    assert narrow == [41] and wide == [82]
+    np.testing.assert_allclose(np.sort_complex(again), np.sort_complex(plain), rtol=0, atol=1e-9)
+    assert rho_again == pytest.approx(rho, rel=1e-9)
+
+
+def _large_block_path(monkeypatch):
+    """The 100-agent benchmark network with its 94-state block sent down the path of blocks too
+    large for Newton (shift-invert cover, iterative solves)."""
+    import delaycons.analysis.spectrum.collocation as collocation
+    import delaycons.analysis.spectrum.krylov as krylov
+    import delaycons.analysis.spectrum.roots as roots_module
+    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
+    monkeypatch.setattr(roots_module, "NEWTON_LIMIT", 50)
+    monkeypatch.setattr(collocation, "DENSE_LU_LIMIT", 10)
+    monkeypatch.setattr(collocation, "ITERATIVE_LIMIT", 50)
+    monkeypatch.setattr(krylov, "ITERATIVE_LIMIT", 50)
+    return generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+
+
+def test_cover_shifts_above_a_crowded_one_start_on_the_wide_space(monkeypatch):
+    # the first cover shift fails on its first Krylov space (played here) and converges on the
+    # wide one; every cover shift above it starts there, and the roots are those counted
+    import delaycons.analysis.spectrum.collocation as collocation
+    import delaycons.analysis.spectrum.krylov as krylov
+    counted = rightmost_roots(generators.random_digraph(100, degree=3, backbone=False,
+                                                        rng=np.random.default_rng(2024)), k=10)
+    net = _large_block_path(monkeypatch)
+    real_eigs, real_solve = collocation.spla.eigs, collocation.shift_invert_spectrum
+    failed = []
+
+    def first_cover_space_fails(*args, **kwargs):
+        if kwargs["tol"] == krylov.LOOSE_TOL and not failed:
+            failed.append(kwargs["ncv"])
+            raise collocation.spla.ArpackNoConvergence("no convergence", np.zeros(3), np.zeros((1, 3)))
+        return real_eigs(*args, **kwargs)
+    calls = []
+
+    def spy(*args, **kwargs):
+        out = real_solve(*args, **kwargs)
+        calls.append((kwargs["tol"], list(kwargs["spaces"]) if kwargs.get("spaces") is not None else None))
+        return out
+    monkeypatch.setattr(collocation.spla, "eigs", first_cover_space_fails)
+    monkeypatch.setattr(krylov, "shift_invert_spectrum", spy)
+    covered = rightmost_roots(net, k=10)
+    cover = [spaces for tol, spaces in calls if tol == krylov.LOOSE_TOL]
+    assert len(cover) >= 3 and failed
+    assert len(cover[0]) == 2 and cover[0][0] == failed[0]            # narrow, then wide
+    assert all(spaces == [cover[0][1]] for spaces in cover[1:])       # wide at once
+    # shifts outside the cover (the first one, the polish) keep the narrow space first
+    assert all(spaces[0] < cover[0][1] for tol, spaces in calls if tol != krylov.LOOSE_TOL)
+    np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
+
+
+def test_cover_shifts_are_collocated_to_the_cover_target(monkeypatch):
+    # on the path without Newton the block is collocated to KRYLOV_TARGET, except the cover's
+    # shifts: those ask the node rule for COVER_TARGET at their disc (up the strip that is fewer
+    # nodes), while the first shift and the polish keep KRYLOV_TARGET; the roots still meet the
+    # residual target and agree with the argument principle's
+    import delaycons.analysis.spectrum.collocation as collocation
+    import delaycons.analysis.spectrum.krylov as krylov
+    import delaycons.analysis.spectrum.roots as roots_module
+    counted = rightmost_roots(generators.random_digraph(100, degree=3, backbone=False,
+                                                        rng=np.random.default_rng(2024)), k=10)
+    net = _large_block_path(monkeypatch)
+    real_solve = collocation.shift_invert_spectrum
+    calls = {}
+
+    def spy(system, nodes, sigma, nev, **kwargs):
+        lam, vec, rho = real_solve(system, nodes, sigma, nev, **kwargs)
+        modulus = 1.1 * (abs(sigma) + rho)
+        # a disc that came out larger than guessed is solved again with more nodes: the last
+        # solve at each shift is the one kept
+        calls[(kwargs["tol"], complex(sigma))] = (
+            kwargs["tol"], nodes, collocation.nodes_for(modulus, system.tau_max, target=krylov.COVER_TARGET),
+            collocation.nodes_for(modulus, system.tau_max, target=roots_module.KRYLOV_TARGET))
+        return lam, vec, rho
+    monkeypatch.setattr(krylov, "shift_invert_spectrum", spy)
+    covered = rightmost_roots(net, k=10)
+    cover = [c for c in calls.values() if c[0] == krylov.LOOSE_TOL]
+    others = [c for c in calls.values() if c[0] != krylov.LOOSE_TOL]
+    assert cover and others
+    assert all(nodes >= loose for _, nodes, loose, _ in cover)         # each disc resolved to COVER_TARGET
+    assert any(nodes < tight for _, nodes, _, tight in cover)          # ... and not to KRYLOV_TARGET
+    assert all(nodes >= tight for _, nodes, _, tight in others)
+    np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
+    assert np.all(covered.residuals <= 1e-10)
+
+
 def test_cloud_edge_lies_among_the_rightmost_roots():
     # the circular-law estimate that places a large block's first shift: on the 94-state block
     # of the 100-agent benchmark network it falls between the rightmost nonzero root and the
@@ -605,14 +705,9 @@ def test_large_block_reports_cover_eigenvalues_only_after_a_tight_solve(monkeypa
     # principle's roots and the residual target
     import delaycons.analysis.spectrum.collocation as collocation
     import delaycons.analysis.spectrum.krylov as krylov
-    import delaycons.analysis.spectrum.roots as roots_module
-    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
-    counted = rightmost_roots(net, k=10)
-    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
-    monkeypatch.setattr(roots_module, "NEWTON_LIMIT", 50)
-    monkeypatch.setattr(collocation, "DENSE_LU_LIMIT", 10)
-    monkeypatch.setattr(collocation, "ITERATIVE_LIMIT", 50)
-    monkeypatch.setattr(krylov, "ITERATIVE_LIMIT", 50)
+    counted = rightmost_roots(generators.random_digraph(100, degree=3, backbone=False,
+                                                        rng=np.random.default_rng(2024)), k=10)
+    net = _large_block_path(monkeypatch)
     tols, polished = [], []
     real_solve, real_polish = collocation.shift_invert_spectrum, krylov._polish
 
