@@ -50,7 +50,8 @@ __all__ = ["ComponentCheck", "Completeness", "RootsResult", "SpectrumIncompleteE
 MERGE_TOL = 1e-10
 #: Above this many states a block's roots are not Newton-refined (each step would need a sparse LU
 #: of M(lambda), 80 s on a 10,000-agent random digraph); its generator is collocated to
-#: KRYLOV_TARGET instead, so that the eigenvalues themselves meet the residual target.
+#: KRYLOV_TARGET instead, so that the eigenvalues themselves meet the residual target (the discs
+#: of its cover only to krylov.COVER_TARGET: what they find right of the line is solved again).
 NEWTON_LIMIT = 3000
 KRYLOV_TARGET = 1e-11
 #: Shift-invert candidates that Newton refines need only this accuracy.
