@@ -202,7 +202,7 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         lam, vec, _ = _dedupe(lams, vecs, [first_tol] * len(lams))
         return lam, vec, n_nodes, tuple(complex(z) for z in shifts), None
 
-    crowded = [False]     # a cover shift needed the wide Krylov space: those above it start there
+    crowded = False       # a cover shift needed the wide Krylov space: those above it start there
 
     def disc(sigma: complex, count: int, tol: float, guess: float, accuracy: float = target,
              cover_shift: bool = False):
@@ -212,14 +212,15 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         one below it needed that space: up the strip the eigenvalues nearest the shifts only grow
         more nearly equidistant (the 10,000-agent benchmark's block from height ~2 on: each such
         shift spent ~35 s failing on the first space before converging on the wide one)."""
+        nonlocal crowded
         n_j = int(nodes) if nodes is not None else nodes_for(1.1 * (abs(sigma) + guess), system.tau_max,
                                                                target=accuracy)
         for _ in range(4):
             spaces = []
             lam_j, vec_j, rho_j = shift_invert_spectrum(system, n_j, sigma, count, rng=rng, tol=tol,
-                                                        wide=cover_shift and crowded[0], spaces=spaces)
+                                                        wide=cover_shift and crowded, spaces=spaces)
             if cover_shift and len(spaces) > 1:
-                crowded[0] = True
+                crowded = True
             tick()
             need = nodes_for(1.1 * (abs(sigma) + rho_j), system.tau_max, target=accuracy)
             if nodes is not None or need <= n_j:
