@@ -11,6 +11,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..system import DelaySystem
+from .arnoldi import KrylovSchurNoConvergence, compact_krylov_schur
 
 __all__ = ["DENSE_IGD_LIMIT", "LINEAR_SOLVERS", "NODES_MAX", "NODES_MIN", "SPECTRAL_TARGET", "IterativeSolveError",
            "ShiftInvert", "ShiftInvertError",
@@ -166,23 +167,28 @@ class ShiftInvert:
         self.dtype = dtype
         self.solves = 0
 
-    def solve(self, f: np.ndarray) -> np.ndarray:
+    def head(self, f0: np.ndarray, hr: np.ndarray) -> np.ndarray:
+        """u_0 of (A_N - sigma I)^{-1} f from f_0 and h_r = S F_r ((N, N_c)): the one N_c x N_c solve."""
         sysm = self.system
-        n, nodes = sysm.size, self.nodes
-        F = np.asarray(f).reshape(nodes + 1, n)
-        hr = self.S @ F[1:]                                                          # (N, n)
+        n = sysm.size
         coup = np.einsum("ek,ke->e", self.ell[:, 1:], hr[:, sysm.cols])
         load = sysm.values * coup
-        if self.real:
+        if np.isrealobj(load):
             rhs_c = np.bincount(sysm.rows, weights=load, minlength=n)
         else:
             rhs_c = (np.bincount(sysm.rows, weights=load.real, minlength=n)
                      + 1j * np.bincount(sysm.rows, weights=load.imag, minlength=n))
-        u0 = -self.solver(F[0] - rhs_c)
+        self.solves += 1
+        return -self.solver(f0 - rhs_c)
+
+    def solve(self, f: np.ndarray) -> np.ndarray:
+        n, nodes = self.system.size, self.nodes
+        F = np.asarray(f).reshape(nodes + 1, n)
+        hr = self.S @ F[1:]                                                          # (N, n)
+        u0 = self.head(F[0], hr)
         out = np.empty((nodes + 1, n), dtype=np.result_type(self.dtype, F.dtype))
         out[0] = u0
         out[1:] = hr + self.g[1:, None] * u0[None, :]
-        self.solves += 1
         return out.reshape(-1)
 
 
@@ -227,6 +233,12 @@ def _iterative(m: sp.csr_matrix, diag: np.ndarray):
 LINEAR_SOLVERS = {"dense": _dense_lu, "sparse-lu": _sparse_lu, "iterative": _iterative}
 
 
+#: Above this many states a complex shift's eigenvalues come from :func:`~.arnoldi.compact_krylov_schur`
+#: (ARPACK's sweeps over its nodal vectors cost more than the solves there; below it the solves are
+#: cheap and ARPACK's compiled loop wins). Real shifts stay with ARPACK in real arithmetic.
+COMPACT_LIMIT = ITERATIVE_LIMIT
+#: The Krylov eigensolvers of :func:`shift_invert_spectrum`.
+EIGENSOLVERS = ("arpack", "compact")
 #: Implicit restarts of ARPACK per shift before ShiftInvertError: the wanted eigenvalues of a
 #: shift converge in a few dozen restarts unless many lie at nearly the same distance from it
 #: (a dense cloud of roots), where more restarts would only postpone the failure.
@@ -251,8 +263,8 @@ class IterativeSolveError(ArithmeticError):
 
 def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: int, *,
                           rng: np.random.Generator, solver: str | None = None,
-                          tol: float = 1e-12, wide: bool = False,
-                          spaces: list | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+                          tol: float = 1e-12, wide: bool = False, spaces: list | None = None,
+                          eigensolver: str | None = None) -> tuple[np.ndarray, np.ndarray, float]:
     """The ``nev`` IGD eigenvalues nearest ``sigma`` by ARPACK on :class:`ShiftInvert`.
 
     Returns the eigenvalues, their eigenvectors' values at theta = 0 ((N_c, K)) and the radius of
@@ -263,33 +275,40 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     the radius is shrunk by 100 ``tol`` (at least 1e-9) so that the farthest Ritz value's error
     cannot carry an eigenvalue across it. ``wide`` skips the first Krylov space and starts on
     the one twice as wide (see FIRST_RESTARTS); ``spaces``, when given, gets the size of each
-    space tried.
+    space tried. ``eigensolver`` is "arpack" (scipy's ARPACK on the nodal vectors) or "compact"
+    (:func:`~.arnoldi.compact_krylov_schur`, one cycle length: the wide space); by default
+    compact for complex shifts on blocks above COMPACT_LIMIT states, ARPACK otherwise.
     """
+    if eigensolver not in (None, *EIGENSOLVERS):
+        raise ValueError(f"eigensolver must be one of {EIGENSOLVERS}, got {eigensolver!r}")
     op = ShiftInvert(system, nodes, sigma, solver=solver)
     size = system.size * (nodes + 1)
     nev = int(min(nev, size - 2))
-    lin = spla.LinearOperator((size, size), matvec=op.solve, dtype=op.dtype)
-    v0 = rng.standard_normal(size)
-    if op.dtype is complex:
-        v0 = v0 + 1j * rng.standard_normal(size)
+    if eigensolver is None:
+        eigensolver = "compact" if not op.real and system.size > COMPACT_LIMIT else "arpack"
     ncv = min(size, max(2 * nev + 1, nev + 20))
     wider = min(size, 2 * ncv)
-    tries = ((ncv, min(FIRST_RESTARTS, ARPACK_RESTARTS)), (wider, ARPACK_RESTARTS)) if wider > ncv else \
-        ((ncv, ARPACK_RESTARTS),)
-    if wide:
-        tries = tries[-1:]
+    if eigensolver == "compact":
+        space = min(wider, size - 1)
+        tries = ((space, ARPACK_RESTARTS),)
+    else:
+        tries = ((ncv, min(FIRST_RESTARTS, ARPACK_RESTARTS)), (wider, ARPACK_RESTARTS)) if wider > ncv else \
+            ((ncv, ARPACK_RESTARTS),)
+        if wide:
+            tries = tries[-1:]
+    solve = compact_krylov_schur if eigensolver == "compact" else _arpack
     for space, restarts in tries:
         if spaces is not None:
             spaces.append(space)
         try:
-            mu, vec = spla.eigs(lin, k=nev, which="LM", tol=tol, v0=v0, ncv=space, maxiter=restarts)
+            mu, vec = solve(op, nev, space=space, tol=tol, rng=rng, restarts=restarts)
             break
-        except spla.ArpackNoConvergence as exc:
-            converged = len(exc.eigenvalues)
+        except (spla.ArpackNoConvergence, KrylovSchurNoConvergence) as exc:
+            converged = exc.converged if isinstance(exc, KrylovSchurNoConvergence) else len(exc.eigenvalues)
     else:
-        raise ShiftInvertError(f"shift-invert Arnoldi at sigma = {complex(sigma):.6g} on {system.size} states x "
-                               f"{nodes + 1} nodes: {converged} of the {nev} eigenvalues nearest sigma "
-                               f"converged in {ARPACK_RESTARTS} restarts on {tries[-1][0]} Krylov vectors "
+        raise ShiftInvertError(f"shift-invert Arnoldi ({eigensolver}) at sigma = {complex(sigma):.6g} on "
+                               f"{system.size} states x {nodes + 1} nodes: {converged} of the {nev} eigenvalues "
+                               f"nearest sigma converged in {tries[-1][1]} restarts on {tries[-1][0]} Krylov vectors "
                                f"({op.solves} solves in all); the eigenvalues there are too close together in "
                                f"distance from sigma to be told apart") from None
     lam = complex(sigma) + 1.0 / mu
@@ -304,6 +323,16 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
         lam = np.concatenate([lam, lam[missing].conj()])
         vec = np.concatenate([vec, vec[:, missing].conj()], axis=1)
     return lam, vec, radius
+
+
+def _arpack(op: ShiftInvert, nev: int, *, space: int, tol: float, rng: np.random.Generator, restarts: int):
+    """scipy's ARPACK on the nodal vectors: (mu, vec) of the nev largest |mu|."""
+    size = op.system.size * (op.nodes + 1)
+    lin = spla.LinearOperator((size, size), matvec=op.solve, dtype=op.dtype)
+    v0 = rng.standard_normal(size)
+    if op.dtype is complex:
+        v0 = v0 + 1j * rng.standard_normal(size)
+    return spla.eigs(lin, k=nev, which="LM", tol=tol, v0=v0, ncv=space, maxiter=restarts)
 
 
 def first_modulus(system: DelaySystem, k: int) -> float:

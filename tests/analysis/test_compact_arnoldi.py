@@ -1,0 +1,131 @@
+"""Compact Krylov-Schur on the shift-inverted collocated generator against the dense generator's
+eigenvalues (LAPACK), against ARPACK on the nodal vectors, and on the large-block path against
+the argument principle's roots."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from delaycons.analysis import generators
+from delaycons.analysis.spectrum import ShiftInvertError, collocation, rightmost_roots
+from delaycons.analysis.spectrum.arnoldi import _ritz_vectors
+
+
+@pytest.fixture(scope="module")
+def block():
+    net = generators.random_digraph(60, degree=3, backbone=False, rng=np.random.default_rng(3))
+    return max(net.system("w").spectral_components, key=lambda c: c.size).system
+
+
+@pytest.mark.parametrize("sigma", [-0.3 + 1.0j, -0.2 + 0.0j, -0.5 + 3.0j])
+def test_compact_finds_every_dense_eigenvalue_of_its_disc(block, sigma):
+    # every eigenvalue of the dense IGD (LAPACK) closer to sigma than the returned radius is
+    # returned, to the accuracy asked (1e-12 relative in 1 / (lambda - sigma)), and each
+    # returned vector is the dense eigenvector's value at theta = 0 (a real shift too: there
+    # the compact solver runs in complex arithmetic and the conjugates complete the disc)
+    nodes = 12
+    dense, dense_vec = collocation.dense_spectrum(block, nodes)
+    lam, vec, rho = collocation.shift_invert_spectrum(block, nodes, sigma, 12, rng=np.random.default_rng(0),
+                                                      tol=1e-12, eigensolver="compact")
+    inside = np.flatnonzero(np.abs(dense - sigma) < rho)
+    assert inside.size >= 8
+    for i in inside:
+        j = int(np.argmin(np.abs(lam - dense[i])))
+        assert abs(lam[j] - dense[i]) <= 1e-9 * abs(dense[i] - sigma) ** 2 * 100
+        a, b = vec[:, j], dense_vec[:, i]
+        cos = abs(np.vdot(a, b)) / (np.linalg.norm(a) * np.linalg.norm(b))
+        assert cos == pytest.approx(1.0, abs=1e-8)
+    # nothing returned that the dense generator does not have
+    assert max(np.min(np.abs(dense - z)) for z in lam) <= 1e-9
+
+
+def test_compact_and_arpack_agree(block):
+    # the same eigenvalues nearest a complex shift and the same radius, whichever eigensolver
+    sigma = -0.4 + 2.0j
+    spaces_a, spaces_c = [], []
+    arp, _, rho_a = collocation.shift_invert_spectrum(block, 16, sigma, 20, rng=np.random.default_rng(1),
+                                                      eigensolver="arpack", spaces=spaces_a)
+    cks, _, rho_c = collocation.shift_invert_spectrum(block, 16, sigma, 20, rng=np.random.default_rng(1),
+                                                      eigensolver="compact", spaces=spaces_c)
+    np.testing.assert_allclose(np.sort_complex(cks), np.sort_complex(arp), rtol=0, atol=1e-10)
+    assert rho_c == pytest.approx(rho_a, rel=1e-10)
+    # the compact solver runs one cycle length: the space ARPACK widens to
+    assert spaces_a == [41] and spaces_c == [82]
+
+
+def test_default_eigensolver_is_compact_only_for_complex_shifts_on_large_blocks(block, monkeypatch):
+    used = []
+    real = collocation.compact_krylov_schur
+
+    def spy(*args, **kwargs):
+        used.append(True)
+        return real(*args, **kwargs)
+    monkeypatch.setattr(collocation, "compact_krylov_schur", spy)
+    collocation.shift_invert_spectrum(block, 12, -0.3 + 1.0j, 8, rng=np.random.default_rng(0))
+    assert not used                                          # 59 states: below COMPACT_LIMIT
+    monkeypatch.setattr(collocation, "COMPACT_LIMIT", 50)
+    collocation.shift_invert_spectrum(block, 12, -0.3, 8, rng=np.random.default_rng(0))
+    assert not used                                          # a real shift keeps real ARPACK
+    collocation.shift_invert_spectrum(block, 12, -0.3 + 1.0j, 8, rng=np.random.default_rng(0))
+    assert used
+
+
+def test_unknown_eigensolver_is_refused(block):
+    with pytest.raises(ValueError, match="eigensolver must be one of .*'lanczos'"):
+        collocation.shift_invert_spectrum(block, 12, -0.3 + 1.0j, 8, rng=np.random.default_rng(0),
+                                          eigensolver="lanczos")
+
+
+def test_unconverged_compact_is_a_named_error(block, monkeypatch):
+    # no Ritz value meets a zero tolerance: after the one cycle allowed, a ShiftInvertError that
+    # names the eigensolver, the shift, the space and how many converged
+    monkeypatch.setattr(collocation, "ARPACK_RESTARTS", 1)
+    with pytest.raises(ShiftInvertError, match=r"\(compact\) at sigma = -0.3\+1j .*: \d+ of the 40 eigenvalues nearest "
+                                               r"sigma converged in 1 restarts on 162 Krylov vectors"):
+        collocation.shift_invert_spectrum(block, 12, -0.3 + 1.0j, 40, rng=np.random.default_rng(0), tol=0.0,
+                                          eigensolver="compact")
+
+
+def test_ritz_vectors_of_a_triangular_matrix():
+    # distinct diagonal: the eigenvectors LAPACK finds; a repeated one: finite unit vectors that
+    # still satisfy T y = t_ii y to rounding (no division by a zero difference)
+    rng = np.random.default_rng(4)
+    t = np.triu(rng.standard_normal((6, 6)) + 1j * rng.standard_normal((6, 6)))
+    ys = _ritz_vectors(t, np.arange(6))
+    w, v = sla.eig(t)
+    for i in range(6):
+        j = int(np.argmin(np.abs(w - t[i, i])))
+        assert abs(np.vdot(ys[:, i], v[:, j])) == pytest.approx(1.0, abs=1e-10)
+    t[3, 3] = t[1, 1]
+    ys = _ritz_vectors(t, np.array([3]))
+    assert np.all(np.isfinite(ys)) and np.linalg.norm(ys) == pytest.approx(1.0)
+    assert np.linalg.norm(t @ ys[:, 0] - t[3, 3] * ys[:, 0]) <= 1e-8 * np.linalg.norm(t)
+
+
+def test_large_block_path_on_compact_arnoldi(monkeypatch):
+    # the 94-state block of the 100-agent benchmark network down the path of blocks too large for
+    # Newton, with every complex shift on the compact solver: the roots and residual targets of
+    # the argument principle's certificate are met
+    import delaycons.analysis.spectrum.krylov as krylov
+    import delaycons.analysis.spectrum.roots as roots_module
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    counted = rightmost_roots(net, k=10)
+    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
+    monkeypatch.setattr(roots_module, "NEWTON_LIMIT", 50)
+    monkeypatch.setattr(collocation, "DENSE_LU_LIMIT", 10)
+    monkeypatch.setattr(collocation, "ITERATIVE_LIMIT", 50)
+    monkeypatch.setattr(collocation, "COMPACT_LIMIT", 50)
+    monkeypatch.setattr(krylov, "ITERATIVE_LIMIT", 50)
+    calls = []
+    real = collocation.compact_krylov_schur
+
+    def spy(*args, **kwargs):
+        calls.append(kwargs["space"])
+        return real(*args, **kwargs)
+    monkeypatch.setattr(collocation, "compact_krylov_schur", spy)
+    covered = rightmost_roots(net, k=10)
+    assert covered.validation.methods == ("krylov-cover",)
+    assert len(calls) >= 3
+    np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
+    assert np.all(covered.residuals <= 1e-10)
