@@ -36,30 +36,18 @@ class KrylovSchurNoConvergence(ArithmeticError):
         self.converged = converged
 
 
-def _ritz_vectors(t: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Unit eigenvectors of the upper triangular ``t`` for its diagonal entries ``idx``: back
-    substitution, with differences of nearly equal diagonal entries kept off zero as LAPACK's
-    trevc does, so a repeated eigenvalue gives a (nearly) parallel vector, not a division by 0."""
-    size = t.shape[0]
-    diag = np.diag(t)
-    small = np.finfo(float).eps * max(float(np.max(np.abs(diag))), np.finfo(float).tiny)
-    out = np.zeros((size, idx.size), dtype=complex)
-    for col, i in enumerate(idx):
-        y = np.zeros(size, dtype=complex)
-        y[i] = 1.0
-        if i > 0:
-            a = t[:i, :i] - diag[i] * np.eye(i)
-            d = np.diag(a).copy()
-            tiny = np.abs(d) < small
-            d[tiny] = small
-            np.fill_diagonal(a, d)
-            y[:i] = sla.solve_triangular(a, -t[:i, i], check_finite=False)
-        out[:, col] = y / np.linalg.norm(y)
-    return out
+def _wanted(hess: np.ndarray, m: int, nev: int, tol: float):
+    """The nev Ritz values of largest modulus of the relation's first m columns, their unit
+    vectors in the Krylov basis and whether each is converged (residual |h_{m+1} y| <= tol |mu|)."""
+    ev, ys = sla.eig(hess[:m, :m], check_finite=False)
+    wanted = np.argsort(-np.abs(ev), kind="stable")[:nev]
+    ev, ys = ev[wanted], ys[:, wanted] / np.linalg.norm(ys[:, wanted], axis=0)
+    return ev, ys, np.abs(hess[m, :m] @ ys) <= tol * np.abs(ev)
 
 
 def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random.Generator,
-                         restarts: int) -> tuple[np.ndarray, np.ndarray]:
+                         restarts: int, start: tuple[np.ndarray, np.ndarray] | None = None,
+                         check: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """The ``nev`` eigenvalues of largest modulus of ``op``'s (A_N - sigma I)^{-1}.
 
     Parameters
@@ -77,6 +65,12 @@ def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random
         Draws the rank-one start vector c x^T.
     restarts : int
         Cycles before :class:`KrylovSchurNoConvergence`.
+    start : ((N + 1,), (N_c,)) arrays, optional
+        c and x of a start vector c x^T near the wanted eigenvectors (an eigenvector's nodal
+        values e^{lambda theta_k} and its value at theta = 0); ``rng`` perturbs it by 1e-6
+        relative, so that it still has a part along every eigenvector.
+    check : int
+        Convergence is tested every ``check`` steps as well as at the end of each cycle.
 
     Returns
     -------
@@ -90,6 +84,10 @@ def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random
     keep = nev + (space - nev) // 2
     x = rng.standard_normal(n) + 1j * rng.standard_normal(n)
     c = rng.standard_normal(width) + 1j * rng.standard_normal(width)
+    if start is not None:
+        c0, x0 = (np.asarray(v, dtype=complex) for v in start)
+        c = c0 / np.linalg.norm(c0) + 1e-6 * c / np.linalg.norm(c)
+        x = x0 / np.linalg.norm(x0) + 1e-6 * x / np.linalg.norm(x)
     # basis rows (Q^T, so that both products below run on contiguous rows) and coefficients
     qt = np.zeros((space + 1, n), dtype=complex)
     qt[0] = x / np.linalg.norm(x)
@@ -99,6 +97,11 @@ def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random
     hess = np.zeros((space + 1, space), dtype=complex)
     done = 0                                     # columns of the Krylov-Schur relation so far
     converged = 0
+
+    def result(ev, ys, m):
+        head = np.einsum("jr,jw->wr", coef[:m, 0, :rank], ys)
+        return ev, (head @ qt[:rank]).T
+
     for cycle in range(restarts):
         for j in range(done, space):
             cj = coef[j, :, :rank]
@@ -135,22 +138,21 @@ def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random
             hess[j + 1, j] = beta
             coef[j + 1] = 0.0
             coef[j + 1, :, :rank] = (wf / beta).reshape(width, rank)
+            m = j + 1
+            if m < space and m > nev and (m - done) % check == 0:
+                ev, ys, ok = _wanted(hess, m, nev, tol)
+                if ok.all():
+                    return result(ev, ys, m)
+        ev, ys, ok = _wanted(hess, space, nev, tol)
+        converged = int(ok.sum())
+        if ok.all():
+            return result(ev, ys, space)
         mods = np.sort(np.abs(sla.eigvals(hess[:space, :space], check_finite=False)))[::-1]
         cut = mods[keep - 1] * (1.0 - 1e-12)
         tri, z, kept = sla.schur(hess[:space, :space], output="complex", sort=lambda v: abs(v) >= cut,
                                  check_finite=False)
         kept = min(int(kept), space - 1)
-        ev = np.diag(tri)
         tail = hess[space] @ z                               # the relation's last row, in Schur vectors
-        wanted = np.argsort(-np.abs(ev[:kept]), kind="stable")[:nev]
-        ys = _ritz_vectors(tri[:kept, :kept], wanted)
-        res = np.abs(tail[:kept] @ ys)
-        ok = res <= tol * np.abs(ev[wanted])
-        converged = int(ok.sum())
-        if ok.all():
-            ritz = z[:, :kept] @ ys                                  # (space, nev) in the Krylov basis
-            head = np.einsum("jr,jw->wr", coef[:space, 0, :rank], ritz)
-            return ev[wanted], (head @ qt[:rank]).T
         # restart on the kept Schur vectors, then compress the basis to the rank they use
         kept_coef = np.einsum("jlr,jp->plr", coef[:space, :, :rank], z[:, :kept])
         last = coef[space, :, :rank]

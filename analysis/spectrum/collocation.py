@@ -15,7 +15,7 @@ from .arnoldi import KrylovSchurNoConvergence, compact_krylov_schur
 
 __all__ = ["DENSE_IGD_LIMIT", "LINEAR_SOLVERS", "NODES_MAX", "NODES_MIN", "SPECTRAL_TARGET", "IterativeSolveError",
            "ShiftInvert", "ShiftInvertError",
-           "dense_spectrum", "first_modulus", "igd_matrix", "nodes_for", "shift_invert_spectrum"]
+           "dense_spectrum", "first_modulus", "igd_matrix", "nodal_times", "nodes_for", "shift_invert_spectrum"]
 
 #: Above this many IGD unknowns n (N + 1) the sparse shift-invert path is used.
 DENSE_IGD_LIMIT = 800
@@ -160,6 +160,13 @@ class ShiftInvert:
         m = sp.csr_matrix((-self.coef, (system.rows, system.cols)), shape=(n, n), dtype=dtype)
         m = (m + sp.diags(diag.astype(dtype))).tocsr()
         self.matrix = m
+        # the delayed terms' reading of h_r: rhs_i = sum_e a_e (ell_e . h_r[:, col_e]) over row i's
+        # entries, as one sparse N_c x N N_c product with the node-major h_r (one pass, no gather)
+        k = np.arange(1, self.nodes + 1)
+        self.coupling = sp.csr_matrix(
+            ((system.values[:, None] * self.ell[:, 1:]).ravel(),
+             (np.repeat(system.rows, self.nodes), ((k[None, :] - 1) * n + system.cols[:, None]).ravel())),
+            shape=(n, self.nodes * n))
         if solver is None:
             solver = "dense" if n <= DENSE_LU_LIMIT else "sparse-lu" if n <= ITERATIVE_LIMIT else "iterative"
         self.solver_kind = solver
@@ -169,17 +176,18 @@ class ShiftInvert:
 
     def head(self, f0: np.ndarray, hr: np.ndarray) -> np.ndarray:
         """u_0 of (A_N - sigma I)^{-1} f from f_0 and h_r = S F_r ((N, N_c)): the one N_c x N_c solve."""
-        sysm = self.system
-        n = sysm.size
-        coup = np.einsum("ek,ke->e", self.ell[:, 1:], hr[:, sysm.cols])
-        load = sysm.values * coup
-        if np.isrealobj(load):
-            rhs_c = np.bincount(sysm.rows, weights=load, minlength=n)
+        flat = np.ascontiguousarray(hr).reshape(-1)
+        if np.isrealobj(flat):
+            rhs_c = self.coupling @ flat
         else:
-            rhs_c = (np.bincount(sysm.rows, weights=load.real, minlength=n)
-                     + 1j * np.bincount(sysm.rows, weights=load.imag, minlength=n))
+            # real entries times a complex vector: both parts in one pass, without a complex copy of them
+            rhs_c = (self.coupling @ flat.view(np.float64).reshape(-1, 2)).view(complex).reshape(-1)
         self.solves += 1
-        return -self.solver(f0 - rhs_c)
+        rhs = f0 - rhs_c
+        if self.real and np.iscomplexobj(rhs):
+            # a real M_N(sigma) on complex data (the compact eigensolver's complex arithmetic)
+            return -(self.solver(np.ascontiguousarray(rhs.real)) + 1j * self.solver(np.ascontiguousarray(rhs.imag)))
+        return -self.solver(rhs)
 
     def solve(self, f: np.ndarray) -> np.ndarray:
         n, nodes = self.system.size, self.nodes
@@ -264,7 +272,8 @@ class IterativeSolveError(ArithmeticError):
 def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: int, *,
                           rng: np.random.Generator, solver: str | None = None,
                           tol: float = 1e-12, wide: bool = False, spaces: list | None = None,
-                          eigensolver: str | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+                          eigensolver: str | None = None,
+                          start: tuple[complex, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, float]:
     """The ``nev`` IGD eigenvalues nearest ``sigma`` by ARPACK on :class:`ShiftInvert`.
 
     Returns the eigenvalues, their eigenvectors' values at theta = 0 ((N_c, K)) and the radius of
@@ -278,6 +287,10 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     space tried. ``eigensolver`` is "arpack" (scipy's ARPACK on the nodal vectors) or "compact"
     (:func:`~.arnoldi.compact_krylov_schur`, one cycle length: the wide space); by default
     compact for complex shifts on blocks above COMPACT_LIMIT states, ARPACK otherwise.
+    ``start`` = (lambda, v), an eigenvalue estimate and its vector at theta = 0, starts the
+    compact solver's Krylov space on the nodal vector e^{lambda theta_k} v (perturbed randomly by
+    1e-6 relative), which converges to that eigenvalue in a few steps where a random start needs
+    a full cycle; a real shift then runs in complex arithmetic.
     """
     if eigensolver not in (None, *EIGENSOLVERS):
         raise ValueError(f"eigensolver must be one of {EIGENSOLVERS}, got {eigensolver!r}")
@@ -285,7 +298,9 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     size = system.size * (nodes + 1)
     nev = int(min(nev, size - 2))
     if eigensolver is None:
-        eigensolver = "compact" if not op.real and system.size > COMPACT_LIMIT else "arpack"
+        eigensolver = "compact" if start is not None or (not op.real and system.size > COMPACT_LIMIT) else "arpack"
+    elif start is not None and eigensolver != "compact":
+        raise ValueError(f"a start eigenpair needs the compact eigensolver, not {eigensolver!r}")
     ncv = min(size, max(2 * nev + 1, nev + 20))
     wider = min(size, 2 * ncv)
     if eigensolver == "compact":
@@ -297,11 +312,13 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
         if wide:
             tries = tries[-1:]
     solve = compact_krylov_schur if eigensolver == "compact" else _arpack
+    if start is not None:
+        start = (np.exp(complex(start[0]) * nodal_times(nodes, system.tau_max)), np.asarray(start[1]))
     for space, restarts in tries:
         if spaces is not None:
             spaces.append(space)
         try:
-            mu, vec = solve(op, nev, space=space, tol=tol, rng=rng, restarts=restarts)
+            mu, vec = solve(op, nev, space=space, tol=tol, rng=rng, restarts=restarts, start=start)
             break
         except (spla.ArpackNoConvergence, KrylovSchurNoConvergence) as exc:
             converged = exc.converged if isinstance(exc, KrylovSchurNoConvergence) else len(exc.eigenvalues)
@@ -325,8 +342,16 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     return lam, vec, radius
 
 
-def _arpack(op: ShiftInvert, nev: int, *, space: int, tol: float, rng: np.random.Generator, restarts: int):
-    """scipy's ARPACK on the nodal vectors: (mu, vec) of the nev largest |mu|."""
+def nodal_times(nodes: int, tau_max: float) -> np.ndarray:
+    """theta_k = tau_max (x_k - 1) / 2, k = 0..N: the times of the IGD's nodal unknowns."""
+    return 0.5 * tau_max * (_cheb(nodes)[0] - 1.0)
+
+
+def _arpack(op: ShiftInvert, nev: int, *, space: int, tol: float, rng: np.random.Generator, restarts: int,
+            start: None = None):
+    """scipy's ARPACK on the nodal vectors: (mu, vec) of the nev largest |mu| (from a random start:
+    ARPACK fills its whole first space before it tests convergence, so a start near the answer
+    would save nothing)."""
     size = op.system.size * (op.nodes + 1)
     lin = spla.LinearOperator((size, size), matvec=op.solve, dtype=op.dtype)
     v0 = rng.standard_normal(size)

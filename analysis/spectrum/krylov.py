@@ -205,20 +205,22 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
     crowded = False       # a cover shift needed the wide Krylov space: those above it start there
 
     def disc(sigma: complex, count: int, tol: float, guess: float, accuracy: float = target,
-             cover_shift: bool = False):
+             cover_shift: bool = False, start=None):
         """The ``count`` eigenvalues nearest sigma, collocated for this disc alone: N resolves
         |lambda| <= |sigma| + rho to ``accuracy`` (rho guessed first, the solve repeated with more
         nodes when the disc came out larger). A cover shift starts on the wide Krylov space once
         one below it needed that space: up the strip the eigenvalues nearest the shifts only grow
         more nearly equidistant (the 10,000-agent benchmark's block from height ~2 on: each such
-        shift spent ~35 s failing on the first space before converging on the wide one)."""
+        shift spent ~35 s failing on the first space before converging on the wide one). ``start``:
+        an eigenpair estimate that starts the Krylov space (:func:`shift_invert_spectrum`)."""
         nonlocal crowded
         n_j = int(nodes) if nodes is not None else nodes_for(1.1 * (abs(sigma) + guess), system.tau_max,
                                                                target=accuracy)
         for _ in range(4):
             spaces = []
             lam_j, vec_j, rho_j = shift_invert_spectrum(system, n_j, sigma, count, rng=rng, tol=tol,
-                                                        wide=cover_shift and crowded, spaces=spaces)
+                                                        wide=cover_shift and crowded, spaces=spaces,
+                                                        start=start)
             if cover_shift and len(spaces) > 1:
                 crowded = True
             tick()
@@ -293,7 +295,10 @@ def _polish(lam: np.ndarray, vec: np.ndarray, tols: np.ndarray, line: float, dis
     Each is taken from a shift a quarter of the way to its nearest other eigenvalue (real for a
     real eigenvalue, which keeps real arithmetic): there it is by far the nearest, so Arnoldi
     converges to it as fast as inverse iteration, and M_N(sigma) stays away from singular for
-    the iterative solves. The mirror image of a nonreal one is its conjugate.
+    the iterative solves. The Krylov space starts on the loose eigenpair itself, so a few steps
+    suffice (from a random start: a full cycle of ~40 solves, each slow so near a root); the
+    eigenvalue found is checked to be that one. The mirror image of a nonreal one is its
+    conjugate.
     """
     lam, vec = lam.copy(), vec.copy()
     used = []
@@ -306,7 +311,7 @@ def _polish(lam: np.ndarray, vec: np.ndarray, tols: np.ndarray, line: float, dis
         # (a repeated eigenvalue's copies are no gap: the shift stays off the eigenvalue)
         gap = max(float(np.min(others)) if others.size else scale[i], 1e-4 * scale[i])
         sigma = z.real + 0.25 * gap if real[i] else z + 0.25 * gap
-        new, nvec, _, n_j = disc(sigma, 3, TIGHT_TOL, 0.5 * gap)
+        new, nvec, _, n_j = disc(sigma, 1, TIGHT_TOL, 0.5 * gap, start=(lam[i], vec[:, i]))
         used.append(n_j)
         j = int(np.argmin(np.abs(new - z)))
         if abs(new[j] - z) > 0.25 * gap:

@@ -5,11 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import scipy.linalg as sla
 
 from delaycons.analysis import generators
 from delaycons.analysis.spectrum import ShiftInvertError, collocation, rightmost_roots
-from delaycons.analysis.spectrum.arnoldi import _ritz_vectors
 
 
 @pytest.fixture(scope="module")
@@ -87,22 +85,6 @@ def test_unconverged_compact_is_a_named_error(block, monkeypatch):
                                           eigensolver="compact")
 
 
-def test_ritz_vectors_of_a_triangular_matrix():
-    # distinct diagonal: the eigenvectors LAPACK finds; a repeated one: finite unit vectors that
-    # still satisfy T y = t_ii y to rounding (no division by a zero difference)
-    rng = np.random.default_rng(4)
-    t = np.triu(rng.standard_normal((6, 6)) + 1j * rng.standard_normal((6, 6)))
-    ys = _ritz_vectors(t, np.arange(6))
-    w, v = sla.eig(t)
-    for i in range(6):
-        j = int(np.argmin(np.abs(w - t[i, i])))
-        assert abs(np.vdot(ys[:, i], v[:, j])) == pytest.approx(1.0, abs=1e-10)
-    t[3, 3] = t[1, 1]
-    ys = _ritz_vectors(t, np.array([3]))
-    assert np.all(np.isfinite(ys)) and np.linalg.norm(ys) == pytest.approx(1.0)
-    assert np.linalg.norm(t @ ys[:, 0] - t[3, 3] * ys[:, 0]) <= 1e-8 * np.linalg.norm(t)
-
-
 def test_large_block_path_on_compact_arnoldi(monkeypatch):
     # the 94-state block of the 100-agent benchmark network down the path of blocks too large for
     # Newton, with every complex shift on the compact solver: the roots and residual targets of
@@ -129,3 +111,39 @@ def test_large_block_path_on_compact_arnoldi(monkeypatch):
     assert len(calls) >= 3
     np.testing.assert_allclose(covered.roots, counted.roots, rtol=0, atol=1e-10)
     assert np.all(covered.residuals <= 1e-10)
+
+
+@pytest.mark.parametrize("real", [False, True])
+def test_a_start_on_the_eigenpair_converges_in_fewer_solves(block, real, monkeypatch):
+    # the polish of a loose eigenvalue: from a shift a quarter gap beside it (real beside a real
+    # one, on sparse LU), a compact Krylov space started on the eigenpair estimate (here the dense
+    # eigenpair, moved 1e-7) finds the dense eigenvalue in fewer solves than a random start does
+    nodes = 16
+    dense, dense_vec = collocation.dense_spectrum(block, nodes)
+    pick = np.abs(dense.imag) < 1e-12 if real else np.abs(dense.imag) > 0.1
+    i = int(np.argmax(np.where(pick & (np.abs(dense) > 1e-8), dense.real, -np.inf)))
+    z = complex(dense[i].real, 0.0) if real else dense[i]
+    gap = float(np.min(np.abs(np.delete(dense, i) - z)))
+    sigma = z + 0.25 * gap
+    solves = []
+    real_head = collocation.ShiftInvert.head
+
+    def counted(self, *args):
+        solves[-1] += 1
+        return real_head(self, *args)
+    monkeypatch.setattr(collocation.ShiftInvert, "head", counted)
+    found = []
+    for start in (None, (z + 1e-7, dense_vec[:, i])):
+        solves.append(0)
+        lam, _, _ = collocation.shift_invert_spectrum(block, nodes, sigma, 1, rng=np.random.default_rng(2),
+                                                      tol=1e-12, eigensolver="compact", start=start,
+                                                      solver="sparse-lu" if real else None)
+        found.append(lam[np.argmin(np.abs(lam - z))])
+    assert abs(found[1] - z) <= 1e-10 and abs(found[0] - z) <= 1e-10
+    assert 0 < solves[1] <= 0.5 * solves[0]
+
+
+def test_a_start_eigenpair_needs_the_compact_solver(block):
+    with pytest.raises(ValueError, match="start eigenpair needs the compact eigensolver, not 'arpack'"):
+        collocation.shift_invert_spectrum(block, 12, -0.3 + 1.0j, 1, rng=np.random.default_rng(0),
+                                          eigensolver="arpack", start=(-0.3 + 1.0j, np.ones(block.size)))
