@@ -7,6 +7,6 @@ experimental in setuptools, and which other tools' setup() calls run from this f
 """
 from setuptools import Extension, setup
 
-SOURCES = ["delaycons/csrc/module.c", "delaycons/csrc/armstep.c", "delaycons/csrc/logdet.c"]
+SOURCES = ["delaycons/csrc/module.c", "delaycons/csrc/armstep.c", "delaycons/csrc/logdet.c", "delaycons/csrc/shiftinvert.c"]
 
 setup(ext_modules=[Extension("delaycons._native", SOURCES, optional=True)])

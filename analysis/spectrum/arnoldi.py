@@ -106,8 +106,8 @@ def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random
         for j in range(done, space):
             cj = coef[j, :, :rank]
             a = s_mat @ cj[1:]                                  # coefficients of S F_r
-            blocks = np.concatenate([cj[:1], a]) @ qt[:rank]     # f_0 and h_r = S F_r, explicit
-            u0 = op.head(blocks[0], blocks[1:])
+            blocks = qt[:rank].T @ np.concatenate([cj[:1], a]).T   # f_0 and h_r = S F_r, explicit, state-major
+            u0 = op.head(blocks[:, 0], blocks[:, 1:])
             # u_0 against the basis, twice (classical Gram-Schmidt with reorthogonalisation)
             t = (qt[:rank] @ u0.conj()).conj()
             u = u0 - qt[:rank].T @ t

@@ -161,12 +161,14 @@ class ShiftInvert:
         m = (m + sp.diags(diag.astype(dtype))).tocsr()
         self.matrix = m
         # the delayed terms' reading of h_r: rhs_i = sum_e a_e (ell_e . h_r[:, col_e]) over row i's
-        # entries, as one sparse N_c x N N_c product with the node-major h_r (one pass, no gather)
-        k = np.arange(1, self.nodes + 1)
+        # entries, with h_r state-major ((N_c, N)): compiled for complex data, else one sparse
+        # N_c x N N_c product (no gather)
+        weights = system.values[:, None] * self.ell[:, 1:]                          # (E, N)
+        k = np.arange(self.nodes)
         self.coupling = sp.csr_matrix(
-            ((system.values[:, None] * self.ell[:, 1:]).ravel(),
-             (np.repeat(system.rows, self.nodes), ((k[None, :] - 1) * n + system.cols[:, None]).ravel())),
+            (weights.ravel(), (np.repeat(system.rows, self.nodes), (system.cols[:, None] * self.nodes + k).ravel())),
             shape=(n, self.nodes * n))
+        self._coupling_kernel = _native_coupling(system, weights)
         if solver is None:
             solver = "dense" if n <= DENSE_LU_LIMIT else "sparse-lu" if n <= ITERATIVE_LIMIT else "iterative"
         self.solver_kind = solver
@@ -174,14 +176,18 @@ class ShiftInvert:
         self.dtype = dtype
         self.solves = 0
 
-    def head(self, f0: np.ndarray, hr: np.ndarray) -> np.ndarray:
-        """u_0 of (A_N - sigma I)^{-1} f from f_0 and h_r = S F_r ((N, N_c)): the one N_c x N_c solve."""
-        flat = np.ascontiguousarray(hr).reshape(-1)
-        if np.isrealobj(flat):
-            rhs_c = self.coupling @ flat
+    def head(self, f0: np.ndarray, hr_t: np.ndarray) -> np.ndarray:
+        """u_0 of (A_N - sigma I)^{-1} f from f_0 and h_r = S F_r held state-major: ``hr_t`` is
+        (N_c, N), h_r's transpose, with its rows contiguous. The one N_c x N_c solve."""
+        if self._coupling_kernel is not None and np.iscomplexobj(hr_t):
+            rhs_c = self._coupling_kernel(hr_t)
         else:
-            # real entries times a complex vector: both parts in one pass, without a complex copy of them
-            rhs_c = (self.coupling @ flat.view(np.float64).reshape(-1, 2)).view(complex).reshape(-1)
+            flat = np.ascontiguousarray(hr_t).reshape(-1)
+            if np.isrealobj(flat):
+                rhs_c = self.coupling @ flat
+            else:
+                # real entries times a complex vector: both parts in one pass, without a complex copy of them
+                rhs_c = (self.coupling @ flat.view(np.float64).reshape(-1, 2)).view(complex).reshape(-1)
         self.solves += 1
         rhs = f0 - rhs_c
         if self.real and np.iscomplexobj(rhs):
@@ -192,12 +198,43 @@ class ShiftInvert:
     def solve(self, f: np.ndarray) -> np.ndarray:
         n, nodes = self.system.size, self.nodes
         F = np.asarray(f).reshape(nodes + 1, n)
-        hr = self.S @ F[1:]                                                          # (N, n)
-        u0 = self.head(F[0], hr)
+        hr_t = F[1:].T @ self.S.T                                                    # (n, N)
+        u0 = self.head(F[0], hr_t)
         out = np.empty((nodes + 1, n), dtype=np.result_type(self.dtype, F.dtype))
         out[0] = u0
-        out[1:] = hr + self.g[1:, None] * u0[None, :]
+        out[1:] = hr_t.T + self.g[1:, None] * u0[None, :]
         return out.reshape(-1)
+
+
+def _native_coupling(system: DelaySystem, weights: np.ndarray):
+    """:meth:`ShiftInvert.head`'s reading of the delayed terms on the compiled kernel
+    (``delaycons/csrc/shiftinvert.c``): h_t ((N_c, N) complex, rows contiguous) -> rhs (N_c,),
+    or None where the kernel is not built or turned off."""
+    import ctypes
+
+    from delaycons import native
+
+    if not native.available():
+        return None
+    fn = native.library().dc_coupling
+    if fn.restype is not None or fn.argtypes is None:
+        fn.argtypes = (ctypes.c_int64,) + (ctypes.c_void_p,) * 3 + (ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64,
+                                                                     ctypes.c_void_p)
+        fn.restype = None
+    n, nodes = system.size, weights.shape[1]
+    order = np.argsort(system.rows, kind="stable")
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(system.rows, minlength=n))]).astype(np.int64)
+    cols = np.ascontiguousarray(system.cols[order], dtype=np.int64)
+    coef = np.ascontiguousarray(weights[order], dtype=float)
+
+    def reading(h_t, _keep=(indptr, cols, coef)):             # _keep: what the pointers point into
+        if h_t.strides[1] != h_t.itemsize or h_t.dtype != complex:
+            h_t = np.ascontiguousarray(h_t, dtype=complex)
+        out = np.empty(n, dtype=complex)
+        fn(n, indptr.ctypes.data, cols.ctypes.data, coef.ctypes.data, nodes, h_t.ctypes.data,
+           h_t.strides[0] // h_t.itemsize, out.ctypes.data)
+        return out
+    return reading
 
 
 def _dense_lu(m: sp.csr_matrix, diag: np.ndarray):
@@ -219,13 +256,17 @@ def _iterative(m: sp.csr_matrix, diag: np.ndarray):
     inv_diag = 1.0 / diag
     scaled = sp.diags(inv_diag) @ m
     scaled = scaled.tocsr()
+    compiled = _native_bicgstab(scaled)
 
     def solve(b):
         rhs = inv_diag * b
         norm = np.linalg.norm(rhs)
         if norm == 0.0:
             return np.zeros_like(rhs)
-        x, info = spla.bicgstab(scaled, rhs, rtol=ITERATIVE_RTOL, atol=0.0, maxiter=20 * 60)
+        if compiled is not None and np.iscomplexobj(rhs):
+            x, info = compiled(rhs, ITERATIVE_RTOL, ITERATIVE_MAXITER)
+        else:
+            x, info = spla.bicgstab(scaled, rhs, rtol=ITERATIVE_RTOL, atol=0.0, maxiter=ITERATIVE_MAXITER)
         err = np.linalg.norm(scaled @ x - rhs) / norm
         if info != 0 or err > 10 * ITERATIVE_RTOL:
             x, info = spla.gmres(scaled, rhs, x0=x, rtol=ITERATIVE_RTOL, atol=0.0, restart=80, maxiter=20)
@@ -236,6 +277,37 @@ def _iterative(m: sp.csr_matrix, diag: np.ndarray):
         return x
     return solve
 
+
+def _native_bicgstab(scaled: sp.csr_matrix):
+    """BiCGSTAB on the compiled kernel (``delaycons/csrc/bicgstab.c``) for a complex matrix:
+    (b, rtol, maxiter) -> (x, info) with scipy's info (0 converged, > 0 not, < 0 breakdown), or
+    None where the kernel is not built or turned off, or the matrix is real."""
+    import ctypes
+
+    from delaycons import native
+
+    if not np.iscomplexobj(scaled.data) or not native.available():
+        return None
+    fn = native.library().dc_bicgstab
+    if fn.restype is not ctypes.c_int64:
+        fn.argtypes = (ctypes.c_int64,) + (ctypes.c_void_p,) * 5 + (ctypes.c_double, ctypes.c_int64, ctypes.c_void_p)
+        fn.restype = ctypes.c_int64
+    n = scaled.shape[0]
+    indptr, indices = (np.ascontiguousarray(a, dtype=np.int64) for a in (scaled.indptr, scaled.indices))
+    data = np.ascontiguousarray(scaled.data, dtype=complex)
+    work = np.empty(5 * n, dtype=complex)
+
+    def solve(b, rtol, maxiter, _keep=(indptr, indices, data)):      # _keep: what the pointers point into
+        b = np.ascontiguousarray(b, dtype=complex)
+        x = np.empty(n, dtype=complex)
+        its = fn(n, indptr.ctypes.data, indices.ctypes.data, data.ctypes.data, b.ctypes.data, x.ctypes.data,
+                 float(rtol), int(maxiter), work.ctypes.data)
+        return x, 0 if its >= 0 else (maxiter if its == -1 else -1)
+    return solve
+
+
+#: Iterations of one BiCGSTAB solve at most before GMRES takes over.
+ITERATIVE_MAXITER = 1200
 
 #: How M_N(sigma) is solved, by name (:class:`ShiftInvert`'s ``solver``).
 LINEAR_SOLVERS = {"dense": _dense_lu, "sparse-lu": _sparse_lu, "iterative": _iterative}
