@@ -47,7 +47,7 @@ def _wanted(hess: np.ndarray, m: int, nev: int, tol: float):
 
 def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random.Generator,
                          restarts: int, start: tuple[np.ndarray, np.ndarray] | None = None,
-                         check: int = 8) -> tuple[np.ndarray, np.ndarray]:
+                         check: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The ``nev`` eigenvalues of largest modulus of ``op``'s (A_N - sigma I)^{-1}.
 
     Parameters
@@ -69,8 +69,10 @@ def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random
         c and x of a start vector c x^T near the wanted eigenvectors (an eigenvector's nodal
         values e^{lambda theta_k} and its value at theta = 0); ``rng`` perturbs it by 1e-6
         relative, so that it still has a part along every eigenvector.
-    check : int
-        Convergence is tested every ``check`` steps as well as at the end of each cycle.
+    check : int, optional
+        Convergence is also tested every ``check`` steps within a cycle, not only at its end
+        (default: every 8 steps from a ``start``, which converges in a few; a random start
+        converges only after restarts, and each test costs a dense eigensolve of the cycle).
 
     Returns
     -------
@@ -79,6 +81,8 @@ def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random
     vec : (N_c, nev) complex array
         The Ritz vectors' blocks at theta = 0 (u_0).
     """
+    if check is None:
+        check = 8 if start is not None else space
     n, width = op.system.size, op.nodes + 1
     s_mat, g_tail = op.S.astype(complex), op.g[1:].astype(complex)
     keep = nev + (space - nev) // 2
@@ -108,11 +112,12 @@ def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random
             a = s_mat @ cj[1:]                                  # coefficients of S F_r
             blocks = qt[:rank].T @ np.concatenate([cj[:1], a]).T   # f_0 and h_r = S F_r, explicit, state-major
             u0 = op.head(blocks[:, 0], blocks[:, 1:])
-            # u_0 against the basis, twice (classical Gram-Schmidt with reorthogonalisation)
-            t = (qt[:rank] @ u0.conj()).conj()
-            u = u0 - qt[:rank].T @ t
-            t2 = (qt[:rank] @ u.conj()).conj()
-            u -= qt[:rank].T @ t2
+            # u_0 against the basis, twice (classical Gram-Schmidt with reorthogonalisation; np.dot,
+            # unlike matmul, releases the GIL for a matrix times a vector)
+            t = np.dot(qt[:rank], u0.conj()).conj()
+            u = u0 - np.dot(qt[:rank].T, t)
+            t2 = np.dot(qt[:rank], u.conj()).conj()
+            u -= np.dot(qt[:rank].T, t2)
             t += t2
             beta_q = float(np.linalg.norm(u))
             w = np.zeros((width, coef.shape[2]), dtype=complex)

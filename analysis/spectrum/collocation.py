@@ -295,11 +295,11 @@ def _native_bicgstab(scaled: sp.csr_matrix):
     n = scaled.shape[0]
     indptr, indices = (np.ascontiguousarray(a, dtype=np.int64) for a in (scaled.indptr, scaled.indices))
     data = np.ascontiguousarray(scaled.data, dtype=complex)
-    work = np.empty(5 * n, dtype=complex)
 
     def solve(b, rtol, maxiter, _keep=(indptr, indices, data)):      # _keep: what the pointers point into
         b = np.ascontiguousarray(b, dtype=complex)
         x = np.empty(n, dtype=complex)
+        work = np.empty(5 * n, dtype=complex)          # per call: the solver may be shared by threads
         its = fn(n, indptr.ctypes.data, indices.ctypes.data, data.ctypes.data, b.ctypes.data, x.ctypes.data,
                  float(rtol), int(maxiter), work.ctypes.data)
         return x, 0 if its >= 0 else (maxiter if its == -1 else -1)
