@@ -17,11 +17,17 @@ eigenvalues right of the line are solved again at the caller's accuracy), so the
 real axis do not pay for the top of the strip.
 
 On large blocks (above ITERATIVE_LIMIT states) the first shift sits midway between b and the
-estimated edge of the block's dense cloud of roots (:func:`_cloud_edge`); where the shifts sit
-changes only the cost, never what the cover states.
+estimated edge of the block's dense cloud of roots (:func:`_cloud_edge`), and the cover's shifts
+are computed COVER_WORKERS at a time in threads: the next one just above the covered part, the
+others each where its disc would meet the one below if it came out as large as the last disc (a
+gap left by a smaller disc is filled by the next round). Where the shifts sit changes only the
+cost, never what the cover states.
 """
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,6 +57,15 @@ TIGHT_TOL = 1e-12
 #: line are solved again (:func:`_polish`), so the disc needs its eigenvalues to stand for the
 #: roots to well within their distance from the line, not to the digits reported.
 COVER_TARGET = SPECTRAL_TARGET
+#: Shifts of a large block's cover (and polish) computed at once, in threads, at most (never more
+#: than the cores this process may use): the shifts are independent given where they sit, and
+#: their work (the compiled reading and solve, BLAS products) runs without the GIL.
+COVER_WORKERS = 2
+
+
+def _workers() -> int:
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(COVER_WORKERS, cores))
 
 
 @dataclass(frozen=True)
@@ -202,95 +217,120 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         lam, vec, _ = _dedupe(lams, vecs, [first_tol] * len(lams))
         return lam, vec, n_nodes, tuple(complex(z) for z in shifts), None
 
-    crowded = False       # a cover shift needed the wide Krylov space: those above it start there
+    # once a cover shift needed the wide Krylov space, those above it start there: up the strip the
+    # eigenvalues nearest the shifts only grow more nearly equidistant (the 10,000-agent benchmark's
+    # block on ARPACK, from height ~2 on: each such shift spent ~35 s failing on the first space)
+    crowded = False
 
-    def disc(sigma: complex, count: int, tol: float, guess: float, accuracy: float = target,
-             cover_shift: bool = False, start=None):
+    def disc(sigma: complex, count: int, tol: float, guess: float, accuracy: float = target, *,
+             gen: np.random.Generator, wide: bool = False, start=None):
         """The ``count`` eigenvalues nearest sigma, collocated for this disc alone: N resolves
         |lambda| <= |sigma| + rho to ``accuracy`` (rho guessed first, the solve repeated with more
-        nodes when the disc came out larger). A cover shift starts on the wide Krylov space once
-        one below it needed that space: up the strip the eigenvalues nearest the shifts only grow
-        more nearly equidistant (the 10,000-agent benchmark's block from height ~2 on: each such
-        shift spent ~35 s failing on the first space before converging on the wide one). ``start``:
-        an eigenpair estimate that starts the Krylov space (:func:`shift_invert_spectrum`)."""
-        nonlocal crowded
+        nodes when the disc came out larger). Returns (eigenvalues, vectors, rho, N, whether a
+        solve needed the wide Krylov space, solves). ``gen`` draws the start vectors; ``wide``,
+        ``start``: as :func:`shift_invert_spectrum`'s. Safe to run in a thread (it touches no
+        shared state)."""
         n_j = int(nodes) if nodes is not None else nodes_for(1.1 * (abs(sigma) + guess), system.tau_max,
                                                                target=accuracy)
+        widened, solves = False, 0
         for _ in range(4):
             spaces = []
-            lam_j, vec_j, rho_j = shift_invert_spectrum(system, n_j, sigma, count, rng=rng, tol=tol,
-                                                        wide=cover_shift and crowded, spaces=spaces,
-                                                        start=start)
-            if cover_shift and len(spaces) > 1:
-                crowded = True
-            tick()
+            lam_j, vec_j, rho_j = shift_invert_spectrum(system, n_j, sigma, count, rng=gen, tol=tol, wide=wide,
+                                                        spaces=spaces, start=start)
+            widened = widened or len(spaces) > 1
+            solves += 1
             need = nodes_for(1.1 * (abs(sigma) + rho_j), system.tau_max, target=accuracy)
             if nodes is not None or need <= n_j:
                 break
             n_j = need
-        return lam_j, vec_j, rho_j, n_j
+        return lam_j, vec_j, rho_j, n_j, widened, solves
 
-    modulus = max(2.0 * np.pi * np.ceil(k / size) / system.tau_max, 4.0 * abs(s))
-    # the first disc reaches about to the cloud's edge when there is one
-    guess = 1.25 * (s - wall) if wall is not None else max(modulus - abs(s), 0.0)
-    lam0, vec0, rho0, n0 = disc(complex(s), first_nev, first_tol, guess)
-    line = _line(lam0, k, zero)
-    if not cover:
-        return lam0, vec0, n0, (complex(s),), None
+    def run(calls):
+        """``disc`` on each (args, kwargs) of ``calls``, at once in threads on large blocks, in order
+        otherwise; one progress tick per solve, in order. Each call gets its own generator, drawn
+        from ``rng`` in order, so the result does not depend on which thread finishes first."""
+        calls = [(args, {**kw, "gen": np.random.default_rng(rng.integers(2 ** 63))}) for args, kw in calls]
+        if pool is None or len(calls) == 1:
+            outs = [disc(*args, **kw) for args, kw in calls]
+        else:
+            outs = [f.result() for f in [pool.submit(disc, *args, **kw) for args, kw in calls]]
+        for out in outs:
+            for _ in range(out[5]):
+                tick()
+        return outs
 
-    used, radii, lams, vecs, tols, counts = [complex(s)], [rho0], [lam0], [vec0], [first_tol], [n0]
-    # the cover's shifts sit on the strip's middle line, where small discs reach across it
-    per_shift = max(k, 16)
-    last = 0.0
-    while True:
-        lam_all, _, _ = _dedupe(lams, vecs, tols)
-        line = max(line, _line(lam_all, k, zero))            # more eigenvalues only move it right
-        height = vertical_bound(system, line)
-        centre = 0.5 * (line + b)
-        spans = [(z.imag, np.sqrt(max(r * r - max(z.real - line, b - z.real) ** 2, 0.0))) for z, r in zip(used, radii)]
-        covered_to = _covered(spans)
-        if covered_to >= height:
-            break
-        reach = max(centre - line, b - centre)
-        step = last if last > 0 else 0.5 * reach
-        y = covered_to + 0.9 * step
-        lam, vec, rho, n_j = disc(complex(centre, y), per_shift, LOOSE_TOL, 1.25 * max(reach, radii[-1]),
-                                  max(target, COVER_TARGET), cover_shift=True)
-        h = np.sqrt(max(rho * rho - reach * reach, 0.0))
-        if y - h > covered_to:
-            # the disc missed the lowest uncovered height: more eigenvalues per shift, or closer
-            if h <= 0.25 * step and per_shift < NEV_MAX:
-                per_shift = min(2 * per_shift, NEV_MAX)
-            elif per_shift >= NEV_MAX and h <= 0.0:
-                raise CoverError(line, covered_to, height, per_shift)
-        if h > 0:
-            last = h
-        used.append(complex(centre, y))
-        radii.append(rho)
-        counts.append(n_j)
-        if len(used) > MAX_SHIFTS:
-            raise CoverError(line, covered_to, height, per_shift)
-        # the shift's eigenvalues and the mirror images of the nonreal ones (real data)
-        # (a real one found from a complex shift carries an imaginary part of ~LOOSE_TOL: no mirror,
-        # or it would pass for a double root)
-        mirror = np.abs(lam.imag) > 100 * LOOSE_TOL * np.maximum(1.0, np.abs(lam))
-        lams.append(np.concatenate([lam, lam[mirror].conj()]))
-        vecs.append(np.concatenate([vec, vec[:, mirror].conj()], axis=1))
-        tols.append(LOOSE_TOL)
-    lam_all, vec_all, tol_all = _dedupe(lams, vecs, tols)
-    if accurate:
-        lam_all, vec_all, polished = _polish(lam_all, vec_all, tol_all, line, disc)
-        counts += polished
+    workers = _workers() if size > ITERATIVE_LIMIT else 1
+    with ThreadPoolExecutor(workers) if workers > 1 else nullcontext() as pool:
+        modulus = max(2.0 * np.pi * np.ceil(k / size) / system.tau_max, 4.0 * abs(s))
+        # the first disc reaches about to the cloud's edge when there is one
+        guess = 1.25 * (s - wall) if wall is not None else max(modulus - abs(s), 0.0)
+        lam0, vec0, rho0, n0, _, _ = run([((complex(s), first_nev, first_tol, guess), {})])[0]
+        line = _line(lam0, k, zero)
+        if not cover:
+            return lam0, vec0, n0, (complex(s),), None
+
+        used, radii, lams, vecs, tols, counts = [complex(s)], [rho0], [lam0], [vec0], [first_tol], [n0]
+        # the cover's shifts sit on the strip's middle line, where small discs reach across it
+        per_shift = max(k, 16)
+        last = 0.0
+        while True:
+            lam_all, _, _ = _dedupe(lams, vecs, tols)
+            line = max(line, _line(lam_all, k, zero))            # more eigenvalues only move it right
+            height = vertical_bound(system, line)
+            centre = 0.5 * (line + b)
+            spans = [(z.imag, np.sqrt(max(r * r - max(z.real - line, b - z.real) ** 2, 0.0)))
+                     for z, r in zip(used, radii)]
+            covered_to = _covered(spans)
+            if covered_to >= height:
+                break
+            reach = max(centre - line, b - centre)
+            step = last if last > 0 else 0.5 * reach
+            # the next shift just above the covered part; with several threads, more above it, each
+            # where its disc would meet the one below if it came out as large as the last one
+            heights = [covered_to + 0.9 * step]
+            while len(heights) < workers and heights[-1] + 0.9 * step < height:
+                heights.append(heights[-1] + 1.8 * step)
+            outs = run([((complex(centre, y), per_shift, LOOSE_TOL, 1.25 * max(reach, radii[-1]),
+                          max(target, COVER_TARGET)), {"wide": crowded}) for y in heights])
+            for y, (lam, vec, rho, n_j, widened, _) in zip(heights, outs):
+                crowded = crowded or widened
+                h = np.sqrt(max(rho * rho - reach * reach, 0.0))
+                if y - h > covered_to:
+                    # the disc missed the lowest uncovered height: more eigenvalues per shift, or closer
+                    if h <= 0.25 * step and per_shift < NEV_MAX:
+                        per_shift = min(2 * per_shift, NEV_MAX)
+                    elif per_shift >= NEV_MAX and h <= 0.0:
+                        raise CoverError(line, covered_to, height, per_shift)
+                if h > 0:
+                    last = h
+                covered_to = max(covered_to, y + h) if y - h <= covered_to else covered_to
+                used.append(complex(centre, y))
+                radii.append(rho)
+                counts.append(n_j)
+                if len(used) > MAX_SHIFTS:
+                    raise CoverError(line, covered_to, height, per_shift)
+                # the shift's eigenvalues and the mirror images of the nonreal ones (real data)
+                # (a real one found from a complex shift carries an imaginary part of ~LOOSE_TOL: no
+                # mirror, or it would pass for a double root)
+                mirror = np.abs(lam.imag) > 100 * LOOSE_TOL * np.maximum(1.0, np.abs(lam))
+                lams.append(np.concatenate([lam, lam[mirror].conj()]))
+                vecs.append(np.concatenate([vec, vec[:, mirror].conj()], axis=1))
+                tols.append(LOOSE_TOL)
+        lam_all, vec_all, tol_all = _dedupe(lams, vecs, tols)
+        if accurate:
+            lam_all, vec_all, polished = _polish(lam_all, vec_all, tol_all, line, run)
+            counts += polished
     return lam_all, vec_all, max(counts), tuple(used), KrylovCover(
         line=float(line), right=float(b), height=float(height), shifts=tuple(used), radii=tuple(radii),
         nodes=int(max(counts)), covered=True, node_counts=tuple(int(c) for c in counts[:len(used)]))
 
 
-def _polish(lam: np.ndarray, vec: np.ndarray, tols: np.ndarray, line: float, disc) -> tuple[np.ndarray, np.ndarray,
-                                                                                            list]:
+def _polish(lam: np.ndarray, vec: np.ndarray, tols: np.ndarray, line: float, run) -> tuple[np.ndarray, np.ndarray,
+                                                                                           list]:
     """The eigenvalues right of ``line`` that a loose shift found, solved again at TIGHT_TOL by
-    ``disc`` (sigma, count, tol, radius guess) -> (eigenvalues, vectors, radius, nodes); also
-    returns the node counts used.
+    ``run`` (a list of disc calls ((sigma, count, tol, radius guess), options) -> their
+    (eigenvalues, vectors, radius, nodes, ...), see :func:`krylov_candidates`); also returns the
+    node counts used.
 
     Each is taken from a shift a quarter of the way to its nearest other eigenvalue (real for a
     real eigenvalue, which keeps real arithmetic): there it is by far the nearest, so Arnoldi
@@ -298,20 +338,23 @@ def _polish(lam: np.ndarray, vec: np.ndarray, tols: np.ndarray, line: float, dis
     the iterative solves. The Krylov space starts on the loose eigenpair itself, so a few steps
     suffice (from a random start: a full cycle of ~40 solves, each slow so near a root); the
     eigenvalue found is checked to be that one. The mirror image of a nonreal one is its
-    conjugate.
+    conjugate. The shifts are independent, so ``run`` may solve them at once.
     """
     lam, vec = lam.copy(), vec.copy()
-    used = []
     scale = np.maximum(1.0, np.abs(lam))
     real = np.abs(lam.imag) <= 100 * LOOSE_TOL * scale
     todo = np.flatnonzero((tols > TIGHT_TOL) & (lam.real > line) & (real | (lam.imag > 0)))
+    plan = []
     for i in todo:
         z = complex(lam[i].real, 0.0) if real[i] else complex(lam[i])
         others = np.abs(np.delete(lam, i) - z)
         # (a repeated eigenvalue's copies are no gap: the shift stays off the eigenvalue)
         gap = max(float(np.min(others)) if others.size else scale[i], 1e-4 * scale[i])
         sigma = z.real + 0.25 * gap if real[i] else z + 0.25 * gap
-        new, nvec, _, n_j = disc(sigma, 1, TIGHT_TOL, 0.5 * gap, start=(lam[i], vec[:, i]))
+        plan.append((i, z, gap, sigma))
+    outs = run([((sigma, 1, TIGHT_TOL, 0.5 * gap), {"start": (z, vec[:, i])}) for i, z, gap, sigma in plan])
+    used = []
+    for (i, z, gap, sigma), (new, nvec, _, n_j, _, _) in zip(plan, outs):
         used.append(n_j)
         j = int(np.argmin(np.abs(new - z)))
         if abs(new[j] - z) > 0.25 * gap:

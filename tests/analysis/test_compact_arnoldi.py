@@ -147,3 +147,40 @@ def test_a_start_eigenpair_needs_the_compact_solver(block):
     with pytest.raises(ValueError, match="start eigenpair needs the compact eigensolver, not 'arpack'"):
         collocation.shift_invert_spectrum(block, 12, -0.3 + 1.0j, 1, rng=np.random.default_rng(0),
                                           eigensolver="arpack", start=(-0.3 + 1.0j, np.ones(block.size)))
+
+
+def test_cover_shifts_in_threads_give_the_same_roots_every_time(monkeypatch):
+    # a large block's cover and polish shifts run two at a time in threads: the roots are the
+    # argument principle's, the same bit for bit on a second run (each shift draws its own start
+    # vector from the caller's generator, in order), and within the certificate's tolerance of
+    # the one-thread cover, whose shifts sit elsewhere
+    import threading
+
+    import delaycons.analysis.spectrum.krylov as krylov
+    import delaycons.analysis.spectrum.roots as roots_module
+    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
+    counted = rightmost_roots(net, k=10)
+    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
+    monkeypatch.setattr(roots_module, "NEWTON_LIMIT", 50)
+    monkeypatch.setattr(collocation, "DENSE_LU_LIMIT", 10)
+    monkeypatch.setattr(collocation, "ITERATIVE_LIMIT", 50)
+    monkeypatch.setattr(collocation, "COMPACT_LIMIT", 50)
+    monkeypatch.setattr(krylov, "ITERATIVE_LIMIT", 50)
+    monkeypatch.setattr(krylov, "_workers", lambda: 2)
+    threads = set()
+    real = collocation.shift_invert_spectrum
+
+    def spy(*args, **kwargs):
+        threads.add(threading.current_thread().name)
+        return real(*args, **kwargs)
+    monkeypatch.setattr(krylov, "shift_invert_spectrum", spy)
+    first = rightmost_roots(net, k=10)
+    assert len(threads) >= 2                                  # shifts ran in more than one thread
+    again = rightmost_roots(net, k=10)
+    np.testing.assert_array_equal(again.roots, first.roots)
+    np.testing.assert_allclose(first.roots, counted.roots, rtol=0, atol=1e-10)
+    assert np.all(first.residuals <= 1e-10)
+    monkeypatch.setattr(krylov, "_workers", lambda: 1)
+    single = rightmost_roots(net, k=10)
+    np.testing.assert_allclose(single.roots, first.roots, rtol=0, atol=1e-10)
+    assert len(single.shifts) <= len(first.shifts) + 1

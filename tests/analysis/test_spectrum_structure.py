@@ -592,6 +592,8 @@ def test_cover_shifts_above_a_crowded_one_start_on_the_wide_space(monkeypatch):
     counted = rightmost_roots(generators.random_digraph(100, degree=3, backbone=False,
                                                         rng=np.random.default_rng(2024)), k=10)
     net = _large_block_path(monkeypatch)
+    # one shift at a time: two at once both start before either could find the first space short
+    monkeypatch.setattr(krylov, "_workers", lambda: 1)
     real_eigs, real_solve = collocation.spla.eigs, collocation.shift_invert_spectrum
     failed = []
 
