@@ -31,9 +31,9 @@ RANK_TOL = 1e-14
 class KrylovSchurNoConvergence(ArithmeticError):
     """The wanted Ritz values did not converge in the restarts allowed (``converged`` did)."""
 
-    def __init__(self, converged: int, wanted: int, restarts: int):
-        super().__init__(f"{converged} of {wanted} Ritz values converged in {restarts} restarts")
-        self.converged = converged
+    def __init__(self, converged: int, wanted: int, restarts: int, why: str = ""):
+        super().__init__(why or f"{converged} of {wanted} Ritz values converged in {restarts} restarts")
+        self.converged, self.why = converged, why
 
 
 def _wanted(hess: np.ndarray, m: int, nev: int, tol: float):
@@ -138,7 +138,8 @@ def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random
             h += h2
             beta = float(np.linalg.norm(wf))
             if not beta > 1e-13 * float(np.linalg.norm(h)):
-                raise KrylovSchurNoConvergence(0, nev, cycle)          # an invariant subspace: a deficient start
+                raise KrylovSchurNoConvergence(0, nev, cycle, f"the Krylov space became invariant after {j + 1} "
+                                               "steps: the start vector lacks a part along some eigenvectors")
             hess[:j + 1, j] = h
             hess[j + 1, j] = beta
             coef[j + 1] = 0.0

@@ -279,7 +279,7 @@ def _iterative(m: sp.csr_matrix, diag: np.ndarray):
 
 
 def _native_bicgstab(scaled: sp.csr_matrix):
-    """BiCGSTAB on the compiled kernel (``delaycons/csrc/bicgstab.c``) for a complex matrix:
+    """BiCGSTAB on the compiled kernel (``delaycons/csrc/shiftinvert.c``) for a complex matrix:
     (b, rtol, maxiter) -> (x, info) with scipy's info (0 converged, > 0 not, < 0 breakdown), or
     None where the kernel is not built or turned off, or the matrix is real."""
     import ctypes
@@ -346,7 +346,7 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
                           tol: float = 1e-12, wide: bool = False, spaces: list | None = None,
                           eigensolver: str | None = None,
                           start: tuple[complex, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, float]:
-    """The ``nev`` IGD eigenvalues nearest ``sigma`` by ARPACK on :class:`ShiftInvert`.
+    """The ``nev`` IGD eigenvalues nearest ``sigma`` by shift-invert Arnoldi on :class:`ShiftInvert`.
 
     Returns the eigenvalues, their eigenvectors' values at theta = 0 ((N_c, K)) and the radius of
     the disc around sigma that they fill: every IGD eigenvalue closer to sigma than that radius
@@ -393,13 +393,15 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
             mu, vec = solve(op, nev, space=space, tol=tol, rng=rng, restarts=restarts, start=start)
             break
         except (spla.ArpackNoConvergence, KrylovSchurNoConvergence) as exc:
-            converged = exc.converged if isinstance(exc, KrylovSchurNoConvergence) else len(exc.eigenvalues)
+            compact = isinstance(exc, KrylovSchurNoConvergence)
+            converged = exc.converged if compact else len(exc.eigenvalues)
+            why = f" ({exc.why})" if compact and exc.why else ""
     else:
         raise ShiftInvertError(f"shift-invert Arnoldi ({eigensolver}) at sigma = {complex(sigma):.6g} on "
                                f"{system.size} states x {nodes + 1} nodes: {converged} of the {nev} eigenvalues "
                                f"nearest sigma converged in {tries[-1][1]} restarts on {tries[-1][0]} Krylov vectors "
                                f"({op.solves} solves in all); the eigenvalues there are too close together in "
-                               f"distance from sigma to be told apart") from None
+                               f"distance from sigma to be told apart{why}") from None
     lam = complex(sigma) + 1.0 / mu
     vec = vec[:system.size]
     # every eigenvalue strictly closer to sigma than the farthest one returned was returned
