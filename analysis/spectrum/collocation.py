@@ -116,6 +116,10 @@ DENSE_LU_LIMIT = 400
 ITERATIVE_LIMIT = 3000
 #: Relative residual of the iterative solves: shift-invert Arnoldi needs the operator to about this.
 ITERATIVE_RTOL = 1e-13
+#: ... or, for Ritz values wanted to a looser ``tol``, to this fraction of it: the operator's error
+#: then moves them by a thousandth of what the tolerance allows (one cover shift of the
+#: 10,000-agent benchmark's block at tol 1e-8: 32 BiCGSTAB iterations per solve instead of 39).
+ITERATIVE_TOL_FRACTION = 1e-3
 
 
 class ShiftInvert:
@@ -133,12 +137,14 @@ class ShiftInvert:
     an N x N product per state, a gather over the coupling entries and one solve with M_N(sigma),
     which has M's sparsity: dense LU for small blocks, sparse LU for medium ones, and
     Jacobi-preconditioned BiCGSTAB for large ones (``solver`` chooses: "dense", "sparse-lu" or
-    "iterative"; default by size). Every iterative solve is checked on its true residual.
+    "iterative"; default by size). Every iterative solve is checked on its true residual, which
+    must reach ``rtol`` (never asked below ITERATIVE_RTOL).
 
     Real shifts use real arithmetic throughout.
     """
 
-    def __init__(self, system: DelaySystem, nodes: int, sigma: complex, *, solver: str | None = None):
+    def __init__(self, system: DelaySystem, nodes: int, sigma: complex, *, solver: str | None = None,
+                 rtol: float = ITERATIVE_RTOL):
         if solver not in (None, *LINEAR_SOLVERS):
             raise ValueError(f"solver must be one of {sorted(LINEAR_SOLVERS)}, got {solver!r}")
         self.system, self.nodes = system, int(nodes)
@@ -172,7 +178,7 @@ class ShiftInvert:
         if solver is None:
             solver = "dense" if n <= DENSE_LU_LIMIT else "sparse-lu" if n <= ITERATIVE_LIMIT else "iterative"
         self.solver_kind = solver
-        self.solver = LINEAR_SOLVERS[solver](m, diag.astype(dtype))
+        self.solver = LINEAR_SOLVERS[solver](m, diag.astype(dtype), rtol=max(float(rtol), ITERATIVE_RTOL))
         self.dtype = dtype
         self.solves = 0
 
@@ -237,21 +243,22 @@ def _native_coupling(system: DelaySystem, weights: np.ndarray):
     return reading
 
 
-def _dense_lu(m: sp.csr_matrix, diag: np.ndarray):
+def _dense_lu(m: sp.csr_matrix, diag: np.ndarray, *, rtol: float):
+    # (a direct solve: exact to rounding whatever rtol asks)
     lu = sla.lu_factor(m.toarray(), check_finite=False)
     return lambda b: sla.lu_solve(lu, b, check_finite=False)
 
 
-def _sparse_lu(m: sp.csr_matrix, diag: np.ndarray):
+def _sparse_lu(m: sp.csr_matrix, diag: np.ndarray, *, rtol: float):
     return spla.splu(sp.csc_matrix(m), permc_spec="MMD_AT_PLUS_A").solve
 
 
-def _iterative(m: sp.csr_matrix, diag: np.ndarray):
+def _iterative(m: sp.csr_matrix, diag: np.ndarray, *, rtol: float):
     """x = m^{-1} b by BiCGSTAB on the Jacobi-scaled system (I - K) x = b / diag: K's spectrum is
     a bulk well inside the unit disc plus a few outliers (the modes near roots), which BiCGSTAB
     handles in a few dozen iterations without GMRES's growing orthogonalisation. A stalled
-    BiCGSTAB is continued by restarted GMRES; a solve that misses ITERATIVE_RTOL on its true
-    residual raises IterativeSolveError (no inaccurate operator reaches Arnoldi)."""
+    BiCGSTAB is continued by restarted GMRES; a solve that misses ``rtol`` on its true residual
+    raises IterativeSolveError (no inaccurate operator reaches Arnoldi)."""
     n = m.shape[0]
     inv_diag = 1.0 / diag
     scaled = sp.diags(inv_diag) @ m
@@ -264,16 +271,16 @@ def _iterative(m: sp.csr_matrix, diag: np.ndarray):
         if norm == 0.0:
             return np.zeros_like(rhs)
         if compiled is not None and np.iscomplexobj(rhs):
-            x, info = compiled(rhs, ITERATIVE_RTOL, ITERATIVE_MAXITER)
+            x, info = compiled(rhs, rtol, ITERATIVE_MAXITER)
         else:
-            x, info = spla.bicgstab(scaled, rhs, rtol=ITERATIVE_RTOL, atol=0.0, maxiter=ITERATIVE_MAXITER)
+            x, info = spla.bicgstab(scaled, rhs, rtol=rtol, atol=0.0, maxiter=ITERATIVE_MAXITER)
         err = np.linalg.norm(scaled @ x - rhs) / norm
-        if info != 0 or err > 10 * ITERATIVE_RTOL:
-            x, info = spla.gmres(scaled, rhs, x0=x, rtol=ITERATIVE_RTOL, atol=0.0, restart=80, maxiter=20)
+        if info != 0 or err > 10 * rtol:
+            x, info = spla.gmres(scaled, rhs, x0=x, rtol=rtol, atol=0.0, restart=80, maxiter=20)
             err = np.linalg.norm(scaled @ x - rhs) / norm
-            if err > 10 * ITERATIVE_RTOL:
+            if err > 10 * rtol:
                 raise IterativeSolveError(f"BiCGSTAB and GMRES on the collocated M(sigma) ({n} states) reach a "
-                                          f"relative residual of only {err:.2e} (wanted {ITERATIVE_RTOL:g})")
+                                          f"relative residual of only {err:.2e} (wanted {rtol:g})")
         return x
     return solve
 
@@ -366,7 +373,7 @@ def shift_invert_spectrum(system: DelaySystem, nodes: int, sigma: complex, nev: 
     """
     if eigensolver not in (None, *EIGENSOLVERS):
         raise ValueError(f"eigensolver must be one of {EIGENSOLVERS}, got {eigensolver!r}")
-    op = ShiftInvert(system, nodes, sigma, solver=solver)
+    op = ShiftInvert(system, nodes, sigma, solver=solver, rtol=ITERATIVE_TOL_FRACTION * tol)
     size = system.size * (nodes + 1)
     nev = int(min(nev, size - 2))
     if eigensolver is None:

@@ -25,7 +25,6 @@ cost, never what the cover states.
 """
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
 from dataclasses import dataclass
@@ -34,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from delaycons.errors import ShippableError
+from delaycons.threads import kernel_threads
 
 from ..system import DelaySystem
 from .collocation import ITERATIVE_LIMIT, SPECTRAL_TARGET, ShiftInvertError, nodes_for, shift_invert_spectrum
@@ -57,15 +57,21 @@ TIGHT_TOL = 1e-12
 #: line are solved again (:func:`_polish`), so the disc needs its eigenvalues to stand for the
 #: roots to well within their distance from the line, not to the digits reported.
 COVER_TARGET = SPECTRAL_TARGET
+#: Eigenvalues per cover shift on a block with a dense cloud of roots (elsewhere max(k, 16)): the
+#: discs there reach just past the cloud's edge whatever their count, so fewer, found sooner, cover
+#: more height per second (the 10,000-agent benchmark's block, three start vectors each: at height
+#: 1, 8 eigenvalues cover 0.109 in 3.6 s, 16 cover 0.129 in 4.7 s; at height 4, 0.321 in 5.4 s
+#: against 0.331 in 7.5 s).
+CLOUD_PER_SHIFT = 8
 #: Shifts of a large block's cover (and polish) computed at once, in threads, at most (never more
-#: than the cores this process may use): the shifts are independent given where they sit, and
-#: their work (the compiled reading and solve, BLAS products) runs without the GIL.
+#: than :func:`delaycons.threads.kernel_threads`: the cores this process may use, 1 in a study's
+#: worker): the shifts are independent given where they sit, and their work (the compiled
+#: reading and solve, BLAS products) runs without the GIL.
 COVER_WORKERS = 2
 
 
 def _workers() -> int:
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, min(COVER_WORKERS, cores))
+    return max(1, min(COVER_WORKERS, kernel_threads()))
 
 
 @dataclass(frozen=True)
@@ -264,14 +270,38 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         modulus = max(2.0 * np.pi * np.ceil(k / size) / system.tau_max, 4.0 * abs(s))
         # the first disc reaches about to the cloud's edge when there is one
         guess = 1.25 * (s - wall) if wall is not None else max(modulus - abs(s), 0.0)
-        lam0, vec0, rho0, n0, _, _ = run([((complex(s), first_nev, first_tol, guess), {})])[0]
+        # the cover's shifts sit on the strip's middle line, where small discs reach across it
+        per_shift = max(k, 16) if wall is None else CLOUD_PER_SHIFT
+        ahead = []
+        if cover and wall is not None and workers > 1:
+            # beside the first shift, a cover shift where the line is expected (the cloud's edge):
+            # a disc anywhere is evidence, so the second core need not wait for the first shift
+            reach0 = 0.5 * (b - wall)
+            ahead = [((complex(s, 0.45 * reach0), per_shift, LOOSE_TOL, 1.25 * reach0, max(target, COVER_TARGET)),
+                      {})]
+        outs = run([((complex(s), first_nev, first_tol, guess), {})] + ahead)
+        lam0, vec0, rho0, n0, _, _ = outs[0]
         line = _line(lam0, k, zero)
         if not cover:
             return lam0, vec0, n0, (complex(s),), None
 
         used, radii, lams, vecs, tols, counts = [complex(s)], [rho0], [lam0], [vec0], [first_tol], [n0]
-        # the cover's shifts sit on the strip's middle line, where small discs reach across it
-        per_shift = max(k, 16)
+
+        def keep(z: complex, lam: np.ndarray, vec: np.ndarray, rho: float, n_j: int):
+            """A cover shift's disc, and its eigenvalues with the mirror images of the nonreal ones
+            (real data; a real one found from a complex shift carries an imaginary part of
+            ~LOOSE_TOL: no mirror, or it would pass for a double root)."""
+            used.append(z)
+            radii.append(rho)
+            counts.append(n_j)
+            mirror = np.abs(lam.imag) > 100 * LOOSE_TOL * np.maximum(1.0, np.abs(lam))
+            lams.append(np.concatenate([lam, lam[mirror].conj()]))
+            vecs.append(np.concatenate([vec, vec[:, mirror].conj()], axis=1))
+            tols.append(LOOSE_TOL)
+
+        crowded = crowded or any(out[4] for out in outs[1:])
+        for (args, _), (lam, vec, rho, n_j, _, _) in zip(ahead, outs[1:]):
+            keep(args[0], lam, vec, rho, n_j)
         last = 0.0
         while True:
             lam_all, _, _ = _dedupe(lams, vecs, tols)
@@ -304,18 +334,9 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
                 if h > 0:
                     last = h
                 covered_to = max(covered_to, y + h) if y - h <= covered_to else covered_to
-                used.append(complex(centre, y))
-                radii.append(rho)
-                counts.append(n_j)
+                keep(complex(centre, y), lam, vec, rho, n_j)
                 if len(used) > MAX_SHIFTS:
                     raise CoverError(line, covered_to, height, per_shift)
-                # the shift's eigenvalues and the mirror images of the nonreal ones (real data)
-                # (a real one found from a complex shift carries an imaginary part of ~LOOSE_TOL: no
-                # mirror, or it would pass for a double root)
-                mirror = np.abs(lam.imag) > 100 * LOOSE_TOL * np.maximum(1.0, np.abs(lam))
-                lams.append(np.concatenate([lam, lam[mirror].conj()]))
-                vecs.append(np.concatenate([vec, vec[:, mirror].conj()], axis=1))
-                tols.append(LOOSE_TOL)
         lam_all, vec_all, tol_all = _dedupe(lams, vecs, tols)
         if accurate:
             lam_all, vec_all, polished = _polish(lam_all, vec_all, tol_all, line, run)
