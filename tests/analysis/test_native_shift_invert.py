@@ -80,3 +80,28 @@ def test_solve_with_and_without_the_kernels_is_the_dense_solve(block, sigma, mon
         assert (op._coupling_kernel is not None) == (flag == "1")
         got = op.solve(f)
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-10 * np.linalg.norm(expected))
+
+
+def test_loose_shifts_solve_loosely_without_moving_their_eigenvalues(block, monkeypatch):
+    # Ritz values wanted to tol = 1e-8 are computed with solves to 1e-3 tol: against solves to
+    # 1e-13 the eigenvalues differ by no more than the tolerance allows (|d lambda| ~ tol |lambda -
+    # sigma|), and the radius the same to that accuracy
+    sigma = -0.3 + 2.0j
+    rtols = []
+    real = collocation._iterative
+
+    def spy(m, diag, *, rtol):
+        rtols.append(rtol)
+        return real(m, diag, rtol=rtol)
+    monkeypatch.setitem(collocation.LINEAR_SOLVERS, "iterative", spy)
+    out = {}
+    for fraction in (collocation.ITERATIVE_TOL_FRACTION, 1e-6):
+        monkeypatch.setattr(collocation, "ITERATIVE_TOL_FRACTION", fraction)
+        out[fraction] = collocation.shift_invert_spectrum(block, 14, sigma, 12, rng=np.random.default_rng(4),
+                                                          tol=1e-8, solver="iterative")
+    assert rtols == [pytest.approx(1e-11), collocation.ITERATIVE_RTOL]
+    (loose, _, rho_l), (tight, _, rho_t) = out.values()
+    assert loose.size == tight.size
+    for z in tight:
+        assert np.min(np.abs(loose - z)) <= 10 * 1e-8 * abs(z - sigma)
+    assert rho_l == pytest.approx(rho_t, rel=1e-7)
