@@ -1,11 +1,13 @@
 """The package's compiled kernels (``delaycons/csrc``), reached through ctypes.
 
-Two kernels where numpy's cost is its number of calls rather than its arithmetic:
+Kernels where numpy's cost is its number of calls or passes rather than its arithmetic:
 
 * the paper's sampled step of planar arms without gravity (``armstep.c``;
   :class:`delaycons.simulation.native.NativeArmStep`);
 * log det M(p) of a small delay system at many points (``logdet.c``; the argument-principle
-  counts of :mod:`delaycons.analysis.spectrum.contour`).
+  counts of :mod:`delaycons.analysis.spectrum.contour`);
+* the delayed terms' reading and BiCGSTAB of one shift-invert solve on a large block
+  (``shiftinvert.c``; :class:`delaycons.analysis.spectrum.collocation.ShiftInvert`).
 
 The extension ``delaycons._native`` is built when the package is installed and a C compiler is
 at hand; without one the package installs without it, :func:`available` is False and every

@@ -270,8 +270,7 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
         modulus = max(2.0 * np.pi * np.ceil(k / size) / system.tau_max, 4.0 * abs(s))
         # the first disc reaches about to the cloud's edge when there is one
         guess = 1.25 * (s - wall) if wall is not None else max(modulus - abs(s), 0.0)
-        # the cover's shifts sit on the strip's middle line, where small discs reach across it
-        per_shift = max(k, 16) if wall is None else CLOUD_PER_SHIFT
+        per_shift = max(k, 16) if wall is None else CLOUD_PER_SHIFT        # eigenvalues per cover shift
         ahead = []
         if cover and wall is not None and workers > 1:
             # beside the first shift, a cover shift where the line is expected (the cloud's edge):
@@ -313,6 +312,7 @@ def krylov_candidates(system: DelaySystem, k: int, *, nodes: int | None, zero: i
             covered_to = _covered(spans)
             if covered_to >= height:
                 break
+            # the cover's shifts sit on the strip's middle line, where small discs reach across it
             reach = max(centre - line, b - centre)
             step = last if last > 0 else 0.5 * reach
             # the next shift just above the covered part; with several threads, more above it, each
