@@ -9,6 +9,8 @@ import pytest
 from delaycons.analysis import generators
 from delaycons.analysis.spectrum import ShiftInvertError, collocation, rightmost_roots
 
+from _large_block import large_block_path
+
 
 @pytest.fixture(scope="module")
 def block():
@@ -89,16 +91,9 @@ def test_large_block_path_on_compact_arnoldi(monkeypatch):
     # the 94-state block of the 100-agent benchmark network down the path of blocks too large for
     # Newton, with every complex shift on the compact solver: the roots and residual targets of
     # the argument principle's certificate are met
-    import delaycons.analysis.spectrum.krylov as krylov
-    import delaycons.analysis.spectrum.roots as roots_module
-    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
-    counted = rightmost_roots(net, k=10)
-    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
-    monkeypatch.setattr(roots_module, "NEWTON_LIMIT", 50)
-    monkeypatch.setattr(collocation, "DENSE_LU_LIMIT", 10)
-    monkeypatch.setattr(collocation, "ITERATIVE_LIMIT", 50)
-    monkeypatch.setattr(collocation, "COMPACT_LIMIT", 50)
-    monkeypatch.setattr(krylov, "ITERATIVE_LIMIT", 50)
+    counted = rightmost_roots(generators.random_digraph(100, degree=3, backbone=False,
+                                                        rng=np.random.default_rng(2024)), k=10)
+    net = large_block_path(monkeypatch, compact=True)
     calls = []
     real = collocation.compact_krylov_schur
 
@@ -157,15 +152,9 @@ def test_cover_shifts_in_threads_give_the_same_roots_every_time(monkeypatch):
     import threading
 
     import delaycons.analysis.spectrum.krylov as krylov
-    import delaycons.analysis.spectrum.roots as roots_module
-    net = generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
-    counted = rightmost_roots(net, k=10)
-    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
-    monkeypatch.setattr(roots_module, "NEWTON_LIMIT", 50)
-    monkeypatch.setattr(collocation, "DENSE_LU_LIMIT", 10)
-    monkeypatch.setattr(collocation, "ITERATIVE_LIMIT", 50)
-    monkeypatch.setattr(collocation, "COMPACT_LIMIT", 50)
-    monkeypatch.setattr(krylov, "ITERATIVE_LIMIT", 50)
+    counted = rightmost_roots(generators.random_digraph(100, degree=3, backbone=False,
+                                                        rng=np.random.default_rng(2024)), k=10)
+    net = large_block_path(monkeypatch, compact=True)
     monkeypatch.setattr(krylov, "_workers", lambda: 2)
     threads = set()
     real = collocation.shift_invert_spectrum

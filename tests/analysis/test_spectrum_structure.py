@@ -17,6 +17,8 @@ from delaycons.analysis.spectrum.closedform import LambertBranchError
 from delaycons.analysis.spectrum.structure import _single_linkage
 from delaycons.analysis.system import DelaySystem
 
+from _large_block import large_block_path
+
 
 def independent_count(system: DelaySystem, line: float) -> int:
     """Zeros of det M(p) with Re p > line, by the winding of numpy's det along a rectangle.
@@ -570,20 +572,6 @@ def test_wide_shift_invert_starts_on_the_wider_space():
     assert rho_again == pytest.approx(rho, rel=1e-9)
 
 
-def _large_block_path(monkeypatch):
-    """The 100-agent benchmark network with its 94-state block sent down the path of blocks too
-    large for Newton (shift-invert cover, iterative solves)."""
-    import delaycons.analysis.spectrum.collocation as collocation
-    import delaycons.analysis.spectrum.krylov as krylov
-    import delaycons.analysis.spectrum.roots as roots_module
-    monkeypatch.setattr(roots_module, "ARG_DENSE_LIMIT", 50)
-    monkeypatch.setattr(roots_module, "NEWTON_LIMIT", 50)
-    monkeypatch.setattr(collocation, "DENSE_LU_LIMIT", 10)
-    monkeypatch.setattr(collocation, "ITERATIVE_LIMIT", 50)
-    monkeypatch.setattr(krylov, "ITERATIVE_LIMIT", 50)
-    return generators.random_digraph(100, degree=3, backbone=False, rng=np.random.default_rng(2024))
-
-
 def test_cover_shifts_above_a_crowded_one_start_on_the_wide_space(monkeypatch):
     # the first cover shift fails on its first Krylov space (played here) and converges on the
     # wide one; every cover shift above it starts there, and the roots are those counted
@@ -591,7 +579,7 @@ def test_cover_shifts_above_a_crowded_one_start_on_the_wide_space(monkeypatch):
     import delaycons.analysis.spectrum.krylov as krylov
     counted = rightmost_roots(generators.random_digraph(100, degree=3, backbone=False,
                                                         rng=np.random.default_rng(2024)), k=10)
-    net = _large_block_path(monkeypatch)
+    net = large_block_path(monkeypatch)
     # one shift at a time: two at once both start before either could find the first space short
     monkeypatch.setattr(krylov, "_workers", lambda: 1)
     real_eigs, real_solve = collocation.spla.eigs, collocation.shift_invert_spectrum
@@ -630,7 +618,7 @@ def test_cover_shifts_are_collocated_to_the_cover_target(monkeypatch):
     import delaycons.analysis.spectrum.roots as roots_module
     counted = rightmost_roots(generators.random_digraph(100, degree=3, backbone=False,
                                                         rng=np.random.default_rng(2024)), k=10)
-    net = _large_block_path(monkeypatch)
+    net = large_block_path(monkeypatch)
     real_solve = collocation.shift_invert_spectrum
     calls = {}
 
@@ -709,7 +697,7 @@ def test_large_block_reports_cover_eigenvalues_only_after_a_tight_solve(monkeypa
     import delaycons.analysis.spectrum.krylov as krylov
     counted = rightmost_roots(generators.random_digraph(100, degree=3, backbone=False,
                                                         rng=np.random.default_rng(2024)), k=10)
-    net = _large_block_path(monkeypatch)
+    net = large_block_path(monkeypatch)
     tols, polished = [], []
     real_solve, real_polish = collocation.shift_invert_spectrum, krylov._polish
 
