@@ -130,6 +130,9 @@ class _Counter:
         if slabs == 1:
             return self.count(x1, x2, -height, height, True), 1.0
         ys = height * np.arange(slabs + 1) / slabs
+        # the top slab ends at the box's height to the last bit, or a count of the whole box
+        # would not find the joined side within its pieces, and sample it all again
+        ys[-1] = height
         total = self.count(x1, x2, -ys[1], ys[1], True)
         for j in range(1, slabs):
             if total > limit:

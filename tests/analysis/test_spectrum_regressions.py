@@ -759,6 +759,28 @@ def test_a_count_past_its_limit_stops_early_and_one_within_it_is_the_whole_count
         == whole + 1
 
 
+def test_a_count_in_slabs_is_read_again_by_a_count_of_the_whole_box(monkeypatch):
+    # the slabs' heights are height * j / slabs: the top one's end could fall an ulp short of the
+    # box's height, and a location from the count (a whole-box count first) then found no piece
+    # of the line's side to read and sampled all of it again (a 5-agent complete digraph of
+    # strong links: 62,693 points, 0.19 s, for a count already made)
+    from delaycons.analysis.spectrum import locate
+    system = _strong_complete(3, 2).system("w")
+    monkeypatch.setattr(locate, "SLAB_SAMPLES", 1)
+    short = 0
+    for slabs in (5, 7):
+        monkeypatch.setattr(locate, "SLABS", slabs)
+        for line in (-0.00275, -0.002, -0.001):
+            counter = locate._Counter(system, line, 1, 400_000)
+            short += counter.height * slabs / slabs < counter.height
+            whole, reached = counter.count_box(limit=10**6)
+            before = counter.points
+            assert reached == 1.0
+            assert counter.count(line, counter.right, -counter.height, counter.height, True) == whole
+            assert counter.points == before, (slabs, line)
+    assert short            # the rounding this guards against happens among these boxes
+
+
 def test_a_count_in_slabs_keeps_the_sampling_budget_of_one_side():
     # each slab's piece of the line's side is short, but together they are the side: where the
     # side in one piece needs more than the budget (PhaseUnresolved: the line is too deep to
