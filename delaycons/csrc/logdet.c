@@ -12,8 +12,9 @@
    system costs about that microsecond in all, most of it in the sines and cosines of tau_e Im p.
 
    dc_log_det_pairs also evaluates each point's companion p + s a tiny step s away (the contour
-   code's difference quotient): there e^{-tau p - tau s} = e^{-tau p} e^{-tau s}, whose second
-   factor has a small argument, so the companion costs little more than its LU. */
+   code's difference quotient): there e^{-tau p - tau s} = e^{-tau p} e^{-tau s}, and the second
+   factor is the same for the points of a side (one step along it) and kept while s repeats, so
+   the companion costs little more than its LU. */
 #include <math.h>
 #include <float.h>
 #include <stdint.h>
@@ -145,11 +146,11 @@ static int point(const work *w, double pr, double pi, const double *mag, const d
     return 0;
 }
 
-/* The work arrays (and 6 e link factors) in one block, or NULL. */
+/* The work arrays (and 9 e link factors) in one block, or NULL. */
 static double *allocate(work *w, int64_t n, int64_t e, const double *diagonal, const int64_t *rows,
                         const int64_t *cols, const double *values)
 {
-    double *block = malloc(sizeof(double) * (size_t)(2 * n * n + n + 6 * e + 1));
+    double *block = malloc(sizeof(double) * (size_t)(2 * n * n + n + 9 * e + 1));
     if (block != NULL) {
         w->n = n;
         w->e = e;
@@ -215,7 +216,8 @@ int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int
     if (block == NULL)
         return -2;
     double *decay = w.len + n, *fr = decay + e, *fi = fr + e, *gm = fi + e, *gr = gm + e, *gi = gr + e;
-    double decay_at = NAN;
+    double *sm = gi + e, *sre = sm + e, *sim = sre + e;       /* e^{-tau_j s}: modulus, re, im */
+    double decay_at = NAN, step_re = NAN, step_im = NAN;
     int64_t failed = -1;
     for (int64_t t = 0; t < k && failed == -1; ++t) {
         const double pr = p[2 * t], pi = p[2 * t + 1], sr = s[2 * t], si = s[2 * t + 1];
@@ -224,13 +226,20 @@ int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int
             failed = -3;
             break;
         }
+        if (!(sr == step_re && si == step_im)) {
+            for (int64_t j = 0; j < e; ++j) {
+                const double arg = delays[j] * si;
+                sm[j] = exp(-delays[j] * sr);
+                sre[j] = sm[j] * cos(arg);
+                sim[j] = -sm[j] * sin(arg);
+            }
+            step_re = sr;
+            step_im = si;
+        }
         for (int64_t j = 0; j < e; ++j) {
-            const double arg = delays[j] * si, sn = sin(arg), cs = cos(arg);
-            const double m = exp(-delays[j] * sr);
-            const double hr = m * cs, hi = -m * sn;           /* e^{-tau s} */
-            gm[j] = decay[j] * m;
-            gr[j] = fr[j] * hr - fi[j] * hi;
-            gi[j] = fr[j] * hi + fi[j] * hr;
+            gm[j] = decay[j] * sm[j];
+            gr[j] = fr[j] * sre[j] - fi[j] * sim[j];
+            gi[j] = fr[j] * sim[j] + fi[j] * sre[j];
         }
         if (point(&w, pr + sr, pi + si, gm, gr, gi, k + t, phase, scaled, logabs, pivot_ratio))
             failed = -3;
