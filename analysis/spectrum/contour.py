@@ -455,7 +455,7 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
         h = eps * np.maximum(1.0, np.abs(p) / scale)
         both = one(p, check=n > ARG_DENSE_LIMIT, step=h * u)
         lg, ahead = both[:p.size], both[p.size:]
-        diff = (ahead.real - lg.real) + 1j * np.angle(np.exp(1j * (ahead.imag - lg.imag)))
+        diff = (ahead.real - lg.real) + 1j * wrapped(ahead.imag - lg.imag)
         rate = np.abs(diff) / h
         # only a point within ~1e-6 of the scale from a zero of det M can be on a root: the
         # pivot test runs there alone (det M of the deflated roots' own zeros cancels in g, so
@@ -591,11 +591,18 @@ def _evaluate_path(evaluate, path, t, deflate):
     return out, rate
 
 
+def wrapped(phase: np.ndarray) -> np.ndarray:
+    """Phase differences brought into [-pi, pi], as np.angle(np.exp(1j phase)) (bar the sign at
+    +-pi), but exact where they lie there already, and without the complex exponential, which
+    took a third of a refinement's time (a side of 80,000 samples, each pass over all of them)."""
+    return phase - 2.0 * np.pi * np.rint(phase / (2.0 * np.pi))
+
+
 def _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate):
     """Bisect until consecutive samples differ by <= max_step in phase and 2 max_step in log|g|,
     and step length times the rate is <= 2 max_step; returns (phase steps, t, log g, rate)."""
     while True:
-        steps = np.angle(np.exp(1j * np.diff(lg.imag)))
+        steps = wrapped(np.diff(lg.imag))
         jumps = np.abs(np.diff(lg.real))
         h = np.abs(np.diff(path(t)))
         fast = h * np.fmax(rate[:-1], rate[1:]) > 2 * max_step

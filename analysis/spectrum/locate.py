@@ -20,7 +20,7 @@ from delaycons.errors import ShippableError
 
 from ..system import DelaySystem
 from .contour import (MAX_PHASE_STEP, ArgumentCountError, OnRootError, PhaseUnresolved, _box, _evaluate_path, _refine,
-                      disc_moments, log_g, side_samples)
+                      disc_moments, log_g, side_samples, wrapped)
 from .refine import RootRefinementError, newton_refine, system_scale
 
 __all__ = ["LOCATE_LIMIT", "LOCATE_MAX_ROOTS", "TooManyRoots", "count_right_of", "locate_roots"]
@@ -191,7 +191,7 @@ class _Counter:
             z, lg = piece.path(piece.t[i0:i1]), piece.lg[i0:i1]
             if sign < 0:
                 z, lg = z[::-1], lg[::-1]
-            dlg = np.diff(lg.real) + 1j * np.angle(np.exp(1j * np.diff(lg.imag)))
+            dlg = np.diff(lg.real) + 1j * wrapped(np.diff(lg.imag))
             total += np.sum(0.5 * (z[1:] + z[:-1]) * dlg)
         return complex(total / (2j * np.pi))
 
@@ -270,7 +270,7 @@ class _Piece:
 
     def set(self, t, lg, rate) -> None:
         self.t, self.lg, self.rate = t, lg, rate
-        steps = np.angle(np.exp(1j * np.diff(lg.imag)))
+        steps = wrapped(np.diff(lg.imag))
         self.phase = np.concatenate([[0.0], np.cumsum(steps)])
 
     def values(self, ts):

@@ -453,3 +453,16 @@ def test_an_incomplete_spectrum_says_what_failed_without_placeholder_counts():
     assert "7 roots found right of Re p = -0.5" in found and "-1" not in found
     neither = str(SpectrumIncompleteError(-0.25, -1, -1, "every line tried passes through a root"))
     assert "could not be certified" in neither and "-1" not in neither
+
+
+def test_phase_steps_are_wrapped_as_the_complex_exponential_would():
+    # the counts' phase steps, each taken into [-pi, pi] by rounding off whole turns
+    from delaycons.analysis.spectrum.contour import wrapped
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(-60.0, 60.0, 10_000), rng.uniform(-np.pi, np.pi, 1000)])
+    w = wrapped(x)
+    assert np.all(np.abs(w) <= np.pi)
+    np.testing.assert_allclose(w, np.angle(np.exp(1j * x)), rtol=0, atol=1e-13)
+    inside = np.abs(x) < np.pi
+    assert np.array_equal(w[inside], x[inside])            # exact where no turn comes off
+    np.testing.assert_allclose(np.exp(1j * w), np.exp(1j * x), rtol=0, atol=1e-13)
