@@ -9,7 +9,9 @@
      - the phase of det, log |det| + sum_i log l_i, and the smallest over the largest |pivot|.
    A numpy call costs a microsecond whatever its size, and a contour count evaluates M(p) at
    hundreds of thousands of points in batches of a few thousand; here a point of a 5-state
-   system costs about that microsecond in all, most of it in the sines and cosines of tau_e Im p.
+   system of 20 delays costs about that microsecond in all, most of it in the sines and cosines
+   of tau_e Im p, and a third of it where the points are evenly spaced along a side (a side's
+   first samples, most of a count's): the factors are then turned from point to point.
 
    dc_log_det_pairs also evaluates each point's companion p + s a tiny step s away (the contour
    code's difference quotient): there e^{-tau p - tau s} = e^{-tau p} e^{-tau s}, and the second
@@ -146,11 +148,11 @@ static int point(const work *w, double pr, double pi, const double *mag, const d
     return 0;
 }
 
-/* The work arrays (and 9 e link factors) in one block, or NULL. */
+/* The work arrays (and 11 e link factors) in one block, or NULL. */
 static double *allocate(work *w, int64_t n, int64_t e, const double *diagonal, const int64_t *rows,
                         const int64_t *cols, const double *values)
 {
-    double *block = malloc(sizeof(double) * (size_t)(2 * n * n + n + 9 * e + 1));
+    double *block = malloc(sizeof(double) * (size_t)(2 * n * n + n + 11 * e + 1));
     if (block != NULL) {
         w->n = n;
         w->e = e;
@@ -165,21 +167,89 @@ static double *allocate(work *w, int64_t n, int64_t e, const double *diagonal, c
     return block;
 }
 
-/* e^{-tau_j p} for every link into (fr, fi); decay holds e^{-tau_j Re p} for Re p = *decay_at
-   (recomputed only when Re p changes: the points of a vertical side share it). */
-static void factors(int64_t e, const double *delays, double pr, double pi, double *decay, double *decay_at,
-                    double *fr, double *fi)
+/* Points a direct evaluation may be followed by, each turned from the last by one rotation
+   (rounding then drifts by ~1e-16 a point: at most ~1e-14). */
+#define ROTATIONS 16
+
+/* The factors e^{-tau_j p} of the points in turn. A side's first samples are evenly spaced: the
+   points of a vertical side then differ by one step i h in Im p, and each point's factors are
+   the last one's turned by e^{-i tau_j h}, two products instead of a sine and a cosine each.
+   A step that differs from the kept one by delta with tau_max |delta| <= 1e-9 (the rounding of
+   evenly spaced points) is the kept one times e^{-i tau_j delta} = 1 - i tau_j delta to 1e-18. */
+typedef struct {
+    double decay_at;        /* Re p that decay[] is for (NAN: none) */
+    double last_pi;         /* Im p of the last point, on that line (NAN: none) */
+    double step;            /* the step the rotations turn by, or a step seen once (NAN: none) */
+    int turning;            /* whether rr, ri hold e^{-i tau_j step} */
+    int64_t since;          /* points turned since the last direct evaluation */
+    double tau_max;
+    double *decay, *fr, *fi, *rr, *ri;
+} phasors;
+
+static void start(phasors *f, double *store, int64_t e, const double *delays)
 {
-    if (!(pr == *decay_at)) {
+    f->decay_at = f->last_pi = f->step = NAN;
+    f->turning = 0;
+    f->since = 0;
+    f->tau_max = 0.0;
+    for (int64_t j = 0; j < e; ++j)
+        f->tau_max = delays[j] > f->tau_max ? delays[j] : f->tau_max;
+    f->decay = store;
+    f->fr = store + e;
+    f->fi = store + 2 * e;
+    f->rr = store + 3 * e;
+    f->ri = store + 4 * e;
+}
+
+/* e^{-tau_j p} for every link into f->fr, f->fi; f->decay holds e^{-tau_j Re p}. */
+static void factors(phasors *f, int64_t e, const double *delays, double pr, double pi)
+{
+    double *fr = f->fr, *fi = f->fi;
+    if (!(pr == f->decay_at)) {
         for (int64_t j = 0; j < e; ++j)
-            decay[j] = exp(-delays[j] * pr);
-        *decay_at = pr;
+            f->decay[j] = exp(-delays[j] * pr);
+        f->decay_at = pr;
+        f->last_pi = f->step = NAN;
+        f->turning = 0;
     }
-    for (int64_t j = 0; j < e; ++j) {
-        const double arg = delays[j] * pi;     /* compilers pair these into one sincos where they can */
-        fr[j] = decay[j] * cos(arg);
-        fi[j] = -decay[j] * sin(arg);
+    const double h = pi - f->last_pi;         /* NAN after a new line */
+    const double delta = h - f->step;
+    const int near = fabs(delta) * f->tau_max <= 1e-9;
+    if (near && f->since < ROTATIONS) {
+        if (!f->turning) {
+            for (int64_t j = 0; j < e; ++j) {
+                const double arg = delays[j] * f->step;
+                f->rr[j] = cos(arg);
+                f->ri[j] = -sin(arg);
+            }
+            f->turning = 1;
+        }
+        for (int64_t j = 0; j < e; ++j) {
+            double ur = f->rr[j], ui = f->ri[j];
+            if (delta != 0.0) {                   /* times 1 - i tau_j delta */
+                const double c = delays[j] * delta;
+                const double nr = ur + ui * c;
+                ui -= ur * c;
+                ur = nr;
+            }
+            const double nr = fr[j] * ur - fi[j] * ui;
+            fi[j] = fr[j] * ui + fi[j] * ur;
+            fr[j] = nr;
+        }
+        ++f->since;
+    } else {
+        for (int64_t j = 0; j < e; ++j) {
+            const double arg = delays[j] * pi;     /* compilers pair these into one sincos where they can */
+            fr[j] = f->decay[j] * cos(arg);
+            fi[j] = -f->decay[j] * sin(arg);
+        }
+        f->since = 0;
+        if (!near) {                              /* a new step: kept, turned by from its next repeat */
+            f->step = h;
+            f->turning = 0;
+        }
     }
+    f->last_pi = pi;
 }
 
 /* Returns -1, or the index of the first point whose row lengths overflow (or are NaN): the
@@ -193,11 +263,12 @@ int64_t dc_log_det(int64_t n, int64_t e, const double *diagonal, const int64_t *
     double *block = allocate(&w, n, e, diagonal, rows, cols, values);
     if (block == NULL)
         return -2;
-    double *decay = w.len + n, *fr = decay + e, *fi = fr + e, decay_at = NAN;
+    phasors f;
+    start(&f, w.len + n, e, delays);
     int64_t failed = -1;
     for (int64_t t = 0; t < k && failed < 0; ++t) {
-        factors(e, delays, p[2 * t], p[2 * t + 1], decay, &decay_at, fr, fi);
-        if (point(&w, p[2 * t], p[2 * t + 1], decay, fr, fi, t, phase, scaled, logabs, pivot_ratio))
+        factors(&f, e, delays, p[2 * t], p[2 * t + 1]);
+        if (point(&w, p[2 * t], p[2 * t + 1], f.decay, f.fr, f.fi, t, phase, scaled, logabs, pivot_ratio))
             failed = t;
     }
     free(block);
@@ -215,13 +286,16 @@ int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int
     double *block = allocate(&w, n, e, diagonal, rows, cols, values);
     if (block == NULL)
         return -2;
-    double *decay = w.len + n, *fr = decay + e, *fi = fr + e, *gm = fi + e, *gr = gm + e, *gi = gr + e;
+    phasors f;
+    start(&f, w.len + n, e, delays);
+    const double *decay = f.decay, *fr = f.fr, *fi = f.fi;
+    double *gm = f.ri + e, *gr = gm + e, *gi = gr + e;
     double *sm = gi + e, *sre = sm + e, *sim = sre + e;       /* e^{-tau_j s}: modulus, re, im */
-    double decay_at = NAN, step_re = NAN, step_im = NAN;
+    double step_re = NAN, step_im = NAN;
     int64_t failed = -1;
     for (int64_t t = 0; t < k && failed == -1; ++t) {
         const double pr = p[2 * t], pi = p[2 * t + 1], sr = s[2 * t], si = s[2 * t + 1];
-        factors(e, delays, pr, pi, decay, &decay_at, fr, fi);
+        factors(&f, e, delays, pr, pi);
         if (point(&w, pr, pi, decay, fr, fi, t, phase, scaled, logabs, pivot_ratio)) {
             failed = -3;
             break;

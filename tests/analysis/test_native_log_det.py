@@ -145,3 +145,23 @@ def test_companion_points_equal_numpy_at_the_points_themselves(monkeypatch):
             contour.log_det(system, np.array([-0.001 + 1j, -0.002 + 2j]), step=np.array([0.0, -10.0]))
         messages.append(str(err.value))
     assert messages[0] == messages[1] and "-10.002" in messages[1]
+
+
+def test_compiled_det_along_an_evenly_spaced_side_equals_numpy(monkeypatch):
+    # a side's first samples are evenly spaced, and the kernel turns each point's factors
+    # e^{-tau p} from the last one's by e^{-i tau h} (the step's rounding corrected to first
+    # order) instead of a sine and cosine each: strong links on delays up to 300 s, beside a cloud
+    # of roots, 20,000 points a side, with and without the companions p + s
+    rng = np.random.default_rng(5)
+    system = _random_network(5, rng, weights=(30.0, 300.0), delays=(3.0, 300.0)).system("w")
+    assert system.tau_max > 100.0
+    line = -0.004 + 1j * np.linspace(0.0, 400.0, 20_000)
+    # steps that differ by rounding-sized amounts, within what the kernel corrects for
+    jitter = rng.uniform(-1.0, 1.0, line.size) * 2e-10 / system.tau_max
+    wobbly = line + 1j * jitter
+    across = np.linspace(-0.004, 60.0, 3000) + 400j
+    for p in (line, wobbly, across, line[::-1]):
+        for step in (None, np.full(p.size, 1j * 1e-7 * 1000.0)):
+            (sign0, log0, _), (sign1, log1, _) = _both(monkeypatch, system, p, step=step, check=False)
+            assert np.abs(sign1 - sign0).max() <= 1e-9
+            assert np.abs(log1 - log0).max() <= 1e-9 * max(1.0, np.abs(log0).max())
