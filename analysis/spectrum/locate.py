@@ -42,6 +42,8 @@ SINGLE_NEWTON_STEPS = 8
 #: (a line 2-3x too deep on strong links: 233k samples for the whole box).
 SLAB_SAMPLES = 4000
 SLABS = 16
+#: From this many slabs on, the first is counted in quarters (two cuts more).
+FINE_SLABS = 4
 
 
 class TooManyRoots(ShippableError, ArithmeticError):
@@ -119,7 +121,8 @@ class _Counter:
 
         With a limit, a tall box is counted in horizontal slabs from the real axis up (the
         bottom one symmetric, each above it for its mirror image too), SLAB_SAMPLES first
-        samples of the line's side each; the cuts are short sides across the box. Their traced
+        samples of the line's side each (the first in quarters when there are FINE_SLABS or
+        more); the cuts are short sides across the box. Their traced
         pieces on the box's two vertical sides are then joined, so that later counts inside the
         box (a location's regions) read one side each, as after a count in one piece."""
         x1, x2, height = self.line, self.right, self.height
@@ -133,8 +136,12 @@ class _Counter:
         # the top slab ends at the box's height to the last bit, or a count of the whole box
         # would not find the joined side within its pieces, and sample it all again
         ys[-1] = height
+        if slabs >= FINE_SLABS:
+            # the first slab in quarters: far above the limit the roots next to the line crowd
+            # the first slab already, and resolving them all cost most of such a count
+            ys = np.concatenate([[0.0, 0.25 * ys[1], 0.5 * ys[1]], ys[1:]])
         total = self.count(x1, x2, -ys[1], ys[1], True)
-        for j in range(1, slabs):
+        for j in range(1, ys.size - 1):
             if total > limit:
                 return total, float(ys[j] / height)
             self._check_budget(("v", x1))

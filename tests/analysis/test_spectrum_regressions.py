@@ -759,6 +759,25 @@ def test_a_count_past_its_limit_stops_early_and_one_within_it_is_the_whole_count
         == whole + 1
 
 
+def test_a_count_far_above_its_limit_stops_within_the_first_slab():
+    # 680 roots right of the line, ~70 of them in the first of 9 slabs: resolving those cost most
+    # of a count that only had to show more than 20, so the first slab is counted in quarters
+    from delaycons.analysis.spectrum import locate
+    system = _strong_complete(4, 3).system("w")
+    line = -0.006
+    plain = locate._Counter(system, line, 1, 400_000)
+    whole = plain.count(line, plain.right, -plain.height, plain.height, True)
+    stopped = locate._Counter(system, line, 1, 400_000)
+    slabs = int(2.0 * stopped.height * system.tau_max / np.pi // locate.SLAB_SAMPLES)
+    assert locate.FINE_SLABS <= slabs <= locate.SLABS
+    part, reached = stopped.count_box(limit=20)
+    assert 20 < part < whole
+    assert reached == pytest.approx(0.25 / slabs, rel=1e-12)
+    assert stopped.points < 0.1 * plain.points
+    # within its limit the count in finer slabs is the whole count
+    assert locate._Counter(system, line, 1, 400_000).count_box(limit=whole) == (whole, 1.0)
+
+
 def test_a_count_in_slabs_is_read_again_by_a_count_of_the_whole_box(monkeypatch):
     # the slabs' heights are height * j / slabs: the top one's end could fall an ulp short of the
     # box's height, and a location from the count (a whole-box count first) then found no piece
