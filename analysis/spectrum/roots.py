@@ -66,6 +66,9 @@ LOCATE_DENSE_LIMIT = 400
 #: The search for a line to locate from counts at most this many times (a search closing in on
 #: the largest box the sampling budget allows took 60 counts of 7 s each, and was repeated).
 SEARCH_COUNTS = 16
+#: The search's step from the too-many side is at most this many times the one the deepest
+#: count suggests (:func:`_next_line`).
+CREEP = 1.5
 
 
 class _Relocated(Exception):
@@ -670,10 +673,11 @@ class _General(_Block):
     def _bisect_line(self, line: float, b: float, need: int, cap: int, zero: int,
                      count_at_line: float | None = None, counted: list | None = None) -> tuple[bool, float, bool]:
         """A line right of ``line`` with between ``need`` and cap / 2 roots right of it, by a
-        safeguarded search on the count (the next line where log(count + 1), linear between
-        the two ends, meets the middle of the window, bisection when that is within a tenth of
-        an end); the right end starts at the rightmost nonzero candidate when fewer than ``need``
-        roots lie right of it (else at the proven bound b, with none).
+        safeguarded search on the count that closes in from the side with too many
+        (:func:`_next_line`). The first count is just left of the rightmost nonzero candidate:
+        that line ends the search when its count lies in the window, is the right end when fewer
+        than ``need`` roots lie right of it, and the left end otherwise (the right end is then the
+        proven bound b, with none).
 
         At most SEARCH_COUNTS counts; a box too large to sample, or a line whose phase the budget
         cannot resolve, counts as too deep. A count that passes the window may stop early
@@ -700,24 +704,30 @@ class _General(_Block):
         lo, hi = line, b
         c_lo = cap + 1 if count_at_line is None else count_at_line
         c_hi = 0
+        # the counts (or estimates) above the window, by line: the next line extrapolates from them
+        above = [] if count_at_line is None else [(line, float(count_at_line))]
         tops = [r.value.real for r in self.rows + self.extra if r.value != 0 and line < r.value.real < b]
         if tops:
             # just left of the rightmost candidate: a refined one is a root, and a side through
             # it ends in OnRootError after most of its samples (20-80k on strong links)
             top = self._off_root(max(tops))
-            c_top = count(top, limit=need - 1) if top > line else None
+            c_top = count(top, limit=cap // 2) if top > line else None
             if c_top is not None and c_top < need:
                 hi, c_hi = top, c_top
-        target = np.log(np.sqrt(need * (cap // 2)) + 1.0)
+            elif c_top is not None and c_top <= cap // 2:
+                return True, top, crowded
+            elif c_top is not None:
+                lo, c_lo = top, c_top
+                above.append((top, float(c_top)))
         mid = line
         for _ in range(SEARCH_COUNTS):
-            frac = (np.log(c_lo + 1.0) - target) / (np.log(c_lo + 1.0) - np.log(c_hi + 1.0))
-            mid = lo + (hi - lo) * (frac if 0.1 <= frac <= 0.9 else 0.5)
+            mid = _next_line(lo, hi, c_lo, c_hi, above, need, cap // 2)
             c = count(mid, limit=cap // 2)
             if c is None:
                 lo, c_lo = mid, cap + 1
             elif c > cap // 2:
                 lo, c_lo, crowded = mid, c, True
+                above.append((mid, float(c)))
             elif c < need:
                 hi, c_hi = mid, c
             else:
@@ -802,6 +812,37 @@ class _General(_Block):
             value = confirmed[0]
             known.append(np.array([value, value.conjugate()]) if value.imag > 0 else np.array([value]))
         return np.concatenate(known).astype(complex)
+
+
+def _next_line(lo: float, hi: float, c_lo: float, c_hi: float, above: list, need: int, top: int) -> float:
+    """The next line of :meth:`_General._bisect_line`'s search, strictly between ``lo`` (c_lo
+    roots right of it, more than ``top``) and ``hi`` (c_hi, fewer than ``need``), aimed at
+    sqrt(need top) roots; ``above`` holds the (line, count or estimate) of the counts above the
+    window so far, the one at ``lo`` among them.
+
+    The rightmost roots of a block with many of them end in a cloud: right of its edge a line has
+    a handful of roots right of it, left of it their count rises steeply. A line placed by
+    interpolating log(count + 1) towards the flat side lands there, again and again (a 5-agent
+    complete digraph of strong links: three counts of 1 or 9 roots in a row), and the counts that
+    find too few cost the most, as they trace the whole box, while those above the window stop
+    early (their estimates, scaled up from the part of the box counted, are rough: often 2-4x
+    too high). So the line comes from the too-many side: the square root of the count,
+    extrapolated linearly from the two counts nearest the window, meets the aim there. It falls
+    short of the aim, onto the cheap side, where the count rises at least quadratically away
+    from the edge; the line moves at most CREEP times as far as the same extrapolation from the
+    deepest count takes it, and where it would pass 0.9 of the bracket the bracket is halved.
+    With fewer than two counts above the window, log(count + 1) is interpolated between the
+    bracket's ends, but the line moves at most a quarter of the way from ``lo``."""
+    aim = np.sqrt(need * top)
+    if len(above) >= 2:
+        (x1, c1), (x2, c2) = sorted(above)[-2:]
+        if x2 == lo and c1 > c2 > aim:
+            steps = [(np.sqrt(c2) - np.sqrt(aim)) * (x2 - x) / (np.sqrt(c) - np.sqrt(c2)) for x, c in (
+                (x1, c1), min(above)) if c > c2]
+            step = min(steps[0], CREEP * steps[-1])
+            return float(lo + step if step < 0.9 * (hi - lo) else 0.5 * (lo + hi))
+    frac = (np.log(c_lo + 1.0) - np.log(aim + 1.0)) / (np.log(c_lo + 1.0) - np.log(c_hi + 1.0))
+    return float(lo + (hi - lo) * min(max(frac, 0.1), 0.25))
 
 
 # ------------------------------------------------------------------------------ the entry point

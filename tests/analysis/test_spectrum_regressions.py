@@ -411,6 +411,75 @@ def test_search_for_a_line_gives_up_at_a_bounded_cost_where_no_box_can_be_sample
     assert len(seen) <= roots_module.SEARCH_COUNTS
 
 
+@pytest.mark.parametrize("power", [2.0, 3.0])
+@pytest.mark.parametrize("edge", [-0.0039, -0.02])
+def test_search_for_a_line_approaches_a_cloud_of_roots_from_the_side_with_too_many(monkeypatch, power, edge):
+    # the rightmost roots of strong links on long delays end in a cloud: right of its edge a line
+    # has a handful of roots right of it, left of it their count rises steeply. A count at or
+    # below the window traces the whole box (the costly ones); one above it stops early, with an
+    # estimate scaled up from the part counted (here 3x too high). The search interpolated
+    # log(count + 1) between the two ends and so landed right of the edge, on the flat side, 3-5
+    # times on a 5- or 6-agent complete digraph; it must close in from the side with too many.
+    # (The extrapolation of sqrt(count) falls short of the aim where the count rises at least
+    # quadratically away from the edge, as here; where it rises more slowly it can overshoot.)
+    from delaycons.analysis.spectrum import roots as roots_module
+    from delaycons.analysis.spectrum.locate import TooManyRoots
+    net = generators.ring(4, w=1.0, delay=0.5)
+    system = net.system("w")
+    block = roots_module._General(system.spectral_components[0], dict(nodes=None, newton=True, tol=1e-12,
+                                                                       method=None, shifts=None), 0)
+    block.rows, block.extra = [], []
+    width = 0.1 * abs(edge)                 # 40 roots right of edge - width, ~10,000 at the start
+    start = edge - 8.0 * width
+
+    def roots_right_of(x):
+        return 1 + (int(39.0 * ((edge - x) / width) ** power) if x < edge else 0)
+
+    seen = []
+
+    def count(sub, x, zero, keep=None, limit=None):
+        c = roots_right_of(x)
+        seen.append((x, c))
+        if limit is not None and c > limit:
+            raise TooManyRoots(x, limit + 1, 3.0 * c, complete=False)
+        return c
+    monkeypatch.setattr(roots_module, "count_right_of", count)
+    need, cap = 10, 40
+    found, line, crowded = block._bisect_line(start, 0.0, need, cap, 1, 3.0 * roots_right_of(start))
+    assert found and crowded
+    assert need <= roots_right_of(line) <= cap // 2
+    below = [x for x, c in seen if c < need]
+    assert len(below) <= 1, seen
+    assert len(seen) <= 8
+
+
+@pytest.mark.parametrize("n, seed", [(5, 4), (6, 2)])
+def test_the_search_on_strong_complete_digraphs_takes_at_most_one_count_below_its_window(monkeypatch, n, seed):
+    # the whole-box counts that find too few roots cost 2-8x those that stop early above the
+    # window; the log-linear search took 3-5 of them on each of these blocks (5 agents: 1.5 s)
+    from delaycons.analysis.spectrum import roots as roots_module
+    from delaycons.analysis.spectrum.locate import TooManyRoots
+    real_count = roots_module.count_right_of
+    found = []
+
+    def count(*args, **kwargs):
+        try:
+            c = real_count(*args, **kwargs)
+        except TooManyRoots:
+            found.append(None)
+            raise
+        found.append(c)
+        return c
+    monkeypatch.setattr(roots_module, "count_right_of", count)
+    net = _strong_complete(n, seed)
+    for which in ("w", "b"):
+        found.clear()
+        res = rightmost_roots(net.system(which), k=10)
+        assert res.validation.methods == ("argument-principle",) and np.all(res.residuals <= 1e-10)
+        assert len(found) >= 2                            # the search ran
+        assert sum(1 for c in found if c is not None and c < 10) <= 1, found
+
+
 def test_grounded_system_counts_a_zero_root_in_its_abscissa():
     # agent 3 hears nobody and the leader does not reach it: det M(p) has the factor p (its row of
     # M(p) is p alone), a root at 0 that is no consensus mode once a leader grounds the system. It
