@@ -395,6 +395,25 @@ def test_a_ctrl_c_while_the_command_line_loads_exits_130_without_a_traceback(tmp
     assert command.EXIT_INTERRUPTED == cli.EXIT_INTERRUPTED
 
 
+def test_the_entry_point_leaves_what_is_alive_to_the_exit_untraced(tmp_path):
+    # a command is the process's last act: the objects alive at its end are frozen out of the
+    # garbage collector, so that the interpreter's exit does not trace all of numpy's, scipy's
+    # and networkx's once more (0.1-0.2 s of a command that takes 1.5 s); the command's output
+    # and status are what they were
+    import subprocess
+    import sys
+
+    script = ("import gc, sys\n"
+              "from delaycons.command import main\n"
+              "status = main(['scenarios'])\n"
+              "print('frozen', gc.get_freeze_count(), file=sys.stderr)\n"
+              "sys.exit(status)\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert done.returncode == 0 and "paper-leaderless" in done.stdout
+    frozen = int(done.stderr.split("frozen")[-1])
+    assert frozen > 10_000
+
+
 def test_the_script_and_python_m_run_the_guarded_entry_point():
     import pathlib
     import tomllib
