@@ -77,7 +77,12 @@ def mutated_documents(draw):
         elif op == "unknown" and isinstance(container, dict):
             container[draw(st.text(min_size=1, max_size=6))] = copy.deepcopy(draw(JUNK))
         elif op == "scale" and isinstance(container[key], (int, float)) and not isinstance(container[key], bool):
-            container[key] = container[key] * draw(st.sampled_from([0, -1, 1e12, 1e-12, 10**9]))
+            factor = draw(st.sampled_from([0, -1, 1e12, 1e-12, 10**9]))
+            try:
+                container[key] = container[key] * factor
+            except OverflowError:
+                # an int scaled by 10**9 again and again outgrows a float: 1e12 times it has no value
+                pass
     return doc
 
 
