@@ -10,8 +10,8 @@
    A numpy call costs a microsecond whatever its size, and a contour count evaluates M(p) at
    hundreds of thousands of points in batches of a few thousand; here a point of a 5-state
    system of 20 delays costs about that microsecond in all, most of it in the sines and cosines
-   of tau_e Im p, and a third of it where the points are evenly spaced along a side (a side's
-   first samples, most of a count's): the factors are then turned from point to point.
+   of tau_e Im p; where the points are evenly spaced along a side (a side's first samples, most
+   of a count's) it costs a third of that, as the factors are then turned from point to point.
 
    dc_log_det_pairs also evaluates each point's companion p + s a tiny step s away (the contour
    code's difference quotient): there e^{-tau p - tau s} = e^{-tau p} e^{-tau s}, and the second
