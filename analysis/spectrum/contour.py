@@ -37,6 +37,8 @@ __all__ = ["ArgumentCount", "ArgumentCountError", "BoxTooLarge", "OnRootError", 
 
 #: Largest admissible phase step (rad) between consecutive contour points.
 MAX_PHASE_STEP = 0.5
+#: The box's margin above the proven height, as a fraction of its margin right of the right bound.
+HEIGHT_MARGIN = 0.2
 #: A contour point lies on a root when an LU pivot of M(p) (rows scaled to unit length) falls
 #: below this times the largest: the pivot then carries a relative rounding error of ~ N eps /
 #: this (N <= ARG_DENSE_LIMIT), which could move the phase of det M by more than ~1e-2 rad.
@@ -325,12 +327,14 @@ def _row_norms(system: DelaySystem, p: np.ndarray) -> np.ndarray:
 
 
 def _box(system: DelaySystem, line: float) -> tuple[float, float, float]:
-    """(right, height, margin) of the box that holds every root with Re p > line."""
+    """(right, height, margin) of the box that holds every root with Re p > line: margin right of
+    the proven right bound, and a fifth of that above the proven height (the side along the line,
+    next to the roots, is nearly all of a count's samples, and its length is the height)."""
     from .refine import system_scale
     b = system.right_bound()
     y = vertical_bound(system, line)
     margin = 0.25 * max(b - line, y, 1e-3 * system_scale(system))
-    return b + margin, y + margin, margin
+    return b + margin, y + HEIGHT_MARGIN * margin, margin
 
 
 def argument_count(system: DelaySystem, line: float, indent: float | None = None, *,

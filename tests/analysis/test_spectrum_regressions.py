@@ -855,18 +855,18 @@ def test_a_count_in_slabs_is_read_again_by_a_count_of_the_whole_box(monkeypatch)
     from delaycons.analysis.spectrum import locate
     system = _strong_complete(3, 2).system("w")
     monkeypatch.setattr(locate, "SLAB_SAMPLES", 1)
-    short = 0
-    for slabs in (5, 7):
+    # boxes whose height the slabs' rounding falls short of, and others
+    boxes = [(slabs, line) for slabs in (3, 5, 6, 7) for line in np.linspace(-0.003, -0.001, 21)]
+    short = [(s, x) for s, x in boxes if (lambda h: h * s / s < h)(locate._Counter(system, x, 1, 400_000).height)]
+    assert short
+    for slabs, line in short[:3] + [b for b in boxes if b not in short][:2]:
         monkeypatch.setattr(locate, "SLABS", slabs)
-        for line in (-0.00275, -0.002, -0.001):
-            counter = locate._Counter(system, line, 1, 400_000)
-            short += counter.height * slabs / slabs < counter.height
-            whole, reached = counter.count_box(limit=10**6)
-            before = counter.points
-            assert reached == 1.0
-            assert counter.count(line, counter.right, -counter.height, counter.height, True) == whole
-            assert counter.points == before, (slabs, line)
-    assert short            # the rounding this guards against happens among these boxes
+        counter = locate._Counter(system, line, 1, 400_000)
+        whole, reached = counter.count_box(limit=10**6)
+        before = counter.points
+        assert reached == 1.0
+        assert counter.count(line, counter.right, -counter.height, counter.height, True) == whole
+        assert counter.points == before, (slabs, line)
 
 
 def test_a_count_in_slabs_keeps_the_sampling_budget_of_one_side():
