@@ -12,8 +12,8 @@ Target on the project's 2-core machine: under 1.5 s per command, for every netwo
 
 Apart (``--strong``, once each): strong links on long delays, w, b log-uniform in [30, 300] and
 delays in [3, 300] s (still a 1:100 ratio), a 4-agent random, a complete 5-agent and a 10-agent
-random digraph. Their rightmost roots lie in a cloud of thousands within ~1e-2 of the axis, up to
-|Im p| ~ the weights, which only counts resolve: 1.3-3.4 s each on a quiet 2-core machine (Dec 2026).
+random digraph, then complete digraphs of 6, 7 and 8 agents. Their rightmost roots lie in a cloud
+of thousands within ~1e-2 of the axis, up to |Im p| ~ the weights, which only counts resolve.
 
 Each command is a fresh process (``python -m delaycons analyze FILE``), best of ``--repeat``; the
 script prints the wall time, the CPU time (user + system: what a shared machine's load does not
@@ -144,7 +144,7 @@ def main() -> None:
             strong_rng = np.random.default_rng(1)
             print("strong links (w, b in [30, 300]) on long delays (3-300 s), once each:")
             slowest = 0.0
-            for n, complete in ((4, False), (5, True), (10, False)):
+            for n, complete in ((4, False), (5, True), (10, False), (6, True), (7, True), (8, True)):
                 path = Path(tmp, f"strong-{'complete' if complete else 'random'}-{n}.yaml")
                 path.write_text(scenario_text(n, strong_rng, leader=False, delays=(3.0, 300.0),
                                               weights=(30.0, 300.0), complete=complete))
