@@ -19,7 +19,7 @@ from __future__ import annotations
 import ctypes
 import os
 
-__all__ = ["NATIVE_VARIABLE", "available", "built", "enabled", "library"]
+__all__ = ["NATIVE_VARIABLE", "available", "built", "enabled", "function", "library"]
 
 #: Environment variable that turns the compiled kernels off when set to 0 (or "no", "off", "false").
 NATIVE_VARIABLE = "DELAYCONS_NATIVE"
@@ -54,3 +54,15 @@ def built() -> bool:
 def available() -> bool:
     """Whether the compiled kernels are built and allowed by the environment: what the callers use."""
     return enabled() and built()
+
+
+def function(name: str, restype, argtypes: tuple):
+    """The extension's C function ``name`` with its signature set, or None when the extension is
+    not built (whether the environment allows it is the caller's :func:`available` or
+    :func:`enabled`). Setting the signature again is cheap: callers bind once per kernel they make."""
+    lib = library()
+    if lib is None:
+        return None
+    fn = getattr(lib, name)
+    fn.argtypes, fn.restype = argtypes, restype
+    return fn

@@ -42,12 +42,9 @@ def _load() -> ctypes.CDLL | None:
     if lib is None:
         return None
     if _checked is None:
-        lib.dc_arm_struct_size.restype = ctypes.c_int64
-        _checked = lib.dc_arm_struct_size() == ctypes.sizeof(_Arm)
-        lib.dc_arm_evaluate.argtypes = (ctypes.POINTER(_Arm), ctypes.c_int64, ctypes.c_void_p)
-        lib.dc_arm_evaluate.restype = None
-        lib.dc_arm_advance.argtypes = (ctypes.POINTER(_Arm), ctypes.c_void_p)
-        lib.dc_arm_advance.restype = None
+        _checked = _native.function("dc_arm_struct_size", ctypes.c_int64, ())() == ctypes.sizeof(_Arm)
+        _native.function("dc_arm_evaluate", None, (ctypes.POINTER(_Arm), ctypes.c_int64, ctypes.c_void_p))
+        _native.function("dc_arm_advance", None, (ctypes.POINTER(_Arm), ctypes.c_void_p))
     return lib if _checked else None
 
 

@@ -222,11 +222,8 @@ def _native_coupling(system: DelaySystem, weights: np.ndarray):
 
     if not native.available():
         return None
-    fn = native.library().dc_coupling
-    if fn.restype is not None or fn.argtypes is None:
-        fn.argtypes = (ctypes.c_int64,) + (ctypes.c_void_p,) * 3 + (ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64,
-                                                                     ctypes.c_void_p)
-        fn.restype = None
+    fn = native.function("dc_coupling", None, (ctypes.c_int64,) + (ctypes.c_void_p,) * 3
+                         + (ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p))
     n, nodes = system.size, weights.shape[1]
     order = np.argsort(system.rows, kind="stable")
     indptr = np.concatenate([[0], np.cumsum(np.bincount(system.rows, minlength=n))]).astype(np.int64)
@@ -295,10 +292,8 @@ def _native_bicgstab(scaled: sp.csr_matrix):
 
     if not np.iscomplexobj(scaled.data) or not native.available():
         return None
-    fn = native.library().dc_bicgstab
-    if fn.restype is not ctypes.c_int64:
-        fn.argtypes = (ctypes.c_int64,) + (ctypes.c_void_p,) * 5 + (ctypes.c_double, ctypes.c_int64, ctypes.c_void_p)
-        fn.restype = ctypes.c_int64
+    fn = native.function("dc_bicgstab", ctypes.c_int64,
+                         (ctypes.c_int64,) + (ctypes.c_void_p,) * 5 + (ctypes.c_double, ctypes.c_int64, ctypes.c_void_p))
     n = scaled.shape[0]
     indptr, indices = (np.ascontiguousarray(a, dtype=np.int64) for a in (scaled.indptr, scaled.indices))
     data = np.ascontiguousarray(scaled.data, dtype=complex)

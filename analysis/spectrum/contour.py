@@ -261,23 +261,23 @@ def _native_log_det(system: DelaySystem):
     try:
         return _DET_KERNELS[system]
     except KeyError:
-        kernel = _DET_KERNELS[system] = _det_kernel(system, native.library())
+        kernel = _DET_KERNELS[system] = _det_kernel(system)
         return kernel
 
 
-def _det_kernel(system: DelaySystem, lib):
-    """The kernel of :func:`_native_log_det` bound to ``system``'s arrays (None without ``lib``)."""
+def _det_kernel(system: DelaySystem):
+    """The kernel of :func:`_native_log_det` bound to ``system``'s arrays (None where the extension
+    is not built)."""
     import ctypes
 
-    if lib is None:
+    from delaycons import native
+
+    p_double, p_int, ptr = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64), ctypes.c_void_p
+    head = (ctypes.c_int64, ctypes.c_int64, p_double, p_int, p_int, p_double, p_double, ctypes.c_int64)
+    fn = native.function("dc_log_det", ctypes.c_int64, head + (ptr,) * 5)
+    pairs = native.function("dc_log_det_pairs", ctypes.c_int64, head + (ptr,) * 6)
+    if fn is None:
         return None
-    fn, pairs = lib.dc_log_det, lib.dc_log_det_pairs
-    if fn.restype is not ctypes.c_int64:
-        p_double, p_int, ptr = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64), ctypes.c_void_p
-        head = (ctypes.c_int64, ctypes.c_int64, p_double, p_int, p_int, p_double, p_double, ctypes.c_int64)
-        fn.argtypes = head + (ptr,) * 5
-        pairs.argtypes = head + (ptr,) * 6
-        fn.restype = pairs.restype = ctypes.c_int64
     doubles = [np.ascontiguousarray(a, dtype=float) for a in (system.diagonal, system.values, system.delays)]
     ints = [np.ascontiguousarray(a, dtype=np.int64) for a in (system.rows, system.cols)]
     diagonal, values, delays = (a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for a in doubles)
