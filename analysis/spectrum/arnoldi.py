@@ -38,11 +38,14 @@ class KrylovSchurNoConvergence(ArithmeticError):
 
 def _wanted(hess: np.ndarray, m: int, nev: int, tol: float):
     """The nev Ritz values of largest modulus of the relation's first m columns, their unit
-    vectors in the Krylov basis and whether each is converged (residual |h_{m+1} y| <= tol |mu|)."""
+    vectors in the Krylov basis, whether each is converged (residual |h_{m+1} y| <= tol |mu|) and
+    the moduli of all m Ritz values, largest first (where a restart cuts)."""
     ev, ys = sla.eig(hess[:m, :m], check_finite=False)
-    wanted = np.argsort(-np.abs(ev), kind="stable")[:nev]
+    order = np.argsort(-np.abs(ev), kind="stable")
+    moduli = np.abs(ev[order])
+    wanted = order[:nev]
     ev, ys = ev[wanted], ys[:, wanted] / np.linalg.norm(ys[:, wanted], axis=0)
-    return ev, ys, np.abs(hess[m, :m] @ ys) <= tol * np.abs(ev)
+    return ev, ys, np.abs(hess[m, :m] @ ys) <= tol * np.abs(ev), moduli
 
 
 def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random.Generator,
@@ -146,15 +149,14 @@ def compact_krylov_schur(op, nev: int, *, space: int, tol: float, rng: np.random
             coef[j + 1, :, :rank] = (wf / beta).reshape(width, rank)
             m = j + 1
             if m < space and m > nev and (m - done) % check == 0:
-                ev, ys, ok = _wanted(hess, m, nev, tol)
+                ev, ys, ok, _ = _wanted(hess, m, nev, tol)
                 if ok.all():
                     return result(ev, ys, m)
-        ev, ys, ok = _wanted(hess, space, nev, tol)
+        ev, ys, ok, moduli = _wanted(hess, space, nev, tol)
         converged = int(ok.sum())
         if ok.all():
             return result(ev, ys, space)
-        mods = np.sort(np.abs(sla.eigvals(hess[:space, :space], check_finite=False)))[::-1]
-        cut = mods[keep - 1] * (1.0 - 1e-12)
+        cut = moduli[keep - 1] * (1.0 - 1e-12)
         tri, z, kept = sla.schur(hess[:space, :space], output="complex", sort=lambda v: abs(v) >= cut,
                                  check_finite=False)
         kept = min(int(kept), space - 1)
