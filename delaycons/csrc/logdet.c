@@ -22,147 +22,194 @@
 #include <stdint.h>
 #include <stdlib.h>
 
-/* A product of positive finite numbers as mantissa x 2^exponent (no overflow or underflow), so
-   that a sum of logarithms costs one logarithm. */
 typedef struct {
-    double mantissa;
-    int64_t exponent;
-} product;
-
-static inline void multiply(product *x, double factor)
-{
-    int shift;
-    x->mantissa = frexp(x->mantissa * factor, &shift);
-    x->exponent += shift;
-}
-
-static inline double log_of(const product *x)
-{
-    return log(x->mantissa) + (double)x->exponent * 0.69314718055994530942;     /* ln 2 */
-}
-
-typedef struct {
-    int64_t n, e;
+    int64_t n, e, stride;           /* stride: n rounded up to a multiple of 4, the rows' length */
     const double *diagonal, *values;
     const int64_t *rows, *cols;
-    double *re, *im, *len;          /* (n, n), (n, n) and (n,) work arrays */
+    double *re, *im, *len;          /* (n, stride), (n, stride) and (n,) work arrays */
 } work;
 
-/* One point p = pr + i pi, its links' factors e^{-tau_e p} = (fr_e, fi_e) and their moduli
-   e^{-tau_e Re p} = mag_e given: writes the outputs of index t. Returns 0, or 1 when the row
-   lengths overflow (or are NaN). */
-static int point(const work *w, double pr, double pi, const double *mag, const double *fr, const double *fi,
+/* x = (re, im) times the factor (fr, fi) != 0, with x kept within [2^-500, 2^500] in the 1-norm by
+   powers of 2 taken into the exponent: x lies there already, and a factor outside is brought in
+   first, so the product neither under- nor overflows. (Both branches are almost never taken, where
+   frexp at every factor cost 5 % of a point.) */
+static inline void times(double *re, double *im, int64_t *exponent, double fr, double fi)
+{
+    int shift;
+    const double factor_size = fabs(fr) + fabs(fi);
+    if (factor_size > 0x1p+500 || factor_size < 0x1p-500) {
+        frexp(factor_size, &shift);
+        fr = ldexp(fr, -shift);
+        fi = ldexp(fi, -shift);
+        *exponent += shift;
+    }
+    const double nr = *re * fr - *im * fi;
+    *im = *re * fi + *im * fr;
+    *re = nr;
+    const double size = fabs(*re) + fabs(*im);
+    if (size > 0x1p+500 || size < 0x1p-500) {
+        frexp(size, &shift);
+        *re = ldexp(*re, -shift);
+        *im = ldexp(*im, -shift);
+        *exponent += shift;
+    }
+}
+
+/* off[i] = sum over row i's entries of (|a_e| e^{-tau_e Re p})^2, mag_e = e^{-tau_e Re p}: the
+   delay terms' part of the squared row lengths, the same all along a vertical side. */
+static void off_sums(const work *w, const double *mag, double *off)
+{
+    for (int64_t i = 0; i < w->n; ++i)
+        off[i] = 0.0;
+    for (int64_t j = 0; j < w->e; ++j) {
+        const double size = w->values[j] * mag[j];
+        off[w->rows[j]] += size * size;
+    }
+}
+
+/* One point p = pr + i pi, its links' factors e^{-tau_e p} = (fr_e, fi_e) and off_sums of their
+   moduli given: writes the outputs of index t. Returns 0, or 1 when the row lengths overflow (or
+   are NaN). The LU works on rows padded to the stride, and updates a row from the block of four
+   that holds the pivot's column on: the entries left of the next column are never read again.
+   The pivots' product is kept unnormalised (times), so that neither a square root nor a frexp
+   lies on the elimination's path. */
+static int point(const work *w, double pr, double pi, const double *off, const double *fr, const double *fi,
                  int64_t t, double *phase, double *scaled, double *logabs, double *pivot_ratio)
 {
-    const int64_t n = w->n, e = w->e;
+    const int64_t n = w->n, e = w->e, s = w->stride;
     double *re = w->re, *im = w->im, *len = w->len;
+    double lengths = 1.0, zero = 0.0;          /* the product of the row lengths, times 2^lengths_exponent */
+    int64_t lengths_exponent = 0;
     for (int64_t i = 0; i < n; ++i) {
         const double dr = pr - w->diagonal[i];
-        len[i] = dr * dr + pi * pi;
-    }
-    for (int64_t j = 0; j < e; ++j) {
-        const double size = w->values[j] * mag[j];
-        len[w->rows[j]] += size * size;
-    }
-    product lengths = {1.0, 0};
-    for (int64_t i = 0; i < n; ++i) {
-        len[i] = sqrt(len[i]);
-        if (!isfinite(len[i]))
+        const double l2 = dr * dr + pi * pi + off[i];
+        const double l = sqrt(l2);
+        if (!isfinite(l))
             return 1;
-        if (len[i] < DBL_MIN)
-            len[i] = DBL_MIN;
-        multiply(&lengths, len[i]);
+        len[i] = l < DBL_MIN ? DBL_MIN : l;
+        times(&lengths, &zero, &lengths_exponent, len[i], 0.0);
     }
-    for (int64_t q = 0; q < n * n; ++q)
+    for (int64_t q = 0; q < n * s; ++q)
         re[q] = im[q] = 0.0;
     for (int64_t i = 0; i < n; ++i) {
-        re[i * n + i] = (pr - w->diagonal[i]) / len[i];
-        im[i * n + i] = pi / len[i];
+        const double inv = 1.0 / len[i];
+        re[i * s + i] = (pr - w->diagonal[i]) * inv;
+        im[i * s + i] = pi * inv;
+        len[i] = -inv;                                     /* from here on: -1 / l_i */
     }
     for (int64_t j = 0; j < e; ++j) {
-        const int64_t r = w->rows[j], at = r * n + w->cols[j];
-        const double a = -w->values[j] / len[r];           /* -a e^{-tau p}, row scaled */
+        const int64_t r = w->rows[j], at = r * s + w->cols[j];
+        const double a = w->values[j] * len[r];            /* -a e^{-tau p}, row scaled */
         re[at] = a * fr[j];
         im[at] = a * fi[j];
     }
     /* LU with partial pivoting, in place */
-    double ph_re = 1.0, ph_im = 0.0, u_min = INFINITY, u_max = 0.0;
-    product pivots = {1.0, 0};
+    double det_re = 1.0, det_im = 0.0;
+    double u2_min = INFINITY, u2_max = 0.0, u_min = INFINITY, u_max = 0.0;   /* |u|^2 in range, |u| out */
+    int64_t det_exponent = 0;
     int swaps = 0;
     for (int64_t c = 0; c < n; ++c) {
         int64_t piv = c;
-        double best = fabs(re[c * n + c]) + fabs(im[c * n + c]);
+        double best = fabs(re[c * s + c]) + fabs(im[c * s + c]);
         for (int64_t r = c + 1; r < n; ++r) {
-            const double size = fabs(re[r * n + c]) + fabs(im[r * n + c]);
+            const double size = fabs(re[r * s + c]) + fabs(im[r * s + c]);
             if (size > best) {
                 best = size;
                 piv = r;
             }
         }
+        const int64_t from = c & ~(int64_t)3;             /* the block of four holding column c */
         if (piv != c) {
             swaps ^= 1;
-            for (int64_t q = 0; q < n; ++q) {
-                const double tr = re[c * n + q], ti = im[c * n + q];
-                re[c * n + q] = re[piv * n + q];
-                im[c * n + q] = im[piv * n + q];
-                re[piv * n + q] = tr;
-                im[piv * n + q] = ti;
+            for (int64_t q = from; q < s; ++q) {
+                const double tr = re[c * s + q], ti = im[c * s + q];
+                re[c * s + q] = re[piv * s + q];
+                im[c * s + q] = im[piv * s + q];
+                re[piv * s + q] = tr;
+                im[piv * s + q] = ti;
             }
         }
-        const double ur = re[c * n + c], ui = im[c * n + c];
-        const double u2 = ur * ur + ui * ui;
-        const double u = u2 > 1e-300 && u2 < 1e300 ? sqrt(u2) : hypot(ur, ui);
-        u_min = u < u_min ? u : u_min;
-        u_max = u > u_max ? u : u_max;
-        if (!(u > 0.0)) {                  /* an exactly zero (or NaN) pivot: det = 0 */
+        const double ur = re[c * s + c], ui = im[c * s + c];
+        if (!(best > 0.0)) {                               /* an exactly zero (or NaN) pivot: det = 0 */
             phase[2 * t] = phase[2 * t + 1] = 0.0;
             scaled[t] = logabs[t] = -INFINITY;
             pivot_ratio[t] = 0.0;
             return 0;
         }
-        multiply(&pivots, u);
-        const double cr = ur / u, ci = ui / u;
-        const double nr = ph_re * cr - ph_im * ci;
-        ph_im = ph_re * ci + ph_im * cr;
-        ph_re = nr;
-        /* 1 / pivot = conj(u) / |u|^2 */
-        const double inv_r = ur / (u * u), inv_i = -ui / (u * u);
+        /* the multipliers are a / u = (a inv) / divisor: inv = conj(u) / |u|^2 and divisor 1, or
+           where |u|^2 would under- or overflow inv = 1 / x for x = u / best, and divisor best
+           (as LAPACK divides rather than multiply by a reciprocal that would overflow) */
+        double inv_r, inv_i, divisor = 1.0;
+        const double u2 = ur * ur + ui * ui;
+        if (u2 > 1e-300 && u2 < 1e300) {
+            const double inv2 = 1.0 / u2;
+            inv_r = ur * inv2;
+            inv_i = -ui * inv2;
+            u2_min = u2 < u2_min ? u2 : u2_min;
+            u2_max = u2 > u2_max ? u2 : u2_max;
+        } else {
+            const double xr = ur / best, xi = ui / best, x2 = xr * xr + xi * xi;
+            inv_r = xr / x2;
+            inv_i = -xi / x2;
+            divisor = best;
+            const double u = best * sqrt(x2);
+            u_min = u < u_min ? u : u_min;
+            u_max = u > u_max ? u : u_max;
+        }
+        times(&det_re, &det_im, &det_exponent, ur, ui);
         for (int64_t r = c + 1; r < n; ++r) {
-            const double lr = re[r * n + c] * inv_r - im[r * n + c] * inv_i;
-            const double li = re[r * n + c] * inv_i + im[r * n + c] * inv_r;
+            double lr = re[r * s + c] * inv_r - im[r * s + c] * inv_i;
+            double li = re[r * s + c] * inv_i + im[r * s + c] * inv_r;
             if (lr == 0.0 && li == 0.0)
                 continue;
-            for (int64_t q = c + 1; q < n; ++q) {
-                const double ar = re[c * n + q], ai = im[c * n + q];
-                re[r * n + q] -= lr * ar - li * ai;
-                im[r * n + q] -= lr * ai + li * ar;
+            if (divisor != 1.0) {
+                lr /= divisor;
+                li /= divisor;
+            }
+            double *rr = re + r * s, *ri = im + r * s;
+            const double *cr = re + c * s, *ci = im + c * s;
+            for (int64_t q = from; q < s; q += 4) {
+                for (int k = 0; k < 4; ++k) {
+                    const double ar = cr[q + k], ai = ci[q + k];
+                    rr[q + k] -= lr * ar - li * ai;
+                    ri[q + k] -= lr * ai + li * ar;
+                }
             }
         }
     }
-    phase[2 * t] = swaps ? -ph_re : ph_re;
-    phase[2 * t + 1] = swaps ? -ph_im : ph_im;
-    const double log_det = log_of(&pivots);
+    /* the product lies within [2^-500, 2^500] in the 1-norm: its square neither under- nor overflows */
+    const double size = sqrt(det_re * det_re + det_im * det_im);
+    phase[2 * t] = (swaps ? -det_re : det_re) / size;
+    phase[2 * t + 1] = (swaps ? -det_im : det_im) / size;
+    const double log_det = log(size) + (double)det_exponent * 0.69314718055994530942;     /* ln 2 */
     scaled[t] = log_det;
-    logabs[t] = log_det + log_of(&lengths);
+    logabs[t] = log_det + log(lengths) + (double)lengths_exponent * 0.69314718055994530942;
+    if (u2_max > 0.0) {
+        const double lo = sqrt(u2_min), hi = sqrt(u2_max);
+        u_min = lo < u_min ? lo : u_min;
+        u_max = hi > u_max ? hi : u_max;
+    }
     pivot_ratio[t] = u_min / u_max;
     return 0;
 }
 
-/* The work arrays (and 11 e link factors) in one block, or NULL. */
+/* The work arrays (and 11 e link factors, 2 n sums of their squares) in one block, or NULL. */
 static double *allocate(work *w, int64_t n, int64_t e, const double *diagonal, const int64_t *rows,
                         const int64_t *cols, const double *values)
 {
-    double *block = malloc(sizeof(double) * (size_t)(2 * n * n + n + 11 * e + 1));
+    const int64_t stride = (n + 3) & ~(int64_t)3;
+    double *block = malloc(sizeof(double) * (size_t)(2 * n * stride + 3 * n + 11 * e + 1));
     if (block != NULL) {
         w->n = n;
         w->e = e;
+        w->stride = stride;
         w->diagonal = diagonal;
         w->values = values;
         w->rows = rows;
         w->cols = cols;
         w->re = block;
-        w->im = block + n * n;
-        w->len = block + 2 * n * n;
+        w->im = block + n * stride;
+        w->len = block + 2 * n * stride;
     }
     return block;
 }
@@ -264,11 +311,17 @@ int64_t dc_log_det(int64_t n, int64_t e, const double *diagonal, const int64_t *
     if (block == NULL)
         return -2;
     phasors f;
-    start(&f, w.len + n, e, delays);
+    double *off = w.len + n;
+    double off_at = NAN;                     /* the Re p off holds the sums for */
+    start(&f, off + 2 * n, e, delays);
     int64_t failed = -1;
     for (int64_t t = 0; t < k && failed < 0; ++t) {
         factors(&f, e, delays, p[2 * t], p[2 * t + 1]);
-        if (point(&w, p[2 * t], p[2 * t + 1], f.decay, f.fr, f.fi, t, phase, scaled, logabs, pivot_ratio))
+        if (!(f.decay_at == off_at)) {
+            off_sums(&w, f.decay, off);
+            off_at = f.decay_at;
+        }
+        if (point(&w, p[2 * t], p[2 * t + 1], off, f.fr, f.fi, t, phase, scaled, logabs, pivot_ratio))
             failed = t;
     }
     free(block);
@@ -287,7 +340,9 @@ int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int
     if (block == NULL)
         return -2;
     phasors f;
-    start(&f, w.len + n, e, delays);
+    double *off = w.len + n, *off_step = off + n;
+    double off_at = NAN;
+    start(&f, off + 2 * n, e, delays);
     const double *decay = f.decay, *fr = f.fr, *fi = f.fi;
     double *gm = f.ri + e, *gr = gm + e, *gi = gr + e;
     double *sm = gi + e, *sre = sm + e, *sim = sre + e;       /* e^{-tau_j s}: modulus, re, im */
@@ -296,7 +351,11 @@ int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int
     for (int64_t t = 0; t < k && failed == -1; ++t) {
         const double pr = p[2 * t], pi = p[2 * t + 1], sr = s[2 * t], si = s[2 * t + 1];
         factors(&f, e, delays, pr, pi);
-        if (point(&w, pr, pi, decay, fr, fi, t, phase, scaled, logabs, pivot_ratio)) {
+        if (!(f.decay_at == off_at)) {
+            off_sums(&w, decay, off);
+            off_at = f.decay_at;
+        }
+        if (point(&w, pr, pi, off, fr, fi, t, phase, scaled, logabs, pivot_ratio)) {
             failed = -3;
             break;
         }
@@ -315,7 +374,11 @@ int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int
             gr[j] = fr[j] * sre[j] - fi[j] * sim[j];
             gi[j] = fr[j] * sim[j] + fi[j] * sre[j];
         }
-        if (point(&w, pr + sr, pi + si, gm, gr, gi, k + t, phase, scaled, logabs, pivot_ratio))
+        /* a step along a vertical side leaves the moduli, and so the sums, as they are */
+        if (sr != 0.0)
+            off_sums(&w, gm, off_step);
+        if (point(&w, pr + sr, pi + si, sr != 0.0 ? off_step : off, gr, gi, k + t, phase, scaled, logabs,
+                  pivot_ratio))
             failed = -3;
     }
     free(block);

@@ -90,6 +90,21 @@ def test_compiled_det_names_the_point_where_m_overflows(monkeypatch):
     assert messages[0] == messages[1] and "-400" in messages[1]
 
 
+@pytest.mark.parametrize("d0", [-1e-160, -1e-170, -3e-310])
+def test_compiled_det_with_a_pivot_whose_square_underflows(monkeypatch, d0):
+    # agent 1 hears 2, nobody hears 1: column 1 of M(p) holds p - d_1 alone, and its pivot at
+    # p = 0 is d_1 over a row length ~1; |d_1|^2 underflows (and 1 / d_1 overflows for the
+    # subnormal one), where LAPACK divides by the pivot instead
+    system = DelaySystem(np.array([d0, -1.0, -2.0]), np.array([0, 1]), np.array([1, 2]), np.array([1.0, 2.0]),
+                         np.array([0.5, 2.0]))
+    p = np.array([0.0, 1e-165, 0.1 + 2j, -0.3 + 1e-150j])
+    (sign0, log0, sing0), (sign1, log1, sing1) = _both(monkeypatch, system, p)
+    assert np.all(np.isfinite(log1))
+    assert np.abs(sign1 - sign0).max() <= 1e-12
+    assert np.abs(log1 - log0).max() <= 1e-12 * np.abs(log0).max()
+    assert np.array_equal(sing1, sing0) and sing1[0]
+
+
 def test_systems_the_kernel_does_not_take_keep_the_numpy_code(monkeypatch):
     # entries sharing a place (two delays on one link), or more states than NATIVE_DET_LIMIT
     shared = DelaySystem.from_entries(2, [0, 0, 1, 1], [1, 1, 0, 1], [0.5, 0.25, 1.0, -1.0], [1.0, 2.0, 0.5, 0.0])
