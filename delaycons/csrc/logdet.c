@@ -8,15 +8,16 @@
      - an LU with partial pivoting (the pivot of largest |re| + |im|, as LAPACK's getrf picks it);
      - the phase of det, log |det| + sum_i log l_i, and the smallest over the largest |pivot|.
    A numpy call costs a microsecond whatever its size, and a contour count evaluates M(p) at
-   hundreds of thousands of points in batches of a few thousand; here a point of a 5-state
-   system of 20 delays costs about that microsecond in all, most of it in the sines and cosines
-   of tau_e Im p; where the points are evenly spaced along a side (a side's first samples, most
-   of a count's) it costs a third of that, as the factors are then turned from point to point.
+   hundreds of thousands of points in batches of a few thousand; here a point and its companion
+   (below) of a 5-state system of 20 delays cost 0.7 us in all, most of it in the sines and
+   cosines of tau_e Im p; where the points are evenly spaced along a side (a side's first
+   samples, most of a count's) 0.3 us, as the factors are then turned from point to point.
 
    dc_log_det_pairs also evaluates each point's companion p + s a tiny step s away (the contour
    code's difference quotient): there e^{-tau p - tau s} = e^{-tau p} e^{-tau s}, and the second
-   factor is the same for the points of a side (one step along it) and kept while s repeats, so
-   the companion costs little more than its LU. */
+   factor is the same for the points of a side (one step along it) and kept while s repeats; the
+   two matrices are then eliminated together (pair), so the companion costs a fraction of a
+   point. */
 #include <math.h>
 #include <float.h>
 #include <stdint.h>
@@ -193,12 +194,125 @@ static int point(const work *w, double pr, double pi, const double *off, const d
     return 0;
 }
 
-/* The work arrays (and 11 e link factors, 2 n sums of their squares) in one block, or NULL. */
+/* Two lanes of doubles, one per matrix: a point's and its companion's entries side by side, so
+   that the two LUs run as one (SSE2 does both lanes in one instruction on every x86-64). */
+typedef double lanes __attribute__((vector_size(16)));
+
+/* The point p = pr + i pi and its companion p + s together: both matrices eliminated in lockstep
+   with the point's pivots. The companion lies a difference-quotient step away, so the point's
+   choice is as good for it to rounding; should its pivot fall below half the largest in its
+   column all the same, or a pivot be zero or its square under- or overflow, this returns 1 and
+   the caller evaluates the two apart with point(). Its two (n, stride) arrays of lanes take the
+   block's matrix space, which allocate() sizes for them; len holds both matrices' row lengths. */
+static int pair(const work *w, double pr, double pi, const double *off, const double *fr, const double *fi,
+                double qr, double qi, const double *off_q, const double *gr, const double *gi,
+                int64_t t, int64_t tq, double *phase, double *scaled, double *logabs, double *pivot_ratio)
+{
+    const int64_t n = w->n, e = w->e, s = w->stride;
+    lanes *re = (lanes *)w->re, *im = re + n * s;
+    double *len = w->len, *len_q = w->len + n;
+    double lengths[2] = {1.0, 1.0}, zero = 0.0;
+    int64_t lengths_exponent[2] = {0, 0};
+    for (int64_t i = 0; i < n; ++i) {
+        const double dr = pr - w->diagonal[i], dq = qr - w->diagonal[i];
+        const double l = sqrt(dr * dr + pi * pi + off[i]), lq = sqrt(dq * dq + qi * qi + off_q[i]);
+        if (!isfinite(l) || !isfinite(lq) || l < DBL_MIN || lq < DBL_MIN)
+            return 1;
+        times(&lengths[0], &zero, &lengths_exponent[0], l, 0.0);
+        times(&lengths[1], &zero, &lengths_exponent[1], lq, 0.0);
+        len[i] = -1.0 / l;
+        len_q[i] = -1.0 / lq;
+    }
+    const lanes nought = {0.0, 0.0};
+    for (int64_t q = 0; q < n * s; ++q)
+        re[q] = im[q] = nought;
+    for (int64_t i = 0; i < n; ++i) {
+        const lanes x = {(pr - w->diagonal[i]) * -len[i], (qr - w->diagonal[i]) * -len_q[i]};
+        const lanes y = {pi * -len[i], qi * -len_q[i]};
+        re[i * s + i] = x;
+        im[i * s + i] = y;
+    }
+    for (int64_t j = 0; j < e; ++j) {
+        const int64_t r = w->rows[j], at = r * s + w->cols[j];
+        const double a = w->values[j] * len[r], aq = w->values[j] * len_q[r];
+        const lanes x = {a * fr[j], aq * gr[j]}, y = {a * fi[j], aq * gi[j]};
+        re[at] = x;
+        im[at] = y;
+    }
+    double det_re[2] = {1.0, 1.0}, det_im[2] = {0.0, 0.0}, u2_min[2] = {INFINITY, INFINITY}, u2_max[2] = {0.0, 0.0};
+    int64_t det_exponent[2] = {0, 0};
+    int swaps = 0;
+    for (int64_t c = 0; c < n; ++c) {
+        int64_t piv = c;
+        double best = fabs(re[c * s + c][0]) + fabs(im[c * s + c][0]);
+        double best_q = fabs(re[c * s + c][1]) + fabs(im[c * s + c][1]);
+        for (int64_t r = c + 1; r < n; ++r) {
+            const double size = fabs(re[r * s + c][0]) + fabs(im[r * s + c][0]);
+            const double size_q = fabs(re[r * s + c][1]) + fabs(im[r * s + c][1]);
+            if (size > best) {
+                best = size;
+                piv = r;
+            }
+            best_q = size_q > best_q ? size_q : best_q;
+        }
+        const int64_t from = c & ~(int64_t)3;
+        if (piv != c) {
+            swaps ^= 1;
+            for (int64_t q = from; q < s; ++q) {
+                const lanes tr = re[c * s + q], ti = im[c * s + q];
+                re[c * s + q] = re[piv * s + q];
+                im[c * s + q] = im[piv * s + q];
+                re[piv * s + q] = tr;
+                im[piv * s + q] = ti;
+            }
+        }
+        const lanes ur = re[c * s + c], ui = im[c * s + c];
+        const lanes u2 = ur * ur + ui * ui;
+        if (!(fabs(ur[1]) + fabs(ui[1]) >= 0.5 * best_q))      /* also a zero or NaN pivot */
+            return 1;
+        for (int k = 0; k < 2; ++k) {
+            if (!(u2[k] > 1e-300 && u2[k] < 1e300))
+                return 1;
+            u2_min[k] = u2[k] < u2_min[k] ? u2[k] : u2_min[k];
+            u2_max[k] = u2[k] > u2_max[k] ? u2[k] : u2_max[k];
+            times(&det_re[k], &det_im[k], &det_exponent[k], ur[k], ui[k]);
+        }
+        const lanes inv_r = ur / u2, inv_i = -ui / u2;
+        for (int64_t r = c + 1; r < n; ++r) {
+            const lanes ar = re[r * s + c], ai = im[r * s + c];
+            const lanes lr = ar * inv_r - ai * inv_i, li = ar * inv_i + ai * inv_r;
+            if (lr[0] == 0.0 && li[0] == 0.0 && lr[1] == 0.0 && li[1] == 0.0)
+                continue;
+            lanes *rr = re + r * s, *ri = im + r * s;
+            const lanes *cr = re + c * s, *ci = im + c * s;
+            for (int64_t q = from; q < s; ++q) {
+                const lanes xr = cr[q], xi = ci[q];
+                rr[q] -= lr * xr - li * xi;
+                ri[q] -= lr * xi + li * xr;
+            }
+        }
+    }
+    const int64_t at[2] = {t, tq};
+    for (int k = 0; k < 2; ++k) {
+        const double size = sqrt(det_re[k] * det_re[k] + det_im[k] * det_im[k]);
+        phase[2 * at[k]] = (swaps ? -det_re[k] : det_re[k]) / size;
+        phase[2 * at[k] + 1] = (swaps ? -det_im[k] : det_im[k]) / size;
+        const double log_det = log(size) + (double)det_exponent[k] * 0.69314718055994530942;
+        scaled[at[k]] = log_det;
+        logabs[at[k]] = log_det + log(lengths[k]) + (double)lengths_exponent[k] * 0.69314718055994530942;
+        pivot_ratio[at[k]] = sqrt(u2_min[k] / u2_max[k]);
+    }
+    return 0;
+}
+
+/* The work arrays in one block, or NULL: the matrices (room for pair's two lanes), 2 n row
+   lengths, 2 n sums of squares (off_sums) and 11 e link factors, in that order. */
 static double *allocate(work *w, int64_t n, int64_t e, const double *diagonal, const int64_t *rows,
                         const int64_t *cols, const double *values)
 {
     const int64_t stride = (n + 3) & ~(int64_t)3;
-    double *block = malloc(sizeof(double) * (size_t)(2 * n * stride + 3 * n + 11 * e + 1));
+    const size_t doubles = (size_t)(4 * n * stride + 4 * n + 11 * e + 2) & ~(size_t)1;   /* 16-byte multiple */
+    double *block = aligned_alloc(16, sizeof(double) * doubles);
     if (block != NULL) {
         w->n = n;
         w->e = e;
@@ -209,7 +323,7 @@ static double *allocate(work *w, int64_t n, int64_t e, const double *diagonal, c
         w->cols = cols;
         w->re = block;
         w->im = block + n * stride;
-        w->len = block + 2 * n * stride;
+        w->len = block + 4 * n * stride;
     }
     return block;
 }
@@ -311,7 +425,7 @@ int64_t dc_log_det(int64_t n, int64_t e, const double *diagonal, const int64_t *
     if (block == NULL)
         return -2;
     phasors f;
-    double *off = w.len + n;
+    double *off = w.len + 2 * n;
     double off_at = NAN;                     /* the Re p off holds the sums for */
     start(&f, off + 2 * n, e, delays);
     int64_t failed = -1;
@@ -340,7 +454,7 @@ int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int
     if (block == NULL)
         return -2;
     phasors f;
-    double *off = w.len + n, *off_step = off + n;
+    double *off = w.len + 2 * n, *off_step = off + n;
     double off_at = NAN;
     start(&f, off + 2 * n, e, delays);
     const double *decay = f.decay, *fr = f.fr, *fi = f.fi;
@@ -354,10 +468,6 @@ int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int
         if (!(f.decay_at == off_at)) {
             off_sums(&w, decay, off);
             off_at = f.decay_at;
-        }
-        if (point(&w, pr, pi, off, fr, fi, t, phase, scaled, logabs, pivot_ratio)) {
-            failed = -3;
-            break;
         }
         if (!(sr == step_re && si == step_im)) {
             for (int64_t j = 0; j < e; ++j) {
@@ -377,8 +487,12 @@ int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int
         /* a step along a vertical side leaves the moduli, and so the sums, as they are */
         if (sr != 0.0)
             off_sums(&w, gm, off_step);
-        if (point(&w, pr + sr, pi + si, sr != 0.0 ? off_step : off, gr, gi, k + t, phase, scaled, logabs,
+        const double *off_q = sr != 0.0 ? off_step : off;
+        if (!pair(&w, pr, pi, off, fr, fi, pr + sr, pi + si, off_q, gr, gi, t, k + t, phase, scaled, logabs,
                   pivot_ratio))
+            continue;
+        if (point(&w, pr, pi, off, fr, fi, t, phase, scaled, logabs, pivot_ratio) ||
+            point(&w, pr + sr, pi + si, off_q, gr, gi, k + t, phase, scaled, logabs, pivot_ratio))
             failed = -3;
     }
     free(block);

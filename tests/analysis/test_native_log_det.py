@@ -103,6 +103,10 @@ def test_compiled_det_with_a_pivot_whose_square_underflows(monkeypatch, d0):
     assert np.abs(sign1 - sign0).max() <= 1e-12
     assert np.abs(log1 - log0).max() <= 1e-12 * np.abs(log0).max()
     assert np.array_equal(sing1, sing0) and sing1[0]
+    # with companions (the pairs' kernel, which hands such points to the single one)
+    (sign0, log0, _), (sign1, log1, _) = _both(monkeypatch, system, p, check=False, step=np.full(p.size, 1e-7j))
+    assert np.abs(sign1 - sign0).max() <= 1e-12
+    assert np.abs(log1 - log0).max() <= 1e-12 * np.abs(log0).max()
 
 
 def test_systems_the_kernel_does_not_take_keep_the_numpy_code(monkeypatch):
@@ -160,6 +164,20 @@ def test_companion_points_equal_numpy_at_the_points_themselves(monkeypatch):
             contour.log_det(system, np.array([-0.001 + 1j, -0.002 + 2j]), step=np.array([0.0, -10.0]))
         messages.append(str(err.value))
     assert messages[0] == messages[1] and "-10.002" in messages[1]
+
+
+def test_companions_far_from_their_points_equal_numpy(monkeypatch):
+    # the kernel eliminates a point and its companion in lockstep with the point's pivots, and
+    # evaluates them apart where the companion's pivot is poor: with steps of order 1 the two
+    # matrices differ wholly, and both paths must give numpy's numbers
+    rng = np.random.default_rng(5)
+    system = _random_network(6, rng, weights=(0.5, 5.0), delays=(0.1, 3.0)).system("w")
+    p = rng.uniform(-0.3, 0.5, 400) + 1j * rng.uniform(0.0, 30.0, 400)
+    step = rng.uniform(0.5, 3.0, p.size) * np.exp(1j * rng.uniform(0, 2 * np.pi, p.size))
+    (sign0, log0, sing0), (sign1, log1, sing1) = _both(monkeypatch, system, p, check=False, step=step)
+    assert np.abs(sign1 - sign0).max() <= 1e-11
+    assert np.abs(log1 - log0).max() <= 1e-11 * max(1.0, np.abs(log0).max())
+    assert np.array_equal(sing1, sing0)
 
 
 def test_compiled_det_along_an_evenly_spaced_side_equals_numpy(monkeypatch):
