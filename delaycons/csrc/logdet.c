@@ -328,6 +328,45 @@ static double *allocate(work *w, int64_t n, int64_t e, const double *diagonal, c
     return block;
 }
 
+/* cos and sin of two arguments at once, |x| <= CIS_LIMIT, to within a few units in the last
+   place: x = r + k pi / 2 with |r| <= pi / 4, k the nearest integer to 2 x / pi (the rounding of
+   x 2 / pi + 1.5 2^52, whose low mantissa bits are k mod 4), and r = x - k pi / 2 in three steps
+   by the leading 33 bits of pi / 2 and the next two 33, each product exact for |k| < 2^20
+   (Cody and Waite's reduction); then the Taylor series of sin r to r^15 and of cos r to r^16
+   (remainders below 5e-17 on |r| <= pi / 4) and the quadrant's swap and signs. glibc's scalar
+   sincos took 70 % of the time of a point of 56 links whose factors are evaluated directly. */
+#define CIS_LIMIT 1e6
+typedef int64_t bits __attribute__((vector_size(16)));
+
+static inline void cis(lanes x, lanes *cos_x, lanes *sin_x)
+{
+    const lanes shifter = {0x1.8p52, 0x1.8p52};
+    const lanes t = x * 0.63661977236758134308 + shifter;          /* 2 / pi */
+    const bits quadrant = (bits)t;
+    const lanes k = t - shifter;
+    const lanes r = ((x - k * 0x1.921fb544p+0) - k * 0x1.0b4611a6p-34) - k * 0x1.3198a2ep-69;
+    const lanes r2 = r * r;
+    lanes ps = r2 * (1.0 / 1307674368000.0) - 1.0 / 6227020800.0;  /* 1/15!, 1/13! */
+    ps = ps * r2 + 1.0 / 39916800.0;
+    ps = ps * r2 - 1.0 / 362880.0;
+    ps = ps * r2 + 1.0 / 5040.0;
+    ps = ps * r2 - 1.0 / 120.0;
+    ps = ps * r2 + 1.0 / 6.0;
+    const lanes sin_r = r - r * r2 * ps;
+    lanes pc = r2 * (1.0 / 20922789888000.0) - 1.0 / 87178291200.0;  /* 1/16!, 1/14! */
+    pc = pc * r2 + 1.0 / 479001600.0;
+    pc = pc * r2 - 1.0 / 3628800.0;
+    pc = pc * r2 + 1.0 / 40320.0;
+    pc = pc * r2 - 1.0 / 720.0;
+    pc = pc * r2 + 1.0 / 24.0;
+    const lanes cos_r = 1.0 - 0.5 * r2 + r2 * r2 * pc;
+    /* cos(r + k pi/2), sin(r + k pi/2) for k mod 4 = 0..3: (c, s), (-s, c), (-c, -s), (s, -c) */
+    const bits odd = -(quadrant & 1);
+    const bits c = ((bits)cos_r & ~odd) | ((bits)sin_r & odd), s = ((bits)sin_r & ~odd) | ((bits)cos_r & odd);
+    *cos_x = (lanes)(c ^ (((quadrant + 1) & 2) << 62));
+    *sin_x = (lanes)(s ^ ((quadrant & 2) << 62));
+}
+
 /* Points a direct evaluation may be followed by, each turned from the last by one rotation
    (rounding then drifts by ~1e-16 a point: at most ~1e-14). */
 #define ROTATIONS 16
@@ -399,7 +438,19 @@ static void factors(phasors *f, int64_t e, const double *delays, double pr, doub
         }
         ++f->since;
     } else {
-        for (int64_t j = 0; j < e; ++j) {
+        int64_t j = 0;
+        if (f->tau_max * fabs(pi) <= CIS_LIMIT) {
+            for (; j + 1 < e; j += 2) {
+                const lanes arg = {delays[j] * pi, delays[j + 1] * pi};
+                lanes c, s;
+                cis(arg, &c, &s);
+                fr[j] = f->decay[j] * c[0];
+                fr[j + 1] = f->decay[j + 1] * c[1];
+                fi[j] = -f->decay[j] * s[0];
+                fi[j + 1] = -f->decay[j + 1] * s[1];
+            }
+        }
+        for (; j < e; ++j) {
             const double arg = delays[j] * pi;     /* compilers pair these into one sincos where they can */
             fr[j] = f->decay[j] * cos(arg);
             fi[j] = -f->decay[j] * sin(arg);

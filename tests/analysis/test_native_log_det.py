@@ -54,6 +54,19 @@ def test_compiled_det_equals_numpy(monkeypatch, n):
     assert np.array_equal(sing1, sing0)
 
 
+def test_compiled_det_far_up_the_axis_equals_numpy(monkeypatch):
+    # the kernel's own cosines and sines (a Cody-Waite reduction for |tau Im p| <= 1e6) and, past
+    # that, the C library's: both against numpy, to the rounding of the argument tau Im p
+    system = _random_network(5, np.random.default_rng(4), delays=(1.0, 20.0)).system("b")
+    for top in (4e4, 4e5):          # tau_max Im p below the kernel's limit, then above it
+        p = -0.01 + 1j * np.sort(np.random.default_rng(1).uniform(0.5 * top, top, 400))
+        (sign0, log0, sing0), (sign1, log1, sing1) = _both(monkeypatch, system, p)
+        argument_ulp = np.spacing(system.delays.max() * top)
+        assert np.abs(sign1 - sign0).max() <= 1e-12 + 8 * argument_ulp
+        assert np.abs(log1 - log0).max() <= 1e-12 * np.abs(log0).max() + 8 * argument_ulp
+        assert np.array_equal(sing1, sing0)
+
+
 def test_compiled_det_flags_the_points_on_a_root_as_numpy_does(monkeypatch):
     # M(0) of a network's W system is its Laplacian: singular. Points beside the roots of a
     # 3-ring (closed form: p + 1 = e^{-tau p} w, Lambert W) are regular, then singular on them.
