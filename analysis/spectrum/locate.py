@@ -151,10 +151,14 @@ class _Counter:
             self._join(("v", x))
         return total, 1.0
 
+    def samples_on(self, key) -> int:
+        """Samples of the pieces traced on the line ``key`` (("v", x) or ("h", y))."""
+        return sum(pc.t.size for pc in self._sides.get(key, ()))
+
     def _check_budget(self, key) -> None:
         """PhaseUnresolved once the pieces traced on the line ``key`` hold more than max_points
         samples: the budget of one side holds for a side traced in slabs too."""
-        if sum(pc.t.size for pc in self._sides.get(key, ())) > self.max_points:
+        if self.samples_on(key) > self.max_points:
             raise PhaseUnresolved(f"phase not resolved with {self.max_points} points on one side of the box")
 
     def _join(self, key) -> None:
@@ -295,17 +299,37 @@ class _Piece:
 
 
 def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: int = 400_000,
-                   keep: list | None = None, limit: int | None = None) -> int:
+                   keep: list | None = None, limit: int | None = None,
+                   extend: tuple[int, float] | None = None) -> int:
     """Roots with Re p > line, the zero root's ``zero`` copies included when line < 0 (``keep``:
     a list to append the counter to, whose samples :func:`locate_roots` at the same line reuses).
 
     With ``limit``, more than ``limit`` roots raise TooManyRoots, and the count may stop as soon
     as it has counted that many (:meth:`_Counter.count_box`; the exception's ``complete`` says
-    whether it did, its ``estimate`` guesses the whole count)."""
+    whether it did, its ``estimate`` guesses the whole count). With ``extend`` = (further,
+    below) as well, a count that stops at ``limit`` with an estimate of at most ``below`` goes
+    on from the samples it has to the limit ``further``, unless its side along the line is
+    on course to exceed the sampling budget; a whole count up to ``further`` is returned, which
+    may then lie between the two limits (should the budget run out on the way, the first stop's
+    TooManyRoots is raised)."""
     c = _Counter(system, line, zero, max_points)
     extra = zero if line < 0.0 else 0
     other, reached = c.count_box(limit=None if limit is None else limit - extra)
     out = other + extra
+    # (the samples the line's side took so far, scaled to its height, overestimate what the whole
+    # side takes by some 20 %, as the roots next to it crowd the bottom: past the budget a finish
+    # would most likely run out of it, after costing as much as a whole count)
+    if limit is not None and out > limit and extend is not None:
+        if reached == 1.0:
+            limit = max(limit, min(out, extend[0]))        # whole already: within the extended limit?
+        elif other / reached + extra <= extend[1] and c.samples_on(("v", c.line)) <= reached * max_points:
+            first = TooManyRoots(line, out, other / reached + extra, complete=False)
+            limit = extend[0]
+            try:
+                other, reached = c.count_box(limit=limit - extra)
+            except PhaseUnresolved:
+                raise first from None             # what the count up to the first limit found stands
+            out = other + extra
     if limit is not None and out > limit:
         raise TooManyRoots(line, out, other / reached + extra, complete=reached == 1.0)
     if keep is not None:

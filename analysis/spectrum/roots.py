@@ -69,6 +69,13 @@ SEARCH_COUNTS = 16
 #: The search's step from the too-many side is at most this many times the one the deepest
 #: count suggests (:func:`_next_line`).
 CREEP = 1.5
+#: A count of the search that stops early above the window, estimated at most this many times
+#: the cap, is finished to the cap, and a line with up to cap roots ends the search. Such
+#: estimates run 2-4x high (:func:`_next_line`), so most of these lines hold fewer than cap
+#: roots, and the next count would likely fall below the window, which costs a whole box (a
+#: count of strong links stopped at 21 roots, estimated at 81: a finished count located 23;
+#: the search instead went on to two whole boxes, of 9 and 17 roots).
+NEAR_WINDOW = 4.0
 
 
 class _Relocated(Exception):
@@ -576,8 +583,9 @@ class _General(_Block):
         "Too many" is first a few times the roots wanted (each located root costs some thousand
         det M evaluations, a count of the whole box about as many as one root): the line is
         searched for between the given one and the rightmost candidate until the count lies
-        between the roots wanted and half that cap; where no such line exists (many roots of
-        nearly one real part), the cap is LOCATE_MAX_ROOTS."""
+        between the roots wanted and half that cap (or the cap, for a count finished next to
+        the window: NEAR_WINDOW); where no such line exists (many roots of nearly one real
+        part), the cap is LOCATE_MAX_ROOTS."""
         sub, zero = self.sub, self.comp.zero_multiplicity or 0
         b = sub.right_bound()
         need = self.wanted
@@ -672,8 +680,9 @@ class _General(_Block):
 
     def _bisect_line(self, line: float, b: float, need: int, cap: int, zero: int,
                      count_at_line: float | None = None, counted: list | None = None) -> tuple[bool, float, bool]:
-        """A line right of ``line`` with between ``need`` and cap / 2 roots right of it, by a
-        safeguarded search on the count that closes in from the side with too many
+        """A line right of ``line`` with between ``need`` and cap / 2 roots right of it (or up to
+        cap where a count that stopped early next to the window was finished: NEAR_WINDOW), by
+        a safeguarded search on the count that closes in from the side with too many
         (:func:`_next_line`). The first count is just left of the rightmost nonzero candidate:
         that line ends the search when its count lies in the window, is the right end when fewer
         than ``need`` roots lie right of it, and the left end otherwise (the right end is then the
@@ -689,13 +698,16 @@ class _General(_Block):
         crowded = count_at_line is not None
 
         def count(x, limit=None):
+            """(the count, True), or (an estimate of a count above the window, False), or (None,
+            False) where the line is too deep to sample."""
             for _ in range(8):
                 try:
-                    return count_right_of(sub, x, zero, keep=counted, limit=limit)
+                    return count_right_of(sub, x, zero, keep=counted, limit=limit,
+                                          extend=(cap, NEAR_WINDOW * cap)), True
                 except TooManyRoots as exc:
-                    return exc.estimate               # above the window: the count may have stopped early
+                    return exc.estimate, False        # above the window: the count may have stopped early
                 except (BoxTooLarge, PhaseUnresolved):
-                    return None                       # too deep to sample
+                    return None, False                # too deep to sample
                 except ArgumentCountError as exc:
                     if not isinstance(exc, OnRootError):
                         raise
@@ -711,10 +723,10 @@ class _General(_Block):
             # just left of the rightmost candidate: a refined one is a root, and a side through
             # it ends in OnRootError after most of its samples (20-80k on strong links)
             top = self._off_root(max(tops))
-            c_top = count(top, limit=cap // 2) if top > line else None
+            c_top, whole = count(top, limit=cap // 2) if top > line else (None, False)
             if c_top is not None and c_top < need:
                 hi, c_hi = top, c_top
-            elif c_top is not None and c_top <= cap // 2:
+            elif whole:
                 return True, top, crowded
             elif c_top is not None:
                 lo, c_lo = top, c_top
@@ -722,10 +734,10 @@ class _General(_Block):
         mid = line
         for _ in range(SEARCH_COUNTS):
             mid = _next_line(lo, hi, c_lo, c_hi, above, need, cap // 2)
-            c = count(mid, limit=cap // 2)
+            c, whole = count(mid, limit=cap // 2)
             if c is None:
                 lo, c_lo = mid, cap + 1
-            elif c > cap // 2:
+            elif not whole:
                 lo, c_lo, crowded = mid, c, True
                 above.append((mid, float(c)))
             elif c < need:

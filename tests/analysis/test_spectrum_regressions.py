@@ -437,17 +437,21 @@ def test_search_for_a_line_approaches_a_cloud_of_roots_from_the_side_with_too_ma
 
     seen = []
 
-    def count(sub, x, zero, keep=None, limit=None):
+    def count(sub, x, zero, keep=None, limit=None, extend=None):
         c = roots_right_of(x)
         seen.append((x, c))
         if limit is not None and c > limit:
+            if extend is not None and 3.0 * c <= extend[1]:
+                if c <= extend[0]:
+                    return c                  # finished to the extended limit
+                limit = extend[0]
             raise TooManyRoots(x, limit + 1, 3.0 * c, complete=False)
         return c
     monkeypatch.setattr(roots_module, "count_right_of", count)
     need, cap = 10, 40
     found, line, crowded = block._bisect_line(start, 0.0, need, cap, 1, 3.0 * roots_right_of(start))
     assert found and crowded
-    assert need <= roots_right_of(line) <= cap // 2
+    assert need <= roots_right_of(line) <= cap
     below = [x for x, c in seen if c < need]
     assert len(below) <= 1, seen
     assert len(seen) <= 8
@@ -478,6 +482,29 @@ def test_the_search_on_strong_complete_digraphs_takes_at_most_one_count_below_it
         assert res.validation.methods == ("argument-principle",) and np.all(res.residuals <= 1e-10)
         assert len(found) >= 2                            # the search ran
         assert sum(1 for c in found if c is not None and c < 10) <= 1, found
+
+
+@pytest.mark.parametrize("n, seed", [(3, 8), (5, 4)])
+def test_the_search_on_strong_complete_digraphs_traces_one_whole_box(monkeypatch, n, seed):
+    # a count that stops just past the window's top is finished when its estimate is near (its
+    # line then holds up to cap roots, most often fewer than the estimate says): here the search
+    # then traces the whole box of one line, the one it ends on, where it traced 2-3 before
+    from delaycons.analysis.spectrum import locate
+    real_box = locate._Counter.count_box
+    whole = set()
+
+    def count_box(self, limit=None):
+        total, reached = real_box(self, limit)
+        if reached == 1.0:
+            whole.add(self.line)
+        return total, reached
+    monkeypatch.setattr(locate._Counter, "count_box", count_box)
+    net = _strong_complete(n, seed)
+    for which in ("w", "b"):
+        whole.clear()
+        res = rightmost_roots(net.system(which), k=10)
+        assert res.validation.methods == ("argument-principle",) and np.all(res.residuals <= 1e-10)
+        assert len(whole) == 1, (which, whole)
 
 
 def test_grounded_system_counts_a_zero_root_in_its_abscissa():
@@ -826,6 +853,67 @@ def test_a_count_past_its_limit_stops_early_and_one_within_it_is_the_whole_count
     assert full.points == before
     assert locate.count_right_of(system, line, 1, limit=whole + 1) == locate.count_right_of(system, line, 1) \
         == whole + 1
+
+
+def test_a_count_stopped_next_to_its_limit_is_finished_to_the_extended_one(monkeypatch):
+    # the search's counts stop once past the window's top (20 here), with an estimate that runs
+    # 2-4x high; one estimated at most 160 goes on from its samples to 40, so that a line of
+    # 21-40 roots ends the search instead of two more counts of the whole box
+    from delaycons.analysis.spectrum import locate
+    system = _strong_complete(4, 3).system("w")
+    line = -0.0030579137022663807                 # 35 roots right of it, the zero root among them
+    whole = locate.count_right_of(system, line, 1)
+    assert 20 < whole <= 40
+    with pytest.raises(locate.TooManyRoots) as stopped:
+        locate.count_right_of(system, line, 1, limit=20)
+    assert not stopped.value.complete and stopped.value.estimate <= 160
+    keep = []
+    assert locate.count_right_of(system, line, 1, limit=20, extend=(40, 160), keep=keep) == whole
+    # the counter kept has the whole box, its pieces on the line's side joined, for the location
+    assert len(keep) == 1 and len(keep[0]._sides[("v", line)]) == 1
+    # an estimate above the bound, or a finish past the extended limit, still raises
+    with pytest.raises(locate.TooManyRoots):
+        locate.count_right_of(system, line, 1, limit=20, extend=(40, 0.5 * stopped.value.estimate))
+    with pytest.raises(locate.TooManyRoots):
+        locate.count_right_of(system, line, 1, limit=20, extend=(whole - 2, 160))
+    # a side on course to exceed its sampling budget is not finished, and one that runs out of it
+    # on the way raises what the count had found by its first limit
+    first = locate._Counter(system, line, 1, 400_000)
+    _, reached = first.count_box(limit=19)
+    taken = first.samples_on(("v", line))
+    budget = int(0.5 * (taken + taken / reached))         # the first stop fits, the projection not
+    real_box = locate._Counter.count_box
+    limits = []
+    monkeypatch.setattr(locate._Counter, "count_box", lambda self, limit=None: limits.append(limit) or real_box(self, limit))
+    with pytest.raises(locate.TooManyRoots) as projected:
+        locate.count_right_of(system, line, 1, limit=20, extend=(40, 160), max_points=budget)
+    assert not projected.value.complete and projected.value.count == stopped.value.count
+    assert limits == [19]                                  # (the zero root is counted apart)
+
+    def out_of_budget_on_the_finish(self, limit=None):
+        if limit is not None and limit > 20:
+            raise locate.PhaseUnresolved("phase not resolved with 400000 points on one side of the box")
+        return real_box(self, limit)
+    monkeypatch.setattr(locate._Counter, "count_box", out_of_budget_on_the_finish)
+    with pytest.raises(locate.TooManyRoots) as ran_out:
+        locate.count_right_of(system, line, 1, limit=20, extend=(40, 160))
+    assert not ran_out.value.complete and ran_out.value.count == stopped.value.count
+
+
+def test_a_whole_count_past_its_limit_is_taken_up_to_the_extended_one():
+    # a box short enough to be counted in one piece is whole when it passes the limit: with an
+    # extended limit its count is returned (and its counter kept for the location)
+    from delaycons.analysis.spectrum import locate
+    system = generators.ring(4, w=1.0, delay=0.5).system("w")
+    whole = locate.count_right_of(system, -8.0, 1)
+    assert 20 < whole <= 40
+    with pytest.raises(locate.TooManyRoots) as info:
+        locate.count_right_of(system, -8.0, 1, limit=20)
+    assert info.value.complete and info.value.count == whole
+    keep = []
+    assert locate.count_right_of(system, -8.0, 1, limit=20, extend=(40, 160), keep=keep) == whole and len(keep) == 1
+    with pytest.raises(locate.TooManyRoots):
+        locate.count_right_of(system, -8.0, 1, limit=20, extend=(whole - 1, 160))
 
 
 def test_a_count_far_above_its_limit_stops_within_the_first_slab():
