@@ -252,7 +252,10 @@ class _Counter:
             steps, ts, lg, rate = _refine(self.evaluate, piece.path, ts, lg, rate, MAX_PHASE_STEP, self.max_points,
                                           self.deflate)
             total += float(np.sum(steps))
-            new = ~np.isin(ts, t)
+            # the refinement adds midpoints only, all within the gap between two of the piece's
+            # samples: what is new is those, and the ends that were not samples already
+            new = np.ones(ts.size, dtype=bool)
+            new[0], new[-1] = fresh[0], fresh[1]
             added.append((ts[new], lg[new], rate[new]))
         if added:
             piece.insert(*(np.concatenate(x) for x in zip(*added)))
@@ -293,9 +296,11 @@ class _Piece:
         return lg, rate
 
     def insert(self, t, lg, rate) -> None:
-        t_all = np.concatenate([self.t, t])
-        order = np.argsort(t_all, kind="stable")
-        self.set(t_all[order], np.concatenate([self.lg, lg])[order], np.concatenate([self.rate, rate])[order])
+        """Add samples at ``t`` (increasing, none of them one of the piece's): merged in place of a
+        sort of the whole piece, which a location's hundreds of small inserts into a side of
+        ~10^5 samples made a tenth of its time."""
+        at = np.searchsorted(self.t, t)
+        self.set(np.insert(self.t, at, t), np.insert(self.lg, at, lg), np.insert(self.rate, at, rate))
 
 
 def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: int = 400_000,
