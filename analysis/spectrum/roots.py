@@ -71,11 +71,13 @@ SEARCH_COUNTS = 16
 CREEP = 1.5
 #: A count of the search that stops early above the window, estimated at most this many times
 #: the cap, is finished to the cap, and a line with up to cap roots ends the search. Such
-#: estimates run 2-4x high (:func:`_next_line`), so most of these lines hold fewer than cap
-#: roots, and the next count would likely fall below the window, which costs a whole box (a
-#: count of strong links stopped at 21 roots, estimated at 81: a finished count located 23;
-#: the search instead went on to two whole boxes, of 9 and 17 roots).
-NEAR_WINDOW = 4.0
+#: estimates run 2-9x high (:func:`_next_line`; 4x on average over 60 counts of 15 networks),
+#: so many of these lines hold fewer than cap roots, and the next count would likely fall below
+#: the window, which costs a whole box (a count of strong links stopped at 21 roots, estimated
+#: at 81: a finished count located 23; the search instead went on to two whole boxes, of 9 and
+#: 17 roots). Finished counts estimated at 80-320 held 21-59 roots: 8 took a whole box less on
+#: 3 of 20 blocks of strong links, and none more, than 4.
+NEAR_WINDOW = 8.0
 
 
 class _Relocated(Exception):
@@ -837,7 +839,7 @@ def _next_line(lo: float, hi: float, c_lo: float, c_hi: float, above: list, need
     interpolating log(count + 1) towards the flat side lands there, again and again (a 5-agent
     complete digraph of strong links: three counts of 1 or 9 roots in a row), and the counts that
     find too few cost the most, as they trace the whole box, while those above the window stop
-    early (their estimates, scaled up from the part of the box counted, are rough: often 2-4x
+    early (their estimates, scaled up from the part of the box counted, are rough: often 2-9x
     too high). So the line comes from the too-many side: the square root of the count,
     extrapolated linearly from the two counts nearest the window, meets the aim there. It falls
     short of the aim, onto the cheap side, where the count rises at least quadratically away
