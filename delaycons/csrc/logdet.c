@@ -367,6 +367,32 @@ static inline void cis(lanes x, lanes *cos_x, lanes *sin_x)
     *sin_x = (lanes)(s ^ ((quadrant & 2) << 62));
 }
 
+/* re_j + i im_j = scale_j e^{-i tau_j y} for j < e (scale NULL: 1), by cis() two at a time
+   where tau_max |y| <= CIS_LIMIT, else by the C library. */
+static void turns(int64_t e, const double *delays, double tau_max, double y, const double *scale, double *re,
+                  double *im)
+{
+    int64_t j = 0;
+    if (tau_max * fabs(y) <= CIS_LIMIT) {
+        for (; j + 1 < e; j += 2) {
+            const lanes arg = {delays[j] * y, delays[j + 1] * y};
+            lanes c, s;
+            cis(arg, &c, &s);
+            const double a = scale ? scale[j] : 1.0, b = scale ? scale[j + 1] : 1.0;
+            re[j] = a * c[0];
+            re[j + 1] = b * c[1];
+            im[j] = -a * s[0];
+            im[j + 1] = -b * s[1];
+        }
+    }
+    for (; j < e; ++j) {
+        const double arg = delays[j] * y;     /* compilers pair these into one sincos where they can */
+        const double a = scale ? scale[j] : 1.0;
+        re[j] = a * cos(arg);
+        im[j] = -a * sin(arg);
+    }
+}
+
 /* Points a direct evaluation may be followed by, each turned from the last by one rotation
    (rounding then drifts by ~1e-16 a point: at most ~1e-14). */
 #define ROTATIONS 16
@@ -417,11 +443,7 @@ static void factors(phasors *f, int64_t e, const double *delays, double pr, doub
     const int near = fabs(delta) * f->tau_max <= 1e-9;
     if (near && f->since < ROTATIONS) {
         if (!f->turning) {
-            for (int64_t j = 0; j < e; ++j) {
-                const double arg = delays[j] * f->step;
-                f->rr[j] = cos(arg);
-                f->ri[j] = -sin(arg);
-            }
+            turns(e, delays, f->tau_max, f->step, NULL, f->rr, f->ri);
             f->turning = 1;
         }
         for (int64_t j = 0; j < e; ++j) {
@@ -438,23 +460,7 @@ static void factors(phasors *f, int64_t e, const double *delays, double pr, doub
         }
         ++f->since;
     } else {
-        int64_t j = 0;
-        if (f->tau_max * fabs(pi) <= CIS_LIMIT) {
-            for (; j + 1 < e; j += 2) {
-                const lanes arg = {delays[j] * pi, delays[j + 1] * pi};
-                lanes c, s;
-                cis(arg, &c, &s);
-                fr[j] = f->decay[j] * c[0];
-                fr[j + 1] = f->decay[j + 1] * c[1];
-                fi[j] = -f->decay[j] * s[0];
-                fi[j + 1] = -f->decay[j + 1] * s[1];
-            }
-        }
-        for (; j < e; ++j) {
-            const double arg = delays[j] * pi;     /* compilers pair these into one sincos where they can */
-            fr[j] = f->decay[j] * cos(arg);
-            fi[j] = -f->decay[j] * sin(arg);
-        }
+        turns(e, delays, f->tau_max, pi, f->decay, fr, fi);
         f->since = 0;
         if (!near) {                              /* a new step: kept, turned by from its next repeat */
             f->step = h;
@@ -521,12 +527,9 @@ int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int
             off_at = f.decay_at;
         }
         if (!(sr == step_re && si == step_im)) {
-            for (int64_t j = 0; j < e; ++j) {
-                const double arg = delays[j] * si;
+            for (int64_t j = 0; j < e; ++j)
                 sm[j] = exp(-delays[j] * sr);
-                sre[j] = sm[j] * cos(arg);
-                sim[j] = -sm[j] * sin(arg);
-            }
+            turns(e, delays, f.tau_max, si, sm, sre, sim);
             step_re = sr;
             step_im = si;
         }
