@@ -450,9 +450,21 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
             p = np.concatenate([p, p + step])
         if np.any(singular):
             raise OnRootError(p[int(np.flatnonzero(singular)[0])])
-        lg = logabs + 1j * np.angle(sign) - (n - deflate.size) * np.log(p - far)
-        if deflate.size:
-            lg = lg - np.sum(np.log(p[:, None] - deflate[None, :]), axis=1)
+        # the modulus and the phase apart, by real logarithms and arctangents: complex
+        # logarithms took 5x as long, a fifth of a count's time next to the compiled det
+        x, y = p.real, p.imag
+        modulus = logabs - (n - deflate.size) * np.log(np.hypot(x - far, y))
+        phase = np.angle(sign) - (n - deflate.size) * np.arctan2(y, x - far)
+        if deflate.size > 8:
+            dx, dy = x[:, None] - deflate.real[None, :], y[:, None] - deflate.imag[None, :]
+            modulus -= np.sum(np.log(np.hypot(dx, dy)), axis=1)
+            phase -= np.sum(np.arctan2(dy, dx), axis=1)
+        else:
+            for r in deflate:
+                modulus -= np.log(np.hypot(x - r.real, y - r.imag))
+                phase -= np.arctan2(y - r.imag, x - r.real)
+        lg = np.empty(p.size, dtype=complex)
+        lg.real, lg.imag = modulus, phase
         return lg
 
     def evaluate(p, u):
