@@ -616,23 +616,38 @@ def wrapped(phase: np.ndarray) -> np.ndarray:
 
 def _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate):
     """Bisect until consecutive samples differ by <= max_step in phase and 2 max_step in log|g|,
-    and step length times the rate is <= 2 max_step; returns (phase steps, t, log g, rate)."""
-    while True:
-        steps = wrapped(np.diff(lg.imag))
-        jumps = np.abs(np.diff(lg.real))
-        h = np.abs(np.diff(path(t)))
-        fast = h * np.fmax(rate[:-1], rate[1:]) > 2 * max_step
-        bad = np.flatnonzero((np.abs(steps) > max_step) | (jumps > 2 * max_step) | fast)
-        if bad.size == 0:
-            return steps, t, lg, rate
-        if t.size + bad.size > max_points:
+    and step length times the rate is <= 2 max_step; returns (phase steps, t, log g, rate).
+
+    Each pass judges only the halves of the steps the last one split (a step is judged by its
+    own two ends, so the others stand), and bisects those that fail, their midpoints evaluated
+    in order along the path; the samples are merged into place once, at the end."""
+    # the steps to judge, by their ends (a, b), in order along the path
+    ta, tb, la, lb, ra, rb = t[:-1], t[1:], lg[:-1], lg[1:], rate[:-1], rate[1:]
+    added = []
+    total = t.size
+    while ta.size:
+        h = np.abs(path(tb) - path(ta))
+        bad = ((np.abs(wrapped(lb.imag - la.imag)) > max_step) | (np.abs(lb.real - la.real) > 2 * max_step)
+               | (h * np.fmax(ra, rb) > 2 * max_step))
+        if not bad.any():
+            break
+        ta, tb, la, lb, ra, rb = ta[bad], tb[bad], la[bad], lb[bad], ra[bad], rb[bad]
+        if total + ta.size > max_points:
             raise PhaseUnresolved(f"phase not resolved with {max_points} points on one side of the box")
-        mid = 0.5 * (t[bad] + t[bad + 1])
-        new, new_rate = _evaluate_path(evaluate, path, mid, deflate)
-        order = np.argsort(np.concatenate([t, mid]), kind="stable")
-        t = np.concatenate([t, mid])[order]
-        lg = np.concatenate([lg, new])[order]
-        rate = np.concatenate([rate, new_rate])[order]
+        mid = 0.5 * (ta + tb)
+        lm, rm = _evaluate_path(evaluate, path, mid, deflate)
+        added.append((mid, lm, rm))
+        total += mid.size
+        # each split step's two halves, still in order along the path
+        ta, tb = np.column_stack([ta, mid]).ravel(), np.column_stack([mid, tb]).ravel()
+        la, lb = np.column_stack([la, lm]).ravel(), np.column_stack([lm, lb]).ravel()
+        ra, rb = np.column_stack([ra, rm]).ravel(), np.column_stack([rm, rb]).ravel()
+    if added:
+        order = np.argsort(np.concatenate([t] + [a[0] for a in added]), kind="stable")
+        t = np.concatenate([t] + [a[0] for a in added])[order]
+        lg = np.concatenate([lg] + [a[1] for a in added])[order]
+        rate = np.concatenate([rate] + [a[2] for a in added])[order]
+    return wrapped(np.diff(lg.imag)), t, lg, rate
 
 
 def indentation(system: DelaySystem) -> float:
