@@ -450,8 +450,9 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
             p = np.concatenate([p, p + step])
         if np.any(singular):
             raise OnRootError(p[int(np.flatnonzero(singular)[0])])
-        # the modulus and the phase apart, by real logarithms and arctangents: complex
-        # logarithms took 5x as long, a fifth of a count's time next to the compiled det
+        # the modulus and the phase apart, by real logarithms and arctangents (complex
+        # logarithms took 95 ns a point against 21, next to the compiled det's ~700); a few
+        # known roots one by one, more as one (N, K) array
         x, y = p.real, p.imag
         modulus = logabs - (n - deflate.size) * np.log(np.hypot(x - far, y))
         phase = np.angle(sign) - (n - deflate.size) * np.arctan2(y, x - far)
