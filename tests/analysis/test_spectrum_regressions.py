@@ -857,7 +857,7 @@ def test_a_count_past_its_limit_stops_early_and_one_within_it_is_the_whole_count
 
 def test_a_count_stopped_next_to_its_limit_is_finished_to_the_extended_one(monkeypatch):
     # the search's counts stop once past the window's top (20 here), with an estimate that runs
-    # 2-4x high; one estimated at most 160 goes on from its samples to 40, so that a line of
+    # 2-9x high; one estimated at most 160 goes on from its samples to 40, so that a line of
     # 21-40 roots ends the search instead of two more counts of the whole box
     from delaycons.analysis.spectrum import locate
     system = _strong_complete(4, 3).system("w")
