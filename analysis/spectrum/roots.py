@@ -75,8 +75,9 @@ CREEP = 1.5
 #: so many of these lines hold fewer than cap roots, and the next count would likely fall below
 #: the window, which costs a whole box (a count of strong links stopped at 21 roots, estimated
 #: at 81: a finished count located 23; the search instead went on to two whole boxes, of 9 and
-#: 17 roots). Finished counts estimated at 80-320 held 21-59 roots: 8 took a whole box less on
-#: 3 of 20 blocks of strong links, and none more, than 4.
+#: 17 roots). Finished counts estimated at 80-320 held 21-59 roots: on 20 blocks of strong
+#: links, 8 rather than 4 took one whole box less on one block, one early count less on two, and
+#: more on none.
 NEAR_WINDOW = 8.0
 
 
