@@ -56,6 +56,17 @@ static inline void times(double *re, double *im, int64_t *exponent, double fr, d
     }
 }
 
+/* Exchanges a[k] and b[k], k < count: two rows of an LU's work array from a block of columns on
+   (for pair()'s lanes, two doubles a lane: GCC's and Clang's vector types alias their elements). */
+static inline void swap_span(double *a, double *b, int64_t count)
+{
+    for (int64_t k = 0; k < count; ++k) {
+        const double x = a[k];
+        a[k] = b[k];
+        b[k] = x;
+    }
+}
+
 /* off[i] = sum over row i's entries of (|a_e| e^{-tau_e Re p})^2, mag_e = e^{-tau_e Re p}: the
    delay terms' part of the squared row lengths, the same all along a vertical side. */
 static void off_sums(const work *w, const double *mag, double *off)
@@ -122,13 +133,8 @@ static int point(const work *w, double pr, double pi, const double *off, const d
         const int64_t from = c & ~(int64_t)3;             /* the block of four holding column c */
         if (piv != c) {
             swaps ^= 1;
-            for (int64_t q = from; q < s; ++q) {
-                const double tr = re[c * s + q], ti = im[c * s + q];
-                re[c * s + q] = re[piv * s + q];
-                im[c * s + q] = im[piv * s + q];
-                re[piv * s + q] = tr;
-                im[piv * s + q] = ti;
-            }
+            swap_span(re + c * s + from, re + piv * s + from, s - from);
+            swap_span(im + c * s + from, im + piv * s + from, s - from);
         }
         const double ur = re[c * s + c], ui = im[c * s + c];
         if (!(best > 0.0)) {                               /* an exactly zero (or NaN) pivot: det = 0 */
@@ -258,13 +264,8 @@ static int pair(const work *w, double pr, double pi, const double *off, const do
         const int64_t from = c & ~(int64_t)3;
         if (piv != c) {
             swaps ^= 1;
-            for (int64_t q = from; q < s; ++q) {
-                const lanes tr = re[c * s + q], ti = im[c * s + q];
-                re[c * s + q] = re[piv * s + q];
-                im[c * s + q] = im[piv * s + q];
-                re[piv * s + q] = tr;
-                im[piv * s + q] = ti;
-            }
+            swap_span((double *)(re + c * s + from), (double *)(re + piv * s + from), 2 * (s - from));
+            swap_span((double *)(im + c * s + from), (double *)(im + piv * s + from), 2 * (s - from));
         }
         const lanes ur = re[c * s + c], ui = im[c * s + c];
         const lanes u2 = ur * ur + ui * ui;
