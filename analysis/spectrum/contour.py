@@ -644,8 +644,9 @@ def _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate):
         la, lb = np.column_stack([la, lm]).ravel(), np.column_stack([lm, lb]).ravel()
         ra, rb = np.column_stack([ra, rm]).ravel(), np.column_stack([rm, rb]).ravel()
     if added:
-        order = np.argsort(np.concatenate([t] + [a[0] for a in added]), kind="stable")
-        t = np.concatenate([t] + [a[0] for a in added])[order]
+        t = np.concatenate([t] + [a[0] for a in added])
+        order = np.argsort(t, kind="stable")
+        t = t[order]
         lg = np.concatenate([lg] + [a[1] for a in added])[order]
         rate = np.concatenate([rate] + [a[2] for a in added])[order]
     return wrapped(np.diff(lg.imag)), t, lg, rate

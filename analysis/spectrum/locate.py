@@ -325,10 +325,11 @@ def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: i
     # side takes by some 20 %, as the roots next to it crowd the bottom: past the budget a finish
     # would most likely run out of it, after costing as much as a whole count)
     if limit is not None and out > limit and extend is not None:
+        estimate = other / reached + extra
         if reached == 1.0:
             limit = max(limit, min(out, extend[0]))        # whole already: within the extended limit?
-        elif other / reached + extra <= extend[1] and c.samples_on(("v", c.line)) <= reached * max_points:
-            first = TooManyRoots(line, out, other / reached + extra, complete=False)
+        elif estimate <= extend[1] and c.samples_on(("v", c.line)) <= reached * max_points:
+            first = TooManyRoots(line, out, estimate, complete=False)
             limit = extend[0]
             try:
                 other, reached = c.count_box(limit=limit - extra)
