@@ -30,7 +30,7 @@ from delaycons.errors import ShippableError
 
 from ..system import DelaySystem, as_system
 from .structure import delay_independent_certificate, vertical_bound
-from .threads import single_blas_thread
+from .threads import beside, kernel_threads, single_blas_thread
 
 __all__ = ["ArgumentCount", "ArgumentCountError", "BoxTooLarge", "OnRootError", "PhaseUnresolved", "argument_count",
            "disc_moments", "indentation", "log_det", "log_g", "normalised_det", "rhp_count", "side_samples", "trace"]
@@ -49,6 +49,10 @@ ARG_DENSE_LIMIT = 400
 #: of a system with one term per entry is evaluated by it (one call for all points; its plain LU
 #: loses to LAPACK's beyond a few dozen states).
 NATIVE_DET_LIMIT = 24
+#: A batch of at least this many contour points is evaluated in two halves, one of them on a
+#: helper thread, where the process may use two cores (the compiled det and numpy's loops release
+#: the GIL): a count of strong links on long delays evaluates 10^5 points or more at a time.
+SPLIT_POINTS = 4096
 #: Above this many states a component's count costs a sparse LU per contour point; rhp_count
 #: then accepts the Gershgorin certificate when it holds (proven, no sampling).
 ARG_SPARSE_LIMIT = 3000
@@ -469,6 +473,19 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
         return lg
 
     def evaluate(p, u):
+        if p.size < SPLIT_POINTS or kernel_threads() < 2:
+            return whole(p, u)
+        half = p.size // 2
+        first = beside(whole, p[:half], u[:half])
+        try:
+            lg, rate = whole(p[half:], u[half:])
+        except Exception:
+            first.result()                 # a failure at one of the first half's points comes first
+            raise
+        lg_first, rate_first = first.result()
+        return np.concatenate([lg_first, lg]), np.concatenate([rate_first, rate])
+
+    def whole(p, u):
         h = eps * np.maximum(1.0, np.abs(p) / scale)
         both = one(p, check=n > ARG_DENSE_LIMIT, step=h * u)
         lg, ahead = both[:p.size], both[p.size:]

@@ -1006,3 +1006,38 @@ def test_the_search_for_a_line_never_counts_along_a_root(monkeypatch, seed):
     res = rightmost_roots(_strong_complete(3, seed).system("w"), k=10)
     assert res.validation is not None and np.all(res.residuals <= 1e-10)
     assert on_root == []
+
+
+def test_a_large_batch_of_contour_points_is_evaluated_in_two_threads_to_the_same_numbers(monkeypatch):
+    # the two halves of a batch go to a helper thread and the caller: the same values as one call
+    # (to rounding: the kernel carries its e^{-i tau y} along evenly spaced points, and the second
+    # half starts them afresh), and a point on a root in the first half is the one named,
+    # whichever half fails first
+    from delaycons.analysis.spectrum import contour
+    system = _strong_complete(3, 2).system("w")
+    evaluate = contour.log_g(system, np.zeros(1, dtype=complex), -100.0)
+    p = -0.004 + 1j * np.linspace(0.1, 300.0, 3 * contour.SPLIT_POINTS + 1)
+    u = np.full(p.size, 1j)
+    monkeypatch.setattr(contour, "kernel_threads", lambda: 2)
+    offered = []
+    real_beside = contour.beside
+    monkeypatch.setattr(contour, "beside", lambda fn, *a: offered.append(a[0].size) or real_beside(fn, *a))
+    split = evaluate(p, u)
+    assert offered == [p.size // 2]
+    monkeypatch.setattr(contour, "kernel_threads", lambda: 1)
+    one = evaluate(p, u)
+    np.testing.assert_allclose(split[0], one[0], rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose(split[1], one[1], rtol=1e-6)
+
+    monkeypatch.setattr(contour, "kernel_threads", lambda: 2)
+    found = rightmost_roots(system, k=4).roots
+    root = found[found.imag > 0][0]
+    q = np.array(p)
+    q[10], q[-10] = np.conj(root), root
+    with pytest.raises(contour.OnRootError) as info:
+        evaluate(q, u)
+    assert info.value.p == np.conj(root)
+    q[10] = p[10]
+    with pytest.raises(contour.OnRootError) as info:
+        evaluate(q, u)
+    assert info.value.p == root
