@@ -37,6 +37,11 @@ __all__ = ["ArgumentCount", "ArgumentCountError", "BoxTooLarge", "OnRootError", 
 
 #: Largest admissible phase step (rad) between consecutive contour points.
 MAX_PHASE_STEP = 0.5
+#: No step between contour samples may be longer than this times a neighbouring one
+#: (:func:`_refine`). benchmarks/stress_counts.py: with 8, none of 3,000 constructed rows of
+#: roots beside the line was miscounted (2 were without the rule); with 32 the same 2 were;
+#: with 2 a 10-agent block of strong links took 2.9x its samples, with 8 the same number.
+BALANCE = 8.0
 #: The box's margin above the proven height, as a fraction of its margin right of the right bound.
 HEIGHT_MARGIN = 0.2
 #: A contour point lies on a root when an LU pivot of M(p) (rows scaled to unit length) falls
@@ -509,7 +514,9 @@ def trace(evaluate, vertices, deflate: np.ndarray, system: DelaySystem, max_step
     of the delay terms where they can turn the phase), and is bisected where a phase step
     exceeds ``max_step``, a log-modulus step 2 ``max_step``, or the step length times the
     larger rate |d log g / ds| at its ends 2 ``max_step`` (a root near the segment makes that
-    rate ~ 1 / distance, so the phase cannot turn unseen between samples).
+    rate ~ 1 / distance, so the phase cannot turn unseen between samples), or where it is more
+    than BALANCE times as long as a neighbour (a row of roots along the segment can cancel that
+    rate at a step's ends; see :func:`_refine`).
     Returns (total phase, points, log g at the first vertex, log g at the last).
     """
     total, points = 0.0, 0
@@ -634,40 +641,105 @@ def wrapped(phase: np.ndarray) -> np.ndarray:
 
 def _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate):
     """Bisect until consecutive samples differ by <= max_step in phase and 2 max_step in log|g|,
-    and step length times the rate is <= 2 max_step; returns (phase steps, t, log g, rate).
+    step length times the rate is <= 2 max_step, and no step is more than BALANCE times as long
+    as a neighbour; returns (phase steps, t, log g, rate).
 
     Each pass judges only the halves of the steps the last one split (a step is judged by its
     own two ends, so the others stand), and bisects those that fail, their midpoints evaluated
-    in order along the path; the samples are merged into place once, at the end."""
+    in order along the path. Once none fails, the samples are merged into place, and the steps
+    too long beside a neighbour are cut towards it (:func:`_unbalanced`), their pieces judged in
+    turn, until none is."""
     # the steps to judge, by their ends (a, b), in order along the path
     ta, tb, la, lb, ra, rb = t[:-1], t[1:], lg[:-1], lg[1:], rate[:-1], rate[1:]
     added = []
     total = t.size
-    while ta.size:
-        h = np.abs(path(tb) - path(ta))
-        bad = ((np.abs(wrapped(lb.imag - la.imag)) > max_step) | (np.abs(lb.real - la.real) > 2 * max_step)
-               | (h * np.fmax(ra, rb) > 2 * max_step))
-        if not bad.any():
+    while True:
+        while ta.size:
+            h = np.abs(path(tb) - path(ta))
+            bad = ((np.abs(wrapped(lb.imag - la.imag)) > max_step)
+                   | (np.abs(lb.real - la.real) > 2 * max_step) | (h * np.fmax(ra, rb) > 2 * max_step))
+            if not bad.any():
+                break
+            ta, tb, la, lb, ra, rb = ta[bad], tb[bad], la[bad], lb[bad], ra[bad], rb[bad]
+            if total + ta.size > max_points:
+                raise PhaseUnresolved(f"phase not resolved with {max_points} points on one side of the box")
+            mid = 0.5 * (ta + tb)
+            lm, rm = _evaluate_path(evaluate, path, mid, deflate)
+            added.append((mid, lm, rm))
+            total += mid.size
+            # each split step's two halves, still in order along the path
+            ta, tb = np.column_stack([ta, mid]).ravel(), np.column_stack([mid, tb]).ravel()
+            la, lb = np.column_stack([la, lm]).ravel(), np.column_stack([lm, lb]).ravel()
+            ra, rb = np.column_stack([ra, rm]).ravel(), np.column_stack([rm, rb]).ravel()
+        if added:
+            new = np.concatenate([a[0] for a in added])
+            order = np.argsort(new, kind="stable")
+            at = np.searchsorted(t, new[order])
+            t = np.insert(t, at, new[order])
+            lg = np.insert(lg, at, np.concatenate([a[1] for a in added])[order])
+            rate = np.insert(rate, at, np.concatenate([a[2] for a in added])[order])
+            added = []
+        # a step far longer than a neighbour: the rules judge a step by its ends, and a row of
+        # roots along the path, close to it, can hide between them (the terms of d log g from
+        # the roots on either side of an end cancel, and two roots turn the phase by 2 pi); the
+        # samples crowding round the row's caught roots then sit beside such a step
+        long, counts, fracs = _unbalanced(t)
+        if not long.size:
             break
-        ta, tb, la, lb, ra, rb = ta[bad], tb[bad], la[bad], lb[bad], ra[bad], rb[bad]
-        if total + ta.size > max_points:
+        if total + fracs.size > max_points:
             raise PhaseUnresolved(f"phase not resolved with {max_points} points on one side of the box")
-        mid = 0.5 * (ta + tb)
+        step = np.repeat(np.arange(long.size), counts)
+        a, b = t[long][step], t[long + 1][step]
+        mid = a + (b - a) * fracs
         lm, rm = _evaluate_path(evaluate, path, mid, deflate)
         added.append((mid, lm, rm))
         total += mid.size
-        # each split step's two halves, still in order along the path
-        ta, tb = np.column_stack([ta, mid]).ravel(), np.column_stack([mid, tb]).ravel()
-        la, lb = np.column_stack([la, lm]).ravel(), np.column_stack([lm, lb]).ravel()
-        ra, rb = np.column_stack([ra, rm]).ravel(), np.column_stack([rm, rb]).ravel()
-    if added:
-        t = np.concatenate([t] + [a[0] for a in added])
-        order = np.argsort(t, kind="stable")
-        t = t[order]
-        lg = np.concatenate([lg] + [a[1] for a in added])[order]
-        rate = np.concatenate([rate] + [a[2] for a in added])[order]
+        # the pieces of each cut step, for the rules to judge: its ends with the cuts between
+        last = np.cumsum(counts + 1) - 1                      # where each cut step's end goes
+        ts = np.empty(fracs.size + long.size)
+        ls = np.empty(ts.size, dtype=complex)
+        rs = np.empty(ts.size)
+        inner = np.ones(ts.size, dtype=bool)
+        inner[last] = False
+        ts[inner], ls[inner], rs[inner] = mid, lm, rm
+        ts[last], ls[last], rs[last] = t[long + 1], lg[long + 1], rate[long + 1]
+        starts = last - counts                                # each cut step's first cut
+        ta, la, ra = np.empty(ts.size), np.empty(ts.size, dtype=complex), np.empty(ts.size)
+        ta[1:], la[1:], ra[1:] = ts[:-1], ls[:-1], rs[:-1]
+        ta[starts], la[starts], ra[starts] = t[long], lg[long], rate[long]
+        tb, lb, rb = ts, ls, rs
     return wrapped(np.diff(lg.imag)), t, lg, rate
 
+
+def _unbalanced(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The steps of the sorted samples t longer than BALANCE times a neighbour, and where to cut
+    each: (steps, cuts per step, the cuts as fractions of their step, increasing within each).
+    A step of length H beside a neighbour of length h is cut at H / 2, H / 4, ... towards it,
+    until the piece beside it is at most BALANCE h: the pieces double away from the neighbour,
+    as bisections towards it would leave them, in one cut. A step at the resolution of t, which
+    bisection cannot split, is no measure."""
+    none = np.empty(0, dtype=np.int64)
+    h = np.diff(t)
+    if h.size < 2:
+        return none, none, np.empty(0)
+    usable = (0.5 * (t[:-1] + t[1:]) > t[:-1]) & (h > 0)
+    h = np.where(usable, h, np.inf)
+    left, right = np.concatenate([[np.inf], h[:-1]]), np.concatenate([h[1:], [np.inf]])
+    long = np.flatnonzero(usable & (h > BALANCE * np.minimum(left, right)))
+    if not long.size:
+        return none, none, np.empty(0)
+    with np.errstate(divide="ignore"):
+        depth = [np.clip(np.ceil(np.log2(h[long] / (BALANCE * side[long])) - 1e-9), 1, 50).astype(np.int64)
+                 for side in (left, right)]
+    # towards the left end 2^-depth .. 2^-1, towards the right 1 - 2^-2 .. 1 - 2^-depth
+    n_left, n_right = depth[0], depth[1] - 1
+    counts = n_left + n_right
+    step = np.repeat(np.arange(long.size), counts)
+    j = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    on_left = j < n_left[step]
+    k = np.where(on_left, n_left[step] - j, j - n_left[step] + 2)
+    fracs = np.where(on_left, 2.0 ** -k, 1.0 - 2.0 ** -k)
+    return long, counts, fracs
 
 def indentation(system: DelaySystem) -> float:
     """Radius of the quarter circles that keep p = 0 outside the right-half-plane count when the

@@ -1041,3 +1041,23 @@ def test_a_large_batch_of_contour_points_is_evaluated_in_two_threads_to_the_same
     with pytest.raises(contour.OnRootError) as info:
         evaluate(q, u)
     assert info.value.p == root
+
+
+def test_a_row_of_roots_beside_the_line_is_not_stepped_over():
+    # seven roots 1.1e-7 left of the line, 1.37e-3 apart along it: a step whose ends lie
+    # between roots of the row sees their terms of d log g cancel, and two roots inside it turn
+    # the phase by 2 pi, which its ends cannot tell from 0. Found by benchmarks/stress_counts.py
+    # (seed 1, trial 545): both counts found a pair right of the line where there is none, until
+    # no step may be more than BALANCE times as long as a neighbour (the samples crowd round
+    # the roots of the row that are caught)
+    from delaycons.analysis.spectrum import contour, locate
+    row = [complex(-1.1088138967882169e-07, 0.12467519907620699 + k * 0.0013714622448148) for k in range(7)]
+    far = [complex(-0.49176696710834117, 0.15043699025447319), complex(-0.08348909500321575, 0.15606006874146341),
+           complex(-0.2242723833387215, 0.2011351820343271)]
+    blocks = np.zeros((20, 20))
+    for k, z in enumerate(row + far):
+        blocks[2 * k:2 * k + 2, 2 * k:2 * k + 2] = [[z.real, z.imag], [-z.imag, z.real]]
+    q, _ = np.linalg.qr(np.random.default_rng(6).standard_normal((20, 20)))
+    system = DelaySystem.from_matrices(q @ blocks @ q.T, zero_multiplicity=0)
+    assert locate.count_right_of(system, 0.0, 0) == 0
+    assert contour.argument_count(system, 0.0).count == 0
