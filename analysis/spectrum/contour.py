@@ -38,9 +38,10 @@ __all__ = ["ArgumentCount", "ArgumentCountError", "BoxTooLarge", "OnRootError", 
 #: Largest admissible phase step (rad) between consecutive contour points.
 MAX_PHASE_STEP = 0.5
 #: No step between contour samples may be longer than this times a neighbouring one
-#: (:func:`_refine`). benchmarks/stress_counts.py: with 8, none of 3,000 constructed rows of
-#: roots beside the line was miscounted (2 were without the rule); with 32 the same 2 were;
-#: with 2 a 10-agent block of strong links took 2.9x its samples, with 8 the same number.
+#: (:func:`_refine`). benchmarks/stress_counts.py, seeds 1 and 2 (6,000 trials, 2,000 of them
+#: rows of roots beside the line): none miscounted with 8, 2 rows without the rule. On the
+#: first 400 rows 32 left both misses, and 2 took a 10-agent block of strong links 2.9x its
+#: samples, where 8 takes the same number.
 BALANCE = 8.0
 #: The box's margin above the proven height, as a fraction of its margin right of the right bound.
 HEIGHT_MARGIN = 0.2
@@ -56,8 +57,10 @@ ARG_DENSE_LIMIT = 400
 NATIVE_DET_LIMIT = 24
 #: A batch of at least this many contour points is evaluated in two halves, one of them on a
 #: helper thread, where the process may use two cores (the compiled det and numpy's loops release
-#: the GIL): a count of strong links on long delays evaluates 10^5 points or more at a time.
-SPLIT_POINTS = 4096
+#: the GIL). Batches this large hold 90-95 % of the points of a 7-10 agent block of strong links;
+#: a 10-agent one alone on this 2-core machine, 1.5 s -> 1.0-1.46 s. Where `delaycons analyze`
+#: already runs two blocks at once the split neither gains nor loses measurably.
+SPLIT_POINTS = 1024
 #: Above this many states a component's count costs a sparse LU per contour point; rhp_count
 #: then accepts the Gershgorin certificate when it holds (proven, no sampling).
 ARG_SPARSE_LIMIT = 3000
