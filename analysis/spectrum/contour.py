@@ -744,6 +744,7 @@ def _unbalanced(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     fracs = np.where(on_left, 2.0 ** -k, 1.0 - 2.0 ** -k)
     return long, counts, fracs
 
+
 def indentation(system: DelaySystem) -> float:
     """Radius of the quarter circles that keep p = 0 outside the right-half-plane count when the
     zero root's multiplicity is not known (far below the distance to any nonzero root)."""
