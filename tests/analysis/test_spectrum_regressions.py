@@ -1049,7 +1049,8 @@ def test_a_row_of_roots_beside_the_line_is_not_stepped_over():
     # the phase by 2 pi, which its ends cannot tell from 0. Found by benchmarks/stress_counts.py
     # (seed 1, trial 545): both counts found a pair right of the line where there is none, until
     # no step may be more than BALANCE times as long as a neighbour (the samples crowd round
-    # the roots of the row that are caught)
+    # the roots of the row that are caught). The miss depends on where the samples fall, so on
+    # Q through the box's bounds: this Q reproduces it here (1 of 40 seeds tried)
     from delaycons.analysis.spectrum import contour, locate
     row = [complex(-1.1088138967882169e-07, 0.12467519907620699 + k * 0.0013714622448148) for k in range(7)]
     far = [complex(-0.49176696710834117, 0.15043699025447319), complex(-0.08348909500321575, 0.15606006874146341),
@@ -1061,3 +1062,27 @@ def test_a_row_of_roots_beside_the_line_is_not_stepped_over():
     system = DelaySystem.from_matrices(q @ blocks @ q.T, zero_multiplicity=0)
     assert locate.count_right_of(system, 0.0, 0) == 0
     assert contour.argument_count(system, 0.0).count == 0
+
+
+def test_steps_beside_a_crowd_of_samples_are_graded_in_one_cut():
+    # a step far longer than its neighbour is cut at H / 2, H / 4, ... towards it: afterwards no
+    # step is more than BALANCE times a neighbour, at a few cuts per factor of 2 of contrast
+    from delaycons.analysis.spectrum import contour
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        coarse = np.sort(rng.uniform(0.0, 1.0, 12))
+        crowd = coarse[5] + np.sort(rng.uniform(0.0, 1.0, 6)) * 10.0 ** rng.uniform(-9, -4)
+        t = np.unique(np.concatenate([[0.0, 1.0], coarse, crowd]))
+        before = t.size
+        for _ in range(3):
+            long, counts, fracs = contour._unbalanced(t)
+            if not long.size:
+                break
+            step = np.repeat(np.arange(long.size), counts)
+            cuts = t[long][step] + (t[long + 1] - t[long])[step] * fracs
+            assert np.all((cuts > t[long][step]) & (cuts < t[long + 1][step]))
+            t = np.sort(np.concatenate([t, cuts]))
+        h = np.diff(t)
+        assert np.max(np.maximum(h[1:] / h[:-1], h[:-1] / h[1:])) <= contour.BALANCE
+        assert contour._unbalanced(t)[0].size == 0
+        assert t.size - before <= 2 * np.log2(1.0 / np.min(h)) + 20
