@@ -339,6 +339,22 @@ static double *allocate(work *w, int64_t n, int64_t e, const double *diagonal, c
 #define CIS_LIMIT 1e6
 typedef int64_t bits __attribute__((vector_size(16)));
 
+/* the Taylor coefficients of (r - sin r) / r^3 and (cos r - 1 + r^2 / 2) / r^4 in r^2, highest
+   first: 1/15!, -1/13!, ..., 1/3! and 1/16!, -1/14!, ..., 1/4! */
+static const double SIN_TERMS[7] = {1.0 / 1307674368000.0, -1.0 / 6227020800.0, 1.0 / 39916800.0,
+                                    -1.0 / 362880.0, 1.0 / 5040.0, -1.0 / 120.0, 1.0 / 6.0};
+static const double COS_TERMS[7] = {1.0 / 20922789888000.0, -1.0 / 87178291200.0, 1.0 / 479001600.0,
+                                    -1.0 / 3628800.0, 1.0 / 40320.0, -1.0 / 720.0, 1.0 / 24.0};
+
+/* sum_i c_i r2^(6 - i) by Horner's rule, both lanes at once */
+static inline lanes series(lanes r2, const double c[7])
+{
+    lanes acc = r2 * c[0] + c[1];
+    for (int i = 2; i < 7; i++)
+        acc = acc * r2 + c[i];
+    return acc;
+}
+
 static inline void cis(lanes x, lanes *cos_x, lanes *sin_x)
 {
     const lanes shifter = {0x1.8p52, 0x1.8p52};
@@ -347,20 +363,8 @@ static inline void cis(lanes x, lanes *cos_x, lanes *sin_x)
     const lanes k = t - shifter;
     const lanes r = ((x - k * 0x1.921fb544p+0) - k * 0x1.0b4611a6p-34) - k * 0x1.3198a2ep-69;
     const lanes r2 = r * r;
-    lanes ps = r2 * (1.0 / 1307674368000.0) - 1.0 / 6227020800.0;  /* 1/15!, 1/13! */
-    ps = ps * r2 + 1.0 / 39916800.0;
-    ps = ps * r2 - 1.0 / 362880.0;
-    ps = ps * r2 + 1.0 / 5040.0;
-    ps = ps * r2 - 1.0 / 120.0;
-    ps = ps * r2 + 1.0 / 6.0;
-    const lanes sin_r = r - r * r2 * ps;
-    lanes pc = r2 * (1.0 / 20922789888000.0) - 1.0 / 87178291200.0;  /* 1/16!, 1/14! */
-    pc = pc * r2 + 1.0 / 479001600.0;
-    pc = pc * r2 - 1.0 / 3628800.0;
-    pc = pc * r2 + 1.0 / 40320.0;
-    pc = pc * r2 - 1.0 / 720.0;
-    pc = pc * r2 + 1.0 / 24.0;
-    const lanes cos_r = 1.0 - 0.5 * r2 + r2 * r2 * pc;
+    const lanes sin_r = r - r * r2 * series(r2, SIN_TERMS);
+    const lanes cos_r = 1.0 - 0.5 * r2 + r2 * r2 * series(r2, COS_TERMS);
     /* cos(r + k pi/2), sin(r + k pi/2) for k mod 4 = 0..3: (c, s), (-s, c), (-c, -s), (s, -c) */
     const bits odd = -(quadrant & 1);
     const bits c = ((bits)cos_r & ~odd) | ((bits)sin_r & odd), s = ((bits)sin_r & ~odd) | ((bits)cos_r & odd);
