@@ -677,10 +677,8 @@ def _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate):
         if added:
             new = np.concatenate([a[0] for a in added])
             order = np.argsort(new, kind="stable")
-            at = np.searchsorted(t, new[order])
-            t = np.insert(t, at, new[order])
-            lg = np.insert(lg, at, np.concatenate([a[1] for a in added])[order])
-            rate = np.insert(rate, at, np.concatenate([a[2] for a in added])[order])
+            t, lg, rate = merged_samples((t, lg, rate), (new[order], np.concatenate([a[1] for a in added])[order],
+                                                         np.concatenate([a[2] for a in added])[order]))
             added = []
         # a step far longer than a neighbour: the rules judge a step by its ends, and a row of
         # roots along the path, close to it, can hide between them (the terms of d log g from
@@ -713,6 +711,13 @@ def _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate):
         tb, lb, rb = ts, ls, rs
     return wrapped(np.diff(lg.imag)), t, lg, rate
 
+
+def merged_samples(samples, new):
+    """(t, log g, rate) with the samples ``new`` = (t', log g', rate') merged in, t' increasing and
+    none of it one of t: by searchsorted and insert, in place of a sort of the whole (hundreds of
+    small merges into a side of ~10^5 samples made a sort a tenth of a location's time)."""
+    at = np.searchsorted(samples[0], new[0])
+    return tuple(np.insert(old, at, more) for old, more in zip(samples, new))
 
 def _unbalanced(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The steps of the sorted samples t longer than BALANCE times a neighbour, and where to cut

@@ -20,7 +20,7 @@ from delaycons.errors import ShippableError
 
 from ..system import DelaySystem
 from .contour import (MAX_PHASE_STEP, ArgumentCountError, OnRootError, PhaseUnresolved, _box, _evaluate_path, _refine,
-                      disc_moments, log_g, side_samples, wrapped)
+                      disc_moments, log_g, merged_samples, side_samples, wrapped)
 from .refine import RootRefinementError, newton_refine, system_scale
 
 __all__ = ["LOCATE_LIMIT", "LOCATE_MAX_ROOTS", "TooManyRoots", "count_right_of", "locate_roots"]
@@ -296,11 +296,8 @@ class _Piece:
         return lg, rate
 
     def insert(self, t, lg, rate) -> None:
-        """Add samples at ``t`` (increasing, none of them one of the piece's): merged in place of a
-        sort of the whole piece, which a location's hundreds of small inserts into a side of
-        ~10^5 samples made a tenth of its time."""
-        at = np.searchsorted(self.t, t)
-        self.set(np.insert(self.t, at, t), np.insert(self.lg, at, lg), np.insert(self.rate, at, rate))
+        """Add samples at ``t`` (increasing, none of them one of the piece's; :func:`~.contour.merged_samples`)."""
+        self.set(*merged_samples((self.t, self.lg, self.rate), (t, lg, rate)))
 
 
 def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: int = 400_000,
