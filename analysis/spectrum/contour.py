@@ -456,29 +456,27 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
 
     scale = max(system_scale(system), np.finfo(float).tiny)
 
-    def one(p, check, step=None):
+    def one(p, check, step=None, plain=False):
+        """(log g, None) at p (and at p + step after it); with ``plain``, (log g, log det M -
+        N log(p - far)): the second undeflated."""
         sign, logabs, singular = log_det(system, p, check=check, step=step)
         if step is not None:
             p = np.concatenate([p, p + step])
         if np.any(singular):
             raise OnRootError(p[int(np.flatnonzero(singular)[0])])
         # the modulus and the phase apart, by real logarithms and arctangents (complex
-        # logarithms took 95 ns a point against 21, next to the compiled det's ~700); a few
-        # known roots one by one, more as one (N, K) array
+        # logarithms took 95 ns a point against 21, next to the compiled det's ~700)
         x, y = p.real, p.imag
-        modulus = logabs - (n - deflate.size) * np.log(np.hypot(x - far, y))
-        phase = np.angle(sign) - (n - deflate.size) * np.arctan2(y, x - far)
-        if deflate.size > 8:
-            dx, dy = x[:, None] - deflate.real[None, :], y[:, None] - deflate.imag[None, :]
-            modulus -= np.sum(np.log(np.hypot(dx, dy)), axis=1)
-            phase -= np.sum(np.arctan2(dy, dx), axis=1)
-        else:
-            for r in deflate:
-                modulus -= np.log(np.hypot(x - r.real, y - r.imag))
-                phase -= np.arctan2(y - r.imag, x - r.real)
+        modulus = logabs - n * np.log(np.hypot(x - far, y))
+        phase = np.angle(sign) - n * np.arctan2(y, x - far)
         lg = np.empty(p.size, dtype=complex)
         lg.real, lg.imag = modulus, phase
-        return lg
+        undeflated = lg.copy() if plain else None
+        if deflate.size:
+            known_modulus, known_phase = known_factors(p, deflate, far)
+            lg.real -= known_modulus
+            lg.imag -= known_phase
+        return lg, undeflated
 
     def evaluate(p, u):
         if p.size < SPLIT_POINTS or kernel_threads() < 2:
@@ -495,19 +493,65 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
 
     def whole(p, u):
         h = eps * np.maximum(1.0, np.abs(p) / scale)
-        both = one(p, check=n > ARG_DENSE_LIMIT, step=h * u)
-        lg, ahead = both[:p.size], both[p.size:]
-        diff = (ahead.real - lg.real) + 1j * wrapped(ahead.imag - lg.imag)
-        rate = np.abs(diff) / h
+        both, undeflated = one(p, check=n > ARG_DENSE_LIMIT, step=h * u, plain=deflate.size > 0)
+        rate = quotient(both, p.size, h)
         # only a point within ~1e-6 of the scale from a zero of det M can be on a root: the
-        # pivot test runs there alone (det M of the deflated roots' own zeros cancels in g, so
-        # the undeflated rate would be the one to look at: it is rate + sum 1 / |p - r|)
-        raw = rate + (np.sum(1.0 / np.abs(p[:, None] - deflate[None, :]), axis=1) if deflate.size else 0.0)
+        # pivot test runs there alone. The deflated roots' zeros of det M cancel in g, so there
+        # the rate of det M itself is the one to look at: its difference quotient over h, which
+        # a point at a distance delta << h from a zero puts at ~ log(h / delta) / h, as g's does
+        # for the zeros not deflated (the bound rate + sum 1 / |p - r| cost a pass over every
+        # point and known root, as much as the det itself with 200 roots deflated)
+        raw = rate if undeflated is None else quotient(undeflated, p.size, h)
         near = np.flatnonzero(raw * scale > 1e6)
         if near.size and n <= ARG_DENSE_LIMIT:
             one(p[near], check=True)
-        return lg, rate
+        return both[:p.size], rate
     return evaluate
+
+
+def quotient(both: np.ndarray, k: int, h: np.ndarray) -> np.ndarray:
+    """|log g(p + s) - log g(p)| / h for log g at k points followed by the same at p + s, |s| = h."""
+    diff = (both.real[k:] - both.real[:k]) + 1j * wrapped(both.imag[k:] - both.imag[:k])
+    return np.abs(diff) / h
+
+
+#: Known roots whose ratios (p - r) / (p - f) :func:`known_factors` multiplies before it takes
+#: one logarithm and one arctangent of the product.
+FACTOR_CHUNK = 8
+
+
+def known_factors(p: np.ndarray, deflate: np.ndarray, far: float) -> tuple[np.ndarray, np.ndarray]:
+    """(sum_r log |q_r|, sum_r arg q_r), the second up to a multiple of 2 pi, for the ratios
+    q_r = (p - r) / (p - far) over the known roots r: what g divides out (module docstring).
+
+    The ratios are multiplied FACTOR_CHUNK at a time, and the product's logarithm and argument
+    taken once: a count that divides out 200 known roots spent four fifths of its time on a
+    logarithm and an arctangent per root and point. Between the box and a point f this far left
+    each |q_r| is at most about 2 for a root beside the box, so a product leaves the normal
+    range only at a point within ~1e-290 of the box's size of a known root; such points (a
+    product outside [1e-290, 1e290]) take the ratios' logarithms one by one."""
+    inverse = 1.0 / (p - far)
+    modulus = np.zeros(p.size)
+    phase = np.zeros(p.size)
+    for start in range(0, deflate.size, FACTOR_CHUNK):
+        chunk = deflate[start:start + FACTOR_CHUNK]
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):   # such products are taken apart below
+            product = (p - chunk[0]) * inverse
+            for r in chunk[1:]:
+                ratio = p - r
+                ratio *= inverse
+                product *= ratio
+        size = np.abs(product)
+        odd = np.flatnonzero(~((size > 1e-290) & (size < 1e290)))
+        size[odd], product[odd] = 1.0, 1.0
+        modulus += np.log(size)
+        phase += np.angle(product)
+        if odd.size:
+            ratios = (p[odd, None] - chunk[None, :]) * inverse[odd, None]
+            with np.errstate(divide="ignore"):           # a point on a known root: log 0 = -inf, as before
+                modulus[odd] += np.sum(np.log(np.abs(ratios)), axis=1)
+            phase[odd] += np.sum(np.angle(ratios), axis=1)
+    return modulus, phase
 
 
 def trace(evaluate, vertices, deflate: np.ndarray, system: DelaySystem, max_step: float, max_points: int):
@@ -618,7 +662,7 @@ def _evaluate_path(evaluate, path, t, deflate):
     u = _direction(path, t)
     hit = np.zeros(t.size, dtype=bool)
     if deflate.size:
-        hit = np.min(np.abs(p[:, None] - deflate[None, :]), axis=1) == 0.0
+        hit = np.isin(p, deflate)
     if not hit.any():
         return evaluate(p, u)
     out = np.empty(t.size, dtype=complex)

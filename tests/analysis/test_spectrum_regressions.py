@@ -12,7 +12,8 @@ from delaycons.analysis import generators
 from delaycons.analysis.network import Network, make_leader
 from delaycons.analysis.spectrum import (ZeroMultiplicityError, argument_count, rhp_count, rightmost_roots,
                                          zero_root)
-from delaycons.analysis.spectrum.refine import clusters
+from delaycons.analysis.spectrum import contour
+from delaycons.analysis.spectrum.refine import clusters, system_scale
 from delaycons.analysis.summary import analyze_network
 from delaycons.analysis.system import DelaySystem
 
@@ -41,6 +42,47 @@ def test_deflated_count_decides_on_root_on_the_undeflated_matrix():
     known = ref[(ref.real > line - 40.0) & (np.abs(ref) > 1e-12)]
     count = argument_count(sys_, line, deflate=np.concatenate([known, [0j]]))
     assert count.count == int(np.sum(ref.real > line))
+
+
+def test_known_factors_are_the_sums_of_the_ratios_logarithms():
+    # the products of FACTOR_CHUNK ratios (p - r) / (p - f) against one logarithm and one
+    # arctangent per ratio, on 0..21 roots (chunks cut short too), and points where a product
+    # leaves the normal range: two roots at 1e-180 (it underflows to 0), two at 1e200 (it
+    # overflows), and a point on a root (log 0)
+    rng = np.random.default_rng(3)
+    far = -40.0
+    p = rng.uniform(-1.0, 1.0, 50) + 1j * rng.uniform(0.0, 30.0, 50)
+    for k in (0, 1, 7, 8, 9, 21):
+        roots = rng.uniform(-3.0, 0.5, k) + 1j * rng.uniform(-30.0, 30.0, k)
+        ratios = (p[:, None] - roots[None, :]) / (p[:, None] - far)
+        modulus, phase = contour.known_factors(p, roots, far)
+        assert np.allclose(modulus, np.sum(np.log(np.abs(ratios)), axis=1), rtol=0.0, atol=1e-12)
+        assert np.allclose(contour.wrapped(phase - np.sum(np.angle(ratios), axis=1)), 0.0, rtol=0.0, atol=1e-12)
+    tiny = np.array([1e-180 + 1e-180j, 0.5 + 2j])
+    roots = np.array([0j, 0j, 1e200 + 1j, 1e200 - 1j, 0.5 + 2j, 0.25 + 1j])
+    modulus, phase = contour.known_factors(tiny, roots, far)
+    ratios = (tiny[0] - roots) / (tiny[0] - far)
+    assert np.isfinite(modulus[0])
+    assert abs(modulus[0] - np.sum(np.log(np.abs(ratios)))) <= 1e-12 * abs(modulus[0])
+    assert abs(contour.wrapped(phase[0] - np.sum(np.angle(ratios)))) <= 1e-12
+    assert modulus[1] == -np.inf                     # on the root 0.5 + 2i
+
+
+def test_a_sample_next_to_a_deflated_root_is_judged_on_root_by_the_matrix():
+    # a ring's Lambert-W root divided out, and samples at 1e-14 (on it, to rounding) and 1e-9 of
+    # the scale from it: the first is a root of M, the second is not (g is smooth across it)
+    n, w, T = 3, 0.5, 0.1
+    sys_ = generators.ring(n, w=w, delay=T).system("w")
+    ref = generators.ring_roots(n, w, T, branches=range(-3, 4))
+    root = ref[np.argmax(ref.imag)]
+    known = np.array([root, root.conjugate()])
+    evaluate = contour.log_g(sys_, known, -100.0)
+    scale = system_scale(sys_)
+    u = np.array([1j])
+    with pytest.raises(contour.OnRootError):
+        evaluate(np.array([root + 1e-14 * scale]), u)
+    lg, rate = evaluate(np.array([root + 1e-9 * scale]), u)
+    assert np.isfinite(lg[0]) and rate[0] * scale < 1e3
 
 
 @pytest.mark.parametrize("n, T, w", list(itertools.product([2, 3, 4, 5, 6], [0.05, 0.1, 0.5, 1.0], [0.5, 1.0])))
