@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.linalg.lapack import zgesv
 
 from delaycons.errors import ShippableError
 
@@ -46,10 +47,18 @@ def newton_refine(system: DelaySystem, lam0: complex, v0: np.ndarray, tol: float
     v = v / norm
     c = v.copy()
     lam = complex(lam0)
+    bordered = _Bordered(system, c) if dense and system.places_distinct else None
     for it in range(1, max_iter + 1):
         if not np.isfinite(lam):
             break
-        if dense:
+        if bordered is not None:
+            jac, rhs = bordered.system(lam, v)
+            if not (np.isfinite(jac).all() and np.isfinite(rhs).all()):
+                break
+            *_, step, info = zgesv(jac, rhs)       # LAPACK's solve, without numpy's wrapper (a third of the time)
+            if info != 0:
+                break                              # an exactly singular matrix, as numpy's LinAlgError
+        elif dense:
             with np.errstate(over="ignore", invalid="ignore"):       # a step far left: checked below
                 m, md = system.matrix(lam), system.derivative(lam)
             if not (np.all(np.isfinite(m)) and np.all(np.isfinite(md))):
@@ -82,6 +91,42 @@ def newton_refine(system: DelaySystem, lam0: complex, v0: np.ndarray, tol: float
         m = system.matrix(lam) if dense else system.sparse(lam)
         res = float(np.linalg.norm(m @ v) / max(np.linalg.norm(v), 1e-300))
     raise RootRefinementError(complex(lam0), lam, res, max_iter)
+
+
+class _Bordered:
+    """The bordered Newton system [[M(l), M'(l) v], [c^H, 0]] step = -[M(l) v; c^H v - 1] of a dense
+    block whose coupling entries each have a place of their own off the diagonal
+    (:attr:`DelaySystem.places_distinct`), formed in one array from one exponential per entry.
+    (M(l) and M'(l) apart, and numpy's solve, took 90 of the 130 us of a 4-agent block's Newton
+    step; Newton from the hundreds of eigenvalues of a collocation takes thousands of them.)"""
+
+    def __init__(self, system: DelaySystem, c: np.ndarray):
+        n = system.size
+        self.n = n
+        self.rows, self.delays, self.values = system.rows, system.delays, system.values
+        self.cols = system.cols
+        self.places = system.rows * (n + 1) + system.cols      # in the flattened (n + 1, n + 1) array
+        self.diagonal_places = np.arange(n) * (n + 2)
+        self.diagonal = system.diagonal
+        self.border = c.conj()
+
+    def system(self, lam: complex, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = self.n
+        jac = np.zeros((n + 1) * (n + 1), dtype=complex)
+        with np.errstate(over="ignore", invalid="ignore"):       # a step far left: the caller checks
+            terms = self.values * np.exp(-lam * self.delays)
+            jac[self.places] = -terms
+            jac[self.diagonal_places] = lam - self.diagonal
+            # M'(l) v = v + sum_e tau_e a_e e^{-tau_e l} v_col(e) in row(e)
+            slope = self.delays * terms * v[self.cols]
+            jac = jac.reshape(n + 1, n + 1)
+            jac[:n, n] = v + np.bincount(self.rows, weights=slope.real, minlength=n) \
+                + 1j * np.bincount(self.rows, weights=slope.imag, minlength=n)
+            jac[n, :n] = self.border
+            rhs = np.empty(n + 1, dtype=complex)
+            rhs[:n] = -(jac[:n, :n] @ v)
+            rhs[n] = 1.0 - self.border @ v
+        return jac, rhs
 
 
 def term_scale(system: DelaySystem, lam: complex) -> float:

@@ -83,6 +83,31 @@ def test_spectral_roots_agree_with_newton_to_spectral_accuracy():
     assert all(b < a / 3 for a, b in zip(errs, errs[1:])), errs
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_bordered_newton_system_is_the_matrix_and_its_derivative(seed):
+    # the Newton system formed in one array against M(l) and M'(l) of DelaySystem, at points on
+    # both sides of the axis, for positions, observer and a leader-grounded system
+    from delaycons.analysis.spectrum.refine import _Bordered
+    net = generators.random_digraph(7, degree=3, rng=np.random.default_rng(seed),
+                                    leader=make_leader([0.0], [1.0], [1], [0.8], [0.6], [0.3]))
+    rng = np.random.default_rng(seed)
+    for sys_ in (net.system("w"), net.system("b"), net.system("w", leader=True)):
+        n = sys_.size
+        c = rng.normal(size=n) + 1j * rng.normal(size=n)
+        v = rng.normal(size=n) + 1j * rng.normal(size=n)
+        bordered = _Bordered(sys_, c)
+        for lam in (0.3 + 1.1j, -2.0 - 5.0j, -0.4):
+            jac, rhs = bordered.system(lam, v)
+            m, md = sys_.matrix(lam), sys_.derivative(lam)
+            scale = np.abs(m).max()
+            np.testing.assert_allclose(jac[:n, :n], m, rtol=0, atol=1e-15 * scale)
+            np.testing.assert_allclose(jac[:n, n], md @ v, rtol=0, atol=1e-14 * np.abs(md).max() * np.abs(v).max())
+            np.testing.assert_array_equal(jac[n, :n], c.conj())
+            assert jac[n, n] == 0
+            np.testing.assert_allclose(rhs, -np.concatenate([m @ v, [c.conj() @ v - 1.0]]), rtol=0,
+                                       atol=1e-14 * scale * np.abs(v).max() * n)
+
+
 def test_node_rule_grows_with_delay_times_modulus():
     assert nodes_for(1.0, 1.0) < nodes_for(20.0, 1.0) == nodes_for(10.0, 2.0)
 
