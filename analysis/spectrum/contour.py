@@ -525,11 +525,11 @@ def known_factors(p: np.ndarray, deflate: np.ndarray, far: float) -> tuple[np.nd
     q_r = (p - r) / (p - far) over the known roots r: what g divides out (module docstring).
 
     The ratios are multiplied FACTOR_CHUNK at a time, and the product's logarithm and argument
-    taken once: a count that divides out 200 known roots spent four fifths of its time on a
-    logarithm and an arctangent per root and point. Between the box and a point f this far left
-    each |q_r| is at most about 2 for a root beside the box, so a product leaves the normal
-    range only at a point within ~1e-290 of the box's size of a known root; such points (a
-    product outside [1e-290, 1e290]) take the ratios' logarithms one by one."""
+    taken once (a logarithm and an arctangent per root and point took 25 ms a batch of 4,096
+    points with 202 roots, a third of such a count; now 2 ms). With f this far left of the box,
+    |q_r| is at most about 2 for a root beside it, so a product leaves the normal range only at
+    a point some 1e-290 |p - f| from a known root, or with known roots far outside the box;
+    there (a product outside [1e-290, 1e290]) the ratios' logarithms are taken one by one."""
     inverse = 1.0 / (p - far)
     modulus = np.zeros(p.size)
     phase = np.zeros(p.size)
