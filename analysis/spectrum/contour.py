@@ -32,8 +32,9 @@ from ..system import DelaySystem, as_system
 from .structure import delay_independent_certificate, vertical_bound
 from .threads import beside, kernel_threads, single_blas_thread
 
-__all__ = ["ArgumentCount", "ArgumentCountError", "BoxTooLarge", "OnRootError", "PhaseUnresolved", "argument_count",
-           "disc_moments", "indentation", "log_det", "log_g", "normalised_det", "rhp_count", "side_samples", "trace"]
+__all__ = ["ArgumentCount", "ArgumentCountError", "BoxTooLarge", "CountAbove", "OnRootError", "PhaseUnresolved",
+           "argument_count", "disc_moments", "indentation", "log_det", "log_g", "normalised_det", "rhp_count",
+           "side_samples", "trace"]
 
 #: Largest admissible phase step (rad) between consecutive contour points.
 MAX_PHASE_STEP = 0.5
@@ -64,6 +65,10 @@ SPLIT_POINTS = 1024
 #: Above this many states a component's count costs a sparse LU per contour point; rhp_count
 #: then accepts the Gershgorin certificate when it holds (proven, no sampling).
 ARG_SPARSE_LIMIT = 3000
+#: A count with a ``most`` first counts the bottom of its box, this fraction of its height, when
+#: the side along the line starts with PROBE_MIN_SAMPLES samples or more.
+PROBE_FRACTION = 1.0 / 16.0
+PROBE_MIN_SAMPLES = 2000
 
 
 class ArgumentCountError(ArithmeticError):
@@ -351,7 +356,7 @@ def _box(system: DelaySystem, line: float) -> tuple[float, float, float]:
 
 def argument_count(system: DelaySystem, line: float, indent: float | None = None, *,
                    deflate: np.ndarray | None = None, max_step: float = MAX_PHASE_STEP,
-                   max_points: int = 400_000) -> ArgumentCount:
+                   max_points: int = 400_000, most: int | None = None) -> ArgumentCount:
     """Count the zeros of det M with Re p > line, on the box of proven bounds (module docstring).
 
     Parameters
@@ -370,12 +375,23 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
         Largest phase step (rad) between consecutive samples.
     max_points : int
         Refinement budget; exceeding it raises ArgumentCountError.
+    most : int, optional
+        The count asked about (not with ``indent``): when the side along the line starts with at
+        least PROBE_MIN_SAMPLES samples, the bottom of the box (|Im p| below PROBE_FRACTION of
+        its height) is counted first, and CountAbove raised if its roots and the known ones in
+        the box already exceed ``most``. (Only unknown roots and poles of
+        g at deflated values that are no roots make the rest's count differ from 0; a count far
+        above the one expected, where the collocation missed a cloud of roots, is known from a
+        few per cent of the samples.) The count is otherwise the same: the rest of the box is
+        traced, and the cut between the two, traced once, drops out.
 
     Raises
     ------
     ArgumentCountError
         A contour point lies on a root (an LU pivot below ON_ROOT_THRESHOLD times the largest), the
         phase could not be resolved, or the winding is not an integer.
+    CountAbove
+        With ``most``: the bottom of the box holds more than ``most`` roots.
     """
     deflate = _conjugate_closed(np.empty(0, dtype=complex) if deflate is None
                                 else np.asarray(deflate, dtype=complex).reshape(-1))
@@ -390,11 +406,37 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
         return ArgumentCount(count=0, winding=0.0, poles=0, radius=0.0, indentation=indent, points=0, **common)
     far = line - 4.0 * max(right - line, height)
     evaluate = log_g(system, deflate, far)
-    if indent is None:
-        vertices = [complex(right, 0.0), complex(right, height), complex(line, height), complex(line, 0.0)]
-    else:
+    known = int(np.sum((deflate.real > line) & (deflate.real < right) & (np.abs(deflate.imag) < height)))
+    probe = None
+    if most is not None and indent is None:
+        wanted = 2.0 * height * system.tau_max / np.pi          # the line's side's first samples
+        if np.isfinite(wanted) and wanted >= PROBE_MIN_SAMPLES:
+            probe = PROBE_FRACTION * height
+    if indent is not None:
         vertices = [complex(right, 0.0), complex(right, height), complex(0.0, height), complex(0.0, indent)]
-    total, points, first_value, last_value = trace(evaluate, vertices, deflate, system, max_step, max_points)
+        total, points, first_value, last_value = trace(evaluate, vertices, deflate, system, max_step, max_points)
+    elif probe is None:
+        vertices = [complex(right, 0.0), complex(right, height), complex(line, height), complex(line, 0.0)]
+        total, points, first_value, last_value = trace(evaluate, vertices, deflate, system, max_step, max_points)
+    else:
+        # the bottom: up the right side, across the cut, down the line's side (the mirror image
+        # below the real axis turns by the same amount)
+        low, cut, top = complex(right, probe), complex(line, probe), complex(right, height)
+        right_low, points, first_value, _ = trace(evaluate, [complex(right, 0.0), low], deflate, system,
+                                                  max_step, max_points)
+        across, n_cut, _, _ = trace(evaluate, [low, cut], deflate, system, max_step, max_points)
+        line_low, n_low, _, last_value = trace(evaluate, [cut, complex(line, 0.0)], deflate, system,
+                                               max_step, max_points)
+        bottom = (right_low + across + line_low) / np.pi
+        if abs(bottom - round(bottom)) > 0.1:
+            raise ArgumentCountError(f"winding number {bottom:.4f} of the box's bottom, |Im p| < {probe:.6g}, "
+                                     "is not close to an integer")
+        if int(round(bottom)) + known > most:
+            raise CountAbove(line, int(round(bottom)) + known, probe)
+        rest, n_rest, _, _ = trace(evaluate, [low, top, complex(line, height), cut], deflate, system,
+                                   max_step, max_points)
+        total = right_low + line_low + rest
+        points += n_cut + n_low + n_rest
     if indent is not None:
         path = lambda s: indent * np.exp(0.5j * np.pi * (1.0 - s))        # noqa: E731  (i indent -> indent)
         t = np.linspace(0.0, 1.0, 65)
@@ -416,10 +458,19 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
     inside = (system.diagonal > line) & (system.diagonal < right)
     if indent is not None:
         inside &= system.diagonal > indent
-    known = int(np.sum((deflate.real > line) & (deflate.real < right) & (np.abs(deflate.imag) < height)))
     radius = float(abs(complex(right, height) - line))
     return ArgumentCount(count=int(round(winding)) + known, winding=float(winding), poles=int(np.sum(inside)),
                          radius=radius, indentation=indent, points=points, **common)
+
+
+class CountAbove(ArgumentCountError):
+    """More roots than the count was asked about lie in the bottom of the box right of the line
+    (``lower`` of them, the known ones in the box included, below |Im p| = ``height``)."""
+
+    def __init__(self, line: float, lower: int, height: float):
+        self.line, self.lower, self.height = float(line), int(lower), float(height)
+        super().__init__(f"at least {self.lower} roots lie right of Re p = {self.line:.6g} (counted "
+                         f"below |Im p| = {self.height:.6g})")
 
 
 class BoxTooLarge(ArgumentCountError):

@@ -562,7 +562,10 @@ class _General(_Block):
             return ComponentCheck(self.comp.index, self.sub.size, "general", "krylov-cover", expected, self.cover)
         known = self._deflation(line)
         try:
-            count = argument_count(self.sub, line, None, deflate=known)
+            # (a count above the expected one, where the collocation missed a cloud of roots, is
+            # then known from the bottom of the box, and the roots are located)
+            count = argument_count(self.sub, line, None, deflate=known,
+                                   most=expected if self.sub.size <= LOCATE_LIMIT else None)
         except ArgumentCountError:
             if self.sub.size > LOCATE_LIMIT:
                 raise

@@ -68,6 +68,28 @@ def test_known_factors_are_the_sums_of_the_ratios_logarithms():
     assert modulus[1] == -np.inf                     # on the root 0.5 + 2i
 
 
+@pytest.mark.parametrize("line", [-0.05, -0.1, -0.2])
+def test_a_count_asked_about_probes_the_bottom_of_its_box_first(monkeypatch, line):
+    # a 4-ring on delays of 10 s, against its Lambert-W roots: with ``most`` the bottom
+    # sixteenth of the box is counted first (every box probed here), and the count is the same;
+    # asked about fewer roots than that bottom holds, the count stops there with a lower bound
+    monkeypatch.setattr(contour, "PROBE_MIN_SAMPLES", 0)
+    n, w, T = 4, 2.0, 10.0
+    sys_ = generators.ring(n, w=w, delay=T).system("w")
+    ref = generators.ring_roots(n, w, T, branches=range(-200, 200))
+    true = int(np.sum(ref.real > line))
+    zero = np.zeros(1, dtype=complex)
+    whole = argument_count(sys_, line, deflate=zero)
+    probed = argument_count(sys_, line, deflate=zero, most=true)
+    assert whole.count == probed.count == true
+    assert probed.points > whole.points          # the cut across the box was traced
+    with pytest.raises(contour.CountAbove) as caught:
+        argument_count(sys_, line, deflate=zero, most=2)
+    right, height, _ = contour._box(sys_, line)
+    bottom = ref[(ref.real > line) & (np.abs(ref.imag) < contour.PROBE_FRACTION * height)]
+    assert caught.value.lower == bottom.size > 2
+
+
 def test_a_sample_next_to_a_deflated_root_is_judged_on_root_by_the_matrix():
     # a ring's Lambert-W root divided out, and samples at 1e-14 (on it, to rounding) and 1e-9 of
     # the scale from it: the first is a root of M, the second is not (g is smooth across it)
