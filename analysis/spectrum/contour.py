@@ -379,11 +379,12 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
         The count asked about (not with ``indent``): when the side along the line starts with at
         least PROBE_MIN_SAMPLES samples, the bottom of the box (|Im p| below PROBE_FRACTION of
         its height) is counted first, and CountAbove raised if its roots and the known ones in
-        the box already exceed ``most``. (Only unknown roots and poles of
-        g at deflated values that are no roots make the rest's count differ from 0; a count far
-        above the one expected, where the collocation missed a cloud of roots, is known from a
-        few per cent of the samples.) The count is otherwise the same: the rest of the box is
-        traced, and the cut between the two, traced once, drops out.
+        the box already exceed ``most``. (The rest of the box can lower the count only through
+        poles of g at deflated values that are no roots; a count far above the one expected,
+        where the collocation missed a cloud of roots, is known from a few per cent of the
+        samples.) The count is otherwise the same: the rest of the box is traced, and the cut
+        between the two, traced once, drops out; the line's side is then two sides, each with
+        the sampling budget of one.
 
     Raises
     ------
