@@ -47,8 +47,8 @@ def test_deflated_count_decides_on_root_on_the_undeflated_matrix():
 def test_known_factors_are_the_sums_of_the_ratios_logarithms():
     # the products of FACTOR_CHUNK ratios (p - r) / (p - f) against one logarithm and one
     # arctangent per ratio, on 0..21 roots (chunks cut short too), and points where a product
-    # leaves the normal range: two roots at 1e-180 (it underflows to 0), two at 1e200 (it
-    # overflows), and a point on a root (log 0)
+    # leaves the normal range: a point 1e-180 from a double root at 0 (the product underflows)
+    # beside two roots at 1e200 (it overflows), and a point on a root (log 0)
     rng = np.random.default_rng(3)
     far = -40.0
     p = rng.uniform(-1.0, 1.0, 50) + 1j * rng.uniform(0.0, 30.0, 50)
