@@ -413,11 +413,9 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
         wanted = 2.0 * height * system.tau_max / np.pi          # the line's side's first samples
         if np.isfinite(wanted) and wanted >= PROBE_MIN_SAMPLES:
             probe = PROBE_FRACTION * height
-    if indent is not None:
-        vertices = [complex(right, 0.0), complex(right, height), complex(0.0, height), complex(0.0, indent)]
-        total, points, first_value, last_value = trace(evaluate, vertices, deflate, system, max_step, max_points)
-    elif probe is None:
-        vertices = [complex(right, 0.0), complex(right, height), complex(line, height), complex(line, 0.0)]
+    if probe is None:
+        corner = complex(line, 0.0) if indent is None else complex(0.0, indent)
+        vertices = [complex(right, 0.0), complex(right, height), complex(corner.real, height), corner]
         total, points, first_value, last_value = trace(evaluate, vertices, deflate, system, max_step, max_points)
     else:
         # the bottom: up the right side, across the cut, down the line's side (the mirror image
@@ -814,6 +812,7 @@ def merged_samples(samples, new):
     small merges into a side of ~10^5 samples made a sort a tenth of a location's time)."""
     at = np.searchsorted(samples[0], new[0])
     return tuple(np.insert(old, at, more) for old, more in zip(samples, new))
+
 
 def _unbalanced(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The steps of the sorted samples t longer than BALANCE times a neighbour, and where to cut
