@@ -12,6 +12,7 @@ above it stand for their mirror images too.
 """
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,8 @@ SLAB_SAMPLES = 4000
 SLABS = 16
 #: From this many slabs on, the first is counted in quarters (two cuts more).
 FINE_SLABS = 4
+#: Samples of a traced side kept in one block (:class:`_Piece`).
+PIECE_BLOCK = 2048
 
 
 class TooManyRoots(ShippableError, ArithmeticError):
@@ -153,7 +156,7 @@ class _Counter:
 
     def samples_on(self, key) -> int:
         """Samples of the pieces traced on the line ``key`` (("v", x) or ("h", y))."""
-        return sum(pc.t.size for pc in self._sides.get(key, ()))
+        return sum(pc.size for pc in self._sides.get(key, ()))
 
     def _check_budget(self, key) -> None:
         """PhaseUnresolved once the pieces traced on the line ``key`` hold more than max_points
@@ -178,11 +181,12 @@ class _Counter:
             lo, hi = run[0].lo, run[-1].hi
             piece = _Piece(key, lo, hi)
             # each piece's first sample is the previous one's last (the same point)
-            t = np.concatenate([(pc.lo + (pc.hi - pc.lo) * pc.t[(i > 0):] - lo) / (hi - lo) for i, pc in enumerate(run)])
+            kept = [pc.samples(int(i > 0)) for i, pc in enumerate(run)]
+            t = np.concatenate([(pc.lo + (pc.hi - pc.lo) * s[0] - lo) / (hi - lo) for pc, s in zip(run, kept)])
             t[0], t[-1] = 0.0, 1.0
             # (rounding at a joint must not reverse two samples)
-            piece.set(np.maximum.accumulate(t), np.concatenate([pc.lg[(i > 0):] for i, pc in enumerate(run)]),
-                      np.concatenate([pc.rate[(i > 0):] for i, pc in enumerate(run)]))
+            piece.set(np.maximum.accumulate(t), np.concatenate([s[1] for s in kept]),
+                      np.concatenate([s[2] for s in kept]))
             joined.append(piece)
         self._sides[key] = joined
 
@@ -197,9 +201,9 @@ class _Counter:
             key, c0, c1, sign = _side_key(a, b)
             piece = self._piece(key, c0, c1)
             span = piece.hi - piece.lo
-            i0 = int(np.searchsorted(piece.t, (c0 - piece.lo) / span, "left"))
-            i1 = int(np.searchsorted(piece.t, (c1 - piece.lo) / span, "right"))
-            z, lg = piece.path(piece.t[i0:i1]), piece.lg[i0:i1]
+            t, lg, _ = piece.samples(piece.search((c0 - piece.lo) / span, "left"),
+                                     piece.search((c1 - piece.lo) / span, "right"))
+            z = piece.path(t)
             if sign < 0:
                 z, lg = z[::-1], lg[::-1]
             dlg = np.diff(lg.real) + 1j * wrapped(np.diff(lg.imag))
@@ -223,7 +227,7 @@ class _Counter:
         self.points += t.size
         piece.set(t, lg, rate)
         self._sides.setdefault(key, []).append(piece)
-        return sign * piece.phase[-1]
+        return sign * piece.total
 
     def _within(self, piece: "_Piece", c0: float, c1: float) -> float:
         """The phase change over [c0, c1] inside a traced piece: the accepted steps between its
@@ -231,15 +235,13 @@ class _Counter:
         rules (which judge each step by its own two ends); the piece keeps the new samples."""
         span = piece.hi - piece.lo
         s0, s1 = (c0 - piece.lo) / span, (c1 - piece.lo) / span
-        t = piece.t
-        i0 = int(np.searchsorted(t, s0, "left"))          # t[i0] >= s0
-        i1 = int(np.searchsorted(t, s1, "right")) - 1     # t[i1] <= s1
-        if i0 > i1:
+        inner = piece.inner(s0, s1)
+        if inner is None:
             ends = [(s0, s1)]
             total = 0.0
         else:
-            ends = [(s0, t[i0]), (t[i1], s1)]
-            total = piece.phase[i1] - piece.phase[i0]
+            ends = [(s0, inner[0]), (inner[1], s1)]
+            total = inner[2]
         added = []
         for a, b in ends:
             if a == b:
@@ -272,7 +274,12 @@ def _side_key(a: complex, b: complex):
 
 class _Piece:
     """log g sampled along one traced side, t in [0, 1] from lo to hi on the line ``key``
-    (("v", x): x + i y for y from lo to hi; ("h", y): x + i y for x from lo to hi)."""
+    (("v", x): x + i y for y from lo to hi; ("h", y): x + i y for x from lo to hi).
+
+    The samples are kept in blocks of about PIECE_BLOCK, each with its phase from its own first
+    sample, and the phase at each block's start: the few samples a location's count adds at a
+    time are merged into their block alone (on a side of 400k samples, merging them into one
+    array and summing its phase again took a third of a 26-root location)."""
 
     def __init__(self, key, lo: float, hi: float):
         self.key, self.lo, self.hi = key, lo, hi
@@ -283,21 +290,116 @@ class _Piece:
             self.path = lambda s: (lo + (hi - lo) * s) + 1j * fixed
 
     def set(self, t, lg, rate) -> None:
-        self.t, self.lg, self.rate = t, lg, rate
-        steps = wrapped(np.diff(lg.imag))
-        self.phase = np.concatenate([[0.0], np.cumsum(steps)])
+        self._blocks = [self._block(t[c:c + PIECE_BLOCK], lg[c:c + PIECE_BLOCK], rate[c:c + PIECE_BLOCK])
+                        for c in range(0, t.size, PIECE_BLOCK)]
+        self._meta = [self._summary(blk) for blk in self._blocks]
+        self._index()
+
+    @staticmethod
+    def _block(t, lg, rate) -> tuple:
+        return t, lg, rate, np.concatenate([[0.0], np.cumsum(wrapped(np.diff(lg.imag)))])
+
+    @staticmethod
+    def _summary(blk) -> tuple:
+        """(first t, size, phase from first to last sample, first and last phase of log g)."""
+        return float(blk[0][0]), blk[0].size, float(blk[3][-1]), float(blk[1][0].imag), float(blk[1][-1].imag)
+
+    def _index(self) -> None:
+        """The blocks' first samples and first indices, and the phase at each block's start (the
+        step into a block is the wrapped one from the last block's last sample)."""
+        if len(self._meta) == 1:                # most sides: a few thousand samples
+            self._first, self._start, self._offset = [self._meta[0][0]], [0, self._meta[0][1]], [0.0]
+            return
+        first, sizes, ends, heads, tails = (np.array(x) for x in zip(*self._meta))
+        self._first = first.tolist()           # (bisect on lists: scalar searches on arrays cost 1 us)
+        self._start = np.concatenate([[0], np.cumsum(sizes)]).tolist()
+        self._offset = np.concatenate([[0.0], np.cumsum(ends[:-1] + wrapped(heads[1:] - tails[:-1]))]).tolist()
+
+    @property
+    def size(self) -> int:
+        return self._start[-1]
+
+    @property
+    def total(self) -> float:
+        """The phase change from the first sample to the last."""
+        return self._offset[-1] + float(self._blocks[-1][3][-1])
+
+    def _after(self, s: float) -> tuple[int, int]:
+        """(block, index in it) of the first sample at or after s (the block count past the last)."""
+        b = max(bisect.bisect_left(self._first, s) - 1, 0)
+        j = int(np.searchsorted(self._blocks[b][0], s, "left"))
+        return (b, j) if j < self._blocks[b][0].size else (b + 1, 0)
+
+    def _before(self, s: float) -> tuple[int, int]:
+        """(block, index in it) of the last sample at or before s (s >= the first sample)."""
+        b = bisect.bisect_right(self._first, s) - 1
+        return b, int(np.searchsorted(self._blocks[b][0], s, "right")) - 1
+
+    def search(self, s: float, side: str) -> int:
+        """np.searchsorted over all the samples' t."""
+        b, j = self._after(s) if side == "left" else self._before(s)
+        return self._start[b] + j + (side == "right")
+
+    def inner(self, s0: float, s1: float):
+        """(t of the first sample at or after s0, t of the last at or before s1, the phase change
+        from the one to the other), or None when no sample lies in [s0, s1]."""
+        (b0, j0), (b1, j1) = self._after(s0), self._before(s1)
+        if (b0, j0) > (b1, j1):
+            return None
+        first, last = self._blocks[b0], self._blocks[b1]
+        phase = (self._offset[b1] + float(last[3][j1])) - (self._offset[b0] + float(first[3][j0]))
+        return float(first[0][j0]), float(last[0][j1]), phase
+
+    def _at(self, i: int) -> tuple[int, int]:
+        b = bisect.bisect_right(self._start, i) - 1
+        return b, i - self._start[b]
+
+    def phase_at(self, i: int) -> float:
+        """The phase change from the first sample to sample i."""
+        b, j = self._at(i)
+        return self._offset[b] + float(self._blocks[b][3][j])
+
+    def samples(self, i0: int = 0, i1: int | None = None):
+        """(t, log g, rate) of samples i0 to i1 - 1 (all by default)."""
+        i1 = self.size if i1 is None else i1
+        if i1 <= i0:
+            empty = np.empty(0)
+            return empty, empty.astype(complex), empty
+        (b0, j0), (b1, j1) = self._at(i0), self._at(i1 - 1)
+        parts = [(blk[0], blk[1], blk[2]) for blk in self._blocks[b0:b1 + 1]]
+        if b0 == b1:
+            return tuple(x[j0:j1 + 1] for x in parts[0])
+        parts[0] = tuple(x[j0:] for x in parts[0])
+        parts[-1] = tuple(x[:j1 + 1] for x in parts[-1])
+        return tuple(np.concatenate(x) for x in zip(*parts))
 
     def values(self, ts):
         """(log g, rate) at ts: the kept sample where there is one, NaN elsewhere."""
-        idx = np.clip(np.searchsorted(self.t, ts), 0, self.t.size - 1)
-        have = self.t[idx] == ts
-        lg = np.where(have, self.lg[idx], np.nan + 0j)
-        rate = np.where(have, self.rate[idx], np.nan)
+        lg = np.full(len(ts), np.nan + 0j)
+        rate = np.full(len(ts), np.nan)
+        for k, s in enumerate(ts):
+            b, j = self._after(s)
+            if b < len(self._blocks) and self._blocks[b][0][j] == s:
+                lg[k], rate[k] = self._blocks[b][1][j], self._blocks[b][2][j]
         return lg, rate
 
     def insert(self, t, lg, rate) -> None:
-        """Add samples at ``t`` (increasing, none of them one of the piece's; :func:`~.contour.merged_samples`)."""
-        self.set(*merged_samples((self.t, self.lg, self.rate), (t, lg, rate)))
+        """Add samples at ``t`` (increasing, none of them one of the piece's, all between its
+        first and last; :func:`~.contour.merged_samples`), each into the block it falls in."""
+        where = np.clip(np.searchsorted(np.array(self._first), t, "right") - 1, 0, None)
+        # t increases, so each block's new samples are one run; from the last run back, as a
+        # split block shifts the blocks after it
+        runs = np.concatenate([[0], np.flatnonzero(np.diff(where)) + 1, [t.size]])
+        for r0, r1 in zip(runs[-2::-1], runs[:0:-1]):
+            b, mine = int(where[r0]), slice(r0, r1)
+            merged = merged_samples(self._blocks[b][:3], (t[mine], lg[mine], rate[mine]))
+            half = merged[0].size // 2 if merged[0].size > 2 * PIECE_BLOCK else merged[0].size
+            parts = [self._block(*(x[:half] for x in merged))]
+            if half < merged[0].size:
+                parts.append(self._block(*(x[half:] for x in merged)))
+            self._blocks[b:b + 1] = parts
+            self._meta[b:b + 1] = [self._summary(blk) for blk in parts]
+        self._index()
 
 
 def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: int = 400_000,

@@ -331,6 +331,51 @@ def test_counts_of_cut_boxes_share_samples_and_agree_with_fresh_traces():
     assert counter.points - before < 0.5 * fresh_points
 
 
+def test_a_traced_side_kept_in_blocks_reads_as_one_sorted_array(monkeypatch):
+    # a location merges a few samples at a time into sides of ~1e5 samples, which are kept in
+    # blocks; the side must still read as one sorted array whose phase is summed step by step,
+    # through inserts inside a block, at the joint between two and past a block's split
+    from delaycons.analysis.spectrum import locate
+    monkeypatch.setattr(locate, "PIECE_BLOCK", 8)
+    rng = np.random.default_rng(11)
+
+    def log_g(s):                               # the phase winds 60 rad, kept as principal values
+        return np.log1p(s) + 1j * contour.wrapped(60.0 * s + np.sin(9.0 * s))
+
+    t = np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0.0, 1.0, 150)]))
+    piece = locate._Piece(("v", -0.5), 0.0, 2.0)
+    piece.set(t, log_g(t), t ** 2)
+    flat = t.copy()
+    for new in ([], rng.uniform(0.0, 1.0, 3), [0.5 * (t[7] + t[8])],
+                np.concatenate([0.41 + 1e-3 * rng.uniform(0.0, 1.0, 40), rng.uniform(0.6, 1.0, 5)])):
+        new = np.sort(np.setdiff1d(np.asarray(new, dtype=float), flat))
+        if new.size:
+            piece.insert(new, log_g(new), new ** 2)
+            flat = np.sort(np.concatenate([flat, new]))
+        phase = np.concatenate([[0.0], np.cumsum(contour.wrapped(np.diff(log_g(flat).imag)))])
+        assert piece.size == flat.size
+        assert piece.total == pytest.approx(phase[-1], abs=1e-12)
+        assert phase[-1] == pytest.approx(60.0 + np.sin(9.0), abs=1e-12)
+        assert np.allclose([piece.phase_at(i) for i in range(flat.size)], phase, rtol=0, atol=1e-12)
+        s, lg, rate = piece.samples()
+        assert np.array_equal(s, flat) and np.allclose(lg, log_g(flat)) and np.array_equal(rate, flat ** 2)
+        i0, i1 = sorted(rng.integers(0, flat.size, 2))
+        assert np.array_equal(piece.samples(i0, i1)[0], flat[i0:i1])
+        for q in np.concatenate([rng.uniform(0.0, 1.0, 20), flat[::9], [0.0, 1.0]]):
+            for side in ("left", "right"):
+                assert piece.search(q, side) == np.searchsorted(flat, q, side)
+        for s0, s1 in [sorted(rng.uniform(0.0, 1.0, 2)), (flat[3], flat[40]), (flat[3], flat[3]),
+                       (0.5 * (flat[3] + flat[4]), 0.6 * flat[3] + 0.4 * flat[4])]:
+            k0, k1 = np.searchsorted(flat, s0, "left"), np.searchsorted(flat, s1, "right") - 1
+            inner = piece.inner(s0, s1)
+            assert (inner is None) == (k0 > k1)
+            if inner is not None:
+                assert inner[:2] == (flat[k0], flat[k1]) and inner[2] == pytest.approx(phase[k1] - phase[k0], abs=1e-12)
+        lg, rate = piece.values(np.array([flat[5], 0.5 * (flat[5] + flat[6])]))
+        assert lg[0] == log_g(flat[5]) and rate[0] == flat[5] ** 2 and np.isnan(rate[1])
+    assert len(piece._blocks) > flat.size // 16            # the crowded block was split
+
+
 def test_located_roots_on_long_delays_are_complete_by_an_independent_count():
     # a 4-agent complete digraph with delays 0.9-90 s and weights 0.2-25: the collocation cannot
     # resolve roots spaced ~2 pi / 80 apart next to the axis, so the roots are located by counts.
