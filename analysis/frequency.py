@@ -5,7 +5,9 @@ M(p) = p I + D_x - X_T(p) (x = w: eq. 15; x = b: eq. 4; leader-grounded: + diag(
 evaluated on a stack of frequencies at once, (N, n, n), and inverted in one batched call. Near
 p = 0 the product p G(p) is analytic (the zero root is simple), so its value at p = 0 is obtained
 by polynomial (Richardson/Neville) extrapolation from a few points p = jw on the imaginary axis,
-with the last correction as an error estimate.
+with the last correction as an error estimate; where slow roots near 0 leave that short of the
+claims' tolerance, by the mean of p G(p) on a circle round 0 that a count found free of roots
+(Cauchy's integral formula).
 """
 from __future__ import annotations
 
@@ -174,6 +176,10 @@ def _extrapolate(fun, system: DelaySystem, *, nodes: int, rtol: float, require: 
     limit to the claim's tolerance), both relative to max(1, max |limit|), and whatever the
     estimate when :func:`_radius_scale` found no circle free of nonzero roots down to the floor
     (its nodes then lie beyond a pole, and a small estimate there is no statement about 0).
+
+    Where the best estimate misses ``require`` inside a certified radius, the limit is instead
+    the mean of ``fun`` on the circle of half that radius (:func:`_circle_mean`), if that meets
+    it. Returns (limit, estimate, nodes w or the circle's radius, "neville" or "circle").
     """
     radius, certified = _radius_scale(system)
     w0 = 0.25 * radius
@@ -204,9 +210,34 @@ def _extrapolate(fun, system: DelaySystem, *, nodes: int, rtol: float, require: 
         # p G(p) has a pole inside every circle tried: the nodes see a function that is smooth
         # there, and Neville's small corrections surround its value, not the limit at 0
         raise ExtrapolationFailed(est, require * size, float(w[-1]), floor=_rounding_floor(system, 1.0))
+    if est > require * size and certified:
+        circle = _circle_mean(fun, 0.5 * radius)
+        if circle[1] <= require * max(1.0, float(np.max(np.abs(circle[0])))):
+            return (*circle, "circle")
     if est > require * size:
         raise ExtrapolationFailed(est, require * size, float(w[-1]))
-    return value, est, w
+    return value, est, w, "neville"
+
+
+#: Points of the circle whose mean gives the limit where Neville's extrapolation falls short.
+CIRCLE_POINTS = 64
+
+
+def _circle_mean(fun, rho: float):
+    """(fun(0), error estimate, [rho]) by Cauchy's integral formula: the mean of fun on the circle
+    |p| = rho, for fun analytic on the disc of twice that radius (p G(p) inside a circle that a
+    count found free of nonzero roots, :func:`_radius_scale`).
+
+    The trapezoidal rule on CIRCLE_POINTS points errs by ~2^-CIRCLE_POINTS of fun's size on the
+    disc; its rounding is that of M(p) at |p| = rho, ~ eps ||M(0)|| / rho, where the nodes of the
+    extrapolation on the axis, which must come much nearer 0 than the roots, had it times the
+    growth of Neville's corrections (a 9-agent tree, weights of 0.017-53 on 1-73 ms links: 1.3e-8
+    at best there). The estimate is the difference from the rule on every other point (its
+    error is ~ the square root of the whole rule's)."""
+    p = rho * np.exp(2j * np.pi * (np.arange(CIRCLE_POINTS) + 0.5) / CIRCLE_POINTS)
+    values = fun(p)
+    whole, half = values.mean(axis=0), values[::2].mean(axis=0)
+    return whole, float(np.max(np.abs(whole - half))), np.array([rho])
 
 
 @dataclass(frozen=True)
@@ -231,11 +262,11 @@ class LimitSweep:
     error_smallest : float
         The error at the smallest w.
     limit_extrapolated : (n, n) complex array
-        Neville extrapolation of p G(p) to p = 0 from ``extrapolation_omega``.
+        Neville extrapolation of p G(p) to p = 0 from ``extrapolation_omega`` (or the circle's mean).
     extrapolation_estimate : float
-        |last Neville correction|.
+        |last Neville correction| (for the circle: the difference from its rule on half the points).
     extrapolation_omega : (K,) array
-        The nodes w (p = j w) used.
+        The nodes w (p = j w) used, or the circle's radius.
     error_extrapolated : float
         max |limit_extrapolated - sigma 1 gamma^T|.
     sigma : float or None
@@ -244,6 +275,9 @@ class LimitSweep:
         analysis.graph.consensus_gamma (None with leader).
     reference : (n, n) array
         sigma 1 gamma^T, or 0 with leader.
+    extrapolation_method : {"neville", "circle"}
+        How the limit was read off: Neville's extrapolation along the axis, or, where that fell
+        short of the tolerance, the mean of p G(p) on a circle round 0 (:func:`_circle_mean`).
     """
 
     network: Network
@@ -261,6 +295,7 @@ class LimitSweep:
     sigma: float | None
     gamma: np.ndarray | None
     reference: np.ndarray
+    extrapolation_method: str = "neville"
 
 
 def _reference_limit(system: DelaySystem):
@@ -307,13 +342,13 @@ def limit_sweep(system, *, which: str | None = None, leader: bool | None = None,
         low[: min(3, w.size)] = True
     fit = low & (err > 0)
     slope = float(np.polyfit(np.log(w[fit]), np.log(err[fit]), 1)[0]) if np.count_nonzero(fit) >= 2 else float("nan")
-    value, est, wx = _extrapolate(lambda p: p[:, None, None] * _inverse_stack(system, p), system,
-                                  nodes=nodes, rtol=rtol, require=require)
+    value, est, wx, how = _extrapolate(lambda p: p[:, None, None] * _inverse_stack(system, p), system,
+                                       nodes=nodes, rtol=rtol, require=require)
     return LimitSweep(network=network, which=system.which, leader=system.leader, omega=w, error=err,
                       slope=slope, slope_omega=np.array([w[low][0], w[low][-1]]), error_smallest=float(err[0]),
                       limit_extrapolated=value, extrapolation_estimate=est, extrapolation_omega=wx,
                       error_extrapolated=float(np.max(np.abs(value - ref))), sigma=sig, gamma=gamma,
-                      reference=ref)
+                      reference=ref, extrapolation_method=how)
 
 
 @dataclass(frozen=True)
@@ -343,6 +378,8 @@ class VbarFromFrequency:
     tolerance : float
         The agreement required, 1e-8 (1 + max |reference|).
     agrees : bool
+    extrapolation_method : {"neville", "circle"}
+        As in :class:`LimitSweep`.
     """
 
     network: Network
@@ -357,6 +394,7 @@ class VbarFromFrequency:
     extrapolation_omega: np.ndarray
     tolerance: float
     agrees: bool
+    extrapolation_method: str = "neville"
 
 
 def vbar_from_frequency(network: Network, qdot0, *, leader: bool = False, nodes: int = 6,
@@ -396,7 +434,7 @@ def vbar_from_frequency(network: Network, qdot0, *, leader: bool = False, nodes:
         def pV(p):
             return p[:, None, None] * (_inverse_stack(system, p) @ q)
 
-    value, est, wx = _extrapolate(pV, system, nodes=nodes, rtol=rtol, require=require)
+    value, est, wx, how = _extrapolate(pV, system, nodes=nodes, rtol=rtol, require=require)
     final = value.real
     vbar = final.mean(axis=0)
     tol = 1e-8 * (1.0 + float(np.max(np.abs(reference))))
@@ -404,7 +442,7 @@ def vbar_from_frequency(network: Network, qdot0, *, leader: bool = False, nodes:
     return VbarFromFrequency(network=network, leader=leader, qdot0=q, final_velocity=final, vbar=vbar,
                              spread=float(np.max(np.abs(final - vbar[None, :]))), reference=reference,
                              difference=diff, extrapolation_estimate=est, extrapolation_omega=wx,
-                             tolerance=tol, agrees=diff <= tol)
+                             tolerance=tol, agrees=diff <= tol, extrapolation_method=how)
 
 
 @dataclass(frozen=True)

@@ -173,7 +173,7 @@ class AnalysisSummary:
         if sw is None:
             return None
         return {"omega_smallest": float(sw.omega[0]), "at_smallest_omega": sw.error_smallest,
-                "extrapolated": sw.error_extrapolated, "slope": sw.slope}
+                "extrapolated": sw.error_extrapolated, "slope": sw.slope, "method": sw.extrapolation_method}
 
     @property
     def vbar_difference(self) -> float | None:
@@ -322,6 +322,15 @@ def _analyze(network, qdot0, leader, check, claims, notes, k, symbolic, pade, pr
             observer.cancel()
 
 
+def _limit_method(method: str, how: str, nodes: np.ndarray) -> str:
+    """A frequency claim's method, with the circle's mean where it read the limit off."""
+    if how != "circle":
+        return method
+    return (method.replace(", Neville extrapolation to w = 0", "") + f"; the limit as the mean of p G(p) on "
+            f"|p| = {float(nodes[0]):.3g}, in a circle counted free of other roots (Cauchy's formula: "
+            "Neville's extrapolation to w = 0 fell short)")
+
+
 def _coupling_delay(system) -> float:
     """max_i |d_i| tau_max of a system (0 without delays)."""
     return float(np.max(np.abs(system.diagonal)) * system.tau_max) if system.size else 0.0
@@ -379,6 +388,7 @@ def _paths(network, qdot0, leader, check, claims, notes, k, symbolic, pade, prog
                 sw = None
             else:
                 sw = sweeps[which]
+                method = _limit_method(method, sw.extrapolation_method, sw.extrapolation_omega)
                 claims.append(Claim.judged(statement, f"lim jw G(jw) = {target} ({name})", "frequency", method,
                                            sw.error_extrapolated, "<=", FREQUENCY_TOLERANCE,
                                            detail=(f"error {sw.error_extrapolated:.2e} (at w = {sw.omega[0]:.0e}: "
@@ -415,7 +425,8 @@ def _paths(network, qdot0, leader, check, claims, notes, k, symbolic, pade, prog
                                 "<=", exc.tolerance, Verdict.INCONCLUSIVE, detail=str(exc),
                                 decide="the exact derivation (symbolic path) or a simulation"))
         else:
-            claims.append(Claim.judged("Corollary 1" if leader else "Lemma 2", what, "frequency", method,
+            claims.append(Claim.judged("Corollary 1" if leader else "Lemma 2", what, "frequency",
+                                       _limit_method(method, vf.extrapolation_method, vf.extrapolation_omega),
                                        vf.difference, "<=", vf.tolerance, detail=f"difference {vf.difference:.2e}"))
 
     pc = None

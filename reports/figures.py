@@ -158,8 +158,9 @@ def sweep_figure(v: Verification):
         ax.loglog(ob.omega, ob.error, color="#2ca02c", ls="--",
                   label=f"observer: max |jωV(jω) − {target}|, V = G_b v(0) (final value theorem)")
     if a.vbar_frequency is not None:
-        ax.plot([], [], " ", label=f"v̄ by Neville extrapolation to ω = 0: differs from eq. (5) by "
-                f"{a.vbar_frequency.difference:.1e}")
+        how = ("Neville extrapolation to ω = 0" if a.vbar_frequency.extrapolation_method == "neville"
+               else f"the mean of pV(p) on |p| = {a.vbar_frequency.extrapolation_omega[0]:.2g}")
+        ax.plot([], [], " ", label=f"v̄ by {how}: differs from eq. (5) by {a.vbar_frequency.difference:.1e}")
     ax.set_xlabel("ω (rad/s)")
     ax.set_ylabel("error")
     ax.set_title(f"{v.name}: frequency-domain limits with the exact delays (error ∝ ω as ω → 0)")

@@ -309,7 +309,9 @@ def _scenario_blocks(v: Verification, slug: str, figures: dict[str, tuple[bytes,
                      *per_run(lambda c: _num(c.observer_error, ".2e")), ""))
     if a.vbar_frequency is not None:
         rows.append((f"{target} by the final value theorem", _vec(a.vbar_frequency.reference),
-                     _vec(a.vbar_frequency.vbar), "", "frequency path, extrapolated to ω = 0"))
+                     _vec(a.vbar_frequency.vbar), "", "frequency path, extrapolated to ω = 0"
+                     if a.vbar_frequency.extrapolation_method == "neville" else
+                     "frequency path, the mean on a circle round p = 0"))
     if v.leader:
         rows.append(("max |q_i - q_L| at t_end", "0", *per_run(lambda c: _num(c.leader_tracking_error, ".2e")), ""))
     else:

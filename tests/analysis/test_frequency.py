@@ -148,8 +148,15 @@ def test_extrapolation_fails_only_below_the_achievable_floor():
     from delaycons.analysis.frequency import ExtrapolationFailed
     net = eight_agent_network()
     s = limit_sweep(net, which="w")
+    assert s.extrapolation_method == "neville"
+    # asked for ten times better than Neville's best, the circle's mean answers, to the exact limit
+    tight = limit_sweep(net, which="w", rtol=1e-16, require=0.1 * s.extrapolation_estimate)
+    assert tight.extrapolation_method == "circle"
+    exact = np.array(derived_limit(net, which="w", max_det_check=0).limit.evalf(20), dtype=float)
+    assert np.max(np.abs(tight.limit_extrapolated - exact)) <= 0.1 * s.extrapolation_estimate
+    # below what either reaches in double precision it is undecided
     with pytest.raises(ExtrapolationFailed):
-        limit_sweep(net, which="w", rtol=1e-16, require=0.1 * s.extrapolation_estimate)
+        limit_sweep(net, which="w", rtol=1e-16, require=1e-18)
     v = vbar_from_frequency(net, np.arange(16.0).reshape(8, 2))
     assert v.agrees
 
@@ -166,6 +173,57 @@ def test_grounded_limit_with_a_slow_root_is_extrapolated_below_the_rounding_floo
     s = limit_sweep(net, which="w", leader=True)
     assert s.error_extrapolated <= 1e-12            # the limit is 0 (Corollary 1)
     assert s.extrapolation_omega[-1] < 4e-5
+
+
+def slow_tree() -> Network:
+    """A 9-agent tree (to <- from: w, b, T) whose weights run from 0.017 to 53 on 1-73 ms links:
+    its W roots nearest 0 are -0.017, -0.028, against ||M(0)|| ~ 100."""
+    edges = [(2, 1, 0.02831, 2.345, 0.0158), (3, 1, 0.04114, 0.1388, 0.001455), (4, 2, 0.2345, 0.04119, 0.002012),
+             (5, 3, 0.1181, 0.0512, 0.07318), (6, 1, 10.89, 0.01546, 0.002064), (7, 2, 53.15, 1.819, 0.008063),
+             (8, 4, 0.01711, 0.01777, 0.006901), (9, 7, 0.395, 0.2916, 0.001181)]
+    return Network.from_edges(9, edges, dof=2)
+
+
+def test_a_limit_neville_cannot_reach_is_the_mean_on_a_circle(monkeypatch):
+    # near the zero root the nodes on the axis must come within a fraction of the slow roots'
+    # distance, where M(jw)'s rounding, grown by Neville's corrections, stayed at 1.3e-8 > 1e-8
+    # (INCONCLUSIVE). Inside the circle a count found free of other roots, Cauchy's mean of p G(p)
+    # meets the exact sympy limit
+    from delaycons.analysis import frequency
+    net = slow_tree()
+    s = limit_sweep(net, which="w")
+    assert s.extrapolation_method == "circle"
+    exact = np.array(derived_limit(net, which="w", max_det_check=0).limit.evalf(20), dtype=float)
+    assert np.max(np.abs(s.limit_extrapolated - exact)) <= 1e-12
+    assert s.error_extrapolated <= 1e-12
+    assert s.extrapolation_estimate <= 1e-10
+    qdot0 = np.arange(18.0).reshape(9, 2) / 10
+    v = vbar_from_frequency(net, qdot0)
+    assert v.agrees and np.allclose(v.final_velocity, np.array(observer_vbar_exact(net, qdot0).final_velocity.evalf(20), dtype=float), atol=1e-10)
+    # analyze judged the positions' limit INCONCLUSIVE (exit status 1 on a network that meets the conditions)
+    from delaycons.analysis.summary import analyze_network
+    summary = analyze_network(net, qdot0, k=4, symbolic=False, pade=False)
+    judged = {c.claim: c for c in summary.claims if c.path == "frequency"}
+    assert {c.verdict.name for c in judged.values()} == {"PASS"}
+    assert "circle" in judged["lim jw G(jw) = sigma 1 gamma_w^T (G(p), positions)"].method
+    # without the circle the axis alone cannot decide it
+    monkeypatch.setattr(frequency, "_circle_mean", lambda fun, rho: (np.zeros((9, 9)), np.inf, np.array([rho])))
+    with pytest.raises(frequency.ExtrapolationFailed):
+        limit_sweep(net, which="w")
+
+
+def test_a_grounded_limit_beside_a_slow_root_is_the_mean_on_a_circle():
+    # a bidirectional path of 5 agents with links of 0.001-1.7 and the leader on agent 1 at 0.089:
+    # the grounded W has a root at -5.2e-7, and Neville's best was 1e-7 (INCONCLUSIVE); the limit
+    # of p G(p) is 0 (det M(0) != 0, Corollary 1)
+    edges = [(1, 2, 1.465, 0.6257, 0.4267), (2, 1, 0.8444, 0.5014, 0.1101), (2, 3, 1.503, 0.2787, 0.0444),
+             (3, 2, 0.001259, 6.491, 0.03954), (3, 4, 0.008926, 0.006323, 0.02398), (4, 3, 0.002161, 0.04096, 0.01733),
+             (4, 5, 1.657, 0.5295, 0.1819), (5, 4, 0.1053, 2.804, 0.5774)]
+    leader = make_leader([0.5, -0.5], [1.0, 0.5], [1], [0.0887], [1.0], [0.06518])
+    net = Network.from_edges(5, edges, dof=2, leader=leader)
+    s = limit_sweep(net, which="w", leader=True)
+    assert s.extrapolation_method == "circle"
+    assert s.error_extrapolated <= 1e-10
 
 
 def test_a_root_below_the_rounding_floor_makes_the_limit_undecided_not_wrong():
