@@ -43,8 +43,11 @@ SINGLE_NEWTON_STEPS = 8
 #: (a line 2-3x too deep on strong links: 233k samples for the whole box).
 SLAB_SAMPLES = 4000
 SLABS = 16
-#: From this many slabs on, the first is counted in quarters (two cuts more).
+#: From this many slabs on, the first is counted in quarters (two cuts more), or, for a
+#: location's first count, in pieces from the real axis up, each 4x the last, the lowest starting
+#: with about FIRST_PIECE samples on the line's side.
 FINE_SLABS = 4
+FIRST_PIECE = 128
 #: Samples of a traced side kept in one block (:class:`_Piece`).
 PIECE_BLOCK = 2048
 
@@ -117,15 +120,18 @@ class _Counter:
         # the zero root is divided out of g: the winding counts every other root inside
         return int(round(winding))
 
-    def count_box(self, limit: int | None = None) -> tuple[int, float]:
+    def count_box(self, limit: int | None = None, ladder: bool = False) -> tuple[int, float]:
         """Roots in the whole box right of the line (the zero root divided out), and the
         fraction of its height counted: 1 unless ``limit`` stopped the count early, once more
         than ``limit`` roots were counted (a lower bound of the box's count, then).
 
         With a limit, a tall box is counted in horizontal slabs from the real axis up (the
         bottom one symmetric, each above it for its mirror image too), SLAB_SAMPLES first
-        samples of the line's side each (the first in quarters when there are FINE_SLABS or
-        more); the cuts are short sides across the box. Their traced
+        samples of the line's side each (the first in quarters when there are FINE_SLABS or more,
+        or with ``ladder`` in pieces growing 4x from FIRST_PIECE samples: a location's first
+        count, at the line the collocation gave, which mostly lies far too deep, so that a sliver
+        of the box shows it; the searches' counts keep the quarters, whose stops estimate the
+        whole count for the next line); the cuts are short sides across the box. Their traced
         pieces on the box's two vertical sides are then joined, so that later counts inside the
         box (a location's regions) read one side each, as after a count in one piece."""
         x1, x2, height = self.line, self.right, self.height
@@ -140,9 +146,15 @@ class _Counter:
         # would not find the joined side within its pieces, and sample it all again
         ys[-1] = height
         if slabs >= FINE_SLABS:
-            # the first slab in quarters: far above the limit the roots next to the line crowd
-            # the first slab already, and resolving them all cost most of such a count
-            ys = np.concatenate([[0.0, 0.25 * ys[1], 0.5 * ys[1]], ys[1:]])
+            # the first slab in pieces: far above the limit the roots next to the line crowd the
+            # first slab already, and resolving them all cost most of such a count (2,414 roots
+            # in the first of 16 slabs of a 10-agent complete digraph of strong links at the
+            # collocation's line: 50k samples, 0.2 s, where 144 in its 16th showed it in 0.03 s)
+            if ladder:
+                levels = max(1, int(np.log(wanted / slabs / FIRST_PIECE) / np.log(4.0)))
+                ys = np.concatenate([[0.0], ys[1] * 4.0 ** -np.arange(levels, 0, -1), ys[1:]])
+            else:
+                ys = np.concatenate([[0.0, 0.25 * ys[1], 0.5 * ys[1]], ys[1:]])
         total = self.count(x1, x2, -ys[1], ys[1], True)
         for j in range(1, ys.size - 1):
             if total > limit:
@@ -483,7 +495,7 @@ def locate_roots(system: DelaySystem, line: float, zero: int, *, tol: float = 1e
         other = counter.count(line, counter.right, -counter.height, counter.height, True)
         reached = 1.0
     else:
-        other, reached = counter.count_box(limit=max_roots)
+        other, reached = counter.count_box(limit=max_roots, ladder=True)
     if other > max_roots:
         raise TooManyRoots(line, other, other / reached, complete=reached == 1.0)
     queue = [_Region(line, counter.right, -counter.height, counter.height, other, True)]

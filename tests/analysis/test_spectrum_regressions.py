@@ -602,8 +602,8 @@ def test_the_search_on_strong_complete_digraphs_traces_one_whole_box(monkeypatch
     real_box = locate._Counter.count_box
     whole = set()
 
-    def count_box(self, limit=None):
-        total, reached = real_box(self, limit)
+    def count_box(self, limit=None, ladder=False):
+        total, reached = real_box(self, limit, ladder)
         if reached == 1.0:
             whole.add(self.line)
         return total, reached
@@ -1042,6 +1042,21 @@ def test_a_count_far_above_its_limit_stops_within_the_first_slab():
     assert stopped.points < 0.1 * plain.points
     # within its limit the count in finer slabs is the whole count
     assert locate._Counter(system, line, 1, 400_000).count_box(limit=whole) == (whole, 1.0)
+    # a location's first count climbs a ladder of pieces, 4x each, and stops lower still (at
+    # -0.007: 118 roots in the quarter, 26 in its quarter)
+    line = -0.007
+    quarters, laddered = locate._Counter(system, line, 1, 400_000), locate._Counter(system, line, 1, 400_000)
+    slabs = int(2.0 * laddered.height * system.tau_max / np.pi // locate.SLAB_SAMPLES)
+    assert quarters.count_box(limit=20)[1] == pytest.approx(0.25 / slabs, rel=1e-12)
+    part, reached = laddered.count_box(limit=20, ladder=True)
+    assert 20 < part and reached == pytest.approx(0.25 / 4 / slabs, rel=1e-12)
+    assert laddered.points < 0.5 * quarters.points
+    plain = locate._Counter(system, line, 1, 400_000)
+    whole = plain.count(line, plain.right, -plain.height, plain.height, True)
+    assert locate._Counter(system, line, 1, 400_000).count_box(limit=whole, ladder=True) == (whole, 1.0)
+    with pytest.raises(locate.TooManyRoots) as info:
+        locate.locate_roots(system, line, 1, max_roots=20)
+    assert info.value.count == part
 
 
 def test_a_count_in_slabs_is_read_again_by_a_count_of_the_whole_box(monkeypatch):
