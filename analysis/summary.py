@@ -322,11 +322,11 @@ def _analyze(network, qdot0, leader, check, claims, notes, k, symbolic, pade, pr
             observer.cancel()
 
 
-def _limit_method(method: str, how: str, nodes: np.ndarray) -> str:
-    """A frequency claim's method, with the circle's mean where it read the limit off."""
+def _limit_method(method: str, how: str, nodes: np.ndarray, of: str = "p G(p)") -> str:
+    """A frequency claim's method, with the circle's mean (of ``of``) where it read the limit off."""
     if how != "circle":
         return method
-    return (method.replace(", Neville extrapolation to w = 0", "") + f"; the limit as the mean of p G(p) on "
+    return (method.replace(", Neville extrapolation to w = 0", "") + f"; the limit as the mean of {of} on "
             f"|p| = {float(nodes[0]):.3g}, in a circle counted free of other roots (Cauchy's formula: "
             "Neville's extrapolation to w = 0 fell short)")
 
@@ -426,7 +426,7 @@ def _paths(network, qdot0, leader, check, claims, notes, k, symbolic, pade, prog
                                 decide="the exact derivation (symbolic path) or a simulation"))
         else:
             claims.append(Claim.judged("Corollary 1" if leader else "Lemma 2", what, "frequency",
-                                       _limit_method(method, vf.extrapolation_method, vf.extrapolation_omega),
+                                       _limit_method(method, vf.extrapolation_method, vf.extrapolation_omega, "p V(p)"),
                                        vf.difference, "<=", vf.tolerance, detail=f"difference {vf.difference:.2e}"))
 
     pc = None

@@ -337,7 +337,7 @@ class _Piece:
         return self._offset[-1] + float(self._blocks[-1][3][-1])
 
     def _after(self, s: float) -> tuple[int, int]:
-        """(block, index in it) of the first sample at or after s (the block count past the last)."""
+        """(block, index in it) of the first sample at or after s; (number of blocks, 0) past the last."""
         b = max(bisect.bisect_left(self._first, s) - 1, 0)
         j = int(np.searchsorted(self._blocks[b][0], s, "left"))
         return (b, j) if j < self._blocks[b][0].size else (b + 1, 0)
