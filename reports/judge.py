@@ -12,14 +12,17 @@ short of deciding. The rules, for a recorded e(t) on [0, t_end]:
   magnitude below its initial size, or to the floor.
 * **FAIL** only when the run contradicts the claim: it diverged; the error grew tenfold over the
   run; the signals settled (over the run's last quarter they changed by less than L) while the
-  error stays far above L (they reached a value other than the predicted one); or, for a
+  error stays far above L (they reached a value other than the predicted one), unless a linear
+  loop's predicted rate r is so slow that decaying at it would change the error by less than L
+  over that quarter too (e_end (e^{r t_end / 4} - 1) <= L: the run cannot tell); or, for a
   linear loop with a predicted rate r, the error left the predicted envelope
   A e^{-r t} (1 + r t)^{m-1} + f (A measured on the first half of the tail, m the multiplicity of
   the rightmost root) by more than ENVELOPE_SLACK while above L.
 * **PASS** when e(t_end) <= L and nothing above holds.
 * **INCONCLUSIVE** otherwise: the error is still decaying but has not reached L; the verdict says
-  how long a run would decide, from the predicted rate (linear loops) or the rate fitted to the
-  run's tail (the adaptive loop, whose transient the linear analysis does not predict).
+  how long a run would decide, from the predicted rate (linear loops, however long that is) or
+  the rate fitted to the run's tail (the adaptive loop, whose transient the linear analysis does
+  not predict; up to MAX_EXTRAPOLATION times the run).
 """
 from __future__ import annotations
 
@@ -149,7 +152,7 @@ def judge_convergence(t, error, *, floor: float, rate: float | None = None, mult
     settled_scale : float, optional
         Size of the change of the signals over the run's last quarter; the signals count as
         settled when it is below the decision level (then an error far above it is a limit other
-        than the predicted one).
+        than the predicted one, unless ``rate`` is too slow to move it by the level either).
     diverged : str, optional
         The run stopped with a divergence (its message): FAIL.
     """
@@ -173,7 +176,11 @@ def judge_convergence(t, error, *, floor: float, rate: float | None = None, mult
 
     if e_end > GROWTH_LIMIT * max(e0, level):
         return result(Verdict.FAIL, f"the error grew from {e0:.2e} to {e_end:.2e} over the run")
-    if settled_scale is not None and settled_scale <= level and e_end > 10.0 * level:
+    # a linear loop whose predicted rate would itself move the error by less than the level over
+    # the last quarter looks settled while it decays as predicted: that is a run too short to
+    # tell, not a contradiction (a grounded root at -5e-7 /s: 68 -> 68 - 0.018 over 500 s)
+    still = rate is not None and rate > 0 and e_end * math.expm1(0.25 * t_end * rate) <= level
+    if settled_scale is not None and settled_scale <= level and e_end > 10.0 * level and not still:
         return result(Verdict.FAIL, f"the signals settled (they changed by {settled_scale:.1e} over the last "
                                     f"quarter of the run) {e_end:.2e} away from the prediction")
     if rate is not None and rate > 0 and e_end > level:
@@ -197,5 +204,10 @@ def judge_convergence(t, error, *, floor: float, rate: float | None = None, mult
     if needed is not None and needed <= MAX_EXTRAPOLATION * t_end:
         return result(Verdict.INCONCLUSIVE, f"still decaying ({e_end:.2e} > {level:.2e} at t_end = {t_end:g} s)",
                       f"run about {needed:g} s", needed)
+    if needed is not None and rate is not None:
+        # the linear analysis' rate, not one fitted to this run's tail: its duration stands
+        return result(Verdict.INCONCLUSIVE, f"{e_end:.2e} > {level:.2e} at t_end = {t_end:g} s: the predicted rate "
+                                            f"{rate:.3g}/s is far too slow for this run",
+                      f"run about {needed:.3g} s", needed)
     return result(Verdict.INCONCLUSIVE, f"{e_end:.2e} > {level:.2e} at t_end = {t_end:g} s and not yet decaying "
                                         "at a measurable rate", f"run longer (about {2 * t_end:g} s) to decide")

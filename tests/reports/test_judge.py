@@ -51,6 +51,22 @@ def test_settling_on_a_different_value_fails():
     assert c.verdict is Verdict.FAIL and "settled" in c.reason
 
 
+def test_settling_is_no_contradiction_where_the_predicted_rate_is_as_slow():
+    # a grounded root at -5.2e-7 /s: over the last quarter of a 2000 s run the error, 68, decays by
+    # 0.018 at that rate, below the level 0.068, exactly as settled signals would; the run is too
+    # short to tell (it said FAIL), while at a rate that would have moved it the plateau still fails
+    t = _t(2000.0)
+    e = 68.0 * np.exp(-5.2e-7 * t)
+    c = judge_convergence(t, e, floor=FLOOR, rate=5.2e-7, settled_scale=0.018)
+    assert c.verdict is Verdict.INCONCLUSIVE and "too slow" in c.reason
+    # the duration that decides, at the predicted rate: 1.2 ln(e_end / level) / 5.2e-7 s after t_end
+    assert c.needed == pytest.approx(2000.0 + 1.2 * np.log(c.error_end / c.level) / 5.2e-7, abs=10.0)
+    assert c.needed > 1e7
+    assert c.decide == f"run about {c.needed:.3g} s"
+    c = judge_convergence(t, e, floor=FLOOR, rate=5e-3, settled_scale=0.018)
+    assert c.verdict is Verdict.FAIL and "settled" in c.reason
+
+
 def test_growth_fails_and_divergence_fails():
     t = _t(20.0)
     assert judge_convergence(t, 0.1 * np.exp(0.3 * t), floor=FLOOR).verdict is Verdict.FAIL
