@@ -541,12 +541,18 @@ def _observer_sweep(scenario: Scenario, reference: np.ndarray) -> ObserverSweep:
 
 
 def _remark3_scenario(scenario: Scenario, duration: float) -> Scenario:
+    """The scenario's network as double integrators in continuous mode, stepped at the file's
+    sample period or, where a link is shorter, at its delay (RK4 on the delay equation steps at
+    most the shortest delay: links of 1 ms stopped the report with the default 5 ms step)."""
     n = scenario.network.n
     sim = scenario.simulation
+    net = scenario.network
+    delays = np.concatenate([net.delay, net.leader.delay if net.leader is not None else []])
+    step = min(sim.sample_period, float(delays.min())) if delays.size else sim.sample_period
     return dataclasses.replace(
         scenario, name=scenario.name + " (Remark 3)",
         models=tuple(DoubleIntegrator() for _ in range(n)),
-        simulation=SimulationSettings(duration=duration, sample_period=sim.sample_period,
+        simulation=SimulationSettings(duration=duration, sample_period=step,
                                       mode="continuous", history=sim.history),
         channels=real_links.remark3_channels(scenario))      # continuous mode: the nominal constant delays
 

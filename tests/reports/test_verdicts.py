@@ -65,6 +65,22 @@ def test_a_graph_without_a_spanning_tree_fails():
     assert lemma1 and lemma1[0].verdict is Verdict.FAIL and not v.passed
 
 
+def test_links_shorter_than_the_sample_period_are_stepped_at_their_delay_in_continuous_mode():
+    # a 3-ring on 1.5-3 ms links and the default 5 ms sample period: Remark 3's continuous run
+    # (RK4 on the delay equation) refused a step longer than a delay, and the report stopped
+    # with exit status 2 on a network the theorem covers
+    data = {"agents": 3, "edges": [{"to": 2, "from": 1, "w": 2.0, "delay": 0.0015},
+                                   {"to": 3, "from": 2, "w": 1.0, "delay": 0.002},
+                                   {"to": 1, "from": 3, "w": 1.5, "delay": 0.003}],
+            "initial": {"qdot": [[0.1], [0.2], [0.6]]}, "simulation": {"duration": 12.0}}
+    v = verify(parse_scenario(data, default_name="fast-links"))
+    runs = {run.label: run for run in v.runs}
+    assert runs["scenario"].scenario.simulation.sample_period == 0.005
+    assert runs["Remark 3"].scenario.simulation.sample_period == 0.0015
+    assert runs["Remark 3"].result is not None and not runs["Remark 3"].diverged
+    assert not [c for c in v.checks if c.verdict is Verdict.FAIL], [c.detail for c in v.checks]
+
+
 def test_a_diverging_run_fails_and_names_a_stable_step():
     # double integrators with a stiff link: h k < 2 fails at k = 300, h = 0.01
     sc = load_scenario(DATA / "slow_di_leader.yaml")
