@@ -182,11 +182,20 @@ def _judge(c: CrossCheck, below: bool) -> Claim:
                      detail=f"the {c.quantity} stayed 0 over the run's first tenth{start_text}",
                      decide="start the file off consensus")
     growth = float(c.spread[-1] / start)
-    verdict = Verdict.PASS if growth > 10.0 else (Verdict.FAIL if growth < 1.0 else Verdict.INCONCLUSIVE)
+    t_end = float(c.t[-1])
+    # a spread that shrank contradicts the margin only where the predicted rate would have grown
+    # the unstable mode tenfold over the run; slower (5e-4 /s over 600 s: 1.36-fold) the decaying
+    # modes' transient can still hide it, and only a longer run tells
+    slow = c.rate * t_end < math.log(10.0)
+    verdict = Verdict.PASS if growth > 10.0 else (Verdict.FAIL if growth < 1.0 and not slow else Verdict.INCONCLUSIVE)
+    decide = ""
+    if verdict is Verdict.INCONCLUSIVE:
+        decide = (f"run about {1.2 * math.log(10.0) / c.rate:.3g} s (tenfold at the predicted rate)" if slow and c.rate > 0
+                  else f"run longer than {t_end:g} s")
     return Claim("Baselines", claim, "simulation", where, growth, ">", 10.0, verdict,
-                 detail=f"the {c.quantity} grew {growth:.3g}-fold over {float(c.t[-1]):g} s "
+                 detail=f"the {c.quantity} grew {growth:.3g}-fold over {t_end:g} s "
                         f"(predicted growth rate {c.rate:.3g}/s){start_text}",
-                 decide="" if verdict is not Verdict.INCONCLUSIVE else f"run longer than {float(c.t[-1]):g} s")
+                 decide=decide)
 
 
 def robustness(scenario: Scenario, *, beta: float | None = None, progress=None) -> Robustness:

@@ -375,8 +375,22 @@ def test_growth_from_a_spread_that_starts_at_zero_is_not_a_pass():
     from delaycons.reports import robustness as rob
     t = np.linspace(0.0, 100.0, 1001)
     spread = np.where(t < 5.0, t / 5.0, 1.0 - 0.5 * (t - 5.0) / 95.0)
-    claim = rob._judge(rob.CrossCheck(1.1, 0.01, t, spread, ""), below=False)
+    claim = rob._judge(rob.CrossCheck(1.1, 0.05, t, spread, ""), below=False)
     assert claim.verdict.name == "FAIL" and claim.measured == pytest.approx(0.5)
+
+
+def test_a_shrinking_spread_under_a_growth_rate_too_slow_for_the_run_is_undecided():
+    # just above the margin of a star of weak links the unstable mode grows at 5.1e-4 /s: 1.36-fold
+    # over the 600 s run, while the decaying modes' transient took the spread to 0.41 of its start
+    # (it said FAIL). Tenfold at that rate takes 1.2 ln(10) / 5.1e-4 = 5,400 s
+    from delaycons.reports import robustness as rob
+    t = np.linspace(0.0, 600.0, 6001)
+    spread = 0.02 * np.exp(5.1e-4 * t) + np.exp(-0.01 * t)
+    claim = rob._judge(rob.CrossCheck(1.917, 5.1e-4, t, spread, ""), below=False)
+    assert claim.measured < 1.0
+    assert claim.verdict.name == "INCONCLUSIVE" and claim.decide.startswith("run about 5.42e+03 s")
+    # the same shrinking spread where the rate grows the mode tenfold within the run contradicts it
+    assert rob._judge(rob.CrossCheck(1.917, 5e-3, t, spread, ""), below=False).verdict.name == "FAIL"
 
 
 PAIR = """name: pair
