@@ -186,11 +186,11 @@ def _judge(c: CrossCheck, below: bool) -> Claim:
     # a spread that shrank contradicts the margin only where the predicted rate would have grown
     # the unstable mode tenfold over the run; slower (5e-4 /s over 600 s: 1.36-fold) the decaying
     # modes' transient can still hide it, and only a longer run tells
-    slow = c.rate * t_end < math.log(10.0)
+    slow = 0.0 < c.rate * t_end < math.log(10.0)
     verdict = Verdict.PASS if growth > 10.0 else (Verdict.FAIL if growth < 1.0 and not slow else Verdict.INCONCLUSIVE)
     decide = ""
     if verdict is Verdict.INCONCLUSIVE:
-        decide = (f"run about {1.2 * math.log(10.0) / c.rate:.3g} s (tenfold at the predicted rate)" if slow and c.rate > 0
+        decide = (f"run about {1.2 * math.log(10.0) / c.rate:.3g} s (tenfold at the predicted rate)" if slow
                   else f"run longer than {t_end:g} s")
     return Claim("Baselines", claim, "simulation", where, growth, ">", 10.0, verdict,
                  detail=f"the {c.quantity} grew {growth:.3g}-fold over {t_end:g} s "

@@ -389,8 +389,10 @@ def test_a_shrinking_spread_under_a_growth_rate_too_slow_for_the_run_is_undecide
     claim = rob._judge(rob.CrossCheck(1.917, 5.1e-4, t, spread, ""), below=False)
     assert claim.measured < 1.0
     assert claim.verdict.name == "INCONCLUSIVE" and claim.decide.startswith("run about 5.42e+03 s")
-    # the same shrinking spread where the rate grows the mode tenfold within the run contradicts it
+    # the same shrinking spread where the rate grows the mode tenfold within the run contradicts
+    # it, and so it does where the analysis puts the point inside the margin (no growth at all)
     assert rob._judge(rob.CrossCheck(1.917, 5e-3, t, spread, ""), below=False).verdict.name == "FAIL"
+    assert rob._judge(rob.CrossCheck(1.917, -1e-4, t, spread, ""), below=False).verdict.name == "FAIL"
 
 
 PAIR = """name: pair
