@@ -199,7 +199,8 @@ def test_a_limit_neville_cannot_reach_is_the_mean_on_a_circle(monkeypatch):
     assert s.extrapolation_estimate <= 1e-10
     qdot0 = np.arange(18.0).reshape(9, 2) / 10
     v = vbar_from_frequency(net, qdot0)
-    assert v.agrees and np.allclose(v.final_velocity, np.array(observer_vbar_exact(net, qdot0).final_velocity.evalf(20), dtype=float), atol=1e-10)
+    exact_v = np.array(observer_vbar_exact(net, qdot0).final_velocity.evalf(20), dtype=float)
+    assert v.agrees and np.allclose(v.final_velocity, exact_v, atol=1e-10)
     # analyze judged the positions' limit INCONCLUSIVE (exit status 1 on a network that meets the conditions)
     from delaycons.analysis.summary import analyze_network
     summary = analyze_network(net, qdot0, k=4, symbolic=False, pade=False)
