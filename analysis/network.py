@@ -390,6 +390,13 @@ class Network:
     def num_edges(self) -> int:
         return int(self.to.shape[0])
 
+    @property
+    def shortest_delay(self) -> float:
+        """The smallest delay T_ij or T_i0 (s), the leader's links included; inf without links: the
+        longest step a continuous-mode run may take."""
+        delays = [self.delay] + ([self.leader.delay] if self.leader is not None else [])
+        return float(min((d.min() for d in delays if d.size), default=np.inf))
+
     def edges(self):
         """Iterator of ``(to, from, w, b, delay)`` with agent labels (the :meth:`from_edges` form)."""
         for i, j, w, b, t in zip(self.to.tolist(), self.frm.tolist(), self.w.tolist(), self.b.tolist(),

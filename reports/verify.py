@@ -546,9 +546,7 @@ def _remark3_scenario(scenario: Scenario, duration: float) -> Scenario:
     most the shortest delay: links of 1 ms stopped the report with the default 5 ms step)."""
     n = scenario.network.n
     sim = scenario.simulation
-    net = scenario.network
-    delays = np.concatenate([net.delay, net.leader.delay if net.leader is not None else []])
-    step = min(sim.sample_period, float(delays.min())) if delays.size else sim.sample_period
+    step = min(sim.sample_period, scenario.network.shortest_delay)
     return dataclasses.replace(
         scenario, name=scenario.name + " (Remark 3)",
         models=tuple(DoubleIntegrator() for _ in range(n)),
