@@ -135,8 +135,7 @@ def _cross_check(scenario: Scenario, beta: float, scale: float, leader: bool) ->
     protocol = make_protocol("second-order", beta=beta)
     net = scenario.network.scaled(delay_scale=scale)
     rate = float(rightmost_roots(closed_loop(net, protocol, leader=leader).system, k=4).spectral_abscissa)
-    shortest = float(net.delay.min()) if net.num_edges else 1.0
-    step = min(0.01, shortest)
+    step = min(0.01, net.shortest_delay)          # continuous mode: at most the shortest delay, the leader's too
     duration = float(np.clip(12.0 / max(abs(rate), 1e-3), 20.0, 600.0))
     n = net.n
     q0, qdot0, perturbed = _start(scenario, leader)

@@ -379,6 +379,20 @@ def test_growth_from_a_spread_that_starts_at_zero_is_not_a_pass():
     assert claim.verdict.name == "FAIL" and claim.measured == pytest.approx(0.5)
 
 
+def test_the_margin_cross_check_steps_within_a_short_leader_link():
+    # the cross-check's continuous run stepped at min(0.01 s, the followers' shortest delay); a
+    # leader link of 4 ms then stopped it with "the step 0.01 s must not exceed the smallest delay"
+    from delaycons.analysis.network import Network, make_leader
+    from delaycons.reports import robustness as rob
+    from delaycons.simulation import DoubleIntegrator, Scenario
+    lead = make_leader([0.0], [1.0], [1], [1.0], [1.0], [0.004])
+    net = Network.from_edges(3, [(2, 1, 1.0, 1.0, 0.5), (3, 2, 1.0, 1.0, 0.5), (1, 3, 1.0, 1.0, 0.5)], leader=lead)
+    sc = Scenario(network=net, models=(DoubleIntegrator(),) * 3, q0=np.zeros((3, 1)),
+                  qdot0=np.array([[0.1], [0.2], [0.3]]))
+    check = rob._cross_check(sc, 1.0, 1.0, True)
+    assert not check.diverged and check.t is not None and np.all(np.isfinite(check.spread))
+
+
 def test_a_shrinking_spread_under_a_growth_rate_too_slow_for_the_run_is_undecided():
     # just above the margin of a star of weak links the unstable mode grows at 5.1e-4 /s: 1.36-fold
     # over the 600 s run, while the decaying modes' transient took the spread to 0.41 of its start
