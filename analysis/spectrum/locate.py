@@ -366,11 +366,6 @@ class _Piece:
         b = bisect.bisect_right(self._start, i) - 1
         return b, i - self._start[b]
 
-    def phase_at(self, i: int) -> float:
-        """The phase change from the first sample to sample i."""
-        b, j = self._at(i)
-        return self._offset[b] + float(self._blocks[b][3][j])
-
     def samples(self, i0: int = 0, i1: int | None = None):
         """(t, log g, rate) of samples i0 to i1 - 1 (all by default)."""
         i1 = self.size if i1 is None else i1

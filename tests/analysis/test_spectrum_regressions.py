@@ -356,7 +356,7 @@ def test_a_traced_side_kept_in_blocks_reads_as_one_sorted_array(monkeypatch):
         assert piece.size == flat.size
         assert piece.total == pytest.approx(phase[-1], abs=1e-12)
         assert phase[-1] == pytest.approx(60.0 + np.sin(9.0), abs=1e-12)
-        assert np.allclose([piece.phase_at(i) for i in range(flat.size)], phase, rtol=0, atol=1e-12)
+        assert np.allclose([piece.inner(0.0, x)[2] for x in flat], phase, rtol=0, atol=1e-12)
         s, lg, rate = piece.samples()
         assert np.array_equal(s, flat) and np.allclose(lg, log_g(flat)) and np.array_equal(rate, flat ** 2)
         i0, i1 = sorted(rng.integers(0, flat.size, 2))
