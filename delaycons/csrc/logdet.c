@@ -24,10 +24,10 @@
 #include <stdlib.h>
 
 typedef struct {
-    int64_t n, e, stride;           /* stride: n rounded up to a multiple of 4, the rows' length */
+    int64_t n, e;
     const double *diagonal, *values;
     const int64_t *rows, *cols;
-    double *re, *im, *len;          /* (n, stride), (n, stride) and (n,) work arrays */
+    double *re, *im, *len;          /* (n, n), (n, n) and (n,) work arrays */
 } work;
 
 /* x = (re, im) times the factor (fr, fi) != 0, with x kept within [2^-500, 2^500] in the 1-norm by
@@ -56,7 +56,7 @@ static inline void times(double *re, double *im, int64_t *exponent, double fr, d
     }
 }
 
-/* Exchanges a[k] and b[k], k < count: two rows of an LU's work array from a block of columns on
+/* Exchanges a[k] and b[k], k < count: two rows of an LU's work array from the pivot's column on
    (for pair()'s lanes, two doubles a lane: GCC's and Clang's vector types alias their elements). */
 static inline void swap_span(double *a, double *b, int64_t count)
 {
@@ -81,14 +81,14 @@ static void off_sums(const work *w, const double *mag, double *off)
 
 /* One point p = pr + i pi, its links' factors e^{-tau_e p} = (fr_e, fi_e) and off_sums of their
    moduli given: writes the outputs of index t. Returns 0, or 1 when the row lengths overflow (or
-   are NaN). The LU works on rows padded to the stride, and updates a row from the block of four
-   that holds the pivot's column on: the entries left of the next column are never read again.
-   The pivots' product is kept unnormalised (times), so that neither a square root nor a frexp
+   are NaN). The LU swaps rows from the pivot's column on and updates them right of it: the
+   entries left of those are never read again (over all the columns of a row, a 10 x 10 LU
+   updated 476 entries to these 285, a sixth of a point's time). The pivots' product is kept unnormalised (times), so that neither a square root nor a frexp
    lies on the elimination's path. */
 static int point(const work *w, double pr, double pi, const double *off, const double *fr, const double *fi,
                  int64_t t, double *phase, double *scaled, double *logabs, double *pivot_ratio)
 {
-    const int64_t n = w->n, e = w->e, s = w->stride;
+    const int64_t n = w->n, e = w->e, s = n;
     double *re = w->re, *im = w->im, *len = w->len;
     double lengths = 1.0, zero = 0.0;          /* the product of the row lengths, times 2^lengths_exponent */
     int64_t lengths_exponent = 0;
@@ -130,11 +130,10 @@ static int point(const work *w, double pr, double pi, const double *off, const d
                 piv = r;
             }
         }
-        const int64_t from = c & ~(int64_t)3;             /* the block of four holding column c */
         if (piv != c) {
             swaps ^= 1;
-            swap_span(re + c * s + from, re + piv * s + from, s - from);
-            swap_span(im + c * s + from, im + piv * s + from, s - from);
+            swap_span(re + c * s + c, re + piv * s + c, n - c);
+            swap_span(im + c * s + c, im + piv * s + c, n - c);
         }
         const double ur = re[c * s + c], ui = im[c * s + c];
         if (!(best > 0.0)) {                               /* an exactly zero (or NaN) pivot: det = 0 */
@@ -175,12 +174,10 @@ static int point(const work *w, double pr, double pi, const double *off, const d
             }
             double *rr = re + r * s, *ri = im + r * s;
             const double *cr = re + c * s, *ci = im + c * s;
-            for (int64_t q = from; q < s; q += 4) {
-                for (int k = 0; k < 4; ++k) {
-                    const double ar = cr[q + k], ai = ci[q + k];
-                    rr[q + k] -= lr * ar - li * ai;
-                    ri[q + k] -= lr * ai + li * ar;
-                }
+            for (int64_t q = c + 1; q < n; ++q) {
+                const double ar = cr[q], ai = ci[q];
+                rr[q] -= lr * ar - li * ai;
+                ri[q] -= lr * ai + li * ar;
             }
         }
     }
@@ -208,13 +205,13 @@ typedef double lanes __attribute__((vector_size(16)));
    with the point's pivots. The companion lies a difference-quotient step away, so the point's
    choice is as good for it to rounding; should its pivot fall below half the largest in its
    column all the same, or a pivot be zero or its square under- or overflow, this returns 1 and
-   the caller evaluates the two apart with point(). Its two (n, stride) arrays of lanes take the
+   the caller evaluates the two apart with point(). Its two (n, n) arrays of lanes take the
    block's matrix space, which allocate() sizes for them; len holds both matrices' row lengths. */
 static int pair(const work *w, double pr, double pi, const double *off, const double *fr, const double *fi,
                 double qr, double qi, const double *off_q, const double *gr, const double *gi,
                 int64_t t, int64_t tq, double *phase, double *scaled, double *logabs, double *pivot_ratio)
 {
-    const int64_t n = w->n, e = w->e, s = w->stride;
+    const int64_t n = w->n, e = w->e, s = n;
     lanes *re = (lanes *)w->re, *im = re + n * s;
     double *len = w->len, *len_q = w->len + n;
     double lengths[2] = {1.0, 1.0}, zero = 0.0;
@@ -261,11 +258,10 @@ static int pair(const work *w, double pr, double pi, const double *off, const do
             }
             best_q = size_q > best_q ? size_q : best_q;
         }
-        const int64_t from = c & ~(int64_t)3;
         if (piv != c) {
             swaps ^= 1;
-            swap_span((double *)(re + c * s + from), (double *)(re + piv * s + from), 2 * (s - from));
-            swap_span((double *)(im + c * s + from), (double *)(im + piv * s + from), 2 * (s - from));
+            swap_span((double *)(re + c * s + c), (double *)(re + piv * s + c), 2 * (n - c));
+            swap_span((double *)(im + c * s + c), (double *)(im + piv * s + c), 2 * (n - c));
         }
         const lanes ur = re[c * s + c], ui = im[c * s + c];
         const lanes u2 = ur * ur + ui * ui;
@@ -286,7 +282,7 @@ static int pair(const work *w, double pr, double pi, const double *off, const do
                 continue;
             lanes *rr = re + r * s, *ri = im + r * s;
             const lanes *cr = re + c * s, *ci = im + c * s;
-            for (int64_t q = from; q < s; ++q) {
+            for (int64_t q = c + 1; q < n; ++q) {
                 const lanes xr = cr[q], xi = ci[q];
                 rr[q] -= lr * xr - li * xi;
                 ri[q] -= lr * xi + li * xr;
@@ -311,20 +307,18 @@ static int pair(const work *w, double pr, double pi, const double *off, const do
 static double *allocate(work *w, int64_t n, int64_t e, const double *diagonal, const int64_t *rows,
                         const int64_t *cols, const double *values)
 {
-    const int64_t stride = (n + 3) & ~(int64_t)3;
-    const size_t doubles = (size_t)(4 * n * stride + 4 * n + 11 * e + 2) & ~(size_t)1;   /* 16-byte multiple */
+    const size_t doubles = (size_t)(4 * n * n + 4 * n + 11 * e + 2) & ~(size_t)1;   /* 16-byte multiple */
     double *block = aligned_alloc(16, sizeof(double) * doubles);
     if (block != NULL) {
         w->n = n;
         w->e = e;
-        w->stride = stride;
         w->diagonal = diagonal;
         w->values = values;
         w->rows = rows;
         w->cols = cols;
         w->re = block;
-        w->im = block + n * stride;
-        w->len = block + 4 * n * stride;
+        w->im = block + n * n;
+        w->len = block + 4 * n * n;
     }
     return block;
 }
