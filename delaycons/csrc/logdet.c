@@ -469,6 +469,17 @@ static void factors(phasors *f, int64_t e, const double *delays, double pr, doub
     f->last_pi = pi;
 }
 
+/* g_j = f_j u_j for j < e, complex as (re, im): apart in memory, which lets the compiler take
+   two at a time (the companions' factors took a seventh of a pair's time one by one) */
+static void rotate(int64_t e, const double *restrict fr, const double *restrict fi, const double *restrict ur,
+                   const double *restrict ui, double *restrict gr, double *restrict gi)
+{
+    for (int64_t j = 0; j < e; ++j) {
+        gr[j] = fr[j] * ur[j] - fi[j] * ui[j];
+        gi[j] = fr[j] * ui[j] + fi[j] * ur[j];
+    }
+}
+
 /* Returns -1, or the index of the first point whose row lengths overflow (or are NaN): the
    caller names it (-2: out of memory). p is (k,) complex as (re, im) pairs; phase (k,) complex
    likewise; scaled (k,) is log |det| of the scaled matrix, logabs (k,) log |det M(p)|. */
@@ -532,14 +543,13 @@ int64_t dc_log_det_pairs(int64_t n, int64_t e, const double *diagonal, const int
             step_re = sr;
             step_im = si;
         }
-        for (int64_t j = 0; j < e; ++j) {
-            gm[j] = decay[j] * sm[j];
-            gr[j] = fr[j] * sre[j] - fi[j] * sim[j];
-            gi[j] = fr[j] * sim[j] + fi[j] * sre[j];
-        }
+        rotate(e, fr, fi, sre, sim, gr, gi);
         /* a step along a vertical side leaves the moduli, and so the sums, as they are */
-        if (sr != 0.0)
+        if (sr != 0.0) {
+            for (int64_t j = 0; j < e; ++j)
+                gm[j] = decay[j] * sm[j];
             off_sums(&w, gm, off_step);
+        }
         const double *off_q = sr != 0.0 ? off_step : off;
         if (!pair(&w, pr, pi, off, fr, fi, pr + sr, pi + si, off_q, gr, gi, t, k + t, phase, scaled, logabs,
                   pivot_ratio))
