@@ -23,6 +23,20 @@
 #include <stdint.h>
 #include <stdlib.h>
 
+/* point() and pair() twice over where the compiler and the loader can pick a function's version
+   when the module loads (GCC's and Clang's target_clones, an ELF ifunc): for x86-64 processors
+   with AVX, whose 256-bit vectors eliminate two columns at once, and for the others. AVX has no
+   fused multiply-add, so the two round every operation alike: their results are the same bits.
+   (-DDELAYCONS_ONE_VERSION builds the one for all.) */
+#if defined(__x86_64__) && defined(__ELF__) && defined(__has_attribute) && !defined(DELAYCONS_ONE_VERSION)
+#if __has_attribute(target_clones)
+#define WIDE_CLONES __attribute__((target_clones("avx", "default")))
+#endif
+#endif
+#ifndef WIDE_CLONES
+#define WIDE_CLONES
+#endif
+
 typedef struct {
     int64_t n, e;
     const double *diagonal, *values;
@@ -85,7 +99,7 @@ static void off_sums(const work *w, const double *mag, double *off)
    entries left of those are never read again (over all the columns of a row, a 10 x 10 LU
    updated 476 entries to these 285, a sixth of a point's time). The pivots' product is kept unnormalised (times), so that neither a square root nor a frexp
    lies on the elimination's path. */
-static int point(const work *w, double pr, double pi, const double *off, const double *fr, const double *fi,
+WIDE_CLONES static int point(const work *w, double pr, double pi, const double *off, const double *fr, const double *fi,
                  int64_t t, double *phase, double *scaled, double *logabs, double *pivot_ratio)
 {
     const int64_t n = w->n, e = w->e, s = n;
@@ -201,13 +215,17 @@ static int point(const work *w, double pr, double pi, const double *off, const d
    that the two LUs run as one (SSE2 does both lanes in one instruction on every x86-64). */
 typedef double lanes __attribute__((vector_size(16)));
 
+/* Two columns' lanes, at any lane's address (aligned as a lane): one 256-bit operation under AVX,
+   two of 128 bits elsewhere. */
+typedef double quad __attribute__((vector_size(32), aligned(16)));
+
 /* The point p = pr + i pi and its companion p + s together: both matrices eliminated in lockstep
    with the point's pivots. The companion lies a difference-quotient step away, so the point's
    choice is as good for it to rounding; should its pivot fall below half the largest in its
    column all the same, or a pivot be zero or its square under- or overflow, this returns 1 and
    the caller evaluates the two apart with point(). Its two (n, n) arrays of lanes take the
    block's matrix space, which allocate() sizes for them; len holds both matrices' row lengths. */
-static int pair(const work *w, double pr, double pi, const double *off, const double *fr, const double *fi,
+WIDE_CLONES static int pair(const work *w, double pr, double pi, const double *off, const double *fr, const double *fi,
                 double qr, double qi, const double *off_q, const double *gr, const double *gi,
                 int64_t t, int64_t tq, double *phase, double *scaled, double *logabs, double *pivot_ratio)
 {
@@ -282,7 +300,14 @@ static int pair(const work *w, double pr, double pi, const double *off, const do
                 continue;
             lanes *rr = re + r * s, *ri = im + r * s;
             const lanes *cr = re + c * s, *ci = im + c * s;
-            for (int64_t q = c + 1; q < n; ++q) {
+            const quad lr2 = {lr[0], lr[1], lr[0], lr[1]}, li2 = {li[0], li[1], li[0], li[1]};
+            int64_t q = c + 1;
+            for (; q + 1 < n; q += 2) {
+                const quad xr = *(const quad *)(cr + q), xi = *(const quad *)(ci + q);
+                *(quad *)(rr + q) -= lr2 * xr - li2 * xi;
+                *(quad *)(ri + q) -= lr2 * xi + li2 * xr;
+            }
+            if (q < n) {
                 const lanes xr = cr[q], xi = ci[q];
                 rr[q] -= lr * xr - li * xi;
                 ri[q] -= lr * xi + li * xr;

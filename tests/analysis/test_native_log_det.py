@@ -211,3 +211,48 @@ def test_compiled_det_along_an_evenly_spaced_side_equals_numpy(monkeypatch):
             (sign0, log0, _), (sign1, log1, _) = _both(monkeypatch, system, p, step=step, check=False)
             assert np.abs(sign1 - sign0).max() <= 1e-9
             assert np.abs(log1 - log0).max() <= 1e-9 * max(1.0, np.abs(log0).max())
+
+
+def test_the_kernels_versions_for_each_processor_give_the_same_bits(monkeypatch, tmp_path):
+    # logdet.c builds point() and pair() for x86-64 with AVX and for the rest, and the loader
+    # takes the first where the processor has AVX (target_clones); without fused multiply-adds
+    # both round alike. Against a build of the one portable version (-DDELAYCONS_ONE_VERSION) the
+    # module's must give the same bits, pairs and single points, 2 to 17 states.
+    import ctypes
+    import shutil
+    import subprocess
+    import sysconfig
+    from pathlib import Path
+
+    from _compiled import compiler
+
+    source = Path(__file__).resolve().parents[2] / "delaycons" / "csrc" / "logdet.c"
+    if not source.exists() or shutil.which(compiler()) is None:
+        pytest.skip("needs the kernel's source and the C compiler")
+    one = tmp_path / f"one{sysconfig.get_config_var('SHLIB_SUFFIX') or '.so'}"
+    subprocess.run([compiler(), "-O3", "-shared", "-fPIC", "-DDELAYCONS_ONE_VERSION", str(source), "-o", str(one),
+                    "-lm"], check=True, capture_output=True)
+    rng = np.random.default_rng(3)
+    systems = [_random_network(n, rng, weights=w, delays=d).system(which)
+               for n, w, d, which in ((2, (0.1, 3.0), (0.1, 2.0), "w"), (5, (30.0, 300.0), (3.0, 300.0), "b"),
+                                      (10, (30.0, 300.0), (3.0, 300.0), "w"), (17, (0.5, 5.0), (0.01, 10.0), "w"))]
+    p = np.concatenate([-0.004 + 1j * np.linspace(0.0, 400.0, 2000),
+                        rng.uniform(-0.3, 0.5, 500) + 1j * rng.uniform(-30.0, 30.0, 500)])
+    step = np.full(p.size, 1e-7j)
+
+    def outputs(library):
+        monkeypatch.setattr(native, "_library", library)
+        monkeypatch.setattr(native, "_loaded", True)
+        got = []
+        for system in systems:
+            contour._DET_KERNELS.pop(system, None)
+            for s in (None, step):
+                sign, logabs, singular = contour.log_det(system, p, check=True, step=s)
+                got.append(np.concatenate([sign.view(float), logabs, singular]))
+            contour._DET_KERNELS.pop(system, None)
+        return got
+
+    module = outputs(native.library())
+    portable = outputs(ctypes.CDLL(str(one)))
+    for a, b in zip(module, portable):
+        assert np.array_equal(a, b, equal_nan=True)
