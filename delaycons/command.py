@@ -5,10 +5,19 @@ later, inside a command). Their import runs here inside a guard, so that a Ctrl-
 load ends as one during a command does, "delaycons: interrupted" and exit status 130, instead
 of a traceback of whichever import it fell in. When the command ends, what is alive is frozen
 out of the garbage collector (the exit then frees it untraced).
+
+Every command runs with one BLAS thread (:mod:`delaycons.reports.cli`), so OpenBLAS is told so
+before numpy and scipy load it (``OPENBLAS_NUM_THREADS``, where the caller has not set it): else
+each of their two OpenBLAS libraries starts a pool of threads that spin for a while after the
+load and after each call, and on this 2-core machine the import of numpy and scipy.linalg with
+two eigenproblems took 0.43-0.54 s of CPU against 0.23-0.31 s without the pools, in part while
+a command's forked children want the cores (`delaycons analyze` on a 10-agent complete digraph
+of strong links, 8 runs each way: 3.96 s of CPU against 4.5, and 2.39 s of wall against 2.51).
 """
 from __future__ import annotations
 
 import gc
+import os
 import sys
 
 __all__ = ["main"]
@@ -19,6 +28,7 @@ EXIT_INTERRUPTED = 130
 
 def main(argv=None) -> int:
     """Load the command line and run one command; returns its exit status."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
         from delaycons.reports.cli import main as run
     except KeyboardInterrupt:

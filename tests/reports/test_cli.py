@@ -414,6 +414,38 @@ def test_the_entry_point_leaves_what_is_alive_to_the_exit_untraced(tmp_path):
     assert frozen > 10_000
 
 
+def test_the_entry_point_loads_openblas_without_its_thread_pools(tmp_path):
+    # every command runs with one BLAS thread, so the script tells OpenBLAS before numpy loads it
+    # (the pools of its two libraries would spin on the cores a command's children want); a
+    # value the caller set stands
+    import json
+    import os
+    import subprocess
+    import sys
+
+    script = ("import json, os, sys\n"
+              "from delaycons.command import main\n"
+              "status = main(['scenarios'])\n"
+              "from threadpoolctl import threadpool_info\n"
+              "print(json.dumps([os.environ.get('OPENBLAS_NUM_THREADS'), sorted(lib['num_threads'] for lib in\n"
+              "      threadpool_info() if lib['internal_api'] == 'openblas')]), file=sys.stderr)\n"
+              "sys.exit(status)\n")
+
+    def run(**env):
+        base = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+        done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path,
+                              timeout=120, env={**base, **env})
+        assert done.returncode == 0, done.stderr
+        return json.loads(done.stderr.strip().splitlines()[-1])
+
+    variable, threads = run()
+    assert variable == "1" and threads and set(threads) == {1}
+    variable, threads = run(OPENBLAS_NUM_THREADS="2")
+    assert variable == "2"
+    if (os.cpu_count() or 1) >= 2:
+        assert set(threads) == {2}
+
+
 def test_the_script_and_python_m_run_the_guarded_entry_point():
     import pathlib
     import tomllib
