@@ -23,14 +23,15 @@
 #include <stdint.h>
 #include <stdlib.h>
 
-/* point() and pair() twice over where the compiler and the loader can pick a function's version
-   when the module loads (GCC's and Clang's target_clones, an ELF ifunc): for x86-64 processors
-   with AVX, whose 256-bit vectors eliminate two columns at once, and for the others. AVX has no
-   fused multiply-add, so the two round every operation alike: their results are the same bits.
+/* point(), pair() and turns() twice over where the compiler and the loader can pick a function's
+   version when the module loads (GCC's and Clang's target_clones, an ELF ifunc): for x86-64
+   processors with AVX2, whose 256-bit vectors eliminate two columns at once and take four sines
+   and cosines, and for the others. Neither has a fused multiply-add (the compiler's -mavx2 does
+   not imply -mfma), so the two round every operation alike: their results are the same bits.
    (-DDELAYCONS_ONE_VERSION builds the one for all.) */
 #if defined(__x86_64__) && defined(__ELF__) && defined(__has_attribute) && !defined(DELAYCONS_ONE_VERSION)
 #if __has_attribute(target_clones)
-#define WIDE_CLONES __attribute__((target_clones("avx", "default")))
+#define WIDE_CLONES __attribute__((target_clones("avx2", "default")))
 #endif
 #endif
 #ifndef WIDE_CLONES
@@ -356,7 +357,7 @@ static double *allocate(work *w, int64_t n, int64_t e, const double *diagonal, c
    (remainders below 5e-17 on |r| <= pi / 4) and the quadrant's swap and signs. glibc's scalar
    sincos took 70 % of the time of a point of 56 links whose factors are evaluated directly. */
 #define CIS_LIMIT 1e6
-typedef int64_t bits __attribute__((vector_size(16)));
+typedef int64_t bits __attribute__((vector_size(32), aligned(16)));
 
 /* the Taylor coefficients of (r - sin r) / r^3 and (cos r - 1 + r^2 / 2) / r^4 in r^2, highest
    first: 1/15!, -1/13!, ..., 1/3! and 1/16!, -1/14!, ..., 1/4! */
@@ -365,48 +366,50 @@ static const double SIN_TERMS[7] = {1.0 / 1307674368000.0, -1.0 / 6227020800.0, 
 static const double COS_TERMS[7] = {1.0 / 20922789888000.0, -1.0 / 87178291200.0, 1.0 / 479001600.0,
                                     -1.0 / 3628800.0, 1.0 / 40320.0, -1.0 / 720.0, 1.0 / 24.0};
 
-/* sum_i c_i r2^(6 - i) by Horner's rule, both lanes at once */
-static inline lanes series(lanes r2, const double c[7])
+static inline void cis(quad x, quad *cos_x, quad *sin_x)
 {
-    lanes acc = r2 * c[0] + c[1];
-    for (int i = 2; i < 7; i++)
-        acc = acc * r2 + c[i];
-    return acc;
-}
-
-static inline void cis(lanes x, lanes *cos_x, lanes *sin_x)
-{
-    const lanes shifter = {0x1.8p52, 0x1.8p52};
-    const lanes t = x * 0.63661977236758134308 + shifter;          /* 2 / pi */
+    const quad shifter = {0x1.8p52, 0x1.8p52, 0x1.8p52, 0x1.8p52};
+    const quad t = x * 0.63661977236758134308 + shifter;          /* 2 / pi */
     const bits quadrant = (bits)t;
-    const lanes k = t - shifter;
-    const lanes r = ((x - k * 0x1.921fb544p+0) - k * 0x1.0b4611a6p-34) - k * 0x1.3198a2ep-69;
-    const lanes r2 = r * r;
-    const lanes sin_r = r - r * r2 * series(r2, SIN_TERMS);
-    const lanes cos_r = 1.0 - 0.5 * r2 + r2 * r2 * series(r2, COS_TERMS);
+    const quad k = t - shifter;
+    const quad r = ((x - k * 0x1.921fb544p+0) - k * 0x1.0b4611a6p-34) - k * 0x1.3198a2ep-69;
+    const quad r2 = r * r;
+    /* sum_i c_i r2^(6 - i) for either series by Horner's rule */
+    quad sin_sum = r2 * SIN_TERMS[0] + SIN_TERMS[1], cos_sum = r2 * COS_TERMS[0] + COS_TERMS[1];
+    for (int i = 2; i < 7; i++) {
+        sin_sum = sin_sum * r2 + SIN_TERMS[i];
+        cos_sum = cos_sum * r2 + COS_TERMS[i];
+    }
+    const quad sin_r = r - r * r2 * sin_sum;
+    const quad cos_r = 1.0 - 0.5 * r2 + r2 * r2 * cos_sum;
     /* cos(r + k pi/2), sin(r + k pi/2) for k mod 4 = 0..3: (c, s), (-s, c), (-c, -s), (s, -c) */
     const bits odd = -(quadrant & 1);
     const bits c = ((bits)cos_r & ~odd) | ((bits)sin_r & odd), s = ((bits)sin_r & ~odd) | ((bits)cos_r & odd);
-    *cos_x = (lanes)(c ^ (((quadrant + 1) & 2) << 62));
-    *sin_x = (lanes)(s ^ ((quadrant & 2) << 62));
+    *cos_x = (quad)(c ^ (((quadrant + 1) & 2) << 62));
+    *sin_x = (quad)(s ^ ((quadrant & 2) << 62));
 }
 
-/* re_j + i im_j = scale_j e^{-i tau_j y} for j < e (scale NULL: 1), by cis() two at a time
-   where tau_max |y| <= CIS_LIMIT, else by the C library. */
-static void turns(int64_t e, const double *delays, double tau_max, double y, const double *scale, double *re,
-                  double *im)
+/* re_j + i im_j = scale_j e^{-i tau_j y} for j < e (scale NULL: 1), by cis() four at a time, the
+   last two of a group of fewer padded to four, where tau_max |y| <= CIS_LIMIT, else (and for an
+   odd one out) by the C library. (A direct evaluation's sines and cosines took a third of its
+   time two at a time.) */
+WIDE_CLONES static void turns(int64_t e, const double *delays, double tau_max, double y, const double *scale,
+                              double *re, double *im)
 {
     int64_t j = 0;
     if (tau_max * fabs(y) <= CIS_LIMIT) {
-        for (; j + 1 < e; j += 2) {
-            const lanes arg = {delays[j] * y, delays[j + 1] * y};
-            lanes c, s;
+        while (j + 1 < e) {
+            const int m = j + 3 < e ? 4 : 2;
+            quad arg = {0.0, 0.0, 0.0, 0.0}, c, s;
+            for (int k = 0; k < m; ++k)
+                arg[k] = delays[j + k] * y;
             cis(arg, &c, &s);
-            const double a = scale ? scale[j] : 1.0, b = scale ? scale[j + 1] : 1.0;
-            re[j] = a * c[0];
-            re[j + 1] = b * c[1];
-            im[j] = -a * s[0];
-            im[j + 1] = -b * s[1];
+            for (int k = 0; k < m; ++k) {
+                const double a = scale ? scale[j + k] : 1.0;
+                re[j + k] = a * c[k];
+                im[j + k] = -a * s[k];
+            }
+            j += m;
         }
     }
     for (; j < e; ++j) {
