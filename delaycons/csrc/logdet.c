@@ -366,8 +366,9 @@ static const double SIN_TERMS[7] = {1.0 / 1307674368000.0, -1.0 / 6227020800.0, 
 static const double COS_TERMS[7] = {1.0 / 20922789888000.0, -1.0 / 87178291200.0, 1.0 / 479001600.0,
                                     -1.0 / 3628800.0, 1.0 / 40320.0, -1.0 / 720.0, 1.0 / 24.0};
 
-static inline void cis(quad x, quad *cos_x, quad *sin_x)
+static inline void cis(const quad *arg, quad *cos_x, quad *sin_x)        /* by address: no vector ABI */
 {
+    const quad x = *arg;
     const quad shifter = {0x1.8p52, 0x1.8p52, 0x1.8p52, 0x1.8p52};
     const quad t = x * 0.63661977236758134308 + shifter;          /* 2 / pi */
     const bits quadrant = (bits)t;
@@ -403,7 +404,7 @@ WIDE_CLONES static void turns(int64_t e, const double *delays, double tau_max, d
             quad arg = {0.0, 0.0, 0.0, 0.0}, c, s;
             for (int k = 0; k < m; ++k)
                 arg[k] = delays[j + k] * y;
-            cis(arg, &c, &s);
+            cis(&arg, &c, &s);
             for (int k = 0; k < m; ++k) {
                 const double a = scale ? scale[j + k] : 1.0;
                 re[j + k] = a * c[k];
