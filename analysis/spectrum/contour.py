@@ -698,9 +698,18 @@ def first_samples(length: float, tau: float, max_points: int) -> int:
 
 
 def _direction(path, t):
-    """Unit tangent of the path at t."""
+    """Unit tangent of the path at t, exactly +-1 or +-i along a horizontal or vertical side.
+
+    Each part is divided by the length apart: a complex array divided by a real one is a complex
+    division, whose rounding put 1 - 1e-16 into every few samples' tangent of a vertical side, and
+    the companion's step h u (:func:`log_g`) then changed from sample to sample. The compiled
+    kernel forms e^{-tau s} again at each new step: 216k times of 816k evaluations on the
+    position block of a 10-agent complete digraph of strong links, a fifth of its time."""
     d = path(np.minimum(t + 1e-7, 1.0)) - path(np.maximum(t - 1e-7, 0.0))
-    return d / np.maximum(np.abs(d), np.finfo(float).tiny)
+    size = np.maximum(np.abs(d), np.finfo(float).tiny)
+    u = np.empty(np.shape(d), dtype=complex)
+    u.real, u.imag = d.real / size, d.imag / size
+    return u
 
 
 def _evaluate_path(evaluate, path, t, deflate):

@@ -1210,3 +1210,29 @@ def test_steps_beside_a_crowd_of_samples_are_graded_in_one_cut():
         assert np.max(np.maximum(h[1:] / h[:-1], h[:-1] / h[1:])) <= contour.BALANCE
         assert contour._unbalanced(t)[0].size == 0
         assert t.size - before <= 2 * np.log2(1.0 / np.min(h)) + 20
+
+
+def test_a_straight_sides_companion_step_is_one_value_along_it(monkeypatch):
+    # the rate's companion lies h u from each sample, u the side's tangent: exactly i up a vertical
+    # side and -1 along the top, so that the compiled kernel forms e^{-tau h u} once a side (a
+    # complex division made u 1 - 1e-16 at one sample in ten thousand, and the step changed at
+    # a quarter of a count's 816k evaluations on strong links)
+    system = _strong_complete(4, 1).system("w")
+    steps = []
+    real = contour.log_det
+
+    def log_det(system, p, *, check=True, step=None):
+        if step is not None:
+            steps.append(np.unique(step))
+        return real(system, p, check=check, step=step)
+
+    monkeypatch.setattr(contour, "log_det", log_det)
+    evaluate = contour.log_g(system, np.zeros(1, dtype=complex), -100.0)
+    line, top = -0.004, 300.0
+    for a, b, u in ((complex(line, 0.0), complex(line, top), 1j), (complex(5.0, top), complex(line, top), -1.0)):
+        steps.clear()
+        contour.trace(evaluate, [a, b], np.zeros(1, dtype=complex), system, 0.5, 400_000)
+        seen = np.unique(np.concatenate(steps))
+        assert seen.size == 1 and seen[0] / abs(seen[0]) == u
+        path = lambda s, a=a, b=b: a + (b - a) * s          # noqa: E731
+        assert np.all(contour._direction(path, np.linspace(0.0, 1.0, 20_001)) == u)
