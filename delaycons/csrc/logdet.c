@@ -97,10 +97,11 @@ static void off_sums(const work *w, const double *mag, double *off)
 /* One point p = pr + i pi, its links' factors e^{-tau_e p} = (fr_e, fi_e) and off_sums of their
    moduli given: writes the outputs of index t. Returns 0, or 1 when the row lengths overflow (or
    are NaN). The LU swaps rows from the pivot's column on and updates them right of it: the
-   entries left of those are never read again (over all the columns of a row, a 10 x 10 LU
-   updated 476 entries to these 285, a sixth of a point's time). The pivots' product is kept unnormalised (times), so that neither a square root nor a frexp
-   lies on the elimination's path. */
-WIDE_CLONES static int point(const work *w, double pr, double pi, const double *off, const double *fr, const double *fi,
+   entries left of those are never read again (a 10 x 10 LU updated 476 entries where it needs
+   these 285: a sixth of a point's time). The pivots' product is kept unnormalised (times), so
+   that neither a square root nor a frexp lies on the elimination's path. */
+WIDE_CLONES
+static int point(const work *w, double pr, double pi, const double *off, const double *fr, const double *fi,
                  int64_t t, double *phase, double *scaled, double *logabs, double *pivot_ratio)
 {
     const int64_t n = w->n, e = w->e, s = n;
@@ -216,8 +217,8 @@ WIDE_CLONES static int point(const work *w, double pr, double pi, const double *
    that the two LUs run as one (SSE2 does both lanes in one instruction on every x86-64). */
 typedef double lanes __attribute__((vector_size(16)));
 
-/* Two columns' lanes, at any lane's address (aligned as a lane): one 256-bit operation under AVX,
-   two of 128 bits elsewhere. */
+/* Two columns' lanes, or four sines' arguments, at any lane's address (aligned as a lane): one
+   256-bit operation in the AVX2 versions, two of 128 bits elsewhere. */
 typedef double quad __attribute__((vector_size(32), aligned(16)));
 
 /* The point p = pr + i pi and its companion p + s together: both matrices eliminated in lockstep
@@ -226,7 +227,8 @@ typedef double quad __attribute__((vector_size(32), aligned(16)));
    column all the same, or a pivot be zero or its square under- or overflow, this returns 1 and
    the caller evaluates the two apart with point(). Its two (n, n) arrays of lanes take the
    block's matrix space, which allocate() sizes for them; len holds both matrices' row lengths. */
-WIDE_CLONES static int pair(const work *w, double pr, double pi, const double *off, const double *fr, const double *fi,
+WIDE_CLONES
+static int pair(const work *w, double pr, double pi, const double *off, const double *fr, const double *fi,
                 double qr, double qi, const double *off_q, const double *gr, const double *gi,
                 int64_t t, int64_t tq, double *phase, double *scaled, double *logabs, double *pivot_ratio)
 {
@@ -394,8 +396,9 @@ static inline void cis(const quad *arg, quad *cos_x, quad *sin_x)        /* by a
    last two of a group of fewer padded to four, where tau_max |y| <= CIS_LIMIT, else (and for an
    odd one out) by the C library. (A direct evaluation's sines and cosines took a third of its
    time two at a time.) */
-WIDE_CLONES static void turns(int64_t e, const double *delays, double tau_max, double y, const double *scale,
-                              double *re, double *im)
+WIDE_CLONES
+static void turns(int64_t e, const double *delays, double tau_max, double y, const double *scale, double *re,
+                  double *im)
 {
     int64_t j = 0;
     if (tau_max * fabs(y) <= CIS_LIMIT) {
