@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from delaycons.threads import forked
+from delaycons.threads import forked, forked_warm
 
 from .claims import Claim, Verdict
 from .frequency import (ExtrapolationFailed, LimitSweep, PadeCrossCheck, VbarFromFrequency, limit_sweep,
@@ -263,8 +263,9 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
     verdicts_only : bool
         Keep only the verdicts of the exact derivations (:class:`LimitVerdict`), not their sympy
         expressions. They are then derived in a forked child beside the numerical paths where the
-        machine has a core to spare (:func:`delaycons.threads.forked`), and this process never
-        imports sympy: `delaycons analyze`'s wall time on small networks.
+        machine has a core to spare (:func:`delaycons.threads.forked`; the child the `delaycons`
+        command forked before its imports where it did, :func:`delaycons.threads.forked_warm`),
+        and this process never imports sympy: `delaycons analyze`'s wall time on small networks.
     """
     leader = network.leader is not None
     check = check_network(network, qdot0)
@@ -274,7 +275,7 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
     pade = network.num_edges <= PADE_LIMIT if pade is None else pade
     if not symbolic:
         notes.append(f"exact sympy derivation skipped: more than {SYMBOLIC_LIMIT} agents")
-    exact = forked(_exact_verdicts, network, leader) if symbolic and verdicts_only else None
+    exact = forked_warm(_exact_verdicts, network, leader) if symbolic and verdicts_only else None
     try:
         return _analyze(network, qdot0, leader, check, claims, notes, k, symbolic, pade, progress, exact)
     finally:

@@ -13,6 +13,10 @@ load and after each call, and on this 2-core machine the import of numpy and sci
 two eigenproblems took 0.43-0.54 s of CPU against 0.23-0.31 s without the pools, in part while
 a command's forked children want the cores (`delaycons analyze` on a 10-agent complete digraph
 of strong links, 8 runs each way: 3.96 s of CPU against 4.5, and 2.39 s of wall against 2.51).
+
+`delaycons analyze` derives its exact limits with sympy in a forked child. That child is forked
+here, before the imports (:func:`delaycons.threads.fork_warm`), and loads sympy and the analysis
+on the core they leave idle; the command hands it the derivation when it gets there.
 """
 from __future__ import annotations
 
@@ -24,17 +28,33 @@ __all__ = ["main"]
 
 #: Exit status of an interrupted command (128 + SIGINT), as :mod:`delaycons.reports.cli` returns it.
 EXIT_INTERRUPTED = 130
+#: What the child of an `analyze` command imports while the parent loads the command line: its
+#: exact derivation's modules (:func:`delaycons.analysis.summary.analyze_network`).
+WARM_MODULES = ("sympy", "delaycons.analysis.summary", "delaycons.analysis.symbolic")
+
+
+def _derives_exactly(argv) -> bool:
+    """Whether the command is `delaycons analyze` (not its help), which hands its exact
+    derivation to a child."""
+    words = list(sys.argv[1:] if argv is None else argv)
+    return words[:1] == ["analyze"] and not {"-h", "--help"} & set(words)
 
 
 def main(argv=None) -> int:
     """Load the command line and run one command; returns its exit status."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    from delaycons import threads
+    if _derives_exactly(argv):
+        threads.fork_warm(WARM_MODULES)
     try:
-        from delaycons.reports.cli import main as run
-    except KeyboardInterrupt:
-        print("delaycons: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    status = run(argv)
+        try:
+            from delaycons.reports.cli import main as run
+        except KeyboardInterrupt:
+            print("delaycons: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        status = run(argv)
+    finally:
+        threads.release_warm()
     # the command is the process's last act: what it leaves alive needs no garbage collection,
     # which the interpreter's exit would run over every object of numpy, scipy and networkx
     # (0.1-0.2 s, a tenth of `delaycons analyze` on a small network); frozen, it is freed

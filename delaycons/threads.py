@@ -19,12 +19,16 @@ process may use several cores and is not one of a study's workers.
 
 A short command can also hand a whole independent part to a second core: :func:`forked` runs a
 call in a forked child (the exact sympy derivation of `delaycons analyze`, whose import alone is
-half a second, beside the parent's root computations), under the same policy.
+half a second, beside the parent's root computations), under the same policy. Where the command
+knows from the start that it will hand such a call over, :func:`fork_warm` forks its child before
+the command's own imports, and the child imports what the call needs meanwhile, on the core the
+parent's imports leave idle; :func:`forked_warm` then gives it the call.
 """
 from __future__ import annotations
 
 import contextlib
 import contextvars
+import importlib
 import os
 import pickle
 import select
@@ -33,8 +37,8 @@ import sys
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor
 
-__all__ = ["THREADS_VARIABLE", "Beside", "Forked", "beside", "forked", "kernel_threads", "one_kernel_thread",
-           "single_blas_thread"]
+__all__ = ["THREADS_VARIABLE", "Beside", "Forked", "beside", "fork_warm", "forked", "forked_warm", "kernel_threads",
+           "one_kernel_thread", "release_warm", "single_blas_thread"]
 
 _CONTROLLER = None
 
@@ -213,17 +217,132 @@ def forked(fn, *args, **kwargs) -> Forked:
         try:
             signal.signal(signal.SIGINT, signal.SIG_DFL)
             os.close(read_end)
-            try:
-                payload = (True, fn(*args, **kwargs))
-            except Exception as exc:
-                payload = (False, exc)
-            try:
-                data = pickle.dumps(payload)
-            except Exception:                    # an unpicklable answer: the parent does it
-                data = b""
-            with os.fdopen(write_end, "wb") as out:
-                out.write(data)
+            _answer(fn, args, kwargs, write_end)
         finally:
             os._exit(0)
     os.close(write_end)
     return Forked(fn, args, kwargs, pid=pid, fd=read_end)
+
+
+def _answer(fn, args, kwargs, write_end: int) -> None:
+    """A child's part of :func:`forked`: the call's value, or the exception it raised, pickled
+    into ``write_end`` (nothing where the answer does not pickle: the parent then does it)."""
+    try:
+        payload = (True, fn(*args, **kwargs))
+    except Exception as exc:
+        payload = (False, exc)
+    try:
+        data = pickle.dumps(payload)
+    except Exception:
+        data = b""
+    with os.fdopen(write_end, "wb") as out:
+        out.write(data)
+
+
+#: the child fork_warm() started and no call has taken yet: (pid, the call's pipe to it, the
+#: answer's pipe from it, the pid of the process that started it)
+_WARM: tuple[int, int, int, int] | None = None
+
+
+def fork_warm(modules: tuple[str, ...]) -> None:
+    """Fork a child now that imports ``modules`` and then waits for one call of
+    :func:`forked_warm`, where :func:`kernel_threads` > 1 and the platform forks (else nothing).
+
+    For a command that will hand a call to a child once its own imports are done (`delaycons
+    analyze`'s exact derivation, which needs sympy): forked here, before them, the child loads
+    sympy on the core the parent's imports leave idle, instead of beside the parent's root
+    computations. A module that fails to import is left to the call. Unused, the child ends with
+    :func:`release_warm` (or when the parent's end closes the call's pipe)."""
+    global _WARM
+    if _WARM is not None or kernel_threads() < 2 or not hasattr(os, "fork"):
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    call_read, call_write = os.pipe()
+    answer_read, answer_write = os.pipe()
+    try:
+        pid = os.fork()
+    except OSError:                              # no process to spare: forked() does it later
+        for fd in (call_read, call_write, answer_read, answer_write):
+            os.close(fd)
+        return
+    if pid == 0:                                 # pragma: no cover - runs in the child
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+            os.close(call_write)
+            os.close(answer_read)
+            for name in modules:
+                try:
+                    importlib.import_module(name)
+                except Exception:
+                    pass
+            data = _read_call(call_read)
+            if data is not None:
+                fn, args, kwargs = pickle.loads(data)
+                _answer(fn, args, kwargs, answer_write)
+        finally:
+            os._exit(0)
+    os.close(call_read)
+    os.close(answer_write)
+    _WARM = (pid, call_write, answer_read, os.getpid())
+
+
+def forked_warm(fn, *args, **kwargs) -> Forked:
+    """:func:`forked`, in the child :func:`fork_warm` started where this process has one that no
+    call has taken (its modules loaded or loading meanwhile). The call and its arguments go to it
+    pickled, from a helper thread, as the child reads them only once its imports are done; where
+    they do not pickle, the child ends and :func:`forked` does the call."""
+    global _WARM
+    warm, _WARM = _WARM, None
+    if warm is None or warm[3] != os.getpid():
+        return forked(fn, *args, **kwargs)
+    pid, call_write, answer_read, _ = warm
+    try:
+        data = pickle.dumps((fn, args, kwargs))
+    except Exception:
+        _end_warm(warm)
+        return forked(fn, *args, **kwargs)
+
+    def send():
+        try:
+            with os.fdopen(call_write, "wb") as out:
+                out.write(len(data).to_bytes(8, "little") + data)
+        except OSError:                          # the child has gone: the parent then does the call
+            pass
+    threading.Thread(target=send, name="delaycons-warm-call", daemon=True).start()
+    return Forked(fn, args, kwargs, pid=pid, fd=answer_read)
+
+
+def _read_call(fd: int) -> bytes | None:
+    """The call a warm child reads: its length in 8 bytes, then that many (not up to the pipe's
+    end: a child the parent forks later holds a copy of the pipe's write end, so the end would
+    come only with that child's). None where the pipe ends first (the parent went)."""
+    data = bytearray()
+    want = 8
+    while len(data) < want:
+        chunk = os.read(fd, min(want - len(data), 1 << 20))
+        if not chunk:
+            return None
+        data += chunk
+        if want == 8 and len(data) == 8:
+            want += int.from_bytes(data, "little")
+    return bytes(data[8:])
+
+
+def release_warm() -> None:
+    """End the child of :func:`fork_warm` if no call took it."""
+    global _WARM
+    warm, _WARM = _WARM, None
+    if warm is not None and warm[3] == os.getpid():
+        _end_warm(warm)
+
+
+def _end_warm(warm: tuple[int, int, int, int]) -> None:
+    pid, call_write, answer_read, _ = warm
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:                   # pragma: no cover - already gone
+        pass
+    os.close(call_write)
+    os.close(answer_read)
+    os.waitpid(pid, 0)

@@ -174,3 +174,114 @@ def test_analyze_imports_sympy_only_where_the_derivation_runs(threads, sympy_her
     env = {**os.environ, THREADS_VARIABLE: threads}
     out = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=True)
     assert json.loads(out.stdout) == {"sympy": sympy_here, "matches": True}
+
+
+def _pid_and_loaded(name):
+    return os.getpid(), name in sys.modules
+
+
+def _gone(pid) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+def test_a_warm_child_loads_its_modules_before_the_call_and_answers_it(monkeypatch, tmp_path):
+    # fork_warm() forks before the caller's imports; the child imports its modules meanwhile and
+    # takes the first forked_warm() call, pickled to it; the second call is an ordinary fork
+    from delaycons import threads
+    monkeypatch.setenv(THREADS_VARIABLE, "2")
+    (tmp_path / "warm_only_here.py").write_text("LOADED = True\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    threads.fork_warm(("warm_only_here", "no_such_module_here"))
+    warm_pid = threads._WARM[0]
+    job = threads.forked_warm(_pid_and_loaded, "warm_only_here")
+    assert threads._WARM is None and job.in_child
+    pid, loaded = job.result()
+    assert pid == warm_pid != os.getpid() and loaded
+    assert "warm_only_here" not in sys.modules and _gone(warm_pid)    # this process never imported it
+    later = threads.forked_warm(_pid_and_loaded, "warm_only_here")
+    pid, loaded = later.result()
+    assert pid not in (warm_pid, os.getpid()) and not loaded
+    # a failure in the warm child is raised here, as forked()'s are
+    threads.fork_warm(())
+    with pytest.raises(ZeroDivisionError):
+        threads.forked_warm(divmod, 1, 0).result()
+
+
+def test_an_unused_or_unfit_warm_child_ends_and_the_call_still_runs(monkeypatch):
+    from delaycons import threads
+    monkeypatch.setenv(THREADS_VARIABLE, "2")
+    threads.fork_warm(())
+    pid = threads._WARM[0]
+    threads.release_warm()
+    assert threads._WARM is None and _gone(pid)
+    threads.release_warm()                                            # nothing left: a no-op
+    # arguments that do not pickle: the warm child ends, and a plain fork does the call
+    threads.fork_warm(())
+    pid = threads._WARM[0]
+    job = threads.forked_warm(lambda f: f(3), lambda x: (os.getpid(), x + 1))
+    assert _gone(pid)
+    child, value = job.result()
+    assert value == 4 and child not in (pid, os.getpid())
+    # on one thread no child is forked, and the call runs in the caller
+    monkeypatch.setenv(THREADS_VARIABLE, "1")
+    threads.fork_warm(())
+    assert threads._WARM is None
+    assert threads.forked_warm(_pid_and_loaded, "os").result() == (os.getpid(), True)
+
+
+def _size(data):
+    return len(data)
+
+
+def test_a_warm_childs_call_does_not_wait_for_a_child_forked_after_it(monkeypatch, tmp_path):
+    # a call larger than the pipe holds is still being sent when the parent forks another child
+    # (the warm child is importing a module that takes a second), and that child keeps a copy of
+    # the pipe's write end; the warm child reads the call by its length, so it answers without
+    # waiting for that child to end
+    from delaycons import threads
+    monkeypatch.setenv(THREADS_VARIABLE, "2")
+    (tmp_path / "slow_to_load.py").write_text("import time\ntime.sleep(1.0)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    threads.fork_warm(("slow_to_load",))
+    job = threads.forked_warm(_size, b"x" * (4 << 20))
+    sleeper = forked(time.sleep, 120)
+    try:
+        assert job.ready(timeout=30.0)
+        assert job.result() == 4 << 20
+        assert not sleeper.ready()
+    finally:
+        sleeper.cancel()
+
+
+ENTRY = """
+import json, sys
+from delaycons import threads
+taken = []
+real = threads.forked_warm
+def forked_warm(fn, *args, **kwargs):
+    taken.append(threads._WARM is not None and threads._WARM[0])
+    return real(fn, *args, **kwargs)
+threads.forked_warm = forked_warm
+from delaycons.command import main
+status = main(["analyze", sys.argv[1], "--json"])
+out = {"status": status, "taken": taken, "sympy": "sympy" in sys.modules, "left": threads._WARM}
+print(json.dumps(out), file=sys.stderr)
+"""
+
+
+def test_the_analyze_command_hands_its_derivation_to_the_child_forked_before_its_imports(tmp_path):
+    path = tmp_path / "ring.yaml"
+    path.write_text("agents: 3\nedges:\n  - {to: 1, from: 3, w: 1.0, delay: 0.3}\n  - {to: 2, from: 1, w: 1.0, delay: 0.5}\n"
+                    "  - {to: 3, from: 2, w: 2.0, delay: 0.2}\n")
+    env = {**os.environ, THREADS_VARIABLE: "2"}
+    done = subprocess.run([sys.executable, "-c", ENTRY, str(path)], env=env, capture_output=True, text=True)
+    report = json.loads(done.stderr.strip().splitlines()[-1])
+    assert report["status"] == 0 and report["sympy"] is False and report["left"] is None
+    assert len(report["taken"]) == 1 and report["taken"][0] not in (False, 0)
+    claims = json.loads(done.stdout)["claims"]
+    exact = [c for c in claims if c["path"] == "symbolic"]
+    assert len(exact) == 2 and all(c["passed"] for c in exact)
