@@ -43,18 +43,21 @@ def _derives_exactly(argv) -> bool:
 def main(argv=None) -> int:
     """Load the command line and run one command; returns its exit status."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    from delaycons import threads
-    if _derives_exactly(argv):
-        threads.fork_warm(WARM_MODULES)
+    release = None
     try:
         try:
+            from delaycons import threads
+            release = threads.release_warm
+            if _derives_exactly(argv):
+                threads.fork_warm(WARM_MODULES)
             from delaycons.reports.cli import main as run
         except KeyboardInterrupt:
             print("delaycons: interrupted", file=sys.stderr)
             return EXIT_INTERRUPTED
         status = run(argv)
     finally:
-        threads.release_warm()
+        if release is not None:
+            release()
     # the command is the process's last act: what it leaves alive needs no garbage collection,
     # which the interpreter's exit would run over every object of numpy, scipy and networkx
     # (0.1-0.2 s, a tenth of `delaycons analyze` on a small network); frozen, it is freed
