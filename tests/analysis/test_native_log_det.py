@@ -214,10 +214,11 @@ def test_compiled_det_along_an_evenly_spaced_side_equals_numpy(monkeypatch):
 
 
 def test_the_kernels_versions_for_each_processor_give_the_same_bits(monkeypatch, tmp_path):
-    # logdet.c builds point() and pair() for x86-64 with AVX and for the rest, and the loader
-    # takes the first where the processor has AVX (target_clones); without fused multiply-adds
-    # both round alike. Against a build of the one portable version (-DDELAYCONS_ONE_VERSION) the
-    # module's must give the same bits, pairs and single points, 2 to 17 states.
+    # logdet.c builds point(), pair() and turns() for x86-64 with AVX2 and for the rest, and the
+    # loader takes the first where the processor has AVX2 (target_clones); without fused
+    # multiply-adds both round alike. Against a build of the one portable version
+    # (-DDELAYCONS_ONE_VERSION) the module's must give the same bits, pairs and single points on
+    # evenly spaced and scattered points, 2 to 17 states.
     import ctypes
     import shutil
     import subprocess
