@@ -323,13 +323,17 @@ def _analyze(network, qdot0, leader, check, claims, notes, k, symbolic, pade, pr
             observer.cancel()
 
 
-def _limit_method(method: str, how: str, nodes: np.ndarray, of: str = "p G(p)") -> str:
-    """A frequency claim's method, with the circle's mean (of ``of``) where it read the limit off."""
+#: How a frequency sweep's claim reads its limit off where Neville's extrapolation does.
+NEVILLE = ", Neville extrapolation to w = 0"
+
+
+def _limit_method(method: str, how: str, nodes: np.ndarray, of: str = "p G(p)", neville: str = "") -> str:
+    """A frequency claim's method followed by how the limit was read off: ``neville`` (the words
+    for Neville's extrapolation, if any), or the mean of ``of`` on the circle."""
     if how != "circle":
-        return method
-    return (method.replace(", Neville extrapolation to w = 0", "") + f"; the limit as the mean of {of} on "
-            f"|p| = {float(nodes[0]):.3g}, in a circle counted free of other roots (Cauchy's formula: "
-            "Neville's extrapolation to w = 0 fell short)")
+        return method + neville
+    return (method + f"; the limit as the mean of {of} on |p| = {float(nodes[0]):.3g}, in a circle counted "
+            "free of other roots (Cauchy's formula: Neville's extrapolation to w = 0 fell short)")
 
 
 def _coupling_delay(system) -> float:
@@ -377,19 +381,19 @@ def _paths(network, qdot0, leader, check, claims, notes, k, symbolic, pade, prog
         has_limit = check.tree.holds or leader
         if has_limit and (leader or zeros[which].simple):
             target = "0 (grounded)" if leader else f"sigma 1 gamma_{which}^T"
-            method = "frequency sweep, exact delays, Neville extrapolation to w = 0"
+            method = "frequency sweep, exact delays"
             try:
                 sweeps[which] = limit_sweep(system, require=FREQUENCY_TOLERANCE)
             except ExtrapolationFailed as exc:
                 # a root of det M nearer 0 than the frequency axis resolves: undecided here
                 sweeps[which] = None
-                claims.append(Claim(statement, f"lim jw G(jw) = {target} ({name})", "frequency", method,
+                claims.append(Claim(statement, f"lim jw G(jw) = {target} ({name})", "frequency", method + NEVILLE,
                                     exc.estimate, "<=", FREQUENCY_TOLERANCE, Verdict.INCONCLUSIVE,
                                     detail=str(exc), decide="the exact derivation (symbolic path)"))
                 sw = None
             else:
                 sw = sweeps[which]
-                method = _limit_method(method, sw.extrapolation_method, sw.extrapolation_omega)
+                method = _limit_method(method, sw.extrapolation_method, sw.extrapolation_omega, neville=NEVILLE)
                 claims.append(Claim.judged(statement, f"lim jw G(jw) = {target} ({name})", "frequency", method,
                                            sw.error_extrapolated, "<=", FREQUENCY_TOLERANCE,
                                            detail=(f"error {sw.error_extrapolated:.2e} (at w = {sw.omega[0]:.0e}: "
