@@ -338,11 +338,7 @@ def release_warm() -> None:
 
 
 def _end_warm(warm: tuple[int, int, int, int]) -> None:
+    """Kill and reap the warm child, as a cancelled :class:`Forked` call's."""
     pid, call_write, answer_read, _ = warm
-    try:
-        os.kill(pid, signal.SIGKILL)
-    except ProcessLookupError:                   # pragma: no cover - already gone
-        pass
     os.close(call_write)
-    os.close(answer_read)
-    os.waitpid(pid, 0)
+    Forked(None, (), {}, pid=pid, fd=answer_read).cancel()
