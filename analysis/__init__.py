@@ -24,15 +24,36 @@ Modules, one concept each:
 - ``analysis.generators``: networks for tests, benchmarks and studies (rings, stars, complete
   graphs, paths, random digraphs) and their Lambert-W closed-form roots.
 
-The light graph layer is re-exported here; the heavier modules (sympy, python-control) are
-imported from their own names so that ``import delaycons.analysis`` stays fast.
+What is listed in ``__all__`` is imported from its module on first use (as ``import delaycons``
+does), so that importing one module of the package loads only what that module needs: the child
+that `delaycons analyze` forks for its exact derivation imports ``analysis.symbolic`` (sympy)
+without the graph layer's scipy.sparse.
 """
-from .graph import (GraphCheck, LeaderCheck, Lemma1, SpanningTree, check_network,
-                    consensus_gamma, leader_check, lemma1, sigma, spanning_tree, vbar)
-from .network import Leader, Network, NetworkError, make_leader
-from .system import DelaySystem, DelaySystemError
-from .claims import Claim, Verdict
+from __future__ import annotations
 
-__all__ = ["Claim", "DelaySystem", "DelaySystemError", "GraphCheck", "Leader", "LeaderCheck", "Lemma1",
-           "Network", "NetworkError", "SpanningTree", "Verdict", "check_network", "consensus_gamma",
-           "leader_check", "lemma1", "make_leader", "sigma", "spanning_tree", "vbar"]
+import importlib
+
+#: name -> the module of this package that defines it (imported lazily by ``__getattr__``)
+_EXPORTS = {
+    "GraphCheck": "graph", "LeaderCheck": "graph", "Lemma1": "graph", "SpanningTree": "graph",
+    "check_network": "graph", "consensus_gamma": "graph", "leader_check": "graph", "lemma1": "graph",
+    "sigma": "graph", "spanning_tree": "graph", "vbar": "graph",
+    "Leader": "network", "Network": "network", "NetworkError": "network", "make_leader": "network",
+    "DelaySystem": "system", "DelaySystemError": "system",
+    "Claim": "claims", "Verdict": "claims",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -21,6 +21,7 @@ from .frequency import (ExtrapolationFailed, LimitSweep, PadeCrossCheck, VbarFro
 from .graph import GraphCheck, check_network
 from .network import Network
 from .spectrum import ArgumentCount, Certificate, RootsResult, ZeroRoot, rhp_count, rightmost_roots
+from .verdicts import LimitVerdict, Links, limit_verdicts
 
 if TYPE_CHECKING:
     from .symbolic import LimitDerivation
@@ -39,30 +40,6 @@ FREQUENCY_TOLERANCE = 1e-8
 #: system's roots take < 0.5 s, where a third process on two cores cost 0.05-0.2 s of wall time;
 #: strong links on long delays have 4e4-3e5 and 1-35 s.
 ROOTS_CHILD_AT = 1e4
-
-
-@dataclass(frozen=True)
-class LimitVerdict:
-    """What the claims read of an exact derivation (:class:`~analysis.symbolic.LimitDerivation`),
-    as plain values: it crosses from a forked child without importing sympy in the parent."""
-
-    which: str
-    zero_root_simple: bool
-    limit_matches_formula: bool
-    graph_agrees: bool
-    note: str
-
-
-def _exact_verdicts(network: Network, leader: bool) -> dict[str, LimitVerdict]:
-    """The exact derivation of lim p G(p) for the positions and the observer, as verdicts."""
-    from .symbolic import derived_limit    # sympy: half a second to import
-    out = {}
-    for which in ("w", "b"):
-        d = derived_limit(network.system(which, leader=leader))
-        out[which] = LimitVerdict(which=which, zero_root_simple=d.zero_root_simple,
-                                  limit_matches_formula=d.limit_matches_formula, graph_agrees=d.graph_agrees,
-                                  note=d.note)
-    return out
 
 
 @dataclass(frozen=True)
@@ -275,7 +252,9 @@ def analyze_network(network: Network, qdot0=None, *, k: int = 10, symbolic: bool
     pade = network.num_edges <= PADE_LIMIT if pade is None else pade
     if not symbolic:
         notes.append(f"exact sympy derivation skipped: more than {SYMBOLIC_LIMIT} agents")
-    exact = forked_warm(_exact_verdicts, network, leader) if symbolic and verdicts_only else None
+    exact = None
+    if symbolic and verdicts_only:
+        exact = forked_warm(limit_verdicts, tuple(Links.of(network.system(w, leader=leader)) for w in "wb"))
     try:
         return _analyze(network, qdot0, leader, check, claims, notes, k, symbolic, pade, progress, exact)
     finally:

@@ -23,15 +23,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
 import sympy as sp
 from sympy.polys.matrices import DomainMatrix
 
-from .graph import check_network
-from .network import Network
-from .system import DelaySystem, as_system
+from .verdicts import Links
+
+if TYPE_CHECKING:
+    from .network import Network
+    from .system import DelaySystem
+
+# The graph layer and the DelaySystem (scipy.sparse) are imported where a function needs them:
+# the exact derivation of plain Links (analysis.verdicts) runs in a child that loads only sympy.
 
 __all__ = [
     "delay_system_sympy",
@@ -46,6 +51,12 @@ __all__ = [
 
 #: The Laplace variable of every expression in this module.
 P = sp.Symbol("p")
+
+
+def _system(obj, which: str | None, leader: bool | None) -> DelaySystem:
+    """:func:`analysis.system.as_system`, imported on the first call (module comment above)."""
+    from .system import as_system
+    return as_system(obj, which, leader)
 
 
 def _exact(x: float) -> sp.Rational:
@@ -63,10 +74,9 @@ class _Entries:
     values: Mapping[sp.Symbol, sp.Rational]
 
 
-def _entries(system: DelaySystem, exact: bool) -> _Entries:
-    """The link weights x_ij, delays T_ij and grounding x_i0 of a network system."""
-    network, which = system._network(), system.which
-    n = network.n
+def _entries(system: DelaySystem | Links, exact: bool) -> _Entries:
+    """The link weights x_ij, delays T_ij and grounding x_i0 of a network system (or of its links)."""
+    which, n = system.which, system.size
     X, T = sp.zeros(n, n), sp.zeros(n, n)
     x0 = sp.zeros(n, 1)
     values: dict[sp.Symbol, sp.Rational] = {}
@@ -118,7 +128,7 @@ def expansion_terms(system, *, which: str | None = None, leader: bool | None = N
     pattern, by Ryser's formula over the 2^n column sets. What forming det M(p) and G(p) in
     sympy costs grows with it: the symbolic model's size test, for networks of up to a dozen
     agents (2^n rows of n sums)."""
-    system = as_system(system, which, leader)
+    system = _system(system, which, leader)
     n = system.size
     pattern = np.eye(n, dtype=np.int64)
     pattern[system.rows, system.cols] = 1
@@ -247,7 +257,7 @@ def symbolic_model(system, *, which: str | None = None, leader: bool | None = No
         Form G(p) = adj M / det M only up to this many agents (the adjugate of a matrix of
         exponentials grows combinatorially); above it G is None and the LaTeX shows M(p).
     """
-    system = as_system(system, which, leader)
+    system = _system(system, which, leader)
     M, values, _ = delay_system_sympy(system, exact=exact)
     n = system.size
     det = sp.expand(M.det(method="berkowitz"))
@@ -281,7 +291,8 @@ class LimitDerivation:
 
     Attributes
     ----------
-    network, which, leader, exact : the inputs (see :func:`symbolic_model`).
+    network, which, leader, exact : the inputs (see :func:`symbolic_model`); ``network`` is None
+        for a derivation from a system's :class:`~analysis.verdicts.Links`.
     M0 : (n, n) sympy.Matrix
         M(0) = L_x (grounded: L_x + diag x_i0).
     det_M0 : sympy.Expr
@@ -321,7 +332,7 @@ class LimitDerivation:
     latex : mapping str -> str
     """
 
-    network: Network
+    network: Network | None
     which: str
     leader: bool
     exact: bool
@@ -357,9 +368,10 @@ def derived_limit(system, *, which: str | None = None, leader: bool | None = Non
 
     Parameters
     ----------
-    system : DelaySystem or Network
+    system : DelaySystem, Network or Links
         A network system: W (sigma_S, Theorem 1) or B (sigma_v, eq. 5); grounded (eq. 25):
         det M(0) != 0 when the leader reaches every agent, hence lim p G(p) = 0 * G(0) = 0.
+        Or its :class:`~analysis.verdicts.Links` (with the graph layer's gamma and sigma).
     which, leader : optional
         Select a Network's system.
     exact : bool
@@ -369,10 +381,13 @@ def derived_limit(system, *, which: str | None = None, leader: bool | None = Non
         multilinear: sum_i det M(0) with column i replaced by M'(0)'s) only up to this many
         agents; above it the check is skipped with a reason.
     """
-    system = as_system(system, which, leader)
-    network, which, leader = system._network(), system.which, system.leader
-    e = _entries(system, exact)
-    n = network.n
+    if isinstance(system, Links):
+        links, network = system, None
+    else:
+        system = _system(system, which, leader)
+        links, network = Links.of(system), system._network()
+    which, leader, n = links.which, links.leader, links.size
+    e = _entries(links, exact)
     M0, M1 = _matrix_M0(e), _matrix_M1(e)
     # every step in one exact field (QQ, or the symbols' fraction field): == is a proof there
     dM0, dM1 = _over_field(M0, M1)
@@ -435,11 +450,12 @@ def derived_limit(system, *, which: str | None = None, leader: bool | None = Non
             limit = DomainMatrix(d_limit, (n, n), K).to_Matrix()
             gamma_f = np.array([_numeric(gi, e.values).real for gi in gamma])
             sig_f = _numeric(sig, e.values).real
-            gamma_g, sig_g = system.gamma, system.sigma
-            graph_diff = float(np.max(np.abs(gamma_f - gamma_g)) + abs(sig_f - sig_g))
             kappa = float(np.linalg.cond(M0f + np.outer(np.ones(n), gamma_f)))
             graph_tol = 256.0 * n * np.finfo(float).eps * kappa
-            graph_ok = graph_diff <= graph_tol
+            if links.gamma is not None:
+                # (None only where the graph layer finds no spanning tree, which c != 0 rules out)
+                graph_diff = float(np.max(np.abs(gamma_f - links.gamma)) + abs(sig_f - links.sigma))
+                graph_ok = graph_diff <= graph_tol
             note = (f"zero root simple (det'(0) = {'c (1 + sum gamma_i x_ij T_ij)' if not exact else det1}); "
                     "lim p G(p) = adj(L) / det'(0) = sigma 1 gamma^T")
     latex = {"adj_M0": sp.latex(adj), "det_derivative": sp.latex(det1),
@@ -553,6 +569,7 @@ def observer_vbar_exact(network: Network, qdot0, *, leader: bool = False) -> Obs
             raise ValueError("no consensus velocity: " + deriv.note)
         final = (deriv.limit * v0).applyfunc(sp.cancel)
         ref_exact = (deriv.sigma * deriv.gamma * v0).applyfunc(sp.cancel)
+        from .graph import check_network
         reference = np.asarray(check_network(network, q).vbar, dtype=float).reshape(m)
         tol = (1.0 + float(np.max(np.abs(q)))) * max(deriv.graph_tolerance, 16.0 * np.finfo(float).eps)
     row = final.row(0)

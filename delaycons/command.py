@@ -30,7 +30,7 @@ __all__ = ["main"]
 EXIT_INTERRUPTED = 130
 #: What the child of an `analyze` command imports while the parent loads the command line: its
 #: exact derivation's modules (:func:`delaycons.analysis.summary.analyze_network`).
-WARM_MODULES = ("sympy", "delaycons.analysis.summary", "delaycons.analysis.symbolic")
+WARM_MODULES = ("sympy", "delaycons.analysis.symbolic")
 
 
 def _derives_exactly(argv) -> bool:

@@ -3,6 +3,7 @@ its failures never cost the answer, and `analyze` derives its exact verdicts the
 importing sympy itself."""
 import json
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -174,6 +175,39 @@ def test_analyze_imports_sympy_only_where_the_derivation_runs(threads, sympy_her
     env = {**os.environ, THREADS_VARIABLE: threads}
     out = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=True)
     assert json.loads(out.stdout) == {"sympy": sympy_here, "matches": True}
+
+
+DERIVING_CHILD = """
+import pickle, sys
+import delaycons.command
+for name in delaycons.command.WARM_MODULES:
+    __import__(name)
+from delaycons.analysis.verdicts import limit_verdicts
+links = pickle.loads(sys.stdin.buffer.read())
+verdicts = limit_verdicts(links)
+loaded = sorted(m for m in ("scipy", "scipy.sparse", "networkx", "delaycons.analysis.graph",
+                            "delaycons.analysis.network", "delaycons.analysis.system") if m in sys.modules)
+sys.stdout.buffer.write(pickle.dumps((loaded, verdicts)))
+"""
+
+
+def test_the_exact_derivations_child_needs_neither_scipy_nor_the_graph_layer():
+    # what analyze's warm child imports and reads (the links, as plain arrays) is enough for its
+    # derivation: it loads no scipy and no graph layer, which would take 0.3-0.4 s of CPU from
+    # the root computations beside it; its verdicts are the full derivation's
+    from delaycons.analysis.symbolic import derived_limit
+    from delaycons.analysis.verdicts import Links
+    net = random_digraph(6, rng=np.random.default_rng(11))
+    links = tuple(Links.of(net.system(w)) for w in "wb")
+    out = subprocess.run([sys.executable, "-c", DERIVING_CHILD], input=pickle.dumps(links),
+                         capture_output=True, check=True)
+    loaded, verdicts = pickle.loads(out.stdout)
+    assert loaded == []
+    for which in "wb":
+        d, v = derived_limit(net.system(which)), verdicts[which]
+        assert (v.zero_root_simple, v.limit_matches_formula, v.graph_agrees, v.note) == \
+               (d.zero_root_simple, d.limit_matches_formula, d.graph_agrees, d.note)
+        assert v.zero_root_simple and v.limit_matches_formula and v.graph_agrees
 
 
 def _pid_and_loaded(name):
