@@ -34,8 +34,8 @@ from delaycons.errors import ShippableError
 from ..system import DelaySystem, as_system
 from .closedform import lambert_component_roots, ode_component_roots, zero_root_index
 from .collocation import DENSE_IGD_LIMIT, NODES_MIN, SPECTRAL_TARGET, dense_spectrum, nodes_for
-from .contour import (ARG_DENSE_LIMIT, ArgumentCount, ArgumentCountError, BoxTooLarge, PhaseUnresolved,
-                      OnRootError, argument_count, disc_moments)
+from .contour import (ARG_DENSE_LIMIT, MAX_PHASE_STEP, ArgumentCount, ArgumentCountError, BoxTooLarge,
+                      PhaseUnresolved, OnRootError, argument_count, disc_moments)
 from .krylov import KrylovCover, krylov_candidates
 from .locate import LOCATE_LIMIT, LOCATE_MAX_ROOTS, TooManyRoots, count_right_of, locate_roots
 from .refine import (DENSE_SVD_LIMIT, Cluster, RootRefinementError, clusters as make_clusters, newton_refine,
@@ -661,7 +661,7 @@ class _General(_Block):
         self.located, self.bound = float(line), float(line)
         self.located_count = ArgumentCount(count=int(total), winding=float(total), poles=0, radius=0.0,
                                            indentation=None, points=int(points), line=float(line),
-                                           max_step=0.5, which=sub.which, leader=sub.leader,
+                                           max_step=MAX_PHASE_STEP, which=sub.which, leader=sub.leader,
                                            deflated=int(zero), method="argument-principle")
 
     def _off_root(self, x: float) -> float:
