@@ -336,6 +336,8 @@ def _paths(network, qdot0, leader, check, claims, notes, k, symbolic, pade, prog
             roots[which] = rightmost_roots(system, k=k, progress=progress)
         rhp[which] = rhp_count(system)
         r = roots[which]
+        if r.shortfall:
+            notes.append(f"{len(r.roots)} rightmost roots ({name}), not {k}: {r.shortfall}")
         claims.append(Claim.judged(statement, f"delay-independent certificate ({name})", "spectrum",
                                    "Gershgorin: M(p) strictly diagonally dominant on Re p >= 0, p != 0",
                                    certs[which].margin, ">", 0.0,

@@ -79,6 +79,12 @@ CREEP = 1.5
 #: links, 8 rather than 4 took one whole box less on one block, one early count less on two, and
 #: more on none.
 NEAR_WINDOW = 8.0
+#: The search takes a line for a cloud's edge (:meth:`_General._bisect_line`) once the gap between
+#: it (fewer roots right of it than wanted) and a line too deep to sample is at most this times
+#: |line|. On a 10-agent complete digraph of strong links the count went from 3 roots to one
+#: that 400,000 samples could not resolve within 4e-6 of Re p = -0.00543, and 16 more counts
+#: of 0.45 s each closed in on that gap in vain.
+EDGE_WIDTH = 1e-3
 
 
 class _Relocated(Exception):
@@ -174,7 +180,8 @@ class RootsResult:
         descending (ties: nonnegative imaginary part first). K = k, or k + 1 when the k-th
         root's complex conjugate would otherwise be cut off (more when roots tie in real part,
         fewer when det M has fewer distinct roots: a network whose blocks are all single agents).
-        The zero root, when present, is exactly 0 and counts towards k.
+        The zero root, when present, is exactly 0 and counts towards k. Fewer than k, too, where
+        ``shortfall`` says why.
     spectral_roots : (K,) complex array
         The same roots before refinement: the IGD eigenvalues (cluster means for multiple roots,
         which split by ~ error^(1/m) when defective), or the exact / closed-form values.
@@ -217,6 +224,11 @@ class RootsResult:
         Strongly connected components of the coupling graph (blocks of M).
     seconds : float
         Wall time of the computation.
+    shortfall : str
+        Empty, or why fewer than k roots are returned though det M has more: a block whose roots
+        crowd into a cloud of nearly one real part, which no count could sample, so only its
+        roots right of the cloud were located. The roots returned are still every root right of
+        ``validation.line``, so the spectral abscissa stands.
     """
 
     roots: np.ndarray
@@ -239,6 +251,7 @@ class RootsResult:
     methods: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=str))
     components: int = 1
     seconds: float = 0.0
+    shortfall: str = ""
 
 
 class _Progress:
@@ -387,6 +400,7 @@ class _General(_Block):
         self.method_label = ""
         self.located: float | None = None     # every root right of this line was located by counts
         self.located_count = None
+        self.shortfall = ""                   # why fewer than the roots wanted were located (_locate)
 
     def solve(self, k: int, ctx) -> None:
         sub, opts = self.sub, self.opts
@@ -591,7 +605,10 @@ class _General(_Block):
         searched for between the given one and the rightmost candidate until the count lies
         between the roots wanted and half that cap (or the cap, for a count finished next to
         the window: NEAR_WINDOW); where no such line exists (many roots of nearly one real
-        part), the cap is LOCATE_MAX_ROOTS."""
+        part), the cap is LOCATE_MAX_ROOTS. Where the search ends at a cloud's edge (fewer roots
+        than wanted right of a line, and left of it roots too crowded to count), the roots right
+        of that line are located and the block says so (``shortfall``): they are all its roots
+        right of the line, but fewer than wanted."""
         sub, zero = self.sub, self.comp.zero_multiplicity or 0
         b = sub.right_bound()
         need = self.wanted
@@ -603,11 +620,13 @@ class _General(_Block):
         cap = min(LOCATE_MAX_ROOTS, max(4 * need, need + 16))
         good = None              # the deepest line located so far (too few roots right of it)
         failed = None            # the shallowest line that could not be located
-        counted = []             # the counters of the search's counts (the last one's samples are reused)
+        counted = []             # the counters of the search's counts (one at the line is reused)
+        edge = None              # the line at a cloud's edge that is located instead (_bisect_line)
         for _ in range(60):
             try:
-                roots, mults, how, total, points = locate_roots(sub, line, zero, tol=self.opts["tol"],
-                                                                max_roots=cap, counted=counted[-1] if counted else None)
+                roots, mults, how, total, points = locate_roots(
+                    sub, line, zero, tol=self.opts["tol"], max_roots=cap,
+                    counted=next((c for c in reversed(counted) if c.line == line), None))
             except OnRootError:
                 line = self._off_root(line)
                 continue
@@ -618,10 +637,13 @@ class _General(_Block):
                     # for one with between ``need`` and cap / 2
                     start = line
                     known = exc.estimate if isinstance(exc, TooManyRoots) else None
-                    found, line, crowded = self._bisect_line(start, b, need, cap, zero, known, counted)
-                    if not found and crowded and cap < LOCATE_MAX_ROOTS:
+                    found, line, crowded, edge = self._bisect_line(start, b, need, cap, zero, known, counted)
+                    if not found and crowded and cap < LOCATE_MAX_ROOTS and edge is None:
                         cap = LOCATE_MAX_ROOTS
-                        found, line, crowded = self._bisect_line(start, b, need, cap, zero, known, counted)
+                        found, line, crowded, edge = self._bisect_line(start, b, need, cap, zero, known, counted)
+                    if not found and edge is not None:
+                        line = edge           # the roots right of the cloud are all that can be located
+                        continue
                     if not found:
                         raise SpectrumIncompleteError(start, -1, -1, f"{sub.name}: no line right of Re p = "
                                                       f"{start:.6g} with between {need} and {cap // 2} roots "
@@ -638,6 +660,19 @@ class _General(_Block):
                 continue
             distinct = int(np.sum(np.where(roots.imag > 0, 2, 1)))
             if distinct >= need:
+                break
+            if edge is not None and line == edge:
+                if not np.any(roots != 0):
+                    exc = SpectrumIncompleteError(line, -1, -1, f"{sub.name}: right of Re p = {line:.6g} lies no "
+                                                  "root but the zero root, and just left of it the roots crowd too "
+                                                  "closely for a count to be sampled (every other root lies left of "
+                                                  "that line)")
+                    exc.retry = False          # more nodes or roots wanted cannot sample the cloud
+                    raise exc
+                self.shortfall = (f"{sub.name}: {distinct} of the {need} roots wanted located; they are every "
+                                  f"root right of Re p = {line:.6g}, and just left of that line the roots "
+                                  f"crowd too closely for a count to be sampled within its budget (a cloud "
+                                  f"of roots of nearly one real part)")
                 break
             good = (line, distinct)
             # lower the line by the depth covered so far (never past a line that failed), or
@@ -685,7 +720,8 @@ class _General(_Block):
         return -np.inf
 
     def _bisect_line(self, line: float, b: float, need: int, cap: int, zero: int,
-                     count_at_line: float | None = None, counted: list | None = None) -> tuple[bool, float, bool]:
+                     count_at_line: float | None = None,
+                     counted: list | None = None) -> tuple[bool, float, bool, float | None]:
         """A line right of ``line`` with between ``need`` and cap / 2 roots right of it (or up to
         cap where a count that stopped early next to the window was finished: NEAR_WINDOW), by
         a safeguarded search on the count that closes in from the side with too many
@@ -698,21 +734,30 @@ class _General(_Block):
         cannot resolve, counts as too deep. A count that passes the window may stop early
         (:func:`~.locate.count_right_of`'s ``limit``): its estimate places the next line.
         ``count_at_line`` is the count (or estimate) at ``line``. Returns whether a line was found, the last line tried,
-        and whether a count above the window was seen (else only lines too deep were: no such
-        line can be sampled); ``counted`` gets the counters (the last one counted that line)."""
+        whether a count above the window was seen (else only lines too deep were: no such
+        line can be sampled), and the edge of a cloud or None; ``counted`` gets the counters.
+
+        A cloud: fewer than ``need`` roots right of a line (counted whole) and, within EDGE_WIDTH
+        of it on the left, a line whose roots next to it need more samples than the budget
+        (PhaseUnresolved). The roots crowd along one real part there, so every line through
+        them is too deep, and the search ends with the first line as the cloud's edge. Between
+        two such lines the search halves the gap."""
         sub = self.sub
         crowded = count_at_line is not None
 
         def count(x, limit=None):
             """(the count, True), or (an estimate of a count above the window, False), or (None,
-            False) where the line is too deep to sample."""
+            False) where the line is too deep to sample (``crowded_at[0]``: because the roots next
+            to it need more samples than the budget, not because its box is too large)."""
+            crowded_at[0] = False
             for _ in range(8):
                 try:
                     return count_right_of(sub, x, zero, keep=counted, limit=limit,
                                           extend=(cap, NEAR_WINDOW * cap)), True
                 except TooManyRoots as exc:
                     return exc.estimate, False        # above the window: the count may have stopped early
-                except (BoxTooLarge, PhaseUnresolved):
+                except (BoxTooLarge, PhaseUnresolved) as exc:
+                    crowded_at[0] = isinstance(exc, PhaseUnresolved)
                     return None, False                # too deep to sample
                 except ArgumentCountError as exc:
                     if not isinstance(exc, OnRootError):
@@ -722,6 +767,12 @@ class _General(_Block):
         lo, hi = line, b
         c_lo = cap + 1 if count_at_line is None else count_at_line
         c_hi = 0
+        crowded_at = [False]
+        # hi counted whole; lo too deep to sample for the roots next to it
+        counted_hi, unsampled_lo = False, False
+
+        def at_edge() -> bool:
+            return counted_hi and unsampled_lo and hi - lo <= EDGE_WIDTH * max(abs(hi), 1.0 / sub.tau_max)
         # the counts (or estimates) above the window, by line: the next line extrapolates from them
         above = [] if count_at_line is None else [(line, float(count_at_line))]
         tops = [r.value.real for r in self.rows + self.extra if r.value != 0 and line < r.value.real < b]
@@ -731,26 +782,34 @@ class _General(_Block):
             top = self._off_root(max(tops))
             c_top, whole = count(top, limit=cap // 2) if top > line else (None, False)
             if c_top is not None and c_top < need:
-                hi, c_hi = top, c_top
+                hi, c_hi, counted_hi = top, c_top, True
             elif whole:
-                return True, top, crowded
+                return True, top, crowded, None
             elif c_top is not None:
                 lo, c_lo = top, c_top
                 above.append((top, float(c_top)))
         mid = line
         for _ in range(SEARCH_COUNTS):
-            mid = _next_line(lo, hi, c_lo, c_hi, above, need, cap // 2)
+            if at_edge():
+                return False, mid, crowded, hi
+            if unsampled_lo and counted_hi:
+                # between a line too deep to sample and one with too few roots, both costing the
+                # whole budget or box: halve the gap (the steps of _next_line, short from the
+                # side of cheap stopped counts, took 16 counts to close in on a cloud's edge)
+                mid = 0.5 * (lo + hi)
+            else:
+                mid = _next_line(lo, hi, c_lo, c_hi, above, need, cap // 2)
             c, whole = count(mid, limit=cap // 2)
             if c is None:
-                lo, c_lo = mid, cap + 1
+                lo, c_lo, unsampled_lo = mid, cap + 1, crowded_at[0]
             elif not whole:
-                lo, c_lo, crowded = mid, c, True
+                lo, c_lo, crowded, unsampled_lo = mid, c, True, False
                 above.append((mid, float(c)))
             elif c < need:
-                hi, c_hi = mid, c
+                hi, c_hi, counted_hi = mid, c, True
             else:
-                return True, mid, crowded
-        return False, mid, crowded
+                return True, mid, crowded, None
+        return False, mid, crowded, (hi if at_edge() else None)
 
     def _confirm_candidates(self, line: float) -> bool:
         """Newton-refine the unrefined candidates right of ``line``: one that converges to itself
@@ -985,6 +1044,8 @@ def _rightmost(system: DelaySystem, k: int, opts: dict, seed: int, validate: boo
         except _Relocated:
             continue
         except (SpectrumIncompleteError, ArgumentCountError) as exc:
+            if not getattr(exc, "retry", True):
+                raise
             failed = getattr(exc, "block", None)
             retry = [b for b in blocks if isinstance(b, _General) and (failed is None or b is failed)]
             retry = [b for b in retry if b.attempt + 1 < ATTEMPTS]
@@ -1006,7 +1067,10 @@ def _select(blocks, k: int):
     halfway into a wide gap (a kept root at -305 and the next candidate at -800, tau_max = 0.07
     s) asked for a box of height 2e6 and 200,000 samples, one 1 / (2 tau_max) past the kept root
     for a box of height ~600."""
-    merged = _merge([r for b in blocks for r in b.rows])
+    # a block located only right of a cloud's edge (_General._locate) knows none of its roots left
+    # of it: no root there can be taken as one of the rightmost
+    floor = max((b.located for b in blocks if isinstance(b, _General) and b.shortfall), default=-np.inf)
+    merged = [r for r in _merge([r for b in blocks for r in b.rows]) if r.value.real > floor]
     candidates = [r for b in blocks for r in b.extra if not r.uncertain]
     keep = min(k, len(merged))
     while keep < len(merged) and merged[keep - 1].value.imag > 0:
@@ -1141,7 +1205,8 @@ def _result(system, blocks, kept, line, checks, zr, k, opts, t0) -> RootsResult:
                refined=refinement != "none", refinement=refinement, zero_root=zr, spectral_abscissa=abscissa,
                method=label, nodes=max((b.nodes for b in general), default=0), shifts=shifts,
                validation=checks, which=system.which, leader=system.leader, k=int(k), tol=float(opts["tol"]),
-               methods=methods, components=len(blocks), seconds=time.perf_counter() - t0)
+               methods=methods, components=len(blocks), seconds=time.perf_counter() - t0,
+               shortfall="; ".join(b.shortfall for b in general if b.shortfall))
     for key in ("spectral_roots", "residuals", "multiplicities", "refined", "refinement", "methods"):
         out[key].setflags(write=False)
     return RootsResult(**out)

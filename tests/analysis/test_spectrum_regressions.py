@@ -515,9 +515,38 @@ def test_search_for_a_line_gives_up_at_a_bounded_cost_where_no_box_can_be_sample
             raise BoxTooLarge("too far left")
         return 5
     monkeypatch.setattr(roots_module, "count_right_of", count)
-    found, line, crowded = block._bisect_line(-40.0, 1.0, 11, 44, 1)
+    found, line, crowded, edge = block._bisect_line(-40.0, 1.0, 11, 44, 1)
     assert not found and not crowded
+    assert edge is None                  # boxes too large, not roots too crowded: no cloud
     assert len(seen) <= roots_module.SEARCH_COUNTS
+
+
+@pytest.mark.parametrize("cliff", [-0.00543, -2.5])
+def test_search_for_a_line_stops_at_the_edge_of_a_cloud_of_roots_too_crowded_to_count(monkeypatch, cliff):
+    # strong links on long delays: right of a line 3 roots, and within 4e-6 left of it a cloud
+    # of roots of nearly one real part, next to which no count can be sampled within its budget
+    # (PhaseUnresolved). The search closed in on the gap for 16 counts of 0.45 s each, then
+    # again with a larger cap and again on each retry: a minute, then a failure. It must
+    # halve the gap and stop once it is EDGE_WIDTH wide, with the line right of it as the edge.
+    from delaycons.analysis.spectrum import roots as roots_module
+    from delaycons.analysis.spectrum.contour import PhaseUnresolved
+    net = generators.ring(4, w=1.0, delay=0.5)
+    system = net.system("w")
+    block = roots_module._General(system.spectral_components[0], dict(nodes=None, newton=True, tol=1e-12,
+                                                                       method=None, shifts=None), 0)
+    block.rows, block.extra = [], []
+    seen = []
+
+    def count(sub, x, zero, **kwargs):
+        seen.append(x)
+        if x < cliff:
+            raise PhaseUnresolved("phase not resolved")
+        return 3
+    monkeypatch.setattr(roots_module, "count_right_of", count)
+    found, line, crowded, edge = block._bisect_line(2.0 * cliff, 0.0, 10, 40, 1)
+    assert not found and edge is not None
+    assert cliff <= edge <= cliff + roots_module.EDGE_WIDTH * max(abs(edge), 1.0 / system.tau_max)
+    assert len(seen) <= 14                        # halving a gap of |cliff| to 1e-3 of it
 
 
 @pytest.mark.parametrize("power", [2.0, 3.0])
@@ -558,7 +587,7 @@ def test_search_for_a_line_approaches_a_cloud_of_roots_from_the_side_with_too_ma
         return c
     monkeypatch.setattr(roots_module, "count_right_of", count)
     need, cap = 10, 40
-    found, line, crowded = block._bisect_line(start, 0.0, need, cap, 1, 3.0 * roots_right_of(start))
+    found, line, crowded, _ = block._bisect_line(start, 0.0, need, cap, 1, 3.0 * roots_right_of(start))
     assert found and crowded
     assert need <= roots_right_of(line) <= cap
     below = [x for x, c in seen if c < need]
@@ -1236,3 +1265,46 @@ def test_a_straight_sides_companion_step_is_one_value_along_it(monkeypatch):
         assert seen.size == 1 and seen[0] / abs(seen[0]) == u
         path = lambda s, a=a, b=b: a + (b - a) * s          # noqa: E731
         assert np.all(contour._direction(path, np.linspace(0.0, 1.0, 20_001)) == u)
+
+
+def _drawn_complete(seed: int, index: int) -> Network:
+    """The ``index``-th of the complete digraphs of 9 or 10 agents drawn from ``seed``: strong
+    links (w, b log-uniform in [30, 300]) on delays log-uniform in [3, 300] s, each to 4
+    significant digits as a scenario file gives them (then the scenario's initial state)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(index + 1):
+        n = int(rng.choice([9, 10]))
+        edges = []
+        for i in range(1, n + 1):
+            for j in range(1, n + 1):
+                if i != j:
+                    w, b = np.exp(rng.uniform(np.log(30.0), np.log(300.0), 2))
+                    delay = np.exp(rng.uniform(np.log(3.0), np.log(300.0)))
+                    edges.append((i, j, float(f"{w:.4g}"), float(f"{b:.4g}"), float(f"{delay:.4g}")))
+        rng.uniform(-1.0, 1.0, (2, n, 2))
+    return Network.from_edges(n, edges, dof=2)
+
+
+def test_the_roots_right_of_a_cloud_too_crowded_to_count_come_back_with_the_shortfall_said():
+    # a 9-agent complete digraph of strong links on long delays: 3 roots right of Re p = -0.005434,
+    # and just left of it a cloud of roots no count can sample within its budget. The search for
+    # a line with the 10 roots wanted failed after a minute of counts; the roots right of the
+    # cloud are all the roots right of their line, and they come back with the reason there are
+    # fewer than 10
+    from delaycons.analysis.spectrum import roots as roots_module
+    from delaycons.analysis.spectrum.contour import PhaseUnresolved, argument_count
+    from delaycons.analysis.spectrum.locate import count_right_of
+    net = _drawn_complete(19, 20)
+    system = net.system("w")
+    r = rightmost_roots(system, k=10)
+    assert "crowd" in r.shortfall and 0 < r.roots.size < 10
+    assert np.max(r.residuals) <= 1e-10
+    line, edge = r.validation.line, r.validation.parts[0].detail.line
+    assert edge < line < r.spectral_abscissa
+    # the premise: left of the cloud's edge, within the edge's width, no count can be sampled
+    with pytest.raises(PhaseUnresolved):
+        count_right_of(system, edge - roots_module.EDGE_WIDTH * abs(edge), 1)
+    # an independent count (the contour module's, not the location's) of the roots right of the
+    # line: the ones returned and no other, so the spectral abscissa is the rightmost of them
+    assert argument_count(system, line).count == int(np.sum(r.multiplicities))
+    assert r.spectral_abscissa == max(z.real for z in r.roots if z != 0)
