@@ -913,9 +913,11 @@ def _next_line(lo: float, hi: float, c_lo: float, c_hi: float, above: list, need
     aim = np.sqrt(need * top)
     if len(above) >= 2:
         (x1, c1), (x2, c2) = sorted(above)[-2:]
-        if x2 == lo and c1 > c2 > aim:
-            steps = [(np.sqrt(c2) - np.sqrt(aim)) * (x2 - x) / (np.sqrt(c) - np.sqrt(c2)) for x, c in (
-                (x1, c1), min(above)) if c > c2]
+        # (the nearest two estimates can tie, or even rise rightwards: the deepest one still
+        # gives a step, where the log-interpolation towards the far end jumped past the edge)
+        steps = [(np.sqrt(c2) - np.sqrt(aim)) * (x2 - x) / (np.sqrt(c) - np.sqrt(c2)) for x, c in (
+            (x1, c1), min(above)) if c > c2]
+        if x2 == lo and c2 > aim and steps:
             step = min(steps[0], CREEP * steps[-1])
             return float(lo + step if step < 0.9 * (hi - lo) else 0.5 * (lo + hi))
     frac = (np.log(c_lo + 1.0) - np.log(aim + 1.0)) / (np.log(c_lo + 1.0) - np.log(c_hi + 1.0))

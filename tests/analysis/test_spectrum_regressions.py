@@ -1308,3 +1308,17 @@ def test_the_roots_right_of_a_cloud_too_crowded_to_count_come_back_with_the_shor
     # line: the ones returned and no other, so the spectral abscissa is the rightmost of them
     assert argument_count(system, line).count == int(np.sum(r.multiplicities))
     assert r.spectral_abscissa == max(z.real for z in r.roots if z != 0)
+
+
+def test_the_searchs_next_line_steps_from_the_deepest_count_where_the_nearest_estimates_tie():
+    # a 10-agent complete digraph of strong links: the two counts nearest the window stopped at
+    # the same estimate (41), so their square roots gave no slope, and the next line came from
+    # log-interpolating towards the right bound 0 (no count there): a quarter of the way, far
+    # right of the cloud's edge, where a whole count found 1 root, then 5; two wasted boxes of
+    # 0.2-0.3 s. The deepest count still gives a step, short of the window
+    from delaycons.analysis.spectrum.roots import _next_line
+    above = [(-0.00657969, 40960.0), (-0.00593043, 3585.0), (-0.00567478, 1409.0), (-0.00539667, 41.0),
+             (-0.00537306, 41.0)]
+    lo, hi = -0.00537306, 0.0
+    mid = _next_line(lo, hi, 41.0, 0.0, above, 10, 20)
+    assert lo < mid < lo + 0.01 * (hi - lo)
