@@ -642,7 +642,7 @@ class _General(_Block):
                         cap = LOCATE_MAX_ROOTS
                         found, line, crowded, edge = self._bisect_line(start, b, need, cap, zero, known, counted)
                     if not found and edge is not None:
-                        line = edge           # the roots right of the cloud are all that can be located
+                        line = edge[0]        # the roots right of the cloud are all that can be located
                         continue
                     if not found:
                         raise SpectrumIncompleteError(start, -1, -1, f"{sub.name}: no line right of Re p = "
@@ -661,7 +661,7 @@ class _General(_Block):
             distinct = int(np.sum(np.where(roots.imag > 0, 2, 1)))
             if distinct >= need:
                 break
-            if edge is not None and line == edge:
+            if edge is not None and line == edge[0]:
                 if not np.any(roots != 0):
                     exc = SpectrumIncompleteError(line, -1, -1, f"{sub.name}: right of Re p = {line:.6g} lies no "
                                                   "root but the zero root, and just left of it the roots crowd too "
@@ -670,9 +670,9 @@ class _General(_Block):
                     exc.retry = False          # more nodes or roots wanted cannot sample the cloud
                     raise exc
                 self.shortfall = (f"{sub.name}: {distinct} of the {need} roots wanted located; they are every "
-                                  f"root right of Re p = {line:.6g}, and just left of that line the roots "
-                                  f"crowd too closely for a count to be sampled within its budget (a cloud "
-                                  f"of roots of nearly one real part)")
+                                  f"root right of Re p = {line:.6g}, and {line - edge[1]:.2g} left of that line "
+                                  f"the roots crowd too closely for a count to be sampled within its budget "
+                                  f"(a cloud of roots of nearly one real part)")
                 break
             good = (line, distinct)
             # lower the line by the depth covered so far (never past a line that failed), or
@@ -721,7 +721,7 @@ class _General(_Block):
 
     def _bisect_line(self, line: float, b: float, need: int, cap: int, zero: int,
                      count_at_line: float | None = None,
-                     counted: list | None = None) -> tuple[bool, float, bool, float | None]:
+                     counted: list | None = None) -> tuple[bool, float, bool, tuple | None]:
         """A line right of ``line`` with between ``need`` and cap / 2 roots right of it (or up to
         cap where a count that stopped early next to the window was finished: NEAR_WINDOW), by
         a safeguarded search on the count that closes in from the side with too many
@@ -735,13 +735,15 @@ class _General(_Block):
         (:func:`~.locate.count_right_of`'s ``limit``): its estimate places the next line.
         ``count_at_line`` is the count (or estimate) at ``line``. Returns whether a line was found, the last line tried,
         whether a count above the window was seen (else only lines too deep were: no such
-        line can be sampled), and the edge of a cloud or None; ``counted`` gets the counters.
+        line can be sampled), and a cloud's edge as (the line right of it, the nearest line
+        too crowded to sample) or None; ``counted`` gets the counters.
 
         A cloud: fewer than ``need`` roots right of a line (counted whole) and, within EDGE_WIDTH
         of it on the left, a line whose roots next to it need more samples than the budget
         (PhaseUnresolved). The roots crowd along one real part there, so every line through
         them is too deep, and the search ends with the first line as the cloud's edge. Between
-        two such lines the search halves the gap."""
+        two such lines the search halves the gap; should its counts run out first, the two
+        lines are the edge as far as it could tell."""
         sub = self.sub
         crowded = count_at_line is not None
 
@@ -791,7 +793,7 @@ class _General(_Block):
         mid = line
         for _ in range(SEARCH_COUNTS):
             if at_edge():
-                return False, mid, crowded, hi
+                return False, mid, crowded, (hi, lo)
             if unsampled_lo and counted_hi:
                 # between a line too deep to sample and one with too few roots, both costing the
                 # whole budget or box: halve the gap (the steps of _next_line, short from the
@@ -809,7 +811,9 @@ class _General(_Block):
                 hi, c_hi, counted_hi = mid, c, True
             else:
                 return True, mid, crowded, None
-        return False, mid, crowded, (hi if at_edge() else None)
+        # out of counts between a line too crowded to sample and one with too few roots: the
+        # latter is the edge as far as the search could tell
+        return False, mid, crowded, ((hi, lo) if counted_hi and unsampled_lo else None)
 
     def _confirm_candidates(self, line: float) -> bool:
         """Newton-refine the unrefined candidates right of ``line``: one that converges to itself

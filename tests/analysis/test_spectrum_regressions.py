@@ -545,7 +545,8 @@ def test_search_for_a_line_stops_at_the_edge_of_a_cloud_of_roots_too_crowded_to_
     monkeypatch.setattr(roots_module, "count_right_of", count)
     found, line, crowded, edge = block._bisect_line(2.0 * cliff, 0.0, 10, 40, 1)
     assert not found and edge is not None
-    assert cliff <= edge <= cliff + roots_module.EDGE_WIDTH * max(abs(edge), 1.0 / system.tau_max)
+    right, crowded_line = edge
+    assert crowded_line < cliff <= right <= crowded_line + roots_module.EDGE_WIDTH * max(abs(right), 1.0 / system.tau_max)
     assert len(seen) <= 14                        # halving a gap of |cliff| to 1e-3 of it
 
 
