@@ -746,12 +746,14 @@ class _General(_Block):
         lines are the edge as far as it could tell."""
         sub = self.sub
         crowded = count_at_line is not None
+        too_crowded = False          # the last count's line was too deep for the roots next to it
 
         def count(x, limit=None):
             """(the count, True), or (an estimate of a count above the window, False), or (None,
-            False) where the line is too deep to sample (``crowded_at[0]``: because the roots next
+            False) where the line is too deep to sample (``too_crowded``: because the roots next
             to it need more samples than the budget, not because its box is too large)."""
-            crowded_at[0] = False
+            nonlocal too_crowded
+            too_crowded = False
             for _ in range(8):
                 try:
                     return count_right_of(sub, x, zero, keep=counted, limit=limit,
@@ -759,7 +761,7 @@ class _General(_Block):
                 except TooManyRoots as exc:
                     return exc.estimate, False        # above the window: the count may have stopped early
                 except (BoxTooLarge, PhaseUnresolved) as exc:
-                    crowded_at[0] = isinstance(exc, PhaseUnresolved)
+                    too_crowded = isinstance(exc, PhaseUnresolved)
                     return None, False                # too deep to sample
                 except ArgumentCountError as exc:
                     if not isinstance(exc, OnRootError):
@@ -769,7 +771,6 @@ class _General(_Block):
         lo, hi = line, b
         c_lo = cap + 1 if count_at_line is None else count_at_line
         c_hi = 0
-        crowded_at = [False]
         # hi counted whole; lo too deep to sample for the roots next to it
         counted_hi, unsampled_lo = False, False
 
@@ -803,7 +804,7 @@ class _General(_Block):
                 mid = _next_line(lo, hi, c_lo, c_hi, above, need, cap // 2)
             c, whole = count(mid, limit=cap // 2)
             if c is None:
-                lo, c_lo, unsampled_lo = mid, cap + 1, crowded_at[0]
+                lo, c_lo, unsampled_lo = mid, cap + 1, too_crowded
             elif not whole:
                 lo, c_lo, crowded, unsampled_lo = mid, c, True, False
                 above.append((mid, float(c)))
