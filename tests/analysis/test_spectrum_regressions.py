@@ -1323,3 +1323,18 @@ def test_the_searchs_next_line_steps_from_the_deepest_count_where_the_nearest_es
     lo, hi = -0.00537306, 0.0
     mid = _next_line(lo, hi, 41.0, 0.0, above, 10, 20)
     assert lo < mid < lo + 0.01 * (hi - lo)
+
+
+def test_no_root_left_of_a_clouds_edge_is_taken_for_one_of_the_rightmost():
+    # the same cloud with an agent that only listens to agent 1: a block of its own, whose root
+    # -50 is exact. Left of the cloud's edge the cloud's block knows none of its roots, so -50
+    # must not join the rightmost (a line left of it would have the cloud counted there)
+    net = _drawn_complete(19, 20)
+    edges = [(int(t) + 1, int(f) + 1, float(w), float(b), float(d))
+             for t, f, w, b, d in zip(net.to, net.frm, net.w, net.b, net.delay)]
+    edges.append((net.n + 1, 1, 50.0, 40.0, 2.0))
+    r = rightmost_roots(Network.from_edges(net.n + 1, edges, dof=2).system("w"), k=10)
+    assert r.components == 2 and r.shortfall
+    alone = rightmost_roots(net.system("w"), k=10)
+    np.testing.assert_array_equal(r.roots, alone.roots)
+    assert r.validation.line > r.validation.parts[0].detail.line > -50.0
