@@ -31,7 +31,7 @@ without the graph layer's scipy.sparse.
 """
 from __future__ import annotations
 
-import importlib
+from delaycons.lazy import lazy_names
 
 #: name -> the module of this package that defines it (imported lazily by ``__getattr__``)
 _EXPORTS = {
@@ -44,16 +44,4 @@ _EXPORTS = {
 }
 
 __all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_names(__name__, _EXPORTS)

@@ -24,8 +24,9 @@ The main entry points are available from here and are imported on first use, so 
 """
 from __future__ import annotations
 
-import importlib
 import os
+
+from .lazy import lazy_names
 
 __version__ = "0.2.0"
 
@@ -40,34 +41,23 @@ if not os.path.isdir(os.path.join(os.path.dirname(os.path.abspath(__file__)), "a
     __path__.append(_checkout)
 del _checkout
 
-#: name -> module that defines it (imported lazily by ``__getattr__``)
+#: name -> the module under ``delaycons`` that defines it (imported on first use)
 _ENTRY_POINTS = {
-    "Network": "delaycons.analysis.network",
-    "Leader": "delaycons.analysis.network",
-    "DelaySystem": "delaycons.analysis.system",
-    "check_network": "delaycons.analysis.graph",
-    "analyze_network": "delaycons.analysis.summary",
-    "rightmost_roots": "delaycons.analysis.spectrum",
-    "Scenario": "delaycons.simulation.scenario",
-    "simulate": "delaycons.simulation.integrate",
-    "SimulationResult": "delaycons.simulation.results",
-    "load_scenario": "delaycons.reports.load",
-    "verify": "delaycons.reports.verify",
-    "run_report": "delaycons.reports.report",
-    "main": "delaycons.reports.cli",
+    "Network": "analysis.network",
+    "Leader": "analysis.network",
+    "DelaySystem": "analysis.system",
+    "check_network": "analysis.graph",
+    "analyze_network": "analysis.summary",
+    "rightmost_roots": "analysis.spectrum",
+    "Scenario": "simulation.scenario",
+    "simulate": "simulation.integrate",
+    "SimulationResult": "simulation.results",
+    "load_scenario": "reports.load",
+    "verify": "reports.verify",
+    "run_report": "reports.report",
+    "main": "reports.cli",
 }
 
 __all__ = ["__version__", *_ENTRY_POINTS]
 
-
-def __getattr__(name: str):
-    module = _ENTRY_POINTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'delaycons' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_ENTRY_POINTS))
+__getattr__, __dir__ = lazy_names(__name__, _ENTRY_POINTS)

@@ -25,7 +25,7 @@ The names below are imported from their modules on first use, so that reading a 
 """
 from __future__ import annotations
 
-import importlib
+from delaycons.lazy import lazy_names
 
 #: name -> the module (under ``delaycons.simulation``) that defines it
 _NAMES = {
@@ -43,16 +43,4 @@ _NAMES = {
 }
 
 __all__ = sorted(_NAMES)
-
-
-def __getattr__(name: str):
-    module = _NAMES.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_NAMES))
+__getattr__, __dir__ = lazy_names(__name__, _NAMES)
