@@ -495,6 +495,17 @@ def test_far_left_roots_of_a_weak_ring_and_the_cycle_bound_on_their_height(monke
     assert scalar_count(f, line, radius, radius) == res.validation.count == int(np.sum(res.multiplicities))
 
 
+def _search_block():
+    """A general block of a 4-agent ring with no candidates, for a line search whose counts a test
+    replaces (``roots.count_right_of``)."""
+    from delaycons.analysis.spectrum import roots as roots_module
+    system = generators.ring(4, w=1.0, delay=0.5).system("w")
+    block = roots_module._General(system.spectral_components[0], dict(nodes=None, newton=True, tol=1e-12,
+                                                                       method=None, shifts=None), 0)
+    block.rows, block.extra = [], []
+    return block
+
+
 def test_search_for_a_line_gives_up_at_a_bounded_cost_where_no_box_can_be_sampled(monkeypatch):
     # the search for a line with between `need` and cap / 2 roots right of it, when every box
     # deep enough is too large to sample and every line right of them has too few roots: it
@@ -502,11 +513,7 @@ def test_search_for_a_line_gives_up_at_a_bounded_cost_where_no_box_can_be_sample
     # and again; it must stop after SEARCH_COUNTS counts and say that no line was found
     from delaycons.analysis.spectrum import roots as roots_module
     from delaycons.analysis.spectrum.contour import BoxTooLarge
-    net = generators.ring(4, w=1.0, delay=0.5)
-    system = net.system("w")
-    block = roots_module._General(system.spectral_components[0], dict(nodes=None, newton=True, tol=1e-12,
-                                                                       method=None, shifts=None), 0)
-    block.rows, block.extra = [], []
+    block = _search_block()
     seen = []
 
     def count(sub, x, zero, **kwargs):
@@ -530,11 +537,7 @@ def test_search_for_a_line_stops_at_the_edge_of_a_cloud_of_roots_too_crowded_to_
     # halve the gap and stop once it is EDGE_WIDTH wide, with the line right of it as the edge.
     from delaycons.analysis.spectrum import roots as roots_module
     from delaycons.analysis.spectrum.contour import PhaseUnresolved
-    net = generators.ring(4, w=1.0, delay=0.5)
-    system = net.system("w")
-    block = roots_module._General(system.spectral_components[0], dict(nodes=None, newton=True, tol=1e-12,
-                                                                       method=None, shifts=None), 0)
-    block.rows, block.extra = [], []
+    block = _search_block()
     seen = []
 
     def count(sub, x, zero, **kwargs):
@@ -546,7 +549,7 @@ def test_search_for_a_line_stops_at_the_edge_of_a_cloud_of_roots_too_crowded_to_
     found, line, crowded, edge = block._bisect_line(2.0 * cliff, 0.0, 10, 40, 1)
     assert not found and edge is not None
     right, crowded_line = edge
-    assert crowded_line < cliff <= right <= crowded_line + roots_module.EDGE_WIDTH * max(abs(right), 1.0 / system.tau_max)
+    assert crowded_line < cliff <= right <= crowded_line + roots_module.EDGE_WIDTH * max(abs(right), 1.0 / block.sub.tau_max)
     assert len(seen) <= 14                        # halving a gap of |cliff| to 1e-3 of it
 
 
@@ -563,11 +566,7 @@ def test_search_for_a_line_approaches_a_cloud_of_roots_from_the_side_with_too_ma
     # quadratically away from the edge, as here; where it rises more slowly it can overshoot.)
     from delaycons.analysis.spectrum import roots as roots_module
     from delaycons.analysis.spectrum.locate import TooManyRoots
-    net = generators.ring(4, w=1.0, delay=0.5)
-    system = net.system("w")
-    block = roots_module._General(system.spectral_components[0], dict(nodes=None, newton=True, tol=1e-12,
-                                                                       method=None, shifts=None), 0)
-    block.rows, block.extra = [], []
+    block = _search_block()
     width = 0.1 * abs(edge)                 # 40 roots right of edge - width, ~10,000 at the start
     start = edge - 8.0 * width
 
