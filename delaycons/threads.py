@@ -204,24 +204,37 @@ def forked(fn, *args, **kwargs) -> Forked:
     (flushed here before the fork) or runs its exit handlers."""
     if kernel_threads() < 2 or not hasattr(os, "fork"):
         return Forked(fn, args, kwargs)
+    read_end, write_end = os.pipe()
+    pid = _fork(lambda: _answer(fn, args, kwargs, write_end), child_ends=(write_end,), parent_ends=(read_end,))
+    if pid is None:                              # no process to spare: the caller does it
+        return Forked(fn, args, kwargs)
+    return Forked(fn, args, kwargs, pid=pid, fd=read_end)
+
+
+def _fork(body, child_ends: tuple[int, ...], parent_ends: tuple[int, ...]) -> int | None:
+    """Fork a child that runs ``body()`` and ends by ``os._exit`` (SIGINT at its default action,
+    the parent's buffered output flushed before the fork, so the child never writes it again);
+    each side closes the other's ends of the pipes. Returns the child's pid, or None with every
+    end closed where no process can be forked."""
     sys.stdout.flush()
     sys.stderr.flush()
-    read_end, write_end = os.pipe()
     try:
         pid = os.fork()
-    except OSError:                              # no process to spare: the caller does it
-        os.close(read_end)
-        os.close(write_end)
-        return Forked(fn, args, kwargs)
+    except OSError:
+        for fd in child_ends + parent_ends:
+            os.close(fd)
+        return None
     if pid == 0:                                 # pragma: no cover - runs in the child
         try:
             signal.signal(signal.SIGINT, signal.SIG_DFL)
-            os.close(read_end)
-            _answer(fn, args, kwargs, write_end)
+            for fd in parent_ends:
+                os.close(fd)
+            body()
         finally:
             os._exit(0)
-    os.close(write_end)
-    return Forked(fn, args, kwargs, pid=pid, fd=read_end)
+    for fd in child_ends:
+        os.close(fd)
+    return pid
 
 
 def _answer(fn, args, kwargs, write_end: int) -> None:
@@ -256,35 +269,22 @@ def fork_warm(modules: tuple[str, ...]) -> None:
     global _WARM
     if _WARM is not None or kernel_threads() < 2 or not hasattr(os, "fork"):
         return
-    sys.stdout.flush()
-    sys.stderr.flush()
     call_read, call_write = os.pipe()
     answer_read, answer_write = os.pipe()
-    try:
-        pid = os.fork()
-    except OSError:                              # no process to spare: forked() does it later
-        for fd in (call_read, call_write, answer_read, answer_write):
-            os.close(fd)
-        return
-    if pid == 0:                                 # pragma: no cover - runs in the child
-        try:
-            signal.signal(signal.SIGINT, signal.SIG_DFL)
-            os.close(call_write)
-            os.close(answer_read)
-            for name in modules:
-                try:
-                    importlib.import_module(name)
-                except Exception:
-                    pass
-            data = _read_call(call_read)
-            if data is not None:
-                fn, args, kwargs = pickle.loads(data)
-                _answer(fn, args, kwargs, answer_write)
-        finally:
-            os._exit(0)
-    os.close(call_read)
-    os.close(answer_write)
-    _WARM = (pid, call_write, answer_read, os.getpid())
+
+    def child():                                 # pragma: no cover - runs in the child
+        for name in modules:
+            try:
+                importlib.import_module(name)
+            except Exception:
+                pass
+        data = _read_call(call_read)
+        if data is not None:
+            fn, args, kwargs = pickle.loads(data)
+            _answer(fn, args, kwargs, answer_write)
+    pid = _fork(child, child_ends=(call_read, answer_write), parent_ends=(call_write, answer_read))
+    if pid is not None:                          # (else no process to spare: forked() does it later)
+        _WARM = (pid, call_write, answer_read, os.getpid())
 
 
 def forked_warm(fn, *args, **kwargs) -> Forked:
