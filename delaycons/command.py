@@ -15,8 +15,9 @@ a command's forked children want the cores (`delaycons analyze` on a 10-agent co
 of strong links, 8 runs each way: 3.96 s of CPU against 4.5, and 2.39 s of wall against 2.51).
 
 `delaycons analyze` derives its exact limits with sympy in a forked child. That child is forked
-here, before the imports (:func:`delaycons.threads.fork_warm`), and loads sympy and the analysis
-on the core they leave idle; the command hands it the derivation when it gets there.
+here, before the imports (:func:`delaycons.threads.fork_warm`), and loads sympy and
+``analysis.symbolic`` on the core they leave idle (not scipy: it gets the links as plain arrays,
+:mod:`delaycons.analysis.verdicts`); the command hands it the derivation when it gets there.
 """
 from __future__ import annotations
 
