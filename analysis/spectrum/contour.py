@@ -34,7 +34,7 @@ from .threads import beside, kernel_threads, single_blas_thread
 
 __all__ = ["ArgumentCount", "ArgumentCountError", "BoxTooLarge", "CountAbove", "OnRootError", "PhaseUnresolved",
            "argument_count", "disc_moments", "indentation", "log_det", "log_g", "normalised_det", "rhp_count",
-           "side_samples", "trace"]
+           "side_budget", "side_samples", "trace"]
 
 #: Largest admissible phase step (rad) between consecutive contour points.
 MAX_PHASE_STEP = 0.5
@@ -69,6 +69,9 @@ ARG_SPARSE_LIMIT = 3000
 #: the side along the line starts with PROBE_MIN_SAMPLES samples or more.
 PROBE_FRACTION = 1.0 / 16.0
 PROBE_MIN_SAMPLES = 2000
+#: A side whose first grid fits the budget ``max_points`` may take up to this many times its
+#: first grid's samples in all (never fewer than ``max_points``; :func:`side_budget`).
+GRID_BUDGET = 4.0
 
 
 class ArgumentCountError(ArithmeticError):
@@ -374,7 +377,8 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
     max_step : float
         Largest phase step (rad) between consecutive samples.
     max_points : int
-        Refinement budget; exceeding it raises ArgumentCountError.
+        Sampling budget of a side, grown with the side's first grid (:func:`side_budget`);
+        exceeding it raises PhaseUnresolved (a first grid past it, BoxTooLarge).
     most : int, optional
         The count asked about (not with ``indent``): when the side along the line starts with at
         least PROBE_MIN_SAMPLES samples, the bottom of the box (|Im p| below PROBE_FRACTION of
@@ -622,7 +626,7 @@ def trace(evaluate, vertices, deflate: np.ndarray, system: DelaySystem, max_step
         t = side_samples(system, a, b, max_points)
         path = lambda s, a=a, b=b: a + (b - a) * s          # noqa: E731
         lg, rate = _evaluate_path(evaluate, path, t, deflate)
-        steps, t, lg, _ = _refine(evaluate, path, t, lg, rate, max_step, max_points, deflate)
+        steps, t, lg, _ = _refine(evaluate, path, t, lg, rate, max_step, side_budget(t.size, max_points), deflate)
         total += float(np.sum(steps))
         points += t.size
         first_value = lg[0] if first_value is None else first_value
@@ -685,6 +689,21 @@ def side_samples(system: DelaySystem, a: complex, b: complex, max_points: int) -
     t[0 if b.real > a.real else -1] = 0.0
     t[-1 if b.real > a.real else 0] = 1.0
     return np.sort(t)
+
+
+def side_budget(first: float, max_points: int) -> int:
+    """The samples a side may take in all, when its first grid takes ``first``: ``max_points``,
+    or GRID_BUDGET times the first grid where that is more and the first grid fits
+    ``max_points`` (a larger one is BoxTooLarge).
+
+    The roots next to a line, each of which the refinement resolves with a few samples per
+    halving of its distance, grow in number with tau_max times the side's height, as the first
+    grid does: a fixed budget left a 10-agent complete digraph with delays up to 262 s (first
+    grid 210-220k of 400k) unable to count any line with more than the zero root right of it, where
+    each of the lines it needed took 450-600k samples."""
+    if not np.isfinite(first) or first > max_points:
+        return int(max_points)
+    return int(max(max_points, GRID_BUDGET * first))
 
 
 def first_samples(length: float, tau: float, max_points: int) -> int:

@@ -21,7 +21,7 @@ from delaycons.errors import ShippableError
 
 from ..system import DelaySystem
 from .contour import (MAX_PHASE_STEP, ArgumentCountError, OnRootError, PhaseUnresolved, _box, _evaluate_path, _refine,
-                      disc_moments, log_g, merged_samples, side_samples, wrapped)
+                      disc_moments, log_g, merged_samples, side_budget, side_samples, wrapped)
 from .refine import RootRefinementError, newton_refine, system_scale
 
 __all__ = ["LOCATE_LIMIT", "LOCATE_MAX_ROOTS", "TooManyRoots", "count_right_of", "locate_roots"]
@@ -102,7 +102,9 @@ class _Counter:
         self.right, self.height = right, height
         self.deflate = np.zeros(zero, dtype=complex)
         self.evaluate = log_g(system, self.deflate, line - 4.0 * max(right - line, height))
-        self.max_points = max_points
+        # the budget of a side (the sum of its pieces'), from the first grid of the line's side
+        self.base_points = max_points
+        self.max_points = side_budget(2.0 * height * system.tau_max / np.pi, max_points)
         self.points = 0
         # ("v", x) or ("h", y) -> the sides traced on that line
         self._sides: dict[tuple[str, float], list[_Piece]] = {}
@@ -233,7 +235,7 @@ class _Counter:
         if piece is not None:
             return sign * self._within(piece, c0, c1)
         piece = _Piece(key, c0, c1)
-        t = side_samples(self.system, complex(piece.path(0.0)), complex(piece.path(1.0)), self.max_points)
+        t = side_samples(self.system, complex(piece.path(0.0)), complex(piece.path(1.0)), self.base_points)
         lg, rate = _evaluate_path(self.evaluate, piece.path, t, self.deflate)
         _, t, lg, rate = _refine(self.evaluate, piece.path, t, lg, rate, MAX_PHASE_STEP, self.max_points, self.deflate)
         self.points += t.size
@@ -429,12 +431,14 @@ def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: i
     out = other + extra
     # (the samples the line's side took so far, scaled to its height, overestimate what the whole
     # side takes by some 20 %, as the roots next to it crowd the bottom: past the budget a finish
-    # would most likely run out of it, after costing as much as a whole count)
+    # would most likely run out of it, after costing as much as a whole count; the base budget,
+    # not the side's larger one from its first grid: a finish on course to take more than that
+    # most often ended above the limit further, as s9-26-c's search did, 0.43 s for nothing)
     if limit is not None and out > limit and extend is not None:
         estimate = other / reached + extra
         if reached == 1.0:
             limit = max(limit, min(out, extend[0]))        # whole already: within the extended limit?
-        elif estimate <= extend[1] and c.samples_on(("v", c.line)) <= reached * max_points:
+        elif estimate <= extend[1] and c.samples_on(("v", c.line)) <= reached * c.base_points:
             first = TooManyRoots(line, out, estimate, complete=False)
             limit = extend[0]
             try:
@@ -481,7 +485,7 @@ def locate_roots(system: DelaySystem, line: float, zero: int, *, tol: float = 1e
         det M evaluations.
     """
     if (counted is not None and counted.system is system and counted.line == line and counted.zero == zero
-            and counted.max_points == max_points):
+            and counted.base_points == max_points):
         counter = counted
     else:
         counter = _Counter(system, line, zero, max_points)

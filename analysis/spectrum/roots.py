@@ -83,7 +83,8 @@ NEAR_WINDOW = 8.0
 #: it (fewer roots right of it than wanted) and a line too deep to sample is at most this times
 #: |line|. On a 10-agent complete digraph of strong links the count went from 3 roots to one
 #: that 400,000 samples could not resolve within 4e-6 of Re p = -0.00543, and 16 more counts
-#: of 0.45 s each closed in on that gap in vain.
+#: of 0.45 s each closed in on that gap in vain. (A side's budget now grows with its first grid,
+#: :func:`~.contour.side_budget`, and counts that network whole: an edge is where it ends.)
 EDGE_WIDTH = 1e-3
 
 

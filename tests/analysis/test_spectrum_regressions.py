@@ -1110,12 +1110,15 @@ def test_a_count_in_slabs_is_read_again_by_a_count_of_the_whole_box(monkeypatch)
         assert counter.points == before, (slabs, line)
 
 
-def test_a_count_in_slabs_keeps_the_sampling_budget_of_one_side():
+def test_a_count_in_slabs_keeps_the_sampling_budget_of_one_side(monkeypatch):
     # each slab's piece of the line's side is short, but together they are the side: where the
     # side in one piece needs more than the budget (PhaseUnresolved: the line is too deep to
     # count), the slabs must not count it with the budget many times over
-    from delaycons.analysis.spectrum import locate
+    from delaycons.analysis.spectrum import contour, locate
     from delaycons.analysis.spectrum.contour import PhaseUnresolved
+    # the side's budget is the one given (not a multiple of its first grid, which would let the
+    # side in one piece through here)
+    monkeypatch.setattr(contour, "GRID_BUDGET", 1.0)
     system = _strong_complete(3, 2).system("w")
     one = locate._Counter(system, -0.005, 1, 20_000)
     with pytest.raises(PhaseUnresolved):
@@ -1285,15 +1288,18 @@ def _drawn_complete(seed: int, index: int) -> Network:
     return Network.from_edges(n, edges, dof=2)
 
 
-def test_the_roots_right_of_a_cloud_too_crowded_to_count_come_back_with_the_shortfall_said():
+def test_the_roots_right_of_a_cloud_too_crowded_to_count_come_back_with_the_shortfall_said(monkeypatch):
     # a 9-agent complete digraph of strong links on long delays: 3 roots right of Re p = -0.005434,
-    # and just left of it a cloud of roots no count can sample within its budget. The search for
-    # a line with the 10 roots wanted failed after a minute of counts; the roots right of the
-    # cloud are all the roots right of their line, and they come back with the reason there are
-    # fewer than 10
+    # and just left of it a cloud of roots no count can sample within a budget of 400k samples a
+    # side. The search for a line with the 10 roots wanted failed after a minute of counts; the
+    # roots right of the cloud are all the roots right of their line, and they come back with the
+    # reason there are fewer than 10. (A side's budget grown from its first grid, 4 x 227k, counts
+    # this cloud, so the test holds the budget at 400k: the cloud's edge is where a budget ends.)
+    from delaycons.analysis.spectrum import contour
     from delaycons.analysis.spectrum import roots as roots_module
     from delaycons.analysis.spectrum.contour import PhaseUnresolved, argument_count
     from delaycons.analysis.spectrum.locate import count_right_of
+    monkeypatch.setattr(contour, "GRID_BUDGET", 1.0)
     net = _drawn_complete(19, 20)
     system = net.system("w")
     r = rightmost_roots(system, k=10)
@@ -1310,6 +1316,28 @@ def test_the_roots_right_of_a_cloud_too_crowded_to_count_come_back_with_the_shor
     assert r.spectral_abscissa == max(z.real for z in r.roots if z != 0)
 
 
+def test_a_line_past_a_fixed_sampling_budget_is_counted_with_a_budget_grown_from_its_first_grid(monkeypatch):
+    # a 10-agent complete digraph of strong links, delays up to 262 s: its lines' sides start with
+    # 210-220k samples, and the lines with any root but the zero root right of them took 450-600k in
+    # all. With a fixed budget of 400k the search ended where it ran out, no root right of that
+    # line but 0, and `delaycons analyze` failed. A side's budget of 4 first grids counts them
+    from delaycons.analysis.spectrum import contour
+    from delaycons.analysis.spectrum.contour import PhaseUnresolved, argument_count
+    from delaycons.analysis.spectrum.locate import count_right_of
+    system = _drawn_complete(19, 17).system("w")
+    r = rightmost_roots(system, k=10)
+    assert not r.shortfall
+    assert int(np.sum(np.where(r.roots.imag > 0, 2, 1))) >= 10
+    assert np.max(r.residuals) <= 1e-10
+    line = r.validation.line
+    # an independent count (the contour module's) at the line: the roots returned and no other
+    assert argument_count(system, line).count == int(np.sum(r.multiplicities))
+    # the premise: a fixed budget cannot count that line
+    monkeypatch.setattr(contour, "GRID_BUDGET", 1.0)
+    with pytest.raises(PhaseUnresolved):
+        count_right_of(system, line, 1)
+
+
 def test_the_searchs_next_line_steps_from_the_deepest_count_where_the_nearest_estimates_tie():
     # a 10-agent complete digraph of strong links: the two counts nearest the window stopped at
     # the same estimate (41), so their square roots gave no slope, and the next line came from
@@ -1324,10 +1352,12 @@ def test_the_searchs_next_line_steps_from_the_deepest_count_where_the_nearest_es
     assert lo < mid < lo + 0.01 * (hi - lo)
 
 
-def test_no_root_left_of_a_clouds_edge_is_taken_for_one_of_the_rightmost():
-    # the same cloud with an agent that only listens to agent 1: a block of its own, whose root
-    # -50 is exact. Left of the cloud's edge the cloud's block knows none of its roots, so -50
-    # must not join the rightmost (a line left of it would have the cloud counted there)
+def test_no_root_left_of_a_clouds_edge_is_taken_for_one_of_the_rightmost(monkeypatch):
+    # the same cloud (the same budget) with an agent that only listens to agent 1: a block of its
+    # own, whose root -50 is exact. Left of the cloud's edge the cloud's block knows none of its
+    # roots, so -50 must not join the rightmost (a line left of it would have the cloud counted there)
+    from delaycons.analysis.spectrum import contour
+    monkeypatch.setattr(contour, "GRID_BUDGET", 1.0)
     net = _drawn_complete(19, 20)
     edges = [(int(t) + 1, int(f) + 1, float(w), float(b), float(d))
              for t, f, w, b, d in zip(net.to, net.frm, net.w, net.b, net.delay)]
