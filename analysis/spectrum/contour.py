@@ -33,8 +33,8 @@ from .structure import delay_independent_certificate, vertical_bound
 from .threads import beside, kernel_threads, single_blas_thread
 
 __all__ = ["ArgumentCount", "ArgumentCountError", "BoxTooLarge", "CountAbove", "OnRootError", "PhaseUnresolved",
-           "argument_count", "disc_moments", "indentation", "log_det", "log_g", "normalised_det", "rhp_count",
-           "side_budget", "side_samples", "trace"]
+           "argument_count", "box_too_large", "disc_moments", "first_grid_fits", "indentation", "log_det", "log_g",
+           "normalised_det", "rhp_count", "side_budget", "side_samples", "trace"]
 
 #: Largest admissible phase step (rad) between consecutive contour points.
 MAX_PHASE_STEP = 0.5
@@ -69,8 +69,11 @@ ARG_SPARSE_LIMIT = 3000
 #: the side along the line starts with PROBE_MIN_SAMPLES samples or more.
 PROBE_FRACTION = 1.0 / 16.0
 PROBE_MIN_SAMPLES = 2000
-#: A side whose first grid fits the budget ``max_points`` may take up to this many times its
-#: first grid's samples in all (never fewer than ``max_points``; :func:`side_budget`).
+#: A side's first grid (4 samples per period of the longest delay) may take up to this many
+#: times the budget ``max_points``; past it the side's box is too large (BoxTooLarge).
+FIRST_GRID_LIMIT = 4.0
+#: A side may take up to this many times its first grid's samples in all (never fewer than
+#: ``max_points``; :func:`side_budget`).
 GRID_BUDGET = 4.0
 
 
@@ -693,26 +696,38 @@ def side_samples(system: DelaySystem, a: complex, b: complex, max_points: int) -
 
 def side_budget(first: float, max_points: int) -> int:
     """The samples a side may take in all, when its first grid takes ``first``: ``max_points``,
-    or GRID_BUDGET times the first grid where that is more and the first grid fits
-    ``max_points`` (a larger one is BoxTooLarge).
+    or GRID_BUDGET times the first grid where that is more (and the first grid is within
+    FIRST_GRID_LIMIT times ``max_points``; past that the box is too large to sample).
 
     The roots next to a line, each of which the refinement resolves with a few samples per
     halving of its distance, grow in number with tau_max times the side's height, as the first
-    grid does: a fixed budget left a 10-agent complete digraph with delays up to 262 s (first
-    grid 210-220k of 400k) unable to count any line with more than the zero root right of it, where
-    each of the lines it needed took 450-600k samples."""
-    if not np.isfinite(first) or first > max_points:
+    grid does. A fixed budget of 400k left a 10-agent complete digraph with delays up to 262 s
+    (first grid 210-220k) unable to count any line with more than the zero root right of it,
+    where each of the lines it needed took 450-600k samples; with delays up to 995 s the first
+    grid alone reached 400k where only the zero root lay right of the line."""
+    if not first_grid_fits(first, max_points):
         return int(max_points)
     return int(max(max_points, GRID_BUDGET * first))
 
 
+def first_grid_fits(first: float, max_points: int) -> bool:
+    """Whether a side whose first grid takes ``first`` samples can be sampled within the budget
+    ``max_points`` (FIRST_GRID_LIMIT); if not, :func:`box_too_large` says so."""
+    return bool(np.isfinite(first) and first <= FIRST_GRID_LIMIT * max_points)
+
+
+def box_too_large(what: str, first: float, max_points: int) -> BoxTooLarge:
+    """The error for a side (``what``) whose first grid does not fit the budget."""
+    return BoxTooLarge(f"{what} would need about {first:.3g} first samples (at most "
+                       f"{FIRST_GRID_LIMIT * max_points:.3g}): the line lies too far left for these delays")
+
+
 def first_samples(length: float, tau: float, max_points: int) -> int:
     """Samples a side of this length starts with: 33 plus 4 per period 2 pi / tau of the delay
-    terms; BoxTooLarge past the budget."""
+    terms; BoxTooLarge past FIRST_GRID_LIMIT times the budget."""
     wanted_points = length * tau * 2.0 / np.pi
-    if not np.isfinite(wanted_points) or wanted_points > max_points:
-        raise BoxTooLarge(f"a side of length {length:.3g} would need about {wanted_points:.3g} samples "
-                          f"(budget {max_points}): the line lies too far left for these delays")
+    if not first_grid_fits(wanted_points, max_points):
+        raise box_too_large(f"a side of length {length:.3g}", wanted_points, max_points)
     return max(33, int(np.ceil(wanted_points)) + 33)
 
 

@@ -20,8 +20,9 @@ import numpy as np
 from delaycons.errors import ShippableError
 
 from ..system import DelaySystem
-from .contour import (MAX_PHASE_STEP, ArgumentCountError, OnRootError, PhaseUnresolved, _box, _evaluate_path, _refine,
-                      disc_moments, log_g, merged_samples, side_budget, side_samples, wrapped)
+from .contour import (MAX_PHASE_STEP, ArgumentCountError, BoxTooLarge, OnRootError, PhaseUnresolved, _box,
+                      _evaluate_path, _refine, box_too_large, disc_moments, first_grid_fits, log_g, merged_samples,
+                      side_budget, side_samples, wrapped)
 from .refine import RootRefinementError, newton_refine, system_scale
 
 __all__ = ["LOCATE_LIMIT", "LOCATE_MAX_ROOTS", "TooManyRoots", "count_right_of", "locate_roots"]
@@ -104,7 +105,8 @@ class _Counter:
         self.evaluate = log_g(system, self.deflate, line - 4.0 * max(right - line, height))
         # the budget of a side (the sum of its pieces'), from the first grid of the line's side
         self.base_points = max_points
-        self.max_points = side_budget(2.0 * height * system.tau_max / np.pi, max_points)
+        self.first = 2.0 * height * system.tau_max / np.pi
+        self.max_points = side_budget(self.first, max_points)
         self.points = 0
         # ("v", x) or ("h", y) -> the sides traced on that line
         self._sides: dict[tuple[str, float], list[_Piece]] = {}
@@ -174,8 +176,12 @@ class _Counter:
 
     def _check_budget(self, key) -> None:
         """PhaseUnresolved once the pieces traced on the line ``key`` hold more than max_points
-        samples: the budget of one side holds for a side traced in slabs too."""
+        samples: the budget of one side holds for a side traced in slabs too (BoxTooLarge where
+        the line's side would start with more first samples than the budget allows)."""
         if self.samples_on(key) > self.max_points:
+            if not first_grid_fits(self.first, self.base_points):
+                # the line's side in slabs, each piece's first grid within the limit but not the whole
+                raise box_too_large("the line's side", self.first, self.base_points)
             raise PhaseUnresolved(f"phase not resolved with {self.max_points} points on one side of the box")
 
     def _join(self, key) -> None:
@@ -443,7 +449,7 @@ def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: i
             limit = extend[0]
             try:
                 other, reached = c.count_box(limit=limit - extra)
-            except PhaseUnresolved:
+            except (PhaseUnresolved, BoxTooLarge):
                 raise first from None             # what the count up to the first limit found stands
             out = other + extra
     if limit is not None and out > limit:

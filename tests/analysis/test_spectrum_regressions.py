@@ -1270,9 +1270,9 @@ def test_a_straight_sides_companion_step_is_one_value_along_it(monkeypatch):
         assert np.all(contour._direction(path, np.linspace(0.0, 1.0, 20_001)) == u)
 
 
-def _drawn_complete(seed: int, index: int) -> Network:
+def _drawn_complete(seed: int, index: int, delays: tuple[float, float] = (3.0, 300.0)) -> Network:
     """The ``index``-th of the complete digraphs of 9 or 10 agents drawn from ``seed``: strong
-    links (w, b log-uniform in [30, 300]) on delays log-uniform in [3, 300] s, each to 4
+    links (w, b log-uniform in [30, 300]) on delays log-uniform in ``delays`` (s), each to 4
     significant digits as a scenario file gives them (then the scenario's initial state)."""
     rng = np.random.default_rng(seed)
     for _ in range(index + 1):
@@ -1282,7 +1282,7 @@ def _drawn_complete(seed: int, index: int) -> Network:
             for j in range(1, n + 1):
                 if i != j:
                     w, b = np.exp(rng.uniform(np.log(30.0), np.log(300.0), 2))
-                    delay = np.exp(rng.uniform(np.log(3.0), np.log(300.0)))
+                    delay = np.exp(rng.uniform(np.log(delays[0]), np.log(delays[1])))
                     edges.append((i, j, float(f"{w:.4g}"), float(f"{b:.4g}"), float(f"{delay:.4g}")))
         rng.uniform(-1.0, 1.0, (2, n, 2))
     return Network.from_edges(n, edges, dof=2)
@@ -1336,6 +1336,27 @@ def test_a_line_past_a_fixed_sampling_budget_is_counted_with_a_budget_grown_from
     monkeypatch.setattr(contour, "GRID_BUDGET", 1.0)
     with pytest.raises(PhaseUnresolved):
         count_right_of(system, line, 1)
+
+
+def test_a_line_whose_side_starts_with_more_samples_than_the_budget_is_counted(monkeypatch):
+    # delays up to 1000 s: the side along the line the observer's roots need starts with 583k
+    # samples. When the budget of 400k bounded the first grid too, the box of every line with any
+    # root but the zero root right of it was too large to sample, and the search failed; the
+    # first grid may now take FIRST_GRID_LIMIT budgets
+    from delaycons.analysis.spectrum import contour, locate
+    from delaycons.analysis.spectrum.contour import BoxTooLarge, argument_count
+    system = _drawn_complete(21, 11, (10.0, 1000.0)).system("b")
+    r = rightmost_roots(system, k=10)
+    assert not r.shortfall
+    assert int(np.sum(np.where(r.roots.imag > 0, 2, 1))) >= 10
+    assert np.max(r.residuals) <= 1e-10
+    line = r.validation.line
+    assert argument_count(system, line).count == int(np.sum(r.multiplicities))
+    # the premise: the line's side starts past the budget, which alone would not sample it
+    assert locate._Counter(system, line, 1, 400_000).first > 400_000
+    monkeypatch.setattr(contour, "FIRST_GRID_LIMIT", 1.0)
+    with pytest.raises(BoxTooLarge):
+        locate.count_right_of(system, line, 1)
 
 
 def test_the_searchs_next_line_steps_from_the_deepest_count_where_the_nearest_estimates_tie():
