@@ -51,6 +51,13 @@ FINE_SLABS = 4
 FIRST_PIECE = 128
 #: Samples of a traced side kept in one block (:class:`_Piece`).
 PIECE_BLOCK = 2048
+#: A count that stopped early is finished (count_right_of's ``extend``) only while the samples of
+#: its side along the line, scaled to the whole height, stay within this many first grids of the
+#: side (or the budget given, where that is more). Det M evaluations against the budget alone
+#: (400k): 6 blocks of strong links, 6.12M -> 5.54M; 40 of the slowest blocks, -3 %; 48 blocks of
+#: complete digraphs with delays up to 300 s, -9 %; 24 with delays up to 1000 s, whose first grid
+#: exceeds 400k, 280M -> 178M. With 4 (the side's whole budget): +6 %, +2 %, and 150M.
+FINISH_GRIDS = 2.0
 
 
 class TooManyRoots(ShippableError, ArithmeticError):
@@ -436,15 +443,15 @@ def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: i
     other, reached = c.count_box(limit=None if limit is None else limit - extra)
     out = other + extra
     # (the samples the line's side took so far, scaled to its height, overestimate what the whole
-    # side takes by some 20 %, as the roots next to it crowd the bottom: past the budget a finish
-    # would most likely run out of it, after costing as much as a whole count; the base budget,
-    # not the side's larger one from its first grid: a finish on course to take more than that
-    # most often ended above the limit further, as s9-26-c's search did, 0.43 s for nothing)
+    # side takes by some 20 %, as the roots next to it crowd the bottom. A finish on course to
+    # take more than FINISH_GRIDS first grids of the side, or the budget given where that is more,
+    # most often ends above the limit further, after costing as much as a whole count)
     if limit is not None and out > limit and extend is not None:
         estimate = other / reached + extra
         if reached == 1.0:
             limit = max(limit, min(out, extend[0]))        # whole already: within the extended limit?
-        elif estimate <= extend[1] and c.samples_on(("v", c.line)) <= reached * c.base_points:
+        elif (estimate <= extend[1]
+              and c.samples_on(("v", c.line)) <= reached * max(c.base_points, FINISH_GRIDS * c.first)):
             first = TooManyRoots(line, out, estimate, complete=False)
             limit = extend[0]
             try:

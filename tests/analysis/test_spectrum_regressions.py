@@ -267,7 +267,7 @@ def test_validation_line_stays_near_the_last_root_when_the_next_is_far(monkeypat
     # a 7-ring of strong and weak links on short delays: the 10th root is at -305 and the next
     # candidate near -800, and a line midway between them asked for a box of proven bounds of
     # height 2e6 (200,000 samples, most of the run); any line in the gap is as good a boundary
-    from delaycons.analysis.spectrum import contour, locate
+    from delaycons.analysis.spectrum import locate
     heights = []
     real_box = contour._box
 
@@ -299,7 +299,7 @@ def test_counts_of_cut_boxes_share_samples_and_agree_with_fresh_traces():
     # the location's counter keeps the samples of every side it traced: boxes cut from one
     # another must count as fresh, independent traces of their own boundaries do, at fewer det M
     # evaluations (a side along the line, next to the roots, is sampled once)
-    from delaycons.analysis.spectrum import contour, locate
+    from delaycons.analysis.spectrum import locate
     rng = np.random.default_rng(5)
     n = 4
     edges = [(i + 1, (i + 1) % n + 1, 1.0, 1.0, 1.0) for i in range(n)]
@@ -895,7 +895,6 @@ def test_sides_where_the_delay_terms_cannot_turn_the_phase_start_sparse():
     # right of the roots e^{-tau p} has decayed: det M / prod (p - d_i) = det(I - X) stays within
     # N arcsin ||X|| of its start, so the box's right side and the right part of its top need no
     # sample per delay period (2 pi / 300 here); near the line they keep them
-    from delaycons.analysis.spectrum import contour
     system = _strong_complete(4, 3).system("w")
     line = -0.002
     right, height, _ = contour._box(system, line)
@@ -1014,12 +1013,14 @@ def test_a_count_stopped_next_to_its_limit_is_finished_to_the_extended_one(monke
         locate.count_right_of(system, line, 1, limit=20, extend=(40, 0.5 * stopped.value.estimate))
     with pytest.raises(locate.TooManyRoots):
         locate.count_right_of(system, line, 1, limit=20, extend=(whole - 2, 160))
-    # a side on course to exceed its sampling budget is not finished, and one that runs out of it
-    # on the way raises what the count had found by its first limit
+    # a side on course to exceed its sampling budget (and FINISH_GRIDS first grids) is not
+    # finished, and one that runs out of it on the way raises what the count had found by its
+    # first limit
     first = locate._Counter(system, line, 1, 400_000)
     _, reached = first.count_box(limit=19)
     taken = first.samples_on(("v", line))
     budget = int(0.5 * (taken + taken / reached))         # the first stop fits, the projection not
+    monkeypatch.setattr(locate, "FINISH_GRIDS", 0.5 * taken / reached / first.first)
     real_box = locate._Counter.count_box
     limits = []
     monkeypatch.setattr(locate._Counter, "count_box", lambda self, limit=None: limits.append(limit) or real_box(self, limit))
@@ -1114,7 +1115,7 @@ def test_a_count_in_slabs_keeps_the_sampling_budget_of_one_side(monkeypatch):
     # each slab's piece of the line's side is short, but together they are the side: where the
     # side in one piece needs more than the budget (PhaseUnresolved: the line is too deep to
     # count), the slabs must not count it with the budget many times over
-    from delaycons.analysis.spectrum import contour, locate
+    from delaycons.analysis.spectrum import locate
     from delaycons.analysis.spectrum.contour import PhaseUnresolved
     # the side's budget is the one given (not a multiple of its first grid, which would let the
     # side in one piece through here)
@@ -1169,7 +1170,6 @@ def test_a_large_batch_of_contour_points_is_evaluated_in_two_threads_to_the_same
     # (to rounding: the kernel carries its e^{-i tau y} along evenly spaced points, and the second
     # half starts them afresh), and a point on a root in the first half is the one named,
     # whichever half fails first
-    from delaycons.analysis.spectrum import contour
     system = _strong_complete(3, 2).system("w")
     evaluate = contour.log_g(system, np.zeros(1, dtype=complex), -100.0)
     p = -0.004 + 1j * np.linspace(0.1, 300.0, 3 * contour.SPLIT_POINTS + 1)
@@ -1207,7 +1207,7 @@ def test_a_row_of_roots_beside_the_line_is_not_stepped_over():
     # no step may be more than BALANCE times as long as a neighbour (the samples crowd round
     # the roots of the row that are caught). The miss depends on where the samples fall, so on
     # Q through the box's bounds: this Q reproduces it here (1 of 40 seeds tried)
-    from delaycons.analysis.spectrum import contour, locate
+    from delaycons.analysis.spectrum import locate
     row = [complex(-1.1088138967882169e-07, 0.12467519907620699 + k * 0.0013714622448148) for k in range(7)]
     far = [complex(-0.49176696710834117, 0.15043699025447319), complex(-0.08348909500321575, 0.15606006874146341),
            complex(-0.2242723833387215, 0.2011351820343271)]
@@ -1223,7 +1223,6 @@ def test_a_row_of_roots_beside_the_line_is_not_stepped_over():
 def test_steps_beside_a_crowd_of_samples_are_graded_in_one_cut():
     # a step far longer than its neighbour is cut at H / 2, H / 4, ... towards it: afterwards no
     # step is more than BALANCE times a neighbour, at a few cuts per factor of 2 of contrast
-    from delaycons.analysis.spectrum import contour
     rng = np.random.default_rng(3)
     for _ in range(20):
         coarse = np.sort(rng.uniform(0.0, 1.0, 12))
@@ -1295,7 +1294,6 @@ def test_the_roots_right_of_a_cloud_too_crowded_to_count_come_back_with_the_shor
     # roots right of the cloud are all the roots right of their line, and they come back with the
     # reason there are fewer than 10. (A side's budget grown from its first grid, 4 x 227k, counts
     # this cloud, so the test holds the budget at 400k: the cloud's edge is where a budget ends.)
-    from delaycons.analysis.spectrum import contour
     from delaycons.analysis.spectrum import roots as roots_module
     from delaycons.analysis.spectrum.contour import PhaseUnresolved, argument_count
     from delaycons.analysis.spectrum.locate import count_right_of
@@ -1321,7 +1319,6 @@ def test_a_line_past_a_fixed_sampling_budget_is_counted_with_a_budget_grown_from
     # 210-220k samples, and the lines with any root but the zero root right of them took 450-600k in
     # all. With a fixed budget of 400k the search ended where it ran out, no root right of that
     # line but 0, and `delaycons analyze` failed. A side's budget of 4 first grids counts them
-    from delaycons.analysis.spectrum import contour
     from delaycons.analysis.spectrum.contour import PhaseUnresolved, argument_count
     from delaycons.analysis.spectrum.locate import count_right_of
     system = _drawn_complete(19, 17).system("w")
@@ -1343,7 +1340,7 @@ def test_a_line_whose_side_starts_with_more_samples_than_the_budget_is_counted(m
     # samples. When the budget of 400k bounded the first grid too, the box of every line with any
     # root but the zero root right of it was too large to sample, and the search failed; the
     # first grid may now take FIRST_GRID_LIMIT budgets
-    from delaycons.analysis.spectrum import contour, locate
+    from delaycons.analysis.spectrum import locate
     from delaycons.analysis.spectrum.contour import BoxTooLarge, argument_count
     system = _drawn_complete(21, 11, (10.0, 1000.0)).system("b")
     r = rightmost_roots(system, k=10)
@@ -1377,7 +1374,6 @@ def test_no_root_left_of_a_clouds_edge_is_taken_for_one_of_the_rightmost(monkeyp
     # the same cloud (the same budget) with an agent that only listens to agent 1: a block of its
     # own, whose root -50 is exact. Left of the cloud's edge the cloud's block knows none of its
     # roots, so -50 must not join the rightmost (a line left of it would have the cloud counted there)
-    from delaycons.analysis.spectrum import contour
     monkeypatch.setattr(contour, "GRID_BUDGET", 1.0)
     net = _drawn_complete(19, 20)
     edges = [(int(t) + 1, int(f) + 1, float(w), float(b), float(d))
