@@ -920,9 +920,11 @@ def _next_line(lo: float, hi: float, c_lo: float, c_hi: float, above: list, need
     if len(above) >= 2:
         (x1, c1), (x2, c2) = sorted(above)[-2:]
         # (the nearest two estimates can tie, or even rise rightwards: the deepest one still
-        # gives a step, where the log-interpolation towards the far end jumped past the edge)
+        # gives a step, where the log-interpolation towards the far end jumped past the edge; two
+        # stops at the same roots can differ in the last bits of their estimates, 46.714285714285715
+        # and 46.71428571428571, and a tie within rounding is a tie)
         steps = [(np.sqrt(c2) - np.sqrt(aim)) * (x2 - x) / (np.sqrt(c) - np.sqrt(c2)) for x, c in (
-            (x1, c1), min(above)) if c > c2]
+            (x1, c1), min(above)) if c > c2 * (1.0 + 1e-9)]
         if x2 == lo and c2 > aim and steps:
             step = min(steps[0], CREEP * steps[-1])
             return float(lo + step if step < 0.9 * (hi - lo) else 0.5 * (lo + hi))

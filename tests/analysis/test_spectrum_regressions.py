@@ -3,6 +3,7 @@ closed forms, exact in-degree weights of single-agent blocks, and argument-princ
 from __future__ import annotations
 
 import itertools
+import warnings
 
 import numpy as np
 import pytest
@@ -1368,6 +1369,22 @@ def test_the_searchs_next_line_steps_from_the_deepest_count_where_the_nearest_es
     lo, hi = -0.00537306, 0.0
     mid = _next_line(lo, hi, 41.0, 0.0, above, 10, 20)
     assert lo < mid < lo + 0.01 * (hi - lo)
+
+
+def test_estimates_that_differ_in_their_last_bit_tie_for_the_searchs_next_line():
+    # two stops at the same roots of a complete digraph with delays up to 1000 s, their
+    # estimates one rounding apart: the step divided by the difference of their square roots
+    # (a RuntimeWarning on the command's stderr where those were equal, a huge step otherwise)
+    from delaycons.analysis.spectrum.roots import _next_line
+    a, b = 46.714285714285715, 46.71428571428571
+    assert a > b
+    above = [(-0.00178362, 47873.0), (-0.00150612, 65.0), (-0.00147956, a), (-0.00147672, b)]
+    lo, hi = -0.00147672, 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        mid = _next_line(lo, hi, b, 0.0, above, 10, 20)
+    tied = _next_line(lo, hi, b, 0.0, above[:2] + [(-0.00147956, b), (lo, b)], 10, 20)
+    assert mid == tied and lo < mid < lo + 0.01 * (hi - lo)
 
 
 def test_no_root_left_of_a_clouds_edge_is_taken_for_one_of_the_rightmost(monkeypatch):
