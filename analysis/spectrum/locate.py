@@ -435,9 +435,9 @@ def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: i
     whether it did, its ``estimate`` guesses the whole count). With ``extend`` = (further,
     below) as well, a count that stops at ``limit`` with an estimate of at most ``below`` goes
     on from the samples it has to the limit ``further``, unless its side along the line is
-    on course to exceed the sampling budget; a whole count up to ``further`` is returned, which
-    may then lie between the two limits (should the budget run out on the way, the first stop's
-    TooManyRoots is raised)."""
+    on course to take more than FINISH_GRIDS first grids (or ``max_points``, where that is more);
+    a whole count up to ``further`` is returned, which may then lie between the two limits
+    (should the budget run out on the way, the first stop's TooManyRoots is raised)."""
     c = _Counter(system, line, zero, max_points)
     extra = zero if line < 0.0 else 0
     other, reached = c.count_box(limit=None if limit is None else limit - extra)
