@@ -69,6 +69,12 @@ SEARCH_COUNTS = 16
 #: The search's step from the too-many side is at most this many times the one the deepest
 #: count suggests (:func:`_next_line`).
 CREEP = 1.5
+#: The search's window (between the roots wanted and half a cap of 4 times that) widens in
+#: proportion to the first grid of the line's side above this many samples, up to twice: a root
+#: located costs some 5 ms there, a count of the search 0.5-2.5 s on delays of 10-1000 s.
+WIDE_FIRST_GRID = 500_000
+#: There the cap CREEP on a step grows this many times with each step it held back in a row.
+CREEP_GROWTH = 2.0
 #: A count of the search that stops early above the window, estimated at most this many times
 #: the cap, is finished to the cap, and a line with up to cap roots ends the search. Such
 #: estimates run 2-9x high (:func:`_next_line`; 4x on average over 60 counts of 15 networks),
@@ -390,6 +396,7 @@ class _General(_Block):
         super().__init__(comp)
         self.opts, self.seed = opts, seed
         self.attempt = 0
+        self.dear = False        # whether the search's counts cost much more than locating (_locate)
         sub = comp.system
         self.sub = sub
         self.scale = system_scale(sub)
@@ -609,7 +616,13 @@ class _General(_Block):
         part), the cap is LOCATE_MAX_ROOTS. Where the search ends at a cloud's edge (fewer roots
         than wanted right of a line, and left of it roots too crowded to count), the roots right
         of that line are located and the block says so (``shortfall``): they are all its roots
-        right of the line, but fewer than wanted."""
+        right of the line, but fewer than wanted.
+
+        Where the line's side starts with more than WIDE_FIRST_GRID samples (long delays), each
+        count of the search costs far more than the few ms a located root does: the cap widens
+        up to twice, and the search's steps may grow (CREEP_GROWTH). On 24 complete digraphs of
+        strong links over delays of 10-1000 s: 28 % fewer det M evaluations, 229 counts instead
+        of 372, the same roots."""
         sub, zero = self.sub, self.comp.zero_multiplicity or 0
         b = sub.right_bound()
         need = self.wanted
@@ -618,7 +631,12 @@ class _General(_Block):
             raise SpectrumIncompleteError(line, -1, -1, f"{sub.name}: the collocation missed roots, and counts "
                                           f"locate at most {LOCATE_MAX_ROOTS // 2} roots of a block, "
                                           f"not the {need} wanted")
-        cap = min(LOCATE_MAX_ROOTS, max(4 * need, need + 16))
+        # the window widens where each count of the search costs much more than locating the
+        # roots it would let in (a whole count's samples grow with its line's first grid)
+        first = 2.0 * vertical_bound(sub, line) * sub.tau_max / np.pi
+        widen = min(max(first / WIDE_FIRST_GRID, 1.0), 2.0) if np.isfinite(first) else 2.0
+        cap = min(LOCATE_MAX_ROOTS, max(int(4 * need * widen), need + 16))
+        self.dear = widen > 1.0
         good = None              # the deepest line located so far (too few roots right of it)
         failed = None            # the shallowest line that could not be located
         counted = []             # the counters of the search's counts (one at the line is reused)
@@ -792,7 +810,7 @@ class _General(_Block):
             elif c_top is not None:
                 lo, c_lo = top, c_top
                 above.append((top, float(c_top)))
-        mid = line
+        mid, creep = line, CREEP
         for _ in range(SEARCH_COUNTS):
             if at_edge():
                 return False, mid, crowded, (hi, lo)
@@ -802,7 +820,8 @@ class _General(_Block):
                 # side of cheap stopped counts, took 16 counts to close in on a cloud's edge)
                 mid = 0.5 * (lo + hi)
             else:
-                mid = _next_line(lo, hi, c_lo, c_hi, above, need, cap // 2)
+                mid, held = _next_line(lo, hi, c_lo, c_hi, above, need, cap // 2, creep)
+                creep = creep * CREEP_GROWTH if held and self.dear else CREEP
             c, whole = count(mid, limit=cap // 2)
             if c is None:
                 lo, c_lo, unsampled_lo = mid, cap + 1, too_crowded
@@ -897,7 +916,8 @@ class _General(_Block):
         return np.concatenate(known).astype(complex)
 
 
-def _next_line(lo: float, hi: float, c_lo: float, c_hi: float, above: list, need: int, top: int) -> float:
+def _next_line(lo: float, hi: float, c_lo: float, c_hi: float, above: list, need: int, top: int,
+               creep: float = CREEP) -> tuple[float, bool]:
     """The next line of :meth:`_General._bisect_line`'s search, strictly between ``lo`` (c_lo
     roots right of it, more than ``top``) and ``hi`` (c_hi, fewer than ``need``), aimed at
     sqrt(need top) roots; ``above`` holds the (line, count or estimate) of the counts above the
@@ -915,7 +935,9 @@ def _next_line(lo: float, hi: float, c_lo: float, c_hi: float, above: list, need
     from the edge; the line moves at most CREEP times as far as the same extrapolation from the
     deepest count takes it, and where it would pass 0.9 of the bracket the bracket is halved.
     With fewer than two counts above the window, log(count + 1) is interpolated between the
-    bracket's ends, but the line moves at most a quarter of the way from ``lo``."""
+    bracket's ends, but the line moves at most a quarter of the way from ``lo``. ``creep``
+    replaces CREEP where the search's counts are dear (:meth:`_General._locate`); returns the
+    line and whether the deepest count's cap held the step back."""
     aim = np.sqrt(need * top)
     if len(above) >= 2:
         (x1, c1), (x2, c2) = sorted(above)[-2:]
@@ -926,10 +948,12 @@ def _next_line(lo: float, hi: float, c_lo: float, c_hi: float, above: list, need
         steps = [(np.sqrt(c2) - np.sqrt(aim)) * (x2 - x) / (np.sqrt(c) - np.sqrt(c2)) for x, c in (
             (x1, c1), min(above)) if c > c2 * (1.0 + 1e-9)]
         if x2 == lo and c2 > aim and steps:
-            step = min(steps[0], CREEP * steps[-1])
-            return float(lo + step if step < 0.9 * (hi - lo) else 0.5 * (lo + hi))
+            step = min(steps[0], creep * steps[-1])
+            if step < 0.9 * (hi - lo):
+                return float(lo + step), step < steps[0]
+            return float(0.5 * (lo + hi)), False
     frac = (np.log(c_lo + 1.0) - np.log(aim + 1.0)) / (np.log(c_lo + 1.0) - np.log(c_hi + 1.0))
-    return float(lo + (hi - lo) * min(max(frac, 0.1), 0.25))
+    return float(lo + (hi - lo) * min(max(frac, 0.1), 0.25)), False
 
 
 # ------------------------------------------------------------------------------ the entry point

@@ -1367,7 +1367,7 @@ def test_the_searchs_next_line_steps_from_the_deepest_count_where_the_nearest_es
     above = [(-0.00657969, 40960.0), (-0.00593043, 3585.0), (-0.00567478, 1409.0), (-0.00539667, 41.0),
              (-0.00537306, 41.0)]
     lo, hi = -0.00537306, 0.0
-    mid = _next_line(lo, hi, 41.0, 0.0, above, 10, 20)
+    mid, held = _next_line(lo, hi, 41.0, 0.0, above, 10, 20)
     assert lo < mid < lo + 0.01 * (hi - lo)
 
 
@@ -1382,9 +1382,49 @@ def test_estimates_that_differ_in_their_last_bit_tie_for_the_searchs_next_line()
     lo, hi = -0.00147672, 0.0
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        mid = _next_line(lo, hi, b, 0.0, above, 10, 20)
-    tied = _next_line(lo, hi, b, 0.0, above[:2] + [(-0.00147956, b), (lo, b)], 10, 20)
+        mid, _ = _next_line(lo, hi, b, 0.0, above, 10, 20)
+    tied, _ = _next_line(lo, hi, b, 0.0, above[:2] + [(-0.00147956, b), (lo, b)], 10, 20)
     assert mid == tied and lo < mid < lo + 0.01 * (hi - lo)
+
+
+def test_a_step_held_back_by_the_deepest_count_goes_further_as_its_cap_grows():
+    # the search of a complete digraph on delays of 10-1000 s: the deepest count (392,321 roots)
+    # lies far left of the others, and the cap it puts on the step held every step back
+    from delaycons.analysis.spectrum.roots import CREEP, _next_line
+    above = [(-0.00220686, 392321.0), (-0.00188172, 6657.0), (-0.00174793, 833.0), (-0.00172381, 385.0)]
+    lo, hi = -0.00172381, 0.0
+    mid, held = _next_line(lo, hi, 385.0, 0.0, above, 10, 20)
+    assert held
+    wider, _ = _next_line(lo, hi, 385.0, 0.0, above, 10, 20, creep=4.0 * CREEP)
+    # the cap grows the step in proportion, up to the one of the nearest two counts
+    free, still = _next_line(lo, hi, 385.0, 0.0, above, 10, 20, creep=1e9)
+    assert not still and lo < mid < wider <= free < hi
+    assert wider - lo == pytest.approx(min(4.0 * (mid - lo), free - lo), rel=1e-9)
+
+
+def test_a_search_whose_counts_are_dear_widens_its_window_and_finds_the_same_roots(monkeypatch):
+    # a 9-agent complete digraph of strong links on delays of 10-1000 s: its line's first grid,
+    # 1.27M samples at the search's start, makes each count of the search cost 0.5-2.5 s, while
+    # a located root costs some 5 ms; the window widens and the steps grow, so the search takes
+    # fewer counts (5 against 11), and the roots are the same as those of the plain search
+    from delaycons.analysis.spectrum import roots as roots_module
+    system = _drawn_complete(20, 18, delays=(10.0, 1000.0)).system("b")
+    counts = []
+    original = roots_module.count_right_of
+
+    def counted(*args, **kwargs):
+        counts.append(args[1])
+        return original(*args, **kwargs)
+    monkeypatch.setattr(roots_module, "count_right_of", counted)
+    dear = rightmost_roots(system, k=10)
+    n_dear = len(counts)
+    counts.clear()
+    monkeypatch.setattr(roots_module, "WIDE_FIRST_GRID", np.inf)
+    plain = rightmost_roots(system, k=10)
+    assert n_dear < len(counts)
+    assert dear.roots.size == plain.roots.size == 11 and not dear.shortfall
+    assert np.allclose(dear.roots, plain.roots, rtol=1e-10, atol=1e-14)
+    assert np.max(dear.residuals) <= 1e-10
 
 
 def test_no_root_left_of_a_clouds_edge_is_taken_for_one_of_the_rightmost(monkeypatch):
