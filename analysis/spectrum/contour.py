@@ -33,8 +33,8 @@ from .structure import delay_independent_certificate, vertical_bound
 from .threads import beside, kernel_threads, single_blas_thread
 
 __all__ = ["ArgumentCount", "ArgumentCountError", "BoxTooLarge", "CountAbove", "OnRootError", "PhaseUnresolved",
-           "argument_count", "box_too_large", "disc_moments", "first_grid_fits", "indentation", "log_det", "log_g",
-           "normalised_det", "rhp_count", "side_budget", "side_samples", "trace"]
+           "argument_count", "box_too_large", "disc_moments", "first_grid", "first_grid_fits", "indentation",
+           "log_det", "log_g", "normalised_det", "rhp_count", "side_budget", "side_samples", "trace"]
 
 #: Largest admissible phase step (rad) between consecutive contour points.
 MAX_PHASE_STEP = 0.5
@@ -417,7 +417,7 @@ def argument_count(system: DelaySystem, line: float, indent: float | None = None
     known = int(np.sum((deflate.real > line) & (deflate.real < right) & (np.abs(deflate.imag) < height)))
     probe = None
     if most is not None and indent is None:
-        wanted = 2.0 * height * system.tau_max / np.pi          # the line's side's first samples
+        wanted = first_grid(height, system.tau_max)          # the line's side's first samples
         if np.isfinite(wanted) and wanted >= PROBE_MIN_SAMPLES:
             probe = PROBE_FRACTION * height
     if probe is None:
@@ -722,10 +722,16 @@ def box_too_large(what: str, first: float, max_points: int) -> BoxTooLarge:
                        f"{FIRST_GRID_LIMIT * max_points:.3g}): the line lies too far left for these delays")
 
 
+def first_grid(length: float, tau: float) -> float:
+    """The first grid of a side of this length: 4 samples per period 2 pi / tau of the delay
+    terms (what its count costs at the least)."""
+    return 2.0 * length * tau / np.pi
+
+
 def first_samples(length: float, tau: float, max_points: int) -> int:
-    """Samples a side of this length starts with: 33 plus 4 per period 2 pi / tau of the delay
-    terms; BoxTooLarge past FIRST_GRID_LIMIT times the budget."""
-    wanted_points = length * tau * 2.0 / np.pi
+    """Samples a side of this length starts with: 33 plus its first grid (:func:`first_grid`);
+    BoxTooLarge past FIRST_GRID_LIMIT times the budget."""
+    wanted_points = first_grid(length, tau)
     if not first_grid_fits(wanted_points, max_points):
         raise box_too_large(f"a side of length {length:.3g}", wanted_points, max_points)
     return max(33, int(np.ceil(wanted_points)) + 33)

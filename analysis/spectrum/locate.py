@@ -21,8 +21,8 @@ from delaycons.errors import ShippableError
 
 from ..system import DelaySystem
 from .contour import (MAX_PHASE_STEP, ArgumentCountError, BoxTooLarge, OnRootError, PhaseUnresolved, _box,
-                      _evaluate_path, _refine, box_too_large, disc_moments, first_grid_fits, log_g, merged_samples,
-                      side_budget, side_samples, wrapped)
+                      _evaluate_path, _refine, box_too_large, disc_moments, first_grid, first_grid_fits, log_g,
+                      merged_samples, side_budget, side_samples, wrapped)
 from .refine import RootRefinementError, newton_refine, system_scale
 
 __all__ = ["LOCATE_LIMIT", "LOCATE_MAX_ROOTS", "TooManyRoots", "count_right_of", "locate_roots"]
@@ -112,7 +112,7 @@ class _Counter:
         self.evaluate = log_g(system, self.deflate, line - 4.0 * max(right - line, height))
         # the budget of a side (the sum of its pieces'), from the first grid of the line's side
         self.base_points = max_points
-        self.first = 2.0 * height * system.tau_max / np.pi
+        self.first = first_grid(height, system.tau_max)
         self.max_points = side_budget(self.first, max_points)
         self.points = 0
         # ("v", x) or ("h", y) -> the sides traced on that line
@@ -148,8 +148,7 @@ class _Counter:
         x1, x2, height = self.line, self.right, self.height
         slabs = 1
         if limit is not None:
-            wanted = 2.0 * height * self.system.tau_max / np.pi
-            slabs = int(min(SLABS, max(1, wanted // SLAB_SAMPLES))) if np.isfinite(wanted) else 1
+            slabs = int(min(SLABS, max(1, self.first // SLAB_SAMPLES))) if np.isfinite(self.first) else 1
         if slabs == 1:
             return self.count(x1, x2, -height, height, True), 1.0
         ys = height * np.arange(slabs + 1) / slabs
@@ -162,7 +161,7 @@ class _Counter:
             # in the first of 16 slabs of a 10-agent complete digraph of strong links at the
             # collocation's line: 50k samples, 0.2 s, where 144 in its 16th showed it in 0.03 s)
             if ladder:
-                levels = max(1, int(np.log(wanted / slabs / FIRST_PIECE) / np.log(4.0)))
+                levels = max(1, int(np.log(self.first / slabs / FIRST_PIECE) / np.log(4.0)))
                 ys = np.concatenate([[0.0], ys[1] * 4.0 ** -np.arange(levels, 0, -1), ys[1:]])
             else:
                 ys = np.concatenate([[0.0, 0.25 * ys[1], 0.5 * ys[1]], ys[1:]])

@@ -35,7 +35,7 @@ from ..system import DelaySystem, as_system
 from .closedform import lambert_component_roots, ode_component_roots, zero_root_index
 from .collocation import DENSE_IGD_LIMIT, NODES_MIN, SPECTRAL_TARGET, dense_spectrum, nodes_for
 from .contour import (ARG_DENSE_LIMIT, MAX_PHASE_STEP, ArgumentCount, ArgumentCountError, BoxTooLarge,
-                      PhaseUnresolved, OnRootError, argument_count, disc_moments)
+                      PhaseUnresolved, OnRootError, argument_count, disc_moments, first_grid)
 from .krylov import KrylovCover, krylov_candidates
 from .locate import LOCATE_LIMIT, LOCATE_MAX_ROOTS, TooManyRoots, count_right_of, locate_roots
 from .refine import (DENSE_SVD_LIMIT, Cluster, RootRefinementError, clusters as make_clusters, newton_refine,
@@ -396,7 +396,6 @@ class _General(_Block):
         super().__init__(comp)
         self.opts, self.seed = opts, seed
         self.attempt = 0
-        self.dear = False        # whether the search's counts cost much more than locating (_locate)
         sub = comp.system
         self.sub = sub
         self.scale = system_scale(sub)
@@ -633,10 +632,10 @@ class _General(_Block):
                                           f"not the {need} wanted")
         # the window widens where each count of the search costs much more than locating the
         # roots it would let in (a whole count's samples grow with its line's first grid)
-        first = 2.0 * vertical_bound(sub, line) * sub.tau_max / np.pi
+        first = first_grid(vertical_bound(sub, line), sub.tau_max)
         widen = min(max(first / WIDE_FIRST_GRID, 1.0), 2.0) if np.isfinite(first) else 2.0
         cap = min(LOCATE_MAX_ROOTS, max(int(4 * need * widen), need + 16))
-        self.dear = widen > 1.0
+        dear = widen > 1.0
         good = None              # the deepest line located so far (too few roots right of it)
         failed = None            # the shallowest line that could not be located
         counted = []             # the counters of the search's counts (one at the line is reused)
@@ -656,10 +655,10 @@ class _General(_Block):
                     # for one with between ``need`` and cap / 2
                     start = line
                     known = exc.estimate if isinstance(exc, TooManyRoots) else None
-                    found, line, crowded, edge = self._bisect_line(start, b, need, cap, zero, known, counted)
+                    found, line, crowded, edge = self._bisect_line(start, b, need, cap, zero, known, counted, dear)
                     if not found and crowded and cap < LOCATE_MAX_ROOTS and edge is None:
                         cap = LOCATE_MAX_ROOTS
-                        found, line, crowded, edge = self._bisect_line(start, b, need, cap, zero, known, counted)
+                        found, line, crowded, edge = self._bisect_line(start, b, need, cap, zero, known, counted, dear)
                     if not found and edge is not None:
                         line = edge[0]        # the roots right of the cloud are all that can be located
                         continue
@@ -740,7 +739,7 @@ class _General(_Block):
 
     def _bisect_line(self, line: float, b: float, need: int, cap: int, zero: int,
                      count_at_line: float | None = None,
-                     counted: list | None = None) -> tuple[bool, float, bool, tuple | None]:
+                     counted: list | None = None, dear: bool = False) -> tuple[bool, float, bool, tuple | None]:
         """A line right of ``line`` with between ``need`` and cap / 2 roots right of it (or up to
         cap where a count that stopped early next to the window was finished: NEAR_WINDOW), by
         a safeguarded search on the count that closes in from the side with too many
@@ -755,7 +754,9 @@ class _General(_Block):
         ``count_at_line`` is the count (or estimate) at ``line``. Returns whether a line was found, the last line tried,
         whether a count above the window was seen (else only lines too deep were: no such
         line can be sampled), and a cloud's edge as (the line right of it, the nearest line
-        too crowded to sample) or None; ``counted`` gets the counters.
+        too crowded to sample) or None; ``counted`` gets the counters. Where ``dear`` (the
+        counts cost far more than locating: :meth:`_locate`), a step the deepest count's cap held
+        back lets that cap grow CREEP_GROWTH times for the next.
 
         A cloud: fewer than ``need`` roots right of a line (counted whole) and, within EDGE_WIDTH
         of it on the left, a line whose roots next to it need more samples than the budget
@@ -821,7 +822,7 @@ class _General(_Block):
                 mid = 0.5 * (lo + hi)
             else:
                 mid, held = _next_line(lo, hi, c_lo, c_hi, above, need, cap // 2, creep)
-                creep = creep * CREEP_GROWTH if held and self.dear else CREEP
+                creep = creep * CREEP_GROWTH if held and dear else CREEP
             c, whole = count(mid, limit=cap // 2)
             if c is None:
                 lo, c_lo, unsampled_lo = mid, cap + 1, too_crowded

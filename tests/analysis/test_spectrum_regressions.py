@@ -1315,21 +1315,28 @@ def test_the_roots_right_of_a_cloud_too_crowded_to_count_come_back_with_the_shor
     assert r.spectral_abscissa == max(z.real for z in r.roots if z != 0)
 
 
-def test_a_line_past_a_fixed_sampling_budget_is_counted_with_a_budget_grown_from_its_first_grid(monkeypatch):
-    # a 10-agent complete digraph of strong links, delays up to 262 s: its lines' sides start with
-    # 210-220k samples, and the lines with any root but the zero root right of them took 450-600k in
-    # all. With a fixed budget of 400k the search ended where it ran out, no root right of that
-    # line but 0, and `delaycons analyze` failed. A side's budget of 4 first grids counts them
-    from delaycons.analysis.spectrum.contour import PhaseUnresolved, argument_count
-    from delaycons.analysis.spectrum.locate import count_right_of
-    system = _drawn_complete(19, 17).system("w")
+def _ten_roots_counted_whole(system) -> float:
+    """The line of ``system``'s 10 rightmost roots, asserting they came whole (no shortfall,
+    residuals <= 1e-10) and that an independent count (the contour module's, not the location's)
+    at that line finds the roots returned and no other."""
     r = rightmost_roots(system, k=10)
     assert not r.shortfall
     assert int(np.sum(np.where(r.roots.imag > 0, 2, 1))) >= 10
     assert np.max(r.residuals) <= 1e-10
     line = r.validation.line
-    # an independent count (the contour module's) at the line: the roots returned and no other
     assert argument_count(system, line).count == int(np.sum(r.multiplicities))
+    return line
+
+
+def test_a_line_past_a_fixed_sampling_budget_is_counted_with_a_budget_grown_from_its_first_grid(monkeypatch):
+    # a 10-agent complete digraph of strong links, delays up to 262 s: its lines' sides start with
+    # 210-220k samples, and the lines with any root but the zero root right of them took 450-600k in
+    # all. With a fixed budget of 400k the search ended where it ran out, no root right of that
+    # line but 0, and `delaycons analyze` failed. A side's budget of 4 first grids counts them
+    from delaycons.analysis.spectrum.contour import PhaseUnresolved
+    from delaycons.analysis.spectrum.locate import count_right_of
+    system = _drawn_complete(19, 17).system("w")
+    line = _ten_roots_counted_whole(system)
     # the premise: a fixed budget cannot count that line
     monkeypatch.setattr(contour, "GRID_BUDGET", 1.0)
     with pytest.raises(PhaseUnresolved):
@@ -1342,14 +1349,9 @@ def test_a_line_whose_side_starts_with_more_samples_than_the_budget_is_counted(m
     # root but the zero root right of it was too large to sample, and the search failed; the
     # first grid may now take FIRST_GRID_LIMIT budgets
     from delaycons.analysis.spectrum import locate
-    from delaycons.analysis.spectrum.contour import BoxTooLarge, argument_count
+    from delaycons.analysis.spectrum.contour import BoxTooLarge
     system = _drawn_complete(21, 11, (10.0, 1000.0)).system("b")
-    r = rightmost_roots(system, k=10)
-    assert not r.shortfall
-    assert int(np.sum(np.where(r.roots.imag > 0, 2, 1))) >= 10
-    assert np.max(r.residuals) <= 1e-10
-    line = r.validation.line
-    assert argument_count(system, line).count == int(np.sum(r.multiplicities))
+    line = _ten_roots_counted_whole(system)
     # the premise: the line's side starts past the budget, which alone would not sample it
     assert locate._Counter(system, line, 1, 400_000).first > 400_000
     monkeypatch.setattr(contour, "FIRST_GRID_LIMIT", 1.0)
