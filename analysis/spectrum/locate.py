@@ -51,12 +51,13 @@ FINE_SLABS = 4
 FIRST_PIECE = 128
 #: Samples of a traced side kept in one block (:class:`_Piece`).
 PIECE_BLOCK = 2048
-#: A count that stopped early is finished (count_right_of's ``extend``) only while the samples of
-#: its side along the line, scaled to the whole height, stay within this many first grids of the
-#: side (or the budget given, where that is more). Det M evaluations against the budget alone
-#: (400k): 6 blocks of strong links, 6.12M -> 5.54M; 40 of the slowest blocks, -3 %; 48 blocks of
-#: complete digraphs with delays up to 300 s, -9 %; 24 with delays up to 1000 s, whose first grid
-#: exceeds 400k, 280M -> 178M. With 4 (the side's whole budget): +6 %, +2 %, and 150M.
+#: A count that stopped early is finished (count_right_of's ``extend``) only while its side along
+#: the line is on course to take at most this many first grids of the side (or the budget given,
+#: where that is more): :func:`_finish_fits`. Det M evaluations against the budget alone (400k),
+#: the course then judged by the samples so far scaled to the whole height: 6 blocks of strong
+#: links, 6.12M -> 5.54M; 40 of the slowest blocks, -3 %; 48 blocks of complete digraphs with
+#: delays up to 300 s, -9 %; 24 with delays up to 1000 s, whose first grid exceeds 400k, 280M ->
+#: 178M. With 4 (the side's whole budget): +6 %, +2 %, and 150M.
 FINISH_GRIDS = 2.0
 
 
@@ -434,23 +435,22 @@ def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: i
     whether it did, its ``estimate`` guesses the whole count). With ``extend`` = (further,
     below) as well, a count that stops at ``limit`` with an estimate of at most ``below`` goes
     on from the samples it has to the limit ``further``, unless its side along the line is
-    on course to take more than FINISH_GRIDS first grids (or ``max_points``, where that is more);
-    a whole count up to ``further`` is returned, which may then lie between the two limits
-    (should the budget run out on the way, the first stop's TooManyRoots is raised)."""
+    on course to take more than FINISH_GRIDS first grids (or ``max_points``, where that is more;
+    :func:`_finish_fits`); a whole count up to ``further`` is returned, which may then lie
+    between the two limits (should the budget run out on the way, the first stop's
+    TooManyRoots is raised)."""
     c = _Counter(system, line, zero, max_points)
     extra = zero if line < 0.0 else 0
     other, reached = c.count_box(limit=None if limit is None else limit - extra)
     out = other + extra
-    # (the samples the line's side took so far, scaled to its height, overestimate what the whole
-    # side takes by some 20 %, as the roots next to it crowd the bottom. A finish on course to
-    # take more than FINISH_GRIDS first grids of the side, or the budget given where that is more,
-    # most often ends above the limit further, after costing as much as a whole count)
+    # (a finish on course to take more than FINISH_GRIDS first grids of the side, or the budget
+    # given where that is more, most often ends above the limit further, after costing as much as
+    # a whole count)
     if limit is not None and out > limit and extend is not None:
         estimate = other / reached + extra
         if reached == 1.0:
             limit = max(limit, min(out, extend[0]))        # whole already: within the extended limit?
-        elif (estimate <= extend[1]
-              and c.samples_on(("v", c.line)) <= reached * max(c.base_points, FINISH_GRIDS * c.first)):
+        elif estimate <= extend[1] and _finish_fits(c, reached):
             first = TooManyRoots(line, out, estimate, complete=False)
             limit = extend[0]
             try:
@@ -463,6 +463,25 @@ def count_right_of(system: DelaySystem, line: float, zero: int, *, max_points: i
     if keep is not None:
         keep.append(c)
     return out
+
+
+def _finish_fits(c: _Counter, reached: float) -> bool:
+    """Whether a count stopped at the fraction ``reached`` of its box's height is on course to
+    finish its side along the line within FINISH_GRIDS first grids of that side (or the counter's
+    budget, where that is more): the samples it has, plus the rest of the side at the first
+    grid's density.
+
+    The roots next to the line crowd the bottom of the box, where the refinement adds most of
+    the side's samples, so the side's samples so far scaled to its whole height overstate the
+    rest. On a 10-agent complete digraph of strong links over delays of 3-300 s, that rule turned
+    down a finish at 0.125 of the height (88k samples, against 0.125 x 2 x 265k), whose whole
+    count was 31 of the limit 40, and the block took 1.18M det M evaluations instead of 0.46M.
+    Judged by this projection, 96 blocks of complete digraphs over 3-300 s: 25.3M -> 22.6M
+    evaluations, 434 counts -> 413; 64 blocks of complete and random digraphs over 3-300 s,
+    -6 %; over 1-100 s and over 10-1000 s, the same within 0.1 %; the same roots throughout
+    (within 6e-14)."""
+    rest = (1.0 - reached) * c.first
+    return c.samples_on(("v", c.line)) + rest <= max(c.base_points, FINISH_GRIDS * c.first)
 
 
 def locate_roots(system: DelaySystem, line: float, zero: int, *, tol: float = 1e-12,

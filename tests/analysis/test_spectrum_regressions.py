@@ -1040,6 +1040,30 @@ def test_a_count_stopped_next_to_its_limit_is_finished_to_the_extended_one(monke
     assert not ran_out.value.complete and ran_out.value.count == stopped.value.count
 
 
+def test_a_stopped_count_is_on_course_for_its_samples_and_the_rest_of_its_side_at_the_first_grid(monkeypatch):
+    # the roots next to the line crowd the bottom of the box, where the refinement adds most of
+    # the side's samples: a count stopped there is judged by what it has plus the rest of its
+    # side at the first grid's density, not by its samples scaled to the whole height
+    from delaycons.analysis.spectrum import locate
+    system = _strong_complete(4, 3).system("w")
+    line = -0.0030579137022663807                 # 35 roots right of it, the zero root among them
+    whole = locate.count_right_of(system, line, 1)
+    first = locate._Counter(system, line, 1, 400_000)
+    _, reached = first.count_box(limit=19)
+    taken = first.samples_on(("v", line))
+    on_course = taken + (1.0 - reached) * first.first
+    scaled = taken / reached
+    assert reached < 1.0 and on_course < 0.9 * scaled      # the bottom is the densest
+    # the budget alone bounds the finish: between the two projections it is finished ...
+    monkeypatch.setattr(locate, "FINISH_GRIDS", 0.0)
+    between = int(0.5 * (on_course + scaled))
+    assert locate.count_right_of(system, line, 1, limit=20, extend=(40, 160), max_points=between) == whole
+    # ... and below the first, not
+    with pytest.raises(locate.TooManyRoots) as held:
+        locate.count_right_of(system, line, 1, limit=20, extend=(40, 160), max_points=int(0.99 * on_course))
+    assert not held.value.complete and held.value.count > 20
+
+
 def test_a_whole_count_past_its_limit_is_taken_up_to_the_extended_one():
     # a box short enough to be counted in one piece is whole when it passes the limit: with an
     # extended limit its count is returned (and its counter kept for the location)
