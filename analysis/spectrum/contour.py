@@ -190,13 +190,13 @@ def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True,
     non-finite values.
     """
     p = np.asarray(p, dtype=complex).reshape(-1)
+    out = _kernel_log_det(system, p, check, step)
+    return out[:3] if out is not None else _numpy_log_det(system, p, check, step)
+
+
+def _numpy_log_det(system: DelaySystem, p: np.ndarray, check: bool, step):
+    """:func:`log_det` by numpy and scipy (batched dense LU, or sparse LU above ARG_DENSE_LIMIT)."""
     n = system.size
-    if n <= NATIVE_DET_LIMIT and system.places_distinct and p.size:
-        kernel = _native_log_det(system)
-        if kernel is not None:
-            out = kernel(p, check, step)
-            if out is not None:
-                return out
     if step is not None:
         p = np.concatenate([p, p + np.asarray(step, dtype=complex).reshape(-1)])
     sign = np.empty(p.size, dtype=complex)
@@ -272,6 +272,17 @@ def log_det(system: DelaySystem, p: np.ndarray, *, check: bool = True,
 _DET_KERNELS: "weakref.WeakKeyDictionary[DelaySystem, object]" = weakref.WeakKeyDictionary()
 
 
+def _kernel_log_det(system: DelaySystem, p: np.ndarray, check: bool, step):
+    """log_det's (sign, log|det M|, singular) from the compiled kernel, with the pivot test's
+    verdict at every point (p, then p + step) as a fourth item: the flags ``check=True`` would
+    set, which the kernel's LU gives for nothing; None where log_det takes the numpy code."""
+    if system.size <= NATIVE_DET_LIMIT and system.places_distinct and p.size:
+        kernel = _native_log_det(system)
+        if kernel is not None:
+            return kernel(p, check, step)
+    return None
+
+
 def _native_log_det(system: DelaySystem):
     """:func:`log_det` on the compiled kernel (``delaycons/csrc/logdet.c``) for a system with one
     term per entry, or None where the kernel is not built or turned off. The same numbers to
@@ -309,8 +320,8 @@ def _det_kernel(system: DelaySystem):
     threshold = np.log(ON_ROOT_THRESHOLD)
 
     def evaluate(p, check, step, _keep=(doubles, ints)):     # _keep: the arrays the pointers point into
-        """log_det's answer, or None when a row length overflows among companions (the numpy
-        code then names the first such point in order)."""
+        """:func:`_kernel_log_det`'s answer, or None when a row length overflows among companions
+        (the numpy code then names the first such point in order)."""
         p = np.ascontiguousarray(p, dtype=complex)
         size = p.size if step is None else 2 * p.size
         sign = np.empty(size, dtype=complex)
@@ -331,11 +342,10 @@ def _det_kernel(system: DelaySystem):
         if at >= 0:
             raise BoxTooLarge(f"M(p) overflows at p = {complex(p[at]):.6g}: the line lies too far "
                               "left for these delays")
-        suspects = ~np.isfinite(scaled)
-        if check:
-            suspects |= scaled < threshold
-        singular = suspects & ~(ratio > ON_ROOT_THRESHOLD)
-        return sign, logabs, singular
+        finite = np.isfinite(scaled)
+        cancelled = ~(ratio > ON_ROOT_THRESHOLD)
+        tested = (~finite | (scaled < threshold)) & cancelled
+        return sign, logabs, tested if check else ~finite & cancelled, tested
     return evaluate
 
 
@@ -514,9 +524,12 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
     scale = max(system_scale(system), np.finfo(float).tiny)
 
     def one(p, check, step=None, plain=False):
-        """(log g, None) at p (and at p + step after it); with ``plain``, (log g, log det M -
-        N log(p - far)): the second undeflated."""
-        sign, logabs, singular = log_det(system, p, check=check, step=step)
+        """(log g, None, tested) at p (and at p + step after it); with ``plain``, (log g, log det M
+        - N log(p - far), tested): the second undeflated. ``tested``: the pivot test's verdict at
+        each of the points p, where the compiled kernel gave it with the values (else None)."""
+        out = _kernel_log_det(system, p, check, step)
+        sign, logabs, singular = out[:3] if out is not None else _numpy_log_det(system, p, check, step)
+        tested = out[3][:p.size] if out is not None else None
         if step is not None:
             p = np.concatenate([p, p + step])
         if np.any(singular):
@@ -533,7 +546,7 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
             known_modulus, known_phase = known_factors(p, deflate, far)
             lg.real -= known_modulus
             lg.imag -= known_phase
-        return lg, undeflated
+        return lg, undeflated, tested
 
     def evaluate(p, u):
         if p.size < SPLIT_POINTS or kernel_threads() < 2:
@@ -550,7 +563,7 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
 
     def whole(p, u):
         h = eps * np.maximum(1.0, np.abs(p) / scale)
-        both, undeflated = one(p, check=n > ARG_DENSE_LIMIT, step=h * u, plain=deflate.size > 0)
+        both, undeflated, tested = one(p, check=n > ARG_DENSE_LIMIT, step=h * u, plain=deflate.size > 0)
         rate = quotient(both, p.size, h)
         # only a point within ~1e-6 of the scale from a zero of det M can be on a root: the
         # pivot test runs there alone. The deflated roots' zeros of det M cancel in g, so there
@@ -561,7 +574,14 @@ def log_g(system: DelaySystem, deflate: np.ndarray, far: float):
         raw = rate if undeflated is None else quotient(undeflated, p.size, h)
         near = np.flatnonzero(raw * scale > 1e6)
         if near.size and n <= ARG_DENSE_LIMIT:
-            one(p[near], check=True)
+            if tested is None:
+                one(p[near], check=True)
+            elif tested[near].any():
+                # the kernel's LU of these very points gave the test: on long delays the rates
+                # of most points pass the screen (61 % of a 10-agent block's with delays up to
+                # 1000 s), and evaluating them again one by one took 0.94M of its 4.0M dets and
+                # a quarter of the kernel's time (scattered points share no phasors)
+                raise OnRootError(p[near[int(np.argmax(tested[near]))]])
         return both[:p.size], rate
     return evaluate
 

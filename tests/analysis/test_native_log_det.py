@@ -257,3 +257,39 @@ def test_the_kernels_versions_for_each_processor_give_the_same_bits(monkeypatch,
     portable = outputs(ctypes.CDLL(str(one)))
     for a, b in zip(module, portable):
         assert np.array_equal(a, b, equal_nan=True)
+
+
+def test_log_g_takes_the_pivot_test_of_the_points_its_rate_flags_from_the_same_lu(monkeypatch):
+    # a point whose rate passes the screen (within ~1e-6 of the scale from a zero of det M, or on
+    # long delays merely a fast turn) gets the pivot test; the kernel's LU of the very point gives
+    # it, so a batch is one kernel call, and a point on a root raises as the numpy code does
+    from delaycons.analysis.spectrum.refine import system_scale
+
+    system = _random_network(4, np.random.default_rng(5), weights=(30.0, 300.0), delays=(10.0, 1000.0)).system("w")
+    monkeypatch.setattr(contour, "kernel_threads", lambda: 1)
+    calls = []
+    real = contour._kernel_log_det
+    monkeypatch.setattr(contour, "_kernel_log_det",
+                        lambda system, p, check, step: calls.append((p.size, step is None)) or real(system, p, check, step))
+    evaluate = contour.log_g(system, np.zeros(1, dtype=complex), -100.0)
+    p = -0.002 + 1j * np.linspace(0.1, 50.0, 4000)
+    u = np.full(p.size, 1j)
+    lg, rate = evaluate(p, u)
+    assert np.mean(rate * system_scale(system) > 1e6) > 0.02          # the screen passes some
+    assert calls == [(p.size, False)]
+    with monkeypatch.context() as m:
+        m.setenv(native.NATIVE_VARIABLE, "0")
+        lg_numpy, rate_numpy = evaluate(p, u)
+    np.testing.assert_allclose(lg, lg_numpy, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(rate, rate_numpy, rtol=1e-5)
+
+    found = rightmost_roots(system, k=4).roots
+    root = found[found.imag > 0][0]
+    q = p.copy()
+    q[100] = root
+    for flag in ("1", "0"):
+        with monkeypatch.context() as m:
+            m.setenv(native.NATIVE_VARIABLE, flag)
+            with pytest.raises(contour.OnRootError) as info:
+                evaluate(q, u)
+        assert info.value.p == root

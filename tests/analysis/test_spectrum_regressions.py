@@ -1275,14 +1275,14 @@ def test_a_straight_sides_companion_step_is_one_value_along_it(monkeypatch):
     # a quarter of a count's 816k evaluations on strong links)
     system = _strong_complete(4, 1).system("w")
     steps = []
-    real = contour.log_det
+    real = contour._kernel_log_det                 # what every evaluation asks first
 
-    def log_det(system, p, *, check=True, step=None):
+    def kernel_log_det(system, p, check, step):
         if step is not None:
             steps.append(np.unique(step))
-        return real(system, p, check=check, step=step)
+        return real(system, p, check, step)
 
-    monkeypatch.setattr(contour, "log_det", log_det)
+    monkeypatch.setattr(contour, "_kernel_log_det", kernel_log_det)
     evaluate = contour.log_g(system, np.zeros(1, dtype=complex), -100.0)
     line, top = -0.004, 300.0
     for a, b, u in ((complex(line, 0.0), complex(line, top), 1j), (complex(5.0, top), complex(line, top), -1.0)):
