@@ -12,8 +12,11 @@ Target on the project's 2-core machine: under 1.5 s per command, for every netwo
 
 Apart (``--strong``, once each): strong links on long delays, w, b log-uniform in [30, 300] and
 delays in [3, 300] s (still a 1:100 ratio), a 4-agent random, a complete 5-agent and a 10-agent
-random digraph, then complete digraphs of 6, 7 and 8 agents. Their rightmost roots lie in a cloud
-of thousands within ~1e-2 of the axis, up to |Im p| ~ the weights, which only counts resolve.
+random digraph, then complete digraphs of 6, 7, 8, 9 and 10 agents, and one of 10 agents on delays
+in [10, 1000] s. Their rightmost roots lie in a cloud of thousands within ~1e-2 of the axis, up
+to |Im p| ~ the weights, which only counts resolve; a count's box is as tall as the proven
+vertical bound, and its side along the line takes some 2 tau_max / pi samples per unit of
+height, so the largest complete digraphs can take longer than the target.
 
 Each command is a fresh process (``python -m delaycons analyze FILE``), best of ``--repeat``; the
 script prints the wall time, the CPU time (user + system: what a shared machine's load does not
@@ -142,11 +145,14 @@ def main() -> None:
         print(f"slowest analyze: {worst:.2f} s (target < {TARGET} s: {'met' if worst < TARGET else 'NOT met'})")
         if opts.strong:
             strong_rng = np.random.default_rng(1)
-            print("strong links (w, b in [30, 300]) on long delays (3-300 s), once each:")
+            print("strong links (w, b in [30, 300]) on long delays (3-300 s; the last 10-1000 s), once each:")
             slowest = 0.0
-            for n, complete in ((4, False), (5, True), (10, False), (6, True), (7, True), (8, True)):
-                path = Path(tmp, f"strong-{'complete' if complete else 'random'}-{n}.yaml")
-                path.write_text(scenario_text(n, strong_rng, leader=False, delays=(3.0, 300.0),
+            for n, complete, delays in ((4, False, (3.0, 300.0)), (5, True, (3.0, 300.0)), (10, False, (3.0, 300.0)),
+                                        (6, True, (3.0, 300.0)), (7, True, (3.0, 300.0)), (8, True, (3.0, 300.0)),
+                                        (9, True, (3.0, 300.0)), (10, True, (3.0, 300.0)),
+                                        (10, True, (10.0, 1000.0))):
+                path = Path(tmp, f"strong-{'complete' if complete else 'random'}-{n}-T{delays[1]:g}.yaml")
+                path.write_text(scenario_text(n, strong_rng, leader=False, delays=delays,
                                               weights=(30.0, 300.0), complete=complete))
                 n_links = sum(1 for line in path.read_text().splitlines() if line.strip().startswith("- {to:"))
                 t, cpu, rc = wall([py, "-m", "delaycons", "analyze", str(path)], 1)
