@@ -53,9 +53,16 @@ ON_ROOT_THRESHOLD = 1e-11
 #: Up to this many states det M(p) is evaluated by batched dense LU, above by sparse LU.
 ARG_DENSE_LIMIT = 400
 #: Up to this many states, where the compiled kernel is built (:mod:`delaycons.native`), det M(p)
-#: of a system with one term per entry is evaluated by it (one call for all points; its plain LU
-#: loses to LAPACK's beyond a few dozen states).
-NATIVE_DET_LIMIT = 24
+#: of a system with one term per entry is evaluated by it: every block a count takes by dense LU.
+#: Per point with its companion, against numpy's batched LU (one BLAS thread), on random digraphs
+#: of 3 links per agent: 30 states 4.5 us against 41, 100 states 84 us against 333, 200 states
+#: 0.50 ms against 1.46, 400 states 4.3 ms against 10.4 (and 10.9 for a sparse LU); a 30-agent
+#: block on delays of 1-100 s, rightmost_roots 2.55 s -> 0.42 s.
+NATIVE_DET_LIMIT = ARG_DENSE_LIMIT
+#: Largest n^3 times the points of one call of the compiled kernel: a call cannot be interrupted
+#: (Ctrl-C waits for it), so large blocks take their points in pieces (400 states: 64 points,
+#: some 0.3 s; 10 states: 2^27 / 1000 points).
+NATIVE_CALL_WORK = 2 ** 27
 #: A batch of at least this many contour points is evaluated in two halves, one of them on a
 #: helper thread, where the process may use two cores (the compiled det and numpy's loops release
 #: the GIL). Batches this large hold 90-95 % of the points of a 7-10 agent block of strong links;
@@ -275,12 +282,31 @@ _DET_KERNELS: "weakref.WeakKeyDictionary[DelaySystem, object]" = weakref.WeakKey
 def _kernel_log_det(system: DelaySystem, p: np.ndarray, check: bool, step):
     """log_det's (sign, log|det M|, singular) from the compiled kernel, with the pivot test's
     verdict at every point (p, then p + step) as a fourth item: the flags ``check=True`` would
-    set, which the kernel's LU gives for nothing; None where log_det takes the numpy code."""
-    if system.size <= NATIVE_DET_LIMIT and system.places_distinct and p.size:
-        kernel = _native_log_det(system)
-        if kernel is not None:
-            return kernel(p, check, step)
-    return None
+    set, which the kernel's LU gives for nothing; None where log_det takes the numpy code. The
+    points go in pieces of NATIVE_CALL_WORK / n^3 (at least 64)."""
+    n = system.size
+    if not (n <= NATIVE_DET_LIMIT and system.places_distinct and p.size):
+        return None
+    kernel = _native_log_det(system)
+    if kernel is None:
+        return None
+    piece = max(64, NATIVE_CALL_WORK // n ** 3)
+    if step is not None:
+        step = np.asarray(step, dtype=complex).reshape(-1)
+        if step.size != p.size:
+            raise ValueError(f"log_det: {step.size} steps for {p.size} points")
+    if p.size <= piece:
+        return kernel(p, check, step)
+    parts = []
+    for i in range(0, p.size, piece):
+        out = kernel(p[i:i + piece], check, None if step is None else step[i:i + piece])
+        if out is None:
+            return None
+        parts.append(out)
+    if step is None:
+        return tuple(np.concatenate(x) for x in zip(*parts))
+    # each piece holds its points, then their companions: the points of all, then the companions
+    return tuple(np.concatenate([x[:x.size // 2] for x in xs] + [x[x.size // 2:] for x in xs]) for xs in zip(*parts))
 
 
 def _native_log_det(system: DelaySystem):

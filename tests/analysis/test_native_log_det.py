@@ -1,6 +1,6 @@
 """The compiled det kernel of the argument-principle counts (delaycons/csrc/logdet.c) against the
 numpy code it stands in for (analysis.spectrum.contour.log_det with DELAYCONS_NATIVE=0): the same
-phases, moduli, singular points and overflow errors to rounding, on systems of 1 to 24 states."""
+phases, moduli, singular points and overflow errors to rounding, on systems of 1 to 400 states."""
 from __future__ import annotations
 
 import numpy as np
@@ -39,19 +39,28 @@ def _random_network(n, rng, weights=(0.1, 30.0), delays=(0.01, 10.0)) -> Network
     return Network.from_edges(n, rows, dof=1)
 
 
-@pytest.mark.parametrize("n", [2, 3, 5, 10, 17, contour.NATIVE_DET_LIMIT])
+@pytest.mark.parametrize("n", [2, 3, 5, 10, 17, 24, 60, 150, contour.NATIVE_DET_LIMIT])
 def test_compiled_det_equals_numpy(monkeypatch, n):
     rng = np.random.default_rng(n)
     system = _random_network(n, rng).system("w")
     assert system.places_distinct
     # left of the axis (growing exponentials), on it and right of it, low and high frequencies
-    p = np.concatenate([rng.uniform(-0.5, 0.0, 300) + 1j * rng.uniform(-5, 5, 300),
-                        rng.uniform(-0.05, 2.0, 300) + 1j * rng.uniform(-500, 500, 300),
-                        -0.01 + 1j * np.linspace(0.0, 80.0, 300)])
+    # (fewer points for the largest blocks, whose numpy LU takes some 10 ms a point)
+    m = 300 if n <= 60 else 20
+    p = np.concatenate([rng.uniform(-0.5, 0.0, m) + 1j * rng.uniform(-5, 5, m),
+                        rng.uniform(-0.05, 2.0, m) + 1j * rng.uniform(-500, 500, m),
+                        -0.01 + 1j * np.linspace(0.0, 80.0, m)])
     (sign0, log0, sing0), (sign1, log1, sing1) = _both(monkeypatch, system, p)
-    assert np.abs(sign1 - sign0).max() <= 1e-12
+    # the two LUs round apart, by some n eps
+    assert np.abs(sign1 - sign0).max() <= 1e-12 * max(1.0, n / 10)
     assert np.abs(log1 - log0).max() <= 1e-12 * max(1.0, np.abs(log0).max())
     assert np.array_equal(sing1, sing0)
+    # with companions, taken in pieces (NATIVE_CALL_WORK) on the largest blocks
+    step = np.full(p.size, 1e-7j)
+    (sign0, log0, _), (sign1, log1, _) = _both(monkeypatch, system, p, check=False, step=step)
+    assert sign1.size == 2 * p.size
+    assert np.abs(sign1 - sign0).max() <= 1e-12 * max(1.0, n / 10)
+    assert np.abs(log1 - log0).max() <= 1e-12 * max(1.0, np.abs(log0).max())
 
 
 def test_compiled_det_far_up_the_axis_equals_numpy(monkeypatch):
@@ -293,3 +302,36 @@ def test_log_g_takes_the_pivot_test_of_the_points_its_rate_flags_from_the_same_l
             with pytest.raises(contour.OnRootError) as info:
                 evaluate(q, u)
         assert info.value.p == root
+
+
+def test_the_kernel_takes_a_large_block_in_pieces_with_the_same_numbers(monkeypatch):
+    # a call cannot be interrupted, so the points go in pieces of NATIVE_CALL_WORK / n^3: the
+    # outputs are those of one call, the companions after all the points, and an overflow in a
+    # later piece is named as in one call
+    system = _random_network(12, np.random.default_rng(6), delays=(1.0, 5.0)).system("w")
+    rng = np.random.default_rng(7)
+    p = rng.uniform(-0.3, 0.5, 500) + 1j * rng.uniform(-40.0, 40.0, 500)
+    step = np.full(p.size, 1e-7j)
+    whole = [contour._kernel_log_det(system, p, True, s) for s in (None, step)]
+    monkeypatch.setattr(contour, "NATIVE_CALL_WORK", 100 * 12 ** 3)        # pieces of 100
+    calls = []
+    real = contour._native_log_det(system)
+    monkeypatch.setitem(contour._DET_KERNELS, system, lambda q, check, s: calls.append(q.size) or real(q, check, s))
+    for s, one in zip((None, step), whole):
+        calls.clear()
+        pieces = contour._kernel_log_det(system, p, True, s)
+        assert calls == [100] * 5
+        for a, b in zip(pieces, one):
+            assert np.array_equal(a, b, equal_nan=True)
+    q = p.copy()
+    q[333] = -500.0                                       # e^{5 * 500} overflows
+    with pytest.raises(contour.BoxTooLarge) as err:
+        contour._kernel_log_det(system, q, True, None)
+    assert "-500" in str(err.value)
+    # with companions the kernel hands the overflow to the numpy code, which names the point
+    assert contour._kernel_log_det(system, q, True, step) is None
+    with pytest.raises(contour.BoxTooLarge) as err:
+        contour.log_det(system, q, step=step)
+    assert "-500" in str(err.value)
+    with pytest.raises(ValueError):
+        contour._kernel_log_det(system, p, True, step[:-1])
