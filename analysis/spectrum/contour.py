@@ -57,7 +57,7 @@ ARG_DENSE_LIMIT = 400
 #: Per point with its companion, against numpy's batched LU (one BLAS thread), on random digraphs
 #: of 3 links per agent: 30 states 4.5 us against 41, 100 states 84 us against 333, 200 states
 #: 0.50 ms against 1.46, 400 states 4.3 ms against 10.4 (and 10.9 for a sparse LU); a 30-agent
-#: block on delays of 1-100 s, rightmost_roots 2.55 s -> 0.42 s.
+#: block on delays of 1-100 s, rightmost_roots 2.6-3.6 s -> 0.4-0.7 s (runs a few minutes apart).
 NATIVE_DET_LIMIT = ARG_DENSE_LIMIT
 #: Largest n^3 times the points of one call of the compiled kernel: a call cannot be interrupted
 #: (Ctrl-C waits for it), so large blocks take their points in pieces (400 states: 64 points,
