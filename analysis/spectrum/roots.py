@@ -33,10 +33,10 @@ from delaycons.errors import ShippableError
 
 from ..system import DelaySystem, as_system
 from .closedform import lambert_component_roots, ode_component_roots, zero_root_index
-from .collocation import DENSE_IGD_LIMIT, NODES_MIN, SPECTRAL_TARGET, dense_spectrum, nodes_for
+from .collocation import DENSE_IGD_LIMIT, NODES_MIN, SPECTRAL_TARGET, ShiftInvertError, dense_spectrum, nodes_for
 from .contour import (ARG_DENSE_LIMIT, MAX_PHASE_STEP, ArgumentCount, ArgumentCountError, BoxTooLarge,
                       PhaseUnresolved, OnRootError, argument_count, disc_moments, first_grid)
-from .krylov import KrylovCover, krylov_candidates
+from .krylov import CoverError, KrylovCover, krylov_candidates
 from .locate import LOCATE_LIMIT, LOCATE_MAX_ROOTS, TooManyRoots, count_right_of, locate_roots
 from .refine import (DENSE_SVD_LIMIT, Cluster, RootRefinementError, clusters as make_clusters, newton_refine,
                      realify, residual, resolve_cluster, system_scale, wanted)
@@ -63,6 +63,15 @@ ATTEMPTS = 4
 #: cheaper than an eigenproblem twice the size (random digraphs of 5-10 agents, delays over
 #: 1:100: 3x less time for the same roots to 1e-14 than growing to DENSE_IGD_LIMIT).
 LOCATE_DENSE_LIMIT = 400
+#: A block of more than LOCATE_LIMIT but at most LOCATE_DENSE_LIMIT states is located by counts
+#: too (:meth:`_General._crowded`) where the first grid of a count's side along Re p = -1 / tau_c
+#: up to the proven vertical bound holds at least this many samples: there the roots crowd the
+#: axis, so the shift-invert discs nearest a shift hold nearly equidistant eigenvalues, and a
+#: count costs little. Nine random digraphs of 45-250 agents, delays over 1:100 up to 10-100 s
+#: (first grids of 350-15,000 samples): shift-invert took 14-151 s or gave a ShiftInvertError
+#: after 19-59 s (6 of 9), located 0.7-25 s, the same roots where both gave them; with delays
+#: up to 1-2 s (first grids of 8-35) shift-invert takes 0.2-6 s, and located 2.5-98 s.
+CROWDED_FIRST_GRID = 100
 #: The search for a line to locate from counts at most this many times (a search closing in on
 #: the largest box the sampling budget allows took 60 counts of 7 s each, and was repeated).
 SEARCH_COUNTS = 16
@@ -407,6 +416,9 @@ class _General(_Block):
         self.method_label = ""
         self.located: float | None = None     # every root right of this line was located by counts
         self.located_count = None
+        # the block is located by counts where the collocation leaves roots unresolved (or misses
+        # some): small blocks, and blocks whose roots crowd the axis (or whose shift-invert failed)
+        self.relocatable = sub.size <= LOCATE_LIMIT or self._crowded()
         self.shortfall = ""                   # why fewer than the roots wanted were located (_locate)
 
     def solve(self, k: int, ctx) -> None:
@@ -422,7 +434,7 @@ class _General(_Block):
         krylov_target = KRYLOV_TARGET if self.large else (CANDIDATE_TARGET if opts["newton"] else SPECTRAL_TARGET)
         first = 2.0 * np.pi * np.ceil(k / sub.size) / sub.tau_max
         N = int(nodes) if nodes is not None else nodes_for(first, sub.tau_max)
-        locatable = (sub.size <= LOCATE_LIMIT and 2 * k <= LOCATE_MAX_ROOTS and method is None and opts["newton"]
+        locatable = (self.relocatable and 2 * k <= LOCATE_MAX_ROOTS and method is None and opts["newton"]
                      and opts["shifts"] is None)
         limit = LOCATE_DENSE_LIMIT if locatable else DENSE_IGD_LIMIT
         if locatable and nodes is None and sub.size * (N + 1) > limit:
@@ -456,10 +468,19 @@ class _General(_Block):
             # real shift misses the roots high up the wall of a large random network
             cover = True
             # a retry covers the strip with more shifts rather than asking more of each one
-            lam, vec, N, used, cov = krylov_candidates(
-                sub, k, nodes=nodes, zero=zero or 0, rng=rng, cover=cover and opts["shifts"] is None,
-                shifts=opts["shifts"], nev=max(2 * k + 10, 30) * (1 if cover else grow), target=krylov_target,
-                accurate=self.large or not opts["newton"], tick=lambda: ctx.tick("shift-invert"))
+            try:
+                lam, vec, N, used, cov = krylov_candidates(
+                    sub, k, nodes=nodes, zero=zero or 0, rng=rng, cover=cover and opts["shifts"] is None,
+                    shifts=opts["shifts"], nev=max(2 * k + 10, 30) * (1 if cover else grow), target=krylov_target,
+                    accurate=self.large or not opts["newton"], tick=lambda: ctx.tick("shift-invert"))
+            except (ShiftInvertError, CoverError):
+                if self.relocatable or sub.size > LOCATE_DENSE_LIMIT or 2 * k > LOCATE_MAX_ROOTS or method is not None \
+                        or not opts["newton"] or opts["shifts"] is not None:
+                    raise
+                # the eigenvalues nearest every shift lie at nearly one distance: counts locate
+                # the roots instead, from a dense collocation as small blocks have
+                self.relocatable = True
+                return self.solve(k, ctx)
             self.shifts, self.cover = used, cov
             cls = self._plausible(make_clusters(lam, vec, zero, self.scale), k)
         self.nodes = N
@@ -468,6 +489,16 @@ class _General(_Block):
         self.rows = sorted(_conjugates(rows), key=_sort_key)
         self.extra = sorted(_conjugates(rest), key=_sort_key)
         self.bound = np.inf        # known only after the validation at a line
+
+    def _crowded(self) -> bool:
+        """Whether a block of at most LOCATE_DENSE_LIMIT states has its roots crowding the axis:
+        the first grid of a count's side along Re p = -1 / tau_c, up to the proven vertical bound
+        there, holds CROWDED_FIRST_GRID samples or more."""
+        sub = self.sub
+        if sub.size > LOCATE_DENSE_LIMIT or not sub.tau_max > 0.0:
+            return False
+        line = -1.0 / sub.tau_max
+        return bool(first_grid(vertical_bound(sub, line), sub.tau_max) >= CROWDED_FIRST_GRID)
 
     def _plausible(self, cls: list[Cluster], k: int) -> list[Cluster]:
         """Drop IGD clusters that cannot be roots: right of the proven right bound, or above the
@@ -586,14 +617,14 @@ class _General(_Block):
             # (a count above the expected one, where the collocation missed a cloud of roots, is
             # then known from the bottom of the box, and the roots are located)
             count = argument_count(self.sub, line, None, deflate=known,
-                                   most=expected if self.sub.size <= LOCATE_LIMIT else None)
+                                   most=expected if self.relocatable else None)
         except ArgumentCountError:
-            if self.sub.size > LOCATE_LIMIT:
+            if not self.relocatable:
                 raise
             count = None
         ctx.tick("argument principle")
         if count is None or count.count != expected:
-            if self.sub.size <= LOCATE_LIMIT:
+            if self.relocatable:
                 self._locate(line, ctx)
                 raise _Relocated()
             raise SpectrumIncompleteError(line, count.count, expected, self.sub.name)

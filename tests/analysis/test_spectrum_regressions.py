@@ -1467,3 +1467,55 @@ def test_no_root_left_of_a_clouds_edge_is_taken_for_one_of_the_rightmost(monkeyp
     alone = rightmost_roots(net.system("w"), k=10)
     np.testing.assert_array_equal(r.roots, alone.roots)
     assert r.validation.line > r.validation.parts[0].detail.line > -50.0
+
+
+def test_a_mid_sized_block_whose_roots_crowd_the_axis_is_located_by_counts():
+    # 50 agents on delays of 1-100 s: thousands of roots within ~1e-2 of the axis, whose
+    # shift-invert discs hold nearly equidistant eigenvalues (ARPACK gave up after 26 s); counts
+    # are cheap there (first grid ~3,000 samples) and locate the rightmost roots in about a second
+    from delaycons.analysis.spectrum import roots as roots_module
+
+    net = generators.random_digraph(50, degree=3, rng=np.random.default_rng(11), w=(0.5, 20.0), b=(0.5, 20.0),
+                                    delay=(1.0, 100.0))
+    system = net.system("w")
+    comp = system.spectral_components
+    assert [c.size for c in comp] == [50]
+    res = rightmost_roots(system, k=10)
+    assert res.validation.methods == ("argument-principle",)
+    assert np.max(res.residuals) <= 1e-10
+    nonzero = res.roots[res.roots != 0]
+    assert np.all(np.abs(nonzero.real) < 1e-2)            # the crowd next to the axis
+    # the other counter agrees on how many roots lie right of the validation's line
+    line = res.validation.line
+    assert argument_count(system, line).count == res.validation.count
+    assert res.validation.count == int(np.sum(res.multiplicities[res.roots.real > line]))
+    # short delays on the same graph: the shift-invert path stays
+    short = generators.random_digraph(50, degree=3, rng=np.random.default_rng(11), w=(0.5, 20.0), b=(0.5, 20.0),
+                                      delay=(0.01, 1.0)).system("w")
+    block = roots_module._General(short.spectral_components[0], {}, 0)
+    assert not block._crowded()
+    assert rightmost_roots(short, k=10).method.startswith("igd-sparse-shift-invert")
+
+
+def test_a_block_whose_shift_invert_fails_is_located_by_counts(monkeypatch):
+    # a mid-sized block whose shift-invert Arnoldi gives up (eigenvalues at nearly one distance
+    # from every shift) is located by counts instead, from a small dense collocation
+    from delaycons.analysis.spectrum import roots as roots_module
+    from delaycons.analysis.spectrum.collocation import ShiftInvertError
+
+    system = generators.random_digraph(60, degree=3, rng=np.random.default_rng(3), w=(0.5, 20.0), b=(0.5, 20.0),
+                                       delay=(0.01, 1.0)).system("w")
+    plain = rightmost_roots(system, k=10)
+    assert plain.method.startswith("igd-sparse-shift-invert")
+    calls = []
+
+    def fails(*args, **kwargs):
+        calls.append(1)
+        raise ShiftInvertError("shift-invert Arnoldi gave up (test)")
+
+    monkeypatch.setattr(roots_module, "krylov_candidates", fails)
+    located = rightmost_roots(system, k=10)
+    assert calls == [1]
+    assert located.validation.methods == ("argument-principle",)
+    np.testing.assert_allclose(np.sort_complex(located.roots), np.sort_complex(plain.roots), rtol=1e-10, atol=1e-12)
+    assert np.max(located.residuals) <= 1e-10
