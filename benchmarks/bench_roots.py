@@ -19,6 +19,9 @@ and a 800 x 800 real eigenvalue problem (the small-matrix work of the spectrum),
 thread and with the default threads, and ``rightmost_roots`` on the 100- and 1,000-agent networks
 with the one-thread policy switched off.
 
+Then three random digraphs of 50-120 agents whose roots crowd the axis (delays in [1, 100] s),
+located by counts, timed.
+
 Run: python benchmarks/bench_roots.py [--skip-10000]
 """
 from __future__ import annotations
@@ -145,7 +148,23 @@ def main() -> None:
     rate = run(1000, 3, dense_rate=rate, compare_threads=True)
     if not args.skip_10000:
         run(10000, 5, dense_rate=rate, compare_threads=False)
+    crowded()
     print(f"end: {load()}")
+
+
+def crowded() -> None:
+    """Random digraphs of 50, 80 and 120 agents (3 in-links each and a ring) whose roots crowd the
+    axis: weights w_ij uniform in [0.5, 20], delays in [1, 100] s, the strongly connected block
+    located by counts (roots._General._crowded; shift-invert Arnoldi gave up on each after
+    26-59 s). No target of the issue's table covers them; the figure is printed."""
+    print("\nroots crowding the axis (w in [0.5, 20], delays in [1, 100] s):")
+    for n, seed in ((50, 11), (80, 5), (120, 14)):
+        net = random_digraph(n, degree=3, rng=np.random.default_rng(seed), w=(0.5, 20.0), b=(0.5, 20.0),
+                             delay=(1.0, 100.0), name=f"crowded-{n}")
+        t0 = time.perf_counter()
+        res = rightmost_roots(net.system("w"), k=10, progress=False)
+        print(f"  {n} agents: {time.perf_counter() - t0:.2f} s, {'+'.join(res.validation.methods)} right of "
+              f"Re p = {res.validation.line:.6f}, max residual {np.max(res.residuals):.1e} ({load()})")
 
 
 if __name__ == "__main__":
