@@ -10,7 +10,11 @@ roots, multiplicities added. Each block is solved by the cheapest method its det
 * "igd-dense" / "igd-sparse-shift-invert": every other block gets a Chebyshev collocation of its
   own infinitesimal generator (its own tau_max, nodes sized to the roots it must resolve), dense
   LAPACK when small, shift-invert Arnoldi through an N_c x N_c solve when large
-  (:mod:`.collocation`), then Newton or contour refinement (:mod:`.refine`).
+  (:mod:`.collocation`), then Newton or contour refinement (:mod:`.refine`). Where the
+  collocation leaves roots unresolved or misses some, blocks of up to LOCATE_LIMIT states, and
+  blocks of up to LOCATE_DENSE_LIMIT whose roots crowd the axis (CROWDED_FIRST_GRID) or whose
+  shift-invert fails, have their roots right of a line located by argument-principle counts
+  (:mod:`.locate`).
 
 Completeness: the k rightmost roots over all blocks fix a line between the k-th and the next
 root or candidate left of it (no farther than 1 / (2 tau_max) left of the k-th, where the box of
