@@ -73,9 +73,11 @@ LOCATE_DENSE_LIMIT = 400
 #: axis, so the shift-invert discs nearest a shift hold nearly equidistant eigenvalues, and a
 #: count costs little. Nine random digraphs of 45-250 agents, delays over 1:100 up to 10-100 s
 #: (first grids of 350-15,000 samples): shift-invert took 14-151 s or gave a ShiftInvertError
-#: after 19-59 s (6 of 9), located 0.7-25 s, the same roots where both gave them; with delays
-#: up to 1-2 s (first grids of 8-35) shift-invert takes 0.2-6 s, and located 2.5-98 s.
-CROWDED_FIRST_GRID = 100
+#: after 19-59 s (6 of 9), located 0.7-25 s, the same roots where both gave them. Six more of
+#: 45-200 agents, first grids of 46-209: shift-invert 1.05-35 s, located 0.35-11 s (at 46 the
+#: same, 1.3 s). With delays up to 1-2 s (first grids of 8-35) shift-invert takes 0.2-6 s, and
+#: located 0.5-98 s (200-400 states: 12-98 s).
+CROWDED_FIRST_GRID = 50
 #: The search for a line to locate from counts at most this many times (a search closing in on
 #: the largest box the sampling budget allows took 60 counts of 7 s each, and was repeated).
 SEARCH_COUNTS = 16
