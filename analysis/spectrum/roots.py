@@ -440,8 +440,9 @@ class _General(_Block):
         krylov_target = KRYLOV_TARGET if self.large else (CANDIDATE_TARGET if opts["newton"] else SPECTRAL_TARGET)
         first = 2.0 * np.pi * np.ceil(k / sub.size) / sub.tau_max
         N = int(nodes) if nodes is not None else nodes_for(first, sub.tau_max)
-        locatable = (self.relocatable and 2 * k <= LOCATE_MAX_ROOTS and method is None and opts["newton"]
-                     and opts["shifts"] is None)
+        # what locating the roots by counts asks of the call, whatever the block
+        may_locate = 2 * k <= LOCATE_MAX_ROOTS and method is None and opts["newton"] and opts["shifts"] is None
+        locatable = self.relocatable and may_locate
         limit = LOCATE_DENSE_LIMIT if locatable else DENSE_IGD_LIMIT
         if locatable and nodes is None and sub.size * (N + 1) > limit:
             N = max(NODES_MIN, limit // sub.size - 1)      # what it leaves unresolved is located
@@ -480,8 +481,7 @@ class _General(_Block):
                     shifts=opts["shifts"], nev=max(2 * k + 10, 30) * (1 if cover else grow), target=krylov_target,
                     accurate=self.large or not opts["newton"], tick=lambda: ctx.tick("shift-invert"))
             except (ShiftInvertError, CoverError):
-                if self.relocatable or sub.size > LOCATE_DENSE_LIMIT or 2 * k > LOCATE_MAX_ROOTS or method is not None \
-                        or not opts["newton"] or opts["shifts"] is not None:
+                if self.relocatable or sub.size > LOCATE_DENSE_LIMIT or not may_locate:
                     raise
                 # the eigenvalues nearest every shift lie at nearly one distance: counts locate
                 # the roots instead, from a dense collocation as small blocks have

@@ -452,6 +452,19 @@ def test_contour_estimate_of_a_box_is_the_sum_of_its_roots():
     assert abs(counter.root_estimate(*box) - (lo + hi)) <= 1e-3 * abs(hi - lo)
 
 
+def _count_lines(monkeypatch) -> list:
+    """The lines of the root search's counts (roots.count_right_of), in order, as they are made."""
+    from delaycons.analysis.spectrum import roots as roots_module
+    lines = []
+    real_count = roots_module.count_right_of
+
+    def count(*args, **kwargs):
+        lines.append(args[1])
+        return real_count(*args, **kwargs)
+    monkeypatch.setattr(roots_module, "count_right_of", count)
+    return lines
+
+
 def test_far_left_roots_of_a_weak_ring_and_the_cycle_bound_on_their_height(monkeypatch):
     # a leader-grounded 8-ring of weak links (w 0.02-1) on delays of 3 ms-0.2 s: 8 roots lie
     # right of -151 and the next ones near -224. Far left one link's e^{-tau line} is ~1e18, so
@@ -460,13 +473,7 @@ def test_far_left_roots_of_a_weak_ring_and_the_cycle_bound_on_their_height(monke
     # overflows there), the box could not be sampled past -211, and analyze took 380 s
     from delaycons.analysis.spectrum import roots as roots_module
     from delaycons.analysis.spectrum.structure import vertical_bound
-    counts = []
-    real_count = roots_module.count_right_of
-
-    def count(*args, **kwargs):
-        counts.append(args[1])
-        return real_count(*args, **kwargs)
-    monkeypatch.setattr(roots_module, "count_right_of", count)
+    counts = _count_lines(monkeypatch)
     w = [0.02099, 0.02691, 0.167, 0.03222, 0.9898, 0.1365, 0.02281, 0.1361]
     tau = [0.01634, 0.02155, 0.003219, 0.004412, 0.003554, 0.003097, 0.02518, 0.2073]
     n, w_leader = len(w), 0.4264
@@ -1435,13 +1442,7 @@ def test_a_search_whose_counts_are_dear_widens_its_window_and_finds_the_same_roo
     # fewer counts (5 against 11), and the roots are the same as those of the plain search
     from delaycons.analysis.spectrum import roots as roots_module
     system = _drawn_complete(20, 18, delays=(10.0, 1000.0)).system("b")
-    counts = []
-    original = roots_module.count_right_of
-
-    def counted(*args, **kwargs):
-        counts.append(args[1])
-        return original(*args, **kwargs)
-    monkeypatch.setattr(roots_module, "count_right_of", counted)
+    counts = _count_lines(monkeypatch)
     dear = rightmost_roots(system, k=10)
     n_dear = len(counts)
     counts.clear()
